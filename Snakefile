@@ -1,0 +1,27 @@
+# tropobound: PSD-bounding error models for GNSS tropospheric residuals.
+# Method: Gallon, Joerger & Pervan, NAVIGATION 73 (2026), Sections 4-5.
+
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+configfile: os.path.join(workflow.basedir, "config", "config.yaml")
+
+
+validate(config, os.path.join(workflow.basedir, "workflow", "schemas", "config.schema.yaml"))
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/data.smk"
+include: "workflow/rules/psd.smk"
+include: "workflow/rules/bound.smk"
+
+
+rule all:
+    input:
+        "results/envelope.nc",
+        "results/model/fleet_model.json",
+        "results/model/frontier.csv",
+        "results/segments.csv",
+    default_target: True

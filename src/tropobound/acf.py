@@ -1,0 +1,166 @@
+"""Sample autocorrelation function (ACF) of gapped series (paper, Section 4.3, step 1).
+
+Missing epochs are NaN. The estimator divides each lag's sum of products by
+the number of valid pairs at that lag, so it is unbiased for every lag that
+has at least one valid pair, whatever the pattern of gaps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+import scipy.fft as sfft
+import xarray as xr
+
+__all__ = ["lagged_products", "sample_acf", "acf"]
+
+
+def _block_length(max_lag: int) -> int:
+    # Overlap-save block: a few times the lag range keeps the transform
+    # short (cost ~ N log(max_lag)) while the K-sample overlap stays a small
+    # fraction of each block.
+    return max(256, 4 * max_lag)
+
+
+def lagged_products(
+    a: npt.ArrayLike, b: npt.ArrayLike | None = None, max_lag: int = 0, workers: int | None = None
+) -> np.ndarray:
+    """Sums of lagged products ``c[k] = sum_i a[i] b[i + k]`` for ``0 <= k <= max_lag``.
+
+    Computed along the last axis by overlap-save block FFTs (``scipy.fft``):
+    the series is cut into blocks of ``B`` samples, each block is correlated
+    with the same block extended by ``max_lag`` samples, and the block
+    spectra are summed before a single inverse transform. The result equals
+    the full-length FFT correlation to rounding, at a cost proportional to
+    ``N log(max_lag)`` rather than ``N log N``.
+
+    Parameters
+    ----------
+    a, b : array_like
+        Real arrays of the same shape, time along the last axis. ``b``
+        defaults to ``a`` (autocorrelation). No NaN allowed: zero-fill gaps
+        and pass the mask separately.
+    max_lag : int
+        Largest lag, in samples.
+    workers : int, optional
+        Threads for ``scipy.fft``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``a.shape[:-1] + (max_lag + 1,)``.
+    """
+    a = np.asarray(a, dtype=float)
+    b = a if b is None else np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError(f"shapes differ: {a.shape} and {b.shape}")
+    n = a.shape[-1]
+    K = int(max_lag)
+    if K < 0 or K >= n:
+        raise ValueError(f"max_lag must be in [0, {n - 1}], got {max_lag}")
+    B = min(_block_length(K), n)
+    nb = -(-n // B)
+    L = sfft.next_fast_len(B + K, real=True)
+    lead = a.shape[:-1]
+    ap = np.zeros(lead + (nb * B,))
+    ap[..., :n] = a
+    bp = np.zeros(lead + (nb * B + K,))
+    bp[..., :n] = b
+    blocks_a = ap.reshape(lead + (nb, B))
+    # Extended blocks of b: block j covers samples [jB, jB + B + K).
+    idx = np.arange(nb)[:, None] * B + np.arange(B + K)[None, :]
+    blocks_b = bp[..., idx]
+    A = sfft.rfft(blocks_a, L, axis=-1, workers=workers)
+    Bf = sfft.rfft(blocks_b, L, axis=-1, workers=workers)
+    spec = np.einsum("...jf,...jf->...f", A.conj(), Bf)
+    return sfft.irfft(spec, L, axis=-1, workers=workers)[..., : K + 1]
+
+
+def sample_acf(
+    x: npt.ArrayLike,
+    max_lag: int,
+    *,
+    demean: bool = True,
+    workers: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Unbiased sample ACF of a series with NaN gaps.
+
+    ``R[k] = sum_{i in P_k} y[i] y[i+k] / n[k]`` where ``P_k`` is the set of
+    valid pairs at lag ``k``, ``n[k] = |P_k|`` and ``y`` is ``x`` minus its
+    mean over valid samples (when ``demean``).
+
+    Parameters
+    ----------
+    x : array_like
+        Series, time along the last axis, units u; NaN marks a missing epoch.
+    max_lag : int
+        Largest lag, in samples.
+    demean : bool
+        Remove the mean of the valid samples first (default). The sample mean
+        biases every lag by about ``-var(mean)``, which is negligible for
+        records many correlation times long.
+    workers : int, optional
+        Threads for ``scipy.fft``.
+
+    Returns
+    -------
+    R : numpy.ndarray
+        ACF at lags ``0..max_lag`` samples, units u**2. NaN where a lag has
+        no valid pair.
+    n_pairs : numpy.ndarray
+        Number of valid pairs per lag (int64).
+    """
+    x = np.asarray(x, dtype=float)
+    valid = np.isfinite(x)
+    m = valid.astype(float)
+    if demean:
+        count = valid.sum(axis=-1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(valid, x, 0.0).sum(axis=-1, keepdims=True) / count
+        y = np.where(valid, x - mean, 0.0)
+    else:
+        y = np.where(valid, x, 0.0)
+    s = lagged_products(y, max_lag=max_lag, workers=workers)
+    if valid.all():
+        n_pairs = np.broadcast_to(x.shape[-1] - np.arange(max_lag + 1), s.shape).astype(np.int64)
+    else:
+        n_pairs = np.rint(lagged_products(m, max_lag=max_lag, workers=workers)).astype(np.int64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        R = np.where(n_pairs > 0, s / np.maximum(n_pairs, 1), np.nan)
+    return R, n_pairs
+
+
+def acf(da: xr.DataArray, max_lag: int, dim: str = "time") -> xr.Dataset:
+    """Sample ACF of a DataArray along ``dim`` (see :func:`sample_acf`).
+
+    Parameters
+    ----------
+    da : xarray.DataArray
+        Series with a uniform ``dim`` coordinate (datetime64 or seconds).
+    max_lag : int
+        Largest lag, in samples.
+    dim : str
+        Time dimension.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``acf`` (units of ``da`` squared) and ``n_pairs`` on a new ``lag``
+        dimension whose coordinate is the lag in seconds.
+    """
+    from .io import sample_interval_s
+
+    dt = sample_interval_s(da[dim].values)
+    R, n = sample_acf(da.transpose(..., dim).values, max_lag)
+    other = [d for d in da.dims if d != dim]
+    units = da.attrs.get("units", "1")
+    lag = xr.DataArray(np.arange(max_lag + 1) * dt, dims="lag", attrs={"units": "s", "long_name": "lag"})
+    coords = {d: da[d] for d in other if d in da.coords}
+    coords["lag"] = lag
+    return xr.Dataset(
+        {
+            "acf": (other + ["lag"], R, {"units": f"{units}2", "long_name": "sample autocorrelation"}),
+            "n_pairs": (other + ["lag"], n, {"units": "1", "long_name": "number of valid pairs"}),
+        },
+        coords=coords,
+    )

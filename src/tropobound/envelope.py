@@ -1,0 +1,87 @@
+"""Max envelope of segment PSDs over all segments of all stations (paper, Eq. 19)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import xarray as xr
+
+__all__ = ["envelope", "merge_envelopes"]
+
+
+def _reduce(values: np.ndarray, station: np.ndarray, segment: np.ndarray, frequency: np.ndarray) -> xr.Dataset:
+    # values, station, segment: (members, frequency)
+    idx = np.argmax(values, axis=0)
+    cols = np.arange(values.shape[1])
+    return xr.Dataset(
+        {
+            "envelope": (
+                "frequency",
+                values[idx, cols],
+                {"units": "m2 Hz-1", "long_name": "max envelope of segment PSDs (Eq. 19)", "psd_convention": "two-sided"},
+            ),
+            "envelope_station": (
+                "frequency",
+                station[idx, cols].astype(str),
+                {"long_name": "station whose segment sets the envelope"},
+            ),
+            "envelope_segment": (
+                "frequency",
+                segment[idx, cols].astype(np.int32),
+                {"units": "1", "long_name": "segment (within its station) that sets the envelope"},
+            ),
+        },
+        coords={"frequency": ("frequency", frequency, {"units": "Hz", "long_name": "frequency"})},
+    )
+
+
+def envelope(psd: xr.DataArray, dim: str = "member") -> xr.Dataset:
+    """Maximum over segments at each frequency, keeping who set it (Eq. 19).
+
+    Parameters
+    ----------
+    psd : xarray.DataArray
+        Segment PSDs, dims ``(dim, "frequency")``, two-sided, m^2/Hz, with
+        coordinates ``station`` and ``segment`` along ``dim``.
+    dim : str
+        The dimension enumerating segments.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``envelope`` (m^2/Hz), ``envelope_station`` and ``envelope_segment``
+        on ``frequency``.
+    """
+    psd = psd.transpose(dim, "frequency")
+    if psd.sizes[dim] == 0:
+        raise ValueError("no segment PSD to take an envelope of")
+    values = psd.values
+    if not np.all(np.isfinite(values)):
+        raise ValueError("segment PSDs contain NaN or inf")
+    shape = values.shape
+    station = np.broadcast_to(psd["station"].values[:, None], shape)
+    segment = np.broadcast_to(psd["segment"].values[:, None], shape)
+    out = _reduce(values, station, segment, psd["frequency"].values)
+    out["envelope"].attrs["units"] = psd.attrs.get("units", "m2 Hz-1")
+    return out
+
+
+def merge_envelopes(parts: Sequence[xr.Dataset]) -> xr.Dataset:
+    """Combine partial envelopes (e.g. one per batch of stations) into one.
+
+    The maximum of maxima is the maximum, so a tree of partial envelopes
+    gives exactly the fleet envelope of Eq. 19.
+    """
+    if not parts:
+        raise ValueError("no partial envelope to merge")
+    f = parts[0]["frequency"].values
+    for p in parts[1:]:
+        if p.sizes["frequency"] != f.size or not np.allclose(p["frequency"].values, f, rtol=1e-12, atol=0):
+            raise ValueError("partial envelopes are on different frequency grids (different sample interval or T2?)")
+    values = np.stack([p["envelope"].values for p in parts])
+    station = np.stack([p["envelope_station"].values.astype(str) for p in parts])
+    segment = np.stack([p["envelope_segment"].values for p in parts])
+    out = _reduce(values, station, segment, f)
+    out["envelope"].attrs["units"] = parts[0]["envelope"].attrs.get("units", "m2 Hz-1")
+    return out

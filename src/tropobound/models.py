@@ -1,0 +1,170 @@
+"""PSD models of the paper's Table 1, continuous and sampled, and their state-space forms.
+
+All PSDs are two-sided, in u**2/Hz where u is the unit of the process (m for
+tropospheric residuals, m/s**2 for accelerometer errors). ``psd(f)`` is the
+continuous-time PSD; ``sampled_psd(f, dt)`` is the PSD of the process sampled
+every ``dt`` seconds, i.e. the aliased sum ``sum_n psd(f + n/dt)`` on
+``|f| <= 1/(2 dt)``, which is what a discrete-time estimate of sampled data
+and a discrete-time Kalman filter both see.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["FOGM", "WhiteNoise", "RandomWalk", "Flicker", "SumModel", "fogm_discrete"]
+
+TWO_PI = 2.0 * np.pi
+
+
+def fogm_discrete(sigma: float, tau: float, dt: float) -> tuple[float, float]:
+    """Exact discretisation of a FOGM process.
+
+    ``x[k+1] = phi x[k] + w[k]``, ``w ~ N(0, q)``.
+
+    Parameters
+    ----------
+    sigma : float
+        Steady-state standard deviation, u.
+    tau : float
+        Correlation time, s.
+    dt : float
+        Sample interval, s.
+
+    Returns
+    -------
+    phi : float
+        ``exp(-dt/tau)``.
+    q : float
+        Process-noise variance ``sigma**2 (1 - phi**2)``, u**2.
+    """
+    phi = float(np.exp(-dt / tau))
+    return phi, float(sigma**2 * -np.expm1(-2.0 * dt / tau))
+
+
+@dataclass(frozen=True)
+class FOGM:
+    """First-order Gauss-Markov process (Table 1).
+
+    Parameters
+    ----------
+    sigma : float
+        Standard deviation, u.
+    tau : float
+        Correlation time, s.
+    """
+
+    sigma: float
+    tau: float
+
+    def acf(self, lag: npt.ArrayLike) -> np.ndarray:
+        """``sigma**2 exp(-|lag|/tau)``, u**2; ``lag`` in s."""
+        return self.sigma**2 * np.exp(-np.abs(np.asarray(lag, dtype=float)) / self.tau)
+
+    def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        """``2 sigma**2 tau / (1 + (2 pi f tau)**2)``, u**2/Hz (Table 1)."""
+        f = np.asarray(f, dtype=float)
+        return 2.0 * self.sigma**2 * self.tau / (1.0 + (TWO_PI * f * self.tau) ** 2)
+
+    def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        """PSD of the sampled FOGM (an AR(1)), exactly the aliased sum of :meth:`psd`.
+
+        ``dt sigma**2 (1 - phi**2) / (1 - 2 phi cos(2 pi f dt) + phi**2)``.
+        """
+        f = np.asarray(f, dtype=float)
+        phi, q = fogm_discrete(self.sigma, self.tau, dt)
+        return dt * q / (1.0 - 2.0 * phi * np.cos(TWO_PI * f * dt) + phi**2)
+
+    def discrete(self, dt: float) -> tuple[float, float]:
+        """State-space parameters ``(phi, q)`` at sample interval ``dt`` (:func:`fogm_discrete`)."""
+        return fogm_discrete(self.sigma, self.tau, dt)
+
+
+@dataclass(frozen=True)
+class WhiteNoise:
+    """White noise of two-sided PSD ``level`` (u**2/Hz); Table 1 writes it ``N0/2``.
+
+    The sampled form is the discrete white sequence of variance ``level/dt``
+    (ideal anti-alias averaging over each sample interval), whose PSD is the
+    same flat ``level``.
+    """
+
+    level: float
+
+    @classmethod
+    def from_n0(cls, n0: float) -> "WhiteNoise":
+        """From Table 1's parameter ``N0`` (PSD ``N0/2``)."""
+        return cls(level=n0 / 2.0)
+
+    def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        return np.full(np.shape(f), float(self.level))
+
+    def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        return self.psd(f)
+
+    def variance(self, dt: float) -> float:
+        """Variance of one sample, u**2."""
+        return self.level / dt
+
+
+@dataclass(frozen=True)
+class RandomWalk:
+    """Random walk of PSD ``(K / (2 pi f))**2`` (Table 1); the walk's derivative has PSD ``K**2``.
+
+    Sampled form: the increments over ``dt`` have variance ``K**2 dt`` and the
+    aliased sum is ``K**2 dt**2 / (4 sin(pi f dt)**2)``.
+    """
+
+    K: float
+
+    def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        f = np.asarray(f, dtype=float)
+        with np.errstate(divide="ignore"):
+            return (self.K / (TWO_PI * f)) ** 2
+
+    def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        f = np.asarray(f, dtype=float)
+        with np.errstate(divide="ignore"):
+            return (self.K * dt) ** 2 / (4.0 * np.sin(np.pi * f * dt) ** 2)
+
+    def discrete(self, dt: float) -> tuple[float, float]:
+        """``(phi, q) = (1, K**2 dt)``."""
+        return 1.0, float(self.K**2 * dt)
+
+
+@dataclass(frozen=True)
+class Flicker:
+    """Flicker (1/f) noise of PSD ``sigma_F**2 / (2 pi |f|)`` (Table 1).
+
+    Its aliased sum diverges (a harmonic series), so there is no exact
+    sampled form; ``sampled_psd`` is the band-limited PSD, i.e. the data are
+    assumed anti-alias filtered at Nyquist. Flicker noise has no
+    finite-dimensional state-space form (Brown & Hwang 2012): it is bounded by
+    other models (Section 5.2), not used in a filter.
+    """
+
+    sigma_f: float
+
+    def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        f = np.abs(np.asarray(f, dtype=float))
+        with np.errstate(divide="ignore"):
+            return self.sigma_f**2 / (TWO_PI * f)
+
+    def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        return self.psd(f)
+
+
+@dataclass(frozen=True)
+class SumModel:
+    """Sum of independent components (e.g. Eq. 26: white + FOGM + random walk)."""
+
+    components: tuple = field(default_factory=tuple)
+
+    def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        return sum((c.psd(f) for c in self.components), np.zeros(np.shape(f)))
+
+    def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        return sum((c.sampled_psd(f, dt) for c in self.components), np.zeros(np.shape(f)))

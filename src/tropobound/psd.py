@@ -1,0 +1,251 @@
+"""PSD of a tapered sample ACF (paper, Eq. 13), with prewhitening for gapped series.
+
+Convention, everywhere in tropobound: power spectral densities are
+**two-sided**, in (units of the series)**2/Hz (m^2/Hz for tropospheric
+residuals), on frequencies from 0 to the Nyquist frequency ``1/(2 dt)``. The
+variance of the series is the integral of the PSD over ``[-f_N, f_N]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import scipy.fft as sfft
+from scipy.signal import fftconvolve
+
+from .acf import sample_acf
+from .window import langel
+
+__all__ = [
+    "PSD_CONVENTION",
+    "max_lag_samples",
+    "frequency_grid",
+    "psd_from_acf",
+    "SegmentSpectrum",
+    "recolour_acf",
+    "segment_psd",
+]
+
+PSD_CONVENTION = "two-sided"
+
+
+def max_lag_samples(T2: float, dt: float) -> int:
+    """Number of lags ``K`` such that ``K dt >= T2`` (the window is zero beyond)."""
+    return int(np.ceil(T2 / dt - 1e-9))
+
+
+def frequency_grid(max_lag: int, dt: float, pad_factor: int = 4) -> np.ndarray:
+    """Frequencies (Hz) of :func:`psd_from_acf`: ``0, df, ..., f_N`` with ``df = 1/(2 K dt pad_factor)``."""
+    return sfft.rfftfreq(2 * max_lag * pad_factor, dt)
+
+
+def psd_from_acf(
+    R: npt.ArrayLike,
+    dt: float,
+    T1: float,
+    T2: float,
+    pad_factor: int = 4,
+    workers: int | None = None,
+) -> np.ndarray:
+    """Fourier transform of the Langel-windowed ACF, Eq. 13, in discrete time.
+
+    ``S(f) = dt * sum_{k=-K}^{K} Lambda(k dt; T1, T2) R[|k|] exp(-j 2 pi f k dt)``
+
+    Parameters
+    ----------
+    R : array_like
+        ACF at lags ``0..K`` samples along the last axis, units u**2. Lags
+        beyond ``T2`` are multiplied by zero.
+    dt : float
+        Sample interval, s.
+    T1, T2 : float
+        Window parameters, s (see :func:`tropobound.window.langel`).
+    pad_factor : int
+        Zero-padding of the lag sequence; the frequency grid spacing is
+        ``1/(2 K dt pad_factor)`` (see :func:`frequency_grid`).
+    workers : int, optional
+        Threads for ``scipy.fft``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Two-sided PSD, u**2/Hz, on :func:`frequency_grid`. Real-valued: the
+        windowed ACF is even.
+
+    Notes
+    -----
+    Parseval: the mean of ``S`` over the full circular grid (both signs of
+    frequency) times the sample rate equals ``R[0]``.
+    """
+    R = np.asarray(R, dtype=float)
+    K = R.shape[-1] - 1
+    if K < 1:
+        raise ValueError("need at least two lags")
+    w = langel(np.arange(K + 1) * dt, T1, T2)
+    M = 2 * K * pad_factor
+    c = np.zeros(R.shape[:-1] + (M,))
+    rw = R * w
+    c[..., : K + 1] = rw
+    c[..., M - K :] = rw[..., 1:][..., ::-1]
+    return dt * sfft.rfft(c, axis=-1, workers=workers).real
+
+
+@dataclass(frozen=True)
+class SegmentSpectrum:
+    """PSD estimate of one quasi-stationary segment.
+
+    Attributes
+    ----------
+    psd : numpy.ndarray
+        Two-sided PSD, u**2/Hz, on ``frequency``.
+    frequency : numpy.ndarray
+        Hz, 0 to Nyquist.
+    acf : numpy.ndarray
+        Sample ACF of the segment at lags ``0..K``, u**2.
+    n_pairs : numpy.ndarray
+        Valid pairs per lag of ``acf``.
+    prewhiten_phi : float
+        Coefficient of the prewhitening filter ``1 - phi z^-1`` (0 when the
+        direct estimator was used).
+    n_valid : int
+        Valid samples in the segment.
+    """
+
+    psd: np.ndarray
+    frequency: np.ndarray
+    acf: np.ndarray
+    n_pairs: np.ndarray
+    prewhiten_phi: float
+    n_valid: int
+
+
+def _lag1_coefficient(x: np.ndarray) -> float:
+    valid = np.isfinite(x)
+    y = np.where(valid, x - x[valid].mean(), 0.0)
+    pair = valid[1:] & valid[:-1]
+    r0 = np.sum(y[valid] ** 2) / valid.sum()
+    r1 = np.sum((y[1:] * y[:-1])[pair]) / max(pair.sum(), 1)
+    return float(r1 / r0) if r0 > 0 else 0.0
+
+
+def recolour_acf(Re: np.ndarray, phi: float, max_lag: int) -> np.ndarray:
+    """ACF of ``x`` from the ACF of its prewhitened series ``e[i] = x[i] - phi x[i-1]``.
+
+    Since ``1/|1 - phi exp(-j w)|**2 = sum_m h[m] exp(-j w m)`` with
+    ``h[m] = phi**|m| / (1 - phi**2)``, ``R_x = h * R_e`` (a convolution over
+    lags). ``Re`` holds lags ``0..K'``; lags beyond ``K'`` are taken as zero.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``R_x`` at lags ``0..max_lag``.
+    """
+    Kp = Re.size - 1
+    full = np.concatenate([Re[:0:-1], Re])  # lags -K'..K'
+    m = np.arange(-(Kp + max_lag), Kp + max_lag + 1)
+    h = phi ** np.abs(m) / (1.0 - phi**2)
+    conv = fftconvolve(full, h, mode="full")
+    off = 2 * Kp + max_lag  # index of lag 0 in the full convolution
+    return conv[off : off + max_lag + 1]
+
+
+def segment_psd(
+    x: npt.ArrayLike,
+    dt: float,
+    T1: float,
+    T2: float,
+    *,
+    estimator: str = "prewhitened",
+    pad_factor: int = 4,
+    phi_max: float = 0.9999,
+    workers: int | None = None,
+) -> SegmentSpectrum:
+    """PSD of one segment: sample ACF, Langel window, Fourier transform (Eq. 11-13).
+
+    Parameters
+    ----------
+    x : array_like
+        1-D series, units u, uniform step ``dt``; NaN marks a missing epoch.
+    dt : float
+        Sample interval, s.
+    T1, T2 : float
+        Window parameters, s.
+    estimator : {"prewhitened", "direct"}
+        How the ACF fed to Eq. 13 is estimated. ``"direct"``: the sample ACF
+        of ``x`` (:func:`tropobound.acf.sample_acf`). ``"prewhitened"``
+        (default): the sample ACF of the prewhitened series
+        ``e[i] = x[i] - phi x[i-1]`` (a pair is valid when both epochs are),
+        with ``phi`` the lag-one autocorrelation of the segment (clipped to
+        ``[-phi_max, phi_max]``), recoloured in the lag domain by
+        :func:`recolour_acf` over ``K' = K + 4 tau_phi/dt`` lags
+        (``tau_phi = -dt/ln phi``). With ``phi = 0`` both estimators coincide.
+        Either way Eq. 13 (Langel window, Fourier transform) is then applied.
+    pad_factor : int
+        Zero padding of the windowed ACF (frequency grid density).
+    phi_max : float
+        Clip for the prewhitening coefficient.
+    workers : int, optional
+        Threads for ``scipy.fft``.
+
+    Returns
+    -------
+    SegmentSpectrum
+        ``acf`` is the ACF that was windowed and transformed; ``n_pairs`` the
+        valid pairs per lag of the series it was estimated from (``x`` for
+        ``"direct"``, ``e`` for ``"prewhitened"``).
+
+    Notes
+    -----
+    Why prewhiten. With random missing epochs the set of valid pairs changes
+    from lag to lag, so the sample ACF of ``x`` carries an estimation error
+    that is nearly white across lags, of a size set by the *total* variance
+    of the series. Its transform is a flat noise floor. A tropospheric PSD
+    falls by five or six decades from 0 Hz to Nyquist, so near Nyquist that
+    floor is comparable to the signal: segment estimates scatter by several
+    times the true value, some below zero, and the envelope (a maximum)
+    keeps the high ones, inflating the bound and moving its tau. The
+    prewhitened series has a nearly flat spectrum and a variance tens of
+    times smaller, so the same gap-induced error is small against its PSD at
+    every frequency; the recolouring convolution is smooth in lag, so it
+    shapes that error like the signal's own spectrum instead of spreading it
+    flat. This is the classical prewhitening of lag-window estimators
+    (Blackman & Tukey 1958; Percival & Walden 1993, Section 6.5), done in the
+    lag domain so that Eq. 13 is applied unchanged: for an AR(1)-like series
+    the recoloured ACF has the expectation of the true ACF (``R_e`` is then
+    short, so the truncation at ``K'`` loses nothing), and without gaps it
+    agrees with the direct estimate to within its own scatter.
+    ``benchmarks/gap_estimator.py`` measures both estimators on the synthetic
+    fleet against its generating truth.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1:
+        raise ValueError("segment_psd takes a 1-D series")
+    K = max_lag_samples(T2, dt)
+    n_valid = int(np.isfinite(x).sum())
+    if n_valid < 2:
+        raise ValueError("fewer than two valid samples")
+    f = frequency_grid(K, dt, pad_factor)
+    if estimator == "direct":
+        R, n_pairs = sample_acf(x, K, workers=workers)
+        phi = 0.0
+    elif estimator == "prewhitened":
+        phi = float(np.clip(_lag1_coefficient(x), -phi_max, phi_max))
+        tau_phi = -dt / np.log(abs(phi)) if 0 < abs(phi) < 1 else 0.0
+        Kp = min(K + int(np.ceil(4 * tau_phi / dt)), x.size - 2)
+        if Kp < K:
+            raise ValueError(f"segment of {x.size} epochs is too short for {K} lags")
+        e = np.full_like(x, np.nan)
+        e[1:] = x[1:] - phi * x[:-1]
+        Re, n_pairs = sample_acf(e, Kp, workers=workers)
+        if np.any(n_pairs == 0):
+            raise ValueError(f"some lags up to {Kp} samples have no valid prewhitened pair")
+        R = recolour_acf(Re, phi, K)
+        n_pairs = n_pairs[: K + 1]
+    else:
+        raise ValueError(f"unknown estimator {estimator!r}: use 'prewhitened' or 'direct'")
+    if np.any(n_pairs == 0):
+        raise ValueError(f"some lags up to {K} samples have no valid pair")
+    S = psd_from_acf(R, dt, T1, T2, pad_factor, workers)
+    return SegmentSpectrum(psd=S, frequency=f, acf=R, n_pairs=n_pairs, prewhiten_phi=phi, n_valid=n_valid)

@@ -1,0 +1,178 @@
+"""The embedded default data: a deterministic synthetic fleet of tropospheric residuals.
+
+Each station is a FOGM process (its own sigma and tau, a few cm and a few
+hours to a day) whose standard deviation is modulated with the seasons at
+some stations (slowly varying nonstationarity, paper Section 5.1), plus
+white noise of a few mm, random missing epochs and, at some stations,
+multi-day outages. One station carries a storm-like mean step of about
+10 cm lasting days (paper, Appendix A). The generating parameters are
+returned so that tests can compare estimates with the truth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pandas as pd
+import scipy.signal as ss
+import xarray as xr
+
+from .models import FOGM, WhiteNoise
+
+__all__ = ["StationTruth", "generate_fleet", "station_names", "true_max_psd"]
+
+DAY = 86400.0
+
+
+@dataclass
+class StationTruth:
+    """Generating parameters of one synthetic station (SI units)."""
+
+    station: str
+    sigma_m: float
+    tau_s: float
+    white_sigma_m: float
+    seasonal_amplitude: float
+    seasonal_peak_doy: float
+    gap_fraction: float
+    outages: list = field(default_factory=list)  # [[start_iso, end_iso], ...]
+    storm: dict | None = None  # {"start", "end", "step_m"}
+
+    @property
+    def sigma_max_m(self) -> float:
+        """Largest instantaneous FOGM standard deviation over the year, m."""
+        return self.sigma_m * (1.0 + self.seasonal_amplitude)
+
+
+def station_names(n: int) -> list[str]:
+    """Deterministic ids ``S000``, ``S001``, ... (zero-padded to the fleet size)."""
+    width = max(3, len(str(n - 1)))
+    return [f"S{i:0{width}d}" for i in range(n)]
+
+
+def sigma_profile(t_doy: np.ndarray, sigma: float, amplitude: float, peak_doy: float, year_days: float) -> np.ndarray:
+    """Seasonal standard deviation ``sigma (1 + a cos(2 pi (doy - peak)/year))``, m."""
+    return sigma * (1.0 + amplitude * np.cos(2 * np.pi * (t_doy - peak_doy) / year_days))
+
+
+def generate_fleet(
+    seed: int = 2018,
+    n_stations: int = 100,
+    year: int = 2018,
+    sample_interval_s: float = 300.0,
+    days: float | None = None,
+    *,
+    sigma_range_m: tuple[float, float] = (0.02, 0.06),
+    tau_range_s: tuple[float, float] = (3 * 3600.0, 24 * 3600.0),
+    white_range_m: tuple[float, float] = (0.002, 0.005),
+    seasonal_fraction: float = 0.3,
+    seasonal_amplitude_range: tuple[float, float] = (0.2, 0.4),
+    gap_fraction_range: tuple[float, float] = (0.005, 0.03),
+    outage_fraction: float = 0.1,
+    storm_station: int | None = 7,
+    storm_doy: tuple[float, float] = (234.0, 241.0),
+    storm_step_m: float = 0.10,
+) -> tuple[xr.Dataset, list[StationTruth]]:
+    """Generate the synthetic fleet.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of ``numpy.random.default_rng``; the output is a pure function
+        of the arguments.
+    n_stations : int
+        Number of stations.
+    year : int
+        Calendar year of the epochs (starts 1 January 00:00 UTC).
+    sample_interval_s : float
+        Sample interval, s.
+    days : float, optional
+        Record length, days; default the whole year.
+    storm_station : int or None
+        Index of the station with the storm step (None: no storm, or when the
+        record does not reach ``storm_doy``).
+
+    Returns
+    -------
+    dataset : xarray.Dataset
+        ``residual`` (m) on ``(station, time)`` following the input contract.
+    truth : list of StationTruth
+    """
+    rng = np.random.default_rng(seed)
+    start = np.datetime64(f"{year}-01-01T00:00:00", "ns")
+    year_days = 366.0 if pd.Timestamp(f"{year}-12-31").dayofyear == 366 else 365.0
+    n_days = year_days if days is None else float(days)
+    n = int(round(n_days * DAY / sample_interval_s))
+    dt = sample_interval_s
+    time = start + (np.arange(n) * dt * 1e9).astype("timedelta64[ns]")
+    doy = 1.0 + np.arange(n) * dt / DAY
+    names = station_names(n_stations)
+    x = np.empty((n_stations, n))
+    truth: list[StationTruth] = []
+    for s, name in enumerate(names):
+        sigma = float(rng.uniform(*sigma_range_m))
+        tau = float(np.exp(rng.uniform(*np.log(tau_range_s))))
+        white = float(rng.uniform(*white_range_m))
+        seasonal = rng.random() < seasonal_fraction
+        amp = float(rng.uniform(*seasonal_amplitude_range)) if seasonal else 0.0
+        peak = float(rng.uniform(1, year_days))
+        sig_t = sigma_profile(doy, sigma, amp, peak, year_days)
+        phi, _ = FOGM(1.0, tau).discrete(dt)
+        drive = rng.standard_normal(n) * sig_t * np.sqrt(1 - phi**2)
+        x0 = sig_t[0] * rng.standard_normal()
+        series = ss.lfilter([1.0], [1.0, -phi], drive, zi=[phi * x0])[0]
+        series += white * rng.standard_normal(n)
+        p_gap = float(rng.uniform(*gap_fraction_range))
+        series[rng.random(n) < p_gap] = np.nan
+        outages = []
+        if rng.random() < outage_fraction:
+            for _ in range(int(rng.integers(1, 4))):
+                length = int(rng.uniform(1, 5) * DAY / dt)
+                i0 = int(rng.integers(0, max(n - length, 1)))
+                series[i0 : i0 + length] = np.nan
+                outages.append([str(time[i0]), str(time[min(i0 + length, n) - 1])])
+        storm = None
+        if storm_station is not None and s == storm_station and doy[-1] >= storm_doy[1]:
+            sel = (doy >= storm_doy[0]) & (doy < storm_doy[1])
+            series[sel] += storm_step_m
+            idx = np.flatnonzero(sel)
+            storm = {"start": str(time[idx[0]]), "end": str(time[idx[-1]]), "step_m": storm_step_m}
+        x[s] = series
+        truth.append(StationTruth(name, sigma, tau, white, amp, peak, p_gap, outages, storm))
+    lat = rng.uniform(-70, 70, n_stations)
+    lon = rng.uniform(-180, 180, n_stations)
+    height = rng.uniform(0, 2500, n_stations)
+    ds = xr.Dataset(
+        {"residual": (("station", "time"), x, {"units": "m", "long_name": "synthetic tropospheric residual"})},
+        coords={
+            "station": ("station", np.array(names, dtype=object)),
+            "time": ("time", time),
+            "lat": ("station", lat, {"units": "degrees_north", "standard_name": "latitude"}),
+            "lon": ("station", lon, {"units": "degrees_east", "standard_name": "longitude"}),
+            "height": ("station", height, {"units": "m", "long_name": "station height"}),
+        },
+        attrs={
+            "Conventions": "CF-1.8",
+            "title": "tropobound synthetic fleet of tropospheric residuals",
+            "source": f"tropobound.synthetic.generate_fleet(seed={seed}, n_stations={n_stations}, year={year})",
+        },
+    )
+    return ds, truth
+
+
+def truth_to_json(truth: list[StationTruth]) -> list[dict]:
+    return [asdict(t) for t in truth]
+
+
+def truth_from_json(rows: list[dict]) -> list[StationTruth]:
+    return [StationTruth(**r) for r in rows]
+
+
+def true_max_psd(t: StationTruth, f: np.ndarray, dt: float) -> np.ndarray:
+    """True sampled PSD (m^2/Hz, two-sided) of the station's noisiest stretch.
+
+    The FOGM at its largest seasonal sigma plus the white noise, as sampled
+    every ``dt``; the storm step is a fault, not part of the noise.
+    """
+    return FOGM(t.sigma_max_m, t.tau_s).sampled_psd(f, dt) + WhiteNoise(t.white_sigma_m**2 * dt).psd(f)

@@ -1,0 +1,59 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: tropobound workflow configuration
+type: object
+properties:
+  residuals:
+    type: string
+    default: ""
+    description: residual netCDF file; empty for the synthetic default fleet
+  variable:
+    type: string
+    default: residual
+  synthetic:
+    type: object
+    default: {}
+    properties:
+      seed: {type: integer, default: 2018}
+      n_stations: {type: integer, minimum: 1, default: 100}
+      year: {type: integer, minimum: 1980, maximum: 2100, default: 2018}
+      sample_interval_s: {type: number, exclusiveMinimum: 0, default: 300}
+      days: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
+    additionalProperties: false
+  window:
+    type: object
+    default: {}
+    properties:
+      T1_s: {type: number, exclusiveMinimum: 0, default: 64800}
+      T2_s: {type: number, exclusiveMinimum: 0, default: 129600}
+    additionalProperties: false
+  psd:
+    type: object
+    default: {}
+    properties:
+      estimator: {type: string, enum: [prewhitened, direct], default: prewhitened}
+      pad_factor: {type: integer, minimum: 1, maximum: 64, default: 4}
+      batch_size: {type: integer, minimum: 1, default: 20}
+      threads: {type: integer, minimum: 1, default: 2}
+    additionalProperties: false
+  validation:
+    type: object
+    default: {}
+    properties:
+      min_valid_factor: {type: number, minimum: 1, default: 10}
+    additionalProperties: false
+  bound:
+    type: object
+    default: {}
+    properties:
+      tau_criterion: {type: string, enum: [min_sigma, min_log_excess, fixed], default: min_sigma}
+      tau_s: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
+      tau_grid:
+        type: object
+        default: {}
+        properties:
+          min_s: {type: number, exclusiveMinimum: 0, default: 600}
+          max_s: {type: number, exclusiveMinimum: 0, default: 1000000}
+          n: {type: integer, minimum: 3, default: 200}
+        additionalProperties: false
+    additionalProperties: false
+additionalProperties: false

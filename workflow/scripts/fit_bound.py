@@ -1,0 +1,26 @@
+"""Fleet envelope (Eq. 19), FOGM bound, frontier and model record (rule fit_bound)."""
+
+import json
+
+import pandas as pd
+import xarray as xr
+
+from tropobound.io import write_netcdf
+from tropobound.pipeline import fleet_envelope, fleet_model, frontier_table, model_json
+from tropobound.runlog import logged
+
+with logged(snakemake.log[0]) as log:
+    cfg = snakemake.params.config
+    parts = [xr.load_dataset(p, engine="netcdf4") for p in snakemake.input.envelopes]
+    env = fleet_envelope(parts)
+    segs = pd.read_csv(snakemake.input.segments)
+    dt = float(parts[0].attrs["sample_interval_s"])
+    fit, out = fleet_model(env, dt, cfg["bound"])
+    record = model_json(fit, out, dt, n_stations=int(segs["station"].nunique()),
+                        n_segments=int(segs["in_envelope"].sum()), input_path=snakemake.input.residuals, config=cfg)
+    write_netcdf(out, snakemake.output.envelope)
+    frontier_table(fit).to_csv(snakemake.output.frontier, index=False)
+    with open(snakemake.output.model, "w") as fh:
+        json.dump(record, fh, indent=2)
+    log.info("FOGM bound: sigma = %.4f m, tau = %.0f s (%.2f h), min margin %.3g dB at %.4g Hz, driven by %s",
+             fit.sigma, fit.tau, fit.tau / 3600, fit.min_margin_db, fit.margin_frequency, record["driving_station"])

@@ -1,0 +1,20 @@
+"""Segment PSDs of a batch of stations, its partial envelope and segment table (rules psd_batch_*)."""
+
+import xarray as xr
+
+from tropobound.io import write_netcdf
+from tropobound.pipeline import SpectralParams, batch_envelope, batch_spectra, segments_table
+from tropobound.runlog import logged
+
+with logged(snakemake.log[0]) as log:
+    params = SpectralParams.from_config({"window": snakemake.params.window, "psd": snakemake.params.psd})
+    stations = list(snakemake.params.stations)
+    with xr.open_dataset(snakemake.input[0], engine="netcdf4") as ds:
+        batch = ds.sel(station=stations).load()
+    spectra = batch_spectra(batch, params, threads=snakemake.threads)
+    for ds_s, path in zip(spectra, snakemake.output.psd, strict=True):
+        write_netcdf(ds_s, path)
+    write_netcdf(batch_envelope(spectra), snakemake.output.envelope)
+    segments_table(spectra).to_csv(snakemake.output.segments, index=False)
+    log.info("%d stations, %d segments, %d Dask threads", len(stations),
+             sum(s.sizes["segment"] for s in spectra), snakemake.threads)
