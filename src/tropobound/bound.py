@@ -69,7 +69,7 @@ def margins_db(model_psd: npt.ArrayLike, envelope: npt.ArrayLike) -> np.ndarray:
     e = np.asarray(envelope, dtype=float)
     out = np.full(e.shape, np.inf)
     pos = e > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         out[pos] = 10.0 * np.log10(m[pos] / e[pos])
     out[pos & ~(m > 0)] = -np.inf
     return out

@@ -173,7 +173,7 @@ def validate_residuals(
         bad = ~np.isfinite(vals) | (vals < lo) | (vals > hi)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise InputError(path, f"'{name}' = {vals[i]!r} is outside [{lo}, {hi}]", station=ids[i])
+            raise InputError(path, f"'{name}' = {float(vals[i]):g} is outside [{lo}, {hi}]", station=ids[i])
     x = da.transpose("station", "time").values.astype(float) * UNIT_SCALE[key]
     inf = np.isinf(x)
     if inf.any():

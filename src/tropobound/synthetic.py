@@ -101,7 +101,7 @@ def generate_fleet(
     """
     rng = np.random.default_rng(seed)
     start = np.datetime64(f"{year}-01-01T00:00:00", "ns")
-    year_days = 366.0 if pd.Timestamp(f"{year}-12-31").dayofyear == 366 else 365.0
+    year_days = 366.0 if pd.Timestamp(f"{year}-12-31").day_of_year == 366 else 365.0
     n_days = year_days if days is None else float(days)
     n = int(round(n_days * DAY / sample_interval_s))
     dt = sample_interval_s

@@ -1,0 +1,116 @@
+import numpy as np
+import pytest
+import xarray as xr
+
+from tropobound.io import InputError, gap_summary, open_residuals, station_ids, write_netcdf
+from tropobound.synthetic import generate_fleet
+
+
+@pytest.fixture
+def fleet():
+    ds, _ = generate_fleet(seed=1, n_stations=3, days=10, storm_station=None)
+    return ds
+
+
+def save(ds, tmp_path, name="r.nc"):
+    p = tmp_path / name
+    ds.to_netcdf(p)
+    return p
+
+
+def test_round_trip_and_unit_conversion(fleet, tmp_path):
+    mm = fleet.copy()
+    mm["residual"] = fleet["residual"] * 1000
+    mm["residual"].attrs = {"units": "mm"}
+    out = open_residuals(save(mm, tmp_path))
+    np.testing.assert_allclose(out["residual"].values, fleet["residual"].values, rtol=1e-12)
+    assert out["residual"].attrs["units"] == "m" and out["residual"].attrs["source_units"] == "mm"
+    assert out.attrs["sample_interval_s"] == 300.0
+    assert station_ids(save(mm, tmp_path, "b.nc")) == ["S000", "S001", "S002"]
+    cm = fleet.copy()
+    cm["residual"] = fleet["residual"] * 100
+    cm["residual"].attrs = {"units": "cm"}
+    np.testing.assert_allclose(open_residuals(save(cm, tmp_path, "c.nc"))["residual"].values,
+                               fleet["residual"].values, rtol=1e-12)
+
+
+def check_error(path, match, station=None, **kw):
+    with pytest.raises(InputError, match=match) as info:
+        open_residuals(path, **kw)
+    assert str(path) in str(info.value)
+    if station is not None:
+        assert f"station {station}" in str(info.value)
+
+
+def test_missing_variable(fleet, tmp_path):
+    check_error(save(fleet.rename(residual="ztd"), tmp_path), "missing variable 'residual'")
+
+
+def test_missing_and_unknown_units(fleet, tmp_path):
+    a = fleet.copy()
+    a["residual"].attrs = {}
+    check_error(save(a, tmp_path, "a.nc"), "no 'units'")
+    b = fleet.copy()
+    b["residual"].attrs = {"units": "feet"}
+    check_error(save(b, tmp_path, "b.nc"), "unknown units 'feet'")
+
+
+@pytest.mark.parametrize("kind,match", [("duplicate", "duplicate timestamps"), ("decreasing", "decreasing"),
+                                        ("irregular", "irregular time step")])
+def test_bad_times(fleet, tmp_path, kind, match):
+    t = fleet["time"].values.copy()
+    if kind == "duplicate":
+        t[5] = t[4]
+    elif kind == "decreasing":
+        t[5], t[6] = t[6], t[5]
+    else:
+        t[5:] = t[5:] + np.timedelta64(7, "s")
+    check_error(save(fleet.assign_coords(time=t), tmp_path), match)
+
+
+def test_too_few_valid_samples_names_station(fleet, tmp_path):
+    ds = fleet.copy(deep=True)
+    ds["residual"][1, :100] = 0.01
+    ds["residual"][1, 100:] = np.nan
+    check_error(save(ds, tmp_path), "only 100 valid samples", station="S001", min_valid=500)
+    check_error(save(ds, tmp_path, "b.nc"), "only 100 valid samples", station="S001", min_valid=lambda dt: 500)
+
+
+def test_missing_coordinates_and_bad_values(fleet, tmp_path):
+    check_error(save(fleet.drop_vars("height"), tmp_path, "a.nc"), "missing per-station coordinate 'height'")
+    bad = fleet.copy(deep=True)
+    bad["lat"].values[2] = 95.0
+    check_error(save(bad, tmp_path, "b.nc"), "'lat' = 95 is outside", station="S002")
+    inf = fleet.copy(deep=True)
+    inf["residual"][0, 3] = np.inf
+    check_error(save(inf, tmp_path, "c.nc"), "infinite value", station="S000")
+    check_error(save(fleet.rename(station="site"), tmp_path, "d.nc"), "missing dimension 'station'")
+    dup = fleet.assign_coords(station=["A", "A", "B"])
+    check_error(save(dup, tmp_path, "e.nc"), "duplicate station ids: A")
+
+
+def test_corrupt_and_absent_files(tmp_path):
+    p = tmp_path / "bad.nc"
+    p.write_bytes(b"this is not netCDF" * 10)
+    check_error(p, "cannot be read as netCDF")
+    check_error(tmp_path / "nope.nc", "does not exist")
+    with pytest.raises(InputError, match="cannot be read"):
+        station_ids(p)
+
+
+def test_gap_summary_counts(fleet):
+    ds = fleet.copy(deep=True)
+    ds["residual"][0, :] = 1.0
+    ds["residual"][0, 10:20] = np.nan
+    ds["residual"][0, 30] = np.nan
+    ds.attrs["sample_interval_s"] = 300.0
+    g = gap_summary(ds).sel(station="S000")
+    assert int(g["n_missing"]) == 11 and int(g["n_gaps"]) == 2 and float(g["longest_gap_s"]) == 3000.0
+
+
+def test_write_netcdf_is_cf_and_atomic(fleet, tmp_path):
+    p = tmp_path / "sub" / "o.nc"
+    write_netcdf(fleet, p)
+    back = xr.open_dataset(p)
+    assert back.attrs["Conventions"] == "CF-1.8"
+    assert list(tmp_path.joinpath("sub").iterdir()) == [p]

@@ -1,0 +1,34 @@
+import numpy as np
+
+from tropobound.synthetic import generate_fleet, true_max_psd
+from tropobound.psd import frequency_grid
+
+
+def test_deterministic_and_contract():
+    a, ta = generate_fleet(seed=5, n_stations=12, days=40)
+    b, tb = generate_fleet(seed=5, n_stations=12, days=40)
+    np.testing.assert_array_equal(a["residual"].values, b["residual"].values)
+    assert ta == tb
+    assert a["residual"].dims == ("station", "time") and a["residual"].attrs["units"] == "m"
+    for c in ("lat", "lon", "height"):
+        assert a[c].dims == ("station",)
+
+
+def test_generating_parameters_are_in_range_and_honoured():
+    ds, truth = generate_fleet(seed=2018, n_stations=30)
+    x = ds["residual"].values
+    for s, t in enumerate(truth):
+        assert 0.02 <= t.sigma_m <= 0.06 and 3 * 3600 <= t.tau_s <= 24 * 3600
+        assert 0.002 <= t.white_sigma_m <= 0.005
+        missing = np.isnan(x[s]).mean()
+        assert missing >= t.gap_fraction * 0.8
+        if t.storm is None and t.seasonal_amplitude == 0:
+            # a stationary station's std is its sigma (FOGM + white) within sampling error
+            sd = np.nanstd(x[s])
+            want = np.hypot(t.sigma_m, t.white_sigma_m)
+            assert abs(sd / want - 1) < 4 * np.sqrt(t.tau_s / (365 * 86400))
+    assert any(t.seasonal_amplitude > 0 for t in truth)
+    storm = [t for t in truth if t.storm]
+    assert len(storm) == 1 and storm[0].station == "S007" and storm[0].storm["step_m"] == 0.10
+    f = frequency_grid(432, 300.0)
+    assert np.all(true_max_psd(truth[0], f, 300.0) > 0)
