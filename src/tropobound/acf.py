@@ -16,10 +16,10 @@ __all__ = ["lagged_products", "sample_acf", "acf"]
 
 
 def _block_length(max_lag: int) -> int:
-    # Overlap-save block: a few times the lag range keeps the transform
+    # Overlap-save block: several times the lag range keeps the transform
     # short (cost ~ N log(max_lag)) while the K-sample overlap stays a small
     # fraction of each block.
-    return max(256, 4 * max_lag)
+    return max(1024, 8 * max_lag)
 
 
 def lagged_products(
@@ -32,7 +32,8 @@ def lagged_products(
     with the same block extended by ``max_lag`` samples, and the block
     spectra are summed before a single inverse transform. The result equals
     the full-length FFT correlation to rounding, at a cost proportional to
-    ``N log(max_lag)`` rather than ``N log N``.
+    ``N log(max_lag)`` rather than ``N log N``. The computation runs in the
+    floating type of ``a`` (float32 input stays float32).
 
     Parameters
     ----------
@@ -50,8 +51,10 @@ def lagged_products(
     numpy.ndarray
         Shape ``a.shape[:-1] + (max_lag + 1,)``.
     """
-    a = np.asarray(a, dtype=float)
-    b = a if b is None else np.asarray(b, dtype=float)
+    a = np.asarray(a)
+    if not np.issubdtype(a.dtype, np.floating):
+        a = a.astype(float)
+    b = a if b is None else np.asarray(b, dtype=a.dtype)
     if a.shape != b.shape:
         raise ValueError(f"shapes differ: {a.shape} and {b.shape}")
     n = a.shape[-1]
@@ -62,16 +65,17 @@ def lagged_products(
     nb = -(-n // B)
     L = sfft.next_fast_len(B + K, real=True)
     lead = a.shape[:-1]
-    ap = np.zeros(lead + (nb * B,))
-    ap[..., :n] = a
-    bp = np.zeros(lead + (nb * B + K,))
-    bp[..., :n] = b
-    blocks_a = ap.reshape(lead + (nb, B))
-    # Extended blocks of b: block j covers samples [jB, jB + B + K).
-    idx = np.arange(nb)[:, None] * B + np.arange(B + K)[None, :]
-    blocks_b = bp[..., idx]
-    A = sfft.rfft(blocks_a, L, axis=-1, workers=workers)
-    Bf = sfft.rfft(blocks_b, L, axis=-1, workers=workers)
+    # Blocks laid out at the transform length directly, so scipy.fft need not pad.
+    blocks_a = np.zeros(lead + (nb, L), a.dtype)
+    flat = np.zeros(lead + (nb * B,), a.dtype)
+    flat[..., :n] = a
+    blocks_a[..., :B] = flat.reshape(lead + (nb, B))
+    ext = np.zeros(lead + (nb * B + K,), a.dtype)
+    ext[..., :n] = b
+    blocks_b = np.zeros(lead + (nb, L), a.dtype)
+    blocks_b[..., : B + K] = np.lib.stride_tricks.sliding_window_view(ext, B + K, axis=-1)[..., ::B, :]
+    A = sfft.rfft(blocks_a, axis=-1, workers=workers, overwrite_x=True)
+    Bf = sfft.rfft(blocks_b, axis=-1, workers=workers, overwrite_x=True)
     spec = np.einsum("...jf,...jf->...f", A.conj(), Bf)
     return sfft.irfft(spec, L, axis=-1, workers=workers)[..., : K + 1]
 
@@ -81,6 +85,7 @@ def sample_acf(
     max_lag: int,
     *,
     demean: bool = True,
+    dtype: npt.DTypeLike = np.float64,
     workers: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Unbiased sample ACF of a series with NaN gaps.
@@ -99,6 +104,11 @@ def sample_acf(
         Remove the mean of the valid samples first (default). The sample mean
         biases every lag by about ``-var(mean)``, which is negligible for
         records many correlation times long.
+    dtype : dtype
+        Floating type of the FFTs of the data (the pair counts are always
+        exact). Single precision (relative rounding ~1e-7 of ``R[0]`` per lag)
+        suffices only for series with a flat spectrum, such as prewhitened
+        ones; keep double precision for a PSD spanning many decades.
     workers : int, optional
         Threads for ``scipy.fft``.
 
@@ -112,7 +122,6 @@ def sample_acf(
     """
     x = np.asarray(x, dtype=float)
     valid = np.isfinite(x)
-    m = valid.astype(float)
     if demean:
         count = valid.sum(axis=-1, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -120,11 +129,15 @@ def sample_acf(
         y = np.where(valid, x - mean, 0.0)
     else:
         y = np.where(valid, x, 0.0)
-    s = lagged_products(y, max_lag=max_lag, workers=workers)
+    s = lagged_products(y.astype(dtype, copy=False), max_lag=max_lag, workers=workers).astype(float)
     if valid.all():
         n_pairs = np.broadcast_to(x.shape[-1] - np.arange(max_lag + 1), s.shape).astype(np.int64)
     else:
-        n_pairs = np.rint(lagged_products(m, max_lag=max_lag, workers=workers)).astype(np.int64)
+        # Pair counts are integers <= N: single precision FFTs (relative
+        # rounding ~1e-7 N << 0.5 for any N below 10**6) give them exactly.
+        counts = lagged_products(valid.astype(np.float32 if x.shape[-1] < 10**6 else float),
+                                 max_lag=max_lag, workers=workers)
+        n_pairs = np.rint(counts).astype(np.int64)
     with np.errstate(invalid="ignore", divide="ignore"):
         R = np.where(n_pairs > 0, s / np.maximum(n_pairs, 1), np.nan)
     return R, n_pairs

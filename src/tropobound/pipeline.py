@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass
 from importlib.metadata import version as _pkg_version
 from pathlib import Path
 
@@ -20,7 +21,7 @@ import xarray as xr
 from . import __version__
 from .bound import BoundFit, fit_fogm
 from .envelope import envelope, merge_envelopes
-from .psd import PSD_CONVENTION, max_lag_samples, segment_psd
+from .psd import PSD_CONVENTION, SegmentSpectrum, max_lag_samples, segment_psds
 from .segment import Segment, correlation_time, whole_series
 
 __all__ = [
@@ -59,57 +60,32 @@ class SpectralParams:
         return int(np.ceil(factor * max_lag_samples(self.T2, dt)))
 
 
-def station_spectra(station: xr.Dataset, params: SpectralParams, segments: list[Segment] | None = None) -> xr.Dataset:
-    """Segment PSDs of one station (Eq. 11-13 on each segment).
-
-    Parameters
-    ----------
-    station : xarray.Dataset
-        One station of a validated residual dataset (``residual`` in m on
-        ``time``, scalar ``station``, ``lat``, ``lon``, ``height``).
-    params : SpectralParams
-    segments : list of Segment, optional
-        Default: the whole record as one segment.
-
-    Returns
-    -------
-    xarray.Dataset
-        ``psd`` (segment, frequency), ``acf`` and ``n_pairs`` (segment, lag)
-        and one row of segment metadata per segment; CF attributes.
-    """
-    x = station["residual"].values.astype(float)
+def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpectrum, params: SpectralParams) -> xr.Dataset:
+    """Assemble one station's output from its segments' rows of a :class:`SegmentSpectrum`."""
+    x = station["residual"].values
     t = station["time"].values
     dt = float(station.attrs["sample_interval_s"])
     name = str(station["station"].values)
-    segs = whole_series(x) if segments is None else segments
-    spectra = []
-    for seg in segs:
-        try:
-            spectra.append(segment_psd(x[seg.start : seg.stop], dt, params.T1, params.T2,
-                                       estimator=params.estimator, pad_factor=params.pad_factor, workers=1))
-        except ValueError as exc:
-            raise ValueError(f"station {name}: segment [{t[seg.start]}, {t[seg.stop - 1]}]: {exc}") from exc
-    f = spectra[0].frequency
-    K = spectra[0].acf.size - 1
+    K = spec.acf.shape[-1] - 1
     ns = len(segs)
     seg_x = [x[s.start : s.stop] for s in segs]
-    ds = xr.Dataset(
+    return xr.Dataset(
         {
-            "psd": (("segment", "frequency"), np.stack([s.psd for s in spectra]),
+            "psd": (("segment", "frequency"), spec.psd,
                     {"units": "m2 Hz-1", "long_name": "segment PSD of the Langel-windowed ACF (Eq. 13)",
                      "psd_convention": PSD_CONVENTION}),
-            "acf": (("segment", "lag"), np.stack([s.acf for s in spectra]),
-                    {"units": "m2", "long_name": "sample autocorrelation of the segment"}),
-            "n_pairs": (("segment", "lag"), np.stack([s.n_pairs for s in spectra]),
+            "acf": (("segment", "lag"), spec.acf,
+                    {"units": "m2", "long_name": "ACF of the segment fed to Eq. 13"}),
+            "n_pairs": (("segment", "lag"), spec.n_pairs,
                         {"units": "1", "long_name": "valid pairs per lag"}),
             "segment_start": ("segment", t[[s.start for s in segs]], {"long_name": "first epoch of the segment"}),
             "segment_end": ("segment", t[[s.stop - 1 for s in segs]], {"long_name": "last epoch of the segment"}),
-            "n_valid": ("segment", np.array([s.n_valid for s in spectra]), {"units": "1", "long_name": "valid samples"}),
+            "n_valid": ("segment", np.asarray(spec.n_valid), {"units": "1", "long_name": "valid samples"}),
             "n_samples": ("segment", np.array([s.stop - s.start for s in segs]), {"units": "1", "long_name": "epochs spanned"}),
             "std": ("segment", np.array([np.nanstd(v) for v in seg_x]), {"units": "m", "long_name": "standard deviation"}),
-            "correlation_time": ("segment", np.array([correlation_time(s.acf, dt) for s in spectra]),
-                                 {"units": "s", "long_name": "1/e correlation time of the sample ACF"}),
-            "prewhiten_phi": ("segment", np.array([s.prewhiten_phi for s in spectra]),
+            "correlation_time": ("segment", np.array([correlation_time(a, dt) for a in spec.acf]),
+                                 {"units": "s", "long_name": "1/e correlation time of the segment ACF"}),
+            "prewhiten_phi": ("segment", np.asarray(spec.prewhiten_phi),
                               {"units": "1", "long_name": "prewhitening coefficient (0: direct Eq. 13)"}),
             "category": ("segment", np.array([s.category for s in segs], dtype=object), {"long_name": "classification"}),
             "reason": ("segment", np.array([s.reason for s in segs], dtype=object), {"long_name": "reason for the classification"}),
@@ -118,7 +94,7 @@ def station_spectra(station: xr.Dataset, params: SpectralParams, segments: list[
         },
         coords={
             "segment": ("segment", np.arange(ns, dtype=np.int32), {"long_name": "segment index within the station"}),
-            "frequency": ("frequency", f, {"units": "Hz", "long_name": "frequency"}),
+            "frequency": ("frequency", spec.frequency, {"units": "Hz", "long_name": "frequency"}),
             "lag": ("lag", np.arange(K + 1) * dt, {"units": "s", "long_name": "lag"}),
             "station": ((), name, {"long_name": "station id"}),
             "lat": ((), float(station["lat"].values), {"units": "degrees_north", "standard_name": "latitude"}),
@@ -137,13 +113,101 @@ def station_spectra(station: xr.Dataset, params: SpectralParams, segments: list[
             "tropobound_version": __version__,
         },
     )
-    return ds
 
 
-def batch_spectra(ds: xr.Dataset, params: SpectralParams, threads: int = 1) -> list[xr.Dataset]:
-    """:func:`station_spectra` for every station of ``ds``, in parallel with Dask threads."""
-    tasks = [dask.delayed(station_spectra)(ds.isel(station=i), params) for i in range(ds.sizes["station"])]
-    return list(dask.compute(*tasks, scheduler="threads", num_workers=max(int(threads), 1)))
+def _stack_segments(x: np.ndarray, segs: list[list[Segment]]) -> tuple[list[tuple[int, Segment]], np.ndarray]:
+    rows = [(i, s) for i, ss in enumerate(segs) for s in ss]
+    width = max(s.stop - s.start for _, s in rows)
+    X = np.full((len(rows), width), np.nan)
+    for r, (i, s) in enumerate(rows):
+        X[r, : s.stop - s.start] = x[i, s.start : s.stop]
+    return rows, X
+
+
+def fleet_segment_psds(
+    ds: xr.Dataset,
+    params: SpectralParams,
+    threads: int = 1,
+    segments: Mapping[str, list[Segment]] | None = None,
+) -> tuple[list[list[Segment]], SegmentSpectrum]:
+    """Segment PSDs (Eq. 11-13) of every segment of every station, in parallel with Dask threads.
+
+    All segments of all stations are stacked as NaN-padded rows (padding is
+    missing data to the estimator, so it changes nothing) and cut into one
+    chunk per thread; each chunk is one vectorised :func:`segment_psds` call,
+    whose large-array FFTs release the GIL.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Validated residuals (``residual`` in m on ``station, time``).
+    params : SpectralParams
+    threads : int
+        Dask worker threads.
+    segments : mapping of station id to list of Segment, optional
+        Default: each station's whole record is one segment.
+
+    Returns
+    -------
+    segments : list of list of Segment
+        Per station, in the order of ``ds.station``.
+    spectra : SegmentSpectrum
+        One row per segment, stations in order.
+    """
+    dt = float(ds.attrs["sample_interval_s"])
+    x = ds["residual"].values
+    names = [str(s) for s in ds["station"].values]
+    segs = [list(segments[n]) if segments is not None and n in segments else whole_series(x[i])
+            for i, n in enumerate(names)]
+    rows, X = _stack_segments(x, segs)
+    kw = dict(estimator=params.estimator, pad_factor=params.pad_factor, workers=1)
+
+    def run(idx: np.ndarray) -> SegmentSpectrum:
+        try:
+            return segment_psds(X[idx], dt, params.T1, params.T2, **kw)
+        except ValueError:
+            for r in idx:  # name the station and segment that failed
+                i, s = rows[r]
+                try:
+                    segment_psds(X[r : r + 1], dt, params.T1, params.T2, **kw)
+                except ValueError as exc:
+                    t = ds["time"].values
+                    raise ValueError(f"station {names[i]}: segment [{t[s.start]}, {t[s.stop - 1]}]: {exc}") from exc
+            raise
+
+    chunks = [c for c in np.array_split(np.arange(len(rows)), max(int(threads), 1)) if c.size]
+    parts = dask.compute(*[dask.delayed(run)(c) for c in chunks], scheduler="threads",
+                         num_workers=max(int(threads), 1))
+    cat = {k: np.concatenate([np.atleast_1d(getattr(p, k)) for p in parts])
+           for k in ("psd", "acf", "n_pairs", "prewhiten_phi", "n_valid")}
+    return segs, SegmentSpectrum(frequency=parts[0].frequency, **cat)
+
+
+def batch_spectra(
+    ds: xr.Dataset,
+    params: SpectralParams,
+    threads: int = 1,
+    segments: Mapping[str, list[Segment]] | None = None,
+) -> list[xr.Dataset]:
+    """Per-station datasets of segment PSDs (:func:`fleet_segment_psds`, then packaging)."""
+    segs, spec = fleet_segment_psds(ds, params, threads, segments)
+    out = []
+    r0 = 0
+    for i, ss in enumerate(segs):
+        sl = slice(r0, r0 + len(ss))
+        part = SegmentSpectrum(psd=spec.psd[sl], frequency=spec.frequency, acf=spec.acf[sl],
+                               n_pairs=spec.n_pairs[sl], prewhiten_phi=spec.prewhiten_phi[sl],
+                               n_valid=spec.n_valid[sl])
+        out.append(_station_dataset(ds.isel(station=i), ss, part, params))
+        r0 += len(ss)
+    return out
+
+
+def station_spectra(station: xr.Dataset, params: SpectralParams, segments: list[Segment] | None = None) -> xr.Dataset:
+    """Segment PSDs of one station (see :func:`batch_spectra`)."""
+    ds = station.expand_dims("station") if "station" not in station.dims else station
+    name = str(ds["station"].values[0])
+    return batch_spectra(ds, params, 1, None if segments is None else {name: segments})[0]
 
 
 def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
@@ -223,8 +287,10 @@ def fleet_model(
 
 
 def frontier_table(fit: BoundFit) -> pd.DataFrame:
-    """The (tau, smallest sigma) frontier as a table."""
-    return pd.DataFrame({"tau_s": fit.frontier_tau, "sigma_m": fit.frontier_sigma})
+    """The (tau, smallest sigma) frontier as a table, with the chosen point inserted and flagged."""
+    table = pd.DataFrame({"tau_s": fit.frontier_tau, "sigma_m": fit.frontier_sigma, "chosen": False})
+    chosen = pd.DataFrame({"tau_s": [fit.tau], "sigma_m": [fit.sigma], "chosen": [True]})
+    return pd.concat([table, chosen], ignore_index=True).sort_values("tau_s", kind="stable").reset_index(drop=True)
 
 
 def file_sha256(path: str | Path) -> str:

@@ -25,6 +25,7 @@ __all__ = [
     "psd_from_acf",
     "SegmentSpectrum",
     "recolour_acf",
+    "segment_psds",
     "segment_psd",
 ]
 
@@ -94,22 +95,22 @@ def psd_from_acf(
 
 @dataclass(frozen=True)
 class SegmentSpectrum:
-    """PSD estimate of one quasi-stationary segment.
+    """PSD estimates of one segment, or of a stack of segments (leading axis).
 
     Attributes
     ----------
     psd : numpy.ndarray
-        Two-sided PSD, u**2/Hz, on ``frequency``.
+        Two-sided PSD, u**2/Hz, on ``frequency``; shape ``(..., F)``.
     frequency : numpy.ndarray
-        Hz, 0 to Nyquist.
+        Hz, 0 to Nyquist, shape ``(F,)``.
     acf : numpy.ndarray
-        Sample ACF of the segment at lags ``0..K``, u**2.
+        The ACF that was windowed and transformed, lags ``0..K``, u**2.
     n_pairs : numpy.ndarray
-        Valid pairs per lag of ``acf``.
-    prewhiten_phi : float
-        Coefficient of the prewhitening filter ``1 - phi z^-1`` (0 when the
-        direct estimator was used).
-    n_valid : int
+        Valid pairs per lag of the series ``acf`` was estimated from.
+    prewhiten_phi : float or numpy.ndarray
+        Coefficient of the prewhitening filter ``1 - phi z^-1`` (0 for the
+        direct estimator).
+    n_valid : int or numpy.ndarray
         Valid samples in the segment.
     """
 
@@ -117,17 +118,18 @@ class SegmentSpectrum:
     frequency: np.ndarray
     acf: np.ndarray
     n_pairs: np.ndarray
-    prewhiten_phi: float
-    n_valid: int
+    prewhiten_phi: float | np.ndarray
+    n_valid: int | np.ndarray
 
 
-def _lag1_coefficient(x: np.ndarray) -> float:
-    valid = np.isfinite(x)
-    y = np.where(valid, x - x[valid].mean(), 0.0)
-    pair = valid[1:] & valid[:-1]
-    r0 = np.sum(y[valid] ** 2) / valid.sum()
-    r1 = np.sum((y[1:] * y[:-1])[pair]) / max(pair.sum(), 1)
-    return float(r1 / r0) if r0 > 0 else 0.0
+def _lag1_coefficient(x: np.ndarray) -> np.ndarray:
+    """Lag-one autocorrelation of each row (NaN gaps allowed)."""
+    y = x - np.nanmean(x, axis=-1, keepdims=True)
+    prod = y[..., 1:] * y[..., :-1]  # NaN unless both epochs are valid
+    r0 = np.nanmean(y * y, axis=-1)
+    r1 = np.nanmean(prod, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(r0 > 0, np.nan_to_num(r1) / r0, 0.0)
 
 
 def recolour_acf(Re: np.ndarray, phi: float, max_lag: int) -> np.ndarray:
@@ -151,8 +153,8 @@ def recolour_acf(Re: np.ndarray, phi: float, max_lag: int) -> np.ndarray:
     return conv[off : off + max_lag + 1]
 
 
-def segment_psd(
-    x: npt.ArrayLike,
+def segment_psds(
+    X: npt.ArrayLike,
     dt: float,
     T1: float,
     T2: float,
@@ -162,12 +164,13 @@ def segment_psd(
     phi_max: float = 0.9999,
     workers: int | None = None,
 ) -> SegmentSpectrum:
-    """PSD of one segment: sample ACF, Langel window, Fourier transform (Eq. 11-13).
+    """PSD of each row of ``X``: sample ACF, Langel window, Fourier transform (Eq. 11-13).
 
     Parameters
     ----------
-    x : array_like
-        1-D series, units u, uniform step ``dt``; NaN marks a missing epoch.
+    X : array_like
+        Segments as rows, shape ``(S, N)``, units u, uniform step ``dt``;
+        NaN marks a missing epoch, so shorter segments are NaN-padded.
     dt : float
         Sample interval, s.
     T1, T2 : float
@@ -192,9 +195,15 @@ def segment_psd(
     Returns
     -------
     SegmentSpectrum
-        ``acf`` is the ACF that was windowed and transformed; ``n_pairs`` the
-        valid pairs per lag of the series it was estimated from (``x`` for
-        ``"direct"``, ``e`` for ``"prewhitened"``).
+        With a leading axis of length ``S``. ``acf`` is the ACF that was
+        windowed and transformed; ``n_pairs`` the valid pairs per lag of the
+        series it was estimated from (``x`` for ``"direct"``, ``e`` for
+        ``"prewhitened"``).
+
+    Raises
+    ------
+    ValueError
+        If a segment has a lag up to ``K = T2/dt`` without any valid pair.
 
     Notes
     -----
@@ -219,33 +228,49 @@ def segment_psd(
     ``benchmarks/gap_estimator.py`` measures both estimators on the synthetic
     fleet against its generating truth.
     """
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    if X.ndim != 2:
+        raise ValueError("segment_psds takes a 2-D array of segments (rows)")
+    K = max_lag_samples(T2, dt)
+    n_valid = np.isfinite(X).sum(axis=-1)
+    if np.any(n_valid < 2):
+        raise ValueError("a segment has fewer than two valid samples")
+    f = frequency_grid(K, dt, pad_factor)
+    if estimator == "direct":
+        R, n_pairs = sample_acf(X, K, workers=workers)
+        phi = np.zeros(X.shape[0])
+    elif estimator == "prewhitened":
+        phi = np.clip(_lag1_coefficient(X), -phi_max, phi_max)
+        with np.errstate(divide="ignore"):
+            tau_phi = np.where((np.abs(phi) > 0) & (np.abs(phi) < 1), -dt / np.log(np.abs(phi)), 0.0)
+        need = K + np.ceil(4 * tau_phi / dt).astype(int)
+        Kp = int(min(need.max(), X.shape[-1] - 2))
+        if Kp < K:
+            raise ValueError(f"segments of {X.shape[-1]} epochs are too short for {K} lags")
+        E = np.full_like(X, np.nan)
+        E[:, 1:] = X[:, 1:] - phi[:, None] * X[:, :-1]
+        # e has a nearly flat spectrum: single-precision FFTs lose nothing here
+        Re, ne = sample_acf(E, Kp, dtype=np.float32, workers=workers)
+        R = np.empty((X.shape[0], K + 1))
+        for i in range(X.shape[0]):
+            usable = np.flatnonzero(ne[i] == 0)
+            top = min(int(need[i]), Kp, (int(usable[0]) - 1) if usable.size else Kp)
+            R[i] = recolour_acf(Re[i, : max(top, K) + 1], float(phi[i]), K)
+        n_pairs = ne[:, : K + 1]
+    else:
+        raise ValueError(f"unknown estimator {estimator!r}: use 'prewhitened' or 'direct'")
+    empty = np.any(n_pairs == 0, axis=-1)
+    if empty.any():
+        raise ValueError(f"segment {int(np.flatnonzero(empty)[0])}: some lags up to {K} samples have no valid pair")
+    S = psd_from_acf(R, dt, T1, T2, pad_factor, workers)
+    return SegmentSpectrum(psd=S, frequency=f, acf=R, n_pairs=n_pairs, prewhiten_phi=phi, n_valid=n_valid)
+
+
+def segment_psd(x: npt.ArrayLike, dt: float, T1: float, T2: float, **kwargs) -> SegmentSpectrum:
+    """:func:`segment_psds` of a single 1-D segment (scalars for ``phi`` and ``n_valid``)."""
     x = np.asarray(x, dtype=float)
     if x.ndim != 1:
         raise ValueError("segment_psd takes a 1-D series")
-    K = max_lag_samples(T2, dt)
-    n_valid = int(np.isfinite(x).sum())
-    if n_valid < 2:
-        raise ValueError("fewer than two valid samples")
-    f = frequency_grid(K, dt, pad_factor)
-    if estimator == "direct":
-        R, n_pairs = sample_acf(x, K, workers=workers)
-        phi = 0.0
-    elif estimator == "prewhitened":
-        phi = float(np.clip(_lag1_coefficient(x), -phi_max, phi_max))
-        tau_phi = -dt / np.log(abs(phi)) if 0 < abs(phi) < 1 else 0.0
-        Kp = min(K + int(np.ceil(4 * tau_phi / dt)), x.size - 2)
-        if Kp < K:
-            raise ValueError(f"segment of {x.size} epochs is too short for {K} lags")
-        e = np.full_like(x, np.nan)
-        e[1:] = x[1:] - phi * x[:-1]
-        Re, n_pairs = sample_acf(e, Kp, workers=workers)
-        if np.any(n_pairs == 0):
-            raise ValueError(f"some lags up to {Kp} samples have no valid prewhitened pair")
-        R = recolour_acf(Re, phi, K)
-        n_pairs = n_pairs[: K + 1]
-    else:
-        raise ValueError(f"unknown estimator {estimator!r}: use 'prewhitened' or 'direct'")
-    if np.any(n_pairs == 0):
-        raise ValueError(f"some lags up to {K} samples have no valid pair")
-    S = psd_from_acf(R, dt, T1, T2, pad_factor, workers)
-    return SegmentSpectrum(psd=S, frequency=f, acf=R, n_pairs=n_pairs, prewhiten_phi=phi, n_valid=n_valid)
+    s = segment_psds(x[None, :], dt, T1, T2, **kwargs)
+    return SegmentSpectrum(psd=s.psd[0], frequency=s.frequency, acf=s.acf[0], n_pairs=s.n_pairs[0],
+                           prewhiten_phi=float(s.prewhiten_phi[0]), n_valid=int(s.n_valid[0]))

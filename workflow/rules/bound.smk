@@ -6,6 +6,8 @@ rule segments_table:
         [f"results/psd/batches/{batch_label(b)}.segments.csv" for b in range(len(batches()))],
     output:
         "results/segments.csv",
+    conda:
+        CONDA_ENV
     log:
         "logs/segments_table.log",
     script:
@@ -23,6 +25,8 @@ rule fit_bound:
         frontier="results/model/frontier.csv",
     params:
         config=config,
+    conda:
+        CONDA_ENV
     log:
         "logs/fit_bound.log",
     benchmark:

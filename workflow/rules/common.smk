@@ -6,6 +6,8 @@ from tropobound.synthetic import station_names
 SYNTHETIC_INPUT = "resources/default_fleet.nc"
 SYNTHETIC_TRUTH = "resources/default_fleet.truth.json"
 VALIDATED = "results/data/residuals.nc"
+# Software of every rule (see the file); relative to workflow/rules/.
+CONDA_ENV = "../envs/tropobound.yaml"
 
 
 def residuals_path():

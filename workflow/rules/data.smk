@@ -7,6 +7,8 @@ rule simulate_default_fleet:
         truth=SYNTHETIC_TRUTH,
     params:
         synthetic=config["synthetic"],
+    conda:
+        CONDA_ENV
     log:
         "logs/simulate_default_fleet.log",
     benchmark:
@@ -25,6 +27,8 @@ rule validate_residuals:
         variable=config["variable"],
         window=config["window"],
         min_valid_factor=config["validation"]["min_valid_factor"],
+    conda:
+        CONDA_ENV
     log:
         "logs/validate_residuals.log",
     benchmark:

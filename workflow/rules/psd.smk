@@ -18,6 +18,8 @@ for _b, _members in enumerate(batches()):
             window=config["window"],
             psd=config["psd"],
         threads: config["psd"]["threads"]
+        conda:
+            CONDA_ENV
         log:
             f"logs/psd/batch_{batch_label(_b)}.log",
         benchmark:

@@ -1,0 +1,53 @@
+"""Benchmark: wall time and peak memory of the default `snakemake` run and of a single-station rerun.
+
+Runs the workflow in a fresh temporary directory (after installation: the
+.venv must exist), then forces one station's PSD and what depends on it.
+Peak memory is the largest resident set of any process of the run
+(resource.getrusage of the children), MiB. A bare `python -c "import
+tropobound.pipeline"` is timed in the same run as the per-process floor.
+
+Run:  .venv/bin/python benchmarks/workflow_run.py [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(cmd: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    smk = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", "2"]
+    floor = statistics.median(run([sys.executable, "-c", "import tropobound.pipeline"]) for _ in range(3))
+    full, rerun = [], []
+    for _ in range(args.repeats):
+        with tempfile.TemporaryDirectory() as d:
+            full.append(run(smk + ["--directory", d]))
+            rerun.append(run(smk + ["--directory", d, "--forcerun", "results/psd/S042.nc"]))
+    peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    print(f"python import floor (one process): median {floor:.2f} s")
+    print(f"default run (100 stations x 1 year): median {statistics.median(full):.1f} s over {args.repeats} "
+          f"(target < 60 s); {statistics.median(full) / floor:.0f}x the import floor")
+    print(f"single-station rerun (S042 and its batch, envelope, fit): median {statistics.median(rerun):.1f} s "
+          f"(target < 20 s)")
+    print(f"peak resident memory of any process: {peak_mib:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()

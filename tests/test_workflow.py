@@ -1,0 +1,152 @@
+"""The whole DAG on small fleets in temporary directories: outputs, dry run, lint, single-station rerun, bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+import xarray as xr
+
+from conftest import ROOT
+from tropobound.synthetic import generate_fleet
+
+pytestmark = pytest.mark.workflow
+
+SMALL = """
+window: {T1_s: 21600, T2_s: 43200}
+psd: {batch_size: 2, threads: 2}
+synthetic: {n_stations: 5, days: 28, seed: 11}
+"""
+
+
+def snakemake(workdir, *args, check=True):
+    cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", "2",
+           "--directory", str(workdir), *args]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if check and res.returncode != 0:
+        raise AssertionError(f"snakemake failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
+    return res
+
+
+@pytest.fixture(scope="module")
+def user_run(tmp_path_factory):
+    """A user's file (in cm) run with `--directory DIR --config residuals=PATH`."""
+    d = tmp_path_factory.mktemp("user")
+    ds, _ = generate_fleet(seed=3, n_stations=5, days=28, storm_station=None)
+    ds["residual"] = ds["residual"] * 100
+    ds["residual"].attrs["units"] = "cm"
+    ds.to_netcdf(d / "fleet.nc")
+    (d / "small.yaml").write_text(SMALL)
+    snakemake(d, "--configfile", str(d / "small.yaml"), "--config", f"residuals={d / 'fleet.nc'}")
+    return d
+
+
+def test_outputs_follow_the_contract(user_run):
+    d = user_run
+    env = xr.open_dataset(d / "results/envelope.nc")
+    for v in ("envelope", "bound", "envelope_station", "envelope_segment"):
+        assert v in env and "long_name" in env[v].attrs
+    assert env["frequency"].attrs["units"] == "Hz"
+    assert env["envelope"].attrs["units"] == env["bound"].attrs["units"] == "m2 Hz-1"
+    assert env.attrs["Conventions"] == "CF-1.8" and env.attrs["psd_convention"] == "two-sided"
+    assert np.all(env["bound"].values >= env["envelope"].values)
+    assert env["frequency"].values[0] == 0 and env["frequency"].values[-1] == pytest.approx(1 / 600)
+
+    model = json.loads((d / "results/model/fleet_model.json").read_text())
+    for key in ("model", "sigma_m", "tau_s", "window_T1_s", "window_T2_s", "psd_convention", "sample_interval_s",
+                "n_stations", "n_segments", "min_margin_db", "driving_station", "phi", "q_m2", "provenance"):
+        assert key in model
+    assert model["model"] == "fogm" and model["psd_convention"] == "two-sided"
+    assert model["n_stations"] == 5 and model["window_T1_s"] == 21600
+    assert model["phi"] == pytest.approx(np.exp(-300 / model["tau_s"]))
+    assert model["q_m2"] == pytest.approx(model["sigma_m"] ** 2 * (1 - model["phi"] ** 2))
+    assert model["min_margin_db"] >= 0
+    assert len(model["provenance"]["input_sha256"]) == 64
+    # cm were converted: a few-cm FOGM gives a bound sigma of cm, not m
+    assert 0.01 < model["sigma_m"] < 0.5
+
+    frontier = pd.read_csv(d / "results/model/frontier.csv")
+    assert list(frontier.columns) == ["tau_s", "sigma_m", "chosen"] and len(frontier) == 201
+    chosen = frontier[frontier["chosen"]]
+    assert len(chosen) == 1 and chosen["tau_s"].iloc[0] == pytest.approx(model["tau_s"])
+    # min_sigma: the chosen point is the smallest sigma of the frontier
+    assert model["sigma_m"] <= frontier["sigma_m"].min() * (1 + 1e-12)
+
+    psd = xr.open_dataset(d / "results/psd/S002.nc")
+    assert psd["psd"].dims == ("segment", "frequency") and psd["psd"].attrs["units"] == "m2 Hz-1"
+    assert psd["n_pairs"].dims == ("segment", "lag")
+    segs = pd.read_csv(d / "results/segments.csv")
+    assert sorted(segs["station"]) == [f"S00{i}" for i in range(5)]
+    assert {"station", "segment", "start", "end", "category", "n_valid", "std_m", "correlation_time_s",
+            "reason"} <= set(segs.columns)
+    gaps = pd.read_csv(d / "results/data/gaps.csv")
+    assert (gaps["n_missing"] > 0).all()
+    for log in ("validate_residuals", "fit_bound", "segments_table"):
+        assert (d / "logs" / f"{log}.log").exists()
+
+
+def test_dry_run_and_lint(user_run):
+    args = ("--configfile", str(user_run / "small.yaml"), "--config", f"residuals={user_run / 'fleet.nc'}")
+    res = snakemake(user_run, "-n", *args)
+    assert "Nothing to be done" in res.stdout + res.stderr
+    res = snakemake(user_run, "--lint", *args)
+    assert "Congratulations" in res.stdout + res.stderr
+
+
+def test_single_station_rerun(user_run):
+    d = user_run
+    args = ("--configfile", str(d / "small.yaml"), "--config", f"residuals={d / 'fleet.nc'}")
+    files = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd").glob("*.nc")}
+    model_before = (d / "results/model/fleet_model.json").stat().st_mtime_ns
+    res = snakemake(d, "--forcerun", "results/psd/S003.nc", *args)
+    out = res.stdout + res.stderr
+    after = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd").glob("*.nc")}
+    # S003's batch (S002, S003 with batch_size 2) reran, then the fleet reduction and fit
+    assert after["S003.nc"] > files["S003.nc"] and after["S002.nc"] > files["S002.nc"]
+    for s in ("S000.nc", "S001.nc", "S004.nc"):
+        assert after[s] == files[s]
+    assert (d / "results/model/fleet_model.json").stat().st_mtime_ns > model_before
+    assert "validate_residuals" not in out.split("Job stats")[1].split("total")[0]
+
+
+def test_default_synthetic_fleet(tmp_path):
+    (tmp_path / "small.yaml").write_text(SMALL)
+    snakemake(tmp_path, "--configfile", str(tmp_path / "small.yaml"))
+    truth = json.loads((tmp_path / "resources/default_fleet.truth.json").read_text())
+    assert len(truth["stations"]) == 5
+    model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
+    assert model["provenance"]["input"] == "resources/default_fleet.nc" and model["n_stations"] == 5
+
+
+@pytest.mark.parametrize("defect", ["duplicate", "units"])
+def test_bad_input_fails_and_writes_nothing(tmp_path, defect):
+    ds, _ = generate_fleet(seed=3, n_stations=3, days=28)
+    if defect == "duplicate":
+        t = ds["time"].values.copy()
+        t[10] = t[9]
+        ds = ds.assign_coords(time=t)
+        want = "duplicate timestamps"
+    else:
+        ds["residual"].attrs["units"] = "inch"
+        want = "unknown units 'inch'"
+    ds.to_netcdf(tmp_path / "bad.nc")
+    (tmp_path / "small.yaml").write_text(SMALL)
+    res = snakemake(tmp_path, "--configfile", str(tmp_path / "small.yaml"), "--config",
+                    f"residuals={tmp_path / 'bad.nc'}", check=False)
+    assert res.returncode != 0
+    log = (tmp_path / "logs/validate_residuals.log").read_text()
+    assert want in log and "bad.nc" in log
+    produced = [p for p in (tmp_path / "results").rglob("*") if p.is_file()] if (tmp_path / "results").exists() else []
+    assert all("benchmarks" in str(p) for p in produced), produced
+
+
+def test_unreadable_file_is_named_before_any_job(tmp_path):
+    (tmp_path / "bad.nc").write_bytes(b"garbage" * 100)
+    res = snakemake(tmp_path, "--config", f"residuals={tmp_path / 'bad.nc'}", check=False)
+    assert res.returncode != 0
+    assert "cannot be read as netCDF" in res.stdout + res.stderr
+    assert not (tmp_path / "results").exists()
