@@ -24,6 +24,21 @@ psd:
   batch_size: 20           # stations per PSD job
   threads: 2               # Dask threads per PSD job
 
+segmentation:
+  method: changepoint      # or "none": the whole record is one segment
+  block_s: 21600           # 6 h sub-windows of the variance change-point search
+  min_corr_times: 10       # a segment spans >= 10 correlation times (Section 5.1.1)
+  min_length_T2: 4         # ... and >= 4 T2
+
+classification:
+  fault_block_s: 21600         # 6 h block means for the mean-step (fault) search
+  fault_min_step_m: 0.05       # smallest mean step called a fault
+  fault_k_sigma: 5             # ... and its significance under the station's correlated noise
+  fault_max_duration_s: 2592000  # 30 d: longer shifts are regimes, not transients
+  wss_trend_t: 3               # variance-trend t-statistic above which a segment is not wss
+  eq3_max_ratio: 0.1           # Eq. 3: tau |d ln R/dt| below this is "slow", above it a fault
+  unstable_cost_ratio: 0.3     # power law fits the PSD 3x better than a FOGM: unstable (1/f^n)
+
 validation:
   min_valid_factor: 10     # a station needs >= factor * T2/dt valid samples
 

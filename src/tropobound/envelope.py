@@ -36,7 +36,7 @@ def _reduce(values: np.ndarray, station: np.ndarray, segment: np.ndarray, freque
     )
 
 
-def envelope(psd: xr.DataArray, dim: str = "member") -> xr.Dataset:
+def envelope(psd: xr.DataArray, dim: str = "member", allow_empty: bool = False) -> xr.Dataset:
     """Maximum over segments at each frequency, keeping who set it (Eq. 19).
 
     Parameters
@@ -46,6 +46,8 @@ def envelope(psd: xr.DataArray, dim: str = "member") -> xr.Dataset:
         coordinates ``station`` and ``segment`` along ``dim``.
     dim : str
         The dimension enumerating segments.
+    allow_empty : bool
+        Accept ``-inf`` rows (a placeholder for "no segment").
 
     Returns
     -------
@@ -57,7 +59,8 @@ def envelope(psd: xr.DataArray, dim: str = "member") -> xr.Dataset:
     if psd.sizes[dim] == 0:
         raise ValueError("no segment PSD to take an envelope of")
     values = psd.values
-    if not np.all(np.isfinite(values)):
+    bad = np.isnan(values) | (np.isinf(values) & ~(allow_empty & (values < 0)))
+    if bad.any():
         raise ValueError("segment PSDs contain NaN or inf")
     shape = values.shape
     station = np.broadcast_to(psd["station"].values[:, None], shape)

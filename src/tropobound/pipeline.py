@@ -9,7 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib.metadata import version as _pkg_version
 from pathlib import Path
 
@@ -21,8 +21,9 @@ import xarray as xr
 from . import __version__
 from .bound import BoundFit, fit_fogm
 from .envelope import envelope, merge_envelopes
-from .psd import PSD_CONVENTION, SegmentSpectrum, max_lag_samples, segment_psds
-from .segment import Segment, correlation_time, whole_series
+from .psd import PSD_CONVENTION, SegmentSpectrum, frequency_grid, max_lag_samples, segment_psds
+from .classify import ClassifyParams
+from .segment import Segment, SegmentParams, correlation_time, segment_station, whole_series
 
 __all__ = [
     "SpectralParams",
@@ -39,12 +40,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class SpectralParams:
-    """Parameters of the PSD stage (all times in s)."""
+    """Parameters of the segment and PSD stage (all times in s)."""
 
     T1: float
     T2: float
     estimator: str = "prewhitened"
     pad_factor: int = 4
+    segmentation: SegmentParams = field(default_factory=lambda: SegmentParams(method="none"))
+    classification: ClassifyParams = field(default_factory=ClassifyParams)
 
     @classmethod
     def from_config(cls, config: dict) -> "SpectralParams":
@@ -53,11 +56,24 @@ class SpectralParams:
             T2=float(config["window"]["T2_s"]),
             estimator=str(config["psd"]["estimator"]),
             pad_factor=int(config["psd"]["pad_factor"]),
+            segmentation=SegmentParams.from_config(config.get("segmentation", {"method": "none"})),
+            classification=ClassifyParams.from_config(config.get("classification", {})),
         )
 
     def min_valid(self, dt: float, factor: float) -> int:
         """Fewest valid samples a station needs: ``factor`` times the lag range ``T2``."""
         return int(np.ceil(factor * max_lag_samples(self.T2, dt)))
+
+
+STAT_COLUMNS = {
+    "tau_s": ("s", "correlation time used for the minimum length"),
+    "eq3_ratio": ("1", "Eq. 3 ratio tau |d ln R(0)/dt|"),
+    "trend_t": ("1", "t-statistic of the variance trend"),
+    "plaw_alpha": ("1", "exponent of the power law fitted to the station's PSD"),
+    "plaw_cost_ratio": ("1", "power-law over FOGM fit cost of the station's PSD (< 0.3: unstable)"),
+    "meets_min_length": ("1", "1 if the segment spans >= 10 correlation times"),
+    "step_m": ("m", "mean step of a fault"),
+}
 
 
 def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpectrum, params: SpectralParams) -> xr.Dataset:
@@ -82,8 +98,10 @@ def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpec
             "segment_end": ("segment", t[[s.stop - 1 for s in segs]], {"long_name": "last epoch of the segment"}),
             "n_valid": ("segment", np.asarray(spec.n_valid), {"units": "1", "long_name": "valid samples"}),
             "n_samples": ("segment", np.array([s.stop - s.start for s in segs]), {"units": "1", "long_name": "epochs spanned"}),
-            "std": ("segment", np.array([np.nanstd(v) for v in seg_x]), {"units": "m", "long_name": "standard deviation"}),
-            "correlation_time": ("segment", np.array([correlation_time(a, dt) for a in spec.acf]),
+            "std": ("segment", np.array([np.nanstd(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
+                    {"units": "m", "long_name": "standard deviation (fault epochs of other segments excluded)"}),
+            "correlation_time": ("segment", np.array([correlation_time(a, dt) if np.isfinite(a[0]) else np.nan
+                                                      for a in spec.acf]),
                                  {"units": "s", "long_name": "1/e correlation time of the segment ACF"}),
             "prewhiten_phi": ("segment", np.asarray(spec.prewhiten_phi),
                               {"units": "1", "long_name": "prewhitening coefficient (0: direct Eq. 13)"}),
@@ -91,6 +109,8 @@ def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpec
             "reason": ("segment", np.array([s.reason for s in segs], dtype=object), {"long_name": "reason for the classification"}),
             "in_envelope": ("segment", np.array([s.in_envelope for s in segs], dtype=np.int8),
                             {"units": "1", "long_name": "1 if the segment enters the envelope (not a fault)"}),
+            **{k: ("segment", np.array([float(s.stats.get(k, np.nan)) for s in segs]), {"units": u, "long_name": ln})
+               for k, (u, ln) in STAT_COLUMNS.items()},
         },
         coords={
             "segment": ("segment", np.arange(ns, dtype=np.int32), {"long_name": "segment index within the station"}),
@@ -116,12 +136,35 @@ def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpec
 
 
 def _stack_segments(x: np.ndarray, segs: list[list[Segment]]) -> tuple[list[tuple[int, Segment]], np.ndarray]:
-    rows = [(i, s) for i, ss in enumerate(segs) for s in ss]
-    width = max(s.stop - s.start for _, s in rows)
+    """Rows of the non-fault segments, NaN-padded, with every fault's epochs masked out."""
+    rows = [(i, s) for i, ss in enumerate(segs) for s in ss if s.in_envelope]
+    width = max((s.stop - s.start for _, s in rows), default=0)
     X = np.full((len(rows), width), np.nan)
     for r, (i, s) in enumerate(rows):
         X[r, : s.stop - s.start] = x[i, s.start : s.stop]
+        for f in segs[i]:
+            if not f.in_envelope:
+                a, b = max(f.start, s.start), min(f.stop, s.stop)
+                if a < b:
+                    X[r, a - s.start : b - s.start] = np.nan
     return rows, X
+
+
+def segment_fleet(ds: xr.Dataset, params: SpectralParams, threads: int = 1) -> dict[str, list[Segment]]:
+    """:func:`tropobound.segment.segment_station` for every station, in parallel with Dask threads."""
+    dt = float(ds.attrs["sample_interval_s"])
+    x = ds["residual"].values
+    names = [str(s) for s in ds["station"].values]
+
+    def one(i: int) -> list[Segment]:
+        try:
+            return segment_station(x[i], dt, params.T2, params.segmentation, params.classification)
+        except Exception as exc:
+            raise ValueError(f"station {names[i]}: segmentation failed: {exc}") from exc
+
+    out = dask.compute(*[dask.delayed(one)(i) for i in range(len(names))], scheduler="threads",
+                       num_workers=max(int(threads), 1))
+    return dict(zip(names, out))
 
 
 def fleet_segment_psds(
@@ -145,20 +188,21 @@ def fleet_segment_psds(
     threads : int
         Dask worker threads.
     segments : mapping of station id to list of Segment, optional
-        Default: each station's whole record is one segment.
+        Default: :func:`segment_fleet` with ``params.segmentation``.
 
     Returns
     -------
     segments : list of list of Segment
         Per station, in the order of ``ds.station``.
     spectra : SegmentSpectrum
-        One row per segment, stations in order.
+        One row per non-fault segment, stations in order.
     """
     dt = float(ds.attrs["sample_interval_s"])
     x = ds["residual"].values
     names = [str(s) for s in ds["station"].values]
-    segs = [list(segments[n]) if segments is not None and n in segments else whole_series(x[i])
-            for i, n in enumerate(names)]
+    if segments is None:
+        segments = segment_fleet(ds, params, threads)
+    segs = [list(segments[n]) if n in segments else whole_series(x[i]) for i, n in enumerate(names)]
     rows, X = _stack_segments(x, segs)
     kw = dict(estimator=params.estimator, pad_factor=params.pad_factor, workers=1)
 
@@ -176,6 +220,12 @@ def fleet_segment_psds(
             raise
 
     chunks = [c for c in np.array_split(np.arange(len(rows)), max(int(threads), 1)) if c.size]
+    if not chunks:  # every segment of these stations is a fault
+        K = max_lag_samples(params.T2, dt)
+        f = frequency_grid(K, dt, params.pad_factor)
+        return segs, SegmentSpectrum(psd=np.empty((0, f.size)), frequency=f, acf=np.empty((0, K + 1)),
+                                     n_pairs=np.empty((0, K + 1), np.int64), prewhiten_phi=np.empty(0),
+                                     n_valid=np.empty(0, np.int64))
     parts = dask.compute(*[dask.delayed(run)(c) for c in chunks], scheduler="threads",
                          num_workers=max(int(threads), 1))
     cat = {k: np.concatenate([np.atleast_1d(getattr(p, k)) for p in parts])
@@ -192,14 +242,22 @@ def batch_spectra(
     """Per-station datasets of segment PSDs (:func:`fleet_segment_psds`, then packaging)."""
     segs, spec = fleet_segment_psds(ds, params, threads, segments)
     out = []
-    r0 = 0
+    r = 0
+    nf, nl = spec.psd.shape[-1], spec.acf.shape[-1]
     for i, ss in enumerate(segs):
-        sl = slice(r0, r0 + len(ss))
-        part = SegmentSpectrum(psd=spec.psd[sl], frequency=spec.frequency, acf=spec.acf[sl],
-                               n_pairs=spec.n_pairs[sl], prewhiten_phi=spec.prewhiten_phi[sl],
-                               n_valid=spec.n_valid[sl])
+        keep = np.array([s.in_envelope for s in ss])
+        k = int(keep.sum())
+        psd = np.full((len(ss), nf), np.nan)
+        acf = np.full((len(ss), nl), np.nan)
+        pairs = np.zeros((len(ss), nl), np.int64)
+        phi = np.full(len(ss), np.nan)
+        nval = np.array([int(np.isfinite(ds["residual"].values[i, s.start:s.stop]).sum()) for s in ss])
+        psd[keep], acf[keep], pairs[keep] = spec.psd[r:r + k], spec.acf[r:r + k], spec.n_pairs[r:r + k]
+        phi[keep], nval[keep] = spec.prewhiten_phi[r:r + k], spec.n_valid[r:r + k]
+        part = SegmentSpectrum(psd=psd, frequency=spec.frequency, acf=acf, n_pairs=pairs, prewhiten_phi=phi,
+                               n_valid=nval)
         out.append(_station_dataset(ds.isel(station=i), ss, part, params))
-        r0 += len(ss)
+        r += k
     return out
 
 
@@ -211,7 +269,8 @@ def station_spectra(station: xr.Dataset, params: SpectralParams, segments: list[
 
 
 def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
-    """One row per segment: station, segment, start, end, category, n_valid, std_m, tau_s, reason."""
+    """One row per segment: station, segment, start, end, category, n_valid, std_m, correlation time,
+    the classification statistics, and the reason."""
     rows = []
     for ds in spectra:
         for k in range(ds.sizes["segment"]):
@@ -226,13 +285,19 @@ def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
                 "std_m": float(ds["std"].values[k]),
                 "correlation_time_s": float(ds["correlation_time"].values[k]),
                 "in_envelope": bool(ds["in_envelope"].values[k]),
+                **{c: float(ds[c].values[k]) for c in STAT_COLUMNS},
                 "reason": str(ds["reason"].values[k]),
             })
     return pd.DataFrame(rows)
 
 
 def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
-    """Envelope over the non-fault segments of a batch of stations."""
+    """Envelope over the non-fault segments of a batch of stations.
+
+    A batch whose segments are all faults gives an envelope of ``-inf``
+    (station ``""``, segment -1), which any other batch overrides in
+    :func:`fleet_envelope`.
+    """
     members = []
     for ds in spectra:
         keep = ds["in_envelope"].values.astype(bool)
@@ -240,9 +305,13 @@ def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
             p = ds["psd"].isel(segment=np.flatnonzero(keep))
             p = p.assign_coords(station=("segment", [str(ds["station"].values)] * int(keep.sum())))
             members.append(p.rename(segment="member").assign_coords(segment=("member", p["segment"].values)))
-    if not members:
-        raise ValueError("no segment of this batch enters the envelope")
-    out = envelope(xr.concat(members, dim="member", coords="different", compat="equals", join="exact"))
+    if members:
+        out = envelope(xr.concat(members, dim="member", coords="different", compat="equals", join="exact"))
+    else:
+        f = spectra[0]["frequency"].values
+        out = envelope(xr.DataArray(np.full((1, f.size), -np.inf), dims=("member", "frequency"),
+                                    coords={"frequency": f, "station": ("member", [""]), "segment": ("member", [-1])},
+                                    attrs={"units": "m2 Hz-1"}), allow_empty=True)
     out.attrs.update({k: spectra[0].attrs[k] for k in ("sample_interval_s", "window_T1_s", "window_T2_s", "estimator")})
     out.attrs["psd_convention"] = PSD_CONVENTION
     return out

@@ -7,11 +7,15 @@ segments whose category is not ``"fault"`` enter the envelope (Eq. 19).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+import ruptures as rpt
 
-__all__ = ["Segment", "CATEGORIES", "whole_series", "correlation_time"]
+from .acf import sample_acf
+from .classify import ClassifyParams, block_means, classify_segment, detect_faults, spectral_shape
+
+__all__ = ["Segment", "CATEGORIES", "SegmentParams", "whole_series", "correlation_time", "segment_station"]
 
 #: Categories of the paper's Figure 1, plus ``unclassified`` when
 #: segmentation is switched off.
@@ -36,6 +40,7 @@ class Segment:
     stop: int
     category: str
     reason: str
+    stats: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
         if self.category not in CATEGORIES:
@@ -73,3 +78,168 @@ def correlation_time(acf: np.ndarray, dt: float) -> float:
     k = int(below[0])
     r0, r1 = r[k - 1], r[k]
     return float((k - 1 + (r0 - target) / (r0 - r1)) * dt)
+
+
+@dataclass(frozen=True)
+class SegmentParams:
+    """Parameters of the segmentation (times in s).
+
+    Attributes
+    ----------
+    method : {"changepoint", "none"}
+        ``"none"``: the whole record is one segment.
+    block_s : float
+        Sub-window of the variance features: 6 h holds enough samples for a
+        log mean square with ~17 % sampling sd at 5 min, and a year gives
+        1460 of them.
+    min_corr_times : float
+        A segment must span at least this many correlation times (Section
+        5.1.1: an accurate sample PSD needs ten).
+    min_length_T2 : float
+        ...and at least this many times the lag range T2, so its ACF to lag
+        T2 is estimated from several disjoint stretches.
+    """
+
+    method: str = "changepoint"
+    block_s: float = 6 * 3600.0
+    min_corr_times: float = 10.0
+    min_length_T2: float = 4.0
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> "SegmentParams":
+        kw = {k: (v if k == "method" else float(v)) for k, v in cfg.items() if k in cls.__dataclass_fields__}
+        return cls(**kw)
+
+
+def _lag1(x: np.ndarray) -> float:
+    y = x - np.nanmean(x)
+    return float(np.nanmean(y[1:] * y[:-1]) / np.nanmean(y * y))
+
+
+def _tau(x: np.ndarray, dt: float, K: int) -> float:
+    R, n = sample_acf(x, min(K, int(np.isfinite(x).sum()) - 1, x.size - 1))
+    R = np.where(n > 0, R, np.nan)
+    return correlation_time(R, dt)
+
+
+def segment_station(
+    x: np.ndarray,
+    dt: float,
+    T2: float,
+    params: SegmentParams = SegmentParams(),
+    cls: ClassifyParams = ClassifyParams(),
+) -> list[Segment]:
+    """Split one station's record into quasi-stationary segments, classify them, find faults.
+
+    1. Faults (Appendix A): :func:`tropobound.classify.detect_faults`; their
+       epochs are excluded from everything that follows.
+    2. Variance change points: the series is prewhitened
+       (``e[i] = x[i] - phi x[i-1]``, ``phi`` its lag-one autocorrelation),
+       which makes it nearly white whatever its correlation time, so that
+       the log mean squares ``z`` of its sub-windows of ``block_s`` are close
+       to independent Gaussian with a common variance ``v`` under the null
+       (estimated robustly from ``median |diff z|``). Changes in the mean of
+       ``z`` (i.e. in the variance of ``x``) are found by PELT with the
+       least-squares cost (``ruptures.KernelCPD``, linear kernel) and the BIC
+       penalty ``2 v ln n`` per change point (two parameters each: location
+       and level). Blocks without data are dropped first, so gaps are never
+       change points. The minimum segment is ``max(min_corr_times tau,
+       min_length_T2 T2)`` with ``tau`` the station's correlation time.
+    3. Each segment's own correlation time is checked against the ten
+       correlation times of Section 5.1.1; a segment too short is merged with
+       the neighbour of closer variance (recorded in its reason) until all
+       pass or one segment is left, which is then flagged.
+    4. Each segment is classified (:func:`tropobound.classify.classify_segment`),
+       instability being tested once on the whole fault-masked record
+       (:func:`tropobound.classify.spectral_shape`).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Residuals, m; NaN for missing epochs.
+    dt : float
+        Sample interval, s.
+    T2 : float
+        Window end, s (the ACF lag range).
+    params : SegmentParams
+    cls : ClassifyParams
+
+    Returns
+    -------
+    list of Segment
+        In time order. Fault segments overlap no other segment's data: their
+        epochs are masked out of the neighbouring segments' PSDs.
+    """
+    if params.method == "none":
+        return whole_series(x)
+    if params.method != "changepoint":
+        raise ValueError(f"unknown segmentation method {params.method!r}")
+    K = int(np.ceil(T2 / dt - 1e-9))
+    faults = detect_faults(x, dt, cls)
+    xm = x.copy()
+    for f in faults:
+        xm[f.start : f.stop] = np.nan
+    valid = np.flatnonzero(np.isfinite(xm))
+    first, last = int(valid[0]), int(valid[-1]) + 1
+    phi = float(np.clip(_lag1(xm), -0.9999, 0.9999))
+    e = np.full_like(xm, np.nan)
+    e[1:] = xm[1:] - phi * xm[:-1]
+    block = max(int(round(params.block_s / dt)), 1)
+    ms, _ = block_means(e * e, block)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z_all = np.log(ms)
+    z_all[~np.isfinite(z_all)] = np.nan
+    t_all = (np.arange(z_all.size) + 0.5) * block * dt
+    keep = np.flatnonzero(np.isfinite(z_all))
+    tau_st = _tau(xm[first:last], dt, K)
+    shape = spectral_shape(xm[first:last], dt)
+    tau_for_len = tau_st if np.isfinite(tau_st) else (last - first) * dt / params.min_corr_times
+    min_len = max(params.min_corr_times * tau_for_len, params.min_length_T2 * T2)
+    min_blocks = max(int(np.ceil(min_len / (block * dt))), 2)
+    bounds = [first, last]
+    if keep.size >= 2 * min_blocks:
+        z = z_all[keep]
+        d = np.diff(z)
+        v = (1.4826 * np.median(np.abs(d - np.median(d)))) ** 2 / 2.0
+        if v > 0:
+            bk = rpt.KernelCPD(kernel="linear", min_size=min_blocks).fit(z).predict(pen=2.0 * v * np.log(z.size))
+            bounds = [first] + [int(keep[int(b)]) * block for b in bk[:-1]] + [last]
+    notes = [""] * (len(bounds) - 1)
+
+    def zmean(a: int, b: int) -> float:
+        sel = (t_all >= a * dt) & (t_all < b * dt)
+        return float(np.nanmean(z_all[sel])) if np.any(np.isfinite(z_all[sel])) else 0.0
+
+    # Section 5.1.1: at least ten correlation times of the segment itself.
+    while True:
+        taus = [_tau(xm[a:b], dt, K) for a, b in zip(bounds[:-1], bounds[1:])]
+        short = [i for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))
+                 if (b - a) * dt < params.min_corr_times * taus[i]]
+        if not short or len(bounds) == 2:
+            break
+        i = short[0]
+        zi = zmean(bounds[i], bounds[i + 1])
+        left = abs(zmean(bounds[i - 1], bounds[i]) - zi) if i > 0 else np.inf
+        right = abs(zmean(bounds[i + 1], bounds[i + 2]) - zi) if i + 2 < len(bounds) else np.inf
+        j = i if left < right else i + 1  # remove the boundary on the closer side
+        del bounds[j]
+        merged = notes.pop(j - 1 if j > i else i) if len(notes) > 1 else ""
+        k = min(j - 1, len(notes) - 1)
+        notes[k] = (notes[k] + "; " if notes[k] else "") + "merged: a part was shorter than 10 correlation times" + (
+            "; " + merged if merged else "")
+    segments = []
+    for (a, b), tau, note in zip(zip(bounds[:-1], bounds[1:]), taus, notes):
+        sel = (t_all >= a * dt) & (t_all < b * dt)
+        cat, reason, stats = classify_segment(dt, tau, z_all[sel], t_all[sel], shape, cls, K * dt)
+        stats = dict(stats, tau_s=tau, meets_min_length=bool((b - a) * dt >= params.min_corr_times * tau))
+        if not stats["meets_min_length"]:
+            reason += f"; FLAG: spans {(b - a) * dt / 86400:.1f} d < {params.min_corr_times:g} correlation times"
+        if note:
+            reason += "; " + note
+        segments.append(Segment(a, b, cat, reason, stats))
+    for f in faults:
+        segments.append(Segment(f.start, f.stop, "fault",
+                                f"mean step of {100 * f.step_m:+.1f} cm ({f.z:.1f} sd of its mean under the "
+                                f"station's noise): storm-like transient, excluded (Appendix A)",
+                                {"step_m": f.step_m, "z": f.z}))
+    return sorted(segments, key=lambda s: (s.start, s.category == "fault"))

@@ -73,6 +73,8 @@ def generate_fleet(
     storm_station: int | None = 7,
     storm_doy: tuple[float, float] = (234.0, 241.0),
     storm_step_m: float = 0.10,
+    storm_sigma_m: float = 0.025,
+    storm_tau_s: float = 8 * 3600.0,
 ) -> tuple[xr.Dataset, list[StationTruth]]:
     """Generate the synthetic fleet.
 
@@ -91,7 +93,10 @@ def generate_fleet(
         Record length, days; default the whole year.
     storm_station : int or None
         Index of the station with the storm step (None: no storm, or when the
-        record does not reach ``storm_doy``).
+        record does not reach ``storm_doy``). Like KOKV in the paper's
+        Figure 6, that station is quiet outside the storm (``storm_sigma_m``,
+        ``storm_tau_s``, no seasonal change), so the step stands out as it
+        does there.
 
     Returns
     -------
@@ -117,6 +122,9 @@ def generate_fleet(
         seasonal = rng.random() < seasonal_fraction
         amp = float(rng.uniform(*seasonal_amplitude_range)) if seasonal else 0.0
         peak = float(rng.uniform(1, year_days))
+        is_storm = storm_station is not None and s == storm_station and n_days >= storm_doy[1]
+        if is_storm:  # drawn above all the same, so the other stations do not depend on it
+            sigma, tau, amp = storm_sigma_m, storm_tau_s, 0.0
         sig_t = sigma_profile(doy, sigma, amp, peak, year_days)
         phi, _ = FOGM(1.0, tau).discrete(dt)
         drive = rng.standard_normal(n) * sig_t * np.sqrt(1 - phi**2)
@@ -133,7 +141,7 @@ def generate_fleet(
                 series[i0 : i0 + length] = np.nan
                 outages.append([str(time[i0]), str(time[min(i0 + length, n) - 1])])
         storm = None
-        if storm_station is not None and s == storm_station and doy[-1] >= storm_doy[1]:
+        if is_storm:
             sel = (doy >= storm_doy[0]) & (doy < storm_doy[1])
             series[sel] += storm_step_m
             idx = np.flatnonzero(sel)

@@ -1,4 +1,4 @@
-# Segment PSDs (Eq. 11-13), one job per batch of stations, parallel inside with Dask.
+# Segmentation and classification (Section 3, 5.1.1, App. A) and segment PSDs (Eq. 11-13), one job per batch of stations, parallel inside with Dask.
 # A batch writes each station's results/psd/{station}.nc plus the batch's partial
 # envelope and segment table, so the fleet reduction reads one file per batch.
 
@@ -17,6 +17,8 @@ for _b, _members in enumerate(batches()):
             stations=_members,
             window=config["window"],
             psd=config["psd"],
+            segmentation=config["segmentation"],
+            classification=config["classification"],
         threads: config["psd"]["threads"]
         conda:
             CONDA_ENV

@@ -35,6 +35,27 @@ properties:
       batch_size: {type: integer, minimum: 1, default: 20}
       threads: {type: integer, minimum: 1, default: 2}
     additionalProperties: false
+  segmentation:
+    type: object
+    default: {}
+    properties:
+      method: {type: string, enum: [changepoint, none], default: changepoint}
+      block_s: {type: number, exclusiveMinimum: 0, default: 21600}
+      min_corr_times: {type: number, minimum: 1, default: 10}
+      min_length_T2: {type: number, minimum: 1, default: 4}
+    additionalProperties: false
+  classification:
+    type: object
+    default: {}
+    properties:
+      fault_block_s: {type: number, exclusiveMinimum: 0, default: 21600}
+      fault_min_step_m: {type: number, exclusiveMinimum: 0, default: 0.05}
+      fault_k_sigma: {type: number, exclusiveMinimum: 0, default: 5}
+      fault_max_duration_s: {type: number, exclusiveMinimum: 0, default: 2592000}
+      wss_trend_t: {type: number, exclusiveMinimum: 0, default: 3}
+      eq3_max_ratio: {type: number, exclusiveMinimum: 0, default: 0.1}
+      unstable_cost_ratio: {type: number, exclusiveMinimum: 0, default: 0.3}
+    additionalProperties: false
   validation:
     type: object
     default: {}

@@ -1,4 +1,4 @@
-"""Segment PSDs of a batch of stations, its partial envelope and segment table (rules psd_batch_*)."""
+"""Segmentation, classification and segment PSDs of a batch of stations, its partial envelope and segment table (rules psd_batch_*)."""
 
 import xarray as xr
 
@@ -7,7 +7,8 @@ from tropobound.pipeline import SpectralParams, batch_envelope, batch_spectra, s
 from tropobound.runlog import logged
 
 with logged(snakemake.log[0]) as log:
-    params = SpectralParams.from_config({"window": snakemake.params.window, "psd": snakemake.params.psd})
+    params = SpectralParams.from_config({k: snakemake.params[k] for k in
+                                         ("window", "psd", "segmentation", "classification")})
     stations = list(snakemake.params.stations)
     with xr.open_dataset(snakemake.input[0], engine="netcdf4") as ds:
         batch = ds.sel(station=stations).load()

@@ -1,0 +1,314 @@
+"""Classification of error series (paper, Section 3, Figure 1, Appendix A).
+
+Each segment of a station falls in one category of the paper's Figure 1:
+
+``wss``
+    wide-sense stationary: no significant change of variance with time;
+``slow``
+    nonstationary with a slowly varying ACF: Eq. 3 holds,
+    ``|dR/dt| << |dR/dtau|``;
+``unstable``
+    unstable with a time-invariant PSD (1/f^n noise, Section 5.2): the ACF
+    does not decay, the PSD keeps rising toward 0 Hz; bounded from
+    periodograms, not from ACFs;
+``fault``
+    rapidly varying, time-varying PSD: Eq. 3 fails (Appendix A), e.g. a
+    storm's mean step. Detected, excluded from the stochastic model and
+    recorded.
+
+All thresholds are in :class:`ClassifyParams`, with the reason for each
+default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import ruptures as rpt
+import scipy.signal as ss
+from scipy.optimize import least_squares
+
+__all__ = ["ClassifyParams", "Fault", "block_means", "detect_faults", "spectral_shape",
+           "variance_trend", "classify_segment"]
+
+DAY = 86400.0
+
+
+@dataclass(frozen=True)
+class ClassifyParams:
+    """Thresholds of the classification (times in s, lengths in m).
+
+    Attributes
+    ----------
+    fault_block_s : float
+        Averaging block of the mean-step search. 6 h resolves the edges of a
+        storm lasting days while keeping the change-point search short.
+    fault_min_step_m : float
+        Smallest mean shift called a fault. 5 cm: half the paper's Hurricane
+        Lane step (Appendix A, -5 cm to +5 cm), and larger than the mean
+        excursions of residuals of a few cm over the days a storm lasts.
+    fault_k_sigma : float
+        The shift must also exceed this many standard deviations of the
+        interval's mean under the station's own correlated noise (long-run
+        variance), i.e. be significant, not a slow FOGM excursion.
+    fault_max_duration_s : float
+        A transient: a mean shift longer than this (30 days) is not a storm
+        but a change of regime, left to the stochastic segmentation.
+    wss_trend_t : float
+        t-statistic of the log-variance trend within a segment above which the
+        segment is not ``wss`` (3: a two-sided test at about 0.3 %).
+    eq3_max_ratio : float
+        Eq. 3 holds when ``tau |d ln R(0)/dt| < eq3_max_ratio``: the ACF
+        changes over one correlation time by less than 10 % of its change
+        with lag over the same time. Above: ``fault`` (rapid, time-varying PSD).
+    unstable_cost_ratio : float
+        A station is ``unstable`` when a power law fits its PSD this much
+        better than a FOGM (:func:`spectral_shape`): 0.3, i.e. a residual sum
+        of squares less than a third. On the default fleet FOGM stations give
+        ratios above 3 over a year (above 0.9 over 60 days); flicker noise
+        gives 0.01-0.15.
+    """
+
+    fault_block_s: float = 6 * 3600.0
+    fault_min_step_m: float = 0.05
+    fault_k_sigma: float = 5.0
+    fault_max_duration_s: float = 30 * DAY
+    wss_trend_t: float = 3.0
+    eq3_max_ratio: float = 0.1
+    unstable_cost_ratio: float = 0.3
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> "ClassifyParams":
+        return cls(**{k: float(v) for k, v in cfg.items() if k in cls.__dataclass_fields__})
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A detected fault: sample indices ``[start, stop)`` and the mean shift, m."""
+
+    start: int
+    stop: int
+    step_m: float
+    z: float  # shift over its standard deviation under the station's noise
+
+
+def block_means(x: np.ndarray, block: int, min_fraction: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Means of consecutive blocks of ``block`` samples (NaN-aware).
+
+    Returns
+    -------
+    means : numpy.ndarray
+        NaN where fewer than ``min_fraction`` of a block's samples are valid.
+    counts : numpy.ndarray
+        Valid samples per block.
+    """
+    n = x.size // block * block
+    xb = x[:n].reshape(-1, block)
+    valid = np.isfinite(xb)
+    cnt = valid.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m = np.where(valid, xb, 0.0).sum(axis=1) / cnt
+    m[cnt < min_fraction * block] = np.nan
+    return m, cnt
+
+
+def _robust_sd(v: np.ndarray) -> float:
+    v = v[np.isfinite(v)]
+    return float(1.4826 * np.median(np.abs(v - np.median(v)))) if v.size else float("nan")
+
+
+def _lag1(v: np.ndarray) -> float:
+    y = v - np.nanmean(v)
+    p = y[1:] * y[:-1]
+    return float(np.nanmean(p) / np.nanmean(y * y))
+
+
+def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyParams()) -> list[Fault]:
+    """Step-like mean shifts (Appendix A) by penalised change-point search on block means.
+
+    The block means ``y`` of :attr:`ClassifyParams.fault_block_s` are
+    searched for changes in mean with PELT (``ruptures.KernelCPD`` with a
+    linear kernel, i.e. the least-squares cost) and a BIC penalty
+    ``2 sigma_LR**2 ln n`` per change point, where ``sigma_LR**2`` is the
+    long-run variance of ``y`` under an AR(1) model (``sigma_u**2 /
+    (1 - phi)**2``, with the innovation scale taken robustly so the step's own
+    edges do not inflate it): correlated noise makes an i.i.d. penalty far
+    too permissive. An interval between change points is a fault when its
+    mean departs from the station's baseline (the length-weighted median of
+    the interval means) by at least ``fault_min_step_m`` and by
+    ``fault_k_sigma`` standard deviations of an interval mean, and lasts at
+    most ``fault_max_duration_s``.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Residuals, m, NaN for missing epochs.
+    dt : float
+        Sample interval, s.
+    params : ClassifyParams
+
+    Returns
+    -------
+    list of Fault
+        In time order, with sample indices into ``x``.
+    """
+    block = max(int(round(params.fault_block_s / dt)), 1)
+    y, _ = block_means(x, block)
+    keep = np.flatnonzero(np.isfinite(y))
+    if keep.size < 10:
+        return []
+    yk = y[keep]
+    phi = float(np.clip(_lag1(yk), 0.0, 0.999))
+    u = yk[1:] - phi * yk[:-1]
+    s_lr2 = _robust_sd(u) ** 2 / (1 - phi) ** 2
+    if not s_lr2 > 0:
+        return []
+    n = yk.size
+    pen = 2.0 * s_lr2 * np.log(n)
+    bkps = rpt.KernelCPD(kernel="linear", min_size=2).fit(yk).predict(pen=pen)
+    edges = [0] + [int(b) for b in bkps]
+    means = np.array([yk[a:b].mean() for a, b in zip(edges[:-1], edges[1:])])
+    lengths = np.diff(edges)
+    order = np.argsort(means)
+    cum = np.cumsum(lengths[order])
+    baseline = float(means[order][np.searchsorted(cum, cum[-1] / 2)])
+    faults = []
+    for (a, b), m in zip(zip(edges[:-1], edges[1:]), means):
+        start, stop = int(keep[a]) * block, (int(keep[b - 1]) + 1) * block
+        step = float(m - baseline)
+        # sd of the mean of (b - a) correlated block means ~ sigma_LR / sqrt(b - a)
+        z = abs(step) / np.sqrt(s_lr2 / (b - a))
+        if (abs(step) >= params.fault_min_step_m and z >= params.fault_k_sigma
+                and (stop - start) * dt <= params.fault_max_duration_s):
+            faults.append(Fault(start, min(stop, x.size), step, float(z)))
+    return faults
+
+
+def spectral_shape(x: np.ndarray, dt: float) -> tuple[float, float]:
+    """FOGM or power law: which shape the series' PSD has (the test for 1/f^n instability).
+
+    The Welch PSD (segments of ``T/8``, Hann, half overlap; gaps zero-filled
+    after removing the mean), averaged in 40 logarithmic frequency bins, is
+    fitted in log space (``scipy.optimize.least_squares``, bins weighted by
+    the square root of their count) by two three-parameter models:
+
+    * FOGM + white: ``2 s2 tau / (1 + (2 pi f tau)**2) + W`` (a plateau below
+      ``1/(2 pi tau)``, ``f**-2`` above);
+    * power law + white: ``A f**-alpha + W``, ``0.3 <= alpha <= 3`` (flicker
+      ``alpha = 1``, random walk 2: no plateau).
+
+    Returns
+    -------
+    alpha : float
+        Fitted power-law exponent.
+    cost_ratio : float
+        Weighted residual sum of squares of the power law over that of the
+        FOGM: well below 1 when the PSD has no plateau and no ``f**-2`` knee,
+        i.e. the series is unstable (1/f^n); above 1 for a FOGM.
+    """
+    y = x - np.nanmean(x)
+    y = np.where(np.isfinite(y), y, 0.0)
+    f, p = ss.welch(y, fs=1.0 / dt, nperseg=max(y.size // 8, 16), detrend="constant")
+    f, p = f[1:], p[1:]
+    ok = p > 0
+    f, p = f[ok], p[ok]
+    if f.size < 8:
+        return float("nan"), float("nan")
+    idx = np.digitize(np.log(f), np.linspace(np.log(f[0]), np.log(f[-1]), 40))
+    bins = np.unique(idx)
+    lf = np.array([np.log(f[idx == i]).mean() for i in bins])
+    lp = np.array([np.log(p[idx == i]).mean() for i in bins])
+    w = np.sqrt(np.array([(idx == i).sum() for i in bins], dtype=float))
+    F = np.exp(lf)
+    var = float(np.mean(y * y))
+
+    def fogm(th):
+        return np.log(2 * np.exp(th[0]) * np.exp(th[1]) / (1 + (2 * np.pi * F * np.exp(th[1])) ** 2) + np.exp(th[2]))
+
+    def plaw(th):
+        return np.log(np.exp(th[0]) * F ** (-th[1]) + np.exp(th[2]))
+
+    r1 = least_squares(lambda th: (fogm(th) - lp) * w, [np.log(var), np.log(6 * 3600.0), np.log(1e-2 * var * dt)])
+    r2 = least_squares(lambda th: (plaw(th) - lp) * w, [np.log(1e-6 * var), 1.0, np.log(1e-2 * var * dt)],
+                       bounds=([-np.inf, 0.3, -np.inf], [np.inf, 3.0, np.inf]))
+    return float(r2.x[1]), float(r2.cost / r1.cost) if r1.cost > 0 else float("inf")
+
+
+def variance_trend(z: np.ndarray, t: np.ndarray) -> tuple[float, float]:
+    """Least-squares slope of block log-variances ``z`` against time ``t`` (s), and its t-statistic.
+
+    Returns
+    -------
+    slope : float
+        ``d ln(variance)/dt``, 1/s.
+    t_stat : float
+        ``|slope| / se(slope)`` (0 with fewer than 3 blocks).
+    """
+    ok = np.isfinite(z)
+    z, t = z[ok], t[ok]
+    if z.size < 3:
+        return 0.0, 0.0
+    A = np.vstack([np.ones_like(t), t - t.mean()]).T
+    coef, res, *_ = np.linalg.lstsq(A, z, rcond=None)
+    resid = z - A @ coef
+    s2 = float(resid @ resid) / max(z.size - 2, 1)
+    se = np.sqrt(s2 / float(np.sum((t - t.mean()) ** 2)))
+    return float(coef[1]), float(abs(coef[1]) / se) if se > 0 else 0.0
+
+
+def classify_segment(
+    dt: float,
+    tau: float,
+    z: np.ndarray,
+    t: np.ndarray,
+    station_shape: tuple[float, float] = (float("nan"), float("nan")),
+    params: ClassifyParams = ClassifyParams(),
+    max_lag_s: float = float("inf"),
+) -> tuple[str, str, dict]:
+    """Category of one segment (Figure 1) and the reason, with the statistics behind it.
+
+    Parameters
+    ----------
+    dt : float
+        Sample interval, s.
+    tau : float
+        The segment's correlation time, s (``inf`` when its ACF does not
+        decay within the lag range ``max_lag_s``, which then stands in as a
+        lower bound).
+    z, t : numpy.ndarray
+        Log mean squares of the segment's prewhitened series in sub-windows,
+        and the sub-windows' centre times, s: the lag-0 sub-window ACFs,
+        whose change with time is the left side of Eq. 3.
+    station_shape : (float, float)
+        :func:`spectral_shape` of the station's whole record (faults masked):
+        ``(alpha, cost_ratio)``. Instability is a property of the process,
+        decided on the whole record: a segment of ten correlation times is too
+        short to tell a 1/f rise from a FOGM plateau.
+
+    Returns
+    -------
+    category : str
+    reason : str
+    stats : dict
+        ``plaw_alpha``, ``plaw_cost_ratio``, ``eq3_ratio`` (``tau |d ln R(0)/dt|``),
+        ``trend_t``.
+    """
+    alpha, cost_ratio = station_shape
+    rate, t_stat = variance_trend(z, t)
+    # An ACF that does not decay within the lag range gives only a lower bound on tau.
+    tau_eff = tau if np.isfinite(tau) else float(max_lag_s)
+    ratio = float(tau_eff * abs(rate))
+    stats = {"plaw_alpha": alpha, "plaw_cost_ratio": cost_ratio, "eq3_ratio": ratio, "trend_t": t_stat}
+    if np.isfinite(cost_ratio) and cost_ratio < params.unstable_cost_ratio:
+        return "unstable", (f"the station's PSD is a power law f^-{alpha:.2f} without a FOGM plateau (fit "
+                            f"cost ratio {cost_ratio:.2g} < {params.unstable_cost_ratio}): 1/f^n noise, "
+                            "periodogram path (Section 5.2)"), stats
+    if t_stat < params.wss_trend_t:
+        return "wss", f"no significant variance trend (t = {t_stat:.1f} < {params.wss_trend_t})", stats
+    bound_note = "" if np.isfinite(tau) else " (tau taken as the lag range: the ACF does not decay within it)"
+    if ratio < params.eq3_max_ratio:
+        return "slow", (f"variance trend significant (t = {t_stat:.1f}) but slow: Eq. 3 ratio "
+                        f"tau |d ln R/dt| = {ratio:.2g} < {params.eq3_max_ratio}{bound_note}"), stats
+    return "fault", (f"Eq. 3 fails: tau |d ln R/dt| = {ratio:.2g} >= {params.eq3_max_ratio}{bound_note} "
+                     "(rapidly varying, time-varying PSD)"), stats

@@ -1,0 +1,72 @@
+"""The embedded default fleet end to end in the package (no Snakemake): segmentation, faults, bound vs truth."""
+
+import numpy as np
+import pytest
+
+from tropobound import io, pipeline
+from tropobound.models import FOGM
+from tropobound.psd import max_lag_samples, psd_from_acf
+from tropobound.segment import SegmentParams
+from tropobound.synthetic import generate_fleet
+
+T1, T2, DT = 18 * 3600.0, 36 * 3600.0, 300.0
+
+
+@pytest.fixture(scope="module")
+def fleet():
+    ds, truth = generate_fleet()  # the default: seed 2018, 100 stations, 2018 at 5 min
+    ds = io.validate_residuals(ds, "default", min_valid=4320)
+    params = pipeline.SpectralParams(T1, T2, segmentation=SegmentParams())
+    spectra = pipeline.batch_spectra(ds, params, threads=2)
+    env = pipeline.batch_envelope(spectra)
+    fit, out = pipeline.fleet_model(env, DT, {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 200},
+                                              "tau_criterion": "min_sigma"})
+    return ds, truth, pipeline.segments_table(spectra), fit, out
+
+
+def test_seasonal_stations_are_split(fleet):
+    _, truth, table, _, _ = fleet
+    for t in truth:
+        n = int(((table["station"] == t.station) & table["in_envelope"]).sum())
+        if t.seasonal_amplitude > 0:
+            assert n >= 2, t.station
+
+
+def test_storm_step_is_the_only_fault(fleet):
+    ds, truth, table, _, _ = fleet
+    faults = table[table["category"] == "fault"]
+    storm = [t for t in truth if t.storm]
+    assert len(storm) == 1 and list(faults["station"]) == [storm[0].station]
+    f = faults.iloc[0]
+    t0, t1 = np.datetime64(storm[0].storm["start"]), np.datetime64(storm[0].storm["end"])
+    a, b = np.datetime64(f["start"]), np.datetime64(f["end"])
+    overlap = (min(b, t1) - max(a, t0)) / (t1 - t0)
+    assert overlap > 0.9 and (b - a) / (t1 - t0) < 1.1
+    assert f["step_m"] == pytest.approx(storm[0].storm["step_m"], abs=0.03)
+    assert not f["in_envelope"]
+    # the rest of the station still contributes, without the fault's epochs
+    rest = table[(table["station"] == storm[0].station) & table["in_envelope"]]
+    assert len(rest) >= 1
+    fault_epochs = int(round((t1 - t0) / np.timedelta64(300, "s"))) + 1
+    assert rest["n_valid"].sum() <= ds.sizes["time"] - fault_epochs
+
+
+def test_bound_covers_every_station_true_psd(fleet):
+    """The FOGM bound lies above the transform of each station's true windowed ACF at its noisiest."""
+    _, truth, _, fit, out = fleet
+    f = out["frequency"].values
+    K = max_lag_samples(T2, DT)
+    bound = fit.model.sampled_psd(f, DT)
+    for t in truth:
+        R = FOGM(t.sigma_max_m, t.tau_s).acf(np.arange(K + 1) * DT)
+        R[0] += t.white_sigma_m**2
+        true = psd_from_acf(R, DT, T1, T2, 4)
+        assert np.all(bound >= true), (t.station, float(np.min(bound / np.where(true > 0, true, np.inf))))
+    assert np.all(out["bound"].values >= out["envelope"].values)
+
+
+def test_categories_recorded(fleet):
+    _, _, table, _, _ = fleet
+    assert set(table["category"]) <= {"wss", "slow", "unstable", "fault"}
+    assert (table["category"] == "unstable").sum() == 0  # no 1/f noise in this fleet
+    assert table["reason"].str.len().min() > 10
