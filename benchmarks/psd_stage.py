@@ -21,6 +21,7 @@ import scipy.fft as sfft
 
 from tropobound import io, pipeline
 from tropobound.psd import max_lag_samples
+from tropobound.segment import SegmentParams
 from tropobound.synthetic import generate_fleet
 
 
@@ -55,6 +56,11 @@ def main() -> None:
     def packaged():
         return pipeline.batch_spectra(ds, params, threads=2)
 
+    seg_params = pipeline.SpectralParams(T1=18 * 3600.0, T2=36 * 3600.0, segmentation=SegmentParams())
+
+    def segmentation():
+        return pipeline.segment_fleet(ds, seg_params, threads=2)
+
     for p in (baseline, stage, packaged):  # warm-up (imports, FFT plans)
         p()
     tb = median_time(baseline, args.repeats)
@@ -66,6 +72,9 @@ def main() -> None:
     print(f"ratio stage/baseline: {ts / tb:.2f} (target <= 1.5)")
     print(f"  + packaging into per-station CF datasets (batch_spectra): median {tp:.3f} s, "
           f"ratio {tp / tb:.2f}")
+    tg = median_time(segmentation, args.repeats)
+    print(f"segmentation + classification of the fleet (segment_fleet, 2 Dask threads): median {tg:.3f} s, "
+          f"ratio {tg / tb:.2f}")
 
 
 if __name__ == "__main__":

@@ -117,7 +117,8 @@ def _lag1(x: np.ndarray) -> float:
 
 
 def _tau(x: np.ndarray, dt: float, K: int) -> float:
-    R, n = sample_acf(x, min(K, int(np.isfinite(x).sum()) - 1, x.size - 1))
+    # single precision: only the 1/e crossing is wanted here
+    R, n = sample_acf(x, min(K, int(np.isfinite(x).sum()) - 1, x.size - 1), dtype=np.float32)
     R = np.where(n > 0, R, np.nan)
     return correlation_time(R, dt)
 
