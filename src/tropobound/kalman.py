@@ -1,0 +1,422 @@
+"""Kalman-filter covariance analysis: the guarantee of PSD bounding, checked (paper Eq. 4-5, 10, 23, App. B).
+
+A filter is *designed* with a model (the fitted FOGM bound augmented as a
+state); its Riccati recursion gives the *predicted* error covariance. The
+*actual* error covariance is computed for a true input that differs from the
+model: a state-space truth (FOGMs, sums of them, white noise, random walk)
+by joint propagation of the truth states and the filter estimate; a truth
+given only as a PSD through the filter's error transfer function (Eq. 4,
+10, 23); a truth given as a measured series by driving the filter's error
+dynamics with it. The bound holds when ``P_actual <= P_predicted`` in the
+positive semi-definite sense, i.e. for every linear combination of the
+states (Appendix B); :func:`bound_check` reports the largest eigenvalue of
+``P_actual - P_predicted`` and the worst combination.
+
+Conventions: discrete time at the sample interval ``dt``; PSDs two-sided on
+``[-1/(2 dt), 1/(2 dt)]`` (the variance of a sequence is the integral of its
+PSD over that band); a posteriori (after-update) covariances.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+import scipy.linalg as sla
+from scipy.signal import fftconvolve
+
+from .models import FOGM
+
+__all__ = [
+    "StateSpace",
+    "steady_state",
+    "riccati",
+    "joint_covariance",
+    "bound_check",
+    "fogm_truth",
+    "gnss_example",
+    "error_impulse_response",
+    "error_covariance_from_psd",
+    "error_covariance_from_series",
+    "tropo_covariance",
+]
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """Discrete-time linear model ``x[k+1] = F x[k] + w``, ``z[k] = H x[k] + v``.
+
+    Attributes
+    ----------
+    F, Q : numpy.ndarray
+        State transition (n x n) and process-noise covariance (n x n).
+    H, R : numpy.ndarray
+        Measurement matrix (m x n) and measurement-noise covariance (m x m).
+    names : tuple of str
+        State names.
+    P0 : numpy.ndarray
+        Initial (a priori) covariance of the state.
+    """
+
+    F: np.ndarray
+    Q: np.ndarray
+    H: np.ndarray
+    R: np.ndarray
+    names: tuple = ()
+    P0: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return self.F.shape[0]
+
+
+def steady_state(ss: StateSpace) -> tuple[np.ndarray, np.ndarray]:
+    """Steady-state gain and a posteriori covariance (``scipy.linalg.solve_discrete_are``).
+
+    Returns
+    -------
+    K : numpy.ndarray
+        Kalman gain (n x m).
+    P : numpy.ndarray
+        A posteriori error covariance predicted by the filter (n x n).
+    """
+    Pm = sla.solve_discrete_are(ss.F.T, ss.H.T, ss.Q, ss.R)
+    S = ss.H @ Pm @ ss.H.T + ss.R
+    K = np.linalg.solve(S, ss.H @ Pm).T
+    I = np.eye(ss.n)
+    P = (I - K @ ss.H) @ Pm @ (I - K @ ss.H).T + K @ ss.R @ K.T
+    return K, 0.5 * (P + P.T)
+
+
+def riccati(ss: StateSpace, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Time-varying gains and predicted a posteriori covariances from ``ss.P0``.
+
+    Returns
+    -------
+    K : numpy.ndarray
+        Gains, shape (n_steps, n, m).
+    P : numpy.ndarray
+        A posteriori covariances, shape (n_steps, n, n) (Joseph form).
+    """
+    n, m = ss.n, ss.H.shape[0]
+    Pm = np.array(ss.P0, dtype=float)
+    I = np.eye(n)
+    Ks = np.empty((n_steps, n, m))
+    Ps = np.empty((n_steps, n, n))
+    for k in range(n_steps):
+        S = ss.H @ Pm @ ss.H.T + ss.R
+        K = np.linalg.solve(S, ss.H @ Pm).T
+        P = (I - K @ ss.H) @ Pm @ (I - K @ ss.H).T + K @ ss.R @ K.T
+        Ks[k], Ps[k] = K, 0.5 * (P + P.T)
+        Pm = ss.F @ Ps[k] @ ss.F.T + ss.Q
+    return Ks, Ps
+
+
+def joint_covariance(
+    design: StateSpace,
+    gains: np.ndarray,
+    noise: StateSpace,
+    index: int,
+) -> np.ndarray:
+    """Actual error covariance when one modelled error state is replaced by a state-space truth.
+
+    The truth is the design model with its state ``index`` (e.g. the
+    tropospheric FOGM) replaced by ``u[k] = c s[k]``, ``s[k+1] = A s[k] + w``
+    (``noise.F``, ``noise.Q``, ``c = noise.H`` as a row, stationary initial
+    covariance ``noise.P0``); every other state and noise is as modelled.
+    The filter ``xh[k] = xh-[k] + K_k (z[k] - H xh-[k])`` starts from
+    ``xh-[0] = 0`` with the design's ``P0``. The error ``e = xh - x`` obeys
+
+    ``e[k] = B_k F e[k-1] - B_k g (u[k] - phi u[k-1]) - B_k w_rest + K_k v[k]``,
+    ``B_k = I - K_k H``,
+
+    with ``g`` the unit vector of state ``index`` and ``phi = F[index,
+    index]``; ``[e; s]`` is propagated exactly. Working in error coordinates
+    keeps the analysis well conditioned when the modelled states themselves
+    drift without bound (random walks, INS position). When the truth is the
+    model itself the result equals the Riccati covariance.
+
+    Parameters
+    ----------
+    design : StateSpace
+        With ``P0``.
+    gains : numpy.ndarray
+        ``(n_steps, n, m)`` (from :func:`riccati`) or ``(n, m)`` (steady state).
+    noise : StateSpace
+        Truth of the replaced state (:func:`fogm_truth`).
+    index : int
+
+    Returns
+    -------
+    numpy.ndarray
+        Actual a posteriori error covariances, shape (n_steps, n, n).
+    """
+    F, H, Q, R = design.F, design.H, design.Q, design.R
+    An, Wn, c, S0 = noise.F, noise.Q, noise.H.reshape(1, -1), noise.P0
+    n, ns = F.shape[0], An.shape[0]
+    g = np.zeros((n, 1))
+    g[index] = 1.0
+    phi = F[index, index]
+    Q_rest = Q.copy()
+    Q_rest[index, :] = Q_rest[:, index] = 0.0
+    P0_rest = np.array(design.P0, dtype=float)
+    P0_rest[index, :] = P0_rest[:, index] = 0.0
+    steps = gains.shape[0] if gains.ndim == 3 else 1
+    if gains.ndim == 2:
+        raise ValueError("pass steady-state gains as a (n_steps, n, m) array, e.g. np.broadcast_to(K, ...)")
+    I = np.eye(n)
+    out = np.empty((steps, n, n))
+    Py = None
+    for k in range(steps):
+        K = gains[k]
+        B = I - K @ H
+        if k == 0:
+            # e0 = -B x0 + K v0, x0 = [rest; c s0]
+            Gs = -B @ g @ c
+            Pe = B @ P0_rest @ B.T + Gs @ S0 @ Gs.T + K @ R @ K.T
+            Pes = Gs @ S0
+            Py = np.block([[Pe, Pes], [Pes.T, S0]])
+        else:
+            Phi = np.block([[B @ F, -B @ g @ c @ (An - phi * np.eye(ns))], [np.zeros((ns, n)), An]])
+            Gw = np.vstack([-B @ g @ c, np.eye(ns)])
+            Py = (Phi @ Py @ Phi.T + Gw @ Wn @ Gw.T
+                  + np.block([[B @ Q_rest @ B.T + K @ R @ K.T, np.zeros((n, ns))], [np.zeros((ns, n + ns))]]))
+        out[k] = 0.5 * (Py[:n, :n] + Py[:n, :n].T)
+    return out
+
+
+def bound_check(P_actual: npt.ArrayLike, P_predicted: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Largest eigenvalue of ``P_actual - P_predicted`` per step, and the worst combination (App. B).
+
+    Parameters
+    ----------
+    P_actual, P_predicted : array_like
+        ``(..., n, n)``.
+
+    Returns
+    -------
+    lam_max : numpy.ndarray
+        Largest eigenvalue of the difference (the bound holds where <= 0).
+    d_worst : numpy.ndarray
+        Unit vector ``d`` attaining it (``d^T (P_act - P_pred) d = lam_max``).
+    ratio_max : numpy.ndarray
+        Largest ``d^T P_act d / d^T P_pred d`` over all ``d`` (generalised
+        eigenvalue; <= 1 where the bound holds).
+    """
+    Pa = np.asarray(P_actual, dtype=float)
+    Pp = np.asarray(P_predicted, dtype=float)
+    w, v = np.linalg.eigh(Pa - Pp)
+    lam = w[..., -1]
+    d = v[..., :, -1]
+    flat_a = Pa.reshape(-1, *Pa.shape[-2:])
+    flat_p = np.broadcast_to(Pp, Pa.shape).reshape(-1, *Pa.shape[-2:])
+    ratio = np.array([sla.eigh(a, p, eigvals_only=True)[-1] for a, p in zip(flat_a, flat_p)]).reshape(Pa.shape[:-2])
+    return lam, d, ratio
+
+
+def fogm_truth(components: list, dt: float, white_var: float = 0.0) -> StateSpace:
+    """State-space truth of a scalar error: a sum of FOGMs and random walks, plus white noise.
+
+    Parameters
+    ----------
+    components : list
+        :class:`tropobound.models.FOGM` or :class:`tropobound.models.RandomWalk`.
+    dt : float
+        Sample interval, s.
+    white_var : float
+        Variance of an added white sequence, u**2 (a state with ``phi = 0``).
+
+    Returns
+    -------
+    StateSpace
+        ``H`` a row of ones (the error is the sum of the states), ``P0`` the
+        stationary covariance (zero for random walks, which start at 0).
+    """
+    phis, qs, p0 = [], [], []
+    for c in components:
+        phi, q = c.discrete(dt)
+        phis.append(phi)
+        qs.append(q)
+        p0.append(q / (1 - phi**2) if phi < 1 else 0.0)
+    if white_var > 0:
+        phis.append(0.0)
+        qs.append(white_var)
+        p0.append(white_var)
+    k = len(phis)
+    return StateSpace(np.diag(phis), np.diag(qs), np.ones((1, k)), np.zeros((1, 1)), P0=np.diag(p0))
+
+
+def _unit(el_deg: float, az_deg: float) -> np.ndarray:
+    el, az = np.radians(el_deg), np.radians(az_deg)
+    return np.array([np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), np.sin(el)])
+
+
+@dataclass(frozen=True)
+class GNSSExample:
+    """The worked example: its design model and where the tropospheric residual enters."""
+
+    design: StateSpace
+    tropo_index: int
+    mapping: np.ndarray  # how the zenith residual enters each measurement (m x 1)
+    outputs: dict = field(default_factory=dict)  # output name -> unit vector d over the states
+
+
+def gnss_example(
+    model: FOGM,
+    dt: float,
+    elevations_deg: tuple = (15.0, 25.0, 40.0, 55.0, 70.0, 85.0),
+    azimuths_deg: tuple = (0.0, 200.0, 80.0, 290.0, 140.0, 30.0),
+    sigma_range_m: float = 0.05,
+    clock_q_m2_per_s: float = 1e-4,
+    position_q_m2_per_s: float = 1e-6,
+    ins: bool = False,
+    accel_q_m2_per_s3: float = 1e-6,
+) -> GNSSExample:
+    """A static GNSS receiver (or an INS-aided one) estimating position, clock and zenith troposphere.
+
+    Measurements ``z_i = -u_i . p + b + m(el_i) T + eps_i`` for satellites at
+    the given elevations and azimuths, with ``m(el) = 1/sin(el)`` (the
+    simplest mapping function), ``eps`` white with sd ``sigma_range_m``
+    (carrier-smoothed ranges); the receiver clock ``b`` is a random walk; the
+    position a slow random walk (``position_q_m2_per_s``: quasi-static, so a
+    steady state exists); the
+    zenith tropospheric residual ``T`` is the FOGM ``model`` (state
+    augmentation, ``phi``, ``q`` at ``dt``). With
+    ``ins=True`` it is instead driven by INS velocity states with white
+    acceleration error (``accel_q_m2_per_s3``), a simple INS-aided variant.
+
+    Returns
+    -------
+    GNSSExample
+        ``outputs`` maps "east", "north", "up", "clock", "zenith_tropo" to
+        their selection vectors.
+    """
+    u = np.array([_unit(e, a) for e, a in zip(elevations_deg, azimuths_deg)])
+    mapf = 1.0 / np.sin(np.radians(np.asarray(elevations_deg)))
+    m = u.shape[0]
+    phi, q = model.discrete(dt)
+    if ins:
+        names = ("east", "north", "up", "v_east", "v_north", "v_up", "clock", "zenith_tropo")
+        F = np.eye(8)
+        F[0:3, 3:6] = dt * np.eye(3)
+        F[7, 7] = phi
+        Q = np.zeros((8, 8))
+        qa = accel_q_m2_per_s3
+        Q[0:3, 0:3] = qa * dt**3 / 3 * np.eye(3)
+        Q[0:3, 3:6] = Q[3:6, 0:3] = qa * dt**2 / 2 * np.eye(3)
+        Q[3:6, 3:6] = qa * dt * np.eye(3)
+        Q[6, 6] = clock_q_m2_per_s * dt
+        Q[7, 7] = q
+        H = np.hstack([-u, np.zeros((m, 3)), np.ones((m, 1)), mapf[:, None]])
+        P0 = np.diag([100.0] * 3 + [1.0] * 3 + [1e4, model.sigma**2])
+    else:
+        names = ("east", "north", "up", "clock", "zenith_tropo")
+        F = np.diag([1.0, 1.0, 1.0, 1.0, phi])
+        Q = np.diag([position_q_m2_per_s * dt] * 3 + [clock_q_m2_per_s * dt, q])
+        H = np.hstack([-u, np.ones((m, 1)), mapf[:, None]])
+        P0 = np.diag([100.0] * 3 + [1e4, model.sigma**2])
+    design = StateSpace(F, Q, H, sigma_range_m**2 * np.eye(m), names, P0)
+    eye = np.eye(len(names))
+    outputs = {k: eye[names.index(k)] for k in ("east", "north", "up", "clock", "zenith_tropo")}
+    return GNSSExample(design, names.index("zenith_tropo"), mapf[:, None], outputs)
+
+
+def error_impulse_response(ex: GNSSExample, K: np.ndarray, n_taps: int) -> np.ndarray:
+    """Response of the steady-state filter's error to a unit impulse of the true zenith residual.
+
+    With the true residual ``u`` in place of the FOGM state, the a
+    posteriori error obeys ``e[k] = A e[k-1] - (I - K H) g (u[k] - phi u[k-1])``
+    with ``A = (I - K H) F`` and ``g`` the unit vector of the tropospheric
+    state. Returns ``h`` of shape (n_taps, n) so that ``e = h * u``.
+    """
+    F, H = ex.design.F, ex.design.H
+    n = F.shape[0]
+    I = np.eye(n)
+    A = (I - K @ H) @ F
+    phi = F[ex.tropo_index, ex.tropo_index]
+    b = -(I - K @ H)[:, ex.tropo_index]
+    h = np.empty((n_taps, n))
+    e = np.zeros(n)
+    for k in range(n_taps):
+        drive = (1.0 if k == 0 else 0.0) - (phi if k == 1 else 0.0)
+        e = A @ e + b * drive
+        h[k] = e
+    return h
+
+
+def error_covariance_from_psd(h: np.ndarray, f: np.ndarray, psd: np.ndarray, dt: float) -> np.ndarray:
+    """Error covariance for a true input of two-sided PSD ``psd`` (Eq. 4, 23): ``int H S H^H df``.
+
+    ``H(f) = sum_k h[k] exp(-j 2 pi f k dt)``; the integral over
+    ``[-f_N, f_N]`` is twice the trapezoid over ``[0, f_N]`` of the real part.
+    """
+    k = np.arange(h.shape[0])
+    Hf = np.exp(-2j * np.pi * np.outer(f, k) * dt) @ h  # (F, n)
+    integrand = np.einsum("fi,fj->fij", Hf, Hf.conj()).real * psd[:, None, None]
+    return 2.0 * np.trapezoid(integrand, f, axis=0)
+
+
+def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12) -> tuple[np.ndarray, int]:
+    """Sample covariance of the error when the filter is driven by a measured residual series.
+
+    Gaps of at most ``max_gap`` epochs are bridged linearly (a filter would
+    coast through them); longer gaps split the series into runs. The first
+    ``len(h)`` outputs of each run (the transient) are dropped.
+
+    Returns
+    -------
+    P : numpy.ndarray
+        Sample covariance (n x n) of the error, about zero (the error of an
+        unbiased filter on a zero-mean input).
+    n_used : int
+        Samples it is based on.
+    """
+    x = np.asarray(u, dtype=float)
+    x = x - np.nanmean(x)
+    valid = np.isfinite(x)
+    idx = np.flatnonzero(valid)
+    runs, start = [], idx[0]
+    for a, b in zip(idx[:-1], idx[1:]):
+        if b - a > max_gap + 1:
+            runs.append((start, a + 1))
+            start = b
+    runs.append((start, idx[-1] + 1))
+    L = h.shape[0]
+    acc = np.zeros((h.shape[1], h.shape[1]))
+    n_used = 0
+    for a, b in runs:
+        if b - a <= 2 * L:
+            continue
+        seg = x[a:b]
+        ok = np.isfinite(seg)
+        seg = np.interp(np.arange(seg.size), np.flatnonzero(ok), seg[ok])
+        e = np.stack([fftconvolve(seg, h[:, i])[: seg.size] for i in range(h.shape[1])], axis=1)[L:]
+        acc += e.T @ e
+        n_used += e.shape[0]
+    if n_used == 0:
+        raise ValueError("no run of the series is long enough for the filter's transient")
+    return acc / n_used, n_used
+
+
+def tropo_covariance(ex: GNSSExample, K: np.ndarray, model: FOGM, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Split of the steady-state predicted covariance: the tropospheric part and the rest.
+
+    The filter error is a sum of independent contributions. The
+    tropospheric one is the discrete Lyapunov solution for the FOGM's process
+    noise through ``A = (I - K H) F``; the rest (clock, position, ranging
+    noise) is modelled exactly, so it is the same in prediction and in truth.
+    """
+    F, H, Q, R = ex.design.F, ex.design.H, ex.design.Q, ex.design.R
+    n = F.shape[0]
+    I = np.eye(n)
+    A = (I - K @ H) @ F
+    B = I - K @ H
+    g = np.zeros(n)
+    g[ex.tropo_index] = 1.0
+    q = Q[ex.tropo_index, ex.tropo_index]
+    P_t = sla.solve_discrete_lyapunov(A, q * np.outer(B @ g, B @ g))
+    Q_rest = Q.copy()
+    Q_rest[ex.tropo_index, ex.tropo_index] = 0.0
+    P_r = sla.solve_discrete_lyapunov(A, B @ Q_rest @ B.T + K @ R @ K.T)
+    return 0.5 * (P_t + P_t.T), 0.5 * (P_r + P_r.T)

@@ -1,0 +1,168 @@
+"""The guarantee of PSD bounding, checked by covariance analysis (paper Eq. 4-5, 10, 23, Appendix B)."""
+
+import numpy as np
+import pytest
+import scipy.signal as ss
+from scipy.stats import chi2
+
+from tropobound.kalman import (StateSpace, bound_check, error_covariance_from_psd, error_covariance_from_series,
+                               error_impulse_response, fogm_truth, gnss_example, joint_covariance, riccati,
+                               steady_state, tropo_covariance)
+from tropobound.models import FOGM, Flicker, RandomWalk
+
+DT = 300.0
+F_GRID = np.linspace(0, 0.5 / DT, 4001)
+
+
+def actual(ex, gains, components, white=0.0):
+    return joint_covariance(ex.design, gains, fogm_truth(components, DT, white), ex.tropo_index)
+
+
+@pytest.mark.parametrize("ins", [False, True])
+def test_bounded_truth_is_bounded_every_step(ins):
+    model = FOGM(0.09, 20 * 3600.0)
+    ex = gnss_example(model, DT, ins=ins)
+    true = [FOGM(0.05, 12 * 3600.0), FOGM(0.01, 2 * 3600.0)]
+    # the premise: the truth's PSD lies under the model's at every frequency
+    assert np.all(sum(c.sampled_psd(F_GRID, DT) for c in true) <= model.sampled_psd(F_GRID, DT))
+    Ks, Pp = riccati(ex.design, 300)
+    Pa = actual(ex, Ks, true)
+    lam, _, ratio = bound_check(Pa, Pp)
+    assert np.all(lam <= 1e-9 * np.abs(Pp).max()), lam.max()
+    assert np.all(ratio <= 1 + 1e-9)
+    # several outputs: every named output and a random combination
+    d = np.random.default_rng(0).standard_normal(ex.design.n)
+    for v in list(ex.outputs.values()) + [d]:
+        assert np.all(np.einsum("i,kij,j->k", v, Pa, v) <= np.einsum("i,kij,j->k", v, Pp, v) * (1 + 1e-9))
+    # time-invariant (steady-state) filter too
+    K, P_ss = steady_state(ex.design)
+    steady = np.broadcast_to(K, (300,) + K.shape)
+    Pa_ss = actual(ex, steady, true)
+    # the design's own covariance under the same steady-state gains, from the same start
+    Pp_ss = actual(ex, steady, [FOGM(0.09, 20 * 3600.0)])
+    np.testing.assert_allclose(Pp_ss[-1], P_ss, rtol=1e-6, atol=1e-10)
+    lam_ss, _, _ = bound_check(Pa_ss, Pp_ss)
+    assert np.all(lam_ss <= 1e-9 * np.abs(Pp_ss).max())
+
+
+@pytest.mark.parametrize("tau_true_h,tau_model_h,min_ratio", [(2, 20, 1.5), (20, 2, 1.005)])
+def test_check_can_fail_with_right_variance_wrong_psd(tau_true_h, tau_model_h, min_ratio):
+    """Same sigma, wrong tau: the model's PSD fails to bound the truth somewhere, and the check finds
+    a combination whose actual variance exceeds the prediction. A tau too long under-bounds the high
+    frequencies, which this filter passes (a large violation); a tau too short under-bounds the low
+    frequencies, which it mostly rejects (a small violation, during the transient)."""
+    truth_model, model = FOGM(0.09, tau_true_h * 3600.0), FOGM(0.09, tau_model_h * 3600.0)
+    assert np.any(truth_model.sampled_psd(F_GRID, DT) > model.sampled_psd(F_GRID, DT))
+    ex = gnss_example(model, DT)
+    Ks, Pp = riccati(ex.design, 400)
+    Pa = actual(ex, Ks, [truth_model])
+    lam, d, ratio = bound_check(Pa, Pp)
+    k = int(np.argmax(ratio))
+    assert lam[k] > 0 and ratio[k] > min_ratio
+    worst = d[k]
+    assert worst @ Pa[k] @ worst > worst @ Pp[k] @ worst
+
+
+def test_joint_covariance_matches_monte_carlo():
+    """A few hundred runs; tolerance from the chi-square distribution of a sample variance."""
+    rng = np.random.default_rng(7)
+    model = FOGM(0.09, 20 * 3600.0)
+    ex = gnss_example(model, DT)
+    true = FOGM(0.05, 5 * 3600.0)
+    white = 1e-4
+    steps, runs = 60, 400
+    Ks, _ = riccati(ex.design, steps)
+    Pa = actual(ex, Ks, [true], white)[-1]
+    d = ex.design
+    t = ex.tropo_index
+    phi_t, q_t = true.discrete(DT)
+    Q_rest = d.Q.copy()
+    Q_rest[t, t] = 0.0
+    P0_rest = d.P0.copy()
+    P0_rest[t, t] = 0.0
+    Lq, L0, Lr = (np.linalg.cholesky(M + 1e-30 * np.eye(d.n)) for M in (Q_rest, P0_rest, np.eye(d.n)))
+    Lr = np.linalg.cholesky(d.R)
+    errs = np.empty((runs, d.n))
+    for r in range(runs):
+        x = L0 @ rng.standard_normal(d.n)
+        s = true.sigma * rng.standard_normal()
+        xh = np.zeros(d.n)
+        for k in range(steps):
+            if k:
+                x = d.F @ x + Lq @ rng.standard_normal(d.n)
+                s = phi_t * s + np.sqrt(q_t) * rng.standard_normal()
+            x[t] = s + np.sqrt(white) * rng.standard_normal()  # the true tropospheric error
+            z = d.H @ x + Lr @ rng.standard_normal(d.R.shape[0])
+            pred = d.F @ xh if k else np.zeros(d.n)
+            xh = pred + Ks[k] @ (z - d.H @ pred)
+        errs[r] = xh - x
+    lo, hi = chi2.ppf([0.0005, 0.9995], runs) / runs
+    for name, v in ex.outputs.items():
+        sample = np.mean((errs @ v) ** 2)
+        var = v @ Pa @ v
+        assert lo * var <= sample <= hi * var, (name, sample / var)
+
+
+def test_transfer_function_equals_lyapunov_and_bounds():
+    """Eq. 4/5: the PSD route gives the same covariance as the state-space route, and bounds."""
+    model = FOGM(0.09, 20 * 3600.0)
+    ex = gnss_example(model, DT)
+    K, P = steady_state(ex.design)
+    P_t, P_r = tropo_covariance(ex, K, model, DT)
+    np.testing.assert_allclose(P_t + P_r, P, rtol=1e-6, atol=1e-12)
+    h = error_impulse_response(ex, K, 3000)
+    P_psd = error_covariance_from_psd(h, F_GRID, model.sampled_psd(F_GRID, DT), DT)
+    np.testing.assert_allclose(P_psd, P_t, rtol=2e-3, atol=1e-9)
+    true = FOGM(0.06, 12 * 3600.0).sampled_psd(F_GRID, DT)
+    assert np.all(true <= model.sampled_psd(F_GRID, DT))
+    P_true = error_covariance_from_psd(h, F_GRID, true, DT)
+    lam, _, _ = bound_check(P_true + P_r, P)
+    assert lam <= 0
+
+
+def test_series_drive_matches_psd():
+    rng = np.random.default_rng(3)
+    model = FOGM(0.09, 20 * 3600.0)
+    ex = gnss_example(model, DT)
+    K, _ = steady_state(ex.design)
+    h = error_impulse_response(ex, K, 3000)
+    true = FOGM(0.05, 4 * 3600.0)
+    phi, q = true.discrete(DT)
+    n = 400000
+    u = ss.lfilter([1], [1, -phi], rng.standard_normal(n) * np.sqrt(q))
+    u[rng.random(n) < 0.02] = np.nan
+    P_series, used = error_covariance_from_series(h, u)
+    P_psd = error_covariance_from_psd(h, F_GRID, true.sampled_psd(F_GRID, DT), DT)
+    t = ex.tropo_index
+    assert used > 0.9 * n
+    assert P_series[t, t] == pytest.approx(P_psd[t, t], rel=0.1)
+
+
+def test_flicker_input_stable_output_matches_monte_carlo():
+    """Section 5.2.1: an unstable (1/f) input, a stable filter output; Eq. 23 vs Monte Carlo."""
+    rng = np.random.default_rng(11)
+    model = FOGM(0.09, 20 * 3600.0)
+    ex = gnss_example(model, DT)
+    K, _ = steady_state(ex.design)
+    h = error_impulse_response(ex, K, 4000)
+    n, runs, sigma_f = 2**15, 60, 0.004
+    f = np.fft.rfftfreq(n, DT)
+    fl = Flicker(sigma_f)
+    # band-limited 1/f: the PSD on the simulation grid, zero at 0 Hz
+    psd = np.where(f > 0, fl.psd(np.where(f > 0, f, 1.0)), 0.0)
+    P_an = error_covariance_from_psd(h, f, psd, DT)
+    t = ex.tropo_index
+    vals = []
+    for _ in range(runs):
+        spec = np.sqrt(psd * n / DT / 2) * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size))
+        u = np.fft.irfft(spec, n)
+        e = fftconvolve_last(u, h[:, t])
+        vals.append(np.mean(e[h.shape[0]:] ** 2))
+    mc = np.mean(vals)
+    se = np.std(vals, ddof=1) / np.sqrt(runs)
+    assert abs(mc - P_an[t, t]) < 4 * se + 0.05 * P_an[t, t], (mc, P_an[t, t], se)
+
+
+def fftconvolve_last(u, hcol):
+    from scipy.signal import fftconvolve
+    return fftconvolve(np.concatenate([u, u]), hcol)[u.size : 2 * u.size]  # circular (periodic input)
