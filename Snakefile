@@ -16,6 +16,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/data.smk"
 include: "workflow/rules/psd.smk"
 include: "workflow/rules/bound.smk"
+include: "workflow/rules/verify.smk"
 
 
 rule all:
@@ -24,4 +25,6 @@ rule all:
         "results/model/fleet_model.json",
         "results/model/frontier.csv",
         "results/segments.csv",
+        "results/verify/summary.csv",
+        "results/verify/verify.json",
     default_target: True

@@ -166,3 +166,30 @@ def test_flicker_input_stable_output_matches_monte_carlo():
 def fftconvolve_last(u, hcol):
     from scipy.signal import fftconvolve
     return fftconvolve(np.concatenate([u, u]), hcol)[u.size : 2 * u.size]  # circular (periodic input)
+
+
+def test_verify_fleet_holds_and_breaks():
+    """The workflow's verify step on two measured FOGM stations: holds with a bounding model, and
+    reports the break when the model's sigma is too small."""
+    import pandas as pd
+
+    from tropobound import pipeline
+    from tropobound.synthetic import generate_fleet
+
+    ds, truth = generate_fleet(seed=5, n_stations=2, days=40, storm_station=None, seasonal_fraction=0.0)
+    ds.attrs["sample_interval_s"] = DT
+    segs = pd.DataFrame({"station": ["S000", "S001"], "segment": [0, 0],
+                         "start": [str(ds.time.values[0])] * 2, "end": [str(ds.time.values[-1])] * 2,
+                         "category": ["wss", "wss"], "in_envelope": [True, True]})
+    f = np.linspace(0, 0.5 / DT, 1729)
+    env_psd = np.max([FOGM(t.sigma_m, t.tau_s).sampled_psd(f, DT) + t.white_sigma_m**2 * DT for t in truth], axis=0)
+    import xarray as xr
+    env = xr.Dataset({"envelope": ("frequency", env_psd)}, coords={"frequency": f})
+    from tropobound.bound import fit_fogm
+    fit = fit_fogm(env_psd, f, DT)
+    summary, rec = pipeline.verify_fleet(ds, segs, env, fit.sigma, fit.tau, DT)
+    assert rec["holds"] and rec["worst_tropo_ratio"] < 1
+    assert set(summary["output"]) == {"east", "north", "up", "clock", "zenith_tropo", "worst_combination"}
+    assert set(summary["station"]) == {"S000", "S001", "envelope"}
+    summary, rec = pipeline.verify_fleet(ds, segs, env, 0.5 * fit.sigma, fit.tau, DT)
+    assert not rec["holds"] and rec["worst_ratio"] > 1 and rec["worst_tropo_ratio"] > 1

@@ -83,9 +83,15 @@ def test_outputs_follow_the_contract(user_run):
     assert sorted(segs["station"]) == [f"S00{i}" for i in range(5)]
     assert {"station", "segment", "start", "end", "category", "n_valid", "std_m", "correlation_time_s",
             "reason"} <= set(segs.columns)
+    verify = json.loads((d / "results/verify/verify.json").read_text())
+    assert verify["holds"] and verify["worst_ratio"] <= 1 + 1e-9
+    assert verify["n_segments_checked"] >= 1
+    summary = pd.read_csv(d / "results/verify/summary.csv")
+    assert {"station", "segment", "output", "predicted_m2", "actual_m2", "ratio"} <= set(summary.columns)
+    assert (summary["station"] == "envelope").any()
     gaps = pd.read_csv(d / "results/data/gaps.csv")
     assert (gaps["n_missing"] > 0).all()
-    for log in ("validate_residuals", "fit_bound", "segments_table"):
+    for log in ("validate_residuals", "fit_bound", "segments_table", "verify"):
         assert (d / "logs" / f"{log}.log").exists()
 
 
