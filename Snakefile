@@ -21,10 +21,6 @@ include: "workflow/rules/verify.smk"
 
 rule all:
     input:
-        "results/envelope.nc",
-        "results/model/fleet_model.json",
-        "results/model/frontier.csv",
-        "results/segments.csv",
-        "results/verify/summary.csv",
-        "results/verify/verify.json",
+        [t for _name, _prefix, _input in runs() for t in run_targets(_prefix)],
+        ["results/ztd/rejections.csv"] if from_ztd() else [],
     default_target: True

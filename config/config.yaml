@@ -7,6 +7,18 @@ residuals: ""
 # Name of the residual variable in that file.
 variable: residual
 
+# Measured zenith total delays (SuomiNet .plt files): when `files` matches any file, the
+# workflow forms residuals ZTD - model for each of `models` and fits one bound per model,
+# under results/{model}/ (see config/suominet.yaml).
+ztd:
+  files: []                # glob patterns
+  stations_csv: ""         # station, lat_deg, lon_deg, height_m (ellipsoidal)
+  models: [mops, gpt2w]    # mops | gpt2w | saastamoinen_met
+  gpt2w_grid: ""           # a gpt2_5w.grd file (needed for gpt2w; gives mops its geoid)
+  pressure_range_hpa: {}   # per station [min, max]: barometer readings outside are errors
+  barometer_faults: {}     # per station [[start, end], ...]: known faulty barometer
+  outlier_k: 6             # ZTD outliers: > k robust sd from a 1-day running median
+
 synthetic:
   seed: 2018
   n_stations: 100

@@ -122,14 +122,14 @@ class SegmentSpectrum:
     n_valid: int | np.ndarray
 
 
-def _lag1_coefficient(x: np.ndarray) -> np.ndarray:
-    """Lag-one autocorrelation of each row (NaN gaps allowed)."""
+def _lag01(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Variance and lag-one autocorrelation of each row (NaN gaps allowed)."""
     y = x - np.nanmean(x, axis=-1, keepdims=True)
     prod = y[..., 1:] * y[..., :-1]  # NaN unless both epochs are valid
     r0 = np.nanmean(y * y, axis=-1)
     r1 = np.nanmean(prod, axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(r0 > 0, np.nan_to_num(r1) / r0, 0.0)
+        return r0, np.where(r0 > 0, np.nan_to_num(r1) / r0, 0.0)
 
 
 def recolour_acf(Re: np.ndarray, phi: float, max_lag: int) -> np.ndarray:
@@ -161,7 +161,7 @@ def segment_psds(
     *,
     estimator: str = "prewhitened",
     pad_factor: int = 4,
-    phi_max: float = 0.9999,
+    phi_max: float | None = None,
     workers: int | None = None,
 ) -> SegmentSpectrum:
     """PSD of each row of ``X``: sample ACF, Langel window, Fourier transform (Eq. 11-13).
@@ -187,8 +187,14 @@ def segment_psds(
         Either way Eq. 13 (Langel window, Fourier transform) is then applied.
     pad_factor : int
         Zero padding of the windowed ACF (frequency grid density).
-    phi_max : float
-        Clip for the prewhitening coefficient.
+    phi_max : float, optional
+        Clip for the prewhitening coefficient; default ``exp(-dt/T2)``, a
+        filter time constant of at most the lag range: prewhitening only has to
+        flatten the spectrum over the lags the window keeps, and a longer time
+        constant would amplify the truncation of ``R_e`` (by ``1/(1 - phi**2)``).
+        A row whose recoloured variance disagrees with its sample variance by
+        more than 50 % (a segment the AR(1) prewhitener does not suit) falls
+        back to the direct estimator (``prewhiten_phi`` 0).
     workers : int, optional
         Threads for ``scipy.fft``.
 
@@ -240,7 +246,10 @@ def segment_psds(
         R, n_pairs = sample_acf(X, K, workers=workers)
         phi = np.zeros(X.shape[0])
     elif estimator == "prewhitened":
-        phi = np.clip(_lag1_coefficient(X), -phi_max, phi_max)
+        if phi_max is None:
+            phi_max = float(np.exp(-dt / T2))
+        r0, phi = _lag01(X)
+        phi = np.clip(phi, -phi_max, phi_max)
         with np.errstate(divide="ignore"):
             tau_phi = np.where((np.abs(phi) > 0) & (np.abs(phi) < 1), -dt / np.log(np.abs(phi)), 0.0)
         need = K + np.ceil(4 * tau_phi / dt).astype(int)
@@ -257,6 +266,10 @@ def segment_psds(
             top = min(int(need[i]), Kp, (int(usable[0]) - 1) if usable.size else Kp)
             R[i] = recolour_acf(Re[i, : max(top, K) + 1], float(phi[i]), K)
         n_pairs = ne[:, : K + 1]
+        bad = ~(np.abs(R[:, 0] / np.where(r0 > 0, r0, np.nan) - 1) <= 0.5)
+        if bad.any():
+            R[bad], n_pairs[bad] = sample_acf(X[bad], K, workers=workers)
+            phi[bad] = 0.0
     else:
         raise ValueError(f"unknown estimator {estimator!r}: use 'prewhitened' or 'direct'")
     empty = np.any(n_pairs == 0, axis=-1)

@@ -117,10 +117,18 @@ def _lag1(x: np.ndarray) -> float:
 
 
 def _tau(x: np.ndarray, dt: float, K: int) -> float:
+    return _tau_pairs(x, dt, K)[0]
+
+
+def _tau_pairs(x: np.ndarray, dt: float, K: int) -> tuple[float, int]:
+    """1/e correlation time (s) and the fewest valid pairs over lags 0..K."""
+    nv = int(np.isfinite(x).sum())
+    if nv < 3:
+        return float("nan"), 0
     # single precision: only the 1/e crossing is wanted here
-    R, n = sample_acf(x, min(K, int(np.isfinite(x).sum()) - 1, x.size - 1), dtype=np.float32)
+    R, n = sample_acf(x, min(K, nv - 1, x.size - 1), dtype=np.float32)
     R = np.where(n > 0, R, np.nan)
-    return correlation_time(R, dt)
+    return correlation_time(R, dt), int(n.min()) if R.size == K + 1 else 0
 
 
 def segment_station(
@@ -192,9 +200,11 @@ def segment_station(
     z_all[~np.isfinite(z_all)] = np.nan
     t_all = (np.arange(z_all.size) + 0.5) * block * dt
     keep = np.flatnonzero(np.isfinite(z_all))
+    # An ACF that has not decayed to 1/e within the lag range gives only tau >= T2: the length
+    # rules then use T2 (and the segment's reason says so).
     tau_st = _tau(xm[first:last], dt, K)
     shape = spectral_shape(xm[first:last], dt)
-    tau_for_len = tau_st if np.isfinite(tau_st) else (last - first) * dt / params.min_corr_times
+    tau_for_len = tau_st if np.isfinite(tau_st) else K * dt
     min_len = max(params.min_corr_times * tau_for_len, params.min_length_T2 * T2)
     min_blocks = max(int(np.ceil(min_len / (block * dt))), 2)
     bounds = [first, last]
@@ -211,11 +221,14 @@ def segment_station(
         sel = (t_all >= a * dt) & (t_all < b * dt)
         return float(np.nanmean(z_all[sel])) if np.any(np.isfinite(z_all[sel])) else 0.0
 
-    # Section 5.1.1: at least ten correlation times of the segment itself.
+    # Section 5.1.1: at least ten correlation times of the segment itself, and enough valid data
+    # (min_length_T2 T2 of valid samples, a valid pair at every lag) for its ACF.
     while True:
-        taus = [_tau(xm[a:b], dt, K) for a, b in zip(bounds[:-1], bounds[1:])]
+        tp = [_tau_pairs(xm[a:b], dt, K) for a, b in zip(bounds[:-1], bounds[1:])]
+        taus = [t for t, _ in tp]
         short = [i for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))
-                 if (b - a) * dt < params.min_corr_times * taus[i]]
+                 if (b - a) * dt < params.min_corr_times * (taus[i] if np.isfinite(taus[i]) else K * dt)
+                 or tp[i][1] == 0 or np.isfinite(xm[a:b]).sum() < params.min_length_T2 * K]
         if not short or len(bounds) == 2:
             break
         i = short[0]
@@ -226,13 +239,16 @@ def segment_station(
         del bounds[j]
         merged = notes.pop(j - 1 if j > i else i) if len(notes) > 1 else ""
         k = min(j - 1, len(notes) - 1)
-        notes[k] = (notes[k] + "; " if notes[k] else "") + "merged: a part was shorter than 10 correlation times" + (
+        notes[k] = (notes[k] + "; " if notes[k] else "") + "merged: a part was shorter than 10 correlation times or had too few valid samples" + (
             "; " + merged if merged else "")
     segments = []
     for (a, b), tau, note in zip(zip(bounds[:-1], bounds[1:]), taus, notes):
         sel = (t_all >= a * dt) & (t_all < b * dt)
         cat, reason, stats = classify_segment(dt, tau, z_all[sel], t_all[sel], shape, cls, K * dt)
-        stats = dict(stats, tau_s=tau, meets_min_length=bool((b - a) * dt >= params.min_corr_times * tau))
+        tau_len = tau if np.isfinite(tau) else K * dt
+        stats = dict(stats, tau_s=tau, meets_min_length=bool((b - a) * dt >= params.min_corr_times * tau_len))
+        if not np.isfinite(tau):
+            reason += f"; correlation time beyond the lag range T2 = {K * dt / 3600:g} h (length checked against T2)"
         if not stats["meets_min_length"]:
             reason += f"; FLAG: spans {(b - a) * dt / 86400:.1f} d < {params.min_corr_times:g} correlation times"
         if note:

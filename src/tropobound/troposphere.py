@@ -247,3 +247,71 @@ class GPT2w:
             dp2, dl2 = 1 - dp1, 1 - dl1
             out = {k: dl2 * (dp2 * v[0] + dp1 * v[1]) + dl1 * (dp2 * v[2] + dp1 * v[3]) for k, v in vals.items()}
         return GPT2wResult(**out)
+
+
+MODELS = ("mops", "gpt2w", "saastamoinen_met")
+
+
+def _mjd(t: np.ndarray) -> np.ndarray:
+    return (t.astype("datetime64[ns]") - np.datetime64("1858-11-17T00:00:00", "ns")) / np.timedelta64(86400, "s")
+
+
+def _doy(t: np.ndarray) -> np.ndarray:
+    t = t.astype("datetime64[ns]")
+    return 1.0 + (t - t.astype("datetime64[Y]").astype("datetime64[ns]")) / np.timedelta64(86400, "s")
+
+
+def model_ztd(ds, model: str, gpt2w: "GPT2w | None" = None) -> np.ndarray:
+    """Modelled zenith total delay, m, on ``(station, time)`` of a ZTD dataset.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        With ``time`` and per-station ``lat``, ``lon``, ``height``
+        (ellipsoidal, m); ``pressure`` (hPa), ``temperature`` (deg C) and
+        ``relative_humidity`` (%) for ``"saastamoinen_met"``.
+    model : {"mops", "gpt2w", "saastamoinen_met"}
+        ``"mops"``: DO-229 (the height above sea level is the ellipsoidal
+        height minus GPT2w's geoid undulation when a grid is given, else the
+        ellipsoidal height); ``"gpt2w"``: Saastamoinen hydrostatic delay from
+        GPT2w pressure plus Askne-Nordius wet delay from GPT2w e, Tm, lambda;
+        ``"saastamoinen_met"``: Saastamoinen from measured pressure plus
+        :func:`met_zwd` from measured temperature and humidity (NaN where the
+        station has no meteorology).
+    gpt2w : GPT2w, optional
+        Required for ``"gpt2w"``.
+    """
+    t = ds["time"].values
+    out = np.empty((ds.sizes["station"], t.size))
+    for i in range(ds.sizes["station"]):
+        lat, lon, h = (float(ds[c].values[i]) for c in ("lat", "lon", "height"))
+        if model == "mops":
+            undu = float(gpt2w(_mjd(t[:1]), lat, lon, h).undu[0]) if gpt2w is not None else 0.0
+            hyd, wet = mops_zenith(lat, h - undu, _doy(t))
+            out[i] = hyd + wet
+        elif model == "gpt2w":
+            if gpt2w is None:
+                raise ValueError("model 'gpt2w' needs a GPT2w grid (config: ztd.gpt2w_grid)")
+            r = gpt2w(_mjd(t), lat, lon, h)
+            out[i] = r.zhd(lat, h) + r.zwd()
+        elif model == "saastamoinen_met":
+            p = ds["pressure"].values[i]
+            out[i] = saastamoinen_zhd(p, lat, h) + met_zwd(ds["temperature"].values[i],
+                                                           ds["relative_humidity"].values[i])
+        else:
+            raise ValueError(f"unknown tropospheric model {model!r}; choose from {MODELS}")
+    return out
+
+
+def ztd_residuals(ds, model: str, gpt2w: "GPT2w | None" = None):
+    """Residuals ``ZTD - model`` (m) as a dataset following the residual input contract."""
+    import xarray as xr
+
+    scale = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}[ds["ztd"].attrs.get("units", "mm")]
+    res = ds["ztd"].values * scale - model_ztd(ds, model, gpt2w)
+    return xr.Dataset(
+        {"residual": (("station", "time"), res, {"units": "m", "long_name": f"ZTD minus {model} zenith delay",
+                                                  "model": model})},
+        coords={c: ds[c] for c in ("station", "time", "lat", "lon", "height")},
+        attrs={"Conventions": "CF-1.8", "source": ds.attrs.get("source", ""), "tropospheric_model": model},
+    )

@@ -1,35 +1,39 @@
-# Fleet reduction (Eq. 19) and the FOGM bound.
+# Fleet reduction (Eq. 19) and the FOGM bound, per run.
 
+for _name, _prefix, _input in runs():
 
-rule segments_table:
-    input:
-        [f"results/psd/batches/{batch_label(b)}.segments.csv" for b in range(len(batches()))],
-    output:
-        "results/segments.csv",
-    conda:
-        CONDA_ENV
-    log:
-        "logs/segments_table.log",
-    script:
-        "../scripts/segments_table.py"
+    rule:
+        name:
+            f"segments_table{rule_suffix(_name)}"
+        input:
+            [f"{_prefix}psd/batches/{batch_label(b)}.segments.csv" for b in range(len(batches()))],
+        output:
+            f"{_prefix}segments.csv",
+        conda:
+            CONDA_ENV
+        log:
+            f"logs/{log_dir(_name)}segments_table.log",
+        script:
+            "../scripts/segments_table.py"
 
-
-rule fit_bound:
-    input:
-        envelopes=[f"results/psd/batches/{batch_label(b)}.envelope.nc" for b in range(len(batches()))],
-        segments="results/segments.csv",
-        residuals=residuals_path(),
-    output:
-        envelope="results/envelope.nc",
-        model="results/model/fleet_model.json",
-        frontier="results/model/frontier.csv",
-    params:
-        config=config,
-    conda:
-        CONDA_ENV
-    log:
-        "logs/fit_bound.log",
-    benchmark:
-        "results/benchmarks/fit_bound.tsv"
-    script:
-        "../scripts/fit_bound.py"
+    rule:
+        name:
+            f"fit_bound{rule_suffix(_name)}"
+        input:
+            envelopes=[f"{_prefix}psd/batches/{batch_label(b)}.envelope.nc" for b in range(len(batches()))],
+            segments=f"{_prefix}segments.csv",
+            residuals=_input,
+        output:
+            envelope=f"{_prefix}envelope.nc",
+            model=f"{_prefix}model/fleet_model.json",
+            frontier=f"{_prefix}model/frontier.csv",
+        params:
+            config=config,
+        conda:
+            CONDA_ENV
+        log:
+            f"logs/{log_dir(_name)}fit_bound.log",
+        benchmark:
+            f"{_prefix}benchmarks/fit_bound.tsv"
+        script:
+            "../scripts/fit_bound.py"

@@ -1,26 +1,56 @@
-# Helpers shared by the rules: the input file, the station list and its batches.
+# Helpers shared by the rules: the runs, their input files, station lists and batches.
+#
+# A run is one residual data set taken to one bound. Starting from residuals (the
+# default) there is one run, with outputs under results/. Starting from measured
+# zenith delays (config `ztd.files`) there is one run per tropospheric model, with
+# outputs under results/{model}/ (the paper compares MOPS with GPT2w).
+
+import glob
+import re
+from pathlib import Path
 
 from tropobound.io import InputError, station_ids
 from tropobound.synthetic import station_names
 
 SYNTHETIC_INPUT = "resources/default_fleet.nc"
 SYNTHETIC_TRUTH = "resources/default_fleet.truth.json"
-VALIDATED = "results/data/residuals.nc"
+ZTD = "results/ztd/ztd.nc"
 # Software of every rule (see the file); relative to workflow/rules/.
 CONDA_ENV = "../envs/tropobound.yaml"
 
 
-def residuals_path():
-    """The residual file the run starts from."""
-    return config["residuals"] or SYNTHETIC_INPUT
+def ztd_files():
+    """Measured-delay files named by the `ztd.files` glob patterns (sorted, deduplicated)."""
+    out = sorted({p for pat in config["ztd"]["files"] for p in glob.glob(pat)})
+    if config["ztd"]["files"] and not out:
+        raise WorkflowError(f"ztd.files {config['ztd']['files']} match no file")
+    return out
+
+
+def from_ztd():
+    return bool(config["ztd"]["files"])
+
+
+def runs():
+    """(name, prefix, residual file) of every run."""
+    if from_ztd():
+        return [(m, f"results/{m}/", f"results/residuals/{m}.nc") for m in config["ztd"]["models"]]
+    return [("", "results/", config["residuals"] or SYNTHETIC_INPUT)]
+
+
+def rule_suffix(name):
+    return f"_{name}" if name else ""
 
 
 def stations():
     """Station ids, known when the DAG is built.
 
-    For a user file only its station coordinate is read here; full validation
-    is the `validate_residuals` rule, which runs before any per-station work.
+    For a user file only its station coordinate is read here; for measured
+    delays, the site codes of the file names; full validation is the
+    `validate_residuals` rule, which runs before any per-station work.
     """
+    if from_ztd():
+        return sorted({Path(p).name[:4].upper() for p in ztd_files()})
     if not config["residuals"]:
         return station_names(int(config["synthetic"]["n_stations"]))
     try:
@@ -38,3 +68,18 @@ def batches():
 
 def batch_label(b):
     return f"{b:05d}"
+
+
+def run_targets(prefix):
+    return [
+        f"{prefix}envelope.nc",
+        f"{prefix}model/fleet_model.json",
+        f"{prefix}model/frontier.csv",
+        f"{prefix}segments.csv",
+        f"{prefix}verify/summary.csv",
+        f"{prefix}verify/verify.json",
+    ]
+
+
+def log_dir(name):
+    return f"{name}/" if name else ""

@@ -1,4 +1,4 @@
-# Input data: the synthetic default fleet and the validation of any residual file.
+# Input data: the synthetic default fleet, measured zenith delays to residuals, validation.
 
 
 rule simulate_default_fleet:
@@ -17,21 +17,63 @@ rule simulate_default_fleet:
         "../scripts/simulate.py"
 
 
-rule validate_residuals:
+rule read_ztd:
     input:
-        residuals_path(),
+        files=ztd_files(),
+        stations=config["ztd"]["stations_csv"] or [],
     output:
-        data=VALIDATED,
-        gaps="results/data/gaps.csv",
+        ztd=ZTD,
+        rejections="results/ztd/rejections.csv",
     params:
-        variable=config["variable"],
-        window=config["window"],
-        min_valid_factor=config["validation"]["min_valid_factor"],
+        ztd=config["ztd"],
     conda:
         CONDA_ENV
     log:
-        "logs/validate_residuals.log",
+        "logs/read_ztd.log",
     benchmark:
-        "results/benchmarks/validate_residuals.tsv"
+        "results/benchmarks/read_ztd.tsv"
     script:
-        "../scripts/validate.py"
+        "../scripts/read_ztd.py"
+
+
+rule ztd_residuals:
+    input:
+        ZTD,
+    output:
+        "results/residuals/{model}.nc",
+    params:
+        grid=config["ztd"]["gpt2w_grid"],
+    wildcard_constraints:
+        model="mops|gpt2w|saastamoinen_met",
+    conda:
+        CONDA_ENV
+    log:
+        "logs/ztd_residuals_{model}.log",
+    benchmark:
+        "results/benchmarks/ztd_residuals_{model}.tsv"
+    script:
+        "../scripts/ztd_residuals.py"
+
+
+for _name, _prefix, _input in runs():
+
+    rule:
+        name:
+            f"validate_residuals{rule_suffix(_name)}"
+        input:
+            _input,
+        output:
+            data=f"{_prefix}data/residuals.nc",
+            gaps=f"{_prefix}data/gaps.csv",
+        params:
+            variable="residual" if _name else config["variable"],
+            window=config["window"],
+            min_valid_factor=config["validation"]["min_valid_factor"],
+        conda:
+            CONDA_ENV
+        log:
+            f"logs/{log_dir(_name)}validate_residuals.log",
+        benchmark:
+            f"{_prefix}benchmarks/validate_residuals.tsv"
+        script:
+            "../scripts/validate.py"

@@ -9,6 +9,30 @@ properties:
   variable:
     type: string
     default: residual
+  ztd:
+    type: object
+    default: {}
+    properties:
+      files: {type: array, items: {type: string}, default: []}
+      stations_csv: {type: string, default: ""}
+      models:
+        type: array
+        items: {type: string, enum: [mops, gpt2w, saastamoinen_met]}
+        minItems: 1
+        default: [mops, gpt2w]
+      gpt2w_grid: {type: string, default: ""}
+      pressure_range_hpa:
+        type: object
+        default: {}
+        additionalProperties: {type: array, items: {type: number}, minItems: 2, maxItems: 2}
+      barometer_faults:
+        type: object
+        default: {}
+        additionalProperties:
+          type: array
+          items: {type: array, items: {type: string}, minItems: 2, maxItems: 2}
+      outlier_k: {type: number, exclusiveMinimum: 0, default: 6}
+    additionalProperties: false
   synthetic:
     type: object
     default: {}
