@@ -89,3 +89,70 @@ def test_suominet_shared_files_and_residuals():
         assert r["residual"].attrs["units"] == "m" and np.all((0.01 < sd) & (sd < 0.1)), (model, sd)
     with pytest.raises(ValueError, match="needs a GPT2w grid"):
         model_ztd(ds, "gpt2w", None)
+
+
+SINEX = """%=TRO 2.00 IGS 20:105:12345 IGS 20:100:00000 20:101:00000 P MIX
+*-------------------------------------------------------------------------------
++TROP/DESCRIPTION
+*_________KEYWORD_____________ __VALUE(S)_______________________________________
+ ELEVATION CUTOFF ANGLE                 7
+ SAMPLING INTERVAL                    300
+ SAMPLING TROP                        300
+ TROP MAPPING FUNCTION         VMF1
+ SOLUTION_FIELDS_1             TROTOT STDEV  TGNTOT STDEV  TGETOT STDEV
+-TROP/DESCRIPTION
++TROP/STA_COORDINATES
+*SITE PT SOLN T __STA_X_____ __STA_Y_____ __STA_Z_____ SYSTEM REMRK
+ WTZR  A    1 P  4075580.385   931853.958  4801568.231 IGS14  IGS
+-TROP/STA_COORDINATES
++TROP/SOLUTION
+*SITE ____EPOCH___ TROTOT STDEV  TGNTOT  STDEV  TGETOT  STDEV
+{rows}-TROP/SOLUTION
+%=ENDTRO
+"""
+
+
+def sinex_rows(n, start_sec=0):
+    rng = np.random.default_rng(4)
+    z = 2400 + 10 * np.sin(np.arange(n) / 30) + rng.standard_normal(n)
+    return "".join(f" WTZR 20:101:{start_sec + 300 * i:05d} {z[i]:6.1f}   1.2  -0.612  0.056  0.393  0.051\n"
+                   for i in range(n))
+
+
+def test_sinex_tro_by_the_format(tmp_path):
+    from tropobound.readers import read_sinex_tro, sinex_fleet
+
+    p = tmp_path / "IGS0OPSFIN_20201010000_01D_05M_TRO.TRO"
+    p.write_text(SINEX.format(rows=sinex_rows(288)))
+    sites, coords, desc = read_sinex_tro(p)
+    assert list(sites) == ["WTZR"] and len(sites["WTZR"]) == 288
+    assert desc["SAMPLING TROP"] == "300"
+    # Wettzell: 49.144 N, 12.879 E, 666 m ellipsoidal
+    assert coords.loc["WTZR", "lat_deg"] == pytest.approx(49.1442, abs=1e-3)
+    assert coords.loc["WTZR", "lon_deg"] == pytest.approx(12.8789, abs=1e-3)
+    assert coords.loc["WTZR", "height_m"] == pytest.approx(666.0, abs=2.0)
+    assert sites["WTZR"]["time"].iloc[0] == np.datetime64("2020-04-10T00:00:00")
+    ds, rej = sinex_fleet([p])
+    assert ds.sizes["time"] == 366 * 288 and ds["ztd"].attrs["units"] == "mm"
+    assert int(np.isfinite(ds["ztd"].values).sum()) == 288 - int(rej.query("reason == 'outlier'")["count"].sum())
+
+
+@pytest.mark.parametrize("mutate,match", [
+    (lambda s: s.replace("%=TRO 2.00", "%=SNX 2.00"), "first line"),
+    (lambda s: s.replace("-TROP/SOLUTION\n", ""), "not closed"),
+    (lambda s: s.replace("TROTOT STDEV  TGNTOT", "TGNTOT STDEV  TGETOT"), "no TROTOT"),
+    (lambda s: s.replace("20:101:00300", "20:400:00300"), "bad SINEX epoch"),
+    (lambda s: s.replace(" WTZR 20:101:00600", " ABCD 20:101:00600"), "without TROP/STA_COORDINATES"),
+    (lambda s: s.replace("+TROP/STA_COORDINATES", "+TROP/STA_COORD").replace("-TROP/STA_COORDINATES", "-TROP/STA_COORD"),
+     "no TROP/STA_COORDINATES"),
+    (lambda s: s.replace("   1.2  -0.612  0.056  0.393  0.051\n WTZR 20:101:00900", "\n WTZR 20:101:00900"),
+     "values for 6 solution fields"),
+])
+def test_sinex_tro_errors(tmp_path, mutate, match):
+    from tropobound.readers import read_sinex_tro
+
+    p = tmp_path / "bad.TRO"
+    p.write_text(mutate(SINEX.format(rows=sinex_rows(10))))
+    with pytest.raises(InputError, match=match) as info:
+        read_sinex_tro(p)
+    assert "bad.TRO" in str(info.value)

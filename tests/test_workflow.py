@@ -156,3 +156,54 @@ def test_unreadable_file_is_named_before_any_job(tmp_path):
     assert res.returncode != 0
     assert "cannot be read as netCDF" in res.stdout + res.stderr
     assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.skipif(not (ROOT.parent / "shared" / "data" / "suominet_arizona").exists(),
+                    reason="needs ../shared/data/suominet_arizona (the project's shared real data), which is absent")
+def test_real_suominet_delays_to_one_bound_per_model(tmp_path):
+    """The residual stage on real data: SuomiNet ZTD 2015, MOPS and GPT2w, one bound each."""
+    shared = ROOT.parent / "shared" / "data"
+    (tmp_path / "real.yaml").write_text(f"""
+ztd:
+  files: ["{shared}/suominet_arizona/P014dy_2015.plt.gz", "{shared}/suominet_arizona/SA48dy_2015.plt.gz"]
+  stations_csv: {shared}/suominet_arizona/stations.csv
+  models: [mops, gpt2w]
+  gpt2w_grid: {shared}/gpt_grids/gpt2_5w.grd
+  pressure_range_hpa: {{P014: [870, 1000], SA48: [910, 1000]}}
+""")
+    snakemake(tmp_path, "--configfile", str(tmp_path / "real.yaml"))
+    rej = pd.read_csv(tmp_path / "results/ztd/rejections.csv")
+    assert set(rej["station"]) == {"P014", "SA48"} and "outlier" in set(rej["reason"])
+    sig = {}
+    for m in ("mops", "gpt2w"):
+        model = json.loads((tmp_path / f"results/{m}/model/fleet_model.json").read_text())
+        assert model["n_stations"] == 2 and model["sample_interval_s"] == 1800
+        assert model["min_margin_db"] >= 0
+        res = xr.open_dataset(tmp_path / f"results/residuals/{m}.nc")
+        assert res["residual"].attrs["model"] == m and res["residual"].attrs["units"] == "m"
+        assert json.loads((tmp_path / f"results/{m}/verify/verify.json").read_text())["holds"]
+        sig[m] = model["sigma_m"]
+    assert all(0.02 < s < 0.3 for s in sig.values()), sig  # a few cm, as real residuals are
+
+
+def test_sinex_delays_workflow(tmp_path):
+    """Troposphere SINEX input written by the format: ZTD -> MOPS residuals -> bound."""
+    from conftest import simulate_fogm
+    from test_readers import SINEX
+
+    rng = np.random.default_rng(8)
+    days = 25
+    z = 2400 + 1000 * simulate_fogm(rng, days * 288, 0.04, 4 * 3600.0, 300.0) + rng.standard_normal(days * 288)
+    for d in range(days):
+        rows = "".join(f" WTZR 20:{101 + d:03d}:{300 * i:05d} {z[d * 288 + i]:7.1f}   1.2  -0.612  0.056  0.393  0.051\n"
+                       for i in range(288))
+        (tmp_path / f"day{d:02d}.TRO").write_text(SINEX.format(rows=rows))
+    (tmp_path / "sinex.yaml").write_text(SMALL + f"""
+ztd:
+  files: ["{tmp_path}/day*.TRO"]
+  models: [mops]
+""")
+    snakemake(tmp_path, "--configfile", str(tmp_path / "sinex.yaml"))
+    model = json.loads((tmp_path / "results/mops/model/fleet_model.json").read_text())
+    assert model["n_stations"] == 1 and model["sample_interval_s"] == 300
+    assert 0.02 < model["sigma_m"] < 0.2

@@ -21,7 +21,8 @@ import xarray as xr
 
 from .io import InputError
 
-__all__ = ["read_plt", "suominet_fleet", "robust_outliers"]
+__all__ = ["read_plt", "suominet_fleet", "grid_fleet", "robust_outliers", "read_sinex_tro", "sinex_fleet",
+           "ecef_to_geodetic"]
 
 _NAME = re.compile(r"^(?P<site>[A-Za-z0-9]{4})(?P<kind>dy|hr)_(?P<year>\d{4})\.plt(\.gz)?$")
 MINUTE = np.timedelta64(60, "s")
@@ -80,6 +81,104 @@ def robust_outliers(x: np.ndarray, window: int, k: float) -> np.ndarray:
     return (np.abs(dev) > k * 1.4826 * mad).to_numpy()
 
 
+def grid_fleet(
+    by_site: Mapping[str, pd.DataFrame],
+    coords: pd.DataFrame,
+    *,
+    sample_interval_s: float,
+    offset_s: float = 0.0,
+    pressure_range_hpa: Mapping[str, tuple[float, float]] | None = None,
+    barometer_faults: Mapping[str, list[tuple[str, str]]] | None = None,
+    outlier_window_s: float = 86400.0,
+    outlier_k: float = 6.0,
+    source: str = "",
+) -> tuple[xr.Dataset, pd.DataFrame]:
+    """Per-site tables of epochs onto one uniform grid, counting every rejection.
+
+    Parameters
+    ----------
+    by_site : mapping of site to pandas.DataFrame
+        ``time``, ``ztd_mm`` and optionally ``pressure_hpa``, ``temp_c``, ``rh_pct``.
+    coords : pandas.DataFrame
+        Indexed by station: ``lat_deg``, ``lon_deg``, ``height_m`` (ellipsoidal).
+    sample_interval_s, offset_s : float
+        Grid step and its offset from 00:00 of 1 January of the first year.
+        An epoch more than 2 min (or a tenth of the step) off the grid is rejected.
+
+    Other parameters are those of :func:`suominet_fleet`.
+    """
+    step = np.timedelta64(int(sample_interval_s * 1e9), "ns")
+    off = np.timedelta64(int(offset_s * 1e9), "ns")
+    tol = min(2 * MINUTE, step / 10)
+    t_all = pd.concat([d["time"] for d in by_site.values()])
+    y0 = np.datetime64(f"{pd.Timestamp(t_all.min()).year}-01-01T00:00:00", "ns")
+    y1 = np.datetime64(f"{pd.Timestamp(t_all.max()).year + 1}-01-01T00:00:00", "ns")
+    grid = np.arange(y0 + off, y1, step)
+    sites = sorted(by_site)
+    cols = ("ztd_mm", "pressure_hpa", "temp_c", "rh_pct")
+    vals = {k: np.full((len(sites), grid.size), np.nan) for k in cols}
+    rejected = []
+    for i, site in enumerate(sites):
+        if site not in coords.index:
+            raise InputError(source, "no coordinates for this station", station=site)
+        df = by_site[site].copy()
+        for c in cols:
+            if c not in df:
+                df[c] = np.nan
+        count: Counter = Counter()
+        count["missing"] += int(df["ztd_mm"].isna().sum())
+        k = np.round(((df["time"].to_numpy() - (y0 + off)) / step)).astype(np.int64)
+        off_grid = np.abs(df["time"].to_numpy() - (y0 + off + k * step)) > tol
+        count["off_grid"] += int(off_grid.sum())
+        df = df.assign(k=k)[~off_grid]
+        dup = df.duplicated("k", keep=False)
+        if dup.any():
+            groups = df[dup].groupby("k")[list(cols)].nunique(dropna=False)
+            conflict = groups.index[(groups > 1).any(axis=1)]
+            count["duplicate_conflict"] += int(df["k"].isin(conflict).sum())
+            df = df[~df["k"].isin(conflict)]
+            n0 = len(df)
+            df = df.drop_duplicates("k")
+            count["duplicate"] += n0 - len(df)
+        for c in cols:
+            vals[c][i, df["k"].to_numpy()] = df[c].to_numpy()
+        z = vals["ztd_mm"][i]
+        out = robust_outliers(z, max(int(outlier_window_s / sample_interval_s), 3), outlier_k)
+        count["outlier"] += int(out.sum())
+        z[out] = np.nan
+        met_bad = np.zeros(grid.size, bool)
+        if pressure_range_hpa and site in pressure_range_hpa:
+            lo, hi = pressure_range_hpa[site]
+            p = vals["pressure_hpa"][i]
+            bad = np.isfinite(p) & ((p < lo) | (p > hi))
+            count["pressure_range"] += int(bad.sum())
+            met_bad |= bad
+        for a, b in (barometer_faults or {}).get(site, []):
+            win = (grid >= np.datetime64(a)) & (grid < np.datetime64(b)) & np.isfinite(vals["pressure_hpa"][i])
+            count["barometer_fault"] += int(win.sum())
+            met_bad |= win
+        for c in ("pressure_hpa", "temp_c", "rh_pct"):
+            vals[c][i, met_bad] = np.nan
+        rejected += [{"station": site, "reason": r, "count": n} for r, n in sorted(count.items())]
+    ds = xr.Dataset(
+        {
+            "ztd": (("station", "time"), vals["ztd_mm"], {"units": "mm", "long_name": "zenith total delay"}),
+            "pressure": (("station", "time"), vals["pressure_hpa"], {"units": "hPa", "long_name": "surface pressure"}),
+            "temperature": (("station", "time"), vals["temp_c"], {"units": "degC", "long_name": "surface temperature"}),
+            "relative_humidity": (("station", "time"), vals["rh_pct"], {"units": "%", "long_name": "surface relative humidity"}),
+        },
+        coords={
+            "station": ("station", np.array(sites, dtype=object)),
+            "time": ("time", grid),
+            "lat": ("station", coords.loc[sites, "lat_deg"].to_numpy(float), {"units": "degrees_north"}),
+            "lon": ("station", coords.loc[sites, "lon_deg"].to_numpy(float), {"units": "degrees_east"}),
+            "height": ("station", coords.loc[sites, "height_m"].to_numpy(float), {"units": "m", "long_name": "ellipsoidal height"}),
+        },
+        attrs={"Conventions": "CF-1.8", "source": source},
+    )
+    return ds, pd.DataFrame(rejected, columns=["station", "reason", "count"])
+
+
 def suominet_fleet(
     paths: Iterable[str | os.PathLike],
     stations_csv: str | os.PathLike,
@@ -128,69 +227,193 @@ def suominet_fleet(
         by_site.setdefault(df.attrs["site"], []).append(df)
     if not by_site:
         raise InputError(str(stations_csv), "no SuomiNet file given")
-    step = np.timedelta64(int(sample_interval_s * 1e9), "ns")
-    off = np.timedelta64(int(offset_s * 1e9), "ns")
-    t_all = pd.concat([d["time"] for dfs in by_site.values() for d in dfs])
-    y0 = np.datetime64(f"{pd.Timestamp(t_all.min()).year}-01-01T00:00:00", "ns")
-    y1 = np.datetime64(f"{pd.Timestamp(t_all.max()).year + 1}-01-01T00:00:00", "ns")
-    grid = np.arange(y0 + off, y1, step)
-    sites = sorted(by_site)
-    vals = {k: np.full((len(sites), grid.size), np.nan) for k in ("ztd_mm", "pressure_hpa", "temp_c", "rh_pct")}
-    rejected = []
-    for i, site in enumerate(sites):
-        if site not in coords.index:
-            raise InputError(str(stations_csv), "no coordinates for this station", station=site)
-        df = pd.concat(by_site[site], ignore_index=True)
-        count: Counter = Counter()
-        count["missing"] += int(df["ztd_mm"].isna().sum())
-        k = np.round(((df["time"].to_numpy() - (y0 + off)) / step)).astype(np.int64)
-        off_grid = np.abs(df["time"].to_numpy() - (y0 + off + k * step)) > 2 * MINUTE
-        count["off_grid"] += int(off_grid.sum())
-        df = df.assign(k=k)[~off_grid]
-        dup = df.duplicated("k", keep=False)
-        if dup.any():
-            cols = ["ztd_mm", "pressure_hpa", "temp_c", "rh_pct"]
-            groups = df[dup].groupby("k")[cols].nunique(dropna=False)
-            conflict = groups.index[(groups > 1).any(axis=1)]
-            count["duplicate_conflict"] += int(df["k"].isin(conflict).sum())
-            df = df[~df["k"].isin(conflict)]
-            n0 = len(df)
-            df = df.drop_duplicates("k")
-            count["duplicate"] += n0 - len(df)
-        for c in vals:
-            vals[c][i, df["k"].to_numpy()] = df[c].to_numpy()
-        z = vals["ztd_mm"][i]
-        out = robust_outliers(z, max(int(outlier_window_s / sample_interval_s), 3), outlier_k)
-        count["outlier"] += int(out.sum())
-        z[out] = np.nan
-        met_bad = np.zeros(grid.size, bool)
-        if pressure_range_hpa and site in pressure_range_hpa:
-            lo, hi = pressure_range_hpa[site]
-            p = vals["pressure_hpa"][i]
-            bad = np.isfinite(p) & ((p < lo) | (p > hi))
-            count["pressure_range"] += int(bad.sum())
-            met_bad |= bad
-        for a, b in (barometer_faults or {}).get(site, []):
-            win = (grid >= np.datetime64(a)) & (grid < np.datetime64(b)) & np.isfinite(vals["pressure_hpa"][i])
-            count["barometer_fault"] += int(win.sum())
-            met_bad |= win
-        for c in ("pressure_hpa", "temp_c", "rh_pct"):
-            vals[c][i, met_bad] = np.nan
-        rejected += [{"station": site, "reason": r, "count": n} for r, n in sorted(count.items())]
-    ds = xr.Dataset(
-        {
-            "ztd": (("station", "time"), vals["ztd_mm"], {"units": "mm", "long_name": "zenith total delay"}),
-            "pressure": (("station", "time"), vals["pressure_hpa"], {"units": "hPa", "long_name": "surface pressure"}),
-            "temperature": (("station", "time"), vals["temp_c"], {"units": "degC", "long_name": "surface temperature"}),
-            "relative_humidity": (("station", "time"), vals["rh_pct"], {"units": "%", "long_name": "surface relative humidity"}),
-        },
-        coords={
-            "station": ("station", np.array(sites, dtype=object)),
-            "time": ("time", grid),
-            "lat": ("station", coords.loc[sites, "lat_deg"].to_numpy(float), {"units": "degrees_north"}),
-            "lon": ("station", coords.loc[sites, "lon_deg"].to_numpy(float), {"units": "degrees_east"}),
-            "height": ("station", coords.loc[sites, "height_m"].to_numpy(float), {"units": "m", "long_name": "ellipsoidal height"}),
-        },
-        attrs={"Conventions": "CF-1.8", "source": "SuomiNet (UCAR) .plt files"},
-    )
-    return ds, pd.DataFrame(rejected, columns=["station", "reason", "count"])
+    return grid_fleet({k: pd.concat(v, ignore_index=True) for k, v in by_site.items()}, coords,
+                      sample_interval_s=sample_interval_s, offset_s=offset_s,
+                      pressure_range_hpa=pressure_range_hpa, barometer_faults=barometer_faults,
+                      outlier_window_s=outlier_window_s, outlier_k=outlier_k,
+                      source="SuomiNet (UCAR) .plt files")
+
+
+def ecef_to_geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Earth-centred Cartesian coordinates (m) to GRS80 latitude, longitude (deg) and ellipsoidal height (m).
+
+    Bowring's initial value and three fixed-point iterations (well below
+    1e-9 deg and 1 mm for terrestrial points).
+    """
+    a, f = 6378137.0, 1 / 298.257222101
+    e2 = f * (2 - f)
+    lon = np.arctan2(y, x)
+    p = np.hypot(x, y)
+    lat = np.arctan2(z, p * (1 - e2))
+    for _ in range(5):
+        N = a / np.sqrt(1 - e2 * np.sin(lat) ** 2)
+        h = p / np.cos(lat) - N
+        lat = np.arctan2(z, p * (1 - e2 * N / (N + h)))
+    N = a / np.sqrt(1 - e2 * np.sin(lat) ** 2)
+    h = p / np.cos(lat) - N
+    return float(np.degrees(lat)), float(np.degrees(lon)), float(h)
+
+
+def _sinex_epoch(s: str, path, line_no: int) -> np.datetime64:
+    try:
+        yy, doy, sec = (int(v) for v in s.split(":"))
+    except ValueError as exc:
+        raise InputError(path, f"line {line_no}: bad SINEX epoch {s!r} (expected YY:DOY:SSSSS)") from exc
+    if not (1 <= doy <= 366 and 0 <= sec <= 86400):
+        raise InputError(path, f"line {line_no}: bad SINEX epoch {s!r} (day of year or seconds out of range)")
+    year = yy + (1900 if yy >= 50 else 2000) if yy < 100 else yy
+    return (np.datetime64(f"{year}-01-01T00:00:00", "ns") + np.timedelta64(doy - 1, "D")
+            + np.timedelta64(sec, "s")).astype("datetime64[ns]")
+
+
+def read_sinex_tro(path: str | os.PathLike) -> tuple[dict[str, pd.DataFrame], pd.DataFrame, dict]:
+    """An IGS troposphere SINEX file (``.TRO``, SINEX_TRO 1.00/2.00; optionally gzipped).
+
+    Reads the ``%=TRO`` header, ``TROP/DESCRIPTION`` (``SOLUTION_FIELDS_1``
+    names the columns of ``TROP/SOLUTION``; ``TROTOT`` is the zenith total
+    delay, mm), ``TROP/STA_COORDINATES`` (X, Y, Z in m, converted to
+    latitude, longitude and ellipsoidal height) and ``TROP/SOLUTION``
+    (``SITE YY:DOY:SSSSS`` then the fields). Comment lines start with ``*``.
+
+    Returns
+    -------
+    by_site : dict of pandas.DataFrame
+        Per site: ``time``, ``ztd_mm`` and ``ztd_std_mm`` when given.
+    coords : pandas.DataFrame
+        Indexed by station: ``lat_deg``, ``lon_deg``, ``height_m``.
+    description : dict
+        The ``TROP/DESCRIPTION`` keywords.
+
+    Raises
+    ------
+    InputError
+        For a missing header, an unterminated or missing block, a solution
+        without ``TROTOT``, a malformed line or epoch, or a site without
+        coordinates; the message names the file, the line and the site.
+    """
+    path = Path(path)
+    opener = gzip.open if path.suffix == ".gz" else open
+    try:
+        with opener(path, "rt") as fh:
+            lines = fh.read().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"cannot be read ({exc})") from exc
+    if not lines or not lines[0].startswith("%=TRO"):
+        raise InputError(path, "not a troposphere SINEX file: the first line must start with '%=TRO'")
+    blocks: dict[str, list[tuple[int, str]]] = {}
+    current = None
+    for no, line in enumerate(lines[1:], start=2):
+        if line.startswith("+"):
+            if current is not None:
+                raise InputError(path, f"line {no}: block +{line[1:].strip()} opens inside +{current}")
+            current = line[1:].strip()
+            blocks[current] = []
+        elif line.startswith("-"):
+            if current != line[1:].strip():
+                raise InputError(path, f"line {no}: -{line[1:].strip()} closes a block that is not open")
+            current = None
+        elif line.startswith("%=ENDTRO"):
+            break
+        elif current is not None and not line.startswith("*") and line.strip():
+            blocks[current].append((no, line))
+    if current is not None:
+        raise InputError(path, f"block +{current} is not closed")
+    for need in ("TROP/SOLUTION", "TROP/STA_COORDINATES"):
+        if need not in blocks:
+            raise InputError(path, f"no {need} block")
+    desc = {}
+    for _, line in blocks.get("TROP/DESCRIPTION", []):
+        key, val = line[:30].strip(), line[30:].strip()
+        desc[key] = val
+    fields = desc.get("SOLUTION_FIELDS_1", "TROTOT STDEV").split()
+    if "TROTOT" not in fields:
+        raise InputError(path, f"SOLUTION_FIELDS_1 ({' '.join(fields)}) has no TROTOT (zenith total delay)")
+    i_ztd = fields.index("TROTOT")
+    i_std = i_ztd + 1 if i_ztd + 1 < len(fields) and fields[i_ztd + 1] == "STDEV" else None
+    coords = {}
+    for no, line in blocks["TROP/STA_COORDINATES"]:
+        parts = line.split()
+        try:
+            site = parts[0].upper()
+            x, y, z = (float(v) for v in parts[4:7])
+        except (IndexError, ValueError) as exc:
+            raise InputError(path, f"line {no}: bad TROP/STA_COORDINATES line") from exc
+        lat, lon, h = ecef_to_geodetic(x, y, z)
+        coords[site] = {"lat_deg": lat, "lon_deg": lon, "height_m": h}
+    rows: dict[str, list] = {}
+    for no, line in blocks["TROP/SOLUTION"]:
+        parts = line.split()
+        if len(parts) < 2 + len(fields):
+            raise InputError(path, f"line {no}: {len(parts) - 2} values for {len(fields)} solution fields",
+                             station=parts[0] if parts else None)
+        site = parts[0].upper()
+        t = _sinex_epoch(parts[1], path, no)
+        try:
+            v = [float(p) for p in parts[2 : 2 + len(fields)]]
+        except ValueError as exc:
+            raise InputError(path, f"line {no}: non-numeric solution value", station=site) from exc
+        rows.setdefault(site, []).append((t, v[i_ztd], v[i_std] if i_std is not None else np.nan))
+    missing = sorted(set(rows) - set(coords))
+    if missing:
+        raise InputError(path, "solution for a site without TROP/STA_COORDINATES", station=", ".join(missing))
+    by_site = {s: pd.DataFrame(r, columns=["time", "ztd_mm", "ztd_std_mm"]) for s, r in rows.items()}
+    return by_site, pd.DataFrame.from_dict(coords, orient="index"), desc
+
+
+def sinex_fleet(paths: Iterable[str | os.PathLike], *, sample_interval_s: float | None = None,
+                outlier_k: float = 6.0) -> tuple[xr.Dataset, pd.DataFrame]:
+    """Troposphere SINEX files (e.g. daily files of several stations) as one fleet dataset.
+
+    The grid step is ``SAMPLING TROP`` of the first file's description (s)
+    unless given; epochs are at whole multiples of it from 00:00.
+    """
+    by_site: dict[str, list[pd.DataFrame]] = {}
+    coords = []
+    step = sample_interval_s
+    for p in sorted(map(Path, paths)):
+        sites, c, desc = read_sinex_tro(p)
+        coords.append(c)
+        for s, df in sites.items():
+            by_site.setdefault(s, []).append(df)
+        if step is None and "SAMPLING TROP" in desc:
+            step = float(desc["SAMPLING TROP"].split()[0])
+    if not by_site:
+        raise InputError("ztd.files", "no troposphere SINEX solution given")
+    if step is None:
+        raise InputError(str(paths), "no SAMPLING TROP in the description; give sample_interval_s")
+    allc = pd.concat(coords)
+    allc = allc[~allc.index.duplicated(keep="first")]
+    return grid_fleet({k: pd.concat(v, ignore_index=True) for k, v in by_site.items()}, allc,
+                      sample_interval_s=step, outlier_k=outlier_k, source="IGS troposphere SINEX")
+
+
+def is_sinex(path: str | os.PathLike) -> bool:
+    """Troposphere SINEX by name: ``.TRO`` or ``.tro``, optionally gzipped."""
+    name = Path(path).name.lower()
+    return name.endswith(".tro") or name.endswith(".tro.gz")
+
+
+def ztd_station_ids(paths: Iterable[str | os.PathLike]) -> list[str]:
+    """Station ids of measured-delay files, for building the DAG (SINEX files are parsed)."""
+    ids = set()
+    for p in paths:
+        if is_sinex(p):
+            ids |= set(read_sinex_tro(p)[0])
+        else:
+            m = _NAME.match(Path(p).name)
+            if not m:
+                raise InputError(p, "neither a SuomiNet .plt nor a troposphere SINEX (.TRO) file")
+            ids.add(m["site"].upper())
+    return sorted(ids)
+
+
+def read_ztd_files(paths: list, stations_csv: str | None = None, **kw) -> tuple[xr.Dataset, pd.DataFrame]:
+    """SuomiNet or troposphere SINEX files (not mixed) to one fleet dataset (see the two readers)."""
+    kinds = {is_sinex(p) for p in paths}
+    if len(kinds) != 1:
+        raise InputError(str(paths[0]), "mixed SuomiNet and SINEX files in one run")
+    if kinds == {True}:
+        return sinex_fleet(paths, outlier_k=kw.get("outlier_k", 6.0))
+    if not stations_csv:
+        raise InputError(str(paths[0]), "SuomiNet files need station coordinates (config ztd.stations_csv)")
+    return suominet_fleet(paths, stations_csv, **kw)

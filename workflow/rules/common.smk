@@ -10,6 +10,7 @@ import re
 from pathlib import Path
 
 from tropobound.io import InputError, station_ids
+from tropobound.readers import ztd_station_ids
 from tropobound.synthetic import station_names
 
 SYNTHETIC_INPUT = "resources/default_fleet.nc"
@@ -50,7 +51,10 @@ def stations():
     `validate_residuals` rule, which runs before any per-station work.
     """
     if from_ztd():
-        return sorted({Path(p).name[:4].upper() for p in ztd_files()})
+        try:
+            return ztd_station_ids(ztd_files())
+        except InputError as exc:
+            raise WorkflowError(str(exc))
     if not config["residuals"]:
         return station_names(int(config["synthetic"]["n_stations"]))
     try:

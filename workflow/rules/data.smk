@@ -20,7 +20,7 @@ rule simulate_default_fleet:
 rule read_ztd:
     input:
         files=ztd_files(),
-        stations=config["ztd"]["stations_csv"] or [],
+        stations=[config["ztd"]["stations_csv"]] if config["ztd"]["stations_csv"] else [],
     output:
         ztd=ZTD,
         rejections="results/ztd/rejections.csv",
