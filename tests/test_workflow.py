@@ -80,8 +80,9 @@ def test_outputs_follow_the_contract(user_run):
     assert psd["psd"].dims == ("segment", "frequency") and psd["psd"].attrs["units"] == "m2 Hz-1"
     assert psd["n_pairs"].dims == ("segment", "lag")
     segs = pd.read_csv(d / "results/segments.csv")
-    assert sorted(segs["station"]) == [f"S00{i}" for i in range(5)]
-    assert {"station", "segment", "start", "end", "category", "n_valid", "std_m", "correlation_time_s",
+    assert sorted(set(segs["station"])) == [f"S00{i}" for i in range(5)]
+    assert set(segs["category"]) <= {"wss", "slow", "unstable", "fault"}
+    assert {"station", "segment", "start", "end", "category", "n_valid", "mean_m", "std_m", "correlation_time_s",
             "reason"} <= set(segs.columns)
     verify = json.loads((d / "results/verify/verify.json").read_text())
     assert verify["holds"] and verify["worst_ratio"] <= 1 + 1e-9

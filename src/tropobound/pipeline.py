@@ -84,7 +84,12 @@ def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpec
     name = str(station["station"].values)
     K = spec.acf.shape[-1] - 1
     ns = len(segs)
-    seg_x = [x[s.start : s.stop] for s in segs]
+    masked = x.copy()
+    for f in segs:
+        if not f.in_envelope:
+            masked[f.start : f.stop] = np.nan
+    # a fault's own statistics are of its epochs; every other segment's exclude all faults
+    seg_x = [x[s.start : s.stop] if not s.in_envelope else masked[s.start : s.stop] for s in segs]
     return xr.Dataset(
         {
             "psd": (("segment", "frequency"), spec.psd,
@@ -98,6 +103,8 @@ def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpec
             "segment_end": ("segment", t[[s.stop - 1 for s in segs]], {"long_name": "last epoch of the segment"}),
             "n_valid": ("segment", np.asarray(spec.n_valid), {"units": "1", "long_name": "valid samples"}),
             "n_samples": ("segment", np.array([s.stop - s.start for s in segs]), {"units": "1", "long_name": "epochs spanned"}),
+            "mean": ("segment", np.array([np.nanmean(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
+                     {"units": "m", "long_name": "mean (removed before the ACF: a bias is not part of the FOGM model)"}),
             "std": ("segment", np.array([np.nanstd(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
                     {"units": "m", "long_name": "standard deviation (fault epochs of other segments excluded)"}),
             "correlation_time": ("segment", np.array([correlation_time(a, dt) if np.isfinite(a[0]) else np.nan
@@ -282,6 +289,7 @@ def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
                 "category": str(ds["category"].values[k]),
                 "n_valid": int(ds["n_valid"].values[k]),
                 "n_samples": int(ds["n_samples"].values[k]),
+                "mean_m": float(ds["mean"].values[k]),
                 "std_m": float(ds["std"].values[k]),
                 "correlation_time_s": float(ds["correlation_time"].values[k]),
                 "in_envelope": bool(ds["in_envelope"].values[k]),
