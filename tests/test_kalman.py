@@ -63,35 +63,40 @@ def test_check_can_fail_with_right_variance_wrong_psd(tau_true_h, tau_model_h, m
     assert worst @ Pa[k] @ worst > worst @ Pp[k] @ worst
 
 
-def test_joint_covariance_matches_monte_carlo():
-    """A few hundred runs; tolerance from the chi-square distribution of a sample variance."""
+@pytest.mark.parametrize("components,white", [
+    ([FOGM(0.05, 5 * 3600.0)], 1e-4),
+    ([FOGM(0.04, 2 * 3600.0), FOGM(0.03, 30 * 3600.0)], 0.0),
+    ([FOGM(0.05, 5 * 3600.0), RandomWalk(2e-5)], 0.0),
+])
+def test_joint_covariance_matches_monte_carlo(components, white):
+    """A few hundred runs of FOGMs, sums, white and random-walk truths; chi-square tolerance."""
     rng = np.random.default_rng(7)
     model = FOGM(0.09, 20 * 3600.0)
     ex = gnss_example(model, DT)
-    true = FOGM(0.05, 5 * 3600.0)
-    white = 1e-4
+    truth = fogm_truth(components, DT, white)
     steps, runs = 60, 400
     Ks, _ = riccati(ex.design, steps)
-    Pa = actual(ex, Ks, [true], white)[-1]
-    d = ex.design
-    t = ex.tropo_index
-    phi_t, q_t = true.discrete(DT)
+    Pa = joint_covariance(ex.design, Ks, truth, ex.tropo_index)[-1]
+    d, t = ex.design, ex.tropo_index
     Q_rest = d.Q.copy()
     Q_rest[t, t] = 0.0
     P0_rest = d.P0.copy()
     P0_rest[t, t] = 0.0
-    Lq, L0, Lr = (np.linalg.cholesky(M + 1e-30 * np.eye(d.n)) for M in (Q_rest, P0_rest, np.eye(d.n)))
-    Lr = np.linalg.cholesky(d.R)
+    eps = 1e-30 * np.eye(d.n)
+    Lq, L0, Lr = np.linalg.cholesky(Q_rest + eps), np.linalg.cholesky(P0_rest + eps), np.linalg.cholesky(d.R)
+    ns = truth.n
+    Ln = np.sqrt(np.diag(truth.Q))
+    Ls0 = np.sqrt(np.diag(truth.P0))
     errs = np.empty((runs, d.n))
     for r in range(runs):
         x = L0 @ rng.standard_normal(d.n)
-        s = true.sigma * rng.standard_normal()
+        s = Ls0 * rng.standard_normal(ns)
         xh = np.zeros(d.n)
         for k in range(steps):
             if k:
                 x = d.F @ x + Lq @ rng.standard_normal(d.n)
-                s = phi_t * s + np.sqrt(q_t) * rng.standard_normal()
-            x[t] = s + np.sqrt(white) * rng.standard_normal()  # the true tropospheric error
+                s = truth.F @ s + Ln * rng.standard_normal(ns)
+            x[t] = float((truth.H @ s)[0])  # the true tropospheric error
             z = d.H @ x + Lr @ rng.standard_normal(d.R.shape[0])
             pred = d.F @ xh if k else np.zeros(d.n)
             xh = pred + Ks[k] @ (z - d.H @ pred)

@@ -87,3 +87,13 @@ def run_targets(prefix):
 
 def log_dir(name):
     return f"{name}/" if name else ""
+
+
+SHARED_GPT2W = Path(workflow.basedir).parent / "shared" / "data" / "gpt_grids" / "gpt2_5w.grd"
+
+
+def gpt2w_grid():
+    """The configured GPT2w grid, else the project's shared copy where it exists, else none."""
+    if config["ztd"]["gpt2w_grid"]:
+        return config["ztd"]["gpt2w_grid"]
+    return str(SHARED_GPT2W) if SHARED_GPT2W.exists() else ""

@@ -42,7 +42,7 @@ rule ztd_residuals:
     output:
         "results/residuals/{model}.nc",
     params:
-        grid=config["ztd"]["gpt2w_grid"],
+        grid=gpt2w_grid(),
     wildcard_constraints:
         model="mops|gpt2w|saastamoinen_met",
     conda:
