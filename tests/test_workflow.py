@@ -92,7 +92,7 @@ def test_outputs_follow_the_contract(user_run):
     assert (summary["station"] == "envelope").any()
     gaps = pd.read_csv(d / "results/data/gaps.csv")
     assert (gaps["n_missing"] > 0).all()
-    for log in ("validate_residuals", "fit_bound", "segments_table", "verify"):
+    for log in ("validate_residuals", "fit_bound", "verify"):
         assert (d / "logs" / f"{log}.log").exists()
 
 

@@ -374,24 +374,20 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
     """
     x = np.asarray(u, dtype=float)
     x = x - np.nanmean(x)
-    valid = np.isfinite(x)
-    idx = np.flatnonzero(valid)
-    runs, start = [], idx[0]
-    for a, b in zip(idx[:-1], idx[1:]):
-        if b - a > max_gap + 1:
-            runs.append((start, a + 1))
-            start = b
-    runs.append((start, idx[-1] + 1))
+    idx = np.flatnonzero(np.isfinite(x))
+    cut = np.flatnonzero(np.diff(idx) > max_gap + 1)
+    starts = np.concatenate([[idx[0]], idx[cut + 1]])
+    stops = np.concatenate([idx[cut] + 1, [idx[-1] + 1]])
     L = h.shape[0]
     acc = np.zeros((h.shape[1], h.shape[1]))
     n_used = 0
-    for a, b in runs:
+    for a, b in zip(starts, stops):
         if b - a <= 2 * L:
             continue
         seg = x[a:b]
         ok = np.isfinite(seg)
         seg = np.interp(np.arange(seg.size), np.flatnonzero(ok), seg[ok])
-        e = np.stack([fftconvolve(seg, h[:, i])[: seg.size] for i in range(h.shape[1])], axis=1)[L:]
+        e = fftconvolve(seg[:, None], h, axes=0)[L : seg.size]  # all states in one transform
         acc += e.T @ e
         n_used += e.shape[0]
     if n_used == 0:

@@ -436,6 +436,7 @@ def verify_fleet(
     tau: float,
     dt: float,
     filters: tuple[str, ...] = ("gnss", "gnss_ins"),
+    threads: int = 1,
 ) -> tuple[pd.DataFrame, dict]:
     """The guarantee on the user's data: the example filters against every non-fault segment and the envelope.
 
@@ -447,7 +448,8 @@ def verify_fleet(
     is, for each non-fault segment, the sample covariance of the filter error
     driven by the segment's measured residuals (fault epochs masked), and
     for the envelope the transfer-function integral of Eq. 4 with the
-    envelope as PSD.
+    envelope as PSD. Segments are driven in parallel with ``threads`` Dask
+    threads (the FFT convolutions release the GIL).
 
     Returns
     -------
@@ -481,20 +483,26 @@ def verify_fleet(
         P_t_quad = error_covariance_from_psd(h, f, model.sampled_psd(f, dt), dt)
         quad_err = max(quad_err, float(np.max(np.abs(np.diag(P_t_quad) / np.diag(P_t) - 1))))
         sources = [("envelope", -1, error_covariance_from_psd(h, f, np.maximum(env["envelope"].values, 0.0), dt))]
+
+        def drive(u: np.ndarray, h: np.ndarray = h) -> np.ndarray | None:
+            try:
+                return error_covariance_from_series(h, u)[0]
+            except ValueError:
+                return None  # too short for the filter's transient: absent from the summary
+
+        tasks = []
         for _, seg in segments[segments["in_envelope"]].iterrows():
             i = index[str(seg["station"])]
             a = int(np.searchsorted(t, np.datetime64(seg["start"])))
             b = int(np.searchsorted(t, np.datetime64(seg["end"]))) + 1
             u = x[i, a:b].copy()
-            for _, f in faults[faults["station"] == seg["station"]].iterrows():
-                fa = np.searchsorted(t[a:b], np.datetime64(f["start"]))
-                fb = np.searchsorted(t[a:b], np.datetime64(f["end"])) + 1
+            for _, fl in faults[faults["station"] == seg["station"]].iterrows():
+                fa = np.searchsorted(t[a:b], np.datetime64(fl["start"]))
+                fb = np.searchsorted(t[a:b], np.datetime64(fl["end"])) + 1
                 u[fa:fb] = np.nan
-            try:
-                P_u, _ = error_covariance_from_series(h, u)
-            except ValueError:
-                continue  # too short for the filter's transient: recorded as absent below
-            sources.append((str(seg["station"]), int(seg["segment"]), P_u))
+            tasks.append((str(seg["station"]), int(seg["segment"]), dask.delayed(drive)(u)))
+        covs = dask.compute(*[c for _, _, c in tasks], scheduler="threads", num_workers=max(int(threads), 1))
+        sources += [(st, sg, P) for (st, sg, _), P in zip(tasks, covs) if P is not None]
         for station, segment, P_u in sources:
             P_tp = P_t_quad if segment < 0 else P_t
             P_pp = P_tp + P_r

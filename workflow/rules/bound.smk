@@ -1,29 +1,17 @@
-# Fleet reduction (Eq. 19) and the FOGM bound, per run.
+# Fleet reduction (Eq. 19) and the FOGM bound, per run: one job (the segment table, the
+# envelope, the fit), so a single-station rerun starts as few processes as it can.
 
 for _name, _prefix, _input in runs():
-
-    rule:
-        name:
-            f"segments_table{rule_suffix(_name)}"
-        input:
-            [f"{_prefix}psd/batches/{batch_label(b)}.segments.csv" for b in range(len(batches()))],
-        output:
-            f"{_prefix}segments.csv",
-        conda:
-            CONDA_ENV
-        log:
-            f"logs/{log_dir(_name)}segments_table.log",
-        script:
-            "../scripts/segments_table.py"
 
     rule:
         name:
             f"fit_bound{rule_suffix(_name)}"
         input:
             envelopes=[f"{_prefix}psd/batches/{batch_label(b)}.envelope.nc" for b in range(len(batches()))],
-            segments=f"{_prefix}segments.csv",
+            segments=[f"{_prefix}psd/batches/{batch_label(b)}.segments.csv" for b in range(len(batches()))],
             residuals=_input,
         output:
+            segments=f"{_prefix}segments.csv",
             envelope=f"{_prefix}envelope.nc",
             model=f"{_prefix}model/fleet_model.json",
             frontier=f"{_prefix}model/frontier.csv",

@@ -13,6 +13,7 @@ for _name, _prefix, _input in runs():
         output:
             summary=f"{_prefix}verify/summary.csv",
             record=f"{_prefix}verify/verify.json",
+        threads: config["psd"]["threads"]
         conda:
             CONDA_ENV
         log:

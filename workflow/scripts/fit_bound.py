@@ -1,4 +1,4 @@
-"""Fleet envelope (Eq. 19), FOGM bound, frontier and model record (rule fit_bound)."""
+"""Segment table, fleet envelope (Eq. 19), FOGM bound, frontier and model record (rule fit_bound)."""
 
 import json
 
@@ -13,7 +13,8 @@ with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.config
     parts = [xr.load_dataset(p, engine="netcdf4") for p in snakemake.input.envelopes]
     env = fleet_envelope(parts)
-    segs = pd.read_csv(snakemake.input.segments)
+    segs = pd.concat([pd.read_csv(p) for p in snakemake.input.segments], ignore_index=True)
+    segs.to_csv(snakemake.output.segments, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
     fit, out = fleet_model(env, dt, cfg["bound"])
     record = model_json(fit, out, dt, n_stations=int(segs["station"].nunique()),
