@@ -17,10 +17,13 @@ include: "workflow/rules/data.smk"
 include: "workflow/rules/psd.smk"
 include: "workflow/rules/bound.smk"
 include: "workflow/rules/verify.smk"
+include: "workflow/rules/report.smk"
 
 
 rule all:
     input:
         [t for _name, _prefix, _input in runs() for t in run_targets(_prefix)],
         ["results/ztd/rejections.csv"] if from_ztd() else [],
+        "results/report/report.pdf",
+        "results/report/summary.html",
     default_target: True

@@ -208,3 +208,28 @@ ztd:
     model = json.loads((tmp_path / "results/mops/model/fleet_model.json").read_text())
     assert model["n_stations"] == 1 and model["sample_interval_s"] == 300
     assert 0.02 < model["sigma_m"] < 0.2
+
+
+def test_reports_pdf_html_and_snakemake_report(user_run, tmp_path):
+    from pypdf import PdfReader
+
+    from tropobound.report import build_reports, load_run
+
+    d = user_run
+    pdf = PdfReader(d / "results/report/report.pdf")
+    text = "\n".join(page.extract_text() for page in pdf.pages)
+    for phrase in ("tropobound report", "The model", "The Kalman check", "HELD", "Segments per category",
+                   "Stations by margin", "S000", "Figure 4", "frontier", "window"):
+        assert phrase in text, phrase
+    assert len(pdf.pages) >= 7
+    page = (d / "results/report/summary.html").read_text()
+    assert page.count("<img") >= 6 and page.count("<table") >= 4 and "S004" in page
+    res = snakemake(d, "--report", str(d / "results/report/report.html"), "--configfile", str(d / "small.yaml"),
+                    "--config", f"residuals={d / 'fleet.nc'}")
+    assert (d / "results/report/report.html").stat().st_size > 10000, res.stderr
+    # text from the data is escaped in HTML
+    run = load_run("", d / "results")
+    run.model["provenance"]["input"] = "<script>alert(1)</script>"
+    out = build_reports([run], tmp_path, max_station_pages=1)
+    html_text = out["html"].read_text()
+    assert "<script>alert(1)</script>" not in html_text and "&lt;script&gt;" in html_text
