@@ -99,6 +99,23 @@ def _minmax(t: np.ndarray, y: np.ndarray, bins: int = 2000) -> tuple[np.ndarray,
     return tb, np.column_stack([lo, hi]).ravel()
 
 
+def _logmax(f: np.ndarray, p: np.ndarray, n: int = 300) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum of ``p`` (last axis) in ``n`` log-spaced frequency bins over ``f > 0``: a lighter curve that is
+    never below the data, so a plotted bound that clears it clears the data."""
+    sel = f > 0
+    f, p = f[sel], p[..., sel]
+    if f.size <= n:
+        return f, p
+    edges = np.geomspace(f[0], f[-1] * (1 + 1e-12), n + 1)
+    idx = np.clip(np.searchsorted(edges, f, side="right") - 1, 0, n - 1)
+    keep = np.unique(idx)
+    out = np.full(p.shape[:-1] + (keep.size,), -np.inf)
+    for j, b in enumerate(keep):
+        out[..., j] = p[..., idx == b].max(axis=-1)
+    centre = np.sqrt(edges[keep] * edges[keep + 1])
+    return centre, out
+
+
 def _title(run: RunOutputs) -> str:
     return f"run '{run.name}'" if run.name else "fleet run"
 
@@ -110,8 +127,9 @@ def fig_envelope(run: RunOutputs) -> plt.Figure:
     sel = f > 0
     for ds in run.psd.values():
         keep = ds["in_envelope"].values.astype(bool)
-        for p in ds["psd"].values[keep]:
-            ax.loglog(f[sel], np.where(p[sel] > 0, p[sel], np.nan), color="0.75", lw=0.4, zorder=1, rasterized=True)
+        if keep.any():
+            fb, pb = _logmax(f, ds["psd"].values[keep])
+            ax.loglog(fb, np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True)
     ax.loglog(f[sel], run.envelope["envelope"].values[sel], color="k", lw=1.0, label="envelope (Eq. 19)", zorder=2)
     m = run.model
     ax.loglog(f[sel], run.envelope["bound"].values[sel], color="red", lw=1.6, zorder=3,
@@ -180,7 +198,7 @@ def fig_stations(run: RunOutputs, stations: list[str]) -> plt.Figure:
         ax.set_ylabel("cm", fontsize=8)
         ax.tick_params(labelsize=7)
     axes[-1, 0].set_xlabel("time (UTC); dashed: segment starts; red shading: faults (excluded)")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.97, bottom=0.05, hspace=0.55)  # no tight_layout: one draw
     return fig
 
 
@@ -199,7 +217,8 @@ def fig_station_psds(run: RunOutputs, stations: list[str]) -> plt.Figure:
         ds = run.psd[stations[k]]
         for p, cat, inside in zip(ds["psd"].values, ds["category"].values, ds["in_envelope"].values):
             if inside:
-                ax.loglog(f[sel], np.where(p[sel] > 0, p[sel], np.nan), color=CAT_COLOURS.get(str(cat), "0.5"), lw=0.6,
+                fb, pb = _logmax(f, p)
+                ax.loglog(fb, np.where(pb > 0, pb, np.nan), color=CAT_COLOURS.get(str(cat), "0.5"), lw=0.6,
                           rasterized=True)
         ax.loglog(f[sel], run.envelope["bound"].values[sel], color="red", lw=1.2)
         ax.set_title(stations[k], fontsize=8)
@@ -208,7 +227,7 @@ def fig_station_psds(run: RunOutputs, stations: list[str]) -> plt.Figure:
         ax.grid(True, which="both", lw=0.2)
     fig.supxlabel("frequency (Hz)", fontsize=8)
     fig.supylabel("two-sided PSD (m$^2$/Hz); red: fleet bound", fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.1, right=0.98, top=0.97, bottom=0.06, hspace=0.45, wspace=0.25)
     return fig
 
 
@@ -348,7 +367,7 @@ def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8
     def save(fig: plt.Figure, name: str, section: str, caption: str, pdf: PdfPages) -> None:
         # Drawn once: the PNG is the figure, and the PDF page shows that image under a text heading.
         path = figdir / f"{name}.png"
-        fig.savefig(path, dpi=120)
+        fig.savefig(path, dpi=100)
         w, h = fig.get_size_inches()
         plt.close(fig)
         page = plt.figure(figsize=PAGE)
