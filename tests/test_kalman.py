@@ -5,7 +5,7 @@ import pytest
 import scipy.signal as ss
 from scipy.stats import chi2
 
-from tropobound.kalman import (StateSpace, bound_check, error_covariance_from_psd, error_covariance_from_series,
+from tropobound.kalman import (bound_check, error_covariance_from_psd, error_covariance_from_series,
                                error_impulse_response, fogm_truth, gnss_example, joint_covariance, riccati,
                                steady_state, tropo_covariance)
 from tropobound.models import FOGM, Flicker, RandomWalk

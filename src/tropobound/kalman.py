@@ -142,7 +142,8 @@ def joint_covariance(
     design : StateSpace
         With ``P0``.
     gains : numpy.ndarray
-        ``(n_steps, n, m)`` (from :func:`riccati`) or ``(n, m)`` (steady state).
+        ``(n_steps, n, m)``: from :func:`riccati`, or a steady-state gain
+        broadcast over the steps (``np.broadcast_to(K, (n_steps,) + K.shape)``).
     noise : StateSpace
         Truth of the replaced state (:func:`fogm_truth`).
     index : int

@@ -22,7 +22,6 @@ import pandas as pd  # noqa: E402
 import xarray as xr  # noqa: E402
 from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
 
-from .models import FOGM  # noqa: E402
 from .window import langel  # noqa: E402
 
 __all__ = ["RunOutputs", "load_run", "station_margins", "build_reports"]

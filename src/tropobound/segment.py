@@ -7,7 +7,7 @@ segments whose category is not ``"fault"`` enter the envelope (Eq. 19).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import ruptures as rpt
