@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import multiprocessing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -338,8 +339,17 @@ def _img(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
 
 
+_RUN: RunOutputs | None = None  # the run whose station pages forked workers draw
+
+
+def _draw_station_page(kind: str, stations: list[str], path: str) -> None:
+    fig = (fig_stations if kind == "stations" else fig_station_psds)(_RUN, stations)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8,
-                  max_station_pages: int | None = None) -> dict:
+                  max_station_pages: int | None = None, processes: int = 1) -> dict:
     """Write ``report.pdf``, ``summary.html`` and the figures (PNG) under ``out_dir``.
 
     Parameters
@@ -351,6 +361,9 @@ def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8
         Stations per page of the per-station figures (ordered by margin, closest first).
     max_station_pages : int, optional
         Cap on per-station pages per run (all stations by default).
+    processes : int
+        Processes drawing the per-station pages (forked; matplotlib is not
+        thread-safe).
 
     Returns
     -------
@@ -369,6 +382,10 @@ def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8
         fig.savefig(path, dpi=100)
         w, h = fig.get_size_inches()
         plt.close(fig)
+        place(path, (w, h), section, caption, pdf)
+
+    def place(path: Path, size: tuple, section: str, caption: str, pdf: PdfPages) -> None:
+        w, h = size
         page = plt.figure(figsize=PAGE)
         page.text(0.06, 0.97, section, fontsize=11, weight="bold", va="top")
         frac = min(0.86, 0.88 * h / w * PAGE[0] / PAGE[1])
@@ -410,11 +427,23 @@ def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8
             pages = [order[i : i + per_page] for i in range(0, len(order), per_page)]
             if max_station_pages is not None:
                 pages = pages[:max_station_pages]
-            for k, group in enumerate(pages):
-                save(fig_stations(run, group), f"stations_{tag}_{k:03d}", f"Stations: {_title(run)}",
-                     "Residuals with segment starts (dashed) and faults (shaded): the paper's Figures 3 and 6.", pdf)
-                save(fig_station_psds(run, group), f"station_psds_{tag}_{k:03d}", f"Stations: {_title(run)}",
-                     "Each station's segment PSDs, coloured by category, against the fleet bound (red).", pdf)
+            # the per-station pages are most of the drawing: drawn in parallel processes
+            jobs = [(kind, k, group) for k, group in enumerate(pages) for kind in ("stations", "station_psds")]
+            global _RUN
+            _RUN = run
+            names = [str(figdir / f"{kind}_{tag}_{k:03d}.png") for kind, k, _ in jobs]
+            if processes > 1 and len(jobs) > 2:
+                ctx = multiprocessing.get_context("fork")
+                with ctx.Pool(processes) as pool:
+                    pool.starmap(_draw_station_page, [(kind, group, n) for (kind, _, group), n in zip(jobs, names)])
+            else:
+                for (kind, _, group), n in zip(jobs, names):
+                    _draw_station_page(kind, group, n)
+            for (kind, _, _), n in zip(jobs, names):
+                cap = ("Residuals with segment starts (dashed) and faults (shaded): the paper's Figures 3 and 6."
+                       if kind == "stations" else
+                       "Each station's segment PSDs, coloured by category, against the fleet bound (red).")
+                place(Path(n), PAGE, f"Stations: {_title(run)}", cap, pdf)
         m0 = runs[0].model
         save(fig_window(m0["window_T1_s"], m0["window_T2_s"]), "window", "Method",
              "The Langel window (Eq. 11-12) with the chosen T1 and T2: the paper's Figure 2.", pdf)

@@ -17,6 +17,7 @@ rule report:
         ),
     params:
         runs=[(_name, _prefix) for _name, _prefix, _input in runs()],
+    threads: config["psd"]["threads"]
     conda:
         CONDA_ENV
     log:
