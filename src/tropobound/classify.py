@@ -29,6 +29,8 @@ import ruptures as rpt
 import scipy.signal as ss
 from scipy.optimize import least_squares
 
+from .psd import lag01
+
 __all__ = ["ClassifyParams", "Fault", "block_means", "detect_faults", "spectral_shape",
            "variance_trend", "classify_segment"]
 
@@ -118,12 +120,6 @@ def _robust_sd(v: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(v - np.median(v)))) if v.size else float("nan")
 
 
-def _lag1(v: np.ndarray) -> float:
-    y = v - np.nanmean(v)
-    p = y[1:] * y[:-1]
-    return float(np.nanmean(p) / np.nanmean(y * y))
-
-
 def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyParams()) -> list[Fault]:
     """Step-like mean shifts (Appendix A) by penalised change-point search on block means.
 
@@ -159,7 +155,7 @@ def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyPar
     if keep.size < 10:
         return []
     yk = y[keep]
-    phi = float(np.clip(_lag1(yk), 0.0, 0.999))
+    phi = float(np.clip(lag01(yk)[1], 0.0, 0.999))
     u = yk[1:] - phi * yk[:-1]
     s_lr2 = _robust_sd(u) ** 2 / (1 - phi) ** 2
     if not s_lr2 > 0:

@@ -23,7 +23,7 @@ from .bound import BoundFit, fit_fogm
 from .envelope import envelope, merge_envelopes
 from .psd import PSD_CONVENTION, SegmentSpectrum, frequency_grid, max_lag_samples, segment_psds
 from .classify import ClassifyParams
-from .segment import Segment, SegmentParams, correlation_time, segment_station, whole_series
+from .segment import Segment, SegmentParams, correlation_time, mask_faults, segment_station, whole_series
 
 __all__ = [
     "SpectralParams",
@@ -84,10 +84,7 @@ def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpec
     name = str(station["station"].values)
     K = spec.acf.shape[-1] - 1
     ns = len(segs)
-    masked = x.copy()
-    for f in segs:
-        if not f.in_envelope:
-            masked[f.start : f.stop] = np.nan
+    masked = mask_faults(x, segs)
     # a fault's own statistics are of its epochs; every other segment's exclude all faults
     seg_x = [x[s.start : s.stop] if not s.in_envelope else masked[s.start : s.stop] for s in segs]
     return xr.Dataset(
@@ -147,13 +144,9 @@ def _stack_segments(x: np.ndarray, segs: list[list[Segment]]) -> tuple[list[tupl
     rows = [(i, s) for i, ss in enumerate(segs) for s in ss if s.in_envelope]
     width = max((s.stop - s.start for _, s in rows), default=0)
     X = np.full((len(rows), width), np.nan)
+    masked = {i: mask_faults(x[i], segs[i]) for i in {i for i, _ in rows}}
     for r, (i, s) in enumerate(rows):
-        X[r, : s.stop - s.start] = x[i, s.start : s.stop]
-        for f in segs[i]:
-            if not f.in_envelope:
-                a, b = max(f.start, s.start), min(f.stop, s.stop)
-                if a < b:
-                    X[r, a - s.start : b - s.start] = np.nan
+        X[r, : s.stop - s.start] = masked[i][s.start : s.stop]
     return rows, X
 
 

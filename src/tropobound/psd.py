@@ -122,7 +122,7 @@ class SegmentSpectrum:
     n_valid: int | np.ndarray
 
 
-def _lag01(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def lag01(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Variance and lag-one autocorrelation of each row (NaN gaps allowed)."""
     y = x - np.nanmean(x, axis=-1, keepdims=True)
     prod = y[..., 1:] * y[..., :-1]  # NaN unless both epochs are valid
@@ -248,7 +248,7 @@ def segment_psds(
     elif estimator == "prewhitened":
         if phi_max is None:
             phi_max = float(np.exp(-dt / T2))
-        r0, phi = _lag01(X)
+        r0, phi = lag01(X)
         phi = np.clip(phi, -phi_max, phi_max)
         with np.errstate(divide="ignore"):
             tau_phi = np.where((np.abs(phi) > 0) & (np.abs(phi) < 1), -dt / np.log(np.abs(phi)), 0.0)

@@ -13,9 +13,11 @@ import numpy as np
 import ruptures as rpt
 
 from .acf import sample_acf
+from .psd import lag01
 from .classify import ClassifyParams, block_means, classify_segment, detect_faults, spectral_shape
 
-__all__ = ["Segment", "CATEGORIES", "SegmentParams", "whole_series", "correlation_time", "segment_station"]
+__all__ = ["Segment", "CATEGORIES", "SegmentParams", "whole_series", "correlation_time", "mask_faults",
+           "segment_station"]
 
 #: Categories of the paper's Figure 1, plus ``unclassified`` when
 #: segmentation is switched off.
@@ -111,13 +113,13 @@ class SegmentParams:
         return cls(**kw)
 
 
-def _lag1(x: np.ndarray) -> float:
-    y = x - np.nanmean(x)
-    return float(np.nanmean(y[1:] * y[:-1]) / np.nanmean(y * y))
-
-
-def _tau(x: np.ndarray, dt: float, K: int) -> float:
-    return _tau_pairs(x, dt, K)[0]
+def mask_faults(x: np.ndarray, segments: list) -> np.ndarray:
+    """A copy of ``x`` with the epochs of every fault (``in_envelope`` False) set to NaN."""
+    out = np.array(x, dtype=float, copy=True)
+    for s in segments:
+        if not getattr(s, "in_envelope", False):
+            out[s.start : s.stop] = np.nan
+    return out
 
 
 def _tau_pairs(x: np.ndarray, dt: float, K: int) -> tuple[float, int]:
@@ -185,12 +187,10 @@ def segment_station(
         raise ValueError(f"unknown segmentation method {params.method!r}")
     K = int(np.ceil(T2 / dt - 1e-9))
     faults = detect_faults(x, dt, cls)
-    xm = x.copy()
-    for f in faults:
-        xm[f.start : f.stop] = np.nan
+    xm = mask_faults(x, faults)
     valid = np.flatnonzero(np.isfinite(xm))
     first, last = int(valid[0]), int(valid[-1]) + 1
-    phi = float(np.clip(_lag1(xm), -0.9999, 0.9999))
+    phi = float(np.clip(lag01(xm)[1], -0.9999, 0.9999))
     e = np.full_like(xm, np.nan)
     e[1:] = xm[1:] - phi * xm[:-1]
     block = max(int(round(params.block_s / dt)), 1)
@@ -202,7 +202,7 @@ def segment_station(
     keep = np.flatnonzero(np.isfinite(z_all))
     # An ACF that has not decayed to 1/e within the lag range gives only tau >= T2: the length
     # rules then use T2 (and the segment's reason says so).
-    tau_st = _tau(xm[first:last], dt, K)
+    tau_st = _tau_pairs(xm[first:last], dt, K)[0]
     shape = spectral_shape(xm[first:last], dt)
     tau_for_len = tau_st if np.isfinite(tau_st) else K * dt
     min_len = max(params.min_corr_times * tau_for_len, params.min_length_T2 * T2)
