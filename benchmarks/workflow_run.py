@@ -1,7 +1,10 @@
 """Benchmark: wall time and peak memory of the default `snakemake` run and of a single-station rerun.
 
 Runs the workflow in a fresh temporary directory (after installation: the
-.venv must exist), then forces one station's PSD and what depends on it.
+.venv must exist), then forces one station's PSD and what depends on it: once
+as a user would (the cache of the Kalman check and report pages on, so what
+did not change is read back), once with the cache off (everything downstream
+recomputed, as when the rerun station moves the fleet bound).
 Peak memory is the largest resident set of any process of the run
 (resource.getrusage of the children), MiB. A bare `python -c "import
 tropobound.pipeline"` is timed in the same run as the per-process floor.
@@ -35,17 +38,21 @@ def main() -> None:
     args = ap.parse_args()
     smk = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", "2"]
     floor = statistics.median(run([sys.executable, "-c", "import tropobound.pipeline"]) for _ in range(3))
-    full, rerun = [], []
+    full, rerun, cold = [], [], []
+    force = ["--forcerun", "results/psd/S042.nc"]
     for _ in range(args.repeats):
         with tempfile.TemporaryDirectory() as d:
             full.append(run(smk + ["--directory", d]))
-            rerun.append(run(smk + ["--directory", d, "--forcerun", "results/psd/S042.nc"]))
+            rerun.append(run(smk + ["--directory", d] + force))
+            (Path(d) / "nocache.yaml").write_text("cache: {enabled: false}\n")
+            cold.append(run(smk + ["--directory", d, "--configfile", str(Path(d) / "nocache.yaml")] + force))
     peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"python import floor (one process): median {floor:.2f} s")
     print(f"default run (100 stations x 1 year): median {statistics.median(full):.1f} s over {args.repeats} "
           f"(target < 60 s); {statistics.median(full) / floor:.0f}x the import floor")
-    print(f"single-station rerun (S042 and its batch, envelope, fit): median {statistics.median(rerun):.1f} s "
-          f"(target < 20 s)")
+    print(f"single-station rerun (S042's batch, fit, verify, reports): median {statistics.median(rerun):.1f} s "
+          f"(target < 20 s); {', '.join(f'{x:.1f}' for x in rerun)}")
+    print(f"  the same with the cache off (all downstream recomputed): median {statistics.median(cold):.1f} s")
     print(f"peak resident memory of any process: {peak_mib:.0f} MiB")
 
 

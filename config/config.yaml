@@ -61,3 +61,8 @@ bound:
     min_s: 600
     max_s: 1000000
     n: 200
+
+cache:                     # content-addressed results downstream of the fit (see config/README.md)
+  enabled: true
+  dir: results/cache
+  max_mb: 2000             # least recently used entries are dropped beyond this

@@ -430,6 +430,7 @@ def verify_fleet(
     dt: float,
     filters: tuple[str, ...] = ("gnss", "gnss_ins"),
     threads: int = 1,
+    cache_dir: str | None = None,
 ) -> tuple[pd.DataFrame, dict]:
     """The guarantee on the user's data: the example filters against every non-fault segment and the envelope.
 
@@ -442,7 +443,9 @@ def verify_fleet(
     driven by the segment's measured residuals (fault epochs masked), and
     for the envelope the transfer-function integral of Eq. 4 with the
     envelope as PSD. Segments are driven in parallel with ``threads`` Dask
-    threads (the FFT convolutions release the GIL).
+    threads (the FFT convolutions release the GIL); with ``cache_dir``, a
+    segment's covariance is read back from :mod:`tropobound.cache` when the
+    filter and the segment's samples are unchanged.
 
     Returns
     -------
@@ -456,8 +459,10 @@ def verify_fleet(
     """
     from .kalman import bound_check, error_covariance_from_psd, error_covariance_from_series, \
         error_impulse_response, gnss_example, steady_state, tropo_covariance
+    from .cache import memoize
     from .models import FOGM
 
+    from_series = memoize(error_covariance_from_series, cache_dir)
     model = FOGM(sigma, tau)
     x = residuals["residual"].values
     t = residuals["time"].values
@@ -479,7 +484,7 @@ def verify_fleet(
 
         def drive(u: np.ndarray, h: np.ndarray = h) -> np.ndarray | None:
             try:
-                return error_covariance_from_series(h, u)[0]
+                return from_series(h, u)[0]
             except ValueError:
                 return None  # too short for the filter's transient: absent from the summary
 

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import base64
 import html
+import io
 import json
 import multiprocessing
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,33 +23,54 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import xarray as xr  # noqa: E402
-from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
 
 from .window import langel  # noqa: E402
 
-__all__ = ["RunOutputs", "load_run", "station_margins", "build_reports"]
+__all__ = ["RunOutputs", "RunSummary", "load_run", "load_summary", "station_margins", "draw_figures",
+           "assemble_reports", "build_reports"]
 
 PAGE = (8.27, 11.69)  # A4 portrait, inches
 WIDE = (8.27, 5.2)
 CAT_COLOURS = {"wss": "#4c72b0", "slow": "#55a868", "unstable": "#8172b2", "fault": "#c44e52", "unclassified": "#999999"}
+INDEX = "index.json"  # the figure directory's list of figures, in report order
+MARGINS = "margins.csv"
 
 
 @dataclass
 class RunOutputs:
-    """Everything a report shows of one run (one residual set, one bound)."""
+    """Everything the figures of one run (one residual set, one bound) are drawn from.
+
+    ``verify`` and ``verify_summary`` are only needed by the final report
+    (:func:`assemble_reports`), not by :func:`draw_figures`.
+    """
 
     name: str
     model: dict
     envelope: xr.Dataset
     frontier: pd.DataFrame
     segments: pd.DataFrame
-    verify: dict
-    verify_summary: pd.DataFrame
     residuals: xr.Dataset
     psd: dict  # station -> xarray.Dataset of its segment PSDs
+    verify: dict | None = None
+    verify_summary: pd.DataFrame | None = None
 
 
-def load_run(name: str, prefix: str | Path) -> RunOutputs:
+@dataclass
+class RunSummary:
+    """The small outputs of one run that the final report reads: no PSD or residual arrays."""
+
+    name: str
+    model: dict
+    envelope: xr.Dataset
+    segments: pd.DataFrame
+    verify: dict
+    verify_summary: pd.DataFrame
+    margins: pd.DataFrame
+    figures: list  # dicts from the figure directory's index: name, section, caption, png, pdf
+    figdir: Path
+
+
+def load_run(name: str, prefix: str | Path, verify: bool = True) -> RunOutputs:
     """Read a run's outputs from ``prefix`` (e.g. ``results/`` or ``results/gpt2w/``)."""
     p = Path(prefix)
     segs = pd.read_csv(p / "segments.csv")
@@ -58,10 +81,26 @@ def load_run(name: str, prefix: str | Path) -> RunOutputs:
         envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
         frontier=pd.read_csv(p / "model" / "frontier.csv"),
         segments=segs,
-        verify=json.loads((p / "verify" / "verify.json").read_text()),
-        verify_summary=pd.read_csv(p / "verify" / "summary.csv"),
         residuals=xr.load_dataset(p / "data" / "residuals.nc", engine="netcdf4"),
         psd=psd,
+        verify=json.loads((p / "verify" / "verify.json").read_text()) if verify else None,
+        verify_summary=pd.read_csv(p / "verify" / "summary.csv") if verify else None,
+    )
+
+
+def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummary:
+    """Read what the final report needs of a run: model, segments, Kalman check, and its figure directory."""
+    p, d = Path(prefix), Path(figdir)
+    return RunSummary(
+        name=name,
+        model=json.loads((p / "model" / "fleet_model.json").read_text()),
+        envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
+        segments=pd.read_csv(p / "segments.csv"),
+        verify=json.loads((p / "verify" / "verify.json").read_text()),
+        verify_summary=pd.read_csv(p / "verify" / "summary.csv"),
+        margins=pd.read_csv(d / MARGINS),
+        figures=json.loads((d / INDEX).read_text()),
+        figdir=d,
     )
 
 
@@ -116,7 +155,7 @@ def _logmax(f: np.ndarray, p: np.ndarray, n: int = 300) -> tuple[np.ndarray, np.
     return centre, out
 
 
-def _title(run: RunOutputs) -> str:
+def _title(run: RunOutputs | RunSummary) -> str:
     return f"run '{run.name}'" if run.name else "fleet run"
 
 
@@ -178,22 +217,37 @@ def fig_window(T1: float, T2: float) -> plt.Figure:
     return fig
 
 
-def fig_stations(run: RunOutputs, stations: list[str]) -> plt.Figure:
+def station_page_data(run: RunOutputs, kind: str, stations: list[str]) -> dict:
+    """The arrays one per-station page is drawn from (and its cache key is computed from)."""
+    if kind == "stations":
+        idx = {str(s): i for i, s in enumerate(run.residuals["station"].values)}
+        return {"stations": list(stations), "time": run.residuals["time"].values,
+                "residual": run.residuals["residual"].values[[idx[s] for s in stations]],
+                "segments": [run.segments.loc[run.segments["station"] == s,
+                                              ["start", "end", "category"]].to_dict("list") for s in stations]}
+    return {"stations": list(stations), "frequency": run.envelope["frequency"].values,
+            "bound": run.envelope["bound"].values,
+            "psd": [run.psd[s]["psd"].values for s in stations],
+            "category": [[str(c) for c in run.psd[s]["category"].values] for s in stations],
+            "in_envelope": [run.psd[s]["in_envelope"].values.astype(bool) for s in stations]}
+
+
+def fig_stations(data: dict) -> plt.Figure:
     """Time series with segment boundaries and faults shaded (the paper's Figures 3 and 6)."""
+    stations = data["stations"]
     fig, axes = plt.subplots(len(stations), 1, figsize=PAGE, squeeze=False)
-    t = run.residuals["time"].values
-    idx = {str(s): i for i, s in enumerate(run.residuals["station"].values)}
-    for ax, s in zip(axes[:, 0], stations):
-        tt, yy = _minmax(t, run.residuals["residual"].values[idx[s]])
+    t = data["time"]
+    for ax, s, y, seg in zip(axes[:, 0], stations, data["residual"], data["segments"]):
+        tt, yy = _minmax(t, y)
         ax.plot(tt, 100 * yy, color="k", lw=0.3, rasterized=True)
-        for _, seg in run.segments[run.segments["station"] == s].iterrows():
-            a, b = np.datetime64(seg["start"]), np.datetime64(seg["end"])
-            if seg["category"] == "fault":
+        for a, b, cat in zip(seg["start"], seg["end"], seg["category"]):
+            a, b = np.datetime64(a), np.datetime64(b)
+            if cat == "fault":
                 ax.axvspan(a, b, color=CAT_COLOURS["fault"], alpha=0.35, lw=0)
             else:
                 ax.axvline(a, color="red", ls="--", lw=0.8)
-                ax.axvspan(a, b, color=CAT_COLOURS.get(seg["category"], "0.9"), alpha=0.08, lw=0)
-        cats = run.segments[run.segments["station"] == s]["category"].value_counts().to_dict()
+                ax.axvspan(a, b, color=CAT_COLOURS.get(cat, "0.9"), alpha=0.08, lw=0)
+        cats = pd.Series(seg["category"], dtype=object).value_counts().to_dict()
         ax.set_title(f"{s}: " + ", ".join(f"{n} {c}" for c, n in cats.items()), fontsize=8, loc="left")
         ax.set_ylabel("cm", fontsize=8)
         ax.tick_params(labelsize=7)
@@ -202,25 +256,25 @@ def fig_stations(run: RunOutputs, stations: list[str]) -> plt.Figure:
     return fig
 
 
-def fig_station_psds(run: RunOutputs, stations: list[str]) -> plt.Figure:
+def fig_station_psds(data: dict) -> plt.Figure:
     """Each station's segment PSDs against the fleet bound."""
+    stations = data["stations"]
     n = len(stations)
     cols = 2
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=PAGE, squeeze=False)
-    f = run.envelope["frequency"].values
+    f = data["frequency"]
     sel = f > 0
     for k, ax in enumerate(axes.ravel()):
         if k >= n:
             ax.axis("off")
             continue
-        ds = run.psd[stations[k]]
-        for p, cat, inside in zip(ds["psd"].values, ds["category"].values, ds["in_envelope"].values):
+        for p, cat, inside in zip(data["psd"][k], data["category"][k], data["in_envelope"][k]):
             if inside:
                 fb, pb = _logmax(f, p)
-                ax.loglog(fb, np.where(pb > 0, pb, np.nan), color=CAT_COLOURS.get(str(cat), "0.5"), lw=0.6,
+                ax.loglog(fb, np.where(pb > 0, pb, np.nan), color=CAT_COLOURS.get(cat, "0.5"), lw=0.6,
                           rasterized=True)
-        ax.loglog(f[sel], run.envelope["bound"].values[sel], color="red", lw=1.2)
+        ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.2)
         ax.set_title(stations[k], fontsize=8)
         ax.minorticks_off()
         ax.tick_params(labelsize=6)
@@ -231,7 +285,7 @@ def fig_station_psds(run: RunOutputs, stations: list[str]) -> plt.Figure:
     return fig
 
 
-def fig_kalman(run: RunOutputs) -> plt.Figure:
+def fig_kalman(run: RunOutputs | RunSummary) -> plt.Figure:
     """Predicted against actual variance for every station, segment and output, and the tropospheric part alone."""
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=WIDE)
     s = run.verify_summary
@@ -262,7 +316,7 @@ def fig_kalman(run: RunOutputs) -> plt.Figure:
     return fig
 
 
-def fig_models(runs: list[RunOutputs]) -> plt.Figure:
+def fig_models(runs: list[RunOutputs | RunSummary]) -> plt.Figure:
     """The residual models compared: one bound per model."""
     fig, ax = plt.subplots(figsize=WIDE)
     for r in runs:
@@ -280,7 +334,7 @@ def fig_models(runs: list[RunOutputs]) -> plt.Figure:
     return fig
 
 
-def model_table(run: RunOutputs) -> pd.DataFrame:
+def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     m = run.model
     rows = [
         ("model", m["model"]), ("sigma (m)", f"{m['sigma_m']:.5f}"), ("tau (s)", f"{m['tau_s']:.1f}"),
@@ -299,16 +353,16 @@ def model_table(run: RunOutputs) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["quantity", "value"])
 
 
-def classification_table(run: RunOutputs) -> pd.DataFrame:
+def classification_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     return run.segments.groupby("category").size().rename("segments").reset_index()
 
 
-def faults_table(run: RunOutputs) -> pd.DataFrame:
+def faults_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     f = run.segments[run.segments["category"] == "fault"]
     return f[["station", "start", "end", "step_m", "reason"]].reset_index(drop=True)
 
 
-def verify_table(run: RunOutputs) -> pd.DataFrame:
+def verify_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     v = run.verify
     rows = [("worst actual/predicted variance", f"{v['worst_ratio']:.6f}"),
             ("held (<= 1 within 1e-9)", "HELD" if v["holds"] else "BROKEN"),
@@ -335,123 +389,198 @@ def _table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> plt.Figur
     return fig
 
 
-def _img(path: Path) -> str:
-    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
+def _png(fig: plt.Figure) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    return buf.getvalue()
+
+
+def _pdf(fig: plt.Figure) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="pdf", metadata={"CreationDate": None})
+    return buf.getvalue()
+
+
+def _placed_page(png: bytes, size: tuple[float, float], section: str, caption: str) -> bytes:
+    """One A4 PDF page: a heading, the figure's image as drawn once for the PNG, and its caption."""
+    w, h = size
+    page = plt.figure(figsize=PAGE)
+    page.text(0.06, 0.97, section, fontsize=11, weight="bold", va="top")
+    frac = min(0.86, 0.88 * h / w * PAGE[0] / PAGE[1])
+    ax = page.add_axes([0.04, 0.93 - frac, 0.92, frac])
+    ax.imshow(plt.imread(io.BytesIO(png), format="png"), interpolation="none")
+    ax.axis("off")
+    page.text(0.06, 0.91 - frac, caption, fontsize=8, va="top", wrap=True)
+    out = _pdf(page)
+    plt.close(page)
+    return out
+
+
+def render(fig: plt.Figure, section: str, caption: str) -> tuple[bytes, bytes]:
+    """A figure as PNG bytes and as a placed A4 PDF page; the figure is closed."""
+    png = _png(fig)
+    size = tuple(fig.get_size_inches())
+    plt.close(fig)
+    return png, _placed_page(png, size, section, caption)
+
+
+def render_station_page(kind: str, data: dict, section: str, caption: str) -> tuple[bytes, bytes]:
+    """A per-station page (``kind`` "stations" or "station_psds") from :func:`station_page_data`."""
+    return render((fig_stations if kind == "stations" else fig_station_psds)(data), section, caption)
 
 
 _RUN: RunOutputs | None = None  # the run whose station pages forked workers draw
+_RENDER = render_station_page
 
 
-def _draw_station_page(kind: str, stations: list[str], path: str) -> None:
-    fig = (fig_stations if kind == "stations" else fig_station_psds)(_RUN, stations)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+def _station_page_job(kind: str, stations: list[str], section: str, caption: str) -> tuple[bytes, bytes]:
+    return _RENDER(kind, station_page_data(_RUN, kind, stations), section, caption)
 
 
-def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8,
-                  max_station_pages: int | None = None, processes: int = 1) -> dict:
-    """Write ``report.pdf``, ``summary.html`` and the figures (PNG) under ``out_dir``.
+STATION_CAPTIONS = {
+    "stations": "Residuals with segment starts (dashed) and faults (shaded): the paper's Figures 3 and 6.",
+    "station_psds": "Each station's segment PSDs, coloured by category, against the fleet bound (red).",
+}
+
+
+def draw_figures(run: RunOutputs, out_dir: str | Path, per_page: int = 8, max_station_pages: int | None = None,
+                 processes: int = 1, cache_dir: str | Path | None = None) -> list[dict]:
+    """Draw a run's figures that do not need the Kalman check: Figure 4, the frontier, the station pages.
+
+    Each figure is written as ``{name}.png`` and as a one-page PDF ``{name}.pdf``
+    (heading, image, caption) under ``out_dir``, with ``index.json`` listing them
+    in report order and ``margins.csv`` (:func:`station_margins`).
 
     Parameters
     ----------
-    runs : list of RunOutputs
-        One per bound (several when residual models are compared).
+    run : RunOutputs
     out_dir : path-like
     per_page : int
         Stations per page of the per-station figures (ordered by margin, closest first).
     max_station_pages : int, optional
-        Cap on per-station pages per run (all stations by default).
+        Cap on per-station pages (all stations by default).
     processes : int
-        Processes drawing the per-station pages (forked; matplotlib is not
-        thread-safe).
+        Processes drawing the per-station pages (forked; matplotlib is not thread-safe).
+    cache_dir : path-like, optional
+        :mod:`tropobound.cache` directory: a page whose data and drawing code
+        are unchanged is not drawn again.
+
+    Returns
+    -------
+    list of dict
+        The index: ``name``, ``section``, ``caption``, ``png``, ``pdf`` (file names).
+    """
+    global _RUN, _RENDER
+    from .cache import memoize
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tag = run.name or "fleet"
+    head = f"Bound: {_title(run)}"
+    index = []
+
+    def write(name: str, section: str, caption: str, png: bytes, pdf: bytes) -> None:
+        (out / f"{name}.png").write_bytes(png)
+        (out / f"{name}.pdf").write_bytes(pdf)
+        index.append({"name": name, "section": section, "caption": caption, "png": f"{name}.png",
+                      "pdf": f"{name}.pdf"})
+
+    margins = station_margins(run)
+    margins.to_csv(out / MARGINS, index=False)
+    for name, fig, caption in (
+            (f"fig4_{tag}", fig_envelope(run), "Every segment PSD (grey), the envelope (black) and the FOGM bound "
+                                               "(red): the paper's Figure 4."),
+            (f"frontier_{tag}", fig_frontier(run), "The feasible (tau, smallest sigma) frontier and the chosen point.")):
+        write(name, head, caption, *render(fig, head, caption))
+    order = list(margins["station"])
+    pages = [order[i : i + per_page] for i in range(0, len(order), per_page)]
+    if max_station_pages is not None:
+        pages = pages[:max_station_pages]
+    jobs = [(kind, k, group) for k, group in enumerate(pages) for kind in ("stations", "station_psds")]
+    section = f"Stations: {_title(run)}"
+    args = [(kind, group, section, STATION_CAPTIONS[kind]) for kind, _, group in jobs]
+    _RUN, _RENDER = run, memoize(render_station_page, cache_dir)
+    try:
+        if processes > 1 and len(jobs) > 2:
+            with multiprocessing.get_context("fork").Pool(processes) as pool:
+                drawn = pool.starmap(_station_page_job, args)
+        else:
+            drawn = [_station_page_job(*a) for a in args]
+    finally:
+        _RUN, _RENDER = None, render_station_page
+    for (kind, k, _), (png, pdf) in zip(jobs, drawn):
+        write(f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], png, pdf)
+    (out / INDEX).write_text(json.dumps(index, indent=1))
+    return index
+
+
+def assemble_reports(runs: list[RunSummary], out_dir: str | Path) -> dict:
+    """Write ``report.pdf``, ``summary.html`` and ``figures/`` (every PNG) under ``out_dir``.
+
+    Reads only small files: each run's model, segments, Kalman check and the
+    figures :func:`draw_figures` wrote; the PDF is their pages merged (pypdf)
+    with the table pages and the Kalman figure drawn here.
 
     Returns
     -------
     dict
         ``pdf``, ``html`` and ``figures`` paths.
     """
+    from pypdf import PdfWriter
+
     out = Path(out_dir)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
-    figures: list[tuple[str, str, Path]] = []  # (section, caption, path)
     pdf_path, html_path = out / "report.pdf", out / "summary.html"
+    writer = PdfWriter()
+    figures: list[tuple[str, str, Path]] = []  # (section, caption, png) in report order
 
-    def save(fig: plt.Figure, name: str, section: str, caption: str, pdf: PdfPages) -> None:
-        # Drawn once: the PNG is the figure, and the PDF page shows that image under a text heading.
-        path = figdir / f"{name}.png"
-        fig.savefig(path, dpi=100)
-        w, h = fig.get_size_inches()
-        plt.close(fig)
-        place(path, (w, h), section, caption, pdf)
+    def add(section: str, caption: str, png_path: Path, pdf: bytes) -> None:
+        writer.append(io.BytesIO(pdf))
+        figures.append((section, caption, png_path))
 
-    def place(path: Path, size: tuple, section: str, caption: str, pdf: PdfPages) -> None:
-        w, h = size
-        page = plt.figure(figsize=PAGE)
-        page.text(0.06, 0.97, section, fontsize=11, weight="bold", va="top")
-        frac = min(0.86, 0.88 * h / w * PAGE[0] / PAGE[1])
-        ax = page.add_axes([0.04, 0.93 - frac, 0.92, frac])
-        ax.imshow(plt.imread(path), interpolation="none")
-        ax.axis("off")
-        page.text(0.06, 0.91 - frac, caption, fontsize=8, va="top", wrap=True)
-        pdf.savefig(page)
-        plt.close(page)
-        figures.append((section, caption, path))
+    def copy(run: RunSummary, d: dict) -> None:
+        shutil.copyfile(run.figdir / d["png"], figdir / d["png"])
+        add(d["section"], d["caption"], figdir / d["png"], (run.figdir / d["pdf"]).read_bytes())
+
+    def add_new(fig: plt.Figure, name: str, section: str, caption: str) -> None:
+        png, pdf = render(fig, section, caption)
+        (figdir / f"{name}.png").write_bytes(png)
+        add(section, caption, figdir / f"{name}.png", pdf)
 
     html_parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>tropobound report</title>",
                   "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;"
                   "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}</style></head><body>",
                   "<h1>tropobound: PSD-bounding error model report</h1>",
                   "<p>Method: Gallon, Joerger &amp; Pervan, NAVIGATION 73 (2026). PSDs are two-sided, m<sup>2</sup>/Hz.</p>"]
-    with PdfPages(pdf_path) as pdf:
-        for run in runs:
-            margins = station_margins(run)
-            head = f"Bound: {_title(run)}"
-            tables = [("The model", model_table(run)), ("The Kalman check", verify_table(run)),
-                      ("Segments per category", classification_table(run)),
-                      ("Faults (excluded from the model)", faults_table(run)),
-                      ("Stations by margin to the bound, closest first", margins.head(25))]
-            fig = _table_page(f"tropobound report: {_title(run)}", tables)
-            pdf.savefig(fig)
-            plt.close(fig)
-            tag = run.name or "fleet"
-            html_parts.append(f"<h2>{html.escape(head)}</h2>")
-            for heading, df in tables[:-1] + [("Stations by margin to the bound, closest first", margins)]:
-                html_parts.append(f"<h3>{html.escape(heading)}</h3>" + df.to_html(index=False, escape=True))
-            save(fig_envelope(run), f"fig4_{tag}", head, "Every segment PSD (grey), the envelope (black) and the "
-                 "FOGM bound (red): the paper's Figure 4.", pdf)
-            save(fig_frontier(run), f"frontier_{tag}", head, "The feasible (tau, smallest sigma) frontier and "
-                 "the chosen point.", pdf)
-            save(fig_kalman(run), f"kalman_{tag}", head, "Predicted against actual error variance of the example "
-                 "filters for every segment, output and the envelope.", pdf)
-            order = list(margins["station"])
-            pages = [order[i : i + per_page] for i in range(0, len(order), per_page)]
-            if max_station_pages is not None:
-                pages = pages[:max_station_pages]
-            # the per-station pages are most of the drawing: drawn in parallel processes
-            jobs = [(kind, k, group) for k, group in enumerate(pages) for kind in ("stations", "station_psds")]
-            global _RUN
-            _RUN = run
-            names = [str(figdir / f"{kind}_{tag}_{k:03d}.png") for kind, k, _ in jobs]
-            if processes > 1 and len(jobs) > 2:
-                ctx = multiprocessing.get_context("fork")
-                with ctx.Pool(processes) as pool:
-                    pool.starmap(_draw_station_page, [(kind, group, n) for (kind, _, group), n in zip(jobs, names)])
-            else:
-                for (kind, _, group), n in zip(jobs, names):
-                    _draw_station_page(kind, group, n)
-            for (kind, _, _), n in zip(jobs, names):
-                cap = ("Residuals with segment starts (dashed) and faults (shaded): the paper's Figures 3 and 6."
-                       if kind == "stations" else
-                       "Each station's segment PSDs, coloured by category, against the fleet bound (red).")
-                place(Path(n), PAGE, f"Stations: {_title(run)}", cap, pdf)
+    for run in runs:
+        head = f"Bound: {_title(run)}"
+        tables = [("The model", model_table(run)), ("The Kalman check", verify_table(run)),
+                  ("Segments per category", classification_table(run)),
+                  ("Faults (excluded from the model)", faults_table(run)),
+                  ("Stations by margin to the bound, closest first", run.margins.head(25))]
+        fig = _table_page(f"tropobound report: {_title(run)}", tables)
+        writer.append(io.BytesIO(_pdf(fig)))
+        plt.close(fig)
+        html_parts.append(f"<h2>{html.escape(head)}</h2>")
+        for heading, df in tables[:-1] + [("Stations by margin to the bound, closest first", run.margins)]:
+            html_parts.append(f"<h3>{html.escape(heading)}</h3>" + df.to_html(index=False, escape=True))
+        for d in [d for d in run.figures if d["section"] == head]:  # Figure 4, the frontier
+            copy(run, d)
+        add_new(fig_kalman(run), f"kalman_{run.name or 'fleet'}", head, "Predicted against actual error variance "
+                "of the example filters for every segment, output and the envelope.")
+        for d in [d for d in run.figures if d["section"] != head]:  # the station pages
+            copy(run, d)
+    if runs:
         m0 = runs[0].model
-        save(fig_window(m0["window_T1_s"], m0["window_T2_s"]), "window", "Method",
-             "The Langel window (Eq. 11-12) with the chosen T1 and T2: the paper's Figure 2.", pdf)
-        if len(runs) > 1:
-            save(fig_models(runs), "models", "Residual models compared",
-                 "One bound per residual model (e.g. MOPS and GPT2w, Section 5.1.2).", pdf)
-        info = pdf.infodict()
-        info["Title"] = "tropobound PSD-bounding report"
+        add_new(fig_window(m0["window_T1_s"], m0["window_T2_s"]), "window", "Method",
+                "The Langel window (Eq. 11-12) with the chosen T1 and T2: the paper's Figure 2.")
+    if len(runs) > 1:
+        add_new(fig_models(runs), "models", "Residual models compared",
+                "One bound per residual model (e.g. MOPS and GPT2w, Section 5.1.2).")
+    writer.add_metadata({"/Title": "tropobound PSD-bounding report"})
+    with open(pdf_path, "wb") as fh:
+        writer.write(fh)
     section = None
     for sec, cap, path in figures:
         if sec != section:
@@ -462,3 +591,24 @@ def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8
     html_parts.append("</body></html>")
     html_path.write_text("\n".join(html_parts))
     return {"pdf": pdf_path, "html": html_path, "figures": [p for _, _, p in figures]}
+
+
+def _img(path: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
+
+
+def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8,
+                  max_station_pages: int | None = None, processes: int = 1,
+                  cache_dir: str | Path | None = None) -> dict:
+    """:func:`draw_figures` for every run (under ``out_dir/pages_{name}``), then :func:`assemble_reports`."""
+    out = Path(out_dir)
+    summaries = []
+    for run in runs:
+        d = out / f"pages_{run.name or 'fleet'}"
+        draw_figures(run, d, per_page, max_station_pages, processes, cache_dir)
+        summaries.append(RunSummary(name=run.name, model=run.model, envelope=run.envelope, segments=run.segments,
+                                    verify=run.verify, verify_summary=run.verify_summary,
+                                    margins=pd.read_csv(d / MARGINS), figures=json.loads((d / INDEX).read_text()),
+                                    figdir=d))
+    return assemble_reports(summaries, out)
+

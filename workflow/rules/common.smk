@@ -97,3 +97,14 @@ def gpt2w_grid():
     if config["ztd"]["gpt2w_grid"]:
         return config["ztd"]["gpt2w_grid"]
     return str(SHARED_GPT2W) if SHARED_GPT2W.exists() else ""
+
+
+def branch_threads():
+    """Threads of `verify` and of `report_figures`, which run side by side after the fit."""
+    return max(1, workflow.cores // 2)
+
+
+def cache_dir():
+    """The content-addressed cache of the Kalman check and the report pages ('' when off)."""
+    return config["cache"]["dir"] if config["cache"]["enabled"] else ""
+

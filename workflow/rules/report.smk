@@ -1,10 +1,41 @@
 # Reports: a PDF and a standalone HTML page built from every run's outputs, and the figures
 # for `snakemake --report results/report/report.html`.
+#
+# The figures that need only the fit (Figure 4, the frontier, the per-station pages) are drawn
+# per run beside `verify`; the final assembly reads small files only.
+
+for _name, _prefix, _input in runs():
+
+    rule:
+        name:
+            f"report_figures{rule_suffix(_name)}"
+        input:
+            model=f"{_prefix}model/fleet_model.json",
+            frontier=f"{_prefix}model/frontier.csv",
+            envelope=f"{_prefix}envelope.nc",
+            segments=f"{_prefix}segments.csv",
+            residuals=f"{_prefix}data/residuals.nc",
+            psd=[f"{_prefix}psd/{s}.nc" for s in stations()],
+        output:
+            directory(f"{_prefix}report/pages"),
+        params:
+            name=_name,
+            cache=cache_dir(),
+        threads: branch_threads()
+        conda:
+            CONDA_ENV
+        log:
+            f"logs/{log_dir(_name)}report_figures.log",
+        benchmark:
+            f"{_prefix}benchmarks/report_figures.tsv"
+        script:
+            "../scripts/report_figures.py"
 
 
 rule report:
     input:
         [t for _name, _prefix, _input in runs() for t in run_targets(_prefix)],
+        pages=[f"{_prefix}report/pages" for _name, _prefix, _input in runs()],
     output:
         pdf=report("results/report/report.pdf", caption="../report/pdf.rst", category="Reports"),
         html=report("results/report/summary.html", caption="../report/summary.rst", category="Reports"),
@@ -17,7 +48,8 @@ rule report:
         ),
     params:
         runs=[(_name, _prefix) for _name, _prefix, _input in runs()],
-    threads: config["psd"]["threads"]
+        cache=cache_dir(),
+        cache_max_mb=config["cache"]["max_mb"],
     conda:
         CONDA_ENV
     log:

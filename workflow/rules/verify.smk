@@ -13,7 +13,9 @@ for _name, _prefix, _input in runs():
         output:
             summary=f"{_prefix}verify/summary.csv",
             record=f"{_prefix}verify/verify.json",
-        threads: config["psd"]["threads"]
+        params:
+            cache=cache_dir(),
+        threads: branch_threads()
         conda:
             CONDA_ENV
         log:

@@ -101,4 +101,12 @@ properties:
           n: {type: integer, minimum: 3, default: 200}
         additionalProperties: false
     additionalProperties: false
+  cache:
+    type: object
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      dir: {type: string, minLength: 1, default: results/cache}
+      max_mb: {type: number, exclusiveMinimum: 0, default: 2000}
+    additionalProperties: false
 additionalProperties: false

@@ -1,9 +1,11 @@
 """PDF and HTML reports of every run (rule report)."""
 
-from tropobound.report import build_reports, load_run
+from tropobound.cache import trim
+from tropobound.report import assemble_reports, load_summary
 from tropobound.runlog import logged
 
 with logged(snakemake.log[0]) as log:
-    runs = [load_run(name, prefix) for name, prefix in snakemake.params.runs]
-    out = build_reports(runs, "results/report", processes=snakemake.threads)
+    runs = [load_summary(name, prefix, f"{prefix}report/pages") for name, prefix in snakemake.params.runs]
+    out = assemble_reports(runs, "results/report")
+    trim(snakemake.params.cache, snakemake.params.cache_max_mb)
     log.info("wrote %s, %s and %d figures", out["pdf"], out["html"], len(out["figures"]))

@@ -14,7 +14,8 @@ with logged(snakemake.log[0]) as log:
     env = xr.load_dataset(snakemake.input.envelope, engine="netcdf4")
     segments = pd.read_csv(snakemake.input.segments)
     summary, record = verify_fleet(residuals, segments, env, model["sigma_m"], model["tau_s"],
-                                   model["sample_interval_s"], threads=snakemake.threads)
+                                   model["sample_interval_s"], threads=snakemake.threads,
+                                   cache_dir=snakemake.params.cache)
     summary.to_csv(snakemake.output.summary, index=False)
     with open(snakemake.output.record, "w") as fh:
         json.dump(record, fh, indent=2)

@@ -1,0 +1,12 @@
+"""A run's figures that need only the fit: Figure 4, the frontier, the per-station pages (rule report_figures)."""
+
+from pathlib import Path
+
+from tropobound.report import draw_figures, load_run
+from tropobound.runlog import logged
+
+with logged(snakemake.log[0]) as log:
+    prefix = Path(snakemake.input.model).parent.parent  # {run}model/fleet_model.json
+    run = load_run(snakemake.params.name, prefix, verify=False)
+    index = draw_figures(run, snakemake.output[0], processes=snakemake.threads, cache_dir=snakemake.params.cache)
+    log.info("wrote %d figures to %s (cache: %s)", len(index), snakemake.output[0], snakemake.params.cache or "off")
