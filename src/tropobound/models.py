@@ -72,11 +72,13 @@ class FOGM:
     def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
         """PSD of the sampled FOGM (an AR(1)), exactly the aliased sum of :meth:`psd`.
 
-        ``dt sigma**2 (1 - phi**2) / (1 - 2 phi cos(2 pi f dt) + phi**2)``.
+        ``dt sigma**2 (1 - phi**2) / (1 - 2 phi cos(2 pi f dt) + phi**2)``, with
+        the denominator written ``(1 - phi)**2 + 4 phi sin(pi f dt)**2`` so it
+        keeps its digits when ``phi`` is close to 1 (``tau >> dt``).
         """
         f = np.asarray(f, dtype=float)
         phi, q = fogm_discrete(self.sigma, self.tau, dt)
-        return dt * q / (1.0 - 2.0 * phi * np.cos(TWO_PI * f * dt) + phi**2)
+        return dt * q / (np.expm1(-dt / self.tau) ** 2 + 4.0 * phi * np.sin(np.pi * f * dt) ** 2)
 
     def discrete(self, dt: float) -> tuple[float, float]:
         """State-space parameters ``(phi, q)`` at sample interval ``dt`` (:func:`fogm_discrete`)."""
