@@ -124,11 +124,14 @@ class SegmentSpectrum:
 
 def lag01(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Variance and lag-one autocorrelation of each row (NaN gaps allowed)."""
-    y = x - np.nanmean(x, axis=-1, keepdims=True)
-    prod = y[..., 1:] * y[..., :-1]  # NaN unless both epochs are valid
-    r0 = np.nanmean(y * y, axis=-1)
-    r1 = np.nanmean(prod, axis=-1)
+    ok = np.isfinite(x)
+    n0 = ok.sum(axis=-1)
+    y = np.where(ok, x, 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
+        y -= np.where(ok, (y.sum(axis=-1) / n0)[..., None], 0.0)  # gaps stay exactly zero
+        n1 = (ok[..., 1:] & ok[..., :-1]).sum(axis=-1)
+        r0 = np.einsum("...i,...i->...", y, y) / n0
+        r1 = np.einsum("...i,...i->...", y[..., 1:], y[..., :-1]) / n1  # a zero factor drops a pair with a gap
         return r0, np.where(r0 > 0, np.nan_to_num(r1) / r0, 0.0)
 
 
