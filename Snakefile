@@ -18,6 +18,7 @@ include: "workflow/rules/psd.smk"
 include: "workflow/rules/bound.smk"
 include: "workflow/rules/verify.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/imu.smk"
 
 
 rule all:

@@ -66,3 +66,25 @@ cache:                     # content-addressed results downstream of the fit (se
   enabled: true
   dir: results/cache
   max_mb: 2000             # least recently used entries are dropped beyond this
+
+imu:                       # static IMU recordings -> white + FOGM + random-walk bound (`snakemake imu`)
+  recordings: []           # glob patterns of .nc / .csv / .rda recordings; empty: the synthetic default
+  variable: imu            # netCDF variable (time, channel)
+  channel_units: {}        # CSV/.rda: channel name (or gyro / accel) -> unit, where the file has none
+  datasheet: "STIM300 (10 g accel)"  # row of the package's datasheet table drawn in black; "" for none
+  in_report: false         # true: results/report/report.pdf gains the IMU section (and runs it)
+  threads: 2               # Dask threads per recording (channels in parallel)
+  synthetic:
+    seed: 2026
+    n_recordings: 5
+    hours: 2.0             # the paper's runs are 10 h; 2 h keeps the demo quick
+    rate_hz: 125
+  psd:
+    method: welch          # or "periodogram" (whole record)
+    segments: 4            # Welch: record / segments per FFT, half overlap (7 averages)
+    bins_per_decade: 10    # PSD ordinates averaged in log-spaced bins
+    confidence: 0.95       # the bound clears each bin's upper confidence limit (chi-square); 0: the estimate
+  allan:
+    min_clusters: 9        # largest averaging time leaves at least this many clusters
+  bound:
+    tau_grid: {min_s: 0.1, max_s: 100000, n: 50}   # tau_G scanned, one linear program each

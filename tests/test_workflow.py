@@ -233,3 +233,69 @@ def test_reports_pdf_html_and_snakemake_report(user_run, tmp_path):
     out = build_reports([run], tmp_path, max_station_pages=1)
     html_text = out["html"].read_text()
     assert "<script>alert(1)</script>" not in html_text and "&lt;script&gt;" in html_text
+
+
+IMU_SMALL = """
+imu:
+  synthetic: {n_recordings: 3, hours: 0.25, rate_hz: 125}
+  bound: {tau_grid: {n: 12}}
+  in_report: true
+"""
+
+
+def test_imu_target_on_the_synthetic_default(tmp_path):
+    """`snakemake imu`: recordings -> spectra -> per-channel model, feasible set, figures; then the main report."""
+    from pypdf import PdfReader
+
+    from tropobound.imu import truth_psd
+
+    (tmp_path / "imu.yaml").write_text(SMALL + IMU_SMALL)
+    snakemake(tmp_path, "imu", "--configfile", str(tmp_path / "imu.yaml"))
+    model = json.loads((tmp_path / "results/imu/model.json").read_text())
+    assert model["psd_convention"] == "two-sided" and model["n_recordings"] == 3
+    assert set(model["channels"]) == {f"{k}_{a}" for k in ("gyro", "accel") for a in "xyz"}
+    env = xr.open_dataset(tmp_path / "results/imu/envelope.nc")
+    assert np.all(env["bound"].values >= env["envelope"].values)
+    truth = json.loads((tmp_path / "resources/imu/truth.json").read_text())
+    f, dt = env["frequency"].values, env.attrs["sample_interval_s"]
+    for c, e in model["channels"].items():
+        assert e["min_margin_db"] >= 0 and e["units"] == ("rad/s" if c.startswith("gyro") else "m/s2")
+        assert np.all(env["bound"].sel(channel=c).values >= truth_psd(truth["channels"][c], f, dt)), c
+        assert e["discrete"]["dt_s"] == pytest.approx(0.008) and len(e["turn_on_bias"]) == 3
+    feas = pd.read_csv(tmp_path / "results/imu/feasible.csv")
+    assert len(feas) == 6 * 12 and feas.groupby("channel")["chosen"].sum().eq(1).all()
+    text = "\n".join(p.extract_text() for p in PdfReader(tmp_path / "results/imu/report/report.pdf").pages)
+    assert "inertial sensors" in text and "Figure 5" in text and "Allan" in text
+    # the main report gains the IMU section
+    snakemake(tmp_path, "--configfile", str(tmp_path / "imu.yaml"))
+    text = "\n".join(p.extract_text() for p in PdfReader(tmp_path / "results/report/report.pdf").pages)
+    assert "inertial sensors" in text and "Kalman check" in text
+
+
+def test_imu_bad_recording_names_the_file_and_writes_no_model(tmp_path):
+    t = np.arange(5000) * 0.01
+    t[100] = t[99]
+    pd.DataFrame({"time": t, "gyro_x [deg/s]": np.zeros(5000)}).to_csv(tmp_path / "bad.csv", index=False)
+    (tmp_path / "imu.yaml").write_text(f"imu: {{recordings: ['{tmp_path}/bad.csv']}}\n")
+    res = snakemake(tmp_path, "imu", "--configfile", str(tmp_path / "imu.yaml"), check=False)
+    assert res.returncode != 0
+    assert "bad.csv" in res.stdout + res.stderr and "duplicate time stamps" in res.stdout + res.stderr
+    assert not (tmp_path / "results/imu/model.json").exists()
+    assert not (tmp_path / "results/imu/spectra/bad.nc").exists()
+
+
+@pytest.mark.skipif(not (ROOT.parent / "shared" / "data" / "imu_adis16405_calgary").exists(),
+                    reason="needs ../shared/data/imu_adis16405_calgary (the project's shared real data), which is absent")
+def test_adis16405_recordings_end_to_end(tmp_path):
+    """The four real ADIS16405 recordings (.rda, deg/s and g) -> bound; the datasheet does not bound the data."""
+    adis = ROOT.parent / "shared" / "data" / "imu_adis16405_calgary"
+    (tmp_path / "adis.yaml").write_text(f"imu: {{recordings: ['{adis}/*.rda'], datasheet: ADIS16405}}\n")
+    snakemake(tmp_path, "imu", "--configfile", str(tmp_path / "adis.yaml"))
+    model = json.loads((tmp_path / "results/imu/model.json").read_text())
+    assert model["n_recordings"] == 4 and model["sample_interval_s"] == pytest.approx(0.01)
+    assert len(model["channels"]) == 6
+    for c, e in model["channels"].items():
+        assert e["min_margin_db"] >= 0
+        assert e["datasheet_below_envelope_fraction"] > 0, c  # the datasheet is an average model, not a bound
+    gx = model["channels"]["Gyro. X"]["datasheet_units"]["arw_deg_per_sqrt_h"]
+    assert 2.0 < gx < 4.0  # the recordings' ARW is 2.3 to 2.8 deg/sqrt(h) (SOURCE.md); the bound is above

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import minimize_scalar
+from scipy.optimize import linprog, minimize_scalar
 
-from .models import FOGM
+from .models import FOGM, RandomWalk, SumModel, WhiteNoise
 
 __all__ = [
     "BoundViolation",
@@ -25,6 +25,10 @@ __all__ = [
     "check_bound",
     "fit_fogm",
     "TAU_CRITERIA",
+    "CompositeFit",
+    "composite_columns",
+    "composite_lp",
+    "fit_composite",
 ]
 
 TAU_CRITERIA = ("min_sigma", "min_log_excess", "fixed")
@@ -199,3 +203,109 @@ def fit_fogm(
     best_sigma = min_sigma(env, f, dt, best_tau)
     margin, at = check_bound(FOGM(best_sigma, best_tau).sampled_psd(f, dt), env, f)
     return BoundFit(best_sigma, best_tau, criterion, margin, at, taus, sig)
+
+
+def composite_columns(f: npt.ArrayLike, dt: float, tau_g: float) -> np.ndarray:
+    """Unit sampled PSDs of Eq. 26's components on ``f`` (columns: white level 1, FOGM sigma 1, RW K 1).
+
+    The composite ``level + sigma_G**2 FOGM(1, tau_G) + K**2 RW(1)`` is
+    linear in ``x = (level, sigma_G**2, K**2)``: ``A @ x``.
+    """
+    f = np.asarray(f, dtype=float)
+    return np.column_stack([np.ones_like(f), FOGM(1.0, tau_g).sampled_psd(f, dt), RandomWalk(1.0).sampled_psd(f, dt)])
+
+
+def composite_lp(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_g: float) -> tuple[np.ndarray, float]:
+    """The tightest white + FOGM + random-walk bound of an envelope for one FOGM correlation time.
+
+    Solves (scipy.optimize.linprog, HiGHS)
+
+        minimise   mean_j  S(f_j) / E(f_j)          (the mean ratio of bound to envelope)
+        subject to S(f_j) >= E(f_j) for every j,  level, sigma_G**2, K**2 >= 0,
+
+    where ``S = A @ x`` (:func:`composite_columns`). Rows are scaled by the
+    envelope and columns by their largest entry, so the program is well
+    conditioned across the ten decades an IMU PSD spans. The solver's
+    solution is then scaled up, if need be, until it meets every constraint
+    exactly in floating point, plus a relative 1e-12 so that it still does
+    when the sum is evaluated another way (e.g. from sigma_G and K).
+
+    Returns
+    -------
+    x : numpy.ndarray
+        ``(level, sigma_G**2, K**2)``, two-sided u**2/Hz, u**2, u**2/s.
+    objective : float
+        The mean ratio (>= 1; 1 would be the envelope itself).
+    """
+    env = np.asarray(envelope, dtype=float)
+    f = np.asarray(f, dtype=float)
+    keep = env > 0
+    A = composite_columns(f[keep], dt, tau_g) / env[keep, None]
+    scale = 1.0 / A.max(axis=0)
+    As = A * scale
+    res = linprog(As.mean(axis=0), A_ub=-As, b_ub=-np.ones(As.shape[0]), bounds=[(0, None)] * 3, method="highs")
+    if res.status != 0:
+        raise BoundViolation(f"no white + FOGM + random-walk bound found at tau_G = {tau_g:g} s: {res.message}")
+    x = np.maximum(res.x, 0.0) * scale
+    # raised to meet every constraint, with 1e-12 to spare for the rounding of other ways of evaluating the sum
+    S = composite_columns(f[keep], dt, tau_g) @ x
+    x = x * max(1.0, float(np.max(env[keep] / S))) * (1.0 + 1e-12)
+    return x, float((A @ x).mean())
+
+
+@dataclass(frozen=True)
+class CompositeFit:
+    """A white + FOGM + random-walk bound (Eq. 26) and the feasible set it was chosen from."""
+
+    level: float  # two-sided white PSD, u**2/Hz (Table 1's N0/2)
+    sigma_g: float
+    tau_g: float
+    K: float
+    objective: float
+    min_margin_db: float
+    margin_frequency: float
+    feasible: "np.ndarray"  # structured: tau_g_s, level, sigma_g, K, objective
+
+    @property
+    def model(self) -> SumModel:
+        return SumModel((WhiteNoise(self.level), FOGM(self.sigma_g, self.tau_g), RandomWalk(self.K)))
+
+    def discrete(self, dt: float) -> dict:
+        """State-space form at ``dt``: states (FOGM bias, random walk), white noise as measurement noise.
+
+        ``x[k+1] = Phi x[k] + w[k]``, ``w ~ N(0, Q)``; the sensor error is
+        ``b[k] + p[k] + v[k]`` with ``v ~ N(0, R)``, ``R = level / dt``.
+        """
+        phi = float(np.exp(-dt / self.tau_g))
+        return {"Phi": [[phi, 0.0], [0.0, 1.0]],
+                "Q": [[float(self.sigma_g**2 * -np.expm1(-2 * dt / self.tau_g)), 0.0], [0.0, float(self.K**2 * dt)]],
+                "H": [[1.0, 1.0]], "R": float(self.level / dt), "dt_s": float(dt),
+                "states": ["fogm_bias", "random_walk"]}
+
+
+def fit_composite(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_grid: npt.ArrayLike) -> CompositeFit:
+    """Scan ``tau_G`` over ``tau_grid``, solve :func:`composite_lp` at each, keep the tightest; check it.
+
+    Every tau_G yields a feasible bound (white noise alone can always be
+    raised to the envelope's peak), so the whole scan is the exported
+    feasible set; the chosen point minimises the stated objective (the mean
+    ratio of bound to envelope over the grid).
+
+    Raises
+    ------
+    BoundViolation
+        If the chosen model does not bound the envelope at every frequency.
+    """
+    env = np.asarray(envelope, dtype=float)
+    f = np.asarray(f, dtype=float)
+    rows = []
+    for t in np.asarray(tau_grid, dtype=float):
+        x, obj = composite_lp(env, f, dt, float(t))
+        rows.append((float(t), x[0], np.sqrt(x[1]), np.sqrt(x[2]), obj))
+    feas = np.array(rows, dtype=[("tau_g_s", float), ("level", float), ("sigma_g", float), ("K", float),
+                                 ("objective", float)])
+    b = feas[int(np.argmin(feas["objective"]))]
+    fit = CompositeFit(float(b["level"]), float(b["sigma_g"]), float(b["tau_g_s"]), float(b["K"]),
+                       float(b["objective"]), 0.0, 0.0, feas)
+    margin, at = check_bound(fit.model.sampled_psd(f, dt), env, f)
+    return CompositeFit(fit.level, fit.sigma_g, fit.tau_g, fit.K, fit.objective, margin, at, feas)

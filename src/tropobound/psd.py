@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import scipy.fft as sfft
+from scipy import signal
 from scipy.signal import fftconvolve
 
 from .acf import sample_acf
@@ -27,6 +28,9 @@ __all__ = [
     "recolour_acf",
     "segment_psds",
     "segment_psd",
+    "welch_psd",
+    "periodogram_psd",
+    "log_bins",
 ]
 
 PSD_CONVENTION = "two-sided"
@@ -290,3 +294,77 @@ def segment_psd(x: npt.ArrayLike, dt: float, T1: float, T2: float, **kwargs) -> 
     s = segment_psds(x[None, :], dt, T1, T2, **kwargs)
     return SegmentSpectrum(psd=s.psd[0], frequency=s.frequency, acf=s.acf[0], n_pairs=s.n_pairs[0],
                            prewhiten_phi=float(s.prewhiten_phi[0]), n_valid=int(s.n_valid[0]))
+
+
+def _two_sided(S1: np.ndarray, nfft: int) -> np.ndarray:
+    """scipy's one-sided density (interior bins doubled) back to the two-sided one on ``0..f_N``."""
+    S = np.array(S1, dtype=float, copy=True)
+    stop = -1 if nfft % 2 == 0 else None  # the Nyquist bin, when present, is not doubled
+    S[..., 1:stop] *= 0.5
+    return S
+
+
+def welch_psd(x: npt.ArrayLike, dt: float, segments: int = 4, window: str = "hann",
+              detrend: str | bool = "constant") -> tuple[np.ndarray, np.ndarray]:
+    """Welch PSD (:func:`scipy.signal.welch`), **two-sided**, u**2/Hz on ``0..1/(2 dt)``.
+
+    The series (last axis) is cut into segments of ``N / segments`` samples
+    (rounded down to a fast FFT length) overlapping by half, each tapered by
+    ``window`` and detrended. Averaging trades frequency resolution (lowest
+    frequency ``1/(nperseg dt)``) for variance: about ``2 segments - 1``
+    averages, so about twice that in degrees of freedom per ordinate.
+    Unstable processes (flicker, random walk) have no ACF to transform
+    (Section 5.2), which is why their PSD comes from periodograms.
+    """
+    x = np.asarray(x)
+    nperseg = sfft.prev_fast_len(max(int(x.shape[-1] // segments), 8), real=True)
+    f, S1 = signal.welch(x, fs=1.0 / dt, window=window, nperseg=nperseg, noverlap=nperseg // 2,
+                         detrend=detrend, scaling="density", axis=-1)
+    return f, _two_sided(S1, nperseg)
+
+
+def periodogram_psd(x: npt.ArrayLike, dt: float, window: str = "hann",
+                    detrend: str | bool = "constant") -> tuple[np.ndarray, np.ndarray]:
+    """Periodogram of the whole record (:func:`scipy.signal.periodogram`), **two-sided**, u**2/Hz on ``0..f_N``.
+
+    Resolution ``1/(N dt)``; each ordinate has two degrees of freedom
+    (exponentially distributed about the true PSD), so it is meant to be
+    averaged in frequency (:func:`log_bins`) before it is bounded.
+    """
+    x = np.asarray(x)
+    f, S1 = signal.periodogram(x, fs=1.0 / dt, window=window, detrend=detrend, scaling="density", axis=-1)
+    return f, _two_sided(S1, x.shape[-1])
+
+
+def log_bins(f: npt.ArrayLike, S: npt.ArrayLike, per_decade: int = 10
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Average PSD ordinates in log-spaced frequency bins (Daniell smoothing on a log axis).
+
+    Bins are ``per_decade`` per decade from the lowest non-zero frequency to
+    the highest; the zero frequency is dropped (the mean is removed). Each
+    bin's value is the mean of its ordinates, placed at their mean
+    frequency; empty bins are dropped. A bin of ``n`` Welch ordinates has
+    about ``n`` times their degrees of freedom.
+
+    Returns
+    -------
+    f_bin : numpy.ndarray
+        Mean frequency of each bin, Hz.
+    S_bin : numpy.ndarray
+        Mean PSD, same units as ``S`` (leading axes kept).
+    n : numpy.ndarray
+        Ordinates per bin.
+    """
+    f = np.asarray(f, dtype=float)
+    S = np.asarray(S, dtype=float)
+    pos = f > 0
+    f, S = f[pos], S[..., pos]
+    n_bins = max(int(np.ceil(np.log10(f[-1] / f[0]) * per_decade)), 1)
+    edges = np.geomspace(f[0], f[-1], n_bins + 1)
+    idx = np.clip(np.searchsorted(edges, f, side="right") - 1, 0, n_bins - 1)
+    n = np.bincount(idx, minlength=n_bins)
+    keep = n > 0
+    fb = np.bincount(idx, weights=f, minlength=n_bins)[keep] / n[keep]
+    flat = S.reshape(-1, S.shape[-1])
+    Sb = np.stack([np.bincount(idx, weights=row, minlength=n_bins)[keep] for row in flat]) / n[keep]
+    return fb, Sb.reshape(S.shape[:-1] + (int(keep.sum()),)), n[keep]

@@ -514,12 +514,14 @@ def draw_figures(run: RunOutputs, out_dir: str | Path, per_page: int = 8, max_st
     return index
 
 
-def assemble_reports(runs: list[RunSummary], out_dir: str | Path) -> dict:
+def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dict, Path] | None = None) -> dict:
     """Write ``report.pdf``, ``summary.html`` and ``figures/`` (every PNG) under ``out_dir``.
 
     Reads only small files: each run's model, segments, Kalman check and the
     figures :func:`draw_figures` wrote; the PDF is their pages merged (pypdf)
-    with the table pages and the Kalman figure drawn here.
+    with the table pages and the Kalman figure drawn here. ``imu``, the IMU
+    model (``results/imu/model.json``) and the directory
+    :func:`draw_imu_figures` wrote, adds the inertial-sensor section.
 
     Returns
     -------
@@ -571,6 +573,19 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path) -> dict:
                 "of the example filters for every segment, output and the envelope.")
         for d in [d for d in run.figures if d["section"] != head]:  # the station pages
             copy(run, d)
+    if imu is not None:
+        imu_model, imu_dir = imu[0], Path(imu[1])
+        sec = "Inertial sensors (Section 5.2)"
+        tables = imu_tables(imu_model)
+        fig = _table_page("tropobound report: inertial sensors", tables)
+        writer.append(io.BytesIO(_pdf(fig)))
+        plt.close(fig)
+        html_parts.append(f"<h2>{html.escape(sec)}</h2>")
+        for heading, df in tables:
+            html_parts.append(f"<h3>{html.escape(heading)}</h3>" + df.to_html(index=False, escape=True))
+        for d in json.loads((imu_dir / INDEX).read_text()):
+            shutil.copyfile(imu_dir / d["png"], figdir / d["png"])
+            add(d["section"], d["caption"], figdir / d["png"], (imu_dir / d["pdf"]).read_bytes())
     if runs:
         m0 = runs[0].model
         add_new(fig_window(m0["window_T1_s"], m0["window_T2_s"]), "window", "Method",
@@ -612,3 +627,150 @@ def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8
                                     figdir=d))
     return assemble_reports(summaries, out)
 
+
+# --- inertial sensors (Section 5.2) -------------------------------------------------------------------------
+
+
+@dataclass
+class ImuOutputs:
+    """What the IMU section shows: the model, the envelope, every recording's spectra, the datasheet."""
+
+    model: dict
+    envelope: xr.Dataset
+    spectra: list  # xarray.Dataset per recording (tropobound.imu.spectra)
+    feasible: pd.DataFrame
+
+
+def load_imu(prefix: str | Path, spectra_files: list) -> ImuOutputs:
+    p = Path(prefix)
+    return ImuOutputs(model=json.loads((p / "model.json").read_text()),
+                      envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
+                      spectra=[xr.load_dataset(s, engine="netcdf4") for s in spectra_files],
+                      feasible=pd.read_csv(p / "feasible.csv"))
+
+
+def _imu_panels(imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c, e: f"{c} ({e['units']})"
+                ) -> plt.Figure:
+    """One panel per channel, two columns; ``draw(ax, channel, entry)`` draws its curves."""
+    chans = [str(c) for c in imu.envelope["channel"].values]
+    rows = int(np.ceil(len(chans) / 2))
+    fig, axes = plt.subplots(rows, 2 if len(chans) > 1 else 1, figsize=(8.27, 2.9 * rows + 0.6), squeeze=False)
+    axes = axes.ravel()
+    for ax in axes[len(chans):]:
+        ax.axis("off")
+    for ax, c in zip(axes, chans):
+        e = imu.model["channels"][c]
+        draw(ax, c, e)
+        ax.set_title(title(c, e), fontsize=8)
+        ax.tick_params(labelsize=6)
+        ax.grid(True, which="both", lw=0.2)
+    axes[0].legend(fontsize=6)
+    fig.supxlabel(xlabel, fontsize=8)
+    fig.supylabel(ylabel, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_imu_psd(imu: ImuOutputs) -> plt.Figure:
+    """The paper's Figure 5 per channel: every recording's PSD (grey), the datasheet (black), the bound (red)."""
+    from .imu import composite_model, spec_for
+
+    env = imu.envelope
+    f = env["frequency"].values
+    dt = env.attrs["sample_interval_s"]
+
+    def draw(ax, c: str, e: dict) -> None:
+        for s in imu.spectra:
+            ax.loglog(s["frequency"].values, s["psd"].sel(channel=c).values, color="0.6", lw=0.6)
+        ax.loglog(f, env["envelope"].sel(channel=c).values, color="0.35", lw=0.7, ls="--",
+                  label="envelope of upper conf. limits")
+        if imu.model.get("datasheet"):
+            ax.loglog(f, spec_for(imu.model["datasheet"], e["kind"]).sampled_psd(f, dt), color="k", lw=1.0,
+                      label="datasheet")
+        ax.loglog(f, composite_model(e).sampled_psd(f, dt), color="red", lw=1.4, label="bound (Eq. 26)")
+
+    return _imu_panels(imu, draw, "frequency (Hz)", "two-sided PSD (unit$^2$/Hz); grey: recordings",
+                       title=lambda c, e: f"{c} ({e['units']}): margin {e['min_margin_db']:.2g} dB")
+
+
+def fig_imu_allan(imu: ImuOutputs) -> plt.Figure:
+    """Allan deviation of every recording (grey), of the datasheet model (black) and of the bound (red)."""
+    from .allan import model_avar
+    from .imu import composite_model, spec_for
+
+    taus = imu.spectra[0]["tau"].values
+    T = np.geomspace(taus[0], taus[-1], 200)
+
+    def draw(ax, c: str, e: dict) -> None:
+        for s in imu.spectra:
+            ax.loglog(s["tau"].values, s["adev"].sel(channel=c).values, color="0.6", lw=0.6)
+        if imu.model.get("datasheet"):
+            ax.loglog(T, np.sqrt(model_avar(spec_for(imu.model["datasheet"], e["kind"]), T)), color="k", lw=1.0,
+                      label="datasheet")
+        ax.loglog(T, np.sqrt(model_avar(composite_model(e), T)), color="red", lw=1.4, label="bound")
+
+    return _imu_panels(imu, draw, "averaging time (s)", "Allan deviation (unit)")
+
+
+def fig_imu_feasible(imu: ImuOutputs) -> plt.Figure:
+    """The feasible set: for each tau_G, the tightest bound's objective, per channel."""
+    fig, ax = plt.subplots(figsize=WIDE)
+    for c, d in imu.feasible.groupby("channel", sort=False):
+        line, = ax.semilogx(d["tau_g_s"], d["objective"], lw=1.0, label=str(c))
+        best = d.loc[d["objective"].idxmin()]
+        ax.plot(best["tau_g_s"], best["objective"], "o", color=line.get_color())
+    ax.set_xlabel("FOGM correlation time tau_G (s)")
+    ax.set_ylabel("mean ratio bound / envelope (objective)")
+    ax.set_title("Feasible white + FOGM + random-walk bounds: one linear program per tau_G (dots: chosen)")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
+    rows, cmp = [], []
+    for c, e in model["channels"].items():
+        du = e["datasheet_units"]
+        rw, fo, rr = (("arw_deg_per_sqrt_h", "sigma_G_deg_per_h", "rrw_deg_per_h_per_sqrt_h") if e["kind"] == "gyro"
+                      else ("vrw_m_per_s_per_sqrt_h", "sigma_G_mg", "rrw_m_per_s2_per_sqrt_h"))
+        rows.append({"channel": c, "units": e["units"], "N0 (2x level)": f"{e['N0']:.4g}",
+                     "sigma_G": f"{e['sigma_G']:.4g}", "tau_G (s)": f"{e['tau_G_s']:.4g}", "K": f"{e['K']:.4g}",
+                     "margin (dB)": f"{e['min_margin_db']:.2g}",
+                     "bias repeat.": "" if e["bias_repeatability"] is None else f"{e['bias_repeatability']:.3g}"})
+        cmp.append({"channel": c, rw: f"{du[rw]:.4g}", fo: f"{du[fo]:.4g}", rr: f"{du[rr]:.4g}",
+                    "bound/datasheet PSD": "" if "bound_over_datasheet" not in e else
+                    f"{e['bound_over_datasheet']['min']:.3g} to {e['bound_over_datasheet']['max']:.3g}",
+                    "datasheet below data": "" if "datasheet_below_envelope_fraction" not in e else
+                    f"{100 * e['datasheet_below_envelope_fraction']:.0f} % of bins"})
+    head = pd.DataFrame([("recordings", ", ".join(model["recordings"])),
+                         ("sample interval (s)", f"{model['sample_interval_s']:g}"),
+                         ("frequency band (Hz)", f"{model['frequency_band_hz'][0]:.3g} to "
+                                                 f"{model['frequency_band_hz'][1]:.4g}"),
+                         ("PSD", f"{model['psd_convention']}, {model.get('psd_method', '')}"),
+                         ("objective", model["objective"]), ("datasheet", str(model.get("datasheet") or "none"))],
+                        columns=["quantity", "value"])
+    return [("The IMU model", head), ("Bound per channel (SI: rad/s, m/s2; N0 is Table 1's)", pd.DataFrame(rows)),
+            ("In datasheet units, against the datasheet", pd.DataFrame(cmp))]
+
+
+def draw_imu_figures(imu: ImuOutputs, out_dir: str | Path) -> list[dict]:
+    """The IMU section's figures (PNG + placed PDF page) and ``index.json``, like :func:`draw_figures`."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    index = []
+    sec = "Inertial sensors (Section 5.2)"
+    for name, fig, cap in (
+            ("imu_psd", fig_imu_psd(imu), "Every recording's PSD (grey, log-bin means after the turn-on bias is "
+             "removed), the envelope of their upper confidence limits (dashed, what the bound clears), the "
+             "datasheet (black) and the white + FOGM + random-walk bound (red): the paper's Figure 5."),
+            ("imu_allan", fig_imu_allan(imu), "Allan deviation of every recording (grey), of the datasheet model "
+             "(black) and of the bound (red)."),
+            ("imu_feasible", fig_imu_feasible(imu), "The feasible set: for each tau_G, the objective of the tightest "
+             "bound (one linear program each); every point of it bounds the data.")):
+        png, pdf = render(fig, sec, cap)
+        (out / f"{name}.png").write_bytes(png)
+        (out / f"{name}.pdf").write_bytes(pdf)
+        index.append({"name": name, "section": sec, "caption": cap, "png": f"{name}.png", "pdf": f"{name}.pdf"})
+    (out / INDEX).write_text(json.dumps(index, indent=1))
+    return index

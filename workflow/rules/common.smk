@@ -108,3 +108,28 @@ def cache_dir():
     """The content-addressed cache of the Kalman check and the report pages ('' when off)."""
     return config["cache"]["dir"] if config["cache"]["enabled"] else ""
 
+
+def imu_synthetic_names():
+    n = int(config["imu"]["synthetic"]["n_recordings"])
+    return [f"synthetic_{k:02d}" for k in range(n)]
+
+
+def imu_recordings():
+    """Recording name (file stem) -> path: the `imu.recordings` globs, else the synthetic default."""
+    pats = config["imu"]["recordings"]
+    if not pats:
+        return {r: f"resources/imu/{r}.nc" for r in imu_synthetic_names()}
+    paths = sorted({p for pat in pats for p in glob.glob(pat)})
+    if not paths:
+        raise WorkflowError(f"imu.recordings {pats} match no file")
+    out = {}
+    for p in paths:
+        name = re.sub(r"(\.csv)?(\.gz)?$|\.(nc4?|rda|RData|rdata)$", "", Path(p).name)
+        if name in out:
+            raise WorkflowError(f"imu.recordings: two recordings named {name!r}: {out[name]} and {p}")
+        out[name] = p
+    return out
+
+
+def imu_spectra_files():
+    return [f"results/imu/spectra/{r}.nc" for r in imu_recordings()]

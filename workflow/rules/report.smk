@@ -36,6 +36,7 @@ rule report:
     input:
         [t for _name, _prefix, _input in runs() for t in run_targets(_prefix)],
         pages=[f"{_prefix}report/pages" for _name, _prefix, _input in runs()],
+        imu=["results/imu/model.json", "results/imu/report/pages"] if config["imu"]["in_report"] else [],
     output:
         pdf=report("results/report/report.pdf", caption="../report/pdf.rst", category="Reports"),
         html=report("results/report/summary.html", caption="../report/summary.rst", category="Reports"),

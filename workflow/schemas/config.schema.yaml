@@ -109,4 +109,52 @@ properties:
       dir: {type: string, minLength: 1, default: results/cache}
       max_mb: {type: number, exclusiveMinimum: 0, default: 2000}
     additionalProperties: false
+  imu:
+    type: object
+    default: {}
+    properties:
+      recordings: {type: array, items: {type: string}, default: []}
+      variable: {type: string, default: imu}
+      channel_units: {type: object, additionalProperties: {type: string}, default: {}}
+      datasheet: {type: string, default: "STIM300 (10 g accel)"}
+      in_report: {type: boolean, default: false}
+      threads: {type: integer, minimum: 1, default: 2}
+      synthetic:
+        type: object
+        default: {}
+        properties:
+          seed: {type: integer, default: 2026}
+          n_recordings: {type: integer, minimum: 1, default: 5}
+          hours: {type: number, exclusiveMinimum: 0, default: 2.0}
+          rate_hz: {type: number, exclusiveMinimum: 0, default: 125}
+        additionalProperties: false
+      psd:
+        type: object
+        default: {}
+        properties:
+          method: {type: string, enum: [welch, periodogram], default: welch}
+          segments: {type: integer, minimum: 1, default: 4}
+          bins_per_decade: {type: integer, minimum: 1, default: 10}
+          confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.95}
+        additionalProperties: false
+      allan:
+        type: object
+        default: {}
+        properties:
+          min_clusters: {type: integer, minimum: 2, default: 9}
+        additionalProperties: false
+      bound:
+        type: object
+        default: {}
+        properties:
+          tau_grid:
+            type: object
+            default: {}
+            properties:
+              min_s: {type: number, exclusiveMinimum: 0, default: 0.1}
+              max_s: {type: number, exclusiveMinimum: 0, default: 100000}
+              n: {type: integer, minimum: 1, default: 50}
+            additionalProperties: false
+        additionalProperties: false
+    additionalProperties: false
 additionalProperties: false

@@ -1,11 +1,16 @@
 """PDF and HTML reports of every run (rule report)."""
 
+import json
+
 from tropobound.cache import trim
 from tropobound.report import assemble_reports, load_summary
 from tropobound.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     runs = [load_summary(name, prefix, f"{prefix}report/pages") for name, prefix in snakemake.params.runs]
-    out = assemble_reports(runs, "results/report")
+    imu = None
+    if snakemake.input.imu:
+        imu = (json.loads(open(snakemake.input.imu[0]).read()), snakemake.input.imu[1])
+    out = assemble_reports(runs, "results/report", imu=imu)
     trim(snakemake.params.cache, snakemake.params.cache_max_mb)
     log.info("wrote %s, %s and %d figures", out["pdf"], out["html"], len(out["figures"]))

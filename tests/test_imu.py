@@ -1,0 +1,290 @@
+"""Inertial sensors (Section 5.2): readers, periodogram PSDs, Allan variance, the white + FOGM + RW bound."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import xarray as xr
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from conftest import SHARED, requires_shared
+from tropobound import imu
+from tropobound.allan import (DEG, FLICKER_FLOOR, G0, allan_deviation, allan_parameters, avar_fogm, avar_from_psd,
+                              model_avar, spec_model)
+from tropobound.bound import BoundViolation, check_bound, composite_columns, composite_lp, fit_composite
+from tropobound.io import InputError
+from tropobound.models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise
+from tropobound.psd import log_bins, periodogram_psd, welch_psd
+
+ADIS = SHARED / "data" / "imu_adis16405_calgary"
+SMAC = SHARED / "data" / "imu_allan_reference_smac" / "allan_reference.csv"
+TRUTH = {"gyro_x": {"kind": "gyro", "N": 0.15 * DEG / 60, "B": 0.5 * DEG / 3600 / FLICKER_FLOOR,
+                    "K": 0.05 * DEG / 3600 / 60, "bias_sd": 5 * DEG / 3600},
+         "accel_x": {"kind": "accel", "N": 0.06 / 60, "B": 0.05e-3 * G0 / FLICKER_FLOOR, "K": 2e-4 / 60,
+                     "bias_sd": 0.75e-3 * G0}}
+
+
+# --- Allan variance ------------------------------------------------------------------------------------------
+
+@requires_shared("data", "imu_allan_reference_smac", "allan_reference.csv")
+@requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu1.rda")
+def test_allan_deviation_matches_the_published_adis_curve():
+    """adis_16405_imu1 against SMAC-Group avar's adis_av (the same data): 6 significant digits, all channels."""
+    ref = pd.read_csv(SMAC)
+    ref = ref[ref["dataset"] == "adis_av"]
+    rec = imu.read_imu_rda(ADIS / "adis_16405_imu1.rda", units={"gyro": "deg/s", "accel": "g"})
+    assert rec.sizes["time"] == 1_000_000 and list(rec["source_units"].values[:1]) == ["deg/s"]
+    for ch in rec["channel"].values:
+        r = ref[ref["channel"] == ch]
+        x = rec["signal"].sel(channel=ch).values / imu.to_si(str(rec["source_units"].sel(channel=ch).values), "")[1]
+        taus, adev, _, _ = allan_deviation(x, 100.0, r["tau_s"].to_numpy())
+        np.testing.assert_allclose(taus, r["tau_s"], rtol=1e-12)
+        np.testing.assert_allclose(adev, r["adev"], rtol=5e-6, err_msg=str(ch))  # 6 significant digits
+    gx = ref[(ref["channel"] == "Gyro. X")]["avar"].to_numpy()[:3]
+    np.testing.assert_allclose(gx, [0.066291, 0.037163, 0.019470], atol=5e-7)  # SOURCE.md's check values
+
+
+def test_allan_closed_forms_equal_the_ieee952_integral_of_the_psd():
+    T = np.array([0.01, 0.3, 1.0, 10.0, 300.0])
+    for m in (WhiteNoise(3e-6), RandomWalk(2e-4), Flicker(7e-4), FOGM(1e-3, 20.0)):
+        np.testing.assert_allclose(avar_from_psd(m.psd, T), model_avar(m, T), rtol=2e-4, err_msg=type(m).__name__)
+    s = SumModel((WhiteNoise(3e-6), FOGM(1e-3, 20.0), RandomWalk(2e-4)))
+    np.testing.assert_allclose(avar_from_psd(s.psd, T), model_avar(s, T), rtol=2e-4)
+    # the small-ratio series of the FOGM formula continues the exact one (written with expm1)
+    for r in (0.9e-3, 0.999e-3, 1.001e-3, 2e-3):
+        exact = 2 / r * (1 - (-4 * np.expm1(-r) + np.expm1(-2 * r)) / (2 * r))
+        assert avar_fogm(1.0, 1.0, r) == pytest.approx(exact, rel=1e-6)
+    assert avar_fogm(1.0, 1.0, 1e-4) == pytest.approx(2 * 1e-4 / 3, rel=1e-3)  # 2 sigma**2 T / (3 tau)
+
+
+@settings(max_examples=30, deadline=None)
+@given(N=st.floats(1e-6, 1e-1), K=st.floats(1e-8, 1e-2), B=st.floats(1e-7, 1e-2))
+def test_allan_parameters_round_trip_each_term(N, K, B):
+    """N, K, B -> PSD -> Allan curve -> N, K, B, each read where the textbook reads it."""
+    T = np.geomspace(1e-3, 1e5, 81)
+    assert allan_parameters(T, np.sqrt(model_avar(WhiteNoise(N**2), T)))["N"] == pytest.approx(N, rel=1e-12)
+    assert allan_parameters(T, np.sqrt(model_avar(RandomWalk(K), T)))["K"] == pytest.approx(K, rel=1e-12)
+    assert allan_parameters(T, np.sqrt(model_avar(Flicker(B), T)))["B"] == pytest.approx(B, rel=1e-12)
+
+
+def test_datasheet_figures_become_the_psd_they_describe():
+    g = spec_model("gyro", 0.15, 0.5)  # STIM300: 0.15 deg/sqrt(h), 0.5 deg/h
+    white, flick = g.components
+    assert np.sqrt(white.level) / DEG * 60 == pytest.approx(0.15)
+    assert np.sqrt(model_avar(flick, 100.0)) / DEG * 3600 == pytest.approx(0.5)  # the floor is the spec figure
+    a = spec_model("accel", 0.06, 0.05)
+    assert np.sqrt(a.components[0].level) * 60 == pytest.approx(0.06)
+    assert np.sqrt(model_avar(a.components[1], 100.0)) / G0 * 1e3 == pytest.approx(0.05)
+    assert imu.spec_for("ADIS16405", "gyro").components[0].level == pytest.approx((2.0 * DEG / 60) ** 2)
+
+
+def test_allan_deviation_of_white_noise_is_n_over_root_tau(rng):
+    level, rate = 4e-6, 100.0
+    x = rng.standard_normal(400_000) * np.sqrt(level * rate)
+    taus, adev, err, n = allan_deviation(x, rate)
+    good = n > 100
+    z = (adev[good] - np.sqrt(level / taus[good])) / np.sqrt(level / taus[good])
+    assert np.all(np.abs(z) < 5 * np.sqrt(taus[good] * rate / n[good]) + 0.01)
+
+
+# --- PSD estimates -------------------------------------------------------------------------------------------
+
+def test_welch_and_periodogram_are_two_sided_and_keep_parseval(rng):
+    dt = 0.01
+    x = rng.standard_normal(2**16) * 0.3
+    for f, S in (welch_psd(x, dt, 8), periodogram_psd(x, dt, window="boxcar")):
+        df = f[1] - f[0]
+        two_sided_integral = S[0] * df + 2 * np.sum(S[1:-1]) * df + S[-1] * df
+        assert two_sided_integral == pytest.approx(np.var(x), rel=0.03)
+        assert np.mean(S[1:-1]) == pytest.approx(0.09 * dt, rel=0.03)  # white two-sided level sigma**2 dt
+
+
+@pytest.mark.parametrize("method", ["welch", "periodogram"])
+def test_periodogram_estimates_are_unbiased_on_average(method):
+    """White + random walk + flicker of known PSD: the mean estimate over 24 records is the truth."""
+    params = imu.SpectraParams(method=method, segments=4, bins_per_decade=8)
+    dt = 1 / 125
+    ratios, uppers, ords = [], [], None
+    for k in range(24):
+        rec = imu.synthetic_recording("r", 1000 + k, 0.25, 125.0, TRUTH)
+        sp = imu.spectra(rec, params)
+        f = sp["frequency"].values
+        ords = sp["n_ordinates"].values
+        truth = np.stack([imu.truth_psd(TRUTH[c], f, dt) for c in TRUTH])
+        ratios.append(sp["psd"].sel(channel=list(TRUTH)).values / truth)
+        uppers.append(sp["psd_upper"].sel(channel=list(TRUTH)).values / truth)
+    mean = np.mean(ratios, axis=0)
+    # the 0.95 upper confidence limit is below the truth about 5 % of the time (within the sampling error of
+    # 24 records x 2 channels x the bins; leakage of the steep low end makes it a little more often there)
+    below = np.mean(np.array(uppers)[:, :, 2:] < 1)
+    assert below < 0.1, below
+    # every bin but the two lowest (leakage of the walk below the record's resolution) within 4 standard errors
+    dof = 2 * ords * (2 * params.segments - 1 if method == "welch" else 1) * 24 / 2  # conservative (overlap)
+    tol = 4 / np.sqrt(dof) + 0.02
+    assert np.all(np.abs(mean[:, 2:] - 1) < tol[2:]), (mean, tol)
+
+
+def test_log_bins_average_constant_and_keep_counts():
+    f = np.linspace(0, 50, 5001)
+    fb, Sb, n = log_bins(f, np.stack([np.full(f.size, 2.0), f]), per_decade=5)
+    assert n.sum() == 5000 and np.all(np.diff(fb) > 0)
+    np.testing.assert_allclose(Sb[0], 2.0)
+    np.testing.assert_allclose(Sb[1], fb)  # a linear PSD averages to its value at the mean frequency
+
+
+def test_turn_on_bias_is_reported_and_removed():
+    rec = imu.synthetic_recording("r", 5, 0.25, 125.0, TRUTH)
+    x = rec["signal"].values
+    sp = imu.spectra(rec)
+    np.testing.assert_allclose(sp["turn_on_bias"].values, x.mean(axis=0))
+    shifted = rec.copy(deep=True)
+    shifted["signal"] = rec["signal"] + 1.0  # a 1 rad/s, 1 m/s2 turn-on bias changes nothing else
+    sp2 = imu.spectra(shifted)
+    np.testing.assert_allclose(sp2["turn_on_bias"].values, x.mean(axis=0) + 1.0)
+    np.testing.assert_allclose(sp2["psd"].values, sp["psd"].values, rtol=1e-6)
+    np.testing.assert_allclose(sp2["adev"].values, sp["adev"].values, rtol=1e-6)
+
+
+# --- the composite bound -------------------------------------------------------------------------------------
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), tau=st.floats(0.5, 5e3))
+def test_composite_lp_bounds_every_envelope_and_is_tight(seed, tau):
+    """For any envelope: the LP solution lies on or above it everywhere, and touches it (no slack)."""
+    r = np.random.default_rng(seed)
+    dt = 0.008
+    f = np.geomspace(1e-4, 62.5, 60)
+    truth = SumModel((WhiteNoise(10 ** r.uniform(-10, -4)), Flicker(10 ** r.uniform(-6, -2)),
+                      RandomWalk(10 ** r.uniform(-8, -3)))).sampled_psd(f, dt)
+    env = truth * r.lognormal(0, 0.5, f.size)
+    x, obj = composite_lp(env, f, dt, tau)
+    S = composite_columns(f, dt, tau) @ x
+    assert np.all(S >= env) and obj >= 1
+    assert np.min(S / env) < 1 + 1e-6  # a smaller multiple of it would break the bound
+
+
+def test_fitted_composite_bounds_the_recordings_and_the_truth():
+    """Five synthetic recordings: the bound is above every estimate (checked) and above the true PSD."""
+    specs = [imu.spectra(imu.synthetic_recording(f"r{k}", 40 + k, 1.0, 125.0, TRUTH)) for k in range(5)]
+    env = imu.channel_envelope(specs)
+    fits = imu.fit_channels(env, np.geomspace(0.1, 1e5, 30))
+    f, dt = env["frequency"].values, env.attrs["sample_interval_s"]
+    for c, fit in fits.items():
+        S = fit.model.sampled_psd(f, dt)
+        for s in specs:
+            check_bound(S, s["psd"].sel(channel=c).values, f)
+        truth = imu.truth_psd(TRUTH[c], f, dt)
+        assert np.all(S >= truth), (c, np.min(S / truth))
+        assert S[-1] / truth[-1] < 2  # and not far above it where the data are best (thousands of ordinates)
+        assert fit.min_margin_db >= 0 and len(fit.feasible) == 30
+        # every exported feasible point bounds the envelope too
+        for row in fit.feasible:
+            m = SumModel((WhiteNoise(row["level"]), FOGM(row["sigma_g"], row["tau_g_s"]), RandomWalk(row["K"])))
+            assert np.all(m.sampled_psd(f, dt) >= env["envelope"].sel(channel=c).values)
+
+
+def test_check_bound_fails_loudly_when_broken():
+    f = np.geomspace(1e-3, 50, 40)
+    env = WhiteNoise(1e-6).psd(f) + RandomWalk(1e-4).sampled_psd(f, 0.01)
+    fit = fit_composite(env, f, 0.01, np.geomspace(1, 100, 5))
+    with pytest.raises(BoundViolation, match="below the envelope"):
+        check_bound(fit.model.sampled_psd(f, 0.01) * 0.999, env, f)
+
+
+def test_discrete_state_space_reproduces_the_sampled_psd():
+    from tropobound.bound import CompositeFit
+
+    dt = 0.008
+    fit = CompositeFit(2e-9, 3e-5, 40.0, 1e-7, 1.0, 0.0, 0.0, np.zeros(0))
+    d = fit.discrete(dt)
+    f = np.geomspace(1e-4, 1 / (2 * dt), 50)
+    z = np.exp(-2j * np.pi * f * dt)
+    (phi, _), (_, one) = d["Phi"]
+    assert one == 1.0
+    walk = 4 * np.sin(np.pi * f * dt) ** 2  # |1 - z|**2 without the cancellation
+    S = dt * (d["Q"][0][0] / np.abs(1 - phi * z) ** 2 + d["Q"][1][1] / walk + d["R"])
+    np.testing.assert_allclose(S, fit.model.sampled_psd(f, dt), rtol=1e-9)
+
+
+# --- readers -------------------------------------------------------------------------------------------------
+
+def test_netcdf_and_csv_recordings_read_to_si(tmp_path):
+    rec = imu.synthetic_recording("r", 1, 0.05, 100.0, TRUTH)
+    deg = rec.copy(deep=True)
+    deg["signal"] = rec["signal"] / xr.DataArray([DEG, G0], dims="channel")
+    out = deg.rename({"signal": "imu"}).assign_coords(units=("channel", ["deg/s", "g"]))
+    out.to_netcdf(tmp_path / "rec.nc")
+    back = imu.read_imu(tmp_path / "rec.nc")
+    np.testing.assert_allclose(back["signal"].values, rec["signal"].values, rtol=1e-12)
+    assert list(back["units"].values) == ["rad/s", "m/s2"] and list(back["source_units"].values) == ["deg/s", "g"]
+    t = np.arange(rec.sizes["time"]) / 100.0
+    pd.DataFrame({"time [s]": t, "gyro_x [deg/s]": deg["signal"].values[:, 0],
+                  "accel_x (mg)": deg["signal"].values[:, 1] * 1e3}).to_csv(tmp_path / "rec.csv", index=False)
+    c = imu.read_imu(tmp_path / "rec.csv")
+    np.testing.assert_allclose(c["signal"].values, rec["signal"].values, rtol=1e-9)
+    assert list(c["source_units"].values) == ["deg/s", "mg"]
+
+
+@pytest.mark.parametrize("problem,match", [
+    ("no_units", "channel 'gyro_x' has no units"),
+    ("bad_units", "unknown units 'furlong'"),
+    ("duplicate", "duplicate time stamps"),
+    ("irregular", "irregular time steps"),
+    ("short", "only 100 samples"),
+    ("nan", "non-finite samples in channel"),
+])
+def test_bad_recordings_are_named_and_explained(tmp_path, problem, match):
+    n = 100 if problem == "short" else 5000
+    t = np.arange(n) * 0.01
+    x = np.random.default_rng(0).standard_normal(n)
+    head = "gyro_x" if problem == "no_units" else ("gyro_x [furlong]" if problem == "bad_units" else "gyro_x [deg/s]")
+    if problem == "duplicate":
+        t[10] = t[9]
+    if problem == "irregular":
+        t[2000:] += 0.005
+    if problem == "nan":
+        x[7] = np.nan
+    p = tmp_path / f"{problem}.csv"
+    pd.DataFrame({"time": t, head: x}).to_csv(p, index=False)
+    with pytest.raises(InputError, match=match) as e:
+        imu.read_imu(p)
+    assert str(p) in str(e.value)
+
+
+def test_unreadable_and_unknown_files(tmp_path):
+    (tmp_path / "x.nc").write_bytes(b"junk" * 10)
+    with pytest.raises(InputError, match="cannot be read as netCDF"):
+        imu.read_imu(tmp_path / "x.nc")
+    (tmp_path / "x.dat").write_text("1")
+    with pytest.raises(InputError, match="unknown recording format"):
+        imu.read_imu(tmp_path / "x.dat")
+
+
+@requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu2.rda")
+def test_rda_recording_units_and_rate():
+    rec = imu.read_imu(ADIS / "adis_16405_imu2.rda")
+    assert rec.sizes == {"time": 1_000_000, "channel": 6}
+    step = np.diff(rec["time"].values[:2])[0].astype("timedelta64[ns]").astype(int)
+    assert step == 10_000_000  # 100 Hz
+    assert list(rec["kind"].values) == ["gyro"] * 3 + ["accel"] * 3
+    assert list(rec["source_units"].values) == ["deg/s"] * 3 + ["g"] * 3
+    # accel Z reads about -1 g, now in m/s2
+    assert rec["signal"].sel(channel="Accel. Z").mean() == pytest.approx(-1.016 * G0, rel=0.01)
+
+
+def test_model_json_records_the_bound_and_the_datasheet(tmp_path):
+    specs = [imu.spectra(imu.synthetic_recording(f"r{k}", k, 0.5, 125.0, TRUTH)) for k in range(3)]
+    env = imu.channel_envelope(specs)
+    fits = imu.fit_channels(env, np.geomspace(0.1, 1e4, 10))
+    m = imu.model_json(fits, env, specs, "STIM300 (10 g accel)", {"test": True})
+    json.dumps(m)
+    e = m["channels"]["gyro_x"]
+    assert e["N0"] == pytest.approx(2 * e["white_level"]) and e["discrete"]["R"] == pytest.approx(
+        e["white_level"] * 125.0)
+    assert len(e["turn_on_bias"]) == 3 and e["bias_repeatability"] > 0
+    assert e["datasheet_units"]["arw_deg_per_sqrt_h"] == pytest.approx(np.sqrt(e["white_level"]) / DEG * 60)
+    assert 0 <= e["datasheet_below_envelope_fraction"] <= 1

@@ -1,0 +1,83 @@
+# Inertial sensors (Section 5.2): static recordings -> periodogram PSDs and Allan deviations ->
+# white + FOGM + random-walk bound per channel. Target: `snakemake --cores 2 imu`.
+
+
+rule imu_simulate:
+    output:
+        recordings=[f"resources/imu/{r}.nc" for r in imu_synthetic_names()],
+        truth="resources/imu/truth.json",
+    params:
+        synthetic=config["imu"]["synthetic"],
+    conda:
+        CONDA_ENV
+    log:
+        "logs/imu/simulate.log",
+    benchmark:
+        "results/benchmarks/imu_simulate.tsv"
+    script:
+        "../scripts/imu_simulate.py"
+
+
+rule imu_spectra:
+    input:
+        lambda wc: imu_recordings()[wc.recording],
+    output:
+        "results/imu/spectra/{recording}.nc",
+    params:
+        imu=config["imu"],
+    threads: config["imu"]["threads"]
+    conda:
+        CONDA_ENV
+    log:
+        "logs/imu/spectra/{recording}.log",
+    benchmark:
+        "results/benchmarks/imu_spectra/{recording}.tsv"
+    script:
+        "../scripts/imu_spectra.py"
+
+
+rule imu_model:
+    input:
+        spectra=imu_spectra_files(),
+        recordings=list(imu_recordings().values()),
+    output:
+        model="results/imu/model.json",
+        envelope="results/imu/envelope.nc",
+        feasible="results/imu/feasible.csv",
+    params:
+        imu=config["imu"],
+    conda:
+        CONDA_ENV
+    log:
+        "logs/imu/model.log",
+    benchmark:
+        "results/benchmarks/imu_model.tsv"
+    script:
+        "../scripts/imu_model.py"
+
+
+rule imu_report:
+    input:
+        model="results/imu/model.json",
+        envelope="results/imu/envelope.nc",
+        feasible="results/imu/feasible.csv",
+        spectra=imu_spectra_files(),
+    output:
+        pages=directory("results/imu/report/pages"),
+        pdf=report("results/imu/report/report.pdf", caption="../report/imu.rst", category="IMU"),
+        html=report("results/imu/report/summary.html", caption="../report/imu.rst", category="IMU"),
+    conda:
+        CONDA_ENV
+    log:
+        "logs/imu/report.log",
+    benchmark:
+        "results/benchmarks/imu_report.tsv"
+    script:
+        "../scripts/imu_report.py"
+
+
+rule imu:
+    input:
+        "results/imu/model.json",
+        "results/imu/report/report.pdf",
+        "results/imu/report/summary.html",

@@ -1,0 +1,17 @@
+"""One recording: read, check, turn-on bias, log-binned two-sided PSD, Allan deviation (rule imu_spectra)."""
+
+from tropobound.imu import SpectraParams, read_imu, spectra
+from tropobound.io import write_netcdf
+from tropobound.runlog import logged
+
+with logged(snakemake.log[0]) as log:
+    cfg = snakemake.params.imu
+    rec = read_imu(snakemake.input[0], cfg["variable"], cfg["channel_units"] or None)
+    rec.attrs["recording"] = snakemake.wildcards.recording
+    ps = SpectraParams(cfg["psd"]["method"], int(cfg["psd"]["segments"]), int(cfg["psd"]["bins_per_decade"]),
+                       confidence=float(cfg["psd"]["confidence"]))
+    out = spectra(rec, ps, int(cfg["allan"]["min_clusters"]), threads=snakemake.threads)
+    write_netcdf(out, snakemake.output[0])
+    log.info("%s: %d samples at %g s, %d channels (%s); turn-on biases %s", snakemake.input[0], rec.sizes["time"],
+             out.attrs["sample_interval_s"], rec.sizes["channel"], ", ".join(map(str, rec["source_units"].values)),
+             ", ".join(f"{c}={b:.4g}" for c, b in zip(out["channel"].values, out["turn_on_bias"].values)))
