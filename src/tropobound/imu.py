@@ -32,14 +32,14 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from .allan import DEG, G0, allan_deviation, model_avar, octave_taus, spec_model
+from .allan import DEG, G0, allan_deviation, octave_taus, spec_model
 from .bound import CompositeFit, fit_composite
 from .io import InputError
 from .psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
 
 __all__ = ["UNITS", "to_si", "read_imu", "read_imu_netcdf", "read_imu_csv", "read_imu_rda", "validate_recording",
            "synthetic_recording", "default_truth", "truth_psd", "SpectraParams", "spectra", "channel_envelope",
-           "fit_channels", "model_json", "datasheet_specs", "spec_for", "composite_model", "allan_of",
+           "fit_channels", "model_json", "datasheet_specs", "spec_for", "composite_model",
            "feasible_table"]
 
 # unit string -> (kind, factor to SI)
@@ -510,11 +510,6 @@ def composite_model(entry: dict):
 
     return SumModel((WhiteNoise(entry["white_level"]), FOGM(entry["sigma_G"], entry["tau_G_s"]),
                      RandomWalk(entry["K"])))
-
-
-def allan_of(fit: CompositeFit, taus: np.ndarray) -> np.ndarray:
-    """Allan deviation of a bound (closed forms, :func:`tropobound.allan.model_avar`)."""
-    return np.sqrt(model_avar(fit.model, taus))
 
 
 def feasible_table(fits: dict[str, CompositeFit]) -> pd.DataFrame:
