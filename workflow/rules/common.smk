@@ -5,6 +5,7 @@
 # zenith delays (config `ztd.files`) there is one run per tropospheric model, with
 # outputs under results/{model}/ (the paper compares MOPS with GPT2w).
 
+import functools
 import glob
 import re
 from pathlib import Path
@@ -43,6 +44,7 @@ def rule_suffix(name):
     return f"_{name}" if name else ""
 
 
+@functools.cache  # read once per DAG build: several rule definitions ask
 def stations():
     """Station ids, known when the DAG is built.
 
