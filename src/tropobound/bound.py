@@ -240,7 +240,8 @@ def composite_lp(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_g: fl
     env = np.asarray(envelope, dtype=float)
     f = np.asarray(f, dtype=float)
     keep = env > 0
-    A = composite_columns(f[keep], dt, tau_g) / env[keep, None]
+    cols = composite_columns(f[keep], dt, tau_g)
+    A = cols / env[keep, None]
     scale = 1.0 / A.max(axis=0)
     As = A * scale
     res = linprog(As.mean(axis=0), A_ub=-As, b_ub=-np.ones(As.shape[0]), bounds=[(0, None)] * 3, method="highs")
@@ -248,7 +249,7 @@ def composite_lp(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_g: fl
         raise BoundViolation(f"no white + FOGM + random-walk bound found at tau_G = {tau_g:g} s: {res.message}")
     x = np.maximum(res.x, 0.0) * scale
     # raised to meet every constraint, with 1e-12 to spare for the rounding of other ways of evaluating the sum
-    S = composite_columns(f[keep], dt, tau_g) @ x
+    S = cols @ x
     x = x * max(1.0, float(np.max(env[keep] / S))) * (1.0 + 1e-12)
     return x, float((A @ x).mean())
 

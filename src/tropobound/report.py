@@ -541,9 +541,18 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         writer.append(io.BytesIO(pdf))
         figures.append((section, caption, png_path))
 
-    def copy(run: RunSummary, d: dict) -> None:
-        shutil.copyfile(run.figdir / d["png"], figdir / d["png"])
-        add(d["section"], d["caption"], figdir / d["png"], (run.figdir / d["pdf"]).read_bytes())
+    def copy(src: Path, d: dict) -> None:
+        """A figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
+        shutil.copyfile(src / d["png"], figdir / d["png"])
+        add(d["section"], d["caption"], figdir / d["png"], (src / d["pdf"]).read_bytes())
+
+    def table_section(title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
+        fig = _table_page(title, pdf_tables)
+        writer.append(io.BytesIO(_pdf(fig)))
+        plt.close(fig)
+        html_parts.append(f"<h2>{html.escape(heading)}</h2>")
+        for h, df in html_tables:
+            html_parts.append(f"<h3>{html.escape(h)}</h3>" + df.to_html(index=False, escape=True))
 
     def add_new(fig: plt.Figure, name: str, section: str, caption: str) -> None:
         png, pdf = render(fig, section, caption)
@@ -561,31 +570,20 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
                   ("Segments per category", classification_table(run)),
                   ("Faults (excluded from the model)", faults_table(run)),
                   ("Stations by margin to the bound, closest first", run.margins.head(25))]
-        fig = _table_page(f"tropobound report: {_title(run)}", tables)
-        writer.append(io.BytesIO(_pdf(fig)))
-        plt.close(fig)
-        html_parts.append(f"<h2>{html.escape(head)}</h2>")
-        for heading, df in tables[:-1] + [("Stations by margin to the bound, closest first", run.margins)]:
-            html_parts.append(f"<h3>{html.escape(heading)}</h3>" + df.to_html(index=False, escape=True))
+        table_section(f"tropobound report: {_title(run)}", head, tables,
+                      tables[:-1] + [("Stations by margin to the bound, closest first", run.margins)])
         for d in [d for d in run.figures if d["section"] == head]:  # Figure 4, the frontier
-            copy(run, d)
+            copy(run.figdir, d)
         add_new(fig_kalman(run), f"kalman_{run.name or 'fleet'}", head, "Predicted against actual error variance "
                 "of the example filters for every segment, output and the envelope.")
         for d in [d for d in run.figures if d["section"] != head]:  # the station pages
-            copy(run, d)
+            copy(run.figdir, d)
     if imu is not None:
         imu_model, imu_dir = imu[0], Path(imu[1])
-        sec = "Inertial sensors (Section 5.2)"
         tables = imu_tables(imu_model)
-        fig = _table_page("tropobound report: inertial sensors", tables)
-        writer.append(io.BytesIO(_pdf(fig)))
-        plt.close(fig)
-        html_parts.append(f"<h2>{html.escape(sec)}</h2>")
-        for heading, df in tables:
-            html_parts.append(f"<h3>{html.escape(heading)}</h3>" + df.to_html(index=False, escape=True))
+        table_section("tropobound report: inertial sensors", "Inertial sensors (Section 5.2)", tables, tables)
         for d in json.loads((imu_dir / INDEX).read_text()):
-            shutil.copyfile(imu_dir / d["png"], figdir / d["png"])
-            add(d["section"], d["caption"], figdir / d["png"], (imu_dir / d["pdf"]).read_bytes())
+            copy(imu_dir, d)
     if runs:
         m0 = runs[0].model
         add_new(fig_window(m0["window_T1_s"], m0["window_T2_s"]), "window", "Method",
@@ -620,11 +618,10 @@ def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8
     summaries = []
     for run in runs:
         d = out / f"pages_{run.name or 'fleet'}"
-        draw_figures(run, d, per_page, max_station_pages, processes, cache_dir)
+        index = draw_figures(run, d, per_page, max_station_pages, processes, cache_dir)
         summaries.append(RunSummary(name=run.name, model=run.model, envelope=run.envelope, segments=run.segments,
                                     verify=run.verify, verify_summary=run.verify_summary,
-                                    margins=pd.read_csv(d / MARGINS), figures=json.loads((d / INDEX).read_text()),
-                                    figdir=d))
+                                    margins=pd.read_csv(d / MARGINS), figures=index, figdir=d))
     return assemble_reports(summaries, out)
 
 
