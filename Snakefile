@@ -13,6 +13,11 @@ validate(config, os.path.join(workflow.basedir, "workflow", "schemas", "config.s
 
 
 include: "workflow/rules/common.smk"
+
+
+check_settings()
+
+
 include: "workflow/rules/data.smk"
 include: "workflow/rules/psd.smk"
 include: "workflow/rules/bound.smk"
@@ -27,4 +32,5 @@ rule all:
         ["results/ztd/rejections.csv"] if from_ztd() else [],
         "results/report/report.pdf",
         "results/report/summary.html",
+        "results/guarantee.json",
     default_target: True

@@ -18,6 +18,7 @@ ztd:
   pressure_range_hpa: {}   # per station [min, max]: barometer readings outside are errors
   barometer_faults: {}     # per station [[start, end], ...]: known faulty barometer
   outlier_k: 6             # ZTD outliers: > k robust sd from a 1-day running median
+  plausible_m: [1.0, 3.0]  # ZTD outside this range (m) is rejected per epoch, counted as "implausible"
 
 synthetic:
   seed: 2018
@@ -53,6 +54,12 @@ classification:
 
 validation:
   min_valid_factor: 10     # a station needs >= factor * T2/dt valid samples
+  max_abs_m: 3.0           # a residual beyond this (m) is an error: larger than a whole zenith delay
+  max_robust_sd_m: 0.5     # a station whose robust sd exceeds this (m) is an error (units?)
+  min_robust_sd_m: 0.0001  # ... below this a warning (metres labelled as mm?)
+
+verify:
+  allow_violation: false   # true: a broken Kalman check is reported but the run exits 0
 
 bound:
   tau_criterion: min_sigma # min_sigma | min_log_excess | fixed
@@ -74,6 +81,9 @@ imu:                       # static IMU recordings -> white + FOGM + random-walk
   datasheet: "STIM300 (10 g accel)"  # row of the package's datasheet table drawn in black; "" for none
   in_report: false         # true: results/report/report.pdf gains the IMU section (and runs it)
   threads: 2               # Dask threads per recording (channels in parallel)
+  limits:                  # a static recording beyond these (SI) is refused: wrong units?
+    max_gyro_rad_s: 35     # 2000 deg/s, the largest common full scale
+    max_accel_m_s2: 200    # about 20 g
   synthetic:
     seed: 2026
     n_recordings: 5

@@ -145,8 +145,11 @@ def test_bad_input_fails_and_writes_nothing(tmp_path, defect):
     res = snakemake(tmp_path, "--configfile", str(tmp_path / "small.yaml"), "--config",
                     f"residuals={tmp_path / 'bad.nc'}", check=False)
     assert res.returncode != 0
-    log = (tmp_path / "logs/validate_residuals.log").read_text()
-    assert want in log and "bad.nc" in log
+    log = tmp_path / "logs/validate_residuals.log"
+    if defect == "duplicate":  # the time coordinate is checked while the DAG is built, before any job
+        assert not log.exists() and want in res.stderr and "bad.nc" in res.stderr
+    else:
+        assert want in log.read_text() and "bad.nc" in log.read_text()
     produced = [p for p in (tmp_path / "results").rglob("*") if p.is_file()] if (tmp_path / "results").exists() else []
     assert all("benchmarks" in str(p) for p in produced), produced
 

@@ -34,10 +34,11 @@ import xarray as xr
 
 from .allan import DEG, G0, allan_deviation, octave_taus, spec_model
 from .bound import CompositeFit, fit_composite
-from .io import InputError
+from .errors import InputError
+from .ids import check_id
 from .psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
 
-__all__ = ["UNITS", "to_si", "read_imu", "read_imu_netcdf", "read_imu_csv", "read_imu_rda", "validate_recording",
+__all__ = ["UNITS", "ImuLimits", "recording_name", "to_si", "read_imu", "read_imu_netcdf", "read_imu_csv", "read_imu_rda", "validate_recording",
            "synthetic_recording", "default_truth", "truth_psd", "SpectraParams", "spectra", "channel_envelope",
            "fit_channels", "model_json", "datasheet_specs", "spec_for", "composite_model",
            "feasible_table"]
@@ -51,6 +52,30 @@ UNITS: dict[str, tuple[str, float]] = {
 }
 SI = {"gyro": "rad/s", "accel": "m/s2"}
 STEP_TOLERANCE = 1e-3  # relative spread of the time steps accepted as one uniform step
+
+
+@dataclass(frozen=True)
+class ImuLimits:
+    """Physical limits on a static recording, in SI, beyond which it is refused.
+
+    Static: the gyros see the Earth's rate (7.3e-5 rad/s) plus noise and
+    bias, the accelerometers gravity (9.81 m/s^2) plus noise and bias. The
+    defaults are the largest full-scale ranges of tactical and MEMS IMUs
+    (2000 deg/s = 35 rad/s, 20 g = 196 m/s^2): a sample beyond them is not
+    a reading (wrong units, corrupt file). A channel whose samples are all
+    equal is a dead or disconnected sensor and is refused as well.
+    """
+
+    max_gyro_rad_s: float = 35.0
+    max_accel_m_s2: float = 200.0
+
+
+_RECORDING_SUFFIX = re.compile(r"(\.csv)?(\.gz)?$|\.(nc4?|netcdf|rda|RData|rdata)$")
+
+
+def recording_name(path: str | os.PathLike) -> str:
+    """A recording's name: its file name without the format suffix, checked by :mod:`tropobound.ids`."""
+    return check_id(_RECORDING_SUFFIX.sub("", Path(path).name, count=1), str(path), kind="recording")
 
 
 def to_si(unit: str, where: str) -> tuple[str, float]:
@@ -72,11 +97,12 @@ def _dataset(name: str, source: str, t: np.ndarray, x: np.ndarray, channels: lis
                 "units": ("channel", [SI[k] for k in kinds]), "source_units": ("channel", list(units))},
         attrs={"recording": name, "source": source, "Conventions": "CF-1.8"},
     )
-    return validate_recording(ds)
+    return validate_recording(ds, limits=None)
 
 
-def validate_recording(ds: xr.Dataset, min_samples: int = 1024) -> xr.Dataset:
-    """Check the recording contract; an :class:`InputError` naming the recording and the problem."""
+def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimits | None = ImuLimits()
+                       ) -> xr.Dataset:
+    """Check the recording contract (and ``limits``); an :class:`InputError` naming the recording and the problem."""
     src, rec = ds.attrs.get("source", "?"), ds.attrs.get("recording", "?")
     if "signal" not in ds:
         raise InputError(src, f"recording {rec}: no 'signal' variable")
@@ -101,6 +127,18 @@ def validate_recording(ds: xr.Dataset, min_samples: int = 1024) -> xr.Dataset:
     if not np.all(np.isfinite(x)):
         ch = [str(c) for c, ok in zip(ds["channel"].values, np.isfinite(x).all(axis=0)) if not ok]
         raise InputError(src, f"recording {rec}: missing or non-finite samples in channel(s) {', '.join(ch)}")
+    if limits is not None:
+        for j, (c, kind) in enumerate(zip(ds["channel"].values, ds["kind"].values)):
+            top = limits.max_gyro_rad_s if kind == "gyro" else limits.max_accel_m_s2
+            peak = float(np.max(np.abs(x[:, j])))
+            if peak > top:
+                key = "max_gyro_rad_s" if kind == "gyro" else "max_accel_m_s2"
+                raise InputError(src, f"recording {rec}: channel {c}: |sample| {peak:.4g} {SI[kind]} exceeds "
+                                      f"imu.limits.{key} = {top:g} (source units "
+                                      f"{ds['source_units'].values[j]!r}): are the units right?")
+            if np.ptp(x[:, j]) == 0:
+                raise InputError(src, f"recording {rec}: channel {c} is constant ({x[0, j]:g} {SI[kind]}): "
+                                      "a dead or disconnected sensor")
     return ds
 
 
@@ -215,18 +253,22 @@ def read_imu_rda(path: str | os.PathLike, units: dict[str, str] | None = None) -
     return _dataset(name, str(path), _times(arr.shape[0], dt), arr.values, channels, u)
 
 
-def read_imu(path: str | os.PathLike, variable: str = "imu", units: dict[str, str] | None = None) -> xr.Dataset:
-    """Read a recording by its suffix: ``.nc``, ``.csv`` (optionally ``.gz``), ``.rda``/``.RData``."""
+def read_imu(path: str | os.PathLike, variable: str = "imu", units: dict[str, str] | None = None,
+             limits: ImuLimits | None = ImuLimits()) -> xr.Dataset:
+    """Read a recording by its suffix: ``.nc``, ``.csv`` (optionally ``.gz``), ``.rda``/``.RData``.
+
+    The contract is checked (:func:`validate_recording`), with the physical ``limits``.
+    """
     p = str(path)
     if not Path(p).exists():
         raise InputError(p, "no such file")
     low = p.lower()
     if low.endswith((".nc", ".nc4", ".netcdf")):
-        return read_imu_netcdf(p, variable)
+        return validate_recording(read_imu_netcdf(p, variable), limits=limits)
     if low.endswith((".csv", ".csv.gz")):
-        return read_imu_csv(p, units)
+        return validate_recording(read_imu_csv(p, units), limits=limits)
     if low.endswith((".rda", ".rdata")):
-        return read_imu_rda(p, units)
+        return validate_recording(read_imu_rda(p, units), limits=limits)
     raise InputError(p, "unknown recording format (expected .nc, .csv or .rda)")
 
 

@@ -16,24 +16,38 @@ station where it applies, and the problem.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
 import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import xarray as xr
+
+from .errors import InputError
+from .ids import check_ids
 
 __all__ = [
     "InputError",
     "UNIT_SCALE",
+    "Plausibility",
     "sample_interval_s",
     "station_ids",
+    "fleet_index",
     "open_residuals",
     "validate_residuals",
     "gap_summary",
+    "atomic_output",
     "write_netcdf",
+    "write_text",
+    "read_table",
 ]
+
+log = logging.getLogger("tropobound")
 
 #: Accepted length units and their factor to metres.
 UNIT_SCALE: Mapping[str, float] = {
@@ -43,15 +57,30 @@ UNIT_SCALE: Mapping[str, float] = {
 }
 
 
-class InputError(ValueError):
-    """Bad input: the message names the file, the station (if any) and the problem."""
 
-    def __init__(self, path: str | os.PathLike, problem: str, station: str | None = None):
-        self.path = str(path)
-        self.station = station
-        self.problem = problem
-        where = f"{self.path}: station {station}: " if station is not None else f"{self.path}: "
-        super().__init__(where + problem)
+@dataclass(frozen=True)
+class Plausibility:
+    """Physical limits on tropospheric residuals (m), beyond which the input is refused.
+
+    A residual is a zenith delay minus a model of it; the whole zenith delay is
+    about 2.3 m at sea level (2.0 to 2.7 m anywhere on Earth), and residuals of
+    a working model are centimetres. So a sample beyond ``max_abs_m`` or a
+    station whose robust standard deviation (1.4826 times the median absolute
+    deviation) exceeds ``max_robust_sd_m`` is not a residual (wrong units, a
+    ZTD given as a residual, corrupt data) and is an error; a robust standard
+    deviation below ``min_robust_sd_m`` (0.1 mm: below the noise of any GNSS
+    delay estimate) suggests metres labelled as millimetres and is a warning.
+    """
+
+    max_abs_m: float = 3.0
+    max_robust_sd_m: float = 0.5
+    min_robust_sd_m: float = 1e-4
+
+    @classmethod
+    def from_config(cls, validation: Mapping) -> Plausibility:
+        """From the ``validation`` section of the configuration."""
+        return cls(*(float(validation.get(k, d)) for k, d in
+                     (("max_abs_m", 3.0), ("max_robust_sd_m", 0.5), ("min_robust_sd_m", 1e-4))))
 
 
 def sample_interval_s(times: np.ndarray) -> float:
@@ -75,16 +104,25 @@ def _open(path: str | os.PathLike) -> xr.Dataset:
         raise InputError(path, f"cannot be read as netCDF ({type(exc).__name__}: {exc})") from exc
 
 
-def station_ids(path: str | os.PathLike) -> list[str]:
-    """Station ids of a residual file (reads only the coordinate), for building the DAG."""
+def fleet_index(path: str | os.PathLike) -> tuple[list[str], float]:
+    """Station ids and sample interval (s) of a residual file, reading only its coordinates.
+
+    For building the DAG: the ids are checked against :mod:`tropobound.ids`
+    (they become file names) and the time coordinate against the contract.
+    """
     with _open(path) as ds:
         if "station" not in ds.coords and "station" not in ds.variables:
             raise InputError(path, "no 'station' coordinate")
-        ids = [str(s) for s in ds["station"].values]
-    if len(set(ids)) != len(ids):
-        dup = sorted({s for s in ids if ids.count(s) > 1})
-        raise InputError(path, f"duplicate station ids: {', '.join(dup)}")
-    return ids
+        ids = check_ids(ds["station"].values, path)
+        if "time" not in ds.variables:
+            raise InputError(path, "no 'time' coordinate")
+        dt = _check_time(path, ds["time"])
+    return ids, dt
+
+
+def station_ids(path: str | os.PathLike) -> list[str]:
+    """Station ids of a residual file (see :func:`fleet_index`)."""
+    return fleet_index(path)[0]
 
 
 def _check_time(path, t: xr.DataArray) -> float:
@@ -117,6 +155,8 @@ def validate_residuals(
     path: str | os.PathLike,
     variable: str = "residual",
     min_valid: int | Callable[[float], int] = 2,
+    max_lag: int | Callable[[float], int] | None = None,
+    plausibility: Plausibility | None = Plausibility(),
 ) -> xr.Dataset:
     """Check a residual dataset against the contract and normalise it.
 
@@ -131,6 +171,14 @@ def validate_residuals(
     min_valid : int or callable
         Fewest valid (finite) samples a station may have, or a function of
         the sample interval (s) that returns it.
+    max_lag : int or callable, optional
+        The lag range of the window, samples (or a function of the sample
+        interval that returns it): every station must have at least one pair
+        of valid samples at every lag up to it, or Eq. 13 has no estimate.
+    plausibility : Plausibility or None
+        Physical limits on the values (None: no check). Warnings (a spread
+        too small) are logged and kept in the attribute
+        ``plausibility_warnings``.
 
     Returns
     -------
@@ -159,10 +207,7 @@ def validate_residuals(
     if key not in UNIT_SCALE:
         raise InputError(path, f"variable '{variable}' has unknown units '{units}' (expected m, cm or mm)")
     dt = _check_time(path, ds["time"])
-    ids = [str(s) for s in ds["station"].values]
-    if len(set(ids)) != len(ids):
-        dup = sorted({s for s in ids if ids.count(s) > 1})
-        raise InputError(path, f"duplicate station ids: {', '.join(dup)}")
+    ids = check_ids(ds["station"].values, path)
     for c in ("lat", "lon", "height"):
         if c not in ds.variables:
             raise InputError(path, f"missing per-station coordinate '{c}'")
@@ -179,7 +224,8 @@ def validate_residuals(
     if inf.any():
         s, k = np.argwhere(inf)[0]
         raise InputError(path, f"infinite value at {ds['time'].values[k]}", station=ids[s])
-    n_valid = np.isfinite(x).sum(axis=1)
+    valid = np.isfinite(x)
+    n_valid = valid.sum(axis=1)
     if callable(min_valid):
         min_valid = int(min_valid(dt))
     for s in np.flatnonzero(n_valid < min_valid):
@@ -188,6 +234,10 @@ def validate_residuals(
             f"only {int(n_valid[s])} valid samples; the configured window needs at least {min_valid}",
             station=ids[s],
         )
+    warnings = check_plausible(x, ids, path, str(units), plausibility) if plausibility is not None else []
+    if max_lag is not None:
+        K = int(max_lag(dt)) if callable(max_lag) else int(max_lag)
+        check_lag_pairs(valid, min(K, x.shape[1] - 1), dt, ids, path)
     out = xr.Dataset(
         {
             "residual": (
@@ -206,11 +256,60 @@ def validate_residuals(
         },
         attrs={"Conventions": "CF-1.8", "source": str(path), "sample_interval_s": dt},
     )
+    if warnings:
+        out.attrs["plausibility_warnings"] = "; ".join(warnings)
     return out
 
 
+def check_plausible(x: np.ndarray, ids: list[str], path: str | os.PathLike, units: str,
+                    limits: Plausibility) -> list[str]:
+    """Refuse values outside ``limits`` (:class:`Plausibility`); return the warnings.
+
+    ``x`` is in m on (station, time), NaN for missing; ``units`` are those the
+    file gave, named in the messages.
+    """
+    absx = np.abs(x)
+    with np.errstate(invalid="ignore"):
+        over = np.nanmax(np.where(np.isfinite(x), absx, -np.inf), axis=1)
+    for s in np.flatnonzero(over > limits.max_abs_m):
+        k = int(np.nanargmax(absx[s]))
+        raise InputError(path, f"residual {x[s, k]:.6g} m (file units {units!r}) at sample {k} is beyond "
+                               f"validation.max_abs_m = {limits.max_abs_m:g} m: larger than a whole zenith delay; "
+                               "are the units right?", station=ids[s])
+    med = np.nanmedian(x, axis=1, keepdims=True)
+    rsd = 1.4826 * np.nanmedian(np.abs(x - med), axis=1)
+    for s in np.flatnonzero(rsd > limits.max_robust_sd_m):
+        raise InputError(path, f"robust standard deviation {rsd[s]:.4g} m (file units {units!r}) exceeds "
+                               f"validation.max_robust_sd_m = {limits.max_robust_sd_m:g} m: not a tropospheric "
+                               "residual; are the units right?", station=ids[s])
+    warnings = []
+    for s in np.flatnonzero(rsd < limits.min_robust_sd_m):
+        msg = (f"{path}: station {ids[s]}: robust standard deviation {rsd[s]:.3g} m is below "
+               f"validation.min_robust_sd_m = {limits.min_robust_sd_m:g} m (file units {units!r}): "
+               "metres labelled as millimetres?")
+        log.warning(msg)
+        warnings.append(msg)
+    return warnings
+
+
+def check_lag_pairs(valid: np.ndarray, max_lag: int, dt: float, ids: list[str], path: str | os.PathLike) -> None:
+    """Refuse a station without a pair of valid samples at some lag ``0..max_lag`` (Eq. 13 needs each)."""
+    from .acf import lagged_products
+
+    pairs = np.rint(lagged_products(valid.astype(float), max_lag=max_lag))
+    for s in np.flatnonzero((pairs < 0.5).any(axis=1)):
+        k = int(np.flatnonzero(pairs[s] < 0.5)[0])
+        raise InputError(path, f"no pair of valid samples at lag {k} ({k * dt:g} s); the window needs valid pairs "
+                               f"at every lag up to T2 ({max_lag} samples): the gaps fall on a regular pattern",
+                         station=ids[s])
+
+
 def open_residuals(
-    path: str | os.PathLike, variable: str = "residual", min_valid: int | Callable[[float], int] = 2
+    path: str | os.PathLike,
+    variable: str = "residual",
+    min_valid: int | Callable[[float], int] = 2,
+    max_lag: int | Callable[[float], int] | None = None,
+    plausibility: Plausibility | None = Plausibility(),
 ) -> xr.Dataset:
     """Open, validate and normalise a residual file (see :func:`validate_residuals`)."""
     with _open(path) as ds:
@@ -218,7 +317,7 @@ def open_residuals(
             ds.load()
         except Exception as exc:
             raise InputError(path, f"data cannot be read ({type(exc).__name__}: {exc})") from exc
-        return validate_residuals(ds, path, variable, min_valid)
+        return validate_residuals(ds, path, variable, min_valid, max_lag, plausibility)
 
 
 def gap_summary(ds: xr.Dataset) -> xr.Dataset:
@@ -250,18 +349,47 @@ def gap_summary(ds: xr.Dataset) -> xr.Dataset:
     )
 
 
-def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
-    """Write a CF-1.8 netCDF atomically (temporary file, then rename): no partial output."""
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success it replaces ``path``, else it is removed.
+
+    The file gets the permissions a plain ``open()`` would give it (0666 less
+    the umask), not the 0600 of :func:`tempfile.mkstemp`; the rename replaces
+    a symbolic link at ``path`` rather than writing through it.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    ds = ds.copy()
-    ds.attrs.setdefault("Conventions", "CF-1.8")
-    fd, tmp = tempfile.mkstemp(suffix=".nc.tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(suffix=suffix, prefix=f".{path.name}.", dir=path.parent)
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4")
+        yield Path(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
+    """Write a CF-1.8 netCDF atomically (temporary file, then rename): no partial output."""
+    ds = ds.copy()
+    ds.attrs.setdefault("Conventions", "CF-1.8")
+    with atomic_output(path, ".nc.tmp") as tmp:
+        ds.to_netcdf(tmp, engine="netcdf4")
+
+
+def write_text(text: str, path: str | os.PathLike) -> None:
+    """Write a text file (JSON, CSV) atomically, like :func:`write_netcdf`."""
+    with atomic_output(path) as tmp:
+        tmp.write_text(text)
+
+
+def read_table(path: str | os.PathLike) -> pd.DataFrame:
+    """Read one of the workflow's CSV tables; a ``station`` column stays text (an id ``NA`` is not missing)."""
+    df = pd.read_csv(path)
+    if "station" in df.columns:
+        df["station"] = pd.read_csv(path, usecols=["station"], dtype=str, keep_default_na=False)["station"]
+    return df

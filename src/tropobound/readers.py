@@ -2,15 +2,19 @@
 
 Every epoch that is not kept is counted per station with its reason
 (``missing``, ``off_grid``, ``duplicate_conflict``, ``duplicate``,
-``outlier``, and for the meteorology ``pressure_range`` and
+``outlier``, ``implausible`` (a ZTD outside the physical range, by default
+1.0 to 3.0 m), and for the meteorology ``pressure_range`` and
 ``barometer_fault``): nothing is dropped silently.
 """
 
 from __future__ import annotations
 
+import calendar
 import gzip
 import os
 import re
+import warnings
+import zlib
 from collections import Counter
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -19,7 +23,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from .io import InputError
+from .errors import InputError
+from .ids import check_id, check_ids
 
 __all__ = ["read_plt", "suominet_fleet", "grid_fleet", "robust_outliers", "read_sinex_tro", "sinex_fleet",
            "ecef_to_geodetic"]
@@ -48,12 +53,23 @@ def read_plt(path: str | os.PathLike) -> pd.DataFrame:
         raise InputError(path, "not a SuomiNet file name ({SITE}dy_{YEAR}.plt or {SITE}hr_{YEAR}.plt, optionally .gz)")
     opener = gzip.open if path.suffix == ".gz" else open
     try:
-        with opener(path, "rt") as fh:
+        with opener(path, "rt") as fh, warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # numpy's "input contained no data"
             a = np.loadtxt(fh, ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise InputError(path, f"cannot be read as a SuomiNet .plt table ({exc})", station=m["site"]) from exc
+    except (OSError, ValueError, EOFError, zlib.error, UnicodeDecodeError) as exc:
+        what = "truncated or corrupt gzip file" if isinstance(exc, (EOFError, zlib.error, gzip.BadGzipFile)) \
+            else "cannot be read as a SuomiNet .plt table"
+        raise InputError(path, f"{what} ({type(exc).__name__}: {exc})", station=m["site"]) from exc
+    if a.size == 0:
+        raise InputError(path, "the file holds no epochs (empty)", station=m["site"])
     if a.shape[1] < 7:
         raise InputError(path, f"expected at least 7 columns, found {a.shape[1]}", station=m["site"])
+    days = 366 if calendar.isleap(int(m["year"])) else 365
+    bad = ~((a[:, 0] >= 1.0) & (a[:, 0] < days + 1.0))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(path, f"line {i + 1}: day of year {a[i, 0]:g} is outside [1, {days + 1}) for "
+                               f"{m['year']}", station=m["site"])
     start = np.datetime64(f"{m['year']}-01-01T00:00:00", "ns")
     t = start + np.round((a[:, 0] - 1.0) * 86400e9).astype("timedelta64[ns]")
     ztd, p, temp, rh = a[:, 3].copy(), a[:, 4].copy(), a[:, 5].copy(), a[:, 6].copy()
@@ -91,6 +107,7 @@ def grid_fleet(
     barometer_faults: Mapping[str, list[tuple[str, str]]] | None = None,
     outlier_window_s: float = 86400.0,
     outlier_k: float = 6.0,
+    ztd_range_m: tuple[float, float] = (1.0, 3.0),
     source: str = "",
 ) -> tuple[xr.Dataset, pd.DataFrame]:
     """Per-site tables of epochs onto one uniform grid, counting every rejection.
@@ -104,6 +121,11 @@ def grid_fleet(
     sample_interval_s, offset_s : float
         Grid step and its offset from 00:00 of 1 January of the first year.
         An epoch more than 2 min (or a tenth of the step) off the grid is rejected.
+    ztd_range_m : (float, float)
+        Plausible zenith total delays, m: the whole delay is about 2.3 m at
+        sea level and 1.2 m on the highest GNSS sites, so an epoch outside is
+        rejected (``implausible``) before the outlier screen. A station left
+        without any epoch is an error (wrong units, say).
 
     Other parameters are those of :func:`suominet_fleet`.
     """
@@ -143,6 +165,16 @@ def grid_fleet(
         for c in cols:
             vals[c][i, df["k"].to_numpy()] = df[c].to_numpy()
         z = vals["ztd_mm"][i]
+        lo, hi = ztd_range_m
+        bad = np.isfinite(z) & ~((z >= 1e3 * lo) & (z <= 1e3 * hi))
+        count["implausible"] += int(bad.sum())
+        if bad.any() and not (np.isfinite(z) & ~bad).any():
+            raise InputError(source, f"every zenith delay is outside the plausible {lo:g}-{hi:g} m (ztd.plausible_m; "
+                                     f"e.g. {z[np.flatnonzero(bad)[0]] / 1e3:.6g} m): are the units right?",
+                             station=site)
+        z[bad] = np.nan
+        if not np.isfinite(z).any():
+            raise InputError(source, "no valid zenith delay on the grid", station=site)
         out = robust_outliers(z, max(int(outlier_window_s / sample_interval_s), 3), outlier_k)
         count["outlier"] += int(out.sum())
         z[out] = np.nan
@@ -189,6 +221,7 @@ def suominet_fleet(
     barometer_faults: Mapping[str, list[tuple[str, str]]] | None = None,
     outlier_window_s: float = 86400.0,
     outlier_k: float = 6.0,
+    ztd_range_m: tuple[float, float] = (1.0, 3.0),
 ) -> tuple[xr.Dataset, pd.DataFrame]:
     """SuomiNet files of several stations and years as one fleet dataset on a uniform grid.
 
@@ -230,7 +263,7 @@ def suominet_fleet(
     return grid_fleet({k: pd.concat(v, ignore_index=True) for k, v in by_site.items()}, coords,
                       sample_interval_s=sample_interval_s, offset_s=offset_s,
                       pressure_range_hpa=pressure_range_hpa, barometer_faults=barometer_faults,
-                      outlier_window_s=outlier_window_s, outlier_k=outlier_k,
+                      outlier_window_s=outlier_window_s, outlier_k=outlier_k, ztd_range_m=ztd_range_m,
                       source="SuomiNet (UCAR) .plt files")
 
 
@@ -262,6 +295,8 @@ def _sinex_epoch(s: str, path, line_no: int) -> np.datetime64:
     if not (1 <= doy <= 366 and 0 <= sec <= 86400):
         raise InputError(path, f"line {line_no}: bad SINEX epoch {s!r} (day of year or seconds out of range)")
     year = yy + (1900 if yy >= 50 else 2000) if yy < 100 else yy
+    if doy == 366 and not calendar.isleap(year):
+        raise InputError(path, f"line {line_no}: bad SINEX epoch {s!r} (day 366 of {year}, not a leap year)")
     return (np.datetime64(f"{year}-01-01T00:00:00", "ns") + np.timedelta64(doy - 1, "D")
             + np.timedelta64(sec, "s")).astype("datetime64[ns]")
 
@@ -296,8 +331,8 @@ def read_sinex_tro(path: str | os.PathLike) -> tuple[dict[str, pd.DataFrame], pd
     try:
         with opener(path, "rt") as fh:
             lines = fh.read().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot be read ({exc})") from exc
+    except (OSError, UnicodeDecodeError, EOFError, zlib.error) as exc:
+        raise InputError(path, f"cannot be read ({type(exc).__name__}: {exc})") from exc
     if not lines or not lines[0].startswith("%=TRO"):
         raise InputError(path, "not a troposphere SINEX file: the first line must start with '%=TRO'")
     blocks: dict[str, list[tuple[int, str]]] = {}
@@ -338,6 +373,7 @@ def read_sinex_tro(path: str | os.PathLike) -> tuple[dict[str, pd.DataFrame], pd
             x, y, z = (float(v) for v in parts[4:7])
         except (IndexError, ValueError) as exc:
             raise InputError(path, f"line {no}: bad TROP/STA_COORDINATES line") from exc
+        check_id(site, f"{path}: line {no}")
         lat, lon, h = ecef_to_geodetic(x, y, z)
         coords[site] = {"lat_deg": lat, "lon_deg": lon, "height_m": h}
     rows: dict[str, list] = {}
@@ -346,7 +382,7 @@ def read_sinex_tro(path: str | os.PathLike) -> tuple[dict[str, pd.DataFrame], pd
         if len(parts) < 2 + len(fields):
             raise InputError(path, f"line {no}: {len(parts) - 2} values for {len(fields)} solution fields",
                              station=parts[0] if parts else None)
-        site = parts[0].upper()
+        site = check_id(parts[0].upper(), f"{path}: line {no}")
         t = _sinex_epoch(parts[1], path, no)
         try:
             v = [float(p) for p in parts[2 : 2 + len(fields)]]
@@ -361,7 +397,8 @@ def read_sinex_tro(path: str | os.PathLike) -> tuple[dict[str, pd.DataFrame], pd
 
 
 def sinex_fleet(paths: Iterable[str | os.PathLike], *, sample_interval_s: float | None = None,
-                outlier_k: float = 6.0) -> tuple[xr.Dataset, pd.DataFrame]:
+                outlier_k: float = 6.0, ztd_range_m: tuple[float, float] = (1.0, 3.0)
+                ) -> tuple[xr.Dataset, pd.DataFrame]:
     """Troposphere SINEX files (e.g. daily files of several stations) as one fleet dataset.
 
     The grid step is ``SAMPLING TROP`` of the first file's description (s)
@@ -384,7 +421,8 @@ def sinex_fleet(paths: Iterable[str | os.PathLike], *, sample_interval_s: float 
     allc = pd.concat(coords)
     allc = allc[~allc.index.duplicated(keep="first")]
     return grid_fleet({k: pd.concat(v, ignore_index=True) for k, v in by_site.items()}, allc,
-                      sample_interval_s=step, outlier_k=outlier_k, source="IGS troposphere SINEX")
+                      sample_interval_s=step, outlier_k=outlier_k, ztd_range_m=ztd_range_m,
+                      source="IGS troposphere SINEX")
 
 
 def is_sinex(path: str | os.PathLike) -> bool:
@@ -404,7 +442,7 @@ def ztd_station_ids(paths: Iterable[str | os.PathLike]) -> list[str]:
             if not m:
                 raise InputError(p, "neither a SuomiNet .plt nor a troposphere SINEX (.TRO) file")
             ids.add(m["site"].upper())
-    return sorted(ids)
+    return check_ids(sorted(ids), "ztd.files")
 
 
 def read_ztd_files(paths: list, stations_csv: str | None = None, **kw) -> tuple[xr.Dataset, pd.DataFrame]:
@@ -413,7 +451,7 @@ def read_ztd_files(paths: list, stations_csv: str | None = None, **kw) -> tuple[
     if len(kinds) != 1:
         raise InputError(str(paths[0]), "mixed SuomiNet and SINEX files in one run")
     if kinds == {True}:
-        return sinex_fleet(paths, outlier_k=kw.get("outlier_k", 6.0))
+        return sinex_fleet(paths, outlier_k=kw.get("outlier_k", 6.0), ztd_range_m=kw.get("ztd_range_m", (1.0, 3.0)))
     if not stations_csv:
         raise InputError(str(paths[0]), "SuomiNet files need station coordinates (config ztd.stations_csv)")
     return suominet_fleet(paths, stations_csv, **kw)

@@ -24,6 +24,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import xarray as xr  # noqa: E402
 
+from .ids import id_path  # noqa: E402
+from .io import read_table  # noqa: E402
 from .window import langel  # noqa: E402
 
 __all__ = ["RunOutputs", "RunSummary", "load_run", "load_summary", "station_margins", "draw_figures",
@@ -70,21 +72,34 @@ class RunSummary:
     figdir: Path
 
 
-def load_run(name: str, prefix: str | Path, verify: bool = True) -> RunOutputs:
-    """Read a run's outputs from ``prefix`` (e.g. ``results/`` or ``results/gpt2w/``)."""
+def load_run(name: str, prefix: str | Path, verify: bool = True, psd_files: list | None = None) -> RunOutputs:
+    """Read a run's outputs from ``prefix`` (e.g. ``results/`` or ``results/gpt2w/``).
+
+    With ``verify`` False the model is the fit before the Kalman check
+    (``model/fit.json``); otherwise the checked ``model/fleet_model.json``
+    and the check itself. ``psd_files`` are the station PSD files to read
+    (the workflow passes its own outputs); by default the stations of the
+    segment table, each as ``psd/{station}.nc`` under ``prefix`` with its id
+    checked (:func:`tropobound.ids.id_path`), so no path comes from the data.
+    """
     p = Path(prefix)
-    segs = pd.read_csv(p / "segments.csv")
-    psd = {s: xr.load_dataset(p / "psd" / f"{s}.nc", engine="netcdf4") for s in sorted(segs["station"].unique())}
+    segs = read_table(p / "segments.csv")
+    if psd_files is None:
+        psd_files = [id_path(p / "psd", s, ".nc") for s in sorted(segs["station"].unique())]
+    psd = {}
+    for f in psd_files:
+        ds = xr.load_dataset(f, engine="netcdf4")
+        psd[str(ds["station"].values)] = ds
     return RunOutputs(
         name=name,
-        model=json.loads((p / "model" / "fleet_model.json").read_text()),
+        model=json.loads((p / "model" / ("fleet_model.json" if verify else "fit.json")).read_text()),
         envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
         frontier=pd.read_csv(p / "model" / "frontier.csv"),
         segments=segs,
         residuals=xr.load_dataset(p / "data" / "residuals.nc", engine="netcdf4"),
-        psd=psd,
+        psd=dict(sorted(psd.items())),
         verify=json.loads((p / "verify" / "verify.json").read_text()) if verify else None,
-        verify_summary=pd.read_csv(p / "verify" / "summary.csv") if verify else None,
+        verify_summary=read_table(p / "verify" / "summary.csv") if verify else None,
     )
 
 
@@ -95,10 +110,10 @@ def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummar
         name=name,
         model=json.loads((p / "model" / "fleet_model.json").read_text()),
         envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
-        segments=pd.read_csv(p / "segments.csv"),
+        segments=read_table(p / "segments.csv"),
         verify=json.loads((p / "verify" / "verify.json").read_text()),
-        verify_summary=pd.read_csv(p / "verify" / "summary.csv"),
-        margins=pd.read_csv(d / MARGINS),
+        verify_summary=read_table(p / "verify" / "summary.csv"),
+        margins=read_table(d / MARGINS),
         figures=json.loads((d / INDEX).read_text()),
         figdir=d,
     )
@@ -621,7 +636,7 @@ def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8
         index = draw_figures(run, d, per_page, max_station_pages, processes, cache_dir)
         summaries.append(RunSummary(name=run.name, model=run.model, envelope=run.envelope, segments=run.segments,
                                     verify=run.verify, verify_summary=run.verify_summary,
-                                    margins=pd.read_csv(d / MARGINS), figures=index, figdir=d))
+                                    margins=read_table(d / MARGINS), figures=index, figdir=d))
     return assemble_reports(summaries, out)
 
 

@@ -1,5 +1,6 @@
 # Fleet reduction (Eq. 19) and the FOGM bound, per run: one job (the segment table, the
-# envelope, the fit), so a single-station rerun starts as few processes as it can.
+# envelope, the fit), so a single-station rerun starts as few processes as it can. The fit is
+# a candidate (model/fit.json) until `verify` has checked it: verify writes model/fleet_model.json.
 
 for _name, _prefix, _input in runs():
 
@@ -13,7 +14,7 @@ for _name, _prefix, _input in runs():
         output:
             segments=f"{_prefix}segments.csv",
             envelope=f"{_prefix}envelope.nc",
-            model=f"{_prefix}model/fleet_model.json",
+            fit=f"{_prefix}model/fit.json",
             frontier=f"{_prefix}model/frontier.csv",
         params:
             config=config,

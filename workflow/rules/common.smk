@@ -7,10 +7,14 @@
 
 import functools
 import glob
-import re
 from pathlib import Path
 
-from tropobound.io import InputError, station_ids
+from snakemake.logging import logger
+
+from tropobound.config import check_config, check_window
+from tropobound.errors import ConfigError, InputError
+from tropobound.imu import recording_name
+from tropobound.io import fleet_index
 from tropobound.readers import ztd_station_ids
 from tropobound.synthetic import station_names
 
@@ -46,23 +50,35 @@ def rule_suffix(name):
 
 @functools.cache  # read once per DAG build: several rule definitions ask
 def stations():
-    """Station ids, known when the DAG is built.
+    """Station ids, known when the DAG is built, each checked against `tropobound.ids`.
 
-    For a user file only its station coordinate is read here; for measured
-    delays, the site codes of the file names; full validation is the
-    `validate_residuals` rule, which runs before any per-station work.
+    For a user file only its coordinates are read here (and the window checked
+    against its sample interval); for measured delays, the site codes of the
+    file names or SINEX blocks; full validation is the `validate_residuals`
+    rule, which runs before any per-station work.
     """
-    if from_ztd():
-        try:
-            return ztd_station_ids(ztd_files())
-        except InputError as exc:
-            raise WorkflowError(str(exc))
-    if not config["residuals"]:
-        return station_names(int(config["synthetic"]["n_stations"]))
     try:
-        return station_ids(config["residuals"])
-    except InputError as exc:
+        if from_ztd():
+            return ztd_station_ids(ztd_files())
+        if not config["residuals"]:
+            return station_names(int(config["synthetic"]["n_stations"]))
+        ids, dt = fleet_index(config["residuals"])
+        check_window(float(config["window"]["T1_s"]), float(config["window"]["T2_s"]), dt)
+        return ids
+    except (InputError, ConfigError) as exc:
         raise WorkflowError(str(exc))
+
+
+def check_settings():
+    """Refuse inconsistent settings and bad station ids before any job runs; log the warnings."""
+    try:
+        warnings = check_config(config)
+    except ConfigError as exc:
+        raise WorkflowError(str(exc))
+    for w in warnings:
+        logger.warning(w)
+    lock_run_directory()
+    stations()
 
 
 def batches():
@@ -77,6 +93,7 @@ def batch_label(b):
 
 
 def run_targets(prefix):
+    """What a run leaves: the model (written by `verify`, with its verdict), the envelope, tables, the check."""
     return [
         f"{prefix}envelope.nc",
         f"{prefix}model/fleet_model.json",
@@ -126,7 +143,10 @@ def imu_recordings():
         raise WorkflowError(f"imu.recordings {pats} match no file")
     out = {}
     for p in paths:
-        name = re.sub(r"(\.csv)?(\.gz)?$|\.(nc4?|rda|RData|rdata)$", "", Path(p).name)
+        try:
+            name = recording_name(p)
+        except InputError as exc:
+            raise WorkflowError(str(exc))
         if name in out:
             raise WorkflowError(f"imu.recordings: two recordings named {name!r}: {out[name]} and {p}")
         out[name] = p
@@ -135,3 +155,40 @@ def imu_recordings():
 
 def imu_spectra_files():
     return [f"results/imu/spectra/{r}.nc" for r in imu_recordings()]
+
+
+_RUN_LOCK = []  # the open lock file of this run, held until the process exits
+
+
+def lock_run_directory():
+    """One run at a time in a working directory, told plainly (Snakemake would say "incomplete files").
+
+    An exclusive `flock` on `.snakemake/tropobound.lock`, taken by the main
+    Snakemake process and released by the kernel when it exits, however it
+    exits: no stale lock to remove by hand.
+    """
+    import fcntl
+    import os
+    import sys
+    import time
+
+    if not workflow.is_main_process or workflow.dryrun or _RUN_LOCK:
+        return
+    path = Path(".snakemake") / "tropobound.lock"
+    path.parent.mkdir(exist_ok=True)
+    fh = open(path, "a+")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.seek(0)
+        holder = fh.read().strip() or "unknown"
+        fh.close()
+        raise WorkflowError(
+            f"another Snakemake run is working in {Path.cwd()} ({holder}); wait for it to finish. "
+            "Its outputs are being written, not left incomplete: do not use --rerun-incomplete or --unlock."
+        )
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}: {' '.join(sys.argv)}")
+    fh.flush()
+    _RUN_LOCK.append(fh)

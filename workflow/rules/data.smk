@@ -68,7 +68,7 @@ for _name, _prefix, _input in runs():
         params:
             variable="residual" if _name else config["variable"],
             window=config["window"],
-            min_valid_factor=config["validation"]["min_valid_factor"],
+            validation=config["validation"],
         conda:
             CONDA_ENV
         log:

@@ -10,7 +10,7 @@ for _name, _prefix, _input in runs():
         name:
             f"report_figures{rule_suffix(_name)}"
         input:
-            model=f"{_prefix}model/fleet_model.json",
+            fit=f"{_prefix}model/fit.json",
             frontier=f"{_prefix}model/frontier.csv",
             envelope=f"{_prefix}envelope.nc",
             segments=f"{_prefix}segments.csv",

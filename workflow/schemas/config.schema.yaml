@@ -32,6 +32,12 @@ properties:
           type: array
           items: {type: array, items: {type: string}, minItems: 2, maxItems: 2}
       outlier_k: {type: number, exclusiveMinimum: 0, default: 6}
+      plausible_m:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        maxItems: 2
+        default: [1.0, 3.0]
     additionalProperties: false
   synthetic:
     type: object
@@ -85,6 +91,15 @@ properties:
     default: {}
     properties:
       min_valid_factor: {type: number, minimum: 1, default: 10}
+      max_abs_m: {type: number, exclusiveMinimum: 0, default: 3.0}
+      max_robust_sd_m: {type: number, exclusiveMinimum: 0, default: 0.5}
+      min_robust_sd_m: {type: number, minimum: 0, default: 0.0001}
+    additionalProperties: false
+  verify:
+    type: object
+    default: {}
+    properties:
+      allow_violation: {type: boolean, default: false}
     additionalProperties: false
   bound:
     type: object
@@ -119,6 +134,13 @@ properties:
       datasheet: {type: string, default: "STIM300 (10 g accel)"}
       in_report: {type: boolean, default: false}
       threads: {type: integer, minimum: 1, default: 2}
+      limits:
+        type: object
+        default: {}
+        properties:
+          max_gyro_rad_s: {type: number, exclusiveMinimum: 0, default: 35}
+          max_accel_m_s2: {type: number, exclusiveMinimum: 0, default: 200}
+        additionalProperties: false
       synthetic:
         type: object
         default: {}

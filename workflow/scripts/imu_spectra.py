@@ -1,12 +1,12 @@
 """One recording: read, check, turn-on bias, log-binned two-sided PSD, Allan deviation (rule imu_spectra)."""
 
-from tropobound.imu import SpectraParams, read_imu, spectra
+from tropobound.imu import ImuLimits, SpectraParams, read_imu, spectra
 from tropobound.io import write_netcdf
 from tropobound.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.imu
-    rec = read_imu(snakemake.input[0], cfg["variable"], cfg["channel_units"] or None)
+    rec = read_imu(snakemake.input[0], cfg["variable"], cfg["channel_units"] or None, ImuLimits(**cfg["limits"]))
     rec.attrs["recording"] = snakemake.wildcards.recording
     ps = SpectraParams(cfg["psd"]["method"], int(cfg["psd"]["segments"]), int(cfg["psd"]["bins_per_decade"]),
                        confidence=float(cfg["psd"]["confidence"]))

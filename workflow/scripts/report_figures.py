@@ -6,7 +6,7 @@ from tropobound.report import draw_figures, load_run
 from tropobound.runlog import logged
 
 with logged(snakemake.log[0]) as log:
-    prefix = Path(snakemake.input.model).parent.parent  # {run}model/fleet_model.json
-    run = load_run(snakemake.params.name, prefix, verify=False)
+    prefix = Path(snakemake.input.fit).parent.parent  # {run}model/fit.json
+    run = load_run(snakemake.params.name, prefix, verify=False, psd_files=list(snakemake.input.psd))
     index = draw_figures(run, snakemake.output[0], processes=snakemake.threads, cache_dir=snakemake.params.cache)
     log.info("wrote %d figures to %s (cache: %s)", len(index), snakemake.output[0], snakemake.params.cache or "off")

@@ -1,15 +1,24 @@
 """Validate the residual file against the data contract (rule validate_residuals)."""
 
-from tropobound.io import gap_summary, open_residuals, write_netcdf
+from tropobound.config import check_window
+from tropobound.io import Plausibility, gap_summary, open_residuals, write_netcdf
 from tropobound.pipeline import SpectralParams
+from tropobound.psd import max_lag_samples
 from tropobound.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     path = snakemake.input[0]
-    window = snakemake.params.window
+    window, validation = snakemake.params.window, snakemake.params.validation
     params = SpectralParams(T1=window["T1_s"], T2=window["T2_s"])
-    factor = snakemake.params.min_valid_factor
-    ds = open_residuals(path, snakemake.params.variable, min_valid=lambda dt: params.min_valid(dt, factor))
+    factor = validation["min_valid_factor"]
+
+    def min_valid(dt):
+        check_window(params.T1, params.T2, dt)
+        return params.min_valid(dt, factor)
+
+    ds = open_residuals(path, snakemake.params.variable, min_valid=min_valid,
+                        max_lag=lambda dt: max_lag_samples(params.T2, dt),
+                        plausibility=Plausibility.from_config(validation))
     gaps = gap_summary(ds).to_dataframe()
     write_netcdf(ds, snakemake.output.data)
     gaps.to_csv(snakemake.output.gaps)

@@ -1,0 +1,81 @@
+"""Checks of the configuration beyond its schema, made before any job runs.
+
+The JSON schema (``workflow/schemas/config.schema.yaml``) types every key and
+holds its default; what it cannot say is how keys relate: ``T2`` must exceed
+``T1``, a grid's ends must be in order, a fixed correlation time must be
+given. :func:`check_config` refuses such settings with a
+:class:`~tropobound.errors.ConfigError` naming the key, so a run never
+computes every PSD and then fails on a setting it could have refused at once.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+
+from .errors import ConfigError
+
+__all__ = ["MIN_WINDOW_SAMPLES", "check_config", "check_window", "outside_run_dir"]
+
+#: Fewest samples the Langel window's flat part (T1) may span: below that Eq. 13 resolves nothing.
+MIN_WINDOW_SAMPLES = 4
+
+
+def check_window(T1: float, T2: float, dt: float | None = None, where: str = "window") -> None:
+    """Refuse ``T2 <= T1`` and, with a sample interval ``dt`` (s), a window of fewer than a few samples."""
+    if not T2 > T1:
+        raise ConfigError(f"{where}.T2_s", f"T2 = {T2:g} s must exceed T1 = {T1:g} s (Eq. 11-12: the taper runs "
+                                           "from T1 to T2)")
+    if dt is not None and T1 < MIN_WINDOW_SAMPLES * dt:
+        raise ConfigError(f"{where}.T1_s", f"T1 = {T1:g} s spans fewer than {MIN_WINDOW_SAMPLES} samples of "
+                                           f"{dt:g} s; the window resolves no correlation (use at least "
+                                           f"{MIN_WINDOW_SAMPLES * dt:g} s)")
+
+
+def _check_grid(grid: Mapping, key: str) -> None:
+    if not float(grid["min_s"]) < float(grid["max_s"]):
+        raise ConfigError(key, f"min_s = {grid['min_s']:g} must be below max_s = {grid['max_s']:g}")
+
+
+def outside_run_dir(path: str, run_dir: str | os.PathLike = ".") -> bool:
+    """True if ``path`` (relative paths taken from ``run_dir``) lies outside ``run_dir``."""
+    base = os.path.realpath(run_dir)
+    full = os.path.realpath(os.path.join(base, path))
+    return os.path.commonpath([base, full]) != base
+
+
+def check_config(config: Mapping) -> list[str]:
+    """Refuse inconsistent settings of a validated configuration; return warnings.
+
+    Raises
+    ------
+    ConfigError
+        ``window.T2_s <= window.T1_s``; a window of fewer than
+        :data:`MIN_WINDOW_SAMPLES` samples of the synthetic default's interval;
+        a tau grid whose ``min_s`` is not below ``max_s`` (``bound`` and
+        ``imu.bound``); ``tau_criterion: fixed`` without ``tau_s``, or
+        ``tau_s`` with another criterion (it would be ignored).
+
+    Returns
+    -------
+    list of str
+        Warnings: a ``cache.dir`` outside the run directory.
+    """
+    w = config["window"]
+    synthetic = not config.get("residuals") and not config.get("ztd", {}).get("files")
+    dt = float(config["synthetic"]["sample_interval_s"]) if synthetic else None
+    check_window(float(w["T1_s"]), float(w["T2_s"]), dt)
+    b = config["bound"]
+    _check_grid(b["tau_grid"], "bound.tau_grid")
+    if b["tau_criterion"] == "fixed" and b.get("tau_s") is None:
+        raise ConfigError("bound.tau_s", "tau_criterion 'fixed' needs tau_s (the correlation time, s)")
+    if b["tau_criterion"] != "fixed" and b.get("tau_s") is not None:
+        raise ConfigError("bound.tau_s", f"tau_s is set but tau_criterion is {b['tau_criterion']!r}, which "
+                                         "chooses tau itself; set tau_criterion: fixed or remove tau_s")
+    _check_grid(config["imu"]["bound"]["tau_grid"], "imu.bound.tau_grid")
+    warnings = []
+    cache = config["cache"]
+    if cache["enabled"] and outside_run_dir(cache["dir"]):
+        warnings.append(f"config cache.dir: {cache['dir']!r} is outside the run directory; its entries are "
+                        "authenticated with a key kept there, readable only by you")
+    return warnings

@@ -1,0 +1,15 @@
+"""The run's exit status carries the guarantee: fail on a broken Kalman check unless allowed (rule guarantee)."""
+
+import json
+
+from tropobound.io import write_text
+from tropobound.pipeline import guarantee
+from tropobound.runlog import logged
+
+with logged(snakemake.log[0]) as log:
+    models = {name: json.load(open(p)) for name, p in zip(snakemake.params.runs, snakemake.input.models, strict=True)}
+    record = guarantee(models, allow_violation=snakemake.params.allow_violation)
+    for w in record["warnings"]:
+        log.warning(w)
+    write_text(json.dumps(record, indent=2), snakemake.output[0])
+    log.info("%s", "; ".join(f"{r}: {'bounds' if v['bounds'] else 'BROKEN'}" for r, v in record["runs"].items()))
