@@ -15,7 +15,7 @@ from collections.abc import Mapping
 
 from .errors import ConfigError
 
-__all__ = ["MIN_WINDOW_SAMPLES", "check_config", "check_window", "outside_run_dir"]
+__all__ = ["MIN_WINDOW_SAMPLES", "check_config", "check_path", "check_window", "outside_run_dir"]
 
 #: Fewest samples the Langel window's flat part (T1) may span: below that Eq. 13 resolves nothing.
 MIN_WINDOW_SAMPLES = 4
@@ -35,6 +35,14 @@ def check_window(T1: float, T2: float, dt: float | None = None, where: str = "wi
 def _check_grid(grid: Mapping, key: str) -> None:
     if not float(grid["min_s"]) < float(grid["max_s"]):
         raise ConfigError(key, f"min_s = {grid['min_s']:g} must be below max_s = {grid['max_s']:g}")
+
+
+def check_path(path: str, key: str) -> str:
+    """Refuse a configured path Snakemake would read as a pattern (braces) or that holds control characters."""
+    if any(c in str(path) for c in "{}") or any(ord(c) < 32 for c in str(path)):
+        raise ConfigError(key, f"path {str(path)!r} holds braces or control characters, which Snakemake would "
+                               "take for wildcards; rename the file")
+    return str(path)
 
 
 def outside_run_dir(path: str, run_dir: str | os.PathLike = ".") -> bool:
@@ -61,6 +69,10 @@ def check_config(config: Mapping) -> list[str]:
     list of str
         Warnings: a ``cache.dir`` outside the run directory.
     """
+    for key, value in (("residuals", config.get("residuals", "")),
+                       ("ztd.stations_csv", config["ztd"]["stations_csv"]),
+                       ("ztd.gpt2w_grid", config["ztd"]["gpt2w_grid"]), ("cache.dir", config["cache"]["dir"])):
+        check_path(value, key)
     w = config["window"]
     synthetic = not config.get("residuals") and not config.get("ztd", {}).get("files")
     dt = float(config["synthetic"]["sample_interval_s"]) if synthetic else None

@@ -135,7 +135,7 @@ def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimit
                 key = "max_gyro_rad_s" if kind == "gyro" else "max_accel_m_s2"
                 raise InputError(src, f"recording {rec}: channel {c}: |sample| {peak:.4g} {SI[kind]} exceeds "
                                       f"imu.limits.{key} = {top:g} (source units "
-                                      f"{ds['source_units'].values[j]!r}): are the units right?")
+                                      f"{str(ds['source_units'].values[j])!r}): are the units right?")
             if np.ptp(x[:, j]) == 0:
                 raise InputError(src, f"recording {rec}: channel {c} is constant ({x[0, j]:g} {SI[kind]}): "
                                       "a dead or disconnected sensor")

@@ -365,6 +365,8 @@ def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
         ("tropobound version", m["provenance"]["tropobound_version"]),
         ("input", m["provenance"]["input"]), ("input SHA-256", m["provenance"]["input_sha256"][:16] + "..."),
     ]
+    if "bounds" in m:
+        rows.insert(0, ("bounds (Kalman check)", "yes" if m["bounds"] else "NO: " + m["bounds_reason"]))
     return pd.DataFrame(rows, columns=["quantity", "value"])
 
 
@@ -396,7 +398,7 @@ def _table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> plt.Figur
         y -= 0.02
         lines = df.to_string(index=False, max_colwidth=70).splitlines()
         for line in lines:
-            fig.text(0.06, y, line, family="monospace", fontsize=6.5, va="top")
+            fig.text(0.06, y, line, family="monospace", fontsize=6.5, va="top", parse_math=False)
             y -= 0.0125
             if y < 0.04:
                 break

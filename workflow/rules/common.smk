@@ -11,7 +11,7 @@ from pathlib import Path
 
 from snakemake.logging import logger
 
-from tropobound.config import check_config, check_window
+from tropobound.config import check_config, check_path, check_window
 from tropobound.errors import ConfigError, InputError
 from tropobound.imu import recording_name
 from tropobound.io import fleet_index
@@ -30,7 +30,10 @@ def ztd_files():
     out = sorted({p for pat in config["ztd"]["files"] for p in glob.glob(pat)})
     if config["ztd"]["files"] and not out:
         raise WorkflowError(f"ztd.files {config['ztd']['files']} match no file")
-    return out
+    try:
+        return [check_path(p, "ztd.files") for p in out]
+    except ConfigError as exc:
+        raise WorkflowError(str(exc))
 
 
 def from_ztd():
@@ -144,8 +147,8 @@ def imu_recordings():
     out = {}
     for p in paths:
         try:
-            name = recording_name(p)
-        except InputError as exc:
+            name = recording_name(check_path(p, "imu.recordings"))
+        except (InputError, ConfigError) as exc:
             raise WorkflowError(str(exc))
         if name in out:
             raise WorkflowError(f"imu.recordings: two recordings named {name!r}: {out[name]} and {p}")
