@@ -27,10 +27,10 @@ include: "workflow/rules/imu.smk"
 
 
 rule all:
+    default_target: True
     input:
         [t for _name, _prefix, _input in runs() for t in run_targets(_prefix)],
         ["results/ztd/rejections.csv"] if from_ztd() else [],
         "results/report/report.pdf",
         "results/report/summary.html",
         "results/guarantee.json",
-    default_target: True

@@ -51,7 +51,9 @@ def main() -> None:
     ap.add_argument("--stations", type=int, default=100)
     ap.add_argument("--seeds", type=int, nargs="+", default=[2018])
     args = ap.parse_args()
-    print(f"{'seed':>6} {'gaps':>10} {'estimator':>12} {'sigma cm':>9} {'tau h':>7} {'sigma/truth':>12} {'tau/truth':>10}")
+    print(
+        f"{'seed':>6} {'gaps':>10} {'estimator':>12} {'sigma cm':>9} {'tau h':>7} {'sigma/truth':>12} {'tau/truth':>10}"
+    )
     for seed in args.seeds:
         common = dict(seed=seed, n_stations=args.stations, seasonal_fraction=0.0, storm_station=None)
         ds_gaps, truth = generate_fleet(**common)
@@ -62,8 +64,10 @@ def main() -> None:
         for label, ds in (("none", ds_full), ("0.5-3 %", ds_gaps)):
             for est in ("direct", "prewhitened"):
                 b = fit(ds, est)
-                print(f"{seed:>6} {label:>10} {est:>12} {100 * b.sigma:9.3f} {b.tau / 3600:7.2f} "
-                      f"{b.sigma / ref.sigma:12.3f} {b.tau / ref.tau:10.3f}")
+                print(
+                    f"{seed:>6} {label:>10} {est:>12} {100 * b.sigma:9.3f} {b.tau / 3600:7.2f} "
+                    f"{b.sigma / ref.sigma:12.3f} {b.tau / ref.tau:10.3f}"
+                )
 
 
 if __name__ == "__main__":

@@ -79,13 +79,19 @@ def main() -> None:
                 mem.append(m)
         med = statistics.median
         print(f"IMU stage: 5 recordings x {args.hours:g} h x 125 Hz x 6 channels = {n / 1e6:.0f} million samples")
-        print(f"tropobound (read, bias, Welch, log bins, Allan, envelope, LP scan): median {med(wall_p):.1f} s "
-              f"(target < 60 s); runs {', '.join(f'{x:.1f}' for x in wall_p)}; peak {max(mem_p):.0f} MiB "
-              f"(target < 4096)")
-        print(f"bare scipy.signal.welch over the same arrays (read included): median {med(wall_b):.1f} s; "
-              f"peak {max(mem_b):.0f} MiB")
-        print(f"ratio tropobound / bare welch: {med(wall_p) / med(wall_b):.2f} "
-              f"(per run: {', '.join(f'{a / b:.2f}' for a, b in zip(wall_p, wall_b))})")
+        print(
+            f"tropobound (read, bias, Welch, log bins, Allan, envelope, LP scan): median {med(wall_p):.1f} s "
+            f"(target < 60 s); runs {', '.join(f'{x:.1f}' for x in wall_p)}; peak {max(mem_p):.0f} MiB "
+            f"(target < 4096)"
+        )
+        print(
+            f"bare scipy.signal.welch over the same arrays (read included): median {med(wall_b):.1f} s; "
+            f"peak {max(mem_b):.0f} MiB"
+        )
+        print(
+            f"ratio tropobound / bare welch: {med(wall_p) / med(wall_b):.2f} "
+            f"(per run: {', '.join(f'{a / b:.2f}' for a, b in zip(wall_p, wall_b))})"
+        )
         print(json.dumps({"tropobound_s": wall_p, "welch_s": wall_b, "peak_mib": max(mem_p)}))
 
 

@@ -70,11 +70,12 @@ def main() -> None:
     print(f"baseline scipy.fft autocorrelation: median {tb:.3f} s")
     print(f"tropobound PSD stage (fleet_segment_psds, 2 Dask threads): median {ts:.3f} s")
     print(f"ratio stage/baseline: {ts / tb:.2f} (target <= 1.5)")
-    print(f"  + packaging into per-station CF datasets (batch_spectra): median {tp:.3f} s, "
-          f"ratio {tp / tb:.2f}")
+    print(f"  + packaging into per-station CF datasets (batch_spectra): median {tp:.3f} s, ratio {tp / tb:.2f}")
     tg = median_time(segmentation, args.repeats)
-    print(f"segmentation + classification of the fleet (segment_fleet, 2 Dask threads): median {tg:.3f} s, "
-          f"ratio {tg / tb:.2f}")
+    print(
+        f"segmentation + classification of the fleet (segment_fleet, 2 Dask threads): median {tg:.3f} s, "
+        f"ratio {tg / tb:.2f}"
+    )
 
 
 if __name__ == "__main__":

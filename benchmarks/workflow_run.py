@@ -48,10 +48,14 @@ def main() -> None:
             cold.append(run(smk + ["--directory", d, "--configfile", str(Path(d) / "nocache.yaml")] + force))
     peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"python import floor (one process): median {floor:.2f} s")
-    print(f"default run (100 stations x 1 year): median {statistics.median(full):.1f} s over {args.repeats} "
-          f"(target < 60 s); {statistics.median(full) / floor:.0f}x the import floor")
-    print(f"single-station rerun (S042's batch, fit, verify, reports): median {statistics.median(rerun):.1f} s "
-          f"(target < 20 s); {', '.join(f'{x:.1f}' for x in rerun)}")
+    print(
+        f"default run (100 stations x 1 year): median {statistics.median(full):.1f} s over {args.repeats} "
+        f"(target < 60 s); {statistics.median(full) / floor:.0f}x the import floor"
+    )
+    print(
+        f"single-station rerun (S042's batch, fit, verify, reports): median {statistics.median(rerun):.1f} s "
+        f"(target < 20 s); {', '.join(f'{x:.1f}' for x in rerun)}"
+    )
     print(f"  the same with the cache off (all downstream recomputed): median {statistics.median(cold):.1f} s")
     print(f"peak resident memory of any process: {peak_mib:.0f} MiB")
 

@@ -66,8 +66,12 @@ def test_all_nan_lag_is_nan():
 
 def test_xarray_wrapper_keeps_units_and_lags(rng):
     t = np.datetime64("2018-01-01") + np.arange(1000) * np.timedelta64(300, "s")
-    da = xr.DataArray(rng.standard_normal((2, 1000)), dims=("station", "time"),
-                      coords={"station": ["A", "B"], "time": t}, attrs={"units": "m"})
+    da = xr.DataArray(
+        rng.standard_normal((2, 1000)),
+        dims=("station", "time"),
+        coords={"station": ["A", "B"], "time": t},
+        attrs={"units": "m"},
+    )
     out = acf(da, 10)
     assert out["acf"].dims == ("station", "lag")
     assert out["acf"].attrs["units"] == "m2"

@@ -7,9 +7,15 @@ from tropobound.envelope import envelope, merge_envelopes
 
 
 def members(values, stations, segments):
-    return xr.DataArray(values, dims=("member", "frequency"),
-                        coords={"frequency": np.arange(values.shape[1]) * 0.1,
-                                "station": ("member", stations), "segment": ("member", segments)})
+    return xr.DataArray(
+        values,
+        dims=("member", "frequency"),
+        coords={
+            "frequency": np.arange(values.shape[1]) * 0.1,
+            "station": ("member", stations),
+            "segment": ("member", segments),
+        },
+    )
 
 
 @settings(max_examples=50, deadline=None)

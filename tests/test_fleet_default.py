@@ -19,8 +19,9 @@ def fleet():
     params = pipeline.SpectralParams(T1, T2, segmentation=SegmentParams())
     spectra = pipeline.batch_spectra(ds, params, threads=2)
     env = pipeline.batch_envelope(spectra)
-    fit, out = pipeline.fleet_model(env, DT, {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 200},
-                                              "tau_criterion": "min_sigma"})
+    fit, out = pipeline.fleet_model(
+        env, DT, {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 200}, "tau_criterion": "min_sigma"}
+    )
     return ds, truth, pipeline.segments_table(spectra), fit, out
 
 

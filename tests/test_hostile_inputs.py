@@ -26,7 +26,7 @@ from tropobound import cache
 from tropobound.config import check_config, check_window
 from tropobound.errors import ConfigError, InputError
 from tropobound.ids import check_ids, id_path
-from tropobound.imu import read_imu, recording_name, synthetic_recording, default_truth
+from tropobound.imu import default_truth, read_imu, recording_name, synthetic_recording
 from tropobound.io import open_residuals, read_table, write_netcdf
 from tropobound.readers import read_plt, read_sinex_tro, suominet_fleet
 from tropobound.synthetic import generate_fleet
@@ -39,6 +39,7 @@ synthetic: {n_stations: 3, days: 14, seed: 11}
 
 
 # -- harness -------------------------------------------------------------------------------------------
+
 
 def listing(root: Path, skip: Path) -> dict:
     """Every path under ``root`` but ``skip``: size, mode and modification time."""
@@ -68,21 +69,37 @@ def snakemake(workdir: Path, *args: str, config: str = "") -> subprocess.Complet
     if config:
         (workdir / "extra.yaml").write_text(config)
         files.append(str(workdir / "extra.yaml"))
-    cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", "2",
-           "--directory", str(workdir), *args, "--configfile", *files]
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "--snakefile",
+        str(ROOT / "Snakefile"),
+        "--cores",
+        "2",
+        "--directory",
+        str(workdir),
+        *args,
+        "--configfile",
+        *files,
+    ]
     return subprocess.run(cmd, capture_output=True, text=True)
 
 
 def results_left(run: Path) -> list[str]:
     """Files a failed run left under results/ (benchmark records of jobs that succeeded excepted)."""
     res = run / "results"
-    return sorted(str(p.relative_to(run)) for p in res.rglob("*") if p.is_file() and "benchmarks" not in p.parts) \
-        if res.exists() else []
+    return (
+        sorted(str(p.relative_to(run)) for p in res.rglob("*") if p.is_file() and "benchmarks" not in p.parts)
+        if res.exists()
+        else []
+    )
 
 
 def all_text(run: Path, res: subprocess.CompletedProcess) -> str:
-    logs = "".join(p.read_text(errors="replace") for p in (run / "logs").rglob("*.log")) \
-        if (run / "logs").exists() else ""
+    logs = (
+        "".join(p.read_text(errors="replace") for p in (run / "logs").rglob("*.log")) if (run / "logs").exists() else ""
+    )
     return res.stdout + res.stderr + logs
 
 
@@ -176,6 +193,7 @@ def test_case_collision_and_empty_station_dimension(world):
 
 # -- magnitudes ---------------------------------------------------------------------------------------------
 
+
 def test_plausibility_of_residuals(tmp_path):
     ds, _ = generate_fleet(seed=3, n_stations=2, days=14, storm_station=None)
     ds["residual"].attrs["units"] = "m"
@@ -188,17 +206,17 @@ def test_plausibility_of_residuals(tmp_path):
         return open_residuals(tmp_path / "f.nc")
 
     with pytest.raises(InputError, match=r"beyond validation.max_abs_m = 3 m.*units") as info:
-        check(1e6)                                  # a megametre "residual"
+        check(1e6)  # a megametre "residual"
     assert info.value.station == "S000"
     with pytest.raises(InputError, match="beyond validation.max_abs_m"):
-        check(1000.0)                               # millimetres labelled "m"
-    d = ds.copy(deep=True)                          # a spread of 1 m within the 3 m ceiling
+        check(1000.0)  # millimetres labelled "m"
+    d = ds.copy(deep=True)  # a spread of 1 m within the 3 m ceiling
     d["residual"] = xr.ones_like(d["residual"]) * np.where(np.arange(d.sizes["time"]) % 2, 1.2, -1.2)
     d["residual"].attrs["units"] = "m"
     d.to_netcdf(tmp_path / "g.nc")
     with pytest.raises(InputError, match="robust standard deviation 1.779 m .* exceeds validation.max_robust_sd_m"):
         open_residuals(tmp_path / "g.nc")
-    out = check(1e-3 * 1e-1, "mm")                  # metres labelled "mm", tenfold smaller still
+    out = check(1e-3 * 1e-1, "mm")  # metres labelled "mm", tenfold smaller still
     assert "metres labelled as millimetres" in out.attrs["plausibility_warnings"]
     assert "plausibility_warnings" not in check(1.0).attrs
 
@@ -206,8 +224,7 @@ def test_plausibility_of_residuals(tmp_path):
 @pytest.mark.workflow
 def test_megametre_residuals_stop_the_run_at_validation(world):
     path = fleet_file(world, scale=1e6)
-    hostile(world, "--config", f"residuals={path}",
-            want=[str(path), "station S000", "validation.max_abs_m"])
+    hostile(world, "--config", f"residuals={path}", want=[str(path), "station S000", "validation.max_abs_m"])
 
 
 def test_every_third_sample_valid_is_refused_at_validation(tmp_path):
@@ -223,6 +240,7 @@ def test_every_third_sample_valid_is_refused_at_validation(tmp_path):
 
 # -- settings -------------------------------------------------------------------------------------------------
 
+
 def base_config() -> dict:
     import yaml
     from snakemake.utils import validate
@@ -232,15 +250,18 @@ def base_config() -> dict:
     return cfg
 
 
-@pytest.mark.parametrize("edit, key, text", [
-    (lambda c: c["window"].update(T1_s=7200, T2_s=7200), "window.T2_s", "must exceed T1"),
-    (lambda c: c["window"].update(T1_s=1, T2_s=2), "window.T1_s", "fewer than 4 samples"),
-    (lambda c: c["bound"]["tau_grid"].update(min_s=1e6, max_s=600), "bound.tau_grid", "must be below max_s"),
-    (lambda c: c["bound"].update(tau_criterion="fixed"), "bound.tau_s", "needs tau_s"),
-    (lambda c: c["bound"].update(tau_s=3600.0), "bound.tau_s", "tau_criterion is 'min_sigma'"),
-    (lambda c: c["imu"]["bound"]["tau_grid"].update(min_s=10, max_s=1), "imu.bound.tau_grid", "below max_s"),
-    (lambda c: c.update(residuals="/data/{station}.nc"), "residuals", "braces"),
-])
+@pytest.mark.parametrize(
+    "edit, key, text",
+    [
+        (lambda c: c["window"].update(T1_s=7200, T2_s=7200), "window.T2_s", "must exceed T1"),
+        (lambda c: c["window"].update(T1_s=1, T2_s=2), "window.T1_s", "fewer than 4 samples"),
+        (lambda c: c["bound"]["tau_grid"].update(min_s=1e6, max_s=600), "bound.tau_grid", "must be below max_s"),
+        (lambda c: c["bound"].update(tau_criterion="fixed"), "bound.tau_s", "needs tau_s"),
+        (lambda c: c["bound"].update(tau_s=3600.0), "bound.tau_s", "tau_criterion is 'min_sigma'"),
+        (lambda c: c["imu"]["bound"]["tau_grid"].update(min_s=10, max_s=1), "imu.bound.tau_grid", "below max_s"),
+        (lambda c: c.update(residuals="/data/{station}.nc"), "residuals", "braces"),
+    ],
+)
 def test_inconsistent_settings_name_the_key(edit, key, text):
     cfg = base_config()
     edit(cfg)
@@ -256,11 +277,14 @@ def test_window_against_the_data_interval():
 
 
 @pytest.mark.workflow
-@pytest.mark.parametrize("setting, text", [
-    ("window: {T1_s: 43200, T2_s: 21600}", "config window.T2_s"),
-    ("bound: {tau_grid: {min_s: 100000, max_s: 600}}", "config bound.tau_grid"),
-    ("bound: {tau_criterion: fixed}", "config bound.tau_s: tau_criterion 'fixed' needs tau_s"),
-])
+@pytest.mark.parametrize(
+    "setting, text",
+    [
+        ("window: {T1_s: 43200, T2_s: 21600}", "config window.T2_s"),
+        ("bound: {tau_grid: {min_s: 100000, max_s: 600}}", "config bound.tau_grid"),
+        ("bound: {tau_criterion: fixed}", "config bound.tau_s: tau_criterion 'fixed' needs tau_s"),
+    ],
+)
 def test_bad_settings_stop_the_run_before_any_job(world, setting, text):
     hostile(world, config=setting, want=text)
     assert not (world / "run" / "results").exists() and not (world / "run" / "resources").exists()
@@ -269,8 +293,13 @@ def test_bad_settings_stop_the_run_before_any_job(world, setting, text):
 @pytest.mark.workflow
 def test_short_window_on_a_user_file_is_refused_before_any_job(world):
     path = fleet_file(world)
-    hostile(world, "--config", f"residuals={path}", config="window: {T1_s: 1, T2_s: 2}",
-            want="config window.T1_s: T1 = 1 s spans fewer than 4 samples of 300 s")
+    hostile(
+        world,
+        "--config",
+        f"residuals={path}",
+        config="window: {T1_s: 1, T2_s: 2}",
+        want="config window.T1_s: T1 = 1 s spans fewer than 4 samples of 300 s",
+    )
     assert not (world / "run" / "results").exists()
 
 
@@ -306,8 +335,14 @@ def test_guarantee_record():
     from tropobound.errors import GuaranteeBroken
     from tropobound.pipeline import guarantee, verdict
 
-    rec = {"holds": False, "worst_ratio": 2.34, "ratio_tolerance": 1e-9, "n_segments_checked": 3,
-           "where": {"station": "S1", "segment": 0, "filter": "gnss", "output": "up"}, "worst_tropo_ratio": 3.0}
+    rec = {
+        "holds": False,
+        "worst_ratio": 2.34,
+        "ratio_tolerance": 1e-9,
+        "n_segments_checked": 3,
+        "where": {"station": "S1", "segment": 0, "filter": "gnss", "output": "up"},
+        "worst_tropo_ratio": 3.0,
+    }
     m = verdict({"sigma_m": 0.1}, rec)
     assert m["bounds"] is False and "2.34 > 1 at station S1 segment 0" in m["bounds_reason"]
     with pytest.raises(GuaranteeBroken, match="run mops: Kalman check broken"):
@@ -318,6 +353,7 @@ def test_guarantee_record():
 
 
 # -- the cache ----------------------------------------------------------------------------------------------------
+
 
 def _covariance(a: np.ndarray, scale: float = 1.0) -> tuple[np.ndarray, int]:
     return np.outer(a, a) * scale, a.size
@@ -368,6 +404,7 @@ def test_cache_never_unpickles_and_rejects_forged_entries(tmp_path, monkeypatch,
     np.save(arr, forged, allow_pickle=False)
     meta = json.loads((entry / "entry.json").read_text())
     import hashlib
+
     meta["parts"][arr.name] = hashlib.sha256(arr.read_bytes()).hexdigest()
     (entry / "entry.json").write_text(json.dumps(meta))
     assert np.array_equal(f(a)[0], truth[0]) and len(calls) == 3
@@ -410,6 +447,7 @@ def test_cache_dir_outside_the_run_directory_warns(world):
 
 # -- file modes --------------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o027, 0o640), (0o002, 0o664)])
 def test_netcdf_outputs_follow_the_umask(tmp_path, umask, mode):
     old = os.umask(umask)
@@ -437,15 +475,18 @@ def test_station_named_na_stays_text(tmp_path):
 
 # -- measured delays ---------------------------------------------------------------------------------------------
 
+
 def plt_text(n=200, ztd=2100.0, doy0=1.0):
     doy = doy0 + (15 + 30 * np.arange(n)) / 1440
-    return "".join(f"{d:.5f} 5.0 0.5 {ztd + np.sin(k / 9):.2f} 900.0 15.0 40.0 1.0 100.0 0.0\n"
-                   for k, d in enumerate(doy))
+    return "".join(
+        f"{d:.5f} 5.0 0.5 {ztd + np.sin(k / 9):.2f} 900.0 15.0 40.0 1.0 100.0 0.0\n" for k, d in enumerate(doy)
+    )
 
 
 def stations_csv(path: Path, *sites: str) -> Path:
     pd.DataFrame({"station": list(sites), "lat_deg": 32.0, "lon_deg": -111.0, "height_m": 900.0}).to_csv(
-        path, index=False)
+        path, index=False
+    )
     return path
 
 
@@ -468,7 +509,7 @@ def test_ztd_files_that_are_truncated_empty_or_out_of_range(tmp_path):
 
 def test_implausible_ztd_is_rejected_per_epoch_and_counted(tmp_path):
     text = plt_text().splitlines()
-    text[5] = text[5].replace(" 2100.", " 2100000.", 1)   # one epoch in micrometres
+    text[5] = text[5].replace(" 2100.", " 2100000.", 1)  # one epoch in micrometres
     (tmp_path / "ABCDdy_2015.plt").write_text("\n".join(text) + "\n")
     ds, rej = suominet_fleet([tmp_path / "ABCDdy_2015.plt"], stations_csv(tmp_path / "s.csv", "ABCD"))
     counts = dict(zip(rej["reason"], rej["count"]))
@@ -480,12 +521,23 @@ def test_implausible_ztd_is_rejected_per_epoch_and_counted(tmp_path):
 
 
 def test_sinex_site_codes_follow_the_grammar(tmp_path):
-    sinex = "\n".join([
-        "%=TRO 2.00 COD 15:001:00000 COD 15:001:00000 15:002:00000 P MIX",
-        "+TROP/DESCRIPTION", " SAMPLING TROP                 300", " SOLUTION_FIELDS_1             TROTOT STDEV",
-        "-TROP/DESCRIPTION", "+TROP/STA_COORDINATES",
-        " ../X  A    1 P -1000000.000 -5000000.000 3500000.000 IGS14 COD",
-        "-TROP/STA_COORDINATES", "+TROP/SOLUTION", " ../X  15:001:00000 2400.0 1.0", "-TROP/SOLUTION", "%=ENDTRO", ""])
+    sinex = "\n".join(
+        [
+            "%=TRO 2.00 COD 15:001:00000 COD 15:001:00000 15:002:00000 P MIX",
+            "+TROP/DESCRIPTION",
+            " SAMPLING TROP                 300",
+            " SOLUTION_FIELDS_1             TROTOT STDEV",
+            "-TROP/DESCRIPTION",
+            "+TROP/STA_COORDINATES",
+            " ../X  A    1 P -1000000.000 -5000000.000 3500000.000 IGS14 COD",
+            "-TROP/STA_COORDINATES",
+            "+TROP/SOLUTION",
+            " ../X  15:001:00000 2400.0 1.0",
+            "-TROP/SOLUTION",
+            "%=ENDTRO",
+            "",
+        ]
+    )
     (tmp_path / "a.TRO").write_text(sinex)
     with pytest.raises(InputError, match=r"a.TRO: line 7: station id '../X' is refused"):
         read_sinex_tro(tmp_path / "a.TRO")
@@ -496,12 +548,16 @@ def test_truncated_ztd_file_stops_the_run_at_reading(world):
     good = gzip.compress(plt_text(n=48 * 40).encode())
     (world / "inputs" / "ABCDdy_2015.plt.gz").write_bytes(good[: len(good) // 2])
     stations_csv(world / "inputs" / "st.csv", "ABCD")
-    hostile(world, config=f"ztd: {{files: ['{world / 'inputs'}/*.plt.gz'], "
-                          f"stations_csv: '{world / 'inputs' / 'st.csv'}', models: [mops]}}",
-            want=["ABCDdy_2015.plt.gz", "truncated or corrupt gzip file"])
+    hostile(
+        world,
+        config=f"ztd: {{files: ['{world / 'inputs'}/*.plt.gz'], "
+        f"stations_csv: '{world / 'inputs' / 'st.csv'}', models: [mops]}}",
+        want=["ABCDdy_2015.plt.gz", "truncated or corrupt gzip file"],
+    )
 
 
 # -- IMU recordings ------------------------------------------------------------------------------------------------
+
 
 def test_recording_names_and_magnitudes(tmp_path):
     assert recording_name("/x/adis_16405_imu1.rda") == "adis_16405_imu1"
@@ -528,12 +584,12 @@ def test_imu_recording_with_a_hostile_name_stops_before_any_job(world):
     rec = synthetic_recording("r", 1, 0.05, 125.0, default_truth()).rename({"signal": "imu"})
     rec["imu"].attrs = {}
     rec.to_netcdf(world / "inputs" / "a{b}.nc")
-    hostile(world, "imu", config=f"imu: {{recordings: ['{world / 'inputs'}/*.nc']}}",
-            want=["a{b}.nc", "braces"])
+    hostile(world, "imu", config=f"imu: {{recordings: ['{world / 'inputs'}/*.nc']}}", want=["a{b}.nc", "braces"])
     assert not (world / "run" / "results").exists()
 
 
 # -- one run per directory -----------------------------------------------------------------------------------------
+
 
 @pytest.mark.workflow
 def test_a_second_run_in_the_same_directory_is_told_plainly(world):
@@ -543,7 +599,8 @@ def test_a_second_run_in_the_same_directory_is_told_plainly(world):
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         fh.write("pid 12345, started now: snakemake")
         fh.flush()
-        text = hostile(world, want=["another Snakemake run is working in", "pid 12345",
-                                    "do not use --rerun-incomplete"])
+        text = hostile(
+            world, want=["another Snakemake run is working in", "pid 12345", "do not use --rerun-incomplete"]
+        )
     assert "rerun your command with the --rerun-incomplete" not in text
     assert not (run / "results").exists()

@@ -13,8 +13,17 @@ from hypothesis import strategies as st
 
 from conftest import SHARED, requires_shared
 from tropobound import imu
-from tropobound.allan import (DEG, FLICKER_FLOOR, G0, allan_deviation, allan_parameters, avar_fogm, avar_from_psd,
-                              model_avar, spec_model)
+from tropobound.allan import (
+    DEG,
+    FLICKER_FLOOR,
+    G0,
+    allan_deviation,
+    allan_parameters,
+    avar_fogm,
+    avar_from_psd,
+    model_avar,
+    spec_model,
+)
 from tropobound.bound import BoundViolation, check_bound, composite_columns, composite_lp, fit_composite
 from tropobound.io import InputError
 from tropobound.models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise
@@ -22,13 +31,26 @@ from tropobound.psd import log_bins, periodogram_psd, welch_psd
 
 ADIS = SHARED / "data" / "imu_adis16405_calgary"
 SMAC = SHARED / "data" / "imu_allan_reference_smac" / "allan_reference.csv"
-TRUTH = {"gyro_x": {"kind": "gyro", "N": 0.15 * DEG / 60, "B": 0.5 * DEG / 3600 / FLICKER_FLOOR,
-                    "K": 0.05 * DEG / 3600 / 60, "bias_sd": 5 * DEG / 3600},
-         "accel_x": {"kind": "accel", "N": 0.06 / 60, "B": 0.05e-3 * G0 / FLICKER_FLOOR, "K": 2e-4 / 60,
-                     "bias_sd": 0.75e-3 * G0}}
+TRUTH = {
+    "gyro_x": {
+        "kind": "gyro",
+        "N": 0.15 * DEG / 60,
+        "B": 0.5 * DEG / 3600 / FLICKER_FLOOR,
+        "K": 0.05 * DEG / 3600 / 60,
+        "bias_sd": 5 * DEG / 3600,
+    },
+    "accel_x": {
+        "kind": "accel",
+        "N": 0.06 / 60,
+        "B": 0.05e-3 * G0 / FLICKER_FLOOR,
+        "K": 2e-4 / 60,
+        "bias_sd": 0.75e-3 * G0,
+    },
+}
 
 
 # --- Allan variance ------------------------------------------------------------------------------------------
+
 
 @requires_shared("data", "imu_allan_reference_smac", "allan_reference.csv")
 @requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu1.rda")
@@ -93,6 +115,7 @@ def test_allan_deviation_of_white_noise_is_n_over_root_tau(rng):
 
 # --- PSD estimates -------------------------------------------------------------------------------------------
 
+
 def test_welch_and_periodogram_are_two_sided_and_keep_parseval(rng):
     dt = 0.01
     x = rng.standard_normal(2**16) * 0.3
@@ -151,6 +174,7 @@ def test_turn_on_bias_is_reported_and_removed():
 
 # --- the composite bound -------------------------------------------------------------------------------------
 
+
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), tau=st.floats(0.5, 5e3))
 def test_composite_lp_bounds_every_envelope_and_is_tight(seed, tau):
@@ -158,8 +182,9 @@ def test_composite_lp_bounds_every_envelope_and_is_tight(seed, tau):
     r = np.random.default_rng(seed)
     dt = 0.008
     f = np.geomspace(1e-4, 62.5, 60)
-    truth = SumModel((WhiteNoise(10 ** r.uniform(-10, -4)), Flicker(10 ** r.uniform(-6, -2)),
-                      RandomWalk(10 ** r.uniform(-8, -3)))).sampled_psd(f, dt)
+    truth = SumModel(
+        (WhiteNoise(10 ** r.uniform(-10, -4)), Flicker(10 ** r.uniform(-6, -2)), RandomWalk(10 ** r.uniform(-8, -3)))
+    ).sampled_psd(f, dt)
     env = truth * r.lognormal(0, 0.5, f.size)
     x, obj = composite_lp(env, f, dt, tau)
     S = composite_columns(f, dt, tau) @ x
@@ -212,6 +237,7 @@ def test_discrete_state_space_reproduces_the_sampled_psd():
 
 # --- readers -------------------------------------------------------------------------------------------------
 
+
 def test_netcdf_and_csv_recordings_read_to_si(tmp_path):
     rec = imu.synthetic_recording("r", 1, 0.05, 100.0, TRUTH)
     deg = rec.copy(deep=True)
@@ -222,21 +248,25 @@ def test_netcdf_and_csv_recordings_read_to_si(tmp_path):
     np.testing.assert_allclose(back["signal"].values, rec["signal"].values, rtol=1e-12)
     assert list(back["units"].values) == ["rad/s", "m/s2"] and list(back["source_units"].values) == ["deg/s", "g"]
     t = np.arange(rec.sizes["time"]) / 100.0
-    pd.DataFrame({"time [s]": t, "gyro_x [deg/s]": deg["signal"].values[:, 0],
-                  "accel_x (mg)": deg["signal"].values[:, 1] * 1e3}).to_csv(tmp_path / "rec.csv", index=False)
+    pd.DataFrame(
+        {"time [s]": t, "gyro_x [deg/s]": deg["signal"].values[:, 0], "accel_x (mg)": deg["signal"].values[:, 1] * 1e3}
+    ).to_csv(tmp_path / "rec.csv", index=False)
     c = imu.read_imu(tmp_path / "rec.csv")
     np.testing.assert_allclose(c["signal"].values, rec["signal"].values, rtol=1e-9)
     assert list(c["source_units"].values) == ["deg/s", "mg"]
 
 
-@pytest.mark.parametrize("problem,match", [
-    ("no_units", "channel 'gyro_x' has no units"),
-    ("bad_units", "unknown units 'furlong'"),
-    ("duplicate", "duplicate time stamps"),
-    ("irregular", "irregular time steps"),
-    ("short", "only 100 samples"),
-    ("nan", "non-finite samples in channel"),
-])
+@pytest.mark.parametrize(
+    "problem,match",
+    [
+        ("no_units", "channel 'gyro_x' has no units"),
+        ("bad_units", "unknown units 'furlong'"),
+        ("duplicate", "duplicate time stamps"),
+        ("irregular", "irregular time steps"),
+        ("short", "only 100 samples"),
+        ("nan", "non-finite samples in channel"),
+    ],
+)
 def test_bad_recordings_are_named_and_explained(tmp_path, problem, match):
     n = 100 if problem == "short" else 5000
     t = np.arange(n) * 0.01
@@ -284,7 +314,8 @@ def test_model_json_records_the_bound_and_the_datasheet(tmp_path):
     json.dumps(m)
     e = m["channels"]["gyro_x"]
     assert e["N0"] == pytest.approx(2 * e["white_level"]) and e["discrete"]["R"] == pytest.approx(
-        e["white_level"] * 125.0)
+        e["white_level"] * 125.0
+    )
     assert len(e["turn_on_bias"]) == 3 and e["bias_repeatability"] > 0
     assert e["datasheet_units"]["arw_deg_per_sqrt_h"] == pytest.approx(np.sqrt(e["white_level"]) / DEG * 60)
     assert 0 <= e["datasheet_below_envelope_fraction"] <= 1

@@ -30,8 +30,9 @@ def test_round_trip_and_unit_conversion(fleet, tmp_path):
     cm = fleet.copy()
     cm["residual"] = fleet["residual"] * 100
     cm["residual"].attrs = {"units": "cm"}
-    np.testing.assert_allclose(open_residuals(save(cm, tmp_path, "c.nc"))["residual"].values,
-                               fleet["residual"].values, rtol=1e-12)
+    np.testing.assert_allclose(
+        open_residuals(save(cm, tmp_path, "c.nc"))["residual"].values, fleet["residual"].values, rtol=1e-12
+    )
 
 
 def check_error(path, match, station=None, **kw):
@@ -55,8 +56,10 @@ def test_missing_and_unknown_units(fleet, tmp_path):
     check_error(save(b, tmp_path, "b.nc"), "unknown units 'feet'")
 
 
-@pytest.mark.parametrize("kind,match", [("duplicate", "duplicate timestamps"), ("decreasing", "decreasing"),
-                                        ("irregular", "irregular time step")])
+@pytest.mark.parametrize(
+    "kind,match",
+    [("duplicate", "duplicate timestamps"), ("decreasing", "decreasing"), ("irregular", "irregular time step")],
+)
 def test_bad_times(fleet, tmp_path, kind, match):
     t = fleet["time"].values.copy()
     if kind == "duplicate":

@@ -5,9 +5,18 @@ import pytest
 import scipy.signal as ss
 from scipy.stats import chi2
 
-from tropobound.kalman import (bound_check, error_covariance_from_psd, error_covariance_from_series,
-                               error_impulse_response, fogm_truth, gnss_example, joint_covariance, riccati,
-                               steady_state, tropo_covariance)
+from tropobound.kalman import (
+    bound_check,
+    error_covariance_from_psd,
+    error_covariance_from_series,
+    error_impulse_response,
+    fogm_truth,
+    gnss_example,
+    joint_covariance,
+    riccati,
+    steady_state,
+    tropo_covariance,
+)
 from tropobound.models import FOGM, Flicker, RandomWalk
 
 DT = 300.0
@@ -63,11 +72,14 @@ def test_check_can_fail_with_right_variance_wrong_psd(tau_true_h, tau_model_h, m
     assert worst @ Pa[k] @ worst > worst @ Pp[k] @ worst
 
 
-@pytest.mark.parametrize("components,white", [
-    ([FOGM(0.05, 5 * 3600.0)], 1e-4),
-    ([FOGM(0.04, 2 * 3600.0), FOGM(0.03, 30 * 3600.0)], 0.0),
-    ([FOGM(0.05, 5 * 3600.0), RandomWalk(2e-5)], 0.0),
-])
+@pytest.mark.parametrize(
+    "components,white",
+    [
+        ([FOGM(0.05, 5 * 3600.0)], 1e-4),
+        ([FOGM(0.04, 2 * 3600.0), FOGM(0.03, 30 * 3600.0)], 0.0),
+        ([FOGM(0.05, 5 * 3600.0), RandomWalk(2e-5)], 0.0),
+    ],
+)
 def test_joint_covariance_matches_monte_carlo(components, white):
     """A few hundred runs of FOGMs, sums, white and random-walk truths; chi-square tolerance."""
     rng = np.random.default_rng(7)
@@ -162,7 +174,7 @@ def test_flicker_input_stable_output_matches_monte_carlo():
         spec = np.sqrt(psd * n / DT / 2) * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size))
         u = np.fft.irfft(spec, n)
         e = fftconvolve_last(u, h[:, t])
-        vals.append(np.mean(e[h.shape[0]:] ** 2))
+        vals.append(np.mean(e[h.shape[0] :] ** 2))
     mc = np.mean(vals)
     se = np.std(vals, ddof=1) / np.sqrt(runs)
     assert abs(mc - P_an[t, t]) < 4 * se + 0.05 * P_an[t, t], (mc, P_an[t, t], se)
@@ -170,6 +182,7 @@ def test_flicker_input_stable_output_matches_monte_carlo():
 
 def fftconvolve_last(u, hcol):
     from scipy.signal import fftconvolve
+
     return fftconvolve(np.concatenate([u, u]), hcol)[u.size : 2 * u.size]  # circular (periodic input)
 
 
@@ -183,14 +196,23 @@ def test_verify_fleet_holds_and_breaks():
 
     ds, truth = generate_fleet(seed=5, n_stations=2, days=40, storm_station=None, seasonal_fraction=0.0)
     ds.attrs["sample_interval_s"] = DT
-    segs = pd.DataFrame({"station": ["S000", "S001"], "segment": [0, 0],
-                         "start": [str(ds.time.values[0])] * 2, "end": [str(ds.time.values[-1])] * 2,
-                         "category": ["wss", "wss"], "in_envelope": [True, True]})
+    segs = pd.DataFrame(
+        {
+            "station": ["S000", "S001"],
+            "segment": [0, 0],
+            "start": [str(ds.time.values[0])] * 2,
+            "end": [str(ds.time.values[-1])] * 2,
+            "category": ["wss", "wss"],
+            "in_envelope": [True, True],
+        }
+    )
     f = np.linspace(0, 0.5 / DT, 1729)
     env_psd = np.max([FOGM(t.sigma_m, t.tau_s).sampled_psd(f, DT) + t.white_sigma_m**2 * DT for t in truth], axis=0)
     import xarray as xr
+
     env = xr.Dataset({"envelope": ("frequency", env_psd)}, coords={"frequency": f})
     from tropobound.bound import fit_fogm
+
     fit = fit_fogm(env_psd, f, DT)
     summary, rec = pipeline.verify_fleet(ds, segs, env, fit.sigma, fit.tau, DT)
     assert rec["holds"] and rec["worst_tropo_ratio"] < 1

@@ -20,7 +20,7 @@ def test_fogm_table1_form():
 def test_fogm_psd_is_transform_of_acf():
     m = FOGM(0.05, 3600.0)
     for f in (0.0, 1e-5, 1e-4, 1e-3):
-        val = 2 * quad(lambda t: m.acf(t) * np.cos(2 * np.pi * f * t), 0, 60 * m.tau, limit=2000)[0]
+        val = 2 * quad(lambda t, f=f: m.acf(t) * np.cos(2 * np.pi * f * t), 0, 60 * m.tau, limit=2000)[0]
         assert val == pytest.approx(float(m.psd(f)), rel=1e-6)
 
 

@@ -29,25 +29,29 @@ def fake_rows(n, ztd=2100.0):
 
 def test_plt_contract_on_a_small_file(tmp_path):
     rows = fake_rows(200)
-    rows[10][3] = -9.9                      # missing ZTD
-    rows[20][4] = -99.9                     # missing pressure
-    rows[30][3] = 1500.0                    # outlier
-    rows.append(list(rows[50]))             # exact duplicate
+    rows[10][3] = -9.9  # missing ZTD
+    rows[20][4] = -99.9  # missing pressure
+    rows[30][3] = 1500.0  # outlier
+    rows.append(list(rows[50]))  # exact duplicate
     dup = list(rows[60])
     dup[3] += 5
-    rows.append(dup)                        # conflicting duplicate
-    rows[70][0] += 10 / 1440                # 10 min off the grid
+    rows.append(dup)  # conflicting duplicate
+    rows[70][0] += 10 / 1440  # 10 min off the grid
     write_plt(tmp_path / "ABCDdy_2016.plt.gz", rows)
     pd.DataFrame({"station": ["ABCD"], "lat_deg": [32.0], "lon_deg": [-111.0], "height_m": [900.0]}).to_csv(
-        tmp_path / "st.csv", index=False)
-    ds, rej = suominet_fleet([tmp_path / "ABCDdy_2016.plt.gz"], tmp_path / "st.csv",
-                             pressure_range_hpa={"ABCD": (880, 890)})
+        tmp_path / "st.csv", index=False
+    )
+    ds, rej = suominet_fleet(
+        [tmp_path / "ABCDdy_2016.plt.gz"], tmp_path / "st.csv", pressure_range_hpa={"ABCD": (880, 890)}
+    )
     counts = dict(zip(rej["reason"], rej["count"]))
     assert counts["missing"] == 1 and counts["off_grid"] == 1 and counts["outlier"] == 1
     assert counts["duplicate"] == 1 and counts["duplicate_conflict"] == 2
     assert counts["pressure_range"] > 0  # 900 hPa is outside [880, 890]: meteorology removed, ZTD kept
     assert ds["ztd"].attrs["units"] == "mm"
-    assert np.isnan(ds["pressure"].values).all() and np.isfinite(ds["ztd"].values).sum() == 200 - 4  # missing, off-grid, outlier, conflict slot
+    assert (
+        np.isnan(ds["pressure"].values).all() and np.isfinite(ds["ztd"].values).sum() == 200 - 4
+    )  # missing, off-grid, outlier, conflict slot
     t = ds["time"].values
     assert t[0] == np.datetime64("2016-01-01T00:15") and np.all(np.diff(t) == np.timedelta64(30, "m"))
     assert ds.sizes["time"] == 366 * 48
@@ -74,8 +78,9 @@ def test_robust_outliers():
 @requires_shared("data", "suominet_arizona", "P014dy_2012.plt.gz")
 def test_suominet_shared_files_and_residuals():
     paths = sorted(SUOMI.glob("*dy_2012.plt.gz"))
-    ds, rej = suominet_fleet(paths, SUOMI / "stations.csv",
-                             pressure_range_hpa={"AZAM": (880, 925), "P014": (870, 1000)})
+    ds, rej = suominet_fleet(
+        paths, SUOMI / "stations.csv", pressure_range_hpa={"AZAM": (880, 925), "P014": (870, 1000)}
+    )
     assert list(ds["station"].values) == ["AZAM", "P014", "SA46", "SA48"]
     valid = np.isfinite(ds["ztd"].values).sum(axis=1)
     assert valid[0] > 5000 and valid[1] > 15000  # AZAM starts on DOY 220
@@ -115,8 +120,9 @@ SINEX = """%=TRO 2.00 IGS 20:105:12345 IGS 20:100:00000 20:101:00000 P MIX
 def sinex_rows(n, start_sec=0):
     rng = np.random.default_rng(4)
     z = 2400 + 10 * np.sin(np.arange(n) / 30) + rng.standard_normal(n)
-    return "".join(f" WTZR 20:101:{start_sec + 300 * i:05d} {z[i]:6.1f}   1.2  -0.612  0.056  0.393  0.051\n"
-                   for i in range(n))
+    return "".join(
+        f" WTZR 20:101:{start_sec + 300 * i:05d} {z[i]:6.1f}   1.2  -0.612  0.056  0.393  0.051\n" for i in range(n)
+    )
 
 
 def test_sinex_tro_by_the_format(tmp_path):
@@ -137,17 +143,26 @@ def test_sinex_tro_by_the_format(tmp_path):
     assert int(np.isfinite(ds["ztd"].values).sum()) == 288 - int(rej.query("reason == 'outlier'")["count"].sum())
 
 
-@pytest.mark.parametrize("mutate,match", [
-    (lambda s: s.replace("%=TRO 2.00", "%=SNX 2.00"), "first line"),
-    (lambda s: s.replace("-TROP/SOLUTION\n", ""), "not closed"),
-    (lambda s: s.replace("TROTOT STDEV  TGNTOT", "TGNTOT STDEV  TGETOT"), "no TROTOT"),
-    (lambda s: s.replace("20:101:00300", "20:400:00300"), "bad SINEX epoch"),
-    (lambda s: s.replace(" WTZR 20:101:00600", " ABCD 20:101:00600"), "without TROP/STA_COORDINATES"),
-    (lambda s: s.replace("+TROP/STA_COORDINATES", "+TROP/STA_COORD").replace("-TROP/STA_COORDINATES", "-TROP/STA_COORD"),
-     "no TROP/STA_COORDINATES"),
-    (lambda s: s.replace("   1.2  -0.612  0.056  0.393  0.051\n WTZR 20:101:00900", "\n WTZR 20:101:00900"),
-     "values for 6 solution fields"),
-])
+@pytest.mark.parametrize(
+    "mutate,match",
+    [
+        (lambda s: s.replace("%=TRO 2.00", "%=SNX 2.00"), "first line"),
+        (lambda s: s.replace("-TROP/SOLUTION\n", ""), "not closed"),
+        (lambda s: s.replace("TROTOT STDEV  TGNTOT", "TGNTOT STDEV  TGETOT"), "no TROTOT"),
+        (lambda s: s.replace("20:101:00300", "20:400:00300"), "bad SINEX epoch"),
+        (lambda s: s.replace(" WTZR 20:101:00600", " ABCD 20:101:00600"), "without TROP/STA_COORDINATES"),
+        (
+            lambda s: s.replace("+TROP/STA_COORDINATES", "+TROP/STA_COORD").replace(
+                "-TROP/STA_COORDINATES", "-TROP/STA_COORD"
+            ),
+            "no TROP/STA_COORDINATES",
+        ),
+        (
+            lambda s: s.replace("   1.2  -0.612  0.056  0.393  0.051\n WTZR 20:101:00900", "\n WTZR 20:101:00900"),
+            "values for 6 solution fields",
+        ),
+    ],
+)
 def test_sinex_tro_errors(tmp_path, mutate, match):
     from tropobound.readers import read_sinex_tro
 

@@ -34,6 +34,7 @@ def test_variance_change_points_found(rng, factor):
     phi = np.exp(-DT / tau)
     e = rng.standard_normal(n) * sigma * np.sqrt(1 - phi**2) * drive
     import scipy.signal as ss
+
     x = ss.lfilter([1], [1, -phi], e) + 0.003 * rng.standard_normal(n)
     segs = segment_station(with_gaps(rng, x), DT, T2)
     inner = [s.start / PER_DAY for s in segs[1:]]

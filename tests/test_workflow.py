@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -24,8 +25,18 @@ synthetic: {n_stations: 5, days: 28, seed: 11}
 
 
 def snakemake(workdir, *args, check=True):
-    cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", "2",
-           "--directory", str(workdir), *args]
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "--snakefile",
+        str(ROOT / "Snakefile"),
+        "--cores",
+        "2",
+        "--directory",
+        str(workdir),
+        *args,
+    ]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if check and res.returncode != 0:
         raise AssertionError(f"snakemake failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
@@ -57,8 +68,22 @@ def test_outputs_follow_the_contract(user_run):
     assert env["frequency"].values[0] == 0 and env["frequency"].values[-1] == pytest.approx(1 / 600)
 
     model = json.loads((d / "results/model/fleet_model.json").read_text())
-    for key in ("model", "sigma_m", "tau_s", "window_T1_s", "window_T2_s", "psd_convention", "sample_interval_s",
-                "n_stations", "n_segments", "min_margin_db", "driving_station", "phi", "q_m2", "provenance"):
+    for key in (
+        "model",
+        "sigma_m",
+        "tau_s",
+        "window_T1_s",
+        "window_T2_s",
+        "psd_convention",
+        "sample_interval_s",
+        "n_stations",
+        "n_segments",
+        "min_margin_db",
+        "driving_station",
+        "phi",
+        "q_m2",
+        "provenance",
+    ):
         assert key in model
     assert model["model"] == "fogm" and model["psd_convention"] == "two-sided"
     assert model["n_stations"] == 5 and model["window_T1_s"] == 21600
@@ -82,8 +107,18 @@ def test_outputs_follow_the_contract(user_run):
     segs = pd.read_csv(d / "results/segments.csv")
     assert sorted(set(segs["station"])) == [f"S00{i}" for i in range(5)]
     assert set(segs["category"]) <= {"wss", "slow", "unstable", "fault"}
-    assert {"station", "segment", "start", "end", "category", "n_valid", "mean_m", "std_m", "correlation_time_s",
-            "reason"} <= set(segs.columns)
+    assert {
+        "station",
+        "segment",
+        "start",
+        "end",
+        "category",
+        "n_valid",
+        "mean_m",
+        "std_m",
+        "correlation_time_s",
+        "reason",
+    } <= set(segs.columns)
     verify = json.loads((d / "results/verify/verify.json").read_text())
     assert verify["holds"] and verify["worst_ratio"] <= 1 + 1e-9
     assert verify["n_segments_checked"] >= 1
@@ -120,6 +155,32 @@ def test_single_station_rerun(user_run):
     assert "validate_residuals" not in out.split("Job stats")[1].split("total")[0]
 
 
+def jobs_planned(out: str) -> set[str]:
+    """Rule names in the "Job stats" table of a Snakemake (dry) run; empty when nothing is to be done."""
+    if "Job stats" not in out:
+        return set()
+    table = out.split("Job stats")[1].split("total")[0]
+    return {line.split()[0] for line in table.splitlines()[3:] if line.strip()} - {"all"}
+
+
+def test_edits_rerun_only_the_jobs_that_use_the_key(user_run):
+    """Each rule gets only the config keys it uses: how-to-run keys rerun nothing, report keys only the report."""
+    d = user_run
+    base = ("--configfile", str(d / "small.yaml"))
+    extra = d / "extra.yaml"
+
+    def planned(text: str) -> set[str]:
+        extra.write_text(text)
+        res = snakemake(d, "-n", *base, str(extra), "--config", f"residuals={d / 'fleet.nc'}")
+        return jobs_planned(res.stdout + res.stderr)
+
+    assert planned("psd: {threads: 1}\n") == set()
+    assert planned("imu: {threads: 1}\n") == set()
+    assert planned("cache: {max_mb: 100}\n") == {"report", "guarantee"}
+    assert planned("verify: {allow_violation: true}\n") == {"guarantee"}
+    assert "fit_bound" in planned("bound: {tau_grid: {n: 50}}\n")
+
+
 def test_default_synthetic_fleet(tmp_path):
     (tmp_path / "small.yaml").write_text(SMALL)
     snakemake(tmp_path, "--configfile", str(tmp_path / "small.yaml"))
@@ -142,8 +203,14 @@ def test_bad_input_fails_and_writes_nothing(tmp_path, defect):
         want = "unknown units 'inch'"
     ds.to_netcdf(tmp_path / "bad.nc")
     (tmp_path / "small.yaml").write_text(SMALL)
-    res = snakemake(tmp_path, "--configfile", str(tmp_path / "small.yaml"), "--config",
-                    f"residuals={tmp_path / 'bad.nc'}", check=False)
+    res = snakemake(
+        tmp_path,
+        "--configfile",
+        str(tmp_path / "small.yaml"),
+        "--config",
+        f"residuals={tmp_path / 'bad.nc'}",
+        check=False,
+    )
     assert res.returncode != 0
     log = tmp_path / "logs/validate_residuals.log"
     if defect == "duplicate":  # the time coordinate is checked while the DAG is built, before any job
@@ -162,8 +229,10 @@ def test_unreadable_file_is_named_before_any_job(tmp_path):
     assert not (tmp_path / "results").exists()
 
 
-@pytest.mark.skipif(not (ROOT.parent / "shared" / "data" / "suominet_arizona").exists(),
-                    reason="needs ../shared/data/suominet_arizona (the project's shared real data), which is absent")
+@pytest.mark.skipif(
+    not (ROOT.parent / "shared" / "data" / "suominet_arizona").exists(),
+    reason="needs ../shared/data/suominet_arizona (the project's shared real data), which is absent",
+)
 def test_real_suominet_delays_to_one_bound_per_model(tmp_path):
     """The residual stage on real data: SuomiNet ZTD 2015, MOPS and GPT2w, one bound each."""
     shared = ROOT.parent / "shared" / "data"
@@ -192,21 +261,27 @@ ztd:
 
 def test_sinex_delays_workflow(tmp_path):
     """Troposphere SINEX input written by the format: ZTD -> MOPS residuals -> bound."""
-    from conftest import simulate_fogm
     from test_readers import SINEX
+
+    from conftest import simulate_fogm
 
     rng = np.random.default_rng(8)
     days = 25
     z = 2400 + 1000 * simulate_fogm(rng, days * 288, 0.04, 4 * 3600.0, 300.0) + rng.standard_normal(days * 288)
     for d in range(days):
-        rows = "".join(f" WTZR 20:{101 + d:03d}:{300 * i:05d} {z[d * 288 + i]:7.1f}   1.2  -0.612  0.056  0.393  0.051\n"
-                       for i in range(288))
+        rows = "".join(
+            f" WTZR 20:{101 + d:03d}:{300 * i:05d} {z[d * 288 + i]:7.1f}   1.2  -0.612  0.056  0.393  0.051\n"
+            for i in range(288)
+        )
         (tmp_path / f"day{d:02d}.TRO").write_text(SINEX.format(rows=rows))
-    (tmp_path / "sinex.yaml").write_text(SMALL + f"""
+    (tmp_path / "sinex.yaml").write_text(
+        SMALL
+        + f"""
 ztd:
   files: ["{tmp_path}/day*.TRO"]
   models: [mops]
-""")
+"""
+    )
     snakemake(tmp_path, "--configfile", str(tmp_path / "sinex.yaml"))
     model = json.loads((tmp_path / "results/mops/model/fleet_model.json").read_text())
     assert model["n_stations"] == 1 and model["sample_interval_s"] == 300
@@ -221,14 +296,31 @@ def test_reports_pdf_html_and_snakemake_report(user_run, tmp_path):
     d = user_run
     pdf = PdfReader(d / "results/report/report.pdf")
     text = "\n".join(page.extract_text() for page in pdf.pages)
-    for phrase in ("tropobound report", "The model", "The Kalman check", "HELD", "Segments per category",
-                   "Stations by margin", "S000", "Figure 4", "frontier", "window"):
+    for phrase in (
+        "tropobound report",
+        "The model",
+        "The Kalman check",
+        "HELD",
+        "Segments per category",
+        "Stations by margin",
+        "S000",
+        "Figure 4",
+        "frontier",
+        "window",
+    ):
         assert phrase in text, phrase
     assert len(pdf.pages) >= 7
     page = (d / "results/report/summary.html").read_text()
     assert page.count("<img") >= 6 and page.count("<table") >= 4 and "S004" in page
-    res = snakemake(d, "--report", str(d / "results/report/report.html"), "--configfile", str(d / "small.yaml"),
-                    "--config", f"residuals={d / 'fleet.nc'}")
+    res = snakemake(
+        d,
+        "--report",
+        str(d / "results/report/report.html"),
+        "--configfile",
+        str(d / "small.yaml"),
+        "--config",
+        f"residuals={d / 'fleet.nc'}",
+    )
     assert (d / "results/report/report.html").stat().st_size > 10000, res.stderr
     # text from the data is escaped in HTML
     run = load_run("", d / "results")
@@ -287,8 +379,10 @@ def test_imu_bad_recording_names_the_file_and_writes_no_model(tmp_path):
     assert not (tmp_path / "results/imu/spectra/bad.nc").exists()
 
 
-@pytest.mark.skipif(not (ROOT.parent / "shared" / "data" / "imu_adis16405_calgary").exists(),
-                    reason="needs ../shared/data/imu_adis16405_calgary (the project's shared real data), which is absent")
+@pytest.mark.skipif(
+    not (ROOT.parent / "shared" / "data" / "imu_adis16405_calgary").exists(),
+    reason="needs ../shared/data/imu_adis16405_calgary (the project's shared real data), which is absent",
+)
 def test_adis16405_recordings_end_to_end(tmp_path):
     """The four real ADIS16405 recordings (.rda, deg/s and g) -> bound; the datasheet does not bound the data."""
     adis = ROOT.parent / "shared" / "data" / "imu_adis16405_calgary"
@@ -302,3 +396,24 @@ def test_adis16405_recordings_end_to_end(tmp_path):
         assert e["datasheet_below_envelope_fraction"] > 0, c  # the datasheet is an average model, not a bound
     gx = model["channels"]["Gyro. X"]["datasheet_units"]["arw_deg_per_sqrt_h"]
     assert 2.0 < gx < 4.0  # the recordings' ARW is 2.3 to 2.8 deg/sqrt(h) (SOURCE.md); the bound is above
+
+
+def test_readme_report_command_as_written(tmp_path):
+    """`snakemake --report results/report/report.html`, exactly as the README gives it (no --cores), after a run."""
+    import shutil
+
+    import yaml
+
+    for part in ("Snakefile", "workflow", "config"):
+        src = ROOT / part
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, tmp_path / part)
+    cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
+    for key, value in yaml.safe_load(SMALL).items():
+        cfg[key].update(value)
+    (tmp_path / "config" / "config.yaml").write_text(yaml.safe_dump(cfg))
+    exe = str(Path(sys.executable).parent / "snakemake")
+    run = subprocess.run([exe, "--cores", "2"], cwd=tmp_path, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-3000:]
+    res = subprocess.run([exe, "--report", "results/report/report.html"], cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert (tmp_path / "results/report/report.html").stat().st_size > 10000

@@ -135,8 +135,9 @@ def sample_acf(
     else:
         # Pair counts are integers <= N: single precision FFTs (relative
         # rounding ~1e-7 N << 0.5 for any N below 10**6) give them exactly.
-        counts = lagged_products(valid.astype(np.float32 if x.shape[-1] < 10**6 else float),
-                                 max_lag=max_lag, workers=workers)
+        counts = lagged_products(
+            valid.astype(np.float32 if x.shape[-1] < 10**6 else float), max_lag=max_lag, workers=workers
+        )
         n_pairs = np.rint(counts).astype(np.int64)
     with np.errstate(invalid="ignore", divide="ignore"):
         R = np.where(n_pairs > 0, s / np.maximum(n_pairs, 1), np.nan)

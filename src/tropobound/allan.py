@@ -36,8 +36,20 @@ from scipy import integrate
 
 from .models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise
 
-__all__ = ["allan_deviation", "octave_taus", "avar_white", "avar_flicker", "avar_random_walk", "avar_fogm",
-           "model_avar", "avar_from_psd", "allan_parameters", "spec_model", "FLICKER_FLOOR", "G0"]
+__all__ = [
+    "allan_deviation",
+    "octave_taus",
+    "avar_white",
+    "avar_flicker",
+    "avar_random_walk",
+    "avar_fogm",
+    "model_avar",
+    "avar_from_psd",
+    "allan_parameters",
+    "spec_model",
+    "FLICKER_FLOOR",
+    "G0",
+]
 
 FLICKER_FLOOR = float(np.sqrt(2.0 * np.log(2.0) / np.pi))  # min ADEV / B = 0.664
 G0 = 9.80665  # standard gravity, m/s**2 per g
@@ -50,8 +62,9 @@ def octave_taus(n: int, rate: float, min_clusters: int = 9) -> np.ndarray:
     return 2.0**k / rate
 
 
-def allan_deviation(x: npt.ArrayLike, rate: float, taus: npt.ArrayLike | None = None
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def allan_deviation(
+    x: npt.ArrayLike, rate: float, taus: npt.ArrayLike | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Overlapping Allan deviation of a rate series (``allantools.oadev``, ``data_type="freq"``).
 
     Parameters
@@ -124,8 +137,7 @@ def model_avar(model, T: npt.ArrayLike) -> np.ndarray:
     raise TypeError(f"no Allan variance for {type(model).__name__}")
 
 
-def avar_from_psd(psd, T: npt.ArrayLike, f_max: float = np.inf, x_split: float = 400.0, n: int = 40000
-                  ) -> np.ndarray:
+def avar_from_psd(psd, T: npt.ArrayLike, f_max: float = np.inf, x_split: float = 400.0, n: int = 40000) -> np.ndarray:
     """Allan variance from a two-sided PSD by the IEEE 952 integral (numerical quadrature).
 
     ``psd`` is a callable of frequency (Hz). In ``x = pi f T`` the integral is
@@ -162,8 +174,12 @@ def allan_parameters(T: npt.ArrayLike, adev: npt.ArrayLike) -> dict:
     T = np.asarray(T, dtype=float)
     a = np.asarray(adev, dtype=float)
     k = int(np.argmin(a))
-    return {"N": float(np.min(a * np.sqrt(T))), "K": float(np.min(a * np.sqrt(3.0 / T))),
-            "B": float(a[k] / FLICKER_FLOOR), "B_tau_s": float(T[k])}
+    return {
+        "N": float(np.min(a * np.sqrt(T))),
+        "K": float(np.min(a * np.sqrt(3.0 / T))),
+        "B": float(a[k] / FLICKER_FLOOR),
+        "B_tau_s": float(T[k]),
+    }
 
 
 def spec_model(kind: str, random_walk: float, bias_instability: float) -> SumModel:

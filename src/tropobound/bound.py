@@ -197,8 +197,12 @@ def fit_fogm(
             vals = np.array([_log_excess(env, f, dt, t) for t in taus])
         i = int(np.argmin(vals))
         lo, hi = taus[max(i - 1, 0)], taus[min(i + 1, taus.size - 1)]
-        res = minimize_scalar(lambda lt: obj(float(np.exp(lt))), bounds=(np.log(lo), np.log(hi)), method="bounded",
-                              options={"xatol": 1e-6})
+        res = minimize_scalar(
+            lambda lt: obj(float(np.exp(lt))),
+            bounds=(np.log(lo), np.log(hi)),
+            method="bounded",
+            options={"xatol": 1e-6},
+        )
         best_tau = float(np.exp(res.x)) if res.fun <= vals[i] else float(taus[i])
     best_sigma = min_sigma(env, f, dt, best_tau)
     margin, at = check_bound(FOGM(best_sigma, best_tau).sampled_psd(f, dt), env, f)
@@ -265,7 +269,7 @@ class CompositeFit:
     objective: float
     min_margin_db: float
     margin_frequency: float
-    feasible: "np.ndarray"  # structured: tau_g_s, level, sigma_g, K, objective
+    feasible: np.ndarray  # structured: tau_g_s, level, sigma_g, K, objective
 
     @property
     def model(self) -> SumModel:
@@ -278,10 +282,14 @@ class CompositeFit:
         ``b[k] + p[k] + v[k]`` with ``v ~ N(0, R)``, ``R = level / dt``.
         """
         phi = float(np.exp(-dt / self.tau_g))
-        return {"Phi": [[phi, 0.0], [0.0, 1.0]],
-                "Q": [[float(self.sigma_g**2 * -np.expm1(-2 * dt / self.tau_g)), 0.0], [0.0, float(self.K**2 * dt)]],
-                "H": [[1.0, 1.0]], "R": float(self.level / dt), "dt_s": float(dt),
-                "states": ["fogm_bias", "random_walk"]}
+        return {
+            "Phi": [[phi, 0.0], [0.0, 1.0]],
+            "Q": [[float(self.sigma_g**2 * -np.expm1(-2 * dt / self.tau_g)), 0.0], [0.0, float(self.K**2 * dt)]],
+            "H": [[1.0, 1.0]],
+            "R": float(self.level / dt),
+            "dt_s": float(dt),
+            "states": ["fogm_bias", "random_walk"],
+        }
 
 
 def fit_composite(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_grid: npt.ArrayLike) -> CompositeFit:
@@ -303,10 +311,19 @@ def fit_composite(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_grid
     for t in np.asarray(tau_grid, dtype=float):
         x, obj = composite_lp(env, f, dt, float(t))
         rows.append((float(t), x[0], np.sqrt(x[1]), np.sqrt(x[2]), obj))
-    feas = np.array(rows, dtype=[("tau_g_s", float), ("level", float), ("sigma_g", float), ("K", float),
-                                 ("objective", float)])
+    feas = np.array(
+        rows, dtype=[("tau_g_s", float), ("level", float), ("sigma_g", float), ("K", float), ("objective", float)]
+    )
     b = feas[int(np.argmin(feas["objective"]))]
-    fit = CompositeFit(float(b["level"]), float(b["sigma_g"]), float(b["tau_g_s"]), float(b["K"]),
-                       float(b["objective"]), 0.0, 0.0, feas)
+    fit = CompositeFit(
+        float(b["level"]),
+        float(b["sigma_g"]),
+        float(b["tau_g_s"]),
+        float(b["K"]),
+        float(b["objective"]),
+        0.0,
+        0.0,
+        feas,
+    )
     margin, at = check_bound(fit.model.sampled_psd(f, dt), env, f)
     return CompositeFit(fit.level, fit.sigma_g, fit.tau_g, fit.K, fit.objective, margin, at, feas)

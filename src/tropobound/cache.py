@@ -72,8 +72,11 @@ def module_closure(name: str) -> tuple[str, ...]:
             if isinstance(node, ast.Import):
                 todo += [a.name for a in node.names if a.name.split(".")[0] == "tropobound"]
             elif isinstance(node, ast.ImportFrom):
-                base = importlib.util.resolve_name("." * node.level + (node.module or ""), package) \
-                    if node.level else (node.module or "")
+                base = (
+                    importlib.util.resolve_name("." * node.level + (node.module or ""), package)
+                    if node.level
+                    else (node.module or "")
+                )
                 if base.split(".")[0] != "tropobound":
                     continue
                 todo.append(base)
@@ -129,6 +132,7 @@ def _argument_hash(func: Callable, args: tuple, kwargs: dict) -> str:
 
 # -- values <-> parts -----------------------------------------------------------------------------
 
+
 def _encode(value: Any, parts: list[tuple[str, bytes]]) -> Any:
     if isinstance(value, np.ndarray):
         if value.dtype.hasobject:
@@ -159,7 +163,7 @@ def _npy_bytes(a: np.ndarray) -> bytes:
 def _decode(node: Any, read: Callable[[str], bytes]) -> Any:
     import io
 
-    (kind, v), = node.items()
+    ((kind, v),) = node.items()
     if kind == "array":
         return np.load(io.BytesIO(read(v)), allow_pickle=False)
     if kind == "bytes":
@@ -173,6 +177,7 @@ def _decode(node: Any, read: Callable[[str], bytes]) -> Any:
 
 
 # -- the store --------------------------------------------------------------------------------------
+
 
 class _Store:
     """Entries under ``root/<key[:2]>/<key>/``, authenticated with the key in ``root/.key``."""
@@ -189,8 +194,7 @@ class _Store:
         except FileExistsError:
             st = path.lstat()
             if not path.is_file() or path.is_symlink() or st.st_uid != os.getuid() or st.st_mode & 0o077:
-                log.warning("cache %s: key file %s is not a private file of this user; cache bypassed",
-                            self.root, path)
+                log.warning("cache %s: key file %s is not a private file of this user; cache bypassed", self.root, path)
                 return None
             data = path.read_bytes()
             return data if len(data) >= 32 else None

@@ -31,8 +31,15 @@ from scipy.optimize import least_squares
 
 from .psd import lag01
 
-__all__ = ["ClassifyParams", "Fault", "block_means", "detect_faults", "spectral_shape",
-           "variance_trend", "classify_segment"]
+__all__ = [
+    "ClassifyParams",
+    "Fault",
+    "block_means",
+    "detect_faults",
+    "spectral_shape",
+    "variance_trend",
+    "classify_segment",
+]
 
 DAY = 86400.0
 
@@ -81,7 +88,7 @@ class ClassifyParams:
     unstable_cost_ratio: float = 0.3
 
     @classmethod
-    def from_config(cls, cfg: dict) -> "ClassifyParams":
+    def from_config(cls, cfg: dict) -> ClassifyParams:
         return cls(**{k: float(v) for k, v in cfg.items() if k in cls.__dataclass_fields__})
 
 
@@ -175,8 +182,11 @@ def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyPar
         step = float(m - baseline)
         # sd of the mean of (b - a) correlated block means ~ sigma_LR / sqrt(b - a)
         z = abs(step) / np.sqrt(s_lr2 / (b - a))
-        if (abs(step) >= params.fault_min_step_m and z >= params.fault_k_sigma
-                and (stop - start) * dt <= params.fault_max_duration_s):
+        if (
+            abs(step) >= params.fault_min_step_m
+            and z >= params.fault_k_sigma
+            and (stop - start) * dt <= params.fault_max_duration_s
+        ):
             faults.append(Fault(start, min(stop, x.size), step, float(z)))
     return faults
 
@@ -226,8 +236,11 @@ def spectral_shape(x: np.ndarray, dt: float) -> tuple[float, float]:
         return np.log(np.exp(th[0]) * F ** (-th[1]) + np.exp(th[2]))
 
     r1 = least_squares(lambda th: (fogm(th) - lp) * w, [np.log(var), np.log(6 * 3600.0), np.log(1e-2 * var * dt)])
-    r2 = least_squares(lambda th: (plaw(th) - lp) * w, [np.log(1e-6 * var), 1.0, np.log(1e-2 * var * dt)],
-                       bounds=([-np.inf, 0.3, -np.inf], [np.inf, 3.0, np.inf]))
+    r2 = least_squares(
+        lambda th: (plaw(th) - lp) * w,
+        [np.log(1e-6 * var), 1.0, np.log(1e-2 * var * dt)],
+        bounds=([-np.inf, 0.3, -np.inf], [np.inf, 3.0, np.inf]),
+    )
     return float(r2.x[1]), float(r2.cost / r1.cost) if r1.cost > 0 else float("inf")
 
 
@@ -297,14 +310,32 @@ def classify_segment(
     ratio = float(tau_eff * abs(rate))
     stats = {"plaw_alpha": alpha, "plaw_cost_ratio": cost_ratio, "eq3_ratio": ratio, "trend_t": t_stat}
     if np.isfinite(cost_ratio) and cost_ratio < params.unstable_cost_ratio:
-        return "unstable", (f"the station's PSD is a power law f^-{alpha:.2f} without a FOGM plateau (fit "
-                            f"cost ratio {cost_ratio:.2g} < {params.unstable_cost_ratio}): 1/f^n noise, "
-                            "periodogram path (Section 5.2)"), stats
+        return (
+            "unstable",
+            (
+                f"the station's PSD is a power law f^-{alpha:.2f} without a FOGM plateau (fit "
+                f"cost ratio {cost_ratio:.2g} < {params.unstable_cost_ratio}): 1/f^n noise, "
+                "periodogram path (Section 5.2)"
+            ),
+            stats,
+        )
     if t_stat < params.wss_trend_t:
         return "wss", f"no significant variance trend (t = {t_stat:.1f} < {params.wss_trend_t})", stats
     bound_note = "" if np.isfinite(tau) else " (tau taken as the lag range: the ACF does not decay within it)"
     if ratio < params.eq3_max_ratio:
-        return "slow", (f"variance trend significant (t = {t_stat:.1f}) but slow: Eq. 3 ratio "
-                        f"tau |d ln R/dt| = {ratio:.2g} < {params.eq3_max_ratio}{bound_note}"), stats
-    return "fault", (f"Eq. 3 fails: tau |d ln R/dt| = {ratio:.2g} >= {params.eq3_max_ratio}{bound_note} "
-                     "(rapidly varying, time-varying PSD)"), stats
+        return (
+            "slow",
+            (
+                f"variance trend significant (t = {t_stat:.1f}) but slow: Eq. 3 ratio "
+                f"tau |d ln R/dt| = {ratio:.2g} < {params.eq3_max_ratio}{bound_note}"
+            ),
+            stats,
+        )
+    return (
+        "fault",
+        (
+            f"Eq. 3 fails: tau |d ln R/dt| = {ratio:.2g} >= {params.eq3_max_ratio}{bound_note} "
+            "(rapidly varying, time-varying PSD)"
+        ),
+        stats,
+    )

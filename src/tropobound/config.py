@@ -24,12 +24,16 @@ MIN_WINDOW_SAMPLES = 4
 def check_window(T1: float, T2: float, dt: float | None = None, where: str = "window") -> None:
     """Refuse ``T2 <= T1`` and, with a sample interval ``dt`` (s), a window of fewer than a few samples."""
     if not T2 > T1:
-        raise ConfigError(f"{where}.T2_s", f"T2 = {T2:g} s must exceed T1 = {T1:g} s (Eq. 11-12: the taper runs "
-                                           "from T1 to T2)")
+        raise ConfigError(
+            f"{where}.T2_s", f"T2 = {T2:g} s must exceed T1 = {T1:g} s (Eq. 11-12: the taper runs from T1 to T2)"
+        )
     if dt is not None and T1 < MIN_WINDOW_SAMPLES * dt:
-        raise ConfigError(f"{where}.T1_s", f"T1 = {T1:g} s spans fewer than {MIN_WINDOW_SAMPLES} samples of "
-                                           f"{dt:g} s; the window resolves no correlation (use at least "
-                                           f"{MIN_WINDOW_SAMPLES * dt:g} s)")
+        raise ConfigError(
+            f"{where}.T1_s",
+            f"T1 = {T1:g} s spans fewer than {MIN_WINDOW_SAMPLES} samples of "
+            f"{dt:g} s; the window resolves no correlation (use at least "
+            f"{MIN_WINDOW_SAMPLES * dt:g} s)",
+        )
 
 
 def _check_grid(grid: Mapping, key: str) -> None:
@@ -40,8 +44,11 @@ def _check_grid(grid: Mapping, key: str) -> None:
 def check_path(path: str, key: str) -> str:
     """Refuse a configured path Snakemake would read as a pattern (braces) or that holds control characters."""
     if any(c in str(path) for c in "{}") or any(ord(c) < 32 for c in str(path)):
-        raise ConfigError(key, f"path {str(path)!r} holds braces or control characters, which Snakemake would "
-                               "take for wildcards; rename the file")
+        raise ConfigError(
+            key,
+            f"path {str(path)!r} holds braces or control characters, which Snakemake would "
+            "take for wildcards; rename the file",
+        )
     return str(path)
 
 
@@ -69,9 +76,12 @@ def check_config(config: Mapping) -> list[str]:
     list of str
         Warnings: a ``cache.dir`` outside the run directory.
     """
-    for key, value in (("residuals", config.get("residuals", "")),
-                       ("ztd.stations_csv", config["ztd"]["stations_csv"]),
-                       ("ztd.gpt2w_grid", config["ztd"]["gpt2w_grid"]), ("cache.dir", config["cache"]["dir"])):
+    for key, value in (
+        ("residuals", config.get("residuals", "")),
+        ("ztd.stations_csv", config["ztd"]["stations_csv"]),
+        ("ztd.gpt2w_grid", config["ztd"]["gpt2w_grid"]),
+        ("cache.dir", config["cache"]["dir"]),
+    ):
         check_path(value, key)
     w = config["window"]
     synthetic = not config.get("residuals") and not config.get("ztd", {}).get("files")
@@ -82,12 +92,17 @@ def check_config(config: Mapping) -> list[str]:
     if b["tau_criterion"] == "fixed" and b.get("tau_s") is None:
         raise ConfigError("bound.tau_s", "tau_criterion 'fixed' needs tau_s (the correlation time, s)")
     if b["tau_criterion"] != "fixed" and b.get("tau_s") is not None:
-        raise ConfigError("bound.tau_s", f"tau_s is set but tau_criterion is {b['tau_criterion']!r}, which "
-                                         "chooses tau itself; set tau_criterion: fixed or remove tau_s")
+        raise ConfigError(
+            "bound.tau_s",
+            f"tau_s is set but tau_criterion is {b['tau_criterion']!r}, which "
+            "chooses tau itself; set tau_criterion: fixed or remove tau_s",
+        )
     _check_grid(config["imu"]["bound"]["tau_grid"], "imu.bound.tau_grid")
     warnings = []
     cache = config["cache"]
     if cache["enabled"] and outside_run_dir(cache["dir"]):
-        warnings.append(f"config cache.dir: {cache['dir']!r} is outside the run directory; its entries are "
-                        "authenticated with a key kept there, readable only by you")
+        warnings.append(
+            f"config cache.dir: {cache['dir']!r} is outside the run directory; its entries are "
+            "authenticated with a key kept there, readable only by you"
+        )
     return warnings

@@ -19,7 +19,11 @@ def _reduce(values: np.ndarray, station: np.ndarray, segment: np.ndarray, freque
             "envelope": (
                 "frequency",
                 values[idx, cols],
-                {"units": "m2 Hz-1", "long_name": "max envelope of segment PSDs (Eq. 19)", "psd_convention": "two-sided"},
+                {
+                    "units": "m2 Hz-1",
+                    "long_name": "max envelope of segment PSDs (Eq. 19)",
+                    "psd_convention": "two-sided",
+                },
             ),
             "envelope_station": (
                 "frequency",

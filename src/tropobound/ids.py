@@ -68,8 +68,9 @@ def check_ids(idents: Iterable[object], source: str | os.PathLike, kind: str = "
         if k in seen:
             if seen[k] == s:
                 raise InputError(source, f"duplicate {kind} ids: {s}")
-            raise InputError(source, f"{kind} ids that differ only in case (one file on some file systems): "
-                                     f"{seen[k]} and {s}")
+            raise InputError(
+                source, f"{kind} ids that differ only in case (one file on some file systems): {seen[k]} and {s}"
+            )
         seen[k] = s
     return out
 

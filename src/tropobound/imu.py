@@ -38,17 +38,46 @@ from .errors import InputError
 from .ids import check_id
 from .psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
 
-__all__ = ["UNITS", "ImuLimits", "recording_name", "to_si", "read_imu", "read_imu_netcdf", "read_imu_csv", "read_imu_rda", "validate_recording",
-           "synthetic_recording", "default_truth", "truth_psd", "SpectraParams", "spectra", "channel_envelope",
-           "fit_channels", "model_json", "datasheet_specs", "spec_for", "composite_model",
-           "feasible_table"]
+__all__ = [
+    "UNITS",
+    "ImuLimits",
+    "recording_name",
+    "to_si",
+    "read_imu",
+    "read_imu_netcdf",
+    "read_imu_csv",
+    "read_imu_rda",
+    "validate_recording",
+    "synthetic_recording",
+    "default_truth",
+    "truth_psd",
+    "SpectraParams",
+    "spectra",
+    "channel_envelope",
+    "fit_channels",
+    "model_json",
+    "datasheet_specs",
+    "spec_for",
+    "composite_model",
+    "feasible_table",
+]
 
 # unit string -> (kind, factor to SI)
 UNITS: dict[str, tuple[str, float]] = {
-    "rad/s": ("gyro", 1.0), "rad s-1": ("gyro", 1.0), "deg/s": ("gyro", DEG), "degree/s": ("gyro", DEG),
-    "deg s-1": ("gyro", DEG), "deg/h": ("gyro", DEG / 3600.0), "mrad/s": ("gyro", 1e-3),
-    "m/s2": ("accel", 1.0), "m/s^2": ("accel", 1.0), "m s-2": ("accel", 1.0), "m/s**2": ("accel", 1.0),
-    "g": ("accel", G0), "mg": ("accel", 1e-3 * G0), "ug": ("accel", 1e-6 * G0),
+    "rad/s": ("gyro", 1.0),
+    "rad s-1": ("gyro", 1.0),
+    "deg/s": ("gyro", DEG),
+    "degree/s": ("gyro", DEG),
+    "deg s-1": ("gyro", DEG),
+    "deg/h": ("gyro", DEG / 3600.0),
+    "mrad/s": ("gyro", 1e-3),
+    "m/s2": ("accel", 1.0),
+    "m/s^2": ("accel", 1.0),
+    "m s-2": ("accel", 1.0),
+    "m/s**2": ("accel", 1.0),
+    "g": ("accel", G0),
+    "mg": ("accel", 1e-3 * G0),
+    "ug": ("accel", 1e-6 * G0),
 }
 SI = {"gyro": "rad/s", "accel": "m/s2"}
 STEP_TOLERANCE = 1e-3  # relative spread of the time steps accepted as one uniform step
@@ -86,22 +115,30 @@ def to_si(unit: str, where: str) -> tuple[str, float]:
     return UNITS[key]
 
 
-def _dataset(name: str, source: str, t: np.ndarray, x: np.ndarray, channels: list[str], units: list[str]
-             ) -> xr.Dataset:
+def _dataset(name: str, source: str, t: np.ndarray, x: np.ndarray, channels: list[str], units: list[str]) -> xr.Dataset:
     kinds, factors = zip(*(to_si(u, f"{source}: recording {name}, channel {c}") for c, u in zip(channels, units)))
     x = np.asarray(x, dtype=float) * np.asarray(factors)[None, :]
     ds = xr.Dataset(
-        {"signal": (("time", "channel"), x, {"long_name": "inertial sensor output",
-                                             "comment": "SI units per channel: coordinate units(channel)"})},
-        coords={"time": t, "channel": list(channels), "kind": ("channel", list(kinds)),
-                "units": ("channel", [SI[k] for k in kinds]), "source_units": ("channel", list(units))},
+        {
+            "signal": (
+                ("time", "channel"),
+                x,
+                {"long_name": "inertial sensor output", "comment": "SI units per channel: coordinate units(channel)"},
+            )
+        },
+        coords={
+            "time": t,
+            "channel": list(channels),
+            "kind": ("channel", list(kinds)),
+            "units": ("channel", [SI[k] for k in kinds]),
+            "source_units": ("channel", list(units)),
+        },
         attrs={"recording": name, "source": source, "Conventions": "CF-1.8"},
     )
     return validate_recording(ds, limits=None)
 
 
-def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimits | None = ImuLimits()
-                       ) -> xr.Dataset:
+def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimits | None = ImuLimits()) -> xr.Dataset:
     """Check the recording contract (and ``limits``); an :class:`InputError` naming the recording and the problem."""
     src, rec = ds.attrs.get("source", "?"), ds.attrs.get("recording", "?")
     if "signal" not in ds:
@@ -119,10 +156,13 @@ def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimit
     step = float(np.median(d))
     bad = np.abs(d - step) > STEP_TOLERANCE * step
     if bad.any():
-        raise InputError(src, f"recording {rec}: irregular time steps: {int(bad.sum())} of {d.size} differ from "
-                         f"the median step {step / 1e9:g} s by more than {STEP_TOLERANCE:g} of it "
-                         f"(first at {t[1:][bad][0]}); "
-                         "IMU recordings must be gap-free and uniform")
+        raise InputError(
+            src,
+            f"recording {rec}: irregular time steps: {int(bad.sum())} of {d.size} differ from "
+            f"the median step {step / 1e9:g} s by more than {STEP_TOLERANCE:g} of it "
+            f"(first at {t[1:][bad][0]}); "
+            "IMU recordings must be gap-free and uniform",
+        )
     x = ds["signal"].values
     if not np.all(np.isfinite(x)):
         ch = [str(c) for c, ok in zip(ds["channel"].values, np.isfinite(x).all(axis=0)) if not ok]
@@ -133,12 +173,17 @@ def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimit
             peak = float(np.max(np.abs(x[:, j])))
             if peak > top:
                 key = "max_gyro_rad_s" if kind == "gyro" else "max_accel_m_s2"
-                raise InputError(src, f"recording {rec}: channel {c}: |sample| {peak:.4g} {SI[kind]} exceeds "
-                                      f"imu.limits.{key} = {top:g} (source units "
-                                      f"{str(ds['source_units'].values[j])!r}): are the units right?")
+                raise InputError(
+                    src,
+                    f"recording {rec}: channel {c}: |sample| {peak:.4g} {SI[kind]} exceeds "
+                    f"imu.limits.{key} = {top:g} (source units "
+                    f"{str(ds['source_units'].values[j])!r}): are the units right?",
+                )
             if np.ptp(x[:, j]) == 0:
-                raise InputError(src, f"recording {rec}: channel {c} is constant ({x[0, j]:g} {SI[kind]}): "
-                                      "a dead or disconnected sensor")
+                raise InputError(
+                    src,
+                    f"recording {rec}: channel {c} is constant ({x[0, j]:g} {SI[kind]}): a dead or disconnected sensor",
+                )
     return ds
 
 
@@ -174,8 +219,7 @@ def read_imu_netcdf(path: str | os.PathLike, variable: str = "imu") -> xr.Datase
 _HEADER_UNIT = re.compile(r"^\s*(?P<name>.+?)\s*[\[(](?P<unit>[^\])]+)[\])]\s*$")
 
 
-def read_imu_csv(path: str | os.PathLike, units: dict[str, str] | None = None, time_column: str = "time"
-                 ) -> xr.Dataset:
+def read_imu_csv(path: str | os.PathLike, units: dict[str, str] | None = None, time_column: str = "time") -> xr.Dataset:
     """A CSV recording: a time column (seconds, or ISO dates) and one column per channel.
 
     Units come from the header (``gyro_x [deg/s]`` or ``gyro_x (deg/s)``) or
@@ -206,12 +250,15 @@ def read_imu_csv(path: str | os.PathLike, units: dict[str, str] | None = None, t
             continue
         u = u or (units or {}).get(n)
         if u is None:
-            raise InputError(path, f"channel {n!r} has no units (write them in the header, e.g. '{n} [deg/s]', "
-                             "or give imu.channel_units)")
+            raise InputError(
+                path,
+                f"channel {n!r} has no units (write them in the header, e.g. '{n} [deg/s]', or give imu.channel_units)",
+            )
         channels.append(n)
         chan_units.append(u)
-    return _dataset(Path(path).stem, str(path), t, df[[c for c in cols if c != tc]].to_numpy(float), channels,
-                    chan_units)
+    return _dataset(
+        Path(path).stem, str(path), t, df[[c for c in cols if c != tc]].to_numpy(float), channels, chan_units
+    )
 
 
 def read_imu_rda(path: str | os.PathLike, units: dict[str, str] | None = None) -> xr.Dataset:
@@ -243,18 +290,26 @@ def read_imu_rda(path: str | os.PathLike, units: dict[str, str] | None = None) -
         raise InputError(path, f"object {name!r} is not an imu object with a sampling frequency 'freq'")
     arr = xr.DataArray(obj)
     channels = [str(c) for c in arr[arr.dims[1]].values]
-    sensor = [str(s) for s in found.get("sensor", ["Gyroscope" if c.startswith("Gyro") else "Accelerometer"
-                                                    for c in channels])]
+    sensor = [
+        str(s)
+        for s in found.get("sensor", ["Gyroscope" if c.startswith("Gyro") else "Accelerometer" for c in channels])
+    ]
     defaults = {"Gyroscope": "deg/s", "Accelerometer": "g"}
     units = units or {}
-    u = [units.get(c, units.get("gyro" if s == "Gyroscope" else "accel", defaults.get(s))) for c, s in
-         zip(channels, sensor)]
+    u = [
+        units.get(c, units.get("gyro" if s == "Gyroscope" else "accel", defaults.get(s)))
+        for c, s in zip(channels, sensor)
+    ]
     dt = 1.0 / float(np.asarray(found["freq"]).ravel()[0])
     return _dataset(name, str(path), _times(arr.shape[0], dt), arr.values, channels, u)
 
 
-def read_imu(path: str | os.PathLike, variable: str = "imu", units: dict[str, str] | None = None,
-             limits: ImuLimits | None = ImuLimits()) -> xr.Dataset:
+def read_imu(
+    path: str | os.PathLike,
+    variable: str = "imu",
+    units: dict[str, str] | None = None,
+    limits: ImuLimits | None = ImuLimits(),
+) -> xr.Dataset:
     """Read a recording by its suffix: ``.nc``, ``.csv`` (optionally ``.gz``), ``.rda``/``.RData``.
 
     The contract is checked (:func:`validate_recording`), with the physical ``limits``.
@@ -288,7 +343,7 @@ def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, trut
     n = int(round(hours * 3600 * rate_hz))
     f = np.fft.rfftfreq(n, dt)
     cols = []
-    for ch, p in truth.items():
+    for p in truth.values():
         S = np.zeros_like(f)
         S[1:] = p["B"] ** 2 / (2 * np.pi * f[1:])
         amp = np.sqrt(S * n / dt)
@@ -301,8 +356,9 @@ def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, trut
         x += p["bias_sd"] * rng.standard_normal()
         cols.append(x)
     x = np.column_stack(cols)
-    return _dataset(name, f"synthetic seed {seed}", _times(n, dt), x, list(truth),
-                    [SI[p["kind"]] for p in truth.values()])
+    return _dataset(
+        name, f"synthetic seed {seed}", _times(n, dt), x, list(truth), [SI[p["kind"]] for p in truth.values()]
+    )
 
 
 def default_truth() -> dict:
@@ -313,12 +369,22 @@ def default_truth() -> dict:
     truth = {}
     for k, axis in enumerate("xyz"):
         s = (0.9, 1.0, 1.1)[k]
-        truth[f"gyro_{axis}"] = {"kind": "gyro", "N": s * 0.15 * DEG / 60, "B": s * 0.5 * DEG / 3600 / FLICKER_FLOOR,
-                                 "K": s * 0.05 * DEG / 3600 / 60, "bias_sd": 5 * DEG / 3600}
+        truth[f"gyro_{axis}"] = {
+            "kind": "gyro",
+            "N": s * 0.15 * DEG / 60,
+            "B": s * 0.5 * DEG / 3600 / FLICKER_FLOOR,
+            "K": s * 0.05 * DEG / 3600 / 60,
+            "bias_sd": 5 * DEG / 3600,
+        }
     for k, axis in enumerate("xyz"):
         s = (0.9, 1.0, 1.1)[k]
-        truth[f"accel_{axis}"] = {"kind": "accel", "N": s * 0.06 / 60, "B": s * 0.05e-3 * G0 / FLICKER_FLOOR,
-                                  "K": s * 2e-4 / 60, "bias_sd": 0.75e-3 * G0}
+        truth[f"accel_{axis}"] = {
+            "kind": "accel",
+            "N": s * 0.06 / 60,
+            "B": s * 0.05e-3 * G0 / FLICKER_FLOOR,
+            "K": s * 2e-4 / 60,
+            "bias_sd": 0.75e-3 * G0,
+        }
     return truth
 
 
@@ -371,8 +437,9 @@ class SpectraParams:
         raise ValueError(f"unknown PSD method {self.method!r}: 'welch' or 'periodogram'")
 
 
-def spectra(rec: xr.Dataset, params: SpectraParams = SpectraParams(), min_clusters: int = 9,
-            threads: int = 1) -> xr.Dataset:
+def spectra(
+    rec: xr.Dataset, params: SpectraParams = SpectraParams(), min_clusters: int = 9, threads: int = 1
+) -> xr.Dataset:
     """A recording's turn-on biases, log-binned two-sided PSDs and Allan deviations, per channel.
 
     The bias (the run's mean) is removed first. Channels run in parallel on
@@ -403,31 +470,54 @@ def spectra(rec: xr.Dataset, params: SpectraParams = SpectraParams(), min_cluste
         t, adev, err, _ = allan_deviation(y, 1.0 / dt, taus)
         return fb, Sb, nb, t, adev, err
 
-    out = dask.compute(*[dask.delayed(one)(j) for j in range(x.shape[1])], scheduler="threads",
-                       num_workers=max(int(threads), 1))
+    out = dask.compute(
+        *[dask.delayed(one)(j) for j in range(x.shape[1])], scheduler="threads", num_workers=max(int(threads), 1)
+    )
     fb, nb, t = out[0][0], out[0][2], out[0][3]
     dof = params.dof(nb, n)
     psd = np.stack([o[1] for o in out])
     ch = rec["channel"]
     return xr.Dataset(
-        {"turn_on_bias": (("channel",), bias, {"long_name": "turn-on bias (mean of the run), removed"}),
-         "psd": (("channel", "frequency"), psd,
-                 {"long_name": "two-sided PSD, log-bin mean", "comment": "units(channel)**2/Hz"}),
-         "psd_upper": (("channel", "frequency"), params.upper(psd, dof),
-                       {"long_name": f"upper {params.confidence:g} confidence limit of psd (what is bounded)",
-                        "comment": "units(channel)**2/Hz; chi-square with dof(frequency)"}),
-         "n_ordinates": (("frequency",), nb, {"long_name": "PSD ordinates averaged per bin"}),
-         "dof": (("frequency",), dof, {"long_name": "equivalent degrees of freedom of psd"}),
-         "adev": (("channel", "tau"), np.stack([o[4] for o in out]), {"long_name": "overlapping Allan deviation"}),
-         "adev_err": (("channel", "tau"), np.stack([o[5] for o in out]), {"long_name": "1-sigma error of adev"})},
-        coords={"channel": ch.values, "kind": ("channel", rec["kind"].values),
-                "units": ("channel", rec["units"].values), "source_units": ("channel", rec["source_units"].values),
-                "frequency": ("frequency", fb, {"units": "Hz"}), "tau": ("tau", t, {"units": "s"})},
-        attrs={"recording": rec.attrs["recording"], "source": rec.attrs["source"], "sample_interval_s": dt,
-               "duration_s": n * dt, "psd_convention": PSD_CONVENTION, "psd_method": params.method,
-               "psd_segments": params.segments, "bins_per_decade": params.bins_per_decade,
-               "psd_confidence": params.confidence,
-               "Conventions": "CF-1.8"},
+        {
+            "turn_on_bias": (("channel",), bias, {"long_name": "turn-on bias (mean of the run), removed"}),
+            "psd": (
+                ("channel", "frequency"),
+                psd,
+                {"long_name": "two-sided PSD, log-bin mean", "comment": "units(channel)**2/Hz"},
+            ),
+            "psd_upper": (
+                ("channel", "frequency"),
+                params.upper(psd, dof),
+                {
+                    "long_name": f"upper {params.confidence:g} confidence limit of psd (what is bounded)",
+                    "comment": "units(channel)**2/Hz; chi-square with dof(frequency)",
+                },
+            ),
+            "n_ordinates": (("frequency",), nb, {"long_name": "PSD ordinates averaged per bin"}),
+            "dof": (("frequency",), dof, {"long_name": "equivalent degrees of freedom of psd"}),
+            "adev": (("channel", "tau"), np.stack([o[4] for o in out]), {"long_name": "overlapping Allan deviation"}),
+            "adev_err": (("channel", "tau"), np.stack([o[5] for o in out]), {"long_name": "1-sigma error of adev"}),
+        },
+        coords={
+            "channel": ch.values,
+            "kind": ("channel", rec["kind"].values),
+            "units": ("channel", rec["units"].values),
+            "source_units": ("channel", rec["source_units"].values),
+            "frequency": ("frequency", fb, {"units": "Hz"}),
+            "tau": ("tau", t, {"units": "s"}),
+        },
+        attrs={
+            "recording": rec.attrs["recording"],
+            "source": rec.attrs["source"],
+            "sample_interval_s": dt,
+            "duration_s": n * dt,
+            "psd_convention": PSD_CONVENTION,
+            "psd_method": params.method,
+            "psd_segments": params.segments,
+            "bins_per_decade": params.bins_per_decade,
+            "psd_confidence": params.confidence,
+            "Conventions": "CF-1.8",
+        },
     )
 
 
@@ -447,24 +537,37 @@ def channel_envelope(specs: list[xr.Dataset]) -> xr.Dataset:
         raise InputError("imu.recordings", f"recordings have different sample intervals: {sorted(dts)} s")
     chans = [list(map(str, s["channel"].values)) for s in specs]
     if any(c != chans[0] for c in chans):
-        raise InputError("imu.recordings", "recordings have different channels: " + "; ".join(
-            f"{s.attrs['recording']}: {', '.join(c)}" for s, c in zip(specs, chans)))
+        raise InputError(
+            "imu.recordings",
+            "recordings have different channels: "
+            + "; ".join(f"{s.attrs['recording']}: {', '.join(c)}" for s, c in zip(specs, chans)),
+        )
     common = specs[0]["frequency"].values
     for s in specs[1:]:
         common = np.intersect1d(common, s["frequency"].values)  # same bins where the records overlap
     if common.size < 3:
         lens = ", ".join(f"{s.attrs['recording']} {s.attrs['duration_s']:.0f} s" for s in specs)
-        raise InputError("imu.recordings", f"recordings share fewer than 3 PSD bins ({lens}); "
-                         "use recordings of one length")
+        raise InputError(
+            "imu.recordings", f"recordings share fewer than 3 PSD bins ({lens}); use recordings of one length"
+        )
     stack = np.stack([s["psd_upper"].sel(frequency=common).values for s in specs])  # recording, channel, frequency
     k = stack.argmax(axis=0)
     names = np.array([s.attrs["recording"] for s in specs])
     return xr.Dataset(
-        {"envelope": (("channel", "frequency"), stack.max(axis=0),
-                      {"long_name": "max over recordings of the PSD upper confidence limit"}),
-         "recording": (("channel", "frequency"), names[k], {"long_name": "recording setting the envelope"})},
-        coords={"channel": specs[0]["channel"].values, "kind": ("channel", specs[0]["kind"].values),
-                "units": ("channel", specs[0]["units"].values), "frequency": ("frequency", common, {"units": "Hz"})},
+        {
+            "envelope": (
+                ("channel", "frequency"),
+                stack.max(axis=0),
+                {"long_name": "max over recordings of the PSD upper confidence limit"},
+            ),
+            "recording": (("channel", "frequency"), names[k], {"long_name": "recording setting the envelope"}),
+        },
+        coords={
+            "channel": specs[0]["channel"].values,
+            "kind": ("channel", specs[0]["kind"].values),
+            "units": ("channel", specs[0]["units"].values),
+            "frequency": ("frequency", common, {"units": "Hz"}),
+        },
         attrs={"sample_interval_s": specs[0].attrs["sample_interval_s"], "psd_convention": PSD_CONVENTION},
     )
 
@@ -473,8 +576,9 @@ def fit_channels(env: xr.Dataset, tau_grid: np.ndarray) -> dict[str, CompositeFi
     """:func:`tropobound.bound.fit_composite` for every channel of the envelope."""
     dt = env.attrs["sample_interval_s"]
     f = env["frequency"].values
-    return {str(c): fit_composite(env["envelope"].sel(channel=c).values, f, dt, tau_grid)
-            for c in env["channel"].values}
+    return {
+        str(c): fit_composite(env["envelope"].sel(channel=c).values, f, dt, tau_grid) for c in env["channel"].values
+    }
 
 
 def datasheet_specs() -> pd.DataFrame:
@@ -496,30 +600,44 @@ def spec_for(name: str, kind: str):
     return spec_model("accel", float(r["accel_vrw_m_per_s_per_sqrt_h"]), float(r["accel_bias_instability_mg"]))
 
 
-def model_json(fits: dict[str, CompositeFit], env: xr.Dataset, specs: list[xr.Dataset], spec_name: str | None,
-               provenance: dict) -> dict:
+def model_json(
+    fits: dict[str, CompositeFit], env: xr.Dataset, specs: list[xr.Dataset], spec_name: str | None, provenance: dict
+) -> dict:
     """``results/imu/model.json``: per channel the bound (Table 1 parameters, SI and datasheet units), its
     discrete-time state-space form, its margin, the turn-on biases and how it compares with the datasheet."""
     dt = env.attrs["sample_interval_s"]
     f = env["frequency"].values
-    out = {"model": "white+fogm+random_walk (Eq. 26)", "psd_convention": PSD_CONVENTION, "sample_interval_s": dt,
-           "psd_method": f"{specs[0].attrs['psd_method']} ({specs[0].attrs['psd_segments']} segments), "
-                         f"{specs[0].attrs['bins_per_decade']} log bins per decade, bounded at the upper "
-                         f"{specs[0].attrs['psd_confidence']:g} confidence limit",
-           "n_recordings": len(specs), "recordings": [s.attrs["recording"] for s in specs],
-           "frequency_band_hz": [float(f[0]), float(f[-1])], "objective": "mean ratio of bound to envelope over "
-           "the log-spaced grid (linear program per tau_G)", "datasheet": spec_name, "channels": {},
-           "provenance": provenance}
+    out = {
+        "model": "white+fogm+random_walk (Eq. 26)",
+        "psd_convention": PSD_CONVENTION,
+        "sample_interval_s": dt,
+        "psd_method": f"{specs[0].attrs['psd_method']} ({specs[0].attrs['psd_segments']} segments), "
+        f"{specs[0].attrs['bins_per_decade']} log bins per decade, bounded at the upper "
+        f"{specs[0].attrs['psd_confidence']:g} confidence limit",
+        "n_recordings": len(specs),
+        "recordings": [s.attrs["recording"] for s in specs],
+        "frequency_band_hz": [float(f[0]), float(f[-1])],
+        "objective": "mean ratio of bound to envelope over the log-spaced grid (linear program per tau_G)",
+        "datasheet": spec_name,
+        "channels": {},
+        "provenance": provenance,
+    }
     for c, fit in fits.items():
         kind = str(env["kind"].sel(channel=c).values)
         unit = SI[kind]
         biases = np.array([float(s["turn_on_bias"].sel(channel=c)) for s in specs])
         N = float(np.sqrt(fit.level))
         entry = {
-            "kind": kind, "units": unit,
-            "white_level": fit.level, "N0": 2 * fit.level, "N": N,
-            "sigma_G": fit.sigma_g, "tau_G_s": fit.tau_g, "K": fit.K,
-            "objective_mean_ratio": fit.objective, "min_margin_db": fit.min_margin_db,
+            "kind": kind,
+            "units": unit,
+            "white_level": fit.level,
+            "N0": 2 * fit.level,
+            "N": N,
+            "sigma_G": fit.sigma_g,
+            "tau_G_s": fit.tau_g,
+            "K": fit.K,
+            "objective_mean_ratio": fit.objective,
+            "min_margin_db": fit.min_margin_db,
             "min_margin_frequency_hz": fit.margin_frequency,
             "discrete": fit.discrete(dt),
             "turn_on_bias": biases.tolist(),
@@ -529,10 +647,14 @@ def model_json(fits: dict[str, CompositeFit], env: xr.Dataset, specs: list[xr.Da
         if spec_name:
             spec = spec_for(spec_name, kind)
             ratio = fit.model.sampled_psd(f, dt) / spec.sampled_psd(f, dt)
-            entry["bound_over_datasheet"] = {"min": float(ratio.min()), "max": float(ratio.max()),
-                                             "at_max_hz": float(f[int(np.argmax(ratio))])}
-            entry["datasheet_below_envelope_fraction"] = float(np.mean(
-                spec.sampled_psd(f, dt) < env["envelope"].sel(channel=c).values))
+            entry["bound_over_datasheet"] = {
+                "min": float(ratio.min()),
+                "max": float(ratio.max()),
+                "at_max_hz": float(f[int(np.argmax(ratio))]),
+            }
+            entry["datasheet_below_envelope_fraction"] = float(
+                np.mean(spec.sampled_psd(f, dt) < env["envelope"].sel(channel=c).values)
+            )
         out["channels"][c] = entry
     return out
 
@@ -540,18 +662,25 @@ def model_json(fits: dict[str, CompositeFit], env: xr.Dataset, specs: list[xr.Da
 def _datasheet_units(kind: str, N: float, fit: CompositeFit) -> dict:
     """The bound in the units datasheets use: random walk per sqrt(h), FOGM sigma in deg/h or mg."""
     if kind == "gyro":
-        return {"arw_deg_per_sqrt_h": N / DEG * 60, "sigma_G_deg_per_h": fit.sigma_g / DEG * 3600,
-                "rrw_deg_per_h_per_sqrt_h": fit.K / DEG * 3600 * 60}
-    return {"vrw_m_per_s_per_sqrt_h": N * 60, "sigma_G_mg": fit.sigma_g / G0 * 1e3,
-            "rrw_m_per_s2_per_sqrt_h": fit.K * 60}
+        return {
+            "arw_deg_per_sqrt_h": N / DEG * 60,
+            "sigma_G_deg_per_h": fit.sigma_g / DEG * 3600,
+            "rrw_deg_per_h_per_sqrt_h": fit.K / DEG * 3600 * 60,
+        }
+    return {
+        "vrw_m_per_s_per_sqrt_h": N * 60,
+        "sigma_G_mg": fit.sigma_g / G0 * 1e3,
+        "rrw_m_per_s2_per_sqrt_h": fit.K * 60,
+    }
 
 
 def composite_model(entry: dict):
     """The bound of one channel of ``model.json`` as a :class:`tropobound.models.SumModel`."""
     from .models import FOGM, RandomWalk, SumModel, WhiteNoise
 
-    return SumModel((WhiteNoise(entry["white_level"]), FOGM(entry["sigma_G"], entry["tau_G_s"]),
-                     RandomWalk(entry["K"])))
+    return SumModel(
+        (WhiteNoise(entry["white_level"]), FOGM(entry["sigma_G"], entry["tau_G_s"]), RandomWalk(entry["K"]))
+    )
 
 
 def feasible_table(fits: dict[str, CompositeFit]) -> pd.DataFrame:
@@ -559,7 +688,16 @@ def feasible_table(fits: dict[str, CompositeFit]) -> pd.DataFrame:
     rows = []
     for c, fit in fits.items():
         for r in fit.feasible:
-            rows.append({"channel": c, "tau_g_s": float(r["tau_g_s"]), "white_level": float(r["level"]),
-                         "N0": 2 * float(r["level"]), "sigma_g": float(r["sigma_g"]), "K": float(r["K"]),
-                         "objective": float(r["objective"]), "chosen": bool(r["tau_g_s"] == fit.tau_g)})
+            rows.append(
+                {
+                    "channel": c,
+                    "tau_g_s": float(r["tau_g_s"]),
+                    "white_level": float(r["level"]),
+                    "N0": 2 * float(r["level"]),
+                    "sigma_g": float(r["sigma_g"]),
+                    "K": float(r["K"]),
+                    "objective": float(r["objective"]),
+                    "chosen": bool(r["tau_g_s"] == fit.tau_g),
+                }
+            )
     return pd.DataFrame(rows)

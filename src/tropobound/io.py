@@ -51,11 +51,22 @@ log = logging.getLogger("tropobound")
 
 #: Accepted length units and their factor to metres.
 UNIT_SCALE: Mapping[str, float] = {
-    "m": 1.0, "meter": 1.0, "meters": 1.0, "metre": 1.0, "metres": 1.0,
-    "cm": 1e-2, "centimeter": 1e-2, "centimeters": 1e-2, "centimetre": 1e-2, "centimetres": 1e-2,
-    "mm": 1e-3, "millimeter": 1e-3, "millimeters": 1e-3, "millimetre": 1e-3, "millimetres": 1e-3,
+    "m": 1.0,
+    "meter": 1.0,
+    "meters": 1.0,
+    "metre": 1.0,
+    "metres": 1.0,
+    "cm": 1e-2,
+    "centimeter": 1e-2,
+    "centimeters": 1e-2,
+    "centimetre": 1e-2,
+    "centimetres": 1e-2,
+    "mm": 1e-3,
+    "millimeter": 1e-3,
+    "millimeters": 1e-3,
+    "millimetre": 1e-3,
+    "millimetres": 1e-3,
 }
-
 
 
 @dataclass(frozen=True)
@@ -79,8 +90,12 @@ class Plausibility:
     @classmethod
     def from_config(cls, validation: Mapping) -> Plausibility:
         """From the ``validation`` section of the configuration."""
-        return cls(*(float(validation.get(k, d)) for k, d in
-                     (("max_abs_m", 3.0), ("max_robust_sd_m", 0.5), ("min_robust_sd_m", 1e-4))))
+        return cls(
+            *(
+                float(validation.get(k, d))
+                for k, d in (("max_abs_m", 3.0), ("max_robust_sd_m", 0.5), ("min_robust_sd_m", 1e-4))
+            )
+        )
 
 
 def sample_interval_s(times: np.ndarray) -> float:
@@ -243,13 +258,20 @@ def validate_residuals(
             "residual": (
                 ("station", "time"),
                 x,
-                {"units": "m", "long_name": da.attrs.get("long_name", "tropospheric residual"),
-                 "source_units": str(units)},
+                {
+                    "units": "m",
+                    "long_name": da.attrs.get("long_name", "tropospheric residual"),
+                    "source_units": str(units),
+                },
             )
         },
         coords={
             "station": ("station", np.array(ids, dtype=object), {"long_name": "station id"}),
-            "time": ("time", ds["time"].values.astype("datetime64[ns]"), {"long_name": "time", "standard_name": "time"}),
+            "time": (
+                "time",
+                ds["time"].values.astype("datetime64[ns]"),
+                {"long_name": "time", "standard_name": "time"},
+            ),
             "lat": ("station", lat, {"units": "degrees_north", "standard_name": "latitude"}),
             "lon": ("station", lon, {"units": "degrees_east", "standard_name": "longitude"}),
             "height": ("station", hgt, {"units": "m", "long_name": "station height"}),
@@ -261,8 +283,9 @@ def validate_residuals(
     return out
 
 
-def check_plausible(x: np.ndarray, ids: list[str], path: str | os.PathLike, units: str,
-                    limits: Plausibility) -> list[str]:
+def check_plausible(
+    x: np.ndarray, ids: list[str], path: str | os.PathLike, units: str, limits: Plausibility
+) -> list[str]:
     """Refuse values outside ``limits`` (:class:`Plausibility`); return the warnings.
 
     ``x`` is in m on (station, time), NaN for missing; ``units`` are those the
@@ -273,20 +296,30 @@ def check_plausible(x: np.ndarray, ids: list[str], path: str | os.PathLike, unit
         over = np.nanmax(np.where(np.isfinite(x), absx, -np.inf), axis=1)
     for s in np.flatnonzero(over > limits.max_abs_m):
         k = int(np.nanargmax(absx[s]))
-        raise InputError(path, f"residual {x[s, k]:.6g} m (file units {units!r}) at sample {k} is beyond "
-                               f"validation.max_abs_m = {limits.max_abs_m:g} m: larger than a whole zenith delay; "
-                               "are the units right?", station=ids[s])
+        raise InputError(
+            path,
+            f"residual {x[s, k]:.6g} m (file units {units!r}) at sample {k} is beyond "
+            f"validation.max_abs_m = {limits.max_abs_m:g} m: larger than a whole zenith delay; "
+            "are the units right?",
+            station=ids[s],
+        )
     med = np.nanmedian(x, axis=1, keepdims=True)
     rsd = 1.4826 * np.nanmedian(np.abs(x - med), axis=1)
     for s in np.flatnonzero(rsd > limits.max_robust_sd_m):
-        raise InputError(path, f"robust standard deviation {rsd[s]:.4g} m (file units {units!r}) exceeds "
-                               f"validation.max_robust_sd_m = {limits.max_robust_sd_m:g} m: not a tropospheric "
-                               "residual; are the units right?", station=ids[s])
+        raise InputError(
+            path,
+            f"robust standard deviation {rsd[s]:.4g} m (file units {units!r}) exceeds "
+            f"validation.max_robust_sd_m = {limits.max_robust_sd_m:g} m: not a tropospheric "
+            "residual; are the units right?",
+            station=ids[s],
+        )
     warnings = []
     for s in np.flatnonzero(rsd < limits.min_robust_sd_m):
-        msg = (f"{path}: station {ids[s]}: robust standard deviation {rsd[s]:.3g} m is below "
-               f"validation.min_robust_sd_m = {limits.min_robust_sd_m:g} m (file units {units!r}): "
-               "metres labelled as millimetres?")
+        msg = (
+            f"{path}: station {ids[s]}: robust standard deviation {rsd[s]:.3g} m is below "
+            f"validation.min_robust_sd_m = {limits.min_robust_sd_m:g} m (file units {units!r}): "
+            "metres labelled as millimetres?"
+        )
         log.warning(msg)
         warnings.append(msg)
     return warnings
@@ -299,9 +332,12 @@ def check_lag_pairs(valid: np.ndarray, max_lag: int, dt: float, ids: list[str], 
     pairs = np.rint(lagged_products(valid.astype(float), max_lag=max_lag))
     for s in np.flatnonzero((pairs < 0.5).any(axis=1)):
         k = int(np.flatnonzero(pairs[s] < 0.5)[0])
-        raise InputError(path, f"no pair of valid samples at lag {k} ({k * dt:g} s); the window needs valid pairs "
-                               f"at every lag up to T2 ({max_lag} samples): the gaps fall on a regular pattern",
-                         station=ids[s])
+        raise InputError(
+            path,
+            f"no pair of valid samples at lag {k} ({k * dt:g} s); the window needs valid pairs "
+            f"at every lag up to T2 ({max_lag} samples): the gaps fall on a regular pattern",
+            station=ids[s],
+        )
 
 
 def open_residuals(

@@ -181,8 +181,11 @@ def joint_covariance(
         else:
             Phi = np.block([[B @ F, -B @ g @ c @ (An - phi * np.eye(ns))], [np.zeros((ns, n)), An]])
             Gw = np.vstack([-B @ g @ c, np.eye(ns)])
-            Py = (Phi @ Py @ Phi.T + Gw @ Wn @ Gw.T
-                  + np.block([[B @ Q_rest @ B.T + K @ R @ K.T, np.zeros((n, ns))], [np.zeros((ns, n + ns))]]))
+            Py = (
+                Phi @ Py @ Phi.T
+                + Gw @ Wn @ Gw.T
+                + np.block([[B @ Q_rest @ B.T + K @ R @ K.T, np.zeros((n, ns))], [np.zeros((ns, n + ns))]])
+            )
         out[k] = 0.5 * (Py[:n, :n] + Py[:n, :n].T)
     return out
 

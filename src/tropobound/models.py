@@ -97,7 +97,7 @@ class WhiteNoise:
     level: float
 
     @classmethod
-    def from_n0(cls, n0: float) -> "WhiteNoise":
+    def from_n0(cls, n0: float) -> WhiteNoise:
         """From Table 1's parameter ``N0`` (PSD ``N0/2``)."""
         return cls(level=n0 / 2.0)
 

@@ -20,9 +20,9 @@ import xarray as xr
 
 from . import __version__
 from .bound import BoundFit, fit_fogm
+from .classify import ClassifyParams
 from .envelope import envelope, merge_envelopes
 from .psd import PSD_CONVENTION, SegmentSpectrum, frequency_grid, max_lag_samples, segment_psds
-from .classify import ClassifyParams
 from .segment import Segment, SegmentParams, correlation_time, mask_faults, segment_station, whole_series
 
 __all__ = [
@@ -50,7 +50,7 @@ class SpectralParams:
     classification: ClassifyParams = field(default_factory=ClassifyParams)
 
     @classmethod
-    def from_config(cls, config: dict) -> "SpectralParams":
+    def from_config(cls, config: dict) -> SpectralParams:
         return cls(
             T1=float(config["window"]["T1_s"]),
             T2=float(config["window"]["T2_s"]),
@@ -76,7 +76,9 @@ STAT_COLUMNS = {
 }
 
 
-def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpectrum, params: SpectralParams) -> xr.Dataset:
+def _station_dataset(
+    station: xr.Dataset, segs: list[Segment], spec: SegmentSpectrum, params: SpectralParams
+) -> xr.Dataset:
     """Assemble one station's output from its segments' rows of a :class:`SegmentSpectrum`."""
     x = station["residual"].values
     t = station["time"].values
@@ -89,32 +91,64 @@ def _station_dataset(station: xr.Dataset, segs: list[Segment], spec: SegmentSpec
     seg_x = [x[s.start : s.stop] if not s.in_envelope else masked[s.start : s.stop] for s in segs]
     return xr.Dataset(
         {
-            "psd": (("segment", "frequency"), spec.psd,
-                    {"units": "m2 Hz-1", "long_name": "segment PSD of the Langel-windowed ACF (Eq. 13)",
-                     "psd_convention": PSD_CONVENTION}),
-            "acf": (("segment", "lag"), spec.acf,
-                    {"units": "m2", "long_name": "ACF of the segment fed to Eq. 13"}),
-            "n_pairs": (("segment", "lag"), spec.n_pairs,
-                        {"units": "1", "long_name": "valid pairs per lag"}),
+            "psd": (
+                ("segment", "frequency"),
+                spec.psd,
+                {
+                    "units": "m2 Hz-1",
+                    "long_name": "segment PSD of the Langel-windowed ACF (Eq. 13)",
+                    "psd_convention": PSD_CONVENTION,
+                },
+            ),
+            "acf": (("segment", "lag"), spec.acf, {"units": "m2", "long_name": "ACF of the segment fed to Eq. 13"}),
+            "n_pairs": (("segment", "lag"), spec.n_pairs, {"units": "1", "long_name": "valid pairs per lag"}),
             "segment_start": ("segment", t[[s.start for s in segs]], {"long_name": "first epoch of the segment"}),
             "segment_end": ("segment", t[[s.stop - 1 for s in segs]], {"long_name": "last epoch of the segment"}),
             "n_valid": ("segment", np.asarray(spec.n_valid), {"units": "1", "long_name": "valid samples"}),
-            "n_samples": ("segment", np.array([s.stop - s.start for s in segs]), {"units": "1", "long_name": "epochs spanned"}),
-            "mean": ("segment", np.array([np.nanmean(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
-                     {"units": "m", "long_name": "mean (removed before the ACF: a bias is not part of the FOGM model)"}),
-            "std": ("segment", np.array([np.nanstd(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
-                    {"units": "m", "long_name": "standard deviation (fault epochs of other segments excluded)"}),
-            "correlation_time": ("segment", np.array([correlation_time(a, dt) if np.isfinite(a[0]) else np.nan
-                                                      for a in spec.acf]),
-                                 {"units": "s", "long_name": "1/e correlation time of the segment ACF"}),
-            "prewhiten_phi": ("segment", np.asarray(spec.prewhiten_phi),
-                              {"units": "1", "long_name": "prewhitening coefficient (0: direct Eq. 13)"}),
-            "category": ("segment", np.array([s.category for s in segs], dtype=object), {"long_name": "classification"}),
-            "reason": ("segment", np.array([s.reason for s in segs], dtype=object), {"long_name": "reason for the classification"}),
-            "in_envelope": ("segment", np.array([s.in_envelope for s in segs], dtype=np.int8),
-                            {"units": "1", "long_name": "1 if the segment enters the envelope (not a fault)"}),
-            **{k: ("segment", np.array([float(s.stats.get(k, np.nan)) for s in segs]), {"units": u, "long_name": ln})
-               for k, (u, ln) in STAT_COLUMNS.items()},
+            "n_samples": (
+                "segment",
+                np.array([s.stop - s.start for s in segs]),
+                {"units": "1", "long_name": "epochs spanned"},
+            ),
+            "mean": (
+                "segment",
+                np.array([np.nanmean(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
+                {"units": "m", "long_name": "mean (removed before the ACF: a bias is not part of the FOGM model)"},
+            ),
+            "std": (
+                "segment",
+                np.array([np.nanstd(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
+                {"units": "m", "long_name": "standard deviation (fault epochs of other segments excluded)"},
+            ),
+            "correlation_time": (
+                "segment",
+                np.array([correlation_time(a, dt) if np.isfinite(a[0]) else np.nan for a in spec.acf]),
+                {"units": "s", "long_name": "1/e correlation time of the segment ACF"},
+            ),
+            "prewhiten_phi": (
+                "segment",
+                np.asarray(spec.prewhiten_phi),
+                {"units": "1", "long_name": "prewhitening coefficient (0: direct Eq. 13)"},
+            ),
+            "category": (
+                "segment",
+                np.array([s.category for s in segs], dtype=object),
+                {"long_name": "classification"},
+            ),
+            "reason": (
+                "segment",
+                np.array([s.reason for s in segs], dtype=object),
+                {"long_name": "reason for the classification"},
+            ),
+            "in_envelope": (
+                "segment",
+                np.array([s.in_envelope for s in segs], dtype=np.int8),
+                {"units": "1", "long_name": "1 if the segment enters the envelope (not a fault)"},
+            ),
+            **{
+                k: ("segment", np.array([float(s.stats.get(k, np.nan)) for s in segs]), {"units": u, "long_name": ln})
+                for k, (u, ln) in STAT_COLUMNS.items()
+            },
         },
         coords={
             "segment": ("segment", np.arange(ns, dtype=np.int32), {"long_name": "segment index within the station"}),
@@ -162,8 +196,9 @@ def segment_fleet(ds: xr.Dataset, params: SpectralParams, threads: int = 1) -> d
         except Exception as exc:
             raise ValueError(f"station {names[i]}: segmentation failed: {exc}") from exc
 
-    out = dask.compute(*[dask.delayed(one)(i) for i in range(len(names))], scheduler="threads",
-                       num_workers=max(int(threads), 1))
+    out = dask.compute(
+        *[dask.delayed(one)(i) for i in range(len(names))], scheduler="threads", num_workers=max(int(threads), 1)
+    )
     return dict(zip(names, out))
 
 
@@ -223,13 +258,19 @@ def fleet_segment_psds(
     if not chunks:  # every segment of these stations is a fault
         K = max_lag_samples(params.T2, dt)
         f = frequency_grid(K, dt, params.pad_factor)
-        return segs, SegmentSpectrum(psd=np.empty((0, f.size)), frequency=f, acf=np.empty((0, K + 1)),
-                                     n_pairs=np.empty((0, K + 1), np.int64), prewhiten_phi=np.empty(0),
-                                     n_valid=np.empty(0, np.int64))
-    parts = dask.compute(*[dask.delayed(run)(c) for c in chunks], scheduler="threads",
-                         num_workers=max(int(threads), 1))
-    cat = {k: np.concatenate([np.atleast_1d(getattr(p, k)) for p in parts])
-           for k in ("psd", "acf", "n_pairs", "prewhiten_phi", "n_valid")}
+        return segs, SegmentSpectrum(
+            psd=np.empty((0, f.size)),
+            frequency=f,
+            acf=np.empty((0, K + 1)),
+            n_pairs=np.empty((0, K + 1), np.int64),
+            prewhiten_phi=np.empty(0),
+            n_valid=np.empty(0, np.int64),
+        )
+    parts = dask.compute(*[dask.delayed(run)(c) for c in chunks], scheduler="threads", num_workers=max(int(threads), 1))
+    cat = {
+        k: np.concatenate([np.atleast_1d(getattr(p, k)) for p in parts])
+        for k in ("psd", "acf", "n_pairs", "prewhiten_phi", "n_valid")
+    }
     return segs, SegmentSpectrum(frequency=parts[0].frequency, **cat)
 
 
@@ -251,11 +292,12 @@ def batch_spectra(
         acf = np.full((len(ss), nl), np.nan)
         pairs = np.zeros((len(ss), nl), np.int64)
         phi = np.full(len(ss), np.nan)
-        nval = np.array([int(np.isfinite(ds["residual"].values[i, s.start:s.stop]).sum()) for s in ss])
-        psd[keep], acf[keep], pairs[keep] = spec.psd[r:r + k], spec.acf[r:r + k], spec.n_pairs[r:r + k]
-        phi[keep], nval[keep] = spec.prewhiten_phi[r:r + k], spec.n_valid[r:r + k]
-        part = SegmentSpectrum(psd=psd, frequency=spec.frequency, acf=acf, n_pairs=pairs, prewhiten_phi=phi,
-                               n_valid=nval)
+        nval = np.array([int(np.isfinite(ds["residual"].values[i, s.start : s.stop]).sum()) for s in ss])
+        psd[keep], acf[keep], pairs[keep] = spec.psd[r : r + k], spec.acf[r : r + k], spec.n_pairs[r : r + k]
+        phi[keep], nval[keep] = spec.prewhiten_phi[r : r + k], spec.n_valid[r : r + k]
+        part = SegmentSpectrum(
+            psd=psd, frequency=spec.frequency, acf=acf, n_pairs=pairs, prewhiten_phi=phi, n_valid=nval
+        )
         out.append(_station_dataset(ds.isel(station=i), ss, part, params))
         r += k
     return out
@@ -274,21 +316,23 @@ def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
     rows = []
     for ds in spectra:
         for k in range(ds.sizes["segment"]):
-            rows.append({
-                "station": str(ds["station"].values),
-                "segment": int(ds["segment"].values[k]),
-                "start": pd.Timestamp(ds["segment_start"].values[k]).isoformat(),
-                "end": pd.Timestamp(ds["segment_end"].values[k]).isoformat(),
-                "category": str(ds["category"].values[k]),
-                "n_valid": int(ds["n_valid"].values[k]),
-                "n_samples": int(ds["n_samples"].values[k]),
-                "mean_m": float(ds["mean"].values[k]),
-                "std_m": float(ds["std"].values[k]),
-                "correlation_time_s": float(ds["correlation_time"].values[k]),
-                "in_envelope": bool(ds["in_envelope"].values[k]),
-                **{c: float(ds[c].values[k]) for c in STAT_COLUMNS},
-                "reason": str(ds["reason"].values[k]),
-            })
+            rows.append(
+                {
+                    "station": str(ds["station"].values),
+                    "segment": int(ds["segment"].values[k]),
+                    "start": pd.Timestamp(ds["segment_start"].values[k]).isoformat(),
+                    "end": pd.Timestamp(ds["segment_end"].values[k]).isoformat(),
+                    "category": str(ds["category"].values[k]),
+                    "n_valid": int(ds["n_valid"].values[k]),
+                    "n_samples": int(ds["n_samples"].values[k]),
+                    "mean_m": float(ds["mean"].values[k]),
+                    "std_m": float(ds["std"].values[k]),
+                    "correlation_time_s": float(ds["correlation_time"].values[k]),
+                    "in_envelope": bool(ds["in_envelope"].values[k]),
+                    **{c: float(ds[c].values[k]) for c in STAT_COLUMNS},
+                    "reason": str(ds["reason"].values[k]),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -310,9 +354,15 @@ def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
         out = envelope(xr.concat(members, dim="member", coords="different", compat="equals", join="exact"))
     else:
         f = spectra[0]["frequency"].values
-        out = envelope(xr.DataArray(np.full((1, f.size), -np.inf), dims=("member", "frequency"),
-                                    coords={"frequency": f, "station": ("member", [""]), "segment": ("member", [-1])},
-                                    attrs={"units": "m2 Hz-1"}), allow_empty=True)
+        out = envelope(
+            xr.DataArray(
+                np.full((1, f.size), -np.inf),
+                dims=("member", "frequency"),
+                coords={"frequency": f, "station": ("member", [""]), "segment": ("member", [-1])},
+                attrs={"units": "m2 Hz-1"},
+            ),
+            allow_empty=True,
+        )
     out.attrs.update({k: spectra[0].attrs[k] for k in ("sample_interval_s", "window_T1_s", "window_T2_s", "estimator")})
     out.attrs["psd_convention"] = PSD_CONVENTION
     return out
@@ -325,9 +375,7 @@ def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
     return out
 
 
-def fleet_model(
-    env: xr.Dataset, dt: float, bound_cfg: dict
-) -> tuple[BoundFit, xr.Dataset]:
+def fleet_model(env: xr.Dataset, dt: float, bound_cfg: dict) -> tuple[BoundFit, xr.Dataset]:
     """Fit the FOGM bound to the fleet envelope and add it to the envelope dataset.
 
     Parameters
@@ -345,14 +393,28 @@ def fleet_model(
     taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
     fit = fit_fogm(e, f, dt, criterion=bound_cfg["tau_criterion"], tau=bound_cfg.get("tau_s"), tau_grid=taus)
     out = env.copy()
-    out["bound"] = ("frequency", fit.model.sampled_psd(f, dt),
-                    {"units": "m2 Hz-1", "long_name": "PSD of the bounding FOGM, sampled at the data interval",
-                     "psd_convention": PSD_CONVENTION, "sigma_m": fit.sigma, "tau_s": fit.tau})
+    out["bound"] = (
+        "frequency",
+        fit.model.sampled_psd(f, dt),
+        {
+            "units": "m2 Hz-1",
+            "long_name": "PSD of the bounding FOGM, sampled at the data interval",
+            "psd_convention": PSD_CONVENTION,
+            "sigma_m": fit.sigma,
+            "tau_s": fit.tau,
+        },
+    )
     with np.errstate(divide="ignore", invalid="ignore"):
         marg = np.where(e > 0, 10 * np.log10(out["bound"].values / e), np.inf)
     out["margin"] = ("frequency", marg, {"units": "dB", "long_name": "bound over envelope (inf where envelope <= 0)"})
-    out.attrs.update({"Conventions": "CF-1.8", "title": "tropobound fleet envelope and FOGM bound",
-                      "psd_convention": PSD_CONVENTION, "sample_interval_s": dt})
+    out.attrs.update(
+        {
+            "Conventions": "CF-1.8",
+            "title": "tropobound fleet envelope and FOGM bound",
+            "psd_convention": PSD_CONVENTION,
+            "sample_interval_s": dt,
+        }
+    )
     return fit, out
 
 
@@ -371,8 +433,9 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def model_json(fit: BoundFit, env: xr.Dataset, dt: float, n_stations: int, n_segments: int,
-               input_path: str, config: dict) -> dict:
+def model_json(
+    fit: BoundFit, env: xr.Dataset, dt: float, n_stations: int, n_segments: int, input_path: str, config: dict
+) -> dict:
     """The ``fleet_model.json`` record."""
     phi, q = fit.model.discrete(dt)
     i = int(np.argmin(env["margin"].values))
@@ -457,9 +520,16 @@ def verify_fleet(
     record : dict
         ``worst_ratio`` and where it occurred, ``holds``, ``worst_tropo_ratio``.
     """
-    from .kalman import bound_check, error_covariance_from_psd, error_covariance_from_series, \
-        error_impulse_response, gnss_example, steady_state, tropo_covariance
     from .cache import memoize
+    from .kalman import (
+        bound_check,
+        error_covariance_from_psd,
+        error_covariance_from_series,
+        error_impulse_response,
+        gnss_example,
+        steady_state,
+        tropo_covariance,
+    )
     from .models import FOGM
 
     from_series = memoize(error_covariance_from_series, cache_dir)
@@ -513,8 +583,18 @@ def verify_fleet(
                 else:
                     pa, pp = float(v @ P_act @ v), float(v @ P_pp @ v)
                     r, tr = pa / pp, float(v @ P_u @ v) / float(v @ P_tp @ v)
-                rows.append({"station": station, "segment": segment, "filter": name, "output": out,
-                             "predicted_m2": pp, "actual_m2": pa, "ratio": r, "tropo_ratio": tr})
+                rows.append(
+                    {
+                        "station": station,
+                        "segment": segment,
+                        "filter": name,
+                        "output": out,
+                        "predicted_m2": pp,
+                        "actual_m2": pa,
+                        "ratio": r,
+                        "tropo_ratio": tr,
+                    }
+                )
     summary = pd.DataFrame(rows)
     w = summary.loc[summary["ratio"].idxmax()]
     wt = summary.loc[summary["tropo_ratio"].idxmax()]
@@ -525,13 +605,14 @@ def verify_fleet(
         "envelope_quadrature_relative_error": quad_err,
         "where": {k: (int(w[k]) if k == "segment" else str(w[k])) for k in ("station", "segment", "filter", "output")},
         "worst_tropo_ratio": float(wt["tropo_ratio"]),
-        "worst_tropo_where": {k: (int(wt[k]) if k == "segment" else str(wt[k]))
-                              for k in ("station", "segment", "filter", "output")},
+        "worst_tropo_where": {
+            k: (int(wt[k]) if k == "segment" else str(wt[k])) for k in ("station", "segment", "filter", "output")
+        },
         "n_segments_checked": int(summary[summary["segment"] >= 0].groupby(["station", "segment"]).ngroups),
         "n_segments_in_envelope": int(segments["in_envelope"].sum()),
         "model": {"sigma_m": sigma, "tau_s": tau, "sample_interval_s": dt},
         "method": "steady-state filters; segment: sample covariance of the error driven by the measured residuals "
-                  "(gaps up to 1 h bridged, transient dropped); envelope: Eq. 4 transfer-function integral",
+        "(gaps up to 1 h bridged, transient dropped); envelope: Eq. 4 transfer-function integral",
     }
     return summary, record
 
@@ -545,15 +626,22 @@ def verdict(fit: dict, record: dict) -> dict:
     w = record["where"]
     place = f"station {w['station']} segment {w['segment']}, filter {w['filter']}, output {w['output']}"
     if record["holds"]:
-        reason = (f"Kalman check held: worst actual/predicted variance ratio {record['worst_ratio']:.15g} <= 1 "
-                  f"(tolerance {record['ratio_tolerance']:g}) over {record['n_segments_checked']} segments and "
-                  "the envelope")
+        reason = (
+            f"Kalman check held: worst actual/predicted variance ratio {record['worst_ratio']:.15g} <= 1 "
+            f"(tolerance {record['ratio_tolerance']:g}) over {record['n_segments_checked']} segments and "
+            "the envelope"
+        )
     else:
-        reason = (f"Kalman check broken: actual/predicted variance ratio {record['worst_ratio']:.6g} > 1 at "
-                  f"{place}; a filter designed with this model under-predicts its error variance there")
-    return {**fit, "bounds": bool(record["holds"]), "bounds_reason": reason,
-            "kalman_check": {k: record[k] for k in ("worst_ratio", "where", "worst_tropo_ratio",
-                                                    "n_segments_checked")}}
+        reason = (
+            f"Kalman check broken: actual/predicted variance ratio {record['worst_ratio']:.6g} > 1 at "
+            f"{place}; a filter designed with this model under-predicts its error variance there"
+        )
+    return {
+        **fit,
+        "bounds": bool(record["holds"]),
+        "bounds_reason": reason,
+        "kalman_check": {k: record[k] for k in ("worst_ratio", "where", "worst_tropo_ratio", "n_segments_checked")},
+    }
 
 
 def guarantee(models: Mapping[str, dict], allow_violation: bool = False) -> dict:
@@ -566,10 +654,13 @@ def guarantee(models: Mapping[str, dict], allow_violation: bool = False) -> dict
 
     broken = {r: m["bounds_reason"] for r, m in models.items() if not m.get("bounds", False)}
     if broken and not allow_violation:
-        raise GuaranteeBroken("; ".join(f"run {r}: {why}" for r, why in broken.items())
-                              + ". The model files say \"bounds\": false; set verify.allow_violation: true to "
-                                "accept a model that is not a bound")
-    return {"runs": {r: {"bounds": bool(m.get("bounds", False)), "reason": m["bounds_reason"]}
-                     for r, m in models.items()},
-            "allow_violation": bool(allow_violation),
-            "warnings": [f"run {r}: accepted by verify.allow_violation although {why}" for r, why in broken.items()]}
+        raise GuaranteeBroken(
+            "; ".join(f"run {r}: {why}" for r, why in broken.items())
+            + '. The model files say "bounds": false; set verify.allow_violation: true to '
+            "accept a model that is not a bound"
+        )
+    return {
+        "runs": {r: {"bounds": bool(m.get("bounds", False)), "reason": m["bounds_reason"]} for r, m in models.items()},
+        "allow_violation": bool(allow_violation),
+        "warnings": [f"run {r}: accepted by verify.allow_violation although {why}" for r, why in broken.items()],
+    }

@@ -292,8 +292,14 @@ def segment_psd(x: npt.ArrayLike, dt: float, T1: float, T2: float, **kwargs) -> 
     if x.ndim != 1:
         raise ValueError("segment_psd takes a 1-D series")
     s = segment_psds(x[None, :], dt, T1, T2, **kwargs)
-    return SegmentSpectrum(psd=s.psd[0], frequency=s.frequency, acf=s.acf[0], n_pairs=s.n_pairs[0],
-                           prewhiten_phi=float(s.prewhiten_phi[0]), n_valid=int(s.n_valid[0]))
+    return SegmentSpectrum(
+        psd=s.psd[0],
+        frequency=s.frequency,
+        acf=s.acf[0],
+        n_pairs=s.n_pairs[0],
+        prewhiten_phi=float(s.prewhiten_phi[0]),
+        n_valid=int(s.n_valid[0]),
+    )
 
 
 def _two_sided(S1: np.ndarray, nfft: int) -> np.ndarray:
@@ -304,8 +310,9 @@ def _two_sided(S1: np.ndarray, nfft: int) -> np.ndarray:
     return S
 
 
-def welch_psd(x: npt.ArrayLike, dt: float, segments: int = 4, window: str = "hann",
-              detrend: str | bool = "constant") -> tuple[np.ndarray, np.ndarray]:
+def welch_psd(
+    x: npt.ArrayLike, dt: float, segments: int = 4, window: str = "hann", detrend: str | bool = "constant"
+) -> tuple[np.ndarray, np.ndarray]:
     """Welch PSD (:func:`scipy.signal.welch`), **two-sided**, u**2/Hz on ``0..1/(2 dt)``.
 
     The series (last axis) is cut into segments of ``N / segments`` samples
@@ -318,13 +325,22 @@ def welch_psd(x: npt.ArrayLike, dt: float, segments: int = 4, window: str = "han
     """
     x = np.asarray(x)
     nperseg = sfft.prev_fast_len(max(int(x.shape[-1] // segments), 8), real=True)
-    f, S1 = signal.welch(x, fs=1.0 / dt, window=window, nperseg=nperseg, noverlap=nperseg // 2,
-                         detrend=detrend, scaling="density", axis=-1)
+    f, S1 = signal.welch(
+        x,
+        fs=1.0 / dt,
+        window=window,
+        nperseg=nperseg,
+        noverlap=nperseg // 2,
+        detrend=detrend,
+        scaling="density",
+        axis=-1,
+    )
     return f, _two_sided(S1, nperseg)
 
 
-def periodogram_psd(x: npt.ArrayLike, dt: float, window: str = "hann",
-                    detrend: str | bool = "constant") -> tuple[np.ndarray, np.ndarray]:
+def periodogram_psd(
+    x: npt.ArrayLike, dt: float, window: str = "hann", detrend: str | bool = "constant"
+) -> tuple[np.ndarray, np.ndarray]:
     """Periodogram of the whole record (:func:`scipy.signal.periodogram`), **two-sided**, u**2/Hz on ``0..f_N``.
 
     Resolution ``1/(N dt)``; each ordinate has two degrees of freedom
@@ -336,8 +352,7 @@ def periodogram_psd(x: npt.ArrayLike, dt: float, window: str = "hann",
     return f, _two_sided(S1, x.shape[-1])
 
 
-def log_bins(f: npt.ArrayLike, S: npt.ArrayLike, per_decade: int = 10
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def log_bins(f: npt.ArrayLike, S: npt.ArrayLike, per_decade: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Average PSD ordinates in log-spaced frequency bins (Daniell smoothing on a log axis).
 
     Bins are ``per_decade`` per decade from the lowest non-zero frequency to

@@ -26,8 +26,15 @@ import xarray as xr
 from .errors import InputError
 from .ids import check_id, check_ids
 
-__all__ = ["read_plt", "suominet_fleet", "grid_fleet", "robust_outliers", "read_sinex_tro", "sinex_fleet",
-           "ecef_to_geodetic"]
+__all__ = [
+    "read_plt",
+    "suominet_fleet",
+    "grid_fleet",
+    "robust_outliers",
+    "read_sinex_tro",
+    "sinex_fleet",
+    "ecef_to_geodetic",
+]
 
 _NAME = re.compile(r"^(?P<site>[A-Za-z0-9]{4})(?P<kind>dy|hr)_(?P<year>\d{4})\.plt(\.gz)?$")
 MINUTE = np.timedelta64(60, "s")
@@ -57,8 +64,11 @@ def read_plt(path: str | os.PathLike) -> pd.DataFrame:
             warnings.simplefilter("ignore", UserWarning)  # numpy's "input contained no data"
             a = np.loadtxt(fh, ndmin=2)
     except (OSError, ValueError, EOFError, zlib.error, UnicodeDecodeError) as exc:
-        what = "truncated or corrupt gzip file" if isinstance(exc, (EOFError, zlib.error, gzip.BadGzipFile)) \
+        what = (
+            "truncated or corrupt gzip file"
+            if isinstance(exc, (EOFError, zlib.error, gzip.BadGzipFile))
             else "cannot be read as a SuomiNet .plt table"
+        )
         raise InputError(path, f"{what} ({type(exc).__name__}: {exc})", station=m["site"]) from exc
     if a.size == 0:
         raise InputError(path, "the file holds no epochs (empty)", station=m["site"])
@@ -68,8 +78,9 @@ def read_plt(path: str | os.PathLike) -> pd.DataFrame:
     bad = ~((a[:, 0] >= 1.0) & (a[:, 0] < days + 1.0))
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise InputError(path, f"line {i + 1}: day of year {a[i, 0]:g} is outside [1, {days + 1}) for "
-                               f"{m['year']}", station=m["site"])
+        raise InputError(
+            path, f"line {i + 1}: day of year {a[i, 0]:g} is outside [1, {days + 1}) for {m['year']}", station=m["site"]
+        )
     start = np.datetime64(f"{m['year']}-01-01T00:00:00", "ns")
     t = start + np.round((a[:, 0] - 1.0) * 86400e9).astype("timedelta64[ns]")
     ztd, p, temp, rh = a[:, 3].copy(), a[:, 4].copy(), a[:, 5].copy(), a[:, 6].copy()
@@ -149,7 +160,7 @@ def grid_fleet(
                 df[c] = np.nan
         count: Counter = Counter()
         count["missing"] += int(df["ztd_mm"].isna().sum())
-        k = np.round(((df["time"].to_numpy() - (y0 + off)) / step)).astype(np.int64)
+        k = np.round((df["time"].to_numpy() - (y0 + off)) / step).astype(np.int64)
         off_grid = np.abs(df["time"].to_numpy() - (y0 + off + k * step)) > tol
         count["off_grid"] += int(off_grid.sum())
         df = df.assign(k=k)[~off_grid]
@@ -169,9 +180,12 @@ def grid_fleet(
         bad = np.isfinite(z) & ~((z >= 1e3 * lo) & (z <= 1e3 * hi))
         count["implausible"] += int(bad.sum())
         if bad.any() and not (np.isfinite(z) & ~bad).any():
-            raise InputError(source, f"every zenith delay is outside the plausible {lo:g}-{hi:g} m (ztd.plausible_m; "
-                                     f"e.g. {z[np.flatnonzero(bad)[0]] / 1e3:.6g} m): are the units right?",
-                             station=site)
+            raise InputError(
+                source,
+                f"every zenith delay is outside the plausible {lo:g}-{hi:g} m (ztd.plausible_m; "
+                f"e.g. {z[np.flatnonzero(bad)[0]] / 1e3:.6g} m): are the units right?",
+                station=site,
+            )
         z[bad] = np.nan
         if not np.isfinite(z).any():
             raise InputError(source, "no valid zenith delay on the grid", station=site)
@@ -197,14 +211,22 @@ def grid_fleet(
             "ztd": (("station", "time"), vals["ztd_mm"], {"units": "mm", "long_name": "zenith total delay"}),
             "pressure": (("station", "time"), vals["pressure_hpa"], {"units": "hPa", "long_name": "surface pressure"}),
             "temperature": (("station", "time"), vals["temp_c"], {"units": "degC", "long_name": "surface temperature"}),
-            "relative_humidity": (("station", "time"), vals["rh_pct"], {"units": "%", "long_name": "surface relative humidity"}),
+            "relative_humidity": (
+                ("station", "time"),
+                vals["rh_pct"],
+                {"units": "%", "long_name": "surface relative humidity"},
+            ),
         },
         coords={
             "station": ("station", np.array(sites, dtype=object)),
             "time": ("time", grid),
             "lat": ("station", coords.loc[sites, "lat_deg"].to_numpy(float), {"units": "degrees_north"}),
             "lon": ("station", coords.loc[sites, "lon_deg"].to_numpy(float), {"units": "degrees_east"}),
-            "height": ("station", coords.loc[sites, "height_m"].to_numpy(float), {"units": "m", "long_name": "ellipsoidal height"}),
+            "height": (
+                "station",
+                coords.loc[sites, "height_m"].to_numpy(float),
+                {"units": "m", "long_name": "ellipsoidal height"},
+            ),
         },
         attrs={"Conventions": "CF-1.8", "source": source},
     )
@@ -260,11 +282,18 @@ def suominet_fleet(
         by_site.setdefault(df.attrs["site"], []).append(df)
     if not by_site:
         raise InputError(str(stations_csv), "no SuomiNet file given")
-    return grid_fleet({k: pd.concat(v, ignore_index=True) for k, v in by_site.items()}, coords,
-                      sample_interval_s=sample_interval_s, offset_s=offset_s,
-                      pressure_range_hpa=pressure_range_hpa, barometer_faults=barometer_faults,
-                      outlier_window_s=outlier_window_s, outlier_k=outlier_k, ztd_range_m=ztd_range_m,
-                      source="SuomiNet (UCAR) .plt files")
+    return grid_fleet(
+        {k: pd.concat(v, ignore_index=True) for k, v in by_site.items()},
+        coords,
+        sample_interval_s=sample_interval_s,
+        offset_s=offset_s,
+        pressure_range_hpa=pressure_range_hpa,
+        barometer_faults=barometer_faults,
+        outlier_window_s=outlier_window_s,
+        outlier_k=outlier_k,
+        ztd_range_m=ztd_range_m,
+        source="SuomiNet (UCAR) .plt files",
+    )
 
 
 def ecef_to_geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
@@ -297,8 +326,9 @@ def _sinex_epoch(s: str, path, line_no: int) -> np.datetime64:
     year = yy + (1900 if yy >= 50 else 2000) if yy < 100 else yy
     if doy == 366 and not calendar.isleap(year):
         raise InputError(path, f"line {line_no}: bad SINEX epoch {s!r} (day 366 of {year}, not a leap year)")
-    return (np.datetime64(f"{year}-01-01T00:00:00", "ns") + np.timedelta64(doy - 1, "D")
-            + np.timedelta64(sec, "s")).astype("datetime64[ns]")
+    return (
+        np.datetime64(f"{year}-01-01T00:00:00", "ns") + np.timedelta64(doy - 1, "D") + np.timedelta64(sec, "s")
+    ).astype("datetime64[ns]")
 
 
 def read_sinex_tro(path: str | os.PathLike) -> tuple[dict[str, pd.DataFrame], pd.DataFrame, dict]:
@@ -380,8 +410,11 @@ def read_sinex_tro(path: str | os.PathLike) -> tuple[dict[str, pd.DataFrame], pd
     for no, line in blocks["TROP/SOLUTION"]:
         parts = line.split()
         if len(parts) < 2 + len(fields):
-            raise InputError(path, f"line {no}: {len(parts) - 2} values for {len(fields)} solution fields",
-                             station=parts[0] if parts else None)
+            raise InputError(
+                path,
+                f"line {no}: {len(parts) - 2} values for {len(fields)} solution fields",
+                station=parts[0] if parts else None,
+            )
         site = check_id(parts[0].upper(), f"{path}: line {no}")
         t = _sinex_epoch(parts[1], path, no)
         try:
@@ -396,9 +429,13 @@ def read_sinex_tro(path: str | os.PathLike) -> tuple[dict[str, pd.DataFrame], pd
     return by_site, pd.DataFrame.from_dict(coords, orient="index"), desc
 
 
-def sinex_fleet(paths: Iterable[str | os.PathLike], *, sample_interval_s: float | None = None,
-                outlier_k: float = 6.0, ztd_range_m: tuple[float, float] = (1.0, 3.0)
-                ) -> tuple[xr.Dataset, pd.DataFrame]:
+def sinex_fleet(
+    paths: Iterable[str | os.PathLike],
+    *,
+    sample_interval_s: float | None = None,
+    outlier_k: float = 6.0,
+    ztd_range_m: tuple[float, float] = (1.0, 3.0),
+) -> tuple[xr.Dataset, pd.DataFrame]:
     """Troposphere SINEX files (e.g. daily files of several stations) as one fleet dataset.
 
     The grid step is ``SAMPLING TROP`` of the first file's description (s)
@@ -420,9 +457,14 @@ def sinex_fleet(paths: Iterable[str | os.PathLike], *, sample_interval_s: float 
         raise InputError(str(paths), "no SAMPLING TROP in the description; give sample_interval_s")
     allc = pd.concat(coords)
     allc = allc[~allc.index.duplicated(keep="first")]
-    return grid_fleet({k: pd.concat(v, ignore_index=True) for k, v in by_site.items()}, allc,
-                      sample_interval_s=step, outlier_k=outlier_k, ztd_range_m=ztd_range_m,
-                      source="IGS troposphere SINEX")
+    return grid_fleet(
+        {k: pd.concat(v, ignore_index=True) for k, v in by_site.items()},
+        allc,
+        sample_interval_s=step,
+        outlier_k=outlier_k,
+        ztd_range_m=ztd_range_m,
+        source="IGS troposphere SINEX",
+    )
 
 
 def is_sinex(path: str | os.PathLike) -> bool:

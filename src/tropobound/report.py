@@ -28,12 +28,26 @@ from .ids import id_path  # noqa: E402
 from .io import read_table  # noqa: E402
 from .window import langel  # noqa: E402
 
-__all__ = ["RunOutputs", "RunSummary", "load_run", "load_summary", "station_margins", "draw_figures",
-           "assemble_reports", "build_reports"]
+__all__ = [
+    "RunOutputs",
+    "RunSummary",
+    "load_run",
+    "load_summary",
+    "station_margins",
+    "draw_figures",
+    "assemble_reports",
+    "build_reports",
+]
 
 PAGE = (8.27, 11.69)  # A4 portrait, inches
 WIDE = (8.27, 5.2)
-CAT_COLOURS = {"wss": "#4c72b0", "slow": "#55a868", "unstable": "#8172b2", "fault": "#c44e52", "unclassified": "#999999"}
+CAT_COLOURS = {
+    "wss": "#4c72b0",
+    "slow": "#55a868",
+    "unstable": "#8172b2",
+    "fault": "#c44e52",
+    "unclassified": "#999999",
+}
 INDEX = "index.json"  # the figure directory's list of figures, in report order
 MARGINS = "margins.csv"
 
@@ -133,8 +147,14 @@ def station_margins(run: RunOutputs) -> pd.DataFrame:
         with np.errstate(divide="ignore", invalid="ignore"):
             m = np.where(p > 0, 10 * np.log10(bound[None, :] / p), np.inf)
         k, j = np.unravel_index(np.argmin(m), m.shape)
-        rows.append({"station": s, "min_margin_db": float(m[k, j]), "at_hz": float(f[j]),
-                     "segment": int(ds["segment"].values[keep][k])})
+        rows.append(
+            {
+                "station": s,
+                "min_margin_db": float(m[k, j]),
+                "at_hz": float(f[j]),
+                "segment": int(ds["segment"].values[keep][k]),
+            }
+        )
     return pd.DataFrame(rows).sort_values("min_margin_db", kind="stable").reset_index(drop=True)
 
 
@@ -147,6 +167,7 @@ def _minmax(t: np.ndarray, y: np.ndarray, bins: int = 2000) -> tuple[np.ndarray,
     tb = t[:n].reshape(bins, -1)[:, [0, -1]].ravel()
     with np.errstate(all="ignore"):
         import warnings
+
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             lo, hi = np.nanmin(yb, axis=1), np.nanmax(yb, axis=1)
@@ -186,8 +207,14 @@ def fig_envelope(run: RunOutputs) -> plt.Figure:
             ax.loglog(fb, np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True)
     ax.loglog(f[sel], run.envelope["envelope"].values[sel], color="k", lw=1.0, label="envelope (Eq. 19)", zorder=2)
     m = run.model
-    ax.loglog(f[sel], run.envelope["bound"].values[sel], color="red", lw=1.6, zorder=3,
-              label=f"FOGM bound: sigma = {100 * m['sigma_m']:.2f} cm, tau = {m['tau_s'] / 3600:.2f} h")
+    ax.loglog(
+        f[sel],
+        run.envelope["bound"].values[sel],
+        color="red",
+        lw=1.6,
+        zorder=3,
+        label=f"FOGM bound: sigma = {100 * m['sigma_m']:.2f} cm, tau = {m['tau_s'] / 3600:.2f} h",
+    )
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
     ax.set_title(f"Segment PSDs and the bound, {_title(run)} ({m['n_segments']} segments, {m['n_stations']} stations)")
@@ -202,9 +229,15 @@ def fig_frontier(run: RunOutputs) -> plt.Figure:
     fr = run.frontier
     ax.semilogx(fr["tau_s"] / 3600, 100 * fr["sigma_m"], color="k", lw=1.2, label="smallest bounding sigma")
     c = fr[fr["chosen"]]
-    ax.plot(c["tau_s"] / 3600, 100 * c["sigma_m"], "o", color="red", ms=7,
-            label=f"chosen ({run.model['tau_criterion']}): {100 * c['sigma_m'].iloc[0]:.2f} cm, "
-                  f"{c['tau_s'].iloc[0] / 3600:.2f} h")
+    ax.plot(
+        c["tau_s"] / 3600,
+        100 * c["sigma_m"],
+        "o",
+        color="red",
+        ms=7,
+        label=f"chosen ({run.model['tau_criterion']}): {100 * c['sigma_m'].iloc[0]:.2f} cm, "
+        f"{c['tau_s'].iloc[0] / 3600:.2f} h",
+    )
     ax.set_xlabel("FOGM correlation time tau (h)")
     ax.set_ylabel("smallest bounding sigma (cm)")
     ax.set_title(f"Feasible (tau, sigma) frontier, {_title(run)}")
@@ -236,15 +269,23 @@ def station_page_data(run: RunOutputs, kind: str, stations: list[str]) -> dict:
     """The arrays one per-station page is drawn from (and its cache key is computed from)."""
     if kind == "stations":
         idx = {str(s): i for i, s in enumerate(run.residuals["station"].values)}
-        return {"stations": list(stations), "time": run.residuals["time"].values,
-                "residual": run.residuals["residual"].values[[idx[s] for s in stations]],
-                "segments": [run.segments.loc[run.segments["station"] == s,
-                                              ["start", "end", "category"]].to_dict("list") for s in stations]}
-    return {"stations": list(stations), "frequency": run.envelope["frequency"].values,
-            "bound": run.envelope["bound"].values,
-            "psd": [run.psd[s]["psd"].values for s in stations],
-            "category": [[str(c) for c in run.psd[s]["category"].values] for s in stations],
-            "in_envelope": [run.psd[s]["in_envelope"].values.astype(bool) for s in stations]}
+        return {
+            "stations": list(stations),
+            "time": run.residuals["time"].values,
+            "residual": run.residuals["residual"].values[[idx[s] for s in stations]],
+            "segments": [
+                run.segments.loc[run.segments["station"] == s, ["start", "end", "category"]].to_dict("list")
+                for s in stations
+            ],
+        }
+    return {
+        "stations": list(stations),
+        "frequency": run.envelope["frequency"].values,
+        "bound": run.envelope["bound"].values,
+        "psd": [run.psd[s]["psd"].values for s in stations],
+        "category": [[str(c) for c in run.psd[s]["category"].values] for s in stations],
+        "in_envelope": [run.psd[s]["in_envelope"].values.astype(bool) for s in stations],
+    }
 
 
 def fig_stations(data: dict) -> plt.Figure:
@@ -287,8 +328,7 @@ def fig_station_psds(data: dict) -> plt.Figure:
         for p, cat, inside in zip(data["psd"][k], data["category"][k], data["in_envelope"][k]):
             if inside:
                 fb, pb = _logmax(f, p)
-                ax.loglog(fb, np.where(pb > 0, pb, np.nan), color=CAT_COLOURS.get(cat, "0.5"), lw=0.6,
-                          rasterized=True)
+                ax.loglog(fb, np.where(pb > 0, pb, np.nan), color=CAT_COLOURS.get(cat, "0.5"), lw=0.6, rasterized=True)
         ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.2)
         ax.set_title(stations[k], fontsize=8)
         ax.minorticks_off()
@@ -317,9 +357,11 @@ def fig_kalman(run: RunOutputs | RunSummary) -> plt.Figure:
     ax.plot([lo, hi], [lo, hi], color="red", lw=1, label="actual = predicted")
     ax2.axvline(1.0, color="red", lw=1)
     v = run.verify
-    fig.suptitle(f"Kalman check, {_title(run)}: worst actual/predicted = {v['worst_ratio']:.4f} -> "
-                 f"{'HELD' if v['holds'] else 'BROKEN'}; tropospheric part alone: worst {v['worst_tropo_ratio']:.3f}",
-                 fontsize=9)
+    fig.suptitle(
+        f"Kalman check, {_title(run)}: worst actual/predicted = {v['worst_ratio']:.4f} -> "
+        f"{'HELD' if v['holds'] else 'BROKEN'}; tropospheric part alone: worst {v['worst_tropo_ratio']:.3f}",
+        fontsize=9,
+    )
     ax.set_xlabel("predicted variance (m$^2$)")
     ax.set_ylabel("actual variance (m$^2$)")
     ax.grid(True, which="both", lw=0.3)
@@ -337,8 +379,12 @@ def fig_models(runs: list[RunOutputs | RunSummary]) -> plt.Figure:
     for r in runs:
         f = r.envelope["frequency"].values
         sel = f > 0
-        line, = ax.loglog(f[sel], r.envelope["bound"].values[sel], lw=1.4,
-                          label=f"{r.name}: {100 * r.model['sigma_m']:.2f} cm, {r.model['tau_s'] / 3600:.2f} h")
+        (line,) = ax.loglog(
+            f[sel],
+            r.envelope["bound"].values[sel],
+            lw=1.4,
+            label=f"{r.name}: {100 * r.model['sigma_m']:.2f} cm, {r.model['tau_s'] / 3600:.2f} h",
+        )
         ax.loglog(f[sel], r.envelope["envelope"].values[sel], lw=0.6, color=line.get_color(), alpha=0.6)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
@@ -352,18 +398,25 @@ def fig_models(runs: list[RunOutputs | RunSummary]) -> plt.Figure:
 def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     m = run.model
     rows = [
-        ("model", m["model"]), ("sigma (m)", f"{m['sigma_m']:.5f}"), ("tau (s)", f"{m['tau_s']:.1f}"),
-        ("tau (h)", f"{m['tau_s'] / 3600:.3f}"), ("tau criterion", m["tau_criterion"]),
-        ("window T1 (s)", f"{m['window_T1_s']:g}"), ("window T2 (s)", f"{m['window_T2_s']:g}"),
+        ("model", m["model"]),
+        ("sigma (m)", f"{m['sigma_m']:.5f}"),
+        ("tau (s)", f"{m['tau_s']:.1f}"),
+        ("tau (h)", f"{m['tau_s'] / 3600:.3f}"),
+        ("tau criterion", m["tau_criterion"]),
+        ("window T1 (s)", f"{m['window_T1_s']:g}"),
+        ("window T2 (s)", f"{m['window_T2_s']:g}"),
         ("sample interval (s)", f"{m['sample_interval_s']:g}"),
-        ("discrete phi", f"{m['phi']:.8f}"), ("discrete q (m2)", f"{m['q_m2']:.6e}"),
-        ("PSD convention", m["psd_convention"]), ("estimator", m["estimator"]),
+        ("discrete phi", f"{m['phi']:.8f}"),
+        ("discrete q (m2)", f"{m['q_m2']:.6e}"),
+        ("PSD convention", m["psd_convention"]),
+        ("estimator", m["estimator"]),
         ("frequency band (Hz)", f"{m['frequency_band_hz'][0]:g} to {m['frequency_band_hz'][1]:.6g}"),
         ("smallest margin (dB)", f"{m['min_margin_db']:.3g} at {m['min_margin_frequency_hz']:.4g} Hz"),
         ("driving station / segment", f"{m['driving_station']} / {m['driving_segment']}"),
         ("stations / segments", f"{m['n_stations']} / {m['n_segments']}"),
         ("tropobound version", m["provenance"]["tropobound_version"]),
-        ("input", m["provenance"]["input"]), ("input SHA-256", m["provenance"]["input_sha256"][:16] + "..."),
+        ("input", m["provenance"]["input"]),
+        ("input SHA-256", m["provenance"]["input_sha256"][:16] + "..."),
     ]
     if "bounds" in m:
         rows.insert(0, ("bounds (Kalman check)", "yes" if m["bounds"] else "NO: " + m["bounds_reason"]))
@@ -381,11 +434,13 @@ def faults_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
 
 def verify_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     v = run.verify
-    rows = [("worst actual/predicted variance", f"{v['worst_ratio']:.6f}"),
-            ("held (<= 1 within 1e-9)", "HELD" if v["holds"] else "BROKEN"),
-            ("where", ", ".join(f"{k} {w}" for k, w in v["where"].items())),
-            ("worst tropospheric-only ratio", f"{v['worst_tropo_ratio']:.4f}"),
-            ("segments checked", f"{v['n_segments_checked']} of {v['n_segments_in_envelope']}")]
+    rows = [
+        ("worst actual/predicted variance", f"{v['worst_ratio']:.6f}"),
+        ("held (<= 1 within 1e-9)", "HELD" if v["holds"] else "BROKEN"),
+        ("where", ", ".join(f"{k} {w}" for k, w in v["where"].items())),
+        ("worst tropospheric-only ratio", f"{v['worst_tropo_ratio']:.4f}"),
+        ("segments checked", f"{v['n_segments_checked']} of {v['n_segments_in_envelope']}"),
+    ]
     return pd.DataFrame(rows, columns=["check", "result"])
 
 
@@ -460,8 +515,14 @@ STATION_CAPTIONS = {
 }
 
 
-def draw_figures(run: RunOutputs, out_dir: str | Path, per_page: int = 8, max_station_pages: int | None = None,
-                 processes: int = 1, cache_dir: str | Path | None = None) -> list[dict]:
+def draw_figures(
+    run: RunOutputs,
+    out_dir: str | Path,
+    per_page: int = 8,
+    max_station_pages: int | None = None,
+    processes: int = 1,
+    cache_dir: str | Path | None = None,
+) -> list[dict]:
     """Draw a run's figures that do not need the Kalman check: Figure 4, the frontier, the station pages.
 
     Each figure is written as ``{name}.png`` and as a one-page PDF ``{name}.pdf``
@@ -499,15 +560,18 @@ def draw_figures(run: RunOutputs, out_dir: str | Path, per_page: int = 8, max_st
     def write(name: str, section: str, caption: str, png: bytes, pdf: bytes) -> None:
         (out / f"{name}.png").write_bytes(png)
         (out / f"{name}.pdf").write_bytes(pdf)
-        index.append({"name": name, "section": section, "caption": caption, "png": f"{name}.png",
-                      "pdf": f"{name}.pdf"})
+        index.append({"name": name, "section": section, "caption": caption, "png": f"{name}.png", "pdf": f"{name}.pdf"})
 
     margins = station_margins(run)
     margins.to_csv(out / MARGINS, index=False)
     for name, fig, caption in (
-            (f"fig4_{tag}", fig_envelope(run), "Every segment PSD (grey), the envelope (black) and the FOGM bound "
-                                               "(red): the paper's Figure 4."),
-            (f"frontier_{tag}", fig_frontier(run), "The feasible (tau, smallest sigma) frontier and the chosen point.")):
+        (
+            f"fig4_{tag}",
+            fig_envelope(run),
+            "Every segment PSD (grey), the envelope (black) and the FOGM bound (red): the paper's Figure 4.",
+        ),
+        (f"frontier_{tag}", fig_frontier(run), "The feasible (tau, smallest sigma) frontier and the chosen point."),
+    ):
         write(name, head, caption, *render(fig, head, caption))
     order = list(margins["station"])
     pages = [order[i : i + per_page] for i in range(0, len(order), per_page)]
@@ -576,23 +640,37 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         (figdir / f"{name}.png").write_bytes(png)
         add(section, caption, figdir / f"{name}.png", pdf)
 
-    html_parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>tropobound report</title>",
-                  "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;"
-                  "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}</style></head><body>",
-                  "<h1>tropobound: PSD-bounding error model report</h1>",
-                  "<p>Method: Gallon, Joerger &amp; Pervan, NAVIGATION 73 (2026). PSDs are two-sided, m<sup>2</sup>/Hz.</p>"]
+    html_parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>tropobound report</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;"
+        "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}</style></head><body>",
+        "<h1>tropobound: PSD-bounding error model report</h1>",
+        "<p>Method: Gallon, Joerger &amp; Pervan, NAVIGATION 73 (2026). PSDs are two-sided, m<sup>2</sup>/Hz.</p>",
+    ]
     for run in runs:
         head = f"Bound: {_title(run)}"
-        tables = [("The model", model_table(run)), ("The Kalman check", verify_table(run)),
-                  ("Segments per category", classification_table(run)),
-                  ("Faults (excluded from the model)", faults_table(run)),
-                  ("Stations by margin to the bound, closest first", run.margins.head(25))]
-        table_section(f"tropobound report: {_title(run)}", head, tables,
-                      tables[:-1] + [("Stations by margin to the bound, closest first", run.margins)])
+        tables = [
+            ("The model", model_table(run)),
+            ("The Kalman check", verify_table(run)),
+            ("Segments per category", classification_table(run)),
+            ("Faults (excluded from the model)", faults_table(run)),
+            ("Stations by margin to the bound, closest first", run.margins.head(25)),
+        ]
+        table_section(
+            f"tropobound report: {_title(run)}",
+            head,
+            tables,
+            tables[:-1] + [("Stations by margin to the bound, closest first", run.margins)],
+        )
         for d in [d for d in run.figures if d["section"] == head]:  # Figure 4, the frontier
             copy(run.figdir, d)
-        add_new(fig_kalman(run), f"kalman_{run.name or 'fleet'}", head, "Predicted against actual error variance "
-                "of the example filters for every segment, output and the envelope.")
+        add_new(
+            fig_kalman(run),
+            f"kalman_{run.name or 'fleet'}",
+            head,
+            "Predicted against actual error variance "
+            "of the example filters for every segment, output and the envelope.",
+        )
         for d in [d for d in run.figures if d["section"] != head]:  # the station pages
             copy(run.figdir, d)
     if imu is not None:
@@ -603,11 +681,19 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             copy(imu_dir, d)
     if runs:
         m0 = runs[0].model
-        add_new(fig_window(m0["window_T1_s"], m0["window_T2_s"]), "window", "Method",
-                "The Langel window (Eq. 11-12) with the chosen T1 and T2: the paper's Figure 2.")
+        add_new(
+            fig_window(m0["window_T1_s"], m0["window_T2_s"]),
+            "window",
+            "Method",
+            "The Langel window (Eq. 11-12) with the chosen T1 and T2: the paper's Figure 2.",
+        )
     if len(runs) > 1:
-        add_new(fig_models(runs), "models", "Residual models compared",
-                "One bound per residual model (e.g. MOPS and GPT2w, Section 5.1.2).")
+        add_new(
+            fig_models(runs),
+            "models",
+            "Residual models compared",
+            "One bound per residual model (e.g. MOPS and GPT2w, Section 5.1.2).",
+        )
     writer.add_metadata({"/Title": "tropobound PSD-bounding report"})
     with open(pdf_path, "wb") as fh:
         writer.write(fh)
@@ -616,8 +702,10 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         if sec != section:
             html_parts.append(f"<h2>{html.escape(sec)}</h2>")
             section = sec
-        html_parts.append(f"<figure><img src='{_img(path)}' alt='{html.escape(path.stem)}'>"
-                          f"<figcaption>{html.escape(cap)}</figcaption></figure>")
+        html_parts.append(
+            f"<figure><img src='{_img(path)}' alt='{html.escape(path.stem)}'>"
+            f"<figcaption>{html.escape(cap)}</figcaption></figure>"
+        )
     html_parts.append("</body></html>")
     html_path.write_text("\n".join(html_parts))
     return {"pdf": pdf_path, "html": html_path, "figures": [p for _, _, p in figures]}
@@ -627,18 +715,33 @@ def _img(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
 
 
-def build_reports(runs: list[RunOutputs], out_dir: str | Path, per_page: int = 8,
-                  max_station_pages: int | None = None, processes: int = 1,
-                  cache_dir: str | Path | None = None) -> dict:
+def build_reports(
+    runs: list[RunOutputs],
+    out_dir: str | Path,
+    per_page: int = 8,
+    max_station_pages: int | None = None,
+    processes: int = 1,
+    cache_dir: str | Path | None = None,
+) -> dict:
     """:func:`draw_figures` for every run (under ``out_dir/pages_{name}``), then :func:`assemble_reports`."""
     out = Path(out_dir)
     summaries = []
     for run in runs:
         d = out / f"pages_{run.name or 'fleet'}"
         index = draw_figures(run, d, per_page, max_station_pages, processes, cache_dir)
-        summaries.append(RunSummary(name=run.name, model=run.model, envelope=run.envelope, segments=run.segments,
-                                    verify=run.verify, verify_summary=run.verify_summary,
-                                    margins=read_table(d / MARGINS), figures=index, figdir=d))
+        summaries.append(
+            RunSummary(
+                name=run.name,
+                model=run.model,
+                envelope=run.envelope,
+                segments=run.segments,
+                verify=run.verify,
+                verify_summary=run.verify_summary,
+                margins=read_table(d / MARGINS),
+                figures=index,
+                figdir=d,
+            )
+        )
     return assemble_reports(summaries, out)
 
 
@@ -657,20 +760,23 @@ class ImuOutputs:
 
 def load_imu(prefix: str | Path, spectra_files: list) -> ImuOutputs:
     p = Path(prefix)
-    return ImuOutputs(model=json.loads((p / "model.json").read_text()),
-                      envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
-                      spectra=[xr.load_dataset(s, engine="netcdf4") for s in spectra_files],
-                      feasible=pd.read_csv(p / "feasible.csv"))
+    return ImuOutputs(
+        model=json.loads((p / "model.json").read_text()),
+        envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
+        spectra=[xr.load_dataset(s, engine="netcdf4") for s in spectra_files],
+        feasible=pd.read_csv(p / "feasible.csv"),
+    )
 
 
-def _imu_panels(imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c, e: f"{c} ({e['units']})"
-                ) -> plt.Figure:
+def _imu_panels(
+    imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c, e: f"{c} ({e['units']})"
+) -> plt.Figure:
     """One panel per channel, two columns; ``draw(ax, channel, entry)`` draws its curves."""
     chans = [str(c) for c in imu.envelope["channel"].values]
     rows = int(np.ceil(len(chans) / 2))
     fig, axes = plt.subplots(rows, 2 if len(chans) > 1 else 1, figsize=(8.27, 2.9 * rows + 0.6), squeeze=False)
     axes = axes.ravel()
-    for ax in axes[len(chans):]:
+    for ax in axes[len(chans) :]:
         ax.axis("off")
     for ax, c in zip(axes, chans):
         e = imu.model["channels"][c]
@@ -696,15 +802,27 @@ def fig_imu_psd(imu: ImuOutputs) -> plt.Figure:
     def draw(ax, c: str, e: dict) -> None:
         for s in imu.spectra:
             ax.loglog(s["frequency"].values, s["psd"].sel(channel=c).values, color="0.6", lw=0.6)
-        ax.loglog(f, env["envelope"].sel(channel=c).values, color="0.35", lw=0.7, ls="--",
-                  label="envelope of upper conf. limits")
+        ax.loglog(
+            f,
+            env["envelope"].sel(channel=c).values,
+            color="0.35",
+            lw=0.7,
+            ls="--",
+            label="envelope of upper conf. limits",
+        )
         if imu.model.get("datasheet"):
-            ax.loglog(f, spec_for(imu.model["datasheet"], e["kind"]).sampled_psd(f, dt), color="k", lw=1.0,
-                      label="datasheet")
+            ax.loglog(
+                f, spec_for(imu.model["datasheet"], e["kind"]).sampled_psd(f, dt), color="k", lw=1.0, label="datasheet"
+            )
         ax.loglog(f, composite_model(e).sampled_psd(f, dt), color="red", lw=1.4, label="bound (Eq. 26)")
 
-    return _imu_panels(imu, draw, "frequency (Hz)", "two-sided PSD (unit$^2$/Hz); grey: recordings",
-                       title=lambda c, e: f"{c} ({e['units']}): margin {e['min_margin_db']:.2g} dB")
+    return _imu_panels(
+        imu,
+        draw,
+        "frequency (Hz)",
+        "two-sided PSD (unit$^2$/Hz); grey: recordings",
+        title=lambda c, e: f"{c} ({e['units']}): margin {e['min_margin_db']:.2g} dB",
+    )
 
 
 def fig_imu_allan(imu: ImuOutputs) -> plt.Figure:
@@ -719,8 +837,13 @@ def fig_imu_allan(imu: ImuOutputs) -> plt.Figure:
         for s in imu.spectra:
             ax.loglog(s["tau"].values, s["adev"].sel(channel=c).values, color="0.6", lw=0.6)
         if imu.model.get("datasheet"):
-            ax.loglog(T, np.sqrt(model_avar(spec_for(imu.model["datasheet"], e["kind"]), T)), color="k", lw=1.0,
-                      label="datasheet")
+            ax.loglog(
+                T,
+                np.sqrt(model_avar(spec_for(imu.model["datasheet"], e["kind"]), T)),
+                color="k",
+                lw=1.0,
+                label="datasheet",
+            )
         ax.loglog(T, np.sqrt(model_avar(composite_model(e), T)), color="red", lw=1.4, label="bound")
 
     return _imu_panels(imu, draw, "averaging time (s)", "Allan deviation (unit)")
@@ -730,7 +853,7 @@ def fig_imu_feasible(imu: ImuOutputs) -> plt.Figure:
     """The feasible set: for each tau_G, the tightest bound's objective, per channel."""
     fig, ax = plt.subplots(figsize=WIDE)
     for c, d in imu.feasible.groupby("channel", sort=False):
-        line, = ax.semilogx(d["tau_g_s"], d["objective"], lw=1.0, label=str(c))
+        (line,) = ax.semilogx(d["tau_g_s"], d["objective"], lw=1.0, label=str(c))
         best = d.loc[d["objective"].idxmin()]
         ax.plot(best["tau_g_s"], best["objective"], "o", color=line.get_color())
     ax.set_xlabel("FOGM correlation time tau_G (s)")
@@ -746,26 +869,53 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
     rows, cmp = [], []
     for c, e in model["channels"].items():
         du = e["datasheet_units"]
-        rw, fo, rr = (("arw_deg_per_sqrt_h", "sigma_G_deg_per_h", "rrw_deg_per_h_per_sqrt_h") if e["kind"] == "gyro"
-                      else ("vrw_m_per_s_per_sqrt_h", "sigma_G_mg", "rrw_m_per_s2_per_sqrt_h"))
-        rows.append({"channel": c, "units": e["units"], "N0 (2x level)": f"{e['N0']:.4g}",
-                     "sigma_G": f"{e['sigma_G']:.4g}", "tau_G (s)": f"{e['tau_G_s']:.4g}", "K": f"{e['K']:.4g}",
-                     "margin (dB)": f"{e['min_margin_db']:.2g}",
-                     "bias repeat.": "" if e["bias_repeatability"] is None else f"{e['bias_repeatability']:.3g}"})
-        cmp.append({"channel": c, rw: f"{du[rw]:.4g}", fo: f"{du[fo]:.4g}", rr: f"{du[rr]:.4g}",
-                    "bound/datasheet PSD": "" if "bound_over_datasheet" not in e else
-                    f"{e['bound_over_datasheet']['min']:.3g} to {e['bound_over_datasheet']['max']:.3g}",
-                    "datasheet below data": "" if "datasheet_below_envelope_fraction" not in e else
-                    f"{100 * e['datasheet_below_envelope_fraction']:.0f} % of bins"})
-    head = pd.DataFrame([("recordings", ", ".join(model["recordings"])),
-                         ("sample interval (s)", f"{model['sample_interval_s']:g}"),
-                         ("frequency band (Hz)", f"{model['frequency_band_hz'][0]:.3g} to "
-                                                 f"{model['frequency_band_hz'][1]:.4g}"),
-                         ("PSD", f"{model['psd_convention']}, {model.get('psd_method', '')}"),
-                         ("objective", model["objective"]), ("datasheet", str(model.get("datasheet") or "none"))],
-                        columns=["quantity", "value"])
-    return [("The IMU model", head), ("Bound per channel (SI: rad/s, m/s2; N0 is Table 1's)", pd.DataFrame(rows)),
-            ("In datasheet units, against the datasheet", pd.DataFrame(cmp))]
+        rw, fo, rr = (
+            ("arw_deg_per_sqrt_h", "sigma_G_deg_per_h", "rrw_deg_per_h_per_sqrt_h")
+            if e["kind"] == "gyro"
+            else ("vrw_m_per_s_per_sqrt_h", "sigma_G_mg", "rrw_m_per_s2_per_sqrt_h")
+        )
+        rows.append(
+            {
+                "channel": c,
+                "units": e["units"],
+                "N0 (2x level)": f"{e['N0']:.4g}",
+                "sigma_G": f"{e['sigma_G']:.4g}",
+                "tau_G (s)": f"{e['tau_G_s']:.4g}",
+                "K": f"{e['K']:.4g}",
+                "margin (dB)": f"{e['min_margin_db']:.2g}",
+                "bias repeat.": "" if e["bias_repeatability"] is None else f"{e['bias_repeatability']:.3g}",
+            }
+        )
+        cmp.append(
+            {
+                "channel": c,
+                rw: f"{du[rw]:.4g}",
+                fo: f"{du[fo]:.4g}",
+                rr: f"{du[rr]:.4g}",
+                "bound/datasheet PSD": ""
+                if "bound_over_datasheet" not in e
+                else f"{e['bound_over_datasheet']['min']:.3g} to {e['bound_over_datasheet']['max']:.3g}",
+                "datasheet below data": ""
+                if "datasheet_below_envelope_fraction" not in e
+                else f"{100 * e['datasheet_below_envelope_fraction']:.0f} % of bins",
+            }
+        )
+    head = pd.DataFrame(
+        [
+            ("recordings", ", ".join(model["recordings"])),
+            ("sample interval (s)", f"{model['sample_interval_s']:g}"),
+            ("frequency band (Hz)", f"{model['frequency_band_hz'][0]:.3g} to {model['frequency_band_hz'][1]:.4g}"),
+            ("PSD", f"{model['psd_convention']}, {model.get('psd_method', '')}"),
+            ("objective", model["objective"]),
+            ("datasheet", str(model.get("datasheet") or "none")),
+        ],
+        columns=["quantity", "value"],
+    )
+    return [
+        ("The IMU model", head),
+        ("Bound per channel (SI: rad/s, m/s2; N0 is Table 1's)", pd.DataFrame(rows)),
+        ("In datasheet units, against the datasheet", pd.DataFrame(cmp)),
+    ]
 
 
 def draw_imu_figures(imu: ImuOutputs, out_dir: str | Path) -> list[dict]:
@@ -775,13 +925,25 @@ def draw_imu_figures(imu: ImuOutputs, out_dir: str | Path) -> list[dict]:
     index = []
     sec = "Inertial sensors (Section 5.2)"
     for name, fig, cap in (
-            ("imu_psd", fig_imu_psd(imu), "Every recording's PSD (grey, log-bin means after the turn-on bias is "
-             "removed), the envelope of their upper confidence limits (dashed, what the bound clears), the "
-             "datasheet (black) and the white + FOGM + random-walk bound (red): the paper's Figure 5."),
-            ("imu_allan", fig_imu_allan(imu), "Allan deviation of every recording (grey), of the datasheet model "
-             "(black) and of the bound (red)."),
-            ("imu_feasible", fig_imu_feasible(imu), "The feasible set: for each tau_G, the objective of the tightest "
-             "bound (one linear program each); every point of it bounds the data.")):
+        (
+            "imu_psd",
+            fig_imu_psd(imu),
+            "Every recording's PSD (grey, log-bin means after the turn-on bias is "
+            "removed), the envelope of their upper confidence limits (dashed, what the bound clears), the "
+            "datasheet (black) and the white + FOGM + random-walk bound (red): the paper's Figure 5.",
+        ),
+        (
+            "imu_allan",
+            fig_imu_allan(imu),
+            "Allan deviation of every recording (grey), of the datasheet model (black) and of the bound (red).",
+        ),
+        (
+            "imu_feasible",
+            fig_imu_feasible(imu),
+            "The feasible set: for each tau_G, the objective of the tightest "
+            "bound (one linear program each); every point of it bounds the data.",
+        ),
+    ):
         png, pdf = render(fig, sec, cap)
         (out / f"{name}.png").write_bytes(png)
         (out / f"{name}.pdf").write_bytes(pdf)

@@ -13,11 +13,18 @@ import numpy as np
 import ruptures as rpt
 
 from .acf import sample_acf
-from .psd import lag01
 from .classify import ClassifyParams, block_means, classify_segment, detect_faults, spectral_shape
+from .psd import lag01
 
-__all__ = ["Segment", "CATEGORIES", "SegmentParams", "whole_series", "correlation_time", "mask_faults",
-           "segment_station"]
+__all__ = [
+    "Segment",
+    "CATEGORIES",
+    "SegmentParams",
+    "whole_series",
+    "correlation_time",
+    "mask_faults",
+    "segment_station",
+]
 
 #: Categories of the paper's Figure 1, plus ``unclassified`` when
 #: segmentation is switched off.
@@ -108,7 +115,7 @@ class SegmentParams:
     min_length_T2: float = 4.0
 
     @classmethod
-    def from_config(cls, cfg: dict) -> "SegmentParams":
+    def from_config(cls, cfg: dict) -> SegmentParams:
         kw = {k: (v if k == "method" else float(v)) for k, v in cfg.items() if k in cls.__dataclass_fields__}
         return cls(**kw)
 
@@ -226,9 +233,13 @@ def segment_station(
     while True:
         tp = [_tau_pairs(xm[a:b], dt, K) for a, b in zip(bounds[:-1], bounds[1:])]
         taus = [t for t, _ in tp]
-        short = [i for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))
-                 if (b - a) * dt < params.min_corr_times * (taus[i] if np.isfinite(taus[i]) else K * dt)
-                 or tp[i][1] == 0 or np.isfinite(xm[a:b]).sum() < params.min_length_T2 * K]
+        short = [
+            i
+            for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))
+            if (b - a) * dt < params.min_corr_times * (taus[i] if np.isfinite(taus[i]) else K * dt)
+            or tp[i][1] == 0
+            or np.isfinite(xm[a:b]).sum() < params.min_length_T2 * K
+        ]
         if not short or len(bounds) == 2:
             break
         i = short[0]
@@ -239,8 +250,11 @@ def segment_station(
         del bounds[j]
         merged = notes.pop(j - 1 if j > i else i) if len(notes) > 1 else ""
         k = min(j - 1, len(notes) - 1)
-        notes[k] = (notes[k] + "; " if notes[k] else "") + "merged: a part was shorter than 10 correlation times or had too few valid samples" + (
-            "; " + merged if merged else "")
+        notes[k] = (
+            (notes[k] + "; " if notes[k] else "")
+            + "merged: a part was shorter than 10 correlation times or had too few valid samples"
+            + ("; " + merged if merged else "")
+        )
     segments = []
     for (a, b), tau, note in zip(zip(bounds[:-1], bounds[1:]), taus, notes):
         sel = (t_all >= a * dt) & (t_all < b * dt)
@@ -255,8 +269,14 @@ def segment_station(
             reason += "; " + note
         segments.append(Segment(a, b, cat, reason, stats))
     for f in faults:
-        segments.append(Segment(f.start, f.stop, "fault",
-                                f"mean step of {100 * f.step_m:+.1f} cm ({f.z:.1f} sd of its mean under the "
-                                f"station's noise): storm-like transient, excluded (Appendix A)",
-                                {"step_m": f.step_m, "z": f.z}))
+        segments.append(
+            Segment(
+                f.start,
+                f.stop,
+                "fault",
+                f"mean step of {100 * f.step_m:+.1f} cm ({f.z:.1f} sd of its mean under the "
+                f"station's noise): storm-like transient, excluded (Appendix A)",
+                {"step_m": f.step_m, "z": f.z},
+            )
+        )
     return sorted(segments, key=lambda s: (s.start, s.category == "fault"))

@@ -114,8 +114,9 @@ def askne_nordius_zwd(e_hpa: npt.ArrayLike, tm: npt.ArrayLike, lam: npt.ArrayLik
     return 1e-6 * (k2p + k3 / np.asarray(tm, dtype=float)) * rd * e / ((np.asarray(lam, dtype=float) + 1) * 9.80665)
 
 
-def met_zwd(temp_c: npt.ArrayLike, rh_percent: npt.ArrayLike, tm: npt.ArrayLike | None = None,
-            lam: float = 3.0) -> np.ndarray:
+def met_zwd(
+    temp_c: npt.ArrayLike, rh_percent: npt.ArrayLike, tm: npt.ArrayLike | None = None, lam: float = 3.0
+) -> np.ndarray:
     """Zenith wet delay, m, from measured surface temperature and relative humidity.
 
     The water vapour pressure is ``e = RH/100 * e_s(T)`` with the saturation
@@ -194,8 +195,13 @@ class GPT2w:
 
     @staticmethod
     def _season(c: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return c[..., 0] + c[..., 1] * np.cos(w) + c[..., 2] * np.sin(w) + c[..., 3] * np.cos(2 * w) \
+        return (
+            c[..., 0]
+            + c[..., 1] * np.cos(w)
+            + c[..., 2] * np.sin(w)
+            + c[..., 3] * np.cos(2 * w)
             + c[..., 4] * np.sin(2 * w)
+        )
 
     def __call__(self, mjd: npt.ArrayLike, lat: float, lon: float, height: float) -> GPT2wResult:
         """Values at one station, for every modified Julian date in ``mjd``.
@@ -237,9 +243,17 @@ class GPT2w:
         la = self._season(self._la[ix][:, None, :], w)
         e0 = Q * p0 / (0.622 + 0.378 * Q) / 100
         e = e0 * (100 * p / p0) ** (la + 1)
-        vals = {"p": p, "T": T, "dT": dT * 1000, "Tm": self._season(self._Tm[ix][:, None, :], w), "e": e,
-                "ah": self._season(self._ah[ix][:, None, :], w), "aw": self._season(self._aw[ix][:, None, :], w),
-                "la": la, "undu": np.broadcast_to(undu, p.shape)}
+        vals = {
+            "p": p,
+            "T": T,
+            "dT": dT * 1000,
+            "Tm": self._season(self._Tm[ix][:, None, :], w),
+            "e": e,
+            "ah": self._season(self._ah[ix][:, None, :], w),
+            "aw": self._season(self._aw[ix][:, None, :], w),
+            "la": la,
+            "undu": np.broadcast_to(undu, p.shape),
+        }
         if len(ix) == 1:
             out = {k: v[0] for k, v in vals.items()}
         else:
@@ -261,7 +275,7 @@ def _doy(t: np.ndarray) -> np.ndarray:
     return 1.0 + (t - t.astype("datetime64[Y]").astype("datetime64[ns]")) / np.timedelta64(86400, "s")
 
 
-def model_ztd(ds, model: str, gpt2w: "GPT2w | None" = None) -> np.ndarray:
+def model_ztd(ds, model: str, gpt2w: GPT2w | None = None) -> np.ndarray:
     """Modelled zenith total delay, m, on ``(station, time)`` of a ZTD dataset.
 
     Parameters
@@ -296,22 +310,28 @@ def model_ztd(ds, model: str, gpt2w: "GPT2w | None" = None) -> np.ndarray:
             out[i] = r.zhd(lat, h) + r.zwd()
         elif model == "saastamoinen_met":
             p = ds["pressure"].values[i]
-            out[i] = saastamoinen_zhd(p, lat, h) + met_zwd(ds["temperature"].values[i],
-                                                           ds["relative_humidity"].values[i])
+            out[i] = saastamoinen_zhd(p, lat, h) + met_zwd(
+                ds["temperature"].values[i], ds["relative_humidity"].values[i]
+            )
         else:
             raise ValueError(f"unknown tropospheric model {model!r}; choose from {MODELS}")
     return out
 
 
-def ztd_residuals(ds, model: str, gpt2w: "GPT2w | None" = None):
+def ztd_residuals(ds, model: str, gpt2w: GPT2w | None = None):
     """Residuals ``ZTD - model`` (m) as a dataset following the residual input contract."""
     import xarray as xr
 
     scale = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}[ds["ztd"].attrs.get("units", "mm")]
     res = ds["ztd"].values * scale - model_ztd(ds, model, gpt2w)
     return xr.Dataset(
-        {"residual": (("station", "time"), res, {"units": "m", "long_name": f"ZTD minus {model} zenith delay",
-                                                  "model": model})},
+        {
+            "residual": (
+                ("station", "time"),
+                res,
+                {"units": "m", "long_name": f"ZTD minus {model} zenith delay", "model": model},
+            )
+        },
         coords={c: ds[c] for c in ("station", "time", "lat", "lon", "height")},
         attrs={"Conventions": "CF-1.8", "source": ds.attrs.get("source", ""), "tropospheric_model": model},
     )

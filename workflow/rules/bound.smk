@@ -16,13 +16,13 @@ for _name, _prefix, _input in runs():
             envelope=f"{_prefix}envelope.nc",
             fit=f"{_prefix}model/fit.json",
             frontier=f"{_prefix}model/frontier.csv",
-        params:
-            config=config,
-        conda:
-            CONDA_ENV
         log:
             f"logs/{log_dir(_name)}fit_bound.log",
         benchmark:
             f"{_prefix}benchmarks/fit_bound.tsv"
+        conda:
+            CONDA_ENV
+        params:
+            settings=model_settings(),
         script:
             "../scripts/fit_bound.py"

@@ -121,9 +121,32 @@ def gpt2w_grid():
     return str(SHARED_GPT2W) if SHARED_GPT2W.exists() else ""
 
 
-def branch_threads():
-    """Threads of `verify` and of `report_figures`, which run side by side after the fit."""
-    return max(1, workflow.cores // 2)
+def branch_threads(wildcards):
+    """Threads of `verify` and of `report_figures`, which run side by side after the fit: half the cores.
+
+    A function, so that `workflow.cores` is read when a job is scheduled, not while the workflow
+    is parsed (`snakemake --report` and `--executor` runs give no --cores).
+    """
+    try:
+        return max(1, workflow.cores // 2)
+    except WorkflowError:
+        return 1
+
+
+def psd_settings():
+    """The `psd` keys that shape a PSD (not `threads` or `batch_size`, which only say how it is run)."""
+    return {k: config["psd"][k] for k in ("estimator", "pad_factor")}
+
+
+def model_settings():
+    """The configuration a fleet model depends on: recorded in its provenance, a rerun trigger of the fit only."""
+    keys = ("residuals", "variable", "ztd", "window", "segmentation", "classification", "validation", "bound")
+    return {**{k: config[k] for k in keys}, "psd": psd_settings()}
+
+
+def imu_settings(*keys):
+    """The `imu` keys a rule uses (so that `imu.threads` or `imu.in_report` rerun nothing)."""
+    return {k: config["imu"][k] for k in keys}
 
 
 def cache_dir():

@@ -5,14 +5,14 @@ rule simulate_default_fleet:
     output:
         data=SYNTHETIC_INPUT,
         truth=SYNTHETIC_TRUTH,
-    params:
-        synthetic=config["synthetic"],
-    conda:
-        CONDA_ENV
     log:
         "logs/simulate_default_fleet.log",
     benchmark:
         "results/benchmarks/simulate_default_fleet.tsv"
+    conda:
+        CONDA_ENV
+    params:
+        synthetic=config["synthetic"],
     script:
         "../scripts/simulate.py"
 
@@ -24,14 +24,14 @@ rule read_ztd:
     output:
         ztd=ZTD,
         rejections="results/ztd/rejections.csv",
-    params:
-        ztd=config["ztd"],
-    conda:
-        CONDA_ENV
     log:
         "logs/read_ztd.log",
     benchmark:
         "results/benchmarks/read_ztd.tsv"
+    conda:
+        CONDA_ENV
+    params:
+        ztd=config["ztd"],
     script:
         "../scripts/read_ztd.py"
 
@@ -41,16 +41,16 @@ rule ztd_residuals:
         ZTD,
     output:
         "results/residuals/{model}.nc",
-    params:
-        grid=gpt2w_grid(),
-    wildcard_constraints:
-        model="mops|gpt2w|saastamoinen_met",
-    conda:
-        CONDA_ENV
     log:
         "logs/ztd_residuals_{model}.log",
     benchmark:
         "results/benchmarks/ztd_residuals_{model}.tsv"
+    wildcard_constraints:
+        model="mops|gpt2w|saastamoinen_met",
+    conda:
+        CONDA_ENV
+    params:
+        grid=gpt2w_grid(),
     script:
         "../scripts/ztd_residuals.py"
 
@@ -65,15 +65,15 @@ for _name, _prefix, _input in runs():
         output:
             data=f"{_prefix}data/residuals.nc",
             gaps=f"{_prefix}data/gaps.csv",
-        params:
-            variable="residual" if _name else config["variable"],
-            window=config["window"],
-            validation=config["validation"],
-        conda:
-            CONDA_ENV
         log:
             f"logs/{log_dir(_name)}validate_residuals.log",
         benchmark:
             f"{_prefix}benchmarks/validate_residuals.tsv"
+        conda:
+            CONDA_ENV
+        params:
+            variable="residual" if _name else config["variable"],
+            window=config["window"],
+            validation=config["validation"],
         script:
             "../scripts/validate.py"

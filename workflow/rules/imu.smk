@@ -6,14 +6,14 @@ rule imu_simulate:
     output:
         recordings=[f"resources/imu/{r}.nc" for r in imu_synthetic_names()],
         truth="resources/imu/truth.json",
-    params:
-        synthetic=config["imu"]["synthetic"],
-    conda:
-        CONDA_ENV
     log:
         "logs/imu/simulate.log",
     benchmark:
         "results/benchmarks/imu_simulate.tsv"
+    conda:
+        CONDA_ENV
+    params:
+        synthetic=config["imu"]["synthetic"],
     script:
         "../scripts/imu_simulate.py"
 
@@ -23,15 +23,15 @@ rule imu_spectra:
         lambda wc: imu_recordings()[wc.recording],
     output:
         "results/imu/spectra/{recording}.nc",
-    params:
-        imu=config["imu"],
-    threads: config["imu"]["threads"]
-    conda:
-        CONDA_ENV
     log:
         "logs/imu/spectra/{recording}.log",
     benchmark:
         "results/benchmarks/imu_spectra/{recording}.tsv"
+    conda:
+        CONDA_ENV
+    threads: config["imu"]["threads"]
+    params:
+        imu=imu_settings("variable", "channel_units", "limits", "psd", "allan"),
     script:
         "../scripts/imu_spectra.py"
 
@@ -44,14 +44,14 @@ rule imu_model:
         model="results/imu/model.json",
         envelope="results/imu/envelope.nc",
         feasible="results/imu/feasible.csv",
-    params:
-        imu=config["imu"],
-    conda:
-        CONDA_ENV
     log:
         "logs/imu/model.log",
     benchmark:
         "results/benchmarks/imu_model.tsv"
+    conda:
+        CONDA_ENV
+    params:
+        imu=imu_settings("variable", "channel_units", "limits", "psd", "allan", "bound", "datasheet"),
     script:
         "../scripts/imu_model.py"
 
@@ -66,12 +66,12 @@ rule imu_report:
         pages=directory("results/imu/report/pages"),
         pdf=report("results/imu/report/report.pdf", caption="../report/imu.rst", category="IMU"),
         html=report("results/imu/report/summary.html", caption="../report/imu.rst", category="IMU"),
-    conda:
-        CONDA_ENV
     log:
         "logs/imu/report.log",
     benchmark:
         "results/benchmarks/imu_report.tsv"
+    conda:
+        CONDA_ENV
     script:
         "../scripts/imu_report.py"
 

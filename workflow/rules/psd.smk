@@ -15,18 +15,18 @@ for _name, _prefix, _input in runs():
                 psd=[f"{_prefix}psd/{s}.nc" for s in _members],
                 envelope=f"{_prefix}psd/batches/{batch_label(_b)}.envelope.nc",
                 segments=f"{_prefix}psd/batches/{batch_label(_b)}.segments.csv",
-            params:
-                stations=_members,
-                window=config["window"],
-                psd=config["psd"],
-                segmentation=config["segmentation"],
-                classification=config["classification"],
-            threads: config["psd"]["threads"]
-            conda:
-                CONDA_ENV
             log:
                 f"logs/{log_dir(_name)}psd/batch_{batch_label(_b)}.log",
             benchmark:
                 f"{_prefix}benchmarks/psd_batch_{batch_label(_b)}.tsv"
+            conda:
+                CONDA_ENV
+            threads: config["psd"]["threads"]
+            params:
+                stations=_members,
+                window=config["window"],
+                psd=psd_settings(),
+                segmentation=config["segmentation"],
+                classification=config["classification"],
             script:
                 "../scripts/psd_batch.py"

@@ -18,16 +18,16 @@ for _name, _prefix, _input in runs():
             psd=[f"{_prefix}psd/{s}.nc" for s in stations()],
         output:
             directory(f"{_prefix}report/pages"),
-        params:
-            name=_name,
-            cache=cache_dir(),
-        threads: branch_threads()
-        conda:
-            CONDA_ENV
         log:
             f"logs/{log_dir(_name)}report_figures.log",
         benchmark:
             f"{_prefix}benchmarks/report_figures.tsv"
+        conda:
+            CONDA_ENV
+        threads: branch_threads
+        params:
+            name=_name,
+            cache=cache_dir(),
         script:
             "../scripts/report_figures.py"
 
@@ -47,15 +47,15 @@ rule report:
             category="Figures",
             labels={"figure": "{name}"},
         ),
-    params:
-        runs=[(_name, _prefix) for _name, _prefix, _input in runs()],
-        cache=cache_dir(),
-        cache_max_mb=config["cache"]["max_mb"],
-    conda:
-        CONDA_ENV
     log:
         "logs/report.log",
     benchmark:
         "results/benchmarks/report.tsv"
+    conda:
+        CONDA_ENV
+    params:
+        runs=[(_name, _prefix) for _name, _prefix, _input in runs()],
+        cache=cache_dir(),
+        cache_max_mb=config["cache"]["max_mb"],
     script:
         "../scripts/report.py"

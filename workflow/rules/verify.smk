@@ -16,15 +16,15 @@ for _name, _prefix, _input in runs():
             summary=f"{_prefix}verify/summary.csv",
             record=f"{_prefix}verify/verify.json",
             model=f"{_prefix}model/fleet_model.json",
-        params:
-            cache=cache_dir(),
-        threads: branch_threads()
-        conda:
-            CONDA_ENV
         log:
             f"logs/{log_dir(_name)}verify.log",
         benchmark:
             f"{_prefix}benchmarks/verify.tsv"
+        conda:
+            CONDA_ENV
+        threads: branch_threads
+        params:
+            cache=cache_dir(),
         script:
             "../scripts/verify.py"
 
@@ -35,12 +35,12 @@ rule guarantee:
         reports=["results/report/report.pdf", "results/report/summary.html"],
     output:
         "results/guarantee.json",
+    log:
+        "logs/guarantee.log",
+    conda:
+        CONDA_ENV
     params:
         runs=[_name or "default" for _name, _prefix, _input in runs()],
         allow_violation=config["verify"]["allow_violation"],
-    conda:
-        CONDA_ENV
-    log:
-        "logs/guarantee.log",
     script:
         "../scripts/guarantee.py"

@@ -10,17 +10,31 @@ from tropobound.pipeline import fleet_envelope, fleet_model, frontier_table, mod
 from tropobound.runlog import logged
 
 with logged(snakemake.log[0]) as log:
-    cfg = snakemake.params.config
+    cfg = snakemake.params.settings
     parts = [xr.load_dataset(p, engine="netcdf4") for p in snakemake.input.envelopes]
     env = fleet_envelope(parts)
     segs = pd.concat([read_table(p) for p in snakemake.input.segments], ignore_index=True)
     segs.to_csv(snakemake.output.segments, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
     fit, out = fleet_model(env, dt, cfg["bound"])
-    record = model_json(fit, out, dt, n_stations=int(segs["station"].nunique()),
-                        n_segments=int(segs["in_envelope"].sum()), input_path=snakemake.input.residuals, config=cfg)
+    record = model_json(
+        fit,
+        out,
+        dt,
+        n_stations=int(segs["station"].nunique()),
+        n_segments=int(segs["in_envelope"].sum()),
+        input_path=snakemake.input.residuals,
+        config=cfg,
+    )
     write_netcdf(out, snakemake.output.envelope)
     frontier_table(fit).to_csv(snakemake.output.frontier, index=False)
     write_text(json.dumps(record, indent=2), snakemake.output.fit)
-    log.info("FOGM bound: sigma = %.4f m, tau = %.0f s (%.2f h), min margin %.3g dB at %.4g Hz, driven by %s",
-             fit.sigma, fit.tau, fit.tau / 3600, fit.min_margin_db, fit.margin_frequency, record["driving_station"])
+    log.info(
+        "FOGM bound: sigma = %.4f m, tau = %.0f s (%.2f h), min margin %.3g dB at %.4g Hz, driven by %s",
+        fit.sigma,
+        fit.tau,
+        fit.tau / 3600,
+        fit.min_margin_db,
+        fit.margin_frequency,
+        record["driving_station"],
+    )

@@ -17,16 +17,34 @@ with logged(snakemake.log[0]) as log:
     env = channel_envelope(specs)
     g = cfg["bound"]["tau_grid"]
     fits = fit_channels(env, np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"])))
-    prov = {"tropobound_version": __version__, "config": cfg,
-            "inputs": {p: file_sha256(p) for p in snakemake.input.recordings}}
+    prov = {
+        "tropobound_version": __version__,
+        "config": cfg,
+        "inputs": {p: file_sha256(p) for p in snakemake.input.recordings},
+    }
     model = model_json(fits, env, specs, cfg["datasheet"] or None, prov)
-    env["bound"] = (("channel", "frequency"), np.stack([
-        fits[str(c)].model.sampled_psd(env["frequency"].values, env.attrs["sample_interval_s"])
-        for c in env["channel"].values]), {"long_name": "white + FOGM + random-walk bound (Eq. 26), sampled"})
+    env["bound"] = (
+        ("channel", "frequency"),
+        np.stack(
+            [
+                fits[str(c)].model.sampled_psd(env["frequency"].values, env.attrs["sample_interval_s"])
+                for c in env["channel"].values
+            ]
+        ),
+        {"long_name": "white + FOGM + random-walk bound (Eq. 26), sampled"},
+    )
     write_netcdf(env, snakemake.output.envelope)
     feasible_table(fits).to_csv(snakemake.output.feasible, index=False)
     with open(snakemake.output.model, "w") as fh:
         json.dump(model, fh, indent=2)
     for c, e in model["channels"].items():
-        log.info("%s: N0 %.4g, sigma_G %.4g, tau_G %.4g s, K %.4g (%s); margin %.3g dB", c, e["N0"], e["sigma_G"],
-                 e["tau_G_s"], e["K"], e["units"], e["min_margin_db"])
+        log.info(
+            "%s: N0 %.4g, sigma_G %.4g, tau_G %.4g s, K %.4g (%s); margin %.3g dB",
+            c,
+            e["N0"],
+            e["sigma_G"],
+            e["tau_G_s"],
+            e["K"],
+            e["units"],
+            e["min_margin_db"],
+        )

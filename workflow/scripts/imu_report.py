@@ -6,7 +6,7 @@ from tropobound.report import assemble_reports, draw_imu_figures, load_imu
 from tropobound.runlog import logged
 
 with logged(snakemake.log[0]) as log:
-    imu = load_imu("results/imu", snakemake.input.spectra)
+    imu = load_imu(Path(snakemake.input.model).parent, snakemake.input.spectra)
     draw_imu_figures(imu, snakemake.output.pages)
     out = assemble_reports([], Path(snakemake.output.pdf).parent, imu=(imu.model, snakemake.output.pages))
     log.info("wrote %s and %s", out["pdf"], out["html"])

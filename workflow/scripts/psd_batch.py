@@ -1,4 +1,4 @@
-"""Segmentation, classification and segment PSDs of a batch of stations, its partial envelope and segment table (rules psd_batch_*)."""
+"""Segments, classes and PSDs of a batch of stations; its partial envelope and segment table (rules psd_batch_*)."""
 
 import xarray as xr
 
@@ -7,8 +7,9 @@ from tropobound.pipeline import SpectralParams, batch_envelope, batch_spectra, s
 from tropobound.runlog import logged
 
 with logged(snakemake.log[0]) as log:
-    params = SpectralParams.from_config({k: snakemake.params[k] for k in
-                                         ("window", "psd", "segmentation", "classification")})
+    params = SpectralParams.from_config(
+        {k: snakemake.params[k] for k in ("window", "psd", "segmentation", "classification")}
+    )
     stations = list(snakemake.params.stations)
     with xr.open_dataset(snakemake.input[0], engine="netcdf4") as ds:
         batch = ds.sel(station=stations).load()
@@ -17,5 +18,9 @@ with logged(snakemake.log[0]) as log:
         write_netcdf(ds_s, path)
     write_netcdf(batch_envelope(spectra), snakemake.output.envelope)
     segments_table(spectra).to_csv(snakemake.output.segments, index=False)
-    log.info("%d stations, %d segments, %d Dask threads", len(stations),
-             sum(s.sizes["segment"] for s in spectra), snakemake.threads)
+    log.info(
+        "%d stations, %d segments, %d Dask threads",
+        len(stations),
+        sum(s.sizes["segment"] for s in spectra),
+        snakemake.threads,
+    )

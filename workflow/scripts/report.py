@@ -1,6 +1,7 @@
 """PDF and HTML reports of every run (rule report)."""
 
 import json
+from pathlib import Path
 
 from tropobound.cache import trim
 from tropobound.report import assemble_reports, load_summary
@@ -11,6 +12,6 @@ with logged(snakemake.log[0]) as log:
     imu = None
     if snakemake.input.imu:
         imu = (json.loads(open(snakemake.input.imu[0]).read()), snakemake.input.imu[1])
-    out = assemble_reports(runs, "results/report", imu=imu)
+    out = assemble_reports(runs, Path(snakemake.output.pdf).parent, imu=imu)
     trim(snakemake.params.cache, snakemake.params.cache_max_mb)
     log.info("wrote %s, %s and %d figures", out["pdf"], out["html"], len(out["figures"]))

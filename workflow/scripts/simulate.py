@@ -8,8 +8,13 @@ from tropobound.synthetic import generate_fleet, truth_to_json
 
 with logged(snakemake.log[0]) as log:
     p = snakemake.params.synthetic
-    ds, truth = generate_fleet(seed=p["seed"], n_stations=p["n_stations"], year=p["year"],
-                               sample_interval_s=p["sample_interval_s"], days=p["days"])
+    ds, truth = generate_fleet(
+        seed=p["seed"],
+        n_stations=p["n_stations"],
+        year=p["year"],
+        sample_interval_s=p["sample_interval_s"],
+        days=p["days"],
+    )
     write_netcdf(ds, snakemake.output.data)
     with open(snakemake.output.truth, "w") as fh:
         json.dump({"generator": ds.attrs["source"], "stations": truth_to_json(truth)}, fh, indent=1)

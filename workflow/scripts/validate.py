@@ -16,12 +16,21 @@ with logged(snakemake.log[0]) as log:
         check_window(params.T1, params.T2, dt)
         return params.min_valid(dt, factor)
 
-    ds = open_residuals(path, snakemake.params.variable, min_valid=min_valid,
-                        max_lag=lambda dt: max_lag_samples(params.T2, dt),
-                        plausibility=Plausibility.from_config(validation))
+    ds = open_residuals(
+        path,
+        snakemake.params.variable,
+        min_valid=min_valid,
+        max_lag=lambda dt: max_lag_samples(params.T2, dt),
+        plausibility=Plausibility.from_config(validation),
+    )
     gaps = gap_summary(ds).to_dataframe()
     write_netcdf(ds, snakemake.output.data)
     gaps.to_csv(snakemake.output.gaps)
-    log.info("%s: %d stations, dt = %g s; %d missing epochs in all, in %d gaps",
-             path, ds.sizes["station"], ds.attrs["sample_interval_s"],
-             int(gaps["n_missing"].sum()), int(gaps["n_gaps"].sum()))
+    log.info(
+        "%s: %d stations, dt = %g s; %d missing epochs in all, in %d gaps",
+        path,
+        ds.sizes["station"],
+        ds.attrs["sample_interval_s"],
+        int(gaps["n_missing"].sum()),
+        int(gaps["n_gaps"].sum()),
+    )

@@ -1,4 +1,4 @@
-"""Run the example filters against every non-fault segment and the envelope; the model file with its verdict (rule verify)."""
+"""The example filters against every non-fault segment and the envelope; the model with its verdict (rule verify)."""
 
 import json
 
@@ -13,12 +13,24 @@ with logged(snakemake.log[0]) as log:
     residuals = xr.load_dataset(snakemake.input.residuals, engine="netcdf4")
     env = xr.load_dataset(snakemake.input.envelope, engine="netcdf4")
     segments = read_table(snakemake.input.segments)
-    summary, record = verify_fleet(residuals, segments, env, fit["sigma_m"], fit["tau_s"],
-                                   fit["sample_interval_s"], threads=snakemake.threads,
-                                   cache_dir=snakemake.params.cache)
+    summary, record = verify_fleet(
+        residuals,
+        segments,
+        env,
+        fit["sigma_m"],
+        fit["tau_s"],
+        fit["sample_interval_s"],
+        threads=snakemake.threads,
+        cache_dir=snakemake.params.cache,
+    )
     summary.to_csv(snakemake.output.summary, index=False)
     write_text(json.dumps(record, indent=2), snakemake.output.record)
     write_text(json.dumps(verdict(fit, record), indent=2), snakemake.output.model)
-    log.info("worst actual/predicted variance ratio %.12g (%s) at %s; tropospheric part alone: worst %.4g at %s",
-             record["worst_ratio"], "HOLDS" if record["holds"] else "BROKEN", record["where"],
-             record["worst_tropo_ratio"], record["worst_tropo_where"])
+    log.info(
+        "worst actual/predicted variance ratio %.12g (%s) at %s; tropospheric part alone: worst %.4g at %s",
+        record["worst_ratio"],
+        "HOLDS" if record["holds"] else "BROKEN",
+        record["where"],
+        record["worst_tropo_ratio"],
+        record["worst_tropo_where"],
+    )

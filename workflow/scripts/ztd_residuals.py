@@ -12,5 +12,9 @@ with logged(snakemake.log[0]) as log:
     ds = xr.load_dataset(snakemake.input[0], engine="netcdf4")
     res = ztd_residuals(ds, model, grid)
     write_netcdf(res, snakemake.output[0])
-    log.info("%s residuals: mean %s m, std %s m per station", model,
-             res["residual"].mean("time").round(4).values.tolist(), res["residual"].std("time").round(4).values.tolist())
+    log.info(
+        "%s residuals: mean %s m, std %s m per station",
+        model,
+        res["residual"].mean("time").round(4).values.tolist(),
+        res["residual"].std("time").round(4).values.tolist(),
+    )
