@@ -1,6 +1,7 @@
 """Reports an integrity engineer can sign off: PDF and standalone HTML built from a run's outputs.
 
-Figures are matplotlib (Agg), sized for print; every figure is written as a
+Figures are matplotlib ``Figure`` objects drawn without pyplot (so importing this module leaves
+the user's backend alone), sized for print; every figure is written as a
 PNG (for the HTML page and Snakemake's report) and placed on a PDF page. Text
 from the data (station names, attributes, paths) is escaped in HTML.
 """
@@ -16,13 +17,11 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.image
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import xarray as xr  # noqa: E402
+from matplotlib.figure import Figure
 
 from .ids import id_path  # noqa: E402
 from .io import read_table  # noqa: E402
@@ -195,9 +194,10 @@ def _title(run: RunOutputs | RunSummary) -> str:
     return f"run '{run.name}'" if run.name else "fleet run"
 
 
-def fig_envelope(run: RunOutputs) -> plt.Figure:
+def fig_envelope(run: RunOutputs) -> Figure:
     """The paper's Figure 4: every segment PSD in grey, the envelope, the bound in red."""
-    fig, ax = plt.subplots(figsize=WIDE)
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
     f = run.envelope["frequency"].values
     sel = f > 0
     for ds in run.psd.values():
@@ -224,8 +224,9 @@ def fig_envelope(run: RunOutputs) -> plt.Figure:
     return fig
 
 
-def fig_frontier(run: RunOutputs) -> plt.Figure:
-    fig, ax = plt.subplots(figsize=WIDE)
+def fig_frontier(run: RunOutputs) -> Figure:
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
     fr = run.frontier
     ax.semilogx(fr["tau_s"] / 3600, 100 * fr["sigma_m"], color="k", lw=1.2, label="smallest bounding sigma")
     c = fr[fr["chosen"]]
@@ -248,9 +249,10 @@ def fig_frontier(run: RunOutputs) -> plt.Figure:
     return fig
 
 
-def fig_window(T1: float, T2: float) -> plt.Figure:
+def fig_window(T1: float, T2: float) -> Figure:
     """The paper's Figure 2: the Langel window with the chosen T1 and T2."""
-    fig, ax = plt.subplots(figsize=(8.27, 3.6))
+    fig = Figure(figsize=(8.27, 3.6))
+    ax = fig.subplots()
     tau = np.linspace(-1.3 * T2, 1.3 * T2, 2001)
     ax.plot(tau / 3600, langel(tau, T1, T2), color="k")
     for v, lab in ((T1, "T1"), (T2, "T2")):
@@ -288,10 +290,11 @@ def station_page_data(run: RunOutputs, kind: str, stations: list[str]) -> dict:
     }
 
 
-def fig_stations(data: dict) -> plt.Figure:
+def fig_stations(data: dict) -> Figure:
     """Time series with segment boundaries and faults shaded (the paper's Figures 3 and 6)."""
     stations = data["stations"]
-    fig, axes = plt.subplots(len(stations), 1, figsize=PAGE, squeeze=False)
+    fig = Figure(figsize=PAGE)
+    axes = fig.subplots(len(stations), 1, squeeze=False)
     t = data["time"]
     for ax, s, y, seg in zip(axes[:, 0], stations, data["residual"], data["segments"]):
         tt, yy = _minmax(t, y)
@@ -312,13 +315,14 @@ def fig_stations(data: dict) -> plt.Figure:
     return fig
 
 
-def fig_station_psds(data: dict) -> plt.Figure:
+def fig_station_psds(data: dict) -> Figure:
     """Each station's segment PSDs against the fleet bound."""
     stations = data["stations"]
     n = len(stations)
     cols = 2
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=PAGE, squeeze=False)
+    fig = Figure(figsize=PAGE)
+    axes = fig.subplots(rows, cols, squeeze=False)
     f = data["frequency"]
     sel = f > 0
     for k, ax in enumerate(axes.ravel()):
@@ -340,9 +344,10 @@ def fig_station_psds(data: dict) -> plt.Figure:
     return fig
 
 
-def fig_kalman(run: RunOutputs | RunSummary) -> plt.Figure:
+def fig_kalman(run: RunOutputs | RunSummary) -> Figure:
     """Predicted against actual variance for every station, segment and output, and the tropospheric part alone."""
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=WIDE)
+    fig = Figure(figsize=WIDE)
+    (ax, ax2) = fig.subplots(1, 2)
     s = run.verify_summary
     seg = s[s["segment"] >= 0]
     env = s[s["segment"] < 0]
@@ -373,9 +378,10 @@ def fig_kalman(run: RunOutputs | RunSummary) -> plt.Figure:
     return fig
 
 
-def fig_models(runs: list[RunOutputs | RunSummary]) -> plt.Figure:
+def fig_models(runs: list[RunOutputs | RunSummary]) -> Figure:
     """The residual models compared: one bound per model."""
-    fig, ax = plt.subplots(figsize=WIDE)
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
     for r in runs:
         f = r.envelope["frequency"].values
         sel = f > 0
@@ -444,8 +450,8 @@ def verify_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["check", "result"])
 
 
-def _table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> plt.Figure:
-    fig = plt.figure(figsize=PAGE)
+def _table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> Figure:
+    fig = Figure(figsize=PAGE)
     fig.text(0.06, 0.96, title, fontsize=14, weight="bold", va="top")
     y = 0.92
     for heading, df in tables:
@@ -461,13 +467,13 @@ def _table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> plt.Figur
     return fig
 
 
-def _png(fig: plt.Figure) -> bytes:
+def _png(fig: Figure) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     return buf.getvalue()
 
 
-def _pdf(fig: plt.Figure) -> bytes:
+def _pdf(fig: Figure) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="pdf", metadata={"CreationDate": None})
     return buf.getvalue()
@@ -476,23 +482,21 @@ def _pdf(fig: plt.Figure) -> bytes:
 def _placed_page(png: bytes, size: tuple[float, float], section: str, caption: str) -> bytes:
     """One A4 PDF page: a heading, the figure's image as drawn once for the PNG, and its caption."""
     w, h = size
-    page = plt.figure(figsize=PAGE)
+    page = Figure(figsize=PAGE)
     page.text(0.06, 0.97, section, fontsize=11, weight="bold", va="top")
     frac = min(0.86, 0.88 * h / w * PAGE[0] / PAGE[1])
     ax = page.add_axes([0.04, 0.93 - frac, 0.92, frac])
-    ax.imshow(plt.imread(io.BytesIO(png), format="png"), interpolation="none")
+    ax.imshow(matplotlib.image.imread(io.BytesIO(png), format="png"), interpolation="none")
     ax.axis("off")
     page.text(0.06, 0.91 - frac, caption, fontsize=8, va="top", wrap=True)
     out = _pdf(page)
-    plt.close(page)
     return out
 
 
-def render(fig: plt.Figure, section: str, caption: str) -> tuple[bytes, bytes]:
-    """A figure as PNG bytes and as a placed A4 PDF page; the figure is closed."""
+def render(fig: Figure, section: str, caption: str) -> tuple[bytes, bytes]:
+    """A figure as PNG bytes and as a placed A4 PDF page."""
     png = _png(fig)
     size = tuple(fig.get_size_inches())
-    plt.close(fig)
     return png, _placed_page(png, size, section, caption)
 
 
@@ -630,12 +634,11 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
     def table_section(title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
         fig = _table_page(title, pdf_tables)
         writer.append(io.BytesIO(_pdf(fig)))
-        plt.close(fig)
         html_parts.append(f"<h2>{html.escape(heading)}</h2>")
         for h, df in html_tables:
             html_parts.append(f"<h3>{html.escape(h)}</h3>" + df.to_html(index=False, escape=True))
 
-    def add_new(fig: plt.Figure, name: str, section: str, caption: str) -> None:
+    def add_new(fig: Figure, name: str, section: str, caption: str) -> None:
         png, pdf = render(fig, section, caption)
         (figdir / f"{name}.png").write_bytes(png)
         add(section, caption, figdir / f"{name}.png", pdf)
@@ -768,13 +771,12 @@ def load_imu(prefix: str | Path, spectra_files: list) -> ImuOutputs:
     )
 
 
-def _imu_panels(
-    imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c, e: f"{c} ({e['units']})"
-) -> plt.Figure:
+def _imu_panels(imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c, e: f"{c} ({e['units']})") -> Figure:
     """One panel per channel, two columns; ``draw(ax, channel, entry)`` draws its curves."""
     chans = [str(c) for c in imu.envelope["channel"].values]
     rows = int(np.ceil(len(chans) / 2))
-    fig, axes = plt.subplots(rows, 2 if len(chans) > 1 else 1, figsize=(8.27, 2.9 * rows + 0.6), squeeze=False)
+    fig = Figure(figsize=(8.27, 2.9 * rows + 0.6))
+    axes = fig.subplots(rows, 2 if len(chans) > 1 else 1, squeeze=False)
     axes = axes.ravel()
     for ax in axes[len(chans) :]:
         ax.axis("off")
@@ -791,7 +793,7 @@ def _imu_panels(
     return fig
 
 
-def fig_imu_psd(imu: ImuOutputs) -> plt.Figure:
+def fig_imu_psd(imu: ImuOutputs) -> Figure:
     """The paper's Figure 5 per channel: every recording's PSD (grey), the datasheet (black), the bound (red)."""
     from .imu import composite_model, spec_for
 
@@ -825,7 +827,7 @@ def fig_imu_psd(imu: ImuOutputs) -> plt.Figure:
     )
 
 
-def fig_imu_allan(imu: ImuOutputs) -> plt.Figure:
+def fig_imu_allan(imu: ImuOutputs) -> Figure:
     """Allan deviation of every recording (grey), of the datasheet model (black) and of the bound (red)."""
     from .allan import model_avar
     from .imu import composite_model, spec_for
@@ -849,9 +851,10 @@ def fig_imu_allan(imu: ImuOutputs) -> plt.Figure:
     return _imu_panels(imu, draw, "averaging time (s)", "Allan deviation (unit)")
 
 
-def fig_imu_feasible(imu: ImuOutputs) -> plt.Figure:
+def fig_imu_feasible(imu: ImuOutputs) -> Figure:
     """The feasible set: for each tau_G, the tightest bound's objective, per channel."""
-    fig, ax = plt.subplots(figsize=WIDE)
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
     for c, d in imu.feasible.groupby("channel", sort=False):
         (line,) = ax.semilogx(d["tau_g_s"], d["objective"], lw=1.0, label=str(c))
         best = d.loc[d["objective"].idxmin()]
