@@ -17,11 +17,12 @@ import argparse
 import numpy as np
 import xarray as xr
 
-from tropobound import io, pipeline
-from tropobound.bound import fit_fogm
-from tropobound.models import FOGM
-from tropobound.psd import frequency_grid, max_lag_samples, psd_from_acf
-from tropobound.synthetic import generate_fleet
+from tropobound.io.residuals import validate_residuals
+from tropobound.noise.bound import fit_fogm
+from tropobound.noise.models import FOGM
+from tropobound.spectral.psd import frequency_grid, max_lag_samples, psd_from_acf
+from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra
+from tropobound.synthetic.fleet import generate_fleet
 
 T1, T2, DT = 18 * 3600.0, 36 * 3600.0, 300.0
 TAUS = np.geomspace(600, 1e6, 200)
@@ -40,9 +41,9 @@ def true_windowed_envelope(truth) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit(ds: xr.Dataset, estimator: str):
-    ds = io.validate_residuals(ds, "synthetic", min_valid=10)
-    sp = pipeline.batch_spectra(ds, pipeline.SpectralParams(T1, T2, estimator, 4), threads=2)
-    env = pipeline.batch_envelope(sp)
+    ds = validate_residuals(ds, "synthetic", min_valid=10)
+    sp = batch_spectra(ds, SpectralParams(T1, T2, estimator, 4), threads=2)
+    env = batch_envelope(sp)
     return fit_fogm(env["envelope"].values, env["frequency"].values, DT, tau_grid=TAUS)
 
 

@@ -29,10 +29,11 @@ from pathlib import Path
 
 PIPELINE = """
 import sys, glob, numpy as np
-from tropobound import imu
-specs = [imu.spectra(imu.read_imu(p), threads=2) for p in sorted(glob.glob(sys.argv[1] + '/*.nc'))]
-env = imu.channel_envelope(specs)
-fits = imu.fit_channels(env, np.geomspace(0.1, 1e5, 50))
+from tropobound.io.imu import read_imu
+from tropobound.stages.imu import channel_envelope, fit_channels, spectra
+specs = [spectra(read_imu(p), threads=2) for p in sorted(glob.glob(sys.argv[1] + '/*.nc'))]
+env = channel_envelope(specs)
+fits = fit_channels(env, np.geomspace(0.1, 1e5, 50))
 assert all(f.min_margin_db >= 0 for f in fits.values())
 """
 
@@ -63,7 +64,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--hours", type=float, default=10.0)
     args = ap.parse_args()
-    from tropobound.imu import default_truth, synthetic_recording
+    from tropobound.synthetic.imu import default_truth, synthetic_recording
 
     with tempfile.TemporaryDirectory() as d:
         for k in range(5):

@@ -1,6 +1,6 @@
 """Benchmark: the fleet PSD stage against a bare scipy.fft baseline, measured in the same run.
 
-The stage is `tropobound.pipeline.fleet_segment_psds` on the default synthetic fleet
+The stage is `tropobound.fleet_segment_psds` on the default synthetic fleet
 (100 stations x 1 year at 5 min, gaps included) with 2 Dask threads: per
 station the prewhitened gapped ACF, recolouring, Langel window and Eq. 13.
 The baseline is the bare FFT autocorrelation of the same (zero-filled) array
@@ -19,10 +19,11 @@ import time
 import numpy as np
 import scipy.fft as sfft
 
-from tropobound import io, pipeline
-from tropobound.psd import max_lag_samples
-from tropobound.segment import SegmentParams
-from tropobound.synthetic import generate_fleet
+from tropobound.io.residuals import validate_residuals
+from tropobound.segmentation.segment import SegmentParams
+from tropobound.spectral.psd import max_lag_samples
+from tropobound.stages.spectra import SpectralParams, batch_spectra, fleet_segment_psds, segment_fleet
+from tropobound.synthetic.fleet import generate_fleet
 
 
 def median_time(fn, repeats: int) -> float:
@@ -40,8 +41,8 @@ def main() -> None:
     ap.add_argument("--stations", type=int, default=100)
     args = ap.parse_args()
     ds, _ = generate_fleet(n_stations=args.stations)
-    ds = io.validate_residuals(ds, "synthetic", min_valid=10)
-    params = pipeline.SpectralParams(T1=18 * 3600.0, T2=36 * 3600.0)
+    ds = validate_residuals(ds, "synthetic", min_valid=10)
+    params = SpectralParams(T1=18 * 3600.0, T2=36 * 3600.0)
     K = max_lag_samples(params.T2, 300.0)
     x = np.nan_to_num(ds["residual"].values)
     L = sfft.next_fast_len(2 * x.shape[1], real=True)
@@ -51,15 +52,15 @@ def main() -> None:
         return sfft.irfft(X * X.conj(), L, axis=-1, workers=2)[:, : K + 1]
 
     def stage():
-        return pipeline.fleet_segment_psds(ds, params, threads=2)
+        return fleet_segment_psds(ds, params, threads=2)
 
     def packaged():
-        return pipeline.batch_spectra(ds, params, threads=2)
+        return batch_spectra(ds, params, threads=2)
 
-    seg_params = pipeline.SpectralParams(T1=18 * 3600.0, T2=36 * 3600.0, segmentation=SegmentParams())
+    seg_params = SpectralParams(T1=18 * 3600.0, T2=36 * 3600.0, segmentation=SegmentParams())
 
     def segmentation():
-        return pipeline.segment_fleet(ds, seg_params, threads=2)
+        return segment_fleet(ds, seg_params, threads=2)
 
     for p in (baseline, stage, packaged):  # warm-up (imports, FFT plans)
         p()

@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from conftest import simulate_fogm
-from tropobound.acf import acf, lagged_products, sample_acf
+from tropobound.spectral.acf import acf, lagged_products, sample_acf
 
 
 @settings(max_examples=60, deadline=None)

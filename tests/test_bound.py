@@ -5,9 +5,10 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from conftest import simulate_fogm
-from tropobound.bound import BoundViolation, check_bound, fit_fogm, frontier, margins_db, min_sigma
-from tropobound.models import FOGM
-from tropobound.psd import frequency_grid, max_lag_samples, segment_psd
+from tropobound.errors import BoundViolation
+from tropobound.noise.bound import check_bound, fit_fogm, frontier, margins_db, min_sigma
+from tropobound.noise.models import FOGM
+from tropobound.spectral.psd import frequency_grid, max_lag_samples, segment_psd
 
 DT = 300.0
 F = frequency_grid(max_lag_samples(36 * 3600.0, DT), DT, 4)

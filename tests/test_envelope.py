@@ -3,7 +3,7 @@ import xarray as xr
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tropobound.envelope import envelope, merge_envelopes
+from tropobound.spectral.envelope import envelope, merge_envelopes
 
 
 def members(values, stations, segments):

@@ -3,11 +3,13 @@
 import numpy as np
 import pytest
 
-from tropobound import io, pipeline
-from tropobound.models import FOGM
-from tropobound.psd import max_lag_samples, psd_from_acf
-from tropobound.segment import SegmentParams
-from tropobound.synthetic import generate_fleet
+from tropobound.io.residuals import validate_residuals
+from tropobound.noise.models import FOGM
+from tropobound.segmentation.segment import SegmentParams
+from tropobound.spectral.psd import max_lag_samples, psd_from_acf
+from tropobound.stages.fit import fleet_model
+from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
+from tropobound.synthetic.fleet import generate_fleet
 
 T1, T2, DT = 18 * 3600.0, 36 * 3600.0, 300.0
 
@@ -15,14 +17,12 @@ T1, T2, DT = 18 * 3600.0, 36 * 3600.0, 300.0
 @pytest.fixture(scope="module")
 def fleet():
     ds, truth = generate_fleet()  # the default: seed 2018, 100 stations, 2018 at 5 min
-    ds = io.validate_residuals(ds, "default", min_valid=4320)
-    params = pipeline.SpectralParams(T1, T2, segmentation=SegmentParams())
-    spectra = pipeline.batch_spectra(ds, params, threads=2)
-    env = pipeline.batch_envelope(spectra)
-    fit, out = pipeline.fleet_model(
-        env, DT, {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 200}, "tau_criterion": "min_sigma"}
-    )
-    return ds, truth, pipeline.segments_table(spectra), fit, out
+    ds = validate_residuals(ds, "default", min_valid=4320)
+    params = SpectralParams(T1, T2, segmentation=SegmentParams())
+    spectra = batch_spectra(ds, params, threads=2)
+    env = batch_envelope(spectra)
+    fit, out = fleet_model(env, DT, {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 200}, "tau_criterion": "min_sigma"})
+    return ds, truth, segments_table(spectra), fit, out
 
 
 def test_seasonal_stations_are_split(fleet):

@@ -26,10 +26,12 @@ from tropobound import cache
 from tropobound.config import check_config, check_window
 from tropobound.errors import ConfigError, InputError
 from tropobound.ids import check_ids, id_path
-from tropobound.imu import default_truth, read_imu, recording_name, synthetic_recording
-from tropobound.io import open_residuals, read_table, write_netcdf
-from tropobound.readers import read_plt, read_sinex_tro, suominet_fleet
-from tropobound.synthetic import generate_fleet
+from tropobound.io.files import read_table, write_netcdf
+from tropobound.io.imu import read_imu, recording_name
+from tropobound.io.residuals import open_residuals
+from tropobound.io.ztd import read_plt, read_sinex_tro, suominet_fleet
+from tropobound.synthetic.fleet import generate_fleet
+from tropobound.synthetic.imu import default_truth, synthetic_recording
 
 SMALL = """
 window: {T1_s: 21600, T2_s: 43200}
@@ -333,7 +335,7 @@ def test_a_broken_kalman_check_fails_the_run_unless_allowed(world):
 
 def test_guarantee_record():
     from tropobound.errors import GuaranteeBroken
-    from tropobound.pipeline import guarantee, verdict
+    from tropobound.stages.verify import guarantee, verdict
 
     rec = {
         "holds": False,
@@ -429,11 +431,21 @@ def test_cache_key_file_readable_by_others_is_not_trusted(tmp_path, caplog):
     assert f is _covariance and "not a private file" in caplog.text
 
 
-def test_cache_key_follows_the_modules_the_function_imports(tmp_path):
-    assert "tropobound.models" in cache.module_closure("tropobound.kalman")
-    assert "tropobound.window" in cache.module_closure("tropobound.report")
-    k = cache.source_key("tropobound.kalman")
-    assert k != cache.source_key("tropobound.acf")
+def test_cache_key_follows_the_modules_the_function_imports(tmp_path, monkeypatch):
+    assert "tropobound.noise.models" in cache.module_closure("tropobound.noise.kalman")
+    assert "tropobound.spectral.window" in cache.module_closure("tropobound.report.figures")
+    pkg = tmp_path / "tbfake"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "top.py").write_text("from tbfake.mid import g\n\ndef f(x):\n    return g(x)\n")
+    (pkg / "mid.py").write_text("from . import leaf\n\ndef g(x):\n    return leaf.h(x)\n")
+    (pkg / "leaf.py").write_text("def h(x):\n    return x\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert cache.module_closure("tbfake.top") == ("tbfake", "tbfake.leaf", "tbfake.mid", "tbfake.top")
+    before = cache.source_key("tbfake.top")
+    (pkg / "leaf.py").write_text("def h(x):\n    return 2 * x\n")  # a module two imports away changes
+    cache.module_closure.cache_clear()
+    assert cache.source_key("tbfake.top") != before
 
 
 @pytest.mark.workflow

@@ -12,11 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import SHARED, requires_shared
-from tropobound import imu
-from tropobound.allan import (
-    DEG,
+from tropobound.errors import BoundViolation, InputError
+from tropobound.io.imu import read_imu, read_imu_rda
+from tropobound.noise.allan import (
     FLICKER_FLOOR,
-    G0,
     allan_deviation,
     allan_parameters,
     avar_fogm,
@@ -24,10 +23,12 @@ from tropobound.allan import (
     model_avar,
     spec_model,
 )
-from tropobound.bound import BoundViolation, check_bound, composite_columns, composite_lp, fit_composite
-from tropobound.io import InputError
-from tropobound.models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise
-from tropobound.psd import log_bins, periodogram_psd, welch_psd
+from tropobound.noise.bound import check_bound, composite_columns, composite_lp, fit_composite
+from tropobound.noise.models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise
+from tropobound.spectral.psd import log_bins, periodogram_psd, welch_psd
+from tropobound.stages.imu import ImuSpectraParams, channel_envelope, fit_channels, imu_model_record, spec_for, spectra
+from tropobound.synthetic.imu import synthetic_recording, truth_psd
+from tropobound.units import DEG, G0, to_si
 
 ADIS = SHARED / "data" / "imu_adis16405_calgary"
 SMAC = SHARED / "data" / "imu_allan_reference_smac" / "allan_reference.csv"
@@ -58,11 +59,11 @@ def test_allan_deviation_matches_the_published_adis_curve():
     """adis_16405_imu1 against SMAC-Group avar's adis_av (the same data): 6 significant digits, all channels."""
     ref = pd.read_csv(SMAC)
     ref = ref[ref["dataset"] == "adis_av"]
-    rec = imu.read_imu_rda(ADIS / "adis_16405_imu1.rda", units={"gyro": "deg/s", "accel": "g"})
+    rec = read_imu_rda(ADIS / "adis_16405_imu1.rda", units={"gyro": "deg/s", "accel": "g"})
     assert rec.sizes["time"] == 1_000_000 and list(rec["source_units"].values[:1]) == ["deg/s"]
     for ch in rec["channel"].values:
         r = ref[ref["channel"] == ch]
-        x = rec["signal"].sel(channel=ch).values / imu.to_si(str(rec["source_units"].sel(channel=ch).values), "")[1]
+        x = rec["signal"].sel(channel=ch).values / to_si(str(rec["source_units"].sel(channel=ch).values), "")[1]
         taus, adev, _, _ = allan_deviation(x, 100.0, r["tau_s"].to_numpy())
         np.testing.assert_allclose(taus, r["tau_s"], rtol=1e-12)
         np.testing.assert_allclose(adev, r["adev"], rtol=5e-6, err_msg=str(ch))  # 6 significant digits
@@ -101,7 +102,7 @@ def test_datasheet_figures_become_the_psd_they_describe():
     a = spec_model("accel", 0.06, 0.05)
     assert np.sqrt(a.components[0].level) * 60 == pytest.approx(0.06)
     assert np.sqrt(model_avar(a.components[1], 100.0)) / G0 * 1e3 == pytest.approx(0.05)
-    assert imu.spec_for("ADIS16405", "gyro").components[0].level == pytest.approx((2.0 * DEG / 60) ** 2)
+    assert spec_for("ADIS16405", "gyro").components[0].level == pytest.approx((2.0 * DEG / 60) ** 2)
 
 
 def test_allan_deviation_of_white_noise_is_n_over_root_tau(rng):
@@ -129,15 +130,15 @@ def test_welch_and_periodogram_are_two_sided_and_keep_parseval(rng):
 @pytest.mark.parametrize("method", ["welch", "periodogram"])
 def test_periodogram_estimates_are_unbiased_on_average(method):
     """White + random walk + flicker of known PSD: the mean estimate over 24 records is the truth."""
-    params = imu.SpectraParams(method=method, segments=4, bins_per_decade=8)
+    params = ImuSpectraParams(method=method, segments=4, bins_per_decade=8)
     dt = 1 / 125
     ratios, uppers, ords = [], [], None
     for k in range(24):
-        rec = imu.synthetic_recording("r", 1000 + k, 0.25, 125.0, TRUTH)
-        sp = imu.spectra(rec, params)
+        rec = synthetic_recording("r", 1000 + k, 0.25, 125.0, TRUTH)
+        sp = spectra(rec, params)
         f = sp["frequency"].values
         ords = sp["n_ordinates"].values
-        truth = np.stack([imu.truth_psd(TRUTH[c], f, dt) for c in TRUTH])
+        truth = np.stack([truth_psd(TRUTH[c], f, dt) for c in TRUTH])
         ratios.append(sp["psd"].sel(channel=list(TRUTH)).values / truth)
         uppers.append(sp["psd_upper"].sel(channel=list(TRUTH)).values / truth)
     mean = np.mean(ratios, axis=0)
@@ -160,13 +161,13 @@ def test_log_bins_average_constant_and_keep_counts():
 
 
 def test_turn_on_bias_is_reported_and_removed():
-    rec = imu.synthetic_recording("r", 5, 0.25, 125.0, TRUTH)
+    rec = synthetic_recording("r", 5, 0.25, 125.0, TRUTH)
     x = rec["signal"].values
-    sp = imu.spectra(rec)
+    sp = spectra(rec)
     np.testing.assert_allclose(sp["turn_on_bias"].values, x.mean(axis=0))
     shifted = rec.copy(deep=True)
     shifted["signal"] = rec["signal"] + 1.0  # a 1 rad/s, 1 m/s2 turn-on bias changes nothing else
-    sp2 = imu.spectra(shifted)
+    sp2 = spectra(shifted)
     np.testing.assert_allclose(sp2["turn_on_bias"].values, x.mean(axis=0) + 1.0)
     np.testing.assert_allclose(sp2["psd"].values, sp["psd"].values, rtol=1e-6)
     np.testing.assert_allclose(sp2["adev"].values, sp["adev"].values, rtol=1e-6)
@@ -194,15 +195,15 @@ def test_composite_lp_bounds_every_envelope_and_is_tight(seed, tau):
 
 def test_fitted_composite_bounds_the_recordings_and_the_truth():
     """Five synthetic recordings: the bound is above every estimate (checked) and above the true PSD."""
-    specs = [imu.spectra(imu.synthetic_recording(f"r{k}", 40 + k, 1.0, 125.0, TRUTH)) for k in range(5)]
-    env = imu.channel_envelope(specs)
-    fits = imu.fit_channels(env, np.geomspace(0.1, 1e5, 30))
+    specs = [spectra(synthetic_recording(f"r{k}", 40 + k, 1.0, 125.0, TRUTH)) for k in range(5)]
+    env = channel_envelope(specs)
+    fits = fit_channels(env, np.geomspace(0.1, 1e5, 30))
     f, dt = env["frequency"].values, env.attrs["sample_interval_s"]
     for c, fit in fits.items():
         S = fit.model.sampled_psd(f, dt)
         for s in specs:
             check_bound(S, s["psd"].sel(channel=c).values, f)
-        truth = imu.truth_psd(TRUTH[c], f, dt)
+        truth = truth_psd(TRUTH[c], f, dt)
         assert np.all(S >= truth), (c, np.min(S / truth))
         assert S[-1] / truth[-1] < 2  # and not far above it where the data are best (thousands of ordinates)
         assert fit.min_margin_db >= 0 and len(fit.feasible) == 30
@@ -221,7 +222,7 @@ def test_check_bound_fails_loudly_when_broken():
 
 
 def test_discrete_state_space_reproduces_the_sampled_psd():
-    from tropobound.bound import CompositeFit
+    from tropobound.noise.bound import CompositeFit
 
     dt = 0.008
     fit = CompositeFit(2e-9, 3e-5, 40.0, 1e-7, 1.0, 0.0, 0.0, np.zeros(0))
@@ -239,19 +240,19 @@ def test_discrete_state_space_reproduces_the_sampled_psd():
 
 
 def test_netcdf_and_csv_recordings_read_to_si(tmp_path):
-    rec = imu.synthetic_recording("r", 1, 0.05, 100.0, TRUTH)
+    rec = synthetic_recording("r", 1, 0.05, 100.0, TRUTH)
     deg = rec.copy(deep=True)
     deg["signal"] = rec["signal"] / xr.DataArray([DEG, G0], dims="channel")
     out = deg.rename({"signal": "imu"}).assign_coords(units=("channel", ["deg/s", "g"]))
     out.to_netcdf(tmp_path / "rec.nc")
-    back = imu.read_imu(tmp_path / "rec.nc")
+    back = read_imu(tmp_path / "rec.nc")
     np.testing.assert_allclose(back["signal"].values, rec["signal"].values, rtol=1e-12)
     assert list(back["units"].values) == ["rad/s", "m/s2"] and list(back["source_units"].values) == ["deg/s", "g"]
     t = np.arange(rec.sizes["time"]) / 100.0
     pd.DataFrame(
         {"time [s]": t, "gyro_x [deg/s]": deg["signal"].values[:, 0], "accel_x (mg)": deg["signal"].values[:, 1] * 1e3}
     ).to_csv(tmp_path / "rec.csv", index=False)
-    c = imu.read_imu(tmp_path / "rec.csv")
+    c = read_imu(tmp_path / "rec.csv")
     np.testing.assert_allclose(c["signal"].values, rec["signal"].values, rtol=1e-9)
     assert list(c["source_units"].values) == ["deg/s", "mg"]
 
@@ -281,22 +282,22 @@ def test_bad_recordings_are_named_and_explained(tmp_path, problem, match):
     p = tmp_path / f"{problem}.csv"
     pd.DataFrame({"time": t, head: x}).to_csv(p, index=False)
     with pytest.raises(InputError, match=match) as e:
-        imu.read_imu(p)
+        read_imu(p)
     assert str(p) in str(e.value)
 
 
 def test_unreadable_and_unknown_files(tmp_path):
     (tmp_path / "x.nc").write_bytes(b"junk" * 10)
     with pytest.raises(InputError, match="cannot be read as netCDF"):
-        imu.read_imu(tmp_path / "x.nc")
+        read_imu(tmp_path / "x.nc")
     (tmp_path / "x.dat").write_text("1")
     with pytest.raises(InputError, match="unknown recording format"):
-        imu.read_imu(tmp_path / "x.dat")
+        read_imu(tmp_path / "x.dat")
 
 
 @requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu2.rda")
 def test_rda_recording_units_and_rate():
-    rec = imu.read_imu(ADIS / "adis_16405_imu2.rda")
+    rec = read_imu(ADIS / "adis_16405_imu2.rda")
     assert rec.sizes == {"time": 1_000_000, "channel": 6}
     step = np.diff(rec["time"].values[:2])[0].astype("timedelta64[ns]").astype(int)
     assert step == 10_000_000  # 100 Hz
@@ -307,10 +308,10 @@ def test_rda_recording_units_and_rate():
 
 
 def test_model_json_records_the_bound_and_the_datasheet(tmp_path):
-    specs = [imu.spectra(imu.synthetic_recording(f"r{k}", k, 0.5, 125.0, TRUTH)) for k in range(3)]
-    env = imu.channel_envelope(specs)
-    fits = imu.fit_channels(env, np.geomspace(0.1, 1e4, 10))
-    m = imu.model_json(fits, env, specs, "STIM300 (10 g accel)", {"test": True})
+    specs = [spectra(synthetic_recording(f"r{k}", k, 0.5, 125.0, TRUTH)) for k in range(3)]
+    env = channel_envelope(specs)
+    fits = fit_channels(env, np.geomspace(0.1, 1e4, 10))
+    m = imu_model_record(fits, env, specs, "STIM300 (10 g accel)", {"test": True})
     json.dumps(m)
     e = m["channels"]["gyro_x"]
     assert e["N0"] == pytest.approx(2 * e["white_level"]) and e["discrete"]["R"] == pytest.approx(

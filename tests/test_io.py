@@ -2,8 +2,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from tropobound.io import InputError, gap_summary, open_residuals, station_ids, write_netcdf
-from tropobound.synthetic import generate_fleet
+from tropobound.errors import InputError
+from tropobound.io.files import write_netcdf
+from tropobound.io.residuals import gap_summary, open_residuals, station_ids
+from tropobound.synthetic.fleet import generate_fleet
 
 
 @pytest.fixture

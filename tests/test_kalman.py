@@ -5,7 +5,7 @@ import pytest
 import scipy.signal as ss
 from scipy.stats import chi2
 
-from tropobound.kalman import (
+from tropobound.noise.kalman import (
     bound_check,
     error_covariance_from_psd,
     error_covariance_from_series,
@@ -17,7 +17,7 @@ from tropobound.kalman import (
     steady_state,
     tropo_covariance,
 )
-from tropobound.models import FOGM, Flicker, RandomWalk
+from tropobound.noise.models import FOGM, Flicker, RandomWalk
 
 DT = 300.0
 F_GRID = np.linspace(0, 0.5 / DT, 4001)
@@ -191,8 +191,8 @@ def test_verify_fleet_holds_and_breaks():
     reports the break when the model's sigma is too small."""
     import pandas as pd
 
-    from tropobound import pipeline
-    from tropobound.synthetic import generate_fleet
+    from tropobound.stages.verify import verify_fleet
+    from tropobound.synthetic.fleet import generate_fleet
 
     ds, truth = generate_fleet(seed=5, n_stations=2, days=40, storm_station=None, seasonal_fraction=0.0)
     ds.attrs["sample_interval_s"] = DT
@@ -211,12 +211,12 @@ def test_verify_fleet_holds_and_breaks():
     import xarray as xr
 
     env = xr.Dataset({"envelope": ("frequency", env_psd)}, coords={"frequency": f})
-    from tropobound.bound import fit_fogm
+    from tropobound.noise.bound import fit_fogm
 
     fit = fit_fogm(env_psd, f, DT)
-    summary, rec = pipeline.verify_fleet(ds, segs, env, fit.sigma, fit.tau, DT)
+    summary, rec = verify_fleet(ds, segs, env, fit.sigma, fit.tau, DT)
     assert rec["holds"] and rec["worst_tropo_ratio"] < 1
     assert set(summary["output"]) == {"east", "north", "up", "clock", "zenith_tropo", "worst_combination"}
     assert set(summary["station"]) == {"S000", "S001", "envelope"}
-    summary, rec = pipeline.verify_fleet(ds, segs, env, 0.5 * fit.sigma, fit.tau, DT)
+    summary, rec = verify_fleet(ds, segs, env, 0.5 * fit.sigma, fit.tau, DT)
     assert not rec["holds"] and rec["worst_ratio"] > 1 and rec["worst_tropo_ratio"] > 1

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from tropobound.models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise, fogm_discrete
+from tropobound.noise.models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise, fogm_discrete
 
 
 def aliased(psd, f, dt, n=200000):

@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from conftest import simulate_fogm
-from tropobound.models import FOGM
-from tropobound.psd import frequency_grid, max_lag_samples, psd_from_acf, recolour_acf, segment_psd
-from tropobound.window import DEFAULT_T1_S, DEFAULT_T2_S, langel
+from tropobound.noise.models import FOGM
+from tropobound.spectral.psd import frequency_grid, max_lag_samples, psd_from_acf, recolour_acf, segment_psd
+from tropobound.spectral.window import DEFAULT_T1_S, DEFAULT_T2_S, langel
 
 DT = 300.0
 T1, T2 = 6 * 3600.0, 12 * 3600.0

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from conftest import SHARED, requires_shared
-from tropobound.io import InputError
-from tropobound.readers import read_plt, robust_outliers, suominet_fleet
+from tropobound.errors import InputError
+from tropobound.io.ztd import read_plt, robust_outliers, suominet_fleet
 from tropobound.troposphere import GPT2w, model_ztd, ztd_residuals
 
 SUOMI = SHARED / "data" / "suominet_arizona"
@@ -126,7 +126,7 @@ def sinex_rows(n, start_sec=0):
 
 
 def test_sinex_tro_by_the_format(tmp_path):
-    from tropobound.readers import read_sinex_tro, sinex_fleet
+    from tropobound.io.ztd import read_sinex_tro, sinex_fleet
 
     p = tmp_path / "IGS0OPSFIN_20201010000_01D_05M_TRO.TRO"
     p.write_text(SINEX.format(rows=sinex_rows(288)))
@@ -164,7 +164,7 @@ def test_sinex_tro_by_the_format(tmp_path):
     ],
 )
 def test_sinex_tro_errors(tmp_path, mutate, match):
-    from tropobound.readers import read_sinex_tro
+    from tropobound.io.ztd import read_sinex_tro
 
     p = tmp_path / "bad.TRO"
     p.write_text(mutate(SINEX.format(rows=sinex_rows(10))))

@@ -13,7 +13,8 @@ def test_import_leaves_the_users_matplotlib_backend_alone():
 
 
 def test_window_figure_renders_png_and_a_pdf_page():
-    from tropobound.report import fig_window, render
+    from tropobound.report.figures import fig_window
+    from tropobound.report.render import render
 
     png, pdf = render(fig_window(64800.0, 129600.0), "Window", "the Langel window")
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and pdf[:5] == b"%PDF-"

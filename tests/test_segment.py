@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import simulate_fogm
-from tropobound.classify import ClassifyParams, classify_segment, detect_faults
-from tropobound.segment import SegmentParams, segment_station
+from tropobound.segmentation.classify import ClassifyParams, classify_segment, detect_faults
+from tropobound.segmentation.segment import SegmentParams, segment_station
 
 DT = 300.0
 DAY = 86400.0

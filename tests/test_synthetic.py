@@ -1,7 +1,7 @@
 import numpy as np
 
-from tropobound.psd import frequency_grid
-from tropobound.synthetic import generate_fleet, true_max_psd
+from tropobound.spectral.psd import frequency_grid
+from tropobound.synthetic.fleet import generate_fleet, true_max_psd
 
 
 def test_deterministic_and_contract():

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from tropobound.window import langel
+from tropobound.spectral.window import langel
 
 T1, T2 = 7 * 3600.0, 14 * 3600.0  # the paper's Figure 2
 

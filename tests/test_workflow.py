@@ -13,7 +13,7 @@ import pytest
 import xarray as xr
 
 from conftest import ROOT
-from tropobound.synthetic import generate_fleet
+from tropobound.synthetic.fleet import generate_fleet
 
 pytestmark = pytest.mark.workflow
 
@@ -291,7 +291,8 @@ ztd:
 def test_reports_pdf_html_and_snakemake_report(user_run, tmp_path):
     from pypdf import PdfReader
 
-    from tropobound.report import build_reports, load_run
+    from tropobound.report.assemble import build_reports
+    from tropobound.report.load import load_run
 
     d = user_run
     pdf = PdfReader(d / "results/report/report.pdf")
@@ -342,7 +343,7 @@ def test_imu_target_on_the_synthetic_default(tmp_path):
     """`snakemake imu`: recordings -> spectra -> per-channel model, feasible set, figures; then the main report."""
     from pypdf import PdfReader
 
-    from tropobound.imu import truth_psd
+    from tropobound.synthetic.imu import truth_psd
 
     (tmp_path / "imu.yaml").write_text(SMALL + IMU_SMALL)
     snakemake(tmp_path, "imu", "--configfile", str(tmp_path / "imu.yaml"))

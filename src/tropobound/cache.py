@@ -52,7 +52,8 @@ _META = "entry.json"
 
 @cache
 def module_closure(name: str) -> tuple[str, ...]:
-    """The ``tropobound`` modules ``name`` imports, directly or not, itself included (sorted)."""
+    """The modules of ``name``'s own package (``tropobound``) that it imports, directly or not, itself included."""
+    root = name.split(".")[0]
     seen: set[str] = set()
     todo = [name]
     while todo:
@@ -70,14 +71,14 @@ def module_closure(name: str) -> tuple[str, ...]:
         package = mod if spec.submodule_search_locations else mod.rpartition(".")[0]
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
-                todo += [a.name for a in node.names if a.name.split(".")[0] == "tropobound"]
+                todo += [a.name for a in node.names if a.name.split(".")[0] == root]
             elif isinstance(node, ast.ImportFrom):
                 base = (
                     importlib.util.resolve_name("." * node.level + (node.module or ""), package)
                     if node.level
                     else (node.module or "")
                 )
-                if base.split(".")[0] != "tropobound":
+                if base.split(".")[0] != root:
                     continue
                 todo.append(base)
                 todo += [f"{base}.{a.name}" for a in node.names]  # `from . import x` names a module

@@ -33,3 +33,7 @@ class ConfigError(ValueError):
 
 class GuaranteeBroken(RuntimeError):
     """The Kalman check of a fitted model failed: the model does not bound the actual error variance."""
+
+
+class BoundViolation(RuntimeError):
+    """A model PSD lies below the envelope it is meant to bound."""

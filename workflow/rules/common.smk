@@ -13,10 +13,10 @@ from snakemake.logging import logger
 
 from tropobound.config import check_config, check_path, check_window
 from tropobound.errors import ConfigError, InputError
-from tropobound.imu import recording_name
-from tropobound.io import fleet_index
-from tropobound.readers import ztd_station_ids
-from tropobound.synthetic import station_names
+from tropobound.io.imu import recording_name
+from tropobound.io.residuals import fleet_index
+from tropobound.io.ztd import ztd_station_ids
+from tropobound.synthetic.fleet import station_names
 
 SYNTHETIC_INPUT = "resources/default_fleet.nc"
 SYNTHETIC_TRUTH = "resources/default_fleet.truth.json"

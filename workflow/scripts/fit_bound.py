@@ -5,9 +5,9 @@ import json
 import pandas as pd
 import xarray as xr
 
-from tropobound.io import read_table, write_netcdf, write_text
-from tropobound.pipeline import fleet_envelope, fleet_model, frontier_table, model_json
-from tropobound.runlog import logged
+from tropobound.io.files import read_table, write_netcdf, write_text
+from tropobound.stages.fit import fleet_envelope, fleet_model, fleet_model_record, frontier_table
+from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.settings
@@ -17,7 +17,7 @@ with logged(snakemake.log[0]) as log:
     segs.to_csv(snakemake.output.segments, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
     fit, out = fleet_model(env, dt, cfg["bound"])
-    record = model_json(
+    record = fleet_model_record(
         fit,
         out,
         dt,

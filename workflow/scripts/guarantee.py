@@ -2,9 +2,9 @@
 
 import json
 
-from tropobound.io import write_text
-from tropobound.pipeline import guarantee
-from tropobound.runlog import logged
+from tropobound.io.files import write_text
+from tropobound.stages.runlog import logged
+from tropobound.stages.verify import guarantee
 
 with logged(snakemake.log[0]) as log:
     models = {name: json.load(open(p)) for name, p in zip(snakemake.params.runs, snakemake.input.models, strict=True)}

@@ -6,10 +6,10 @@ import numpy as np
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.imu import channel_envelope, feasible_table, fit_channels, model_json
-from tropobound.io import write_netcdf
-from tropobound.pipeline import file_sha256
-from tropobound.runlog import logged
+from tropobound.io.files import write_netcdf
+from tropobound.stages.imu import channel_envelope, feasible_table, fit_channels, imu_model_record
+from tropobound.stages.provenance import file_sha256
+from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.imu
@@ -22,7 +22,7 @@ with logged(snakemake.log[0]) as log:
         "config": cfg,
         "inputs": {p: file_sha256(p) for p in snakemake.input.recordings},
     }
-    model = model_json(fits, env, specs, cfg["datasheet"] or None, prov)
+    model = imu_model_record(fits, env, specs, cfg["datasheet"] or None, prov)
     env["bound"] = (
         ("channel", "frequency"),
         np.stack(

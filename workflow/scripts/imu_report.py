@@ -2,8 +2,9 @@
 
 from pathlib import Path
 
-from tropobound.report import assemble_reports, draw_imu_figures, load_imu
-from tropobound.runlog import logged
+from tropobound.report.assemble import assemble_reports, draw_imu_figures
+from tropobound.report.load import load_imu
+from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     imu = load_imu(Path(snakemake.input.model).parent, snakemake.input.spectra)

@@ -2,9 +2,9 @@
 
 import json
 
-from tropobound.imu import default_truth, synthetic_recording
-from tropobound.io import write_netcdf
-from tropobound.runlog import logged
+from tropobound.io.files import write_netcdf
+from tropobound.stages.runlog import logged
+from tropobound.synthetic.imu import default_truth, synthetic_recording
 
 with logged(snakemake.log[0]) as log:
     p = snakemake.params.synthetic

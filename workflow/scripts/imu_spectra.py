@@ -1,14 +1,15 @@
 """One recording: read, check, turn-on bias, log-binned two-sided PSD, Allan deviation (rule imu_spectra)."""
 
-from tropobound.imu import ImuLimits, SpectraParams, read_imu, spectra
-from tropobound.io import write_netcdf
-from tropobound.runlog import logged
+from tropobound.io.files import write_netcdf
+from tropobound.io.imu import ImuLimits, read_imu
+from tropobound.stages.imu import ImuSpectraParams, spectra
+from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.imu
     rec = read_imu(snakemake.input[0], cfg["variable"], cfg["channel_units"] or None, ImuLimits(**cfg["limits"]))
     rec.attrs["recording"] = snakemake.wildcards.recording
-    ps = SpectraParams(
+    ps = ImuSpectraParams(
         cfg["psd"]["method"],
         int(cfg["psd"]["segments"]),
         int(cfg["psd"]["bins_per_decade"]),

@@ -2,9 +2,9 @@
 
 import xarray as xr
 
-from tropobound.io import write_netcdf
-from tropobound.pipeline import SpectralParams, batch_envelope, batch_spectra, segments_table
-from tropobound.runlog import logged
+from tropobound.io.files import write_netcdf
+from tropobound.stages.runlog import logged
+from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 
 with logged(snakemake.log[0]) as log:
     params = SpectralParams.from_config(

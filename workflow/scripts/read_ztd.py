@@ -1,8 +1,8 @@
 """Measured zenith total delays to one fleet file on a uniform grid (rule read_ztd)."""
 
-from tropobound.io import write_netcdf
-from tropobound.readers import read_ztd_files
-from tropobound.runlog import logged
+from tropobound.io.files import write_netcdf
+from tropobound.io.ztd import read_ztd_files
+from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.ztd

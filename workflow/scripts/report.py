@@ -4,8 +4,9 @@ import json
 from pathlib import Path
 
 from tropobound.cache import trim
-from tropobound.report import assemble_reports, load_summary
-from tropobound.runlog import logged
+from tropobound.report.assemble import assemble_reports
+from tropobound.report.load import load_summary
+from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     runs = [load_summary(name, prefix, f"{prefix}report/pages") for name, prefix in snakemake.params.runs]

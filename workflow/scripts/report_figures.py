@@ -2,8 +2,9 @@
 
 from pathlib import Path
 
-from tropobound.report import draw_figures, load_run
-from tropobound.runlog import logged
+from tropobound.report.assemble import draw_figures
+from tropobound.report.load import load_run
+from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     prefix = Path(snakemake.input.fit).parent.parent  # {run}model/fit.json

@@ -2,9 +2,9 @@
 
 import json
 
-from tropobound.io import write_netcdf
-from tropobound.runlog import logged
-from tropobound.synthetic import generate_fleet, truth_to_json
+from tropobound.io.files import write_netcdf
+from tropobound.stages.runlog import logged
+from tropobound.synthetic.fleet import generate_fleet, truth_to_json
 
 with logged(snakemake.log[0]) as log:
     p = snakemake.params.synthetic

@@ -1,10 +1,11 @@
 """Validate the residual file against the data contract (rule validate_residuals)."""
 
 from tropobound.config import check_window
-from tropobound.io import Plausibility, gap_summary, open_residuals, write_netcdf
-from tropobound.pipeline import SpectralParams
-from tropobound.psd import max_lag_samples
-from tropobound.runlog import logged
+from tropobound.io.files import write_netcdf
+from tropobound.io.residuals import Plausibility, gap_summary, open_residuals
+from tropobound.spectral.psd import max_lag_samples
+from tropobound.stages.runlog import logged
+from tropobound.stages.spectra import SpectralParams
 
 with logged(snakemake.log[0]) as log:
     path = snakemake.input[0]

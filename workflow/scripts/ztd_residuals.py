@@ -2,8 +2,8 @@
 
 import xarray as xr
 
-from tropobound.io import write_netcdf
-from tropobound.runlog import logged
+from tropobound.io.files import write_netcdf
+from tropobound.stages.runlog import logged
 from tropobound.troposphere import GPT2w, ztd_residuals
 
 with logged(snakemake.log[0]) as log:

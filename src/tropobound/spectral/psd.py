@@ -16,22 +16,8 @@ import scipy.fft as sfft
 from scipy import signal
 from scipy.signal import fftconvolve
 
-from .acf import sample_acf
-from .window import langel
-
-__all__ = [
-    "PSD_CONVENTION",
-    "max_lag_samples",
-    "frequency_grid",
-    "psd_from_acf",
-    "SegmentSpectrum",
-    "recolour_acf",
-    "segment_psds",
-    "segment_psd",
-    "welch_psd",
-    "periodogram_psd",
-    "log_bins",
-]
+from tropobound.spectral.acf import sample_acf
+from tropobound.spectral.window import langel
 
 PSD_CONVENTION = "two-sided"
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["langel"]
-
 #: Default mission duration T1: 18 h, the longest commercial flight on record
 #: (paper, Section 4.3).
 DEFAULT_T1_S = 18 * 3600.0
+
+
 #: Default end of the taper T2 = 2 T1, the ratio of the paper's Figure 2
 #: (T1 = 7 h, T2 = 14 h).
 DEFAULT_T2_S = 36 * 3600.0

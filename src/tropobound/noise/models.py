@@ -15,8 +15,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["FOGM", "WhiteNoise", "RandomWalk", "Flicker", "SumModel", "fogm_discrete"]
-
 TWO_PI = 2.0 * np.pi
 
 

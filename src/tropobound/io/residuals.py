@@ -16,57 +16,20 @@ station where it applies, and the problem.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
-import tempfile
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import xarray as xr
 
-from .errors import InputError
-from .ids import check_ids
-
-__all__ = [
-    "InputError",
-    "UNIT_SCALE",
-    "Plausibility",
-    "sample_interval_s",
-    "station_ids",
-    "fleet_index",
-    "open_residuals",
-    "validate_residuals",
-    "gap_summary",
-    "atomic_output",
-    "write_netcdf",
-    "write_text",
-    "read_table",
-]
+from tropobound.errors import InputError
+from tropobound.ids import check_ids
+from tropobound.units import UNIT_SCALE
 
 log = logging.getLogger("tropobound")
-
-#: Accepted length units and their factor to metres.
-UNIT_SCALE: Mapping[str, float] = {
-    "m": 1.0,
-    "meter": 1.0,
-    "meters": 1.0,
-    "metre": 1.0,
-    "metres": 1.0,
-    "cm": 1e-2,
-    "centimeter": 1e-2,
-    "centimeters": 1e-2,
-    "centimetre": 1e-2,
-    "centimetres": 1e-2,
-    "mm": 1e-3,
-    "millimeter": 1e-3,
-    "millimeters": 1e-3,
-    "millimetre": 1e-3,
-    "millimetres": 1e-3,
-}
 
 
 @dataclass(frozen=True)
@@ -327,7 +290,7 @@ def check_plausible(
 
 def check_lag_pairs(valid: np.ndarray, max_lag: int, dt: float, ids: list[str], path: str | os.PathLike) -> None:
     """Refuse a station without a pair of valid samples at some lag ``0..max_lag`` (Eq. 13 needs each)."""
-    from .acf import lagged_products
+    from tropobound.spectral.acf import lagged_products
 
     pairs = np.rint(lagged_products(valid.astype(float), max_lag=max_lag))
     for s in np.flatnonzero((pairs < 0.5).any(axis=1)):
@@ -383,49 +346,3 @@ def gap_summary(ds: xr.Dataset) -> xr.Dataset:
         },
         coords={"station": ds["station"]},
     )
-
-
-@contextlib.contextmanager
-def atomic_output(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success it replaces ``path``, else it is removed.
-
-    The file gets the permissions a plain ``open()`` would give it (0666 less
-    the umask), not the 0600 of :func:`tempfile.mkstemp`; the rename replaces
-    a symbolic link at ``path`` rather than writing through it.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=suffix, prefix=f".{path.name}.", dir=path.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
-    """Write a CF-1.8 netCDF atomically (temporary file, then rename): no partial output."""
-    ds = ds.copy()
-    ds.attrs.setdefault("Conventions", "CF-1.8")
-    with atomic_output(path, ".nc.tmp") as tmp:
-        ds.to_netcdf(tmp, engine="netcdf4")
-
-
-def write_text(text: str, path: str | os.PathLike) -> None:
-    """Write a text file (JSON, CSV) atomically, like :func:`write_netcdf`."""
-    with atomic_output(path) as tmp:
-        tmp.write_text(text)
-
-
-def read_table(path: str | os.PathLike) -> pd.DataFrame:
-    """Read one of the workflow's CSV tables; a ``station`` column stays text (an id ``NA`` is not missing)."""
-    df = pd.read_csv(path)
-    if "station" in df.columns:
-        df["station"] = pd.read_csv(path, usecols=["station"], dtype=str, keep_default_na=False)["station"]
-    return df

@@ -34,26 +34,10 @@ import numpy as np
 import numpy.typing as npt
 from scipy import integrate
 
-from .models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise
-
-__all__ = [
-    "allan_deviation",
-    "octave_taus",
-    "avar_white",
-    "avar_flicker",
-    "avar_random_walk",
-    "avar_fogm",
-    "model_avar",
-    "avar_from_psd",
-    "allan_parameters",
-    "spec_model",
-    "FLICKER_FLOOR",
-    "G0",
-]
+from tropobound.noise.models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise
+from tropobound.units import DEG, G0
 
 FLICKER_FLOOR = float(np.sqrt(2.0 * np.log(2.0) / np.pi))  # min ADEV / B = 0.664
-G0 = 9.80665  # standard gravity, m/s**2 per g
-DEG = np.pi / 180.0
 
 
 def octave_taus(n: int, rate: float, min_clusters: int = 9) -> np.ndarray:

@@ -18,9 +18,7 @@ import pandas as pd
 import scipy.signal as ss
 import xarray as xr
 
-from .models import FOGM, WhiteNoise
-
-__all__ = ["StationTruth", "generate_fleet", "station_names", "true_max_psd"]
+from tropobound.noise.models import FOGM, WhiteNoise
 
 DAY = 86400.0
 

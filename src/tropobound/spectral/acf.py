@@ -12,8 +12,6 @@ import numpy.typing as npt
 import scipy.fft as sfft
 import xarray as xr
 
-__all__ = ["lagged_products", "sample_acf", "acf"]
-
 
 def _block_length(max_lag: int) -> int:
     # Overlap-save block: several times the lag range keeps the transform
@@ -162,7 +160,7 @@ def acf(da: xr.DataArray, max_lag: int, dim: str = "time") -> xr.Dataset:
         ``acf`` (units of ``da`` squared) and ``n_pairs`` on a new ``lag``
         dimension whose coordinate is the lag in seconds.
     """
-    from .io import sample_interval_s
+    from tropobound.io.residuals import sample_interval_s
 
     dt = sample_interval_s(da[dim].values)
     R, n = sample_acf(da.transpose(..., dim).values, max_lag)

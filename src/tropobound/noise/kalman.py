@@ -26,21 +26,7 @@ import numpy.typing as npt
 import scipy.linalg as sla
 from scipy.signal import fftconvolve
 
-from .models import FOGM
-
-__all__ = [
-    "StateSpace",
-    "steady_state",
-    "riccati",
-    "joint_covariance",
-    "bound_check",
-    "fogm_truth",
-    "gnss_example",
-    "error_impulse_response",
-    "error_covariance_from_psd",
-    "error_covariance_from_series",
-    "tropo_covariance",
-]
+from tropobound.noise.models import FOGM
 
 
 @dataclass(frozen=True)

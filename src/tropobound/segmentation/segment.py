@@ -12,19 +12,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import ruptures as rpt
 
-from .acf import sample_acf
-from .classify import ClassifyParams, block_means, classify_segment, detect_faults, spectral_shape
-from .psd import lag01
-
-__all__ = [
-    "Segment",
-    "CATEGORIES",
-    "SegmentParams",
-    "whole_series",
-    "correlation_time",
-    "mask_faults",
-    "segment_station",
-]
+from tropobound.segmentation.classify import (
+    ClassifyParams,
+    block_means,
+    classify_segment,
+    detect_faults,
+    spectral_shape,
+)
+from tropobound.spectral.acf import sample_acf
+from tropobound.spectral.psd import lag01
 
 #: Categories of the paper's Figure 1, plus ``unclassified`` when
 #: segmentation is switched off.

@@ -23,20 +23,12 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from .errors import InputError
-from .ids import check_id, check_ids
-
-__all__ = [
-    "read_plt",
-    "suominet_fleet",
-    "grid_fleet",
-    "robust_outliers",
-    "read_sinex_tro",
-    "sinex_fleet",
-    "ecef_to_geodetic",
-]
+from tropobound.errors import InputError
+from tropobound.ids import check_id, check_ids
 
 _NAME = re.compile(r"^(?P<site>[A-Za-z0-9]{4})(?P<kind>dy|hr)_(?P<year>\d{4})\.plt(\.gz)?$")
+
+
 MINUTE = np.timedelta64(60, "s")
 
 

@@ -14,28 +14,10 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import linprog, minimize_scalar
 
-from .models import FOGM, RandomWalk, SumModel, WhiteNoise
-
-__all__ = [
-    "BoundViolation",
-    "BoundFit",
-    "min_sigma",
-    "frontier",
-    "margins_db",
-    "check_bound",
-    "fit_fogm",
-    "TAU_CRITERIA",
-    "CompositeFit",
-    "composite_columns",
-    "composite_lp",
-    "fit_composite",
-]
+from tropobound.errors import BoundViolation
+from tropobound.noise.models import FOGM, RandomWalk, SumModel, WhiteNoise
 
 TAU_CRITERIA = ("min_sigma", "min_log_excess", "fixed")
-
-
-class BoundViolation(RuntimeError):
-    """A model PSD lies below the envelope it is meant to bound."""
 
 
 def _unit_psd(f: np.ndarray, tau: float, dt: float) -> np.ndarray:

@@ -29,17 +29,7 @@ import ruptures as rpt
 import scipy.signal as ss
 from scipy.optimize import least_squares
 
-from .psd import lag01
-
-__all__ = [
-    "ClassifyParams",
-    "Fault",
-    "block_means",
-    "detect_faults",
-    "spectral_shape",
-    "variance_trend",
-    "classify_segment",
-]
+from tropobound.spectral.psd import lag01
 
 DAY = 86400.0
 

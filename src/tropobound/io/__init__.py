@@ -1,0 +1,1 @@
+"""Every file format: the residual contract, measured zenith delays, IMU recordings, the workflow's own files."""

@@ -1,0 +1,277 @@
+"""Static IMU recordings to white + FOGM + random-walk bounds (paper, Section 5.2, Eq. 24-26, Table 1).
+
+Inertial errors contain flicker (1/f) noise, an unstable process whose ACF
+cannot be estimated, so the PSDs come from periodograms (:func:`spectra`)
+and the bound is the sum of Eq. 26 fitted per channel over all recordings
+(:func:`fit_channels`).
+
+Recording contract (every reader returns it): an :class:`xarray.Dataset`
+with a float variable ``signal(time, channel)`` in SI units (rad/s for
+gyroscopes, m/s**2 for accelerometers), coordinates ``time`` (datetime64,
+strictly increasing, one uniform step, no gaps), ``channel`` (names),
+``kind(channel)`` ("gyro" or "accel"), ``units(channel)`` (the SI unit) and
+``source_units(channel)`` (as found in the file); attribute ``recording``
+(its name) and ``source``. Readers: netCDF (:func:`read_imu_netcdf`), CSV
+with a time column (:func:`read_imu_csv`) and R ``.rda`` files of
+``imu`` objects (:func:`read_imu_rda`, via ``rdata``).
+
+Turn-on bias: the mean of a run is its bias (its spread over runs is the
+bias repeatability, Eq. 25's ``b_r``); it is reported per recording and
+channel and removed before the PSD and the Allan deviation.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from tropobound.errors import InputError
+from tropobound.ids import check_id
+from tropobound.units import SI, to_si
+
+STEP_TOLERANCE = 1e-3  # relative spread of the time steps accepted as one uniform step
+
+
+@dataclass(frozen=True)
+class ImuLimits:
+    """Physical limits on a static recording, in SI, beyond which it is refused.
+
+    Static: the gyros see the Earth's rate (7.3e-5 rad/s) plus noise and
+    bias, the accelerometers gravity (9.81 m/s^2) plus noise and bias. The
+    defaults are the largest full-scale ranges of tactical and MEMS IMUs
+    (2000 deg/s = 35 rad/s, 20 g = 196 m/s^2): a sample beyond them is not
+    a reading (wrong units, corrupt file). A channel whose samples are all
+    equal is a dead or disconnected sensor and is refused as well.
+    """
+
+    max_gyro_rad_s: float = 35.0
+    max_accel_m_s2: float = 200.0
+
+
+_RECORDING_SUFFIX = re.compile(r"(\.csv)?(\.gz)?$|\.(nc4?|netcdf|rda|RData|rdata)$")
+
+
+def recording_name(path: str | os.PathLike) -> str:
+    """A recording's name: its file name without the format suffix, checked by :mod:`tropobound.ids`."""
+    return check_id(_RECORDING_SUFFIX.sub("", Path(path).name, count=1), str(path), kind="recording")
+
+
+def recording_dataset(
+    name: str, source: str, t: np.ndarray, x: np.ndarray, channels: list[str], units: list[str]
+) -> xr.Dataset:
+    kinds, factors = zip(*(to_si(u, f"{source}: recording {name}, channel {c}") for c, u in zip(channels, units)))
+    x = np.asarray(x, dtype=float) * np.asarray(factors)[None, :]
+    ds = xr.Dataset(
+        {
+            "signal": (
+                ("time", "channel"),
+                x,
+                {"long_name": "inertial sensor output", "comment": "SI units per channel: coordinate units(channel)"},
+            )
+        },
+        coords={
+            "time": t,
+            "channel": list(channels),
+            "kind": ("channel", list(kinds)),
+            "units": ("channel", [SI[k] for k in kinds]),
+            "source_units": ("channel", list(units)),
+        },
+        attrs={"recording": name, "source": source, "Conventions": "CF-1.8"},
+    )
+    return validate_recording(ds, limits=None)
+
+
+def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimits | None = ImuLimits()) -> xr.Dataset:
+    """Check the recording contract (and ``limits``); an :class:`InputError` naming the recording and the problem."""
+    src, rec = ds.attrs.get("source", "?"), ds.attrs.get("recording", "?")
+    if "signal" not in ds:
+        raise InputError(src, f"recording {rec}: no 'signal' variable")
+    t = ds["time"].values
+    if not np.issubdtype(t.dtype, np.datetime64):
+        raise InputError(src, f"recording {rec}: time is not datetime64")
+    if t.size < min_samples:
+        raise InputError(src, f"recording {rec}: only {t.size} samples; at least {min_samples} are needed")
+    d = np.diff(t).astype("timedelta64[ns]").astype(np.int64)
+    if np.any(d == 0):
+        raise InputError(src, f"recording {rec}: duplicate time stamps (first at {t[1:][d == 0][0]})")
+    if np.any(d < 0):
+        raise InputError(src, f"recording {rec}: time decreases (first at {t[1:][d < 0][0]})")
+    step = float(np.median(d))
+    bad = np.abs(d - step) > STEP_TOLERANCE * step
+    if bad.any():
+        raise InputError(
+            src,
+            f"recording {rec}: irregular time steps: {int(bad.sum())} of {d.size} differ from "
+            f"the median step {step / 1e9:g} s by more than {STEP_TOLERANCE:g} of it "
+            f"(first at {t[1:][bad][0]}); "
+            "IMU recordings must be gap-free and uniform",
+        )
+    x = ds["signal"].values
+    if not np.all(np.isfinite(x)):
+        ch = [str(c) for c, ok in zip(ds["channel"].values, np.isfinite(x).all(axis=0)) if not ok]
+        raise InputError(src, f"recording {rec}: missing or non-finite samples in channel(s) {', '.join(ch)}")
+    if limits is not None:
+        for j, (c, kind) in enumerate(zip(ds["channel"].values, ds["kind"].values)):
+            top = limits.max_gyro_rad_s if kind == "gyro" else limits.max_accel_m_s2
+            peak = float(np.max(np.abs(x[:, j])))
+            if peak > top:
+                key = "max_gyro_rad_s" if kind == "gyro" else "max_accel_m_s2"
+                raise InputError(
+                    src,
+                    f"recording {rec}: channel {c}: |sample| {peak:.4g} {SI[kind]} exceeds "
+                    f"imu.limits.{key} = {top:g} (source units "
+                    f"{str(ds['source_units'].values[j])!r}): are the units right?",
+                )
+            if np.ptp(x[:, j]) == 0:
+                raise InputError(
+                    src,
+                    f"recording {rec}: channel {c} is constant ({x[0, j]:g} {SI[kind]}): a dead or disconnected sensor",
+                )
+    return ds
+
+
+def uniform_times(n: int, dt: float, start: str = "2000-01-01") -> np.ndarray:
+    return np.datetime64(start, "ns") + (np.arange(n) * dt * 1e9).round().astype("timedelta64[ns]")
+
+
+def read_imu_netcdf(path: str | os.PathLike, variable: str = "imu") -> xr.Dataset:
+    """A netCDF recording: ``variable(time, channel)`` with a ``units`` attribute or a ``units(channel)`` coordinate."""
+    try:
+        src = xr.load_dataset(path)
+    except Exception as exc:  # noqa: BLE001 - any reader failure is the file's
+        raise InputError(path, f"cannot be read as netCDF ({exc})") from exc
+    if variable not in src:
+        raise InputError(path, f"no variable {variable!r} (has: {', '.join(map(str, src.data_vars))})")
+    v = src[variable]
+    if set(v.dims) != {"time", "channel"}:
+        raise InputError(path, f"{variable} has dims {v.dims}, expected (time, channel)")
+    v = v.transpose("time", "channel")
+    channels = [str(c) for c in v["channel"].values]
+    if "units" in v.coords:
+        units = [str(u) for u in v["units"].values]
+    elif "units" in v.attrs:
+        units = [str(v.attrs["units"])] * len(channels)
+    else:
+        raise InputError(path, f"{variable} has no units (attribute, or a units(channel) coordinate)")
+    t = v["time"].values
+    if not np.issubdtype(t.dtype, np.datetime64):
+        raise InputError(path, "time is not a CF time coordinate")
+    return recording_dataset(Path(path).stem, str(path), t, v.values, channels, units)
+
+
+_HEADER_UNIT = re.compile(r"^\s*(?P<name>.+?)\s*[\[(](?P<unit>[^\])]+)[\])]\s*$")
+
+
+def read_imu_csv(path: str | os.PathLike, units: dict[str, str] | None = None, time_column: str = "time") -> xr.Dataset:
+    """A CSV recording: a time column (seconds, or ISO dates) and one column per channel.
+
+    Units come from the header (``gyro_x [deg/s]`` or ``gyro_x (deg/s)``) or
+    from ``units`` (channel name -> unit); a channel with neither is an error.
+    """
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(path, f"cannot be read as CSV ({exc})") from exc
+    cols = {}
+    for c in df.columns:
+        m = _HEADER_UNIT.match(str(c))
+        cols[c] = (m["name"], m["unit"].strip()) if m else (str(c).strip(), None)
+    tcol = [c for c, (n, _) in cols.items() if n == time_column]
+    if not tcol:
+        raise InputError(path, f"no {time_column!r} column (has: {', '.join(map(str, df.columns))})")
+    tc = tcol[0]
+    tu = cols[tc][1] or "s"
+    if pd.api.types.is_numeric_dtype(df[tc]):
+        if tu != "s":
+            raise InputError(path, f"time column units {tu!r}; seconds ('s') expected")
+        t = np.datetime64("2000-01-01", "ns") + (df[tc].to_numpy(float) * 1e9).round().astype("timedelta64[ns]")
+    else:
+        t = pd.to_datetime(df[tc]).to_numpy("datetime64[ns]")
+    channels, chan_units = [], []
+    for c, (n, u) in cols.items():
+        if c == tc:
+            continue
+        u = u or (units or {}).get(n)
+        if u is None:
+            raise InputError(
+                path,
+                f"channel {n!r} has no units (write them in the header, e.g. '{n} [deg/s]', or give imu.channel_units)",
+            )
+        channels.append(n)
+        chan_units.append(u)
+    return recording_dataset(
+        Path(path).stem, str(path), t, df[[c for c in cols if c != tc]].to_numpy(float), channels, chan_units
+    )
+
+
+def read_imu_rda(path: str | os.PathLike, units: dict[str, str] | None = None) -> xr.Dataset:
+    """An R ``.rda`` file holding one ``imu`` object (SMAC-Group ``imudata``): a matrix with ``freq`` (Hz).
+
+    The files carry no units; by default gyroscope columns are deg/s and
+    accelerometer columns g (the ADIS16405 quantisation shows it: 0.05 deg/s
+    and 3.33 mg steps); ``units`` (kind or column name -> unit) overrides.
+    """
+    import rdata
+    import rdata.conversion
+
+    found = {}
+
+    def imu(obj, attrs):
+        found.update({k: v for k, v in attrs.items() if k != "dimnames"})
+        return obj
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "unknown class imu": handled by the constructor above
+            objs = rdata.read_rda(path, constructor_dict={**rdata.conversion.DEFAULT_CLASS_MAP, "imu": imu})
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(path, f"cannot be read as an R data file ({exc})") from exc
+    if len(objs) != 1:
+        raise InputError(path, f"expected one object, found {len(objs)}: {', '.join(objs)}")
+    name, obj = next(iter(objs.items()))
+    if "freq" not in found:
+        raise InputError(path, f"object {name!r} is not an imu object with a sampling frequency 'freq'")
+    arr = xr.DataArray(obj)
+    channels = [str(c) for c in arr[arr.dims[1]].values]
+    sensor = [
+        str(s)
+        for s in found.get("sensor", ["Gyroscope" if c.startswith("Gyro") else "Accelerometer" for c in channels])
+    ]
+    defaults = {"Gyroscope": "deg/s", "Accelerometer": "g"}
+    units = units or {}
+    u = [
+        units.get(c, units.get("gyro" if s == "Gyroscope" else "accel", defaults.get(s)))
+        for c, s in zip(channels, sensor)
+    ]
+    dt = 1.0 / float(np.asarray(found["freq"]).ravel()[0])
+    return recording_dataset(name, str(path), uniform_times(arr.shape[0], dt), arr.values, channels, u)
+
+
+def read_imu(
+    path: str | os.PathLike,
+    variable: str = "imu",
+    units: dict[str, str] | None = None,
+    limits: ImuLimits | None = ImuLimits(),
+) -> xr.Dataset:
+    """Read a recording by its suffix: ``.nc``, ``.csv`` (optionally ``.gz``), ``.rda``/``.RData``.
+
+    The contract is checked (:func:`validate_recording`), with the physical ``limits``.
+    """
+    p = str(path)
+    if not Path(p).exists():
+        raise InputError(p, "no such file")
+    low = p.lower()
+    if low.endswith((".nc", ".nc4", ".netcdf")):
+        return validate_recording(read_imu_netcdf(p, variable), limits=limits)
+    if low.endswith((".csv", ".csv.gz")):
+        return validate_recording(read_imu_csv(p, units), limits=limits)
+    if low.endswith((".rda", ".rdata")):
+        return validate_recording(read_imu_rda(p, units), limits=limits)
+    raise InputError(p, "unknown recording format (expected .nc, .csv or .rda)")

@@ -1,0 +1,1 @@
+"""Noise models (Table 1), the bounds fitted with them, the Kalman check, Allan variance."""

@@ -1,0 +1,315 @@
+"""The report's assembly: figure directories, the PDF and the standalone HTML page."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import multiprocessing
+import shutil
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from tropobound.io.files import read_table
+from tropobound.report.figures import (
+    _title,
+    fig_envelope,
+    fig_frontier,
+    fig_imu_allan,
+    fig_imu_feasible,
+    fig_imu_psd,
+    fig_kalman,
+    fig_models,
+    fig_window,
+    station_page_data,
+)
+from tropobound.report.load import INDEX, MARGINS, ImuOutputs, RunOutputs, RunSummary
+from tropobound.report.render import _pdf, _table_page, render, render_station_page
+from tropobound.report.tables import (
+    classification_table,
+    faults_table,
+    imu_tables,
+    model_table,
+    station_margins,
+    verify_table,
+)
+
+_RUN: RunOutputs | None = None  # the run whose station pages forked workers draw
+
+
+_RENDER = render_station_page
+
+
+def _station_page_job(kind: str, stations: list[str], section: str, caption: str) -> tuple[bytes, bytes]:
+    return _RENDER(kind, station_page_data(_RUN, kind, stations), section, caption)
+
+
+STATION_CAPTIONS = {
+    "stations": "Residuals with segment starts (dashed) and faults (shaded): the paper's Figures 3 and 6.",
+    "station_psds": "Each station's segment PSDs, coloured by category, against the fleet bound (red).",
+}
+
+
+def draw_figures(
+    run: RunOutputs,
+    out_dir: str | Path,
+    per_page: int = 8,
+    max_station_pages: int | None = None,
+    processes: int = 1,
+    cache_dir: str | Path | None = None,
+) -> list[dict]:
+    """Draw a run's figures that do not need the Kalman check: Figure 4, the frontier, the station pages.
+
+    Each figure is written as ``{name}.png`` and as a one-page PDF ``{name}.pdf``
+    (heading, image, caption) under ``out_dir``, with ``index.json`` listing them
+    in report order and ``margins.csv`` (:func:`station_margins`).
+
+    Parameters
+    ----------
+    run : RunOutputs
+    out_dir : path-like
+    per_page : int
+        Stations per page of the per-station figures (ordered by margin, closest first).
+    max_station_pages : int, optional
+        Cap on per-station pages (all stations by default).
+    processes : int
+        Processes drawing the per-station pages (forked; matplotlib is not thread-safe).
+    cache_dir : path-like, optional
+        :mod:`tropobound.cache` directory: a page whose data and drawing code
+        are unchanged is not drawn again.
+
+    Returns
+    -------
+    list of dict
+        The index: ``name``, ``section``, ``caption``, ``png``, ``pdf`` (file names).
+    """
+    global _RUN, _RENDER
+    from tropobound.cache import memoize
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tag = run.name or "fleet"
+    head = f"Bound: {_title(run)}"
+    index = []
+
+    def write(name: str, section: str, caption: str, png: bytes, pdf: bytes) -> None:
+        (out / f"{name}.png").write_bytes(png)
+        (out / f"{name}.pdf").write_bytes(pdf)
+        index.append({"name": name, "section": section, "caption": caption, "png": f"{name}.png", "pdf": f"{name}.pdf"})
+
+    margins = station_margins(run)
+    margins.to_csv(out / MARGINS, index=False)
+    for name, fig, caption in (
+        (
+            f"fig4_{tag}",
+            fig_envelope(run),
+            "Every segment PSD (grey), the envelope (black) and the FOGM bound (red): the paper's Figure 4.",
+        ),
+        (f"frontier_{tag}", fig_frontier(run), "The feasible (tau, smallest sigma) frontier and the chosen point."),
+    ):
+        write(name, head, caption, *render(fig, head, caption))
+    order = list(margins["station"])
+    pages = [order[i : i + per_page] for i in range(0, len(order), per_page)]
+    if max_station_pages is not None:
+        pages = pages[:max_station_pages]
+    jobs = [(kind, k, group) for k, group in enumerate(pages) for kind in ("stations", "station_psds")]
+    section = f"Stations: {_title(run)}"
+    args = [(kind, group, section, STATION_CAPTIONS[kind]) for kind, _, group in jobs]
+    _RUN, _RENDER = run, memoize(render_station_page, cache_dir)
+    try:
+        if processes > 1 and len(jobs) > 2:
+            with multiprocessing.get_context("fork").Pool(processes) as pool:
+                drawn = pool.starmap(_station_page_job, args)
+        else:
+            drawn = [_station_page_job(*a) for a in args]
+    finally:
+        _RUN, _RENDER = None, render_station_page
+    for (kind, k, _), (png, pdf) in zip(jobs, drawn):
+        write(f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], png, pdf)
+    (out / INDEX).write_text(json.dumps(index, indent=1))
+    return index
+
+
+def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dict, Path] | None = None) -> dict:
+    """Write ``report.pdf``, ``summary.html`` and ``figures/`` (every PNG) under ``out_dir``.
+
+    Reads only small files: each run's model, segments, Kalman check and the
+    figures :func:`draw_figures` wrote; the PDF is their pages merged (pypdf)
+    with the table pages and the Kalman figure drawn here. ``imu``, the IMU
+    model (``results/imu/model.json``) and the directory
+    :func:`draw_imu_figures` wrote, adds the inertial-sensor section.
+
+    Returns
+    -------
+    dict
+        ``pdf``, ``html`` and ``figures`` paths.
+    """
+    from pypdf import PdfWriter
+
+    out = Path(out_dir)
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    pdf_path, html_path = out / "report.pdf", out / "summary.html"
+    writer = PdfWriter()
+    figures: list[tuple[str, str, Path]] = []  # (section, caption, png) in report order
+
+    def add(section: str, caption: str, png_path: Path, pdf: bytes) -> None:
+        writer.append(io.BytesIO(pdf))
+        figures.append((section, caption, png_path))
+
+    def copy(src: Path, d: dict) -> None:
+        """A figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
+        shutil.copyfile(src / d["png"], figdir / d["png"])
+        add(d["section"], d["caption"], figdir / d["png"], (src / d["pdf"]).read_bytes())
+
+    def table_section(title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
+        fig = _table_page(title, pdf_tables)
+        writer.append(io.BytesIO(_pdf(fig)))
+        html_parts.append(f"<h2>{html.escape(heading)}</h2>")
+        for h, df in html_tables:
+            html_parts.append(f"<h3>{html.escape(h)}</h3>" + df.to_html(index=False, escape=True))
+
+    def add_new(fig: Figure, name: str, section: str, caption: str) -> None:
+        png, pdf = render(fig, section, caption)
+        (figdir / f"{name}.png").write_bytes(png)
+        add(section, caption, figdir / f"{name}.png", pdf)
+
+    html_parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>tropobound report</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;"
+        "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}</style></head><body>",
+        "<h1>tropobound: PSD-bounding error model report</h1>",
+        "<p>Method: Gallon, Joerger &amp; Pervan, NAVIGATION 73 (2026). PSDs are two-sided, m<sup>2</sup>/Hz.</p>",
+    ]
+    for run in runs:
+        head = f"Bound: {_title(run)}"
+        tables = [
+            ("The model", model_table(run)),
+            ("The Kalman check", verify_table(run)),
+            ("Segments per category", classification_table(run)),
+            ("Faults (excluded from the model)", faults_table(run)),
+            ("Stations by margin to the bound, closest first", run.margins.head(25)),
+        ]
+        table_section(
+            f"tropobound report: {_title(run)}",
+            head,
+            tables,
+            tables[:-1] + [("Stations by margin to the bound, closest first", run.margins)],
+        )
+        for d in [d for d in run.figures if d["section"] == head]:  # Figure 4, the frontier
+            copy(run.figdir, d)
+        add_new(
+            fig_kalman(run),
+            f"kalman_{run.name or 'fleet'}",
+            head,
+            "Predicted against actual error variance "
+            "of the example filters for every segment, output and the envelope.",
+        )
+        for d in [d for d in run.figures if d["section"] != head]:  # the station pages
+            copy(run.figdir, d)
+    if imu is not None:
+        imu_model, imu_dir = imu[0], Path(imu[1])
+        tables = imu_tables(imu_model)
+        table_section("tropobound report: inertial sensors", "Inertial sensors (Section 5.2)", tables, tables)
+        for d in json.loads((imu_dir / INDEX).read_text()):
+            copy(imu_dir, d)
+    if runs:
+        m0 = runs[0].model
+        add_new(
+            fig_window(m0["window_T1_s"], m0["window_T2_s"]),
+            "window",
+            "Method",
+            "The Langel window (Eq. 11-12) with the chosen T1 and T2: the paper's Figure 2.",
+        )
+    if len(runs) > 1:
+        add_new(
+            fig_models(runs),
+            "models",
+            "Residual models compared",
+            "One bound per residual model (e.g. MOPS and GPT2w, Section 5.1.2).",
+        )
+    writer.add_metadata({"/Title": "tropobound PSD-bounding report"})
+    with open(pdf_path, "wb") as fh:
+        writer.write(fh)
+    section = None
+    for sec, cap, path in figures:
+        if sec != section:
+            html_parts.append(f"<h2>{html.escape(sec)}</h2>")
+            section = sec
+        html_parts.append(
+            f"<figure><img src='{_img(path)}' alt='{html.escape(path.stem)}'>"
+            f"<figcaption>{html.escape(cap)}</figcaption></figure>"
+        )
+    html_parts.append("</body></html>")
+    html_path.write_text("\n".join(html_parts))
+    return {"pdf": pdf_path, "html": html_path, "figures": [p for _, _, p in figures]}
+
+
+def _img(path: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
+
+
+def build_reports(
+    runs: list[RunOutputs],
+    out_dir: str | Path,
+    per_page: int = 8,
+    max_station_pages: int | None = None,
+    processes: int = 1,
+    cache_dir: str | Path | None = None,
+) -> dict:
+    """:func:`draw_figures` for every run (under ``out_dir/pages_{name}``), then :func:`assemble_reports`."""
+    out = Path(out_dir)
+    summaries = []
+    for run in runs:
+        d = out / f"pages_{run.name or 'fleet'}"
+        index = draw_figures(run, d, per_page, max_station_pages, processes, cache_dir)
+        summaries.append(
+            RunSummary(
+                name=run.name,
+                model=run.model,
+                envelope=run.envelope,
+                segments=run.segments,
+                verify=run.verify,
+                verify_summary=run.verify_summary,
+                margins=read_table(d / MARGINS),
+                figures=index,
+                figdir=d,
+            )
+        )
+    return assemble_reports(summaries, out)
+
+
+def draw_imu_figures(imu: ImuOutputs, out_dir: str | Path) -> list[dict]:
+    """The IMU section's figures (PNG + placed PDF page) and ``index.json``, like :func:`draw_figures`."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    index = []
+    sec = "Inertial sensors (Section 5.2)"
+    for name, fig, cap in (
+        (
+            "imu_psd",
+            fig_imu_psd(imu),
+            "Every recording's PSD (grey, log-bin means after the turn-on bias is "
+            "removed), the envelope of their upper confidence limits (dashed, what the bound clears), the "
+            "datasheet (black) and the white + FOGM + random-walk bound (red): the paper's Figure 5.",
+        ),
+        (
+            "imu_allan",
+            fig_imu_allan(imu),
+            "Allan deviation of every recording (grey), of the datasheet model (black) and of the bound (red).",
+        ),
+        (
+            "imu_feasible",
+            fig_imu_feasible(imu),
+            "The feasible set: for each tau_G, the objective of the tightest "
+            "bound (one linear program each); every point of it bounds the data.",
+        ),
+    ):
+        png, pdf = render(fig, sec, cap)
+        (out / f"{name}.png").write_bytes(png)
+        (out / f"{name}.pdf").write_bytes(pdf)
+        index.append({"name": name, "section": sec, "caption": cap, "png": f"{name}.png", "pdf": f"{name}.pdf"})
+    (out / INDEX).write_text(json.dumps(index, indent=1))
+    return index

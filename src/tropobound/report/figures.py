@@ -1,0 +1,371 @@
+"""Reports an integrity engineer can sign off: PDF and standalone HTML built from a run's outputs.
+
+Figures are matplotlib ``Figure`` objects drawn without pyplot (so importing this module leaves
+the user's backend alone), sized for print; every figure is written as a
+PNG (for the HTML page and Snakemake's report) and placed on a PDF page. Text
+from the data (station names, attributes, paths) is escaped in HTML.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from tropobound.report.load import ImuOutputs, RunOutputs, RunSummary
+from tropobound.spectral.window import langel
+
+PAGE = (8.27, 11.69)  # A4 portrait, inches
+
+
+WIDE = (8.27, 5.2)
+
+
+CAT_COLOURS = {
+    "wss": "#4c72b0",
+    "slow": "#55a868",
+    "unstable": "#8172b2",
+    "fault": "#c44e52",
+    "unclassified": "#999999",
+}
+
+
+def _minmax(t: np.ndarray, y: np.ndarray, bins: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """Min and max of each of ``bins`` consecutive chunks (gaps kept): a plot that hides no extreme."""
+    n = y.size // bins * bins
+    if n < bins * 2:
+        return t, y
+    yb = y[:n].reshape(bins, -1)
+    tb = t[:n].reshape(bins, -1)[:, [0, -1]].ravel()
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            lo, hi = np.nanmin(yb, axis=1), np.nanmax(yb, axis=1)
+    return tb, np.column_stack([lo, hi]).ravel()
+
+
+def _logmax(f: np.ndarray, p: np.ndarray, n: int = 300) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum of ``p`` (last axis) in ``n`` log-spaced frequency bins over ``f > 0``: a lighter curve that is
+    never below the data, so a plotted bound that clears it clears the data."""
+    sel = f > 0
+    f, p = f[sel], p[..., sel]
+    if f.size <= n:
+        return f, p
+    edges = np.geomspace(f[0], f[-1] * (1 + 1e-12), n + 1)
+    idx = np.clip(np.searchsorted(edges, f, side="right") - 1, 0, n - 1)
+    keep = np.unique(idx)
+    out = np.full(p.shape[:-1] + (keep.size,), -np.inf)
+    for j, b in enumerate(keep):
+        out[..., j] = p[..., idx == b].max(axis=-1)
+    centre = np.sqrt(edges[keep] * edges[keep + 1])
+    return centre, out
+
+
+def _title(run: RunOutputs | RunSummary) -> str:
+    return f"run '{run.name}'" if run.name else "fleet run"
+
+
+def fig_envelope(run: RunOutputs) -> Figure:
+    """The paper's Figure 4: every segment PSD in grey, the envelope, the bound in red."""
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
+    f = run.envelope["frequency"].values
+    sel = f > 0
+    for ds in run.psd.values():
+        keep = ds["in_envelope"].values.astype(bool)
+        if keep.any():
+            fb, pb = _logmax(f, ds["psd"].values[keep])
+            ax.loglog(fb, np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True)
+    ax.loglog(f[sel], run.envelope["envelope"].values[sel], color="k", lw=1.0, label="envelope (Eq. 19)", zorder=2)
+    m = run.model
+    ax.loglog(
+        f[sel],
+        run.envelope["bound"].values[sel],
+        color="red",
+        lw=1.6,
+        zorder=3,
+        label=f"FOGM bound: sigma = {100 * m['sigma_m']:.2f} cm, tau = {m['tau_s'] / 3600:.2f} h",
+    )
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
+    ax.set_title(f"Segment PSDs and the bound, {_title(run)} ({m['n_segments']} segments, {m['n_stations']} stations)")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_frontier(run: RunOutputs) -> Figure:
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
+    fr = run.frontier
+    ax.semilogx(fr["tau_s"] / 3600, 100 * fr["sigma_m"], color="k", lw=1.2, label="smallest bounding sigma")
+    c = fr[fr["chosen"]]
+    ax.plot(
+        c["tau_s"] / 3600,
+        100 * c["sigma_m"],
+        "o",
+        color="red",
+        ms=7,
+        label=f"chosen ({run.model['tau_criterion']}): {100 * c['sigma_m'].iloc[0]:.2f} cm, "
+        f"{c['tau_s'].iloc[0] / 3600:.2f} h",
+    )
+    ax.set_xlabel("FOGM correlation time tau (h)")
+    ax.set_ylabel("smallest bounding sigma (cm)")
+    ax.set_title(f"Feasible (tau, sigma) frontier, {_title(run)}")
+    ax.set_ylim(0, min(100 * fr["sigma_m"].max(), 5 * 100 * c["sigma_m"].iloc[0]))
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_window(T1: float, T2: float) -> Figure:
+    """The paper's Figure 2: the Langel window with the chosen T1 and T2."""
+    fig = Figure(figsize=(8.27, 3.6))
+    ax = fig.subplots()
+    tau = np.linspace(-1.3 * T2, 1.3 * T2, 2001)
+    ax.plot(tau / 3600, langel(tau, T1, T2), color="k")
+    for v, lab in ((T1, "T1"), (T2, "T2")):
+        for sgn in (-1, 1):
+            ax.axvline(sgn * v / 3600, color="0.5", ls="--", lw=0.8)
+        ax.text(v / 3600, 1.03, f"{lab} = {v / 3600:g} h", ha="center", fontsize=8)
+    ax.set_xlabel("lag (h)")
+    ax.set_ylabel("Lambda (Eq. 11-12)")
+    ax.set_ylim(-0.05, 1.12)
+    ax.set_title("Langel window applied to every segment ACF")
+    fig.tight_layout()
+    return fig
+
+
+def station_page_data(run: RunOutputs, kind: str, stations: list[str]) -> dict:
+    """The arrays one per-station page is drawn from (and its cache key is computed from)."""
+    if kind == "stations":
+        idx = {str(s): i for i, s in enumerate(run.residuals["station"].values)}
+        return {
+            "stations": list(stations),
+            "time": run.residuals["time"].values,
+            "residual": run.residuals["residual"].values[[idx[s] for s in stations]],
+            "segments": [
+                run.segments.loc[run.segments["station"] == s, ["start", "end", "category"]].to_dict("list")
+                for s in stations
+            ],
+        }
+    return {
+        "stations": list(stations),
+        "frequency": run.envelope["frequency"].values,
+        "bound": run.envelope["bound"].values,
+        "psd": [run.psd[s]["psd"].values for s in stations],
+        "category": [[str(c) for c in run.psd[s]["category"].values] for s in stations],
+        "in_envelope": [run.psd[s]["in_envelope"].values.astype(bool) for s in stations],
+    }
+
+
+def fig_stations(data: dict) -> Figure:
+    """Time series with segment boundaries and faults shaded (the paper's Figures 3 and 6)."""
+    stations = data["stations"]
+    fig = Figure(figsize=PAGE)
+    axes = fig.subplots(len(stations), 1, squeeze=False)
+    t = data["time"]
+    for ax, s, y, seg in zip(axes[:, 0], stations, data["residual"], data["segments"]):
+        tt, yy = _minmax(t, y)
+        ax.plot(tt, 100 * yy, color="k", lw=0.3, rasterized=True)
+        for a, b, cat in zip(seg["start"], seg["end"], seg["category"]):
+            a, b = np.datetime64(a), np.datetime64(b)
+            if cat == "fault":
+                ax.axvspan(a, b, color=CAT_COLOURS["fault"], alpha=0.35, lw=0)
+            else:
+                ax.axvline(a, color="red", ls="--", lw=0.8)
+                ax.axvspan(a, b, color=CAT_COLOURS.get(cat, "0.9"), alpha=0.08, lw=0)
+        cats = pd.Series(seg["category"], dtype=object).value_counts().to_dict()
+        ax.set_title(f"{s}: " + ", ".join(f"{n} {c}" for c, n in cats.items()), fontsize=8, loc="left")
+        ax.set_ylabel("cm", fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes[-1, 0].set_xlabel("time (UTC); dashed: segment starts; red shading: faults (excluded)")
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.97, bottom=0.05, hspace=0.55)  # no tight_layout: one draw
+    return fig
+
+
+def fig_station_psds(data: dict) -> Figure:
+    """Each station's segment PSDs against the fleet bound."""
+    stations = data["stations"]
+    n = len(stations)
+    cols = 2
+    rows = int(np.ceil(n / cols))
+    fig = Figure(figsize=PAGE)
+    axes = fig.subplots(rows, cols, squeeze=False)
+    f = data["frequency"]
+    sel = f > 0
+    for k, ax in enumerate(axes.ravel()):
+        if k >= n:
+            ax.axis("off")
+            continue
+        for p, cat, inside in zip(data["psd"][k], data["category"][k], data["in_envelope"][k]):
+            if inside:
+                fb, pb = _logmax(f, p)
+                ax.loglog(fb, np.where(pb > 0, pb, np.nan), color=CAT_COLOURS.get(cat, "0.5"), lw=0.6, rasterized=True)
+        ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.2)
+        ax.set_title(stations[k], fontsize=8)
+        ax.minorticks_off()
+        ax.tick_params(labelsize=6)
+        ax.grid(True, which="both", lw=0.2)
+    fig.supxlabel("frequency (Hz)", fontsize=8)
+    fig.supylabel("two-sided PSD (m$^2$/Hz); red: fleet bound", fontsize=8)
+    fig.subplots_adjust(left=0.1, right=0.98, top=0.97, bottom=0.06, hspace=0.45, wspace=0.25)
+    return fig
+
+
+def fig_kalman(run: RunOutputs | RunSummary) -> Figure:
+    """Predicted against actual variance for every station, segment and output, and the tropospheric part alone."""
+    fig = Figure(figsize=WIDE)
+    (ax, ax2) = fig.subplots(1, 2)
+    s = run.verify_summary
+    seg = s[s["segment"] >= 0]
+    env = s[s["segment"] < 0]
+    for name, marker in (("gnss", "o"), ("gnss_ins", "s")):
+        d = seg[seg["filter"] == name]
+        ax.loglog(d["predicted_m2"], d["actual_m2"], marker, ms=3, alpha=0.5, label=f"{name}: segments")
+        e = env[env["filter"] == name]
+        ax.loglog(e["predicted_m2"], e["actual_m2"], marker, ms=8, mfc="none", color="k", label=f"{name}: envelope")
+        ax2.hist(d["tropo_ratio"], bins=40, range=(0, 1.2), alpha=0.6, label=name)
+    lo = float(min(s["predicted_m2"].min(), s["actual_m2"].min()))
+    hi = float(max(s["predicted_m2"].max(), s["actual_m2"].max()))
+    ax.plot([lo, hi], [lo, hi], color="red", lw=1, label="actual = predicted")
+    ax2.axvline(1.0, color="red", lw=1)
+    v = run.verify
+    fig.suptitle(
+        f"Kalman check, {_title(run)}: worst actual/predicted = {v['worst_ratio']:.4f} -> "
+        f"{'HELD' if v['holds'] else 'BROKEN'}; tropospheric part alone: worst {v['worst_tropo_ratio']:.3f}",
+        fontsize=9,
+    )
+    ax.set_xlabel("predicted variance (m$^2$)")
+    ax.set_ylabel("actual variance (m$^2$)")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=6)
+    ax2.set_xlabel("tropospheric actual / predicted, per segment and output")
+    ax2.set_ylabel("count")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def fig_models(runs: list[RunOutputs | RunSummary]) -> Figure:
+    """The residual models compared: one bound per model."""
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
+    for r in runs:
+        f = r.envelope["frequency"].values
+        sel = f > 0
+        (line,) = ax.loglog(
+            f[sel],
+            r.envelope["bound"].values[sel],
+            lw=1.4,
+            label=f"{r.name}: {100 * r.model['sigma_m']:.2f} cm, {r.model['tau_s'] / 3600:.2f} h",
+        )
+        ax.loglog(f[sel], r.envelope["envelope"].values[sel], lw=0.6, color=line.get_color(), alpha=0.6)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
+    ax.set_title("Residual models compared: envelopes (thin) and FOGM bounds (thick)")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _imu_panels(imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c, e: f"{c} ({e['units']})") -> Figure:
+    """One panel per channel, two columns; ``draw(ax, channel, entry)`` draws its curves."""
+    chans = [str(c) for c in imu.envelope["channel"].values]
+    rows = int(np.ceil(len(chans) / 2))
+    fig = Figure(figsize=(8.27, 2.9 * rows + 0.6))
+    axes = fig.subplots(rows, 2 if len(chans) > 1 else 1, squeeze=False)
+    axes = axes.ravel()
+    for ax in axes[len(chans) :]:
+        ax.axis("off")
+    for ax, c in zip(axes, chans):
+        e = imu.model["channels"][c]
+        draw(ax, c, e)
+        ax.set_title(title(c, e), fontsize=8)
+        ax.tick_params(labelsize=6)
+        ax.grid(True, which="both", lw=0.2)
+    axes[0].legend(fontsize=6)
+    fig.supxlabel(xlabel, fontsize=8)
+    fig.supylabel(ylabel, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_imu_psd(imu: ImuOutputs) -> Figure:
+    """The paper's Figure 5 per channel: every recording's PSD (grey), the datasheet (black), the bound (red)."""
+    from tropobound.stages.imu import composite_model, spec_for
+
+    env = imu.envelope
+    f = env["frequency"].values
+    dt = env.attrs["sample_interval_s"]
+
+    def draw(ax, c: str, e: dict) -> None:
+        for s in imu.spectra:
+            ax.loglog(s["frequency"].values, s["psd"].sel(channel=c).values, color="0.6", lw=0.6)
+        ax.loglog(
+            f,
+            env["envelope"].sel(channel=c).values,
+            color="0.35",
+            lw=0.7,
+            ls="--",
+            label="envelope of upper conf. limits",
+        )
+        if imu.model.get("datasheet"):
+            ax.loglog(
+                f, spec_for(imu.model["datasheet"], e["kind"]).sampled_psd(f, dt), color="k", lw=1.0, label="datasheet"
+            )
+        ax.loglog(f, composite_model(e).sampled_psd(f, dt), color="red", lw=1.4, label="bound (Eq. 26)")
+
+    return _imu_panels(
+        imu,
+        draw,
+        "frequency (Hz)",
+        "two-sided PSD (unit$^2$/Hz); grey: recordings",
+        title=lambda c, e: f"{c} ({e['units']}): margin {e['min_margin_db']:.2g} dB",
+    )
+
+
+def fig_imu_allan(imu: ImuOutputs) -> Figure:
+    """Allan deviation of every recording (grey), of the datasheet model (black) and of the bound (red)."""
+    from tropobound.noise.allan import model_avar
+    from tropobound.stages.imu import composite_model, spec_for
+
+    taus = imu.spectra[0]["tau"].values
+    T = np.geomspace(taus[0], taus[-1], 200)
+
+    def draw(ax, c: str, e: dict) -> None:
+        for s in imu.spectra:
+            ax.loglog(s["tau"].values, s["adev"].sel(channel=c).values, color="0.6", lw=0.6)
+        if imu.model.get("datasheet"):
+            ax.loglog(
+                T,
+                np.sqrt(model_avar(spec_for(imu.model["datasheet"], e["kind"]), T)),
+                color="k",
+                lw=1.0,
+                label="datasheet",
+            )
+        ax.loglog(T, np.sqrt(model_avar(composite_model(e), T)), color="red", lw=1.4, label="bound")
+
+    return _imu_panels(imu, draw, "averaging time (s)", "Allan deviation (unit)")
+
+
+def fig_imu_feasible(imu: ImuOutputs) -> Figure:
+    """The feasible set: for each tau_G, the tightest bound's objective, per channel."""
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
+    for c, d in imu.feasible.groupby("channel", sort=False):
+        (line,) = ax.semilogx(d["tau_g_s"], d["objective"], lw=1.0, label=str(c))
+        best = d.loc[d["objective"].idxmin()]
+        ax.plot(best["tau_g_s"], best["objective"], "o", color=line.get_color())
+    ax.set_xlabel("FOGM correlation time tau_G (s)")
+    ax.set_ylabel("mean ratio bound / envelope (objective)")
+    ax.set_title("Feasible white + FOGM + random-walk bounds: one linear program per tau_G (dots: chosen)")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig

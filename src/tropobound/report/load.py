@@ -1,0 +1,119 @@
+"""Reading a run's outputs (and the IMU target's) for the reports."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+import xarray as xr
+
+from tropobound.ids import id_path
+from tropobound.io.files import read_table
+
+INDEX = "index.json"  # the figure directory's list of figures, in report order
+
+
+MARGINS = "margins.csv"
+
+
+@dataclass
+class RunOutputs:
+    """Everything the figures of one run (one residual set, one bound) are drawn from.
+
+    ``verify`` and ``verify_summary`` are only needed by the final report
+    (:func:`assemble_reports`), not by :func:`draw_figures`.
+    """
+
+    name: str
+    model: dict
+    envelope: xr.Dataset
+    frontier: pd.DataFrame
+    segments: pd.DataFrame
+    residuals: xr.Dataset
+    psd: dict  # station -> xarray.Dataset of its segment PSDs
+    verify: dict | None = None
+    verify_summary: pd.DataFrame | None = None
+
+
+@dataclass
+class RunSummary:
+    """The small outputs of one run that the final report reads: no PSD or residual arrays."""
+
+    name: str
+    model: dict
+    envelope: xr.Dataset
+    segments: pd.DataFrame
+    verify: dict
+    verify_summary: pd.DataFrame
+    margins: pd.DataFrame
+    figures: list  # dicts from the figure directory's index: name, section, caption, png, pdf
+    figdir: Path
+
+
+def load_run(name: str, prefix: str | Path, verify: bool = True, psd_files: list | None = None) -> RunOutputs:
+    """Read a run's outputs from ``prefix`` (e.g. ``results/`` or ``results/gpt2w/``).
+
+    With ``verify`` False the model is the fit before the Kalman check
+    (``model/fit.json``); otherwise the checked ``model/fleet_model.json``
+    and the check itself. ``psd_files`` are the station PSD files to read
+    (the workflow passes its own outputs); by default the stations of the
+    segment table, each as ``psd/{station}.nc`` under ``prefix`` with its id
+    checked (:func:`tropobound.ids.id_path`), so no path comes from the data.
+    """
+    p = Path(prefix)
+    segs = read_table(p / "segments.csv")
+    if psd_files is None:
+        psd_files = [id_path(p / "psd", s, ".nc") for s in sorted(segs["station"].unique())]
+    psd = {}
+    for f in psd_files:
+        ds = xr.load_dataset(f, engine="netcdf4")
+        psd[str(ds["station"].values)] = ds
+    return RunOutputs(
+        name=name,
+        model=json.loads((p / "model" / ("fleet_model.json" if verify else "fit.json")).read_text()),
+        envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
+        frontier=pd.read_csv(p / "model" / "frontier.csv"),
+        segments=segs,
+        residuals=xr.load_dataset(p / "data" / "residuals.nc", engine="netcdf4"),
+        psd=dict(sorted(psd.items())),
+        verify=json.loads((p / "verify" / "verify.json").read_text()) if verify else None,
+        verify_summary=read_table(p / "verify" / "summary.csv") if verify else None,
+    )
+
+
+def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummary:
+    """Read what the final report needs of a run: model, segments, Kalman check, and its figure directory."""
+    p, d = Path(prefix), Path(figdir)
+    return RunSummary(
+        name=name,
+        model=json.loads((p / "model" / "fleet_model.json").read_text()),
+        envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
+        segments=read_table(p / "segments.csv"),
+        verify=json.loads((p / "verify" / "verify.json").read_text()),
+        verify_summary=read_table(p / "verify" / "summary.csv"),
+        margins=read_table(d / MARGINS),
+        figures=json.loads((d / INDEX).read_text()),
+        figdir=d,
+    )
+
+
+@dataclass
+class ImuOutputs:
+    """What the IMU section shows: the model, the envelope, every recording's spectra, the datasheet."""
+
+    model: dict
+    envelope: xr.Dataset
+    spectra: list  # xarray.Dataset per recording (tropobound.imu.spectra)
+    feasible: pd.DataFrame
+
+
+def load_imu(prefix: str | Path, spectra_files: list) -> ImuOutputs:
+    p = Path(prefix)
+    return ImuOutputs(
+        model=json.loads((p / "model.json").read_text()),
+        envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
+        spectra=[xr.load_dataset(s, engine="netcdf4") for s in spectra_files],
+        feasible=pd.read_csv(p / "feasible.csv"),
+    )

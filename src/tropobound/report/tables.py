@@ -1,0 +1,135 @@
+"""The report's tables, as pandas DataFrames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from tropobound.report.load import RunOutputs, RunSummary
+
+
+def station_margins(run: RunOutputs) -> pd.DataFrame:
+    """Per station: the smallest margin (dB) of the bound over its non-fault segment PSDs, closest first."""
+    f = run.envelope["frequency"].values
+    bound = run.envelope["bound"].values
+    rows = []
+    for s, ds in run.psd.items():
+        keep = ds["in_envelope"].values.astype(bool)
+        if not keep.any():
+            rows.append({"station": s, "min_margin_db": np.inf, "at_hz": np.nan, "segment": -1})
+            continue
+        p = ds["psd"].values[keep]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            m = np.where(p > 0, 10 * np.log10(bound[None, :] / p), np.inf)
+        k, j = np.unravel_index(np.argmin(m), m.shape)
+        rows.append(
+            {
+                "station": s,
+                "min_margin_db": float(m[k, j]),
+                "at_hz": float(f[j]),
+                "segment": int(ds["segment"].values[keep][k]),
+            }
+        )
+    return pd.DataFrame(rows).sort_values("min_margin_db", kind="stable").reset_index(drop=True)
+
+
+def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
+    m = run.model
+    rows = [
+        ("model", m["model"]),
+        ("sigma (m)", f"{m['sigma_m']:.5f}"),
+        ("tau (s)", f"{m['tau_s']:.1f}"),
+        ("tau (h)", f"{m['tau_s'] / 3600:.3f}"),
+        ("tau criterion", m["tau_criterion"]),
+        ("window T1 (s)", f"{m['window_T1_s']:g}"),
+        ("window T2 (s)", f"{m['window_T2_s']:g}"),
+        ("sample interval (s)", f"{m['sample_interval_s']:g}"),
+        ("discrete phi", f"{m['phi']:.8f}"),
+        ("discrete q (m2)", f"{m['q_m2']:.6e}"),
+        ("PSD convention", m["psd_convention"]),
+        ("estimator", m["estimator"]),
+        ("frequency band (Hz)", f"{m['frequency_band_hz'][0]:g} to {m['frequency_band_hz'][1]:.6g}"),
+        ("smallest margin (dB)", f"{m['min_margin_db']:.3g} at {m['min_margin_frequency_hz']:.4g} Hz"),
+        ("driving station / segment", f"{m['driving_station']} / {m['driving_segment']}"),
+        ("stations / segments", f"{m['n_stations']} / {m['n_segments']}"),
+        ("tropobound version", m["provenance"]["tropobound_version"]),
+        ("input", m["provenance"]["input"]),
+        ("input SHA-256", m["provenance"]["input_sha256"][:16] + "..."),
+    ]
+    if "bounds" in m:
+        rows.insert(0, ("bounds (Kalman check)", "yes" if m["bounds"] else "NO: " + m["bounds_reason"]))
+    return pd.DataFrame(rows, columns=["quantity", "value"])
+
+
+def classification_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
+    return run.segments.groupby("category").size().rename("segments").reset_index()
+
+
+def faults_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
+    f = run.segments[run.segments["category"] == "fault"]
+    return f[["station", "start", "end", "step_m", "reason"]].reset_index(drop=True)
+
+
+def verify_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
+    v = run.verify
+    rows = [
+        ("worst actual/predicted variance", f"{v['worst_ratio']:.6f}"),
+        ("held (<= 1 within 1e-9)", "HELD" if v["holds"] else "BROKEN"),
+        ("where", ", ".join(f"{k} {w}" for k, w in v["where"].items())),
+        ("worst tropospheric-only ratio", f"{v['worst_tropo_ratio']:.4f}"),
+        ("segments checked", f"{v['n_segments_checked']} of {v['n_segments_in_envelope']}"),
+    ]
+    return pd.DataFrame(rows, columns=["check", "result"])
+
+
+def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
+    rows, cmp = [], []
+    for c, e in model["channels"].items():
+        du = e["datasheet_units"]
+        rw, fo, rr = (
+            ("arw_deg_per_sqrt_h", "sigma_G_deg_per_h", "rrw_deg_per_h_per_sqrt_h")
+            if e["kind"] == "gyro"
+            else ("vrw_m_per_s_per_sqrt_h", "sigma_G_mg", "rrw_m_per_s2_per_sqrt_h")
+        )
+        rows.append(
+            {
+                "channel": c,
+                "units": e["units"],
+                "N0 (2x level)": f"{e['N0']:.4g}",
+                "sigma_G": f"{e['sigma_G']:.4g}",
+                "tau_G (s)": f"{e['tau_G_s']:.4g}",
+                "K": f"{e['K']:.4g}",
+                "margin (dB)": f"{e['min_margin_db']:.2g}",
+                "bias repeat.": "" if e["bias_repeatability"] is None else f"{e['bias_repeatability']:.3g}",
+            }
+        )
+        cmp.append(
+            {
+                "channel": c,
+                rw: f"{du[rw]:.4g}",
+                fo: f"{du[fo]:.4g}",
+                rr: f"{du[rr]:.4g}",
+                "bound/datasheet PSD": ""
+                if "bound_over_datasheet" not in e
+                else f"{e['bound_over_datasheet']['min']:.3g} to {e['bound_over_datasheet']['max']:.3g}",
+                "datasheet below data": ""
+                if "datasheet_below_envelope_fraction" not in e
+                else f"{100 * e['datasheet_below_envelope_fraction']:.0f} % of bins",
+            }
+        )
+    head = pd.DataFrame(
+        [
+            ("recordings", ", ".join(model["recordings"])),
+            ("sample interval (s)", f"{model['sample_interval_s']:g}"),
+            ("frequency band (Hz)", f"{model['frequency_band_hz'][0]:.3g} to {model['frequency_band_hz'][1]:.4g}"),
+            ("PSD", f"{model['psd_convention']}, {model.get('psd_method', '')}"),
+            ("objective", model["objective"]),
+            ("datasheet", str(model.get("datasheet") or "none")),
+        ],
+        columns=["quantity", "value"],
+    )
+    return [
+        ("The IMU model", head),
+        ("Bound per channel (SI: rad/s, m/s2; N0 is Table 1's)", pd.DataFrame(rows)),
+        ("In datasheet units, against the datasheet", pd.DataFrame(cmp)),
+    ]

@@ -1,0 +1,323 @@
+"""The IMU stages: per-recording spectra, the per-channel envelope and the Eq. 26 bound, the model record."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from tropobound.errors import InputError
+from tropobound.noise.allan import allan_deviation, octave_taus, spec_model
+from tropobound.noise.bound import CompositeFit, fit_composite
+from tropobound.spectral.psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
+from tropobound.units import DEG, G0, SI
+
+
+@dataclass(frozen=True)
+class ImuSpectraParams:
+    """How a recording's PSD is estimated (config ``imu.psd``)."""
+
+    method: str = "welch"  # or "periodogram"
+    segments: int = 4  # Welch: the record is cut into this many (half-overlapping: 2 segments - 1 averages)
+    bins_per_decade: int = 10
+    window: str = "hann"
+    confidence: float = 0.95  # one-sided level of the per-bin upper confidence limit that is bounded (0: the estimate)
+
+    def dof(self, n_ordinates: np.ndarray, n_samples: int) -> np.ndarray:
+        """Equivalent degrees of freedom of a log-bin mean (conservative).
+
+        An ordinate of a Hann-tapered Welch estimate over ``B`` half-overlapping
+        blocks has ``36 B**2 / (19 B - 1)`` (Percival & Walden 1993, Eq. 292b),
+        a single periodogram 2; adjacent Hann ordinates are correlated, so only
+        every other ordinate of a bin is counted.
+        """
+        if self.method == "welch":
+            nper = max(int(n_samples // self.segments), 8)
+            blocks = max((n_samples - nper) // (nper // 2) + 1, 1)
+            per = 36.0 * blocks**2 / (19.0 * blocks - 1.0) if blocks > 1 else 2.0
+        else:
+            per = 2.0
+        return per * np.ceil(np.asarray(n_ordinates) / 2.0)
+
+    def upper(self, S: np.ndarray, dof: np.ndarray) -> np.ndarray:
+        """Upper confidence limit of a PSD estimate: ``S dof / chi2.ppf(1 - confidence, dof)``."""
+        if not self.confidence:
+            return np.array(S, dtype=float)
+        from scipy.stats import chi2
+
+        return S * dof / chi2.ppf(1.0 - self.confidence, dof)
+
+    def estimate(self, x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        if self.method == "welch":
+            return welch_psd(x, dt, self.segments, self.window)
+        if self.method == "periodogram":
+            return periodogram_psd(x, dt, self.window)
+        raise ValueError(f"unknown PSD method {self.method!r}: 'welch' or 'periodogram'")
+
+
+def spectra(
+    rec: xr.Dataset, params: ImuSpectraParams = ImuSpectraParams(), min_clusters: int = 9, threads: int = 1
+) -> xr.Dataset:
+    """A recording's turn-on biases, log-binned two-sided PSDs and Allan deviations, per channel.
+
+    The bias (the run's mean) is removed first. Channels run in parallel on
+    ``threads`` Dask threads (the FFTs release the GIL).
+
+    Returns
+    -------
+    xarray.Dataset
+        ``turn_on_bias(channel)`` (SI), ``psd(channel, frequency)`` (two-sided,
+        SI**2/Hz, log-bin means), ``psd_upper`` (its upper confidence limit,
+        which the bound must clear), ``n_ordinates(frequency)``, ``dof``,
+        ``adev(channel, tau)`` and ``adev_err``; attributes
+        ``sample_interval_s``, ``duration_s``, ``psd_convention``,
+        ``psd_method``.
+    """
+    import dask
+
+    dt = float(np.median(np.diff(rec["time"].values)).astype("timedelta64[ns]").astype(np.int64)) / 1e9
+    x = rec["signal"].values
+    n = x.shape[0]
+    bias = x.mean(axis=0)
+    taus = octave_taus(n, 1.0 / dt, min_clusters)
+
+    def one(j: int):
+        y = x[:, j] - bias[j]
+        f, S = params.estimate(y, dt)
+        fb, Sb, nb = log_bins(f, S, params.bins_per_decade)
+        t, adev, err, _ = allan_deviation(y, 1.0 / dt, taus)
+        return fb, Sb, nb, t, adev, err
+
+    out = dask.compute(
+        *[dask.delayed(one)(j) for j in range(x.shape[1])], scheduler="threads", num_workers=max(int(threads), 1)
+    )
+    fb, nb, t = out[0][0], out[0][2], out[0][3]
+    dof = params.dof(nb, n)
+    psd = np.stack([o[1] for o in out])
+    ch = rec["channel"]
+    return xr.Dataset(
+        {
+            "turn_on_bias": (("channel",), bias, {"long_name": "turn-on bias (mean of the run), removed"}),
+            "psd": (
+                ("channel", "frequency"),
+                psd,
+                {"long_name": "two-sided PSD, log-bin mean", "comment": "units(channel)**2/Hz"},
+            ),
+            "psd_upper": (
+                ("channel", "frequency"),
+                params.upper(psd, dof),
+                {
+                    "long_name": f"upper {params.confidence:g} confidence limit of psd (what is bounded)",
+                    "comment": "units(channel)**2/Hz; chi-square with dof(frequency)",
+                },
+            ),
+            "n_ordinates": (("frequency",), nb, {"long_name": "PSD ordinates averaged per bin"}),
+            "dof": (("frequency",), dof, {"long_name": "equivalent degrees of freedom of psd"}),
+            "adev": (("channel", "tau"), np.stack([o[4] for o in out]), {"long_name": "overlapping Allan deviation"}),
+            "adev_err": (("channel", "tau"), np.stack([o[5] for o in out]), {"long_name": "1-sigma error of adev"}),
+        },
+        coords={
+            "channel": ch.values,
+            "kind": ("channel", rec["kind"].values),
+            "units": ("channel", rec["units"].values),
+            "source_units": ("channel", rec["source_units"].values),
+            "frequency": ("frequency", fb, {"units": "Hz"}),
+            "tau": ("tau", t, {"units": "s"}),
+        },
+        attrs={
+            "recording": rec.attrs["recording"],
+            "source": rec.attrs["source"],
+            "sample_interval_s": dt,
+            "duration_s": n * dt,
+            "psd_convention": PSD_CONVENTION,
+            "psd_method": params.method,
+            "psd_segments": params.segments,
+            "bins_per_decade": params.bins_per_decade,
+            "psd_confidence": params.confidence,
+            "Conventions": "CF-1.8",
+        },
+    )
+
+
+def channel_envelope(specs: list[xr.Dataset]) -> xr.Dataset:
+    """Per channel, the maximum over recordings of the PSD's upper confidence limit, and which recording set it.
+
+    Bounding the upper confidence limit rather than the estimate is what
+    makes the bound cover the true PSD where a bin holds few ordinates (the
+    lowest frequencies): at level 0.95, each recording's limit is below the
+    truth with probability 0.05 per bin, and the envelope only if all are.
+
+    All recordings must share the sample interval and PSD parameters; the
+    grid is the bins every recording has (those of the shortest record).
+    """
+    dts = {round(s.attrs["sample_interval_s"], 12) for s in specs}
+    if len(dts) != 1:
+        raise InputError("imu.recordings", f"recordings have different sample intervals: {sorted(dts)} s")
+    chans = [list(map(str, s["channel"].values)) for s in specs]
+    if any(c != chans[0] for c in chans):
+        raise InputError(
+            "imu.recordings",
+            "recordings have different channels: "
+            + "; ".join(f"{s.attrs['recording']}: {', '.join(c)}" for s, c in zip(specs, chans)),
+        )
+    common = specs[0]["frequency"].values
+    for s in specs[1:]:
+        common = np.intersect1d(common, s["frequency"].values)  # same bins where the records overlap
+    if common.size < 3:
+        lens = ", ".join(f"{s.attrs['recording']} {s.attrs['duration_s']:.0f} s" for s in specs)
+        raise InputError(
+            "imu.recordings", f"recordings share fewer than 3 PSD bins ({lens}); use recordings of one length"
+        )
+    stack = np.stack([s["psd_upper"].sel(frequency=common).values for s in specs])  # recording, channel, frequency
+    k = stack.argmax(axis=0)
+    names = np.array([s.attrs["recording"] for s in specs])
+    return xr.Dataset(
+        {
+            "envelope": (
+                ("channel", "frequency"),
+                stack.max(axis=0),
+                {"long_name": "max over recordings of the PSD upper confidence limit"},
+            ),
+            "recording": (("channel", "frequency"), names[k], {"long_name": "recording setting the envelope"}),
+        },
+        coords={
+            "channel": specs[0]["channel"].values,
+            "kind": ("channel", specs[0]["kind"].values),
+            "units": ("channel", specs[0]["units"].values),
+            "frequency": ("frequency", common, {"units": "Hz"}),
+        },
+        attrs={"sample_interval_s": specs[0].attrs["sample_interval_s"], "psd_convention": PSD_CONVENTION},
+    )
+
+
+def fit_channels(env: xr.Dataset, tau_grid: np.ndarray) -> dict[str, CompositeFit]:
+    """:func:`tropobound.bound.fit_composite` for every channel of the envelope."""
+    dt = env.attrs["sample_interval_s"]
+    f = env["frequency"].values
+    return {
+        str(c): fit_composite(env["envelope"].sel(channel=c).values, f, dt, tau_grid) for c in env["channel"].values
+    }
+
+
+def datasheet_specs() -> pd.DataFrame:
+    """The manufacturer noise figures shipped with the package (STIM300, ADIS16405, ADIS16488)."""
+    from importlib.resources import files
+
+    return pd.read_csv(files("tropobound") / "data" / "imu_datasheet_specs.csv")
+
+
+def spec_for(name: str, kind: str):
+    """The datasheet PSD (white + flicker, :func:`tropobound.allan.spec_model`) of IMU ``name`` for a sensor kind."""
+    df = datasheet_specs()
+    row = df[df["imu"] == name]
+    if row.empty:
+        raise InputError("imu.datasheet", f"no datasheet for IMU {name!r}; known: {', '.join(df['imu'])}")
+    r = row.iloc[0]
+    if kind == "gyro":
+        return spec_model("gyro", float(r["gyro_arw_deg_per_sqrt_h"]), float(r["gyro_bias_instability_deg_per_h"]))
+    return spec_model("accel", float(r["accel_vrw_m_per_s_per_sqrt_h"]), float(r["accel_bias_instability_mg"]))
+
+
+def imu_model_record(
+    fits: dict[str, CompositeFit], env: xr.Dataset, specs: list[xr.Dataset], spec_name: str | None, provenance: dict
+) -> dict:
+    """``results/imu/model.json``: per channel the bound (Table 1 parameters, SI and datasheet units), its
+    discrete-time state-space form, its margin, the turn-on biases and how it compares with the datasheet."""
+    dt = env.attrs["sample_interval_s"]
+    f = env["frequency"].values
+    out = {
+        "model": "white+fogm+random_walk (Eq. 26)",
+        "psd_convention": PSD_CONVENTION,
+        "sample_interval_s": dt,
+        "psd_method": f"{specs[0].attrs['psd_method']} ({specs[0].attrs['psd_segments']} segments), "
+        f"{specs[0].attrs['bins_per_decade']} log bins per decade, bounded at the upper "
+        f"{specs[0].attrs['psd_confidence']:g} confidence limit",
+        "n_recordings": len(specs),
+        "recordings": [s.attrs["recording"] for s in specs],
+        "frequency_band_hz": [float(f[0]), float(f[-1])],
+        "objective": "mean ratio of bound to envelope over the log-spaced grid (linear program per tau_G)",
+        "datasheet": spec_name,
+        "channels": {},
+        "provenance": provenance,
+    }
+    for c, fit in fits.items():
+        kind = str(env["kind"].sel(channel=c).values)
+        unit = SI[kind]
+        biases = np.array([float(s["turn_on_bias"].sel(channel=c)) for s in specs])
+        N = float(np.sqrt(fit.level))
+        entry = {
+            "kind": kind,
+            "units": unit,
+            "white_level": fit.level,
+            "N0": 2 * fit.level,
+            "N": N,
+            "sigma_G": fit.sigma_g,
+            "tau_G_s": fit.tau_g,
+            "K": fit.K,
+            "objective_mean_ratio": fit.objective,
+            "min_margin_db": fit.min_margin_db,
+            "min_margin_frequency_hz": fit.margin_frequency,
+            "discrete": fit.discrete(dt),
+            "turn_on_bias": biases.tolist(),
+            "bias_repeatability": float(biases.std(ddof=1)) if biases.size > 1 else None,
+            "datasheet_units": _datasheet_units(kind, N, fit),
+        }
+        if spec_name:
+            spec = spec_for(spec_name, kind)
+            ratio = fit.model.sampled_psd(f, dt) / spec.sampled_psd(f, dt)
+            entry["bound_over_datasheet"] = {
+                "min": float(ratio.min()),
+                "max": float(ratio.max()),
+                "at_max_hz": float(f[int(np.argmax(ratio))]),
+            }
+            entry["datasheet_below_envelope_fraction"] = float(
+                np.mean(spec.sampled_psd(f, dt) < env["envelope"].sel(channel=c).values)
+            )
+        out["channels"][c] = entry
+    return out
+
+
+def _datasheet_units(kind: str, N: float, fit: CompositeFit) -> dict:
+    """The bound in the units datasheets use: random walk per sqrt(h), FOGM sigma in deg/h or mg."""
+    if kind == "gyro":
+        return {
+            "arw_deg_per_sqrt_h": N / DEG * 60,
+            "sigma_G_deg_per_h": fit.sigma_g / DEG * 3600,
+            "rrw_deg_per_h_per_sqrt_h": fit.K / DEG * 3600 * 60,
+        }
+    return {
+        "vrw_m_per_s_per_sqrt_h": N * 60,
+        "sigma_G_mg": fit.sigma_g / G0 * 1e3,
+        "rrw_m_per_s2_per_sqrt_h": fit.K * 60,
+    }
+
+
+def composite_model(entry: dict):
+    """The bound of one channel of ``model.json`` as a :class:`tropobound.models.SumModel`."""
+    from tropobound.noise.models import FOGM, RandomWalk, SumModel, WhiteNoise
+
+    return SumModel(
+        (WhiteNoise(entry["white_level"]), FOGM(entry["sigma_G"], entry["tau_G_s"]), RandomWalk(entry["K"]))
+    )
+
+
+def feasible_table(fits: dict[str, CompositeFit]) -> pd.DataFrame:
+    """``results/imu/feasible.csv``: every (channel, tau_G) bound of the scan; ``chosen`` marks the fit."""
+    rows = []
+    for c, fit in fits.items():
+        for r in fit.feasible:
+            rows.append(
+                {
+                    "channel": c,
+                    "tau_g_s": float(r["tau_g_s"]),
+                    "white_level": float(r["level"]),
+                    "N0": 2 * float(r["level"]),
+                    "sigma_g": float(r["sigma_g"]),
+                    "K": float(r["K"]),
+                    "objective": float(r["objective"]),
+                    "chosen": bool(r["tau_g_s"] == fit.tau_g),
+                }
+            )
+    return pd.DataFrame(rows)

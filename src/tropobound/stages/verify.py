@@ -1,0 +1,202 @@
+"""The guarantee on the user's data: the example filters against every segment (rule verify, guarantee)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import dask
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+#: Ratios within this of 1 are equal in floating point (directions the tropospheric error does not reach
+#: have actual = predicted = the exactly modelled part).
+RATIO_TOLERANCE = 1e-9
+
+
+def _taps(ex, K: np.ndarray, tol: float = 1e-10, cap: int = 50000) -> int:
+    A = (np.eye(ex.design.n) - K @ ex.design.H) @ ex.design.F
+    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+    return cap if rho >= 1 else int(min(cap, max(16, np.ceil(np.log(tol) / np.log(rho)))))
+
+
+def verify_fleet(
+    residuals: xr.Dataset,
+    segments: pd.DataFrame,
+    env: xr.Dataset,
+    sigma: float,
+    tau: float,
+    dt: float,
+    filters: tuple[str, ...] = ("gnss", "gnss_ins"),
+    threads: int = 1,
+    cache_dir: str | None = None,
+) -> tuple[pd.DataFrame, dict]:
+    """The guarantee on the user's data: the example filters against every non-fault segment and the envelope.
+
+    For each filter (:func:`tropobound.kalman.gnss_example`, static and
+    INS-aided) designed with the fleet FOGM, the steady-state predicted
+    covariance ``P_pred = P_tropo + P_rest`` is compared with the actual one,
+    ``P_act = P_tropo,actual + P_rest`` (the clock, position and ranging noise
+    are modelled exactly, so ``P_rest`` is common), where ``P_tropo,actual``
+    is, for each non-fault segment, the sample covariance of the filter error
+    driven by the segment's measured residuals (fault epochs masked), and
+    for the envelope the transfer-function integral of Eq. 4 with the
+    envelope as PSD. Segments are driven in parallel with ``threads`` Dask
+    threads (the FFT convolutions release the GIL); with ``cache_dir``, a
+    segment's covariance is read back from :mod:`tropobound.cache` when the
+    filter and the segment's samples are unchanged.
+
+    Returns
+    -------
+    summary : pandas.DataFrame
+        One row per (filter, source, output): ``station``, ``segment`` (-1
+        for the envelope), ``filter``, ``output`` (the named states and
+        ``worst_combination``), ``predicted_m2``, ``actual_m2``, ``ratio`` and
+        ``tropo_ratio`` (the tropospheric contribution alone).
+    record : dict
+        ``worst_ratio`` and where it occurred, ``holds``, ``worst_tropo_ratio``.
+    """
+    from tropobound.cache import memoize
+    from tropobound.noise.kalman import (
+        bound_check,
+        error_covariance_from_psd,
+        error_covariance_from_series,
+        error_impulse_response,
+        gnss_example,
+        steady_state,
+        tropo_covariance,
+    )
+    from tropobound.noise.models import FOGM
+
+    from_series = memoize(error_covariance_from_series, cache_dir)
+    model = FOGM(sigma, tau)
+    x = residuals["residual"].values
+    t = residuals["time"].values
+    index = {str(s): i for i, s in enumerate(residuals["station"].values)}
+    faults = segments[segments["category"] == "fault"]
+    rows = []
+    quad_err = 0.0
+    for name in filters:
+        ex = gnss_example(model, dt, ins=(name == "gnss_ins"))
+        K, P_pred = steady_state(ex.design)
+        P_t, P_r = tropo_covariance(ex, K, model, dt)
+        h = error_impulse_response(ex, K, _taps(ex, K))
+        f = env["frequency"].values
+        # envelope and model through the same quadrature of Eq. 4, so that S_env <= S_model on the grid
+        # carries over exactly; the quadrature's own error against the Lyapunov solution is recorded
+        P_t_quad = error_covariance_from_psd(h, f, model.sampled_psd(f, dt), dt)
+        quad_err = max(quad_err, float(np.max(np.abs(np.diag(P_t_quad) / np.diag(P_t) - 1))))
+        sources = [("envelope", -1, error_covariance_from_psd(h, f, np.maximum(env["envelope"].values, 0.0), dt))]
+
+        def drive(u: np.ndarray, h: np.ndarray = h) -> np.ndarray | None:
+            try:
+                return from_series(h, u)[0]
+            except ValueError:
+                return None  # too short for the filter's transient: absent from the summary
+
+        tasks = []
+        for _, seg in segments[segments["in_envelope"]].iterrows():
+            i = index[str(seg["station"])]
+            a = int(np.searchsorted(t, np.datetime64(seg["start"])))
+            b = int(np.searchsorted(t, np.datetime64(seg["end"]))) + 1
+            u = x[i, a:b].copy()
+            for _, fl in faults[faults["station"] == seg["station"]].iterrows():
+                fa = np.searchsorted(t[a:b], np.datetime64(fl["start"]))
+                fb = np.searchsorted(t[a:b], np.datetime64(fl["end"])) + 1
+                u[fa:fb] = np.nan
+            tasks.append((str(seg["station"]), int(seg["segment"]), dask.delayed(drive)(u)))
+        covs = dask.compute(*[c for _, _, c in tasks], scheduler="threads", num_workers=max(int(threads), 1))
+        sources += [(st, sg, P) for (st, sg, _), P in zip(tasks, covs) if P is not None]
+        for station, segment, P_u in sources:
+            P_tp = P_t_quad if segment < 0 else P_t
+            P_pp = P_tp + P_r
+            P_act = P_u + P_r
+            _, d, ratio = bound_check(P_act, P_pp)
+            _, _, tropo_ratio = bound_check(P_u, P_tp + 1e-12 * np.trace(P_tp) * np.eye(len(P_tp)))
+            for out, v in list(ex.outputs.items()) + [("worst_combination", None)]:
+                if v is None:
+                    pa, pp, r, tr = float(d @ P_act @ d), float(d @ P_pp @ d), float(ratio), float(tropo_ratio)
+                else:
+                    pa, pp = float(v @ P_act @ v), float(v @ P_pp @ v)
+                    r, tr = pa / pp, float(v @ P_u @ v) / float(v @ P_tp @ v)
+                rows.append(
+                    {
+                        "station": station,
+                        "segment": segment,
+                        "filter": name,
+                        "output": out,
+                        "predicted_m2": pp,
+                        "actual_m2": pa,
+                        "ratio": r,
+                        "tropo_ratio": tr,
+                    }
+                )
+    summary = pd.DataFrame(rows)
+    w = summary.loc[summary["ratio"].idxmax()]
+    wt = summary.loc[summary["tropo_ratio"].idxmax()]
+    record = {
+        "worst_ratio": float(w["ratio"]),
+        "holds": bool(w["ratio"] <= 1.0 + RATIO_TOLERANCE),
+        "ratio_tolerance": RATIO_TOLERANCE,
+        "envelope_quadrature_relative_error": quad_err,
+        "where": {k: (int(w[k]) if k == "segment" else str(w[k])) for k in ("station", "segment", "filter", "output")},
+        "worst_tropo_ratio": float(wt["tropo_ratio"]),
+        "worst_tropo_where": {
+            k: (int(wt[k]) if k == "segment" else str(wt[k])) for k in ("station", "segment", "filter", "output")
+        },
+        "n_segments_checked": int(summary[summary["segment"] >= 0].groupby(["station", "segment"]).ngroups),
+        "n_segments_in_envelope": int(segments["in_envelope"].sum()),
+        "model": {"sigma_m": sigma, "tau_s": tau, "sample_interval_s": dt},
+        "method": "steady-state filters; segment: sample covariance of the error driven by the measured residuals "
+        "(gaps up to 1 h bridged, transient dropped); envelope: Eq. 4 transfer-function integral",
+    }
+    return summary, record
+
+
+def verdict(fit: dict, record: dict) -> dict:
+    """The model file (``fleet_model.json``): the fit with the Kalman check's verdict.
+
+    Adds ``bounds`` (the check held), ``bounds_reason`` (in words, with the
+    worst ratio and where it occurred) and ``kalman_check`` (the worst ratios).
+    """
+    w = record["where"]
+    place = f"station {w['station']} segment {w['segment']}, filter {w['filter']}, output {w['output']}"
+    if record["holds"]:
+        reason = (
+            f"Kalman check held: worst actual/predicted variance ratio {record['worst_ratio']:.15g} <= 1 "
+            f"(tolerance {record['ratio_tolerance']:g}) over {record['n_segments_checked']} segments and "
+            "the envelope"
+        )
+    else:
+        reason = (
+            f"Kalman check broken: actual/predicted variance ratio {record['worst_ratio']:.6g} > 1 at "
+            f"{place}; a filter designed with this model under-predicts its error variance there"
+        )
+    return {
+        **fit,
+        "bounds": bool(record["holds"]),
+        "bounds_reason": reason,
+        "kalman_check": {k: record[k] for k in ("worst_ratio", "where", "worst_tropo_ratio", "n_segments_checked")},
+    }
+
+
+def guarantee(models: Mapping[str, dict], allow_violation: bool = False) -> dict:
+    """The verdict of every run's model; :class:`~tropobound.errors.GuaranteeBroken` if one does not bound.
+
+    With ``allow_violation`` a broken check is recorded and warned about
+    instead (the user has accepted a model that is not a bound).
+    """
+    from tropobound.errors import GuaranteeBroken
+
+    broken = {r: m["bounds_reason"] for r, m in models.items() if not m.get("bounds", False)}
+    if broken and not allow_violation:
+        raise GuaranteeBroken(
+            "; ".join(f"run {r}: {why}" for r, why in broken.items())
+            + '. The model files say "bounds": false; set verify.allow_violation: true to '
+            "accept a model that is not a bound"
+        )
+    return {
+        "runs": {r: {"bounds": bool(m.get("bounds", False)), "reason": m["bounds_reason"]} for r, m in models.items()},
+        "allow_violation": bool(allow_violation),
+        "warnings": [f"run {r}: accepted by verify.allow_violation although {why}" for r, why in broken.items()],
+    }
