@@ -6,7 +6,7 @@ Then, each in a fresh process so that peak memory is measured on its own:
 
 - tropobound: read every recording, turn-on bias, Welch PSD, log bins, upper
   confidence limits, Allan deviation (allantools), per-channel envelope and
-  the linear-program scan over tau_G (``tropobound.imu``), on 2 threads;
+  the linear-program scan over tau_G (``tropobound.stages.imu``), on 2 threads;
 - baseline: ``scipy.signal.welch`` with the same segment length over the same
   arrays (read from the same files), nothing else.
 

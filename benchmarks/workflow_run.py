@@ -7,7 +7,7 @@ did not change is read back), once with the cache off (everything downstream
 recomputed, as when the rerun station moves the fleet bound).
 Peak memory is the largest resident set of any process of the run
 (resource.getrusage of the children), MiB. A bare `python -c "import
-tropobound.pipeline"` is timed in the same run as the per-process floor.
+tropobound.stages.spectra"` is timed in the same run as the per-process floor.
 
 Run:  .venv/bin/python benchmarks/workflow_run.py [--repeats 3]
 """
@@ -37,7 +37,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     smk = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", "2"]
-    floor = statistics.median(run([sys.executable, "-c", "import tropobound.pipeline"]) for _ in range(3))
+    floor = statistics.median(run([sys.executable, "-c", "import tropobound.stages.spectra"]) for _ in range(3))
     full, rerun, cold = [], [], []
     force = ["--forcerun", "results/psd/S042.nc"]
     for _ in range(args.repeats):

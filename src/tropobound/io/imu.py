@@ -1,9 +1,4 @@
-"""Static IMU recordings to white + FOGM + random-walk bounds (paper, Section 5.2, Eq. 24-26, Table 1).
-
-Inertial errors contain flicker (1/f) noise, an unstable process whose ACF
-cannot be estimated, so the PSDs come from periodograms (:func:`spectra`)
-and the bound is the sum of Eq. 26 fitted per channel over all recordings
-(:func:`fit_channels`).
+"""Static IMU recordings: readers, the recording contract and its physical limits (Section 5.2).
 
 Recording contract (every reader returns it): an :class:`xarray.Dataset`
 with a float variable ``signal(time, channel)`` in SI units (rad/s for
@@ -14,10 +9,6 @@ strictly increasing, one uniform step, no gaps), ``channel`` (names),
 (its name) and ``source``. Readers: netCDF (:func:`read_imu_netcdf`), CSV
 with a time column (:func:`read_imu_csv`) and R ``.rda`` files of
 ``imu`` objects (:func:`read_imu_rda`, via ``rdata``).
-
-Turn-on bias: the mean of a run is its bias (its spread over runs is the
-bias repeatability, Eq. 25's ``b_r``); it is reported per recording and
-channel and removed before the PSD and the Allan deviation.
 """
 
 from __future__ import annotations

@@ -1,17 +1,18 @@
-"""Input contract for residual files, validation on read, and CF-1.8 output writing.
+"""Input contract for residual files and validation on read (the writers are in :mod:`tropobound.io.files`).
 
 The contract (also in the README):
 
 * a netCDF file with dimensions ``station`` and ``time``;
 * a float variable (default ``residual``) on ``(station, time)`` with a
   ``units`` attribute of ``m``, ``cm`` or ``mm`` (converted to m on read);
-* coordinate ``station``: unique string ids;
+* coordinate ``station``: unique string ids following :mod:`tropobound.ids`;
 * coordinate ``time``: datetime64, strictly increasing, one uniform step;
   missing epochs are NaN;
-* per-station ``lat``, ``lon`` (degrees) and ``height`` (m).
+* per-station ``lat``, ``lon`` (degrees) and ``height`` (m);
+* magnitudes within :class:`Plausibility`.
 
-Anything else raises :class:`InputError`, whose message names the file, the
-station where it applies, and the problem.
+Anything else raises :class:`~tropobound.errors.InputError`, whose message names
+the file, the station where it applies, and the problem.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
-"""Readers of measured zenith total delays (ZTD): SuomiNet ``.plt`` files.
+"""Readers of measured zenith total delays (ZTD): SuomiNet ``.plt`` and IGS troposphere SINEX files.
 
-Every epoch that is not kept is counted per station with its reason
-(``missing``, ``off_grid``, ``duplicate_conflict``, ``duplicate``,
-``outlier``, ``implausible`` (a ZTD outside the physical range, by default
-1.0 to 3.0 m), and for the meteorology ``pressure_range`` and
-``barometer_fault``): nothing is dropped silently.
+Both put every station on one uniform grid. Every epoch that is not kept is
+counted per station with its reason (``missing``, ``off_grid``,
+``duplicate_conflict``, ``duplicate``, ``outlier``, ``implausible`` (a ZTD
+outside the physical range, by default 1.0 to 3.0 m), and for the meteorology
+``pressure_range`` and ``barometer_fault``): nothing is dropped silently.
 """
 
 from __future__ import annotations

@@ -1,9 +1,8 @@
-"""Reports an integrity engineer can sign off: PDF and standalone HTML built from a run's outputs.
+"""The report's figures: Figure 4 (segment PSDs, envelope, bound), the frontier, the Langel window
+(Figure 2), per-station series and PSDs, the Kalman check, models compared, the IMU figures (Figure 5).
 
 Figures are matplotlib ``Figure`` objects drawn without pyplot (so importing this module leaves
-the user's backend alone), sized for print; every figure is written as a
-PNG (for the HTML page and Snakemake's report) and placed on a PDF page. Text
-from the data (station names, attributes, paths) is escaped in HTML.
+the user's backend alone), sized for print.
 """
 
 from __future__ import annotations

@@ -1,4 +1,14 @@
-"""The IMU stages: per-recording spectra, the per-channel envelope and the Eq. 26 bound, the model record."""
+"""The IMU stages: per-recording spectra, the per-channel envelope and the Eq. 26 bound, the model record.
+
+Inertial errors contain flicker (1/f) noise, an unstable process whose ACF
+cannot be estimated, so the PSDs come from periodograms (:func:`spectra`)
+and the bound is the sum of Eq. 26 fitted per channel over all recordings
+(:func:`fit_channels`).
+
+Turn-on bias: the mean of a run is its bias (its spread over runs is the
+bias repeatability, Eq. 25's ``b_r``); it is reported per recording and
+channel and removed before the PSD and the Allan deviation.
+"""
 
 from __future__ import annotations
 

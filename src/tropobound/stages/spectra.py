@@ -1,4 +1,5 @@
-"""Fleet-level steps the workflow calls: station spectra, batch envelopes, the fleet fit.
+"""The spectral stage (rule psd_batch): segments and classes per station, segment PSDs (Eq. 11-13),
+per-station datasets, the batch's segment table and partial envelope.
 
 Each function takes and returns xarray objects or plain data; the workflow
 scripts only read inputs, call these and write outputs.
