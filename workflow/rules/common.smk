@@ -7,6 +7,7 @@
 
 import functools
 import glob
+import re
 from pathlib import Path
 
 from snakemake.logging import logger
@@ -47,8 +48,22 @@ def runs():
     return [("", "results/", config["residuals"] or SYNTHETIC_INPUT)]
 
 
-def rule_suffix(name):
-    return f"_{name}" if name else ""
+def run_values():
+    """Values of the `{run}` wildcard: "" for the default run (outputs under results/), "{model}/" for measured delays."""
+    return [prefix[len("results/") :] for _name, prefix, _input in runs()]
+
+
+def run_input(wildcards):
+    """The residual file of the run `wildcards.run`."""
+    return {prefix[len("results/") :]: inp for _name, prefix, inp in runs()}[wildcards.run]
+
+
+def run_name(wildcards):
+    return wildcards.run.rstrip("/")
+
+
+wildcard_constraints:
+    run="(" + "|".join(re.escape(v) for v in run_values()) + ")",
 
 
 @functools.cache  # read once per DAG build: several rule definitions ask
@@ -105,10 +120,6 @@ def run_targets(prefix):
         f"{prefix}verify/summary.csv",
         f"{prefix}verify/verify.json",
     ]
-
-
-def log_dir(name):
-    return f"{name}/" if name else ""
 
 
 SHARED_GPT2W = Path(workflow.basedir).parent / "shared" / "data" / "gpt_grids" / "gpt2_5w.grd"

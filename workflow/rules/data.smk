@@ -55,25 +55,21 @@ rule ztd_residuals:
         "../scripts/ztd_residuals.py"
 
 
-for _name, _prefix, _input in runs():
-
-    rule:
-        name:
-            f"validate_residuals{rule_suffix(_name)}"
-        input:
-            _input,
-        output:
-            data=f"{_prefix}data/residuals.nc",
-            gaps=f"{_prefix}data/gaps.csv",
-        log:
-            f"logs/{log_dir(_name)}validate_residuals.log",
-        benchmark:
-            f"{_prefix}benchmarks/validate_residuals.tsv"
-        conda:
-            CONDA_ENV
-        params:
-            variable="residual" if _name else config["variable"],
-            window=config["window"],
-            validation=config["validation"],
-        script:
-            "../scripts/validate.py"
+rule validate_residuals:
+    input:
+        run_input,
+    output:
+        data="results/{run}data/residuals.nc",
+        gaps="results/{run}data/gaps.csv",
+    log:
+        "logs/{run}validate_residuals.log",
+    benchmark:
+        "results/{run}benchmarks/validate_residuals.tsv"
+    conda:
+        CONDA_ENV
+    params:
+        variable=lambda wc: "residual" if wc.run else config["variable"],
+        window=config["window"],
+        validation=config["validation"],
+    script:
+        "../scripts/validate.py"

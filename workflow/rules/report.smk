@@ -4,32 +4,29 @@
 # The figures that need only the fit (Figure 4, the frontier, the per-station pages) are drawn
 # per run beside `verify`; the final assembly reads small files only.
 
-for _name, _prefix, _input in runs():
 
-    rule:
-        name:
-            f"report_figures{rule_suffix(_name)}"
-        input:
-            fit=f"{_prefix}model/fit.json",
-            frontier=f"{_prefix}model/frontier.csv",
-            envelope=f"{_prefix}envelope.nc",
-            segments=f"{_prefix}segments.csv",
-            residuals=f"{_prefix}data/residuals.nc",
-            psd=[f"{_prefix}psd/{s}.nc" for s in stations()],
-        output:
-            directory(f"{_prefix}report/pages"),
-        log:
-            f"logs/{log_dir(_name)}report_figures.log",
-        benchmark:
-            f"{_prefix}benchmarks/report_figures.tsv"
-        conda:
-            CONDA_ENV
-        threads: branch_threads
-        params:
-            name=_name,
-            cache=cache_dir(),
-        script:
-            "../scripts/report_figures.py"
+rule report_figures:
+    input:
+        fit="results/{run}model/fit.json",
+        frontier="results/{run}model/frontier.csv",
+        envelope="results/{run}envelope.nc",
+        segments="results/{run}segments.csv",
+        residuals="results/{run}data/residuals.nc",
+        psd=[f"results/{{run}}psd/{s}.nc" for s in stations()],
+    output:
+        directory("results/{run}report/pages"),
+    log:
+        "logs/{run}report_figures.log",
+    benchmark:
+        "results/{run}benchmarks/report_figures.tsv"
+    conda:
+        CONDA_ENV
+    threads: branch_threads
+    params:
+        name=run_name,
+        cache=cache_dir(),
+    script:
+        "../scripts/report_figures.py"
 
 
 rule report:

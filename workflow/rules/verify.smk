@@ -2,31 +2,28 @@
 # `verify` writes the model file with its verdict ("bounds"); `guarantee`, the last job of a run, makes the
 # run's exit status carry it: a broken check fails the run unless verify.allow_violation is set.
 
-for _name, _prefix, _input in runs():
 
-    rule:
-        name:
-            f"verify{rule_suffix(_name)}"
-        input:
-            fit=f"{_prefix}model/fit.json",
-            envelope=f"{_prefix}envelope.nc",
-            segments=f"{_prefix}segments.csv",
-            residuals=f"{_prefix}data/residuals.nc",
-        output:
-            summary=f"{_prefix}verify/summary.csv",
-            record=f"{_prefix}verify/verify.json",
-            model=f"{_prefix}model/fleet_model.json",
-        log:
-            f"logs/{log_dir(_name)}verify.log",
-        benchmark:
-            f"{_prefix}benchmarks/verify.tsv"
-        conda:
-            CONDA_ENV
-        threads: branch_threads
-        params:
-            cache=cache_dir(),
-        script:
-            "../scripts/verify.py"
+rule verify:
+    input:
+        fit="results/{run}model/fit.json",
+        envelope="results/{run}envelope.nc",
+        segments="results/{run}segments.csv",
+        residuals="results/{run}data/residuals.nc",
+    output:
+        summary="results/{run}verify/summary.csv",
+        record="results/{run}verify/verify.json",
+        model="results/{run}model/fleet_model.json",
+    log:
+        "logs/{run}verify.log",
+    benchmark:
+        "results/{run}benchmarks/verify.tsv"
+    conda:
+        CONDA_ENV
+    threads: branch_threads
+    params:
+        cache=cache_dir(),
+    script:
+        "../scripts/verify.py"
 
 
 rule guarantee:
