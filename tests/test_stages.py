@@ -1,0 +1,89 @@
+"""The stages the rules call, without Snakemake: spectra of batches, their merge, the fit, the check, the reports."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+import xarray as xr
+from pypdf import PdfReader
+
+from tropobound.io.residuals import validate_residuals
+from tropobound.report.assemble import build_reports
+from tropobound.report.load import RunOutputs
+from tropobound.segmentation.segment import SegmentParams
+from tropobound.stages.fit import fleet_envelope, fleet_model, fleet_model_record, frontier_table
+from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
+from tropobound.stages.verify import verdict, verify_fleet
+from tropobound.synthetic.fleet import generate_fleet
+
+T1, T2, DT = 6 * 3600.0, 12 * 3600.0, 300.0
+BOUND = {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60}, "tau_criterion": "min_sigma"}
+
+
+@pytest.fixture(scope="module")
+def small():
+    ds, _ = generate_fleet(seed=7, n_stations=4, days=21, storm_station=None)
+    ds = validate_residuals(ds, "small", min_valid=10)
+    params = SpectralParams(T1, T2, segmentation=SegmentParams())
+    parts = [batch_spectra(ds.isel(station=sl), params) for sl in (slice(0, 2), slice(2, 4))]
+    return ds, params, parts
+
+
+def test_merged_batch_envelopes_equal_the_envelope_of_the_whole_fleet(small):
+    ds, params, parts = small
+    merged = fleet_envelope([batch_envelope(p) for p in parts])
+    whole = batch_envelope(batch_spectra(ds, params))
+    # not bit-equal: segments are stacked NaN-padded to the batch's longest, so the FFT lengths and their
+    # rounding follow the batch (1e-7 of a value where the PSD is 1e-4 of its peak)
+    np.testing.assert_allclose(merged["envelope"].values, whole["envelope"].values, rtol=1e-6)
+    # the envelope is the largest segment PSD at every frequency (Eq. 19), and one of them
+    psd = np.concatenate([s["psd"].values[s["in_envelope"].values.astype(bool)] for p in parts for s in p])
+    np.testing.assert_array_equal(merged["envelope"].values, psd.max(axis=0))
+
+
+def test_fit_lies_on_or_above_the_envelope_and_records_itself(small):
+    ds, _, parts = small
+    env = fleet_envelope([batch_envelope(p) for p in parts])
+    fit, out = fleet_model(env, DT, BOUND)
+    assert np.all(out["bound"].values >= out["envelope"].values)
+    assert np.nanmin(out["margin"].values) == pytest.approx(fit.min_margin_db, abs=1e-12)
+    assert fit.min_margin_db >= 0 and fit.min_margin_db < 1e-6  # tight: the smallest sigma on the grid
+    table = frontier_table(fit)
+    assert int(table["chosen"].sum()) == 1 and table["tau_s"].is_monotonic_increasing
+    segs = pd.concat([segments_table(p) for p in parts], ignore_index=True)
+    settings = {"window": {"T1_s": T1, "T2_s": T2}, "psd": {"estimator": "prewhitened"}, "bound": BOUND}
+    path = ds.attrs["source"]
+    rec = fleet_model_record(fit, out, DT, 4, int(segs["in_envelope"].sum()), __file__, settings)
+    assert rec["sigma_m"] == fit.sigma and rec["phi"] == pytest.approx(np.exp(-DT / fit.tau))
+    assert rec["driving_station"] in set(ds["station"].values) and path == "small"
+
+
+def test_verify_and_the_report_assembled_from_the_stages(small, tmp_path):
+    ds, _, parts = small
+    spectra = [s for p in parts for s in p]
+    env = fleet_envelope([batch_envelope(p) for p in parts])
+    fit, out = fleet_model(env, DT, BOUND)
+    segs = pd.concat([segments_table(p) for p in parts], ignore_index=True)
+    summary, record = verify_fleet(ds, segs, out, fit.sigma, fit.tau, DT, filters=("gnss",))
+    assert record["holds"] and record["n_segments_checked"] == int(segs["in_envelope"].sum())
+    settings = {"window": {"T1_s": T1, "T2_s": T2}, "psd": {"estimator": "prewhitened"}, "bound": BOUND}
+    model = verdict(fleet_model_record(fit, out, DT, 4, len(segs), __file__, settings), record)
+    run = RunOutputs(
+        name="",
+        model=model,
+        envelope=out,
+        frontier=frontier_table(fit),
+        segments=segs,
+        residuals=ds,
+        psd={str(s["station"].values): s for s in spectra},
+        verify=record,
+        verify_summary=summary,
+    )
+    built = build_reports([run], tmp_path, per_page=2)
+    pdf = PdfReader(built["pdf"])
+    html = built["html"].read_text()
+    assert len(pdf.pages) >= 6
+    assert "HELD" in html and "bounds (Kalman check)" in html
+    assert all(f"S00{k}" in html for k in range(4))
+    assert isinstance(out, xr.Dataset)
