@@ -24,6 +24,24 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20260101)
 
 
+def snakemake_command(workdir, *args: str, cores: int = 2) -> list[str]:
+    """The project's Snakefile run in ``workdir`` by this interpreter's Snakemake."""
+    import sys
+
+    return [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "--snakefile",
+        str(ROOT / "Snakefile"),
+        "--cores",
+        str(cores),
+        "--directory",
+        str(workdir),
+        *args,
+    ]
+
+
 def requires_shared(*parts: str):
     """Skip unless ../shared/<parts> exists (CI and developers have it; a bare clone may not)."""
     path = SHARED.joinpath(*parts)

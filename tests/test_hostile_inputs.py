@@ -13,7 +13,6 @@ import gzip
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,7 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from conftest import ROOT
+from conftest import ROOT, snakemake_command
 from tropobound import cache
 from tropobound.config import check_config, check_window
 from tropobound.errors import ConfigError, InputError
@@ -71,20 +70,7 @@ def snakemake(workdir: Path, *args: str, config: str = "") -> subprocess.Complet
     if config:
         (workdir / "extra.yaml").write_text(config)
         files.append(str(workdir / "extra.yaml"))
-    cmd = [
-        sys.executable,
-        "-m",
-        "snakemake",
-        "--snakefile",
-        str(ROOT / "Snakefile"),
-        "--cores",
-        "2",
-        "--directory",
-        str(workdir),
-        *args,
-        "--configfile",
-        *files,
-    ]
+    cmd = snakemake_command(workdir, *args, "--configfile", *files)
     return subprocess.run(cmd, capture_output=True, text=True)
 
 

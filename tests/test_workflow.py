@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from conftest import ROOT
+from conftest import ROOT, snakemake_command
 from tropobound.synthetic.fleet import generate_fleet
 
 pytestmark = pytest.mark.workflow
@@ -25,18 +25,7 @@ synthetic: {n_stations: 5, days: 28, seed: 11}
 
 
 def snakemake(workdir, *args, check=True):
-    cmd = [
-        sys.executable,
-        "-m",
-        "snakemake",
-        "--snakefile",
-        str(ROOT / "Snakefile"),
-        "--cores",
-        "2",
-        "--directory",
-        str(workdir),
-        *args,
-    ]
+    cmd = snakemake_command(workdir, *args)
     res = subprocess.run(cmd, capture_output=True, text=True)
     if check and res.returncode != 0:
         raise AssertionError(f"snakemake failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
