@@ -321,7 +321,7 @@ def test_a_broken_kalman_check_fails_the_run_unless_allowed(world):
 
 def test_guarantee_record():
     from tropobound.errors import GuaranteeBroken
-    from tropobound.stages.verify import guarantee, verdict
+    from tropobound.stages.guarantee import guarantee, verdict
 
     rec = {
         "holds": False,

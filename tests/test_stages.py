@@ -13,8 +13,9 @@ from tropobound.report.assemble import build_reports
 from tropobound.report.load import RunOutputs
 from tropobound.segmentation.segment import SegmentParams
 from tropobound.stages.fit import fleet_envelope, fleet_model, fleet_model_record, frontier_table
+from tropobound.stages.guarantee import verdict
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
-from tropobound.stages.verify import verdict, verify_fleet
+from tropobound.stages.verify import verify_fleet
 from tropobound.synthetic.fleet import generate_fleet
 
 T1, T2, DT = 6 * 3600.0, 12 * 3600.0, 300.0

@@ -3,8 +3,8 @@
 import json
 
 from tropobound.io.files import write_text
+from tropobound.stages.guarantee import guarantee
 from tropobound.stages.runlog import logged
-from tropobound.stages.verify import guarantee
 
 with logged(snakemake.log[0]) as log:
     models = {name: json.load(open(p)) for name, p in zip(snakemake.params.runs, snakemake.input.models, strict=True)}

@@ -5,8 +5,9 @@ import json
 import xarray as xr
 
 from tropobound.io.files import read_table, write_text
+from tropobound.stages.guarantee import verdict
 from tropobound.stages.runlog import logged
-from tropobound.stages.verify import verdict, verify_fleet
+from tropobound.stages.verify import verify_fleet
 
 with logged(snakemake.log[0]) as log:
     fit = json.load(open(snakemake.input.fit))

@@ -7,9 +7,11 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import pandas as pd
-import xarray as xr
+if TYPE_CHECKING:  # imported where used: the light jobs (guarantee) need neither
+    import pandas as pd
+    import xarray as xr
 
 
 @contextlib.contextmanager
@@ -52,6 +54,8 @@ def write_text(text: str, path: str | os.PathLike) -> None:
 
 def read_table(path: str | os.PathLike) -> pd.DataFrame:
     """Read one of the workflow's CSV tables; a ``station`` column stays text (an id ``NA`` is not missing)."""
+    import pandas as pd
+
     df = pd.read_csv(path)
     if "station" in df.columns:
         df["station"] = pd.read_csv(path, usecols=["station"], dtype=str, keep_default_na=False)["station"]
