@@ -8,6 +8,8 @@ import numpy as np
 
 from tropobound.errors import InputError
 
+__all__ = ["G0", "DEG", "UNIT_SCALE", "UNITS", "SI", "to_si"]
+
 G0 = 9.80665  # standard gravity, m/s**2 per g
 
 

@@ -13,6 +13,8 @@ if TYPE_CHECKING:  # imported where used: the light jobs (guarantee) need neithe
     import pandas as pd
     import xarray as xr
 
+__all__ = ["atomic_output", "write_netcdf", "write_text", "read_table"]
+
 
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:

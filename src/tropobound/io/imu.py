@@ -27,6 +27,19 @@ from tropobound.errors import InputError
 from tropobound.ids import check_id
 from tropobound.units import SI, to_si
 
+__all__ = [
+    "STEP_TOLERANCE",
+    "ImuLimits",
+    "recording_name",
+    "recording_dataset",
+    "validate_recording",
+    "uniform_times",
+    "read_imu_netcdf",
+    "read_imu_csv",
+    "read_imu_rda",
+    "read_imu",
+]
+
 STEP_TOLERANCE = 1e-3  # relative spread of the time steps accepted as one uniform step
 
 

@@ -30,6 +30,18 @@ from tropobound.errors import InputError
 from tropobound.ids import check_ids
 from tropobound.units import UNIT_SCALE
 
+__all__ = [
+    "Plausibility",
+    "sample_interval_s",
+    "fleet_index",
+    "station_ids",
+    "validate_residuals",
+    "check_plausible",
+    "check_lag_pairs",
+    "open_residuals",
+    "gap_summary",
+]
+
 log = logging.getLogger("tropobound")
 
 

@@ -26,6 +26,20 @@ import xarray as xr
 from tropobound.errors import InputError
 from tropobound.ids import check_id, check_ids
 
+__all__ = [
+    "MINUTE",
+    "read_plt",
+    "robust_outliers",
+    "grid_fleet",
+    "suominet_fleet",
+    "ecef_to_geodetic",
+    "read_sinex_tro",
+    "sinex_fleet",
+    "is_sinex",
+    "ztd_station_ids",
+    "read_ztd_files",
+]
+
 _NAME = re.compile(r"^(?P<site>[A-Za-z0-9]{4})(?P<kind>dy|hr)_(?P<year>\d{4})\.plt(\.gz)?$")
 
 

@@ -37,6 +37,20 @@ from scipy import integrate
 from tropobound.noise.models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise
 from tropobound.units import DEG, G0
 
+__all__ = [
+    "FLICKER_FLOOR",
+    "octave_taus",
+    "allan_deviation",
+    "avar_white",
+    "avar_flicker",
+    "avar_random_walk",
+    "avar_fogm",
+    "model_avar",
+    "avar_from_psd",
+    "allan_parameters",
+    "spec_model",
+]
+
 FLICKER_FLOOR = float(np.sqrt(2.0 * np.log(2.0) / np.pi))  # min ADEV / B = 0.664
 
 

@@ -17,6 +17,20 @@ from scipy.optimize import linprog, minimize_scalar
 from tropobound.errors import BoundViolation
 from tropobound.noise.models import FOGM, RandomWalk, SumModel, WhiteNoise
 
+__all__ = [
+    "TAU_CRITERIA",
+    "min_sigma",
+    "frontier",
+    "margins_db",
+    "check_bound",
+    "BoundFit",
+    "fit_fogm",
+    "composite_columns",
+    "composite_lp",
+    "CompositeFit",
+    "fit_composite",
+]
+
 TAU_CRITERIA = ("min_sigma", "min_log_excess", "fixed")
 
 

@@ -28,6 +28,21 @@ from scipy.signal import fftconvolve
 
 from tropobound.noise.models import FOGM
 
+__all__ = [
+    "StateSpace",
+    "steady_state",
+    "riccati",
+    "joint_covariance",
+    "bound_check",
+    "fogm_truth",
+    "GNSSExample",
+    "gnss_example",
+    "error_impulse_response",
+    "error_covariance_from_psd",
+    "error_covariance_from_series",
+    "tropo_covariance",
+]
+
 
 @dataclass(frozen=True)
 class StateSpace:

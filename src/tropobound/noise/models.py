@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+__all__ = ["TWO_PI", "fogm_discrete", "FOGM", "WhiteNoise", "RandomWalk", "Flicker", "SumModel"]
+
 TWO_PI = 2.0 * np.pi
 
 

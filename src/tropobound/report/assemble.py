@@ -36,6 +36,8 @@ from tropobound.report.tables import (
     verify_table,
 )
 
+__all__ = ["STATION_CAPTIONS", "draw_figures", "assemble_reports", "build_reports", "draw_imu_figures"]
+
 _RUN: RunOutputs | None = None  # the run whose station pages forked workers draw
 
 

@@ -14,6 +14,23 @@ from matplotlib.figure import Figure
 from tropobound.report.load import ImuOutputs, RunOutputs, RunSummary
 from tropobound.spectral.window import langel
 
+__all__ = [
+    "PAGE",
+    "WIDE",
+    "CAT_COLOURS",
+    "fig_envelope",
+    "fig_frontier",
+    "fig_window",
+    "station_page_data",
+    "fig_stations",
+    "fig_station_psds",
+    "fig_kalman",
+    "fig_models",
+    "fig_imu_psd",
+    "fig_imu_allan",
+    "fig_imu_feasible",
+]
+
 PAGE = (8.27, 11.69)  # A4 portrait, inches
 
 

@@ -12,6 +12,8 @@ import xarray as xr
 from tropobound.ids import id_path
 from tropobound.io.files import read_table
 
+__all__ = ["INDEX", "MARGINS", "RunOutputs", "RunSummary", "load_run", "load_summary", "ImuOutputs", "load_imu"]
+
 INDEX = "index.json"  # the figure directory's list of figures, in report order
 
 

@@ -10,6 +10,8 @@ from matplotlib.figure import Figure
 
 from tropobound.report.figures import PAGE, fig_station_psds, fig_stations
 
+__all__ = ["render", "render_station_page"]
+
 
 def _table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> Figure:
     fig = Figure(figsize=PAGE)

@@ -7,6 +7,8 @@ import pandas as pd
 
 from tropobound.report.load import RunOutputs, RunSummary
 
+__all__ = ["station_margins", "model_table", "classification_table", "faults_table", "verify_table", "imu_tables"]
+
 
 def station_margins(run: RunOutputs) -> pd.DataFrame:
     """Per station: the smallest margin (dB) of the bound over its non-fault segment PSDs, closest first."""

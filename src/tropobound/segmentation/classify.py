@@ -31,6 +31,17 @@ from scipy.optimize import least_squares
 
 from tropobound.spectral.psd import lag01
 
+__all__ = [
+    "DAY",
+    "ClassifyParams",
+    "Fault",
+    "block_means",
+    "detect_faults",
+    "spectral_shape",
+    "variance_trend",
+    "classify_segment",
+]
+
 DAY = 86400.0
 
 

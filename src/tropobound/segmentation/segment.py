@@ -22,6 +22,16 @@ from tropobound.segmentation.classify import (
 from tropobound.spectral.acf import sample_acf
 from tropobound.spectral.psd import lag01
 
+__all__ = [
+    "CATEGORIES",
+    "Segment",
+    "whole_series",
+    "correlation_time",
+    "SegmentParams",
+    "mask_faults",
+    "segment_station",
+]
+
 #: Categories of the paper's Figure 1, plus ``unclassified`` when
 #: segmentation is switched off.
 CATEGORIES = ("wss", "slow", "unstable", "fault", "unclassified")

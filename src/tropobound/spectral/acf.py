@@ -12,6 +12,8 @@ import numpy.typing as npt
 import scipy.fft as sfft
 import xarray as xr
 
+__all__ = ["lagged_products", "sample_acf", "acf"]
+
 
 def _block_length(max_lag: int) -> int:
     # Overlap-save block: several times the lag range keeps the transform

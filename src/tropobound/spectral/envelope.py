@@ -7,6 +7,8 @@ from collections.abc import Sequence
 import numpy as np
 import xarray as xr
 
+__all__ = ["envelope", "merge_envelopes"]
+
 
 def _reduce(values: np.ndarray, station: np.ndarray, segment: np.ndarray, frequency: np.ndarray) -> xr.Dataset:
     # values, station, segment: (members, frequency)

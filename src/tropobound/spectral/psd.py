@@ -19,6 +19,21 @@ from scipy.signal import fftconvolve
 from tropobound.spectral.acf import sample_acf
 from tropobound.spectral.window import langel
 
+__all__ = [
+    "PSD_CONVENTION",
+    "max_lag_samples",
+    "frequency_grid",
+    "psd_from_acf",
+    "SegmentSpectrum",
+    "lag01",
+    "recolour_acf",
+    "segment_psds",
+    "segment_psd",
+    "welch_psd",
+    "periodogram_psd",
+    "log_bins",
+]
+
 PSD_CONVENTION = "two-sided"
 
 

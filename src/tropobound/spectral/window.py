@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+__all__ = ["DEFAULT_T1_S", "DEFAULT_T2_S", "langel"]
+
 #: Default mission duration T1: 18 h, the longest commercial flight on record
 #: (paper, Section 4.3).
 DEFAULT_T1_S = 18 * 3600.0

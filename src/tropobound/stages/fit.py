@@ -15,6 +15,8 @@ from tropobound.spectral.envelope import merge_envelopes
 from tropobound.spectral.psd import PSD_CONVENTION
 from tropobound.stages.provenance import file_sha256
 
+__all__ = ["fleet_envelope", "fleet_model", "frontier_table", "fleet_model_record"]
+
 
 def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
     """Merge batch envelopes into the fleet envelope (Eq. 19)."""

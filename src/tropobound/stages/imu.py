@@ -24,6 +24,18 @@ from tropobound.noise.bound import CompositeFit, fit_composite
 from tropobound.spectral.psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
 from tropobound.units import DEG, G0, SI
 
+__all__ = [
+    "ImuSpectraParams",
+    "spectra",
+    "channel_envelope",
+    "fit_channels",
+    "datasheet_specs",
+    "spec_for",
+    "imu_model_record",
+    "composite_model",
+    "feasible_table",
+]
+
 
 @dataclass(frozen=True)
 class ImuSpectraParams:

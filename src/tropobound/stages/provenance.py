@@ -5,6 +5,8 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
+__all__ = ["file_sha256"]
+
 
 def file_sha256(path: str | Path) -> str:
     h = hashlib.sha256()

@@ -7,6 +7,8 @@ import logging
 import sys
 from collections.abc import Iterator
 
+__all__ = ["logged"]
+
 
 @contextlib.contextmanager
 def logged(path: str, name: str = "tropobound") -> Iterator[logging.Logger]:

@@ -28,6 +28,17 @@ from tropobound.segmentation.segment import (
 from tropobound.spectral.envelope import envelope
 from tropobound.spectral.psd import PSD_CONVENTION, SegmentSpectrum, frequency_grid, max_lag_samples, segment_psds
 
+__all__ = [
+    "SpectralParams",
+    "STAT_COLUMNS",
+    "segment_fleet",
+    "fleet_segment_psds",
+    "batch_spectra",
+    "station_spectra",
+    "segments_table",
+    "batch_envelope",
+]
+
 
 @dataclass(frozen=True)
 class SpectralParams:

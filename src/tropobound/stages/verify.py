@@ -7,6 +7,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+__all__ = ["RATIO_TOLERANCE", "verify_fleet"]
+
 #: Ratios within this of 1 are equal in floating point (directions the tropospheric error does not reach
 #: have actual = predicted = the exactly modelled part).
 RATIO_TOLERANCE = 1e-9

@@ -20,6 +20,17 @@ import xarray as xr
 
 from tropobound.noise.models import FOGM, WhiteNoise
 
+__all__ = [
+    "DAY",
+    "StationTruth",
+    "station_names",
+    "sigma_profile",
+    "generate_fleet",
+    "truth_to_json",
+    "truth_from_json",
+    "true_max_psd",
+]
+
 DAY = 86400.0
 
 

@@ -8,6 +8,8 @@ import xarray as xr
 from tropobound.io.imu import recording_dataset, uniform_times
 from tropobound.units import DEG, G0, SI
 
+__all__ = ["synthetic_recording", "default_truth", "truth_psd"]
+
 
 def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, truth: dict) -> xr.Dataset:
     """A static recording with known PSD: white + flicker + random walk + a turn-on bias, per channel.
