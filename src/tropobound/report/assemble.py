@@ -14,7 +14,6 @@ from matplotlib.figure import Figure
 
 from tropobound.io.files import read_table
 from tropobound.report.figures import (
-    _title,
     fig_envelope,
     fig_frontier,
     fig_imu_allan,
@@ -23,10 +22,11 @@ from tropobound.report.figures import (
     fig_kalman,
     fig_models,
     fig_window,
+    run_title,
     station_page_data,
 )
 from tropobound.report.load import INDEX, MARGINS, ImuOutputs, RunOutputs, RunSummary
-from tropobound.report.render import _pdf, _table_page, render, render_station_page
+from tropobound.report.render import pdf_bytes, render, render_station_page, table_page
 from tropobound.report.tables import (
     classification_table,
     faults_table,
@@ -36,7 +36,7 @@ from tropobound.report.tables import (
     verify_table,
 )
 
-__all__ = ["STATION_CAPTIONS", "draw_figures", "assemble_reports", "build_reports", "draw_imu_figures"]
+__all__ = ["draw_figures", "assemble_reports", "build_reports", "draw_imu_figures", "STATION_CAPTIONS"]
 
 _RUN: RunOutputs | None = None  # the run whose station pages forked workers draw
 
@@ -93,7 +93,7 @@ def draw_figures(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tag = run.name or "fleet"
-    head = f"Bound: {_title(run)}"
+    head = f"Bound: {run_title(run)}"
     index = []
 
     def write(name: str, section: str, caption: str, png: bytes, pdf: bytes) -> None:
@@ -117,7 +117,7 @@ def draw_figures(
     if max_station_pages is not None:
         pages = pages[:max_station_pages]
     jobs = [(kind, k, group) for k, group in enumerate(pages) for kind in ("stations", "station_psds")]
-    section = f"Stations: {_title(run)}"
+    section = f"Stations: {run_title(run)}"
     args = [(kind, group, section, STATION_CAPTIONS[kind]) for kind, _, group in jobs]
     _RUN, _RENDER = run, memoize(render_station_page, cache_dir)
     try:
@@ -167,8 +167,8 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         add(d["section"], d["caption"], figdir / d["png"], (src / d["pdf"]).read_bytes())
 
     def table_section(title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
-        fig = _table_page(title, pdf_tables)
-        writer.append(io.BytesIO(_pdf(fig)))
+        fig = table_page(title, pdf_tables)
+        writer.append(io.BytesIO(pdf_bytes(fig)))
         html_parts.append(f"<h2>{html.escape(heading)}</h2>")
         for h, df in html_tables:
             html_parts.append(f"<h3>{html.escape(h)}</h3>" + df.to_html(index=False, escape=True))
@@ -186,7 +186,7 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         "<p>Method: Gallon, Joerger &amp; Pervan, NAVIGATION 73 (2026). PSDs are two-sided, m<sup>2</sup>/Hz.</p>",
     ]
     for run in runs:
-        head = f"Bound: {_title(run)}"
+        head = f"Bound: {run_title(run)}"
         tables = [
             ("The model", model_table(run)),
             ("The Kalman check", verify_table(run)),
@@ -195,7 +195,7 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             ("Stations by margin to the bound, closest first", run.margins.head(25)),
         ]
         table_section(
-            f"tropobound report: {_title(run)}",
+            f"tropobound report: {run_title(run)}",
             head,
             tables,
             tables[:-1] + [("Stations by margin to the bound, closest first", run.margins)],

@@ -15,9 +15,7 @@ from tropobound.report.load import ImuOutputs, RunOutputs, RunSummary
 from tropobound.spectral.window import langel
 
 __all__ = [
-    "PAGE",
-    "WIDE",
-    "CAT_COLOURS",
+    "run_title",
     "fig_envelope",
     "fig_frontier",
     "fig_window",
@@ -29,6 +27,9 @@ __all__ = [
     "fig_imu_psd",
     "fig_imu_allan",
     "fig_imu_feasible",
+    "PAGE",
+    "WIDE",
+    "CAT_COLOURS",
 ]
 
 PAGE = (8.27, 11.69)  # A4 portrait, inches
@@ -79,7 +80,7 @@ def _logmax(f: np.ndarray, p: np.ndarray, n: int = 300) -> tuple[np.ndarray, np.
     return centre, out
 
 
-def _title(run: RunOutputs | RunSummary) -> str:
+def run_title(run: RunOutputs | RunSummary) -> str:
     return f"run '{run.name}'" if run.name else "fleet run"
 
 
@@ -106,7 +107,9 @@ def fig_envelope(run: RunOutputs) -> Figure:
     )
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
-    ax.set_title(f"Segment PSDs and the bound, {_title(run)} ({m['n_segments']} segments, {m['n_stations']} stations)")
+    ax.set_title(
+        f"Segment PSDs and the bound, {run_title(run)} ({m['n_segments']} segments, {m['n_stations']} stations)"
+    )
     ax.grid(True, which="both", lw=0.3)
     ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
@@ -130,7 +133,7 @@ def fig_frontier(run: RunOutputs) -> Figure:
     )
     ax.set_xlabel("FOGM correlation time tau (h)")
     ax.set_ylabel("smallest bounding sigma (cm)")
-    ax.set_title(f"Feasible (tau, sigma) frontier, {_title(run)}")
+    ax.set_title(f"Feasible (tau, sigma) frontier, {run_title(run)}")
     ax.set_ylim(0, min(100 * fr["sigma_m"].max(), 5 * 100 * c["sigma_m"].iloc[0]))
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
@@ -252,7 +255,7 @@ def fig_kalman(run: RunOutputs | RunSummary) -> Figure:
     ax2.axvline(1.0, color="red", lw=1)
     v = run.verify
     fig.suptitle(
-        f"Kalman check, {_title(run)}: worst actual/predicted = {v['worst_ratio']:.4f} -> "
+        f"Kalman check, {run_title(run)}: worst actual/predicted = {v['worst_ratio']:.4f} -> "
         f"{'HELD' if v['holds'] else 'BROKEN'}; tropospheric part alone: worst {v['worst_tropo_ratio']:.3f}",
         fontsize=9,
     )

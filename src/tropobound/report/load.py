@@ -12,7 +12,7 @@ import xarray as xr
 from tropobound.ids import id_path
 from tropobound.io.files import read_table
 
-__all__ = ["INDEX", "MARGINS", "RunOutputs", "RunSummary", "load_run", "load_summary", "ImuOutputs", "load_imu"]
+__all__ = ["RunOutputs", "RunSummary", "load_run", "load_summary", "ImuOutputs", "load_imu", "INDEX", "MARGINS"]
 
 INDEX = "index.json"  # the figure directory's list of figures, in report order
 

@@ -10,10 +10,10 @@ from matplotlib.figure import Figure
 
 from tropobound.report.figures import PAGE, fig_station_psds, fig_stations
 
-__all__ = ["render", "render_station_page"]
+__all__ = ["table_page", "png_bytes", "pdf_bytes", "placed_page", "render", "render_station_page"]
 
 
-def _table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> Figure:
+def table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> Figure:
     fig = Figure(figsize=PAGE)
     fig.text(0.06, 0.96, title, fontsize=14, weight="bold", va="top")
     y = 0.92
@@ -30,19 +30,19 @@ def _table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> Figure:
     return fig
 
 
-def _png(fig: Figure) -> bytes:
+def png_bytes(fig: Figure) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     return buf.getvalue()
 
 
-def _pdf(fig: Figure) -> bytes:
+def pdf_bytes(fig: Figure) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="pdf", metadata={"CreationDate": None})
     return buf.getvalue()
 
 
-def _placed_page(png: bytes, size: tuple[float, float], section: str, caption: str) -> bytes:
+def placed_page(png: bytes, size: tuple[float, float], section: str, caption: str) -> bytes:
     """One A4 PDF page: a heading, the figure's image as drawn once for the PNG, and its caption."""
     w, h = size
     page = Figure(figsize=PAGE)
@@ -52,15 +52,15 @@ def _placed_page(png: bytes, size: tuple[float, float], section: str, caption: s
     ax.imshow(matplotlib.image.imread(io.BytesIO(png), format="png"), interpolation="none")
     ax.axis("off")
     page.text(0.06, 0.91 - frac, caption, fontsize=8, va="top", wrap=True)
-    out = _pdf(page)
+    out = pdf_bytes(page)
     return out
 
 
 def render(fig: Figure, section: str, caption: str) -> tuple[bytes, bytes]:
     """A figure as PNG bytes and as a placed A4 PDF page."""
-    png = _png(fig)
+    png = png_bytes(fig)
     size = tuple(fig.get_size_inches())
-    return png, _placed_page(png, size, section, caption)
+    return png, placed_page(png, size, section, caption)
 
 
 def render_station_page(kind: str, data: dict, section: str, caption: str) -> tuple[bytes, bytes]:
