@@ -602,3 +602,57 @@ def test_a_second_run_in_the_same_directory_is_told_plainly(world):
         )
     assert "rerun your command with the --rerun-incomplete" not in text
     assert not (run / "results").exists()
+
+
+@pytest.mark.workflow
+def test_every_third_sample_valid_stops_the_run_at_validation(world):
+    ds, _ = generate_fleet(seed=3, n_stations=3, days=28, storm_station=None)
+    x = ds["residual"].values.copy()
+    x[1, np.arange(x.shape[1]) % 3 != 0] = np.nan
+    ds["residual"] = (("station", "time"), x, {"units": "m"})
+    path = world / "inputs" / "thirds.nc"
+    ds.to_netcdf(path)
+    hostile(
+        world, "--config", f"residuals={path}", want=[str(path), "station S001", "no pair of valid samples at lag 1"]
+    )
+
+
+@pytest.mark.workflow
+def test_sinex_site_code_that_names_a_path_stops_before_any_job(world):
+    from test_readers import SINEX, sinex_rows
+
+    text = SINEX.format(rows=sinex_rows(300)).replace(" WTZR ", " ../X ")
+    (world / "inputs" / "day.TRO").write_text(text)
+    hostile(
+        world,
+        config=f"ztd: {{files: ['{world / 'inputs'}/day.TRO'], models: [mops]}}",
+        want=["day.TRO: line", "station id '../X' is refused"],
+    )
+    assert not (world / "run" / "results").exists()
+
+
+@pytest.mark.workflow
+def test_planted_cache_entries_in_a_real_run_are_recomputed_not_loaded(world, monkeypatch):
+    """A run, then every cached array replaced by a pickle that would write a file if loaded: the
+    Kalman check is rerun from the cache directory, loads none of it, and gives the same record."""
+    import pickle
+
+    run = world / "run"
+    res = snakemake(run)
+    assert res.returncode == 0, all_text(run, res)[-3000:]
+    record = json.loads((run / "results/verify/verify.json").read_text())
+    pwned = world / "outside" / "pwned"
+    monkeypatch.setenv("TB_PWNED", str(pwned))
+    planted = 0
+    for arr in (run / "results/cache").glob("*/*/*.npy"):
+        arr.write_bytes(pickle.dumps(Evil()))
+        planted += 1
+    assert planted > 0
+    before = listing(world, run)
+    res = snakemake(run, "--forcerun", "verify")
+    text = all_text(run, res)
+    assert res.returncode == 0, text[-3000:]
+    assert not pwned.exists() and listing(world, run) == before
+    assert "failed its check" in text
+    again = json.loads((run / "results/verify/verify.json").read_text())
+    assert again["worst_ratio"] == record["worst_ratio"] and again["holds"] == record["holds"]
