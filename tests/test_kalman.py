@@ -200,8 +200,8 @@ def test_verify_fleet_holds_and_breaks():
         {
             "station": ["S000", "S001"],
             "segment": [0, 0],
-            "start": [str(ds.time.values[0])] * 2,
-            "end": [str(ds.time.values[-1])] * 2,
+            "first_index": [0, 0],
+            "n_samples": [ds.sizes["time"]] * 2,
             "category": ["wss", "wss"],
             "in_envelope": [True, True],
         }

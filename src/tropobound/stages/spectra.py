@@ -107,6 +107,11 @@ def _station_dataset(
             "segment_start": ("segment", t[[s.start for s in segs]], {"long_name": "first epoch of the segment"}),
             "segment_end": ("segment", t[[s.stop - 1 for s in segs]], {"long_name": "last epoch of the segment"}),
             "n_valid": ("segment", np.asarray(spec.n_valid), {"units": "1", "long_name": "valid samples"}),
+            "first_index": (
+                "segment",
+                np.array([s.start for s in segs], dtype=np.int64),
+                {"units": "1", "long_name": "index of the segment's first epoch on the validated time grid"},
+            ),
             "n_samples": (
                 "segment",
                 np.array([s.stop - s.start for s in segs]),
@@ -326,6 +331,7 @@ def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
                     "end": pd.Timestamp(ds["segment_end"].values[k]).isoformat(),
                     "category": str(ds["category"].values[k]),
                     "n_valid": int(ds["n_valid"].values[k]),
+                    "first_index": int(ds["first_index"].values[k]),
                     "n_samples": int(ds["n_samples"].values[k]),
                     "mean_m": float(ds["mean"].values[k]),
                     "std_m": float(ds["std"].values[k]),

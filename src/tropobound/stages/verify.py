@@ -33,7 +33,7 @@ def verify_fleet(
 ) -> tuple[pd.DataFrame, dict]:
     """The guarantee on the user's data: the example filters against every non-fault segment and the envelope.
 
-    For each filter (:func:`tropobound.kalman.gnss_example`, static and
+    For each filter (:func:`tropobound.noise.kalman.gnss_example`, static and
     INS-aided) designed with the fleet FOGM, the steady-state predicted
     covariance ``P_pred = P_tropo + P_rest`` is compared with the actual one,
     ``P_act = P_tropo,actual + P_rest`` (the clock, position and ranging noise
@@ -45,6 +45,22 @@ def verify_fleet(
     threads (the FFT convolutions release the GIL); with ``cache_dir``, a
     segment's covariance is read back from :mod:`tropobound.cache` when the
     filter and the segment's samples are unchanged.
+
+    Parameters
+    ----------
+    residuals : xarray.Dataset
+        Validated residuals (m) on ``station, time``.
+    segments : pandas.DataFrame
+        The segment table (``segments.csv``): ``station``, ``segment``,
+        ``category``, ``in_envelope`` and the segment's epochs on the grid of
+        ``residuals``, ``first_index`` and ``n_samples``; fault rows mask
+        their epochs out of the segments they overlap.
+    env : xarray.Dataset
+        The fleet envelope (``envelope`` on ``frequency``, Hz; m^2/Hz two-sided).
+    sigma, tau : float
+        The FOGM the filters are designed with, m and s.
+    dt : float
+        Sample interval, s.
 
     Returns
     -------
@@ -71,7 +87,6 @@ def verify_fleet(
     from_series = memoize(error_covariance_from_series, cache_dir)
     model = FOGM(sigma, tau)
     x = residuals["residual"].values
-    t = residuals["time"].values
     index = {str(s): i for i, s in enumerate(residuals["station"].values)}
     faults = segments[segments["category"] == "fault"]
     rows = []
@@ -97,13 +112,12 @@ def verify_fleet(
         tasks = []
         for _, seg in segments[segments["in_envelope"]].iterrows():
             i = index[str(seg["station"])]
-            a = int(np.searchsorted(t, np.datetime64(seg["start"])))
-            b = int(np.searchsorted(t, np.datetime64(seg["end"]))) + 1
+            a = int(seg["first_index"])
+            b = a + int(seg["n_samples"])
             u = x[i, a:b].copy()
             for _, fl in faults[faults["station"] == seg["station"]].iterrows():
-                fa = np.searchsorted(t[a:b], np.datetime64(fl["start"]))
-                fb = np.searchsorted(t[a:b], np.datetime64(fl["end"])) + 1
-                u[fa:fb] = np.nan
+                fa = int(fl["first_index"])
+                u[max(fa - a, 0) : max(fa + int(fl["n_samples"]) - a, 0)] = np.nan
             tasks.append((str(seg["station"]), int(seg["segment"]), dask.delayed(drive)(u)))
         covs = dask.compute(*[c for _, _, c in tasks], scheduler="threads", num_workers=max(int(threads), 1))
         sources += [(st, sg, P) for (st, sg, _), P in zip(tasks, covs) if P is not None]
