@@ -27,6 +27,7 @@ import contextlib
 import hashlib
 import hmac
 import importlib.util
+import io
 import json
 import logging
 import os
@@ -138,8 +139,9 @@ def _encode(value: Any, parts: list[tuple[str, bytes]]) -> Any:
     if isinstance(value, np.ndarray):
         if value.dtype.hasobject:
             raise TypeError("object arrays are not cached")
-        buf = _npy_bytes(value)
-        parts.append((f"p{len(parts)}.npy", buf))
+        buf = io.BytesIO()
+        np.save(buf, value, allow_pickle=False)
+        parts.append((f"p{len(parts)}.npy", buf.getvalue()))
         return {"array": parts[-1][0]}
     if isinstance(value, (bytes, bytearray)):
         parts.append((f"p{len(parts)}.bin", bytes(value)))
@@ -153,17 +155,7 @@ def _encode(value: Any, parts: list[tuple[str, bytes]]) -> Any:
     raise TypeError(f"values of type {type(value).__name__} are not cached")
 
 
-def _npy_bytes(a: np.ndarray) -> bytes:
-    import io
-
-    buf = io.BytesIO()
-    np.save(buf, a, allow_pickle=False)
-    return buf.getvalue()
-
-
 def _decode(node: Any, read: Callable[[str], bytes]) -> Any:
-    import io
-
     ((kind, v),) = node.items()
     if kind == "array":
         return np.load(io.BytesIO(read(v)), allow_pickle=False)

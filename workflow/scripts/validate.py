@@ -11,19 +11,15 @@ with logged(snakemake.log[0]) as log:
     path = snakemake.input[0]
     window, validation = snakemake.params.window, snakemake.params.validation
     params = SpectralParams(T1=window["T1_s"], T2=window["T2_s"])
-    factor = validation["min_valid_factor"]
-
-    def min_valid(dt):
-        check_window(params.T1, params.T2, dt)
-        return params.min_valid(dt, factor)
-
     ds = open_residuals(
         path,
         snakemake.params.variable,
-        min_valid=min_valid,
+        min_valid=lambda dt: params.min_valid(dt, validation["min_valid_factor"]),
         max_lag=lambda dt: max_lag_samples(params.T2, dt),
         plausibility=Plausibility.from_config(validation),
     )
+    # known here first for runs from measured delays (user files are checked while the DAG is built)
+    check_window(params.T1, params.T2, ds.attrs["sample_interval_s"])
     gaps = gap_summary(ds).to_dataframe()
     write_netcdf(ds, snakemake.output.data)
     gaps.to_csv(snakemake.output.gaps)

@@ -58,7 +58,7 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
     """Read one of the workflow's CSV tables; a ``station`` column stays text (an id ``NA`` is not missing)."""
     import pandas as pd
 
-    df = pd.read_csv(path)
-    if "station" in df.columns:
+    df = pd.read_csv(path, dtype={"station": str})
+    if "station" in df.columns and df["station"].isna().any():  # read again only where pandas saw "missing"
         df["station"] = pd.read_csv(path, usecols=["station"], dtype=str, keep_default_na=False)["station"]
     return df

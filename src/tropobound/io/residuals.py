@@ -267,10 +267,8 @@ def check_plausible(
     ``x`` is in m on (station, time), NaN for missing; ``units`` are those the
     file gave, named in the messages.
     """
-    absx = np.abs(x)
-    with np.errstate(invalid="ignore"):
-        over = np.nanmax(np.where(np.isfinite(x), absx, -np.inf), axis=1)
-    for s in np.flatnonzero(over > limits.max_abs_m):
+    absx = np.abs(x)  # finite or NaN (infinities are refused before), each station with valid samples
+    for s in np.flatnonzero(np.nanmax(absx, axis=1) > limits.max_abs_m):
         k = int(np.nanargmax(absx[s]))
         raise InputError(
             path,

@@ -85,7 +85,9 @@ def read_plt(path: str | os.PathLike) -> pd.DataFrame:
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise InputError(
-            path, f"line {i + 1}: day of year {a[i, 0]:g} is outside [1, {days + 1}) for {m['year']}", station=m["site"]
+            path,
+            f"epoch row {i + 1}: day of year {a[i, 0]:g} is outside [1, {days + 1}) for {m['year']}",
+            station=m["site"],
         )
     start = np.datetime64(f"{m['year']}-01-01T00:00:00", "ns")
     t = start + np.round((a[:, 0] - 1.0) * 86400e9).astype("timedelta64[ns]")
@@ -499,7 +501,7 @@ def read_ztd_files(paths: list, stations_csv: str | None = None, **kw) -> tuple[
     if len(kinds) != 1:
         raise InputError(str(paths[0]), "mixed SuomiNet and SINEX files in one run")
     if kinds == {True}:
-        return sinex_fleet(paths, outlier_k=kw.get("outlier_k", 6.0), ztd_range_m=kw.get("ztd_range_m", (1.0, 3.0)))
+        return sinex_fleet(paths, **{k: kw[k] for k in ("outlier_k", "ztd_range_m") if k in kw})
     if not stations_csv:
         raise InputError(str(paths[0]), "SuomiNet files need station coordinates (config ztd.stations_csv)")
     return suominet_fleet(paths, stations_csv, **kw)
