@@ -62,6 +62,7 @@ verify:
   allow_violation: false   # true: a broken Kalman check is reported but the run exits 0
 
 bound:
+  model: fogm              # fogm (the paper's) | fogm_white (FOGM + white noise, the white part in R)
   tau_criterion: min_sigma # min_sigma | min_log_excess | fixed
   tau_s: null              # the tau for "fixed"
   tau_grid:

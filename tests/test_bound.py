@@ -83,3 +83,49 @@ def test_check_bound_fails_loudly():
     m, at = check_bound(2 * env, env, F)
     assert m == pytest.approx(10 * np.log10(2)) and F[0] <= at <= F[-1]
     assert np.isinf(margins_db(env, -env)).all()
+
+
+# FOGM + white noise (bound.model: fogm_white): one linear program per tau
+
+
+def test_fogm_white_recovers_an_analytic_envelope():
+    """An envelope that is itself FOGM + white: at the true tau the program returns the truth exactly
+    (objective 1), and the scan picks that tau."""
+    from tropobound.noise.bound import fit_composite
+    from tropobound.noise.models import SumModel, WhiteNoise
+
+    dt, tau = 300.0, 5 * 3600.0
+    f = frequency_grid(2048, dt)
+    truth = SumModel((WhiteNoise(0.02), FOGM(0.1, tau)))
+    env = truth.sampled_psd(f, dt)
+    taus = np.geomspace(3600.0, 25 * 3600.0, 25)  # 5 h is the 13th point
+    assert np.any(np.isclose(taus, tau, rtol=1e-12))
+    fit = fit_composite(env, f, dt, taus, ("white", "fogm"))
+    assert fit.tau_g == pytest.approx(tau, rel=1e-12) and fit.objective == pytest.approx(1.0, abs=1e-9)
+    assert fit.level == pytest.approx(0.02, rel=1e-6) and fit.sigma_g == pytest.approx(0.1, rel=1e-6)
+    assert fit.K == 0.0 and [type(c).__name__ for c in fit.model.components] == ["WhiteNoise", "FOGM"]
+    assert np.all(fit.model.sampled_psd(f, dt) >= env) and fit.min_margin_db >= 0
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    hnp.arrays(np.float64, 40, elements=st.floats(0.05, 20.0)),
+    st.floats(600.0, 1e5),
+)
+def test_fogm_white_bounds_any_envelope_and_is_no_looser_than_the_fogm(noise, tau):
+    """Every point of the scan bounds the envelope; the chosen pair's mean ratio is no larger than the
+    FOGM bound's (a FOGM is the pair with level 0, so the program can always return it)."""
+    from tropobound.noise.bound import composite_lp, fit_composite
+
+    dt = 300.0
+    f = np.linspace(0, 0.5 / dt, noise.size)
+    env = FOGM(0.05, tau).sampled_psd(f, dt) * noise
+    taus = np.geomspace(600.0, 1e6, 12)
+    fit = fit_composite(env, f, dt, taus, ("white", "fogm"))
+    for row in fit.feasible:
+        S = row["level"] + FOGM(row["sigma_g"], row["tau_g_s"]).sampled_psd(f, dt)
+        assert np.all(S >= env)
+    for t in taus:
+        s = min_sigma(env, f, dt, t)
+        _, obj = composite_lp(env, f, dt, t, ("white", "fogm"))
+        assert obj <= np.mean(FOGM(s, t).sampled_psd(f, dt) / env) * (1 + 1e-9)

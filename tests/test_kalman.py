@@ -7,6 +7,7 @@ from scipy.stats import chi2
 
 from tropobound.noise.kalman import (
     bound_check,
+    check_coordinates,
     error_covariance_from_psd,
     error_covariance_from_series,
     error_impulse_response,
@@ -16,8 +17,9 @@ from tropobound.noise.kalman import (
     riccati,
     steady_state,
     tropo_covariance,
+    truth_state_space,
 )
-from tropobound.noise.models import FOGM, Flicker, RandomWalk
+from tropobound.noise.models import FOGM, Flicker, RandomWalk, SumModel, WhiteNoise
 
 DT = 300.0
 F_GRID = np.linspace(0, 0.5 / DT, 4001)
@@ -214,9 +216,100 @@ def test_verify_fleet_holds_and_breaks():
     from tropobound.noise.bound import fit_fogm
 
     fit = fit_fogm(env_psd, f, DT)
-    summary, rec = verify_fleet(ds, segs, env, fit.sigma, fit.tau, DT)
+    summary, rec = verify_fleet(ds, segs, env, fit.model, DT)
     assert rec["holds"] and rec["worst_tropo_ratio"] < 1
     assert set(summary["output"]) == {"east", "north", "up", "clock", "zenith_tropo", "worst_combination"}
     assert set(summary["station"]) == {"S000", "S001", "envelope"}
-    summary, rec = verify_fleet(ds, segs, env, 0.5 * fit.sigma, fit.tau, DT)
+    summary, rec = verify_fleet(ds, segs, env, FOGM(0.5 * fit.sigma, fit.tau), DT)
     assert not rec["holds"] and rec["worst_ratio"] > 1 and rec["worst_tropo_ratio"] > 1
+
+
+# FOGM + white (bound.model: fogm_white): the white part is measurement noise common to all satellites
+
+FW = SumModel((WhiteNoise(4e-4 * DT), FOGM(0.08, 10 * 3600.0)))  # white: 2 cm sd per sample
+
+
+def test_fogm_white_design_carries_white_in_r():
+    ex = gnss_example(FW, DT)
+    w = FW.components[0].variance(DT)
+    assert ex.white_var == w
+    np.testing.assert_allclose(ex.design.R - ex.R_rest, w * ex.mapping @ ex.mapping.T, rtol=1e-12)
+    with pytest.raises(ValueError, match="one stable state"):
+        gnss_example(SumModel((FOGM(0.05, 3600.0), FOGM(0.05, 7200.0))), DT)
+
+
+@pytest.mark.parametrize("model", [FOGM(0.09, 20 * 3600.0), FW])
+def test_split_equals_riccati_in_check_coordinates(model):
+    """The Lyapunov split (tropospheric part + exactly modelled rest) is the filter's own steady-state
+    covariance, seen with the tropospheric state against the whole residual; the PSD route agrees."""
+    ex = gnss_example(model, DT)
+    K, P = steady_state(ex.design)
+    P_t, P_r = tropo_covariance(ex, K, model, DT)
+    np.testing.assert_allclose(P_t + P_r, check_coordinates(ex, K, P), rtol=1e-6, atol=1e-12)
+    h = error_impulse_response(ex, K, 3000)
+    P_psd = error_covariance_from_psd(h, F_GRID, model.sampled_psd(F_GRID, DT), DT)
+    np.testing.assert_allclose(np.diag(P_psd), np.diag(P_t), rtol=2e-3)
+
+
+def test_fogm_white_truth_equals_model_every_step():
+    """The truth being the model itself, the actual covariance (true ranging noise R_rest, the white part
+    in the truth) equals the Riccati prediction at every step, in check coordinates."""
+    ex = gnss_example(FW, DT)
+    Ks, Pp = riccati(ex.design, 200)
+    truth = truth_state_space(FW, DT)
+    Pa = joint_covariance(ex.design, Ks, truth, ex.tropo_index, R=ex.R_rest)
+    np.testing.assert_allclose(Pa, check_coordinates(ex, Ks, Pp), rtol=1e-8, atol=1e-12)
+
+
+def test_fogm_white_bounded_and_broken_truths():
+    """A truth under the FOGM + white PSD is bounded at every step; one whose white part exceeds the
+    model's (more high-frequency power than the bound) is not."""
+    ex = gnss_example(FW, DT)
+    Ks, Pp = riccati(ex.design, 300)
+    Pc = check_coordinates(ex, Ks, Pp)
+    w = FW.components[0].variance(DT)
+    under = ([FOGM(0.05, 6 * 3600.0), FOGM(0.02, 3 * 3600.0)], 0.5 * w)
+    over = ([FOGM(0.01, 6 * 3600.0)], 20.0 * w)
+    for (comps, white), holds in ((under, True), (over, False)):
+        true_psd = sum(c.sampled_psd(F_GRID, DT) for c in comps) + white * DT
+        assert np.all(true_psd <= FW.sampled_psd(F_GRID, DT)) == holds
+        Pa = joint_covariance(ex.design, Ks, fogm_truth(comps, DT, white), ex.tropo_index, R=ex.R_rest)
+        _, _, ratio = bound_check(Pa, Pc)
+        assert (ratio.max() <= 1 + 1e-9) == holds, ratio.max()
+
+
+def test_fogm_white_filter_matches_monte_carlo():
+    """Simulated filter runs with a FOGM + white truth, the white part a common zenith error mapped to
+    every satellite: the sample error variances lie within chi-square limits of joint_covariance."""
+    rng = np.random.default_rng(12)
+    ex = gnss_example(FW, DT)
+    d, t = ex.design, ex.tropo_index
+    steps, runs = 60, 400
+    Ks, _ = riccati(d, steps)
+    truth = truth_state_space(FW, DT)
+    Pa = joint_covariance(d, Ks, truth, t, R=ex.R_rest)[-1]
+    Q_rest = d.Q.copy()
+    Q_rest[t, t] = 0.0
+    P0_rest = d.P0.copy()
+    P0_rest[t, t] = 0.0
+    eps = 1e-30 * np.eye(d.n)
+    Lq, L0, Lr = np.linalg.cholesky(Q_rest + eps), np.linalg.cholesky(P0_rest + eps), np.linalg.cholesky(ex.R_rest)
+    Ln, Ls0 = np.sqrt(np.diag(truth.Q)), np.sqrt(np.diag(truth.P0))
+    errs = np.empty((runs, d.n))
+    for r in range(runs):
+        x = L0 @ rng.standard_normal(d.n)
+        s = Ls0 * rng.standard_normal(truth.n)
+        xh = np.zeros(d.n)
+        for k in range(steps):
+            if k:
+                x = d.F @ x + Lq @ rng.standard_normal(d.n)
+                s = truth.F @ s + Ln * rng.standard_normal(truth.n)
+            x[t] = float((truth.H @ s)[0])  # FOGM + white: the whole zenith residual
+            z = d.H @ x + Lr @ rng.standard_normal(d.R.shape[0])
+            pred = d.F @ xh if k else np.zeros(d.n)
+            xh = pred + Ks[k] @ (z - d.H @ pred)
+        errs[r] = xh - x
+    lo, hi = chi2.ppf([0.0005, 0.9995], runs) / runs
+    for name, v in ex.outputs.items():
+        sample = np.mean((errs @ v) ** 2)
+        assert lo * (v @ Pa @ v) <= sample <= hi * (v @ Pa @ v), (name, sample / (v @ Pa @ v))

@@ -12,10 +12,11 @@ from tropobound.io.residuals import validate_residuals
 from tropobound.report.assemble import build_reports
 from tropobound.report.load import RunOutputs
 from tropobound.segmentation.segment import SegmentParams
-from tropobound.stages.fit import fleet_envelope, fleet_model, fleet_model_record, frontier_table
+from tropobound.noise.models import model_from_components
+from tropobound.stages.fit import BOUND_MODELS, fleet_envelope, fleet_model, fleet_model_record, frontier_table
 from tropobound.stages.guarantee import verdict
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
-from tropobound.stages.verify import verify_fleet
+from tropobound.stages.verify import compare_models, verify_fleet
 from tropobound.synthetic.fleet import generate_fleet
 
 T1, T2, DT = 6 * 3600.0, 12 * 3600.0, 300.0
@@ -43,10 +44,12 @@ def test_merged_batch_envelopes_equal_the_envelope_of_the_whole_fleet(small):
     np.testing.assert_array_equal(merged["envelope"].values, psd.max(axis=0))
 
 
-def test_fit_lies_on_or_above_the_envelope_and_records_itself(small):
+@pytest.mark.parametrize("kind", BOUND_MODELS)
+def test_fit_lies_on_or_above_the_envelope_and_records_itself(small, kind):
     ds, _, parts = small
     env = fleet_envelope([batch_envelope(p) for p in parts])
-    fit, out = fleet_model(env, DT, BOUND)
+    fit, out, candidates = fleet_model(env, DT, {**BOUND, "model": kind})
+    assert fit.kind == kind and set(candidates) == set(BOUND_MODELS)
     assert np.all(out["bound"].values >= out["envelope"].values)
     assert np.nanmin(out["margin"].values) == pytest.approx(fit.min_margin_db, abs=1e-12)
     assert fit.min_margin_db >= 0 and fit.min_margin_db < 1e-6  # tight: the smallest sigma on the grid
@@ -55,21 +58,33 @@ def test_fit_lies_on_or_above_the_envelope_and_records_itself(small):
     segs = pd.concat([segments_table(p) for p in parts], ignore_index=True)
     settings = {"window": {"T1_s": T1, "T2_s": T2}, "psd": {"estimator": "prewhitened"}, "bound": BOUND}
     path = ds.attrs["source"]
-    rec = fleet_model_record(fit, out, DT, 4, int(segs["in_envelope"].sum()), __file__, settings)
+    rec = fleet_model_record(fit, out, DT, 4, int(segs["in_envelope"].sum()), __file__, settings, candidates)
     assert rec["sigma_m"] == fit.sigma and rec["phi"] == pytest.approx(np.exp(-DT / fit.tau))
     assert rec["driving_station"] in set(ds["station"].values) and path == "small"
+    # the record's components are the model: its PSD read back is the bound written to the envelope
+    back = model_from_components(rec["components"])
+    np.testing.assert_array_equal(back.sampled_psd(out["frequency"].values, DT), out["bound"].values)
+    assert rec["model"] == kind and rec["white_var_m2"] == fit.white_level / DT
+    assert [c["kind"] for c in rec["components"]] == (["fogm"] if kind == "fogm" else ["white", "fogm"])
+    assert set(rec["candidates"]) == set(BOUND_MODELS)
+    # FOGM + white is at least as tight as the FOGM where the envelope is large, and both bound it
+    for c in candidates.values():
+        assert np.all(c.model.sampled_psd(out["frequency"].values, DT) >= out["envelope"].values)
 
 
-def test_verify_and_the_report_assembled_from_the_stages(small, tmp_path):
+@pytest.mark.parametrize("kind", BOUND_MODELS)
+def test_verify_and_the_report_assembled_from_the_stages(small, tmp_path, kind):
     ds, _, parts = small
     spectra = [s for p in parts for s in p]
     env = fleet_envelope([batch_envelope(p) for p in parts])
-    fit, out = fleet_model(env, DT, BOUND)
+    fit, out, candidates = fleet_model(env, DT, {**BOUND, "model": kind})
     segs = pd.concat([segments_table(p) for p in parts], ignore_index=True)
-    summary, record = verify_fleet(ds, segs, out, fit.sigma, fit.tau, DT, filters=("gnss",))
+    summary, record = verify_fleet(ds, segs, out, fit.model, DT, filters=("gnss",))
     assert record["holds"] and record["n_segments_checked"] == int(segs["in_envelope"].sum())
+    comparison = compare_models({k: c.model for k, c in candidates.items()}, out, DT)
+    assert set(comparison["model"]) == set(BOUND_MODELS) and (comparison["ratio"] <= 1 + 1e-9).all()
     settings = {"window": {"T1_s": T1, "T2_s": T2}, "psd": {"estimator": "prewhitened"}, "bound": BOUND}
-    model = verdict(fleet_model_record(fit, out, DT, 4, len(segs), __file__, settings), record)
+    model = verdict(fleet_model_record(fit, out, DT, 4, len(segs), __file__, settings, candidates), record)
     run = RunOutputs(
         name="",
         model=model,
@@ -80,11 +95,13 @@ def test_verify_and_the_report_assembled_from_the_stages(small, tmp_path):
         psd={str(s["station"].values): s for s in spectra},
         verify=record,
         verify_summary=summary,
+        comparison=comparison,
     )
-    built = build_reports([run], tmp_path, per_page=2)
+    built = build_reports([run], tmp_path, per_page=2, processes=2)
     pdf = PdfReader(built["pdf"])
     html = built["html"].read_text()
     assert len(pdf.pages) >= 6
-    assert "HELD" in html and "bounds (Kalman check)" in html
+    assert "HELD" in html and "bounds (Kalman check)" in html and "each candidate bound" in html
+    assert ("FOGM + white bound" in html) == (kind == "fogm_white")
     assert all(f"S00{k}" in html for k in range(4))
     assert isinstance(out, xr.Dataset)

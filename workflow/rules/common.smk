@@ -119,6 +119,7 @@ def run_targets(prefix):
         f"{prefix}segments.csv",
         f"{prefix}verify/summary.csv",
         f"{prefix}verify/verify.json",
+        f"{prefix}verify/model_comparison.csv",
     ]
 
 

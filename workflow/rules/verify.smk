@@ -12,6 +12,7 @@ rule verify:
     output:
         summary="results/{run}verify/summary.csv",
         record="results/{run}verify/verify.json",
+        comparison="results/{run}verify/model_comparison.csv",
         model="results/{run}model/fleet_model.json",
     log:
         "logs/{run}verify.log",

@@ -105,6 +105,7 @@ properties:
     type: object
     default: {}
     properties:
+      model: {type: string, enum: [fogm, fogm_white], default: fogm}
       tau_criterion: {type: string, enum: [min_sigma, min_log_excess, fixed], default: min_sigma}
       tau_s: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
       tau_grid:

@@ -16,7 +16,7 @@ with logged(snakemake.log[0]) as log:
     segs = pd.concat([read_table(p) for p in snakemake.input.segments], ignore_index=True)
     segs.to_csv(snakemake.output.segments, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
-    fit, out = fleet_model(env, dt, cfg["bound"])
+    fit, out, candidates = fleet_model(env, dt, cfg["bound"])
     record = fleet_model_record(
         fit,
         out,
@@ -25,15 +25,19 @@ with logged(snakemake.log[0]) as log:
         n_segments=int(segs["in_envelope"].sum()),
         input_path=snakemake.input.residuals,
         config=cfg,
+        candidates=candidates,
     )
     write_netcdf(out, snakemake.output.envelope)
     frontier_table(fit).to_csv(snakemake.output.frontier, index=False)
     write_text(json.dumps(record, indent=2), snakemake.output.fit)
     log.info(
-        "FOGM bound: sigma = %.4f m, tau = %.0f s (%.2f h), min margin %.3g dB at %.4g Hz, driven by %s",
+        "%s bound: sigma = %.4f m, tau = %.0f s (%.2f h), white %.3g m2/Hz, min margin %.3g dB at %.4g Hz, "
+        "driven by %s",
+        fit.kind,
         fit.sigma,
         fit.tau,
         fit.tau / 3600,
+        fit.white_level,
         fit.min_margin_db,
         fit.margin_frequency,
         record["driving_station"],

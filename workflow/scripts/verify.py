@@ -5,9 +5,10 @@ import json
 import xarray as xr
 
 from tropobound.io.files import read_table, write_text
+from tropobound.noise.models import model_from_components
 from tropobound.stages.guarantee import verdict
 from tropobound.stages.runlog import logged
-from tropobound.stages.verify import verify_fleet
+from tropobound.stages.verify import compare_models, verify_fleet
 
 with logged(snakemake.log[0]) as log:
     fit = json.load(open(snakemake.input.fit))
@@ -18,13 +19,14 @@ with logged(snakemake.log[0]) as log:
         residuals,
         segments,
         env,
-        fit["sigma_m"],
-        fit["tau_s"],
+        model_from_components(fit["components"]),
         fit["sample_interval_s"],
         threads=snakemake.threads,
         cache_dir=snakemake.params.cache,
     )
     summary.to_csv(snakemake.output.summary, index=False)
+    candidates = {k: model_from_components(c["components"]) for k, c in fit["candidates"].items()}
+    compare_models(candidates, env, fit["sample_interval_s"]).to_csv(snakemake.output.comparison, index=False)
     write_text(json.dumps(record, indent=2), snakemake.output.record)
     write_text(json.dumps(verdict(fit, record), indent=2), snakemake.output.model)
     log.info(

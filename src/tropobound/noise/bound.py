@@ -25,6 +25,7 @@ __all__ = [
     "check_bound",
     "BoundFit",
     "fit_fogm",
+    "COMPOSITE_COMPONENTS",
     "composite_columns",
     "composite_lp",
     "CompositeFit",
@@ -205,17 +206,38 @@ def fit_fogm(
     return BoundFit(best_sigma, best_tau, criterion, margin, at, taus, sig)
 
 
-def composite_columns(f: npt.ArrayLike, dt: float, tau_g: float) -> np.ndarray:
-    """Unit sampled PSDs of Eq. 26's components on ``f`` (columns: white level 1, FOGM sigma 1, RW K 1).
+#: The components of a composite bound, in the order of the linear program's unknowns.
+COMPOSITE_COMPONENTS = ("white", "fogm", "random_walk")
+
+
+def composite_columns(
+    f: npt.ArrayLike, dt: float, tau_g: float, components: tuple[str, ...] = COMPOSITE_COMPONENTS
+) -> np.ndarray:
+    """Unit sampled PSDs of Eq. 26's components on ``f``: white level 1, FOGM sigma 1, random walk K 1.
 
     The composite ``level + sigma_G**2 FOGM(1, tau_G) + K**2 RW(1)`` is
-    linear in ``x = (level, sigma_G**2, K**2)``: ``A @ x``.
+    linear in ``x = (level, sigma_G**2, K**2)``: ``A @ x``. ``components``
+    picks the columns (e.g. ``("white", "fogm")`` for a FOGM + white bound).
     """
     f = np.asarray(f, dtype=float)
-    return np.column_stack([np.ones_like(f), FOGM(1.0, tau_g).sampled_psd(f, dt), RandomWalk(1.0).sampled_psd(f, dt)])
+    unit = {
+        "white": lambda: np.ones_like(f),
+        "fogm": lambda: FOGM(1.0, tau_g).sampled_psd(f, dt),
+        "random_walk": lambda: RandomWalk(1.0).sampled_psd(f, dt),
+    }
+    unknown = set(components) - set(unit)
+    if unknown or not components:
+        raise ValueError(f"composite components must be taken from {COMPOSITE_COMPONENTS}, not {components}")
+    return np.column_stack([unit[c]() for c in components])
 
 
-def composite_lp(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_g: float) -> tuple[np.ndarray, float]:
+def composite_lp(
+    envelope: npt.ArrayLike,
+    f: npt.ArrayLike,
+    dt: float,
+    tau_g: float,
+    components: tuple[str, ...] = COMPOSITE_COMPONENTS,
+) -> tuple[np.ndarray, float]:
     """The tightest white + FOGM + random-walk bound of an envelope for one FOGM correlation time.
 
     Solves (scipy.optimize.linprog, HiGHS)
@@ -223,30 +245,33 @@ def composite_lp(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_g: fl
         minimise   mean_j  S(f_j) / E(f_j)          (the mean ratio of bound to envelope)
         subject to S(f_j) >= E(f_j) for every j,  level, sigma_G**2, K**2 >= 0,
 
-    where ``S = A @ x`` (:func:`composite_columns`). Rows are scaled by the
-    envelope and columns by their largest entry, so the program is well
-    conditioned across the ten decades an IMU PSD spans. The solver's
-    solution is then scaled up, if need be, until it meets every constraint
-    exactly in floating point, plus a relative 1e-12 so that it still does
-    when the sum is evaluated another way (e.g. from sigma_G and K).
+    where ``S = A @ x`` (:func:`composite_columns`, the columns of
+    ``components``). Rows are scaled by the envelope and columns by their
+    largest entry, so the program is well conditioned across the ten decades
+    an IMU PSD spans. The solver's solution is then scaled up, if need be,
+    until it meets every constraint exactly in floating point, plus a
+    relative 1e-12 so that it still does when the sum is evaluated another
+    way (e.g. from sigma_G and K).
 
     Returns
     -------
     x : numpy.ndarray
-        ``(level, sigma_G**2, K**2)``, two-sided u**2/Hz, u**2, u**2/s.
+        The unknowns of ``components``: ``(level, sigma_G**2, K**2)`` by
+        default, two-sided u**2/Hz, u**2, u**2/s.
     objective : float
         The mean ratio (>= 1; 1 would be the envelope itself).
     """
     env = np.asarray(envelope, dtype=float)
     f = np.asarray(f, dtype=float)
     keep = env > 0
-    cols = composite_columns(f[keep], dt, tau_g)
+    cols = composite_columns(f[keep], dt, tau_g, components)
     A = cols / env[keep, None]
     scale = 1.0 / A.max(axis=0)
     As = A * scale
-    res = linprog(As.mean(axis=0), A_ub=-As, b_ub=-np.ones(As.shape[0]), bounds=[(0, None)] * 3, method="highs")
+    n = As.shape[1]
+    res = linprog(As.mean(axis=0), A_ub=-As, b_ub=-np.ones(As.shape[0]), bounds=[(0, None)] * n, method="highs")
     if res.status != 0:
-        raise BoundViolation(f"no white + FOGM + random-walk bound found at tau_G = {tau_g:g} s: {res.message}")
+        raise BoundViolation(f"no {' + '.join(components)} bound found at tau_G = {tau_g:g} s: {res.message}")
     x = np.maximum(res.x, 0.0) * scale
     # raised to meet every constraint, with 1e-12 to spare for the rounding of other ways of evaluating the sum
     S = cols @ x
@@ -266,30 +291,49 @@ class CompositeFit:
     min_margin_db: float
     margin_frequency: float
     feasible: np.ndarray  # structured: tau_g_s, level, sigma_g, K, objective
+    components: tuple[str, ...] = COMPOSITE_COMPONENTS
 
     @property
     def model(self) -> SumModel:
-        return SumModel((WhiteNoise(self.level), FOGM(self.sigma_g, self.tau_g), RandomWalk(self.K)))
+        """The bound as a :class:`SumModel` of the fitted components."""
+        parts = {
+            "white": WhiteNoise(self.level),
+            "fogm": FOGM(self.sigma_g, self.tau_g),
+            "random_walk": RandomWalk(self.K),
+        }
+        return SumModel(tuple(parts[c] for c in self.components))
 
     def discrete(self, dt: float) -> dict:
-        """State-space form at ``dt``: states (FOGM bias, random walk), white noise as measurement noise.
+        """State-space form at ``dt`` (:meth:`SumModel.state_space`), as the model JSON records it.
 
         ``x[k+1] = Phi x[k] + w[k]``, ``w ~ N(0, Q)``; the sensor error is
-        ``b[k] + p[k] + v[k]`` with ``v ~ N(0, R)``, ``R = level / dt``.
+        ``H x[k] + v[k]`` with ``v ~ N(0, R)``, ``R = level / dt`` (the white
+        part is measurement noise). States: ``fogm_bias`` and, in Eq. 26's
+        composite, ``random_walk``.
         """
-        phi = float(np.exp(-dt / self.tau_g))
+        d = self.model.state_space(dt)
         return {
-            "Phi": [[phi, 0.0], [0.0, 1.0]],
-            "Q": [[float(self.sigma_g**2 * -np.expm1(-2 * dt / self.tau_g)), 0.0], [0.0, float(self.K**2 * dt)]],
-            "H": [[1.0, 1.0]],
-            "R": float(self.level / dt),
+            "Phi": d.F.tolist(),
+            "Q": d.Q.tolist(),
+            "H": d.H.tolist(),
+            "R": float(d.R),
             "dt_s": float(dt),
-            "states": ["fogm_bias", "random_walk"],
+            "states": ["fogm_bias" if s == "fogm" else s for s in d.states],
         }
 
 
-def fit_composite(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_grid: npt.ArrayLike) -> CompositeFit:
+def fit_composite(
+    envelope: npt.ArrayLike,
+    f: npt.ArrayLike,
+    dt: float,
+    tau_grid: npt.ArrayLike,
+    components: tuple[str, ...] = COMPOSITE_COMPONENTS,
+) -> CompositeFit:
     """Scan ``tau_G`` over ``tau_grid``, solve :func:`composite_lp` at each, keep the tightest; check it.
+
+    ``components`` must include ``"fogm"``; ``("white", "fogm")`` fits the
+    FOGM + white bound of the tropospheric residuals (``bound.model:
+    fogm_white``), the default the white + FOGM + random-walk bound of Eq. 26.
 
     Every tau_G yields a feasible bound (white noise alone can always be
     raised to the envelope's peak), so the whole scan is the exported
@@ -303,10 +347,13 @@ def fit_composite(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_grid
     """
     env = np.asarray(envelope, dtype=float)
     f = np.asarray(f, dtype=float)
+    if "fogm" not in components:
+        raise ValueError(f"a scan over tau_G needs a FOGM component, not {components}")
     rows = []
     for t in np.asarray(tau_grid, dtype=float):
-        x, obj = composite_lp(env, f, dt, float(t))
-        rows.append((float(t), x[0], np.sqrt(x[1]), np.sqrt(x[2]), obj))
+        x, obj = composite_lp(env, f, dt, float(t), components)
+        v = dict(zip(components, x))
+        rows.append((float(t), v.get("white", 0.0), np.sqrt(v["fogm"]), np.sqrt(v.get("random_walk", 0.0)), obj))
     feas = np.array(
         rows, dtype=[("tau_g_s", float), ("level", float), ("sigma_g", float), ("K", float), ("objective", float)]
     )
@@ -320,6 +367,7 @@ def fit_composite(envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float, tau_grid
         0.0,
         0.0,
         feas,
+        tuple(components),
     )
     margin, at = check_bound(fit.model.sampled_psd(f, dt), env, f)
-    return CompositeFit(fit.level, fit.sigma_g, fit.tau_g, fit.K, fit.objective, margin, at, feas)
+    return CompositeFit(fit.level, fit.sigma_g, fit.tau_g, fit.K, fit.objective, margin, at, feas, tuple(components))

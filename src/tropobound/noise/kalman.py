@@ -26,7 +26,7 @@ import numpy.typing as npt
 import scipy.linalg as sla
 from scipy.signal import fftconvolve
 
-from tropobound.noise.models import FOGM
+from tropobound.noise.models import NoiseModel
 
 __all__ = [
     "StateSpace",
@@ -35,6 +35,8 @@ __all__ = [
     "joint_covariance",
     "bound_check",
     "fogm_truth",
+    "truth_state_space",
+    "check_coordinates",
     "GNSSExample",
     "gnss_example",
     "error_impulse_response",
@@ -119,6 +121,7 @@ def joint_covariance(
     gains: np.ndarray,
     noise: StateSpace,
     index: int,
+    R: np.ndarray | None = None,
 ) -> np.ndarray:
     """Actual error covariance when one modelled error state is replaced by a state-space truth.
 
@@ -148,13 +151,19 @@ def joint_covariance(
     noise : StateSpace
         Truth of the replaced state (:func:`fogm_truth`).
     index : int
+    R : numpy.ndarray, optional
+        The true measurement noise, when it is not the design's: a design
+        whose tropospheric model has a white part carries it in its ``R``,
+        while in truth it is part of ``noise`` (pass ``GNSSExample.R_rest``).
 
     Returns
     -------
     numpy.ndarray
-        Actual a posteriori error covariances, shape (n_steps, n, n).
+        Actual a posteriori error covariances, shape (n_steps, n, n), of the
+        estimate against the true states, the replaced one being ``u``.
     """
-    F, H, Q, R = design.F, design.H, design.Q, design.R
+    F, H, Q = design.F, design.H, design.Q
+    R = design.R if R is None else np.asarray(R, dtype=float)
     An, Wn, c, S0 = noise.F, noise.Q, noise.H.reshape(1, -1), noise.P0
     n, ns = F.shape[0], An.shape[0]
     g = np.zeros((n, 1))
@@ -252,6 +261,21 @@ def fogm_truth(components: list, dt: float, white_var: float = 0.0) -> StateSpac
     return StateSpace(np.diag(phis), np.diag(qs), np.ones((1, k)), np.zeros((1, 1)), P0=np.diag(p0))
 
 
+def truth_state_space(model: NoiseModel, dt: float) -> StateSpace:
+    """A noise model as a truth for :func:`joint_covariance`: its states, its white part one more state.
+
+    The model's :meth:`~tropobound.noise.models.NoiseModel.state_space` at
+    ``dt``, with the white variance ``R`` made a state of ``phi = 0`` so that
+    the error is ``H s`` with no separate noise term.
+    """
+    d = model.state_space(dt)
+    F, Q, P0, H = d.F, d.Q, d.P0, d.H
+    if d.R > 0:
+        F, Q, P0 = (sla.block_diag(M, [[v]]) for M, v in ((F, 0.0), (Q, d.R), (P0, d.R)))
+        H = np.hstack([H, [[1.0]]])
+    return StateSpace(np.atleast_2d(F), np.atleast_2d(Q), H.reshape(1, -1), np.zeros((1, 1)), P0=np.atleast_2d(P0))
+
+
 def _unit(el_deg: float, az_deg: float) -> np.ndarray:
     el, az = np.radians(el_deg), np.radians(az_deg)
     return np.array([np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), np.sin(el)])
@@ -265,10 +289,22 @@ class GNSSExample:
     tropo_index: int
     mapping: np.ndarray  # how the zenith residual enters each measurement (m x 1)
     outputs: dict = field(default_factory=dict)  # output name -> unit vector d over the states
+    white_var: float = 0.0  # the model's white part of the zenith residual, m**2 (in design.R as var m m^T)
+    R_rest: np.ndarray | None = None  # the ranging noise alone (design.R without the tropospheric white part)
+
+
+def _tropo_block(model: NoiseModel, dt: float) -> tuple[float, float, float, float]:
+    d = model.state_space(dt)
+    if d.n != 1 or d.H[0, 0] != 1.0 or not d.F[0, 0] < 1.0:
+        raise ValueError(
+            f"the example filters take a tropospheric model of one stable state (a FOGM), plus white noise; "
+            f"got states {d.states}"
+        )
+    return float(d.F[0, 0]), float(d.Q[0, 0]), float(d.P0[0, 0]), float(d.R)
 
 
 def gnss_example(
-    model: FOGM,
+    model: NoiseModel,
     dt: float,
     elevations_deg: tuple = (15.0, 25.0, 40.0, 55.0, 70.0, 85.0),
     azimuths_deg: tuple = (0.0, 200.0, 80.0, 290.0, 140.0, 30.0),
@@ -286,8 +322,11 @@ def gnss_example(
     (carrier-smoothed ranges); the receiver clock ``b`` is a random walk; the
     position a slow random walk (``position_q_m2_per_s``: quasi-static, so a
     steady state exists); the
-    zenith tropospheric residual ``T`` is the FOGM ``model`` (state
-    augmentation, ``phi``, ``q`` at ``dt``). With
+    zenith tropospheric residual ``T`` is the FOGM of ``model`` (state
+    augmentation, ``phi``, ``q`` at ``dt``). A white part of ``model``
+    (``bound.model: fogm_white``), of variance ``w`` per sample, is common to
+    all satellites through the mapping, so it enters the measurement noise as
+    ``w m m^T``. With
     ``ins=True`` it is instead driven by INS velocity states with white
     acceleration error (``accel_q_m2_per_s3``), a simple INS-aided variant.
 
@@ -300,7 +339,7 @@ def gnss_example(
     u = np.array([_unit(e, a) for e, a in zip(elevations_deg, azimuths_deg)])
     mapf = 1.0 / np.sin(np.radians(np.asarray(elevations_deg)))
     m = u.shape[0]
-    phi, q = model.discrete(dt)
+    phi, q, p0, white = _tropo_block(model, dt)
     if ins:
         names = ("east", "north", "up", "v_east", "v_north", "v_up", "clock", "zenith_tropo")
         F = np.eye(8)
@@ -314,17 +353,18 @@ def gnss_example(
         Q[6, 6] = clock_q_m2_per_s * dt
         Q[7, 7] = q
         H = np.hstack([-u, np.zeros((m, 3)), np.ones((m, 1)), mapf[:, None]])
-        P0 = np.diag([100.0] * 3 + [1.0] * 3 + [1e4, model.sigma**2])
+        P0 = np.diag([100.0] * 3 + [1.0] * 3 + [1e4, p0])
     else:
         names = ("east", "north", "up", "clock", "zenith_tropo")
         F = np.diag([1.0, 1.0, 1.0, 1.0, phi])
         Q = np.diag([position_q_m2_per_s * dt] * 3 + [clock_q_m2_per_s * dt, q])
         H = np.hstack([-u, np.ones((m, 1)), mapf[:, None]])
-        P0 = np.diag([100.0] * 3 + [1e4, model.sigma**2])
-    design = StateSpace(F, Q, H, sigma_range_m**2 * np.eye(m), names, P0)
+        P0 = np.diag([100.0] * 3 + [1e4, p0])
+    R_rest = sigma_range_m**2 * np.eye(m)
+    design = StateSpace(F, Q, H, R_rest + white * np.outer(mapf, mapf), names, P0)
     eye = np.eye(len(names))
     outputs = {k: eye[names.index(k)] for k in ("east", "north", "up", "clock", "zenith_tropo")}
-    return GNSSExample(design, names.index("zenith_tropo"), mapf[:, None], outputs)
+    return GNSSExample(design, names.index("zenith_tropo"), mapf[:, None], outputs, white, R_rest)
 
 
 def error_impulse_response(ex: GNSSExample, K: np.ndarray, n_taps: int) -> np.ndarray:
@@ -400,24 +440,72 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
     return acc / n_used, n_used
 
 
-def tropo_covariance(ex: GNSSExample, K: np.ndarray, model: FOGM, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def tropo_covariance(ex: GNSSExample, K: np.ndarray, model: NoiseModel, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Split of the steady-state predicted covariance: the tropospheric part and the rest.
 
-    The filter error is a sum of independent contributions. The
-    tropospheric one is the discrete Lyapunov solution for the FOGM's process
-    noise through ``A = (I - K H) F``; the rest (clock, position, ranging
-    noise) is modelled exactly, so it is the same in prediction and in truth.
+    The filter error (in the coordinates of :func:`check_coordinates`: the
+    tropospheric state against the whole zenith residual ``u``) is a sum of
+    independent contributions. The tropospheric one is the stationary
+    covariance of ``e[k] = A e[k-1] - b (u[k] - phi u[k-1])`` (``A = (I - K
+    H) F``, ``b = (I - K H) g``) for ``u`` the model's process, ``u = c s``
+    with the states of :func:`truth_state_space`: a discrete Lyapunov
+    equation for ``[e; s]``. The rest (clock, position, ranging noise
+    ``R_rest``) is modelled exactly, so it is the same in prediction and in
+    truth. For a FOGM the tropospheric part reduces to the Lyapunov solution
+    for ``q b b^T``; :func:`check_coordinates` of the Riccati covariance equals
+    the sum (a test checks it).
+
+    Returns
+    -------
+    P_tropo, P_rest : numpy.ndarray
+        (n x n), m**2 (and the states' units).
     """
-    F, H, Q, R = ex.design.F, ex.design.H, ex.design.Q, ex.design.R
+    F, H, Q = ex.design.F, ex.design.H, ex.design.Q
+    R_rest = ex.design.R if ex.R_rest is None else ex.R_rest
     n = F.shape[0]
+    t = ex.tropo_index
     I = np.eye(n)
     A = (I - K @ H) @ F
     B = I - K @ H
-    g = np.zeros(n)
-    g[ex.tropo_index] = 1.0
-    q = Q[ex.tropo_index, ex.tropo_index]
-    P_t = sla.solve_discrete_lyapunov(A, q * np.outer(B @ g, B @ g))
+    b = B[:, [t]]
+    phi = F[t, t]
+    truth = truth_state_space(model, dt)
+    As, Ws, c = truth.F, truth.Q, truth.H
+    ns = As.shape[0]
+    M = np.block([[A, -b @ c @ (As - phi * np.eye(ns))], [np.zeros((ns, n)), As]])
+    G = np.vstack([-b @ c, np.eye(ns)])
+    Y = sla.solve_discrete_lyapunov(M, G @ Ws @ G.T)
+    P_t = Y[:n, :n]
     Q_rest = Q.copy()
-    Q_rest[ex.tropo_index, ex.tropo_index] = 0.0
-    P_r = sla.solve_discrete_lyapunov(A, B @ Q_rest @ B.T + K @ R @ K.T)
+    Q_rest[t, t] = 0.0
+    P_r = sla.solve_discrete_lyapunov(A, B @ Q_rest @ B.T + K @ R_rest @ K.T)
     return 0.5 * (P_t + P_t.T), 0.5 * (P_r + P_r.T)
+
+
+def check_coordinates(ex: GNSSExample, K: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """The filter's predicted covariance with the tropospheric state compared with the whole zenith residual.
+
+    A design whose model has a white part ``w`` (variance per sample)
+    estimates only the FOGM part ``T`` of the residual ``u = T + w``; the
+    check compares its estimate with ``u``, whose error is ``e - g w``. Since
+    the a posteriori error carries ``K m w`` of the same epoch,
+
+    ``P_c = P - K m w g^T - g w m^T K^T + w g g^T``.
+
+    For a FOGM model (``w = 0``) this is ``P`` itself.
+
+    Parameters
+    ----------
+    P : numpy.ndarray
+        ``(..., n, n)`` a posteriori covariances of the design, with gains
+        ``K`` of shape ``(..., n, m)``.
+    """
+    w = ex.white_var
+    if w == 0.0:
+        return np.asarray(P)
+    n = ex.design.n
+    g = np.zeros((n, 1))
+    g[ex.tropo_index] = 1.0
+    Km = np.asarray(K) @ ex.mapping  # (..., n, 1)
+    cross = w * Km @ g.T
+    return P - cross - np.swapaxes(cross, -1, -2) + w * (g @ g.T)

@@ -11,11 +11,25 @@ and a discrete-time Kalman filter both see.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
+import scipy.linalg as sla
 
-__all__ = ["TWO_PI", "fogm_discrete", "FOGM", "WhiteNoise", "RandomWalk", "Flicker", "SumModel"]
+__all__ = [
+    "TWO_PI",
+    "fogm_discrete",
+    "DiscreteModel",
+    "NoiseModel",
+    "FOGM",
+    "WhiteNoise",
+    "RandomWalk",
+    "Flicker",
+    "SumModel",
+    "model_components",
+    "model_from_components",
+]
 
 TWO_PI = 2.0 * np.pi
 
@@ -43,6 +57,60 @@ def fogm_discrete(sigma: float, tau: float, dt: float) -> tuple[float, float]:
     """
     phi = float(np.exp(-dt / tau))
     return phi, float(sigma**2 * -np.expm1(-2.0 * dt / tau))
+
+
+@dataclass(frozen=True)
+class DiscreteModel:
+    """State-space form of a noise model at a sample interval: what a Kalman filter is designed with.
+
+    ``s[k+1] = F s[k] + w[k]``, ``w ~ N(0, Q)``; the process is ``y[k] = H s[k] + v[k]``
+    with ``v`` white of variance ``R`` (the model's white part, u**2). ``P0`` is the
+    covariance of ``s[0]``: stationary for stable states, zero for random walks
+    (which start at 0).
+
+    Attributes
+    ----------
+    F, Q, P0 : numpy.ndarray
+        (k x k); ``k = 0`` for white noise alone.
+    H : numpy.ndarray
+        (1 x k).
+    R : float
+        Variance of the white part of one sample, u**2.
+    states : tuple of str
+        Names of the k states.
+    """
+
+    F: np.ndarray
+    Q: np.ndarray
+    H: np.ndarray
+    R: float
+    P0: np.ndarray
+    states: tuple = ()
+
+    @property
+    def n(self) -> int:
+        return self.F.shape[0]
+
+
+def _one_state(phi: float, q: float, p0: float, name: str) -> DiscreteModel:
+    return DiscreteModel(np.array([[phi]]), np.array([[q]]), np.ones((1, 1)), 0.0, np.array([[p0]]), (name,))
+
+
+@runtime_checkable
+class NoiseModel(Protocol):
+    """What the fit, the Kalman check, the Allan conversion and the reports use of a noise model.
+
+    ``psd(f)`` and ``sampled_psd(f, dt)`` are two-sided, u**2/Hz (module
+    docstring); ``state_space(dt)`` is the :class:`DiscreteModel` whose sampled
+    process has exactly ``sampled_psd(f, dt)`` (models without a
+    finite-dimensional form, such as flicker noise, raise ``TypeError``).
+    """
+
+    def psd(self, f: npt.ArrayLike) -> np.ndarray: ...
+
+    def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray: ...
+
+    def state_space(self, dt: float) -> DiscreteModel: ...
 
 
 @dataclass(frozen=True)
@@ -84,6 +152,11 @@ class FOGM:
         """State-space parameters ``(phi, q)`` at sample interval ``dt`` (:func:`fogm_discrete`)."""
         return fogm_discrete(self.sigma, self.tau, dt)
 
+    def state_space(self, dt: float) -> DiscreteModel:
+        """One stationary state, ``P0 = sigma**2``."""
+        phi, q = self.discrete(dt)
+        return _one_state(phi, q, self.sigma**2, "fogm")
+
 
 @dataclass(frozen=True)
 class WhiteNoise:
@@ -111,6 +184,11 @@ class WhiteNoise:
         """Variance of one sample, u**2."""
         return self.level / dt
 
+    def state_space(self, dt: float) -> DiscreteModel:
+        """No state: the white sequence is the ``R`` part, ``level / dt``."""
+        z = np.zeros((0, 0))
+        return DiscreteModel(z, z, np.zeros((1, 0)), self.variance(dt), z, ())
+
 
 @dataclass(frozen=True)
 class RandomWalk:
@@ -136,6 +214,11 @@ class RandomWalk:
         """``(phi, q) = (1, K**2 dt)``."""
         return 1.0, float(self.K**2 * dt)
 
+    def state_space(self, dt: float) -> DiscreteModel:
+        """One state starting at 0."""
+        phi, q = self.discrete(dt)
+        return _one_state(phi, q, 0.0, "random_walk")
+
 
 @dataclass(frozen=True)
 class Flicker:
@@ -158,6 +241,9 @@ class Flicker:
     def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
         return self.psd(f)
 
+    def state_space(self, dt: float) -> DiscreteModel:
+        raise TypeError("flicker noise has no finite-dimensional state-space form: bound it (Section 5.2)")
+
 
 @dataclass(frozen=True)
 class SumModel:
@@ -170,3 +256,48 @@ class SumModel:
 
     def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
         return sum((c.sampled_psd(f, dt) for c in self.components), np.zeros(np.shape(f)))
+
+    def state_space(self, dt: float) -> DiscreteModel:
+        """The components' states side by side (block diagonal), their white parts summed."""
+        parts = [c.state_space(dt) for c in self.components]
+        return DiscreteModel(
+            sla.block_diag(*[p.F for p in parts]).reshape(sum(p.n for p in parts), -1),
+            sla.block_diag(*[p.Q for p in parts]).reshape(sum(p.n for p in parts), -1),
+            np.hstack([p.H for p in parts]).reshape(1, -1),
+            float(sum(p.R for p in parts)),
+            sla.block_diag(*[p.P0 for p in parts]).reshape(sum(p.n for p in parts), -1),
+            tuple(name for p in parts for name in p.states),
+        )
+
+
+#: Record keys of each kind of component, and the units of their parameters.
+_KINDS = {
+    "fogm": (FOGM, {"sigma": "u", "tau": "s"}),
+    "white": (WhiteNoise, {"level": "u2 Hz-1 (two-sided)"}),
+    "random_walk": (RandomWalk, {"K": "u s-1/2"}),
+}
+
+
+def model_components(model: NoiseModel) -> list[dict]:
+    """A model as a list of ``{"kind": ..., parameter: value}`` records (the model JSON's ``components``)."""
+    comps = model.components if isinstance(model, SumModel) else (model,)
+    out = []
+    for c in comps:
+        kind = next((k for k, (cls, _) in _KINDS.items() if isinstance(c, cls)), None)
+        if kind is None:
+            raise TypeError(f"no record for a {type(c).__name__} component")
+        out.append({"kind": kind, **{p: float(getattr(c, p)) for p in _KINDS[kind][1]}})
+    return out
+
+
+def model_from_components(records: list[dict]) -> NoiseModel:
+    """Inverse of :func:`model_components`: one component as itself, several as a :class:`SumModel`."""
+    comps = []
+    for r in records:
+        if r.get("kind") not in _KINDS:
+            raise ValueError(f"unknown noise-model component {r.get('kind')!r}; known: {sorted(_KINDS)}")
+        cls, params = _KINDS[r["kind"]]
+        comps.append(cls(**{p: float(r[p]) for p in params}))
+    if not comps:
+        raise ValueError("a noise model needs at least one component")
+    return comps[0] if len(comps) == 1 else SumModel(tuple(comps))

@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 
 from tropobound.io.files import read_table
 from tropobound.report.figures import (
+    BOUND_NAMES,
     fig_envelope,
     fig_frontier,
     fig_imu_allan,
@@ -29,6 +30,7 @@ from tropobound.report.load import INDEX, MARGINS, ImuOutputs, RunOutputs, RunSu
 from tropobound.report.render import pdf_bytes, render, render_station_page, table_page
 from tropobound.report.tables import (
     classification_table,
+    comparison_table,
     faults_table,
     imu_tables,
     model_table,
@@ -38,14 +40,14 @@ from tropobound.report.tables import (
 
 __all__ = ["draw_figures", "assemble_reports", "build_reports", "draw_imu_figures", "STATION_CAPTIONS"]
 
-_RUN: RunOutputs | None = None  # the run whose station pages forked workers draw
 
+def _station_page_job(
+    kind: str, data: dict, section: str, caption: str, cache_dir: str | Path | None
+) -> tuple[bytes, bytes]:
+    """One station page, drawn (or read back from the cache) in a worker from the page's own data."""
+    from tropobound.cache import memoize
 
-_RENDER = render_station_page
-
-
-def _station_page_job(kind: str, stations: list[str], section: str, caption: str) -> tuple[bytes, bytes]:
-    return _RENDER(kind, station_page_data(_RUN, kind, stations), section, caption)
+    return memoize(render_station_page, cache_dir)(kind, data, section, caption)
 
 
 STATION_CAPTIONS = {
@@ -87,9 +89,6 @@ def draw_figures(
     list of dict
         The index: ``name``, ``section``, ``caption``, ``png``, ``pdf`` (file names).
     """
-    global _RUN, _RENDER
-    from tropobound.cache import memoize
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tag = run.name or "fleet"
@@ -107,9 +106,14 @@ def draw_figures(
         (
             f"fig4_{tag}",
             fig_envelope(run),
-            "Every segment PSD (grey), the envelope (black) and the FOGM bound (red): the paper's Figure 4.",
+            f"Every segment PSD (grey), the envelope (black) and the {BOUND_NAMES[run.model['model']]} bound (red): "
+            "the paper's Figure 4.",
         ),
-        (f"frontier_{tag}", fig_frontier(run), "The feasible (tau, smallest sigma) frontier and the chosen point."),
+        (
+            f"frontier_{tag}",
+            fig_frontier(run),
+            "The tightest bound per FOGM correlation time (the frontier) and the chosen point.",
+        ),
     ):
         write(name, head, caption, *render(fig, head, caption))
     order = list(margins["station"])
@@ -118,16 +122,16 @@ def draw_figures(
         pages = pages[:max_station_pages]
     jobs = [(kind, k, group) for k, group in enumerate(pages) for kind in ("stations", "station_psds")]
     section = f"Stations: {run_title(run)}"
-    args = [(kind, group, section, STATION_CAPTIONS[kind]) for kind, _, group in jobs]
-    _RUN, _RENDER = run, memoize(render_station_page, cache_dir)
-    try:
-        if processes > 1 and len(jobs) > 2:
-            with multiprocessing.get_context("fork").Pool(processes) as pool:
-                drawn = pool.starmap(_station_page_job, args)
-        else:
-            drawn = [_station_page_job(*a) for a in args]
-    finally:
-        _RUN, _RENDER = None, render_station_page
+    # each job carries only its page's data (a few stations' series and PSDs), not the run
+    args = [
+        (kind, station_page_data(run, kind, group), section, STATION_CAPTIONS[kind], cache_dir)
+        for kind, _, group in jobs
+    ]
+    if processes > 1 and len(jobs) > 2:
+        with multiprocessing.get_context("fork").Pool(processes) as pool:
+            drawn = pool.starmap(_station_page_job, args, chunksize=1)
+    else:
+        drawn = [_station_page_job(*a) for a in args]
     for (kind, k, _), (png, pdf) in zip(jobs, drawn):
         write(f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], png, pdf)
     (out / INDEX).write_text(json.dumps(index, indent=1))
@@ -190,6 +194,11 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         tables = [
             ("The model", model_table(run)),
             ("The Kalman check", verify_table(run)),
+            *(
+                [("The example filters under each candidate bound (* the run's model)", comparison_table(run))]
+                if run.comparison is not None
+                else []
+            ),
             ("Segments per category", classification_table(run)),
             ("Faults (excluded from the model)", faults_table(run)),
             ("Stations by margin to the bound, closest first", run.margins.head(25)),
@@ -278,6 +287,7 @@ def build_reports(
                 margins=read_table(d / MARGINS),
                 figures=index,
                 figdir=d,
+                comparison=run.comparison,
             )
         )
     return assemble_reports(summaries, out)

@@ -15,6 +15,8 @@ from tropobound.report.load import ImuOutputs, RunOutputs, RunSummary
 from tropobound.spectral.window import langel
 
 __all__ = [
+    "BOUND_NAMES",
+    "bound_label",
     "run_title",
     "fig_envelope",
     "fig_frontier",
@@ -84,6 +86,19 @@ def run_title(run: RunOutputs | RunSummary) -> str:
     return f"run '{run.name}'" if run.name else "fleet run"
 
 
+#: How the report names each kind of bound (``bound.model``).
+BOUND_NAMES = {"fogm": "FOGM", "fogm_white": "FOGM + white"}
+
+
+def bound_label(model: dict) -> str:
+    """The bound's parameters in words: ``FOGM bound: sigma = 14.46 cm, tau = 6.24 h`` (+ the white sd)."""
+    name, sigma_cm, tau_h = BOUND_NAMES[model["model"]], 100 * model["sigma_m"], model["tau_s"] / 3600
+    text = f"{name} bound: sigma = {sigma_cm:.2f} cm, tau = {tau_h:.2f} h"
+    if model.get("white_var_m2", 0.0) > 0:
+        text += f", white {100 * model['white_var_m2'] ** 0.5:.2f} cm per sample"
+    return text
+
+
 def fig_envelope(run: RunOutputs) -> Figure:
     """The paper's Figure 4: every segment PSD in grey, the envelope, the bound in red."""
     fig = Figure(figsize=WIDE)
@@ -103,7 +118,7 @@ def fig_envelope(run: RunOutputs) -> Figure:
         color="red",
         lw=1.6,
         zorder=3,
-        label=f"FOGM bound: sigma = {100 * m['sigma_m']:.2f} cm, tau = {m['tau_s'] / 3600:.2f} h",
+        label=bound_label(m),
     )
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
@@ -120,7 +135,14 @@ def fig_frontier(run: RunOutputs) -> Figure:
     fig = Figure(figsize=WIDE)
     ax = fig.subplots()
     fr = run.frontier
-    ax.semilogx(fr["tau_s"] / 3600, 100 * fr["sigma_m"], color="k", lw=1.2, label="smallest bounding sigma")
+    white = "white_level_m2_hz" in fr
+    ax.semilogx(
+        fr["tau_s"] / 3600,
+        100 * fr["sigma_m"],
+        color="k",
+        lw=1.2,
+        label="FOGM sigma of the tightest FOGM + white bound" if white else "smallest bounding sigma",
+    )
     c = fr[fr["chosen"]]
     ax.plot(
         c["tau_s"] / 3600,
@@ -132,7 +154,7 @@ def fig_frontier(run: RunOutputs) -> Figure:
         f"{c['tau_s'].iloc[0] / 3600:.2f} h",
     )
     ax.set_xlabel("FOGM correlation time tau (h)")
-    ax.set_ylabel("smallest bounding sigma (cm)")
+    ax.set_ylabel("FOGM sigma (cm)" if white else "smallest bounding sigma (cm)")
     ax.set_title(f"Feasible (tau, sigma) frontier, {run_title(run)}")
     ax.set_ylim(0, min(100 * fr["sigma_m"].max(), 5 * 100 * c["sigma_m"].iloc[0]))
     ax.grid(True, which="both", lw=0.3)
@@ -281,12 +303,12 @@ def fig_models(runs: list[RunOutputs | RunSummary]) -> Figure:
             f[sel],
             r.envelope["bound"].values[sel],
             lw=1.4,
-            label=f"{r.name}: {100 * r.model['sigma_m']:.2f} cm, {r.model['tau_s'] / 3600:.2f} h",
+            label=f"{r.name}: {bound_label(r.model)}",
         )
         ax.loglog(f[sel], r.envelope["envelope"].values[sel], lw=0.6, color=line.get_color(), alpha=0.6)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
-    ax.set_title("Residual models compared: envelopes (thin) and FOGM bounds (thick)")
+    ax.set_title("Residual models compared: envelopes (thin) and bounds (thick)")
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

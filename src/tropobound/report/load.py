@@ -37,6 +37,7 @@ class RunOutputs:
     psd: dict  # station -> xarray.Dataset of its segment PSDs
     verify: dict | None = None
     verify_summary: pd.DataFrame | None = None
+    comparison: pd.DataFrame | None = None  # verify/model_comparison.csv
 
 
 @dataclass
@@ -52,6 +53,7 @@ class RunSummary:
     margins: pd.DataFrame
     figures: list  # dicts from the figure directory's index: name, section, caption, png, pdf
     figdir: Path
+    comparison: pd.DataFrame | None = None  # verify/model_comparison.csv: the example filters under each bound
 
 
 def load_run(name: str, prefix: str | Path, verify: bool = True, psd_files: list | None = None) -> RunOutputs:
@@ -82,6 +84,7 @@ def load_run(name: str, prefix: str | Path, verify: bool = True, psd_files: list
         psd=dict(sorted(psd.items())),
         verify=json.loads((p / "verify" / "verify.json").read_text()) if verify else None,
         verify_summary=read_table(p / "verify" / "summary.csv") if verify else None,
+        comparison=read_table(p / "verify" / "model_comparison.csv") if verify else None,
     )
 
 
@@ -98,6 +101,7 @@ def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummar
         margins=read_table(d / MARGINS),
         figures=json.loads((d / INDEX).read_text()),
         figdir=d,
+        comparison=read_table(p / "verify" / "model_comparison.csv"),
     )
 
 

@@ -7,7 +7,15 @@ import pandas as pd
 
 from tropobound.report.load import RunOutputs, RunSummary
 
-__all__ = ["station_margins", "model_table", "classification_table", "faults_table", "verify_table", "imu_tables"]
+__all__ = [
+    "station_margins",
+    "model_table",
+    "classification_table",
+    "faults_table",
+    "verify_table",
+    "comparison_table",
+    "imu_tables",
+]
 
 
 def station_margins(run: RunOutputs) -> pd.DataFrame:
@@ -37,11 +45,20 @@ def station_margins(run: RunOutputs) -> pd.DataFrame:
 
 def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     m = run.model
+    white = m.get("white_var_m2", 0.0)
     rows = [
         ("model", m["model"]),
         ("sigma (m)", f"{m['sigma_m']:.5f}"),
         ("tau (s)", f"{m['tau_s']:.1f}"),
         ("tau (h)", f"{m['tau_s'] / 3600:.3f}"),
+        *(
+            [
+                ("white PSD (m2/Hz, two-sided)", f"{m['white_level_m2_hz']:.5g}"),
+                ("white sd per sample (m)", f"{white**0.5:.5f}"),
+            ]
+            if white > 0
+            else []
+        ),
         ("tau criterion", m["tau_criterion"]),
         ("window T1 (s)", f"{m['window_T1_s']:g}"),
         ("window T2 (s)", f"{m['window_T2_s']:g}"),
@@ -82,6 +99,24 @@ def verify_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
         ("segments checked", f"{v['n_segments_checked']} of {v['n_segments_in_envelope']}"),
     ]
     return pd.DataFrame(rows, columns=["check", "result"])
+
+
+def comparison_table(run: RunSummary) -> pd.DataFrame:
+    """The example filters designed with each candidate bound: predicted sd (cm) and the envelope's ratio.
+
+    From ``verify/model_comparison.csv`` (:func:`tropobound.stages.verify.compare_models`);
+    the run's own model is marked with ``*``.
+    """
+    c = run.comparison
+    chosen = run.model["model"]
+    out = c[["filter", "output"]].drop_duplicates().reset_index(drop=True)
+    for kind, g in c.groupby("model", sort=False):
+        g = g.set_index(["filter", "output"])
+        label = f"{kind}{' *' if kind == chosen else ''}"
+        keys = list(zip(out["filter"], out["output"]))
+        out[f"{label}: predicted sd (cm)"] = [f"{100 * g.loc[k, 'predicted_sd_m']:.3f}" for k in keys]
+        out[f"{label}: envelope / predicted"] = [f"{g.loc[k, 'ratio']:.4f}" for k in keys]
+    return out
 
 
 def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:

@@ -1,8 +1,9 @@
-"""The fleet reduction (Eq. 19) and the FOGM bound, with the model record (rule fit_bound)."""
+"""The fleet reduction (Eq. 19) and the bound, FOGM or FOGM + white, with the model record (rule fit_bound)."""
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from importlib.metadata import version as _pkg_version
 
 import numpy as np
@@ -10,12 +11,103 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.noise.bound import BoundFit, fit_fogm
+from tropobound.noise.bound import fit_composite, fit_fogm
+from tropobound.noise.models import NoiseModel, model_components
 from tropobound.spectral.envelope import merge_envelopes
 from tropobound.spectral.psd import PSD_CONVENTION
 from tropobound.stages.provenance import file_sha256
 
-__all__ = ["fleet_envelope", "fleet_model", "frontier_table", "fleet_model_record"]
+__all__ = [
+    "BOUND_MODELS",
+    "FleetFit",
+    "fit_bound_model",
+    "fleet_envelope",
+    "fleet_model",
+    "frontier_table",
+    "fleet_model_record",
+]
+
+#: The tropospheric bounds offered (``bound.model``): the paper's FOGM, and FOGM + white noise.
+BOUND_MODELS = ("fogm", "fogm_white")
+
+
+@dataclass(frozen=True)
+class FleetFit:
+    """A fitted fleet bound, whichever its kind, and the scan it was chosen from.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`BOUND_MODELS`.
+    model : NoiseModel
+        :class:`~tropobound.noise.models.FOGM`, or a
+        :class:`~tropobound.noise.models.SumModel` of white noise and a FOGM.
+    sigma, tau : float
+        The FOGM part, m and s.
+    white_level : float
+        Two-sided PSD of the white part, m**2/Hz (0 for ``"fogm"``).
+    criterion : str
+        How tau was chosen: the ``bound.tau_criterion`` for the FOGM;
+        ``"min_mean_ratio"`` (the linear program's objective) or ``"fixed"``
+        for FOGM + white.
+    min_margin_db, margin_frequency : float
+        Smallest margin of the bound over the envelope, dB, and where, Hz.
+    frontier : pandas.DataFrame
+        Per scanned tau: ``tau_s``, ``sigma_m`` (and ``white_level_m2_hz``
+        for FOGM + white): the tightest bound of that tau.
+    """
+
+    kind: str
+    model: NoiseModel
+    sigma: float
+    tau: float
+    white_level: float
+    criterion: str
+    min_margin_db: float
+    margin_frequency: float
+    frontier: pd.DataFrame
+
+
+def fit_bound_model(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, kind: str) -> FleetFit:
+    """Fit a bound of kind ``kind`` to an envelope, with the ``bound`` settings (tau grid and criterion).
+
+    ``"fogm"`` is :func:`~tropobound.noise.bound.fit_fogm` (the smallest
+    sigma per tau, Eq. 19); ``"fogm_white"`` is
+    :func:`~tropobound.noise.bound.fit_composite` with the white and FOGM
+    columns: one linear program per tau for the tightest (white level,
+    sigma**2) pair, tau chosen by the programs' objective (the mean ratio of
+    bound to envelope over the frequency grid), or fixed at ``tau_s`` under
+    ``tau_criterion: fixed``.
+    """
+    g = bound_cfg["tau_grid"]
+    taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
+    if kind == "fogm":
+        fit = fit_fogm(envelope, f, dt, criterion=bound_cfg["tau_criterion"], tau=bound_cfg.get("tau_s"), tau_grid=taus)
+        frontier = pd.DataFrame({"tau_s": fit.frontier_tau, "sigma_m": fit.frontier_sigma})
+        return FleetFit(
+            kind, fit.model, fit.sigma, fit.tau, 0.0, fit.criterion, fit.min_margin_db, fit.margin_frequency, frontier
+        )
+    if kind == "fogm_white":
+        fixed = bound_cfg["tau_criterion"] == "fixed"
+        comp = fit_composite(envelope, f, dt, [float(bound_cfg["tau_s"])] if fixed else taus, ("white", "fogm"))
+        feas = comp.feasible
+        if fixed:
+            feas = fit_composite(envelope, f, dt, taus, ("white", "fogm")).feasible
+        frontier = pd.DataFrame(
+            {"tau_s": feas["tau_g_s"], "sigma_m": feas["sigma_g"], "white_level_m2_hz": feas["level"]}
+        )
+        return FleetFit(
+            kind,
+            comp.model,
+            comp.sigma_g,
+            comp.tau_g,
+            comp.level,
+            "fixed" if fixed else "min_mean_ratio",
+            comp.min_margin_db,
+            comp.margin_frequency,
+            frontier,
+        )
+    raise ValueError(f"unknown bound model {kind!r}; choose from {BOUND_MODELS}")
 
 
 def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
@@ -25,8 +117,8 @@ def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
     return out
 
 
-def fleet_model(env: xr.Dataset, dt: float, bound_cfg: dict) -> tuple[BoundFit, xr.Dataset]:
-    """Fit the FOGM bound to the fleet envelope and add it to the envelope dataset.
+def fleet_model(env: xr.Dataset, dt: float, bound_cfg: dict) -> tuple[FleetFit, xr.Dataset, dict]:
+    """Fit the configured bound (``bound.model``) to the fleet envelope and add it to the envelope dataset.
 
     Parameters
     ----------
@@ -36,22 +128,35 @@ def fleet_model(env: xr.Dataset, dt: float, bound_cfg: dict) -> tuple[BoundFit, 
         Sample interval, s.
     bound_cfg : dict
         The ``bound`` section of the configuration.
+
+    Returns
+    -------
+    fit : FleetFit
+        The configured bound.
+    out : xarray.Dataset
+        ``env`` with ``bound`` (its sampled PSD) and ``margin``.
+    candidates : dict
+        Every kind of :data:`BOUND_MODELS` fitted to the same envelope, for the
+        comparison the Kalman check and the report make.
     """
     f = env["frequency"].values
     e = env["envelope"].values
-    g = bound_cfg["tau_grid"]
-    taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
-    fit = fit_fogm(e, f, dt, criterion=bound_cfg["tau_criterion"], tau=bound_cfg.get("tau_s"), tau_grid=taus)
+    candidates = {k: fit_bound_model(e, f, dt, bound_cfg, k) for k in BOUND_MODELS}
+    fit = candidates[bound_cfg.get("model", "fogm")]
     out = env.copy()
     out["bound"] = (
         "frequency",
         fit.model.sampled_psd(f, dt),
         {
             "units": "m2 Hz-1",
-            "long_name": "PSD of the bounding FOGM, sampled at the data interval",
+            "long_name": "PSD of the bounding FOGM, sampled at the data interval"
+            if fit.kind == "fogm"
+            else "PSD of the bounding FOGM + white noise, sampled at the data interval",
             "psd_convention": PSD_CONVENTION,
+            "bound_model": fit.kind,
             "sigma_m": fit.sigma,
             "tau_s": fit.tau,
+            "white_level_m2_hz": fit.white_level,
         },
     )
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -60,32 +165,65 @@ def fleet_model(env: xr.Dataset, dt: float, bound_cfg: dict) -> tuple[BoundFit, 
     out.attrs.update(
         {
             "Conventions": "CF-1.8",
-            "title": "tropobound fleet envelope and FOGM bound",
+            "title": f"tropobound fleet envelope and {fit.kind} bound",
             "psd_convention": PSD_CONVENTION,
             "sample_interval_s": dt,
         }
     )
-    return fit, out
+    return fit, out, candidates
 
 
-def frontier_table(fit: BoundFit) -> pd.DataFrame:
-    """The (tau, smallest sigma) frontier as a table, with the chosen point inserted and flagged."""
-    table = pd.DataFrame({"tau_s": fit.frontier_tau, "sigma_m": fit.frontier_sigma, "chosen": False})
-    chosen = pd.DataFrame({"tau_s": [fit.tau], "sigma_m": [fit.sigma], "chosen": [True]})
+def frontier_table(fit: FleetFit) -> pd.DataFrame:
+    """The (tau, tightest bound) frontier as a table, with the chosen point inserted and flagged."""
+    table = fit.frontier.assign(chosen=False)
+    row = {"tau_s": fit.tau, "sigma_m": fit.sigma}
+    if "white_level_m2_hz" in table:
+        row["white_level_m2_hz"] = fit.white_level
+    chosen = pd.DataFrame([{**row, "chosen": True}])
     return pd.concat([table, chosen], ignore_index=True).sort_values("tau_s", kind="stable").reset_index(drop=True)
 
 
-def fleet_model_record(
-    fit: BoundFit, env: xr.Dataset, dt: float, n_stations: int, n_segments: int, input_path: str, config: dict
-) -> dict:
-    """The ``fleet_model.json`` record."""
-    phi, q = fit.model.discrete(dt)
-    i = int(np.argmin(env["margin"].values))
-    # The driving station: the one setting the envelope where the bound is tightest.
+def _model_fields(fit: FleetFit, dt: float) -> dict:
+    d = fit.model.state_space(dt)
     return {
-        "model": "fogm",
+        "model": fit.kind,
+        "components": model_components(fit.model),
         "sigma_m": fit.sigma,
         "tau_s": fit.tau,
+        "white_level_m2_hz": fit.white_level,
+        "white_var_m2": fit.white_level / dt,
+        "tau_criterion": fit.criterion,
+        "min_margin_db": fit.min_margin_db,
+        "min_margin_frequency_hz": fit.margin_frequency,
+        "phi": float(d.F[0, 0]),
+        "q_m2": float(d.Q[0, 0]),
+    }
+
+
+def fleet_model_record(
+    fit: FleetFit,
+    env: xr.Dataset,
+    dt: float,
+    n_stations: int,
+    n_segments: int,
+    input_path: str,
+    config: dict,
+    candidates: dict | None = None,
+) -> dict:
+    """The ``fleet_model.json`` record: the bound, its discrete form, what it was fitted on, the alternatives.
+
+    ``components`` lists the model as ``{"kind", parameters}`` records
+    (:func:`~tropobound.noise.models.model_from_components` reads it back);
+    ``sigma_m``, ``tau_s``, ``phi`` and ``q_m2`` are its FOGM part and
+    ``white_var_m2`` the variance of its white part per sample (0 for the
+    FOGM), which a filter adds to its measurement noise through the mapping
+    function. ``candidates`` holds every kind fitted to the same envelope.
+    """
+    i = int(np.argmin(env["margin"].values))
+    # The driving station: the one setting the envelope where the bound is tightest.
+    fields = _model_fields(fit, dt)
+    return {
+        **{k: fields[k] for k in ("model", "components", "sigma_m", "tau_s", "white_level_m2_hz", "white_var_m2")},
         "tau_criterion": fit.criterion,
         "window_T1_s": float(config["window"]["T1_s"]),
         "window_T2_s": float(config["window"]["T2_s"]),
@@ -101,8 +239,9 @@ def fleet_model_record(
         "min_margin_frequency_hz": fit.margin_frequency,
         "driving_station": str(env["envelope_station"].values[i]),
         "driving_segment": int(env["envelope_segment"].values[i]),
-        "phi": phi,
-        "q_m2": q,
+        "phi": fields["phi"],
+        "q_m2": fields["q_m2"],
+        "candidates": {k: _model_fields(c, dt) for k, c in (candidates or {fit.kind: fit}).items()},
         "provenance": {
             "tropobound_version": __version__,
             "numpy": _pkg_version("numpy"),

@@ -7,7 +7,12 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-__all__ = ["RATIO_TOLERANCE", "verify_fleet"]
+from tropobound.noise.models import NoiseModel, model_components
+
+__all__ = ["RATIO_TOLERANCE", "FILTERS", "verify_fleet", "compare_models"]
+
+#: The example filters of the check (:func:`tropobound.noise.kalman.gnss_example`): static and INS-aided.
+FILTERS = ("gnss", "gnss_ins")
 
 #: Ratios within this of 1 are equal in floating point (directions the tropospheric error does not reach
 #: have actual = predicted = the exactly modelled part).
@@ -24,18 +29,20 @@ def verify_fleet(
     residuals: xr.Dataset,
     segments: pd.DataFrame,
     env: xr.Dataset,
-    sigma: float,
-    tau: float,
+    model: NoiseModel,
     dt: float,
-    filters: tuple[str, ...] = ("gnss", "gnss_ins"),
+    filters: tuple[str, ...] = FILTERS,
     threads: int = 1,
     cache_dir: str | None = None,
 ) -> tuple[pd.DataFrame, dict]:
     """The guarantee on the user's data: the example filters against every non-fault segment and the envelope.
 
     For each filter (:func:`tropobound.noise.kalman.gnss_example`, static and
-    INS-aided) designed with the fleet FOGM, the steady-state predicted
-    covariance ``P_pred = P_tropo + P_rest`` is compared with the actual one,
+    INS-aided) designed with the fleet model (a FOGM, or FOGM + white whose
+    white part is measurement noise), the steady-state predicted
+    covariance ``P_pred = P_tropo + P_rest`` (the filter's own, with the
+    tropospheric state compared with the whole residual:
+    :func:`~tropobound.noise.kalman.check_coordinates`) is compared with the actual one,
     ``P_act = P_tropo,actual + P_rest`` (the clock, position and ranging noise
     are modelled exactly, so ``P_rest`` is common), where ``P_tropo,actual``
     is, for each non-fault segment, the sample covariance of the filter error
@@ -57,8 +64,10 @@ def verify_fleet(
         their epochs out of the segments they overlap.
     env : xarray.Dataset
         The fleet envelope (``envelope`` on ``frequency``, Hz; m^2/Hz two-sided).
-    sigma, tau : float
-        The FOGM the filters are designed with, m and s.
+    model : NoiseModel
+        The bound the filters are designed with
+        (:func:`~tropobound.noise.models.model_from_components` of the model
+        record's ``components``).
     dt : float
         Sample interval, s.
 
@@ -82,10 +91,8 @@ def verify_fleet(
         steady_state,
         tropo_covariance,
     )
-    from tropobound.noise.models import FOGM
 
     from_series = memoize(error_covariance_from_series, cache_dir)
-    model = FOGM(sigma, tau)
     x = residuals["residual"].values
     index = {str(s): i for i, s in enumerate(residuals["station"].values)}
     faults = segments[segments["category"] == "fault"]
@@ -160,8 +167,59 @@ def verify_fleet(
         },
         "n_segments_checked": int(summary[summary["segment"] >= 0].groupby(["station", "segment"]).ngroups),
         "n_segments_in_envelope": int(segments["in_envelope"].sum()),
-        "model": {"sigma_m": sigma, "tau_s": tau, "sample_interval_s": dt},
+        "model": {"components": model_components(model), "sample_interval_s": dt},
         "method": "steady-state filters; segment: sample covariance of the error driven by the measured residuals "
         "(gaps up to 1 h bridged, transient dropped); envelope: Eq. 4 transfer-function integral",
     }
     return summary, record
+
+
+def compare_models(models: dict[str, NoiseModel], env: xr.Dataset, dt: float, filters: tuple[str, ...] = FILTERS):
+    """The example filters designed with each candidate bound: predicted variances, and the envelope's check.
+
+    For each model and filter, the steady-state predicted variance of every
+    named output (``P_tropo + P_rest`` in check coordinates, as in
+    :func:`verify_fleet`) and the actual variance with the envelope as the
+    residual's PSD (Eq. 4, the same quadrature for model and envelope), so a
+    designer sees what a tighter model buys and that each still bounds.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``model``, ``filter``, ``output``, ``predicted_m2``,
+        ``envelope_actual_m2``, ``ratio``, ``predicted_sd_m``.
+    """
+    from tropobound.noise.kalman import (
+        error_covariance_from_psd,
+        error_impulse_response,
+        gnss_example,
+        steady_state,
+        tropo_covariance,
+    )
+
+    f = env["frequency"].values
+    e = np.maximum(env["envelope"].values, 0.0)
+    rows = []
+    for kind, model in models.items():
+        for name in filters:
+            ex = gnss_example(model, dt, ins=(name == "gnss_ins"))
+            K, _ = steady_state(ex.design)
+            P_t, P_r = tropo_covariance(ex, K, model, dt)
+            h = error_impulse_response(ex, K, _taps(ex, K))
+            P_tq = error_covariance_from_psd(h, f, model.sampled_psd(f, dt), dt)
+            P_env = error_covariance_from_psd(h, f, e, dt)
+            for out, v in ex.outputs.items():
+                pp, pa = float(v @ (P_t + P_r) @ v), float(v @ (P_env + P_r) @ v)
+                pq = float(v @ (P_tq + P_r) @ v)
+                rows.append(
+                    {
+                        "model": kind,
+                        "filter": name,
+                        "output": out,
+                        "predicted_m2": pp,
+                        "envelope_actual_m2": pa,
+                        "ratio": pa / pq,
+                        "predicted_sd_m": float(np.sqrt(pp)),
+                    }
+                )
+    return pd.DataFrame(rows)
