@@ -320,6 +320,34 @@ def test_reports_pdf_html_and_snakemake_report(user_run, tmp_path):
     assert "<script>alert(1)</script>" not in html_text and "&lt;script&gt;" in html_text
 
 
+def test_fogm_white_bound_end_to_end(user_run, tmp_path):
+    """`bound.model: fogm_white` on a copy of a finished run: only the fit and what follows rerun; the model
+    file records both parts, the white part is in the check, the report names the bound and compares."""
+    import shutil
+
+    d = tmp_path / "run"
+    shutil.copytree(user_run, d, symlinks=True)
+    # the same input file as the finished run (a changed path would be a changed input set)
+    args = ("--configfile", str(d / "small.yaml"), "--config", f"residuals={user_run / 'fleet.nc'}")
+    extra = d / "white.yaml"
+    extra.write_text("bound: {model: fogm_white}\n")
+    plan = jobs_planned(snakemake(d, "-n", *args[:2], str(extra), *args[2:]).stdout)
+    assert "fit_bound" in plan and not plan & {"validate_residuals"} and not any(j.startswith("psd") for j in plan)
+    snakemake(d, *args[:2], str(extra), *args[2:])
+    model = json.loads((d / "results/model/fleet_model.json").read_text())
+    fogm = json.loads((user_run / "results/model/fleet_model.json").read_text())
+    assert model["model"] == "fogm_white" and model["bounds"] is True
+    assert [c["kind"] for c in model["components"]] == ["white", "fogm"]
+    assert model["candidates"]["fogm"]["sigma_m"] == fogm["sigma_m"]
+    env = xr.load_dataset(d / "results/envelope.nc")
+    assert env["bound"].attrs["bound_model"] == "fogm_white" and np.all(env["bound"] >= env["envelope"])
+    verify = json.loads((d / "results/verify/verify.json").read_text())
+    assert verify["holds"] and verify["model"]["components"] == model["components"]
+    cmp = pd.read_csv(d / "results/verify/model_comparison.csv")
+    assert set(cmp["model"]) == {"fogm", "fogm_white"} and (cmp["ratio"] <= 1 + 1e-9).all()
+    assert "FOGM + white bound" in (d / "results/report/summary.html").read_text()
+
+
 IMU_SMALL = """
 imu:
   synthetic: {n_recordings: 3, hours: 0.25, rate_hz: 125}
