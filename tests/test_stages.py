@@ -9,10 +9,10 @@ import xarray as xr
 from pypdf import PdfReader
 
 from tropobound.io.residuals import validate_residuals
+from tropobound.noise.models import model_from_components
 from tropobound.report.assemble import build_reports
 from tropobound.report.load import RunOutputs
 from tropobound.segmentation.segment import SegmentParams
-from tropobound.noise.models import model_from_components
 from tropobound.stages.fit import BOUND_MODELS, fleet_envelope, fleet_model, fleet_model_record, frontier_table
 from tropobound.stages.guarantee import verdict
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
