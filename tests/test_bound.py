@@ -15,12 +15,11 @@ F = frequency_grid(max_lag_samples(36 * 3600.0, DT), DT, 4)
 
 
 @settings(max_examples=80, deadline=None)
-@given(
-    hnp.arrays(np.float64, F.size, elements=st.floats(-1.0, 1e3)),
-    st.floats(60.0, 1e6),
-)
+@given(hnp.arrays(np.float64, F.size, elements=st.floats(-1.0, 1e3)), st.floats(60.0, 1e6))
 def test_min_sigma_bounds_and_is_smallest(env, tau):
-    env = env * 1e-3
+    # values are kept above 1e-200 m2/Hz (or made 0): near the subnormal range (1e-308) the sampled PSD cannot
+    # be evaluated to the ulp, and min_sigma says so (BoundViolation) rather than return a non-bound
+    env = np.where(np.abs(env) < 1e-197, 0.0, env) * 1e-3
     if not np.any(env > 0):
         env[0] = 1e-3
     s = min_sigma(env, F, DT, tau)

@@ -62,3 +62,60 @@ def test_white_and_flicker_and_sum():
         s.sampled_psd(f, 0.01),
         w.psd(f) + fl.psd(f) + RandomWalk(1e-5).sampled_psd(f, 0.01) + FOGM(1e-3, 100.0).sampled_psd(f, 0.01),
     )
+
+
+# the noise-model interface: the state-space form is the sampled process
+
+
+def _state_space_psd(d, f, dt):
+    """Two-sided PSD (u**2/Hz) of y = H s + v: dt (H G Q G^H H^T + R), G = (z I - F)^-1."""
+    out = np.full(f.shape, d.R * dt)
+    for i, fi in enumerate(f):
+        z = np.exp(2j * np.pi * fi * dt)
+        if d.n:
+            G = np.linalg.inv(z * np.eye(d.n) - d.F)
+            out[i] += dt * float(np.real(d.H @ G @ d.Q @ G.conj().T @ d.H.T)[0, 0])
+    return out
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        FOGM(0.09, 20 * 3600.0),
+        WhiteNoise(0.02),
+        RandomWalk(1e-5),
+        SumModel((WhiteNoise(0.02), FOGM(0.09, 7200.0))),
+        SumModel((WhiteNoise(1e-6), FOGM(1e-3, 30.0), RandomWalk(1e-5))),
+    ],
+    ids=lambda m: type(m).__name__,
+)
+def test_state_space_form_has_the_sampled_psd(model):
+    from tropobound.noise.models import NoiseModel, model_components, model_from_components
+
+    dt = 300.0
+    f = np.linspace(0.0, 0.5 / dt, 257)[1:]  # a random walk has no PSD at 0 Hz
+    d = model.state_space(dt)
+    assert isinstance(model, NoiseModel) and d.H.shape == (1, d.n)
+    np.testing.assert_allclose(_state_space_psd(d, f, dt), model.sampled_psd(f, dt), rtol=1e-9)
+    assert model_from_components(model_components(model)) == model
+
+
+def test_flicker_has_no_state_space_and_unknown_records_are_refused():
+    from tropobound.noise.models import model_from_components
+
+    with pytest.raises(TypeError, match="no finite-dimensional"):
+        Flicker(1e-3).state_space(1.0)
+    with pytest.raises(ValueError, match="unknown noise-model component"):
+        model_from_components([{"kind": "pink", "sigma": 1.0}])
+
+
+def test_allan_variance_of_any_model_with_a_psd():
+    """A model known only by its PSD goes through the IEEE 952 integral; it agrees with the closed form."""
+    from tropobound.noise.allan import model_avar
+
+    class Shaped:
+        def psd(self, f):
+            return FOGM(0.01, 50.0).psd(f)
+
+    T = np.geomspace(1.0, 1e3, 7)
+    np.testing.assert_allclose(model_avar(Shaped(), T), model_avar(FOGM(0.01, 50.0), T), rtol=2e-4)

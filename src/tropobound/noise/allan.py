@@ -120,7 +120,12 @@ def avar_fogm(sigma: float, tau: float, T: npt.ArrayLike) -> np.ndarray:
 
 
 def model_avar(model, T: npt.ArrayLike) -> np.ndarray:
-    """Closed-form Allan variance of a :mod:`tropobound.models` model (or a :class:`SumModel` of them)."""
+    """Allan variance of a noise model (:class:`~tropobound.noise.models.NoiseModel`), u**2.
+
+    The IEEE 952 closed form for each of Table 1's components (and sums of
+    them); any other model with a ``psd`` goes through the integral,
+    :func:`avar_from_psd`.
+    """
     T = np.asarray(T, dtype=float)
     if isinstance(model, SumModel):
         return sum((model_avar(c, T) for c in model.components), np.zeros(T.shape))
@@ -132,7 +137,9 @@ def model_avar(model, T: npt.ArrayLike) -> np.ndarray:
         return avar_random_walk(model.K, T)
     if isinstance(model, FOGM):
         return avar_fogm(model.sigma, model.tau, T)
-    raise TypeError(f"no Allan variance for {type(model).__name__}")
+    if callable(getattr(model, "psd", None)):
+        return avar_from_psd(model.psd, T)
+    raise TypeError(f"no Allan variance for {type(model).__name__}: it has no psd(f)")
 
 
 def avar_from_psd(psd, T: npt.ArrayLike, f_max: float = np.inf, x_split: float = 400.0, n: int = 40000) -> np.ndarray:
