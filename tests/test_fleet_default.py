@@ -21,7 +21,9 @@ def fleet():
     params = SpectralParams(T1, T2, segmentation=SegmentParams())
     spectra = batch_spectra(ds, params, threads=2)
     env = batch_envelope(spectra)
-    fit, out, _ = fleet_model(env, DT, {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 200}, "tau_criterion": "min_sigma"})
+    fit, out, _ = fleet_model(
+        env, DT, {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 200}, "tau_criterion": "min_sigma"}
+    )
     return ds, truth, segments_table(spectra), fit, out
 
 
