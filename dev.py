@@ -4,7 +4,7 @@
 Needs only Python 3.11+. Creates `.venv/` beside this file, installs the
 package with its dependencies from PyPI (again whenever pyproject.toml
 changes), then runs `snakemake` or `pytest` inside it. Extra arguments are
-passed on, e.g. `python3 dev.py run --forcerun results/psd/S042.nc` or
+passed on, e.g. `python3 dev.py run -n` (a dry run) or
 `python3 dev.py test -k bound`.
 """
 

@@ -26,9 +26,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(cmd: list[str]) -> float:
+def run(cmd: list[str], cwd: str | None = None) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
+    subprocess.run(cmd, check=True, capture_output=True, cwd=cwd)
     return time.perf_counter() - t0
 
 
@@ -39,13 +39,14 @@ def main() -> None:
     smk = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", "2"]
     floor = statistics.median(run([sys.executable, "-c", "import tropobound.stages.spectra"]) for _ in range(3))
     full, rerun, cold = [], [], []
-    force = ["--forcerun", "results/psd/S042.nc"]
     for _ in range(args.repeats):
         with tempfile.TemporaryDirectory() as d:
             full.append(run(smk + ["--directory", d]))
-            rerun.append(run(smk + ["--directory", d] + force))
+            # the README's command, `tropobound rerun S042`, in the run's directory
+            tb = [sys.executable, "-m", "tropobound.cli", "rerun", "S042", "--snakefile", str(ROOT / "Snakefile")]
+            rerun.append(run(tb, cwd=d))
             (Path(d) / "nocache.yaml").write_text("cache: {enabled: false}\n")
-            cold.append(run(smk + ["--directory", d, "--configfile", str(Path(d) / "nocache.yaml")] + force))
+            cold.append(run(tb + ["--configfile", str(Path(d) / "nocache.yaml")], cwd=d))
     peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"python import floor (one process): median {floor:.2f} s")
     print(

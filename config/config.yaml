@@ -34,7 +34,7 @@ window:
 psd:
   estimator: prewhitened   # or "direct" (plain Eq. 13 on the gapped sample ACF)
   pad_factor: 4
-  batch_size: 20           # stations per PSD job
+  batch_size: auto         # stations per PSD job: auto (n/150 within 20..64) or a number
   threads: 2               # Dask threads per PSD job
 
 segmentation:
@@ -69,6 +69,9 @@ bound:
     min_s: 600
     max_s: 1000000
     n: 200
+
+dask:
+  scheduler: threads       # where the PSD and Kalman-check tasks run: threads in each job, or tcp://host:port
 
 cache:                     # content-addressed results downstream of the fit (see config/README.md)
   enabled: true

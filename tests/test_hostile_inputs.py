@@ -649,7 +649,7 @@ def test_planted_cache_entries_in_a_real_run_are_recomputed_not_loaded(world, mo
         planted += 1
     assert planted > 0
     before = listing(world, run)
-    res = snakemake(run, "--forcerun", "verify")
+    res = snakemake(run, "--forcerun", "verify_batch")  # the segment drives, which the cache holds
     text = all_text(run, res)
     assert res.returncode == 0, text[-3000:]
     assert not pwned.exists() and listing(world, run) == before

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -90,9 +91,14 @@ def test_outputs_follow_the_contract(user_run):
     # min_sigma: the chosen point is the smallest sigma of the frontier
     assert model["sigma_m"] <= frontier["sigma_m"].min() * (1 + 1e-12)
 
-    psd = xr.open_dataset(d / "results/psd/S002.nc")
+    # one PSD file per batch (batch_size 2: S000-S001, S002-S003, S004), one group per station, and the index
+    index = pd.read_csv(d / "results/psd/stations.csv", dtype=str)
+    assert list(index["station"]) == [f"S00{i}" for i in range(5)]
+    assert list(index["batch"]) == ["00000", "00000", "00001", "00001", "00002"]
+    psd = xr.open_dataset(d / index.loc[2, "file"], group="S002")
     assert psd["psd"].dims == ("segment", "frequency") and psd["psd"].attrs["units"] == "m2 Hz-1"
-    assert psd["n_pairs"].dims == ("segment", "lag")
+    assert psd["n_pairs"].dims == ("segment", "lag") and str(psd["station"].values) == "S002"
+    assert sorted((d / "results/psd/batches").glob("*.nc")) == sorted((d / "results/psd/batches").glob("0000[0-2]*.nc"))
     segs = pd.read_csv(d / "results/segments.csv")
     assert sorted(set(segs["station"])) == [f"S00{i}" for i in range(5)]
     assert set(segs["category"]) <= {"wss", "slow", "unstable", "fault"}
@@ -129,19 +135,29 @@ def test_dry_run_and_lint(user_run):
 
 
 def test_single_station_rerun(user_run):
+    """The README's rerun command, `tropobound rerun S003` (run in the run's directory)."""
     d = user_run
-    args = ("--configfile", str(d / "small.yaml"), "--config", f"residuals={d / 'fleet.nc'}")
-    files = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd").glob("*.nc")}
+    args = ("--snakefile", str(ROOT / "Snakefile"), "--configfile", str(d / "small.yaml"))
+    args += ("--config", f"residuals={d / 'fleet.nc'}")
+    files = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd/batches").glob("*.nc")}
     model_before = (d / "results/model/fleet_model.json").stat().st_mtime_ns
-    res = snakemake(d, "--forcerun", "results/psd/S003.nc", *args)
+    cli = [sys.executable, "-m", "tropobound.cli"]
+    res = subprocess.run([*cli, "rerun", "S003", *args], cwd=d, capture_output=True, text=True)
     out = res.stdout + res.stderr
-    after = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd").glob("*.nc")}
-    # S003's batch (S002, S003 with batch_size 2) reran, then the fleet reduction and fit
-    assert after["S003.nc"] > files["S003.nc"] and after["S002.nc"] > files["S002.nc"]
-    for s in ("S000.nc", "S001.nc", "S004.nc"):
-        assert after[s] == files[s]
+    assert res.returncode == 0, out
+    after = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd/batches").glob("*.nc")}
+    # S003's batch (S002, S003 with batch_size 2) reran, then the fleet reduction, the fit and what follows
+    assert "station S003 is computed by results/psd/batches/00001.nc" in out
+    assert after["00001.nc"] > files["00001.nc"]
+    for b in ("00000.nc", "00002.nc", "00000.envelope.nc"):
+        assert after[b] == files[b]
     assert (d / "results/model/fleet_model.json").stat().st_mtime_ns > model_before
-    assert "validate_residuals" not in out.split("Job stats")[1].split("total")[0]
+    planned = out.split("Job stats")[1].split("total")[0]
+    assert "validate_residuals" not in planned and re.search(r"^psd_batch\s+1\s*$", planned, re.M), planned
+    # an unknown station or a hostile id is a clear error, nothing run
+    for bad, says in (("S999", "not in this run"), ("../x", "station")):
+        res = subprocess.run([*cli, "rerun", bad, *args], cwd=d, capture_output=True, text=True)
+        assert res.returncode == 1 and says in res.stderr and "Job stats" not in res.stdout
 
 
 def jobs_planned(out: str) -> set[str]:

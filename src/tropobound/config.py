@@ -15,7 +15,7 @@ from collections.abc import Mapping
 
 from .errors import ConfigError
 
-__all__ = ["MIN_WINDOW_SAMPLES", "check_config", "check_path", "check_window", "outside_run_dir"]
+__all__ = ["MIN_WINDOW_SAMPLES", "check_config", "check_path", "check_scheduler", "check_window", "outside_run_dir"]
 
 #: Fewest samples the Langel window's flat part (T1) may span: below that Eq. 13 resolves nothing.
 MIN_WINDOW_SAMPLES = 4
@@ -98,6 +98,11 @@ def check_config(config: Mapping) -> list[str]:
             "chooses tau itself; set tau_criterion: fixed or remove tau_s",
         )
     _check_grid(config["imu"]["bound"]["tau_grid"], "imu.bound.tau_grid")
+    if "dask" in config:
+        try:
+            check_scheduler(config["dask"]["scheduler"])
+        except ValueError as exc:
+            raise ConfigError("dask.scheduler", str(exc)) from exc
     warnings = []
     cache = config["cache"]
     if cache["enabled"] and outside_run_dir(cache["dir"]):
@@ -106,3 +111,11 @@ def check_config(config: Mapping) -> list[str]:
             "authenticated with a key kept there, readable only by you"
         )
     return warnings
+
+
+def check_scheduler(scheduler: str) -> str:
+    """``"threads"``, or a ``distributed`` address (``tcp://``, ``tls://``, ``inproc://``, ``ucx://``)."""
+    s = str(scheduler).strip()
+    if s == "threads" or ("://" in s and s.split("://", 1)[0] in ("tcp", "tls", "inproc", "ucx")):
+        return s
+    raise ValueError(f"dask.scheduler must be 'threads' or a distributed address such as tcp://host:8786, not {s!r}")

@@ -5,14 +5,15 @@
 
 rule fit_bound:
     input:
-        envelopes=[f"results/{{run}}psd/batches/{batch_label(b)}.envelope.nc" for b in range(len(batches()))],
-        segments=[f"results/{{run}}psd/batches/{batch_label(b)}.segments.csv" for b in range(len(batches()))],
+        envelopes=batch_files(".envelope.nc"),
+        segments=batch_files(".segments.csv"),
         residuals=run_input,
     output:
         segments="results/{run}segments.csv",
         envelope="results/{run}envelope.nc",
         fit="results/{run}model/fit.json",
         frontier="results/{run}model/frontier.csv",
+        index="results/{run}psd/stations.csv",
     log:
         "logs/{run}fit_bound.log",
     benchmark:

@@ -10,12 +10,14 @@ import glob
 import re
 from pathlib import Path
 
+import numpy as np
+
 from snakemake.logging import logger
 
 from tropobound.config import check_config, check_path, check_window
 from tropobound.errors import ConfigError, InputError
 from tropobound.io.imu import recording_name
-from tropobound.io.residuals import fleet_index
+from tropobound.io.residuals import fleet_index, open_source
 from tropobound.io.ztd import ztd_station_ids
 from tropobound.synthetic.fleet import station_names
 
@@ -41,11 +43,27 @@ def from_ztd():
     return bool(config["ztd"]["files"])
 
 
+@functools.cache
+def residual_source():
+    """The configured residuals: a netCDF file, a zarr store, or a glob pattern of netCDF files (sorted)."""
+    spec = config["residuals"]
+    try:
+        check_path(spec, "residuals")
+    except ConfigError as exc:
+        raise WorkflowError(str(exc))
+    if glob.has_magic(spec):
+        files = sorted(glob.glob(spec))
+        if not files:
+            raise WorkflowError(f"residuals: the pattern {spec!r} matches no file")
+        return files
+    return spec
+
+
 def runs():
-    """(name, prefix, residual file) of every run."""
+    """(name, prefix, residual source) of every run."""
     if from_ztd():
         return [(m, f"results/{m}/", f"results/residuals/{m}.nc") for m in config["ztd"]["models"]]
-    return [("", "results/", config["residuals"] or SYNTHETIC_INPUT)]
+    return [("", "results/", residual_source() if config["residuals"] else SYNTHETIC_INPUT)]
 
 
 def run_values():
@@ -64,6 +82,7 @@ def run_name(wildcards):
 
 wildcard_constraints:
     run="(" + "|".join(re.escape(v) for v in run_values()) + ")",
+    batch=r"\d{5}",
 
 
 @functools.cache  # read once per DAG build: several rule definitions ask
@@ -80,7 +99,7 @@ def stations():
             return ztd_station_ids(ztd_files())
         if not config["residuals"]:
             return station_names(int(config["synthetic"]["n_stations"]))
-        ids, dt = fleet_index(config["residuals"])
+        ids, dt = fleet_index(residual_source())
         check_window(float(config["window"]["T1_s"]), float(config["window"]["T2_s"]), dt)
         return ids
     except (InputError, ConfigError) as exc:
@@ -99,15 +118,67 @@ def check_settings():
     stations()
 
 
+#: Bounds of the automatic batch size (`psd.batch_size: auto`): at least this many stations per PSD
+#: job (a process start costs about 1.3 s), at most this many (a job holds its batch: ~10 MB a station-year).
+AUTO_BATCH = (20, 64)
+
+
+def batch_size(n_stations):
+    """Stations per PSD job: `psd.batch_size`, or for `auto` about n/150 within AUTO_BATCH."""
+    size = config["psd"]["batch_size"]
+    if size == "auto":
+        lo, hi = AUTO_BATCH
+        return int(min(hi, max(lo, -(-n_stations // 150))))
+    return int(size)
+
+
+@functools.cache
 def batches():
-    """Stations cut into PSD jobs of `psd.batch_size`: one process per batch, not per station."""
+    """Stations cut into PSD jobs of `batch_size` stations: one process per batch, not per station."""
     ids = stations()
-    size = int(config["psd"]["batch_size"])
+    size = batch_size(len(ids))
     return [ids[i : i + size] for i in range(0, len(ids), size)]
 
 
 def batch_label(b):
     return f"{b:05d}"
+
+
+def batch_labels():
+    return [batch_label(b) for b in range(len(batches()))]
+
+
+def batch_members(wildcards):
+    """Station ids of the batch `wildcards.batch`."""
+    return batches()[int(wildcards.batch)]
+
+
+def batch_files(suffix):
+    """Every batch's file `psd/batches/{batch}{suffix}` of the run `{run}` (an input function)."""
+    return lambda wildcards: [f"results/{wildcards.run}psd/batches/{b}{suffix}" for b in batch_labels()]
+
+
+def psd_batch_mem_mb(wildcards, attempt):
+    """Memory of a PSD job (MB): a base plus ~12 MB per station-year of 5-min data, doubled on a retry."""
+    n_epochs_years = len(batch_members(wildcards)) * config_years()
+    return int((600 + 12 * n_epochs_years) * attempt)
+
+
+def psd_batch_runtime(wildcards, attempt):
+    """Run time of a PSD job (minutes): ~1 s CPU per station-year, with a wide margin, doubled on a retry."""
+    return int((10 + len(batch_members(wildcards)) * config_years() / 6) * attempt)
+
+
+@functools.cache
+def config_years():
+    """Length of the record in years, at least 1 (for resource estimates only)."""
+    if from_ztd():
+        return 1.0
+    if not config["residuals"]:
+        return max(1.0, (config["synthetic"].get("days") or 365) / 365)
+    with open_source(residual_source()) as ds:
+        span = (ds["time"].values[-1] - ds["time"].values[0]) / np.timedelta64(1, "D")
+    return max(1.0, float(span) / 365)
 
 
 def run_targets(prefix):

@@ -67,7 +67,11 @@ rule validate_residuals:
         "results/{run}benchmarks/validate_residuals.tsv"
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=1500,
+        runtime=lambda wc, attempt: int((10 + len(stations()) * config_years() / 60) * attempt),
     params:
+        chunk_stations=64,
         variable=lambda wc: "residual" if wc.run else config["variable"],
         window=config["window"],
         validation=config["validation"],

@@ -12,7 +12,7 @@ rule report_figures:
         envelope="results/{run}envelope.nc",
         segments="results/{run}segments.csv",
         residuals="results/{run}data/residuals.nc",
-        psd=[f"results/{{run}}psd/{s}.nc" for s in stations()],
+        psd=batch_files(".nc"),
     output:
         directory("results/{run}report/pages"),
     log:

@@ -62,7 +62,11 @@ properties:
     properties:
       estimator: {type: string, enum: [prewhitened, direct], default: prewhitened}
       pad_factor: {type: integer, minimum: 1, maximum: 64, default: 4}
-      batch_size: {type: integer, minimum: 1, default: 20}
+      batch_size:
+        default: auto
+        oneOf:
+          - {type: integer, minimum: 1}
+          - {type: string, enum: [auto]}
       threads: {type: integer, minimum: 1, default: 2}
     additionalProperties: false
   segmentation:
@@ -116,6 +120,12 @@ properties:
           max_s: {type: number, exclusiveMinimum: 0, default: 1000000}
           n: {type: integer, minimum: 3, default: 200}
         additionalProperties: false
+    additionalProperties: false
+  dask:
+    type: object
+    default: {}
+    properties:
+      scheduler: {type: string, minLength: 1, default: threads}
     additionalProperties: false
   cache:
     type: object

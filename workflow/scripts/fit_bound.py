@@ -6,6 +6,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.io.files import read_table, write_netcdf, write_text
+from tropobound.io.products import station_index
 from tropobound.stages.fit import fleet_envelope, fleet_model, fleet_model_record, frontier_table
 from tropobound.stages.runlog import logged
 
@@ -13,8 +14,10 @@ with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.settings
     parts = [xr.load_dataset(p, engine="netcdf4") for p in snakemake.input.envelopes]
     env = fleet_envelope(parts)
-    segs = pd.concat([read_table(p) for p in snakemake.input.segments], ignore_index=True)
+    tables = [read_table(p) for p in snakemake.input.segments]
+    segs = pd.concat(tables, ignore_index=True)
     segs.to_csv(snakemake.output.segments, index=False)
+    station_index(snakemake.input.segments, tables).to_csv(snakemake.output.index, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
     fit, out, candidates = fleet_model(env, dt, cfg["bound"])
     record = fleet_model_record(

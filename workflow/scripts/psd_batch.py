@@ -1,8 +1,9 @@
-"""Segments, classes and PSDs of a batch of stations; its partial envelope and segment table (rules psd_batch_*)."""
+"""Segments, classes and PSDs of a batch of stations; its partial envelope and segment table (rule psd_batch)."""
 
 import xarray as xr
 
 from tropobound.io.files import write_netcdf
+from tropobound.io.products import write_psd_bundle
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 
@@ -13,14 +14,14 @@ with logged(snakemake.log[0]) as log:
     stations = list(snakemake.params.stations)
     with xr.open_dataset(snakemake.input[0], engine="netcdf4") as ds:
         batch = ds.sel(station=stations).load()
-    spectra = batch_spectra(batch, params, threads=snakemake.threads)
-    for ds_s, path in zip(spectra, snakemake.output.psd, strict=True):
-        write_netcdf(ds_s, path)
+    spectra = batch_spectra(batch, params, threads=snakemake.threads, scheduler=snakemake.resources.dask_scheduler)
+    write_psd_bundle(spectra, snakemake.output.psd, batch=snakemake.wildcards.batch)
     write_netcdf(batch_envelope(spectra), snakemake.output.envelope)
     segments_table(spectra).to_csv(snakemake.output.segments, index=False)
     log.info(
-        "%d stations, %d segments, %d Dask threads",
+        "%d stations, %d segments, Dask scheduler %s (%d threads)",
         len(stations),
         sum(s.sizes["segment"] for s in spectra),
+        snakemake.resources.dask_scheduler,
         snakemake.threads,
     )

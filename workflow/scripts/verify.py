@@ -1,32 +1,28 @@
-"""The example filters against every non-fault segment and the envelope; the model with its verdict (rule verify)."""
+"""The envelope's check and the batches' reduced; the model with its verdict; the models compared (rule verify)."""
 
 import json
 
+import pandas as pd
 import xarray as xr
 
 from tropobound.io.files import read_table, write_text
 from tropobound.noise.models import model_from_components
 from tropobound.stages.guarantee import verdict
 from tropobound.stages.runlog import logged
-from tropobound.stages.verify import compare_models, verify_fleet
+from tropobound.stages.verify import compare_models, design_filters, envelope_checks, summarise
 
 with logged(snakemake.log[0]) as log:
     fit = json.load(open(snakemake.input.fit))
-    residuals = xr.load_dataset(snakemake.input.residuals, engine="netcdf4")
+    dt = fit["sample_interval_s"]
+    model = model_from_components(fit["components"])
     env = xr.load_dataset(snakemake.input.envelope, engine="netcdf4")
     segments = read_table(snakemake.input.segments)
-    summary, record = verify_fleet(
-        residuals,
-        segments,
-        env,
-        model_from_components(fit["components"]),
-        fit["sample_interval_s"],
-        threads=snakemake.threads,
-        cache_dir=snakemake.params.cache,
-    )
+    env_rows, quad_err = envelope_checks(env, design_filters(model, dt), model, dt)
+    summary = pd.concat([env_rows, *[read_table(p) for p in snakemake.input.batches]], ignore_index=True)
+    record = summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err)
     summary.to_csv(snakemake.output.summary, index=False)
     candidates = {k: model_from_components(c["components"]) for k, c in fit["candidates"].items()}
-    compare_models(candidates, env, fit["sample_interval_s"]).to_csv(snakemake.output.comparison, index=False)
+    compare_models(candidates, env, dt).to_csv(snakemake.output.comparison, index=False)
     write_text(json.dumps(record, indent=2), snakemake.output.record)
     write_text(json.dumps(verdict(fit, record), indent=2), snakemake.output.model)
     log.info(

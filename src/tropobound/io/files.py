@@ -55,10 +55,13 @@ def write_text(text: str, path: str | os.PathLike) -> None:
 
 
 def read_table(path: str | os.PathLike) -> pd.DataFrame:
-    """Read one of the workflow's CSV tables; a ``station`` column stays text (an id ``NA`` is not missing)."""
+    """Read one of the workflow's CSV tables; a ``station`` column stays text (an id ``NA`` is not missing).
+
+    So does a ``batch`` column (labels such as ``00001``).
+    """
     import pandas as pd
 
-    df = pd.read_csv(path, dtype={"station": str})
+    df = pd.read_csv(path, dtype={"station": str, "batch": str})
     if "station" in df.columns and df["station"].isna().any():  # read again only where pandas saw "missing"
         df["station"] = pd.read_csv(path, usecols=["station"], dtype=str, keep_default_na=False)["station"]
     return df

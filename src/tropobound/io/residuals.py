@@ -39,6 +39,11 @@ __all__ = [
     "check_plausible",
     "check_lag_pairs",
     "open_residuals",
+    "validate_to_netcdf",
+    "open_source",
+    "is_zarr",
+    "source_label",
+    "check_values",
     "gap_summary",
 ]
 
@@ -85,14 +90,59 @@ def sample_interval_s(times: np.ndarray) -> float:
     return float(d[0])
 
 
-def _open(path: str | os.PathLike) -> xr.Dataset:
+def is_zarr(path: str | os.PathLike) -> bool:
+    """A zarr store: a directory with zarr metadata (v2 ``.zgroup``, v3 ``zarr.json``)."""
+    p = Path(path)
+    return p.is_dir() and ((p / ".zgroup").exists() or (p / "zarr.json").exists())
+
+
+def open_source(path: str | os.PathLike | list) -> xr.Dataset:
+    """Open a residual source lazily: one netCDF file, a zarr store, or a list of netCDF files.
+
+    Nothing but the coordinates is read here. A list (one file per station,
+    or per year, or both) is combined by its coordinates
+    (:func:`xarray.open_mfdataset`); per-station positions are taken from
+    the first file that has them.
+    """
+    if isinstance(path, (list, tuple)):
+        if len(path) == 1:
+            return open_source(path[0])
+        for p in path:
+            if not Path(p).exists():
+                raise InputError(p, "file does not exist")
+        try:
+            return xr.open_mfdataset(
+                [str(p) for p in path],
+                engine="netcdf4",
+                combine="by_coords",
+                data_vars="minimal",
+                coords="minimal",
+                compat="override",
+                join="outer",
+                chunks={},
+            )
+        except Exception as exc:
+            raise InputError(
+                f"{path[0]} ... ({len(path)} files)",
+                f"the files do not combine into one fleet by their station and time coordinates "
+                f"({type(exc).__name__}: {exc})",
+            ) from exc
     p = Path(path)
     if not p.exists():
         raise InputError(path, "file does not exist")
     try:
+        if is_zarr(p):
+            return xr.open_zarr(p, consolidated=None)
         return xr.open_dataset(p, engine="netcdf4")
-    except Exception as exc:  # netCDF4/HDF5 raise many types for corrupt files
-        raise InputError(path, f"cannot be read as netCDF ({type(exc).__name__}: {exc})") from exc
+    except Exception as exc:  # netCDF4/HDF5/zarr raise many types for corrupt stores
+        raise InputError(path, f"cannot be read as netCDF or zarr ({type(exc).__name__}: {exc})") from exc
+
+
+def source_label(path: str | os.PathLike | list) -> str:
+    """How errors name a residual source: the file, or the first of a set and how many."""
+    if isinstance(path, (list, tuple)):
+        return str(path[0]) if len(path) == 1 else f"{path[0]} (and {len(path) - 1} more files)"
+    return str(path)
 
 
 def fleet_index(path: str | os.PathLike) -> tuple[list[str], float]:
@@ -101,13 +151,14 @@ def fleet_index(path: str | os.PathLike) -> tuple[list[str], float]:
     For building the DAG: the ids are checked against :mod:`tropobound.ids`
     (they become file names) and the time coordinate against the contract.
     """
-    with _open(path) as ds:
+    label = source_label(path)
+    with open_source(path) as ds:
         if "station" not in ds.coords and "station" not in ds.variables:
-            raise InputError(path, "no 'station' coordinate")
-        ids = check_ids(ds["station"].values, path)
+            raise InputError(label, "no 'station' coordinate")
+        ids = check_ids(ds["station"].values, label)
         if "time" not in ds.variables:
-            raise InputError(path, "no 'time' coordinate")
-        dt = _check_time(path, ds["time"])
+            raise InputError(label, "no 'time' coordinate")
+        dt = _check_time(label, ds["time"])
     return ids, dt
 
 
@@ -139,6 +190,78 @@ def _check_time(path, t: xr.DataArray) -> float:
             "(put missing epochs on the grid as NaN)",
         )
     return d[0] / 1e9
+
+
+def _check_header(ds: xr.Dataset, path: str | os.PathLike, variable: str):
+    """The contract's checks that need no residual values: dimensions, variable, units, time, ids, positions."""
+    for dim in ("station", "time"):
+        if dim not in ds.dims:
+            raise InputError(path, f"missing dimension '{dim}' (dimensions are {list(ds.dims)})")
+    if variable not in ds.variables:
+        raise InputError(path, f"missing variable '{variable}' (variables are {sorted(map(str, ds.data_vars))})")
+    da = ds[variable]
+    if set(da.dims) != {"station", "time"}:
+        raise InputError(path, f"variable '{variable}' has dimensions {da.dims}, expected ('station', 'time')")
+    if not np.issubdtype(da.dtype, np.floating):
+        raise InputError(path, f"variable '{variable}' is {da.dtype}, expected a float type")
+    units = da.attrs.get("units")
+    if units is None:
+        raise InputError(path, f"variable '{variable}' has no 'units' attribute (expected m, cm or mm)")
+    if str(units).strip().lower() not in UNIT_SCALE:
+        raise InputError(path, f"variable '{variable}' has unknown units '{units}' (expected m, cm or mm)")
+    dt = _check_time(path, ds["time"])
+    ids = check_ids(ds["station"].values, path)
+    for c in ("lat", "lon", "height"):
+        if c not in ds.variables:
+            raise InputError(path, f"missing per-station coordinate '{c}'")
+        if ds[c].dims != ("station",):
+            raise InputError(path, f"'{c}' has dimensions {ds[c].dims}, expected ('station',)")
+    lat, lon, hgt = (ds[c].values.astype(float) for c in ("lat", "lon", "height"))
+    for name, vals, lo, hi in (("lat", lat, -90, 90), ("lon", lon, -180, 360), ("height", hgt, -1000, 10000)):
+        bad = ~np.isfinite(vals) | (vals < lo) | (vals > hi)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(path, f"'{name}' = {float(vals[i]):g} is outside [{lo}, {hi}]", station=ids[i])
+    return da, units, dt, ids, (lat, lon, hgt)
+
+
+def check_values(
+    x: np.ndarray,
+    ids: list[str],
+    times: np.ndarray,
+    dt: float,
+    path: str | os.PathLike,
+    units: str,
+    min_valid: int | Callable[[float], int] = 2,
+    max_lag: int | Callable[[float], int] | None = None,
+    plausibility: Plausibility | None = Plausibility(),
+) -> tuple[np.ndarray, list[str]]:
+    """The contract's checks of the values of some stations (``x`` on station x time, file units).
+
+    Returns the values in m and the plausibility warnings; raises
+    :class:`InputError` naming the file and the station. Station by
+    station, so a fleet is checked one chunk of stations at a time.
+    """
+    x = x * UNIT_SCALE[str(units).strip().lower()]
+    inf = np.isinf(x)
+    if inf.any():
+        s, k = np.argwhere(inf)[0]
+        raise InputError(path, f"infinite value at {times[k]}", station=ids[s])
+    valid = np.isfinite(x)
+    n_valid = valid.sum(axis=1)
+    if callable(min_valid):
+        min_valid = int(min_valid(dt))
+    for s in np.flatnonzero(n_valid < min_valid):
+        raise InputError(
+            path,
+            f"only {int(n_valid[s])} valid samples; the configured window needs at least {min_valid}",
+            station=ids[s],
+        )
+    warnings = check_plausible(x, ids, path, units, plausibility) if plausibility is not None else []
+    if max_lag is not None:
+        K = int(max_lag(dt)) if callable(max_lag) else int(max_lag)
+        check_lag_pairs(valid, min(K, x.shape[1] - 1), dt, ids, path)
+    return x, warnings
 
 
 def validate_residuals(
@@ -181,54 +304,9 @@ def validate_residuals(
     ------
     InputError
     """
-    for dim in ("station", "time"):
-        if dim not in ds.dims:
-            raise InputError(path, f"missing dimension '{dim}' (dimensions are {list(ds.dims)})")
-    if variable not in ds.variables:
-        raise InputError(path, f"missing variable '{variable}' (variables are {sorted(map(str, ds.data_vars))})")
-    da = ds[variable]
-    if set(da.dims) != {"station", "time"}:
-        raise InputError(path, f"variable '{variable}' has dimensions {da.dims}, expected ('station', 'time')")
-    if not np.issubdtype(da.dtype, np.floating):
-        raise InputError(path, f"variable '{variable}' is {da.dtype}, expected a float type")
-    units = da.attrs.get("units")
-    if units is None:
-        raise InputError(path, f"variable '{variable}' has no 'units' attribute (expected m, cm or mm)")
-    key = str(units).strip().lower()
-    if key not in UNIT_SCALE:
-        raise InputError(path, f"variable '{variable}' has unknown units '{units}' (expected m, cm or mm)")
-    dt = _check_time(path, ds["time"])
-    ids = check_ids(ds["station"].values, path)
-    for c in ("lat", "lon", "height"):
-        if c not in ds.variables:
-            raise InputError(path, f"missing per-station coordinate '{c}'")
-        if ds[c].dims != ("station",):
-            raise InputError(path, f"'{c}' has dimensions {ds[c].dims}, expected ('station',)")
-    lat, lon, hgt = (ds[c].values.astype(float) for c in ("lat", "lon", "height"))
-    for name, vals, lo, hi in (("lat", lat, -90, 90), ("lon", lon, -180, 360), ("height", hgt, -1000, 10000)):
-        bad = ~np.isfinite(vals) | (vals < lo) | (vals > hi)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise InputError(path, f"'{name}' = {float(vals[i]):g} is outside [{lo}, {hi}]", station=ids[i])
-    x = da.transpose("station", "time").values.astype(float) * UNIT_SCALE[key]
-    inf = np.isinf(x)
-    if inf.any():
-        s, k = np.argwhere(inf)[0]
-        raise InputError(path, f"infinite value at {ds['time'].values[k]}", station=ids[s])
-    valid = np.isfinite(x)
-    n_valid = valid.sum(axis=1)
-    if callable(min_valid):
-        min_valid = int(min_valid(dt))
-    for s in np.flatnonzero(n_valid < min_valid):
-        raise InputError(
-            path,
-            f"only {int(n_valid[s])} valid samples; the configured window needs at least {min_valid}",
-            station=ids[s],
-        )
-    warnings = check_plausible(x, ids, path, str(units), plausibility) if plausibility is not None else []
-    if max_lag is not None:
-        K = int(max_lag(dt)) if callable(max_lag) else int(max_lag)
-        check_lag_pairs(valid, min(K, x.shape[1] - 1), dt, ids, path)
+    da, units, dt, ids, (lat, lon, hgt) = _check_header(ds, path, variable)
+    x = da.transpose("station", "time").values.astype(float)
+    x, warnings = check_values(x, ids, ds["time"].values, dt, path, str(units), min_valid, max_lag, plausibility)
     out = xr.Dataset(
         {
             "residual": (
@@ -322,12 +400,128 @@ def open_residuals(
     plausibility: Plausibility | None = Plausibility(),
 ) -> xr.Dataset:
     """Open, validate and normalise a residual file (see :func:`validate_residuals`)."""
-    with _open(path) as ds:
+    with open_source(path) as ds:
         try:
             ds.load()
         except Exception as exc:
             raise InputError(path, f"data cannot be read ({type(exc).__name__}: {exc})") from exc
         return validate_residuals(ds, path, variable, min_valid, max_lag, plausibility)
+
+
+def validate_to_netcdf(
+    path: str | os.PathLike | list,
+    out: str | os.PathLike,
+    variable: str = "residual",
+    min_valid: int | Callable[[float], int] = 2,
+    max_lag: int | Callable[[float], int] | None = None,
+    plausibility: Plausibility | None = Plausibility(),
+    chunk_stations: int = 64,
+    check_interval: Callable[[float], None] | None = None,
+) -> tuple[xr.Dataset, list[str]]:
+    """Validate a residual source and write its validated copy, one chunk of stations at a time.
+
+    The contract of :func:`validate_residuals`, for sources larger than
+    memory: the coordinates are checked first, then ``chunk_stations``
+    stations at a time are read, checked and written (in m, float64,
+    zlib-compressed, chunked one station by the whole record) to ``out``.
+    Memory holds one chunk. The copy is written to a temporary file renamed
+    at the end: a station that breaks the contract stops the run with an
+    :class:`InputError` naming it, and leaves no output.
+
+    Parameters
+    ----------
+    path : path-like or list of path-like
+        A netCDF file, a zarr store, or a list of netCDF files that together
+        make the fleet (:func:`_open`).
+    out : path-like
+        The validated copy (netCDF4).
+    chunk_stations : int
+        Stations read and checked at once.
+    check_interval : callable, optional
+        Called with the sample interval (s) once the coordinates are checked,
+        before any value is read (e.g. the window's check); raises to refuse.
+
+    Returns
+    -------
+    gaps : xarray.Dataset
+        :func:`gap_summary` of every station, with the ``sample_interval_s``.
+    warnings : list of str
+        Plausibility warnings (also in the copy's ``plausibility_warnings``).
+    """
+    import dask.array as dsa
+
+    from tropobound.io.files import atomic_output
+
+    label = source_label(path)
+    with open_source(path) as src:
+        da, units, dt, ids, (lat, lon, hgt) = _check_header(src, label, variable)
+        if check_interval is not None:
+            check_interval(dt)
+        da = da.transpose("station", "time")
+        times = src["time"].values.astype("datetime64[ns]")
+        n, nt = len(ids), times.size
+        step = max(1, min(int(chunk_stations), n))
+        warnings: list[str] = []
+        gaps: list[xr.Dataset] = []
+
+        def block(block_info=None) -> np.ndarray:
+            a, b = block_info[None]["array-location"][0]
+            try:
+                raw = np.asarray(da.isel(station=slice(a, b)).values, dtype=float)
+            except Exception as exc:
+                raise InputError(label, f"data cannot be read ({type(exc).__name__}: {exc})", station=ids[a]) from exc
+            x, w = check_values(raw, ids[a:b], times, dt, label, str(units), min_valid, max_lag, plausibility)
+            warnings.extend(w)
+            part = xr.Dataset(
+                {"residual": (("station", "time"), x)},
+                coords={"station": ids[a:b], "time": times},
+                attrs={"sample_interval_s": dt},
+            )
+            gaps.append(gap_summary(part))
+            return x
+
+        chunks = (tuple(min(step, n - a) for a in range(0, n, step)), (nt,))
+        data = dsa.map_blocks(block, dtype=float, chunks=chunks, meta=np.empty((0, 0)))
+        ds = xr.Dataset(
+            {
+                "residual": (
+                    ("station", "time"),
+                    data,
+                    {
+                        "units": "m",
+                        "long_name": da.attrs.get("long_name", "tropospheric residual"),
+                        "source_units": str(units),
+                    },
+                )
+            },
+            coords={
+                "station": (
+                    "station",
+                    np.array(ids, dtype=object),
+                    {"long_name": "station id", "cf_role": "timeseries_id"},
+                ),
+                "time": ("time", times, {"long_name": "time", "standard_name": "time"}),
+                "lat": ("station", lat, {"units": "degrees_north", "standard_name": "latitude"}),
+                "lon": ("station", lon, {"units": "degrees_east", "standard_name": "longitude"}),
+                "height": ("station", hgt, {"units": "m", "long_name": "station height"}),
+            },
+            attrs={
+                "Conventions": "CF-1.8",
+                "featureType": "timeSeries",
+                "source": label,
+                "sample_interval_s": dt,
+            },
+        )
+        encoding = {"residual": {"zlib": True, "complevel": 1, "chunksizes": (1, nt), "_FillValue": np.nan}}
+        with atomic_output(out, ".nc.tmp") as tmp:
+            # one chunk in memory: the source is read and the copy written by one thread, in order
+            ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding, compute=False).compute(scheduler="synchronous")
+            if warnings:
+                import netCDF4
+
+                with netCDF4.Dataset(tmp, "a") as nc:
+                    nc.setncattr("plausibility_warnings", "; ".join(warnings))
+    return xr.concat(gaps, dim="station").sel(station=ids).assign_attrs(sample_interval_s=dt), warnings
 
 
 def gap_summary(ds: xr.Dataset) -> xr.Dataset:

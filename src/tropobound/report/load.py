@@ -9,8 +9,8 @@ from pathlib import Path
 import pandas as pd
 import xarray as xr
 
-from tropobound.ids import id_path
 from tropobound.io.files import read_table
+from tropobound.io.products import bundle_path, iter_psd_bundle
 
 __all__ = ["RunOutputs", "RunSummary", "load_run", "load_summary", "ImuOutputs", "load_imu", "INDEX", "MARGINS"]
 
@@ -61,19 +61,19 @@ def load_run(name: str, prefix: str | Path, verify: bool = True, psd_files: list
 
     With ``verify`` False the model is the fit before the Kalman check
     (``model/fit.json``); otherwise the checked ``model/fleet_model.json``
-    and the check itself. ``psd_files`` are the station PSD files to read
-    (the workflow passes its own outputs); by default the stations of the
-    segment table, each as ``psd/{station}.nc`` under ``prefix`` with its id
-    checked (:func:`tropobound.ids.id_path`), so no path comes from the data.
+    and the check itself. ``psd_files`` are the PSD bundles to read (the
+    workflow passes its own outputs); by default every
+    ``psd/batches/{batch}.nc`` of the run's batches (named by the segment
+    tables beside them, so no path comes from the data).
     """
     p = Path(prefix)
     segs = read_table(p / "segments.csv")
     if psd_files is None:
-        psd_files = [id_path(p / "psd", s, ".nc") for s in sorted(segs["station"].unique())]
+        psd_files = [bundle_path(t) for t in sorted((p / "psd" / "batches").glob("*.segments.csv"))]
     psd = {}
     for f in psd_files:
-        ds = xr.load_dataset(f, engine="netcdf4")
-        psd[str(ds["station"].values)] = ds
+        for ds in iter_psd_bundle(f):
+            psd[str(ds["station"].values)] = ds
     return RunOutputs(
         name=name,
         model=json.loads((p / "model" / ("fleet_model.json" if verify else "fit.json")).read_text()),

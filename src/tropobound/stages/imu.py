@@ -97,7 +97,7 @@ def spectra(
         ``sample_interval_s``, ``duration_s``, ``psd_convention``,
         ``psd_method``.
     """
-    import dask
+    from tropobound.stages.parallel import THREADS, fan_out
 
     dt = float(np.median(np.diff(rec["time"].values)).astype("timedelta64[ns]").astype(np.int64)) / 1e9
     x = rec["signal"].values
@@ -112,9 +112,7 @@ def spectra(
         t, adev, err, _ = allan_deviation(y, 1.0 / dt, taus)
         return fb, Sb, nb, t, adev, err
 
-    out = dask.compute(
-        *[dask.delayed(one)(j) for j in range(x.shape[1])], scheduler="threads", num_workers=max(int(threads), 1)
-    )
+    out = fan_out(one, range(x.shape[1]), threads, THREADS)  # a closure over the recording: threads only
     fb, nb, t = out[0][0], out[0][2], out[0][3]
     dof = params.dof(nb, n)
     psd = np.stack([o[1] for o in out])

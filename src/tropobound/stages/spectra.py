@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import partial
 
-import dask
 import numpy as np
 import pandas as pd
 import xarray as xr
@@ -27,6 +27,7 @@ from tropobound.segmentation.segment import (
 )
 from tropobound.spectral.envelope import envelope
 from tropobound.spectral.psd import PSD_CONVENTION, SegmentSpectrum, frequency_grid, max_lag_samples, segment_psds
+from tropobound.stages.parallel import fan_out
 
 __all__ = [
     "SpectralParams",
@@ -191,22 +192,28 @@ def _stack_segments(x: np.ndarray, segs: list[list[Segment]]) -> tuple[list[tupl
     return rows, X
 
 
-def segment_fleet(ds: xr.Dataset, params: SpectralParams, threads: int = 1) -> dict[str, list[Segment]]:
-    """:func:`tropobound.segment.segment_station` for every station, in parallel with Dask threads."""
+def _segment_one(item: tuple[str, np.ndarray], dt: float, params: SpectralParams) -> list[Segment]:
+    name, x = item
+    try:
+        return segment_station(x, dt, params.T2, params.segmentation, params.classification)
+    except Exception as exc:
+        raise ValueError(f"station {name}: segmentation failed: {exc}") from exc
+
+
+def segment_fleet(
+    ds: xr.Dataset, params: SpectralParams, threads: int = 1, scheduler: str | None = None
+) -> dict[str, list[Segment]]:
+    """:func:`tropobound.segment.segment_station` for every station, in parallel (:func:`~.parallel.fan_out`)."""
     dt = float(ds.attrs["sample_interval_s"])
     x = ds["residual"].values
     names = [str(s) for s in ds["station"].values]
-
-    def one(i: int) -> list[Segment]:
-        try:
-            return segment_station(x[i], dt, params.T2, params.segmentation, params.classification)
-        except Exception as exc:
-            raise ValueError(f"station {names[i]}: segmentation failed: {exc}") from exc
-
-    out = dask.compute(
-        *[dask.delayed(one)(i) for i in range(len(names))], scheduler="threads", num_workers=max(int(threads), 1)
-    )
+    out = fan_out(partial(_segment_one, dt=dt, params=params), list(zip(names, x)), threads, scheduler)
     return dict(zip(names, out))
+
+
+def _psd_chunk(X: np.ndarray, dt: float, params: SpectralParams) -> SegmentSpectrum:
+    kw = {"estimator": params.estimator, "pad_factor": params.pad_factor, "workers": 1}
+    return segment_psds(X, dt, params.T1, params.T2, **kw)
 
 
 def fleet_segment_psds(
@@ -214,8 +221,9 @@ def fleet_segment_psds(
     params: SpectralParams,
     threads: int = 1,
     segments: Mapping[str, list[Segment]] | None = None,
+    scheduler: str | None = None,
 ) -> tuple[list[list[Segment]], SegmentSpectrum]:
-    """Segment PSDs (Eq. 11-13) of every segment of every station, in parallel with Dask threads.
+    """Segment PSDs (Eq. 11-13) of every segment of every station, in parallel (:func:`~.parallel.fan_out`).
 
     All segments of all stations are stacked as NaN-padded rows (padding is
     missing data to the estimator, so it changes nothing) and cut into one
@@ -231,6 +239,8 @@ def fleet_segment_psds(
         Dask worker threads.
     segments : mapping of station id to list of Segment, optional
         Default: :func:`segment_fleet` with ``params.segmentation``.
+    scheduler : str, optional
+        ``dask.scheduler``: ``"threads"`` or a ``distributed`` address.
 
     Returns
     -------
@@ -243,24 +253,9 @@ def fleet_segment_psds(
     x = ds["residual"].values
     names = [str(s) for s in ds["station"].values]
     if segments is None:
-        segments = segment_fleet(ds, params, threads)
+        segments = segment_fleet(ds, params, threads, scheduler)
     segs = [list(segments[n]) if n in segments else whole_series(x[i]) for i, n in enumerate(names)]
     rows, X = _stack_segments(x, segs)
-    kw = dict(estimator=params.estimator, pad_factor=params.pad_factor, workers=1)
-
-    def run(idx: np.ndarray) -> SegmentSpectrum:
-        try:
-            return segment_psds(X[idx], dt, params.T1, params.T2, **kw)
-        except ValueError:
-            for r in idx:  # name the station and segment that failed
-                i, s = rows[r]
-                try:
-                    segment_psds(X[r : r + 1], dt, params.T1, params.T2, **kw)
-                except ValueError as exc:
-                    t = ds["time"].values
-                    raise ValueError(f"station {names[i]}: segment [{t[s.start]}, {t[s.stop - 1]}]: {exc}") from exc
-            raise
-
     chunks = [c for c in np.array_split(np.arange(len(rows)), max(int(threads), 1)) if c.size]
     if not chunks:  # every segment of these stations is a fault
         K = max_lag_samples(params.T2, dt)
@@ -273,7 +268,16 @@ def fleet_segment_psds(
             prewhiten_phi=np.empty(0),
             n_valid=np.empty(0, np.int64),
         )
-    parts = dask.compute(*[dask.delayed(run)(c) for c in chunks], scheduler="threads", num_workers=max(int(threads), 1))
+    try:
+        parts = fan_out(partial(_psd_chunk, dt=dt, params=params), [X[c] for c in chunks], threads, scheduler)
+    except ValueError:
+        for r, (i, s) in enumerate(rows):  # name the station and segment that failed
+            try:
+                _psd_chunk(X[r : r + 1], dt, params)
+            except ValueError as exc:
+                t = ds["time"].values
+                raise ValueError(f"station {names[i]}: segment [{t[s.start]}, {t[s.stop - 1]}]: {exc}") from exc
+        raise
     cat = {
         k: np.concatenate([np.atleast_1d(getattr(p, k)) for p in parts])
         for k in ("psd", "acf", "n_pairs", "prewhiten_phi", "n_valid")
@@ -286,9 +290,10 @@ def batch_spectra(
     params: SpectralParams,
     threads: int = 1,
     segments: Mapping[str, list[Segment]] | None = None,
+    scheduler: str | None = None,
 ) -> list[xr.Dataset]:
     """Per-station datasets of segment PSDs (:func:`fleet_segment_psds`, then packaging)."""
-    segs, spec = fleet_segment_psds(ds, params, threads, segments)
+    segs, spec = fleet_segment_psds(ds, params, threads, segments, scheduler)
     out = []
     r = 0
     nf, nl = spec.psd.shape[-1], spec.acf.shape[-1]

@@ -2,14 +2,31 @@
 
 from __future__ import annotations
 
-import dask
+from dataclasses import dataclass
+from functools import lru_cache, partial
+
 import numpy as np
 import pandas as pd
 import xarray as xr
 
 from tropobound.noise.models import NoiseModel, model_components
+from tropobound.stages.parallel import fan_out
 
-__all__ = ["RATIO_TOLERANCE", "FILTERS", "verify_fleet", "compare_models"]
+__all__ = [
+    "RATIO_TOLERANCE",
+    "FILTERS",
+    "SUMMARY_COLUMNS",
+    "FilterDesign",
+    "design_filters",
+    "segment_checks",
+    "envelope_checks",
+    "summarise",
+    "verify_fleet",
+    "compare_models",
+]
+
+#: Columns of ``verify/summary.csv`` (and of each batch's part).
+SUMMARY_COLUMNS = ["station", "segment", "filter", "output", "predicted_m2", "actual_m2", "ratio", "tropo_ratio"]
 
 #: The example filters of the check (:func:`tropobound.noise.kalman.gnss_example`): static and INS-aided.
 FILTERS = ("gnss", "gnss_ins")
@@ -25,6 +42,170 @@ def _taps(ex, K: np.ndarray, tol: float = 1e-10, cap: int = 50000) -> int:
     return cap if rho >= 1 else int(min(cap, max(16, np.ceil(np.log(tol) / np.log(rho)))))
 
 
+@dataclass(frozen=True)
+class FilterDesign:
+    """One example filter designed with the model: its steady state and the split of its prediction.
+
+    ``P_tropo`` (Lyapunov) and ``P_rest`` (the exactly modelled rest) sum to
+    the filter's predicted covariance in check coordinates; ``h`` is the
+    error's impulse response to the zenith residual (Eq. 4, 10).
+    """
+
+    name: str
+    example: object  # tropobound.noise.kalman.GNSSExample
+    K: np.ndarray
+    P_tropo: np.ndarray
+    P_rest: np.ndarray
+    h: np.ndarray
+
+
+def design_filters(model: NoiseModel, dt: float, filters: tuple[str, ...] = FILTERS) -> list[FilterDesign]:
+    """The example filters (:func:`tropobound.noise.kalman.gnss_example`) designed with ``model`` at ``dt``."""
+    from tropobound.noise.kalman import error_impulse_response, gnss_example, steady_state, tropo_covariance
+
+    out = []
+    for name in filters:
+        ex = gnss_example(model, dt, ins=(name == "gnss_ins"))
+        K, _ = steady_state(ex.design)
+        P_t, P_r = tropo_covariance(ex, K, model, dt)
+        out.append(FilterDesign(name, ex, K, P_t, P_r, error_impulse_response(ex, K, _taps(ex, K))))
+    return out
+
+
+@lru_cache(maxsize=4)
+def _series_drive(cache_dir: str | None):
+    """:func:`~tropobound.noise.kalman.error_covariance_from_series`, cached in ``cache_dir`` (once per process)."""
+    from tropobound.cache import memoize
+    from tropobound.noise.kalman import error_covariance_from_series
+
+    return memoize(error_covariance_from_series, cache_dir)
+
+
+def _drive(item: tuple[np.ndarray, np.ndarray], cache_dir: str | None) -> np.ndarray | None:
+    h, u = item
+    try:
+        return _series_drive(cache_dir)(h, u)[0]
+    except ValueError:
+        return None  # too short for the filter's transient: absent from the summary
+
+
+def _rows(design: FilterDesign, station: str, segment: int, P_u: np.ndarray, P_tp: np.ndarray) -> list[dict]:
+    """Summary rows of one source (a segment's driven covariance, or the envelope's) for one filter."""
+    from tropobound.noise.kalman import bound_check
+
+    P_pp = P_tp + design.P_rest
+    P_act = P_u + design.P_rest
+    _, d, ratio = bound_check(P_act, P_pp)
+    _, _, tropo_ratio = bound_check(P_u, P_tp + 1e-12 * np.trace(P_tp) * np.eye(len(P_tp)))
+    rows = []
+    for out, v in list(design.example.outputs.items()) + [("worst_combination", None)]:
+        if v is None:
+            pa, pp, r, tr = float(d @ P_act @ d), float(d @ P_pp @ d), float(ratio), float(tropo_ratio)
+        else:
+            pa, pp = float(v @ P_act @ v), float(v @ P_pp @ v)
+            r, tr = pa / pp, float(v @ P_u @ v) / float(v @ P_tp @ v)
+        rows.append(
+            {
+                "station": station,
+                "segment": segment,
+                "filter": design.name,
+                "output": out,
+                "predicted_m2": pp,
+                "actual_m2": pa,
+                "ratio": r,
+                "tropo_ratio": tr,
+            }
+        )
+    return rows
+
+
+def segment_checks(
+    residuals: xr.Dataset,
+    segments: pd.DataFrame,
+    designs: list[FilterDesign],
+    threads: int = 1,
+    cache_dir: str | None = None,
+    scheduler: str | None = None,
+) -> pd.DataFrame:
+    """The check for every non-fault segment of ``segments`` (one batch, or the fleet).
+
+    Each segment's measured residuals (its epochs on the grid of
+    ``residuals``, ``first_index`` and ``n_samples``; fault epochs of its
+    station masked) drive each filter's error; the sample covariance is the
+    actual tropospheric contribution, compared with ``P_tropo``. The drives
+    run on the Dask scheduler (:func:`~tropobound.stages.parallel.fan_out`);
+    with ``cache_dir`` a drive whose filter and samples are unchanged is read
+    back from :mod:`tropobound.cache`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The summary rows (see :func:`verify_fleet`) of these segments.
+    """
+    x = residuals["residual"].values
+    index = {str(s): i for i, s in enumerate(residuals["station"].values)}
+    faults = segments[segments["category"] == "fault"]
+    series = []
+    for _, seg in segments[segments["in_envelope"]].iterrows():
+        i = index[str(seg["station"])]
+        a = int(seg["first_index"])
+        b = a + int(seg["n_samples"])
+        u = x[i, a:b].copy()
+        for _, fl in faults[faults["station"] == seg["station"]].iterrows():
+            fa = int(fl["first_index"])
+            u[max(fa - a, 0) : max(fa + int(fl["n_samples"]) - a, 0)] = np.nan
+        series.append((str(seg["station"]), int(seg["segment"]), u))
+    rows = []
+    for design in designs:
+        covs = fan_out(partial(_drive, cache_dir=cache_dir), [(design.h, u) for *_, u in series], threads, scheduler)
+        for (station, segment, _), P_u in zip(series, covs):
+            if P_u is not None:
+                rows += _rows(design, station, segment, P_u, design.P_tropo)
+    return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
+
+
+def envelope_checks(
+    env: xr.Dataset, designs: list[FilterDesign], model: NoiseModel, dt: float
+) -> tuple[pd.DataFrame, float]:
+    """The check with the envelope as the residual's PSD (Eq. 4), and the quadrature's error.
+
+    Envelope and model go through the same quadrature of Eq. 4, so that
+    ``S_env <= S_model`` on the grid carries over exactly; the quadrature's
+    own relative error against the Lyapunov solution is returned.
+    """
+    from tropobound.noise.kalman import error_covariance_from_psd
+
+    f = env["frequency"].values
+    rows, quad_err = [], 0.0
+    for design in designs:
+        P_t_quad = error_covariance_from_psd(design.h, f, model.sampled_psd(f, dt), dt)
+        quad_err = max(quad_err, float(np.max(np.abs(np.diag(P_t_quad) / np.diag(design.P_tropo) - 1))))
+        P_env = error_covariance_from_psd(design.h, f, np.maximum(env["envelope"].values, 0.0), dt)
+        rows += _rows(design, "envelope", -1, P_env, P_t_quad)
+    return pd.DataFrame(rows, columns=SUMMARY_COLUMNS), quad_err
+
+
+def summarise(summary: pd.DataFrame, n_in_envelope: int, model: NoiseModel, dt: float, quad_err: float) -> dict:
+    """The ``verify.json`` record of a summary: the worst ratio and where, whether the bound held."""
+    w = summary.loc[summary["ratio"].idxmax()]
+    wt = summary.loc[summary["tropo_ratio"].idxmax()]
+    where = ("station", "segment", "filter", "output")
+    return {
+        "worst_ratio": float(w["ratio"]),
+        "holds": bool(w["ratio"] <= 1.0 + RATIO_TOLERANCE),
+        "ratio_tolerance": RATIO_TOLERANCE,
+        "envelope_quadrature_relative_error": quad_err,
+        "where": {k: (int(w[k]) if k == "segment" else str(w[k])) for k in where},
+        "worst_tropo_ratio": float(wt["tropo_ratio"]),
+        "worst_tropo_where": {k: (int(wt[k]) if k == "segment" else str(wt[k])) for k in where},
+        "n_segments_checked": int(summary[summary["segment"] >= 0].groupby(["station", "segment"]).ngroups),
+        "n_segments_in_envelope": int(n_in_envelope),
+        "model": {"components": model_components(model), "sample_interval_s": dt},
+        "method": "steady-state filters; segment: sample covariance of the error driven by the measured residuals "
+        "(gaps up to 1 h bridged, transient dropped); envelope: Eq. 4 transfer-function integral",
+    }
+
+
 def verify_fleet(
     residuals: xr.Dataset,
     segments: pd.DataFrame,
@@ -34,6 +215,7 @@ def verify_fleet(
     filters: tuple[str, ...] = FILTERS,
     threads: int = 1,
     cache_dir: str | None = None,
+    scheduler: str | None = None,
 ) -> tuple[pd.DataFrame, dict]:
     """The guarantee on the user's data: the example filters against every non-fault segment and the envelope.
 
@@ -42,16 +224,16 @@ def verify_fleet(
     white part is measurement noise), the steady-state predicted
     covariance ``P_pred = P_tropo + P_rest`` (the filter's own, with the
     tropospheric state compared with the whole residual:
-    :func:`~tropobound.noise.kalman.check_coordinates`) is compared with the actual one,
-    ``P_act = P_tropo,actual + P_rest`` (the clock, position and ranging noise
-    are modelled exactly, so ``P_rest`` is common), where ``P_tropo,actual``
-    is, for each non-fault segment, the sample covariance of the filter error
-    driven by the segment's measured residuals (fault epochs masked), and
-    for the envelope the transfer-function integral of Eq. 4 with the
-    envelope as PSD. Segments are driven in parallel with ``threads`` Dask
-    threads (the FFT convolutions release the GIL); with ``cache_dir``, a
-    segment's covariance is read back from :mod:`tropobound.cache` when the
-    filter and the segment's samples are unchanged.
+    :func:`~tropobound.noise.kalman.check_coordinates`) is compared with the
+    actual one, ``P_act = P_tropo,actual + P_rest`` (the clock, position and
+    ranging noise are modelled exactly, so ``P_rest`` is common), where
+    ``P_tropo,actual`` is, for each non-fault segment, the sample covariance
+    of the filter error driven by the segment's measured residuals
+    (:func:`segment_checks`), and for the envelope the transfer-function
+    integral of Eq. 4 with the envelope as PSD (:func:`envelope_checks`).
+    The workflow runs :func:`segment_checks` per batch (rule
+    ``verify_batch``) and reduces with :func:`summarise` (rule ``verify``);
+    this function is the same on one machine.
 
     Parameters
     ----------
@@ -81,97 +263,11 @@ def verify_fleet(
     record : dict
         ``worst_ratio`` and where it occurred, ``holds``, ``worst_tropo_ratio``.
     """
-    from tropobound.cache import memoize
-    from tropobound.noise.kalman import (
-        bound_check,
-        error_covariance_from_psd,
-        error_covariance_from_series,
-        error_impulse_response,
-        gnss_example,
-        steady_state,
-        tropo_covariance,
-    )
-
-    from_series = memoize(error_covariance_from_series, cache_dir)
-    x = residuals["residual"].values
-    index = {str(s): i for i, s in enumerate(residuals["station"].values)}
-    faults = segments[segments["category"] == "fault"]
-    rows = []
-    quad_err = 0.0
-    for name in filters:
-        ex = gnss_example(model, dt, ins=(name == "gnss_ins"))
-        K, P_pred = steady_state(ex.design)
-        P_t, P_r = tropo_covariance(ex, K, model, dt)
-        h = error_impulse_response(ex, K, _taps(ex, K))
-        f = env["frequency"].values
-        # envelope and model through the same quadrature of Eq. 4, so that S_env <= S_model on the grid
-        # carries over exactly; the quadrature's own error against the Lyapunov solution is recorded
-        P_t_quad = error_covariance_from_psd(h, f, model.sampled_psd(f, dt), dt)
-        quad_err = max(quad_err, float(np.max(np.abs(np.diag(P_t_quad) / np.diag(P_t) - 1))))
-        sources = [("envelope", -1, error_covariance_from_psd(h, f, np.maximum(env["envelope"].values, 0.0), dt))]
-
-        def drive(u: np.ndarray, h: np.ndarray = h) -> np.ndarray | None:
-            try:
-                return from_series(h, u)[0]
-            except ValueError:
-                return None  # too short for the filter's transient: absent from the summary
-
-        tasks = []
-        for _, seg in segments[segments["in_envelope"]].iterrows():
-            i = index[str(seg["station"])]
-            a = int(seg["first_index"])
-            b = a + int(seg["n_samples"])
-            u = x[i, a:b].copy()
-            for _, fl in faults[faults["station"] == seg["station"]].iterrows():
-                fa = int(fl["first_index"])
-                u[max(fa - a, 0) : max(fa + int(fl["n_samples"]) - a, 0)] = np.nan
-            tasks.append((str(seg["station"]), int(seg["segment"]), dask.delayed(drive)(u)))
-        covs = dask.compute(*[c for _, _, c in tasks], scheduler="threads", num_workers=max(int(threads), 1))
-        sources += [(st, sg, P) for (st, sg, _), P in zip(tasks, covs) if P is not None]
-        for station, segment, P_u in sources:
-            P_tp = P_t_quad if segment < 0 else P_t
-            P_pp = P_tp + P_r
-            P_act = P_u + P_r
-            _, d, ratio = bound_check(P_act, P_pp)
-            _, _, tropo_ratio = bound_check(P_u, P_tp + 1e-12 * np.trace(P_tp) * np.eye(len(P_tp)))
-            for out, v in list(ex.outputs.items()) + [("worst_combination", None)]:
-                if v is None:
-                    pa, pp, r, tr = float(d @ P_act @ d), float(d @ P_pp @ d), float(ratio), float(tropo_ratio)
-                else:
-                    pa, pp = float(v @ P_act @ v), float(v @ P_pp @ v)
-                    r, tr = pa / pp, float(v @ P_u @ v) / float(v @ P_tp @ v)
-                rows.append(
-                    {
-                        "station": station,
-                        "segment": segment,
-                        "filter": name,
-                        "output": out,
-                        "predicted_m2": pp,
-                        "actual_m2": pa,
-                        "ratio": r,
-                        "tropo_ratio": tr,
-                    }
-                )
-    summary = pd.DataFrame(rows)
-    w = summary.loc[summary["ratio"].idxmax()]
-    wt = summary.loc[summary["tropo_ratio"].idxmax()]
-    record = {
-        "worst_ratio": float(w["ratio"]),
-        "holds": bool(w["ratio"] <= 1.0 + RATIO_TOLERANCE),
-        "ratio_tolerance": RATIO_TOLERANCE,
-        "envelope_quadrature_relative_error": quad_err,
-        "where": {k: (int(w[k]) if k == "segment" else str(w[k])) for k in ("station", "segment", "filter", "output")},
-        "worst_tropo_ratio": float(wt["tropo_ratio"]),
-        "worst_tropo_where": {
-            k: (int(wt[k]) if k == "segment" else str(wt[k])) for k in ("station", "segment", "filter", "output")
-        },
-        "n_segments_checked": int(summary[summary["segment"] >= 0].groupby(["station", "segment"]).ngroups),
-        "n_segments_in_envelope": int(segments["in_envelope"].sum()),
-        "model": {"components": model_components(model), "sample_interval_s": dt},
-        "method": "steady-state filters; segment: sample covariance of the error driven by the measured residuals "
-        "(gaps up to 1 h bridged, transient dropped); envelope: Eq. 4 transfer-function integral",
-    }
-    return summary, record
+    designs = design_filters(model, dt, filters)
+    env_rows, quad_err = envelope_checks(env, designs, model, dt)
+    seg_rows = segment_checks(residuals, segments, designs, threads, cache_dir, scheduler)
+    summary = pd.concat([env_rows, seg_rows], ignore_index=True)
+    return summary, summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err)
 
 
 def compare_models(models: dict[str, NoiseModel], env: xr.Dataset, dt: float, filters: tuple[str, ...] = FILTERS):
@@ -189,26 +285,17 @@ def compare_models(models: dict[str, NoiseModel], env: xr.Dataset, dt: float, fi
         ``model``, ``filter``, ``output``, ``predicted_m2``,
         ``envelope_actual_m2``, ``ratio``, ``predicted_sd_m``.
     """
-    from tropobound.noise.kalman import (
-        error_covariance_from_psd,
-        error_impulse_response,
-        gnss_example,
-        steady_state,
-        tropo_covariance,
-    )
+    from tropobound.noise.kalman import error_covariance_from_psd
 
     f = env["frequency"].values
     e = np.maximum(env["envelope"].values, 0.0)
     rows = []
     for kind, model in models.items():
-        for name in filters:
-            ex = gnss_example(model, dt, ins=(name == "gnss_ins"))
-            K, _ = steady_state(ex.design)
-            P_t, P_r = tropo_covariance(ex, K, model, dt)
-            h = error_impulse_response(ex, K, _taps(ex, K))
+        for d in design_filters(model, dt, filters):
+            name, P_t, P_r, h = d.name, d.P_tropo, d.P_rest, d.h
             P_tq = error_covariance_from_psd(h, f, model.sampled_psd(f, dt), dt)
             P_env = error_covariance_from_psd(h, f, e, dt)
-            for out, v in ex.outputs.items():
+            for out, v in d.example.outputs.items():
                 pp, pa = float(v @ (P_t + P_r) @ v), float(v @ (P_env + P_r) @ v)
                 pq = float(v @ (P_tq + P_r) @ v)
                 rows.append(

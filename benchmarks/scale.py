@@ -1,0 +1,107 @@
+"""Growth of every stage with the fleet: wall time, CPU and peak memory per rule at 100 and 1,000 stations.
+
+    .venv/bin/python benchmarks/scale.py                  # 100 and 1,000 stations x 1 year, 2 cores
+    .venv/bin/python benchmarks/scale.py --sizes 100 300  # other sizes
+    .venv/bin/python benchmarks/scale.py --big            # adds 10,000 stations (about 15 min or more)
+    .venv/bin/python benchmarks/scale.py --years 2        # several years per station
+
+Each size is a fresh run of the whole workflow on the synthetic fleet (`synthetic.n_stations`,
+`synthetic.days`) in a temporary directory, measured in the same invocation, so the ratios
+between sizes are comparable on a noisy machine. Per rule it prints the wall time summed over
+the rule's jobs, their CPU time, the largest resident memory of any one job (Snakemake's
+`benchmark:` files) and the number of jobs; then the growth from the smallest size to each
+larger one, against the growth in station-years (linear scaling gives a ratio of 1), and the
+sizes of the report files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGETS = {1000: 130.0, 10000: 900.0}  # whole-run seconds on 2 cores (issue 13)
+MEM_LIMIT_MIB = 1536
+
+
+def rule_of(tsv: Path) -> str:
+    name = tsv.stem
+    for batch_rule in ("psd_batch", "verify_batch"):
+        if name.startswith(batch_rule):
+            return batch_rule
+    return name
+
+
+def run_size(n: int, years: float, cores: int, keep: Path | None) -> tuple[float, pd.DataFrame, dict]:
+    with tempfile.TemporaryDirectory(dir=keep) as d:
+        cfg = Path(d) / "scale.yaml"
+        cfg.write_text(f"synthetic: {{n_stations: {n}, days: {365 * years:g}}}\n")
+        cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", str(cores)]
+        cmd += ["--directory", d, "--configfile", str(cfg)]
+        t0 = time.perf_counter()
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if res.returncode != 0:
+            raise SystemExit(f"run of {n} stations failed:\n{res.stderr[-3000:]}")
+        rows = []
+        for tsv in (Path(d) / "results").rglob("benchmarks/*.tsv"):
+            b = pd.read_csv(tsv, sep="\t")
+            rows.append(
+                {"rule": rule_of(tsv), "s": b["s"].iloc[0], "cpu_s": b["cpu_time"].iloc[0], "rss": b["max_rss"].iloc[0]}
+            )
+        table = (
+            pd.DataFrame(rows)
+            .groupby("rule")
+            .agg(wall_s=("s", "sum"), cpu_s=("cpu_s", "sum"), peak_mib=("rss", "max"), jobs=("s", "size"))
+        )
+        sizes = {p.name: p.stat().st_size / 2**20 for p in (Path(d) / "results" / "report").glob("*.*")}
+        sizes["data/residuals.nc"] = (Path(d) / "results/data/residuals.nc").stat().st_size / 2**20
+        return wall, table, sizes
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[100, 1000])
+    ap.add_argument("--big", action="store_true", help="add 10,000 stations")
+    ap.add_argument("--years", type=float, default=1.0)
+    ap.add_argument("--cores", type=int, default=2)
+    ap.add_argument("--tmp", type=Path, default=None, help="directory for the runs (default: the system's)")
+    args = ap.parse_args()
+    sizes = sorted(set(args.sizes + ([10000] if args.big else [])))
+    results = {}
+    for n in sizes:
+        wall, table, files = run_size(n, args.years, args.cores, args.tmp)
+        results[n] = (wall, table, files)
+        target = TARGETS.get(n)
+        print(
+            f"\n{n} stations x {args.years:g} year(s), {args.cores} cores: whole run {wall:.0f} s"
+            + (f" (target <= {target:.0f} s)" if target else "")
+        )
+        print(table.round(1).to_string())
+        worst = table["peak_mib"].max()
+        print(f"largest job: {worst:.0f} MiB ({table['peak_mib'].idxmax()}; limit {MEM_LIMIT_MIB} MiB)")
+        print("files (MiB): " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(files.items())))
+    base = sizes[0]
+    for n in sizes[1:]:
+        k = n / base
+        t0, t1 = results[base][1], results[n][1]
+        growth = pd.DataFrame(
+            {
+                "cpu_growth": t1["cpu_s"] / t0["cpu_s"],
+                "per_station_year": t1["cpu_s"] / t0["cpu_s"] / k,
+                "peak_mib_growth": t1["peak_mib"] / t0["peak_mib"],
+            }
+        )
+        print(f"\ngrowth {base} -> {n} stations ({k:g}x the station-years); per_station_year 1 is linear:")
+        print(growth.round(2).to_string())
+        print(f"whole run: {results[n][0] / results[base][0]:.2f}x")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,87 @@
+"""The ``tropobound`` command: a thin entry point over Snakemake, run in the workflow's directory.
+
+::
+
+    tropobound run [SNAKEMAKE ARGS]             snakemake (all targets; --cores 2 unless cores/jobs/profile given)
+    tropobound rerun STATION [--model M] [ARGS]  recompute one station's PSD job and everything downstream
+    tropobound report [PATH] [ARGS]             snakemake --report PATH (default results/report/report.html)
+
+``rerun`` finds the batch holding the station in the last run's
+``results/[{model}/]psd/stations.csv`` and runs ``snakemake --forcerun`` on
+that batch's PSD file (a PSD job computes a batch of stations; see
+``psd.batch_size``).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from tropobound.errors import InputError
+from tropobound.ids import check_id
+
+__all__ = ["main", "rerun_target"]
+
+_HAS_CORES = ("--cores", "-c", "--jobs", "-j", "--profile", "--workflow-profile", "--executor", "-e")
+
+
+def _snakemake(args: list[str]) -> int:
+    if not any(a.split("=", 1)[0] in _HAS_CORES or a.startswith(("-c", "-j")) for a in args):
+        args = ["--cores", "2", *args]
+    return subprocess.call([sys.executable, "-m", "snakemake", *args])
+
+
+def rerun_target(station: str, model: str = "", results: str | Path = "results") -> str:
+    """The PSD bundle (``results/[{model}/]psd/batches/{batch}.nc``) whose job computes ``station``.
+
+    Raises
+    ------
+    tropobound.errors.InputError
+        If the station id breaks the id rule, the run has no station index
+        yet, or the station is not in it.
+    """
+    from tropobound.io.files import read_table
+
+    station = check_id(station, "the command line")
+    prefix = Path(results) / check_id(model, "--model", "model") if model else Path(results)
+    index = prefix / "psd" / "stations.csv"
+    if not index.exists():
+        raise InputError(index, "no station index: run the workflow once (tropobound run) before a rerun")
+    table = read_table(index)
+    hit = table[table["station"] == station]
+    if hit.empty:
+        raise InputError(index, f"station {station!r} is not in this run ({len(table)} stations)")
+    return str(prefix / "psd" / "batches" / f"{hit['batch'].iloc[0]}.nc")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``tropobound`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in ("run", "rerun", "report"):
+        print(__doc__)
+        return 0 if argv and argv[0] in ("-h", "--help") else 2
+    cmd, rest = argv[0], argv[1:]
+    if cmd == "run":
+        return _snakemake(rest)
+    if cmd == "report":
+        path = rest.pop(0) if rest and not rest[0].startswith("-") else "results/report/report.html"
+        return subprocess.call([sys.executable, "-m", "snakemake", "--report", path, *rest])
+    if not rest or rest[0].startswith("-"):
+        print("tropobound rerun: give a station id, e.g. tropobound rerun S042", file=sys.stderr)
+        return 2
+    station, rest = rest[0], rest[1:]
+    model = ""
+    if rest[:1] == ["--model"] and len(rest) > 1:
+        model, rest = rest[1], rest[2:]
+    try:
+        target = rerun_target(station, model)
+    except InputError as exc:
+        print(f"tropobound rerun: {exc}", file=sys.stderr)
+        return 1
+    print(f"tropobound rerun: station {station} is computed by {target}", flush=True)
+    return _snakemake(["--forcerun", target, *rest])
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

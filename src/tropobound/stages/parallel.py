@@ -1,0 +1,74 @@
+"""The Dask fan-out of every stage, written once: threads by default, or a running ``distributed`` scheduler.
+
+The configuration key ``dask.scheduler`` picks where a stage's tasks run:
+
+``"threads"`` (the default)
+    Dask's threaded scheduler inside the job, with the job's Snakemake
+    ``threads`` as workers (the heavy parts, FFTs and the segment drives,
+    release the GIL).
+``"tcp://host:port"`` (any ``distributed`` address)
+    The tasks are sent to that scheduler's workers through a
+    :class:`distributed.Client` opened for the call and closed after it. On
+    an HPC system the scheduler is typically started once with
+    ``dask_jobqueue.SLURMCluster`` (see the README); every job of the
+    workflow then uses its workers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any
+
+import dask
+
+from tropobound.config import check_scheduler
+
+__all__ = ["THREADS", "check_scheduler", "fan_out"]
+
+THREADS = "threads"
+
+#: The environment variable that overrides ``dask.scheduler`` (e.g. set by a cluster profile).
+SCHEDULER_ENV = "TROPOBOUND_DASK_SCHEDULER"
+
+
+@contextlib.contextmanager
+def _client(address: str) -> Iterator[Any]:
+    from distributed import Client
+
+    client = Client(address, set_as_default=False)
+    try:
+        yield client
+    finally:
+        client.close()
+
+
+def fan_out(
+    fn: Callable[..., Any],
+    items: Iterable[Any] | Sequence[Any],
+    threads: int = 1,
+    scheduler: str | None = None,
+) -> list[Any]:
+    """``[fn(x) for x in items]``, the calls run as Dask tasks on the configured scheduler, results in order.
+
+    Parameters
+    ----------
+    fn : callable
+        Called once per item; with a ``distributed`` scheduler it must be
+        picklable (a module-level function, or a closure over picklable data).
+    items : iterable
+    threads : int
+        Workers of the threaded scheduler (ignored by ``distributed``).
+    scheduler : str, optional
+        ``"threads"`` or a ``distributed`` address; default the environment
+        variable ``TROPOBOUND_DASK_SCHEDULER``, else ``"threads"``.
+    """
+    scheduler = check_scheduler(scheduler or os.environ.get(SCHEDULER_ENV, THREADS))
+    tasks = [dask.delayed(fn)(x) for x in items]
+    if not tasks:
+        return []
+    if scheduler == THREADS:
+        return list(dask.compute(*tasks, scheduler="threads", num_workers=max(int(threads), 1)))
+    with _client(scheduler) as client:
+        return list(dask.compute(*tasks, scheduler=client))

@@ -1,0 +1,31 @@
+"""The example filters driven by every non-fault segment of one batch (rule verify_batch)."""
+
+import json
+
+import xarray as xr
+
+from tropobound.io.files import read_table
+from tropobound.noise.models import model_from_components
+from tropobound.stages.runlog import logged
+from tropobound.stages.verify import design_filters, segment_checks
+
+with logged(snakemake.log[0]) as log:
+    fit = json.load(open(snakemake.input.fit))
+    segments = read_table(snakemake.input.segments)
+    with xr.open_dataset(snakemake.input.residuals, engine="netcdf4") as ds:
+        residuals = ds.sel(station=list(snakemake.params.stations)).load()
+    designs = design_filters(model_from_components(fit["components"]), fit["sample_interval_s"])
+    rows = segment_checks(
+        residuals,
+        segments,
+        designs,
+        threads=snakemake.threads,
+        cache_dir=snakemake.params.cache,
+        scheduler=snakemake.resources.dask_scheduler,
+    )
+    rows.to_csv(snakemake.output[0], index=False)
+    log.info(
+        "%d segments checked; worst actual/predicted %.12g",
+        rows.groupby(["station", "segment"]).ngroups,
+        rows["ratio"].max() if len(rows) else float("nan"),
+    )
