@@ -70,6 +70,10 @@ bound:
     max_s: 1000000
     n: 200
 
+report:
+  closest_stations: 24     # per-station pages for the stations closest to the bound (plus every fault / unstable one)
+  per_page: 8              # stations per page
+
 dask:
   scheduler: threads       # where the PSD and Kalman-check tasks run: threads in each job, or tcp://host:port
 

@@ -119,3 +119,69 @@ def test_write_netcdf_is_cf_and_atomic(fleet, tmp_path):
     back = xr.open_dataset(p)
     assert back.attrs["Conventions"] == "CF-1.8"
     assert list(tmp_path.joinpath("sub").iterdir()) == [p]
+
+
+# inputs at scale: validation one chunk of stations at a time, from one file, a zarr store or a set of files
+
+
+def _same_as_in_memory(src, out, fleet_cm):
+    from tropobound.io.residuals import validate_to_netcdf
+
+    gaps, warnings = validate_to_netcdf(src, out, chunk_stations=2)
+    mem = open_residuals(fleet_cm)
+    back = xr.open_dataset(out)
+    np.testing.assert_array_equal(back["residual"].values, mem["residual"].values)
+    assert list(back["station"].values) == list(mem["station"].values)
+    np.testing.assert_array_equal(back["time"].values, mem["time"].values)
+    for v in ("n_valid", "n_missing", "n_gaps", "longest_gap_s"):
+        np.testing.assert_array_equal(gaps[v].values, gap_summary(mem)[v].values)
+    assert back["residual"].encoding["zlib"] and back.attrs["featureType"] == "timeSeries"
+    return back
+
+
+@pytest.fixture
+def fleet_cm(fleet, tmp_path):
+    ds = fleet.copy()
+    ds["residual"] = ds["residual"] * 100
+    ds["residual"].attrs["units"] = "cm"
+    path = tmp_path / "fleet_cm.nc"
+    ds.to_netcdf(path)
+    return path
+
+
+def test_streamed_validation_equals_the_in_memory_one(fleet_cm, tmp_path):
+    _same_as_in_memory(fleet_cm, tmp_path / "out.nc", fleet_cm)
+
+
+def test_a_set_of_files_by_station_and_by_year_is_one_fleet(fleet_cm, tmp_path):
+    """One file per station and per half of the record (a glob's worth), combined by coordinates."""
+    ds = xr.open_dataset(fleet_cm)
+    half = ds.sizes["time"] // 2
+    files = []
+    for s in ds["station"].values:
+        for k, part in enumerate((slice(0, half), slice(half, None))):
+            p = tmp_path / f"part_{s}_{k}.nc"
+            ds.sel(station=[s]).isel(time=part).to_netcdf(p)
+            files.append(p)
+    _same_as_in_memory(sorted(files), tmp_path / "out.nc", fleet_cm)
+
+
+def test_a_zarr_store(fleet_cm, tmp_path):
+    pytest.importorskip("zarr")
+    store = tmp_path / "fleet.zarr"
+    xr.open_dataset(fleet_cm).chunk({"station": 1}).to_zarr(store)
+    _same_as_in_memory(store, tmp_path / "out.nc", fleet_cm)
+
+
+def test_a_bad_station_in_the_last_chunk_leaves_no_copy(fleet_cm, tmp_path):
+    from tropobound.io.residuals import validate_to_netcdf
+
+    ds = xr.load_dataset(fleet_cm)
+    last = str(ds["station"].values[-1])
+    ds["residual"].values[-1, 5] = np.inf
+    bad = tmp_path / "bad.nc"
+    ds.to_netcdf(bad)
+    out = tmp_path / "out.nc"
+    with pytest.raises(InputError, match=f"station {last}.*infinite"):
+        validate_to_netcdf(bad, out, chunk_stations=2)
+    assert not out.exists() and not list(tmp_path.glob(".out.nc.*"))

@@ -5,6 +5,9 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+import xarray as xr
+
 
 def test_import_leaves_the_users_matplotlib_backend_alone():
     code = "import matplotlib; matplotlib.use('svg'); import tropobound.report; print(matplotlib.get_backend())"
@@ -18,3 +21,35 @@ def test_window_figure_renders_png_and_a_pdf_page():
 
     png, pdf = render(fig_window(64800.0, 129600.0), "Window", "the Langel window")
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and pdf[:5] == b"%PDF-"
+
+
+def test_pages_for_the_closest_stations_and_every_flagged_one():
+    import pandas as pd
+
+    from tropobound.report.assemble import stations_to_draw
+
+    margins = pd.DataFrame({"station": [f"S{i:03d}" for i in range(10)], "min_margin_db": range(10)})
+    segs = pd.DataFrame({"station": ["S007", "S009", "S001"], "category": ["fault", "unstable", "wss"]})
+    assert stations_to_draw(margins, segs, 3) == ["S000", "S001", "S002", "S007", "S009"]
+    assert stations_to_draw(margins, segs, 0) == ["S007", "S009"]
+    assert stations_to_draw(margins, segs, None) == list(margins["station"])
+
+
+def test_psd_bundles_read_one_station_at_a_time(tmp_path):
+    from tropobound.io.products import PSDBundles, bundle_stations, read_station_psd, write_psd_bundle
+    from tropobound.io.residuals import validate_residuals
+    from tropobound.stages.spectra import SpectralParams, batch_spectra
+    from tropobound.synthetic.fleet import generate_fleet
+
+    ds, _ = generate_fleet(seed=4, n_stations=3, days=10, storm_station=None)
+    spectra = batch_spectra(validate_residuals(ds, "t", min_valid=10), SpectralParams(3 * 3600.0, 6 * 3600.0))
+    write_psd_bundle(spectra[:2], tmp_path / "00000.nc", batch="00000")
+    write_psd_bundle(spectra[2:], tmp_path / "00001.nc", batch="00001")
+    assert bundle_stations(tmp_path / "00000.nc") == ["S000", "S001"]
+    lazy = PSDBundles([tmp_path / "00000.nc", tmp_path / "00001.nc"])
+    assert list(lazy) == ["S000", "S001", "S002"] and len(lazy) == 3
+    for s, want in zip(lazy, spectra):
+        xr.testing.assert_identical(lazy[s], want)
+    xr.testing.assert_identical(read_station_psd(tmp_path / "00001.nc", "S002"), spectra[2])
+    with pytest.raises(KeyError):
+        lazy["S999"]

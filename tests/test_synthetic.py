@@ -32,3 +32,19 @@ def test_generating_parameters_are_in_range_and_honoured():
     assert len(storm) == 1 and storm[0].station == "S007" and storm[0].storm["step_m"] == 0.10
     f = frequency_grid(432, 300.0)
     assert np.all(true_max_psd(truth[0], f, 300.0) > 0)
+
+
+def test_fleet_written_chunk_by_chunk_is_the_fleet_in_memory(tmp_path):
+    """write_fleet (the workflow's generator, memory of one chunk) draws exactly generate_fleet's numbers."""
+    import xarray as xr
+
+    from tropobound.synthetic.fleet import generate_fleet, write_fleet
+
+    ds, truth = generate_fleet(seed=5, n_stations=12, days=20)
+    written = write_fleet(tmp_path / "fleet.nc", chunk_stations=5, seed=5, n_stations=12, days=20)
+    back = xr.open_dataset(tmp_path / "fleet.nc")
+    assert written == truth and list(back["station"].values) == list(ds["station"].values)
+    for v in ("residual", "time", "lat", "lon", "height"):
+        np.testing.assert_array_equal(back[v].values, ds[v].values)
+    assert back["residual"].encoding["zlib"] and back["residual"].encoding["chunksizes"] == (1, ds.sizes["time"])
+    assert back.attrs["featureType"] == "timeSeries" and back["station"].attrs["cf_role"] == "timeseries_id"

@@ -364,6 +364,33 @@ def test_fogm_white_bound_end_to_end(user_run, tmp_path):
     assert "FOGM + white bound" in (d / "results/report/summary.html").read_text()
 
 
+def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
+    """profiles/cluster-generic: every job a job script started as its own process by submit.sh (as a queue
+    would); the same input and settings give the same model, envelope, segments and Kalman check."""
+    pytest.importorskip("snakemake_executor_plugin_cluster_generic")
+    d = tmp_path / "cluster"
+    d.mkdir()
+    args = ("--configfile", str(user_run / "small.yaml"), "--config", f"residuals={user_run / 'fleet.nc'}")
+    submit = f"bash {ROOT / 'profiles/cluster-generic/submit.sh'}"
+    cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(d), *args]
+    res = subprocess.run(
+        [*cmd, "--profile", str(ROOT / "profiles/cluster-generic"), "--cluster-generic-submit-cmd", submit],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    # every job ran through the submit script (its output file is the proof), none locally but the light ones
+    submitted = {p.name.split(".")[1] for p in (d / "logs/cluster").glob("snakejob.*.out")}
+    assert {"validate_residuals", "psd_batch", "fit_bound", "verify_batch", "verify", "report"} <= submitted
+    a, b = user_run / "results", d / "results"
+    ma, mb = (json.loads((r / "model/fleet_model.json").read_text()) for r in (a, b))
+    assert (ma["sigma_m"], ma["tau_s"], ma["bounds"]) == (mb["sigma_m"], mb["tau_s"], mb["bounds"])
+    xr.testing.assert_identical(xr.load_dataset(a / "envelope.nc"), xr.load_dataset(b / "envelope.nc"))
+    pd.testing.assert_frame_equal(pd.read_csv(a / "segments.csv"), pd.read_csv(b / "segments.csv"))
+    va, vb = (pd.read_csv(r / "verify/summary.csv") for r in (a, b))
+    pd.testing.assert_frame_equal(va, vb)
+
+
 IMU_SMALL = """
 imu:
   synthetic: {n_recordings: 3, hours: 0.25, rate_hz: 125}

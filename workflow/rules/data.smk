@@ -11,6 +11,9 @@ rule simulate_default_fleet:
         "results/benchmarks/simulate_default_fleet.tsv"
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=1000,
+        runtime=lambda wc, attempt: int((10 + config["synthetic"]["n_stations"] / 100) * attempt),
     params:
         synthetic=config["synthetic"],
     script:

@@ -22,9 +22,13 @@ rule report_figures:
     conda:
         CONDA_ENV
     threads: branch_threads
+    resources:
+        mem_mb=2000,
+        runtime=lambda wc, attempt: int((10 + len(stations()) / 100) * attempt),
     params:
         name=run_name,
         cache=cache_dir(),
+        report=config["report"],
     script:
         "../scripts/report_figures.py"
 

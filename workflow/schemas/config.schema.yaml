@@ -121,6 +121,13 @@ properties:
           n: {type: integer, minimum: 3, default: 200}
         additionalProperties: false
     additionalProperties: false
+  report:
+    type: object
+    default: {}
+    properties:
+      closest_stations: {type: integer, minimum: 0, default: 24}
+      per_page: {type: integer, minimum: 1, maximum: 16, default: 8}
+    additionalProperties: false
   dask:
     type: object
     default: {}

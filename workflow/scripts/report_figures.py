@@ -9,5 +9,12 @@ from tropobound.stages.runlog import logged
 with logged(snakemake.log[0]) as log:
     prefix = Path(snakemake.input.fit).parent.parent  # {run}model/fit.json
     run = load_run(snakemake.params.name, prefix, verify=False, psd_files=list(snakemake.input.psd))
-    index = draw_figures(run, snakemake.output[0], processes=snakemake.threads, cache_dir=snakemake.params.cache)
+    index = draw_figures(
+        run,
+        snakemake.output[0],
+        per_page=snakemake.params.report["per_page"],
+        processes=snakemake.threads,
+        cache_dir=snakemake.params.cache,
+        closest=snakemake.params.report["closest_stations"],
+    )
     log.info("wrote %d figures to %s (cache: %s)", len(index), snakemake.output[0], snakemake.params.cache or "off")

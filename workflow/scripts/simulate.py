@@ -1,21 +1,15 @@
-"""Generate the embedded synthetic default fleet (rule simulate_default_fleet)."""
+"""Generate the embedded synthetic default fleet, chunk by chunk (rule simulate_default_fleet)."""
 
 import json
 
-from tropobound.io.files import write_netcdf
+from tropobound.io.files import write_text
 from tropobound.stages.runlog import logged
-from tropobound.synthetic.fleet import generate_fleet, truth_to_json
+from tropobound.synthetic.fleet import truth_to_json, write_fleet
 
 with logged(snakemake.log[0]) as log:
     p = snakemake.params.synthetic
-    ds, truth = generate_fleet(
-        seed=p["seed"],
-        n_stations=p["n_stations"],
-        year=p["year"],
-        sample_interval_s=p["sample_interval_s"],
-        days=p["days"],
-    )
-    write_netcdf(ds, snakemake.output.data)
-    with open(snakemake.output.truth, "w") as fh:
-        json.dump({"generator": ds.attrs["source"], "stations": truth_to_json(truth)}, fh, indent=1)
-    log.info("wrote %d stations x %d epochs", ds.sizes["station"], ds.sizes["time"])
+    args = {k: p[k] for k in ("seed", "n_stations", "year", "sample_interval_s", "days")}
+    truth = write_fleet(snakemake.output.data, **args)
+    source = "tropobound.synthetic.generate_fleet(seed={seed}, n_stations={n_stations}, year={year})".format(**args)
+    write_text(json.dumps({"generator": source, "stations": truth_to_json(truth)}, indent=1), snakemake.output.truth)
+    log.info("wrote %d stations", len(truth))

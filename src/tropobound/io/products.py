@@ -16,7 +16,7 @@ station.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import pandas as pd
@@ -25,7 +25,15 @@ import xarray as xr
 from tropobound.errors import InputError
 from tropobound.io.files import atomic_output
 
-__all__ = ["write_psd_bundle", "bundle_stations", "read_station_psd", "iter_psd_bundle", "bundle_path", "station_index"]
+__all__ = [
+    "write_psd_bundle",
+    "bundle_stations",
+    "read_station_psd",
+    "iter_psd_bundle",
+    "PSDBundles",
+    "bundle_path",
+    "station_index",
+]
 
 
 def write_psd_bundle(spectra: list[xr.Dataset], path: str | os.PathLike, batch: str = "") -> None:
@@ -66,6 +74,28 @@ def iter_psd_bundle(path: str | os.PathLike) -> Iterator[xr.Dataset]:
     """The station datasets of a bundle one at a time (memory: one station)."""
     for s in bundle_stations(path):
         yield xr.load_dataset(path, group=s, engine="netcdf4")
+
+
+class PSDBundles(Mapping):
+    """Station id -> station dataset over a run's PSD bundles, read on access (memory: one station).
+
+    Iterating, ``values()`` and ``items()`` walk the bundles in order, one
+    group at a time, so a report over 10,000 stations never holds them all.
+    """
+
+    def __init__(self, bundles: list[str | os.PathLike]):
+        self._where = {s: Path(b) for b in bundles for s in bundle_stations(b)}
+
+    def __getitem__(self, station: str) -> xr.Dataset:
+        if station not in self._where:
+            raise KeyError(station)
+        return xr.load_dataset(self._where[station], group=station, engine="netcdf4")
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._where)
+
+    def __len__(self) -> int:
+        return len(self._where)
 
 
 def bundle_path(segments_table: str | os.PathLike) -> Path:

@@ -22,6 +22,7 @@ from tropobound.report.figures import (
     fig_imu_psd,
     fig_kalman,
     fig_models,
+    fig_overview,
     fig_window,
     run_title,
     station_page_data,
@@ -38,7 +39,14 @@ from tropobound.report.tables import (
     verify_table,
 )
 
-__all__ = ["draw_figures", "assemble_reports", "build_reports", "draw_imu_figures", "STATION_CAPTIONS"]
+__all__ = [
+    "stations_to_draw",
+    "draw_figures",
+    "assemble_reports",
+    "build_reports",
+    "draw_imu_figures",
+    "STATION_CAPTIONS",
+]
 
 
 def _station_page_job(
@@ -56,6 +64,19 @@ STATION_CAPTIONS = {
 }
 
 
+def stations_to_draw(margins, segments, closest: int | None) -> list[str]:
+    """The stations that get pages: the ``closest`` to the bound, and every station with a fault or an unstable segment.
+
+    In the order of ``margins`` (closest first); ``closest=None`` draws every station.
+    """
+    order = [str(s) for s in margins["station"]]
+    if closest is None:
+        return order
+    flagged = set(segments.loc[segments["category"].isin(["fault", "unstable"]), "station"].astype(str))
+    keep = set(order[: max(int(closest), 0)]) | flagged
+    return [s for s in order if s in keep]
+
+
 def draw_figures(
     run: RunOutputs,
     out_dir: str | Path,
@@ -63,8 +84,9 @@ def draw_figures(
     max_station_pages: int | None = None,
     processes: int = 1,
     cache_dir: str | Path | None = None,
+    closest: int | None = None,
 ) -> list[dict]:
-    """Draw a run's figures that do not need the Kalman check: Figure 4, the frontier, the station pages.
+    """Draw a run's figures that do not need the Kalman check: Figure 4, the frontier, the overview, station pages.
 
     Each figure is written as ``{name}.png`` and as a one-page PDF ``{name}.pdf``
     (heading, image, caption) under ``out_dir``, with ``index.json`` listing them
@@ -83,6 +105,11 @@ def draw_figures(
     cache_dir : path-like, optional
         :mod:`tropobound.cache` directory: a page whose data and drawing code
         are unchanged is not drawn again.
+    closest : int, optional
+        Pages only for this many stations closest to the bound, plus every
+        station with a fault or an unstable segment (:func:`stations_to_draw`);
+        default every station. All stations stay in ``margins.csv`` and the
+        report's table.
 
     Returns
     -------
@@ -114,9 +141,15 @@ def draw_figures(
             fig_frontier(run),
             "The tightest bound per FOGM correlation time (the frontier) and the chosen point.",
         ),
+        (
+            f"overview_{tag}",
+            fig_overview(run, margins),
+            "The fleet at a glance: segment standard deviations and correlation times, each station's smallest "
+            "margin to the bound, and the stations on a map coloured by that margin.",
+        ),
     ):
         write(name, head, caption, *render(fig, head, caption))
-    order = list(margins["station"])
+    order = stations_to_draw(margins, run.segments, closest)
     pages = [order[i : i + per_page] for i in range(0, len(order), per_page)]
     if max_station_pages is not None:
         pages = pages[:max_station_pages]

@@ -20,6 +20,7 @@ __all__ = [
     "run_title",
     "fig_envelope",
     "fig_frontier",
+    "fig_overview",
     "fig_window",
     "station_page_data",
     "fig_stations",
@@ -163,6 +164,43 @@ def fig_frontier(run: RunOutputs) -> Figure:
     return fig
 
 
+def fig_overview(run: RunOutputs, margins: pd.DataFrame) -> Figure:
+    """The fleet at a glance: distributions of segment sigma and tau, of station margins, and a station map.
+
+    ``margins`` is :func:`tropobound.report.tables.station_margins`; the map
+    colours each station by its smallest margin to the bound (dB), so the
+    stations that set the bound stand out at any fleet size.
+    """
+    fig = Figure(figsize=(11.0, 7.5))
+    (a1, a2), (a3, a4) = fig.subplots(2, 2)
+    seg = run.segments[run.segments["in_envelope"].astype(bool)]
+    a1.hist(100 * seg["std_m"].dropna(), bins=40, color="0.4")
+    a1.set_xlabel("segment standard deviation (cm)")
+    a1.set_ylabel("segments")
+    tau_h = seg["correlation_time_s"].to_numpy(float) / 3600
+    tau_h = tau_h[np.isfinite(tau_h) & (tau_h > 0)]  # inf: the ACF never fell to 1/e within the segment
+    if tau_h.size:
+        a2.hist(tau_h, bins=np.geomspace(tau_h.min() * 0.99, tau_h.max() * 1.01, 40), color="0.4")
+        a2.set_xscale("log")
+    a2.set_xlabel("segment correlation time (h)")
+    m = margins["min_margin_db"].to_numpy(float)
+    fin = np.isfinite(m)
+    a3.hist(m[fin], bins=40, color="0.4")
+    a3.set_xlabel("station's smallest margin to the bound (dB)")
+    a3.set_ylabel("stations")
+    pos = run.residuals[["lat", "lon"]].to_dataframe().reindex(margins["station"])
+    sc = a4.scatter(pos["lon"], pos["lat"], c=np.where(fin, m, np.nan), s=12, cmap="viridis", vmin=0)
+    fig.colorbar(sc, ax=a4, label="smallest margin (dB)")
+    a4.set_xlabel("longitude (deg)")
+    a4.set_ylabel("latitude (deg)")
+    a4.set_title("stations, coloured by margin (dark: closest to the bound)", fontsize=9)
+    fig.suptitle(
+        f"The fleet: {len(margins)} stations, {len(seg)} segments in the envelope, {run_title(run)}", fontsize=11
+    )
+    fig.tight_layout()
+    return fig
+
+
 def fig_window(T1: float, T2: float) -> Figure:
     """The paper's Figure 2: the Langel window with the chosen T1 and T2."""
     fig = Figure(figsize=(8.27, 3.6))
@@ -188,7 +226,7 @@ def station_page_data(run: RunOutputs, kind: str, stations: list[str]) -> dict:
         return {
             "stations": list(stations),
             "time": run.residuals["time"].values,
-            "residual": run.residuals["residual"].values[[idx[s] for s in stations]],
+            "residual": run.residuals["residual"].isel(station=[idx[s] for s in stations]).values,
             "segments": [
                 run.segments.loc[run.segments["station"] == s, ["start", "end", "category"]].to_dict("list")
                 for s in stations

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.io.files import read_table
-from tropobound.io.products import bundle_path, iter_psd_bundle
+from tropobound.io.products import PSDBundles, bundle_path
 
 __all__ = ["RunOutputs", "RunSummary", "load_run", "load_summary", "ImuOutputs", "load_imu", "INDEX", "MARGINS"]
 
@@ -34,7 +35,7 @@ class RunOutputs:
     frontier: pd.DataFrame
     segments: pd.DataFrame
     residuals: xr.Dataset
-    psd: dict  # station -> xarray.Dataset of its segment PSDs
+    psd: Mapping  # station -> xarray.Dataset of its segment PSDs (a dict, or io.products.PSDBundles read on access)
     verify: dict | None = None
     verify_summary: pd.DataFrame | None = None
     comparison: pd.DataFrame | None = None  # verify/model_comparison.csv
@@ -70,18 +71,16 @@ def load_run(name: str, prefix: str | Path, verify: bool = True, psd_files: list
     segs = read_table(p / "segments.csv")
     if psd_files is None:
         psd_files = [bundle_path(t) for t in sorted((p / "psd" / "batches").glob("*.segments.csv"))]
-    psd = {}
-    for f in psd_files:
-        for ds in iter_psd_bundle(f):
-            psd[str(ds["station"].values)] = ds
+    psd = PSDBundles(psd_files)
     return RunOutputs(
         name=name,
         model=json.loads((p / "model" / ("fleet_model.json" if verify else "fit.json")).read_text()),
         envelope=xr.load_dataset(p / "envelope.nc", engine="netcdf4"),
         frontier=pd.read_csv(p / "model" / "frontier.csv"),
         segments=segs,
-        residuals=xr.load_dataset(p / "data" / "residuals.nc", engine="netcdf4"),
-        psd=dict(sorted(psd.items())),
+        # opened, not loaded: a page reads its own stations only
+        residuals=xr.open_dataset(p / "data" / "residuals.nc", engine="netcdf4"),
+        psd=psd,
         verify=json.loads((p / "verify" / "verify.json").read_text()) if verify else None,
         verify_summary=read_table(p / "verify" / "summary.csv") if verify else None,
         comparison=read_table(p / "verify" / "model_comparison.csv") if verify else None,

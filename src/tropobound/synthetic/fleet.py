@@ -11,6 +11,8 @@ returned so that tests can compare estimates with the truth.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -26,6 +28,7 @@ __all__ = [
     "station_names",
     "sigma_profile",
     "generate_fleet",
+    "write_fleet",
     "truth_to_json",
     "truth_from_json",
     "true_max_psd",
@@ -63,6 +66,76 @@ def station_names(n: int) -> list[str]:
 def sigma_profile(t_doy: np.ndarray, sigma: float, amplitude: float, peak_doy: float, year_days: float) -> np.ndarray:
     """Seasonal standard deviation ``sigma (1 + a cos(2 pi (doy - peak)/year))``, m."""
     return sigma * (1.0 + amplitude * np.cos(2 * np.pi * (t_doy - peak_doy) / year_days))
+
+
+def _stations(
+    seed: int = 2018,
+    n_stations: int = 100,
+    year: int = 2018,
+    sample_interval_s: float = 300.0,
+    days: float | None = None,
+    *,
+    sigma_range_m: tuple[float, float] = (0.02, 0.06),
+    tau_range_s: tuple[float, float] = (3 * 3600.0, 24 * 3600.0),
+    white_range_m: tuple[float, float] = (0.002, 0.005),
+    seasonal_fraction: float = 0.3,
+    seasonal_amplitude_range: tuple[float, float] = (0.2, 0.4),
+    gap_fraction_range: tuple[float, float] = (0.005, 0.03),
+    outage_fraction: float = 0.1,
+    storm_station: int | None = 7,
+    storm_doy: tuple[float, float] = (234.0, 241.0),
+    storm_step_m: float = 0.10,
+    storm_sigma_m: float = 0.025,
+    storm_tau_s: float = 8 * 3600.0,
+) -> Iterator:
+    """The fleet in generation order: the time axis, then (series, truth) per station, then (lat, lon, height).
+
+    One generator, so that :func:`generate_fleet` (in memory) and :func:`write_fleet`
+    (chunk by chunk) draw the same numbers from one ``numpy.random.default_rng(seed)``.
+    """
+    rng = np.random.default_rng(seed)
+    start = np.datetime64(f"{year}-01-01T00:00:00", "ns")
+    year_days = 366.0 if pd.Timestamp(f"{year}-12-31").day_of_year == 366 else 365.0
+    n_days = year_days if days is None else float(days)
+    n = int(round(n_days * DAY / sample_interval_s))
+    dt = sample_interval_s
+    time = start + (np.arange(n) * dt * 1e9).astype("timedelta64[ns]")
+    doy = 1.0 + np.arange(n) * dt / DAY
+    names = station_names(n_stations)
+    yield time
+    for s, name in enumerate(names):
+        sigma = float(rng.uniform(*sigma_range_m))
+        tau = float(np.exp(rng.uniform(*np.log(tau_range_s))))
+        white = float(rng.uniform(*white_range_m))
+        seasonal = rng.random() < seasonal_fraction
+        amp = float(rng.uniform(*seasonal_amplitude_range)) if seasonal else 0.0
+        peak = float(rng.uniform(1, year_days))
+        is_storm = storm_station is not None and s == storm_station and n_days >= storm_doy[1]
+        if is_storm:  # drawn above all the same, so the other stations do not depend on it
+            sigma, tau, amp = storm_sigma_m, storm_tau_s, 0.0
+        sig_t = sigma_profile(doy, sigma, amp, peak, year_days)
+        phi, _ = FOGM(1.0, tau).discrete(dt)
+        drive = rng.standard_normal(n) * sig_t * np.sqrt(1 - phi**2)
+        x0 = sig_t[0] * rng.standard_normal()
+        series = ss.lfilter([1.0], [1.0, -phi], drive, zi=[phi * x0])[0]
+        series += white * rng.standard_normal(n)
+        p_gap = float(rng.uniform(*gap_fraction_range))
+        series[rng.random(n) < p_gap] = np.nan
+        outages = []
+        if rng.random() < outage_fraction:
+            for _ in range(int(rng.integers(1, 4))):
+                length = int(rng.uniform(1, 5) * DAY / dt)
+                i0 = int(rng.integers(0, max(n - length, 1)))
+                series[i0 : i0 + length] = np.nan
+                outages.append([str(time[i0]), str(time[min(i0 + length, n) - 1])])
+        storm = None
+        if is_storm:
+            sel = (doy >= storm_doy[0]) & (doy < storm_doy[1])
+            series[sel] += storm_step_m
+            idx = np.flatnonzero(sel)
+            storm = {"start": str(time[idx[0]]), "end": str(time[idx[-1]]), "step_m": storm_step_m}
+        yield series, StationTruth(name, sigma, tau, white, amp, peak, p_gap, outages, storm)
+    yield rng.uniform(-70, 70, n_stations), rng.uniform(-180, 180, n_stations), rng.uniform(0, 2500, n_stations)
 
 
 def generate_fleet(
@@ -113,53 +186,33 @@ def generate_fleet(
         ``residual`` (m) on ``(station, time)`` following the input contract.
     truth : list of StationTruth
     """
-    rng = np.random.default_rng(seed)
-    start = np.datetime64(f"{year}-01-01T00:00:00", "ns")
-    year_days = 366.0 if pd.Timestamp(f"{year}-12-31").day_of_year == 366 else 365.0
-    n_days = year_days if days is None else float(days)
-    n = int(round(n_days * DAY / sample_interval_s))
-    dt = sample_interval_s
-    time = start + (np.arange(n) * dt * 1e9).astype("timedelta64[ns]")
-    doy = 1.0 + np.arange(n) * dt / DAY
+    it = _stations(
+        seed,
+        n_stations,
+        year,
+        sample_interval_s,
+        days,
+        sigma_range_m=sigma_range_m,
+        tau_range_s=tau_range_s,
+        white_range_m=white_range_m,
+        seasonal_fraction=seasonal_fraction,
+        seasonal_amplitude_range=seasonal_amplitude_range,
+        gap_fraction_range=gap_fraction_range,
+        outage_fraction=outage_fraction,
+        storm_station=storm_station,
+        storm_doy=storm_doy,
+        storm_step_m=storm_step_m,
+        storm_sigma_m=storm_sigma_m,
+        storm_tau_s=storm_tau_s,
+    )
+    time = next(it)
     names = station_names(n_stations)
-    x = np.empty((n_stations, n))
+    x = np.empty((n_stations, time.size))
     truth: list[StationTruth] = []
-    for s, name in enumerate(names):
-        sigma = float(rng.uniform(*sigma_range_m))
-        tau = float(np.exp(rng.uniform(*np.log(tau_range_s))))
-        white = float(rng.uniform(*white_range_m))
-        seasonal = rng.random() < seasonal_fraction
-        amp = float(rng.uniform(*seasonal_amplitude_range)) if seasonal else 0.0
-        peak = float(rng.uniform(1, year_days))
-        is_storm = storm_station is not None and s == storm_station and n_days >= storm_doy[1]
-        if is_storm:  # drawn above all the same, so the other stations do not depend on it
-            sigma, tau, amp = storm_sigma_m, storm_tau_s, 0.0
-        sig_t = sigma_profile(doy, sigma, amp, peak, year_days)
-        phi, _ = FOGM(1.0, tau).discrete(dt)
-        drive = rng.standard_normal(n) * sig_t * np.sqrt(1 - phi**2)
-        x0 = sig_t[0] * rng.standard_normal()
-        series = ss.lfilter([1.0], [1.0, -phi], drive, zi=[phi * x0])[0]
-        series += white * rng.standard_normal(n)
-        p_gap = float(rng.uniform(*gap_fraction_range))
-        series[rng.random(n) < p_gap] = np.nan
-        outages = []
-        if rng.random() < outage_fraction:
-            for _ in range(int(rng.integers(1, 4))):
-                length = int(rng.uniform(1, 5) * DAY / dt)
-                i0 = int(rng.integers(0, max(n - length, 1)))
-                series[i0 : i0 + length] = np.nan
-                outages.append([str(time[i0]), str(time[min(i0 + length, n) - 1])])
-        storm = None
-        if is_storm:
-            sel = (doy >= storm_doy[0]) & (doy < storm_doy[1])
-            series[sel] += storm_step_m
-            idx = np.flatnonzero(sel)
-            storm = {"start": str(time[idx[0]]), "end": str(time[idx[-1]]), "step_m": storm_step_m}
-        x[s] = series
-        truth.append(StationTruth(name, sigma, tau, white, amp, peak, p_gap, outages, storm))
-    lat = rng.uniform(-70, 70, n_stations)
-    lon = rng.uniform(-180, 180, n_stations)
-    height = rng.uniform(0, 2500, n_stations)
+    for s in range(n_stations):
+        x[s], t = next(it)
+        truth.append(t)
+    lat, lon, height = next(it)
     ds = xr.Dataset(
         {"residual": (("station", "time"), x, {"units": "m", "long_name": "synthetic tropospheric residual"})},
         coords={
@@ -176,6 +229,76 @@ def generate_fleet(
         },
     )
     return ds, truth
+
+
+def write_fleet(path: str | os.PathLike, chunk_stations: int = 64, **kwargs) -> list[StationTruth]:
+    """:func:`generate_fleet` written to a netCDF4 file station by station: memory holds one chunk.
+
+    The same numbers as :func:`generate_fleet` with the same arguments (one
+    generator draws them in the same order); ``residual`` is zlib-compressed,
+    chunked one station by the whole record, so a 10,000-station year (8 GB
+    of float64) is written on any machine. The file is written to a
+    temporary name and renamed at the end.
+
+    Returns
+    -------
+    list of StationTruth
+    """
+    import netCDF4
+
+    from tropobound.io.files import atomic_output
+
+    n_stations = int(kwargs.get("n_stations", 100))
+    seed, year = kwargs.get("seed", 2018), kwargs.get("year", 2018)
+    it = _stations(**kwargs)
+    time = next(it)
+    names = station_names(n_stations)
+    truth: list[StationTruth] = []
+    t0 = time[0]
+    with atomic_output(path, ".nc.tmp") as tmp, netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
+        nc.setncatts(
+            {
+                "Conventions": "CF-1.8",
+                "featureType": "timeSeries",
+                "title": "tropobound synthetic fleet of tropospheric residuals",
+                "source": f"tropobound.synthetic.generate_fleet(seed={seed}, n_stations={n_stations}, year={year})",
+            }
+        )
+        nc.createDimension("station", n_stations)
+        nc.createDimension("time", time.size)
+        st = nc.createVariable("station", str, ("station",))
+        st.cf_role = "timeseries_id"
+        st[:] = np.array(names, dtype=object)
+        tv = nc.createVariable("time", "f8", ("time",))
+        tv.units = f"seconds since {np.datetime_as_string(t0, unit='s').replace('T', ' ')}"
+        tv.standard_name, tv.calendar = "time", "standard"
+        tv[:] = (time - t0) / np.timedelta64(1, "s")
+        res = nc.createVariable(
+            "residual", "f8", ("station", "time"), zlib=True, complevel=1, chunksizes=(1, time.size), fill_value=np.nan
+        )
+        res.units, res.long_name = "m", "synthetic tropospheric residual"
+        block = []
+        for s in range(n_stations):
+            series, t = next(it)
+            block.append(series)
+            truth.append(t)
+            if len(block) == chunk_stations or s == n_stations - 1:
+                res[s + 1 - len(block) : s + 1, :] = np.asarray(block)
+                block = []
+        for name, vals, attrs in zip(
+            ("lat", "lon", "height"),
+            next(it),
+            (
+                {"units": "degrees_north", "standard_name": "latitude"},
+                {"units": "degrees_east", "standard_name": "longitude"},
+                {"units": "m", "long_name": "station height"},
+            ),
+        ):
+            v = nc.createVariable(name, "f8", ("station",))
+            v.setncatts(attrs)
+            v[:] = vals
+        res.coordinates = "lat lon height"
+    return truth
 
 
 def truth_to_json(truth: list[StationTruth]) -> list[dict]:
