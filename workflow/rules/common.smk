@@ -148,6 +148,29 @@ def batch_labels():
     return [batch_label(b) for b in range(len(batches()))]
 
 
+#: Fewest stations per Kalman-check job (`verify_batch`): small fleets get a few jobs, not one per PSD batch.
+VERIFY_MIN_STATIONS = 50
+
+
+@functools.cache
+def verify_groups():
+    """PSD batch labels grouped into Kalman-check jobs of at least VERIFY_MIN_STATIONS stations each."""
+    labels = batch_labels()
+    size = len(batches()[0]) if batches() else 1
+    k = max(1, -(-VERIFY_MIN_STATIONS // size))
+    return {labels[i]: labels[i : i + k] for i in range(0, len(labels), k)}
+
+
+def verify_group_segments(wildcards):
+    """The segment tables of the PSD batches of Kalman-check job `wildcards.batch`."""
+    return [f"results/{wildcards.run}psd/batches/{b}.segments.csv" for b in verify_groups()[wildcards.batch]]
+
+
+def verify_group_members(wildcards):
+    """Station ids of Kalman-check job `wildcards.batch` (its PSD batches' stations)."""
+    return [s for b in verify_groups()[wildcards.batch] for s in batches()[int(b)]]
+
+
 def batch_members(wildcards):
     """Station ids of the batch `wildcards.batch`."""
     return batches()[int(wildcards.batch)]

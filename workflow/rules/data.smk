@@ -74,7 +74,7 @@ rule validate_residuals:
         mem_mb=1500,
         runtime=lambda wc, attempt: int((10 + len(stations()) * config_years() / 60) * attempt),
     params:
-        chunk_stations=64,
+        chunk_stations=16,
         variable=lambda wc: "residual" if wc.run else config["variable"],
         window=config["window"],
         validation=config["validation"],

@@ -1,7 +1,8 @@
 # Segmentation and classification (Section 3, 5.1.1, App. A) and segment PSDs (Eq. 11-13), one
 # job per batch of stations (one rule, `psd_batch`, the batch a wildcard), parallel inside with
 # Dask. A batch writes its stations' PSDs as one netCDF4 file with a group per station, plus its
-# partial envelope and segment table, so the fleet reduction reads one small file per batch.
+# partial envelope and segment table, so the fleet reduction reads one small file per batch, and the
+# report's summary of it (station envelopes, Figure 4's curves), so the report rereads no PSD.
 
 
 rule psd_batch:
@@ -11,6 +12,7 @@ rule psd_batch:
         psd="results/{run}psd/batches/{batch}.nc",
         envelope="results/{run}psd/batches/{batch}.envelope.nc",
         segments="results/{run}psd/batches/{batch}.segments.csv",
+        summary="results/{run}psd/batches/{batch}.summary.nc",
     log:
         "logs/{run}psd/batch_{batch}.log",
     benchmark:

@@ -1,8 +1,9 @@
 # Reports: a PDF and a standalone HTML page built from every run's outputs, and the figures
 # for `snakemake --report results/report/report.html`.
 #
-# The figures that need only the fit (Figure 4, the frontier, the per-station pages) are drawn
-# per run beside `verify`; the final assembly reads small files only.
+# The figures that need only the fit (Figure 4, the frontier, the overview, the per-station pages)
+# are drawn per run beside the Kalman check, from the PSD batches' summaries and the PSDs of the
+# stations that get pages; the final assembly reads small files only.
 
 
 rule report_figures:
@@ -13,12 +14,15 @@ rule report_figures:
         segments="results/{run}segments.csv",
         residuals="results/{run}data/residuals.nc",
         psd=batch_files(".nc"),
+        summaries=batch_files(".summary.nc"),
     output:
         directory("results/{run}report/pages"),
     log:
         "logs/{run}report_figures.log",
     benchmark:
         "results/{run}benchmarks/report_figures.tsv"
+    # started as soon as the fit is there, beside the Kalman check (which it does not need)
+    priority: 10
     conda:
         CONDA_ENV
     threads: branch_threads

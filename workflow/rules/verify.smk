@@ -1,5 +1,6 @@
 # The guarantee on the user's data: example Kalman filters designed with the fleet model (Eq. 4-5, 10, App. B).
-# `verify_batch` drives the filters with each batch's segments; `verify` adds the envelope's check, reduces
+# `verify_batch` drives the filters with the segments of a group of PSD batches (at least
+# VERIFY_MIN_STATIONS stations a job, see common.smk); `verify` adds the envelope's check, reduces
 # the batches and writes the model file with its verdict ("bounds"); `guarantee`, the last job of a run, makes
 # the run's exit status carry it: a broken check fails the run unless verify.allow_violation is set.
 
@@ -7,10 +8,10 @@
 rule verify_batch:
     input:
         fit="results/{run}model/fit.json",
-        segments="results/{run}psd/batches/{batch}.segments.csv",
+        segments=verify_group_segments,
         residuals="results/{run}data/residuals.nc",
     output:
-        "results/{run}verify/batches/{batch}.csv",
+        checks="results/{run}verify/batches/{batch}.csv",
     log:
         "logs/{run}verify/batch_{batch}.log",
     benchmark:
@@ -19,11 +20,11 @@ rule verify_batch:
         CONDA_ENV
     threads: branch_threads
     resources:
-        mem_mb=psd_batch_mem_mb,
-        runtime=psd_batch_runtime,
+        mem_mb=1500,
+        runtime=lambda wc, attempt: int((10 + len(verify_group_members(wc)) * config_years() / 10) * attempt),
         dask_scheduler=config["dask"]["scheduler"],
     params:
-        stations=batch_members,
+        stations=verify_group_members,
         cache=cache_dir(),
     script:
         "../scripts/verify_batch.py"
@@ -34,7 +35,7 @@ rule verify:
         fit="results/{run}model/fit.json",
         envelope="results/{run}envelope.nc",
         segments="results/{run}segments.csv",
-        batches=lambda wc: [f"results/{wc.run}verify/batches/{b}.csv" for b in batch_labels()],
+        batches=lambda wc: [f"results/{wc.run}verify/batches/{b}.csv" for b in verify_groups()],
     output:
         summary="results/{run}verify/summary.csv",
         record="results/{run}verify/verify.json",

@@ -4,6 +4,7 @@ import xarray as xr
 
 from tropobound.io.files import write_netcdf
 from tropobound.io.products import write_psd_bundle
+from tropobound.report.summaries import batch_summary
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 
@@ -18,6 +19,7 @@ with logged(snakemake.log[0]) as log:
     write_psd_bundle(spectra, snakemake.output.psd, batch=snakemake.wildcards.batch)
     write_netcdf(batch_envelope(spectra), snakemake.output.envelope)
     segments_table(spectra).to_csv(snakemake.output.segments, index=False)
+    write_netcdf(batch_summary(spectra), snakemake.output.summary)
     log.info(
         "%d stations, %d segments, Dask scheduler %s (%d threads)",
         len(stations),

@@ -8,7 +8,13 @@ from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     prefix = Path(snakemake.input.fit).parent.parent  # {run}model/fit.json
-    run = load_run(snakemake.params.name, prefix, verify=False, psd_files=list(snakemake.input.psd))
+    run = load_run(
+        snakemake.params.name,
+        prefix,
+        verify=False,
+        psd_files=list(snakemake.input.psd),
+        summary_files=list(snakemake.input.summaries),
+    )
     index = draw_figures(
         run,
         snakemake.output[0],

@@ -2,6 +2,7 @@
 
 import json
 
+import pandas as pd
 import xarray as xr
 
 from tropobound.io.files import read_table
@@ -11,7 +12,7 @@ from tropobound.stages.verify import design_filters, segment_checks
 
 with logged(snakemake.log[0]) as log:
     fit = json.load(open(snakemake.input.fit))
-    segments = read_table(snakemake.input.segments)
+    segments = pd.concat([read_table(p) for p in snakemake.input.segments], ignore_index=True)
     with xr.open_dataset(snakemake.input.residuals, engine="netcdf4") as ds:
         residuals = ds.sel(station=list(snakemake.params.stations)).load()
     designs = design_filters(model_from_components(fit["components"]), fit["sample_interval_s"])
@@ -23,7 +24,7 @@ with logged(snakemake.log[0]) as log:
         cache_dir=snakemake.params.cache,
         scheduler=snakemake.resources.dask_scheduler,
     )
-    rows.to_csv(snakemake.output[0], index=False)
+    rows.to_csv(snakemake.output.checks, index=False)
     log.info(
         "%d segments checked; worst actual/predicted %.12g",
         rows.groupby(["station", "segment"]).ngroups,

@@ -71,9 +71,11 @@ def read_station_psd(path: str | os.PathLike, station: str) -> xr.Dataset:
 
 
 def iter_psd_bundle(path: str | os.PathLike) -> Iterator[xr.Dataset]:
-    """The station datasets of a bundle one at a time (memory: one station)."""
+    """The station datasets of a bundle, in order, from one opening of the file (memory: one bundle)."""
+    with xr.open_datatree(path, engine="netcdf4") as tree:
+        tree = tree.load()
     for s in bundle_stations(path):
-        yield xr.load_dataset(path, group=s, engine="netcdf4")
+        yield tree[s].to_dataset()
 
 
 class PSDBundles(Mapping):
@@ -96,6 +98,26 @@ class PSDBundles(Mapping):
 
     def __len__(self) -> int:
         return len(self._where)
+
+    def items(self) -> Iterator[tuple[str, xr.Dataset]]:  # type: ignore[override]
+        """(station, dataset) bundle by bundle: each file opened once (:func:`iter_psd_bundle`)."""
+        for b in dict.fromkeys(self._where.values()):
+            for ds in iter_psd_bundle(b):
+                yield str(ds["station"].values), ds
+
+    def values(self) -> Iterator[xr.Dataset]:  # type: ignore[override]
+        return (ds for _, ds in self.items())
+
+    def subset(self, stations: list[str]) -> dict[str, xr.Dataset]:
+        """These stations' datasets, each bundle holding some of them opened once (memory: those stations)."""
+        want = set(stations)
+        out = {}
+        for b in dict.fromkeys(self._where[s] for s in stations):
+            for ds in iter_psd_bundle(b):
+                s = str(ds["station"].values)
+                if s in want:
+                    out[s] = ds
+        return {s: out[s] for s in stations}
 
 
 def bundle_path(segments_table: str | os.PathLike) -> Path:

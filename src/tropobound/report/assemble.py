@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html
 import io
 import json
@@ -150,6 +151,8 @@ def draw_figures(
     ):
         write(name, head, caption, *render(fig, head, caption))
     order = stations_to_draw(margins, run.segments, closest)
+    if hasattr(run.psd, "subset"):  # PSDs read on access: read the drawn stations' once, bundle by bundle
+        run = dataclasses.replace(run, psd=run.psd.subset(order))
     pages = [order[i : i + per_page] for i in range(0, len(order), per_page)]
     if max_station_pages is not None:
         pages = pages[:max_station_pages]

@@ -12,6 +12,8 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from tropobound.report.load import ImuOutputs, RunOutputs, RunSummary
+from tropobound.report.summaries import segment_curves
+from tropobound.spectral.envelope import log_bin_max
 from tropobound.spectral.window import langel
 
 __all__ = [
@@ -66,23 +68,6 @@ def _minmax(t: np.ndarray, y: np.ndarray, bins: int = 2000) -> tuple[np.ndarray,
     return tb, np.column_stack([lo, hi]).ravel()
 
 
-def _logmax(f: np.ndarray, p: np.ndarray, n: int = 300) -> tuple[np.ndarray, np.ndarray]:
-    """Maximum of ``p`` (last axis) in ``n`` log-spaced frequency bins over ``f > 0``: a lighter curve that is
-    never below the data, so a plotted bound that clears it clears the data."""
-    sel = f > 0
-    f, p = f[sel], p[..., sel]
-    if f.size <= n:
-        return f, p
-    edges = np.geomspace(f[0], f[-1] * (1 + 1e-12), n + 1)
-    idx = np.clip(np.searchsorted(edges, f, side="right") - 1, 0, n - 1)
-    keep = np.unique(idx)
-    out = np.full(p.shape[:-1] + (keep.size,), -np.inf)
-    for j, b in enumerate(keep):
-        out[..., j] = p[..., idx == b].max(axis=-1)
-    centre = np.sqrt(edges[keep] * edges[keep + 1])
-    return centre, out
-
-
 def run_title(run: RunOutputs | RunSummary) -> str:
     return f"run '{run.name}'" if run.name else "fleet run"
 
@@ -106,11 +91,11 @@ def fig_envelope(run: RunOutputs) -> Figure:
     ax = fig.subplots()
     f = run.envelope["frequency"].values
     sel = f > 0
-    for ds in run.psd.values():
-        keep = ds["in_envelope"].values.astype(bool)
-        if keep.any():
-            fb, pb = _logmax(f, ds["psd"].values[keep])
-            ax.loglog(fb, np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True)
+    curves = run.curves if run.curves is not None else segment_curves(run.psd.values(), f)
+    pb = curves["psd"].values
+    ax.loglog(
+        curves["frequency"].values, np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True
+    )
     ax.loglog(f[sel], run.envelope["envelope"].values[sel], color="k", lw=1.0, label="envelope (Eq. 19)", zorder=2)
     m = run.model
     ax.loglog(
@@ -188,7 +173,9 @@ def fig_overview(run: RunOutputs, margins: pd.DataFrame) -> Figure:
     a3.hist(m[fin], bins=40, color="0.4")
     a3.set_xlabel("station's smallest margin to the bound (dB)")
     a3.set_ylabel("stations")
-    pos = run.residuals[["lat", "lon"]].to_dataframe().reindex(margins["station"])
+    r = run.residuals
+    pos = pd.DataFrame({"lat": r["lat"].values, "lon": r["lon"].values}, index=r["station"].values.astype(str))
+    pos = pos.reindex(margins["station"].astype(str))
     sc = a4.scatter(pos["lon"], pos["lat"], c=np.where(fin, m, np.nan), s=12, cmap="viridis", vmin=0)
     fig.colorbar(sc, ax=a4, label="smallest margin (dB)")
     a4.set_xlabel("longitude (deg)")
@@ -283,7 +270,7 @@ def fig_station_psds(data: dict) -> Figure:
             continue
         for p, cat, inside in zip(data["psd"][k], data["category"][k], data["in_envelope"][k]):
             if inside:
-                fb, pb = _logmax(f, p)
+                fb, pb = log_bin_max(f, p)
                 ax.loglog(fb, np.where(pb > 0, pb, np.nan), color=CAT_COLOURS.get(cat, "0.5"), lw=0.6, rasterized=True)
         ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.2)
         ax.set_title(stations[k], fontsize=8)

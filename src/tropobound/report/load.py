@@ -39,6 +39,8 @@ class RunOutputs:
     verify: dict | None = None
     verify_summary: pd.DataFrame | None = None
     comparison: pd.DataFrame | None = None  # verify/model_comparison.csv
+    margins: pd.DataFrame | None = None  # per-station margins from the batches' summaries (report.summaries)
+    curves: xr.Dataset | None = None  # Figure 4's reduced segment PSDs from the batches' summaries
 
 
 @dataclass
@@ -57,7 +59,13 @@ class RunSummary:
     comparison: pd.DataFrame | None = None  # verify/model_comparison.csv: the example filters under each bound
 
 
-def load_run(name: str, prefix: str | Path, verify: bool = True, psd_files: list | None = None) -> RunOutputs:
+def load_run(
+    name: str,
+    prefix: str | Path,
+    verify: bool = True,
+    psd_files: list | None = None,
+    summary_files: list | None = None,
+) -> RunOutputs:
     """Read a run's outputs from ``prefix`` (e.g. ``results/`` or ``results/gpt2w/``).
 
     With ``verify`` False the model is the fit before the Kalman check
@@ -84,7 +92,18 @@ def load_run(name: str, prefix: str | Path, verify: bool = True, psd_files: list
         verify=json.loads((p / "verify" / "verify.json").read_text()) if verify else None,
         verify_summary=read_table(p / "verify" / "summary.csv") if verify else None,
         comparison=read_table(p / "verify" / "model_comparison.csv") if verify else None,
+        **_summaries(summary_files, p / "envelope.nc"),
     )
+
+
+def _summaries(files: list | None, envelope: Path) -> dict:
+    if not files:
+        return {}
+    from tropobound.report.summaries import curves_from_summaries, margins_from_summaries
+
+    parts = [xr.load_dataset(f, engine="netcdf4") for f in files]
+    bound = xr.load_dataset(envelope, engine="netcdf4")["bound"].values
+    return {"margins": margins_from_summaries(parts, bound), "curves": curves_from_summaries(parts)}
 
 
 def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummary:

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pandas as pd
 
 from tropobound.report.load import RunOutputs, RunSummary
+from tropobound.report.summaries import station_margins_of
 
 __all__ = [
     "station_margins",
@@ -19,28 +19,14 @@ __all__ = [
 
 
 def station_margins(run: RunOutputs) -> pd.DataFrame:
-    """Per station: the smallest margin (dB) of the bound over its non-fault segment PSDs, closest first."""
-    f = run.envelope["frequency"].values
-    bound = run.envelope["bound"].values
-    rows = []
-    for s, ds in run.psd.items():
-        keep = ds["in_envelope"].values.astype(bool)
-        if not keep.any():
-            rows.append({"station": s, "min_margin_db": np.inf, "at_hz": np.nan, "segment": -1})
-            continue
-        p = ds["psd"].values[keep]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            m = np.where(p > 0, 10 * np.log10(bound[None, :] / p), np.inf)
-        k, j = np.unravel_index(np.argmin(m), m.shape)
-        rows.append(
-            {
-                "station": s,
-                "min_margin_db": float(m[k, j]),
-                "at_hz": float(f[j]),
-                "segment": int(ds["segment"].values[keep][k]),
-            }
-        )
-    return pd.DataFrame(rows).sort_values("min_margin_db", kind="stable").reset_index(drop=True)
+    """Per station: the smallest margin (dB) of the bound over its non-fault segment PSDs, closest first.
+
+    The run's per-batch summaries when it has them (``run.margins``), else computed from its PSDs
+    (:func:`tropobound.report.summaries.station_margins_of`).
+    """
+    if run.margins is not None:
+        return run.margins.sort_values("min_margin_db", kind="stable").reset_index(drop=True)
+    return station_margins_of(run.psd.values(), run.envelope["frequency"].values, run.envelope["bound"].values)
 
 
 def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:

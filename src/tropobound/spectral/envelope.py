@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 import xarray as xr
 
-__all__ = ["envelope", "merge_envelopes"]
+__all__ = ["envelope", "merge_envelopes", "log_bin_max"]
 
 
 def _reduce(values: np.ndarray, station: np.ndarray, segment: np.ndarray, frequency: np.ndarray) -> xr.Dataset:
@@ -92,3 +92,25 @@ def merge_envelopes(parts: Sequence[xr.Dataset]) -> xr.Dataset:
     out = _reduce(values, station, segment, f)
     out["envelope"].attrs["units"] = parts[0]["envelope"].attrs.get("units", "m2 Hz-1")
     return out
+
+
+def log_bin_max(f: np.ndarray, p: np.ndarray, n: int = 300) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum of ``p`` (last axis) in ``n`` log-spaced frequency bins over ``f > 0`` (Hz).
+
+    A lighter curve that is never below the data, so a plotted bound that
+    clears it clears the data. Returns the bins' geometric centres (Hz) and
+    the maxima (the units of ``p``); grids of at most ``n`` positive
+    frequencies are returned as they are.
+    """
+    sel = f > 0
+    f, p = f[sel], p[..., sel]
+    if f.size <= n:
+        return f, p
+    edges = np.geomspace(f[0], f[-1] * (1 + 1e-12), n + 1)
+    idx = np.clip(np.searchsorted(edges, f, side="right") - 1, 0, n - 1)
+    keep = np.unique(idx)
+    out = np.full(p.shape[:-1] + (keep.size,), -np.inf)
+    for j, b in enumerate(keep):
+        out[..., j] = p[..., idx == b].max(axis=-1)
+    centre = np.sqrt(edges[keep] * edges[keep + 1])
+    return centre, out

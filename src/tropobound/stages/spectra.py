@@ -68,6 +68,10 @@ class SpectralParams:
         return int(np.ceil(factor * max_lag_samples(self.T2, dt)))
 
 
+#: Segments per vectorised Eq. 13 call: about 4 MB each of padded FFT work per year of 5-min data, so
+#: a PSD job's memory does not grow with its batch.
+ROWS_PER_TASK = 8
+
 STAT_COLUMNS = {
     "tau_s": ("s", "correlation time used for the minimum length"),
     "eq3_ratio": ("1", "Eq. 3 ratio tau |d ln R(0)/dt|"),
@@ -256,7 +260,9 @@ def fleet_segment_psds(
         segments = segment_fleet(ds, params, threads, scheduler)
     segs = [list(segments[n]) if n in segments else whole_series(x[i]) for i, n in enumerate(names)]
     rows, X = _stack_segments(x, segs)
-    chunks = [c for c in np.array_split(np.arange(len(rows)), max(int(threads), 1)) if c.size]
+    # at most ROWS_PER_TASK segments per vectorised call: the padded FFTs of a call are its memory
+    n_tasks = max(int(threads), -(-len(rows) // ROWS_PER_TASK), 1)
+    chunks = [c for c in np.array_split(np.arange(len(rows)), n_tasks) if c.size]
     if not chunks:  # every segment of these stations is a fault
         K = max_lag_samples(params.T2, dt)
         f = frequency_grid(K, dt, params.pad_factor)
