@@ -74,6 +74,42 @@ def test_check_can_fail_with_right_variance_wrong_psd(tau_true_h, tau_model_h, m
     assert worst @ Pa[k] @ worst > worst @ Pp[k] @ worst
 
 
+def monte_carlo_errors(ex, Ks, truth, R_true, rng, runs):
+    """Filter errors of ``runs`` simulated runs: the design's other states as modelled, the tropospheric state
+    replaced by the truth's output, ranging noise ``R_true``; the filter with gains ``Ks`` from zero."""
+    d, t = ex.design, ex.tropo_index
+    Q_rest = d.Q.copy()
+    Q_rest[t, t] = 0.0
+    P0_rest = d.P0.copy()
+    P0_rest[t, t] = 0.0
+    eps = 1e-30 * np.eye(d.n)
+    Lq, L0, Lr = np.linalg.cholesky(Q_rest + eps), np.linalg.cholesky(P0_rest + eps), np.linalg.cholesky(R_true)
+    Ln, Ls0 = np.sqrt(np.diag(truth.Q)), np.sqrt(np.diag(truth.P0))
+    errs = np.empty((runs, d.n))
+    for r in range(runs):
+        x = L0 @ rng.standard_normal(d.n)
+        s = Ls0 * rng.standard_normal(truth.n)
+        xh = np.zeros(d.n)
+        for k in range(Ks.shape[0]):
+            if k:
+                x = d.F @ x + Lq @ rng.standard_normal(d.n)
+                s = truth.F @ s + Ln * rng.standard_normal(truth.n)
+            x[t] = float((truth.H @ s)[0])  # the true tropospheric error
+            z = d.H @ x + Lr @ rng.standard_normal(R_true.shape[0])
+            pred = d.F @ xh if k else np.zeros(d.n)
+            xh = pred + Ks[k] @ (z - d.H @ pred)
+        errs[r] = xh - x
+    return errs
+
+
+def assert_within_chi2(ex, errs, Pa):
+    runs = errs.shape[0]
+    lo, hi = chi2.ppf([0.0005, 0.9995], runs) / runs
+    for name, v in ex.outputs.items():
+        sample = np.mean((errs @ v) ** 2)
+        assert lo * (v @ Pa @ v) <= sample <= hi * (v @ Pa @ v), (name, sample / (v @ Pa @ v))
+
+
 @pytest.mark.parametrize(
     "components,white",
     [
@@ -91,35 +127,7 @@ def test_joint_covariance_matches_monte_carlo(components, white):
     steps, runs = 60, 400
     Ks, _ = riccati(ex.design, steps)
     Pa = joint_covariance(ex.design, Ks, truth, ex.tropo_index)[-1]
-    d, t = ex.design, ex.tropo_index
-    Q_rest = d.Q.copy()
-    Q_rest[t, t] = 0.0
-    P0_rest = d.P0.copy()
-    P0_rest[t, t] = 0.0
-    eps = 1e-30 * np.eye(d.n)
-    Lq, L0, Lr = np.linalg.cholesky(Q_rest + eps), np.linalg.cholesky(P0_rest + eps), np.linalg.cholesky(d.R)
-    ns = truth.n
-    Ln = np.sqrt(np.diag(truth.Q))
-    Ls0 = np.sqrt(np.diag(truth.P0))
-    errs = np.empty((runs, d.n))
-    for r in range(runs):
-        x = L0 @ rng.standard_normal(d.n)
-        s = Ls0 * rng.standard_normal(ns)
-        xh = np.zeros(d.n)
-        for k in range(steps):
-            if k:
-                x = d.F @ x + Lq @ rng.standard_normal(d.n)
-                s = truth.F @ s + Ln * rng.standard_normal(ns)
-            x[t] = float((truth.H @ s)[0])  # the true tropospheric error
-            z = d.H @ x + Lr @ rng.standard_normal(d.R.shape[0])
-            pred = d.F @ xh if k else np.zeros(d.n)
-            xh = pred + Ks[k] @ (z - d.H @ pred)
-        errs[r] = xh - x
-    lo, hi = chi2.ppf([0.0005, 0.9995], runs) / runs
-    for name, v in ex.outputs.items():
-        sample = np.mean((errs @ v) ** 2)
-        var = v @ Pa @ v
-        assert lo * var <= sample <= hi * var, (name, sample / var)
+    assert_within_chi2(ex, monte_carlo_errors(ex, Ks, truth, ex.design.R, rng, runs), Pa)
 
 
 def test_transfer_function_equals_lyapunov_and_bounds():
@@ -288,28 +296,4 @@ def test_fogm_white_filter_matches_monte_carlo():
     Ks, _ = riccati(d, steps)
     truth = truth_state_space(FW, DT)
     Pa = joint_covariance(d, Ks, truth, t, R=ex.R_rest)[-1]
-    Q_rest = d.Q.copy()
-    Q_rest[t, t] = 0.0
-    P0_rest = d.P0.copy()
-    P0_rest[t, t] = 0.0
-    eps = 1e-30 * np.eye(d.n)
-    Lq, L0, Lr = np.linalg.cholesky(Q_rest + eps), np.linalg.cholesky(P0_rest + eps), np.linalg.cholesky(ex.R_rest)
-    Ln, Ls0 = np.sqrt(np.diag(truth.Q)), np.sqrt(np.diag(truth.P0))
-    errs = np.empty((runs, d.n))
-    for r in range(runs):
-        x = L0 @ rng.standard_normal(d.n)
-        s = Ls0 * rng.standard_normal(truth.n)
-        xh = np.zeros(d.n)
-        for k in range(steps):
-            if k:
-                x = d.F @ x + Lq @ rng.standard_normal(d.n)
-                s = truth.F @ s + Ln * rng.standard_normal(truth.n)
-            x[t] = float((truth.H @ s)[0])  # FOGM + white: the whole zenith residual
-            z = d.H @ x + Lr @ rng.standard_normal(d.R.shape[0])
-            pred = d.F @ xh if k else np.zeros(d.n)
-            xh = pred + Ks[k] @ (z - d.H @ pred)
-        errs[r] = xh - x
-    lo, hi = chi2.ppf([0.0005, 0.9995], runs) / runs
-    for name, v in ex.outputs.items():
-        sample = np.mean((errs @ v) ** 2)
-        assert lo * (v @ Pa @ v) <= sample <= hi * (v @ Pa @ v), (name, sample / (v @ Pa @ v))
+    assert_within_chi2(ex, monte_carlo_errors(ex, Ks, truth, ex.R_rest, rng, runs), Pa)

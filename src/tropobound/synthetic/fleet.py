@@ -11,6 +11,7 @@ returned so that tests can compare estimates with the truth.
 
 from __future__ import annotations
 
+import inspect
 import os
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
@@ -69,29 +70,30 @@ def sigma_profile(t_doy: np.ndarray, sigma: float, amplitude: float, peak_doy: f
 
 
 def _stations(
-    seed: int = 2018,
-    n_stations: int = 100,
-    year: int = 2018,
-    sample_interval_s: float = 300.0,
-    days: float | None = None,
     *,
-    sigma_range_m: tuple[float, float] = (0.02, 0.06),
-    tau_range_s: tuple[float, float] = (3 * 3600.0, 24 * 3600.0),
-    white_range_m: tuple[float, float] = (0.002, 0.005),
-    seasonal_fraction: float = 0.3,
-    seasonal_amplitude_range: tuple[float, float] = (0.2, 0.4),
-    gap_fraction_range: tuple[float, float] = (0.005, 0.03),
-    outage_fraction: float = 0.1,
-    storm_station: int | None = 7,
-    storm_doy: tuple[float, float] = (234.0, 241.0),
-    storm_step_m: float = 0.10,
-    storm_sigma_m: float = 0.025,
-    storm_tau_s: float = 8 * 3600.0,
+    seed,
+    n_stations,
+    year,
+    sample_interval_s,
+    days,
+    sigma_range_m,
+    tau_range_s,
+    white_range_m,
+    seasonal_fraction,
+    seasonal_amplitude_range,
+    gap_fraction_range,
+    outage_fraction,
+    storm_station,
+    storm_doy,
+    storm_step_m,
+    storm_sigma_m,
+    storm_tau_s,
 ) -> Iterator:
     """The fleet in generation order: the time axis, then (series, truth) per station, then (lat, lon, height).
 
     One generator, so that :func:`generate_fleet` (in memory) and :func:`write_fleet`
-    (chunk by chunk) draw the same numbers from one ``numpy.random.default_rng(seed)``.
+    (chunk by chunk) draw the same numbers from one ``numpy.random.default_rng(seed)``;
+    the arguments and their defaults are :func:`generate_fleet`'s (:func:`_arguments`).
     """
     rng = np.random.default_rng(seed)
     start = np.datetime64(f"{year}-01-01T00:00:00", "ns")
@@ -186,25 +188,7 @@ def generate_fleet(
         ``residual`` (m) on ``(station, time)`` following the input contract.
     truth : list of StationTruth
     """
-    it = _stations(
-        seed,
-        n_stations,
-        year,
-        sample_interval_s,
-        days,
-        sigma_range_m=sigma_range_m,
-        tau_range_s=tau_range_s,
-        white_range_m=white_range_m,
-        seasonal_fraction=seasonal_fraction,
-        seasonal_amplitude_range=seasonal_amplitude_range,
-        gap_fraction_range=gap_fraction_range,
-        outage_fraction=outage_fraction,
-        storm_station=storm_station,
-        storm_doy=storm_doy,
-        storm_step_m=storm_step_m,
-        storm_sigma_m=storm_sigma_m,
-        storm_tau_s=storm_tau_s,
-    )
+    it = _stations(**_arguments(locals()))
     time = next(it)
     names = station_names(n_stations)
     x = np.empty((n_stations, time.size))
@@ -231,6 +215,13 @@ def generate_fleet(
     return ds, truth
 
 
+def _arguments(given: dict) -> dict:
+    """Every argument of :func:`generate_fleet`: ``given``, the rest at their defaults."""
+    bound = inspect.signature(generate_fleet).bind(**given)
+    bound.apply_defaults()
+    return dict(bound.arguments)
+
+
 def write_fleet(path: str | os.PathLike, chunk_stations: int = 64, **kwargs) -> list[StationTruth]:
     """:func:`generate_fleet` written to a netCDF4 file station by station: memory holds one chunk.
 
@@ -250,7 +241,7 @@ def write_fleet(path: str | os.PathLike, chunk_stations: int = 64, **kwargs) -> 
 
     n_stations = int(kwargs.get("n_stations", 100))
     seed, year = kwargs.get("seed", 2018), kwargs.get("year", 2018)
-    it = _stations(**kwargs)
+    it = _stations(**_arguments(kwargs))
     time = next(it)
     names = station_names(n_stations)
     truth: list[StationTruth] = []
