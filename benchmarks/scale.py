@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/scale.py                  # 100 and 1,000 stations x 1 year, 2 cores
     .venv/bin/python benchmarks/scale.py --sizes 100 300  # other sizes
     .venv/bin/python benchmarks/scale.py --big            # adds 10,000 stations (about 15 min or more)
-    .venv/bin/python benchmarks/scale.py --years 2        # several years per station
+    .venv/bin/python benchmarks/scale.py --sizes 100 --years 1 2   # growth in years at 100 stations
 
 Each size is a fresh run of the whole workflow on the synthetic fleet (`synthetic.n_stations`,
 `synthetic.days`) in a temporary directory, measured in the same invocation, so the ratios
@@ -69,28 +69,29 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 1000])
     ap.add_argument("--big", action="store_true", help="add 10,000 stations")
-    ap.add_argument("--years", type=float, default=1.0)
+    ap.add_argument("--years", type=float, nargs="+", default=[1.0])
     ap.add_argument("--cores", type=int, default=2)
     ap.add_argument("--tmp", type=Path, default=None, help="directory for the runs (default: the system's)")
     args = ap.parse_args()
     sizes = sorted(set(args.sizes + ([10000] if args.big else [])))
+    cases = [(n, y) for y in sorted(set(args.years)) for n in sizes]
     results = {}
-    for n in sizes:
-        wall, table, files = run_size(n, args.years, args.cores, args.tmp)
-        results[n] = (wall, table, files)
-        target = TARGETS.get(n)
+    for n, years in cases:
+        wall, table, files = run_size(n, years, args.cores, args.tmp)
+        results[(n, years)] = (wall, table, files)
+        target = TARGETS.get(n) if years == 1 else None
         print(
-            f"\n{n} stations x {args.years:g} year(s), {args.cores} cores: whole run {wall:.0f} s"
+            f"\n{n} stations x {years:g} year(s), {args.cores} cores: whole run {wall:.0f} s"
             + (f" (target <= {target:.0f} s)" if target else "")
         )
         print(table.round(1).to_string())
         worst = table["peak_mib"].max()
         print(f"largest job: {worst:.0f} MiB ({table['peak_mib'].idxmax()}; limit {MEM_LIMIT_MIB} MiB)")
         print("files (MiB): " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(files.items())))
-    base = sizes[0]
-    for n in sizes[1:]:
-        k = n / base
-        t0, t1 = results[base][1], results[n][1]
+    base = cases[0]
+    for case in cases[1:]:
+        k = (case[0] * case[1]) / (base[0] * base[1])
+        t0, t1 = results[base][1], results[case][1]
         growth = pd.DataFrame(
             {
                 "cpu_growth": t1["cpu_s"] / t0["cpu_s"],
@@ -98,9 +99,12 @@ def main() -> None:
                 "peak_mib_growth": t1["peak_mib"] / t0["peak_mib"],
             }
         )
-        print(f"\ngrowth {base} -> {n} stations ({k:g}x the station-years); per_station_year 1 is linear:")
+        print(
+            f"\ngrowth {base[0]} x {base[1]:g} y -> {case[0]} x {case[1]:g} y ({k:g}x the station-years); "
+            "per_station_year 1 is linear:"
+        )
         print(growth.round(2).to_string())
-        print(f"whole run: {results[n][0] / results[base][0]:.2f}x")
+        print(f"whole run: {results[case][0] / results[base][0]:.2f}x")
 
 
 if __name__ == "__main__":
