@@ -124,12 +124,12 @@ AUTO_BATCH = (20, 64)
 
 
 def batch_size(n_stations):
-    """Stations per PSD job: `psd.batch_size`, or for `auto` about n/150 within AUTO_BATCH, divided by the
+    """Stations per PSD job: `psd.batch_size`, or for `auto` about n/16 within AUTO_BATCH, divided by the
     record's length in years (a job holds its stations' whole records: memory follows station-years)."""
     size = config["psd"]["batch_size"]
     if size == "auto":
         lo, hi = AUTO_BATCH
-        return max(1, int(min(hi, max(lo, -(-n_stations // 150))) // config_years()))
+        return max(1, int(min(hi, max(lo, -(-n_stations // 16))) // config_years()))
     return int(size)
 
 
