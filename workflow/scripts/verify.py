@@ -17,12 +17,15 @@ with logged(snakemake.log[0]) as log:
     model = model_from_components(fit["components"])
     env = xr.load_dataset(snakemake.input.envelope, engine="netcdf4")
     segments = read_table(snakemake.input.segments)
-    env_rows, quad_err = envelope_checks(env, design_filters(model, dt), model, dt)
+    designs = design_filters(model, dt)
+    env_rows, quad_err = envelope_checks(env, designs, model, dt)
     summary = pd.concat([env_rows, *[read_table(p) for p in snakemake.input.batches]], ignore_index=True)
     record = summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err)
     summary.to_csv(snakemake.output.summary, index=False)
     candidates = {k: model_from_components(c["components"]) for k, c in fit["candidates"].items()}
-    compare_models(candidates, env, dt).to_csv(snakemake.output.comparison, index=False)
+    compare_models(candidates, env, dt, designs={fit["model"]: designs}).to_csv(
+        snakemake.output.comparison, index=False
+    )
     write_text(json.dumps(record, indent=2), snakemake.output.record)
     write_text(json.dumps(verdict(fit, record), indent=2), snakemake.output.model)
     log.info(

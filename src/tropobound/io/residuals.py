@@ -40,6 +40,8 @@ __all__ = [
     "check_lag_pairs",
     "open_residuals",
     "validate_to_netcdf",
+    "validated_dataset",
+    "POSITION_ATTRS",
     "open_source",
     "is_zarr",
     "source_label",
@@ -123,7 +125,7 @@ def open_source(path: str | os.PathLike | list) -> xr.Dataset:
             )
         except Exception as exc:
             raise InputError(
-                f"{path[0]} ... ({len(path)} files)",
+                source_label(path),
                 f"the files do not combine into one fleet by their station and time coordinates "
                 f"({type(exc).__name__}: {exc})",
             ) from exc
@@ -264,6 +266,47 @@ def check_values(
     return x, warnings
 
 
+#: CF attributes of the per-station position coordinates (the contract's ``lat``, ``lon``, ``height``).
+POSITION_ATTRS = {
+    "lat": {"units": "degrees_north", "standard_name": "latitude"},
+    "lon": {"units": "degrees_east", "standard_name": "longitude"},
+    "height": {"units": "m", "long_name": "station height"},
+}
+
+
+def validated_dataset(
+    x, attrs: Mapping, units: str, ids: list[str], times: np.ndarray, positions: tuple, source: str, dt: float
+) -> xr.Dataset:
+    """The validated residuals as the workflow stores them: ``residual`` in m on ``(station, time)``.
+
+    ``x`` (numpy or dask, already in m), the source variable's ``attrs``
+    and ``units``; CF time series (``featureType``, ``cf_role`` on the ids).
+    """
+    return xr.Dataset(
+        {
+            "residual": (
+                ("station", "time"),
+                x,
+                {
+                    "units": "m",
+                    "long_name": attrs.get("long_name", "tropospheric residual"),
+                    "source_units": str(units),
+                },
+            )
+        },
+        coords={
+            "station": (
+                "station",
+                np.array(ids, dtype=object),
+                {"long_name": "station id", "cf_role": "timeseries_id"},
+            ),
+            "time": ("time", times.astype("datetime64[ns]"), {"long_name": "time", "standard_name": "time"}),
+            **{c: ("station", v, POSITION_ATTRS[c]) for c, v in zip(("lat", "lon", "height"), positions)},
+        },
+        attrs={"Conventions": "CF-1.8", "featureType": "timeSeries", "source": str(source), "sample_interval_s": dt},
+    )
+
+
 def validate_residuals(
     ds: xr.Dataset,
     path: str | os.PathLike,
@@ -307,31 +350,7 @@ def validate_residuals(
     da, units, dt, ids, (lat, lon, hgt) = _check_header(ds, path, variable)
     x = da.transpose("station", "time").values.astype(float)
     x, warnings = check_values(x, ids, ds["time"].values, dt, path, str(units), min_valid, max_lag, plausibility)
-    out = xr.Dataset(
-        {
-            "residual": (
-                ("station", "time"),
-                x,
-                {
-                    "units": "m",
-                    "long_name": da.attrs.get("long_name", "tropospheric residual"),
-                    "source_units": str(units),
-                },
-            )
-        },
-        coords={
-            "station": ("station", np.array(ids, dtype=object), {"long_name": "station id"}),
-            "time": (
-                "time",
-                ds["time"].values.astype("datetime64[ns]"),
-                {"long_name": "time", "standard_name": "time"},
-            ),
-            "lat": ("station", lat, {"units": "degrees_north", "standard_name": "latitude"}),
-            "lon": ("station", lon, {"units": "degrees_east", "standard_name": "longitude"}),
-            "height": ("station", hgt, {"units": "m", "long_name": "station height"}),
-        },
-        attrs={"Conventions": "CF-1.8", "source": str(path), "sample_interval_s": dt},
-    )
+    out = validated_dataset(x, da.attrs, units, ids, ds["time"].values, (lat, lon, hgt), path, dt)
     if warnings:
         out.attrs["plausibility_warnings"] = "; ".join(warnings)
     return out
@@ -482,36 +501,7 @@ def validate_to_netcdf(
 
         chunks = (tuple(min(step, n - a) for a in range(0, n, step)), (nt,))
         data = dsa.map_blocks(block, dtype=float, chunks=chunks, meta=np.empty((0, 0)))
-        ds = xr.Dataset(
-            {
-                "residual": (
-                    ("station", "time"),
-                    data,
-                    {
-                        "units": "m",
-                        "long_name": da.attrs.get("long_name", "tropospheric residual"),
-                        "source_units": str(units),
-                    },
-                )
-            },
-            coords={
-                "station": (
-                    "station",
-                    np.array(ids, dtype=object),
-                    {"long_name": "station id", "cf_role": "timeseries_id"},
-                ),
-                "time": ("time", times, {"long_name": "time", "standard_name": "time"}),
-                "lat": ("station", lat, {"units": "degrees_north", "standard_name": "latitude"}),
-                "lon": ("station", lon, {"units": "degrees_east", "standard_name": "longitude"}),
-                "height": ("station", hgt, {"units": "m", "long_name": "station height"}),
-            },
-            attrs={
-                "Conventions": "CF-1.8",
-                "featureType": "timeSeries",
-                "source": label,
-                "sample_interval_s": dt,
-            },
-        )
+        ds = validated_dataset(data, da.attrs, units, ids, times, (lat, lon, hgt), label, dt)
         encoding = {"residual": {"zlib": True, "complevel": 1, "chunksizes": (1, nt), "_FillValue": np.nan}}
         with atomic_output(out, ".nc.tmp") as tmp:
             # one chunk in memory: the source is read and the copy written by one thread, in order

@@ -164,6 +164,19 @@ def segment_checks(
     return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
 
 
+def _envelope_quadratures(
+    design: FilterDesign, env: xr.Dataset, model: NoiseModel, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The tropospheric error covariance by Eq. 4 (one quadrature) for the model's PSD and for the envelope."""
+    from tropobound.noise.kalman import error_covariance_from_psd
+
+    f = env["frequency"].values
+    return (
+        error_covariance_from_psd(design.h, f, model.sampled_psd(f, dt), dt),
+        error_covariance_from_psd(design.h, f, np.maximum(env["envelope"].values, 0.0), dt),
+    )
+
+
 def envelope_checks(
     env: xr.Dataset, designs: list[FilterDesign], model: NoiseModel, dt: float
 ) -> tuple[pd.DataFrame, float]:
@@ -173,14 +186,10 @@ def envelope_checks(
     ``S_env <= S_model`` on the grid carries over exactly; the quadrature's
     own relative error against the Lyapunov solution is returned.
     """
-    from tropobound.noise.kalman import error_covariance_from_psd
-
-    f = env["frequency"].values
     rows, quad_err = [], 0.0
     for design in designs:
-        P_t_quad = error_covariance_from_psd(design.h, f, model.sampled_psd(f, dt), dt)
+        P_t_quad, P_env = _envelope_quadratures(design, env, model, dt)
         quad_err = max(quad_err, float(np.max(np.abs(np.diag(P_t_quad) / np.diag(design.P_tropo) - 1))))
-        P_env = error_covariance_from_psd(design.h, f, np.maximum(env["envelope"].values, 0.0), dt)
         rows += _rows(design, "envelope", -1, P_env, P_t_quad)
     return pd.DataFrame(rows, columns=SUMMARY_COLUMNS), quad_err
 
@@ -270,7 +279,13 @@ def verify_fleet(
     return summary, summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err)
 
 
-def compare_models(models: dict[str, NoiseModel], env: xr.Dataset, dt: float, filters: tuple[str, ...] = FILTERS):
+def compare_models(
+    models: dict[str, NoiseModel],
+    env: xr.Dataset,
+    dt: float,
+    filters: tuple[str, ...] = FILTERS,
+    designs: dict[str, list[FilterDesign]] | None = None,
+) -> pd.DataFrame:
     """The example filters designed with each candidate bound: predicted variances, and the envelope's check.
 
     For each model and filter, the steady-state predicted variance of every
@@ -278,6 +293,8 @@ def compare_models(models: dict[str, NoiseModel], env: xr.Dataset, dt: float, fi
     :func:`verify_fleet`) and the actual variance with the envelope as the
     residual's PSD (Eq. 4, the same quadrature for model and envelope), so a
     designer sees what a tighter model buys and that each still bounds.
+    ``designs`` are filters already designed for some of the models
+    (:func:`design_filters`), not designed again.
 
     Returns
     -------
@@ -285,23 +302,17 @@ def compare_models(models: dict[str, NoiseModel], env: xr.Dataset, dt: float, fi
         ``model``, ``filter``, ``output``, ``predicted_m2``,
         ``envelope_actual_m2``, ``ratio``, ``predicted_sd_m``.
     """
-    from tropobound.noise.kalman import error_covariance_from_psd
-
-    f = env["frequency"].values
-    e = np.maximum(env["envelope"].values, 0.0)
     rows = []
     for kind, model in models.items():
-        for d in design_filters(model, dt, filters):
-            name, P_t, P_r, h = d.name, d.P_tropo, d.P_rest, d.h
-            P_tq = error_covariance_from_psd(h, f, model.sampled_psd(f, dt), dt)
-            P_env = error_covariance_from_psd(h, f, e, dt)
+        for d in (designs or {}).get(kind) or design_filters(model, dt, filters):
+            P_tq, P_env = _envelope_quadratures(d, env, model, dt)
             for out, v in d.example.outputs.items():
-                pp, pa = float(v @ (P_t + P_r) @ v), float(v @ (P_env + P_r) @ v)
-                pq = float(v @ (P_tq + P_r) @ v)
+                pp = float(v @ (d.P_tropo + d.P_rest) @ v)
+                pa, pq = float(v @ (P_env + d.P_rest) @ v), float(v @ (P_tq + d.P_rest) @ v)
                 rows.append(
                     {
                         "model": kind,
-                        "filter": name,
+                        "filter": d.name,
                         "output": out,
                         "predicted_m2": pp,
                         "envelope_actual_m2": pa,

@@ -21,6 +21,7 @@ import pandas as pd
 import scipy.signal as ss
 import xarray as xr
 
+from tropobound.io.residuals import POSITION_ATTRS
 from tropobound.noise.models import FOGM, WhiteNoise
 
 __all__ = [
@@ -202,9 +203,7 @@ def generate_fleet(
         coords={
             "station": ("station", np.array(names, dtype=object)),
             "time": ("time", time),
-            "lat": ("station", lat, {"units": "degrees_north", "standard_name": "latitude"}),
-            "lon": ("station", lon, {"units": "degrees_east", "standard_name": "longitude"}),
-            "height": ("station", height, {"units": "m", "long_name": "station height"}),
+            **{c: ("station", v, POSITION_ATTRS[c]) for c, v in zip(("lat", "lon", "height"), (lat, lon, height))},
         },
         attrs={
             "Conventions": "CF-1.8",
@@ -276,17 +275,9 @@ def write_fleet(path: str | os.PathLike, chunk_stations: int = 64, **kwargs) -> 
             if len(block) == chunk_stations or s == n_stations - 1:
                 res[s + 1 - len(block) : s + 1, :] = np.asarray(block)
                 block = []
-        for name, vals, attrs in zip(
-            ("lat", "lon", "height"),
-            next(it),
-            (
-                {"units": "degrees_north", "standard_name": "latitude"},
-                {"units": "degrees_east", "standard_name": "longitude"},
-                {"units": "m", "long_name": "station height"},
-            ),
-        ):
+        for name, vals in zip(("lat", "lon", "height"), next(it)):
             v = nc.createVariable(name, "f8", ("station",))
-            v.setncatts(attrs)
+            v.setncatts(POSITION_ATTRS[name])
             v[:] = vals
         res.coordinates = "lat lon height"
     return truth
