@@ -34,8 +34,8 @@ window:
 psd:
   estimator: prewhitened   # or "direct" (plain Eq. 13 on the gapped sample ACF)
   pad_factor: 4
-  batch_size: auto         # stations per PSD job: auto (n/150 within 20..64) or a number
-  threads: 2               # Dask threads per PSD job
+  batch_size: auto         # stations per PSD job: auto (about n/16 within 20..64, / years) or a number
+  threads: 1               # Dask threads per PSD job
 
 segmentation:
   method: changepoint      # or "none": the whole record is one segment

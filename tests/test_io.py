@@ -135,7 +135,8 @@ def _same_as_in_memory(src, out, fleet_cm):
     np.testing.assert_array_equal(back["time"].values, mem["time"].values)
     for v in ("n_valid", "n_missing", "n_gaps", "longest_gap_s"):
         np.testing.assert_array_equal(gaps[v].values, gap_summary(mem)[v].values)
-    assert back["residual"].encoding["zlib"] and back.attrs["featureType"] == "timeSeries"
+    assert back["residual"].encoding["chunksizes"] == (1, mem.sizes["time"])  # a batch reads only its stations
+    assert back.attrs["featureType"] == "timeSeries"
     return back
 
 

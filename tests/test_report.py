@@ -51,5 +51,12 @@ def test_psd_bundles_read_one_station_at_a_time(tmp_path):
     for s, want in zip(lazy, spectra):
         xr.testing.assert_identical(lazy[s], want)
     xr.testing.assert_identical(read_station_psd(tmp_path / "00001.nc", "S002"), spectra[2])
+    picked = lazy.subset(["S002", "S000"])
+    assert list(picked) == ["S002", "S000"]
+    xr.testing.assert_identical(picked["S000"], spectra[0])
+    assert [s for s, _ in lazy.items()] == ["S000", "S001", "S002"]
+    flat = xr.open_dataset(tmp_path / "00000.nc")  # CF indexed ragged array (CF-1.8 9.3.4)
+    assert flat["station_index"].attrs["instance_dimension"] == "station"
+    assert flat.sizes["segment"] == sum(d.sizes["segment"] for d in spectra[:2])
     with pytest.raises(KeyError):
         lazy["S999"]

@@ -46,5 +46,5 @@ def test_fleet_written_chunk_by_chunk_is_the_fleet_in_memory(tmp_path):
     assert written == truth and list(back["station"].values) == list(ds["station"].values)
     for v in ("residual", "time", "lat", "lon", "height"):
         np.testing.assert_array_equal(back[v].values, ds[v].values)
-    assert back["residual"].encoding["zlib"] and back["residual"].encoding["chunksizes"] == (1, ds.sizes["time"])
+    assert back["residual"].encoding["chunksizes"] == (1, ds.sizes["time"])
     assert back.attrs["featureType"] == "timeSeries" and back["station"].attrs["cf_role"] == "timeseries_id"

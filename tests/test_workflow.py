@@ -14,6 +14,7 @@ import pytest
 import xarray as xr
 
 from conftest import ROOT, snakemake_command
+from tropobound.io.products import read_station_psd
 from tropobound.synthetic.fleet import generate_fleet
 
 pytestmark = pytest.mark.workflow
@@ -91,11 +92,12 @@ def test_outputs_follow_the_contract(user_run):
     # min_sigma: the chosen point is the smallest sigma of the frontier
     assert model["sigma_m"] <= frontier["sigma_m"].min() * (1 + 1e-12)
 
-    # one PSD file per batch (batch_size 2: S000-S001, S002-S003, S004), one group per station, and the index
+    # one PSD file per batch (batch_size 2: S000-S001, S002-S003, S004), its segments' table, and the index
     index = pd.read_csv(d / "results/psd/stations.csv", dtype=str)
     assert list(index["station"]) == [f"S00{i}" for i in range(5)]
     assert list(index["batch"]) == ["00000", "00000", "00001", "00001", "00002"]
-    psd = xr.open_dataset(d / index.loc[2, "file"], group="S002")
+    assert [str(s) for s in xr.open_dataset(d / index.loc[2, "file"])["station"].values] == ["S002", "S003"]
+    psd = read_station_psd(d / index.loc[2, "file"], "S002")
     assert psd["psd"].dims == ("segment", "frequency") and psd["psd"].attrs["units"] == "m2 Hz-1"
     assert psd["n_pairs"].dims == ("segment", "lag") and str(psd["station"].values) == "S002"
     assert sorted((d / "results/psd/batches").glob("*.nc")) == sorted((d / "results/psd/batches").glob("0000[0-2]*.nc"))

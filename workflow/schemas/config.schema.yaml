@@ -67,7 +67,7 @@ properties:
         oneOf:
           - {type: integer, minimum: 1}
           - {type: string, enum: [auto]}
-      threads: {type: integer, minimum: 1, default: 2}
+      threads: {type: integer, minimum: 1, default: 1}
     additionalProperties: false
   segmentation:
     type: object

@@ -1,13 +1,20 @@
 """The workflow's own products that hold many stations: the PSD bundle of a batch and the station index.
 
 A PSD job (rule ``psd_batch``) writes one netCDF4 file per batch of stations,
-``psd/batches/{batch}.nc``, with one group per station holding exactly the
-station dataset of :func:`tropobound.stages.spectra.batch_spectra` (segment
-PSDs, ACFs, valid pairs per lag, per-segment metadata). A fleet of 10,000
-stations is then 10,000 groups in a few hundred files, not 10,000 files, and
-a reader opens one station without reading the others::
+``psd/batches/{batch}.nc``, holding the station datasets of
+:func:`tropobound.stages.spectra.batch_spectra` (segment PSDs, ACFs, valid
+pairs per lag, per-segment metadata) as one table of the batch's segments: a
+CF *indexed ragged array* (CF-1.8 section 9.3.4). Its dimensions are
+``station``, ``segment`` (every segment of every station of the batch),
+``frequency`` and ``lag``; ``station_index`` (on ``segment``, attribute
+``instance_dimension = "station"``) names the station of each segment and
+``segment_number`` its index within the station. A fleet of 10,000 stations
+is then a few hundred files of a few dozen variables each, written and read
+in one call, not 10,000 files or groups; :func:`read_station_psd` gives back
+one station's dataset exactly as it was computed::
 
-    xr.open_dataset("results/psd/batches/00002.nc", group="S042")
+    from tropobound.io.products import read_station_psd
+    read_station_psd("results/psd/batches/00002.nc", "S042")
 
 ``psd/stations.csv`` (rule ``fit_bound``) says which bundle holds each
 station.
@@ -19,6 +26,7 @@ import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import xarray as xr
 
@@ -35,54 +43,100 @@ __all__ = [
     "station_index",
 ]
 
+#: The station dataset's scalar coordinates, one value per station in a bundle.
+_STATION_COORDS = ("station", "lat", "lon", "height")
+
+
+def _ragged(spectra: list[xr.Dataset], batch: str) -> xr.Dataset:
+    """The batch's station datasets as one indexed ragged array over ``segment``."""
+    first = spectra[0]
+    per_seg = [k for k, v in first.data_vars.items() if v.dims[:1] == ("segment",)]
+    counts = [ds.sizes["segment"] for ds in spectra]
+    data = {k: (first[k].dims, np.concatenate([ds[k].values for ds in spectra]), first[k].attrs) for k in per_seg}
+    data["station_index"] = (
+        "segment",
+        np.repeat(np.arange(len(spectra), dtype=np.int32), counts),
+        {"long_name": "index of the segment's station", "instance_dimension": "station"},
+    )
+    data["segment_number"] = (
+        "segment",
+        np.concatenate([ds["segment"].values for ds in spectra]).astype(np.int32),
+        first["segment"].attrs,
+    )
+    coords = {c: ("station", np.array([ds[c].values for ds in spectra]), first[c].attrs) for c in _STATION_COORDS}
+    coords.update({c: first[c] for c in ("frequency", "lag")})
+    return xr.Dataset(
+        data,
+        coords=coords,
+        attrs={
+            **{k: v for k, v in first.attrs.items() if k != "title"},
+            "Conventions": "CF-1.8",
+            "featureType": "timeSeries",
+            "title": f"tropobound segment PSDs of batch {batch} ({len(spectra)} stations, indexed ragged array)",
+            "batch": batch,
+        },
+    )
+
+
+def _station(flat: xr.Dataset, i: int) -> xr.Dataset:
+    """Station ``i`` of an (opened) bundle as the station dataset of ``batch_spectra``."""
+    rows = np.flatnonzero(flat["station_index"].values == i)
+    ds = flat.drop_dims("station").isel(segment=rows)
+    number = ds["segment_number"]
+    ds = ds.drop_vars(["station_index", "segment_number"])
+    ds = ds.assign_coords(segment=("segment", number.values, number.attrs))
+    name = str(flat["station"].values[i])
+    ds = ds.assign_coords({c: ((), flat[c].values[i], flat[c].attrs) for c in _STATION_COORDS})
+    ds.attrs = {
+        **{k: v for k, v in flat.attrs.items() if k not in ("batch", "featureType")},
+        "title": f"tropobound segment PSDs of station {name}",
+    }
+    return ds
+
 
 def write_psd_bundle(spectra: list[xr.Dataset], path: str | os.PathLike, batch: str = "") -> None:
-    """Write a batch's station datasets as one netCDF4 file, one group per station, atomically.
+    """Write a batch's station datasets as one netCDF4 file (an indexed ragged array), atomically.
 
-    The root group carries the batch label, its stations (in order) and the
-    attributes the station datasets share.
+    Parameters
+    ----------
+    spectra : list of xarray.Dataset
+        Station datasets of :func:`tropobound.stages.spectra.batch_spectra`,
+        in batch order; they share ``frequency``, ``lag`` and attributes.
+    path : path-like
+    batch : str
+        The batch label, kept as the attribute ``batch``.
     """
-    stations = [str(ds["station"].values) for ds in spectra]
-    root = xr.Dataset(
-        attrs={
-            **{k: v for k, v in spectra[0].attrs.items() if k != "title"},
-            "Conventions": "CF-1.8",
-            "title": f"tropobound segment PSDs of batch {batch} ({len(stations)} stations, one group each)",
-            "batch": batch,
-            "stations": " ".join(stations),
-        }
-    )
-    tree = xr.DataTree.from_dict({"/": root, **{f"/{s}": ds for s, ds in zip(stations, spectra)}})
     with atomic_output(path, ".nc.tmp") as tmp:
-        tree.to_netcdf(tmp, engine="netcdf4")
+        _ragged(spectra, batch).to_netcdf(tmp, engine="netcdf4")
 
 
 def bundle_stations(path: str | os.PathLike) -> list[str]:
-    """The stations of a bundle, in order (from its root attributes)."""
-    with xr.open_dataset(path, engine="netcdf4") as root:
-        return str(root.attrs.get("stations", "")).split()
+    """The stations of a bundle, in order."""
+    with xr.open_dataset(path, engine="netcdf4") as flat:
+        return [str(s) for s in flat["station"].values]
 
 
 def read_station_psd(path: str | os.PathLike, station: str) -> xr.Dataset:
-    """One station's dataset from a bundle (only its group is read)."""
-    if station not in bundle_stations(path):
-        raise InputError(path, f"no group for station {station!r} in this PSD bundle")
-    return xr.load_dataset(path, group=station, engine="netcdf4")
+    """One station's dataset from a bundle (only its segments' rows are read)."""
+    with xr.open_dataset(path, engine="netcdf4") as flat:
+        names = [str(s) for s in flat["station"].values]
+        if station not in names:
+            raise InputError(path, f"no station {station!r} in this PSD bundle")
+        return _station(flat, names.index(station)).load()
 
 
 def iter_psd_bundle(path: str | os.PathLike) -> Iterator[xr.Dataset]:
-    """The station datasets of a bundle, in order, from one opening of the file (memory: one bundle)."""
-    with xr.open_datatree(path, engine="netcdf4") as tree:
-        tree = tree.load()
-    for s in bundle_stations(path):
-        yield tree[s].to_dataset()
+    """The station datasets of a bundle, in order, from one reading of the file (memory: one bundle)."""
+    flat = xr.load_dataset(path, engine="netcdf4")
+    for i in range(flat.sizes["station"]):
+        yield _station(flat, i)
 
 
 class PSDBundles(Mapping):
     """Station id -> station dataset over a run's PSD bundles, read on access (memory: one station).
 
     Iterating, ``values()`` and ``items()`` walk the bundles in order, one
-    group at a time, so a report over 10,000 stations never holds them all.
+    bundle at a time, so a report over 10,000 stations never holds them all.
     """
 
     def __init__(self, bundles: list[str | os.PathLike]):
@@ -91,7 +145,7 @@ class PSDBundles(Mapping):
     def __getitem__(self, station: str) -> xr.Dataset:
         if station not in self._where:
             raise KeyError(station)
-        return xr.load_dataset(self._where[station], group=station, engine="netcdf4")
+        return read_station_psd(self._where[station], station)
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._where)
@@ -109,14 +163,12 @@ class PSDBundles(Mapping):
         return (ds for _, ds in self.items())
 
     def subset(self, stations: list[str]) -> dict[str, xr.Dataset]:
-        """These stations' datasets, each bundle holding some of them opened once (memory: those stations)."""
-        want = set(stations)
+        """These stations' datasets, each bundle holding some of them read once (memory: those stations)."""
         out = {}
         for b in dict.fromkeys(self._where[s] for s in stations):
-            for ds in iter_psd_bundle(b):
-                s = str(ds["station"].values)
-                if s in want:
-                    out[s] = ds
+            flat = xr.load_dataset(b, engine="netcdf4")
+            names = [str(n) for n in flat["station"].values]
+            out.update({s: _station(flat, names.index(s)) for s in stations if self._where[s] == b})
         return {s: out[s] for s in stations}
 
 

@@ -266,6 +266,18 @@ def check_values(
     return x, warnings
 
 
+def residual_encoding(n_times: int) -> dict:
+    """The netCDF4 encoding of ``residual`` in a store written here (the validated copy, the synthetic fleet).
+
+    float64, lossless, one chunk per station's whole record of ``n_times``
+    epochs (a batch reads only its stations), not deflated: lossless
+    compression does not pay on noise-like float64 (on the default fleet
+    zlib level 1 saves 14 % of the size at 25 times the write time, 35 ms a
+    station-year; zstd level 1 saves 5 %).
+    """
+    return {"zlib": False, "chunksizes": (1, int(n_times)), "_FillValue": np.nan}
+
+
 #: CF attributes of the per-station position coordinates (the contract's ``lat``, ``lon``, ``height``).
 POSITION_ATTRS = {
     "lat": {"units": "degrees_north", "standard_name": "latitude"},
@@ -442,7 +454,7 @@ def validate_to_netcdf(
     The contract of :func:`validate_residuals`, for sources larger than
     memory: the coordinates are checked first, then ``chunk_stations``
     stations at a time are read, checked and written (in m, float64,
-    zlib-compressed, chunked one station by the whole record) to ``out``.
+    chunked one station by the whole record: :func:`residual_encoding`) to ``out``.
     Memory holds one chunk. The copy is written to a temporary file renamed
     at the end: a station that breaks the contract stops the run with an
     :class:`InputError` naming it, and leaves no output.
@@ -502,7 +514,7 @@ def validate_to_netcdf(
         chunks = (tuple(min(step, n - a) for a in range(0, n, step)), (nt,))
         data = dsa.map_blocks(block, dtype=float, chunks=chunks, meta=np.empty((0, 0)))
         ds = validated_dataset(data, da.attrs, units, ids, times, (lat, lon, hgt), label, dt)
-        encoding = {"residual": {"zlib": True, "complevel": 1, "chunksizes": (1, nt), "_FillValue": np.nan}}
+        encoding = {"residual": residual_encoding(nt)}
         with atomic_output(out, ".nc.tmp") as tmp:
             # one chunk in memory: the source is read and the copy written by one thread, in order
             ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding, compute=False).compute(scheduler="synchronous")

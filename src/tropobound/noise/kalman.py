@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg as sla
-from scipy.signal import fftconvolve
+from scipy.signal import oaconvolve
 
 from tropobound.noise.models import NoiseModel
 
@@ -432,7 +432,7 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
         seg = x[a:b]
         ok = np.isfinite(seg)
         seg = np.interp(np.arange(seg.size), np.flatnonzero(ok), seg[ok])
-        e = fftconvolve(seg[:, None], h, axes=0)[L : seg.size]  # all states in one transform
+        e = oaconvolve(seg[:, None], h, axes=0)[L : seg.size]  # all states at once; overlap-add: len(h) << len(seg)
         acc += e.T @ e
         n_used += e.shape[0]
     if n_used == 0:

@@ -22,6 +22,8 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 import dask
+import dask.local
+import dask.threaded
 
 from tropobound.config import check_scheduler
 
@@ -69,6 +71,9 @@ def fan_out(
     if not tasks:
         return []
     if scheduler == THREADS:
-        return list(dask.compute(*tasks, scheduler="threads", num_workers=max(int(threads), 1)))
+        # the schedulers themselves, not their names: a name makes Dask import distributed (0.5 s a job)
+        if int(threads) <= 1:
+            return list(dask.compute(*tasks, scheduler=dask.local.get_sync))
+        return list(dask.compute(*tasks, scheduler=dask.threaded.get, num_workers=int(threads)))
     with _client(scheduler) as client:
         return list(dask.compute(*tasks, scheduler=client))

@@ -21,7 +21,7 @@ import pandas as pd
 import scipy.signal as ss
 import xarray as xr
 
-from tropobound.io.residuals import POSITION_ATTRS
+from tropobound.io.residuals import POSITION_ATTRS, residual_encoding
 from tropobound.noise.models import FOGM, WhiteNoise
 
 __all__ = [
@@ -225,8 +225,8 @@ def write_fleet(path: str | os.PathLike, chunk_stations: int = 64, **kwargs) -> 
     """:func:`generate_fleet` written to a netCDF4 file station by station: memory holds one chunk.
 
     The same numbers as :func:`generate_fleet` with the same arguments (one
-    generator draws them in the same order); ``residual`` is zlib-compressed,
-    chunked one station by the whole record, so a 10,000-station year (8 GB
+    generator draws them in the same order); ``residual`` is stored as the
+    validated copy is (:func:`tropobound.io.residuals.residual_encoding`), so a 10,000-station year (8 GB
     of float64) is written on any machine. The file is written to a
     temporary name and renamed at the end.
 
@@ -263,8 +263,14 @@ def write_fleet(path: str | os.PathLike, chunk_stations: int = 64, **kwargs) -> 
         tv.units = f"seconds since {np.datetime_as_string(t0, unit='s').replace('T', ' ')}"
         tv.standard_name, tv.calendar = "time", "standard"
         tv[:] = (time - t0) / np.timedelta64(1, "s")
+        enc = residual_encoding(time.size)
         res = nc.createVariable(
-            "residual", "f8", ("station", "time"), zlib=True, complevel=1, chunksizes=(1, time.size), fill_value=np.nan
+            "residual",
+            "f8",
+            ("station", "time"),
+            zlib=enc["zlib"],
+            chunksizes=enc["chunksizes"],
+            fill_value=enc["_FillValue"],
         )
         res.units, res.long_name = "m", "synthetic tropospheric residual"
         block = []
