@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg as sla
-from scipy.signal import oaconvolve
 
 from tropobound.noise.models import NoiseModel
 
@@ -417,6 +416,8 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
     n_used : int
         Samples it is based on.
     """
+    from scipy import signal  # here, not at the top: scipy.signal costs a job that needs none of it ~1 s
+
     x = np.asarray(u, dtype=float)
     x = x - np.nanmean(x)
     idx = np.flatnonzero(np.isfinite(x))
@@ -432,7 +433,7 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
         seg = x[a:b]
         ok = np.isfinite(seg)
         seg = np.interp(np.arange(seg.size), np.flatnonzero(ok), seg[ok])
-        e = oaconvolve(seg[:, None], h, axes=0)[L : seg.size]  # all states at once; overlap-add: len(h) << len(seg)
+        e = signal.oaconvolve(seg[:, None], h, axes=0)[L : seg.size]  # all states at once; len(h) << len(seg)
         acc += e.T @ e
         n_used += e.shape[0]
     if n_used == 0:

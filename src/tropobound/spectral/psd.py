@@ -13,8 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import scipy.fft as sfft
-from scipy import signal
-from scipy.signal import fftconvolve
 
 from tropobound.spectral.acf import sample_acf
 from tropobound.spectral.window import langel
@@ -152,11 +150,13 @@ def recolour_acf(Re: np.ndarray, phi: float, max_lag: int) -> np.ndarray:
     numpy.ndarray
         ``R_x`` at lags ``0..max_lag``.
     """
+    from scipy import signal  # here, not at the top: scipy.signal costs a job that needs none of it ~1 s
+
     Kp = Re.size - 1
     full = np.concatenate([Re[:0:-1], Re])  # lags -K'..K'
     m = np.arange(-(Kp + max_lag), Kp + max_lag + 1)
     h = phi ** np.abs(m) / (1.0 - phi**2)
-    conv = fftconvolve(full, h, mode="full")
+    conv = signal.fftconvolve(full, h, mode="full")
     off = 2 * Kp + max_lag  # index of lag 0 in the full convolution
     return conv[off : off + max_lag + 1]
 
@@ -324,6 +324,8 @@ def welch_psd(
     Unstable processes (flicker, random walk) have no ACF to transform
     (Section 5.2), which is why their PSD comes from periodograms.
     """
+    from scipy import signal  # here, not at the top: scipy.signal costs a job that needs none of it ~1 s
+
     x = np.asarray(x)
     nperseg = sfft.prev_fast_len(max(int(x.shape[-1] // segments), 8), real=True)
     f, S1 = signal.welch(
@@ -348,6 +350,8 @@ def periodogram_psd(
     (exponentially distributed about the true PSD), so it is meant to be
     averaged in frequency (:func:`log_bins`) before it is bounded.
     """
+    from scipy import signal  # here, not at the top: scipy.signal costs a job that needs none of it ~1 s
+
     x = np.asarray(x)
     f, S1 = signal.periodogram(x, fs=1.0 / dt, window=window, detrend=detrend, scaling="density", axis=-1)
     return f, _two_sided(S1, x.shape[-1])

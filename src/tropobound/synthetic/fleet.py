@@ -18,7 +18,6 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import pandas as pd
-import scipy.signal as ss
 import xarray as xr
 
 from tropobound.io.residuals import POSITION_ATTRS, residual_encoding
@@ -96,6 +95,8 @@ def _stations(
     (chunk by chunk) draw the same numbers from one ``numpy.random.default_rng(seed)``;
     the arguments and their defaults are :func:`generate_fleet`'s (:func:`_arguments`).
     """
+    from scipy import signal  # here, not at the top: the workflow imports this module to name stations
+
     rng = np.random.default_rng(seed)
     start = np.datetime64(f"{year}-01-01T00:00:00", "ns")
     year_days = 366.0 if pd.Timestamp(f"{year}-12-31").day_of_year == 366 else 365.0
@@ -120,7 +121,7 @@ def _stations(
         phi, _ = FOGM(1.0, tau).discrete(dt)
         drive = rng.standard_normal(n) * sig_t * np.sqrt(1 - phi**2)
         x0 = sig_t[0] * rng.standard_normal()
-        series = ss.lfilter([1.0], [1.0, -phi], drive, zi=[phi * x0])[0]
+        series = signal.lfilter([1.0], [1.0, -phi], drive, zi=[phi * x0])[0]
         series += white * rng.standard_normal(n)
         p_gap = float(rng.uniform(*gap_fraction_range))
         series[rng.random(n) < p_gap] = np.nan
