@@ -115,3 +115,50 @@ def test_method_none_and_params():
     with pytest.raises(ValueError):
         segment_station(x, DT, T2, SegmentParams(method="magic"))
     assert ClassifyParams.from_config({"fault_min_step_m": 0.2}).fault_min_step_m == 0.2
+
+
+# the change-point search by windows: linear in the record's length, the same change points
+
+
+def test_changepoints_in_one_window_are_ruptures_own():
+    import ruptures as rpt
+
+    from tropobound.segmentation.changepoints import changepoints
+
+    z = np.random.default_rng(5).standard_normal(600)
+    z[200:350] += 3.0
+    want = rpt.KernelCPD(kernel="linear", min_size=5).fit(z).predict(pen=20.0)
+    assert changepoints(z, 5, 20.0, window=600) == want
+    assert [abs(a - b) <= 2 for a, b in zip(want, [200, 350, 600])] == [True] * 3
+
+
+@pytest.mark.parametrize("edge_offset", [0, 1, -1, 37])
+def test_changepoints_by_windows_find_every_change(edge_offset):
+    """Mean steps anywhere, also on a window's edge and in the overlaps, are found by the windowed search."""
+    from tropobound.segmentation.changepoints import changepoints
+
+    rng = np.random.default_rng(6)
+    n, window = 5000, 1000
+    overlap = window // 4
+    # window k starts at k * (window - overlap) and hands over to window k + 1 half an overlap later:
+    # steps at and near both kinds of edge, and between them
+    start = window - overlap
+    steps = sorted(
+        {
+            start + edge_offset,
+            start + overlap // 2 + 400 + edge_offset,
+            2 * start + overlap // 2 + edge_offset,
+            3000,
+            4200,
+        }
+    )
+    level = np.zeros(n)
+    for k, s in enumerate(steps):
+        level[s:] += 4.0 if k % 2 == 0 else -4.0
+    z = level + rng.standard_normal(n)
+    got = changepoints(z, 10, 40.0, window)
+    assert got[-1] == n and got == sorted(got)
+    assert len(got) - 1 == len(steps)
+    assert all(abs(g - s) <= 2 for g, s in zip(got[:-1], steps))
+    # and the result is the one-window search's
+    assert got == changepoints(z, 10, 40.0, window=n)

@@ -25,10 +25,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import ruptures as rpt
 import scipy.signal as ss
 from scipy.optimize import least_squares
 
+from tropobound.segmentation.changepoints import changepoints, window_samples
 from tropobound.spectral.psd import lag01
 
 __all__ = [
@@ -133,7 +133,8 @@ def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyPar
 
     The block means ``y`` of :attr:`ClassifyParams.fault_block_s` are
     searched for changes in mean with PELT (``ruptures.KernelCPD`` with a
-    linear kernel, i.e. the least-squares cost) and a BIC penalty
+    linear kernel, i.e. the least-squares cost; by windows of a year,
+    :func:`tropobound.segmentation.changepoints.changepoints`) and a BIC penalty
     ``2 sigma_LR**2 ln n`` per change point, where ``sigma_LR**2`` is the
     long-run variance of ``y`` under an AR(1) model (``sigma_u**2 /
     (1 - phi)**2``, with the innovation scale taken robustly so the step's own
@@ -170,7 +171,7 @@ def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyPar
         return []
     n = yk.size
     pen = 2.0 * s_lr2 * np.log(n)
-    bkps = rpt.KernelCPD(kernel="linear", min_size=2).fit(yk).predict(pen=pen)
+    bkps = changepoints(yk, 2, pen, window_samples(block * dt))
     edges = [0] + [int(b) for b in bkps]
     means = np.array([yk[a:b].mean() for a, b in zip(edges[:-1], edges[1:])])
     lengths = np.diff(edges)

@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import ruptures as rpt
 
+from tropobound.segmentation.changepoints import changepoints, window_samples
 from tropobound.segmentation.classify import (
     ClassifyParams,
     block_means,
@@ -164,7 +164,8 @@ def segment_station(
        to independent Gaussian with a common variance ``v`` under the null
        (estimated robustly from ``median |diff z|``). Changes in the mean of
        ``z`` (i.e. in the variance of ``x``) are found by PELT with the
-       least-squares cost (``ruptures.KernelCPD``, linear kernel) and the BIC
+       least-squares cost (``ruptures.KernelCPD``, linear kernel; by windows
+       of a year, :func:`tropobound.segmentation.changepoints.changepoints`) and the BIC
        penalty ``2 v ln n`` per change point (two parameters each: location
        and level). Blocks without data are dropped first, so gaps are never
        change points. The minimum segment is ``max(min_corr_times tau,
@@ -226,7 +227,7 @@ def segment_station(
         d = np.diff(z)
         v = (1.4826 * np.median(np.abs(d - np.median(d)))) ** 2 / 2.0
         if v > 0:
-            bk = rpt.KernelCPD(kernel="linear", min_size=min_blocks).fit(z).predict(pen=2.0 * v * np.log(z.size))
+            bk = changepoints(z, min_blocks, 2.0 * v * np.log(z.size), window_samples(block * dt))
             bounds = [first] + [int(keep[int(b)]) * block for b in bk[:-1]] + [last]
     notes = [""] * (len(bounds) - 1)
 
