@@ -16,20 +16,18 @@ from matplotlib.figure import Figure
 from tropobound.io.files import read_table
 from tropobound.report.figures import (
     BOUND_NAMES,
-    fig_envelope,
-    fig_frontier,
     fig_imu_allan,
     fig_imu_feasible,
     fig_imu_psd,
     fig_kalman,
     fig_models,
-    fig_overview,
     fig_window,
+    fleet_figure_data,
     run_title,
     station_page_data,
 )
 from tropobound.report.load import INDEX, MARGINS, ImuOutputs, RunOutputs, RunSummary
-from tropobound.report.render import pdf_bytes, render, render_station_page, table_page
+from tropobound.report.render import pdf_bytes, render, render_page, table_page
 from tropobound.report.tables import (
     classification_table,
     comparison_table,
@@ -50,13 +48,11 @@ __all__ = [
 ]
 
 
-def _station_page_job(
-    kind: str, data: dict, section: str, caption: str, cache_dir: str | Path | None
-) -> tuple[bytes, bytes]:
-    """One station page, drawn (or read back from the cache) in a worker from the page's own data."""
+def _page_job(kind: str, data: dict, section: str, caption: str, cache_dir: str | Path | None) -> tuple[bytes, bytes]:
+    """One page, drawn (or read back from the cache) from the page's own data (possibly in a worker)."""
     from tropobound.cache import memoize
 
-    return memoize(render_station_page, cache_dir)(kind, data, section, caption)
+    return memoize(render_page, cache_dir)(kind, data, section, caption)
 
 
 STATION_CAPTIONS = {
@@ -130,26 +126,26 @@ def draw_figures(
 
     margins = station_margins(run)
     margins.to_csv(out / MARGINS, index=False)
-    for name, fig, caption in (
+    for name, kind, caption in (
         (
             f"fig4_{tag}",
-            fig_envelope(run),
+            "envelope",
             f"Every segment PSD (grey), the envelope (black) and the {BOUND_NAMES[run.model['model']]} bound (red): "
             "the paper's Figure 4.",
         ),
         (
             f"frontier_{tag}",
-            fig_frontier(run),
+            "frontier",
             "The tightest bound per FOGM correlation time (the frontier) and the chosen point.",
         ),
         (
             f"overview_{tag}",
-            fig_overview(run, margins),
+            "overview",
             "The fleet at a glance: segment standard deviations and correlation times, each station's smallest "
             "margin to the bound, and the stations on a map coloured by that margin.",
         ),
     ):
-        write(name, head, caption, *render(fig, head, caption))
+        write(name, head, caption, *_page_job(kind, fleet_figure_data(run, kind, margins), head, caption, cache_dir))
     order = stations_to_draw(margins, run.segments, closest)
     if hasattr(run.psd, "subset"):  # PSDs read on access: read the drawn stations' once, bundle by bundle
         run = dataclasses.replace(run, psd=run.psd.subset(order))
@@ -165,9 +161,9 @@ def draw_figures(
     ]
     if processes > 1 and len(jobs) > 2:
         with multiprocessing.get_context("fork").Pool(processes) as pool:
-            drawn = pool.starmap(_station_page_job, args, chunksize=1)
+            drawn = pool.starmap(_page_job, args, chunksize=1)
     else:
-        drawn = [_station_page_job(*a) for a in args]
+        drawn = [_page_job(*a) for a in args]
     for (kind, k, _), (png, pdf) in zip(jobs, drawn):
         write(f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], png, pdf)
     (out / INDEX).write_text(json.dumps(index, indent=1))

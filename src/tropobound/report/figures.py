@@ -20,9 +20,11 @@ __all__ = [
     "BOUND_NAMES",
     "bound_label",
     "run_title",
+    "fleet_figure_data",
     "fig_envelope",
     "fig_frontier",
     "fig_overview",
+    "PAGE_FIGURES",
     "fig_window",
     "station_page_data",
     "fig_stations",
@@ -85,105 +87,133 @@ def bound_label(model: dict) -> str:
     return text
 
 
-def fig_envelope(run: RunOutputs) -> Figure:
-    """The paper's Figure 4: every segment PSD in grey, the envelope, the bound in red."""
+def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict:
+    """The arrays and labels a fleet figure (``kind`` "envelope", "frontier" or "overview") is drawn from.
+
+    Like :func:`station_page_data`, the figure's cache key is computed from
+    them: after a rerun that changes none of them the figure is read back.
+    """
+    if kind == "envelope":
+        f = run.envelope["frequency"].values
+        curves = run.curves if run.curves is not None else segment_curves(run.psd.values(), f)
+        m = run.model
+        return {
+            "frequency": f,
+            "envelope": run.envelope["envelope"].values,
+            "bound": run.envelope["bound"].values,
+            "curve_frequency": curves["frequency"].values,
+            "curve_psd": curves["psd"].values,
+            "bound_label": bound_label(m),
+            "title": f"Segment PSDs and the bound, {run_title(run)} ({m['n_segments']} segments, "
+            f"{m['n_stations']} stations)",
+        }
+    if kind == "frontier":
+        fr = run.frontier
+        return {
+            "tau_s": fr["tau_s"].to_numpy(float),
+            "sigma_m": fr["sigma_m"].to_numpy(float),
+            "chosen": fr["chosen"].to_numpy(bool),
+            "white": "white_level_m2_hz" in fr,
+            "criterion": str(run.model["tau_criterion"]),
+            "title": f"Feasible (tau, sigma) frontier, {run_title(run)}",
+        }
+    if kind == "overview":
+        seg = run.segments[run.segments["in_envelope"].astype(bool)]
+        r = run.residuals
+        pos = pd.DataFrame({"lat": r["lat"].values, "lon": r["lon"].values}, index=r["station"].values.astype(str))
+        pos = pos.reindex(margins["station"].astype(str))
+        return {
+            "std_m": seg["std_m"].to_numpy(float),
+            "tau_s": seg["correlation_time_s"].to_numpy(float),
+            "margin_db": margins["min_margin_db"].to_numpy(float),
+            "lat": pos["lat"].to_numpy(float),
+            "lon": pos["lon"].to_numpy(float),
+            "title": f"The fleet: {len(margins)} stations, {len(seg)} segments in the envelope, {run_title(run)}",
+        }
+    raise ValueError(f"unknown fleet figure {kind!r}")
+
+
+def fig_envelope(data: dict) -> Figure:
+    """The paper's Figure 4: every segment PSD in grey, the envelope, the bound in red (:func:`fleet_figure_data`)."""
     fig = Figure(figsize=WIDE)
     ax = fig.subplots()
-    f = run.envelope["frequency"].values
+    f = data["frequency"]
     sel = f > 0
-    curves = run.curves if run.curves is not None else segment_curves(run.psd.values(), f)
-    pb = curves["psd"].values
-    ax.loglog(
-        curves["frequency"].values, np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True
-    )
-    ax.loglog(f[sel], run.envelope["envelope"].values[sel], color="k", lw=1.0, label="envelope (Eq. 19)", zorder=2)
-    m = run.model
-    ax.loglog(
-        f[sel],
-        run.envelope["bound"].values[sel],
-        color="red",
-        lw=1.6,
-        zorder=3,
-        label=bound_label(m),
-    )
+    pb = data["curve_psd"]
+    ax.loglog(data["curve_frequency"], np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True)
+    ax.loglog(f[sel], data["envelope"][sel], color="k", lw=1.0, label="envelope (Eq. 19)", zorder=2)
+    ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.6, zorder=3, label=data["bound_label"])
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
-    ax.set_title(
-        f"Segment PSDs and the bound, {run_title(run)} ({m['n_segments']} segments, {m['n_stations']} stations)"
-    )
+    ax.set_title(data["title"])
     ax.grid(True, which="both", lw=0.3)
     ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
     return fig
 
 
-def fig_frontier(run: RunOutputs) -> Figure:
+def fig_frontier(data: dict) -> Figure:
+    """The tightest bound per FOGM correlation time and the chosen point (:func:`fleet_figure_data`)."""
     fig = Figure(figsize=WIDE)
     ax = fig.subplots()
-    fr = run.frontier
-    white = "white_level_m2_hz" in fr
+    tau_h, sigma_cm, chosen = data["tau_s"] / 3600, 100 * data["sigma_m"], data["chosen"]
+    white = data["white"]
     ax.semilogx(
-        fr["tau_s"] / 3600,
-        100 * fr["sigma_m"],
+        tau_h,
+        sigma_cm,
         color="k",
         lw=1.2,
         label="FOGM sigma of the tightest FOGM + white bound" if white else "smallest bounding sigma",
     )
-    c = fr[fr["chosen"]]
     ax.plot(
-        c["tau_s"] / 3600,
-        100 * c["sigma_m"],
+        tau_h[chosen],
+        sigma_cm[chosen],
         "o",
         color="red",
         ms=7,
-        label=f"chosen ({run.model['tau_criterion']}): {100 * c['sigma_m'].iloc[0]:.2f} cm, "
-        f"{c['tau_s'].iloc[0] / 3600:.2f} h",
+        label=f"chosen ({data['criterion']}): {sigma_cm[chosen][0]:.2f} cm, {tau_h[chosen][0]:.2f} h",
     )
     ax.set_xlabel("FOGM correlation time tau (h)")
     ax.set_ylabel("FOGM sigma (cm)" if white else "smallest bounding sigma (cm)")
-    ax.set_title(f"Feasible (tau, sigma) frontier, {run_title(run)}")
-    ax.set_ylim(0, min(100 * fr["sigma_m"].max(), 5 * 100 * c["sigma_m"].iloc[0]))
+    ax.set_title(data["title"])
+    ax.set_ylim(0, min(sigma_cm.max(), 5 * sigma_cm[chosen][0]))
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
 
 
-def fig_overview(run: RunOutputs, margins: pd.DataFrame) -> Figure:
+def fig_overview(data: dict) -> Figure:
     """The fleet at a glance: distributions of segment sigma and tau, of station margins, and a station map.
 
-    ``margins`` is :func:`tropobound.report.tables.station_margins`; the map
-    colours each station by its smallest margin to the bound (dB), so the
-    stations that set the bound stand out at any fleet size.
+    Drawn from :func:`fleet_figure_data`; the map colours each station by
+    its smallest margin to the bound (dB,
+    :func:`tropobound.report.tables.station_margins`), so the stations that
+    set the bound stand out at any fleet size.
     """
     fig = Figure(figsize=(11.0, 7.5))
     (a1, a2), (a3, a4) = fig.subplots(2, 2)
-    seg = run.segments[run.segments["in_envelope"].astype(bool)]
-    a1.hist(100 * seg["std_m"].dropna(), bins=40, color="0.4")
+    std = data["std_m"]
+    a1.hist(100 * std[np.isfinite(std)], bins=40, color="0.4")
     a1.set_xlabel("segment standard deviation (cm)")
     a1.set_ylabel("segments")
-    tau_h = seg["correlation_time_s"].to_numpy(float) / 3600
+    tau_h = data["tau_s"] / 3600
     tau_h = tau_h[np.isfinite(tau_h) & (tau_h > 0)]  # inf: the ACF never fell to 1/e within the segment
     if tau_h.size:
         a2.hist(tau_h, bins=np.geomspace(tau_h.min() * 0.99, tau_h.max() * 1.01, 40), color="0.4")
         a2.set_xscale("log")
     a2.set_xlabel("segment correlation time (h)")
-    m = margins["min_margin_db"].to_numpy(float)
+    m = data["margin_db"]
     fin = np.isfinite(m)
     a3.hist(m[fin], bins=40, color="0.4")
     a3.set_xlabel("station's smallest margin to the bound (dB)")
     a3.set_ylabel("stations")
-    r = run.residuals
-    pos = pd.DataFrame({"lat": r["lat"].values, "lon": r["lon"].values}, index=r["station"].values.astype(str))
-    pos = pos.reindex(margins["station"].astype(str))
-    sc = a4.scatter(pos["lon"], pos["lat"], c=np.where(fin, m, np.nan), s=12, cmap="viridis", vmin=0)
+    sc = a4.scatter(data["lon"], data["lat"], c=np.where(fin, m, np.nan), s=12, cmap="viridis", vmin=0)
     fig.colorbar(sc, ax=a4, label="smallest margin (dB)")
     a4.set_xlabel("longitude (deg)")
     a4.set_ylabel("latitude (deg)")
     a4.set_title("stations, coloured by margin (dark: closest to the bound)", fontsize=9)
-    fig.suptitle(
-        f"The fleet: {len(margins)} stations, {len(seg)} segments in the envelope, {run_title(run)}", fontsize=11
-    )
+    fig.suptitle(data["title"], fontsize=11)
     fig.tight_layout()
     return fig
 
@@ -435,3 +465,14 @@ def fig_imu_feasible(imu: ImuOutputs) -> Figure:
     ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+#: The figures drawn from data alone, by kind: the fleet's (:func:`fleet_figure_data`) and the
+#: per-station pages (:func:`station_page_data`). Their pages are cached on that data.
+PAGE_FIGURES = {
+    "envelope": fig_envelope,
+    "frontier": fig_frontier,
+    "overview": fig_overview,
+    "stations": fig_stations,
+    "station_psds": fig_station_psds,
+}

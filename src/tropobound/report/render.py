@@ -8,9 +8,9 @@ import matplotlib.image
 import pandas as pd
 from matplotlib.figure import Figure
 
-from tropobound.report.figures import PAGE, fig_station_psds, fig_stations
+from tropobound.report.figures import PAGE, PAGE_FIGURES
 
-__all__ = ["table_page", "png_bytes", "pdf_bytes", "placed_page", "render", "render_station_page"]
+__all__ = ["table_page", "png_bytes", "pdf_bytes", "placed_page", "render", "render_page"]
 
 
 def table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> Figure:
@@ -63,6 +63,6 @@ def render(fig: Figure, section: str, caption: str) -> tuple[bytes, bytes]:
     return png, placed_page(png, size, section, caption)
 
 
-def render_station_page(kind: str, data: dict, section: str, caption: str) -> tuple[bytes, bytes]:
-    """A per-station page (``kind`` "stations" or "station_psds") from :func:`station_page_data`."""
-    return render((fig_stations if kind == "stations" else fig_station_psds)(data), section, caption)
+def render_page(kind: str, data: dict, section: str, caption: str) -> tuple[bytes, bytes]:
+    """A page of :data:`~tropobound.report.figures.PAGE_FIGURES` drawn from its data (PNG, PDF page)."""
+    return render(PAGE_FIGURES[kind](data), section, caption)
