@@ -151,14 +151,18 @@ def batch_labels():
 
 #: Fewest stations per Kalman-check job (`verify_batch`): small fleets get a few jobs, not one per PSD batch.
 VERIFY_MIN_STATIONS = 50
+VERIFY_JOBS = 40
 
 
 @functools.cache
 def verify_groups():
-    """PSD batch labels grouped into Kalman-check jobs of at least VERIFY_MIN_STATIONS stations each."""
+    """PSD batch labels grouped into Kalman-check jobs of at least VERIFY_MIN_STATIONS stations, or n/VERIFY_JOBS
+    for a fleet of n (a job start costs ~2 s: 10,000 stations make 40 jobs, not 157), divided by the record's
+    length in years (a job holds its stations' records)."""
     labels = batch_labels()
     size = len(batches()[0]) if batches() else 1
-    k = max(1, -(-VERIFY_MIN_STATIONS // size))
+    want = max(VERIFY_MIN_STATIONS, -(-len(stations()) // VERIFY_JOBS)) / config_years()
+    k = max(1, -(-int(want) // size))
     return {labels[i]: labels[i : i + k] for i in range(0, len(labels), k)}
 
 
