@@ -60,3 +60,17 @@ def test_stages_on_a_local_cluster_run_on_its_workers_and_give_the_same_results(
         rows_remote = segment_checks(ds, segs, designs, threads=2, scheduler=cl.scheduler_address)
     assert len(stream.data) == int(segs["in_envelope"].sum())  # one drive per segment, on the workers
     pd.testing.assert_frame_equal(rows_local, rows_remote)
+
+
+def test_threaded_fan_out_does_not_import_distributed():
+    """A job on the threaded scheduler never pays for importing distributed (Dask imports it for a scheduler name)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from tropobound.stages.parallel import fan_out; "
+        "assert fan_out(abs, [-1, -2], 1) == [1, 2] and fan_out(abs, [-3, -4], 2) == [3, 4]; "
+        "print('distributed' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
