@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
+import pandas as pd
 import pytest
 import xarray as xr
 
@@ -60,3 +62,33 @@ def test_psd_bundles_read_one_station_at_a_time(tmp_path):
     assert flat.sizes["segment"] == sum(d.sizes["segment"] for d in spectra[:2])
     with pytest.raises(KeyError):
         lazy["S999"]
+
+
+def test_summaries_read_one_batch_at_a_time_and_figure4_samples(tmp_path):
+    """read_summaries: the margins of the stations' PSDs, and at most max_curves of Figure 4's curves."""
+    from tropobound.io.files import write_netcdf
+    from tropobound.io.residuals import validate_residuals
+    from tropobound.report.summaries import batch_summary, read_summaries, segment_curves, station_margins_of
+    from tropobound.stages.spectra import SpectralParams, batch_spectra
+    from tropobound.synthetic.fleet import generate_fleet
+
+    ds, _ = generate_fleet(seed=5, n_stations=6, days=20, storm_station=2)
+    spectra = batch_spectra(validate_residuals(ds, "t", min_valid=10), SpectralParams(3 * 3600.0, 6 * 3600.0))
+    files = []
+    for k, part in enumerate((spectra[:2], spectra[2:5], spectra[5:])):
+        files.append(tmp_path / f"{k:05d}.summary.nc")
+        write_netcdf(batch_summary(part), files[-1])
+    f = spectra[0]["frequency"].values
+    bound = 1e3 * np.nanmax([np.nanmax(s["psd"].values) for s in spectra]) * np.ones(f.size)
+    margins, curves = read_summaries(files, bound)
+    want = station_margins_of(spectra, f, bound)
+    pd.testing.assert_frame_equal(margins, want)
+    every_curve = segment_curves(spectra, f)
+    n = every_curve.sizes["member"]
+    assert curves.attrs == {"n_members": n, "every": 1}
+    np.testing.assert_array_equal(curves["psd"].values, every_curve["psd"].values)
+    _, few = read_summaries(files, bound, max_curves=3)
+    every = -(-n // 3)
+    assert few.attrs == {"n_members": n, "every": every} and few.sizes["member"] <= 3
+    np.testing.assert_array_equal(few["psd"].values, every_curve["psd"].values[::every])
+    assert list(few["station"].values) == list(every_curve["station"].values[::every])

@@ -126,11 +126,17 @@ def draw_figures(
 
     margins = station_margins(run)
     margins.to_csv(out / MARGINS, index=False)
+    fig4 = fleet_figure_data(run, "envelope", margins)
+    grey = (
+        "Every segment PSD (grey)"
+        if fig4["every"] == 1
+        else f"One in {fig4['every']} of the {fig4['n_curves']} segment PSDs (grey, a systematic sample in fleet order)"
+    )
     for name, kind, caption in (
         (
             f"fig4_{tag}",
             "envelope",
-            f"Every segment PSD (grey), the envelope (black) and the {BOUND_NAMES[run.model['model']]} bound (red): "
+            f"{grey}, the envelope of all of them (black) and the {BOUND_NAMES[run.model['model']]} bound (red): "
             "the paper's Figure 4.",
         ),
         (
@@ -145,7 +151,8 @@ def draw_figures(
             "margin to the bound, and the stations on a map coloured by that margin.",
         ),
     ):
-        write(name, head, caption, *_page_job(kind, fleet_figure_data(run, kind, margins), head, caption, cache_dir))
+        data = fig4 if kind == "envelope" else fleet_figure_data(run, kind, margins)
+        write(name, head, caption, *_page_job(kind, data, head, caption, cache_dir))
     order = stations_to_draw(margins, run.segments, closest)
     if hasattr(run.psd, "subset"):  # PSDs read on access: read the drawn stations' once, bundle by bundle
         run = dataclasses.replace(run, psd=run.psd.subset(order))

@@ -97,7 +97,10 @@ def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict
         f = run.envelope["frequency"].values
         curves = run.curves if run.curves is not None else segment_curves(run.psd.values(), f)
         m = run.model
+        n_curves = int(curves.attrs.get("n_members", curves.sizes["member"]))
         return {
+            "every": int(curves.attrs.get("every", 1)),
+            "n_curves": n_curves,
             "frequency": f,
             "envelope": run.envelope["envelope"].values,
             "bound": run.envelope["bound"].values,

@@ -99,11 +99,11 @@ def load_run(
 def _summaries(files: list | None, envelope: Path) -> dict:
     if not files:
         return {}
-    from tropobound.report.summaries import curves_from_summaries, margins_from_summaries
+    from tropobound.report.summaries import read_summaries
 
-    parts = [xr.load_dataset(f, engine="netcdf4") for f in files]
     bound = xr.load_dataset(envelope, engine="netcdf4")["bound"].values
-    return {"margins": margins_from_summaries(parts, bound), "curves": curves_from_summaries(parts)}
+    margins, curves = read_summaries(files, bound)
+    return {"margins": margins, "curves": curves}
 
 
 def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummary:

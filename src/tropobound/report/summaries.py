@@ -10,8 +10,11 @@ PSD job (rule ``psd_batch``) also writes ``psd/batches/{batch}.summary.nc``
   frequency bins (:func:`~tropobound.spectral.envelope.log_bin_max`, never
   below the data): the grey lines of Figure 4 (:func:`segment_curves`).
 
-The report then reads these small files and the PSDs of the few stations
-it draws pages for, while the Kalman check runs.
+The report then reads these small files one at a time
+(:func:`read_summaries`: memory of one batch, whatever the fleet's size) and
+the PSDs of the few stations it draws pages for, while the Kalman check runs.
+Figure 4 draws at most :data:`MAX_CURVES` grey curves: beyond, a systematic
+sample in fleet order (the envelope and the bound are always drawn whole).
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from tropobound.spectral.envelope import log_bin_max
 
 __all__ = [
     "MARGIN_COLUMNS",
+    "MAX_CURVES",
+    "read_summaries",
     "station_margins_of",
     "segment_curves",
     "batch_summary",
@@ -34,6 +39,9 @@ __all__ = [
 ]
 
 MARGIN_COLUMNS = ["station", "min_margin_db", "at_hz", "segment"]
+
+#: The most grey curves Figure 4 draws (memory and drawing time stay bounded at any fleet size).
+MAX_CURVES = 2000
 
 
 def station_margins_of(spectra: Iterable[xr.Dataset], f: np.ndarray, bound: np.ndarray) -> pd.DataFrame:
@@ -180,3 +188,44 @@ def curves_from_summaries(summaries: Iterable[xr.Dataset]) -> xr.Dataset:
             "segment": ("member", np.concatenate([sm["curve_segment"].values for sm in parts])),
         },
     )
+
+
+def read_summaries(
+    files: Iterable[str], bound: np.ndarray, max_curves: int = MAX_CURVES
+) -> tuple[pd.DataFrame, xr.Dataset]:
+    """Station margins and Figure 4's curves from the batches' summary files, one file in memory at a time.
+
+    Parameters
+    ----------
+    files : iterable of path-like
+        ``psd/batches/{batch}.summary.nc``, in fleet order.
+    bound : numpy.ndarray
+        The bound's sampled PSD on the summaries' frequencies, m2/Hz.
+    max_curves : int
+        Most curves kept: with ``M`` segments in all, every ``ceil(M / max_curves)``-th
+        one in fleet order (attributes ``n_members`` and ``every`` say so).
+
+    Returns
+    -------
+    margins : pandas.DataFrame
+        :func:`margins_from_summaries` of every station.
+    curves : xarray.Dataset
+        :func:`curves_from_summaries` of the kept curves.
+    """
+    files = list(files)
+    n = 0
+    for f in files:
+        with xr.open_dataset(f, engine="netcdf4") as sm:
+            n += int(sm.sizes.get("member", 0))
+    every = max(1, -(-n // max(int(max_curves), 1)))
+    margins, parts, offset = [], [], 0
+    for f in files:
+        sm = xr.load_dataset(f, engine="netcdf4")
+        margins.append(margins_from_summaries([sm], bound))
+        k = int(sm.sizes.get("member", 0))
+        keep = np.flatnonzero((offset + np.arange(k)) % every == 0)
+        parts.append(sm[["curve", "curve_station", "curve_segment"]].isel(member=keep))
+        offset += k
+    table = pd.concat(margins, ignore_index=True).sort_values("min_margin_db", kind="stable")
+    curves = curves_from_summaries(parts).assign_attrs(n_members=n, every=every)
+    return table.reset_index(drop=True), curves
