@@ -72,6 +72,34 @@ def test_fit_lies_on_or_above_the_envelope_and_records_itself(small, kind):
         assert np.all(c.model.sampled_psd(out["frequency"].values, DT) >= out["envelope"].values)
 
 
+def test_fit_read_back_from_the_cache_is_the_fit(small, tmp_path, monkeypatch):
+    """The fit's linear programs are cached on the envelope: a second fit solves none and gives the same bound."""
+    import tropobound.stages.fit as stage
+
+    _, _, parts = small
+    env = fleet_envelope([batch_envelope(p) for p in parts])
+    fresh = fleet_model(env, DT, {**BOUND, "model": "fogm_white"})[0]
+    first = fleet_model(env, DT, {**BOUND, "model": "fogm_white"}, cache_dir=str(tmp_path / "cache"))[0]
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("the linear programs were solved again")
+
+    monkeypatch.setattr(stage, "fit_composite", no_solve)
+    again = fleet_model(env, DT, {**BOUND, "model": "fogm_white"}, cache_dir=str(tmp_path / "cache"))[0]
+    for fit in (first, again):
+        assert (fit.sigma, fit.tau, fit.white_level, fit.min_margin_db) == (
+            fresh.sigma,
+            fresh.tau,
+            fresh.white_level,
+            fresh.min_margin_db,
+        )
+        pd.testing.assert_frame_equal(fit.frontier, fresh.frontier)
+    with pytest.raises(AssertionError, match="solved again"):  # a changed envelope is solved again
+        changed = env.copy()
+        changed["envelope"] = 1.5 * env["envelope"]
+        fleet_model(changed, DT, {**BOUND, "model": "fogm_white"}, cache_dir=str(tmp_path / "cache"))
+
+
 @pytest.mark.parametrize("kind", BOUND_MODELS)
 def test_verify_and_the_report_assembled_from_the_stages(small, tmp_path, kind):
     ds, _, parts = small

@@ -1,8 +1,9 @@
-"""A content-addressed disk cache for the work downstream of the fit, that never runs code on load.
+"""A content-addressed disk cache for the fleet's work after the PSD jobs, that never runs code on load.
 
 Snakemake reruns every job downstream of a changed file, by time stamp. After a
-single-station rerun the fleet bound is usually unchanged, and so are most of the
-Kalman-check segment covariances and per-station report pages. They are cached on
+single-station rerun the fleet envelope and bound are usually unchanged, and so
+are the fit's linear programs, most of the Kalman-check segment covariances and
+the report's figure pages. They are cached on
 disk keyed by a hash of their inputs (the arrays themselves, not file names or
 times) and of the source of the modules that compute them (the function's module
 and every ``tropobound`` module it imports, transitively), so an entry is reused

@@ -22,5 +22,6 @@ rule fit_bound:
         CONDA_ENV
     params:
         settings=model_settings(),
+        cache=cache_dir(),
     script:
         "../scripts/fit_bound.py"

@@ -150,7 +150,7 @@ def batch_labels():
 
 
 #: Fewest stations per Kalman-check job (`verify_batch`): small fleets get a few jobs, not one per PSD batch.
-VERIFY_MIN_STATIONS = 50
+VERIFY_MIN_STATIONS = 100
 VERIFY_JOBS = 40
 
 
@@ -261,7 +261,7 @@ def imu_settings(*keys):
 
 
 def cache_dir():
-    """The content-addressed cache of the Kalman check and the report pages ('' when off)."""
+    """The content-addressed cache of the fit's linear programs, the Kalman check and the report pages ('' when off)."""
     return config["cache"]["dir"] if config["cache"]["enabled"] else ""
 
 

@@ -19,7 +19,7 @@ with logged(snakemake.log[0]) as log:
     segs.to_csv(snakemake.output.segments, index=False)
     station_index(snakemake.input.segments, tables).to_csv(snakemake.output.index, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
-    fit, out, candidates = fleet_model(env, dt, cfg["bound"])
+    fit, out, candidates = fleet_model(env, dt, cfg["bound"], cache_dir=snakemake.params.cache)
     record = fleet_model_record(
         fit,
         out,

@@ -11,7 +11,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.noise.bound import fit_composite, fit_fogm
+from tropobound.noise.bound import CompositeFit, fit_composite, fit_fogm
 from tropobound.noise.models import NoiseModel, model_components
 from tropobound.spectral.envelope import merge_envelopes
 from tropobound.spectral.psd import PSD_CONVENTION
@@ -68,7 +68,22 @@ class FleetFit:
     frontier: pd.DataFrame
 
 
-def fit_bound_model(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, kind: str) -> FleetFit:
+def _composite_values(envelope: np.ndarray, f: np.ndarray, dt: float, taus: list, components: tuple) -> tuple:
+    """:func:`~tropobound.noise.bound.fit_composite` as plain values, so that :mod:`tropobound.cache` can keep it."""
+    c = fit_composite(envelope, f, dt, taus, components)
+    return (c.level, c.sigma_g, c.tau_g, c.K, c.objective, c.min_margin_db, c.margin_frequency, c.feasible)
+
+
+def _composite(envelope, f, dt, taus, components, cache_dir: str | None) -> CompositeFit:
+    from tropobound.cache import memoize
+
+    values = memoize(_composite_values, cache_dir)(envelope, f, dt, [float(t) for t in taus], tuple(components))
+    return CompositeFit(*values, components=tuple(components))
+
+
+def fit_bound_model(
+    envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, kind: str, cache_dir: str | None = None
+) -> FleetFit:
     """Fit a bound of kind ``kind`` to an envelope, with the ``bound`` settings (tau grid and criterion).
 
     ``"fogm"`` is :func:`~tropobound.noise.bound.fit_fogm` (the smallest
@@ -77,7 +92,9 @@ def fit_bound_model(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: d
     columns: one linear program per tau for the tightest (white level,
     sigma**2) pair, tau chosen by the programs' objective (the mean ratio of
     bound to envelope over the frequency grid), or fixed at ``tau_s`` under
-    ``tau_criterion: fixed``.
+    ``tau_criterion: fixed``. With ``cache_dir`` the linear programs' result
+    is kept in :mod:`tropobound.cache`, keyed on the envelope: a rerun that
+    leaves the envelope unchanged does not solve them again.
     """
     g = bound_cfg["tau_grid"]
     taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
@@ -89,10 +106,10 @@ def fit_bound_model(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: d
         )
     if kind == "fogm_white":
         fixed = bound_cfg["tau_criterion"] == "fixed"
-        comp = fit_composite(envelope, f, dt, [float(bound_cfg["tau_s"])] if fixed else taus, ("white", "fogm"))
+        comp = _composite(envelope, f, dt, [float(bound_cfg["tau_s"])] if fixed else taus, ("white", "fogm"), cache_dir)
         feas = comp.feasible
         if fixed:
-            feas = fit_composite(envelope, f, dt, taus, ("white", "fogm")).feasible
+            feas = _composite(envelope, f, dt, taus, ("white", "fogm"), cache_dir).feasible
         frontier = pd.DataFrame(
             {"tau_s": feas["tau_g_s"], "sigma_m": feas["sigma_g"], "white_level_m2_hz": feas["level"]}
         )
@@ -117,7 +134,9 @@ def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
     return out
 
 
-def fleet_model(env: xr.Dataset, dt: float, bound_cfg: dict) -> tuple[FleetFit, xr.Dataset, dict]:
+def fleet_model(
+    env: xr.Dataset, dt: float, bound_cfg: dict, cache_dir: str | None = None
+) -> tuple[FleetFit, xr.Dataset, dict]:
     """Fit the configured bound (``bound.model``) to the fleet envelope and add it to the envelope dataset.
 
     Parameters
@@ -128,6 +147,8 @@ def fleet_model(env: xr.Dataset, dt: float, bound_cfg: dict) -> tuple[FleetFit, 
         Sample interval, s.
     bound_cfg : dict
         The ``bound`` section of the configuration.
+    cache_dir : str, optional
+        :mod:`tropobound.cache` directory for the linear programs (:func:`fit_bound_model`).
 
     Returns
     -------
@@ -141,7 +162,7 @@ def fleet_model(env: xr.Dataset, dt: float, bound_cfg: dict) -> tuple[FleetFit, 
     """
     f = env["frequency"].values
     e = env["envelope"].values
-    candidates = {k: fit_bound_model(e, f, dt, bound_cfg, k) for k in BOUND_MODELS}
+    candidates = {k: fit_bound_model(e, f, dt, bound_cfg, k, cache_dir) for k in BOUND_MODELS}
     fit = candidates[bound_cfg.get("model", "fogm")]
     out = env.copy()
     out["bound"] = (
