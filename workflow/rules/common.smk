@@ -151,6 +151,7 @@ def batch_labels():
 
 #: Fewest stations per Kalman-check job (`verify_batch`): small fleets get a few jobs, not one per PSD batch.
 VERIFY_MIN_STATIONS = 100
+#: Kalman-check jobs a large fleet is cut into (each then holds n/VERIFY_JOBS stations).
 VERIFY_JOBS = 40
 
 

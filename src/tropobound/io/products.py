@@ -78,6 +78,11 @@ def _ragged(spectra: list[xr.Dataset], batch: str) -> xr.Dataset:
     )
 
 
+def _names(flat: xr.Dataset) -> list[str]:
+    """The station ids of an (opened) bundle, in order."""
+    return [str(s) for s in flat["station"].values]
+
+
 def _station(flat: xr.Dataset, i: int) -> xr.Dataset:
     """Station ``i`` of an (opened) bundle as the station dataset of ``batch_spectra``."""
     rows = np.flatnonzero(flat["station_index"].values == i)
@@ -113,13 +118,13 @@ def write_psd_bundle(spectra: list[xr.Dataset], path: str | os.PathLike, batch: 
 def bundle_stations(path: str | os.PathLike) -> list[str]:
     """The stations of a bundle, in order."""
     with xr.open_dataset(path, engine="netcdf4") as flat:
-        return [str(s) for s in flat["station"].values]
+        return _names(flat)
 
 
 def read_station_psd(path: str | os.PathLike, station: str) -> xr.Dataset:
     """One station's dataset from a bundle (only its segments' rows are read)."""
     with xr.open_dataset(path, engine="netcdf4") as flat:
-        names = [str(s) for s in flat["station"].values]
+        names = _names(flat)
         if station not in names:
             raise InputError(path, f"no station {station!r} in this PSD bundle")
         return _station(flat, names.index(station)).load()
@@ -167,7 +172,7 @@ class PSDBundles(Mapping):
         out = {}
         for b in dict.fromkeys(self._where[s] for s in stations):
             flat = xr.load_dataset(b, engine="netcdf4")
-            names = [str(n) for n in flat["station"].values]
+            names = _names(flat)
             out.update({s: _station(flat, names.index(s)) for s in stations if self._where[s] == b})
         return {s: out[s] for s in stations}
 

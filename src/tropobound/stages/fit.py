@@ -74,7 +74,10 @@ def _composite_values(envelope: np.ndarray, f: np.ndarray, dt: float, taus: list
     return (c.level, c.sigma_g, c.tau_g, c.K, c.objective, c.min_margin_db, c.margin_frequency, c.feasible)
 
 
-def _composite(envelope, f, dt, taus, components, cache_dir: str | None) -> CompositeFit:
+def _composite(
+    envelope: np.ndarray, f: np.ndarray, dt: float, taus, components: tuple, cache_dir: str | None
+) -> CompositeFit:
+    """:func:`~tropobound.noise.bound.fit_composite`, read back from ``cache_dir`` for an envelope solved before."""
     from tropobound.cache import memoize
 
     values = memoize(_composite_values, cache_dir)(envelope, f, dt, [float(t) for t in taus], tuple(components))
