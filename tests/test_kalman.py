@@ -8,6 +8,7 @@ from scipy.stats import chi2
 from tropobound.noise.kalman import (
     bound_check,
     check_coordinates,
+    driven_outer_sum,
     error_covariance_from_psd,
     error_covariance_from_series,
     error_impulse_response,
@@ -145,6 +146,34 @@ def test_transfer_function_equals_lyapunov_and_bounds():
     P_true = error_covariance_from_psd(h, F_GRID, true, DT)
     lam, _, _ = bound_check(P_true + P_r, P)
     assert lam <= 0
+
+
+@pytest.mark.parametrize(("N", "L", "n"), [(9, 4, 1), (60, 7, 3), (2000, 31, 5)])
+def test_driven_outer_sum_is_the_explicit_sum(N, L, n):
+    """sum_{k=L}^{N-1} e[k] e[k]^T of e[k] = sum_l h[l] u[k-l], against the double loop (no FFT)."""
+    rng = np.random.default_rng(N)
+    u, h = rng.standard_normal(N), rng.standard_normal((L, n))
+    e = np.array([sum(h[l] * u[k - l] for l in range(L)) for k in range(L, N)])
+    np.testing.assert_allclose(driven_outer_sum(h, u), e.T @ e, rtol=1e-12, atol=1e-12 * np.abs(e.T @ e).max())
+    with pytest.raises(ValueError, match="more than 2 L"):
+        driven_outer_sum(h, u[: 2 * L])
+
+
+def test_series_drive_splits_runs_and_bridges_short_gaps():
+    """Gaps up to max_gap are interpolated; a longer gap starts a new run whose transient is dropped too."""
+    rng = np.random.default_rng(5)
+    L, n = 20, 3
+    h = rng.standard_normal((L, n))
+    u = rng.standard_normal(700)
+    u[100:105] = np.nan  # bridged
+    u[400:430] = np.nan  # splits
+    P, used = error_covariance_from_series(h, u, max_gap=12)
+    x = u - np.nanmean(u)
+    runs = [np.interp(np.arange(400), np.flatnonzero(np.isfinite(x[:400])), x[:400][np.isfinite(x[:400])]), x[430:]]
+    outs = [ss.convolve(r[:, None], h, method="direct")[L : r.size] for r in runs]
+    assert used == sum(o.shape[0] for o in outs) == 700 - 30 - 2 * L
+    ref = sum(o.T @ o for o in outs) / used
+    np.testing.assert_allclose(P, ref, rtol=1e-11, atol=1e-12 * np.abs(ref).max())
 
 
 def test_series_drive_matches_psd():

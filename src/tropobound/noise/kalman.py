@@ -41,6 +41,7 @@ __all__ = [
     "error_impulse_response",
     "error_covariance_from_psd",
     "error_covariance_from_series",
+    "driven_outer_sum",
     "tropo_covariance",
 ]
 
@@ -401,12 +402,68 @@ def error_covariance_from_psd(h: np.ndarray, f: np.ndarray, psd: np.ndarray, dt:
     return 2.0 * np.trapezoid(integrand, f, axis=0)
 
 
+def _lag_gram(h: np.ndarray) -> np.ndarray:
+    """``G[d] = sum_l h[l] h[l+d]^T + (its transpose for d > 0)``, ``d = 0..L-1``, by FFT: ``(L, n, n)``."""
+    from scipy import fft as sfft
+
+    L = h.shape[0]
+    nf = sfft.next_fast_len(2 * L, real=True)
+    Hf = sfft.rfft(h, nf, axis=0)  # (F, n)
+    C = sfft.irfft(np.einsum("fi,fj->fij", Hf.conj(), Hf), nf, axis=0)[:L]  # C[d, i, j] = sum_l h[l, i] h[l+d, j]
+    G = C + np.swapaxes(C, 1, 2)
+    G[0] = C[0]
+    return G
+
+
+def driven_outer_sum(h: np.ndarray, u: np.ndarray, G: np.ndarray | None = None) -> np.ndarray:
+    """``sum_{k=L}^{N-1} e[k] e[k]^T`` for the FIR output ``e[k] = sum_{l<L} h[l] u[k-l]``, without forming ``e``.
+
+    The sum over the whole zero-padded convolution is ``sum_d T[d] G[d]``,
+    with ``T[d] = sum_j u[j] u[j+d]`` the lagged products of ``u``
+    (:func:`tropobound.spectral.acf.lagged_products`) and ``G`` the lag Gram
+    matrices of ``h`` (:func:`_lag_gram`); from it are taken the ``L``
+    outputs of the transient and the ``L - 1`` past the end, which need only
+    the first and last ``L`` samples. Exact to rounding, at the cost of one
+    ``N log L`` transform and ``O(L n**2)``, instead of ``n`` convolutions of
+    length ``N``.
+
+    Parameters
+    ----------
+    h : numpy.ndarray
+        Impulse response, ``(L, n)``.
+    u : numpy.ndarray
+        Input without gaps, ``N > 2 L`` samples, units u.
+    G : numpy.ndarray, optional
+        :func:`_lag_gram` of ``h`` (computed when absent).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n, n)``, units u**2 times those of ``h`` squared.
+    """
+    from scipy import signal
+
+    from tropobound.spectral.acf import lagged_products
+
+    u = np.asarray(u, dtype=float)
+    L, N = h.shape[0], u.size
+    if N <= 2 * L:
+        raise ValueError(f"need more than 2 L = {2 * L} samples, got {N}")
+    G = _lag_gram(h) if G is None else G
+    T = lagged_products(u, max_lag=L - 1)
+    head = signal.fftconvolve(u[:L, None], h, axes=0)[:L]  # outputs 0..L-1 (the transient)
+    tail = signal.fftconvolve(u[N - L :, None], h, axes=0)[L:]  # outputs N..N+L-2 (past the end)
+    return np.tensordot(T, G, axes=1) - head.T @ head - tail.T @ tail
+
+
 def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12) -> tuple[np.ndarray, int]:
     """Sample covariance of the error when the filter is driven by a measured residual series.
 
     Gaps of at most ``max_gap`` epochs are bridged linearly (a filter would
     coast through them); longer gaps split the series into runs. The first
-    ``len(h)`` outputs of each run (the transient) are dropped.
+    ``len(h)`` outputs of each run (the transient) are dropped. The error
+    ``e[k] = sum_l h[l] u[k-l]`` itself is never formed: its sum of outer
+    products is :func:`driven_outer_sum`.
 
     Returns
     -------
@@ -416,8 +473,6 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
     n_used : int
         Samples it is based on.
     """
-    from scipy import signal  # here, not at the top: scipy.signal costs a job that needs none of it ~1 s
-
     x = np.asarray(u, dtype=float)
     x = x - np.nanmean(x)
     idx = np.flatnonzero(np.isfinite(x))
@@ -425,6 +480,7 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
     starts = np.concatenate([[idx[0]], idx[cut + 1]])
     stops = np.concatenate([idx[cut] + 1, [idx[-1] + 1]])
     L = h.shape[0]
+    G = _lag_gram(h)
     acc = np.zeros((h.shape[1], h.shape[1]))
     n_used = 0
     for a, b in zip(starts, stops):
@@ -433,9 +489,8 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
         seg = x[a:b]
         ok = np.isfinite(seg)
         seg = np.interp(np.arange(seg.size), np.flatnonzero(ok), seg[ok])
-        e = signal.oaconvolve(seg[:, None], h, axes=0)[L : seg.size]  # all states at once; len(h) << len(seg)
-        acc += e.T @ e
-        n_used += e.shape[0]
+        acc += driven_outer_sum(h, seg, G)
+        n_used += seg.size - L
     if n_used == 0:
         raise ValueError("no run of the series is long enough for the filter's transient")
     return acc / n_used, n_used

@@ -185,15 +185,21 @@ def _station_dataset(
     )
 
 
-def _stack_segments(x: np.ndarray, segs: list[list[Segment]]) -> tuple[list[tuple[int, Segment]], np.ndarray]:
-    """Rows of the non-fault segments, NaN-padded, with every fault's epochs masked out."""
-    rows = [(i, s) for i, ss in enumerate(segs) for s in ss if s.in_envelope]
-    width = max((s.stop - s.start for _, s in rows), default=0)
-    X = np.full((len(rows), width), np.nan)
+def _segment_rows(x: np.ndarray, segs: list[list[Segment]], chunks: list[np.ndarray], rows) -> list[np.ndarray]:
+    """Each chunk's non-fault segments as NaN-padded rows (its own longest segment wide), fault epochs masked.
+
+    One array per chunk, built directly: no fleet-wide stack is allocated and then copied.
+    """
     masked = {i: mask_faults(x[i], segs[i]) for i in {i for i, _ in rows}}
-    for r, (i, s) in enumerate(rows):
-        X[r, : s.stop - s.start] = masked[i][s.start : s.stop]
-    return rows, X
+    out = []
+    for c in chunks:
+        width = max(rows[r][1].stop - rows[r][1].start for r in c)
+        X = np.full((c.size, width), np.nan)
+        for k, r in enumerate(c):
+            i, s = rows[r]
+            X[k, : s.stop - s.start] = masked[i][s.start : s.stop]
+        out.append(X)
+    return out
 
 
 def _segment_one(item: tuple[str, np.ndarray], dt: float, params: SpectralParams) -> list[Segment]:
@@ -229,10 +235,11 @@ def fleet_segment_psds(
 ) -> tuple[list[list[Segment]], SegmentSpectrum]:
     """Segment PSDs (Eq. 11-13) of every segment of every station, in parallel (:func:`~.parallel.fan_out`).
 
-    All segments of all stations are stacked as NaN-padded rows (padding is
-    missing data to the estimator, so it changes nothing) and cut into one
-    chunk per thread; each chunk is one vectorised :func:`segment_psds` call,
-    whose large-array FFTs release the GIL.
+    The non-fault segments of all stations are sorted by length and cut into
+    chunks of at most ``ROWS_PER_TASK`` (and at least one chunk per thread);
+    each chunk is one vectorised :func:`segment_psds` call on its segments as
+    NaN-padded rows (padding is missing data to the estimator, so it changes
+    nothing), whose large-array FFTs release the GIL.
 
     Parameters
     ----------
@@ -259,10 +266,12 @@ def fleet_segment_psds(
     if segments is None:
         segments = segment_fleet(ds, params, threads, scheduler)
     segs = [list(segments[n]) if n in segments else whole_series(x[i]) for i, n in enumerate(names)]
-    rows, X = _stack_segments(x, segs)
+    rows = [(i, s) for i, ss in enumerate(segs) for s in ss if s.in_envelope]
     # at most ROWS_PER_TASK segments per vectorised call: the padded FFTs of a call are its memory
+    # (segments of similar length together, so little of a call is padding)
     n_tasks = max(int(threads), -(-len(rows) // ROWS_PER_TASK), 1)
-    chunks = [c for c in np.array_split(np.arange(len(rows)), n_tasks) if c.size]
+    by_length = np.argsort([s.stop - s.start for _, s in rows], kind="stable")
+    chunks = [c for c in np.array_split(by_length, n_tasks) if c.size]
     if not chunks:  # every segment of these stations is a fault
         K = max_lag_samples(params.T2, dt)
         f = frequency_grid(K, dt, params.pad_factor)
@@ -275,17 +284,20 @@ def fleet_segment_psds(
             n_valid=np.empty(0, np.int64),
         )
     try:
-        parts = fan_out(partial(_psd_chunk, dt=dt, params=params), [X[c] for c in chunks], threads, scheduler)
+        parts = fan_out(
+            partial(_psd_chunk, dt=dt, params=params), _segment_rows(x, segs, chunks, rows), threads, scheduler
+        )
     except ValueError:
         for r, (i, s) in enumerate(rows):  # name the station and segment that failed
             try:
-                _psd_chunk(X[r : r + 1], dt, params)
+                _psd_chunk(_segment_rows(x, segs, [np.array([r])], rows)[0], dt, params)
             except ValueError as exc:
                 t = ds["time"].values
                 raise ValueError(f"station {names[i]}: segment [{t[s.start]}, {t[s.stop - 1]}]: {exc}") from exc
         raise
+    order = np.argsort(np.concatenate(chunks))  # back to the order of the rows
     cat = {
-        k: np.concatenate([np.atleast_1d(getattr(p, k)) for p in parts])
+        k: np.concatenate([np.atleast_1d(getattr(p, k)) for p in parts])[order]
         for k in ("psd", "acf", "n_pairs", "prewhiten_phi", "n_valid")
     }
     return segs, SegmentSpectrum(frequency=parts[0].frequency, **cat)
