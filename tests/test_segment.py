@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 
 from conftest import simulate_fogm
-from tropobound.segmentation.classify import ClassifyParams, classify_segment, detect_faults
+from tropobound.segmentation.classify import (
+    ClassifyParams,
+    classify_segment,
+    detect_faults,
+    log_fogm_white,
+    log_power_white,
+    spectral_shape,
+)
 from tropobound.segmentation.segment import SegmentParams, segment_station
 
 DT = 300.0
@@ -89,6 +96,33 @@ def test_flicker_is_unstable(rng, days):
     segs = segment_station(x, DT, T2)
     assert {s.category for s in segs} == {"unstable"}, [(s.category, s.reason) for s in segs]
     assert all(s.stats["plaw_cost_ratio"] < 0.3 and 0.7 < s.stats["plaw_alpha"] < 1.3 for s in segs)
+
+
+@pytest.mark.parametrize("model", [log_fogm_white, log_power_white])
+def test_shape_models_values_and_jacobians(model):
+    """The two PSD shapes of spectral_shape: exact values, and the analytic Jacobians against finite differences."""
+    from scipy.optimize import approx_fprime
+
+    f = np.geomspace(1e-7, 1.6e-3, 40)
+    theta = np.array([np.log(4e-4), 1.3, np.log(2e-6)]) if model is log_power_white else np.log([4e-4, 5e4, 2e-6])
+    value, jac = model(theta, f)
+    if model is log_fogm_white:
+        expected = np.log(2 * 4e-4 * 5e4 / (1 + (2 * np.pi * f * 5e4) ** 2) + 2e-6)
+    else:
+        expected = np.log(4e-4 * f**-1.3 + 2e-6)
+    np.testing.assert_allclose(value, expected, rtol=1e-13)
+    for i in range(f.size):
+        num = approx_fprime(theta, lambda th: model(th, f)[0][i], 1e-7)
+        np.testing.assert_allclose(jac[i], num, rtol=1e-5, atol=1e-6)
+
+
+def test_spectral_shape_tells_fogm_from_flicker(rng):
+    """A FOGM has a plateau (cost ratio above 1); flicker noise fits the power law with alpha near 1."""
+    n = 365 * PER_DAY
+    assert spectral_shape(simulate_fogm(rng, n, 0.05, 6 * 3600.0, DT), DT)[1] > 1
+    alpha, ratio = spectral_shape(flicker(rng, n), DT)
+    assert ratio < 0.3
+    assert alpha == pytest.approx(1.0, abs=0.2)
 
 
 def test_eq3_test_separates_slow_from_rapid(rng):

@@ -38,6 +38,8 @@ __all__ = [
     "block_means",
     "detect_faults",
     "spectral_shape",
+    "log_fogm_white",
+    "log_power_white",
     "variance_trend",
     "classify_segment",
 ]
@@ -193,13 +195,33 @@ def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyPar
     return faults
 
 
+def log_fogm_white(theta: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``ln(2 s2 tau / (1 + (2 pi f tau)**2) + W)`` and its Jacobian in ``theta = (ln s2, ln tau, ln W)``.
+
+    ``s2`` in u**2, ``tau`` in s, ``W`` in u**2 Hz**-1, ``f`` in Hz. Returns
+    the values ``(F,)`` and the Jacobian ``(F, 3)``.
+    """
+    x2 = (2 * np.pi * f * np.exp(theta[1])) ** 2
+    p, white = 2 * np.exp(theta[0] + theta[1]) / (1 + x2), np.exp(theta[2])
+    a, c = p / (p + white), white / (p + white)
+    return np.log(p + white), np.column_stack([a, a * (1 - 2 * x2 / (1 + x2)), c])
+
+
+def log_power_white(theta: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``ln(A f**-alpha + W)`` and its Jacobian in ``theta = (ln A, alpha, ln W)`` (``f`` in Hz)."""
+    p, white = np.exp(theta[0]) * f ** (-theta[1]), np.exp(theta[2])
+    a, c = p / (p + white), white / (p + white)
+    return np.log(p + white), np.column_stack([a, -np.log(f) * a, c])
+
+
 def spectral_shape(x: np.ndarray, dt: float) -> tuple[float, float]:
     """FOGM or power law: which shape the series' PSD has (the test for 1/f^n instability).
 
     The Welch PSD (segments of ``T/8``, Hann, half overlap; gaps zero-filled
     after removing the mean), averaged in 40 logarithmic frequency bins, is
-    fitted in log space (``scipy.optimize.least_squares``, bins weighted by
-    the square root of their count) by two three-parameter models:
+    fitted in log space (``scipy.optimize.least_squares`` with analytic
+    Jacobians, bins weighted by the square root of their count) by two
+    three-parameter models (:func:`log_fogm_white`, :func:`log_power_white`):
 
     * FOGM + white: ``2 s2 tau / (1 + (2 pi f tau)**2) + W`` (a plateau below
       ``1/(2 pi tau)``, ``f**-2`` above);
@@ -231,15 +253,14 @@ def spectral_shape(x: np.ndarray, dt: float) -> tuple[float, float]:
     F = np.exp(lf)
     var = float(np.mean(y * y))
 
-    def fogm(th):
-        return np.log(2 * np.exp(th[0]) * np.exp(th[1]) / (1 + (2 * np.pi * F * np.exp(th[1])) ** 2) + np.exp(th[2]))
+    def fit(model, x0, **kw):
+        return least_squares(
+            lambda th: (model(th, F)[0] - lp) * w, x0, jac=lambda th: model(th, F)[1] * w[:, None], **kw
+        )
 
-    def plaw(th):
-        return np.log(np.exp(th[0]) * F ** (-th[1]) + np.exp(th[2]))
-
-    r1 = least_squares(lambda th: (fogm(th) - lp) * w, [np.log(var), np.log(6 * 3600.0), np.log(1e-2 * var * dt)])
-    r2 = least_squares(
-        lambda th: (plaw(th) - lp) * w,
+    r1 = fit(log_fogm_white, [np.log(var), np.log(6 * 3600.0), np.log(1e-2 * var * dt)])
+    r2 = fit(
+        log_power_white,
         [np.log(1e-6 * var), 1.0, np.log(1e-2 * var * dt)],
         bounds=([-np.inf, 0.3, -np.inf], [np.inf, 3.0, np.inf]),
     )

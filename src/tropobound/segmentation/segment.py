@@ -216,7 +216,14 @@ def segment_station(
     keep = np.flatnonzero(np.isfinite(z_all))
     # An ACF that has not decayed to 1/e within the lag range gives only tau >= T2: the length
     # rules then use T2 (and the segment's reason says so).
-    tau_st = _tau_pairs(xm[first:last], dt, K)[0]
+    tau_of: dict[tuple[int, int], tuple[float, int]] = {}  # the merge loop asks again for parts it has seen
+
+    def tau_pairs(a: int, b: int) -> tuple[float, int]:
+        if (a, b) not in tau_of:
+            tau_of[a, b] = _tau_pairs(xm[a:b], dt, K)
+        return tau_of[a, b]
+
+    tau_st = tau_pairs(first, last)[0]
     shape = spectral_shape(xm[first:last], dt)
     tau_for_len = tau_st if np.isfinite(tau_st) else K * dt
     min_len = max(params.min_corr_times * tau_for_len, params.min_length_T2 * T2)
@@ -238,7 +245,7 @@ def segment_station(
     # Section 5.1.1: at least ten correlation times of the segment itself, and enough valid data
     # (min_length_T2 T2 of valid samples, a valid pair at every lag) for its ACF.
     while True:
-        tp = [_tau_pairs(xm[a:b], dt, K) for a, b in zip(bounds[:-1], bounds[1:])]
+        tp = [tau_pairs(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         taus = [t for t, _ in tp]
         short = [
             i
