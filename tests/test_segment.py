@@ -111,9 +111,8 @@ def test_shape_models_values_and_jacobians(model):
     else:
         expected = np.log(4e-4 * f**-1.3 + 2e-6)
     np.testing.assert_allclose(value, expected, rtol=1e-13)
-    for i in range(f.size):
-        num = approx_fprime(theta, lambda th: model(th, f)[0][i], 1e-7)
-        np.testing.assert_allclose(jac[i], num, rtol=1e-5, atol=1e-6)
+    num = np.array([approx_fprime(theta, lambda th, i=i: model(th, f)[0][i], 1e-7) for i in range(f.size)])
+    np.testing.assert_allclose(jac, num, rtol=1e-5, atol=1e-6)
 
 
 def test_spectral_shape_tells_fogm_from_flicker(rng):
