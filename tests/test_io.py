@@ -125,9 +125,9 @@ def test_write_netcdf_is_cf_and_atomic(fleet, tmp_path):
 
 
 def _same_as_in_memory(src, out, fleet_cm):
-    from tropobound.io.residuals import validate_to_netcdf
+    from tropobound.io.residuals import open_validated, validate_source
 
-    gaps, warnings = validate_to_netcdf(src, out, chunk_stations=2)
+    gaps, warnings = validate_source(src, out, chunk_stations=2)
     mem = open_residuals(fleet_cm)
     back = xr.open_dataset(out)
     np.testing.assert_array_equal(back["residual"].values, mem["residual"].values)
@@ -137,6 +137,15 @@ def _same_as_in_memory(src, out, fleet_cm):
         np.testing.assert_array_equal(gaps[v].values, gap_summary(mem)[v].values)
     assert back["residual"].encoding["chunksizes"] == (1, mem.sizes["time"])  # a batch reads only its stations
     assert back.attrs["featureType"] == "timeSeries"
+    # without a copy: the same checks and gaps, nothing written, and the stages read the source itself
+    gaps2, warnings2 = validate_source(src, chunk_stations=3)
+    xr.testing.assert_identical(gaps2, gaps)
+    assert warnings2 == warnings
+    with open_validated(src) as view:
+        some = [str(s) for s in mem["station"].values[::2]]
+        xr.testing.assert_allclose(view.sel(station=some).load(), mem.sel(station=some)[["residual"]], rtol=1e-15)
+        assert view["residual"].attrs["units"] == "m"
+        assert view.attrs["sample_interval_s"] == mem.attrs["sample_interval_s"]
     return back
 
 
@@ -175,7 +184,7 @@ def test_a_zarr_store(fleet_cm, tmp_path):
 
 
 def test_a_bad_station_in_the_last_chunk_leaves_no_copy(fleet_cm, tmp_path):
-    from tropobound.io.residuals import validate_to_netcdf
+    from tropobound.io.residuals import validate_source
 
     ds = xr.load_dataset(fleet_cm)
     last = str(ds["station"].values[-1])
@@ -184,5 +193,41 @@ def test_a_bad_station_in_the_last_chunk_leaves_no_copy(fleet_cm, tmp_path):
     ds.to_netcdf(bad)
     out = tmp_path / "out.nc"
     with pytest.raises(InputError, match=f"station {last}.*infinite"):
-        validate_to_netcdf(bad, out, chunk_stations=2)
+        validate_source(bad, out, chunk_stations=2)
     assert not out.exists() and not list(tmp_path.glob(".out.nc.*"))
+
+
+def test_station_chunk_says_what_one_station_read_touches(fleet_cm, tmp_path):
+    """Validation copies a source only when reading a batch's stations would read much more (station_chunk)."""
+    from tropobound.io.residuals import residual_encoding, station_chunk
+
+    ds = xr.load_dataset(fleet_cm)
+    n, nt = ds.sizes["station"], ds.sizes["time"]
+    cases = {
+        "contiguous_station_time.nc": ({}, ds, 1),
+        "contiguous_time_station.nc": ({}, ds.transpose("time", "station"), n),
+        "chunked_by_station.nc": ({"residual": residual_encoding(nt)}, ds, 1),
+        "chunked_time_station.nc": ({"residual": {"chunksizes": (nt, 2)}}, ds.transpose("time", "station"), 2),
+        "chunked_by_day.nc": ({"residual": {"chunksizes": (n, 288)}}, ds, n),
+    }
+    for name, (encoding, data, expected) in cases.items():
+        data.to_netcdf(tmp_path / name, encoding=encoding)
+        assert station_chunk(tmp_path / name) == expected, name
+    files = []
+    for s in ds["station"].values:
+        files.append(tmp_path / f"one_{s}.nc")
+        ds.sel(station=[s]).to_netcdf(files[-1])
+    assert station_chunk(files) == n
+    assert station_chunk(files[:1]) == 1
+
+
+def test_lag_pairs_of_a_gappy_station_are_checked_by_transform(tmp_path):
+    """Few gaps prove a valid pair at every lag without a transform; a regular pattern is still refused."""
+    from tropobound.io.residuals import check_lag_pairs
+
+    valid = np.ones((2, 400), bool)
+    valid[0, 5:9] = False  # (400 - 24) - 2 * 4 pairs at least at every lag: passes unchecked
+    check_lag_pairs(valid, 24, 300.0, ["AAAA", "BBBB"], "f.nc")
+    valid[1, 1::2] = False  # every other epoch missing: no pair at any odd lag
+    with pytest.raises(InputError, match="station BBBB.*lag 1 "):
+        check_lag_pairs(valid, 24, 300.0, ["AAAA", "BBBB"], "f.nc")

@@ -393,6 +393,25 @@ def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
     pd.testing.assert_frame_equal(va, vb)
 
 
+def test_an_input_chunked_by_time_is_copied_and_gives_the_same_results(user_run, tmp_path):
+    """A file read in place (user_run: contiguous, station first) and the same file chunked by day, which
+    validation copies one station a chunk: the same segments, envelope and Kalman check."""
+    assert not (user_run / "results/data/residuals.nc").exists()
+    record = json.loads((user_run / "results/data/validation.json").read_text())
+    assert record["copy"] is None and record["store"] == str(user_run / "fleet.nc") and record["n_stations"] == 5
+    ds = xr.load_dataset(user_run / "fleet.nc")
+    ds.to_netcdf(tmp_path / "by_day.nc", encoding={"residual": {"chunksizes": (5, 288)}})
+    (tmp_path / "small.yaml").write_text(SMALL)
+    snakemake(tmp_path, "--configfile", str(tmp_path / "small.yaml"), "--config", f"residuals={tmp_path / 'by_day.nc'}")
+    copy = xr.open_dataset(tmp_path / "results/data/residuals.nc")
+    assert copy["residual"].encoding["chunksizes"] == (1, ds.sizes["time"]) and copy["residual"].attrs["units"] == "m"
+    assert json.loads((tmp_path / "results/data/validation.json").read_text())["copy"] == "results/data/residuals.nc"
+    a, b = user_run / "results", tmp_path / "results"
+    xr.testing.assert_identical(xr.load_dataset(a / "envelope.nc"), xr.load_dataset(b / "envelope.nc"))
+    pd.testing.assert_frame_equal(pd.read_csv(a / "segments.csv"), pd.read_csv(b / "segments.csv"))
+    pd.testing.assert_frame_equal(pd.read_csv(a / "verify/summary.csv"), pd.read_csv(b / "verify/summary.csv"))
+
+
 IMU_SMALL = """
 imu:
   synthetic: {n_recordings: 3, hours: 0.25, rate_hz: 125}

@@ -17,7 +17,7 @@ from snakemake.logging import logger
 from tropobound.config import check_config, check_path, check_window
 from tropobound.errors import ConfigError, InputError
 from tropobound.io.imu import recording_name
-from tropobound.io.residuals import fleet_index, open_source
+from tropobound.io.residuals import fleet_index, open_source, station_chunk
 from tropobound.io.ztd import ztd_station_ids
 from tropobound.synthetic.fleet import station_names
 
@@ -104,6 +104,44 @@ def stations():
         return ids
     except (InputError, ConfigError) as exc:
         raise WorkflowError(str(exc))
+
+
+@functools.cache
+def copies_input():
+    """Whether validation also writes a copy of the input (`results/data/residuals.nc`) for the stages to read.
+
+    Not for the inputs this workflow writes (the synthetic fleet, residuals from measured delays:
+    one station a chunk), nor for a user's netCDF file or zarr store whose storage chunk holds at
+    most a batch of stations: the stages read those directly. A set of files, or a layout where
+    reading one station reads more than a batch (chunked by time, stations along the fast
+    dimension), is copied once, one station a chunk.
+    """
+    if from_ztd() or not config["residuals"]:
+        return False
+    try:
+        return station_chunk(residual_source(), config["variable"]) > batch_size(len(stations()))
+    except InputError as exc:
+        raise WorkflowError(str(exc))
+
+
+def source_variable(wildcards):
+    """The residual variable of a run's input (residuals from measured delays always say `residual`)."""
+    return "residual" if wildcards.run else config["variable"]
+
+
+def residual_store(wildcards):
+    """What the stages read once validation has passed: the input itself, or its validated copy."""
+    return f"results/{wildcards.run}data/residuals.nc" if copies_input() else run_input(wildcards)
+
+
+def store_variable(wildcards):
+    return "residual" if copies_input() else source_variable(wildcards)
+
+
+def validation_outputs():
+    """validate_residuals' outputs: the gap table and the record of the check, and the copy if one is made."""
+    out = {"gaps": "results/{run}data/gaps.csv", "record": "results/{run}data/validation.json"}
+    return out | ({"validated_copy": "results/{run}data/residuals.nc"} if copies_input() else {})
 
 
 def check_settings():

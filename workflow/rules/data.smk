@@ -62,8 +62,7 @@ rule validate_residuals:
     input:
         run_input,
     output:
-        data="results/{run}data/residuals.nc",
-        gaps="results/{run}data/gaps.csv",
+        **validation_outputs(),
     log:
         "logs/{run}validate_residuals.log",
     benchmark:
@@ -75,7 +74,7 @@ rule validate_residuals:
         runtime=lambda wc, attempt: int((10 + len(stations()) * config_years() / 60) * attempt),
     params:
         chunk_stations=16,
-        variable=lambda wc: "residual" if wc.run else config["variable"],
+        variable=source_variable,
         window=config["window"],
         validation=config["validation"],
     script:

@@ -7,7 +7,8 @@
 
 rule psd_batch:
     input:
-        "results/{run}data/residuals.nc",
+        store=residual_store,
+        validation="results/{run}data/validation.json",
     output:
         psd="results/{run}psd/batches/{batch}.nc",
         envelope="results/{run}psd/batches/{batch}.envelope.nc",
@@ -26,6 +27,7 @@ rule psd_batch:
         dask_scheduler=config["dask"]["scheduler"],
     params:
         stations=batch_members,
+        variable=store_variable,
         window=config["window"],
         psd=psd_settings(),
         segmentation=config["segmentation"],

@@ -12,7 +12,8 @@ rule report_figures:
         frontier="results/{run}model/frontier.csv",
         envelope="results/{run}envelope.nc",
         segments="results/{run}segments.csv",
-        residuals="results/{run}data/residuals.nc",
+        store=residual_store,
+        validation="results/{run}data/validation.json",
         psd=batch_files(".nc"),
         summaries=batch_files(".summary.nc"),
     output:
@@ -31,6 +32,7 @@ rule report_figures:
         runtime=lambda wc, attempt: int((10 + len(stations()) / 100) * attempt),
     params:
         name=run_name,
+        variable=store_variable,
         cache=cache_dir(),
         report=config["report"],
     script:

@@ -9,7 +9,8 @@ rule verify_batch:
     input:
         fit="results/{run}model/fit.json",
         segments=verify_group_segments,
-        residuals="results/{run}data/residuals.nc",
+        store=residual_store,
+        validation="results/{run}data/validation.json",
     output:
         checks="results/{run}verify/batches/{batch}.csv",
     log:
@@ -25,6 +26,7 @@ rule verify_batch:
         dask_scheduler=config["dask"]["scheduler"],
     params:
         stations=verify_group_members,
+        variable=store_variable,
         cache=cache_dir(),
     script:
         "../scripts/verify_batch.py"

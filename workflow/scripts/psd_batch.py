@@ -1,9 +1,8 @@
 """Segments, classes and PSDs of a batch of stations; its partial envelope and segment table (rule psd_batch)."""
 
-import xarray as xr
-
 from tropobound.io.files import write_netcdf
 from tropobound.io.products import write_psd_bundle
+from tropobound.io.residuals import open_validated
 from tropobound.report.summaries import batch_summary
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
@@ -13,7 +12,7 @@ with logged(snakemake.log[0]) as log:
         {k: snakemake.params[k] for k in ("window", "psd", "segmentation", "classification")}
     )
     stations = list(snakemake.params.stations)
-    with xr.open_dataset(snakemake.input[0], engine="netcdf4") as ds:
+    with open_validated(snakemake.input.store, snakemake.params.variable) as ds:
         batch = ds.sel(station=stations).load()
     spectra = batch_spectra(batch, params, threads=snakemake.threads, scheduler=snakemake.resources.dask_scheduler)
     write_psd_bundle(spectra, snakemake.output.psd, batch=snakemake.wildcards.batch)

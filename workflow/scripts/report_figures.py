@@ -14,6 +14,7 @@ with logged(snakemake.log[0]) as log:
         verify=False,
         psd_files=list(snakemake.input.psd),
         summary_files=list(snakemake.input.summaries),
+        residuals=(snakemake.input.store, snakemake.params.variable),
     )
     index = draw_figures(
         run,

@@ -1,7 +1,15 @@
-"""Validate the residual source against the data contract, one chunk of stations at a time (rule validate_residuals)."""
+"""Validate the residual source against the data contract, one chunk of stations at a time (rule validate_residuals).
+
+The stages read the source itself afterwards, or the validated copy when the rule makes one
+(`copies_input` in common.smk).
+"""
+
+import json
+import os
 
 from tropobound.config import check_window
-from tropobound.io.residuals import Plausibility, source_label, validate_to_netcdf
+from tropobound.io.files import write_text
+from tropobound.io.residuals import Plausibility, source_label, validate_source
 from tropobound.spectral.psd import max_lag_samples
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams
@@ -10,9 +18,9 @@ with logged(snakemake.log[0]) as log:
     source = list(snakemake.input) if len(snakemake.input) > 1 else snakemake.input[0]
     window, validation = snakemake.params.window, snakemake.params.validation
     params = SpectralParams(T1=window["T1_s"], T2=window["T2_s"])
-    gaps, warnings = validate_to_netcdf(
+    gaps, warnings = validate_source(
         source,
-        snakemake.output.data,
+        snakemake.output.get("validated_copy"),
         snakemake.params.variable,
         min_valid=lambda dt: params.min_valid(dt, validation["min_valid_factor"]),
         max_lag=lambda dt: max_lag_samples(params.T2, dt),
@@ -23,11 +31,25 @@ with logged(snakemake.log[0]) as log:
     )
     table = gaps.to_dataframe()
     table.to_csv(snakemake.output.gaps)
+    record = {
+        "source": source_label(source),
+        # what the report reads when it is not told (a set of files is always copied)
+        "store": os.path.abspath(source) if isinstance(source, str) else None,
+        "variable": snakemake.params.variable,
+        "copy": snakemake.output.get("validated_copy"),
+        "n_stations": len(table),
+        "sample_interval_s": gaps.attrs["sample_interval_s"],
+        "n_missing": int(table["n_missing"].sum()),
+        "n_gaps": int(table["n_gaps"].sum()),
+        "plausibility_warnings": warnings,
+    }
+    write_text(json.dumps(record, indent=2), snakemake.output.record)
     log.info(
-        "%s: %d stations; %d missing epochs in all, in %d gaps; %d plausibility warnings",
-        source_label(source),
-        len(table),
-        int(table["n_missing"].sum()),
-        int(table["n_gaps"].sum()),
+        "%s: %d stations; %d missing epochs in all, in %d gaps; %d plausibility warnings; %s",
+        record["source"],
+        record["n_stations"],
+        record["n_missing"],
+        record["n_gaps"],
         len(warnings),
+        f"validated copy {record['copy']}" if record["copy"] else "read in place by the stages (no copy)",
     )

@@ -3,9 +3,9 @@
 import json
 
 import pandas as pd
-import xarray as xr
 
 from tropobound.io.files import read_table
+from tropobound.io.residuals import open_validated
 from tropobound.noise.models import model_from_components
 from tropobound.stages.runlog import logged
 from tropobound.stages.verify import design_filters, segment_checks
@@ -13,7 +13,7 @@ from tropobound.stages.verify import design_filters, segment_checks
 with logged(snakemake.log[0]) as log:
     fit = json.load(open(snakemake.input.fit))
     segments = pd.concat([read_table(p) for p in snakemake.input.segments], ignore_index=True)
-    with xr.open_dataset(snakemake.input.residuals, engine="netcdf4") as ds:
+    with open_validated(snakemake.input.store, snakemake.params.variable) as ds:
         residuals = ds.sel(station=list(snakemake.params.stations)).load()
     designs = design_filters(model_from_components(fit["components"]), fit["sample_interval_s"])
     rows = segment_checks(

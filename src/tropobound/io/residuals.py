@@ -39,7 +39,9 @@ __all__ = [
     "check_plausible",
     "check_lag_pairs",
     "open_residuals",
-    "validate_to_netcdf",
+    "validate_source",
+    "open_validated",
+    "station_chunk",
     "validated_dataset",
     "POSITION_ATTRS",
     "open_source",
@@ -412,6 +414,12 @@ def check_lag_pairs(valid: np.ndarray, max_lag: int, dt: float, ids: list[str], 
     """Refuse a station without a pair of valid samples at some lag ``0..max_lag`` (Eq. 13 needs each)."""
     from tropobound.spectral.acf import lagged_products
 
+    # lag k has at least (N - k) - 2 (missing samples) valid pairs: stations with few gaps need no transform
+    n_miss = valid.shape[1] - valid.sum(axis=1)
+    doubt = np.flatnonzero(valid.shape[1] - max_lag - 2 * n_miss < 1)
+    if not doubt.size:
+        return
+    valid, ids = valid[doubt], [ids[s] for s in doubt]
     pairs = np.rint(lagged_products(valid.astype(float), max_lag=max_lag))
     for s in np.flatnonzero((pairs < 0.5).any(axis=1)):
         k = int(np.flatnonzero(pairs[s] < 0.5)[0])
@@ -439,9 +447,9 @@ def open_residuals(
         return validate_residuals(ds, path, variable, min_valid, max_lag, plausibility)
 
 
-def validate_to_netcdf(
+def validate_source(
     path: str | os.PathLike | list,
-    out: str | os.PathLike,
+    copy_to: str | os.PathLike | None = None,
     variable: str = "residual",
     min_valid: int | Callable[[float], int] = 2,
     max_lag: int | Callable[[float], int] | None = None,
@@ -449,23 +457,24 @@ def validate_to_netcdf(
     chunk_stations: int = 64,
     check_interval: Callable[[float], None] | None = None,
 ) -> tuple[xr.Dataset, list[str]]:
-    """Validate a residual source and write its validated copy, one chunk of stations at a time.
+    """Validate a residual source one chunk of stations at a time, and write its validated copy if asked.
 
     The contract of :func:`validate_residuals`, for sources larger than
     memory: the coordinates are checked first, then ``chunk_stations``
-    stations at a time are read, checked and written (in m, float64,
-    chunked one station by the whole record: :func:`residual_encoding`) to ``out``.
-    Memory holds one chunk. The copy is written to a temporary file renamed
-    at the end: a station that breaks the contract stops the run with an
-    :class:`InputError` naming it, and leaves no output.
+    stations at a time are read and checked; memory holds one chunk. With
+    ``copy_to`` each checked chunk is also written (in m, float64, chunked
+    one station by the whole record: :func:`residual_encoding`) to a
+    temporary file renamed at the end. A station that breaks the contract
+    raises :class:`InputError` naming it, and leaves no copy.
 
     Parameters
     ----------
     path : path-like or list of path-like
         A netCDF file, a zarr store, or a list of netCDF files that together
-        make the fleet (:func:`_open`).
-    out : path-like
-        The validated copy (netCDF4).
+        make the fleet (:func:`open_source`).
+    copy_to : path-like, optional
+        The validated copy (netCDF4); without it nothing is written (the
+        stages read the source through :func:`open_validated`).
     chunk_stations : int
         Stations read and checked at once.
     check_interval : callable, optional
@@ -493,10 +502,9 @@ def validate_to_netcdf(
         n, nt = len(ids), times.size
         step = max(1, min(int(chunk_stations), n))
         warnings: list[str] = []
-        gaps: list[xr.Dataset] = []
+        gaps: dict[int, xr.Dataset] = {}  # by first station: a copy's chunks may be computed in any order
 
-        def block(block_info=None) -> np.ndarray:
-            a, b = block_info[None]["array-location"][0]
+        def block(a: int, b: int) -> np.ndarray:
             try:
                 raw = np.asarray(da.isel(station=slice(a, b)).values, dtype=float)
             except Exception as exc:
@@ -508,22 +516,79 @@ def validate_to_netcdf(
                 coords={"station": ids[a:b], "time": times},
                 attrs={"sample_interval_s": dt},
             )
-            gaps.append(gap_summary(part))
+            gaps[a] = gap_summary(part)
             return x
 
-        chunks = (tuple(min(step, n - a) for a in range(0, n, step)), (nt,))
-        data = dsa.map_blocks(block, dtype=float, chunks=chunks, meta=np.empty((0, 0)))
-        ds = validated_dataset(data, da.attrs, units, ids, times, (lat, lon, hgt), label, dt)
-        encoding = {"residual": residual_encoding(nt)}
-        with atomic_output(out, ".nc.tmp") as tmp:
-            # one chunk in memory: the source is read and the copy written by one thread, in order
-            ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding, compute=False).compute(scheduler="synchronous")
-            if warnings:
-                import netCDF4
+        if copy_to is None:
+            for a in range(0, n, step):
+                block(a, min(a + step, n))
+        else:
+            chunks = (tuple(min(step, n - a) for a in range(0, n, step)), (nt,))
+            data = dsa.map_blocks(
+                lambda block_info=None: block(*block_info[None]["array-location"][0]),
+                dtype=float,
+                chunks=chunks,
+                meta=np.empty((0, 0)),
+            )
+            ds = validated_dataset(data, da.attrs, units, ids, times, (lat, lon, hgt), label, dt)
+            encoding = {"residual": residual_encoding(nt)}
+            with atomic_output(copy_to, ".nc.tmp") as tmp:
+                # one chunk in memory: the source is read and the copy written by one thread, in order
+                ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding, compute=False).compute(scheduler="synchronous")
+                if warnings:
+                    import netCDF4
 
-                with netCDF4.Dataset(tmp, "a") as nc:
-                    nc.setncattr("plausibility_warnings", "; ".join(warnings))
-    return xr.concat(gaps, dim="station").sel(station=ids).assign_attrs(sample_interval_s=dt), warnings
+                    with netCDF4.Dataset(tmp, "a") as nc:
+                        nc.setncattr("plausibility_warnings", "; ".join(warnings))
+    return xr.concat([gaps[a] for a in sorted(gaps)], dim="station").assign_attrs(sample_interval_s=dt), warnings
+
+
+def station_chunk(path: str | os.PathLike | list, variable: str = "residual") -> int:
+    """Stations per storage chunk of ``variable`` in a source: how many a read of one station touches.
+
+    A set of files, or a layout with stations inside the fast-varying
+    dimension of a contiguous array, count as the whole fleet.
+    """
+    if isinstance(path, (list, tuple)) and len(path) > 1:
+        return len(fleet_index(path)[0])
+    p = path[0] if isinstance(path, (list, tuple)) else path
+    with open_source(p) as ds:
+        if variable not in ds.variables or "station" not in ds[variable].dims:
+            return 1  # refused with its reason by validation
+        da = ds[variable]
+        n = int(ds.sizes["station"])
+        enc = da.encoding
+        chunks = enc.get("preferred_chunks") or {}
+        if "station" in chunks:
+            return int(chunks["station"])
+        if enc.get("chunksizes"):
+            return int(enc["chunksizes"][da.dims.index("station")])
+        # contiguous: a station's record is one run of bytes only when station is the slow dimension
+        return 1 if da.dims[0] == "station" else n
+
+
+def open_validated(path: str | os.PathLike | list, variable: str = "residual") -> xr.Dataset:
+    """A validated source as the stages read it: ``residual`` in m on ``(station, time)``, lazily (Dask).
+
+    For a source that :func:`validate_source` has passed (or its copy, with
+    ``variable`` ``"residual"``): only the coordinates are checked again,
+    and selecting stations then reads only those stations. Close it (or use
+    ``with``) to close the source.
+    """
+    label = source_label(path)
+    src = open_source(path)
+    try:
+        da, units, dt, ids, positions = _check_header(src, label, variable)
+        da = da.transpose("station", "time")
+        data = da.data if hasattr(da.data, "dask") else da.chunk({"station": 1}).data
+        x = data.astype(float) * UNIT_SCALE[str(units).strip().lower()]
+        times = src["time"].values.astype("datetime64[ns]")
+        out = validated_dataset(x, da.attrs, units, ids, times, positions, label, dt)
+    except BaseException:
+        src.close()
+        raise
+    out.set_close(src.close)
+    return out
 
 
 def gap_summary(ds: xr.Dataset) -> xr.Dataset:

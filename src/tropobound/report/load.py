@@ -12,6 +12,7 @@ import xarray as xr
 
 from tropobound.io.files import read_table
 from tropobound.io.products import PSDBundles, bundle_path
+from tropobound.io.residuals import open_validated
 
 __all__ = ["RunOutputs", "RunSummary", "load_run", "load_summary", "ImuOutputs", "load_imu", "INDEX", "MARGINS"]
 
@@ -65,6 +66,7 @@ def load_run(
     verify: bool = True,
     psd_files: list | None = None,
     summary_files: list | None = None,
+    residuals: tuple | None = None,
 ) -> RunOutputs:
     """Read a run's outputs from ``prefix`` (e.g. ``results/`` or ``results/gpt2w/``).
 
@@ -73,7 +75,9 @@ def load_run(
     and the check itself. ``psd_files`` are the PSD bundles to read (the
     workflow passes its own outputs); by default every
     ``psd/batches/{batch}.nc`` of the run's batches (named by the segment
-    tables beside them, so no path comes from the data).
+    tables beside them, so no path comes from the data). ``residuals`` is the
+    ``(store, variable)`` the stages read (:func:`~tropobound.io.residuals.open_validated`);
+    by default the one ``data/validation.json`` names: the validated copy, or the source.
     """
     p = Path(prefix)
     segs = read_table(p / "segments.csv")
@@ -87,13 +91,21 @@ def load_run(
         frontier=pd.read_csv(p / "model" / "frontier.csv"),
         segments=segs,
         # opened, not loaded: a page reads its own stations only
-        residuals=xr.open_dataset(p / "data" / "residuals.nc", engine="netcdf4"),
+        residuals=open_validated(*(residuals or _store(p))),
         psd=psd,
         verify=json.loads((p / "verify" / "verify.json").read_text()) if verify else None,
         verify_summary=read_table(p / "verify" / "summary.csv") if verify else None,
         comparison=read_table(p / "verify" / "model_comparison.csv") if verify else None,
         **_summaries(summary_files, p / "envelope.nc"),
     )
+
+
+def _store(prefix: Path) -> tuple:
+    """The residual store and variable a run's stages read, from its record of validation."""
+    record = json.loads((prefix / "data" / "validation.json").read_text())
+    if record["copy"]:
+        return prefix / "data" / "residuals.nc", "residual"
+    return record["store"], record["variable"]
 
 
 def _summaries(files: list | None, envelope: Path) -> dict:
