@@ -61,7 +61,8 @@ def run_size(n: int, years: float, cores: int, keep: Path | None) -> tuple[float
             .agg(wall_s=("s", "sum"), cpu_s=("cpu_s", "sum"), peak_mib=("rss", "max"), jobs=("s", "size"))
         )
         sizes = {p.name: p.stat().st_size / 2**20 for p in (Path(d) / "results" / "report").glob("*.*")}
-        sizes["data/residuals.nc"] = (Path(d) / "results/data/residuals.nc").stat().st_size / 2**20
+        copy = Path(d) / "results/data/residuals.nc"  # absent: validation read the input in place
+        sizes["data/residuals.nc"] = copy.stat().st_size / 2**20 if copy.exists() else 0.0
         return wall, table, sizes
 
 

@@ -157,8 +157,9 @@ def check_settings():
 
 
 #: Bounds of the automatic batch size (`psd.batch_size: auto`): at least this many stations per PSD
-#: job (a process start costs about 1.3 s), at most this many (a job holds its batch: ~10 MB a station-year).
-AUTO_BATCH = (20, 64)
+#: job (a process start costs about 2 s), at most this many (a job holds its batch: 128 station-years of
+#: 5-min data peak at about 500 MiB).
+AUTO_BATCH = (20, 128)
 
 
 def batch_size(n_stations):

@@ -293,21 +293,19 @@ def validated_dataset(
 ) -> xr.Dataset:
     """The validated residuals as the workflow stores them: ``residual`` in m on ``(station, time)``.
 
-    ``x`` (numpy or dask, already in m), the source variable's ``attrs``
-    and ``units``; CF time series (``featureType``, ``cf_role`` on the ids).
+    ``x`` (numpy or dask, or a lazily read :class:`xarray.Variable` on
+    ``(station, time)``, already in m), the source variable's ``attrs`` and
+    ``units``; CF time series (``featureType``, ``cf_role`` on the ids).
     """
+    var = x if isinstance(x, xr.Variable) else xr.Variable(("station", "time"), x)
+    var = var.copy(deep=False)
+    var.attrs = {
+        "units": "m",
+        "long_name": attrs.get("long_name", "tropospheric residual"),
+        "source_units": str(units),
+    }
     return xr.Dataset(
-        {
-            "residual": (
-                ("station", "time"),
-                x,
-                {
-                    "units": "m",
-                    "long_name": attrs.get("long_name", "tropospheric residual"),
-                    "source_units": str(units),
-                },
-            )
-        },
+        {"residual": var},
         coords={
             "station": (
                 "station",
@@ -568,20 +566,25 @@ def station_chunk(path: str | os.PathLike | list, variable: str = "residual") ->
 
 
 def open_validated(path: str | os.PathLike | list, variable: str = "residual") -> xr.Dataset:
-    """A validated source as the stages read it: ``residual`` in m on ``(station, time)``, lazily (Dask).
+    """A validated source as the stages read it: ``residual`` in m on ``(station, time)``, lazily.
 
     For a source that :func:`validate_source` has passed (or its copy, with
-    ``variable`` ``"residual"``): only the coordinates are checked again,
-    and selecting stations then reads only those stations. Close it (or use
-    ``with``) to close the source.
+    ``variable`` ``"residual"``): only the coordinates are checked again.
+    The conversion to metres is a CF ``scale_factor`` decoded by
+    :func:`xarray.decode_cf`, which stays lazy, so selecting stations reads
+    only those stations (and builds no task graph over the fleet). Close it
+    (or use ``with``) to close the source.
     """
     label = source_label(path)
     src = open_source(path)
     try:
         da, units, dt, ids, positions = _check_header(src, label, variable)
         da = da.transpose("station", "time")
-        data = da.data if hasattr(da.data, "dask") else da.chunk({"station": 1}).data
-        x = data.astype(float) * UNIT_SCALE[str(units).strip().lower()]
+        scale = np.float64(UNIT_SCALE[str(units).strip().lower()])
+        raw = xr.Variable(da.dims, da.variable._data, {"scale_factor": scale})  # still lazy: nothing read
+        x = xr.decode_cf(xr.Dataset({"x": raw}), decode_times=False, decode_timedelta=False, decode_coords=False)[
+            "x"
+        ].variable
         times = src["time"].values.astype("datetime64[ns]")
         out = validated_dataset(x, da.attrs, units, ids, times, positions, label, dt)
     except BaseException:
