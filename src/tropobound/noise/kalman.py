@@ -41,6 +41,7 @@ __all__ = [
     "error_impulse_response",
     "error_covariance_from_psd",
     "error_covariance_from_series",
+    "error_covariances_from_series",
     "driven_outer_sum",
     "tropo_covariance",
 ]
@@ -415,7 +416,9 @@ def _lag_gram(h: np.ndarray) -> np.ndarray:
     return G
 
 
-def driven_outer_sum(h: np.ndarray, u: np.ndarray, G: np.ndarray | None = None) -> np.ndarray:
+def driven_outer_sum(
+    h: np.ndarray, u: np.ndarray, G: np.ndarray | None = None, T: np.ndarray | None = None
+) -> np.ndarray:
     """``sum_{k=L}^{N-1} e[k] e[k]^T`` for the FIR output ``e[k] = sum_{l<L} h[l] u[k-l]``, without forming ``e``.
 
     The sum over the whole zero-padded convolution is ``sum_d T[d] G[d]``,
@@ -435,6 +438,9 @@ def driven_outer_sum(h: np.ndarray, u: np.ndarray, G: np.ndarray | None = None) 
         Input without gaps, ``N > 2 L`` samples, units u.
     G : numpy.ndarray, optional
         :func:`_lag_gram` of ``h`` (computed when absent).
+    T : numpy.ndarray, optional
+        Lagged products of ``u`` to at least lag ``L - 1`` (computed when
+        absent): several filters driven by one series share them.
 
     Returns
     -------
@@ -450,7 +456,7 @@ def driven_outer_sum(h: np.ndarray, u: np.ndarray, G: np.ndarray | None = None) 
     if N <= 2 * L:
         raise ValueError(f"need more than 2 L = {2 * L} samples, got {N}")
     G = _lag_gram(h) if G is None else G
-    T = lagged_products(u, max_lag=L - 1)
+    T = lagged_products(u, max_lag=L - 1) if T is None else T[:L]
     head = signal.fftconvolve(u[:L, None], h, axes=0)[:L]  # outputs 0..L-1 (the transient)
     tail = signal.fftconvolve(u[N - L :, None], h, axes=0)[L:]  # outputs N..N+L-2 (past the end)
     return np.tensordot(T, G, axes=1) - head.T @ head - tail.T @ tail
@@ -463,7 +469,8 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
     coast through them); longer gaps split the series into runs. The first
     ``len(h)`` outputs of each run (the transient) are dropped. The error
     ``e[k] = sum_l h[l] u[k-l]`` itself is never formed: its sum of outer
-    products is :func:`driven_outer_sum`.
+    products is :func:`driven_outer_sum`. One filter of
+    :func:`error_covariances_from_series`.
 
     Returns
     -------
@@ -472,28 +479,50 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
         unbiased filter on a zero-mean input).
     n_used : int
         Samples it is based on.
+
+    Raises
+    ------
+    ValueError
+        When no run is longer than twice the filter.
     """
+    out = error_covariances_from_series((h,), u, max_gap)[0]
+    if out is None:
+        raise ValueError("no run of the series is long enough for the filter's transient")
+    return out
+
+
+def error_covariances_from_series(
+    hs: tuple[np.ndarray, ...], u: np.ndarray, max_gap: int = 12
+) -> list[tuple[np.ndarray, int] | None]:
+    """:func:`error_covariance_from_series` of several filters driven by one series.
+
+    The runs, their bridging and their lagged products (to the longest
+    filter) are computed once for all filters. A filter for which no run is
+    longer than twice its length gets None.
+    """
+    from tropobound.spectral.acf import lagged_products
+
     x = np.asarray(u, dtype=float)
     x = x - np.nanmean(x)
     idx = np.flatnonzero(np.isfinite(x))
     cut = np.flatnonzero(np.diff(idx) > max_gap + 1)
     starts = np.concatenate([[idx[0]], idx[cut + 1]])
     stops = np.concatenate([idx[cut] + 1, [idx[-1] + 1]])
-    L = h.shape[0]
-    G = _lag_gram(h)
-    acc = np.zeros((h.shape[1], h.shape[1]))
-    n_used = 0
+    grams = [_lag_gram(h) for h in hs]
+    acc = [np.zeros((h.shape[1], h.shape[1])) for h in hs]
+    n_used = [0] * len(hs)
     for a, b in zip(starts, stops):
-        if b - a <= 2 * L:
+        usable = [k for k, h in enumerate(hs) if b - a > 2 * h.shape[0]]
+        if not usable:
             continue
         seg = x[a:b]
         ok = np.isfinite(seg)
         seg = np.interp(np.arange(seg.size), np.flatnonzero(ok), seg[ok])
-        acc += driven_outer_sum(h, seg, G)
-        n_used += seg.size - L
-    if n_used == 0:
-        raise ValueError("no run of the series is long enough for the filter's transient")
-    return acc / n_used, n_used
+        T = lagged_products(seg, max_lag=max(hs[k].shape[0] for k in usable) - 1)
+        for k in usable:
+            acc[k] += driven_outer_sum(hs[k], seg, grams[k], T)
+            n_used[k] += seg.size - hs[k].shape[0]
+    return [(P / n, n) if n else None for P, n in zip(acc, n_used)]
 
 
 def tropo_covariance(ex: GNSSExample, K: np.ndarray, model: NoiseModel, dt: float) -> tuple[np.ndarray, np.ndarray]:

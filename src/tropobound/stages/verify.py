@@ -74,19 +74,17 @@ def design_filters(model: NoiseModel, dt: float, filters: tuple[str, ...] = FILT
 
 @lru_cache(maxsize=4)
 def _series_drive(cache_dir: str | None):
-    """:func:`~tropobound.noise.kalman.error_covariance_from_series`, cached in ``cache_dir`` (once per process)."""
+    """:func:`~tropobound.noise.kalman.error_covariances_from_series`, cached in ``cache_dir`` (once per process)."""
     from tropobound.cache import memoize
-    from tropobound.noise.kalman import error_covariance_from_series
+    from tropobound.noise.kalman import error_covariances_from_series
 
-    return memoize(error_covariance_from_series, cache_dir)
+    return memoize(error_covariances_from_series, cache_dir)
 
 
-def _drive(item: tuple[np.ndarray, np.ndarray], cache_dir: str | None) -> np.ndarray | None:
-    h, u = item
-    try:
-        return _series_drive(cache_dir)(h, u)[0]
-    except ValueError:
-        return None  # too short for the filter's transient: absent from the summary
+def _drive(item: tuple[tuple[np.ndarray, ...], np.ndarray], cache_dir: str | None) -> list[np.ndarray | None]:
+    """Each filter's driven covariance for one segment (None: too short for that filter's transient)."""
+    hs, u = item
+    return [None if r is None else r[0] for r in _series_drive(cache_dir)(hs, u)]
 
 
 def _rows(design: FilterDesign, station: str, segment: int, P_u: np.ndarray, P_tp: np.ndarray) -> list[dict]:
@@ -155,12 +153,13 @@ def segment_checks(
             fa = int(fl["first_index"])
             u[max(fa - a, 0) : max(fa + int(fl["n_samples"]) - a, 0)] = np.nan
         series.append((str(seg["station"]), int(seg["segment"]), u))
+    hs = tuple(design.h for design in designs)
+    covs = fan_out(partial(_drive, cache_dir=cache_dir), [(hs, u) for *_, u in series], threads, scheduler)
     rows = []
-    for design in designs:
-        covs = fan_out(partial(_drive, cache_dir=cache_dir), [(design.h, u) for *_, u in series], threads, scheduler)
+    for k, design in enumerate(designs):
         for (station, segment, _), P_u in zip(series, covs):
-            if P_u is not None:
-                rows += _rows(design, station, segment, P_u, design.P_tropo)
+            if P_u[k] is not None:
+                rows += _rows(design, station, segment, P_u[k], design.P_tropo)
     return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
 
 

@@ -66,6 +66,8 @@ def station_names(n: int) -> list[str]:
 
 def sigma_profile(t_doy: np.ndarray, sigma: float, amplitude: float, peak_doy: float, year_days: float) -> np.ndarray:
     """Seasonal standard deviation ``sigma (1 + a cos(2 pi (doy - peak)/year))``, m."""
+    if amplitude == 0:  # the same numbers without the cosine: most stations have no seasonal change
+        return np.full(np.shape(t_doy), float(sigma))
     return sigma * (1.0 + amplitude * np.cos(2 * np.pi * (t_doy - peak_doy) / year_days))
 
 
