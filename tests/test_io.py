@@ -138,9 +138,13 @@ def _same_as_in_memory(src, out, fleet_cm):
     assert back["residual"].encoding["chunksizes"] == (1, mem.sizes["time"])  # a batch reads only its stations
     assert back.attrs["featureType"] == "timeSeries"
     # without a copy: the same checks and gaps, nothing written, and the stages read the source itself
+    from tropobound.stages.parallel import fan_out
+
     gaps2, warnings2 = validate_source(src, chunk_stations=3)
     xr.testing.assert_identical(gaps2, gaps)
     assert warnings2 == warnings
+    threaded = validate_source(src, chunk_stations=1, map_chunks=lambda f, xs: fan_out(f, xs, 2, "threads"))
+    xr.testing.assert_identical(threaded[0], gaps)
     with open_validated(src) as view:
         some = [str(s) for s in mem["station"].values[::2]]
         xr.testing.assert_allclose(view.sel(station=some).load(), mem.sel(station=some)[["residual"]], rtol=1e-15)

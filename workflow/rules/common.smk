@@ -110,9 +110,9 @@ def stations():
 def copies_input():
     """Whether validation also writes a copy of the input (`results/data/residuals.nc`) for the stages to read.
 
-    Not for the inputs this workflow writes (the synthetic fleet, residuals from measured delays:
-    one station a chunk), nor for a user's netCDF file or zarr store whose storage chunk holds at
-    most a batch of stations: the stages read those directly. A set of files, or a layout where
+    Not for the inputs this workflow writes (the synthetic fleet, one station a chunk; residuals
+    from measured delays, contiguous with `station` first), nor for a user's netCDF file or zarr
+    store whose storage chunk holds at most a batch of stations: the stages read those directly. A set of files, or a layout where
     reading one station reads more than a batch (chunked by time, stations along the fast
     dimension), is copied once, one station a chunk.
     """
@@ -157,9 +157,9 @@ def check_settings():
 
 
 #: Bounds of the automatic batch size (`psd.batch_size: auto`): at least this many stations per PSD
-#: job (a process start costs about 2 s), at most this many (a job holds its batch: 128 station-years of
-#: 5-min data peak at about 500 MiB).
-AUTO_BATCH = (20, 128)
+#: job (a process start costs about 2.5 s), at most this many (a job holds its batch: 64, 128 and 256
+#: station-years of 5-min data peak at 350, 500 and 820 MB).
+AUTO_BATCH = (20, 256)
 
 
 def batch_size(n_stations):
@@ -227,9 +227,10 @@ def batch_files(suffix):
 
 
 def psd_batch_mem_mb(wildcards, attempt):
-    """Memory of a PSD job (MB): a base plus ~12 MB per station-year of 5-min data, doubled on a retry."""
+    """Memory of a PSD job (MB): a base plus 4 MB per station-year of 5-min data (measured: 350, 500 and
+    820 MB at 64, 128 and 256), doubled on a retry."""
     n_epochs_years = len(batch_members(wildcards)) * config_years()
-    return int((600 + 12 * n_epochs_years) * attempt)
+    return int((400 + 4 * n_epochs_years) * attempt)
 
 
 def psd_batch_runtime(wildcards, attempt):

@@ -69,6 +69,8 @@ rule validate_residuals:
         "results/{run}benchmarks/validate_residuals.tsv"
     conda:
         CONDA_ENV
+    # the chunks' checks run side by side (the copy, when one is made, is written by one thread)
+    threads: 2
     resources:
         mem_mb=1500,
         runtime=lambda wc, attempt: int((10 + len(stations()) * config_years() / 60) * attempt),

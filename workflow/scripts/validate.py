@@ -11,6 +11,7 @@ from tropobound.config import check_window
 from tropobound.io.files import write_text
 from tropobound.io.residuals import Plausibility, source_label, validate_source
 from tropobound.spectral.psd import max_lag_samples
+from tropobound.stages.parallel import THREADS, fan_out
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams
 
@@ -28,6 +29,8 @@ with logged(snakemake.log[0]) as log:
         chunk_stations=snakemake.params.chunk_stations,
         # known here first for runs from measured delays (user files are checked while the DAG is built)
         check_interval=lambda dt: check_window(params.T1, params.T2, dt),
+        # always on this machine's threads: validation reads the input where it is
+        map_chunks=lambda f, starts: fan_out(f, starts, snakemake.threads, THREADS),
     )
     table = gaps.to_dataframe()
     table.to_csv(snakemake.output.gaps)

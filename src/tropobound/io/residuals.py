@@ -454,6 +454,7 @@ def validate_source(
     plausibility: Plausibility | None = Plausibility(),
     chunk_stations: int = 64,
     check_interval: Callable[[float], None] | None = None,
+    map_chunks: Callable[[Callable, list], list] | None = None,
 ) -> tuple[xr.Dataset, list[str]]:
     """Validate a residual source one chunk of stations at a time, and write its validated copy if asked.
 
@@ -463,7 +464,8 @@ def validate_source(
     ``copy_to`` each checked chunk is also written (in m, float64, chunked
     one station by the whole record: :func:`residual_encoding`) to a
     temporary file renamed at the end. A station that breaks the contract
-    raises :class:`InputError` naming it, and leaves no copy.
+    raises :class:`InputError` naming it, and leaves no copy. Without a copy
+    the chunks may be checked side by side (``map_chunks``).
 
     Parameters
     ----------
@@ -478,6 +480,12 @@ def validate_source(
     check_interval : callable, optional
         Called with the sample interval (s) once the coordinates are checked,
         before any value is read (e.g. the window's check); raises to refuse.
+    map_chunks : callable, optional
+        ``map_chunks(f, starts)`` calls ``f`` on every chunk's first station,
+        e.g. :func:`tropobound.stages.parallel.fan_out` with threads (the reads
+        are serialised by xarray's file lock, the checks run side by side;
+        memory holds a chunk per thread). Default: in order, in this thread. A
+        copy is always written in order, by one thread.
 
     Returns
     -------
@@ -499,16 +507,16 @@ def validate_source(
         times = src["time"].values.astype("datetime64[ns]")
         n, nt = len(ids), times.size
         step = max(1, min(int(chunk_stations), n))
-        warnings: list[str] = []
+        warned: dict[int, list[str]] = {}
         gaps: dict[int, xr.Dataset] = {}  # by first station: a copy's chunks may be computed in any order
 
-        def block(a: int, b: int) -> np.ndarray:
+        def block(a: int, b: int) -> np.ndarray:  # one call per chunk, perhaps side by side: results keyed by a
             try:
                 raw = np.asarray(da.isel(station=slice(a, b)).values, dtype=float)
             except Exception as exc:
                 raise InputError(label, f"data cannot be read ({type(exc).__name__}: {exc})", station=ids[a]) from exc
             x, w = check_values(raw, ids[a:b], times, dt, label, str(units), min_valid, max_lag, plausibility)
-            warnings.extend(w)
+            warned[a] = w
             part = xr.Dataset(
                 {"residual": (("station", "time"), x)},
                 coords={"station": ids[a:b], "time": times},
@@ -518,8 +526,9 @@ def validate_source(
             return x
 
         if copy_to is None:
-            for a in range(0, n, step):
-                block(a, min(a + step, n))
+            (map_chunks or (lambda f, xs: list(map(f, xs))))(
+                lambda a: block(a, min(a + step, n)) is None, list(range(0, n, step))
+            )
         else:
             chunks = (tuple(min(step, n - a) for a in range(0, n, step)), (nt,))
             data = dsa.map_blocks(
@@ -533,11 +542,13 @@ def validate_source(
             with atomic_output(copy_to, ".nc.tmp") as tmp:
                 # one chunk in memory: the source is read and the copy written by one thread, in order
                 ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding, compute=False).compute(scheduler="synchronous")
+                warnings = [w for a in sorted(warned) for w in warned[a]]
                 if warnings:
                     import netCDF4
 
                     with netCDF4.Dataset(tmp, "a") as nc:
                         nc.setncattr("plausibility_warnings", "; ".join(warnings))
+    warnings = [w for a in sorted(warned) for w in warned[a]]  # in station order, however the chunks ran
     return xr.concat([gaps[a] for a in sorted(gaps)], dim="station").assign_attrs(sample_interval_s=dt), warnings
 
 
