@@ -188,6 +188,16 @@ def test_edits_rerun_only_the_jobs_that_use_the_key(user_run):
     assert "fit_bound" in planned("bound: {tau_grid: {n: 50}}\n")
 
 
+@pytest.mark.parametrize(("n", "psd_jobs", "verify_jobs"), [(100, 5, 1), (1000, 16, 8), (10000, 40, 40)])
+def test_batches_follow_the_fleet(tmp_path, n, psd_jobs, verify_jobs):
+    """psd.batch_size auto: about n/16 stations a PSD job within [20, 256]; Kalman-check jobs of at least
+    max(100, n/40) stations (a dry run: nothing is simulated)."""
+    (tmp_path / "n.yaml").write_text(f"synthetic: {{n_stations: {n}}}\n")
+    res = snakemake(tmp_path, "-n", "--configfile", str(tmp_path / "n.yaml"))
+    counts = dict(re.findall(r"^(\w+)\s+(\d+)\s*$", res.stdout.split("Job stats")[1], re.M))
+    assert (int(counts["psd_batch"]), int(counts["verify_batch"])) == (psd_jobs, verify_jobs)
+
+
 def test_default_synthetic_fleet(tmp_path):
     (tmp_path / "small.yaml").write_text(SMALL)
     snakemake(tmp_path, "--configfile", str(tmp_path / "small.yaml"))
