@@ -64,12 +64,10 @@ class ImuSpectraParams:
         return per * np.ceil(np.asarray(n_ordinates) / 2.0)
 
     def upper(self, S: np.ndarray, dof: np.ndarray) -> np.ndarray:
-        """Upper confidence limit of a PSD estimate: ``S dof / chi2.ppf(1 - confidence, dof)``."""
-        if not self.confidence:
-            return np.array(S, dtype=float)
-        from scipy.stats import chi2
+        """Upper confidence limit of a PSD estimate (:func:`tropobound.spectral.confidence.upper_limit`)."""
+        from tropobound.spectral.confidence import upper_limit
 
-        return S * dof / chi2.ppf(1.0 - self.confidence, dof)
+        return upper_limit(S, dof, self.confidence)
 
     def estimate(self, x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         if self.method == "welch":

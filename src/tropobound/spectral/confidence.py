@@ -1,0 +1,96 @@
+"""Sampling distribution of PSD estimates: equivalent degrees of freedom and upper confidence limits.
+
+A PSD estimate ``S_hat`` of a Gaussian process is approximately distributed as
+``S chi2_nu / nu`` about the quantity it estimates (Percival & Walden 1993,
+Section 6.10): for Eq. 13 that quantity is the true PSD smoothed by the
+window's spectral window, not the PSD itself. The one-sided upper limit at
+confidence ``p`` is then ``nu S_hat / chi2_nu^{-1}(1 - p)``: the estimated
+quantity lies below it with probability ``p``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from tropobound.spectral.window import langel
+
+__all__ = ["lag_window_dof", "lag_window_bandwidth", "upper_limit"]
+
+
+def lag_window_dof(n_pairs: npt.ArrayLike, dt: float, T1: float, T2: float) -> np.ndarray:
+    """Equivalent degrees of freedom of the Eq. 13 estimate of a segment with gaps.
+
+    ``nu = 2 / sum_{k=-K}^{K} Lambda(k dt)**2 / n_k``
+
+    with ``Lambda`` the Langel window and ``n_k`` the valid pairs at lag
+    ``k``: each lag's ACF estimate averages ``n_k`` products, so its variance
+    goes as ``1 / n_k``. Without gaps (``n_k`` about ``N``) this is the
+    classical ``2 N / sum_k Lambda_k**2`` of a lag-window estimator (Percival
+    & Walden 1993, Eq. 255a). It holds away from 0 Hz and Nyquist; within half
+    a bandwidth (:func:`lag_window_bandwidth`) of either the estimate is real
+    by symmetry and has half as many.
+
+    Where it holds (``tests/test_confidence.py``, Monte Carlo): for the
+    prewhitened estimator, with the valid pairs of the prewhitened series,
+    gaps or not; for the direct one only without gaps (random gaps add a
+    white floor of estimation noise that dominates where the PSD is low, the
+    reason the workflow prewhitens). It assumes the PSD smooth over the
+    window's bandwidth: when the correlation time nears the lag range ``T2``
+    the lowest frequencies scatter several times more than ``nu`` says.
+
+    Parameters
+    ----------
+    n_pairs : array_like
+        Valid pairs per lag, lags ``0..K`` along the last axis.
+    dt : float
+        Sample interval, s.
+    T1, T2 : float
+        Window parameters, s.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``nu``, shape ``n_pairs.shape[:-1]``.
+    """
+    n = np.asarray(n_pairs, dtype=float)
+    K = n.shape[-1] - 1
+    w2 = langel(np.arange(K + 1) * dt, T1, T2) ** 2
+    with np.errstate(divide="ignore"):
+        terms = np.where(w2 > 0, w2 / n, 0.0)
+    return 2.0 / (terms[..., 0] + 2.0 * terms[..., 1:].sum(axis=-1))
+
+
+def lag_window_bandwidth(K: int, dt: float, T1: float, T2: float) -> float:
+    """Bandwidth (Hz) of the Langel lag window: ``1 / (dt sum_{k=-K}^{K} Lambda(k dt)**2)`` (P & W Eq. 251e)."""
+    w2 = langel(np.arange(K + 1) * dt, T1, T2) ** 2
+    return 1.0 / (dt * (w2[0] + 2.0 * w2[1:].sum()))
+
+
+def upper_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.ndarray:
+    """One-sided upper confidence limit of a PSD estimate: ``S dof / chi2.ppf(1 - confidence, dof)``.
+
+    Parameters
+    ----------
+    S : array_like
+        Estimate, u**2/Hz.
+    dof : array_like
+        Its equivalent degrees of freedom (broadcast against ``S``).
+    confidence : float
+        In [0, 1); 0 returns the estimate itself.
+
+    Returns
+    -------
+    numpy.ndarray
+        u**2/Hz: the estimated quantity lies below it with probability
+        ``confidence``.
+    """
+    S = np.asarray(S, dtype=float)
+    if not 0 <= confidence < 1:
+        raise ValueError(f"confidence must be in [0, 1), got {confidence!r}")
+    if confidence == 0:
+        return S.copy()
+    from scipy.stats import chi2
+
+    dof = np.asarray(dof, dtype=float)
+    return S * dof / chi2.ppf(1.0 - confidence, dof)
