@@ -34,7 +34,8 @@ window:
 psd:
   estimator: prewhitened   # or "direct" (plain Eq. 13 on the gapped sample ACF)
   pad_factor: 4
-  batch_size: auto         # stations per PSD job: auto (about n/16 within 20..64, / years) or a number
+  confidence: 0.95         # the envelope of the segments' upper 0.95 limits; 0: of the Eq. 13 estimates (the paper)
+  batch_size: auto         # stations per PSD job: auto (about n/16 within 20..256, / years) or a number
   threads: 1               # Dask threads per PSD job
 
 segmentation:

@@ -78,3 +78,42 @@ def test_dof_is_optimistic_at_low_frequency_when_tau_nears_the_lag_range():
     nu_emp = 2 * ratio.mean(axis=0) ** 2 / ratio.var(axis=0, ddof=1)
     assert nu_emp[:5].mean() < 0.25 * nu.mean()  # lowest frequencies: a fraction of nu
     assert nu_emp[-5:].mean() == pytest.approx(nu.mean(), rel=0.15)  # high frequencies: as nu says
+
+
+def test_confidence_raises_the_envelope_by_the_chi_square_factor(rng):
+    """psd.confidence p: every segment gets dof and psd_upper, and the batch envelope is their maximum."""
+    import xarray as xr
+
+    from conftest import simulate_fogm
+    from tropobound.spectral.confidence import lag_window_dof
+    from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra
+
+    dt, n = 300.0, 40 * 288
+    x = np.stack([simulate_fogm(rng, n, 0.03, 3 * 3600.0, dt) for _ in range(2)])
+    ds = xr.Dataset(
+        {"residual": (("station", "time"), x)},
+        coords={
+            "station": ["AAAA", "BBBB"],
+            "time": np.datetime64("2020-01-01") + np.arange(n) * np.timedelta64(300, "s"),
+            "lat": ("station", [0.0, 1.0]),
+            "lon": ("station", [0.0, 1.0]),
+            "height": ("station", [0.0, 0.0]),
+        },
+        attrs={"sample_interval_s": dt},
+    )
+    base = SpectralParams(T1=6 * 3600.0, T2=12 * 3600.0)
+    plain = batch_spectra(ds, base)
+    upper = batch_spectra(ds, SpectralParams(T1=base.T1, T2=base.T2, confidence=0.95))
+    assert "psd_upper" not in plain[0]
+    for p, u in zip(plain, upper):
+        np.testing.assert_array_equal(p["psd"].values, u["psd"].values)
+        nu = lag_window_dof(u["n_pairs"].values, dt, base.T1, base.T2)
+        np.testing.assert_allclose(u["dof"].values, nu, rtol=1e-12)
+        mid = u["frequency"].size // 2
+        factor = u["psd_upper"].values[:, mid] / u["psd"].values[:, mid]
+        from scipy.stats import chi2
+
+        np.testing.assert_allclose(factor, nu / chi2.ppf(0.05, nu), rtol=1e-12)
+    env = batch_envelope(upper)["envelope"].values
+    np.testing.assert_array_equal(env, np.max([u["psd_upper"].values.max(axis=0) for u in upper], axis=0))
+    assert np.all(env > batch_envelope(plain)["envelope"].values)

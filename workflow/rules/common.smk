@@ -287,7 +287,7 @@ def branch_threads(wildcards):
 
 def psd_settings():
     """The `psd` keys that shape a PSD (not `threads` or `batch_size`, which only say how it is run)."""
-    return {k: config["psd"][k] for k in ("estimator", "pad_factor")}
+    return {k: config["psd"][k] for k in ("estimator", "pad_factor", "confidence")}
 
 
 def model_settings():

@@ -62,6 +62,7 @@ properties:
     properties:
       estimator: {type: string, enum: [prewhitened, direct], default: prewhitened}
       pad_factor: {type: integer, minimum: 1, maximum: 64, default: 4}
+      confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.95}
       batch_size:
         default: auto
         oneOf:

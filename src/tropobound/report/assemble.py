@@ -48,6 +48,11 @@ __all__ = [
 ]
 
 
+def _envelope_of(model: dict) -> str:
+    p = float(model.get("psd_confidence", 0.0))
+    return f"their upper {p:g} confidence limits (psd.confidence)" if p else "all of them"
+
+
 def _page_job(kind: str, data: dict, section: str, caption: str, cache_dir: str | Path | None) -> tuple[bytes, bytes]:
     """One page, drawn (or read back from the cache) from the page's own data (possibly in a worker)."""
     from tropobound.cache import memoize
@@ -136,8 +141,8 @@ def draw_figures(
         (
             f"fig4_{tag}",
             "envelope",
-            f"{grey}, the envelope of all of them (black) and the {BOUND_NAMES[run.model['model']]} bound (red): "
-            "the paper's Figure 4.",
+            f"{grey}, the envelope of {_envelope_of(run.model)} (black) and the "
+            f"{BOUND_NAMES[run.model['model']]} bound (red): the paper's Figure 4.",
         ),
         (
             f"frontier_{tag}",

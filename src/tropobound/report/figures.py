@@ -87,6 +87,12 @@ def bound_label(model: dict) -> str:
     return text
 
 
+def envelope_label(model: dict) -> str:
+    """What the fleet envelope is the maximum of (``psd.confidence``, recorded in the model as ``psd_confidence``)."""
+    p = float(model.get("psd_confidence", 0.0))
+    return f"envelope of upper {p:g} limits (Eq. 19)" if p else "envelope (Eq. 19)"
+
+
 def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict:
     """The arrays and labels a fleet figure (``kind`` "envelope", "frontier" or "overview") is drawn from.
 
@@ -107,6 +113,7 @@ def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict
             "curve_frequency": curves["frequency"].values,
             "curve_psd": curves["psd"].values,
             "bound_label": bound_label(m),
+            "envelope_label": envelope_label(m),
             "title": f"Segment PSDs and the bound, {run_title(run)} ({m['n_segments']} segments, "
             f"{m['n_stations']} stations)",
         }
@@ -144,7 +151,7 @@ def fig_envelope(data: dict) -> Figure:
     sel = f > 0
     pb = data["curve_psd"]
     ax.loglog(data["curve_frequency"], np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True)
-    ax.loglog(f[sel], data["envelope"][sel], color="k", lw=1.0, label="envelope (Eq. 19)", zorder=2)
+    ax.loglog(f[sel], data["envelope"][sel], color="k", lw=1.0, label=data["envelope_label"], zorder=2)
     ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.6, zorder=3, label=data["bound_label"])
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")

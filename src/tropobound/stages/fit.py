@@ -254,6 +254,7 @@ def fleet_model_record(
         "psd_convention": PSD_CONVENTION,
         "psd_units": "m2 Hz-1",
         "estimator": config["psd"]["estimator"],
+        "psd_confidence": float(config["psd"].get("confidence", 0.0)),
         "sample_interval_s": dt,
         "frequency_band_hz": [float(env["frequency"].values[0]), float(env["frequency"].values[-1])],
         "n_frequencies": int(env.sizes["frequency"]),

@@ -49,6 +49,7 @@ class SpectralParams:
     T2: float
     estimator: str = "prewhitened"
     pad_factor: int = 4
+    confidence: float = 0.0  # 0: the envelope of the estimates; p: of their upper p confidence limits
     segmentation: SegmentParams = field(default_factory=lambda: SegmentParams(method="none"))
     classification: ClassifyParams = field(default_factory=ClassifyParams)
 
@@ -59,6 +60,7 @@ class SpectralParams:
             T2=float(config["window"]["T2_s"]),
             estimator=str(config["psd"]["estimator"]),
             pad_factor=int(config["psd"]["pad_factor"]),
+            confidence=float(config["psd"].get("confidence", 0.0)),
             segmentation=SegmentParams.from_config(config.get("segmentation", {"method": "none"})),
             classification=ClassifyParams.from_config(config.get("classification", {})),
         )
@@ -96,6 +98,7 @@ def _station_dataset(
     masked = mask_faults(x, segs)
     # a fault's own statistics are of its epochs; every other segment's exclude all faults
     seg_x = [x[s.start : s.stop] if not s.in_envelope else masked[s.start : s.stop] for s in segs]
+    upper = _upper_limits(spec, dt, params) if params.confidence else {}
     return xr.Dataset(
         {
             "psd": (
@@ -107,6 +110,7 @@ def _station_dataset(
                     "psd_convention": PSD_CONVENTION,
                 },
             ),
+            **upper,
             "acf": (("segment", "lag"), spec.acf, {"units": "m2", "long_name": "ACF of the segment fed to Eq. 13"}),
             "n_pairs": (("segment", "lag"), spec.n_pairs, {"units": "1", "long_name": "valid pairs per lag"}),
             "segment_start": ("segment", t[[s.start for s in segs]], {"long_name": "first epoch of the segment"}),
@@ -183,6 +187,33 @@ def _station_dataset(
             "tropobound_version": __version__,
         },
     )
+
+
+def _upper_limits(spec: SegmentSpectrum, dt: float, params: SpectralParams) -> dict:
+    """Each segment's equivalent degrees of freedom and its PSD's upper ``params.confidence`` limit."""
+    from tropobound.spectral.confidence import lag_window_bandwidth, lag_window_dof, upper_limit
+
+    K = spec.acf.shape[-1] - 1
+    ok = spec.n_pairs.min(axis=-1) > 0  # rows of faults carry no estimate
+    dof = np.full(spec.n_pairs.shape[0], np.nan)
+    dof[ok] = lag_window_dof(spec.n_pairs[ok], dt, params.T1, params.T2)
+    half = lag_window_bandwidth(K, dt, params.T1, params.T2) / 2
+    f = spec.frequency
+    per_f = np.where((f < half) | (f > f[-1] - half), 0.5, 1.0)  # real by symmetry there: half as many
+    up = np.full_like(spec.psd, np.nan)
+    up[ok] = upper_limit(spec.psd[ok], dof[ok, None] * per_f, params.confidence)
+    return {
+        "dof": ("segment", dof, {"units": "1", "long_name": "equivalent degrees of freedom of psd (Eq. 13)"}),
+        "psd_upper": (
+            ("segment", "frequency"),
+            up,
+            {
+                "units": "m2 Hz-1",
+                "long_name": f"upper {params.confidence:g} confidence limit of psd (what the envelope takes)",
+                "psd_convention": PSD_CONVENTION,
+            },
+        ),
+    }
 
 
 def _segment_rows(x: np.ndarray, segs: list[list[Segment]], chunks: list[np.ndarray], rows) -> list[np.ndarray]:
@@ -368,7 +399,7 @@ def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
 
 
 def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
-    """Envelope over the non-fault segments of a batch of stations.
+    """Envelope over the non-fault segments of a batch of stations (of ``psd_upper`` when present).
 
     A batch whose segments are all faults gives an envelope of ``-inf``
     (station ``""``, segment -1), which any other batch overrides in
@@ -378,7 +409,7 @@ def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
     for ds in spectra:
         keep = ds["in_envelope"].values.astype(bool)
         if keep.any():
-            p = ds["psd"].isel(segment=np.flatnonzero(keep))
+            p = ds["psd_upper" if "psd_upper" in ds else "psd"].isel(segment=np.flatnonzero(keep))
             p = p.assign_coords(station=("segment", [str(ds["station"].values)] * int(keep.sum())))
             members.append(p.rename(segment="member").assign_coords(segment=("member", p["segment"].values)))
     if members:
