@@ -93,4 +93,5 @@ def upper_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.n
     from scipy.stats import chi2
 
     dof = np.asarray(dof, dtype=float)
-    return S * dof / chi2.ppf(1.0 - confidence, dof)
+    nu, inverse = np.unique(dof, return_inverse=True)  # few distinct values: one quantile each
+    return S * (nu / chi2.ppf(1.0 - confidence, nu))[inverse.reshape(dof.shape)]
