@@ -90,8 +90,9 @@ def upper_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.n
         raise ValueError(f"confidence must be in [0, 1), got {confidence!r}")
     if confidence == 0:
         return S.copy()
-    from scipy.stats import chi2
+    # chi2.ppf(q, nu) = 2 gammaincinv(nu / 2, q): scipy.special, without scipy.stats' 1 s import in every job
+    from scipy.special import gammaincinv
 
     dof = np.asarray(dof, dtype=float)
     nu, inverse = np.unique(dof, return_inverse=True)  # few distinct values: one quantile each
-    return S * (nu / chi2.ppf(1.0 - confidence, nu))[inverse.reshape(dof.shape)]
+    return S * (nu / (2.0 * gammaincinv(nu / 2.0, 1.0 - confidence)))[inverse.reshape(dof.shape)]
