@@ -20,6 +20,7 @@ PSD over that band); a posteriori (after-update) covariances.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -416,6 +417,14 @@ def _lag_gram(h: np.ndarray) -> np.ndarray:
     return G
 
 
+@lru_cache(maxsize=8)
+def _filter_gram(shape: tuple[int, int], data: bytes) -> np.ndarray:
+    """:func:`_lag_gram` of the filter ``h`` given by its bytes, once per filter: every segment drives the same one."""
+    G = _lag_gram(np.frombuffer(data).reshape(shape))
+    G.flags.writeable = False
+    return G
+
+
 def driven_outer_sum(
     h: np.ndarray, u: np.ndarray, G: np.ndarray | None = None, T: np.ndarray | None = None
 ) -> np.ndarray:
@@ -508,7 +517,7 @@ def error_covariances_from_series(
     cut = np.flatnonzero(np.diff(idx) > max_gap + 1)
     starts = np.concatenate([[idx[0]], idx[cut + 1]])
     stops = np.concatenate([idx[cut] + 1, [idx[-1] + 1]])
-    grams = [_lag_gram(h) for h in hs]
+    grams = [_filter_gram(h.shape, np.ascontiguousarray(h, dtype=float).tobytes()) for h in hs]
     acc = [np.zeros((h.shape[1], h.shape[1])) for h in hs]
     n_used = [0] * len(hs)
     for a, b in zip(starts, stops):
