@@ -24,7 +24,7 @@ import numpy as np
 from tropobound.io.residuals import validate_residuals
 from tropobound.noise.bound import fit_fogm
 from tropobound.noise.models import FOGM
-from tropobound.spectral.confidence import lag_window_bandwidth, lag_window_dof, upper_limit
+from tropobound.spectral.confidence import lag_window_bandwidth, segment_upper_limits
 from tropobound.spectral.psd import max_lag_samples, psd_from_acf
 from tropobound.stages.spectra import SpectralParams, batch_spectra
 from tropobound.synthetic.fleet import generate_fleet
@@ -44,7 +44,7 @@ def main() -> None:
     spectra = batch_spectra(ds, SpectralParams(T1, T2), threads=2)
     K = max_lag_samples(T2, DT)
     lags = np.arange(K + 1) * DT
-    est, true, dof = [], [], []
+    est, true, pairs = [], [], []
     for sp, t in zip(spectra, truth):
         keep = sp["in_envelope"].values.astype(bool)
         R = FOGM(t.sigma_m, t.tau_s).acf(lags)
@@ -52,20 +52,20 @@ def main() -> None:
         S_true = psd_from_acf(R, DT, T1, T2, 4)
         est.append(sp["psd"].values[keep])
         true.append(np.broadcast_to(S_true, (int(keep.sum()), S_true.size)))
-        dof.append(lag_window_dof(sp["n_pairs"].values[keep], DT, T1, T2))
-    est, true, dof = np.concatenate(est), np.concatenate(true), np.concatenate(dof)
+        pairs.append(sp["n_pairs"].values[keep])
+    est, true, pairs = np.concatenate(est), np.concatenate(true), np.concatenate(pairs)
     f = spectra[0]["frequency"].values
     half = lag_window_bandwidth(K, DT, T1, T2) / 2
     mid = (f > half) & (f < f[-1] - half)
-    per_f = np.where(mid, 1.0, 0.5)
     ref = fit_fogm(true.max(axis=0), f, DT, tau_grid=TAUS)
+    dof = segment_upper_limits(est, pairs, f, DT, T1, T2, 0.0)[0]
     print(f"{args.stations} stations, {est.shape[0]} segments, median dof {np.median(dof):.0f}")
     print(
         f"{'confidence':>10} {'below':>8} {'segments_ok':>12} {'env_ok':>7} {'bound_ok':>9} {'min dB':>7} "
         f"{'sigma cm':>9} {'sigma/truth':>12}"
     )
     for p in LEVELS:
-        lim = upper_limit(est, dof[:, None] * per_f, p)
+        lim = segment_upper_limits(est, pairs, f, DT, T1, T2, p)[1]
         below = float(np.mean(lim[:, mid] < true[:, mid]))
         seg_ok = float(np.mean((lim[:, mid] >= true[:, mid]).all(axis=1)))
         env_ok = float(np.mean(lim.max(axis=0)[mid] >= true.max(axis=0)[mid]))

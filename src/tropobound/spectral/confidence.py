@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from tropobound.spectral.window import langel
 
-__all__ = ["lag_window_dof", "lag_window_bandwidth", "upper_limit"]
+__all__ = ["lag_window_dof", "lag_window_bandwidth", "upper_limit", "segment_upper_limits"]
 
 
 def lag_window_dof(n_pairs: npt.ArrayLike, dt: float, T1: float, T2: float) -> np.ndarray:
@@ -96,3 +96,31 @@ def upper_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.n
     dof = np.asarray(dof, dtype=float)
     nu, inverse = np.unique(dof, return_inverse=True)  # few distinct values: one quantile each
     return S * (nu / (2.0 * gammaincinv(nu / 2.0, 1.0 - confidence)))[inverse.reshape(dof.shape)]
+
+
+def segment_upper_limits(
+    psd: np.ndarray, n_pairs: np.ndarray, frequency: np.ndarray, dt: float, T1: float, T2: float, confidence: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Degrees of freedom and upper ``confidence`` limits of Eq. 13 estimates (rows of segments).
+
+    :func:`lag_window_dof` of each row, halved within half a bandwidth of 0 Hz
+    and of Nyquist (:func:`lag_window_bandwidth`), then :func:`upper_limit`.
+    A row without a valid pair at some lag (a fault's, which has no
+    estimate) gets NaN.
+
+    Returns
+    -------
+    dof : numpy.ndarray
+        ``(S,)``, away from 0 Hz and Nyquist.
+    upper : numpy.ndarray
+        ``(S, F)``, u**2/Hz.
+    """
+    K = n_pairs.shape[-1] - 1
+    ok = n_pairs.min(axis=-1) > 0
+    dof = np.full(n_pairs.shape[0], np.nan)
+    dof[ok] = lag_window_dof(n_pairs[ok], dt, T1, T2)
+    half = lag_window_bandwidth(K, dt, T1, T2) / 2
+    per_f = np.where((frequency < half) | (frequency > frequency[-1] - half), 0.5, 1.0)
+    upper = np.full(np.shape(psd), np.nan)
+    upper[ok] = upper_limit(psd[ok], dof[ok, None] * per_f, confidence)
+    return dof, upper

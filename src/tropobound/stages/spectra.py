@@ -191,17 +191,9 @@ def _station_dataset(
 
 def _upper_limits(spec: SegmentSpectrum, dt: float, params: SpectralParams) -> dict:
     """Each segment's equivalent degrees of freedom and its PSD's upper ``params.confidence`` limit."""
-    from tropobound.spectral.confidence import lag_window_bandwidth, lag_window_dof, upper_limit
+    from tropobound.spectral.confidence import segment_upper_limits
 
-    K = spec.acf.shape[-1] - 1
-    ok = spec.n_pairs.min(axis=-1) > 0  # rows of faults carry no estimate
-    dof = np.full(spec.n_pairs.shape[0], np.nan)
-    dof[ok] = lag_window_dof(spec.n_pairs[ok], dt, params.T1, params.T2)
-    half = lag_window_bandwidth(K, dt, params.T1, params.T2) / 2
-    f = spec.frequency
-    per_f = np.where((f < half) | (f > f[-1] - half), 0.5, 1.0)  # real by symmetry there: half as many
-    up = np.full_like(spec.psd, np.nan)
-    up[ok] = upper_limit(spec.psd[ok], dof[ok, None] * per_f, params.confidence)
+    dof, up = segment_upper_limits(spec.psd, spec.n_pairs, spec.frequency, dt, params.T1, params.T2, params.confidence)
     return {
         "dof": ("segment", dof, {"units": "1", "long_name": "equivalent degrees of freedom of psd (Eq. 13)"}),
         "psd_upper": (
