@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from tropobound.io.files import read_table
 from tropobound.report.figures import (
     BOUND_NAMES,
+    envelope_of,
     fig_imu_allan,
     fig_imu_feasible,
     fig_imu_psd,
@@ -46,11 +47,6 @@ __all__ = [
     "draw_imu_figures",
     "STATION_CAPTIONS",
 ]
-
-
-def _envelope_of(model: dict) -> str:
-    p = float(model.get("psd_confidence", 0.0))
-    return f"their upper {p:g} confidence limits (psd.confidence)" if p else "all of them"
 
 
 def _page_job(kind: str, data: dict, section: str, caption: str, cache_dir: str | Path | None) -> tuple[bytes, bytes]:
@@ -141,7 +137,7 @@ def draw_figures(
         (
             f"fig4_{tag}",
             "envelope",
-            f"{grey}, the envelope of {_envelope_of(run.model)} (black) and the "
+            f"{grey}, the envelope of {envelope_of(run.model)} (black) and the "
             f"{BOUND_NAMES[run.model['model']]} bound (red): the paper's Figure 4.",
         ),
         (

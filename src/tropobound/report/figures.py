@@ -87,10 +87,15 @@ def bound_label(model: dict) -> str:
     return text
 
 
-def envelope_label(model: dict) -> str:
+def envelope_of(model: dict) -> str:
     """What the fleet envelope is the maximum of (``psd.confidence``, recorded in the model as ``psd_confidence``)."""
     p = float(model.get("psd_confidence", 0.0))
-    return f"envelope of upper {p:g} limits (Eq. 19)" if p else "envelope (Eq. 19)"
+    return f"the segments' upper {p:g} confidence limits" if p else "the segment PSDs"
+
+
+def envelope_label(model: dict) -> str:
+    """Figure 4's legend for the envelope."""
+    return f"envelope of {envelope_of(model)} (Eq. 19)"
 
 
 def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict:
