@@ -592,7 +592,8 @@ def open_validated(path: str | os.PathLike | list, variable: str = "residual") -
         da, units, dt, ids, positions = _check_header(src, label, variable)
         da = da.transpose("station", "time")
         scale = np.float64(UNIT_SCALE[str(units).strip().lower()])
-        raw = xr.Variable(da.dims, da.variable._data, {"scale_factor": scale})  # still lazy: nothing read
+        raw = da.variable.copy(deep=False)  # still lazy: nothing read
+        raw.attrs, raw.encoding = {"scale_factor": scale}, {}  # (a packed source's own scale is decoded already)
         x = xr.decode_cf(xr.Dataset({"x": raw}), decode_times=False, decode_timedelta=False, decode_coords=False)[
             "x"
         ].variable
