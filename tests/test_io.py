@@ -235,3 +235,16 @@ def test_lag_pairs_of_a_gappy_station_are_checked_by_transform(tmp_path):
     valid[1, 1::2] = False  # every other epoch missing: no pair at any odd lag
     with pytest.raises(InputError, match="station BBBB.*lag 1 "):
         check_lag_pairs(valid, 24, 300.0, ["AAAA", "BBBB"], "f.nc")
+
+
+def test_a_packed_source_is_read_in_place_as_validation_reads_it(fleet, tmp_path):
+    """int16 with its own scale_factor, in cm: open_validated gives open_residuals' metres (decoded, then scaled)."""
+    from tropobound.io.residuals import open_validated
+
+    ds = fleet.copy()
+    ds["residual"] = ds["residual"] * 100
+    ds["residual"].attrs["units"] = "cm"
+    path = tmp_path / "packed.nc"
+    ds.to_netcdf(path, encoding={"residual": {"dtype": "int16", "scale_factor": 0.001, "_FillValue": -32768}})
+    with open_validated(path) as view:
+        np.testing.assert_array_equal(view["residual"].values, open_residuals(path)["residual"].values)
