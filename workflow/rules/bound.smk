@@ -1,6 +1,32 @@
 # Fleet reduction (Eq. 19) and the FOGM bound, per run: one job (the segment table, the
 # envelope, the fit), so a single-station rerun starts as few processes as it can. The fit is
 # a candidate (model/fit.json) until `verify` has checked it: verify writes model/fleet_model.json.
+# `coverage` fits the same bound K times without a fold of stations (and without each record year)
+# and measures its margin over the fold; `bound.inflation` turns that into the model offered.
+
+
+rule coverage:
+    input:
+        envelopes=batch_files(".envelope.nc"),
+        summaries=batch_files(".summary.nc"),
+    output:
+        table="results/{run}model/coverage.csv",
+        record="results/{run}model/coverage.json",
+    log:
+        "logs/{run}coverage.log",
+    benchmark:
+        "results/{run}benchmarks/coverage.tsv"
+    conda:
+        CONDA_ENV
+    resources:
+        mem_mb=1500,
+        runtime=30,
+    params:
+        bound=fit_settings(),
+        coverage=config["coverage"],
+        cache=cache_dir(),
+    script:
+        "../scripts/coverage.py"
 
 
 rule fit_bound:
@@ -8,6 +34,7 @@ rule fit_bound:
         envelopes=batch_files(".envelope.nc"),
         segments=batch_files(".segments.csv"),
         residuals=run_input,
+        coverage="results/{run}model/coverage.json",
     output:
         segments="results/{run}segments.csv",
         envelope="results/{run}envelope.nc",

@@ -44,6 +44,7 @@ rule imu_model:
         model="results/imu/model.json",
         envelope="results/imu/envelope.nc",
         feasible="results/imu/feasible.csv",
+        coverage="results/imu/coverage.csv",
     log:
         "logs/imu/model.log",
     benchmark:

@@ -1,9 +1,12 @@
 """Segments, classes and PSDs of a batch of stations; its partial envelope and segment table (rule psd_batch)."""
 
+import xarray as xr
+
 from tropobound.io.files import write_netcdf
 from tropobound.io.products import write_psd_bundle
 from tropobound.io.residuals import open_validated
 from tropobound.report.summaries import batch_summary
+from tropobound.stages.coverage import held_out_envelopes
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 
@@ -18,7 +21,8 @@ with logged(snakemake.log[0]) as log:
     write_psd_bundle(spectra, snakemake.output.psd, batch=snakemake.wildcards.batch)
     write_netcdf(batch_envelope(spectra), snakemake.output.envelope)
     segments_table(spectra).to_csv(snakemake.output.segments, index=False)
-    write_netcdf(batch_summary(spectra), snakemake.output.summary)
+    held_out = held_out_envelopes(spectra, batch["time"].values[0])
+    write_netcdf(xr.merge([batch_summary(spectra), held_out], combine_attrs="drop_conflicts"), snakemake.output.summary)
     log.info(
         "%d stations, %d segments, Dask scheduler %s (%d threads)",
         len(stations),

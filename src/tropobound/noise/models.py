@@ -29,6 +29,7 @@ __all__ = [
     "SumModel",
     "model_components",
     "model_from_components",
+    "scaled",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -301,3 +302,29 @@ def model_from_components(records: list[dict]) -> NoiseModel:
     if not comps:
         raise ValueError("a noise model needs at least one component")
     return comps[0] if len(comps) == 1 else SumModel(tuple(comps))
+
+
+def scaled(model: NoiseModel, db: float) -> NoiseModel:
+    """The model with its PSD raised by ``db`` decibels at every frequency (an inflated bound).
+
+    Every component's power is multiplied by ``g = 10**(db/10)``: a FOGM's
+    ``sigma`` and a random walk's ``K`` by ``sqrt(g)`` (``tau`` kept), white
+    noise's ``level`` by ``g``. So ``scaled(m, db).sampled_psd(f, dt) == g *
+    m.sampled_psd(f, dt)`` exactly in the limit of rounding, and the state
+    space keeps its ``phi`` with ``Q``, ``R`` and ``P0`` scaled by ``g``.
+    """
+    g = 10.0 ** (float(db) / 10.0)
+    comps = model.components if isinstance(model, SumModel) else (model,)
+    out = []
+    for c in comps:
+        if isinstance(c, FOGM):
+            out.append(FOGM(c.sigma * np.sqrt(g), c.tau))
+        elif isinstance(c, WhiteNoise):
+            out.append(WhiteNoise(c.level * g))
+        elif isinstance(c, RandomWalk):
+            out.append(RandomWalk(c.K * np.sqrt(g)))
+        elif isinstance(c, Flicker):
+            out.append(Flicker(c.sigma_f * np.sqrt(g)))
+        else:
+            raise TypeError(f"cannot scale a {type(c).__name__} component")
+    return SumModel(tuple(out)) if isinstance(model, SumModel) else out[0]
