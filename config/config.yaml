@@ -70,6 +70,12 @@ bound:
     min_s: 600
     max_s: 1000000
     n: 200
+  inflation: cross_validated  # none | cross_validated (the largest inflation a held-out fold needed) | dB
+
+coverage:                  # held-out coverage of the bound (model/coverage.csv, .json)
+  folds: 5                 # K folds by station (a seeded permutation of the sorted ids)
+  by_year: true            # also hold out each record year (365.25 d from the first epoch) when there are two
+  seed: 0
 
 report:
   closest_stations: 24     # per-station pages for the stations closest to the bound (plus every fault / unstable one)
@@ -107,3 +113,4 @@ imu:                       # static IMU recordings -> white + FOGM + random-walk
     min_clusters: 9        # largest averaging time leaves at least this many clusters
   bound:
     tau_grid: {min_s: 0.1, max_s: 100000, n: 50}   # tau_G scanned, one linear program each
+    inflation: cross_validated  # none | cross_validated (per channel, from leaving one recording out) | dB

@@ -271,8 +271,9 @@ def test_fogm_white_design_carries_white_in_r():
     w = FW.components[0].variance(DT)
     assert ex.white_var == w
     np.testing.assert_allclose(ex.design.R - ex.R_rest, w * ex.mapping @ ex.mapping.T, rtol=1e-12)
-    with pytest.raises(ValueError, match="one stable state"):
-        gnss_example(SumModel((FOGM(0.05, 3600.0), FOGM(0.05, 7200.0))), DT)
+    for refused in (SumModel((FOGM(0.05, 3600.0), FOGM(0.05, 7200.0))), RandomWalk(1e-5)):
+        with pytest.raises(ValueError, match="a FOGM, optionally plus a random walk"):
+            gnss_example(refused, DT)
 
 
 @pytest.mark.parametrize("model", [FOGM(0.09, 20 * 3600.0), FW])
@@ -326,3 +327,43 @@ def test_fogm_white_filter_matches_monte_carlo():
     truth = truth_state_space(FW, DT)
     Pa = joint_covariance(d, Ks, truth, t, R=ex.R_rest)[-1]
     assert_within_chi2(ex, monte_carlo_errors(ex, Ks, truth, ex.R_rest, rng, runs), Pa)
+
+
+# white + FOGM + random walk (the composite bound of unstable fleets): two tropospheric states, summed in the check
+
+WFR = SumModel((WhiteNoise(1e-4 * DT), FOGM(0.05, 6 * 3600.0), RandomWalk(2e-5)))
+
+
+@pytest.mark.parametrize("ins", [False, True])
+def test_random_walk_design_tracks_a_constant_and_its_split_matches_eq4(ins):
+    """A filter modelling a random walk has no steady-state error to a constant residual (H(0) = 0), and its
+    tropospheric prediction (Riccati less the rest) equals Eq. 4's integral of |H|^2 times the model's PSD."""
+    from tropobound.noise.kalman import error_impulse_response
+    from tropobound.stages.verify import _taps
+
+    ex = gnss_example(WFR, DT, ins=ins)
+    assert ex.check is not None and ex.check.shape == (ex.design.n - 1, ex.design.n)
+    K, _ = steady_state(ex.design)
+    np.testing.assert_allclose(error_impulse_response(ex, K, 50000).sum(axis=0), 0.0, atol=1e-9)
+    h = error_impulse_response(ex, K, _taps(ex, K))
+    P_t, P_r = tropo_covariance(ex, K, WFR, DT)
+    nfft = 2**21  # Eq. 4 on a fine grid, H(f) by FFT (the random walk's PSD is finite times |H|^2 -> 0 at 0 Hz)
+    Hf = np.fft.rfft(h, n=nfft, axis=0)[1:]
+    f = np.fft.rfftfreq(nfft, DT)[1:]
+    S = WFR.sampled_psd(f, DT)
+    P_q = 2 * np.trapezoid(np.einsum("fi,fj,f->fij", Hf, Hf.conj(), S).real, f, axis=0)
+    np.testing.assert_allclose(np.diag(P_q), np.diag(P_t), rtol=2e-3)
+    assert np.all(np.linalg.eigvalsh(P_r) > -1e-15)
+
+
+def test_random_walk_design_reduces_to_the_fogm_one_without_the_walk():
+    """The check-coordinate impulse response equals the FOGM recursion when there is one state."""
+    from tropobound.noise.kalman import error_impulse_response
+
+    ex = gnss_example(FOGM(0.05, 6 * 3600.0), DT)
+    K, _ = steady_state(ex.design)
+    h1 = error_impulse_response(ex, K, 400)
+    general = gnss_example(FOGM(0.05, 6 * 3600.0), DT)
+    object.__setattr__(general, "check", np.eye(ex.design.n))
+    h2 = error_impulse_response(general, K, 400)
+    np.testing.assert_allclose(h2, h1, rtol=1e-10, atol=1e-14)

@@ -90,7 +90,14 @@ def test_outputs_follow_the_contract(user_run):
     chosen = frontier[frontier["chosen"]]
     assert len(chosen) == 1 and chosen["tau_s"].iloc[0] == pytest.approx(model["tau_s"])
     # min_sigma: the chosen point is the smallest sigma of the frontier
-    assert model["sigma_m"] <= frontier["sigma_m"].min() * (1 + 1e-12)
+    # (the fitted point: the offered model is inflated by the held-out folds' figure, bound.inflation)
+    infl = model["inflation"]
+    coverage = json.loads((d / "results/model/coverage.json").read_text())
+    assert infl["setting"] == "cross_validated" and infl["db"] == coverage["inflation_needed_db"] >= 0
+    fitted = model["sigma_m"] / 10 ** (infl["db"] / 20)
+    assert fitted <= frontier["sigma_m"].min() * (1 + 1e-12)
+    assert chosen["sigma_m"].iloc[0] == pytest.approx(fitted, rel=1e-12)
+    assert model["min_margin_db"] == pytest.approx(infl["db"], abs=1e-9)
 
     # one PSD file per batch (batch_size 2: S000-S001, S002-S003, S004), its segments' table, and the index
     index = pd.read_csv(d / "results/psd/stations.csv", dtype=str)
@@ -366,7 +373,11 @@ def test_fogm_white_bound_end_to_end(user_run, tmp_path):
     fogm = json.loads((user_run / "results/model/fleet_model.json").read_text())
     assert model["model"] == "fogm_white" and model["bounds"] is True
     assert [c["kind"] for c in model["components"]] == ["white", "fogm"]
-    assert model["candidates"]["fogm"]["sigma_m"] == fogm["sigma_m"]
+    # the same envelope: the same fitted FOGM, each inflated by its own kind's held-out figure
+    unscale = 10 ** (-model["inflation"]["db"] / 20)
+    assert model["candidates"]["fogm"]["sigma_m"] * unscale == pytest.approx(
+        fogm["sigma_m"] * 10 ** (-fogm["inflation"]["db"] / 20), rel=1e-12
+    )
     env = xr.load_dataset(d / "results/envelope.nc")
     assert env["bound"].attrs["bound_model"] == "fogm_white" and np.all(env["bound"] >= env["envelope"])
     verify = json.loads((d / "results/verify/verify.json").read_text())

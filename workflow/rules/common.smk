@@ -256,10 +256,13 @@ def run_targets(prefix):
         f"{prefix}envelope.nc",
         f"{prefix}model/fleet_model.json",
         f"{prefix}model/frontier.csv",
+        f"{prefix}model/coverage.csv",
+        f"{prefix}model/coverage.json",
         f"{prefix}segments.csv",
         f"{prefix}verify/summary.csv",
         f"{prefix}verify/verify.json",
         f"{prefix}verify/model_comparison.csv",
+        f"{prefix}verify/bias.csv",
     ]
 
 
@@ -294,6 +297,11 @@ def model_settings():
     """The configuration a fleet model depends on: recorded in its provenance, a rerun trigger of the fit only."""
     keys = ("residuals", "variable", "ztd", "window", "segmentation", "classification", "validation", "bound")
     return {**{k: config[k] for k in keys}, "psd": psd_settings()}
+
+
+def fit_settings():
+    """The `bound` keys a fit depends on (not `inflation`, which only `fit_bound` applies)."""
+    return {k: v for k, v in config["bound"].items() if k != "inflation"}
 
 
 def imu_settings(*keys):

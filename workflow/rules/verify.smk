@@ -42,6 +42,7 @@ rule verify:
         summary="results/{run}verify/summary.csv",
         record="results/{run}verify/verify.json",
         comparison="results/{run}verify/model_comparison.csv",
+        bias="results/{run}verify/bias.csv",
         model="results/{run}model/fleet_model.json",
     log:
         "logs/{run}verify.log",

@@ -110,7 +110,7 @@ properties:
     type: object
     default: {}
     properties:
-      model: {type: string, enum: [fogm, fogm_white], default: fogm}
+      model: {type: string, enum: [fogm, fogm_white, fogm_white_rw], default: fogm}
       tau_criterion: {type: string, enum: [min_sigma, min_log_excess, fixed], default: min_sigma}
       tau_s: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
       tau_grid:
@@ -121,6 +121,20 @@ properties:
           max_s: {type: number, exclusiveMinimum: 0, default: 1000000}
           n: {type: integer, minimum: 3, default: 200}
         additionalProperties: false
+      inflation:
+        description: none (the fitted bound), cross_validated (raised by the largest inflation a held-out fold needed), or a number of dB >= 0
+        oneOf:
+          - {type: string, enum: [none, cross_validated]}
+          - {type: number, minimum: 0}
+        default: cross_validated
+    additionalProperties: false
+  coverage:
+    type: object
+    default: {}
+    properties:
+      folds: {type: integer, minimum: 2, default: 5}
+      by_year: {type: boolean, default: true}
+      seed: {type: integer, minimum: 0, default: 0}
     additionalProperties: false
   report:
     type: object
@@ -196,6 +210,12 @@ properties:
               max_s: {type: number, exclusiveMinimum: 0, default: 100000}
               n: {type: integer, minimum: 1, default: 50}
             additionalProperties: false
+          inflation:
+            description: none, cross_validated (per channel, the largest inflation leaving one recording out needed), or dB
+            oneOf:
+              - {type: string, enum: [none, cross_validated]}
+              - {type: number, minimum: 0}
+            default: cross_validated
         additionalProperties: false
     additionalProperties: false
 additionalProperties: false

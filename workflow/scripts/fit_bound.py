@@ -7,6 +7,8 @@ import xarray as xr
 
 from tropobound.io.files import read_table, write_netcdf, write_text
 from tropobound.io.products import station_index
+from tropobound.noise.bias import bias_bounds
+from tropobound.stages.coverage import inflation_db
 from tropobound.stages.fit import fleet_envelope, fleet_model, fleet_model_record, frontier_table
 from tropobound.stages.runlog import logged
 
@@ -19,7 +21,10 @@ with logged(snakemake.log[0]) as log:
     segs.to_csv(snakemake.output.segments, index=False)
     station_index(snakemake.input.segments, tables).to_csv(snakemake.output.index, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
-    fit, out, candidates = fleet_model(env, dt, cfg["bound"], cache_dir=snakemake.params.cache)
+    coverage = json.loads(open(snakemake.input.coverage).read())
+    setting = cfg["bound"]["inflation"]
+    db = inflation_db(setting, coverage)
+    fit, out, candidates = fleet_model(env, dt, cfg["bound"], cache_dir=snakemake.params.cache, inflation_db=db)
     record = fleet_model_record(
         fit,
         out,
@@ -30,6 +35,19 @@ with logged(snakemake.log[0]) as log:
         config=cfg,
         candidates=candidates,
     )
+    record["bias"] = bias_bounds(segs)[0] | {"window_s": float(cfg["window"]["T1_s"])}
+    record["inflation"] = {
+        "setting": setting,
+        "db": db,
+        "cross_validated_db": coverage["inflation_needed_db"] if coverage["n_folds"] else None,
+        "evidence": {
+            "record": "model/coverage.json",
+            "n_folds": coverage["n_folds"],
+            "splits": coverage["splits"],
+            "folds_needing_inflation": coverage["folds_needing_inflation"],
+            "fraction_exceeding_bound": coverage["fraction_exceeding_bound"],
+        },
+    }
     write_netcdf(out, snakemake.output.envelope)
     frontier_table(fit).to_csv(snakemake.output.frontier, index=False)
     write_text(json.dumps(record, indent=2), snakemake.output.fit)

@@ -6,6 +6,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.io.files import read_table, write_text
+from tropobound.noise.bias import bias_bounds
 from tropobound.noise.models import model_from_components
 from tropobound.stages.guarantee import verdict
 from tropobound.stages.runlog import logged
@@ -20,7 +21,8 @@ with logged(snakemake.log[0]) as log:
     designs = design_filters(model, dt)
     env_rows, quad_err = envelope_checks(env, designs, model, dt)
     summary = pd.concat([env_rows, *[read_table(p) for p in snakemake.input.batches]], ignore_index=True)
-    record = summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err)
+    record = summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err, fit["bias"])
+    bias_bounds(segments)[1].to_csv(snakemake.output.bias, index=False)
     summary.to_csv(snakemake.output.summary, index=False)
     candidates = {k: model_from_components(c["components"]) for k, c in fit["candidates"].items()}
     compare_models(candidates, env, dt, designs={fit["model"]: designs}).to_csv(
@@ -28,6 +30,15 @@ with logged(snakemake.log[0]) as log:
     )
     write_text(json.dumps(record, indent=2), snakemake.output.record)
     write_text(json.dumps(verdict(fit, record), indent=2), snakemake.output.model)
+    b = record["bias"]
+    log.info(
+        "bias bound %.4g m (segment means), %.4g m (T1 windows); means kept: model alone worst %.4g, "
+        "plus bias term worst %.6g",
+        b["segment_mean_m"],
+        b["window_mean_m"],
+        b.get("model_alone", {}).get("worst_ratio", float("nan")),
+        b.get("model_plus_bias_term", {}).get("worst_ratio", float("nan")),
+    )
     log.info(
         "worst actual/predicted variance ratio %.12g (%s) at %s; tropospheric part alone: worst %.4g at %s",
         record["worst_ratio"],

@@ -23,6 +23,7 @@ with logged(snakemake.log[0]) as log:
         threads=snakemake.threads,
         cache_dir=snakemake.params.cache,
         scheduler=snakemake.resources.dask_scheduler,
+        bias_m=fit["bias"]["segment_mean_m"],
     )
     rows.to_csv(snakemake.output.checks, index=False)
     log.info(

@@ -64,7 +64,7 @@ def _ragged(spectra: list[xr.Dataset], batch: str) -> xr.Dataset:
         first["segment"].attrs,
     )
     coords = {c: ("station", np.array([ds[c].values for ds in spectra]), first[c].attrs) for c in _STATION_COORDS}
-    coords.update({c: first[c] for c in ("frequency", "lag")})
+    coords.update({c: first[c] for c in ("frequency", "lag", "unstable_frequency") if c in first.coords})
     return xr.Dataset(
         data,
         coords=coords,

@@ -303,6 +303,29 @@ class CompositeFit:
         }
         return SumModel(tuple(parts[c] for c in self.components))
 
+    def inflated(self, db: float, envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float) -> CompositeFit:
+        """Every component's power raised by ``db`` decibels (``level`` x g, ``sigma_g`` and ``K`` x sqrt(g),
+        ``g = 10**(db/10)``, tau_G kept), its margin over ``envelope`` rechecked; the scan kept."""
+        if db == 0:
+            return self
+        g = 10.0 ** (float(db) / 10.0)
+        r = np.sqrt(g)
+        out = CompositeFit(
+            self.level * g,
+            self.sigma_g * r,
+            self.tau_g,
+            self.K * r,
+            self.objective,
+            0.0,
+            0.0,
+            self.feasible,
+            self.components,
+        )
+        margin, at = check_bound(out.model.sampled_psd(np.asarray(f, float), dt), envelope, f)
+        return CompositeFit(
+            out.level, out.sigma_g, out.tau_g, out.K, out.objective, margin, at, self.feasible, self.components
+        )
+
     def discrete(self, dt: float) -> dict:
         """State-space form at ``dt`` (:meth:`SumModel.state_space`), as the model JSON records it.
 

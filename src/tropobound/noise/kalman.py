@@ -293,16 +293,44 @@ class GNSSExample:
     outputs: dict = field(default_factory=dict)  # output name -> unit vector d over the states
     white_var: float = 0.0  # the model's white part of the zenith residual, m**2 (in design.R as var m m^T)
     R_rest: np.ndarray | None = None  # the ranging noise alone (design.R without the tropospheric white part)
+    # check coordinates (n_c x n) when the model has several tropospheric states (FOGM + random walk): the
+    # other states kept, the tropospheric ones summed into one "zenith_tropo"; None: the states themselves
+    check: np.ndarray | None = None
+    tropo_states: tuple = ()
+
+    @property
+    def check_matrix(self) -> np.ndarray:
+        """``check``, or the identity: the map from state errors to the errors the check compares."""
+        return np.eye(self.design.n) if self.check is None else self.check
+
+    @property
+    def check_tropo_index(self) -> int:
+        """Index of the zenith residual in check coordinates."""
+        return self.tropo_index if self.check is None else self.check.shape[0] - 1
 
 
-def _tropo_block(model: NoiseModel, dt: float) -> tuple[float, float, float, float]:
+def _tropo_block(model: NoiseModel, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, tuple]:
+    """The model's states as the filter's tropospheric block: ``phi``, ``q``, ``P0`` per state, white variance.
+
+    A FOGM first (one stable state), optionally a random walk (``phi = 1``;
+    its unknown start gets ``P0 = 1 m**2``).
+    """
     d = model.state_space(dt)
-    if d.n != 1 or d.H[0, 0] != 1.0 or not d.F[0, 0] < 1.0:
+    phi = np.diag(d.F) if d.n else np.zeros(0)
+    ok = (
+        d.n in (1, 2)
+        and np.all(d.H == 1.0)
+        and np.array_equal(d.F, np.diag(phi))
+        and phi[0] < 1.0
+        and (d.n == 1 or d.states[1] == "random_walk")
+    )
+    if not ok:
         raise ValueError(
-            f"the example filters take a tropospheric model of one stable state (a FOGM), plus white noise; "
-            f"got states {d.states}"
+            "the example filters take a tropospheric model of a FOGM, optionally plus a random walk and white "
+            f"noise; got states {d.states}"
         )
-    return float(d.F[0, 0]), float(d.Q[0, 0]), float(d.P0[0, 0]), float(d.R)
+    p0 = np.where(phi < 1.0, np.diag(d.P0), 1.0)
+    return phi, np.diag(d.Q), p0, float(d.R), tuple(d.states)
 
 
 def gnss_example(
@@ -341,32 +369,45 @@ def gnss_example(
     u = np.array([_unit(e, a) for e, a in zip(elevations_deg, azimuths_deg)])
     mapf = 1.0 / np.sin(np.radians(np.asarray(elevations_deg)))
     m = u.shape[0]
-    phi, q, p0, white = _tropo_block(model, dt)
+    phi, q, p0, white, states = _tropo_block(model, dt)
+    nt = phi.size
+    tropo_names = ("zenith_tropo", "zenith_tropo_random_walk")[:nt]
     if ins:
-        names = ("east", "north", "up", "v_east", "v_north", "v_up", "clock", "zenith_tropo")
-        F = np.eye(8)
-        F[0:3, 3:6] = dt * np.eye(3)
-        F[7, 7] = phi
-        Q = np.zeros((8, 8))
+        base = ("east", "north", "up", "v_east", "v_north", "v_up", "clock")
+        F0 = np.eye(7)
+        F0[0:3, 3:6] = dt * np.eye(3)
+        Q0 = np.zeros((7, 7))
         qa = accel_q_m2_per_s3
-        Q[0:3, 0:3] = qa * dt**3 / 3 * np.eye(3)
-        Q[0:3, 3:6] = Q[3:6, 0:3] = qa * dt**2 / 2 * np.eye(3)
-        Q[3:6, 3:6] = qa * dt * np.eye(3)
-        Q[6, 6] = clock_q_m2_per_s * dt
-        Q[7, 7] = q
-        H = np.hstack([-u, np.zeros((m, 3)), np.ones((m, 1)), mapf[:, None]])
-        P0 = np.diag([100.0] * 3 + [1.0] * 3 + [1e4, p0])
+        Q0[0:3, 0:3] = qa * dt**3 / 3 * np.eye(3)
+        Q0[0:3, 3:6] = Q0[3:6, 0:3] = qa * dt**2 / 2 * np.eye(3)
+        Q0[3:6, 3:6] = qa * dt * np.eye(3)
+        Q0[6, 6] = clock_q_m2_per_s * dt
+        H0 = np.hstack([-u, np.zeros((m, 3)), np.ones((m, 1))])
+        p00 = [100.0] * 3 + [1.0] * 3 + [1e4]
     else:
-        names = ("east", "north", "up", "clock", "zenith_tropo")
-        F = np.diag([1.0, 1.0, 1.0, 1.0, phi])
-        Q = np.diag([position_q_m2_per_s * dt] * 3 + [clock_q_m2_per_s * dt, q])
-        H = np.hstack([-u, np.ones((m, 1)), mapf[:, None]])
-        P0 = np.diag([100.0] * 3 + [1e4, p0])
+        base = ("east", "north", "up", "clock")
+        F0 = np.eye(4)
+        Q0 = np.diag([position_q_m2_per_s * dt] * 3 + [clock_q_m2_per_s * dt])
+        H0 = np.hstack([-u, np.ones((m, 1))])
+        p00 = [100.0] * 3 + [1e4]
+    names = base + tropo_names
+    F = sla.block_diag(F0, np.diag(phi))
+    Q = sla.block_diag(Q0, np.diag(q))
+    H = np.hstack([H0, np.repeat(mapf[:, None], nt, axis=1)])
+    P0 = np.diag(p00 + list(p0))
     R_rest = sigma_range_m**2 * np.eye(m)
     design = StateSpace(F, Q, H, R_rest + white * np.outer(mapf, mapf), names, P0)
-    eye = np.eye(len(names))
-    outputs = {k: eye[names.index(k)] for k in ("east", "north", "up", "clock", "zenith_tropo")}
-    return GNSSExample(design, names.index("zenith_tropo"), mapf[:, None], outputs, white, R_rest)
+    nb = len(base)
+    tropo_states = tuple(range(nb, nb + nt))
+    check = None
+    if nt > 1:  # the check compares the sum of the tropospheric states with the residual
+        check = np.zeros((nb + 1, nb + nt))
+        check[:nb, :nb] = np.eye(nb)
+        check[nb, nb:] = 1.0
+    check_names = base + ("zenith_tropo",)
+    eye = np.eye(len(check_names))
+    outputs = {k: eye[check_names.index(k)] for k in ("east", "north", "up", "clock", "zenith_tropo")}
+    return GNSSExample(design, nb, mapf[:, None], outputs, white, R_rest, check, tropo_states)
 
 
 def error_impulse_response(ex: GNSSExample, K: np.ndarray, n_taps: int) -> np.ndarray:
@@ -376,11 +417,27 @@ def error_impulse_response(ex: GNSSExample, K: np.ndarray, n_taps: int) -> np.nd
     posteriori error obeys ``e[k] = A e[k-1] - (I - K H) g (u[k] - phi u[k-1])``
     with ``A = (I - K H) F`` and ``g`` the unit vector of the tropospheric
     state. Returns ``h`` of shape (n_taps, n) so that ``e = h * u``.
+
+    With several tropospheric states (``ex.check``: FOGM + random walk) the
+    true split of ``u`` among them is not defined, so the response is of the
+    errors in check coordinates: the estimate ``x[k] = A x[k-1] + K m u[k]``
+    (``m`` the mapping) seen through ``C = ex.check``, less ``u`` on the
+    summed tropospheric row: ``h[0] = C K m - g``, ``h[k] = C A^k K m``.
+    For one state both forms agree (``A g = (I - K H) phi g``).
     """
     F, H = ex.design.F, ex.design.H
     n = F.shape[0]
     I = np.eye(n)
     A = (I - K @ H) @ F
+    if ex.check is not None:
+        C = ex.check
+        x = (K @ ex.mapping)[:, 0]
+        h = np.empty((n_taps, C.shape[0]))
+        for k in range(n_taps):
+            h[k] = C @ x
+            x = A @ x
+        h[0, ex.check_tropo_index] -= 1.0
+        return h
     phi = F[ex.tropo_index, ex.tropo_index]
     b = -(I - K @ H)[:, ex.tropo_index]
     h = np.empty((n_taps, n))
@@ -501,18 +558,21 @@ def error_covariance_from_series(h: np.ndarray, u: np.ndarray, max_gap: int = 12
 
 
 def error_covariances_from_series(
-    hs: tuple[np.ndarray, ...], u: np.ndarray, max_gap: int = 12
+    hs: tuple[np.ndarray, ...], u: np.ndarray, max_gap: int = 12, remove_mean: bool = True
 ) -> list[tuple[np.ndarray, int] | None]:
     """:func:`error_covariance_from_series` of several filters driven by one series.
 
     The runs, their bridging and their lagged products (to the longest
     filter) are computed once for all filters. A filter for which no run is
-    longer than twice its length gets None.
+    longer than twice its length gets None. With ``remove_mean`` False the
+    series drives the filters with its mean kept, and the result is the
+    error's sample second moment (a bias's response included).
     """
     from tropobound.spectral.acf import lagged_products
 
     x = np.asarray(u, dtype=float)
-    x = x - np.nanmean(x)
+    if remove_mean:
+        x = x - np.nanmean(x)
     idx = np.flatnonzero(np.isfinite(x))
     cut = np.flatnonzero(np.diff(idx) > max_gap + 1)
     starts = np.concatenate([[idx[0]], idx[cut + 1]])
@@ -561,6 +621,17 @@ def tropo_covariance(ex: GNSSExample, K: np.ndarray, model: NoiseModel, dt: floa
     I = np.eye(n)
     A = (I - K @ H) @ F
     B = I - K @ H
+    if ex.check is not None:
+        # a random-walk part has no stationary truth for a Lyapunov equation: the tropospheric part is the
+        # filter's own steady-state covariance (in check coordinates) less the exactly modelled rest
+        Q_rest = Q.copy()
+        for j in ex.tropo_states:
+            Q_rest[j, :] = Q_rest[:, j] = 0.0
+        C = ex.check
+        P_r = C @ sla.solve_discrete_lyapunov(A, B @ Q_rest @ B.T + K @ R_rest @ K.T) @ C.T
+        _, P = steady_state(ex.design)
+        P_c = check_coordinates(ex, K, P)
+        return 0.5 * (P_c - P_r + (P_c - P_r).T), 0.5 * (P_r + P_r.T)
     b = B[:, [t]]
     phi = F[t, t]
     truth = truth_state_space(model, dt)
@@ -595,11 +666,14 @@ def check_coordinates(ex: GNSSExample, K: np.ndarray, P: np.ndarray) -> np.ndarr
         ``K`` of shape ``(..., n, m)``.
     """
     w = ex.white_var
+    C = ex.check_matrix
+    P = np.asarray(P)
+    if ex.check is not None:
+        P = C @ P @ C.T
     if w == 0.0:
-        return np.asarray(P)
-    n = ex.design.n
-    g = np.zeros((n, 1))
-    g[ex.tropo_index] = 1.0
-    Km = np.asarray(K) @ ex.mapping  # (..., n, 1)
+        return P
+    g = np.zeros((C.shape[0], 1))
+    g[ex.check_tropo_index] = 1.0
+    Km = C @ np.asarray(K) @ ex.mapping  # (..., n_c, 1)
     cross = w * Km @ g.T
     return P - cross - np.swapaxes(cross, -1, -2) + w * (g @ g.T)

@@ -17,6 +17,7 @@ from tropobound.io.files import read_table
 from tropobound.report.figures import (
     BOUND_NAMES,
     envelope_of,
+    fig_coverage,
     fig_imu_allan,
     fig_imu_feasible,
     fig_imu_psd,
@@ -33,6 +34,7 @@ from tropobound.report.tables import (
     classification_table,
     comparison_table,
     faults_table,
+    held_out_table,
     imu_tables,
     model_table,
     station_margins,
@@ -239,6 +241,21 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
                 if run.comparison is not None
                 else []
             ),
+            *(
+                [
+                    (
+                        "Held-out coverage: each fold against the bound fitted without it",
+                        held_out_table(run.coverage["folds"]),
+                    )
+                ]
+                if run.coverage
+                else []
+            ),
+            *(
+                [("Stations by bias: what the zero-mean model leaves to a bias budget", run.bias.head(15))]
+                if run.bias is not None
+                else []
+            ),
             ("Segments per category", classification_table(run)),
             ("Faults (excluded from the model)", faults_table(run)),
             ("Stations by margin to the bound, closest first", run.margins.head(25)),
@@ -258,6 +275,15 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             "Predicted against actual error variance "
             "of the example filters for every segment, output and the envelope.",
         )
+        if run.coverage and run.coverage["n_folds"]:
+            add_new(
+                fig_coverage(run),
+                f"coverage_{run.name or 'fleet'}",
+                head,
+                "Held-out coverage: the margin of the bound fitted without each fold (K folds of stations; "
+                "each record year when there are two) over the fold's envelope, per frequency. Below 0 dB the "
+                "held-out data exceed that bound; the dashed line is what the offered (inflated) model covers.",
+            )
         for d in [d for d in run.figures if d["section"] != head]:  # the station pages
             copy(run.figdir, d)
     if imu is not None:

@@ -30,6 +30,7 @@ __all__ = [
     "fig_stations",
     "fig_station_psds",
     "fig_kalman",
+    "fig_coverage",
     "fig_models",
     "fig_imu_psd",
     "fig_imu_allan",
@@ -75,7 +76,7 @@ def run_title(run: RunOutputs | RunSummary) -> str:
 
 
 #: How the report names each kind of bound (``bound.model``).
-BOUND_NAMES = {"fogm": "FOGM", "fogm_white": "FOGM + white"}
+BOUND_NAMES = {"fogm": "FOGM", "fogm_white": "FOGM + white", "fogm_white_rw": "white + FOGM + random walk"}
 
 
 def bound_label(model: dict) -> str:
@@ -130,6 +131,8 @@ def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict
             "chosen": fr["chosen"].to_numpy(bool),
             "white": "white_level_m2_hz" in fr,
             "criterion": str(run.model["tau_criterion"]),
+            "offered_sigma_m": float(run.model["sigma_m"]),
+            "inflation_db": float(run.model.get("inflation", {}).get("db", 0.0)),
             "title": f"Feasible (tau, sigma) frontier, {run_title(run)}",
         }
     if kind == "overview":
@@ -188,10 +191,19 @@ def fig_frontier(data: dict) -> Figure:
         ms=7,
         label=f"chosen ({data['criterion']}): {sigma_cm[chosen][0]:.2f} cm, {tau_h[chosen][0]:.2f} h",
     )
+    if data.get("inflation_db"):
+        ax.plot(
+            tau_h[chosen],
+            [100 * data["offered_sigma_m"]],
+            "^",
+            color="darkred",
+            ms=7,
+            label=f"offered, inflated by {data['inflation_db']:.2f} dB: {100 * data['offered_sigma_m']:.2f} cm",
+        )
     ax.set_xlabel("FOGM correlation time tau (h)")
     ax.set_ylabel("FOGM sigma (cm)" if white else "smallest bounding sigma (cm)")
     ax.set_title(data["title"])
-    ax.set_ylim(0, min(sigma_cm.max(), 5 * sigma_cm[chosen][0]))
+    ax.set_ylim(0, max(min(sigma_cm.max(), 5 * sigma_cm[chosen][0]), 110 * data.get("offered_sigma_m", 0.0)))
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -358,6 +370,32 @@ def fig_kalman(run: RunOutputs | RunSummary) -> Figure:
     ax2.set_xlabel("tropospheric actual / predicted, per segment and output")
     ax2.set_ylabel("count")
     ax2.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def fig_coverage(run: RunSummary) -> Figure:
+    """Held-out margins per frequency: each fold against the bound fitted without it (model/coverage.csv)."""
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
+    c = run.coverage_margins
+    for (split, fold), g in c.groupby(["split", "fold"], sort=False):
+        sel = (g["frequency_hz"] > 0) & np.isfinite(g["margin_db"])
+        ax.semilogx(g["frequency_hz"][sel], g["margin_db"][sel], lw=0.8, label=f"{split} {fold}")
+    infl = run.model.get("inflation", {}).get("db", 0.0)
+    ax.axhline(0.0, color="k", lw=0.8)
+    if infl:
+        ax.axhline(-infl, color="red", lw=1.2, ls="--", label=f"-{infl:.2f} dB: covered by the inflated model")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("bound fitted without the fold / fold envelope (dB)")
+    rec = run.coverage
+    ax.set_title(
+        f"Held-out coverage, {run_title(run)}: {rec['n_folds']} folds ({', '.join(rec['splits'])}), "
+        f"{rec['folds_needing_inflation']} needing inflation, at most {rec['inflation_needed_db']:.2f} dB",
+        fontsize=9,
+    )
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     return fig
 

@@ -58,6 +58,9 @@ class RunSummary:
     figures: list  # dicts from the figure directory's index: name, section, caption, png, pdf
     figdir: Path
     comparison: pd.DataFrame | None = None  # verify/model_comparison.csv: the example filters under each bound
+    coverage: dict | None = None  # model/coverage.json: the held-out folds (stages.coverage)
+    coverage_margins: pd.DataFrame | None = None  # model/coverage.csv: their margins per frequency
+    bias: pd.DataFrame | None = None  # verify/bias.csv: per station, the bias bounds (noise.bias)
 
 
 def load_run(
@@ -132,6 +135,9 @@ def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummar
         figures=json.loads((d / INDEX).read_text()),
         figdir=d,
         comparison=read_table(p / "verify" / "model_comparison.csv"),
+        coverage=json.loads((p / "model" / "coverage.json").read_text()),
+        coverage_margins=pd.read_csv(p / "model" / "coverage.csv"),
+        bias=read_table(p / "verify" / "bias.csv"),
     )
 
 

@@ -14,6 +14,7 @@ __all__ = [
     "faults_table",
     "verify_table",
     "comparison_table",
+    "held_out_table",
     "imu_tables",
 ]
 
@@ -55,6 +56,21 @@ def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
         ("estimator", m["estimator"]),
         ("frequency band (Hz)", f"{m['frequency_band_hz'][0]:g} to {m['frequency_band_hz'][1]:.6g}"),
         ("smallest margin (dB)", f"{m['min_margin_db']:.3g} at {m['min_margin_frequency_hz']:.4g} Hz"),
+        *(
+            [
+                (
+                    "inflation (dB)",
+                    f"{m['inflation']['db']:.3g} ({m['inflation']['setting']}; "
+                    + (
+                        f"held-out folds needed {m['inflation']['cross_validated_db']:.3g})"
+                        if m["inflation"]["cross_validated_db"] is not None
+                        else "no held-out fold: one station)"
+                    ),
+                )
+            ]
+            if "inflation" in m
+            else []
+        ),
         ("driving station / segment", f"{m['driving_station']} / {m['driving_segment']}"),
         ("stations / segments", f"{m['n_stations']} / {m['n_segments']}"),
         ("tropobound version", m["provenance"]["tropobound_version"]),
@@ -84,6 +100,28 @@ def verify_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
         ("worst tropospheric-only ratio", f"{v['worst_tropo_ratio']:.4f}"),
         ("segments checked", f"{v['n_segments_checked']} of {v['n_segments_in_envelope']}"),
     ]
+    b = v.get("bias")
+    if b and "model_alone" in b:
+        wa, wb = b["model_alone"], b["model_plus_bias_term"]
+        rows += [
+            (
+                "bias bound: largest |segment mean| (m)",
+                f"{b['segment_mean_m']:.4f} ({b['segment_mean_where']['station']}, segment "
+                f"{b['segment_mean_where']['segment']})",
+            ),
+            (
+                "largest |mean| over a T1 window (m)",
+                f"{b['window_mean_m']:.4f} (T1 = {b.get('window_s', float('nan')):g} s; includes slow FOGM excursions)",
+            ),
+            (
+                "means kept, model alone: worst actual/predicted",
+                f"{wa['worst_ratio']:.6f} -> {'covered' if wa['holds'] else 'NOT covered: needs a bias budget'}",
+            ),
+            (
+                "means kept, model + bias term b^2 H(0) H(0)^T",
+                f"{wb['worst_ratio']:.6f} -> {'HELD' if wb['holds'] else 'BROKEN'}",
+            ),
+        ]
     return pd.DataFrame(rows, columns=["check", "result"])
 
 
@@ -105,6 +143,26 @@ def comparison_table(run: RunSummary) -> pd.DataFrame:
     return out
 
 
+def held_out_table(folds: list[dict]) -> pd.DataFrame:
+    """One row per held-out fold of a ``coverage.json`` record (:func:`tropobound.stages.coverage.coverage_record`)."""
+    return pd.DataFrame(
+        [
+            {
+                "split": r["split"],
+                "held out": r["fold"],
+                **({"channel": r["channel"]} if "channel" in r else {}),
+                "n": r["n_held_out"],
+                "min margin (dB)": f"{r['min_margin_db']:.3g}",
+                "at (Hz)": f"{r['min_margin_frequency_hz']:.4g}",
+                "median margin (dB)": "" if r["median_margin_db"] is None else f"{r['median_margin_db']:.3g}",
+                "frequencies exceeding": f"{100 * r['fraction_exceeding_bound']:.2f} %",
+                "inflation needed (dB)": f"{r['inflation_needed_db']:.3g}",
+            }
+            for r in folds
+        ]
+    )
+
+
 def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
     rows, cmp = [], []
     for c, e in model["channels"].items():
@@ -123,6 +181,7 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
                 "tau_G (s)": f"{e['tau_G_s']:.4g}",
                 "K": f"{e['K']:.4g}",
                 "margin (dB)": f"{e['min_margin_db']:.2g}",
+                "inflation (dB)": f"{e.get('inflation_db', 0.0):.3g}",
                 "bias repeat.": "" if e["bias_repeatability"] is None else f"{e['bias_repeatability']:.3g}",
             }
         )
@@ -155,4 +214,14 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
         ("The IMU model", head),
         ("Bound per channel (SI: rad/s, m/s2; N0 is Table 1's)", pd.DataFrame(rows)),
         ("In datasheet units, against the datasheet", pd.DataFrame(cmp)),
+        *(
+            [
+                (
+                    f"Leave one recording out (inflation: {model['inflation']['setting']})",
+                    held_out_table([r for e in model["channels"].values() for r in e["coverage"]["folds"]]),
+                )
+            ]
+            if "inflation" in model
+            else []
+        ),
     ]

@@ -30,6 +30,9 @@ __all__ = [
     "welch_psd",
     "periodogram_psd",
     "log_bins",
+    "UNSTABLE_BINS_PER_DECADE",
+    "unstable_bin_edges",
+    "binned_periodogram",
 ]
 
 PSD_CONVENTION = "two-sided"
@@ -388,3 +391,56 @@ def log_bins(f: npt.ArrayLike, S: npt.ArrayLike, per_decade: int = 10) -> tuple[
     flat = S.reshape(-1, S.shape[-1])
     Sb = np.stack([np.bincount(idx, weights=row, minlength=n_bins)[keep] for row in flat]) / n[keep]
     return fb, Sb.reshape(S.shape[:-1] + (int(keep.sum()),)), n[keep]
+
+
+#: Log bins per decade of the unstable segments' periodograms (as the IMU path's default).
+UNSTABLE_BINS_PER_DECADE = 10
+
+
+def unstable_bin_edges(dt: float, f_min: float = 1e-9, per_decade: int = UNSTABLE_BINS_PER_DECADE) -> np.ndarray:
+    """Log-spaced bin edges (Hz) shared by every segment of a fleet: ``f_N 10**(-k / per_decade)`` down to ``f_min``.
+
+    Anchored at Nyquist so that every batch, whatever its records' lengths,
+    bins on the same grid and envelopes of different batches merge bin by bin.
+    """
+    f_n = 0.5 / dt
+    k = int(np.ceil(np.log10(f_n / f_min) * per_decade))
+    return f_n * 10.0 ** (-np.arange(k, -1, -1) / per_decade)
+
+
+def binned_periodogram(
+    x: npt.ArrayLike, dt: float, edges: npt.ArrayLike, window: str = "hann"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Two-sided periodogram of a gappy series, averaged in the bins ``edges`` (Hz).
+
+    The mean of the valid samples is removed and gaps are set to zero
+    before :func:`periodogram_psd`; the PSD is then divided by the fraction
+    of the taper's energy on valid samples (the usual correction for a gapped
+    record: unbiased for white noise, approximate otherwise). Ordinates at
+    0 Hz are dropped; a bin holding no ordinate is NaN.
+
+    Returns
+    -------
+    S_bin : numpy.ndarray
+        Mean PSD per bin, u**2/Hz (NaN where empty).
+    n : numpy.ndarray
+        Ordinates per bin.
+    """
+    from scipy import signal  # here, not at the top: scipy.signal costs a job that needs none of it ~1 s
+
+    x = np.asarray(x, dtype=float)
+    edges = np.asarray(edges, dtype=float)
+    ok = np.isfinite(x)
+    y = np.where(ok, x - (x[ok].mean() if ok.any() else 0.0), 0.0)
+    w = signal.get_window(window, x.size)
+    f, S = periodogram_psd(y, dt, window=window, detrend=False)
+    S = S / max(float(np.sum(w**2 * ok) / np.sum(w**2)), 1e-12)
+    pos = f > 0
+    idx = np.searchsorted(edges, f[pos], side="right") - 1
+    idx[f[pos] == edges[-1]] = edges.size - 2  # Nyquist: the last bin's closed end
+    inside = (idx >= 0) & (idx < edges.size - 1)
+    nb = edges.size - 1
+    n = np.bincount(idx[inside], minlength=nb)
+    total = np.bincount(idx[inside], weights=S[pos][inside], minlength=nb)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, total / n, np.nan), n

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib.metadata import version as _pkg_version
 
 import numpy as np
@@ -11,8 +11,8 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.noise.bound import CompositeFit, fit_composite, fit_fogm
-from tropobound.noise.models import NoiseModel, model_components
+from tropobound.noise.bound import CompositeFit, check_bound, fit_composite, fit_fogm
+from tropobound.noise.models import NoiseModel, model_components, scaled
 from tropobound.spectral.envelope import merge_envelopes
 from tropobound.spectral.psd import PSD_CONVENTION
 from tropobound.stages.provenance import file_sha256
@@ -23,12 +23,20 @@ __all__ = [
     "fit_bound_model",
     "fleet_envelope",
     "fleet_model",
+    "inflated",
+    "COMPOSITE_MODEL",
+    "has_unstable",
+    "bound_constraints",
     "frontier_table",
     "fleet_model_record",
 ]
 
 #: The tropospheric bounds offered (``bound.model``): the paper's FOGM, and FOGM + white noise.
 BOUND_MODELS = ("fogm", "fogm_white")
+
+#: The composite of Eq. 26 (white + FOGM + random walk): offered for a fleet with unstable segments
+#: when a FOGM cannot follow their rise to low frequencies (its fit pinned at the tau grid's top).
+COMPOSITE_MODEL = "fogm_white_rw"
 
 
 @dataclass(frozen=True)
@@ -55,6 +63,10 @@ class FleetFit:
     frontier : pandas.DataFrame
         Per scanned tau: ``tau_s``, ``sigma_m`` (and ``white_level_m2_hz``
         for FOGM + white): the tightest bound of that tau.
+    inflation_db : float
+        By how much the PSD was raised above the fitted bound (:func:`inflated`), dB.
+    random_walk_K : float
+        The random-walk part, m/s**0.5 (:data:`COMPOSITE_MODEL` only).
     """
 
     kind: str
@@ -66,6 +78,8 @@ class FleetFit:
     min_margin_db: float
     margin_frequency: float
     frontier: pd.DataFrame
+    inflation_db: float = 0.0
+    random_walk_K: float = 0.0
 
 
 def _composite_values(envelope: np.ndarray, f: np.ndarray, dt: float, taus: list, components: tuple) -> tuple:
@@ -127,18 +141,93 @@ def fit_bound_model(
             comp.margin_frequency,
             frontier,
         )
-    raise ValueError(f"unknown bound model {kind!r}; choose from {BOUND_MODELS}")
+    if kind == COMPOSITE_MODEL:
+        comps = ("white", "fogm", "random_walk")
+        pos = f > 0  # a random walk's PSD is infinite at 0 Hz: that constraint holds, and it has no ratio
+        comp = _composite(envelope[pos], f[pos], dt, taus, comps, cache_dir)
+        frontier = pd.DataFrame(
+            {
+                "tau_s": comp.feasible["tau_g_s"],
+                "sigma_m": comp.feasible["sigma_g"],
+                "white_level_m2_hz": comp.feasible["level"],
+            }
+        )
+        return FleetFit(
+            kind,
+            comp.model,
+            comp.sigma_g,
+            comp.tau_g,
+            comp.level,
+            "min_mean_ratio",
+            comp.min_margin_db,
+            comp.margin_frequency,
+            frontier,
+            random_walk_K=comp.K,
+        )
+    raise ValueError(f"unknown bound model {kind!r}; choose from {BOUND_MODELS + (COMPOSITE_MODEL,)}")
+
+
+def inflated(fit: FleetFit, db: float, envelope: np.ndarray, f: np.ndarray, dt: float) -> FleetFit:
+    """The fit with its PSD raised by ``db`` decibels (:func:`~tropobound.noise.models.scaled`), margins rechecked.
+
+    sigma scales by ``10**(db/20)``, the white level by ``10**(db/10)``, tau
+    is kept; the scan (``frontier``) stays the fitted one.
+    """
+    if db == 0:
+        return fit
+    model = scaled(fit.model, db)
+    margin, at = check_bound(model.sampled_psd(f, dt), envelope, f)
+    g = 10.0 ** (db / 10.0)
+    return replace(
+        fit,
+        model=model,
+        sigma=fit.sigma * np.sqrt(g),
+        white_level=fit.white_level * g,
+        random_walk_K=fit.random_walk_K * np.sqrt(g),
+        min_margin_db=margin,
+        margin_frequency=at,
+    )
 
 
 def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
-    """Merge batch envelopes into the fleet envelope (Eq. 19)."""
+    """Merge batch envelopes into the fleet envelope (Eq. 19), and the unstable segments' periodogram envelope."""
     out = merge_envelopes(parts)
     out.attrs.update(parts[0].attrs)
+    if "unstable_envelope" in parts[0]:
+        values = np.stack([p["unstable_envelope"].values for p in parts])
+        k = np.argmax(values, axis=0)
+        j = np.arange(values.shape[1])
+        u = parts[0][["unstable_envelope", "unstable_envelope_station", "unstable_envelope_segment"]].copy(deep=True)
+        u["unstable_envelope"].values[:] = values[k, j]
+        u["unstable_envelope_station"] = (
+            "unstable_frequency",
+            np.stack([p["unstable_envelope_station"].values.astype(str) for p in parts])[k, j],
+            u["unstable_envelope_station"].attrs,
+        )
+        u["unstable_envelope_segment"].values[:] = np.stack([p["unstable_envelope_segment"].values for p in parts])[
+            k, j
+        ]
+        out = out.merge(u)
     return out
 
 
+def has_unstable(env: xr.Dataset) -> bool:
+    """Whether the fleet envelope holds unstable segments' periodograms (:func:`fleet_envelope`)."""
+    return "unstable_envelope" in env and bool(np.any(env["unstable_envelope"].values > -np.inf))
+
+
+def bound_constraints(env: xr.Dataset) -> tuple[np.ndarray, np.ndarray]:
+    """The frequencies (Hz) and PSD levels a bound must clear: the Eq. 13 envelope, and the unstable one where set."""
+    f, e = env["frequency"].values, env["envelope"].values
+    if not has_unstable(env):
+        return f, e
+    fu, eu = env["unstable_frequency"].values, env["unstable_envelope"].values
+    keep = eu > -np.inf
+    return np.concatenate([f, fu[keep]]), np.concatenate([e, eu[keep]])
+
+
 def fleet_model(
-    env: xr.Dataset, dt: float, bound_cfg: dict, cache_dir: str | None = None
+    env: xr.Dataset, dt: float, bound_cfg: dict, cache_dir: str | None = None, inflation_db: float = 0.0
 ) -> tuple[FleetFit, xr.Dataset, dict]:
     """Fit the configured bound (``bound.model``) to the fleet envelope and add it to the envelope dataset.
 
@@ -152,6 +241,9 @@ def fleet_model(
         The ``bound`` section of the configuration.
     cache_dir : str, optional
         :mod:`tropobound.cache` directory for the linear programs (:func:`fit_bound_model`).
+    inflation_db : float
+        Raise every candidate's PSD by this (dB, :func:`inflated`): ``bound.inflation``
+        (:func:`tropobound.stages.coverage.inflation_db`).
 
     Returns
     -------
@@ -163,10 +255,18 @@ def fleet_model(
         Every kind of :data:`BOUND_MODELS` fitted to the same envelope, for the
         comparison the Kalman check and the report make.
     """
-    f = env["frequency"].values
-    e = env["envelope"].values
-    candidates = {k: fit_bound_model(e, f, dt, bound_cfg, k, cache_dir) for k in BOUND_MODELS}
-    fit = candidates[bound_cfg.get("model", "fogm")]
+    f, e = bound_constraints(env)
+    unstable = has_unstable(env)
+    kinds = BOUND_MODELS + ((COMPOSITE_MODEL,) if unstable or bound_cfg.get("model") == COMPOSITE_MODEL else ())
+    candidates = {
+        k: inflated(fit_bound_model(e, f, dt, bound_cfg, k, cache_dir), inflation_db, e, f, dt) for k in kinds
+    }
+    kind = bound_cfg.get("model", "fogm")
+    tau_max = float(bound_cfg["tau_grid"]["max_s"])
+    if unstable and kind != COMPOSITE_MODEL and candidates[kind].tau >= tau_max * (1 - 1e-9):
+        kind = COMPOSITE_MODEL  # the FOGM is pinned at the largest tau: it cannot follow the 1/f^n rise
+    fit = candidates[kind]
+    f, e = env["frequency"].values, env["envelope"].values
     out = env.copy()
     out["bound"] = (
         "frequency",
@@ -175,7 +275,7 @@ def fleet_model(
             "units": "m2 Hz-1",
             "long_name": "PSD of the bounding FOGM, sampled at the data interval"
             if fit.kind == "fogm"
-            else "PSD of the bounding FOGM + white noise, sampled at the data interval",
+            else f"PSD of the bounding {fit.kind} model, sampled at the data interval",
             "psd_convention": PSD_CONVENTION,
             "bound_model": fit.kind,
             "sigma_m": fit.sigma,
@@ -186,6 +286,16 @@ def fleet_model(
     with np.errstate(divide="ignore", invalid="ignore"):
         marg = np.where(e > 0, 10 * np.log10(out["bound"].values / e), np.inf)
     out["margin"] = ("frequency", marg, {"units": "dB", "long_name": "bound over envelope (inf where envelope <= 0)"})
+    if unstable:
+        fu, eu = env["unstable_frequency"].values, env["unstable_envelope"].values
+        out["unstable_bound"] = ("unstable_frequency", fit.model.sampled_psd(fu, dt), out["bound"].attrs)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mu = np.where(eu > 0, 10 * np.log10(out["unstable_bound"].values / eu), np.inf)
+        out["unstable_margin"] = (
+            "unstable_frequency",
+            mu,
+            {"units": "dB", "long_name": "bound over unstable envelope"},
+        )
     out.attrs.update(
         {
             "Conventions": "CF-1.8",
@@ -198,11 +308,16 @@ def fleet_model(
 
 
 def frontier_table(fit: FleetFit) -> pd.DataFrame:
-    """The (tau, tightest bound) frontier as a table, with the chosen point inserted and flagged."""
+    """The (tau, tightest bound) frontier as a table, with the fitted point inserted and flagged.
+
+    The fitted point is the bound before any inflation (the offered model is
+    ``10**(inflation_db/20)`` above it in sigma), so it lies on the frontier.
+    """
     table = fit.frontier.assign(chosen=False)
-    row = {"tau_s": fit.tau, "sigma_m": fit.sigma}
+    g = 10.0 ** (fit.inflation_db / 10.0)
+    row = {"tau_s": fit.tau, "sigma_m": fit.sigma / np.sqrt(g)}
     if "white_level_m2_hz" in table:
-        row["white_level_m2_hz"] = fit.white_level
+        row["white_level_m2_hz"] = fit.white_level / g
     chosen = pd.DataFrame([{**row, "chosen": True}])
     return pd.concat([table, chosen], ignore_index=True).sort_values("tau_s", kind="stable").reset_index(drop=True)
 
@@ -219,6 +334,7 @@ def _model_fields(fit: FleetFit, dt: float) -> dict:
         "tau_criterion": fit.criterion,
         "min_margin_db": fit.min_margin_db,
         "min_margin_frequency_hz": fit.margin_frequency,
+        "random_walk_K_m_per_sqrt_s": fit.random_walk_K,
         "phi": float(d.F[0, 0]),
         "q_m2": float(d.Q[0, 0]),
     }
@@ -245,7 +361,25 @@ def fleet_model_record(
     """
     i = int(np.argmin(env["margin"].values))
     # The driving station: the one setting the envelope where the bound is tightest.
+    driving = (str(env["envelope_station"].values[i]), int(env["envelope_segment"].values[i]))
+    unstable = {}
+    if "unstable_margin" in env:
+        j = int(np.argmin(env["unstable_margin"].values))
+        n_unstable = int((env["unstable_envelope"].values > -np.inf).sum())
+        unstable = {
+            "unstable_envelope": {
+                "bins": n_unstable,
+                "min_margin_db": float(env["unstable_margin"].values[j]),
+                "min_margin_frequency_hz": float(env["unstable_frequency"].values[j]),
+                "station": str(env["unstable_envelope_station"].values[j]),
+                "segment": int(env["unstable_envelope_segment"].values[j]),
+                "method": "log-binned periodograms of the unstable segments (Section 5.2), upper psd.confidence limits",
+            }
+        }
+        if env["unstable_margin"].values[j] < env["margin"].values[i]:
+            driving = (unstable["unstable_envelope"]["station"], unstable["unstable_envelope"]["segment"])
     fields = _model_fields(fit, dt)
+    configured = config["bound"].get("model", "fogm")
     return {
         **{k: fields[k] for k in ("model", "components", "sigma_m", "tau_s", "white_level_m2_hz", "white_var_m2")},
         "tau_criterion": fit.criterion,
@@ -262,8 +396,14 @@ def fleet_model_record(
         "n_segments": n_segments,
         "min_margin_db": fit.min_margin_db,
         "min_margin_frequency_hz": fit.margin_frequency,
-        "driving_station": str(env["envelope_station"].values[i]),
-        "driving_segment": int(env["envelope_segment"].values[i]),
+        "driving_station": driving[0],
+        "driving_segment": driving[1],
+        "random_walk_K_m_per_sqrt_s": fields["random_walk_K_m_per_sqrt_s"],
+        "model_choice": "as configured (bound.model)"
+        if fit.kind == configured
+        else f"{fit.kind} instead of the configured {configured}: the fleet has unstable segments and the "
+        f"{configured} fit is pinned at the largest tau of the grid (it cannot follow their rise to low frequencies)",
+        **unstable,
         "phi": fields["phi"],
         "q_m2": fields["q_m2"],
         "candidates": {k: _model_fields(c, dt) for k, c in (candidates or {fit.kind: fit}).items()},

@@ -16,6 +16,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
+from tropobound.noise.bias import window_mean_max
 from tropobound.segmentation.classify import ClassifyParams
 from tropobound.segmentation.segment import (
     Segment,
@@ -38,6 +39,7 @@ __all__ = [
     "station_spectra",
     "segments_table",
     "batch_envelope",
+    "unstable_envelope",
 ]
 
 
@@ -99,6 +101,7 @@ def _station_dataset(
     # a fault's own statistics are of its epochs; every other segment's exclude all faults
     seg_x = [x[s.start : s.stop] if not s.in_envelope else masked[s.start : s.stop] for s in segs]
     upper = _upper_limits(spec, dt, params) if params.confidence else {}
+    unstable, f_unstable = _unstable_periodograms(seg_x, segs, dt, params)
     return xr.Dataset(
         {
             "psd": (
@@ -111,6 +114,7 @@ def _station_dataset(
                 },
             ),
             **upper,
+            **unstable,
             "acf": (("segment", "lag"), spec.acf, {"units": "m2", "long_name": "ACF of the segment fed to Eq. 13"}),
             "n_pairs": (("segment", "lag"), spec.n_pairs, {"units": "1", "long_name": "valid pairs per lag"}),
             "segment_start": ("segment", t[[s.start for s in segs]], {"long_name": "first epoch of the segment"}),
@@ -130,6 +134,11 @@ def _station_dataset(
                 "segment",
                 np.array([np.nanmean(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
                 {"units": "m", "long_name": "mean (removed before the ACF: a bias is not part of the FOGM model)"},
+            ),
+            "max_window_mean": (
+                "segment",
+                np.array([window_mean_max(v, round(params.T1 / dt)) for v in seg_x]),
+                {"units": "m", "long_name": "largest |mean| over a moving window of T1 (noise.bias)"},
             ),
             "std": (
                 "segment",
@@ -169,6 +178,11 @@ def _station_dataset(
         coords={
             "segment": ("segment", np.arange(ns, dtype=np.int32), {"long_name": "segment index within the station"}),
             "frequency": ("frequency", spec.frequency, {"units": "Hz", "long_name": "frequency"}),
+            "unstable_frequency": (
+                "unstable_frequency",
+                f_unstable,
+                {"units": "Hz", "long_name": "geometric centre of the unstable segments' periodogram bins"},
+            ),
             "lag": ("lag", np.arange(K + 1) * dt, {"units": "s", "long_name": "lag"}),
             "station": ((), name, {"long_name": "station id"}),
             "lat": ((), float(station["lat"].values), {"units": "degrees_north", "standard_name": "latitude"}),
@@ -187,6 +201,49 @@ def _station_dataset(
             "tropobound_version": __version__,
         },
     )
+
+
+def _unstable_periodograms(
+    seg_x: list[np.ndarray], segs: list[Segment], dt: float, params: SpectralParams
+) -> tuple[dict, np.ndarray]:
+    """Unstable segments' log-binned periodograms (Section 5.2) and their upper ``params.confidence`` limits.
+
+    An unstable (1/f^n) segment has no ACF for Eq. 13 to transform, so the
+    paper bounds it with periodograms: :func:`~tropobound.spectral.psd.binned_periodogram`
+    on the fleet's common bins, ``2 ceil(n/2)`` degrees of freedom for a bin
+    of ``n`` Hann ordinates (as the IMU path counts them). Other segments get NaN.
+    """
+    from tropobound.spectral.confidence import upper_limit
+    from tropobound.spectral.psd import binned_periodogram, unstable_bin_edges
+
+    edges = unstable_bin_edges(dt)
+    fc = np.sqrt(edges[:-1] * edges[1:])
+    est = np.full((len(segs), fc.size), np.nan)
+    dof = np.full((len(segs), fc.size), np.nan)
+    for k, (s, v) in enumerate(zip(segs, seg_x)):
+        if s.category == "unstable" and np.isfinite(v).sum() > 2:
+            est[k], n = binned_periodogram(v, dt, edges)
+            dof[k] = np.where(n > 0, 2.0 * np.ceil(n / 2.0), np.nan)
+    with np.errstate(invalid="ignore"):
+        up = np.where(
+            np.isfinite(est), upper_limit(np.nan_to_num(est), np.nan_to_num(dof, nan=2.0), params.confidence), np.nan
+        )
+    return {
+        "unstable_psd": (
+            ("segment", "unstable_frequency"),
+            est,
+            {"units": "m2 Hz-1", "long_name": "log-binned periodogram of an unstable segment (NaN: not unstable)"},
+        ),
+        "unstable_psd_upper": (
+            ("segment", "unstable_frequency"),
+            up,
+            {
+                "units": "m2 Hz-1",
+                "long_name": f"upper {params.confidence:g} confidence limit of unstable_psd (what the unstable "
+                "envelope takes)",
+            },
+        ),
+    }, fc
 
 
 def _upper_limits(spec: SegmentSpectrum, dt: float, params: SpectralParams) -> dict:
@@ -380,6 +437,7 @@ def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
                     "first_index": int(ds["first_index"].values[k]),
                     "n_samples": int(ds["n_samples"].values[k]),
                     "mean_m": float(ds["mean"].values[k]),
+                    "max_abs_window_mean_m": float(ds["max_window_mean"].values[k]),
                     "std_m": float(ds["std"].values[k]),
                     "correlation_time_s": float(ds["correlation_time"].values[k]),
                     "in_envelope": bool(ds["in_envelope"].values[k]),
@@ -419,4 +477,40 @@ def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
         )
     out.attrs.update({k: spectra[0].attrs[k] for k in ("sample_interval_s", "window_T1_s", "window_T2_s", "estimator")})
     out.attrs["psd_convention"] = PSD_CONVENTION
-    return out
+    return out.merge(unstable_envelope(spectra))
+
+
+def unstable_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
+    """Envelope of the unstable segments' periodogram upper limits, per bin (``-inf``: no unstable segment there).
+
+    ``unstable_envelope`` (m2/Hz) on ``unstable_frequency``, with
+    ``unstable_envelope_station`` and ``unstable_envelope_segment`` (``""``
+    and -1 where none).
+    """
+    fu = spectra[0]["unstable_frequency"].values
+    best = np.full(fu.size, -np.inf)
+    station = np.full(fu.size, "", dtype=object)
+    segment = np.full(fu.size, -1, np.int32)
+    for ds in spectra:
+        p = ds["unstable_psd_upper"].values
+        if not np.isfinite(p).any():
+            continue
+        p = np.where(np.isfinite(p), p, -np.inf)
+        k = np.argmax(p, axis=0)
+        v = p[k, np.arange(fu.size)]
+        take = v > best
+        best[take] = v[take]
+        station[take] = str(ds["station"].values)
+        segment[take] = ds["segment"].values[k[take]]
+    return xr.Dataset(
+        {
+            "unstable_envelope": (
+                "unstable_frequency",
+                best,
+                {"units": "m2 Hz-1", "long_name": "max of the unstable segments' periodogram upper limits"},
+            ),
+            "unstable_envelope_station": ("unstable_frequency", station.astype(str), {"long_name": "station"}),
+            "unstable_envelope_segment": ("unstable_frequency", segment, {"long_name": "segment"}),
+        },
+        coords={"unstable_frequency": ("unstable_frequency", fu, {"units": "Hz"})},
+    )

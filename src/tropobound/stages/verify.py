@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from tropobound.noise.bias import bias_bounds
 from tropobound.noise.models import NoiseModel, model_components
 from tropobound.stages.parallel import fan_out
 
@@ -26,7 +27,20 @@ __all__ = [
 ]
 
 #: Columns of ``verify/summary.csv`` (and of each batch's part).
-SUMMARY_COLUMNS = ["station", "segment", "filter", "output", "predicted_m2", "actual_m2", "ratio", "tropo_ratio"]
+SUMMARY_COLUMNS = [
+    "station",
+    "segment",
+    "filter",
+    "output",
+    "predicted_m2",
+    "actual_m2",
+    "ratio",
+    "tropo_ratio",
+    "actual_mean_kept_m2",
+    "predicted_with_bias_m2",
+    "ratio_mean_kept",
+    "ratio_with_bias",
+]
 
 #: The example filters of the check (:func:`tropobound.noise.kalman.gnss_example`): static and INS-aided.
 FILTERS = ("gnss", "gnss_ins")
@@ -37,9 +51,22 @@ RATIO_TOLERANCE = 1e-9
 
 
 def _taps(ex, K: np.ndarray, tol: float = 1e-10, cap: int = 50000) -> int:
+    """Length of the error's impulse response kept: its slowest mode decayed to ``tol``.
+
+    With several tropospheric states (a random walk) the slowest mode of the
+    filter barely reaches the checked errors, so the response is cut where
+    its tail holds less than ``tol**1.2`` of its energy instead.
+    """
     A = (np.eye(ex.design.n) - K @ ex.design.H) @ ex.design.F
     rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-    return cap if rho >= 1 else int(min(cap, max(16, np.ceil(np.log(tol) / np.log(rho)))))
+    n = cap if rho >= 1 else int(min(cap, max(16, np.ceil(np.log(tol) / np.log(rho)))))
+    if getattr(ex, "check", None) is None:
+        return n
+    from tropobound.noise.kalman import error_impulse_response
+
+    e = (error_impulse_response(ex, K, n) ** 2).sum(axis=1)
+    tail = np.cumsum(e[::-1])[::-1] / e.sum()
+    return int(max(16, np.argmax(tail < tol**1.2) or n))
 
 
 @dataclass(frozen=True)
@@ -81,20 +108,43 @@ def _series_drive(cache_dir: str | None):
     return memoize(error_covariances_from_series, cache_dir)
 
 
-def _drive(item: tuple[tuple[np.ndarray, ...], np.ndarray], cache_dir: str | None) -> list[np.ndarray | None]:
-    """Each filter's driven covariance for one segment (None: too short for that filter's transient)."""
+def _drive(item: tuple[tuple[np.ndarray, ...], np.ndarray], cache_dir: str | None) -> list[tuple | None]:
+    """Each filter's driven covariance for one segment, mean removed and mean kept (None: too short)."""
     hs, u = item
-    return [None if r is None else r[0] for r in _series_drive(cache_dir)(hs, u)]
+    drive = _series_drive(cache_dir)
+    zero, kept = drive(hs, u, 12, True), drive(hs, u, 12, False)
+    return [None if a is None else (a[0], b[0]) for a, b in zip(zero, kept)]
 
 
-def _rows(design: FilterDesign, station: str, segment: int, P_u: np.ndarray, P_tp: np.ndarray) -> list[dict]:
-    """Summary rows of one source (a segment's driven covariance, or the envelope's) for one filter."""
+def _rows(
+    design: FilterDesign,
+    station: str,
+    segment: int,
+    P_u: np.ndarray,
+    P_tp: np.ndarray,
+    P_kept: np.ndarray | None = None,
+    bias_m: float | None = None,
+) -> list[dict]:
+    """Summary rows of one source (a segment's driven covariance, or the envelope's) for one filter.
+
+    With ``P_kept`` (the error's second moment with the segment's mean kept)
+    and ``bias_m``, also the check of the model alone on the biased residuals
+    (``ratio_mean_kept``) and of the model plus the bias term
+    (:func:`tropobound.noise.bias.bias_term`, ``ratio_with_bias``).
+    """
+    from tropobound.noise.bias import bias_term
     from tropobound.noise.kalman import bound_check
 
     P_pp = P_tp + design.P_rest
     P_act = P_u + design.P_rest
     _, d, ratio = bound_check(P_act, P_pp)
     _, _, tropo_ratio = bound_check(P_u, P_tp + 1e-12 * np.trace(P_tp) * np.eye(len(P_tp)))
+    biased = P_kept is not None and bias_m is not None
+    if biased:
+        P_ak = P_kept + design.P_rest
+        P_pb = P_pp + bias_term(design.h, bias_m)
+        _, dk, ratio_k = bound_check(P_ak, P_pp)
+        _, db, ratio_b = bound_check(P_ak, P_pb)
     rows = []
     for out, v in list(design.example.outputs.items()) + [("worst_combination", None)]:
         if v is None:
@@ -102,6 +152,23 @@ def _rows(design: FilterDesign, station: str, segment: int, P_u: np.ndarray, P_t
         else:
             pa, pp = float(v @ P_act @ v), float(v @ P_pp @ v)
             r, tr = pa / pp, float(v @ P_u @ v) / float(v @ P_tp @ v)
+        extra = dict.fromkeys(SUMMARY_COLUMNS[8:], np.nan)
+        if biased:
+            if v is None:  # the worst combination with the mean kept, against the prediction plus the bias term
+                extra = {
+                    "actual_mean_kept_m2": float(db @ P_ak @ db),
+                    "predicted_with_bias_m2": float(db @ P_pb @ db),
+                    "ratio_mean_kept": float(ratio_k),
+                    "ratio_with_bias": float(ratio_b),
+                }
+            else:
+                ak, pb = float(v @ P_ak @ v), float(v @ P_pb @ v)
+                extra = {
+                    "actual_mean_kept_m2": ak,
+                    "predicted_with_bias_m2": pb,
+                    "ratio_mean_kept": ak / pp,
+                    "ratio_with_bias": ak / pb,
+                }
         rows.append(
             {
                 "station": station,
@@ -112,6 +179,7 @@ def _rows(design: FilterDesign, station: str, segment: int, P_u: np.ndarray, P_t
                 "actual_m2": pa,
                 "ratio": r,
                 "tropo_ratio": tr,
+                **extra,
             }
         )
     return rows
@@ -124,6 +192,7 @@ def segment_checks(
     threads: int = 1,
     cache_dir: str | None = None,
     scheduler: str | None = None,
+    bias_m: float | None = None,
 ) -> pd.DataFrame:
     """The check for every non-fault segment of ``segments`` (one batch, or the fleet).
 
@@ -133,7 +202,10 @@ def segment_checks(
     actual tropospheric contribution, compared with ``P_tropo``. The drives
     run on the Dask scheduler (:func:`~tropobound.stages.parallel.fan_out`);
     with ``cache_dir`` a drive whose filter and samples are unchanged is read
-    back from :mod:`tropobound.cache`.
+    back from :mod:`tropobound.cache`. Each segment also drives the filters
+    with its mean kept; with ``bias_m`` (the fleet's bias bound, m,
+    :func:`tropobound.noise.bias.bias_bounds`) that second moment is checked
+    against the model alone and against the model plus the bias term.
 
     Returns
     -------
@@ -159,7 +231,7 @@ def segment_checks(
     for k, design in enumerate(designs):
         for (station, segment, _), P_u in zip(series, covs):
             if P_u[k] is not None:
-                rows += _rows(design, station, segment, P_u[k], design.P_tropo)
+                rows += _rows(design, station, segment, P_u[k][0], design.P_tropo, P_u[k][1], bias_m)
     return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
 
 
@@ -170,9 +242,14 @@ def _envelope_quadratures(
     from tropobound.noise.kalman import error_covariance_from_psd
 
     f = env["frequency"].values
+    S_env = np.maximum(env["envelope"].values, 0.0)
+    S = model.sampled_psd(f, dt)
+    # a random walk's PSD is infinite at 0 Hz, where the filter's |H|^2 vanishes: that node takes the
+    # envelope's value, so the model still lies above the envelope node by node (the carry-over stays exact)
+    S = np.where(np.isfinite(S), S, S_env)
     return (
-        error_covariance_from_psd(design.h, f, model.sampled_psd(f, dt), dt),
-        error_covariance_from_psd(design.h, f, np.maximum(env["envelope"].values, 0.0), dt),
+        error_covariance_from_psd(design.h, f, S, dt),
+        error_covariance_from_psd(design.h, f, S_env, dt),
     )
 
 
@@ -193,12 +270,46 @@ def envelope_checks(
     return pd.DataFrame(rows, columns=SUMMARY_COLUMNS), quad_err
 
 
-def summarise(summary: pd.DataFrame, n_in_envelope: int, model: NoiseModel, dt: float, quad_err: float) -> dict:
-    """The ``verify.json`` record of a summary: the worst ratio and where, whether the bound held."""
+def _bias_record(summary: pd.DataFrame, bias: dict) -> dict:
+    """``verify.json``'s ``bias``: the bounds, and the checks with the segments' means kept."""
+    where = ("station", "segment", "filter", "output")
+    seg = summary[summary["segment"] >= 0].dropna(subset=["ratio_with_bias"])
+    out = {**bias, "bias_term_m": bias.get("segment_mean_m")}
+    if seg.empty:
+        return out
+    wk = seg.loc[seg["ratio_mean_kept"].idxmax()]
+    wb = seg.loc[seg["ratio_with_bias"].idxmax()]
+    return {
+        **out,
+        "model_alone": {
+            "worst_ratio": float(wk["ratio_mean_kept"]),
+            "holds": bool(wk["ratio_mean_kept"] <= 1.0 + RATIO_TOLERANCE),
+            "where": {k: (int(wk[k]) if k == "segment" else str(wk[k])) for k in where},
+        },
+        "model_plus_bias_term": {
+            "worst_ratio": float(wb["ratio_with_bias"]),
+            "holds": bool(wb["ratio_with_bias"] <= 1.0 + RATIO_TOLERANCE),
+            "where": {k: (int(wb[k]) if k == "segment" else str(wb[k])) for k in where},
+        },
+        "method": "each segment drives the filters with its mean kept (the error's sample second moment), "
+        "compared with the model's prediction alone and with the prediction plus b^2 H(0) H(0)^T, "
+        "b the fleet's largest |segment mean| (noise.bias); the FOGM itself is zero-mean",
+    }
+
+
+def summarise(
+    summary: pd.DataFrame, n_in_envelope: int, model: NoiseModel, dt: float, quad_err: float, bias: dict | None = None
+) -> dict:
+    """The ``verify.json`` record of a summary: the worst ratio and where, whether the bound held.
+
+    ``bias`` (the fit record's bias bounds, :func:`tropobound.noise.bias.bias_bounds`)
+    adds the checks with the means kept (``bias``).
+    """
     w = summary.loc[summary["ratio"].idxmax()]
     wt = summary.loc[summary["tropo_ratio"].idxmax()]
     where = ("station", "segment", "filter", "output")
     return {
+        **({"bias": _bias_record(summary, bias)} if bias is not None else {}),
         "worst_ratio": float(w["ratio"]),
         "holds": bool(w["ratio"] <= 1.0 + RATIO_TOLERANCE),
         "ratio_tolerance": RATIO_TOLERANCE,
@@ -273,9 +384,11 @@ def verify_fleet(
     """
     designs = design_filters(model, dt, filters)
     env_rows, quad_err = envelope_checks(env, designs, model, dt)
-    seg_rows = segment_checks(residuals, segments, designs, threads, cache_dir, scheduler)
+    bias = bias_bounds(segments)[0] if "max_abs_window_mean_m" in segments else None
+    bias_m = None if bias is None else bias["segment_mean_m"]
+    seg_rows = segment_checks(residuals, segments, designs, threads, cache_dir, scheduler, bias_m)
     summary = pd.concat([env_rows, seg_rows], ignore_index=True)
-    return summary, summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err)
+    return summary, summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err, bias)
 
 
 def compare_models(
