@@ -121,16 +121,18 @@ def test_held_out_envelopes_reduce_to_the_fleet_envelope_and_years_by_midpoint()
     spectra = batch_spectra(valid, SpectralParams(3 * 3600.0, 6 * 3600.0, confidence=0.9))
     t0 = valid["time"].values[0]
     ho = held_out_envelopes(spectra, t0)
+    eq13 = ho["constraint_grid"].values == "eq13"
     np.testing.assert_array_equal(
-        ho["held_out_envelope"].values.max(axis=(0, 1)), batch_envelope(spectra)["envelope"].values
+        ho["held_out_envelope"].values.max(axis=(0, 1))[eq13], batch_envelope(spectra)["envelope"].values
     )
+    assert np.all(ho["held_out_envelope"].values[..., ~eq13] == -np.inf)  # no unstable segment here
     # a fake one-year-on start puts every segment in record year -1 ... and the mid-point decides
     start = np.array(["2019-01-01T00", "2019-12-31T00", "2019-12-20T00"], dtype="datetime64[s]")
     end = np.array(["2019-02-01T00", "2020-01-10T00", "2020-01-04T00"], dtype="datetime64[s]")
     np.testing.assert_array_equal(record_years(start, end, np.datetime64("2019-01-01T00", "s")), [0, 1, 0])
     folds = station_folds([str(s) for s in ho["station"].values], 2, seed=0)
     f, by_station, by_year, counts, year_counts = fold_envelopes([ho], folds)
-    np.testing.assert_array_equal(by_station.max(axis=0), batch_envelope(spectra)["envelope"].values)
+    np.testing.assert_array_equal(by_station.max(axis=0)[eq13], batch_envelope(spectra)["envelope"].values)
     assert counts.sum() == 5 and list(by_year) == [0] and year_counts == {0: 5}
 
 
@@ -183,7 +185,8 @@ def test_fleet_coverage_reads_summaries_from_files(tmp_path):
     for k, part in enumerate((spectra[:3], spectra[3:])):
         files.append(tmp_path / f"{k}.summary.nc")
         write_netcdf(held_out_envelopes(part, valid["time"].values[0]), files[-1])
-    f = spectra[0]["frequency"].values
+    with xr.open_dataset(files[0]) as sm:
+        f = sm["constraint_frequency"].values
     folds = fleet_coverage(files, {"folds": 4, "seed": 0, "by_year": True}, _fogm_fit(f))
     assert [c.split for c in folds] == ["station"] * 4 and sum(c.n_held_out for c in folds) == 8
     for c in folds:  # each fold's envelope is the maximum of its stations' PSDs
@@ -195,3 +198,28 @@ def test_fleet_coverage_reads_summaries_from_files(tmp_path):
                     b["held_out_envelope"].max(("station", "record_year")),
                 ).values
             )
+
+
+def test_leave_one_recording_out_per_channel():
+    """IMU folds: one per recording and channel, on the bins every recording has; the exchangeability identity."""
+    from tropobound.stages.coverage import recording_coverage
+
+    rng = np.random.default_rng(3)
+    f = np.geomspace(1e-3, 10, 40)
+    specs = []
+    for r in range(4):
+        n = 40 - r  # a shorter record lacks the lowest bins
+        up = rng.chisquare(4, size=(2, n)) / 4 * 1e-6
+        specs.append(
+            xr.Dataset(
+                {"psd_upper": (("channel", "frequency"), up)},
+                coords={"channel": ["gyro_x", "accel_x"], "frequency": f[40 - n :]},
+                attrs={"recording": f"rec{r}"},
+            )
+        )
+    folds = recording_coverage(specs, lambda e, ff: (None, e))
+    assert [(c.channel, c.fold) for c in folds] == [(ch, f"rec{r}") for ch in ("gyro_x", "accel_x") for r in range(4)]
+    assert all(c.frequency.size == 37 for c in folds)  # the common bins
+    for ch in ("gyro_x", "accel_x"):
+        exceed = np.array([c.held_out > c.training for c in folds if c.channel == ch])
+        np.testing.assert_array_equal(exceed.sum(axis=0), 1)

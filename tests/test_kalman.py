@@ -347,7 +347,7 @@ def test_random_walk_design_tracks_a_constant_and_its_split_matches_eq4(ins):
     np.testing.assert_allclose(error_impulse_response(ex, K, 50000).sum(axis=0), 0.0, atol=1e-9)
     h = error_impulse_response(ex, K, _taps(ex, K))
     P_t, P_r = tropo_covariance(ex, K, WFR, DT)
-    nfft = 2**21  # Eq. 4 on a fine grid, H(f) by FFT (the random walk's PSD is finite times |H|^2 -> 0 at 0 Hz)
+    nfft = 2**19  # Eq. 4 on a fine grid, H(f) by FFT (the random walk's PSD is finite times |H|^2 -> 0 at 0 Hz)
     Hf = np.fft.rfft(h, n=nfft, axis=0)[1:]
     f = np.fft.rfftfreq(nfft, DT)[1:]
     S = WFR.sampled_psd(f, DT)

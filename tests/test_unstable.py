@@ -115,3 +115,15 @@ def test_the_kalman_check_runs_on_the_composite_and_holds(unstable_fleet):
     assert rec["holds"] and rec["n_segments_checked"] == 4
     assert rec["envelope_quadrature_relative_error"] < 0.05
     assert rec["worst_tropo_ratio"] < 1
+
+
+def test_held_out_envelopes_carry_the_unstable_bins(unstable_fleet):
+    """Coverage folds see the unstable envelope too: its bins follow the Eq. 13 grid on the constraint axis."""
+    from tropobound.stages.coverage import held_out_envelopes
+
+    valid, spectra, env = unstable_fleet
+    ho = held_out_envelopes(spectra, valid["time"].values[0])
+    grid = ho["constraint_grid"].values
+    top = ho["held_out_envelope"].values.max(axis=(0, 1))
+    np.testing.assert_array_equal(top[grid == "eq13"], env["envelope"].values)
+    np.testing.assert_array_equal(top[grid == "unstable"], env["unstable_envelope"].values)

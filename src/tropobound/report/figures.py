@@ -120,6 +120,7 @@ def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict
             "curve_psd": curves["psd"].values,
             "bound_label": bound_label(m),
             "envelope_label": envelope_label(m),
+            **_unstable_data(run.envelope),
             "title": f"Segment PSDs and the bound, {run_title(run)} ({m['n_segments']} segments, "
             f"{m['n_stations']} stations)",
         }
@@ -151,6 +152,18 @@ def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict
     raise ValueError(f"unknown fleet figure {kind!r}")
 
 
+def _unstable_data(env) -> dict:
+    """The unstable segments' periodogram envelope and the bound at its bins, where the fleet has any."""
+    if "unstable_bound" not in env:
+        return {}
+    keep = env["unstable_envelope"].values > -np.inf
+    return {
+        "unstable_frequency": env["unstable_frequency"].values[keep],
+        "unstable_envelope": env["unstable_envelope"].values[keep],
+        "unstable_bound": env["unstable_bound"].values[keep],
+    }
+
+
 def fig_envelope(data: dict) -> Figure:
     """The paper's Figure 4: every segment PSD in grey, the envelope, the bound in red (:func:`fleet_figure_data`)."""
     fig = Figure(figsize=WIDE)
@@ -161,6 +174,17 @@ def fig_envelope(data: dict) -> Figure:
     ax.loglog(data["curve_frequency"], np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True)
     ax.loglog(f[sel], data["envelope"][sel], color="k", lw=1.0, label=data["envelope_label"], zorder=2)
     ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.6, zorder=3, label=data["bound_label"])
+    if "unstable_frequency" in data:
+        ax.loglog(
+            data["unstable_frequency"],
+            data["unstable_envelope"],
+            "v",
+            color="tab:blue",
+            ms=4,
+            zorder=4,
+            label="unstable segments: periodogram envelope (upper limits, log bins)",
+        )
+        ax.loglog(data["unstable_frequency"], data["unstable_bound"], "--", color="red", lw=1.0, zorder=3)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
     ax.set_title(data["title"])

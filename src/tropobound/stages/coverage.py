@@ -91,6 +91,7 @@ class FoldCoverage:
     held_out: np.ndarray
     training: np.ndarray
     channel: str = ""
+    grid: np.ndarray | None = None  # per frequency, "eq13" or "unstable" (the fleet's constraints)
 
     @property
     def margin_db(self) -> np.ndarray:
@@ -118,13 +119,19 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
     (:func:`~tropobound.stages.spectra.batch_envelope`), so the maximum over
     all stations and years of ``held_out_envelope`` is the fleet envelope.
 
+    Unstable segments' periodogram limits (``unstable_psd_upper``, Section
+    5.2), which the bound must also clear, follow on the same axis: the axis
+    is the bound's constraints, ``constraint_frequency`` (Hz) with
+    ``constraint_grid`` ``"eq13"`` or ``"unstable"``.
+
     Returns
     -------
     xarray.Dataset
-        ``held_out_envelope`` (m2/Hz) on ``(station, record_year, frequency)``,
+        ``held_out_envelope`` (m2/Hz) on ``(station, record_year, constraint)``,
         ``-inf`` where a station has no segment in a year.
     """
     f = spectra[0]["frequency"].values
+    fu = spectra[0]["unstable_frequency"].values if "unstable_frequency" in spectra[0].coords else np.zeros(0)
     years_of = []
     for ds in spectra:
         keep = ds["in_envelope"].values.astype(bool)
@@ -132,12 +139,15 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
     years = np.unique(np.concatenate(years_of)) if years_of else np.zeros(0, np.int32)
     if years.size == 0:
         years = np.zeros(1, np.int32)
-    env = np.full((len(spectra), years.size, f.size), -np.inf)
+    env = np.full((len(spectra), years.size, f.size + fu.size), -np.inf)
     for i, (ds, yr) in enumerate(zip(spectra, years_of)):
         keep = ds["in_envelope"].values.astype(bool)
         if not keep.any():
             continue
         p = ds["psd_upper" if "psd_upper" in ds else "psd"].values[keep]
+        if fu.size:
+            u = ds["unstable_psd_upper"].values[keep]
+            p = np.concatenate([p, np.where(np.isfinite(u), u, -np.inf)], axis=1)
         for j, y in enumerate(years):
             sel = yr == y
             if sel.any():
@@ -145,7 +155,7 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
     return xr.Dataset(
         {
             "held_out_envelope": (
-                ("station", "record_year", "frequency"),
+                ("station", "record_year", "constraint"),
                 env,
                 {
                     "units": "m2 Hz-1",
@@ -160,7 +170,16 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
                 years.astype(np.int32),
                 {"long_name": "365.25-day span from the record's first epoch holding the segment's mid-point"},
             ),
-            "frequency": ("frequency", f, {"units": "Hz", "long_name": "frequency"}),
+            "constraint_frequency": (
+                "constraint",
+                np.concatenate([f, fu]),
+                {"units": "Hz", "long_name": "frequency of the bound's constraint"},
+            ),
+            "constraint_grid": (
+                "constraint",
+                np.array(["eq13"] * f.size + ["unstable"] * fu.size, dtype=object),
+                {"long_name": "eq13: the Eq. 13 grid; unstable: the unstable segments' periodogram bins"},
+            ),
         },
         attrs={"record_start": str(np.datetime_as_string(t0, unit="s"))},
     )
@@ -199,7 +218,7 @@ def fold_envelopes(
     for sm in summaries:
         env = sm["held_out_envelope"].values
         if f is None:
-            f = sm["frequency"].values
+            f = sm["constraint_frequency"].values
             by_station = np.full((k, f.size), -np.inf)
         station_env = env.max(axis=1)
         for i, s in enumerate(sm["station"].values):
@@ -232,6 +251,7 @@ def held_out_fits(
     frequency: np.ndarray,
     split: str,
     channel: str = "",
+    grid: np.ndarray | None = None,
 ) -> list[FoldCoverage]:
     """For each row (a fold's envelope): fit ``fit(training envelope)`` on the other rows, keep the margins.
 
@@ -250,7 +270,7 @@ def held_out_fits(
         if not np.any(train > -np.inf) or not np.any(rows[j] > -np.inf):
             continue
         model, bound = fit(np.maximum(train, 0.0))
-        out.append(FoldCoverage(split, str(label), int(n), model, frequency, bound, rows[j], train, channel))
+        out.append(FoldCoverage(split, str(label), int(n), model, frequency, bound, rows[j], train, channel, grid))
     return out
 
 
@@ -265,6 +285,7 @@ def coverage_table(folds: Sequence[FoldCoverage]) -> pd.DataFrame:
                     "fold": c.fold,
                     **({"channel": c.channel} if c.channel else {}),
                     "frequency_hz": c.frequency,
+                    **({"grid": c.grid} if c.grid is not None else {}),
                     "held_out_m2_hz": c.held_out,
                     "training_m2_hz": c.training,
                     "bound_m2_hz": c.bound,
@@ -370,7 +391,8 @@ def fleet_coverage(summary_files: Sequence[str], settings: dict, fit) -> list[Fo
     settings : dict
         The ``coverage`` configuration: ``folds`` (K), ``seed``, ``by_year``.
     fit : callable
-        ``envelope -> (model, sampled bound PSD)``.
+        ``envelope -> (model, sampled bound PSD)`` on the constraints
+        (``constraint_frequency`` of the summaries).
     """
     stations = []
     for p in summary_files:
@@ -383,11 +405,14 @@ def fleet_coverage(summary_files: Sequence[str], settings: dict, fit) -> list[Fo
             yield xr.load_dataset(p, engine="netcdf4")
 
     f, by_station, by_year, counts, year_counts = fold_envelopes(load(), folds)
-    out = held_out_fits(by_station, [str(j) for j in range(len(counts))], counts, fit, f, "station")
+    with xr.open_dataset(summary_files[0], engine="netcdf4") as sm:
+        grid = sm["constraint_grid"].values.astype(str)
+    out = held_out_fits(by_station, [str(j) for j in range(len(counts))], counts, fit, f, "station", grid=grid)
     if settings.get("by_year", True) and len(by_year) > 1:
         years = list(by_year)
         n_in_year = [year_counts[y] for y in years]
-        out += held_out_fits(np.stack([by_year[y] for y in years]), [str(y) for y in years], n_in_year, fit, f, "year")
+        rows = np.stack([by_year[y] for y in years])
+        out += held_out_fits(rows, [str(y) for y in years], n_in_year, fit, f, "year", grid=grid)
     return out
 
 

@@ -12,7 +12,7 @@ import xarray as xr
 
 from tropobound import __version__
 from tropobound.noise.bound import CompositeFit, check_bound, fit_composite, fit_fogm
-from tropobound.noise.models import NoiseModel, model_components, scaled
+from tropobound.noise.models import NoiseModel, RandomWalk, SumModel, model_components, scaled
 from tropobound.spectral.envelope import merge_envelopes
 from tropobound.spectral.psd import PSD_CONVENTION
 from tropobound.stages.provenance import file_sha256
@@ -26,6 +26,8 @@ __all__ = [
     "inflated",
     "COMPOSITE_MODEL",
     "has_unstable",
+    "pinned",
+    "offered_fit",
     "bound_constraints",
     "frontier_table",
     "fleet_model_record",
@@ -152,9 +154,12 @@ def fit_bound_model(
                 "white_level_m2_hz": comp.feasible["level"],
             }
         )
+        model = comp.model
+        if comp.K == 0:  # the program left the walk out: a filter cannot carry a state of zero noise at phi = 1
+            model = SumModel(tuple(c for c in model.components if not isinstance(c, RandomWalk)))
         return FleetFit(
             kind,
-            comp.model,
+            model,
             comp.sigma_g,
             comp.tau_g,
             comp.level,
@@ -186,6 +191,7 @@ def inflated(fit: FleetFit, db: float, envelope: np.ndarray, f: np.ndarray, dt: 
         random_walk_K=fit.random_walk_K * np.sqrt(g),
         min_margin_db=margin,
         margin_frequency=at,
+        inflation_db=fit.inflation_db + db,
     )
 
 
@@ -209,6 +215,23 @@ def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
         ]
         out = out.merge(u)
     return out
+
+
+def pinned(fit: FleetFit, bound_cfg: dict) -> bool:
+    """Whether a FOGM fit sits at the tau grid's top: it cannot follow an unstable envelope's 1/f^n rise."""
+    return fit.tau >= float(bound_cfg["tau_grid"]["max_s"]) * (1 - 1e-9)
+
+
+def offered_fit(
+    envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, unstable: bool, cache_dir: str | None = None
+) -> FleetFit:
+    """The bound a run offers for these constraints: ``bound.model``, or the composite of Eq. 26 when the
+    constraints hold unstable segments' periodograms and the configured fit is :func:`pinned`."""
+    kind = bound_cfg.get("model", "fogm")
+    fit = fit_bound_model(envelope, f, dt, bound_cfg, kind, cache_dir)
+    if unstable and kind != COMPOSITE_MODEL and pinned(fit, bound_cfg):
+        return fit_bound_model(envelope, f, dt, bound_cfg, COMPOSITE_MODEL, cache_dir)
+    return fit
 
 
 def has_unstable(env: xr.Dataset) -> bool:
@@ -262,9 +285,8 @@ def fleet_model(
         k: inflated(fit_bound_model(e, f, dt, bound_cfg, k, cache_dir), inflation_db, e, f, dt) for k in kinds
     }
     kind = bound_cfg.get("model", "fogm")
-    tau_max = float(bound_cfg["tau_grid"]["max_s"])
-    if unstable and kind != COMPOSITE_MODEL and candidates[kind].tau >= tau_max * (1 - 1e-9):
-        kind = COMPOSITE_MODEL  # the FOGM is pinned at the largest tau: it cannot follow the 1/f^n rise
+    if unstable and kind != COMPOSITE_MODEL and pinned(candidates[kind], bound_cfg):
+        kind = COMPOSITE_MODEL
     fit = candidates[kind]
     f, e = env["frequency"].values, env["envelope"].values
     out = env.copy()
