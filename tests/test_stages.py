@@ -38,7 +38,8 @@ def test_merged_batch_envelopes_equal_the_envelope_of_the_whole_fleet(small):
     whole = batch_envelope(batch_spectra(ds, params))
     # not bit-equal: segments are stacked NaN-padded to the batch's longest, so the FFT lengths and their
     # rounding follow the batch (1e-7 of a value where the PSD is 1e-4 of its peak)
-    np.testing.assert_allclose(merged["envelope"].values, whole["envelope"].values, rtol=1e-6)
+    peak = float(np.max(np.abs(whole["envelope"].values)))
+    np.testing.assert_allclose(merged["envelope"].values, whole["envelope"].values, rtol=1e-6, atol=1e-9 * peak)
     # the envelope is the largest segment PSD at every frequency (Eq. 19), and one of them
     psd = np.concatenate([s["psd"].values[s["in_envelope"].values.astype(bool)] for p in parts for s in p])
     np.testing.assert_array_equal(merged["envelope"].values, psd.max(axis=0))

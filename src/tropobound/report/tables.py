@@ -88,7 +88,13 @@ def classification_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
 
 def faults_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     f = run.segments[run.segments["category"] == "fault"]
-    return f[["station", "start", "end", "step_m", "reason"]].reset_index(drop=True)
+    cols = ["station", "start", "end", "step_m"] + [c for c in ("fault_z", "detection_delay_s") if c in f]
+    out = f[cols + ["reason"]].reset_index(drop=True)
+    if "detection_delay_s" in out:
+        out = out.assign(detection_delay_s=out["detection_delay_s"] / 3600).rename(
+            columns={"detection_delay_s": "real-time delay (h)", "fault_z": "statistic z"}
+        )
+    return out
 
 
 def verify_table(run: RunOutputs | RunSummary) -> pd.DataFrame:

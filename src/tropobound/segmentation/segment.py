@@ -204,6 +204,19 @@ def segment_station(
     xm = mask_faults(x, faults)
     valid = np.flatnonzero(np.isfinite(xm))
     first, last = int(valid[0]), int(valid[-1]) + 1
+    shape = spectral_shape(xm[first:last], dt)
+    fault_note = ""
+    if faults and np.isfinite(shape[1]) and shape[1] < cls.unstable_cost_ratio:
+        # 1/f^n noise: the fault scan's AR(1) model (and its false-alarm rate) does not hold, so its
+        # candidates are not trusted; the data stay in (the conservative side) and the reason says so
+        fault_note = (
+            f"fault scan not applied: 1/f^n noise, for which its AR(1) model does not hold "
+            f"({len(faults)} candidate(s) left in)"
+        )
+        faults, xm = [], x
+        valid = np.flatnonzero(np.isfinite(xm))
+        first, last = int(valid[0]), int(valid[-1]) + 1
+        shape = spectral_shape(xm[first:last], dt)
     phi = float(np.clip(lag01(xm)[1], -0.9999, 0.9999))
     e = np.full_like(xm, np.nan)
     e[1:] = xm[1:] - phi * xm[:-1]
@@ -224,7 +237,6 @@ def segment_station(
         return tau_of[a, b]
 
     tau_st = tau_pairs(first, last)[0]
-    shape = spectral_shape(xm[first:last], dt)
     tau_for_len = tau_st if np.isfinite(tau_st) else K * dt
     min_len = max(params.min_corr_times * tau_for_len, params.min_length_T2 * T2)
     min_blocks = max(int(np.ceil(min_len / (block * dt))), 2)
@@ -281,6 +293,8 @@ def segment_station(
             reason += f"; FLAG: spans {(b - a) * dt / 86400:.1f} d < {params.min_corr_times:g} correlation times"
         if note:
             reason += "; " + note
+        if fault_note:
+            reason += "; " + fault_note
         segments.append(Segment(a, b, cat, reason, stats))
     for f in faults:
         segments.append(
@@ -288,9 +302,10 @@ def segment_station(
                 f.start,
                 f.stop,
                 "fault",
-                f"mean step of {100 * f.step_m:+.1f} cm ({f.z:.1f} sd of its mean under the "
-                f"station's noise): storm-like transient, excluded (Appendix A)",
-                {"step_m": f.step_m, "z": f.z},
+                f"mean step of {100 * f.step_m:+.1f} cm (statistic {f.z:+.1f}, ramps {f.ramp_s / 3600:g} h; "
+                f"a real-time monitor alarms {f.delay_s / 3600:.1f} h after the start): storm-like transient, "
+                "excluded (Appendix A)",
+                {"step_m": f.step_m, "fault_z": f.z, "detection_delay_s": f.delay_s},
             )
         )
     return sorted(segments, key=lambda s: (s.start, s.category == "fault"))

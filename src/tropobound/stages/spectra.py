@@ -84,6 +84,8 @@ STAT_COLUMNS = {
     "plaw_cost_ratio": ("1", "power-law over FOGM fit cost of the station's PSD (< 0.3: unstable)"),
     "meets_min_length": ("1", "1 if the segment spans >= 10 correlation times"),
     "step_m": ("m", "mean step of a fault"),
+    "fault_z": ("1", "fault statistic: matched filter of a box-shaped mean change, normal without a fault"),
+    "detection_delay_s": ("s", "time from a fault's start to a real-time monitor's alarm (past data only)"),
 }
 
 

@@ -33,6 +33,8 @@ __all__ = [
     "truth_to_json",
     "truth_from_json",
     "true_max_psd",
+    "storm_profile",
+    "storm_station_series",
 ]
 
 DAY = 86400.0
@@ -307,3 +309,42 @@ def true_max_psd(t: StationTruth, f: np.ndarray, dt: float) -> np.ndarray:
     every ``dt``; the storm step is a fault, not part of the noise.
     """
     return FOGM(t.sigma_max_m, t.tau_s).sampled_psd(f, dt) + WhiteNoise(t.white_sigma_m**2 * dt).psd(f)
+
+
+def storm_profile(n: int, start: int, duration: int, ramp: int) -> np.ndarray:
+    """A storm's mean change of unit size over ``n`` samples: from ``start``, a linear ramp of ``ramp``
+    samples up, held until ``start + duration``, a ramp of ``ramp`` samples down (Appendix A's shape)."""
+    r = np.zeros(n)
+    up = np.arange(1, ramp + 1) / (ramp + 1) if ramp else np.zeros(0)
+    prof = np.concatenate([up, np.ones(max(duration - ramp, 1)), up[::-1]])
+    stop = min(n, start + prof.size)
+    r[start:stop] = prof[: stop - start]
+    return r
+
+
+def storm_station_series(
+    rng: np.random.Generator,
+    n: int,
+    dt: float,
+    sigma: float,
+    tau: float,
+    white: float = 0.004,
+    gap_fraction: float = 0.02,
+    step_m: float = 0.0,
+    start: int = 0,
+    duration_s: float = 7 * DAY,
+    ramp_s: float = 6 * 3600.0,
+) -> np.ndarray:
+    """One station's residuals (m): a stationary FOGM (``sigma`` m, ``tau`` s) plus white noise, random gaps,
+    and optionally a storm of ``step_m`` (:func:`storm_profile`) from sample ``start``: the fault-power
+    benchmark's and tests' station."""
+    from scipy import signal
+
+    phi, _ = FOGM(1.0, tau).discrete(dt)
+    drive = rng.standard_normal(n) * sigma * np.sqrt(1 - phi**2)
+    x = signal.lfilter([1.0], [1.0, -phi], drive, zi=[phi * sigma * rng.standard_normal()])[0]
+    x += white * rng.standard_normal(n)
+    if step_m:
+        x += step_m * storm_profile(n, start, int(round(duration_s / dt)), int(round(ramp_s / dt)))
+    x[rng.random(n) < gap_fraction] = np.nan
+    return x
