@@ -3,7 +3,7 @@
 Stations are a stationary FOGM (sigma, tau) plus the fleet's white noise (4 mm) and 2 % random gaps at
 5-min sampling (:func:`tropobound.synthetic.fleet.storm_station_series`); a storm is a mean change of
 A lasting D with linear ramps of R at each end. Each series goes through the workflow's detector
-(:func:`tropobound.segmentation.classify.detect_faults`) with the configured thresholds.
+(:func:`tropobound.segmentation.classify.detect_faults`, ``fault_method: glr``) with its default thresholds.
 
 Printed, measured in this run:
 - false alarms per station-year on storm-free years, per (sigma, tau) and pooled, and the annual
@@ -37,7 +37,7 @@ TAUS_H = (2.0, 8.0, 24.0, 30.0)
 def annual_max_z(rng, sigma, tau, params) -> float:
     """The largest |z| of a storm-free year's candidates whose step passes the amplitude gate."""
     x = storm_station_series(rng, int(365 * DAY / DT), DT, sigma, tau)
-    found = detect_faults(x, DT, replace(params, fault_k_sigma=0.0))
+    found = detect_faults(x, DT, replace(params, fault_glr_threshold=0.0))
     return max((abs(f.z) for f in found), default=0.0)
 
 
@@ -47,7 +47,7 @@ def storm_trial(rng, sigma, tau, A, D, R, params, days=90.0):
     start = int(n * 0.4) + int(rng.integers(0, int(DAY / DT)))
     x = storm_station_series(rng, n, DT, sigma, tau, step_m=A, start=start, duration_s=D, ramp_s=R)
     stop = start + int(round(D / DT)) + int(round(R / DT))
-    found = detect_faults(x, DT, replace(params, fault_k_sigma=0.0))
+    found = detect_faults(x, DT, replace(params, fault_glr_threshold=0.0))
     hits = [f for f in found if f.start < stop and f.stop > start and np.sign(f.step_m) == np.sign(A)]
     if not hits:
         return 0.0, np.nan, np.nan, np.nan
@@ -64,14 +64,14 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=30, help="storm series per configuration")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
-    params = ClassifyParams()
-    lam = params.fault_k_sigma
+    params = ClassifyParams(fault_method="glr")
+    lam = params.fault_glr_threshold
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
 
     print(
         f"threshold |z| >= {lam:g}, step >= {100 * params.fault_min_step_m:g} cm, "
-        f"block {params.fault_block_s / 3600:g} h"
+        f"block {params.fault_glr_block_s / 3600:g} h"
     )
     print("\n== false alarms on storm-free years ==")
     print("sigma_cm tau_h  FA/station-yr  annual max |z|: median  p90  max  Gumbel p99")

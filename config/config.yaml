@@ -45,10 +45,13 @@ segmentation:
   min_length_T2: 4         # ... and >= 4 T2
 
 classification:
-  fault_block_s: 3600          # 1 h block means scanned for storm-like mean changes (faults, Appendix A)
+  fault_block_s: 21600         # 6 h block means for the mean-step (fault) search
   fault_min_step_m: 0.05       # smallest mean step called a fault
-  fault_k_sigma: 6             # threshold on the fault statistic |z| (1 false fault per 100 station-years)
-  fault_edge_k_sigma: 0        # ... and each edge alone, in the step's direction (0: edges agree in sign)
+  fault_k_sigma: 5             # ... and its significance under the station's correlated noise
+  fault_method: changepoint    # changepoint | glr (matched filter with measured power; opt-in, see README)
+  fault_glr_block_s: 3600      # glr: 1 h block means
+  fault_glr_threshold: 6       # glr: threshold on |z| (1 false fault per 100 synthetic station-years)
+  fault_edge_k_sigma: 0        # glr: each edge alone, in the step's direction (0: edges agree in sign)
   fault_max_duration_s: 2592000  # 30 d: longer shifts are regimes, not transients
   wss_trend_t: 3               # variance-trend t-statistic above which a segment is not wss
   eq3_max_ratio: 0.1           # Eq. 3: tau |d ln R/dt| below this is "slow", above it a fault

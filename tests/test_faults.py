@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
-from tropobound.segmentation.classify import block_means, detect_faults
+from tropobound.segmentation.classify import ClassifyParams, block_means, detect_faults
 from tropobound.segmentation.faults import robust_lag1, trapezoid, whiten_ar1
 from tropobound.synthetic.fleet import DAY, storm_profile, storm_station_series
 
 DT = 300.0
+GLR = ClassifyParams(fault_method="glr")
 
 
 def test_trapezoid_and_storm_profile_exact():
@@ -47,7 +48,7 @@ def test_the_papers_event_is_found_and_placed_at_noisy_stations(sigma, tau_h):
     hits, errs, delays = 0, [], []
     for seed in range(10):
         x, a, b = _storm(seed, sigma, tau_h)
-        found = [f for f in detect_faults(x, DT) if f.start < b and f.stop > a]
+        found = [f for f in detect_faults(x, DT, GLR) if f.start < b and f.stop > a]
         if found:
             f = max(found, key=lambda f: abs(f.z))
             errs.append((abs(f.start - a) * DT, abs(f.stop - b) * DT))
@@ -66,14 +67,14 @@ def test_the_papers_event_is_found_and_placed_at_noisy_stations(sigma, tau_h):
 def test_ramps(ramp_h):
     """A sharp step and slow onsets are all found at a quiet station, with the fitted ramp near the true one."""
     x, a, b = _storm(7, 0.02, 6.0, R=ramp_h * 3600)
-    (f,) = [f for f in detect_faults(x, DT) if f.start < b and f.stop > a]
+    (f,) = [f for f in detect_faults(x, DT, GLR) if f.start < b and f.stop > a]
     assert abs(f.ramp_s - ramp_h * 3600) <= 6 * 3600
     assert f.step_m == pytest.approx(0.10, rel=0.25)
 
 
 def test_a_sharp_step_alarms_within_hours():
     x, a, b = _storm(3, 0.01, 8.0, A=0.20, R=0.0)
-    (f,) = [f for f in detect_faults(x, DT) if f.start < b and f.stop > a]
+    (f,) = [f for f in detect_faults(x, DT, GLR) if f.start < b and f.stop > a]
     assert f.delay_s <= 2 * 3600
 
 
@@ -85,7 +86,7 @@ def test_no_fault_on_storm_free_years_at_the_claimed_rate():
         [(s, t) for s in (0.01, 0.03, 0.05, 0.06) for t in (2, 8, 24, 30)] + [(0.05, 24)] * 4
     ):
         x = storm_station_series(np.random.default_rng(100 + k), n, DT, sigma, tau_h * 3600)
-        false += len(detect_faults(x, DT))
+        false += len(detect_faults(x, DT, GLR))
     assert false <= 1
 
 

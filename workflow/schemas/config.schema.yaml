@@ -83,9 +83,12 @@ properties:
     type: object
     default: {}
     properties:
-      fault_block_s: {type: number, exclusiveMinimum: 0, default: 3600}
+      fault_block_s: {type: number, exclusiveMinimum: 0, default: 21600}
       fault_min_step_m: {type: number, exclusiveMinimum: 0, default: 0.05}
-      fault_k_sigma: {type: number, exclusiveMinimum: 0, default: 6}
+      fault_k_sigma: {type: number, exclusiveMinimum: 0, default: 5}
+      fault_method: {type: string, enum: [changepoint, glr], default: changepoint}
+      fault_glr_block_s: {type: number, exclusiveMinimum: 0, default: 3600}
+      fault_glr_threshold: {type: number, exclusiveMinimum: 0, default: 6}
       fault_edge_k_sigma: {type: number, minimum: 0, default: 0}
       fault_max_duration_s: {type: number, exclusiveMinimum: 0, default: 2592000}
       wss_trend_t: {type: number, exclusiveMinimum: 0, default: 3}

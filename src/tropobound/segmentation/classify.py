@@ -28,6 +28,9 @@ import numpy as np
 import scipy.signal as ss
 from scipy.optimize import least_squares
 
+from tropobound.segmentation.changepoints import changepoints, window_samples
+from tropobound.spectral.psd import lag01
+
 __all__ = [
     "DAY",
     "ClassifyParams",
@@ -51,18 +54,27 @@ class ClassifyParams:
     Attributes
     ----------
     fault_block_s : float
-        Averaging block of the fault scan (1 h): short enough to keep a storm's
-        edges (ramps of hours) sharp, long enough to average the white noise.
+        Averaging block of the mean-step search (``changepoint``). 6 h resolves
+        the edges of a storm lasting days while keeping the search short.
     fault_min_step_m : float
         Smallest mean shift called a fault. 5 cm: half the paper's Hurricane
         Lane step (Appendix A, -5 cm to +5 cm), and larger than the mean
         excursions of residuals of a few cm over the days a storm lasts.
     fault_k_sigma : float
-        Threshold on the fault statistic ``|z|`` (the matched filter of a
-        box-shaped mean change in the station's AR(1) noise, normal without a
-        fault: :mod:`tropobound.segmentation.faults`), chosen in
-        ``benchmarks/fault_power.py`` for at most one false fault per 100
-        storm-free station-years.
+        (``changepoint``) The shift must also exceed this many standard
+        deviations of the interval's mean under the station's own correlated
+        noise (long-run variance), i.e. be significant, not a slow FOGM excursion.
+    fault_method : str
+        ``changepoint`` (the default) or ``glr``: the matched filter of a
+        box-shaped mean change (:mod:`tropobound.segmentation.faults`), whose
+        power is measured (``benchmarks/fault_power.py``) but which, on the
+        real SuomiNet residuals, fires far more often than its synthetic
+        calibration says (README, "Storm faults"): opt-in until that is understood.
+    fault_glr_block_s : float
+        (``glr``) Block of the scan, 1 h: keeps a storm's ramped edges sharp.
+    fault_glr_threshold : float
+        (``glr``) Threshold on ``|z|``, normal without a fault: 6 gives at most
+        one false fault per 100 synthetic storm-free station-years.
     fault_edge_k_sigma : float
         Each edge of a fault must also stand out on its own by this many
         standard deviations of the whitened noise, in the step's direction: a
@@ -85,9 +97,12 @@ class ClassifyParams:
         gives 0.01-0.15.
     """
 
-    fault_block_s: float = 3600.0
+    fault_block_s: float = 6 * 3600.0
     fault_min_step_m: float = 0.05
-    fault_k_sigma: float = 6.0
+    fault_k_sigma: float = 5.0
+    fault_method: str = "changepoint"
+    fault_glr_block_s: float = 3600.0
+    fault_glr_threshold: float = 6.0
     fault_edge_k_sigma: float = 0.0
     fault_max_duration_s: float = 30 * DAY
     wss_trend_t: float = 3.0
@@ -96,7 +111,13 @@ class ClassifyParams:
 
     @classmethod
     def from_config(cls, cfg: dict) -> ClassifyParams:
-        return cls(**{k: float(v) for k, v in cfg.items() if k in cls.__dataclass_fields__})
+        return cls(
+            **{
+                k: (str(v) if k == "fault_method" else float(v))
+                for k, v in cfg.items()
+                if k in cls.__dataclass_fields__
+            }
+        )
 
 
 @dataclass(frozen=True)
@@ -143,14 +164,101 @@ FAULT_SCALE_WINDOW_S = 90 * DAY
 
 
 def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyParams()) -> list[Fault]:
+    """Storm-like mean shifts (Appendix A) by ``params.fault_method``: ``changepoint`` (the default: a
+    penalised change-point search on 6 h block means) or ``glr`` (the matched filter of a box-shaped mean
+    change, :mod:`tropobound.segmentation.faults`, whose power ``benchmarks/fault_power.py`` measures).
+
+    Returns
+    -------
+    list of Fault
+        In time order, with sample indices into ``x``.
+    """
+    if params.fault_method == "glr":
+        return _detect_faults_glr(x, dt, params)
+    if params.fault_method == "changepoint":
+        return _detect_faults_changepoint(x, dt, params)
+    raise ValueError(f"unknown classification.fault_method {params.fault_method!r}: changepoint or glr")
+
+
+def _robust_sd(v: np.ndarray) -> float:
+    v = v[np.isfinite(v)]
+    return float(1.4826 * np.median(np.abs(v - np.median(v)))) if v.size else float("nan")
+
+
+def _detect_faults_changepoint(x: np.ndarray, dt: float, params: ClassifyParams) -> list[Fault]:
+    """Step-like mean shifts (Appendix A) by penalised change-point search on block means.
+
+    The block means ``y`` of :attr:`ClassifyParams.fault_block_s` are
+    searched for changes in mean with PELT (``ruptures.KernelCPD`` with a
+    linear kernel, i.e. the least-squares cost; by windows of a year,
+    :func:`tropobound.segmentation.changepoints.changepoints`) and a BIC penalty
+    ``2 sigma_LR**2 ln n`` per change point, where ``sigma_LR**2`` is the
+    long-run variance of ``y`` under an AR(1) model (``sigma_u**2 /
+    (1 - phi)**2``, with the innovation scale taken robustly so the step's own
+    edges do not inflate it): correlated noise makes an i.i.d. penalty far
+    too permissive. An interval between change points is a fault when its
+    mean departs from the station's baseline (the length-weighted median of
+    the interval means) by at least ``fault_min_step_m`` and by
+    ``fault_k_sigma`` standard deviations of an interval mean, and lasts at
+    most ``fault_max_duration_s``.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Residuals, m, NaN for missing epochs.
+    dt : float
+        Sample interval, s.
+    params : ClassifyParams
+
+    Returns
+    -------
+    list of Fault
+        In time order, with sample indices into ``x``.
+    """
+    block = max(int(round(params.fault_block_s / dt)), 1)
+    y, _ = block_means(x, block)
+    keep = np.flatnonzero(np.isfinite(y))
+    if keep.size < 10:
+        return []
+    yk = y[keep]
+    phi = float(np.clip(lag01(yk)[1], 0.0, 0.999))
+    u = yk[1:] - phi * yk[:-1]
+    s_lr2 = _robust_sd(u) ** 2 / (1 - phi) ** 2
+    if not s_lr2 > 0:
+        return []
+    n = yk.size
+    pen = 2.0 * s_lr2 * np.log(n)
+    bkps = changepoints(yk, 2, pen, window_samples(block * dt))
+    edges = [0] + [int(b) for b in bkps]
+    means = np.array([yk[a:b].mean() for a, b in zip(edges[:-1], edges[1:])])
+    lengths = np.diff(edges)
+    order = np.argsort(means)
+    cum = np.cumsum(lengths[order])
+    baseline = float(means[order][np.searchsorted(cum, cum[-1] / 2)])
+    faults = []
+    for (a, b), m in zip(zip(edges[:-1], edges[1:]), means):
+        start, stop = int(keep[a]) * block, (int(keep[b - 1]) + 1) * block
+        step = float(m - baseline)
+        # sd of the mean of (b - a) correlated block means ~ sigma_LR / sqrt(b - a)
+        z = abs(step) / np.sqrt(s_lr2 / (b - a))
+        if (
+            abs(step) >= params.fault_min_step_m
+            and z >= params.fault_k_sigma
+            and (stop - start) * dt <= params.fault_max_duration_s
+        ):
+            faults.append(Fault(start, min(stop, x.size), step, float(z)))
+    return faults
+
+
+def _detect_faults_glr(x: np.ndarray, dt: float, params: ClassifyParams) -> list[Fault]:
     """Storm-like mean changes (Appendix A): the GLR of a box-shaped mean change in AR(1) noise.
 
-    The block means (``fault_block_s``) are whitened as AR(1) noise with a
+    The block means (``fault_glr_block_s``) are whitened as AR(1) noise with a
     lag-1 coefficient robust to the storm itself, and scanned with
     trapezoid templates (ramps :data:`FAULT_RAMPS_S`, durations from a day to
     ``fault_max_duration_s``) by :func:`tropobound.segmentation.faults.detect_boxes`:
     a fault is a candidate whose statistic ``|z|`` (normal without a fault)
-    reaches ``fault_k_sigma`` and whose estimated step reaches
+    reaches ``fault_glr_threshold`` and whose estimated step reaches
     ``fault_min_step_m``; its real-time detection delay is recorded.
     ``benchmarks/fault_power.py`` measures the detector's power and false alarms.
 
@@ -169,7 +277,7 @@ def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyPar
     """
     from tropobound.segmentation.faults import detect_boxes
 
-    block = max(int(round(params.fault_block_s / dt)), 1)
+    block = max(int(round(params.fault_glr_block_s / dt)), 1)
     y, _ = block_means(x, block)
     if np.isfinite(y).sum() < 10:
         return []
@@ -180,7 +288,7 @@ def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyPar
         y,
         durations.astype(int),
         ramps.astype(int),
-        params.fault_k_sigma,
+        params.fault_glr_threshold,
         params.fault_min_step_m,
         int(round(FAULT_SCALE_WINDOW_S / bdt)),
         edge_threshold=params.fault_edge_k_sigma,

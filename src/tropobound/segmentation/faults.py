@@ -129,7 +129,8 @@ def local_scale(e: np.ndarray, window: int, valid: np.ndarray | None = None) -> 
     med = a.rolling(max(int(window), 3), center=True, min_periods=max(int(window) // 4, 3)).median()
     s = 1.4826 * med.bfill().ffill().to_numpy()
     overall = 1.4826 * float(np.nanmedian(a.to_numpy())) if e.size else 0.0
-    return np.where(np.isfinite(s) & (s > 0), s, overall)
+    # a stretch of constant (e.g. filled) data has a zero median: never below a tenth of the record's scale
+    return np.where(np.isfinite(s), np.maximum(s, 0.1 * overall), overall)
 
 
 def trapezoid(duration: int, ramp: int) -> np.ndarray:
@@ -183,7 +184,8 @@ def scan_boxes(scan: FaultScan, durations: np.ndarray, ramps: np.ndarray) -> tup
             # white noise), which leaves long templates' outputs overdispersed; their robust scale over all
             # starts (a storm holds few of them) restores unit variance under the null
             c = 1.4826 * float(np.median(np.abs(zz - np.median(zz))))
-            calib[i, j] = max(c, 1e-12) if zz.size >= 8 * L else 1.0
+            # never below 1: a record mostly of gaps (whitened to zero) would otherwise scale z up without bound
+            calib[i, j] = max(c, 1.0) if zz.size >= 8 * L else 1.0
             z[i, j, : we.size] = zz / calib[i, j]
             amp[i, j, : we.size] = we / ww
     return z, amp, length, calib
@@ -252,7 +254,8 @@ def _search(
         lo_d = int(durations[i - 1]) if i > 0 else max(int(durations[i]) // 2, 1)
         hi_d = int(durations[i + 1]) if i + 1 < len(durations) else int(durations[i])
         cand = _refine(scan, int(a), lo_d, hi_d, np.asarray(ramps), L, calib[i])
-        if abs(cand.z) >= threshold and min(edge_statistics(scan, cand)) >= edge_threshold:
+        ok_cand = abs(cand.z) >= threshold and abs(cand.amplitude) >= min_amplitude  # after the refinement too
+        if ok_cand and min(edge_statistics(scan, cand)) >= edge_threshold:
             faults.append(cand)
         taken[a : a + L] = True
         # drop every candidate overlapping the one taken

@@ -302,9 +302,14 @@ def segment_station(
                 f.start,
                 f.stop,
                 "fault",
-                f"mean step of {100 * f.step_m:+.1f} cm (statistic {f.z:+.1f}, ramps {f.ramp_s / 3600:g} h; "
-                f"a real-time monitor alarms {f.delay_s / 3600:.1f} h after the start): storm-like transient, "
-                "excluded (Appendix A)",
+                f"mean step of {100 * f.step_m:+.1f} cm (statistic {f.z:+.1f}"
+                + (
+                    f", ramps {f.ramp_s / 3600:g} h; a real-time monitor alarms {f.delay_s / 3600:.1f} h after "
+                    "the start"
+                    if np.isfinite(f.delay_s)
+                    else ""
+                )
+                + "): storm-like transient, excluded (Appendix A)",
                 {"step_m": f.step_m, "fault_z": f.z, "detection_delay_s": f.delay_s},
             )
         )
