@@ -168,6 +168,14 @@ def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyPar
     penalised change-point search on 6 h block means) or ``glr`` (the matched filter of a box-shaped mean
     change, :mod:`tropobound.segmentation.faults`, whose power ``benchmarks/fault_power.py`` measures).
 
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Residuals, m, NaN for missing epochs.
+    dt : float
+        Sample interval, s.
+    params : ClassifyParams
+
     Returns
     -------
     list of Fault
@@ -202,18 +210,8 @@ def _detect_faults_changepoint(x: np.ndarray, dt: float, params: ClassifyParams)
     ``fault_k_sigma`` standard deviations of an interval mean, and lasts at
     most ``fault_max_duration_s``.
 
-    Parameters
-    ----------
-    x : numpy.ndarray
-        Residuals, m, NaN for missing epochs.
-    dt : float
-        Sample interval, s.
-    params : ClassifyParams
 
-    Returns
-    -------
-    list of Fault
-        In time order, with sample indices into ``x``.
+    Arguments and result as :func:`detect_faults`.
     """
     block = max(int(round(params.fault_block_s / dt)), 1)
     y, _ = block_means(x, block)
@@ -262,18 +260,8 @@ def _detect_faults_glr(x: np.ndarray, dt: float, params: ClassifyParams) -> list
     ``fault_min_step_m``; its real-time detection delay is recorded.
     ``benchmarks/fault_power.py`` measures the detector's power and false alarms.
 
-    Parameters
-    ----------
-    x : numpy.ndarray
-        Residuals, m, NaN for missing epochs.
-    dt : float
-        Sample interval, s.
-    params : ClassifyParams
 
-    Returns
-    -------
-    list of Fault
-        In time order, with sample indices into ``x``.
+    Arguments and result as :func:`detect_faults`.
     """
     from tropobound.segmentation.faults import detect_boxes
 
