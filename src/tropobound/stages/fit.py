@@ -11,7 +11,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.noise.bound import CompositeFit, check_bound, fit_composite, fit_fogm
+from tropobound.noise.bound import CompositeFit, check_bound, fit_composite, fit_fogm, margins_db
 from tropobound.noise.models import NoiseModel, RandomWalk, SumModel, model_components, scaled
 from tropobound.spectral.envelope import merge_envelopes
 from tropobound.spectral.psd import PSD_CONVENTION
@@ -27,6 +27,7 @@ __all__ = [
     "COMPOSITE_MODEL",
     "has_unstable",
     "pinned",
+    "offered_kind",
     "offered_fit",
     "bound_constraints",
     "frontier_table",
@@ -199,20 +200,16 @@ def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
     """Merge batch envelopes into the fleet envelope (Eq. 19), and the unstable segments' periodogram envelope."""
     out = merge_envelopes(parts)
     out.attrs.update(parts[0].attrs)
-    if "unstable_envelope" in parts[0]:
-        values = np.stack([p["unstable_envelope"].values for p in parts])
-        k = np.argmax(values, axis=0)
-        j = np.arange(values.shape[1])
-        u = parts[0][["unstable_envelope", "unstable_envelope_station", "unstable_envelope_segment"]].copy(deep=True)
-        u["unstable_envelope"].values[:] = values[k, j]
-        u["unstable_envelope_station"] = (
-            "unstable_frequency",
-            np.stack([p["unstable_envelope_station"].values.astype(str) for p in parts])[k, j],
-            u["unstable_envelope_station"].attrs,
-        )
-        u["unstable_envelope_segment"].values[:] = np.stack([p["unstable_envelope_segment"].values for p in parts])[
-            k, j
-        ]
+    if "unstable_envelope" in parts[0]:  # the same reduction (Eq. 19) on the periodogram bins
+        names = {
+            "unstable_envelope": "envelope",
+            "unstable_envelope_station": "envelope_station",
+            "unstable_envelope_segment": "envelope_segment",
+            "unstable_frequency": "frequency",
+        }
+        u = merge_envelopes([p[list(names)[:3]].rename(names) for p in parts]).rename({v: k for k, v in names.items()})
+        for v in names:
+            u[v].attrs = parts[0][v].attrs
         out = out.merge(u)
     return out
 
@@ -222,16 +219,21 @@ def pinned(fit: FleetFit, bound_cfg: dict) -> bool:
     return fit.tau >= float(bound_cfg["tau_grid"]["max_s"]) * (1 - 1e-9)
 
 
+def offered_kind(configured: FleetFit, bound_cfg: dict, unstable: bool) -> str:
+    """The kind a run offers given the fit of ``bound.model``: that kind, or the composite of Eq. 26 when the
+    constraints hold unstable segments' periodograms and that fit is :func:`pinned`."""
+    if unstable and configured.kind != COMPOSITE_MODEL and pinned(configured, bound_cfg):
+        return COMPOSITE_MODEL
+    return configured.kind
+
+
 def offered_fit(
     envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, unstable: bool, cache_dir: str | None = None
 ) -> FleetFit:
-    """The bound a run offers for these constraints: ``bound.model``, or the composite of Eq. 26 when the
-    constraints hold unstable segments' periodograms and the configured fit is :func:`pinned`."""
-    kind = bound_cfg.get("model", "fogm")
-    fit = fit_bound_model(envelope, f, dt, bound_cfg, kind, cache_dir)
-    if unstable and kind != COMPOSITE_MODEL and pinned(fit, bound_cfg):
-        return fit_bound_model(envelope, f, dt, bound_cfg, COMPOSITE_MODEL, cache_dir)
-    return fit
+    """The bound a run offers for these constraints (:func:`offered_kind`), fitted."""
+    fit = fit_bound_model(envelope, f, dt, bound_cfg, bound_cfg.get("model", "fogm"), cache_dir)
+    kind = offered_kind(fit, bound_cfg, unstable)
+    return fit if kind == fit.kind else fit_bound_model(envelope, f, dt, bound_cfg, kind, cache_dir)
 
 
 def has_unstable(env: xr.Dataset) -> bool:
@@ -284,10 +286,7 @@ def fleet_model(
     candidates = {
         k: inflated(fit_bound_model(e, f, dt, bound_cfg, k, cache_dir), inflation_db, e, f, dt) for k in kinds
     }
-    kind = bound_cfg.get("model", "fogm")
-    if unstable and kind != COMPOSITE_MODEL and pinned(candidates[kind], bound_cfg):
-        kind = COMPOSITE_MODEL
-    fit = candidates[kind]
+    fit = candidates[offered_kind(candidates[bound_cfg.get("model", "fogm")], bound_cfg, unstable)]
     f, e = env["frequency"].values, env["envelope"].values
     out = env.copy()
     out["bound"] = (
@@ -305,14 +304,12 @@ def fleet_model(
             "white_level_m2_hz": fit.white_level,
         },
     )
-    with np.errstate(divide="ignore", invalid="ignore"):
-        marg = np.where(e > 0, 10 * np.log10(out["bound"].values / e), np.inf)
+    marg = margins_db(out["bound"].values, e)
     out["margin"] = ("frequency", marg, {"units": "dB", "long_name": "bound over envelope (inf where envelope <= 0)"})
     if unstable:
         fu, eu = env["unstable_frequency"].values, env["unstable_envelope"].values
         out["unstable_bound"] = ("unstable_frequency", fit.model.sampled_psd(fu, dt), out["bound"].attrs)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            mu = np.where(eu > 0, 10 * np.log10(out["unstable_bound"].values / eu), np.inf)
+        mu = margins_db(out["unstable_bound"].values, eu)
         out["unstable_margin"] = (
             "unstable_frequency",
             mu,
