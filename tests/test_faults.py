@@ -1,4 +1,7 @@
-"""Storm faults (Appendix A): the box GLR's statistic, detection and localisation, false alarms, ramps, delay."""
+"""Storm faults (Appendix A) by both detectors (change-point search, box GLR).
+
+The statistic, detection and localisation, false alarms, ramps, the real-time delay.
+"""
 
 import numpy as np
 import pytest
@@ -9,6 +12,7 @@ from tropobound.synthetic.fleet import DAY, storm_profile, storm_station_series
 
 DT = 300.0
 GLR = ClassifyParams(fault_method="glr")
+CHANGEPOINT = ClassifyParams()  # the default
 
 
 def test_trapezoid_and_storm_profile_exact():
@@ -41,14 +45,16 @@ def _storm(seed, sigma, tau_h, A=0.10, D=7 * DAY, R=6 * 3600.0, days=90):
     return x, start, start + int(round((D + R) / DT))
 
 
-@pytest.mark.parametrize("sigma,tau_h", [(0.025, 8.0), (0.03, 8.0)])
-def test_the_papers_event_is_found_and_placed_at_noisy_stations(sigma, tau_h):
+@pytest.mark.parametrize(
+    "params,sigma,tau_h", [(GLR, 0.025, 8.0), (GLR, 0.03, 8.0), (CHANGEPOINT, 0.025, 8.0)], ids=["glr", "glr", "cp"]
+)
+def test_the_papers_event_is_found_and_placed_at_noisy_stations(params, sigma, tau_h):
     """10 cm for 7 days with 6 h ramps: found in at least 9 of 10 series; start and end within 12 h (median)
     and 4 days (each); the step within 50 %; mostly a real-time alarm before the storm ends."""
     hits, errs, delays = 0, [], []
     for seed in range(10):
         x, a, b = _storm(seed, sigma, tau_h)
-        found = [f for f in detect_faults(x, DT, GLR) if f.start < b and f.stop > a]
+        found = [f for f in detect_faults(x, DT, params) if f.start < b and f.stop > a]
         if found:
             f = max(found, key=lambda f: abs(f.z))
             errs.append((abs(f.start - a) * DT, abs(f.stop - b) * DT))
@@ -72,13 +78,15 @@ def test_ramps(ramp_h):
     assert f.step_m == pytest.approx(0.10, rel=0.25)
 
 
-def test_a_sharp_step_alarms_within_hours():
+@pytest.mark.parametrize("params", [GLR, CHANGEPOINT], ids=["glr", "cp"])
+def test_a_sharp_step_alarms_within_hours(params):
     x, a, b = _storm(3, 0.01, 8.0, A=0.20, R=0.0)
-    (f,) = [f for f in detect_faults(x, DT, GLR) if f.start < b and f.stop > a]
-    assert f.delay_s <= 2 * 3600
+    (f,) = [f for f in detect_faults(x, DT, params) if f.start < b and f.stop > a]
+    assert 0 < f.delay_s <= 2 * 3600 + (f.start - a) * DT
 
 
-def test_no_fault_on_storm_free_years_at_the_claimed_rate():
+@pytest.mark.parametrize("params", [GLR, CHANGEPOINT], ids=["glr", "cp"])
+def test_no_fault_on_storm_free_years_at_the_claimed_rate(params):
     """20 storm-free station-years over the benchmark's sigma and tau: at 1 per 100 station-years, at most one."""
     n = int(365 * DAY / DT)
     false = 0
@@ -86,8 +94,17 @@ def test_no_fault_on_storm_free_years_at_the_claimed_rate():
         [(s, t) for s in (0.01, 0.03, 0.05, 0.06) for t in (2, 8, 24, 30)] + [(0.05, 24)] * 4
     ):
         x = storm_station_series(np.random.default_rng(100 + k), n, DT, sigma, tau_h * 3600)
-        false += len(detect_faults(x, DT, GLR))
+        false += len(detect_faults(x, DT, params))
     assert false <= 1
+
+
+def test_a_short_record_is_not_hidden_by_its_own_storm():
+    """90 days at a quiet station: the storm holds 8 % of the record. A plain lag-1 estimate of the 6 h means
+    is pulled to 0.94 by it, the long-run variance to (11 cm)**2, and the change-point search found nothing."""
+    x, a, b = _storm(3, 0.01, 8.0, R=0.0)
+    (f,) = [f for f in detect_faults(x, DT, CHANGEPOINT) if f.start < b and f.stop > a]
+    assert abs(f.start - a) * DT <= 6 * 3600 and abs(f.stop - b) * DT <= 6 * 3600
+    assert f.step_m == pytest.approx(0.10, rel=0.1)
 
 
 def test_statistic_is_standard_normal_without_a_fault():

@@ -22,14 +22,14 @@ default.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.signal as ss
 from scipy.optimize import least_squares
 
 from tropobound.segmentation.changepoints import changepoints, window_samples
-from tropobound.spectral.psd import lag01
+from tropobound.segmentation.faults import BoxFault, detect_boxes, detection_delay, fault_scan, robust_lag1
 
 __all__ = [
     "DAY",
@@ -37,6 +37,7 @@ __all__ = [
     "Fault",
     "block_means",
     "detect_faults",
+    "monitor_delays",
     "spectral_shape",
     "log_fogm_white",
     "log_power_white",
@@ -202,14 +203,17 @@ def _detect_faults_changepoint(x: np.ndarray, dt: float, params: ClassifyParams)
     :func:`tropobound.segmentation.changepoints.changepoints`) and a BIC penalty
     ``2 sigma_LR**2 ln n`` per change point, where ``sigma_LR**2`` is the
     long-run variance of ``y`` under an AR(1) model (``sigma_u**2 /
-    (1 - phi)**2``, with the innovation scale taken robustly so the step's own
-    edges do not inflate it): correlated noise makes an i.i.d. penalty far
-    too permissive. An interval between change points is a fault when its
-    mean departs from the station's baseline (the length-weighted median of
-    the interval means) by at least ``fault_min_step_m`` and by
-    ``fault_k_sigma`` standard deviations of an interval mean, and lasts at
-    most ``fault_max_duration_s``.
-
+    (1 - phi)**2``): correlated noise makes an i.i.d. penalty far too
+    permissive. Both ``phi``
+    (:func:`tropobound.segmentation.faults.robust_lag1`) and the innovation
+    scale are taken robustly, so the storm itself does not inflate them: in a
+    90-day record a week's storm pulls an ordinary lag-1 estimate toward 1 and
+    the long-run variance with it. An interval between change points is a
+    fault when its mean departs from the station's baseline (the
+    length-weighted median of the interval means) by at least
+    ``fault_min_step_m`` and by ``fault_k_sigma`` standard deviations of an
+    interval mean, and lasts at most ``fault_max_duration_s``. Each fault gets
+    the delay of a real-time monitor (:func:`monitor_delays`).
 
     Arguments and result as :func:`detect_faults`.
     """
@@ -219,7 +223,7 @@ def _detect_faults_changepoint(x: np.ndarray, dt: float, params: ClassifyParams)
     if keep.size < 10:
         return []
     yk = y[keep]
-    phi = float(np.clip(lag01(yk)[1], 0.0, 0.999))
+    phi = float(np.clip(robust_lag1(yk[1:] - np.median(yk), yk[:-1] - np.median(yk)), 0.0, 0.999))
     u = yk[1:] - phi * yk[:-1]
     s_lr2 = _robust_sd(u) ** 2 / (1 - phi) ** 2
     if not s_lr2 > 0:
@@ -245,7 +249,26 @@ def _detect_faults_changepoint(x: np.ndarray, dt: float, params: ClassifyParams)
             and (stop - start) * dt <= params.fault_max_duration_s
         ):
             faults.append(Fault(start, min(stop, x.size), step, float(z)))
-    return faults
+    return monitor_delays(x, dt, faults, params)
+
+
+def monitor_delays(x: np.ndarray, dt: float, faults: list[Fault], params: ClassifyParams) -> list[Fault]:
+    """``faults`` with ``delay_s``: how long after its start a real-time monitor, seeing only past data,
+    would alarm on each (:func:`tropobound.segmentation.faults.detection_delay` of a sharp box with the
+    fault's start, end and step, on the whitened ``fault_glr_block_s`` block means, at
+    ``fault_glr_threshold``). NaN when the monitor would not alarm before the fault ends.
+    """
+    if not faults:
+        return faults
+    block = max(int(round(params.fault_glr_block_s / dt)), 1)
+    y, _ = block_means(x, block)
+    scan = fault_scan(y, int(round(FAULT_SCALE_WINDOW_S / (block * dt))))
+    out = []
+    for f in faults:
+        a, b = f.start // block, min(-(-f.stop // block), y.size)
+        box = BoxFault(a, b, 0, f.step_m, f.z)
+        out.append(replace(f, delay_s=detection_delay(scan, box, params.fault_glr_threshold) * block * dt))
+    return out
 
 
 def _detect_faults_glr(x: np.ndarray, dt: float, params: ClassifyParams) -> list[Fault]:
@@ -263,8 +286,6 @@ def _detect_faults_glr(x: np.ndarray, dt: float, params: ClassifyParams) -> list
 
     Arguments and result as :func:`detect_faults`.
     """
-    from tropobound.segmentation.faults import detect_boxes
-
     block = max(int(round(params.fault_glr_block_s / dt)), 1)
     y, _ = block_means(x, block)
     if np.isfinite(y).sum() < 10:

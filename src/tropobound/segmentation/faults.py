@@ -44,6 +44,7 @@ import numpy as np
 __all__ = [
     "BoxFault",
     "FaultScan",
+    "fault_scan",
     "robust_lag1",
     "whiten_ar1",
     "local_scale",
@@ -133,6 +134,15 @@ def local_scale(e: np.ndarray, window: int, valid: np.ndarray | None = None) -> 
     return np.where(np.isfinite(s), np.maximum(s, 0.1 * overall), overall)
 
 
+def fault_scan(y: np.ndarray, scale_window: int) -> FaultScan:
+    """The block means ``y`` (NaN: missing) whitened as AR(1) noise (:func:`whiten_ar1`), with their
+    local robust scale (:func:`local_scale` over ``scale_window`` blocks, filled blocks left out)."""
+    e, phi = whiten_ar1(y)
+    valid = np.isfinite(y)
+    valid[1:] &= np.isfinite(y[:-1])
+    return FaultScan(e, phi, local_scale(e, scale_window, valid))
+
+
 def trapezoid(duration: int, ramp: int) -> np.ndarray:
     """The template ``r``: a ramp of ``ramp`` blocks up, a plateau, a ramp down; ``duration`` from start of the
     rise to start of the fall (blocks). Length ``duration + ramp + 1``; its first value is 0 for ramps."""
@@ -214,11 +224,8 @@ def detect_boxes(
         Each edge's own statistic (:func:`edge_statistics`) must reach this
         too, in the step's direction: what tells a storm from a slow excursion.
     """
-    e, phi = whiten_ar1(y)
-    valid = np.isfinite(y)
-    valid[1:] &= np.isfinite(y[:-1])
-    scan = FaultScan(e, phi, local_scale(e, scale_window, valid))
-    if not np.any(e):
+    scan = fault_scan(y, scale_window)
+    if not np.any(scan.e):
         return [], scan
     args = (np.asarray(durations), np.asarray(ramps), threshold, min_amplitude, max_faults, edge_threshold)
     faults = _search(scan, *args)
