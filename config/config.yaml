@@ -48,7 +48,7 @@ classification:
   fault_block_s: 21600         # 6 h block means for the mean-step (fault) search
   fault_min_step_m: 0.05       # smallest mean step called a fault
   fault_k_sigma: 5             # ... and its significance under the station's correlated noise
-  fault_method: changepoint    # changepoint | glr (matched filter with measured power; opt-in, see README)
+  fault_method: changepoint    # changepoint | glr (matched filter: more power, but cuts real weather; see README)
   fault_glr_block_s: 3600      # glr: 1 h block means
   fault_glr_threshold: 6       # glr: threshold on |z| (1 false fault per 100 synthetic station-years)
   fault_edge_k_sigma: 0        # glr: each edge alone, in the step's direction (0: edges agree in sign)

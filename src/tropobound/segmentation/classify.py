@@ -67,10 +67,12 @@ class ClassifyParams:
         noise (long-run variance), i.e. be significant, not a slow FOGM excursion.
     fault_method : str
         ``changepoint`` (the default) or ``glr``: the matched filter of a
-        box-shaped mean change (:mod:`tropobound.segmentation.faults`), whose
-        power is measured (``benchmarks/fault_power.py``) but which, on the
-        real SuomiNet residuals, fires far more often than its synthetic
-        calibration says (README, "Storm faults"): opt-in until that is understood.
+        box-shaped mean change (:mod:`tropobound.segmentation.faults`). Both
+        are measured (``benchmarks/fault_power.py``). The GLR finds storms at
+        noisier stations, but on real SuomiNet residuals it also excludes
+        regional weather shifts (about 3.5 per station-year) that the bound
+        must cover; the change-point search excludes none, and a missed storm
+        only enlarges the bound (README, "Storm faults").
     fault_glr_block_s : float
         (``glr``) Block of the scan, 1 h: keeps a storm's ramped edges sharp.
     fault_glr_threshold : float

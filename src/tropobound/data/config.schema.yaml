@@ -1,0 +1,225 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: tropobound workflow configuration
+type: object
+properties:
+  residuals:
+    type: string
+    default: ""
+    description: residual netCDF file; empty for the synthetic default fleet
+  variable:
+    type: string
+    default: residual
+  ztd:
+    type: object
+    default: {}
+    properties:
+      files: {type: array, items: {type: string}, default: []}
+      stations_csv: {type: string, default: ""}
+      models:
+        type: array
+        items: {type: string, enum: [mops, gpt2w, saastamoinen_met]}
+        minItems: 1
+        default: [mops, gpt2w]
+      gpt2w_grid: {type: string, default: ""}
+      pressure_range_hpa:
+        type: object
+        default: {}
+        additionalProperties: {type: array, items: {type: number}, minItems: 2, maxItems: 2}
+      barometer_faults:
+        type: object
+        default: {}
+        additionalProperties:
+          type: array
+          items: {type: array, items: {type: string}, minItems: 2, maxItems: 2}
+      outlier_k: {type: number, exclusiveMinimum: 0, default: 6}
+      plausible_m:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        maxItems: 2
+        default: [1.0, 3.0]
+    additionalProperties: false
+  synthetic:
+    type: object
+    default: {}
+    properties:
+      seed: {type: integer, default: 2018}
+      n_stations: {type: integer, minimum: 1, default: 100}
+      year: {type: integer, minimum: 1980, maximum: 2100, default: 2018}
+      sample_interval_s: {type: number, exclusiveMinimum: 0, default: 300}
+      days: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
+    additionalProperties: false
+  window:
+    type: object
+    default: {}
+    properties:
+      T1_s: {type: number, exclusiveMinimum: 0, default: 64800}
+      T2_s: {type: number, exclusiveMinimum: 0, default: 129600}
+    additionalProperties: false
+  psd:
+    type: object
+    default: {}
+    properties:
+      estimator: {type: string, enum: [prewhitened, direct], default: prewhitened}
+      pad_factor: {type: integer, minimum: 1, maximum: 64, default: 4}
+      confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.95}
+      batch_size:
+        default: auto
+        oneOf:
+          - {type: integer, minimum: 1}
+          - {type: string, enum: [auto]}
+      threads: {type: integer, minimum: 1, default: 1}
+    additionalProperties: false
+  segmentation:
+    type: object
+    default: {}
+    properties:
+      method: {type: string, enum: [changepoint, none], default: changepoint}
+      block_s: {type: number, exclusiveMinimum: 0, default: 21600}
+      min_corr_times: {type: number, minimum: 1, default: 10}
+      min_length_T2: {type: number, minimum: 1, default: 4}
+    additionalProperties: false
+  classification:
+    type: object
+    default: {}
+    properties:
+      fault_block_s: {type: number, exclusiveMinimum: 0, default: 21600}
+      fault_min_step_m: {type: number, exclusiveMinimum: 0, default: 0.05}
+      fault_k_sigma: {type: number, exclusiveMinimum: 0, default: 5}
+      fault_method: {type: string, enum: [changepoint, glr], default: changepoint}
+      fault_glr_block_s: {type: number, exclusiveMinimum: 0, default: 3600}
+      fault_glr_threshold: {type: number, exclusiveMinimum: 0, default: 6}
+      fault_edge_k_sigma: {type: number, minimum: 0, default: 0}
+      fault_max_duration_s: {type: number, exclusiveMinimum: 0, default: 2592000}
+      wss_trend_t: {type: number, exclusiveMinimum: 0, default: 3}
+      eq3_max_ratio: {type: number, exclusiveMinimum: 0, default: 0.1}
+      unstable_cost_ratio: {type: number, exclusiveMinimum: 0, default: 0.3}
+    additionalProperties: false
+  validation:
+    type: object
+    default: {}
+    properties:
+      min_valid_factor: {type: number, minimum: 1, default: 10}
+      max_abs_m: {type: number, exclusiveMinimum: 0, default: 3.0}
+      max_robust_sd_m: {type: number, exclusiveMinimum: 0, default: 0.5}
+      min_robust_sd_m: {type: number, minimum: 0, default: 0.0001}
+    additionalProperties: false
+  verify:
+    type: object
+    default: {}
+    properties:
+      allow_violation: {type: boolean, default: false}
+    additionalProperties: false
+  bound:
+    type: object
+    default: {}
+    properties:
+      model: {type: string, enum: [fogm, fogm_white, fogm_white_rw], default: fogm}
+      tau_criterion: {type: string, enum: [min_sigma, min_log_excess, fixed], default: min_sigma}
+      tau_s: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
+      tau_grid:
+        type: object
+        default: {}
+        properties:
+          min_s: {type: number, exclusiveMinimum: 0, default: 600}
+          max_s: {type: number, exclusiveMinimum: 0, default: 1000000}
+          n: {type: integer, minimum: 3, default: 200}
+        additionalProperties: false
+      inflation:
+        description: none (the fitted bound), cross_validated (raised by the largest inflation a held-out fold needed), or a number of dB >= 0
+        oneOf:
+          - {type: string, enum: [none, cross_validated]}
+          - {type: number, minimum: 0}
+        default: cross_validated
+    additionalProperties: false
+  coverage:
+    type: object
+    default: {}
+    properties:
+      folds: {type: integer, minimum: 2, default: 5}
+      by_year: {type: boolean, default: true}
+      seed: {type: integer, minimum: 0, default: 0}
+    additionalProperties: false
+  report:
+    type: object
+    default: {}
+    properties:
+      closest_stations: {type: integer, minimum: 0, default: 24}
+      per_page: {type: integer, minimum: 1, maximum: 16, default: 8}
+    additionalProperties: false
+  dask:
+    type: object
+    default: {}
+    properties:
+      scheduler: {type: string, minLength: 1, default: threads}
+    additionalProperties: false
+  cache:
+    type: object
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      dir: {type: string, minLength: 1, default: results/cache}
+      max_mb: {type: number, exclusiveMinimum: 0, default: 2000}
+    additionalProperties: false
+  imu:
+    type: object
+    default: {}
+    properties:
+      recordings: {type: array, items: {type: string}, default: []}
+      variable: {type: string, default: imu}
+      channel_units: {type: object, additionalProperties: {type: string}, default: {}}
+      datasheet: {type: string, default: "STIM300 (10 g accel)"}
+      in_report: {type: boolean, default: false}
+      threads: {type: integer, minimum: 1, default: 2}
+      limits:
+        type: object
+        default: {}
+        properties:
+          max_gyro_rad_s: {type: number, exclusiveMinimum: 0, default: 35}
+          max_accel_m_s2: {type: number, exclusiveMinimum: 0, default: 200}
+        additionalProperties: false
+      synthetic:
+        type: object
+        default: {}
+        properties:
+          seed: {type: integer, default: 2026}
+          n_recordings: {type: integer, minimum: 1, default: 5}
+          hours: {type: number, exclusiveMinimum: 0, default: 2.0}
+          rate_hz: {type: number, exclusiveMinimum: 0, default: 125}
+        additionalProperties: false
+      psd:
+        type: object
+        default: {}
+        properties:
+          method: {type: string, enum: [welch, periodogram], default: welch}
+          segments: {type: integer, minimum: 1, default: 4}
+          bins_per_decade: {type: integer, minimum: 1, default: 10}
+          confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.95}
+        additionalProperties: false
+      allan:
+        type: object
+        default: {}
+        properties:
+          min_clusters: {type: integer, minimum: 2, default: 9}
+        additionalProperties: false
+      bound:
+        type: object
+        default: {}
+        properties:
+          tau_grid:
+            type: object
+            default: {}
+            properties:
+              min_s: {type: number, exclusiveMinimum: 0, default: 0.1}
+              max_s: {type: number, exclusiveMinimum: 0, default: 100000}
+              n: {type: integer, minimum: 1, default: 50}
+            additionalProperties: false
+          inflation:
+            description: none, cross_validated (per channel, the largest inflation leaving one recording out needed), or dB
+            oneOf:
+              - {type: string, enum: [none, cross_validated]}
+              - {type: number, minimum: 0}
+            default: cross_validated
+        additionalProperties: false
+    additionalProperties: false
+additionalProperties: false
