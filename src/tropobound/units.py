@@ -8,7 +8,7 @@ import numpy as np
 
 from tropobound.errors import InputError
 
-__all__ = ["G0", "DEG", "UNIT_SCALE", "UNITS", "SI", "to_si"]
+__all__ = ["G0", "DEG", "UNIT_SCALE", "UNITS", "SI", "to_si", "decibel_attrs"]
 
 G0 = 9.80665  # standard gravity, m/s**2 per g
 
@@ -64,3 +64,12 @@ def to_si(unit: str, where: str) -> tuple[str, float]:
     if key not in UNITS:
         raise InputError(where, f"unknown units {unit!r}; known: {', '.join(UNITS)}")
     return UNITS[key]
+
+
+def decibel_attrs(long_name: str) -> dict[str, str]:
+    """netCDF attributes of a level in decibels, ``10 log10`` of a power ratio.
+
+    UDUNITS (and so CF) has no logarithmic units: the value is dimensionless,
+    ``units = "1"``, and the ``long_name`` says it is in dB.
+    """
+    return {"units": "1", "long_name": f"{long_name}, dB (10 log10 of the power ratio)"}

@@ -41,11 +41,13 @@ def atomic_output(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Pat
 
 
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
-    """Write a CF-1.8 netCDF atomically (temporary file, then rename): no partial output."""
-    ds = ds.copy()
-    ds.attrs.setdefault("Conventions", "CF-1.8")
+    """Write a CF-1.8 netCDF (:func:`tropobound.io.cf.conform`) atomically (temporary file, then rename):
+    no partial output."""
+    from tropobound.io.cf import conform
+
+    ds, encoding = conform(ds)
     with atomic_output(path, ".nc.tmp") as tmp:
-        ds.to_netcdf(tmp, engine="netcdf4")
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
 
 
 def write_text(text: str, path: str | os.PathLike) -> None:

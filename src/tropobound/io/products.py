@@ -31,6 +31,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.errors import InputError
+from tropobound.io.cf import conform
 from tropobound.io.files import atomic_output
 
 __all__ = [
@@ -93,7 +94,8 @@ def _station(flat: xr.Dataset, i: int) -> xr.Dataset:
     name = str(flat["station"].values[i])
     ds = ds.assign_coords({c: ((), flat[c].values[i], flat[c].attrs) for c in _STATION_COORDS})
     ds.attrs = {
-        **{k: v for k, v in flat.attrs.items() if k not in ("batch", "featureType")},
+        # the bundle file's own attributes (its batch, layout and history) are not the station's
+        **{k: v for k, v in flat.attrs.items() if k not in ("batch", "featureType", "history")},
         "title": f"tropobound segment PSDs of station {name}",
     }
     return ds
@@ -112,7 +114,8 @@ def write_psd_bundle(spectra: list[xr.Dataset], path: str | os.PathLike, batch: 
         The batch label, kept as the attribute ``batch``.
     """
     with atomic_output(path, ".nc.tmp") as tmp:
-        _ragged(spectra, batch).to_netcdf(tmp, engine="netcdf4")
+        ds, encoding = conform(_ragged(spectra, batch))
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
 
 
 def bundle_stations(path: str | os.PathLike) -> list[str]:

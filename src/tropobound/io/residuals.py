@@ -28,6 +28,7 @@ import xarray as xr
 
 from tropobound.errors import InputError
 from tropobound.ids import check_ids
+from tropobound.io.cf import COORDINATE_ATTRS, conform
 from tropobound.units import UNIT_SCALE
 
 __all__ = [
@@ -281,11 +282,7 @@ def residual_encoding(n_times: int) -> dict:
 
 
 #: CF attributes of the per-station position coordinates (the contract's ``lat``, ``lon``, ``height``).
-POSITION_ATTRS = {
-    "lat": {"units": "degrees_north", "standard_name": "latitude"},
-    "lon": {"units": "degrees_east", "standard_name": "longitude"},
-    "height": {"units": "m", "long_name": "station height"},
-}
+POSITION_ATTRS = {c: COORDINATE_ATTRS[c] for c in ("lat", "lon", "height")}
 
 
 def validated_dataset(
@@ -538,7 +535,7 @@ def validate_source(
                 meta=np.empty((0, 0)),
             )
             ds = validated_dataset(data, da.attrs, units, ids, times, (lat, lon, hgt), label, dt)
-            encoding = {"residual": residual_encoding(nt)}
+            ds, encoding = conform(ds, {"residual": residual_encoding(nt)})
             with atomic_output(copy_to, ".nc.tmp") as tmp:
                 # one chunk in memory: the source is read and the copy written by one thread, in order
                 ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding, compute=False).compute(scheduler="synchronous")

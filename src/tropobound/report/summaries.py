@@ -183,7 +183,7 @@ def curves_from_summaries(summaries: Iterable[xr.Dataset]) -> xr.Dataset:
             )
         },
         coords={
-            "frequency": ("frequency", parts[0]["curve_frequency"].values, {"units": "Hz"}),
+            "frequency": ("frequency", parts[0]["curve_frequency"].values, {"units": "Hz", "long_name": "frequency"}),
             "station": ("member", np.concatenate([sm["curve_station"].values for sm in parts]).astype(object)),
             "segment": ("member", np.concatenate([sm["curve_segment"].values for sm in parts])),
         },

@@ -16,6 +16,7 @@ from tropobound.noise.models import NoiseModel, RandomWalk, SumModel, model_comp
 from tropobound.spectral.envelope import merge_envelopes
 from tropobound.spectral.psd import PSD_CONVENTION
 from tropobound.stages.provenance import file_sha256
+from tropobound.units import decibel_attrs
 
 __all__ = [
     "BOUND_MODELS",
@@ -305,7 +306,7 @@ def fleet_model(
         },
     )
     marg = margins_db(out["bound"].values, e)
-    out["margin"] = ("frequency", marg, {"units": "dB", "long_name": "bound over envelope (inf where envelope <= 0)"})
+    out["margin"] = ("frequency", marg, decibel_attrs("bound over envelope (inf where envelope <= 0)"))
     if unstable:
         fu, eu = env["unstable_frequency"].values, env["unstable_envelope"].values
         out["unstable_bound"] = ("unstable_frequency", fit.model.sampled_psd(fu, dt), out["bound"].attrs)
@@ -313,7 +314,7 @@ def fleet_model(
         out["unstable_margin"] = (
             "unstable_frequency",
             mu,
-            {"units": "dB", "long_name": "bound over unstable envelope"},
+            decibel_attrs("bound over unstable envelope"),
         )
     out.attrs.update(
         {

@@ -76,6 +76,9 @@ class SpectralParams:
 #: a PSD job's memory does not grow with its batch.
 ROWS_PER_TASK = 8
 
+#: Attributes of the ``unstable_frequency`` coordinate, per station and in the envelope.
+UNSTABLE_FREQUENCY_ATTRS = {"units": "Hz", "long_name": "geometric centre of the unstable segments' periodogram bins"}
+
 STAT_COLUMNS = {
     "tau_s": ("s", "correlation time used for the minimum length"),
     "eq3_ratio": ("1", "Eq. 3 ratio tau |d ln R(0)/dt|"),
@@ -183,7 +186,7 @@ def _station_dataset(
             "unstable_frequency": (
                 "unstable_frequency",
                 f_unstable,
-                {"units": "Hz", "long_name": "geometric centre of the unstable segments' periodogram bins"},
+                UNSTABLE_FREQUENCY_ATTRS,
             ),
             "lag": ("lag", np.arange(K + 1) * dt, {"units": "s", "long_name": "lag"}),
             "station": ((), name, {"long_name": "station id"}),
@@ -514,5 +517,5 @@ def unstable_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
             "unstable_envelope_station": ("unstable_frequency", station.astype(str), {"long_name": "station"}),
             "unstable_envelope_segment": ("unstable_frequency", segment, {"long_name": "segment"}),
         },
-        coords={"unstable_frequency": ("unstable_frequency", fu, {"units": "Hz"})},
+        coords={"unstable_frequency": ("unstable_frequency", fu, UNSTABLE_FREQUENCY_ATTRS)},
     )

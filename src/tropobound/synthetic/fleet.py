@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from tropobound.io.cf import history_line
 from tropobound.io.residuals import POSITION_ATTRS, residual_encoding
 from tropobound.noise.models import FOGM, WhiteNoise
 
@@ -255,6 +256,7 @@ def write_fleet(path: str | os.PathLike, chunk_stations: int = 64, **kwargs) -> 
             {
                 "Conventions": "CF-1.8",
                 "featureType": "timeSeries",
+                "history": history_line(),
                 "title": "tropobound synthetic fleet of tropospheric residuals",
                 "source": f"tropobound.synthetic.generate_fleet(seed={seed}, n_stations={n_stations}, year={year})",
             }
