@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from conftest import ROOT, snakemake_command
+from conftest import ROOT, assert_cf, snakemake_command
 from tropobound.io.products import read_station_psd
 from tropobound.synthetic.fleet import generate_fleet
 
@@ -32,6 +32,13 @@ def snakemake(workdir, *args, check=True):
     if check and res.returncode != 0:
         raise AssertionError(f"snakemake failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
     return res
+
+
+def _without_history(path):
+    """A netCDF output loaded without its CF ``history`` (the time it was written)."""
+    ds = xr.load_dataset(path)
+    assert ds.attrs.pop("history").split()[1] == "tropobound"
+    return ds
 
 
 @pytest.fixture(scope="module")
@@ -135,6 +142,41 @@ def test_outputs_follow_the_contract(user_run):
         assert (d / "logs" / f"{log}.log").exists()
 
 
+def test_netcdf_outputs_pass_the_cf_checker(user_run):
+    """compliance-checker's CF-1.8 check, without errors, on every netCDF file a run writes."""
+    checked = {p.relative_to(user_run).as_posix() for p in assert_cf(user_run)}
+    assert {"results/envelope.nc", "results/psd/batches/00000.nc", "results/psd/batches/00000.summary.nc"} <= checked
+    env = xr.open_dataset(user_run / "results/envelope.nc")
+    assert env["envelope"].encoding["zlib"] and "_FillValue" not in env["frequency"].encoding
+    assert env["margin"].attrs["units"] == "1" and "dB" in env["margin"].attrs["long_name"]
+
+
+def test_the_library_call_gives_the_workflows_bound(user_run):
+    """tropobound.fit_bound on the run's own file and settings, in memory: the same envelope, segments,
+    held-out inflation and bound as the workflow's jobs wrote.
+
+    To 1e-5, not exactly: the prewhitened estimator's ACF is taken by single-precision FFTs whose
+    length is set by the longest lag of the segments computed together, so a station's PSD moves in
+    its sixth digit with the stations batched beside it (2 per job here, all 5 in the library call).
+    """
+    import yaml
+
+    import tropobound
+
+    b = tropobound.fit_bound(xr.load_dataset(user_run / "fleet.nc"), config=yaml.safe_load(SMALL))
+    model = json.loads((user_run / "results/model/fleet_model.json").read_text())
+    assert b.fit.kind == model["model"]
+    assert b.fit.sigma == pytest.approx(model["sigma_m"], rel=1e-5) and b.fit.tau == pytest.approx(model["tau_s"])
+    assert b.inflation_db == pytest.approx(model["inflation"]["db"], rel=1e-5)
+    env = xr.load_dataset(user_run / "results/envelope.nc")
+    np.testing.assert_allclose(b.envelope["envelope"].values, env["envelope"].values, rtol=1e-5)
+    np.testing.assert_array_equal(b.envelope["envelope_station"].values, env["envelope_station"].values)
+    np.testing.assert_allclose(b.envelope["bound"].values, env["bound"].values, rtol=1e-5)
+    segs = pd.read_csv(user_run / "results/segments.csv", dtype={"station": str})
+    cols = ["station", "segment", "category", "in_envelope", "n_valid"]
+    pd.testing.assert_frame_equal(b.segments[cols].reset_index(drop=True), segs[cols])
+
+
 def test_dry_run_and_lint(user_run):
     args = ("--configfile", str(user_run / "small.yaml"), "--config", f"residuals={user_run / 'fleet.nc'}")
     res = snakemake(user_run, "-n", *args)
@@ -205,15 +247,6 @@ def test_batches_follow_the_fleet(tmp_path, n, psd_jobs, verify_jobs):
     assert (int(counts["psd_batch"]), int(counts["verify_batch"])) == (psd_jobs, verify_jobs)
 
 
-def test_default_synthetic_fleet(tmp_path):
-    (tmp_path / "small.yaml").write_text(SMALL)
-    snakemake(tmp_path, "--configfile", str(tmp_path / "small.yaml"))
-    truth = json.loads((tmp_path / "resources/default_fleet.truth.json").read_text())
-    assert len(truth["stations"]) == 5
-    model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
-    assert model["provenance"]["input"] == "resources/default_fleet.nc" and model["n_stations"] == 5
-
-
 @pytest.mark.parametrize("defect", ["duplicate", "units"])
 def test_bad_input_fails_and_writes_nothing(tmp_path, defect):
     ds, _ = generate_fleet(seed=3, n_stations=3, days=28)
@@ -281,6 +314,8 @@ ztd:
         assert json.loads((tmp_path / f"results/{m}/verify/verify.json").read_text())["holds"]
         sig[m] = model["sigma_m"]
     assert all(0.02 < s < 0.3 for s in sig.values()), sig  # a few cm, as real residuals are
+    checked = {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path)}
+    assert {"results/ztd/ztd.nc", "results/residuals/mops.nc", "results/gpt2w/envelope.nc"} <= checked
 
 
 def test_sinex_delays_workflow(tmp_path):
@@ -389,7 +424,10 @@ def test_fogm_white_bound_end_to_end(user_run, tmp_path):
 
 def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
     """profiles/cluster-generic: every job a job script started as its own process by submit.sh (as a queue
-    would); the same input and settings give the same model, envelope, segments and Kalman check."""
+    would); the same input and settings give the same model, envelope, segments and Kalman check.
+
+    Up to the Kalman check's summary (the reports are drawn by the same kind of job, and are tested
+    on the local run)."""
     pytest.importorskip("snakemake_executor_plugin_cluster_generic")
     d = tmp_path / "cluster"
     d.mkdir()
@@ -397,18 +435,26 @@ def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
     submit = f"bash {ROOT / 'profiles/cluster-generic/submit.sh'}"
     cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(d), *args]
     res = subprocess.run(
-        [*cmd, "--profile", str(ROOT / "profiles/cluster-generic"), "--cluster-generic-submit-cmd", submit],
+        [
+            *cmd,
+            "--profile",
+            str(ROOT / "profiles/cluster-generic"),
+            "--cluster-generic-submit-cmd",
+            submit,
+            "results/model/fleet_model.json",
+            "results/verify/summary.csv",
+        ],
         capture_output=True,
         text=True,
     )
     assert res.returncode == 0, res.stderr[-3000:]
     # every job ran through the submit script (its output file is the proof), none locally but the light ones
     submitted = {p.name.split(".")[1] for p in (d / "logs/cluster").glob("snakejob.*.out")}
-    assert {"validate_residuals", "psd_batch", "fit_bound", "verify_batch", "verify", "report"} <= submitted
+    assert {"validate_residuals", "psd_batch", "coverage", "fit_bound", "verify_batch", "verify"} <= submitted
     a, b = user_run / "results", d / "results"
     ma, mb = (json.loads((r / "model/fleet_model.json").read_text()) for r in (a, b))
     assert (ma["sigma_m"], ma["tau_s"], ma["bounds"]) == (mb["sigma_m"], mb["tau_s"], mb["bounds"])
-    xr.testing.assert_identical(xr.load_dataset(a / "envelope.nc"), xr.load_dataset(b / "envelope.nc"))
+    xr.testing.assert_identical(*(_without_history(r / "envelope.nc") for r in (a, b)))
     pd.testing.assert_frame_equal(pd.read_csv(a / "segments.csv"), pd.read_csv(b / "segments.csv"))
     va, vb = (pd.read_csv(r / "verify/summary.csv") for r in (a, b))
     pd.testing.assert_frame_equal(va, vb)
@@ -428,7 +474,7 @@ def test_an_input_chunked_by_time_is_copied_and_gives_the_same_results(user_run,
     assert copy["residual"].encoding["chunksizes"] == (1, ds.sizes["time"]) and copy["residual"].attrs["units"] == "m"
     assert json.loads((tmp_path / "results/data/validation.json").read_text())["copy"] == "results/data/residuals.nc"
     a, b = user_run / "results", tmp_path / "results"
-    xr.testing.assert_identical(xr.load_dataset(a / "envelope.nc"), xr.load_dataset(b / "envelope.nc"))
+    xr.testing.assert_identical(*(_without_history(r / "envelope.nc") for r in (a, b)))
     pd.testing.assert_frame_equal(pd.read_csv(a / "segments.csv"), pd.read_csv(b / "segments.csv"))
     pd.testing.assert_frame_equal(pd.read_csv(a / "verify/summary.csv"), pd.read_csv(b / "verify/summary.csv"))
 
@@ -468,6 +514,8 @@ def test_imu_target_on_the_synthetic_default(tmp_path):
     snakemake(tmp_path, "--configfile", str(tmp_path / "imu.yaml"))
     text = "\n".join(p.extract_text() for p in PdfReader(tmp_path / "results/report/report.pdf").pages)
     assert "inertial sensors" in text and "Kalman check" in text
+    checked = {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path)}
+    assert {"results/imu/envelope.nc", "resources/imu/synthetic_00.nc", "results/envelope.nc"} <= checked
 
 
 def test_imu_bad_recording_names_the_file_and_writes_no_model(tmp_path):
@@ -502,7 +550,8 @@ def test_adis16405_recordings_end_to_end(tmp_path):
 
 
 def test_readme_report_command_as_written(tmp_path):
-    """`snakemake --report results/report/report.html`, exactly as the README gives it (no --cores), after a run."""
+    """`snakemake --report results/report/report.html`, exactly as the README gives it (no --cores), after a run
+    of the workflow on its default (synthetic) data, made small."""
     import shutil
 
     import yaml
@@ -520,3 +569,15 @@ def test_readme_report_command_as_written(tmp_path):
     res = subprocess.run([exe, "--report", "results/report/report.html"], cwd=tmp_path, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-3000:]
     assert (tmp_path / "results/report/report.html").stat().st_size > 10000
+    # the embedded default data, generated
+    truth = json.loads((tmp_path / "resources/default_fleet.truth.json").read_text())
+    assert len(truth["stations"]) == 5
+    model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
+    assert model["provenance"]["input"] == "resources/default_fleet.nc" and model["n_stations"] == 5
+    # Snakemake's report: the workflow described, each figure labelled by what it shows and its stations
+    page = (tmp_path / "results/report/report.html").read_text()
+    for text in ("window T1 = 21600", "Figure 4: segment PSDs, envelope and bound", "segment PSDs against the bound"):
+        assert text in page, text
+    pages = json.loads((tmp_path / "results/report/figures/figures.json").read_text())
+    drawn = [r for r in pages if r["kind"] == "stations"]
+    assert drawn and all(s in page for r in drawn for s in r["stations"])

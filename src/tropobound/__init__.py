@@ -12,4 +12,24 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__"]
+__all__ = ["__version__", "fit_bound", "FleetBound", "settings"]
+
+#: The library's entry points, imported on first use: ``import tropobound`` stays light (the workflow's
+#: small jobs import the package without numpy's stack).
+_LAZY = {
+    "fit_bound": "tropobound.api",
+    "FleetBound": "tropobound.api",
+    "settings": "tropobound.config",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'tropobound' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -1,7 +1,9 @@
 """Checks of the configuration beyond its schema, made before any job runs.
 
-The JSON schema (``workflow/schemas/config.schema.yaml``) types every key and
-holds its default; what it cannot say is how keys relate: ``T2`` must exceed
+The JSON schema (``tropobound/data/config.schema.yaml``, linked from
+``workflow/schemas/``) types every key and holds its default; :func:`settings`
+fills it in for the library, as the workflow's ``validate`` does. What it
+cannot say is how keys relate: ``T2`` must exceed
 ``T1``, a grid's ends must be in order, a fixed correlation time must be
 given. :func:`check_config` refuses such settings with a
 :class:`~tropobound.errors.ConfigError` naming the key, so a run never
@@ -10,15 +12,58 @@ computes every PSD and then fails on a setting it could have refused at once.
 
 from __future__ import annotations
 
+import copy
 import os
 from collections.abc import Mapping
+from pathlib import Path
 
 from .errors import ConfigError
 
-__all__ = ["MIN_WINDOW_SAMPLES", "check_config", "check_path", "check_scheduler", "check_window", "outside_run_dir"]
+__all__ = [
+    "MIN_WINDOW_SAMPLES",
+    "SCHEMA",
+    "settings",
+    "check_config",
+    "check_path",
+    "check_scheduler",
+    "check_window",
+    "outside_run_dir",
+]
 
 #: Fewest samples the Langel window's flat part (T1) may span: below that Eq. 13 resolves nothing.
 MIN_WINDOW_SAMPLES = 4
+
+#: The configuration's JSON schema, shipped with the package; the workflow validates against it too.
+SCHEMA = Path(__file__).resolve().parent / "data" / "config.schema.yaml"
+
+
+def _merge(base: dict, over: Mapping) -> dict:
+    for k, v in over.items():
+        base[k] = _merge(dict(base.get(k) or {}), v) if isinstance(v, Mapping) and k in base else copy.deepcopy(v)
+    return base
+
+
+def settings(overrides: Mapping | None = None) -> dict:
+    """The workflow's configuration with ``overrides`` (the keys of ``config/config.yaml``, nested):
+    validated against :data:`SCHEMA` with every default filled in, then :func:`check_config`.
+
+    Raises
+    ------
+    ConfigError
+        A key the schema refuses (unknown, wrong type or range) or an inconsistent setting.
+    """
+    import jsonschema
+    import yaml
+    from snakemake.utils import validate
+
+    cfg = _merge({}, overrides or {})
+    schema = yaml.safe_load(SCHEMA.read_text())
+    error = jsonschema.exceptions.best_match(jsonschema.validators.validator_for(schema)(schema).iter_errors(cfg))
+    if error is not None:
+        raise ConfigError(".".join(map(str, error.absolute_path)) or "config", error.message)
+    validate(cfg, str(SCHEMA), set_default=True)  # the workflow's own filling of defaults
+    check_config(cfg)
+    return cfg
 
 
 def check_window(T1: float, T2: float, dt: float | None = None, where: str = "window") -> None:

@@ -2,13 +2,11 @@
 
 import json
 
-import numpy as np
 import xarray as xr
 
 from tropobound.io.files import write_text
 from tropobound.noise.models import model_components
-from tropobound.stages.coverage import coverage_record, coverage_table, fleet_coverage
-from tropobound.stages.fit import offered_fit
+from tropobound.stages.coverage import coverage_record, coverage_table, fleet_coverage, offered_bound_fit
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
@@ -16,14 +14,7 @@ with logged(snakemake.log[0]) as log:
     with xr.open_dataset(snakemake.input.envelopes[0], engine="netcdf4") as part:
         dt = float(part.attrs["sample_interval_s"])
     with xr.open_dataset(snakemake.input.summaries[0], engine="netcdf4") as sm:
-        f = sm["constraint_frequency"].values
-        unstable_rows = sm["constraint_grid"].values.astype(str) == "unstable"
-
-    def fit(envelope):
-        unstable = bool(np.any(envelope[unstable_rows] > 0))
-        b = offered_fit(envelope, f, dt, bound, unstable, snakemake.params.cache or None)
-        return b.model, b.model.sampled_psd(f, dt)
-
+        fit = offered_bound_fit(sm.load(), dt, bound, snakemake.params.cache)
     folds = fleet_coverage(list(snakemake.input.summaries), snakemake.params.coverage, fit)
     coverage_table(folds).to_csv(snakemake.output.table, index=False)
     record = coverage_record(folds, model_components, {**snakemake.params.coverage, "bound_model": bound["model"]})

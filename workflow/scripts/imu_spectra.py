@@ -9,12 +9,7 @@ with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.imu
     rec = read_imu(snakemake.input[0], cfg["variable"], cfg["channel_units"] or None, ImuLimits(**cfg["limits"]))
     rec.attrs["recording"] = snakemake.wildcards.recording
-    ps = ImuSpectraParams(
-        cfg["psd"]["method"],
-        int(cfg["psd"]["segments"]),
-        int(cfg["psd"]["bins_per_decade"]),
-        confidence=float(cfg["psd"]["confidence"]),
-    )
+    ps = ImuSpectraParams.from_config(cfg["psd"])
     out = spectra(rec, ps, int(cfg["allan"]["min_clusters"]), threads=snakemake.threads)
     write_netcdf(out, snakemake.output[0])
     log.info(

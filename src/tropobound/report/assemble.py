@@ -48,6 +48,11 @@ __all__ = [
     "build_reports",
     "draw_imu_figures",
     "STATION_CAPTIONS",
+    "FIGURE_INDEX",
+    "FIGURE_KINDS",
+    "figure_kind",
+    "figure_labels",
+    "figure_category",
 ]
 
 
@@ -56,6 +61,58 @@ def _page_job(kind: str, data: dict, section: str, caption: str, cache_dir: str 
     from tropobound.cache import memoize
 
     return memoize(render_page, cache_dir)(kind, data, section, caption)
+
+
+#: What each figure of the report's ``figures/`` shows (name, kind, run, stations), for Snakemake's report.
+FIGURE_INDEX = "figures.json"
+
+#: Figure kind -> (the Snakemake report's category, what the figure shows).
+FIGURE_KINDS = {
+    "envelope": ("Bound", "Figure 4: segment PSDs, envelope and bound"),
+    "frontier": ("Bound", "the (tau, sigma) frontier"),
+    "overview": ("Fleet", "fleet overview and station map"),
+    "kalman": ("Kalman check", "predicted against actual variance"),
+    "coverage": ("Held-out coverage", "margin of each held-out fold"),
+    "stations": ("Stations", "residuals, segments and faults"),
+    "station_psds": ("Stations", "segment PSDs against the bound"),
+    "window": ("Method", "Figure 2: the Langel window"),
+    "models": ("Method", "residual models compared"),
+    "imu_psd": ("Inertial sensors", "Figure 5: PSDs, datasheet and bound"),
+    "imu_allan": ("Inertial sensors", "Allan deviations"),
+    "imu_feasible": ("Inertial sensors", "the feasible set of bounds"),
+}
+
+_NAME_PREFIX = {"fig4": "envelope"}
+
+
+def figure_kind(name: str) -> str:
+    """The kind (:data:`FIGURE_KINDS`) of a figure named as :func:`draw_figures` and :func:`assemble_reports`
+    name them (``fig4_fleet``, ``station_psds_mops_003``, ``window``, ...)."""
+    for kind in sorted(FIGURE_KINDS, key=len, reverse=True):
+        if name == kind or name.startswith(kind + "_"):
+            return kind
+    head = name.split("_", 1)[0]
+    if head in _NAME_PREFIX:
+        return _NAME_PREFIX[head]
+    raise ValueError(f"figure {name!r} is of no known kind")
+
+
+def figure_labels(figdir: str | Path, name: str) -> dict[str, str]:
+    """Snakemake report labels of figure ``name`` (its file stem) of ``figdir``: what it shows, the run, and
+    the stations on it (``FIGURE_INDEX``, written by :func:`assemble_reports`)."""
+    rec = {r["name"]: r for r in json.loads((Path(figdir) / FIGURE_INDEX).read_text())}[name]
+    kind = rec["kind"]
+    stations = rec.get("stations") or []
+    return {
+        "figure": FIGURE_KINDS[kind][1],
+        "run": rec.get("run") or "all runs",
+        "stations": ", ".join(stations) if stations else "-",
+    }
+
+
+def figure_category(name: str) -> str:
+    """The Snakemake report category of figure ``name``."""
+    return FIGURE_KINDS[figure_kind(name)][0]
 
 
 STATION_CAPTIONS = {
@@ -122,10 +179,21 @@ def draw_figures(
     head = f"Bound: {run_title(run)}"
     index = []
 
-    def write(name: str, section: str, caption: str, png: bytes, pdf: bytes) -> None:
+    def write(name: str, section: str, caption: str, png: bytes, pdf: bytes, kind: str, stations=()) -> None:
         (out / f"{name}.png").write_bytes(png)
         (out / f"{name}.pdf").write_bytes(pdf)
-        index.append({"name": name, "section": section, "caption": caption, "png": f"{name}.png", "pdf": f"{name}.pdf"})
+        index.append(
+            {
+                "name": name,
+                "section": section,
+                "caption": caption,
+                "png": f"{name}.png",
+                "pdf": f"{name}.pdf",
+                "kind": kind,
+                "run": tag,
+                "stations": list(stations),
+            }
+        )
 
     margins = station_margins(run)
     margins.to_csv(out / MARGINS, index=False)
@@ -155,7 +223,7 @@ def draw_figures(
         ),
     ):
         data = fig4 if kind == "envelope" else fleet_figure_data(run, kind, margins)
-        write(name, head, caption, *_page_job(kind, data, head, caption, cache_dir))
+        write(name, head, caption, *_page_job(kind, data, head, caption, cache_dir), kind=kind)
     order = stations_to_draw(margins, run.segments, closest)
     if hasattr(run.psd, "subset"):  # PSDs read on access: read the drawn stations' once, bundle by bundle
         run = dataclasses.replace(run, psd=run.psd.subset(order))
@@ -174,8 +242,8 @@ def draw_figures(
             drawn = pool.starmap(_page_job, args, chunksize=1)
     else:
         drawn = [_page_job(*a) for a in args]
-    for (kind, k, _), (png, pdf) in zip(jobs, drawn):
-        write(f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], png, pdf)
+    for (kind, k, group), (png, pdf) in zip(jobs, drawn):
+        write(f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], png, pdf, kind=kind, stations=group)
     (out / INDEX).write_text(json.dumps(index, indent=1))
     return index
 
@@ -202,15 +270,19 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
     pdf_path, html_path = out / "report.pdf", out / "summary.html"
     writer = PdfWriter()
     figures: list[tuple[str, str, Path]] = []  # (section, caption, png) in report order
+    records: list[dict] = []  # what each figure shows, for Snakemake's report (FIGURE_INDEX)
 
-    def add(section: str, caption: str, png_path: Path, pdf: bytes) -> None:
+    def add(section: str, caption: str, png_path: Path, pdf: bytes, kind: str, run: str, stations=()) -> None:
         writer.append(io.BytesIO(pdf))
         figures.append((section, caption, png_path))
+        records.append({"name": png_path.stem, "kind": kind, "run": run, "stations": list(stations)})
 
     def copy(src: Path, d: dict) -> None:
         """A figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
         shutil.copyfile(src / d["png"], figdir / d["png"])
-        add(d["section"], d["caption"], figdir / d["png"], (src / d["pdf"]).read_bytes())
+        kind = d.get("kind") or figure_kind(d["name"])
+        pdf = (src / d["pdf"]).read_bytes()
+        add(d["section"], d["caption"], figdir / d["png"], pdf, kind, d.get("run", ""), d.get("stations", ()))
 
     def table_section(title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
         fig = table_page(title, pdf_tables)
@@ -219,10 +291,10 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         for h, df in html_tables:
             html_parts.append(f"<h3>{html.escape(h)}</h3>" + df.to_html(index=False, escape=True))
 
-    def add_new(fig: Figure, name: str, section: str, caption: str) -> None:
+    def add_new(fig: Figure, name: str, section: str, caption: str, kind: str, run: str = "") -> None:
         png, pdf = render(fig, section, caption)
         (figdir / f"{name}.png").write_bytes(png)
-        add(section, caption, figdir / f"{name}.png", pdf)
+        add(section, caption, figdir / f"{name}.png", pdf, kind, run)
 
     html_parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'><title>tropobound report</title>",
@@ -274,6 +346,8 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             head,
             "Predicted against actual error variance "
             "of the example filters for every segment, output and the envelope.",
+            "kalman",
+            run.name or "fleet",
         )
         if run.coverage and run.coverage["n_folds"]:
             add_new(
@@ -283,6 +357,8 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
                 "Held-out coverage: the margin of the bound fitted without each fold (K folds of stations; "
                 "each record year when there are two) over the fold's envelope, per frequency. Below 0 dB the "
                 "held-out data exceed that bound; the dashed line is what the offered (inflated) model covers.",
+                "coverage",
+                run.name or "fleet",
             )
         for d in [d for d in run.figures if d["section"] != head]:  # the station pages
             copy(run.figdir, d)
@@ -299,6 +375,7 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             "window",
             "Method",
             "The Langel window (Eq. 11-12) with the chosen T1 and T2: the paper's Figure 2.",
+            "window",
         )
     if len(runs) > 1:
         add_new(
@@ -306,6 +383,7 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             "models",
             "Residual models compared",
             "One bound per residual model (e.g. MOPS and GPT2w, Section 5.1.2).",
+            "models",
         )
     writer.add_metadata({"/Title": "tropobound PSD-bounding report"})
     with open(pdf_path, "wb") as fh:
@@ -321,6 +399,7 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         )
     html_parts.append("</body></html>")
     html_path.write_text("\n".join(html_parts))
+    (figdir / FIGURE_INDEX).write_text(json.dumps(records, indent=1))
     return {"pdf": pdf_path, "html": html_path, "figures": [p for _, _, p in figures]}
 
 
@@ -388,6 +467,8 @@ def draw_imu_figures(imu: ImuOutputs, out_dir: str | Path) -> list[dict]:
         png, pdf = render(fig, sec, cap)
         (out / f"{name}.png").write_bytes(png)
         (out / f"{name}.pdf").write_bytes(pdf)
-        index.append({"name": name, "section": sec, "caption": cap, "png": f"{name}.png", "pdf": f"{name}.pdf"})
+        index.append(
+            {"name": name, "section": sec, "caption": cap, "png": f"{name}.png", "pdf": f"{name}.pdf", "kind": name}
+        )
     (out / INDEX).write_text(json.dumps(index, indent=1))
     return index

@@ -33,6 +33,7 @@ needed) or a number of dB (:func:`inflation_db`).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -42,6 +43,7 @@ import xarray as xr
 
 from tropobound.errors import ConfigError
 from tropobound.noise.bound import margins_db
+from tropobound.stages.fit import offered_fit
 
 __all__ = [
     "RECORD_YEAR_S",
@@ -52,6 +54,7 @@ __all__ = [
     "fold_envelopes",
     "held_out_fits",
     "fleet_coverage",
+    "offered_bound_fit",
     "recording_coverage",
     "coverage_table",
     "coverage_record",
@@ -380,14 +383,36 @@ def inflation_db(setting: str | float | int | None, record: dict) -> float:
     return float(setting)
 
 
-def fleet_coverage(summary_files: Sequence[str], settings: dict, fit) -> list[FoldCoverage]:
+def offered_bound_fit(summary: xr.Dataset, dt: float, bound_cfg: dict, cache_dir: str | None = None):
+    """The fit a held-out fold makes: ``envelope -> (model, sampled bound PSD)`` on the constraints of a
+    batch summary (``constraint_frequency``, ``constraint_grid``), by the run's own rule for the offered
+    kind (:func:`tropobound.stages.fit.offered_fit`: the composite where a FOGM is pinned by unstable
+    segments). ``dt`` in s; ``bound_cfg`` the ``bound`` configuration.
+    """
+    f = summary["constraint_frequency"].values
+    unstable_rows = summary["constraint_grid"].values.astype(str) == "unstable"
+
+    def fit(envelope: np.ndarray):
+        unstable = bool(np.any(envelope[unstable_rows] > 0))
+        b = offered_fit(envelope, f, dt, bound_cfg, unstable, cache_dir or None)
+        return b.model, b.model.sampled_psd(f, dt)
+
+    return fit
+
+
+def _summary(item: str | os.PathLike | xr.Dataset) -> xr.Dataset:
+    return item if isinstance(item, xr.Dataset) else xr.load_dataset(item, engine="netcdf4")
+
+
+def fleet_coverage(summary_files: Sequence[str | os.PathLike | xr.Dataset], settings: dict, fit) -> list[FoldCoverage]:
     """The fleet's held-out folds from the PSD batches' summaries (by station; by year if the record has two).
 
     Parameters
     ----------
-    summary_files : sequence of path-like
-        ``psd/batches/{batch}.summary.nc`` with :func:`held_out_envelopes`; read
-        twice, one at a time (the station ids, then the envelopes).
+    summary_files : sequence of path-like or xarray.Dataset
+        ``psd/batches/{batch}.summary.nc`` with :func:`held_out_envelopes` (or
+        those datasets in memory); files are read twice, one at a time (the
+        station ids, then the envelopes).
     settings : dict
         The ``coverage`` configuration: ``folds`` (K), ``seed``, ``by_year``.
     fit : callable
@@ -396,17 +421,10 @@ def fleet_coverage(summary_files: Sequence[str], settings: dict, fit) -> list[Fo
     """
     stations = []
     for p in summary_files:
-        with xr.open_dataset(p, engine="netcdf4") as sm:
-            stations += [str(s) for s in sm["station"].values]
+        stations += [str(s) for s in _summary(p)["station"].values]
     folds = station_folds(stations, int(settings["folds"]), int(settings["seed"]))
-
-    def load():
-        for p in summary_files:
-            yield xr.load_dataset(p, engine="netcdf4")
-
-    f, by_station, by_year, counts, year_counts = fold_envelopes(load(), folds)
-    with xr.open_dataset(summary_files[0], engine="netcdf4") as sm:
-        grid = sm["constraint_grid"].values.astype(str)
+    f, by_station, by_year, counts, year_counts = fold_envelopes(map(_summary, summary_files), folds)
+    grid = _summary(summary_files[0])["constraint_grid"].values.astype(str)
     out = held_out_fits(by_station, [str(j) for j in range(len(counts))], counts, fit, f, "station", grid=grid)
     if settings.get("by_year", True) and len(by_year) > 1:
         years = list(by_year)

@@ -12,6 +12,7 @@ channel and removed before the PSD and the Allan deviation.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,9 @@ import xarray as xr
 from tropobound.errors import InputError
 from tropobound.noise.allan import allan_deviation, octave_taus, spec_model
 from tropobound.noise.bound import CompositeFit, fit_composite
+from tropobound.noise.models import model_components
 from tropobound.spectral.psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
+from tropobound.stages.coverage import FoldCoverage, coverage_record, inflation_db, recording_coverage
 from tropobound.units import DEG, G0, SI
 
 __all__ = [
@@ -29,6 +32,7 @@ __all__ = [
     "spectra",
     "channel_envelope",
     "fit_channels",
+    "bound_channels",
     "datasheet_specs",
     "spec_for",
     "imu_model_record",
@@ -46,6 +50,16 @@ class ImuSpectraParams:
     bins_per_decade: int = 10
     window: str = "hann"
     confidence: float = 0.95  # one-sided level of the per-bin upper confidence limit that is bounded (0: the estimate)
+
+    @classmethod
+    def from_config(cls, psd: Mapping) -> ImuSpectraParams:
+        """From the ``imu.psd`` configuration."""
+        return cls(
+            str(psd["method"]),
+            int(psd["segments"]),
+            int(psd["bins_per_decade"]),
+            confidence=float(psd["confidence"]),
+        )
 
     def dof(self, n_ordinates: np.ndarray, n_samples: int) -> np.ndarray:
         """Equivalent degrees of freedom of a log-bin mean (conservative).
@@ -141,8 +155,8 @@ def spectra(
             "kind": ("channel", rec["kind"].values),
             "units": ("channel", rec["units"].values),
             "source_units": ("channel", rec["source_units"].values),
-            "frequency": ("frequency", fb, {"units": "Hz"}),
-            "tau": ("tau", t, {"units": "s"}),
+            "frequency": ("frequency", fb, {"units": "Hz", "long_name": "geometric centre of the bin"}),
+            "tau": ("tau", t, {"units": "s", "long_name": "Allan averaging time"}),
         },
         attrs={
             "recording": rec.attrs["recording"],
@@ -204,7 +218,7 @@ def channel_envelope(specs: list[xr.Dataset]) -> xr.Dataset:
             "channel": specs[0]["channel"].values,
             "kind": ("channel", specs[0]["kind"].values),
             "units": ("channel", specs[0]["units"].values),
-            "frequency": ("frequency", common, {"units": "Hz"}),
+            "frequency": ("frequency", common, {"units": "Hz", "long_name": "geometric centre of the bin"}),
         },
         attrs={"sample_interval_s": specs[0].attrs["sample_interval_s"], "psd_convention": PSD_CONVENTION},
     )
@@ -217,6 +231,57 @@ def fit_channels(env: xr.Dataset, tau_grid: np.ndarray) -> dict[str, CompositeFi
     return {
         str(c): fit_composite(env["envelope"].sel(channel=c).values, f, dt, tau_grid) for c in env["channel"].values
     }
+
+
+def bound_channels(
+    specs: list[xr.Dataset], bound_cfg: dict
+) -> tuple[xr.Dataset, dict[str, CompositeFit], list[FoldCoverage], dict[str, dict]]:
+    """The recordings' spectra to each channel's offered bound: envelope, white + FOGM + random-walk fit
+    (Eq. 26), leave one recording out, and the inflation ``bound_cfg["inflation"]`` asks for.
+
+    Parameters
+    ----------
+    specs : list of xarray.Dataset
+        :func:`spectra` of each recording.
+    bound_cfg : dict
+        The ``imu.bound`` configuration (``tau_grid``, ``inflation``).
+
+    Returns
+    -------
+    env : xarray.Dataset
+        :func:`channel_envelope`, with ``bound``: each channel's offered model, sampled.
+    fits : dict of str to CompositeFit
+        Per channel, inflated by the dB recorded in ``coverage[channel]["applied_db"]``.
+    folds : list of FoldCoverage
+        Every (channel, recording left out); none with a single recording.
+    coverage : dict of str to dict
+        Per channel, :func:`tropobound.stages.coverage.coverage_record` of its folds.
+    """
+    env = channel_envelope(specs)
+    g = bound_cfg["tau_grid"]
+    taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
+    fits = fit_channels(env, taus)
+    dt = env.attrs["sample_interval_s"]
+
+    def fit(envelope, f):
+        m = fit_composite(envelope, f, dt, taus).model
+        return m, m.sampled_psd(f, dt)
+
+    folds = recording_coverage(specs, fit) if len(specs) > 1 else []
+    coverage = {}
+    for c in fits:
+        cf = [x for x in folds if x.channel == c]
+        coverage[c] = coverage_record(cf, model_components, {"split": "leave one recording out"})
+        db = inflation_db(bound_cfg["inflation"], coverage[c])
+        fits[c] = fits[c].inflated(db, env["envelope"].sel(channel=c).values, env["frequency"].values, dt)
+        coverage[c]["applied_db"] = db
+    f = env["frequency"].values
+    env["bound"] = (
+        ("channel", "frequency"),
+        np.stack([fits[str(c)].model.sampled_psd(f, dt) for c in env["channel"].values]),
+        {"long_name": "white + FOGM + random-walk bound (Eq. 26), sampled"},
+    )
+    return env, fits, folds, coverage
 
 
 def datasheet_specs() -> pd.DataFrame:

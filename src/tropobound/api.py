@@ -1,0 +1,223 @@
+"""The workflow's method as one call, without Snakemake: residuals in, a bounding model out.
+
+:func:`fit_bound` runs, in memory, what the workflow's jobs run on files:
+validation against the data contract, segmentation and classification
+(Section 3, Appendix A), the windowed ACF-to-PSD estimates of each segment
+(Eq. 11-13), the envelope over every segment of every station (Eq. 19), the
+held-out folds and their inflation, and the bound (a FOGM, Section 5.1, or
+the configured model). The settings are the workflow's: the keys of
+``config/config.yaml``, with the schema's defaults for whatever is not given.
+
+Memory holds the whole fleet at once: this is for a notebook's few to few
+hundred stations. A fleet of thousands is the workflow's job, which holds
+one batch of stations per job.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from tropobound.config import settings as _settings
+from tropobound.errors import InputError
+from tropobound.io.residuals import Plausibility, validate_residuals
+from tropobound.noise.models import NoiseModel, model_components
+from tropobound.spectral.psd import max_lag_samples
+from tropobound.stages.coverage import (
+    coverage_record,
+    fleet_coverage,
+    held_out_envelopes,
+    inflation_db,
+    offered_bound_fit,
+)
+from tropobound.stages.fit import FleetFit, fleet_envelope, fleet_model
+from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
+
+__all__ = ["FleetBound", "fit_bound", "residual_dataset"]
+
+POSITIONS = ("lat", "lon", "height")
+
+#: Where a bound's input came from, in error messages, when it is not a file.
+IN_MEMORY = "<residuals given to tropobound.fit_bound>"
+
+
+@dataclass(frozen=True)
+class FleetBound:
+    """What :func:`fit_bound` returns.
+
+    Attributes
+    ----------
+    model : NoiseModel
+        The bound offered (after ``bound.inflation``): its ``sampled_psd(f, dt)``
+        lies on or above the envelope at every frequency.
+    fit : FleetFit
+        The fit behind it: ``kind``, ``sigma`` (m), ``tau`` (s), the frontier,
+        the minimum margin and where it falls, and the inflation applied.
+    envelope : xarray.Dataset
+        On ``frequency`` (Hz): ``envelope`` (Eq. 19, m2/Hz, two-sided), the
+        station and segment that set it, ``bound`` and ``margin`` (dB); the
+        same as the workflow's ``results/envelope.nc``.
+    segments : pandas.DataFrame
+        Every segment of every station with its category, statistics and, for
+        faults, step and statistic: the workflow's ``segments.csv``.
+    coverage : dict
+        The held-out folds (by station, and by record year when the record
+        spans two): the workflow's ``model/coverage.json``.
+    inflation_db : float
+        What ``bound.inflation`` raised the fitted model by, dB.
+    settings : dict
+        The full configuration used, defaults filled in.
+    """
+
+    model: NoiseModel
+    fit: FleetFit
+    envelope: xr.Dataset
+    segments: pd.DataFrame
+    coverage: dict
+    inflation_db: float
+    settings: dict = field(repr=False)
+
+
+def _station_ids(n: int) -> list[str]:
+    return [f"S{i:03d}" for i in range(n)]
+
+
+def residual_dataset(
+    residuals: xr.DataArray | xr.Dataset | np.ndarray,
+    dt: float | None = None,
+    variable: str = "residual",
+    units: str = "m",
+    start: str = "2000-01-01",
+) -> xr.Dataset:
+    """The data contract's dataset (``residual`` on ``station x time`` with ``lat``, ``lon``, ``height``) from
+    what a notebook holds; not yet checked (:func:`fit_bound` checks it).
+
+    Parameters
+    ----------
+    residuals : xarray.Dataset, xarray.DataArray or numpy.ndarray
+        A Dataset with ``variable``; a DataArray on ``(station, time)`` or on
+        ``time`` alone (one station); a numpy array of one station's series or
+        of ``(station, time)``. NaN marks a missing epoch.
+    dt : float, optional
+        Sample interval, s: needed where there is no datetime ``time``
+        coordinate (numpy input), and then the epochs start at ``start``.
+    variable : str
+        The residual variable of a Dataset.
+    units : str
+        Units of the values where the input does not say (``units``
+        attribute): m, cm or mm.
+    start : str
+        The first epoch of a series without times.
+    """
+    if isinstance(residuals, xr.Dataset):
+        if variable not in residuals:
+            raise InputError(IN_MEMORY, f"no variable {variable!r} (variables are {sorted(map(str, residuals))})")
+        ds = residuals
+        da = residuals[variable]
+    else:
+        da = residuals if isinstance(residuals, xr.DataArray) else xr.DataArray(np.asarray(residuals, dtype=float))
+        ds = None
+    if da.ndim == 1:
+        da = da.expand_dims(station=_station_ids(1)) if "station" not in da.coords else da.expand_dims("station")
+    if "time" not in da.dims or "station" not in da.dims:
+        if da.ndim != 2 or not isinstance(residuals, np.ndarray):
+            raise InputError(IN_MEMORY, f"expected dimensions ('station', 'time'), got {da.dims}")
+        da = da.rename(dict(zip(da.dims, ("station", "time"))))
+    da = da.transpose("station", "time")
+    if "time" not in da.coords or not np.issubdtype(da["time"].dtype, np.datetime64):
+        if dt is None:
+            raise InputError(IN_MEMORY, "no datetime 'time' coordinate: give the sample interval dt (s)")
+        t0 = np.datetime64(start, "ns")
+        da = da.assign_coords(time=t0 + (np.arange(da.sizes["time"]) * float(dt) * 1e9).astype("timedelta64[ns]"))
+    if "station" not in da.coords:
+        da = da.assign_coords(station=_station_ids(da.sizes["station"]))
+    src = ds if ds is not None else da
+    have = src.variables if isinstance(src, xr.Dataset) else src.coords
+    n = da.sizes["station"]
+    coords = {c: ("station", np.asarray(src[c].values, float) if c in have else np.zeros(n)) for c in POSITIONS}
+    attrs = dict(da.attrs)
+    attrs.setdefault("units", units)
+    return xr.Dataset(
+        {"residual": (("station", "time"), np.asarray(da.values, dtype=float), attrs)},
+        coords={"station": da["station"].values.astype(str), "time": da["time"].values, **coords},
+    )
+
+
+def fit_bound(
+    residuals: xr.DataArray | xr.Dataset | np.ndarray,
+    dt: float | None = None,
+    *,
+    config: Mapping | None = None,
+    variable: str = "residual",
+    units: str = "m",
+    threads: int = 1,
+) -> FleetBound:
+    """Fit a PSD-bounding error model to tropospheric residuals (Sections 3 to 5), as the workflow does.
+
+    Parameters
+    ----------
+    residuals : xarray.Dataset, xarray.DataArray or numpy.ndarray
+        Residuals, m (or ``units``), on ``station x time``, NaN for missing
+        epochs (:func:`residual_dataset` says what is accepted). Without
+        ``lat``/``lon``/``height`` the stations are put at 0 deg, 0 deg, 0 m
+        (positions only label the report's map).
+    dt : float, optional
+        Sample interval, s, for input without a datetime ``time`` coordinate.
+    config : mapping, optional
+        Settings by the keys of ``config/config.yaml`` (nested), e.g.
+        ``{"bound": {"model": "fogm_white"}, "window": {"T1_s": 3600, "T2_s": 7200}}``;
+        the rest are the workflow's defaults.
+    variable, units : str
+        As in :func:`residual_dataset`.
+    threads : int
+        Threads for the segment PSDs (Dask's threaded scheduler).
+
+    Returns
+    -------
+    FleetBound
+
+    Raises
+    ------
+    tropobound.errors.InputError
+        Input that breaks the data contract (naming the station and the
+        problem), as the workflow's validation would.
+    tropobound.errors.ConfigError
+        A setting the schema or the consistency checks refuse.
+
+    Examples
+    --------
+    Two weeks of one station at 1-min sampling, a FOGM of 5 cm and 1 h, with a window of 2 h to 4 h:
+
+    >>> import numpy as np, tropobound
+    >>> from tropobound.synthetic.fleet import storm_station_series
+    >>> x = storm_station_series(np.random.default_rng(0), 20160, 60.0, 0.05, 3600.0)
+    >>> b = tropobound.fit_bound(x, dt=60.0, config={"window": {"T1_s": 7200, "T2_s": 14400}})
+    >>> bool((b.envelope["bound"] >= b.envelope["envelope"]).all())
+    True
+    """
+    cfg = _settings(dict(config or {}))
+    params = SpectralParams.from_config(cfg)
+    validation = cfg["validation"]
+    ds = validate_residuals(
+        residual_dataset(residuals, dt, variable, units),
+        IN_MEMORY,
+        "residual",
+        min_valid=lambda d: params.min_valid(d, validation["min_valid_factor"]),
+        max_lag=lambda d: max_lag_samples(params.T2, d),
+        plausibility=Plausibility.from_config(validation),
+    )
+    step = float(ds.attrs["sample_interval_s"])
+    spectra = batch_spectra(ds, params, threads=threads, scheduler="threads")
+    env = fleet_envelope([batch_envelope(spectra)])
+    segments = segments_table(spectra)
+    held_out = held_out_envelopes(spectra, ds["time"].values[0])
+    fit_fold = offered_bound_fit(held_out, step, cfg["bound"])
+    folds = fleet_coverage([held_out], cfg["coverage"], fit_fold)
+    coverage = coverage_record(folds, model_components, {**cfg["coverage"], "bound_model": cfg["bound"]["model"]})
+    db = inflation_db(cfg["bound"]["inflation"], coverage)
+    fit, out, _ = fleet_model(env, step, cfg["bound"], inflation_db=db)
+    return FleetBound(fit.model, fit, out, segments, coverage, db, cfg)
