@@ -378,3 +378,17 @@ def lock_run_directory():
     fh.write(f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}: {' '.join(sys.argv)}")
     fh.flush()
     _RUN_LOCK.append(fh)
+
+
+def figure_category(wildcards):
+    """The report category of a figure: what kind of figure it is (tropobound.report.assemble.FIGURE_KINDS)."""
+    from tropobound.report.assemble import figure_category as category
+
+    return category(wildcards.name)
+
+
+def figure_labels(wildcards, output):
+    """A figure's labels in Snakemake's report: what it shows, its run and the stations on it."""
+    from tropobound.report.assemble import figure_labels as labels
+
+    return labels(output.figures, wildcards.name)

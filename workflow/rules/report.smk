@@ -6,20 +6,6 @@
 # stations that get pages; the final assembly reads small files only.
 
 
-def figure_category(wildcards):
-    """The report category of a figure: what kind of figure it is (tropobound.report.assemble.FIGURE_KINDS)."""
-    from tropobound.report.assemble import figure_category as category
-
-    return category(wildcards.name)
-
-
-def figure_labels(wildcards, output):
-    """A figure's labels in Snakemake's report: what it shows, its run and the stations on it."""
-    from tropobound.report.assemble import figure_labels as labels
-
-    return labels(output.figures, wildcards.name)
-
-
 rule report_figures:
     input:
         fit="results/{run}model/fit.json",
