@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -175,6 +176,62 @@ def test_the_library_call_gives_the_workflows_bound(user_run):
     segs = pd.read_csv(user_run / "results/segments.csv", dtype={"station": str})
     cols = ["station", "segment", "category", "in_envelope", "n_valid"]
     pd.testing.assert_frame_equal(b.segments[cols].reset_index(drop=True), segs[cols])
+
+
+def _chromium() -> str:
+    import shutil
+
+    exe = os.environ.get("TROPOBOUND_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
+    if not exe:
+        pytest.skip("needs Chromium for the browser test (Debian: apt-get install chromium; or TROPOBOUND_CHROMIUM)")
+    pytest.importorskip("playwright.sync_api", reason="needs playwright (the test extras)")
+    return exe
+
+
+def test_html_report_in_a_browser(user_run, tmp_path):
+    """summary.html in headless Chromium, offline: no script error, every figure drawn (images decoded,
+    plotly figures rendered), every contents link has its target, and the station table sorts by margin."""
+    from playwright.sync_api import sync_playwright
+
+    page_path = user_run / "results/report/summary.html"
+    n_png = len(list((user_run / "results/report/figures").glob("*.png")))
+    flags = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run"]
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=_chromium(), args=flags)
+        page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        errors, requests = [], []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("request", lambda r: requests.append(r.url))
+        page.goto(page_path.as_uri())
+        page.wait_for_selector("table.dataTable")
+        page.wait_for_timeout(500)
+        assert errors == []
+        assert all(u.startswith(("file:", "data:", "blob:")) for u in requests), requests  # opens offline
+        assert page.locator("figure img").count() == n_png
+        assert page.evaluate("Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)")
+        assert page.locator(".plotly-graph-div svg.main-svg").count() >= 3  # Figure 4, frontier, map
+        missing = page.evaluate(
+            "Array.from(document.querySelectorAll('nav a[href^=\"#\"]'))"
+            ".map(a => a.getAttribute('href').slice(1)).filter(id => !document.getElementById(id))"
+        )
+        assert missing == []
+        table = page.locator("[id$='stations-by-margin-to-the-bound-closest-first'] table.dataTable")
+        heads = [h.inner_text().strip() for h in table.locator("thead th").all()]
+        col = heads.index("min_margin_db")
+
+        def margins():
+            cells = table.locator(f"tbody tr td:nth-child({col + 1})").all()
+            return [float(c.inner_text()) for c in cells]
+
+        ascending = margins()
+        assert ascending == sorted(ascending)  # closest first, as written
+        table.locator("thead th").nth(col).click()
+        table.locator("thead th").nth(col).click()
+        page.wait_for_timeout(300)
+        descending = margins()
+        assert descending == sorted(descending, reverse=True) and descending != ascending
+        page.screenshot(path=str(tmp_path / "summary.png"), full_page=False)
+        browser.close()
 
 
 def test_dry_run_and_lint(user_run):
@@ -574,6 +631,7 @@ def test_readme_report_command_as_written(tmp_path):
     assert len(truth["stations"]) == 5
     model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
     assert model["provenance"]["input"] == "resources/default_fleet.nc" and model["n_stations"] == 5
+    assert "resources/default_fleet.nc" in {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path)}
     # Snakemake's report: the workflow described, each figure labelled by what it shows and its stations
     page = (tmp_path / "results/report/report.html").read_text()
     for text in ("window T1 = 21600", "Figure 4: segment PSDs, envelope and bound", "segment PSDs against the bound"):

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import base64
 import dataclasses
-import html
-import io
 import json
 import multiprocessing
 import shutil
 from pathlib import Path
 
+import pandas as pd
 from matplotlib.figure import Figure
 
 from tropobound.io.files import read_table
@@ -28,8 +26,21 @@ from tropobound.report.figures import (
     run_title,
     station_page_data,
 )
+from tropobound.report.html import (
+    Card,
+    Section,
+    anchor,
+    envelope_plot,
+    figure_block,
+    frontier_plot,
+    plot_block,
+    plot_html,
+    render_html,
+    station_map,
+    table_block,
+)
 from tropobound.report.load import INDEX, MARGINS, ImuOutputs, RunOutputs, RunSummary
-from tropobound.report.render import pdf_bytes, render, render_page, table_page
+from tropobound.report.render import FigureItem, TableItem, build_pdf, render, render_page
 from tropobound.report.tables import (
     classification_table,
     comparison_table,
@@ -196,6 +207,10 @@ def draw_figures(
         )
 
     margins = station_margins(run)
+    if getattr(run, "residuals", None) is not None and "lat" in run.residuals:
+        r = run.residuals
+        pos = pd.DataFrame({"lat": r["lat"].values, "lon": r["lon"].values}, index=r["station"].values.astype(str))
+        margins = margins.join(pos, on="station")
     margins.to_csv(out / MARGINS, index=False)
     fig4 = fleet_figure_data(run, "envelope", margins)
     grey = (
@@ -262,20 +277,20 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
     dict
         ``pdf``, ``html`` and ``figures`` paths.
     """
-    from pypdf import PdfWriter
-
     out = Path(out_dir)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
     pdf_path, html_path = out / "report.pdf", out / "summary.html"
-    writer = PdfWriter()
+    pdf_items: list[TableItem | FigureItem] = []  # the PDF's tables and figures, in report order
     figures: list[tuple[str, str, Path]] = []  # (section, caption, png) in report order
     records: list[dict] = []  # what each figure shows, for Snakemake's report (FIGURE_INDEX)
 
     def add(section: str, caption: str, png_path: Path, pdf: bytes, kind: str, run: str, stations=()) -> None:
-        writer.append(io.BytesIO(pdf))
         figures.append((section, caption, png_path))
         records.append({"name": png_path.stem, "kind": kind, "run": run, "stations": list(stations)})
+        title = FIGURE_KINDS[kind][1] + (f": {', '.join(stations)}" if stations else "")
+        pdf_items.append(FigureItem(section, caption, pdf, bookmark=title))
+        sections_of(section).blocks.append(figure_block(title, caption, png_path, anchor(section, png_path.stem)))
 
     def copy(src: Path, d: dict) -> None:
         """A figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
@@ -284,27 +299,48 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         pdf = (src / d["pdf"]).read_bytes()
         add(d["section"], d["caption"], figdir / d["png"], pdf, kind, d.get("run", ""), d.get("stations", ()))
 
+    sections: dict[str, Section] = {}  # the HTML page's sections, by title, in report order
+
+    def section(title: str) -> Section:
+        if title not in sections:
+            sections[title] = Section(anchor(title), title)
+        return sections[title]
+
     def table_section(title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
-        fig = table_page(title, pdf_tables)
-        writer.append(io.BytesIO(pdf_bytes(fig)))
-        html_parts.append(f"<h2>{html.escape(heading)}</h2>")
+        pdf_items.append(TableItem(heading, title, pdf_tables))
+        sec = section(heading)
         for h, df in html_tables:
-            html_parts.append(f"<h3>{html.escape(h)}</h3>" + df.to_html(index=False, escape=True))
+            sec.blocks.append(table_block(h, df, anchor(heading, h)))
 
     def add_new(fig: Figure, name: str, section: str, caption: str, kind: str, run: str = "") -> None:
         png, pdf = render(fig, section, caption)
         (figdir / f"{name}.png").write_bytes(png)
         add(section, caption, figdir / f"{name}.png", pdf, kind, run)
 
-    html_parts = [
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>tropobound report</title>",
-        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;"
-        "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}</style></head><body>",
-        "<h1>tropobound: PSD-bounding error model report</h1>",
-        "<p>Method: Gallon, Joerger &amp; Pervan, NAVIGATION 73 (2026). PSDs are two-sided, m<sup>2</sup>/Hz.</p>",
-    ]
+    sections_of = section
+    cards: list[Card] = []
     for run in runs:
         head = f"Bound: {run_title(run)}"
+        cards.append(_card(run, head))
+        sec = section(head)
+        if run.frontier is not None:
+            sec.blocks.append(
+                plot_block(
+                    "The (tau, sigma) frontier, interactive",
+                    "The tightest bound per FOGM correlation time and the chosen point; hover for values.",
+                    frontier_plot(run.frontier, f"Frontier, {run_title(run)}"),
+                    anchor(head, "frontier-plot"),
+                )
+            )
+        if {"lat", "lon"} <= set(run.margins.columns):
+            sec.blocks.append(
+                plot_block(
+                    "Station map",
+                    "Each station at its position, coloured by its smallest margin to the bound (dB; capped at 20).",
+                    station_map(run.margins, f"Stations by margin, {run_title(run)}"),
+                    anchor(head, "map"),
+                )
+            )
         tables = [
             ("The model", model_table(run)),
             ("The Kalman check", verify_table(run)),
@@ -385,26 +421,27 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             "One bound per residual model (e.g. MOPS and GPT2w, Section 5.1.2).",
             "models",
         )
-    writer.add_metadata({"/Title": "tropobound PSD-bounding report"})
-    with open(pdf_path, "wb") as fh:
-        writer.write(fh)
-    section = None
-    for sec, cap, path in figures:
-        if sec != section:
-            html_parts.append(f"<h2>{html.escape(sec)}</h2>")
-            section = sec
-        html_parts.append(
-            f"<figure><img src='{_img(path)}' alt='{html.escape(path.stem)}'>"
-            f"<figcaption>{html.escape(cap)}</figcaption></figure>"
-        )
-    html_parts.append("</body></html>")
-    html_path.write_text("\n".join(html_parts))
+    build_pdf(pdf_items, pdf_path)
+    html_path.write_text(render_html(cards, list(sections.values())))
     (figdir / FIGURE_INDEX).write_text(json.dumps(records, indent=1))
     return {"pdf": pdf_path, "html": html_path, "figures": [p for _, _, p in figures]}
 
 
-def _img(path: Path) -> str:
-    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
+def _card(run: RunSummary, head: str) -> Card:
+    """The run's one-screen summary: its model, the Kalman check's verdict, Figure 4 to zoom."""
+    m, v = run.model, run.verify
+    inflation = m.get("inflation", {})
+    return Card(
+        title=run_title(run),
+        section=anchor(head),
+        model=f"{BOUND_NAMES[m['model']]} bound: sigma {m['sigma_m']:.4f} m, tau {m['tau_s'] / 3600:.2f} h",
+        holds=bool(v["holds"]),
+        check=f"worst actual/predicted variance {v['worst_ratio']:.4f}",
+        inflation=f"inflation {float(inflation.get('db', 0.0)):.2f} dB ({inflation.get('setting', 'none')})",
+        plot=plot_html(envelope_plot(run.envelope, f"Envelope and bound, {run_title(run)}")),
+        plot_caption="The paper's Figure 4, interactive: the envelope over every non-fault segment of every station "
+        "(Eq. 19, black; hover for the station and segment that set it) and the bound (red). Zoom with the mouse.",
+    )
 
 
 def build_reports(

@@ -391,7 +391,7 @@ def fig_kalman(run: RunOutputs | RunSummary) -> Figure:
     ax.set_ylabel("actual variance (m$^2$)")
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=6)
-    ax2.set_xlabel("tropospheric actual / predicted, per segment and output")
+    ax2.set_xlabel("tropospheric actual / predicted\n(per segment and output)")
     ax2.set_ylabel("count")
     ax2.legend(fontsize=7)
     fig.tight_layout()

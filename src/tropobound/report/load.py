@@ -61,6 +61,7 @@ class RunSummary:
     coverage: dict | None = None  # model/coverage.json: the held-out folds (stages.coverage)
     coverage_margins: pd.DataFrame | None = None  # model/coverage.csv: their margins per frequency
     bias: pd.DataFrame | None = None  # verify/bias.csv: per station, the bias bounds (noise.bias)
+    frontier: pd.DataFrame | None = None  # model/frontier.csv: the tightest bound per tau
 
 
 def load_run(
@@ -138,6 +139,7 @@ def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummar
         coverage=json.loads((p / "model" / "coverage.json").read_text()),
         coverage_margins=pd.read_csv(p / "model" / "coverage.csv"),
         bias=read_table(p / "verify" / "bias.csv"),
+        frontier=pd.read_csv(p / "model" / "frontier.csv"),
     )
 
 

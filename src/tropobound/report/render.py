@@ -1,38 +1,41 @@
-"""Figures to PNG bytes and placed A4 PDF pages."""
+"""Figures to PNG and vector PDF; the PDF report's A4 pages: tables, figures packed with captions, bookmarks.
+
+Libraries: matplotlib draws each figure once, as a PNG (the HTML page) and as a
+one-page vector PDF; reportlab sets the tables (real, selectable tables that
+break across pages) and the headings and captions; pypdf places each vector
+figure on its A4 page (scaled, not rasterised) and writes the bookmarks.
+"""
 
 from __future__ import annotations
 
 import io
+from dataclasses import dataclass, field
 
-import matplotlib.image
 import pandas as pd
 from matplotlib.figure import Figure
 
 from tropobound.report.figures import PAGE, PAGE_FIGURES
 
-__all__ = ["table_page", "png_bytes", "pdf_bytes", "placed_page", "render", "render_page"]
+__all__ = [
+    "png_bytes",
+    "pdf_bytes",
+    "render",
+    "render_page",
+    "TableItem",
+    "FigureItem",
+    "build_pdf",
+]
+
+POINTS = 72.0  # PDF points per inch
+MARGIN = 0.5 * POINTS
+HEADING = 0.45 * POINTS  # room for a page's section heading
+CAPTION = 0.55 * POINTS  # room under each figure for its caption
+SHRINK = 0.7  # a figure may shrink to this fraction of the text width to share a page
 
 
-def table_page(title: str, tables: list[tuple[str, pd.DataFrame]]) -> Figure:
-    fig = Figure(figsize=PAGE)
-    fig.text(0.06, 0.96, title, fontsize=14, weight="bold", va="top")
-    y = 0.92
-    for heading, df in tables:
-        fig.text(0.06, y, heading, fontsize=10, weight="bold", va="top")
-        y -= 0.02
-        lines = df.to_string(index=False, max_colwidth=70).splitlines()
-        for line in lines:
-            fig.text(0.06, y, line, family="monospace", fontsize=6.5, va="top", parse_math=False)
-            y -= 0.0125
-            if y < 0.04:
-                break
-        y -= 0.02
-    return fig
-
-
-def png_bytes(fig: Figure) -> bytes:
+def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
+    fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
 
 
@@ -42,27 +45,201 @@ def pdf_bytes(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
-def placed_page(png: bytes, size: tuple[float, float], section: str, caption: str) -> bytes:
-    """One A4 PDF page: a heading, the figure's image as drawn once for the PNG, and its caption."""
-    w, h = size
-    page = Figure(figsize=PAGE)
-    page.text(0.06, 0.97, section, fontsize=11, weight="bold", va="top")
-    frac = min(0.86, 0.88 * h / w * PAGE[0] / PAGE[1])
-    ax = page.add_axes([0.04, 0.93 - frac, 0.92, frac])
-    ax.imshow(matplotlib.image.imread(io.BytesIO(png), format="png"), interpolation="none")
-    ax.axis("off")
-    page.text(0.06, 0.91 - frac, caption, fontsize=8, va="top", wrap=True)
-    out = pdf_bytes(page)
-    return out
+def render(fig: Figure, section: str = "", caption: str = "") -> tuple[bytes, bytes]:
+    """A figure as PNG bytes (for the HTML page) and as a one-page vector PDF (placed by :func:`build_pdf`).
 
-
-def render(fig: Figure, section: str, caption: str) -> tuple[bytes, bytes]:
-    """A figure as PNG bytes and as a placed A4 PDF page."""
-    png = png_bytes(fig)
-    size = tuple(fig.get_size_inches())
-    return png, placed_page(png, size, section, caption)
+    ``section`` and ``caption`` are not drawn here: the report sets them under the figure.
+    """
+    return png_bytes(fig), pdf_bytes(fig)
 
 
 def render_page(kind: str, data: dict, section: str, caption: str) -> tuple[bytes, bytes]:
-    """A page of :data:`~tropobound.report.figures.PAGE_FIGURES` drawn from its data (PNG, PDF page)."""
+    """A figure of :data:`~tropobound.report.figures.PAGE_FIGURES` drawn from its data (PNG, vector PDF)."""
     return render(PAGE_FIGURES[kind](data), section, caption)
+
+
+@dataclass
+class TableItem:
+    """A section's tables: ``(heading, DataFrame)`` pairs under a title."""
+
+    section: str
+    title: str
+    tables: list[tuple[str, pd.DataFrame]]
+
+
+@dataclass
+class FigureItem:
+    """One vector figure (a one-page PDF) with its caption, in a section; ``bookmark`` names it."""
+
+    section: str
+    caption: str
+    pdf: bytes
+    bookmark: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def _styles():
+    from reportlab.lib.styles import getSampleStyleSheet
+
+    s = getSampleStyleSheet()
+    s["BodyText"].fontSize, s["BodyText"].leading = 7.5, 9
+    return s
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _tables_pdf(item: TableItem) -> tuple[bytes, list[tuple[str, int]]]:
+    """The tables as A4 pages (reportlab), and the page (0-based, within them) each table starts on."""
+    from reportlab.lib import colors
+    from reportlab.lib.pagesizes import A4
+    from reportlab.platypus import Paragraph, SimpleDocTemplate, Spacer, Table, TableStyle
+    from reportlab.platypus.flowables import Flowable
+
+    styles = _styles()
+    starts: list[tuple[str, int]] = []
+
+    class Mark(Flowable):
+        """Records the page a table starts on."""
+
+        def __init__(self, name: str):
+            super().__init__()
+            self.name = name
+
+        def wrap(self, *_):
+            return 0, 0
+
+        def draw(self):
+            starts.append((self.name, self.canv.getPageNumber() - 1))
+
+    def para(text: str, style: str = "BodyText") -> Paragraph:
+        from xml.sax.saxutils import escape
+
+        return Paragraph(escape(text), styles[style])
+
+    story = [para(item.title, "Heading1")]
+    width = A4[0] - 2 * MARGIN
+    for heading, df in item.tables:
+        story += [Mark(heading), para(heading, "Heading3")]
+        rows = [[para(str(c)) for c in df.columns]] + [[para(_cell(v)) for v in r] for r in df.itertuples(index=False)]
+        if not df.columns.size:
+            continue
+        t = Table(rows, repeatRows=1, colWidths=[width / df.columns.size] * df.columns.size, hAlign="LEFT")
+        t.setStyle(
+            TableStyle(
+                [
+                    ("BACKGROUND", (0, 0), (-1, 0), colors.HexColor("#dde6f0")),
+                    ("GRID", (0, 0), (-1, -1), 0.25, colors.grey),
+                    ("VALIGN", (0, 0), (-1, -1), "TOP"),
+                    ("TOPPADDING", (0, 0), (-1, -1), 1),
+                    ("BOTTOMPADDING", (0, 0), (-1, -1), 1),
+                ]
+            )
+        )
+        story += [t, Spacer(1, 8)]
+    buf = io.BytesIO()
+    doc = SimpleDocTemplate(
+        buf, pagesize=A4, leftMargin=MARGIN, rightMargin=MARGIN, topMargin=MARGIN, bottomMargin=MARGIN
+    )
+    doc.build(story)
+    return buf.getvalue(), starts
+
+
+def _text_page(heading: str, captions: list[tuple[float, float, str]]) -> bytes:
+    """An A4 page with a heading and captions (x, y from the bottom in points, text), for the figures."""
+    from reportlab.lib.pagesizes import A4
+    from reportlab.pdfgen.canvas import Canvas
+    from reportlab.platypus import Frame, Paragraph
+
+    styles = _styles()
+    buf = io.BytesIO()
+    c = Canvas(buf, pagesize=A4)
+    c.setFont("Helvetica-Bold", 11)
+    c.drawString(MARGIN, A4[1] - MARGIN - 11, heading)
+    from xml.sax.saxutils import escape
+
+    for x, y, text in captions:
+        Frame(x, y - CAPTION, A4[0] - 2 * MARGIN, CAPTION, showBoundary=0, leftPadding=0, topPadding=2).addFromList(
+            [Paragraph(escape(text), styles["BodyText"])], c
+        )
+    c.showPage()
+    c.save()
+    return buf.getvalue()
+
+
+def _figure_pages(items: list[FigureItem], writer):
+    """Figures of one section packed top to bottom on A4 pages added to ``writer``, each scaled to the text
+    width (and the page), vector; yields ``(page index, [items on it])``."""
+    from pypdf import PdfReader, Transformation
+
+    width, height = PAGE[0] * POINTS, PAGE[1] * POINTS
+    usable = width - 2 * MARGIN
+    pages: list[list[tuple[FigureItem, object, float, float]]] = [[]]
+    y = height - MARGIN - HEADING
+    for it in items:
+        fig = PdfReader(io.BytesIO(it.pdf)).pages[0]
+        w, h = float(fig.mediabox.width), float(fig.mediabox.height)
+        s = min(usable / w, (height - 2 * MARGIN - HEADING - CAPTION) / h)
+        room = (y - CAPTION - MARGIN) / h  # the scale that fits what is left of the page
+        if pages[-1] and room < s:
+            if room >= SHRINK * s:  # a little smaller rather than half a page empty
+                s = room
+            else:
+                pages.append([])
+                y = height - MARGIN - HEADING
+        pages[-1].append((it, fig, s, y - s * h))
+        y -= s * h + CAPTION
+    for placed in pages:
+        if not placed:
+            continue
+        section = placed[0][0].section
+        captions = [(MARGIN, bottom, it.caption) for it, _fig, _s, bottom in placed]
+        page = writer.add_page(PdfReader(io.BytesIO(_text_page(section, captions))).pages[0])
+        for _item, fig, s, bottom in placed:
+            w = float(fig.mediabox.width) * s
+            page.merge_transformed_page(fig, Transformation().scale(s, s).translate(MARGIN + (usable - w) / 2, bottom))
+        yield len(writer.pages) - 1, [it for it, *_ in placed]
+
+
+def build_pdf(items: list[TableItem | FigureItem], path, title: str = "tropobound PSD-bounding report") -> int:
+    """The report: the items in order (tables set by reportlab; consecutive figures of one section packed
+    onto A4 pages), with a bookmark per section and per table and figure. Returns the page count."""
+    from pypdf import PdfReader, PdfWriter
+
+    writer = PdfWriter()
+    parents: dict[str, object] = {}
+
+    def parent(section: str, page: int):
+        if section not in parents:
+            parents[section] = writer.add_outline_item(section, page)
+        return parents[section]
+
+    i = 0
+    while i < len(items):
+        it = items[i]
+        if isinstance(it, TableItem):
+            data, starts = _tables_pdf(it)
+            first = len(writer.pages)
+            writer.append(io.BytesIO(data))
+            top = parent(it.section, first)
+            for name, k in starts:
+                writer.add_outline_item(name, first + k, parent=top)
+            i += 1
+            continue
+        j = i
+        while j < len(items) and isinstance(items[j], FigureItem) and items[j].section == it.section:
+            j += 1
+        for k, on in _figure_pages(items[i:j], writer):  # type: ignore[arg-type]
+            top = parent(it.section, k)
+            for f in on:
+                if f.bookmark:
+                    writer.add_outline_item(f.bookmark, k, parent=top)
+        i = j
+    writer.add_metadata({"/Title": title})
+    writer.page_mode = "/UseOutlines"
+    with open(path, "wb") as fh:
+        writer.write(fh)
+    return len(PdfReader(path).pages)
