@@ -12,6 +12,7 @@ from tropobound.noise.kalman import (
     error_covariance_from_psd,
     error_covariance_from_series,
     error_impulse_response,
+    error_moments_from_series,
     fogm_truth,
     gnss_example,
     joint_covariance,
@@ -174,6 +175,26 @@ def test_series_drive_splits_runs_and_bridges_short_gaps():
     assert used == sum(o.shape[0] for o in outs) == 700 - 30 - 2 * L
     ref = sum(o.T @ o for o in outs) / used
     np.testing.assert_allclose(P, ref, rtol=1e-11, atol=1e-12 * np.abs(ref).max())
+
+
+def test_mean_kept_moment_from_the_same_pass_equals_driving_with_the_mean():
+    """error_moments_from_series: the mean-kept second moment, derived from the mean-removed pass (window
+    sums of the input), equals the sum of outer products of the directly convolved error with the mean kept."""
+    rng = np.random.default_rng(8)
+    L, n = 15, 2
+    h = rng.standard_normal((L, n))
+    u = 0.3 + rng.standard_normal(500)  # a mean to keep
+    u[200:204] = np.nan  # bridged
+    u[300:330] = np.nan  # splits the series in two runs
+    ((P0, Pk, used),) = error_moments_from_series((h,), u, max_gap=12)
+    ok = np.isfinite(u[:300])
+    runs = [np.interp(np.arange(300), np.flatnonzero(ok), u[:300][ok]), u[330:]]
+    outs = [ss.convolve(r[:, None], h, method="direct")[L : r.size] for r in runs]
+    ref = sum(o.T @ o for o in outs) / used
+    np.testing.assert_allclose(Pk, ref, rtol=1e-11, atol=1e-12 * np.abs(ref).max())
+    P_removed, _ = error_covariance_from_series(h, u, max_gap=12)
+    np.testing.assert_allclose(P0, P_removed, rtol=0, atol=0)
+    assert not np.allclose(Pk, P0)  # the mean's response is there
 
 
 def test_series_drive_matches_psd():

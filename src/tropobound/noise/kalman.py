@@ -43,6 +43,7 @@ __all__ = [
     "error_covariance_from_psd",
     "error_covariance_from_series",
     "error_covariances_from_series",
+    "error_moments_from_series",
     "driven_outer_sum",
     "tropo_covariance",
 ]
@@ -566,19 +567,44 @@ def error_covariances_from_series(
     filter) are computed once for all filters. A filter for which no run is
     longer than twice its length gets None. With ``remove_mean`` False the
     series drives the filters with its mean kept, and the result is the
-    error's sample second moment (a bias's response included).
+    error's sample second moment (a bias's response included). Both come
+    from one pass: :func:`error_moments_from_series`.
+    """
+    moments = error_moments_from_series(hs, u, max_gap)
+    return [None if r is None else (r[0] if remove_mean else r[1], r[2]) for r in moments]
+
+
+def error_moments_from_series(
+    hs: tuple[np.ndarray, ...], u: np.ndarray, max_gap: int = 12
+) -> list[tuple[np.ndarray, np.ndarray, int] | None]:
+    """The error's sample covariance with the series' mean removed, and its second moment with the mean kept,
+    for several filters driven by one series, in one pass.
+
+    With ``y`` the series less its mean ``m``, each filter's error over the
+    summed outputs ``k = L .. N-1`` of a run is ``e[k] + m s`` (``s = sum_l
+    h[l]``, the filter's DC gain as truncated), so the kept moment is
+    ``sum e e^T + m (E s^T + s E^T) + (N - L) m**2 s s^T`` with ``E = sum_k
+    e[k] = sum_l h[l] sum_{j=L-l}^{N-1-l} y[j]``: window sums of ``y`` from
+    its prefix sums. The mean-removed sum is :func:`driven_outer_sum`.
+
+    Returns
+    -------
+    list of (P_removed, P_kept, n_used) or None
+        Per filter: (n x n) in the input's units squared, and the samples used;
+        None when no run is longer than twice the filter.
     """
     from tropobound.spectral.acf import lagged_products
 
     x = np.asarray(u, dtype=float)
-    if remove_mean:
-        x = x - np.nanmean(x)
+    m = float(np.nanmean(x))
+    x = x - m
     idx = np.flatnonzero(np.isfinite(x))
     cut = np.flatnonzero(np.diff(idx) > max_gap + 1)
     starts = np.concatenate([[idx[0]], idx[cut + 1]])
     stops = np.concatenate([idx[cut] + 1, [idx[-1] + 1]])
     grams = [_filter_gram(h.shape, np.ascontiguousarray(h, dtype=float).tobytes()) for h in hs]
     acc = [np.zeros((h.shape[1], h.shape[1])) for h in hs]
+    kept = [np.zeros((h.shape[1], h.shape[1])) for h in hs]
     n_used = [0] * len(hs)
     for a, b in zip(starts, stops):
         usable = [k for k, h in enumerate(hs) if b - a > 2 * h.shape[0]]
@@ -588,10 +614,19 @@ def error_covariances_from_series(
         ok = np.isfinite(seg)
         seg = np.interp(np.arange(seg.size), np.flatnonzero(ok), seg[ok])
         T = lagged_products(seg, max_lag=max(hs[k].shape[0] for k in usable) - 1)
+        c = np.concatenate([[0.0], np.cumsum(seg)])
+        N = seg.size
         for k in usable:
-            acc[k] += driven_outer_sum(hs[k], seg, grams[k], T)
-            n_used[k] += seg.size - hs[k].shape[0]
-    return [(P / n, n) if n else None for P, n in zip(acc, n_used)]
+            h = hs[k]
+            L = h.shape[0]
+            P = driven_outer_sum(h, seg, grams[k], T)
+            lags = np.arange(L)
+            E = h.T @ (c[N - lags] - c[L - lags])
+            s = h.sum(axis=0)
+            acc[k] += P
+            kept[k] += P + m * (np.outer(E, s) + np.outer(s, E)) + (N - L) * m**2 * np.outer(s, s)
+            n_used[k] += N - L
+    return [(P / n, K / n, n) if n else None for P, K, n in zip(acc, kept, n_used)]
 
 
 def tropo_covariance(ex: GNSSExample, K: np.ndarray, model: NoiseModel, dt: float) -> tuple[np.ndarray, np.ndarray]:

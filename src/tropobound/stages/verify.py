@@ -101,19 +101,17 @@ def design_filters(model: NoiseModel, dt: float, filters: tuple[str, ...] = FILT
 
 @lru_cache(maxsize=4)
 def _series_drive(cache_dir: str | None):
-    """:func:`~tropobound.noise.kalman.error_covariances_from_series`, cached in ``cache_dir`` (once per process)."""
+    """:func:`~tropobound.noise.kalman.error_moments_from_series`, cached in ``cache_dir`` (once per process)."""
     from tropobound.cache import memoize
-    from tropobound.noise.kalman import error_covariances_from_series
+    from tropobound.noise.kalman import error_moments_from_series
 
-    return memoize(error_covariances_from_series, cache_dir)
+    return memoize(error_moments_from_series, cache_dir)
 
 
 def _drive(item: tuple[tuple[np.ndarray, ...], np.ndarray], cache_dir: str | None) -> list[tuple | None]:
     """Each filter's driven covariance for one segment, mean removed and mean kept (None: too short)."""
     hs, u = item
-    drive = _series_drive(cache_dir)
-    zero, kept = drive(hs, u, 12, True), drive(hs, u, 12, False)
-    return [None if a is None else (a[0], b[0]) for a, b in zip(zero, kept)]
+    return [None if r is None else (r[0], r[1]) for r in _series_drive(cache_dir)(hs, u, 12)]
 
 
 def _rows(
