@@ -262,15 +262,22 @@ def monitor_delays(x: np.ndarray, dt: float, faults: list[Fault], params: Classi
     """
     if not faults:
         return faults
-    block = max(int(round(params.fault_glr_block_s / dt)), 1)
-    y, _ = block_means(x, block)
-    scan = fault_scan(y, int(round(FAULT_SCALE_WINDOW_S / (block * dt))))
+    block, y, scale_window = _glr_blocks(x, dt, params)
+    scan = fault_scan(y, scale_window)
     out = []
     for f in faults:
         a, b = f.start // block, min(-(-f.stop // block), y.size)
         box = BoxFault(a, b, 0, f.step_m, f.z)
         out.append(replace(f, delay_s=detection_delay(scan, box, params.fault_glr_threshold) * block * dt))
     return out
+
+
+def _glr_blocks(x: np.ndarray, dt: float, params: ClassifyParams) -> tuple[int, np.ndarray, int]:
+    """The GLR's blocks: samples per block (``fault_glr_block_s``), the block means, and the local noise
+    scale's window in blocks (:data:`FAULT_SCALE_WINDOW_S`)."""
+    block = max(int(round(params.fault_glr_block_s / dt)), 1)
+    y, _ = block_means(x, block)
+    return block, y, int(round(FAULT_SCALE_WINDOW_S / (block * dt)))
 
 
 def _detect_faults_glr(x: np.ndarray, dt: float, params: ClassifyParams) -> list[Fault]:
@@ -288,8 +295,7 @@ def _detect_faults_glr(x: np.ndarray, dt: float, params: ClassifyParams) -> list
 
     Arguments and result as :func:`detect_faults`.
     """
-    block = max(int(round(params.fault_glr_block_s / dt)), 1)
-    y, _ = block_means(x, block)
+    block, y, scale_window = _glr_blocks(x, dt, params)
     if np.isfinite(y).sum() < 10:
         return []
     bdt = block * dt
@@ -301,7 +307,7 @@ def _detect_faults_glr(x: np.ndarray, dt: float, params: ClassifyParams) -> list
         ramps.astype(int),
         params.fault_glr_threshold,
         params.fault_min_step_m,
-        int(round(FAULT_SCALE_WINDOW_S / bdt)),
+        scale_window,
         edge_threshold=params.fault_edge_k_sigma,
     )
     return [

@@ -246,11 +246,9 @@ def _search(
     edge_threshold: float,
 ) -> list[BoxFault]:
     """The best non-overlapping candidates of one scan (see :func:`detect_boxes`)."""
-    e = scan.e
     z, amp, length, calib = scan_boxes(scan, np.asarray(durations), np.asarray(ramps))
     ok = np.isfinite(z) & (np.abs(z) >= threshold) & (np.abs(amp) >= min_amplitude)
     score = np.where(ok, np.abs(z), -np.inf)
-    taken = np.zeros(e.size, dtype=bool)
     faults = []
     while len(faults) < max_faults:
         k = int(np.argmax(score))
@@ -264,7 +262,6 @@ def _search(
         ok_cand = abs(cand.z) >= threshold and abs(cand.amplitude) >= min_amplitude  # after the refinement too
         if ok_cand and min(edge_statistics(scan, cand)) >= edge_threshold:
             faults.append(cand)
-        taken[a : a + L] = True
         # drop every candidate overlapping the one taken
         for ii in range(score.shape[0]):
             for jj in range(score.shape[1]):

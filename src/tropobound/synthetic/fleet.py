@@ -315,10 +315,12 @@ def true_max_psd(t: StationTruth, f: np.ndarray, dt: float) -> np.ndarray:
 
 def storm_profile(n: int, start: int, duration: int, ramp: int) -> np.ndarray:
     """A storm's mean change of unit size over ``n`` samples: from ``start``, a linear ramp of ``ramp``
-    samples up, held until ``start + duration``, a ramp of ``ramp`` samples down (Appendix A's shape)."""
+    samples up, held until ``start + duration``, a ramp of ``ramp`` samples down (Appendix A's shape: the
+    detector's own template, :func:`tropobound.segmentation.faults.trapezoid`)."""
+    from tropobound.segmentation.faults import trapezoid
+
     r = np.zeros(n)
-    up = np.arange(1, ramp + 1) / (ramp + 1) if ramp else np.zeros(0)
-    prof = np.concatenate([up, np.ones(max(duration - ramp, 1)), up[::-1]])
+    prof = trapezoid(duration, ramp)
     stop = min(n, start + prof.size)
     r[start:stop] = prof[: stop - start]
     return r
