@@ -14,7 +14,7 @@ with logged(snakemake.log[0]) as log:
     with xr.open_dataset(snakemake.input.envelopes[0], engine="netcdf4") as part:
         dt = float(part.attrs["sample_interval_s"])
     with xr.open_dataset(snakemake.input.summaries[0], engine="netcdf4") as sm:
-        fit = offered_bound_fit(sm.load(), dt, bound, snakemake.params.cache)
+        fit = offered_bound_fit(sm, dt, bound, snakemake.params.cache)
     folds = fleet_coverage(list(snakemake.input.summaries), snakemake.params.coverage, fit)
     coverage_table(folds).to_csv(snakemake.output.table, index=False)
     record = coverage_record(folds, model_components, {**snakemake.params.coverage, "bound_model": bound["model"]})

@@ -33,6 +33,7 @@ needed) or a number of dB (:func:`inflation_db`).
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -400,8 +401,11 @@ def offered_bound_fit(summary: xr.Dataset, dt: float, bound_cfg: dict, cache_dir
     return fit
 
 
-def _summary(item: str | os.PathLike | xr.Dataset) -> xr.Dataset:
-    return item if isinstance(item, xr.Dataset) else xr.load_dataset(item, engine="netcdf4")
+def _summary(item: str | os.PathLike | xr.Dataset, lazy: bool = False):
+    """A batch summary given in memory, or read from its file (``lazy``: opened, to read a few variables)."""
+    if isinstance(item, xr.Dataset):
+        return contextlib.nullcontext(item) if lazy else item
+    return xr.open_dataset(item, engine="netcdf4") if lazy else xr.load_dataset(item, engine="netcdf4")
 
 
 def fleet_coverage(summary_files: Sequence[str | os.PathLike | xr.Dataset], settings: dict, fit) -> list[FoldCoverage]:
@@ -419,12 +423,14 @@ def fleet_coverage(summary_files: Sequence[str | os.PathLike | xr.Dataset], sett
         ``envelope -> (model, sampled bound PSD)`` on the constraints
         (``constraint_frequency`` of the summaries).
     """
-    stations = []
+    stations, grid = [], None
     for p in summary_files:
-        stations += [str(s) for s in _summary(p)["station"].values]
+        with _summary(p, lazy=True) as sm:
+            stations += [str(s) for s in sm["station"].values]
+            if grid is None:
+                grid = sm["constraint_grid"].values.astype(str)
     folds = station_folds(stations, int(settings["folds"]), int(settings["seed"]))
     f, by_station, by_year, counts, year_counts = fold_envelopes(map(_summary, summary_files), folds)
-    grid = _summary(summary_files[0])["constraint_grid"].values.astype(str)
     out = held_out_fits(by_station, [str(j) for j in range(len(counts))], counts, fit, f, "station", grid=grid)
     if settings.get("by_year", True) and len(by_year) > 1:
         years = list(by_year)
