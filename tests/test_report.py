@@ -17,11 +17,11 @@ def test_import_leaves_the_users_matplotlib_backend_alone():
     assert out.strip() == "svg"
 
 
-def test_window_figure_renders_png_and_a_pdf_page():
+def test_window_figure_renders_png_and_a_vector_pdf():
     from tropobound.report.figures import fig_window
     from tropobound.report.render import render
 
-    png, pdf = render(fig_window(64800.0, 129600.0), "Window", "the Langel window")
+    png, pdf = render(fig_window(64800.0, 129600.0))
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and pdf[:5] == b"%PDF-"
 
 

@@ -67,11 +67,11 @@ __all__ = [
 ]
 
 
-def _page_job(kind: str, data: dict, section: str, caption: str, cache_dir: str | Path | None) -> tuple[bytes, bytes]:
+def _page_job(kind: str, data: dict, cache_dir: str | Path | None) -> tuple[bytes, bytes]:
     """One page, drawn (or read back from the cache) from the page's own data (possibly in a worker)."""
     from tropobound.cache import memoize
 
-    return memoize(render_page, cache_dir)(kind, data, section, caption)
+    return memoize(render_page, cache_dir)(kind, data)
 
 
 #: What each figure of the report's ``figures/`` shows (name, kind, run, stations), for Snakemake's report.
@@ -238,7 +238,7 @@ def draw_figures(
         ),
     ):
         data = fig4 if kind == "envelope" else fleet_figure_data(run, kind, margins)
-        write(name, head, caption, *_page_job(kind, data, head, caption, cache_dir), kind=kind)
+        write(name, head, caption, *_page_job(kind, data, cache_dir), kind=kind)
     order = stations_to_draw(margins, run.segments, closest)
     if hasattr(run.psd, "subset"):  # PSDs read on access: read the drawn stations' once, bundle by bundle
         run = dataclasses.replace(run, psd=run.psd.subset(order))
@@ -248,10 +248,7 @@ def draw_figures(
     jobs = [(kind, k, group) for k, group in enumerate(pages) for kind in ("stations", "station_psds")]
     section = f"Stations: {run_title(run)}"
     # each job carries only its page's data (a few stations' series and PSDs), not the run
-    args = [
-        (kind, station_page_data(run, kind, group), section, STATION_CAPTIONS[kind], cache_dir)
-        for kind, _, group in jobs
-    ]
+    args = [(kind, station_page_data(run, kind, group), cache_dir) for kind, _, group in jobs]
     if processes > 1 and len(jobs) > 2:
         with multiprocessing.get_context("fork").Pool(processes) as pool:
             drawn = pool.starmap(_page_job, args, chunksize=1)
@@ -282,15 +279,15 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
     figdir.mkdir(parents=True, exist_ok=True)
     pdf_path, html_path = out / "report.pdf", out / "summary.html"
     pdf_items: list[TableItem | FigureItem] = []  # the PDF's tables and figures, in report order
-    figures: list[tuple[str, str, Path]] = []  # (section, caption, png) in report order
+    figures: list[Path] = []  # every PNG, in report order
     records: list[dict] = []  # what each figure shows, for Snakemake's report (FIGURE_INDEX)
 
     def add(section: str, caption: str, png_path: Path, pdf: bytes, kind: str, run: str, stations=()) -> None:
-        figures.append((section, caption, png_path))
+        figures.append(png_path)
         records.append({"name": png_path.stem, "kind": kind, "run": run, "stations": list(stations)})
         title = FIGURE_KINDS[kind][1] + (f": {', '.join(stations)}" if stations else "")
         pdf_items.append(FigureItem(section, caption, pdf, bookmark=title))
-        sections_of(section).blocks.append(figure_block(title, caption, png_path, anchor(section, png_path.stem)))
+        html_section(section).blocks.append(figure_block(title, caption, png_path, anchor(section, png_path.stem)))
 
     def copy(src: Path, d: dict) -> None:
         """A figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
@@ -301,28 +298,27 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
 
     sections: dict[str, Section] = {}  # the HTML page's sections, by title, in report order
 
-    def section(title: str) -> Section:
+    def html_section(title: str) -> Section:
         if title not in sections:
             sections[title] = Section(anchor(title), title)
         return sections[title]
 
     def table_section(title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
         pdf_items.append(TableItem(heading, title, pdf_tables))
-        sec = section(heading)
+        sec = html_section(heading)
         for h, df in html_tables:
             sec.blocks.append(table_block(h, df, anchor(heading, h)))
 
     def add_new(fig: Figure, name: str, section: str, caption: str, kind: str, run: str = "") -> None:
-        png, pdf = render(fig, section, caption)
+        png, pdf = render(fig)
         (figdir / f"{name}.png").write_bytes(png)
         add(section, caption, figdir / f"{name}.png", pdf, kind, run)
 
-    sections_of = section
     cards: list[Card] = []
     for run in runs:
         head = f"Bound: {run_title(run)}"
         cards.append(_card(run, head))
-        sec = section(head)
+        sec = html_section(head)
         if run.frontier is not None:
             sec.blocks.append(
                 plot_block(
@@ -424,7 +420,7 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
     build_pdf(pdf_items, pdf_path)
     html_path.write_text(render_html(cards, list(sections.values())))
     (figdir / FIGURE_INDEX).write_text(json.dumps(records, indent=1))
-    return {"pdf": pdf_path, "html": html_path, "figures": [p for _, _, p in figures]}
+    return {"pdf": pdf_path, "html": html_path, "figures": figures}
 
 
 def _card(run: RunSummary, head: str) -> Card:
@@ -501,7 +497,7 @@ def draw_imu_figures(imu: ImuOutputs, out_dir: str | Path) -> list[dict]:
             "bound (one linear program each); every point of it bounds the data.",
         ),
     ):
-        png, pdf = render(fig, sec, cap)
+        png, pdf = render(fig)
         (out / f"{name}.png").write_bytes(png)
         (out / f"{name}.pdf").write_bytes(pdf)
         index.append(

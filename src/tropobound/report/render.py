@@ -9,12 +9,13 @@ figure on its A4 page (scaled, not rasterised) and writes the bookmarks.
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from xml.sax.saxutils import escape
 
 import pandas as pd
 from matplotlib.figure import Figure
 
-from tropobound.report.figures import PAGE, PAGE_FIGURES
+from tropobound.report.figures import PAGE_FIGURES
 
 __all__ = [
     "png_bytes",
@@ -45,17 +46,15 @@ def pdf_bytes(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
-def render(fig: Figure, section: str = "", caption: str = "") -> tuple[bytes, bytes]:
-    """A figure as PNG bytes (for the HTML page) and as a one-page vector PDF (placed by :func:`build_pdf`).
-
-    ``section`` and ``caption`` are not drawn here: the report sets them under the figure.
-    """
+def render(fig: Figure) -> tuple[bytes, bytes]:
+    """A figure as PNG bytes (for the HTML page) and as a one-page vector PDF (placed, with its heading and
+    caption, by :func:`build_pdf`)."""
     return png_bytes(fig), pdf_bytes(fig)
 
 
-def render_page(kind: str, data: dict, section: str, caption: str) -> tuple[bytes, bytes]:
+def render_page(kind: str, data: dict) -> tuple[bytes, bytes]:
     """A figure of :data:`~tropobound.report.figures.PAGE_FIGURES` drawn from its data (PNG, vector PDF)."""
-    return render(PAGE_FIGURES[kind](data), section, caption)
+    return render(PAGE_FIGURES[kind](data))
 
 
 @dataclass
@@ -75,7 +74,6 @@ class FigureItem:
     caption: str
     pdf: bytes
     bookmark: str = ""
-    extra: dict = field(default_factory=dict)
 
 
 def _styles():
@@ -116,17 +114,15 @@ def _tables_pdf(item: TableItem) -> tuple[bytes, list[tuple[str, int]]]:
             starts.append((self.name, self.canv.getPageNumber() - 1))
 
     def para(text: str, style: str = "BodyText") -> Paragraph:
-        from xml.sax.saxutils import escape
-
         return Paragraph(escape(text), styles[style])
 
     story = [para(item.title, "Heading1")]
     width = A4[0] - 2 * MARGIN
     for heading, df in item.tables:
         story += [Mark(heading), para(heading, "Heading3")]
-        rows = [[para(str(c)) for c in df.columns]] + [[para(_cell(v)) for v in r] for r in df.itertuples(index=False)]
         if not df.columns.size:
             continue
+        rows = [[para(str(c)) for c in df.columns]] + [[para(_cell(v)) for v in r] for r in df.itertuples(index=False)]
         t = Table(rows, repeatRows=1, colWidths=[width / df.columns.size] * df.columns.size, hAlign="LEFT")
         t.setStyle(
             TableStyle(
@@ -159,8 +155,6 @@ def _text_page(heading: str, captions: list[tuple[float, float, str]]) -> bytes:
     c = Canvas(buf, pagesize=A4)
     c.setFont("Helvetica-Bold", 11)
     c.drawString(MARGIN, A4[1] - MARGIN - 11, heading)
-    from xml.sax.saxutils import escape
-
     for x, y, text in captions:
         Frame(x, y - CAPTION, A4[0] - 2 * MARGIN, CAPTION, showBoundary=0, leftPadding=0, topPadding=2).addFromList(
             [Paragraph(escape(text), styles["BodyText"])], c
@@ -174,8 +168,9 @@ def _figure_pages(items: list[FigureItem], writer):
     """Figures of one section packed top to bottom on A4 pages added to ``writer``, each scaled to the text
     width (and the page), vector; yields ``(page index, [items on it])``."""
     from pypdf import PdfReader, Transformation
+    from reportlab.lib.pagesizes import A4
 
-    width, height = PAGE[0] * POINTS, PAGE[1] * POINTS
+    width, height = A4  # the text page's size, which the figures are placed on
     usable = width - 2 * MARGIN
     pages: list[list[tuple[FigureItem, object, float, float]]] = [[]]
     y = height - MARGIN - HEADING
