@@ -34,7 +34,7 @@ window:
 psd:
   estimator: prewhitened   # or "direct" (plain Eq. 13 on the gapped sample ACF)
   pad_factor: 4
-  confidence: 0.95         # the envelope of the segments' upper 0.95 limits; 0: of the Eq. 13 estimates (the paper)
+  confidence: 0            # 0: the envelope of the Eq. 13 estimates (the paper's); p: of their upper p limits (a priced extra step)
   batch_size: auto         # stations per PSD job: auto (about n/16 within 20..256, / years) or a number
   threads: 1               # Dask threads per PSD job
 
@@ -68,18 +68,25 @@ verify:
 
 bound:
   model: fogm              # fogm (the paper's) | fogm_white (FOGM + white noise, the white part in R)
-  tau_criterion: min_sigma # min_sigma | min_log_excess | fixed
+  tau_criterion: min_sigma # min_sigma | min_log_excess | min_predicted_variance (by bound.filter) | fixed
   tau_s: null              # the tau for "fixed"
   tau_grid:
     min_s: 600
     max_s: 1000000
     n: 200
-  inflation: cross_validated  # none | cross_validated (the largest inflation a held-out fold needed) | dB
+  # The probability that a new station of the same population (a new year of a fleet station, when
+  # years are held out) lies below the bound at every frequency of the fit: reached by holding each
+  # station out in turn (split-conformal; the paper's bound is the floor). null: the paper's bound.
+  coverage: 0.95
+  coverage_strict: false   # true: a level the number of stations cannot reach is an error, not a warning
+  margin_db: 0             # a fixed margin (dB) on top, its price in sigma stated in the model record
+  filter:                  # the user's filter, for tau_criterion min_predicted_variance (the worked example)
+    interval_s: null       # measurement interval, s (null: the data's)
+    sigma_range_m: 0.05    # white ranging noise sd, m
+    mission_s: 64800       # the variance is predicted at the end of this mission (s)
 
-coverage:                  # held-out coverage of the bound (model/coverage.csv, .json)
-  folds: 5                 # K folds by station (a seeded permutation of the sorted ids)
-  by_year: true            # also hold out each record year (365.25 d from the first epoch) when there are two
-  seed: 0
+coverage:                  # the calibration's units (model/coverage*.csv, coverage.json)
+  by_year: true            # station-years instead of stations when the record spans two record years
 
 report:
   closest_stations: 24     # per-station pages for the stations closest to the bound (plus every fault / unstable one)
@@ -112,9 +119,11 @@ imu:                       # static IMU recordings -> white + FOGM + random-walk
     method: welch          # or "periodogram" (whole record)
     segments: 4            # Welch: record / segments per FFT, half overlap (7 averages)
     bins_per_decade: 10    # PSD ordinates averaged in log-spaced bins
-    confidence: 0.95       # the bound clears each bin's upper confidence limit (chi-square); 0: the estimate
+    confidence: 0          # 0: the estimates (the paper's); p: each bin's upper p chi-square limit
   allan:
     min_clusters: 9        # largest averaging time leaves at least this many clusters
   bound:
     tau_grid: {min_s: 0.1, max_s: 100000, n: 50}   # tau_G scanned, one linear program each
-    inflation: cross_validated  # none | cross_validated (per channel, from leaving one recording out) | dB
+    coverage: 0.95         # probability a new recording lies below the bound (leave one recording out)
+    coverage_strict: false
+    margin_db: 0

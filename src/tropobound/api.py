@@ -4,8 +4,8 @@
 validation against the data contract, segmentation and classification
 (Section 3, Appendix A), the windowed ACF-to-PSD estimates of each segment
 (Eq. 11-13), the envelope over every segment of every station (Eq. 19), the
-held-out folds and their inflation, and the bound (a FOGM, Section 5.1, or
-the configured model). The settings are the workflow's: the keys of
+calibration of its coverage on stations held out one at a time, and the
+bound (a FOGM, Section 5.1, or the configured model) lifted to it. The settings are the workflow's: the keys of
 ``config/config.yaml``, with the schema's defaults for whatever is not given.
 
 Memory holds the whole fleet at once: this is for a notebook's few to few
@@ -25,13 +25,14 @@ import xarray as xr
 from tropobound.config import settings as _settings
 from tropobound.errors import InputError
 from tropobound.io.residuals import Plausibility, validate_residuals
-from tropobound.noise.models import NoiseModel, model_components
+from tropobound.noise.models import NoiseModel
 from tropobound.spectral.psd import max_lag_samples
 from tropobound.stages.coverage import (
+    Calibration,
     coverage_record,
     fleet_coverage,
     held_out_envelopes,
-    inflation_db,
+    margin_db_setting,
     offered_bound_fit,
 )
 from tropobound.stages.fit import FleetFit, fleet_envelope, fleet_model
@@ -52,8 +53,8 @@ class FleetBound:
     Attributes
     ----------
     model : NoiseModel
-        The bound offered (after ``bound.inflation``): its ``sampled_psd(f, dt)``
-        lies on or above the envelope at every frequency.
+        The bound offered (lifted to ``bound.coverage``, plus ``bound.margin_db``):
+        its ``sampled_psd(f, dt)`` lies on or above the envelope at every frequency.
     fit : FleetFit
         The fit behind it: ``kind``, ``sigma`` (m), ``tau`` (s), the frontier,
         the minimum margin and where it falls, and the inflation applied.
@@ -65,10 +66,13 @@ class FleetBound:
         Every segment of every station with its category, statistics and, for
         faults, step and statistic: the workflow's ``segments.csv``.
     coverage : dict
-        The held-out folds (by station, and by record year when the record
-        spans two): the workflow's ``model/coverage.json``.
+        The calibration (stations, or station-years when the record spans
+        two, held out one at a time): the coverage statement, requested and
+        reached, the scores; the workflow's ``model/coverage.json``.
     inflation_db : float
-        What ``bound.inflation`` raised the fitted model by, dB.
+        What the calibration and ``bound.margin_db`` raised the fitted model's PSD by, dB.
+    calibration : Calibration
+        Every held-out unit's score (:class:`tropobound.stages.coverage.Calibration`).
     settings : dict
         The full configuration used, defaults filled in.
     """
@@ -80,6 +84,7 @@ class FleetBound:
     coverage: dict
     inflation_db: float
     settings: dict = field(repr=False)
+    calibration: Calibration | None = field(default=None, repr=False)
 
 
 def _station_ids(n: int) -> list[str]:
@@ -215,9 +220,15 @@ def fit_bound(
     env = fleet_envelope([batch_envelope(spectra)])
     segments = segments_table(spectra)
     held_out = held_out_envelopes(spectra, ds["time"].values[0])
-    fit_fold = offered_bound_fit(held_out, step, cfg["bound"])
-    folds = fleet_coverage([held_out], cfg["coverage"], fit_fold)
-    coverage = coverage_record(folds, model_components, {**cfg["coverage"], "bound_model": cfg["bound"]["model"]})
-    db = inflation_db(cfg["bound"]["inflation"], coverage)
-    fit, out, _ = fleet_model(env, step, cfg["bound"], inflation_db=db)
-    return FleetBound(fit.model, fit, out, segments, coverage, db, cfg)
+    b = cfg["bound"]
+    calibration = fleet_coverage(
+        [held_out],
+        offered_bound_fit(held_out, step, b),
+        coverage=b["coverage"],
+        by_year=cfg["coverage"]["by_year"],
+        strict=b["coverage_strict"],
+    )
+    coverage = coverage_record(calibration)
+    db = coverage["applied_db"] + margin_db_setting(b["margin_db"])
+    fit, out, _ = fleet_model(env, step, b, inflation_db=db)
+    return FleetBound(fit.model, fit, out, segments, coverage, db, cfg, calibration)

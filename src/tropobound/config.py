@@ -24,6 +24,7 @@ __all__ = [
     "SCHEMA",
     "settings",
     "check_config",
+    "check_retired",
     "check_path",
     "check_scheduler",
     "check_window",
@@ -35,6 +36,29 @@ MIN_WINDOW_SAMPLES = 4
 
 #: The configuration's JSON schema, shipped with the package; the workflow validates against it too.
 SCHEMA = Path(__file__).resolve().parent / "data" / "config.schema.yaml"
+
+
+#: Keys an earlier release had, with what replaced them (a config that still sets one is refused with this).
+RETIRED_KEYS = {
+    ("bound", "inflation"): "replaced by bound.coverage (a stated probability, calibrated on held-out stations) "
+    "and bound.margin_db (a fixed margin in dB): cross_validated is bound.coverage, none is bound.coverage: null, "
+    "a number of dB is bound.margin_db",
+    ("imu", "bound", "inflation"): "replaced by imu.bound.coverage and imu.bound.margin_db (as bound.inflation)",
+    ("coverage", "folds"): "the calibration leaves one station (or station-year) out at a time; remove the key",
+    ("coverage", "seed"): "the calibration leaves one station (or station-year) out at a time; remove the key",
+}
+
+
+def check_retired(config: Mapping) -> None:
+    """Refuse a key of an earlier release (:data:`RETIRED_KEYS`), saying what replaced it."""
+    for path, why in RETIRED_KEYS.items():
+        node = config
+        for k in path:
+            node = node.get(k) if isinstance(node, Mapping) else None
+            if node is None:
+                break
+        else:
+            raise ConfigError(".".join(path), f"is no longer a setting: {why}")
 
 
 def _merge(base: dict, over: Mapping) -> dict:
@@ -57,6 +81,7 @@ def settings(overrides: Mapping | None = None) -> dict:
     from snakemake.utils import validate
 
     cfg = _merge({}, overrides or {})
+    check_retired(cfg)
     schema = yaml.safe_load(SCHEMA.read_text())
     error = jsonschema.exceptions.best_match(jsonschema.validators.validator_for(schema)(schema).iter_errors(cfg))
     if error is not None:

@@ -4,7 +4,7 @@
 files: each recording's contract check, turn-on bias, log-binned two-sided
 PSD with its upper confidence limit and Allan deviation; the envelope over
 the recordings per channel; the white + FOGM + random-walk bound (Eq. 26);
-leaving one recording out and the inflation that asks for. The settings are
+holding each recording out in turn and the lift to its calibrated coverage. The settings are
 the ``imu`` keys of ``config/config.yaml``, with the schema's defaults.
 """
 
@@ -34,7 +34,7 @@ class ImuBound:
     Attributes
     ----------
     models : dict of str to NoiseModel
-        Per channel, the bound offered (after ``imu.bound.inflation``), in SI
+        Per channel, the bound offered (lifted to ``imu.bound.coverage``), in SI
         units (rad/s for gyros, m/s2 for accelerometers).
     fits : dict of str to CompositeFit
         The fits behind them: white level ``N0``, FOGM ``sigma_G`` and

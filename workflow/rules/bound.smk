@@ -1,8 +1,9 @@
 # Fleet reduction (Eq. 19) and the FOGM bound, per run: one job (the segment table, the
 # envelope, the fit), so a single-station rerun starts as few processes as it can. The fit is
 # a candidate (model/fit.json) until `verify` has checked it: verify writes model/fleet_model.json.
-# `coverage` fits the same bound K times without a fold of stations (and without each record year)
-# and measures its margin over the fold; `bound.inflation` turns that into the model offered.
+# `coverage` calibrates it: each station (or station-year) left out in turn, the bound refitted
+# without it and scored on it; the rank quantile of the scores at `bound.coverage` is the lift
+# the offered model gets (split-conformal; tropobound.stages.coverage).
 
 
 rule coverage:
@@ -11,6 +12,7 @@ rule coverage:
         summaries=batch_files(".summary.nc"),
     output:
         table="results/{run}model/coverage.csv",
+        units="results/{run}model/coverage_units.csv",
         record="results/{run}model/coverage.json",
     log:
         "logs/{run}coverage.log",
@@ -23,7 +25,9 @@ rule coverage:
         runtime=30,
     params:
         bound=fit_settings(),
-        coverage=config["coverage"],
+        level=config["bound"]["coverage"],
+        strict=config["bound"]["coverage_strict"],
+        by_year=config["coverage"]["by_year"],
         cache=cache_dir(),
     script:
         "../scripts/coverage.py"

@@ -258,6 +258,7 @@ def run_targets(prefix):
         f"{prefix}model/frontier.csv",
         f"{prefix}model/coverage.csv",
         f"{prefix}model/coverage.json",
+        f"{prefix}model/coverage_units.csv",
         f"{prefix}segments.csv",
         f"{prefix}verify/summary.csv",
         f"{prefix}verify/verify.json",
@@ -300,8 +301,9 @@ def model_settings():
 
 
 def fit_settings():
-    """The `bound` keys a fit depends on (not `inflation`, which only `fit_bound` applies)."""
-    return {k: v for k, v in config["bound"].items() if k != "inflation"}
+    """The `bound` keys a fit depends on (not `margin_db`, which only `fit_bound` applies, nor the coverage level,
+    which only the calibration's quantile reads)."""
+    return {k: v for k, v in config["bound"].items() if k not in ("margin_db", "coverage", "coverage_strict")}
 
 
 def imu_settings(*keys):

@@ -1,4 +1,5 @@
-"""Segment table, fleet envelope (Eq. 19), FOGM bound, frontier and model record (rule fit_bound)."""
+"""Segment table, fleet envelope (Eq. 19), the bound lifted to its calibrated coverage, frontier and model record
+(rule fit_bound)."""
 
 import json
 
@@ -8,8 +9,17 @@ import xarray as xr
 from tropobound.io.files import read_table, write_netcdf, write_text
 from tropobound.io.products import station_index
 from tropobound.noise.bias import bias_bounds
-from tropobound.stages.coverage import inflation_db
-from tropobound.stages.fit import fleet_envelope, fleet_model, fleet_model_record, frontier_table
+from tropobound.stages.coverage import margin_db_setting
+from tropobound.stages.fit import (
+    bound_constraints,
+    conservatism_steps,
+    coverage_fields,
+    criteria_compared,
+    fleet_envelope,
+    fleet_model,
+    fleet_model_record,
+    frontier_table,
+)
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
@@ -22,9 +32,9 @@ with logged(snakemake.log[0]) as log:
     station_index(snakemake.input.segments, tables).to_csv(snakemake.output.index, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
     coverage = json.loads(open(snakemake.input.coverage).read())
-    setting = cfg["bound"]["inflation"]
-    db = inflation_db(setting, coverage)
-    fit, out, candidates = fleet_model(env, dt, cfg["bound"], cache_dir=snakemake.params.cache, inflation_db=db)
+    margin = margin_db_setting(cfg["bound"]["margin_db"])
+    lift = float(coverage["applied_db"]) + margin
+    fit, out, candidates = fleet_model(env, dt, cfg["bound"], cache_dir=snakemake.params.cache, inflation_db=lift)
     record = fleet_model_record(
         fit,
         out,
@@ -36,18 +46,11 @@ with logged(snakemake.log[0]) as log:
         candidates=candidates,
     )
     record["bias"] = bias_bounds(segs)[0] | {"window_s": float(cfg["window"]["T1_s"])}
-    record["inflation"] = {
-        "setting": setting,
-        "db": db,
-        "cross_validated_db": coverage["inflation_needed_db"] if coverage["n_folds"] else None,
-        "evidence": {
-            "record": "model/coverage.json",
-            "n_folds": coverage["n_folds"],
-            "splits": coverage["splits"],
-            "folds_needing_inflation": coverage["folds_needing_inflation"],
-            "fraction_exceeding_bound": coverage["fraction_exceeding_bound"],
-        },
-    }
+    record.update(coverage_fields(coverage, margin))
+    confidence = float(cfg["psd"]["confidence"])
+    record["conservatism"] = conservatism_steps(env, dt, cfg["bound"], confidence, coverage["applied_db"], margin)
+    f_c, e_c = bound_constraints(env)
+    record["tau_criteria"] = criteria_compared(e_c, f_c, dt, cfg["bound"], lift)
     write_netcdf(out, snakemake.output.envelope)
     frontier_table(fit).to_csv(snakemake.output.frontier, index=False)
     write_text(json.dumps(record, indent=2), snakemake.output.fit)
@@ -63,3 +66,6 @@ with logged(snakemake.log[0]) as log:
         fit.margin_frequency,
         record["driving_station"],
     )
+    log.info("%s", coverage["statement"])
+    for w in record["warnings"]:
+        log.warning("%s", w)

@@ -6,7 +6,7 @@ import xarray as xr
 
 from tropobound import __version__
 from tropobound.io.files import write_netcdf
-from tropobound.stages.coverage import coverage_table
+from tropobound.stages.coverage import units_table
 from tropobound.stages.imu import bound_channels, feasible_table, imu_model_record
 from tropobound.stages.provenance import file_sha256
 from tropobound.stages.runlog import logged
@@ -14,33 +14,30 @@ from tropobound.stages.runlog import logged
 with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.imu
     specs = [xr.load_dataset(p, engine="netcdf4") for p in snakemake.input.spectra]
-    env, fits, folds, coverage = bound_channels(specs, cfg["bound"])
-    coverage_table(folds).to_csv(snakemake.output.coverage, index=False)
+    env, fits, cals, coverage = bound_channels(specs, cfg["bound"])
+    units_table(cals).to_csv(snakemake.output.coverage, index=False)
     prov = {
         "tropobound_version": __version__,
         "config": cfg,
         "inputs": {p: file_sha256(p) for p in snakemake.input.recordings},
     }
     model = imu_model_record(fits, env, specs, cfg["datasheet"] or None, prov)
-    model["inflation"] = {"setting": cfg["bound"]["inflation"], "record": "imu/coverage.csv"}
+    model["coverage_requested"] = cfg["bound"]["coverage"]
+    model["coverage_reached"] = min(coverage[c]["coverage_reached"] for c in coverage)
+    model["n_units"] = max(coverage[c]["n_units"] for c in coverage)
+    model["held_out"] = "recording"
+    model["warnings"] = [coverage[c]["warning"] for c in coverage if coverage[c]["warning"]]
     for c, entry in model["channels"].items():
-        entry["inflation_db"] = coverage[c]["applied_db"]
-        entry["coverage"] = {k: v for k, v in coverage[c].items() if k != "settings"}
+        entry["inflation_db"] = coverage[c]["lift_db"]
+        entry["coverage"] = coverage[c]
     write_netcdf(env, snakemake.output.envelope)
     feasible_table(fits).to_csv(snakemake.output.feasible, index=False)
     with open(snakemake.output.model, "w") as fh:
         json.dump(model, fh, indent=2)
     for c, r in coverage.items():
-        for x in r["folds"]:
-            log.info(
-                "%s without %s: min margin %.3g dB at %.4g Hz, inflation %.3g dB, exceeding in %s",
-                c,
-                x["fold"],
-                x["min_margin_db"],
-                x["min_margin_frequency_hz"],
-                x["inflation_needed_db"],
-                x["bands_exceeding_bound_hz"],
-            )
+        log.info("%s: %s", c, r["statement"])
+    for w in model["warnings"]:
+        log.warning("%s", w)
     for c, e in model["channels"].items():
         log.info(
             "%s: N0 %.4g, sigma_G %.4g, tau_G %.4g s, K %.4g (%s); margin %.3g dB",

@@ -62,7 +62,14 @@ properties:
     properties:
       estimator: {type: string, enum: [prewhitened, direct], default: prewhitened}
       pad_factor: {type: integer, minimum: 1, maximum: 64, default: 4}
-      confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.95}
+      confidence:
+        description: >-
+          0 (the default, the paper's): the envelope of the segments' Eq. 13 estimates; p: of their upper p
+          confidence limits, a conservative step whose price in sigma the model record states
+        type: number
+        minimum: 0
+        exclusiveMaximum: 1
+        default: 0
       batch_size:
         default: auto
         oneOf:
@@ -115,7 +122,14 @@ properties:
     default: {}
     properties:
       model: {type: string, enum: [fogm, fogm_white, fogm_white_rw], default: fogm}
-      tau_criterion: {type: string, enum: [min_sigma, min_log_excess, fixed], default: min_sigma}
+      tau_criterion:
+        description: >-
+          how the frontier point is chosen: min_sigma (the smallest sigma), min_log_excess (closest in shape),
+          min_predicted_variance (the smallest tropospheric variance the bound.filter predicts at its mission end),
+          fixed (tau_s)
+        type: string
+        enum: [min_sigma, min_log_excess, min_predicted_variance, fixed]
+        default: min_sigma
       tau_s: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
       tau_grid:
         type: object
@@ -125,20 +139,43 @@ properties:
           max_s: {type: number, exclusiveMinimum: 0, default: 1000000}
           n: {type: integer, minimum: 3, default: 200}
         additionalProperties: false
-      inflation:
-        description: none (the fitted bound), cross_validated (raised by the largest inflation a held-out fold needed), or a number of dB >= 0
-        oneOf:
-          - {type: string, enum: [none, cross_validated]}
-          - {type: number, minimum: 0}
-        default: cross_validated
+      coverage:
+        description: >-
+          the probability that a new station of the same population (or a new year of one of the fleet's
+          stations, when years are held out) lies below the bound at every frequency of the fit; reached by
+          leave-one-out split-conformal calibration (the paper's bound is the floor); null: the paper's bound,
+          uncalibrated
+        type: ["number", "null"]
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.95
+      coverage_strict:
+        description: "true: a coverage that the number of units held out cannot reach is an error, not a warning"
+        type: boolean
+        default: false
+      margin_db:
+        description: a fixed margin (dB >= 0) stacked on the calibrated bound; its price in sigma is stated
+        type: number
+        minimum: 0
+        default: 0
+      filter:
+        description: the user's filter, for tau_criterion min_predicted_variance (the worked example's receiver)
+        type: object
+        default: {}
+        properties:
+          interval_s: {type: ["number", "null"], exclusiveMinimum: 0, default: null, description: "measurement interval, s (null: the data's)"}
+          sigma_range_m: {type: number, exclusiveMinimum: 0, default: 0.05, description: "white ranging noise sd, m"}
+          mission_s: {type: number, exclusiveMinimum: 0, default: 64800, description: "mission duration, s (18 h: the default T1)"}
+        additionalProperties: false
     additionalProperties: false
   coverage:
     type: object
     default: {}
     properties:
-      folds: {type: integer, minimum: 2, default: 5}
-      by_year: {type: boolean, default: true}
-      seed: {type: integer, minimum: 0, default: 0}
+      by_year:
+        description: hold out station-years (a new year of a fleet station) instead of stations when the record spans two record years
+        type: boolean
+        default: true
     additionalProperties: false
   report:
     type: object
@@ -194,7 +231,7 @@ properties:
           method: {type: string, enum: [welch, periodogram], default: welch}
           segments: {type: integer, minimum: 1, default: 4}
           bins_per_decade: {type: integer, minimum: 1, default: 10}
-          confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.95}
+          confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0}
         additionalProperties: false
       allan:
         type: object
@@ -214,12 +251,14 @@ properties:
               max_s: {type: number, exclusiveMinimum: 0, default: 100000}
               n: {type: integer, minimum: 1, default: 50}
             additionalProperties: false
-          inflation:
-            description: none, cross_validated (per channel, the largest inflation leaving one recording out needed), or dB
-            oneOf:
-              - {type: string, enum: [none, cross_validated]}
-              - {type: number, minimum: 0}
-            default: cross_validated
+          coverage:
+            description: the probability that a new recording lies below the bound at every bin (leave one recording out, split-conformal); null for none
+            type: ["number", "null"]
+            exclusiveMinimum: 0
+            exclusiveMaximum: 1
+            default: 0.95
+          coverage_strict: {type: boolean, default: false}
+          margin_db: {type: number, minimum: 0, default: 0}
         additionalProperties: false
     additionalProperties: false
 additionalProperties: false

@@ -19,6 +19,7 @@ PSD over that band); a posteriori (after-update) covariances.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -46,6 +47,7 @@ __all__ = [
     "error_moments_from_series",
     "driven_outer_sum",
     "tropo_covariance",
+    "mission_variances",
 ]
 
 
@@ -712,3 +714,42 @@ def check_coordinates(ex: GNSSExample, K: np.ndarray, P: np.ndarray) -> np.ndarr
     Km = C @ np.asarray(K) @ ex.mapping  # (..., n_c, 1)
     cross = w * Km @ g.T
     return P - cross - np.swapaxes(cross, -1, -2) + w * (g @ g.T)
+
+
+def mission_variances(models: Sequence[NoiseModel], dt: float, duration: float, sigma_range_m: float) -> np.ndarray:
+    """The zenith tropospheric variance the worked example's filter predicts at the end of a mission, per model.
+
+    Each model is the design of :func:`gnss_example` (six satellites,
+    ranging noise ``sigma_range_m``, measurements every ``dt`` s), started
+    from its prior (:attr:`StateSpace.P0`: the tropospheric state at its
+    stationary variance) and run for ``duration`` s by the time-varying
+    Riccati recursion of :func:`riccati`, all models at once. The variance is
+    that of the estimate of the whole zenith residual (:func:`check_coordinates`:
+    a white part included), m**2. This is what ``bound.tau_criterion:
+    min_predicted_variance`` minimises over the frontier: the tightest bound
+    for the user's filter rather than for sigma alone.
+    """
+    if not models:
+        return np.zeros(0)
+    examples = [gnss_example(m, dt, sigma_range_m=sigma_range_m) for m in models]
+    shapes = {ex.design.F.shape for ex in examples}
+    if len(shapes) != 1:
+        raise ValueError("mission_variances takes models of one kind (the same tropospheric states)")
+    F = np.stack([ex.design.F for ex in examples])
+    Q = np.stack([ex.design.Q for ex in examples])
+    H = np.stack([ex.design.H for ex in examples])
+    R = np.stack([ex.design.R for ex in examples])
+    Pm = np.stack([np.asarray(ex.design.P0, float) for ex in examples])
+    Ht = np.swapaxes(H, -1, -2)
+    eye = np.eye(F.shape[-1])
+    for _ in range(max(1, int(np.ceil(duration / dt)))):
+        S = H @ Pm @ Ht + R
+        K = np.swapaxes(np.linalg.solve(S, H @ Pm), -1, -2)
+        A = eye - K @ H
+        P = A @ Pm @ np.swapaxes(A, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
+        Pm = F @ P @ np.swapaxes(F, -1, -2) + Q
+    out = np.empty(len(models))
+    for i, ex in enumerate(examples):
+        Pc = check_coordinates(ex, K[i], 0.5 * (P[i] + P[i].T))
+        out[i] = Pc[ex.check_tropo_index, ex.check_tropo_index]
+    return out

@@ -44,6 +44,9 @@ from tropobound.report.render import FigureItem, TableItem, build_pdf, render, r
 from tropobound.report.tables import (
     classification_table,
     comparison_table,
+    conservatism_table,
+    coverage_statement,
+    criteria_table,
     faults_table,
     held_out_table,
     imu_tables,
@@ -347,10 +350,12 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             ),
             *(
                 [
+                    ("What each conservative step costs in sigma", conservatism_table(run.model)),
+                    ("The tau criteria compared: the user's filter's predicted variance", criteria_table(run.model)),
                     (
-                        "Held-out coverage: each fold against the bound fitted without it",
-                        held_out_table(run.coverage["folds"]),
-                    )
+                        "Held-out coverage: the units that set the envelope, against the bound refitted without them",
+                        held_out_table(run.coverage["setting_units"]),
+                    ),
                 ]
                 if run.coverage
                 else []
@@ -381,14 +386,15 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             "kalman",
             run.name or "fleet",
         )
-        if run.coverage and run.coverage["n_folds"]:
+        if run.coverage and run.coverage["units_setting_envelope"]:
             add_new(
                 fig_coverage(run),
                 f"coverage_{run.name or 'fleet'}",
                 head,
-                "Held-out coverage: the margin of the bound fitted without each fold (K folds of stations; "
-                "each record year when there are two) over the fold's envelope, per frequency. Below 0 dB the "
-                "held-out data exceed that bound; the dashed line is what the offered (inflated) model covers.",
+                "Held-out coverage: for each station (or station-year) that sets the envelope somewhere, the margin "
+                "of the bound refitted without it over its envelope, per frequency. Below 0 dB it exceeds that bound; "
+                "the dashed line is what the offered (lifted) model covers. Every other unit is scored against the "
+                "fleet bound itself (model/coverage_units.csv).",
                 "coverage",
                 run.name or "fleet",
             )
@@ -426,14 +432,13 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
 def _card(run: RunSummary, head: str) -> Card:
     """The run's one-screen summary: its model, the Kalman check's verdict, Figure 4 to zoom."""
     m, v = run.model, run.verify
-    inflation = m.get("inflation", {})
     return Card(
         title=run_title(run),
         section=anchor(head),
         model=f"{BOUND_NAMES[m['model']]} bound: sigma {m['sigma_m']:.4f} m, tau {m['tau_s'] / 3600:.2f} h",
         holds=bool(v["holds"]),
         check=f"worst actual/predicted variance {v['worst_ratio']:.4f}",
-        inflation=f"inflation {float(inflation.get('db', 0.0)):.2f} dB ({inflation.get('setting', 'none')})",
+        coverage=coverage_statement(m),
         plot=plot_html(envelope_plot(run.envelope, f"Envelope and bound, {run_title(run)}")),
         plot_caption="The paper's Figure 4, interactive: the envelope over every non-fault segment of every station "
         "(Eq. 19, black; hover for the station and segment that set it) and the bound (red). Zoom with the mouse.",

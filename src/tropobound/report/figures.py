@@ -222,7 +222,7 @@ def fig_frontier(data: dict) -> Figure:
             "^",
             color="darkred",
             ms=7,
-            label=f"offered, inflated by {data['inflation_db']:.2f} dB: {100 * data['offered_sigma_m']:.2f} cm",
+            label=f"offered, lifted {data['inflation_db']:.2f} dB: {100 * data['offered_sigma_m']:.2f} cm",
         )
     ax.set_xlabel("FOGM correlation time tau (h)")
     ax.set_ylabel("FOGM sigma (cm)" if white else "smallest bounding sigma (cm)")
@@ -399,27 +399,29 @@ def fig_kalman(run: RunOutputs | RunSummary) -> Figure:
 
 
 def fig_coverage(run: RunSummary) -> Figure:
-    """Held-out margins per frequency: each fold against the bound fitted without it (model/coverage.csv)."""
+    """Held-out margins per frequency: each unit setting the envelope against the bound refitted without it."""
     fig = Figure(figsize=WIDE)
     ax = fig.subplots()
     c = run.coverage_margins
-    for (split, fold), g in c.groupby(["split", "fold"], sort=False):
+    for (unit, year), g in c.groupby(["unit", "record_year"], sort=False):
         sel = (g["frequency_hz"] > 0) & np.isfinite(g["margin_db"])
-        ax.semilogx(g["frequency_hz"][sel], g["margin_db"][sel], lw=0.8, label=f"{split} {fold}")
-    infl = run.model.get("inflation", {}).get("db", 0.0)
-    ax.axhline(0.0, color="k", lw=0.8)
-    if infl:
-        ax.axhline(-infl, color="red", lw=1.2, ls="--", label=f"-{infl:.2f} dB: covered by the inflated model")
-    ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel("bound fitted without the fold / fold envelope (dB)")
+        ax.semilogx(g["frequency_hz"][sel], g["margin_db"][sel], lw=0.8, label=unit + (f" {year}" if year >= 0 else ""))
     rec = run.coverage
+    lift = rec["applied_db"]
+    ax.axhline(0.0, color="k", lw=0.8)
+    if lift:
+        ax.axhline(-lift, color="red", lw=1.2, ls="--", label=f"-{lift:.2f} dB: covered by the lifted model")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("bound refitted without the unit / its envelope (dB)")
     ax.set_title(
-        f"Held-out coverage, {run_title(run)}: {rec['n_folds']} folds ({', '.join(rec['splits'])}), "
-        f"{rec['folds_needing_inflation']} needing inflation, at most {rec['inflation_needed_db']:.2f} dB",
+        f"Held-out coverage, {run_title(run)}: {rec['n_units']} {rec['held_out']} units, reached "
+        f"{100 * rec['coverage_reached']:.1f} %"
+        + (f" of {100 * rec['coverage_requested']:g} %" if rec["coverage_requested"] else ""),
         fontsize=9,
     )
     ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=6, ncol=2)
+    if len(ax.get_lines()) <= 25:
+        ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     return fig
 

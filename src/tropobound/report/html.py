@@ -67,7 +67,7 @@ class Card:
     model: str
     holds: bool
     check: str
-    inflation: str
+    coverage: str
     plot: str = ""
     plot_caption: str = ""
 

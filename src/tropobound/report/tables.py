@@ -15,6 +15,9 @@ __all__ = [
     "verify_table",
     "comparison_table",
     "held_out_table",
+    "coverage_statement",
+    "conservatism_table",
+    "criteria_table",
     "imu_tables",
 ]
 
@@ -58,17 +61,19 @@ def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
         ("smallest margin (dB)", f"{m['min_margin_db']:.3g} at {m['min_margin_frequency_hz']:.4g} Hz"),
         *(
             [
+                ("coverage, in words", coverage_statement(m)),
+                ("coverage requested", _level(m.get("coverage_requested"))),
                 (
-                    "inflation (dB)",
-                    f"{m['inflation']['db']:.3g} ({m['inflation']['setting']}; "
-                    + (
-                        f"held-out folds needed {m['inflation']['cross_validated_db']:.3g})"
-                        if m["inflation"]["cross_validated_db"] is not None
-                        else "no held-out fold: one station)"
-                    ),
-                )
+                    "coverage reached",
+                    f"{_level(m['coverage_reached'])} ({m['n_units']} {m['held_out']} units held out)",
+                ),
+                (
+                    "lift of the fitted bound (dB)",
+                    f"{m['inflation']['db']:.3g} (calibration {m['inflation']['calibration_db']:.3g}, "
+                    f"fixed margin {m['inflation']['margin_db']:.3g})",
+                ),
             ]
-            if "inflation" in m
+            if "coverage_reached" in m
             else []
         ),
         ("driving station / segment", f"{m['driving_station']} / {m['driving_segment']}"),
@@ -80,6 +85,46 @@ def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
     if "bounds" in m:
         rows.insert(0, ("bounds (Kalman check)", "yes" if m["bounds"] else "NO: " + m["bounds_reason"]))
     return pd.DataFrame(rows, columns=["quantity", "value"])
+
+
+def _level(p: float | None) -> str:
+    return "none (the paper's bound)" if not p else f"{100 * p:.1f} %"
+
+
+def coverage_statement(m: dict) -> str:
+    """The model record's coverage claim in words, with its warning (``""`` for a record without one)."""
+    c = m.get("coverage") or {}
+    return " ".join(x for x in (c.get("statement", ""), c.get("warning", "")) if x)
+
+
+def conservatism_table(m: dict) -> pd.DataFrame:
+    """What each conservative step costs in sigma (:func:`tropobound.stages.fit.conservatism_steps`)."""
+    return pd.DataFrame(
+        [
+            {
+                "step": r["step"],
+                "sigma (cm)": f"{100 * r['sigma_m']:.2f}",
+                "tau (h)": f"{r['tau_s'] / 3600:.2f}",
+                "sigma / paper's": f"{r['sigma_ratio']:.3f}",
+            }
+            for r in m.get("conservatism", [])
+        ]
+    )
+
+
+def criteria_table(m: dict) -> pd.DataFrame:
+    """The FOGM each tau criterion picks and the tropospheric sd the user's filter predicts with it."""
+    return pd.DataFrame(
+        [
+            {
+                "tau criterion": r["criterion"] + (" *" if r["criterion"] == m["tau_criterion"] else ""),
+                "tau (h)": f"{r['tau_s'] / 3600:.2f}",
+                "sigma (cm)": f"{100 * r['sigma_m']:.2f}",
+                "predicted zenith sd at mission end (cm)": f"{100 * r['predicted_sd_m']:.3f}",
+            }
+            for r in m.get("tau_criteria", [])
+        ]
+    )
 
 
 def classification_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
@@ -149,22 +194,19 @@ def comparison_table(run: RunSummary) -> pd.DataFrame:
     return out
 
 
-def held_out_table(folds: list[dict]) -> pd.DataFrame:
-    """One row per held-out fold of a ``coverage.json`` record (:func:`tropobound.stages.coverage.coverage_record`)."""
+def held_out_table(units: list[dict]) -> pd.DataFrame:
+    """One row per held-out unit that sets the envelope (``coverage.json``'s ``setting_units``), worst first."""
     return pd.DataFrame(
         [
             {
-                "split": r["split"],
-                "held out": r["fold"],
+                "held out": r["unit"] + (f" (year {r['record_year']})" if r.get("record_year", -1) >= 0 else ""),
                 **({"channel": r["channel"]} if "channel" in r else {}),
-                "n": r["n_held_out"],
-                "min margin (dB)": f"{r['min_margin_db']:.3g}",
-                "at (Hz)": f"{r['min_margin_frequency_hz']:.4g}",
+                "score (dB)": f"{r['score_db']:.3g}",
+                "at (Hz)": f"{r['worst_frequency_hz']:.4g}",
                 "median margin (dB)": "" if r["median_margin_db"] is None else f"{r['median_margin_db']:.3g}",
                 "frequencies exceeding": f"{100 * r['fraction_exceeding_bound']:.2f} %",
-                "inflation needed (dB)": f"{r['inflation_needed_db']:.3g}",
             }
-            for r in folds
+            for r in sorted(units, key=lambda r: -r["score_db"])
         ]
     )
 
@@ -187,7 +229,8 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
                 "tau_G (s)": f"{e['tau_G_s']:.4g}",
                 "K": f"{e['K']:.4g}",
                 "margin (dB)": f"{e['min_margin_db']:.2g}",
-                "inflation (dB)": f"{e.get('inflation_db', 0.0):.3g}",
+                "lift (dB)": f"{e.get('inflation_db', 0.0):.3g}",
+                "coverage reached": _level(e.get("coverage", {}).get("coverage_reached")),
                 "bias repeat.": "" if e["bias_repeatability"] is None else f"{e['bias_repeatability']:.3g}",
             }
         )
@@ -213,6 +256,8 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
             ("PSD", f"{model['psd_convention']}, {model.get('psd_method', '')}"),
             ("objective", model["objective"]),
             ("datasheet", str(model.get("datasheet") or "none")),
+            ("coverage requested", _level(model.get("coverage_requested"))),
+            ("coverage reached", f"{_level(model.get('coverage_reached'))} ({model.get('n_units', 0)} recordings)"),
         ],
         columns=["quantity", "value"],
     )
@@ -220,14 +265,8 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
         ("The IMU model", head),
         ("Bound per channel (SI: rad/s, m/s2; N0 is Table 1's)", pd.DataFrame(rows)),
         ("In datasheet units, against the datasheet", pd.DataFrame(cmp)),
-        *(
-            [
-                (
-                    f"Leave one recording out (inflation: {model['inflation']['setting']})",
-                    held_out_table([r for e in model["channels"].values() for r in e["coverage"]["folds"]]),
-                )
-            ]
-            if "inflation" in model
-            else []
+        (
+            "Each recording held out in turn: the recordings setting the envelope, against the others' bound",
+            held_out_table([r for e in model["channels"].values() for r in e["coverage"].get("setting_units", [])]),
         ),
     ]

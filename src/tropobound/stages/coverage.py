@@ -1,42 +1,54 @@
-"""Held-out coverage: how a bound fitted without some stations, years or recordings holds on them.
+"""Calibrated coverage: the bound offered reaches a stated probability on units the fit never saw.
 
-The fleet bound is exactly as tight as the data it was fitted on allow, so its
-smallest margin over its own envelope is about 0 dB by construction. What a
-filter designer needs is its margin over data it has not seen. This module
-measures it by cross-validation:
+The paper's bound (Eq. 19 on the Eq. 13 estimates, a FOGM above it) touches
+its own envelope by construction; what a filter designer needs is how often
+data it has *not* seen lie under it. ``bound.coverage = c`` states that
+probability: **the probability that a new station of the same population
+(or, when years are held out, a new year of one of the fleet's stations)
+lies below the bound at every frequency of the fit**, "lies below" meaning
+that the envelope of its segments' estimates (what the fit takes) is under
+the bound's PSD at every constraint frequency.
 
-- the fleet by station: the stations are dealt into ``K`` folds (a seeded
-  permutation of the sorted ids, so a fold does not depend on the order of
-  the input); each fold's bound is fitted, with the run's own bound settings,
-  to the envelope of the other folds (Eq. 19) and compared with the envelope
-  of the fold;
-- the fleet by year, when the record spans more than one year: the record
-  years are 365.25-day spans from the first epoch, a segment belongs to the
-  one holding its mid-point, and each year is held out in turn;
-- the IMU by recording: leave one recording out, compare with its upper
-  confidence limits.
+It is reached by leave-one-out split-conformal calibration (jackknife):
 
-The margin of a fold is ``10 log10(bound / held-out envelope)`` per
-frequency (dB); its *inflation needed* is ``max(0, -min margin)``: by how
-much the bound's PSD must be raised for the fold to lie under it. The
-envelope compared is what the fit takes (each segment's upper confidence
-limit under ``psd.confidence``). For exchangeable stations, exactly one fold
-holds the fleet's maximum at each frequency, so the fraction of (fold,
-frequency) pairs whose held-out envelope exceeds its training envelope is
-exactly ``1/K`` (:func:`held_out_fits` tests rely on this identity); the bound
-lies above its training envelope, so its exceedance fraction is at most that.
+1. Units are the fleet's stations, or its station-years when
+   ``coverage.by_year`` is set and the record spans two record years
+   (365.25-day spans from the first epoch; a segment belongs to the one
+   holding its mid-point), or an IMU's recordings.
+2. For each unit ``i`` the bound is refitted, with the run's own settings,
+   to the envelope of all the other units, and its *score* is the smallest
+   lift that puts the unit under it: ``s_i = max_f 10 log10(E_i(f) /
+   B_{-i}(f))`` dB (negative: it lies under by that much). The envelope of
+   the others is a maximum, so it differs from the fleet's only at the
+   frequencies where unit ``i`` sets the fleet envelope: only those units
+   need a refit, all others are scored against the fleet bound
+   (:func:`leave_one_out`).
+3. The offered bound is the fleet bound raised by ``max(0, q)`` dB, with
+   ``q`` the ``k = ceil((n + 1) c)``-th smallest of the ``n`` scores. For
+   exchangeable units the score of a new unit against the fleet bound is
+   then at most ``q`` with probability at least ``k / (n + 1) >= c`` (the
+   rank argument of split-conformal prediction; exact when a larger envelope
+   gives a pointwise larger bound, as for a fixed tau, and measured by
+   ``benchmarks/tightness.py`` for the scanned one). The paper's bound is the
+   floor: a negative ``q`` never shrinks it.
+4. With ``n`` units the highest level the rank can reach is ``n / (n + 1)``.
+   A level beyond it is not silently replaced by a maximum: the largest
+   score is applied, ``coverage_reached`` says ``n / (n + 1)``, and a warning
+   (an error with ``bound.coverage_strict``) says how many units ``c`` needs.
 
-``bound.inflation`` turns the evidence into the model offered: ``none`` (the
-fitted bound), ``cross_validated`` (raised by the largest inflation any fold
-needed) or a number of dB (:func:`inflation_db`).
+``coverage_reached`` is ``#{i : s_i <= applied} / (n + 1)``: the level the
+applied lift guarantees by the same argument. The estimation noise of the
+held-out estimates is in the scores already, so no confidence limit is
+needed on top (``psd.confidence`` stays available and its price is stated).
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -48,65 +60,141 @@ from tropobound.stages.fit import offered_fit
 
 __all__ = [
     "RECORD_YEAR_S",
-    "FoldCoverage",
+    "SPLITS",
+    "HeldOutUnit",
+    "Calibration",
     "record_years",
     "held_out_envelopes",
-    "station_folds",
-    "fold_envelopes",
-    "held_out_fits",
+    "unit_rows",
+    "leave_one_out",
+    "conformal_rank",
+    "calibrate",
     "fleet_coverage",
     "offered_bound_fit",
     "recording_coverage",
     "coverage_table",
+    "units_table",
     "coverage_record",
-    "inflation_db",
+    "margin_db_setting",
 ]
 
-#: Length of a record year, s (the year folds hold out 365.25-day spans from the record's first epoch).
+#: Length of a record year, s (the year units hold out 365.25-day spans from the record's first epoch).
 RECORD_YEAR_S = 365.25 * 86400.0
+
+#: What a held-out unit is, in the words of the coverage statement.
+SPLITS = {
+    "station": "stations (a new station of the same population)",
+    "station_year": "station-years (a new year of one of the fleet's stations)",
+    "recording": "recordings (a new recording of the same sensor model)",
+}
+
+#: The fitting function the calibration calls: envelope (m2/Hz) -> (model, its sampled PSD on the same grid).
+FitFunction = Callable[[np.ndarray], tuple[object, np.ndarray]]
 
 
 @dataclass(frozen=True)
-class FoldCoverage:
-    """One held-out fold: what was left out, the bound fitted without it, and its margins.
+class HeldOutUnit:
+    """One held-out unit and its score against the bound fitted without it.
 
     Attributes
     ----------
     split : str
-        ``"station"``, ``"year"`` or ``"recording"``.
-    fold : str
-        The fold's label (its index, its record year, or the recording).
-    n_held_out : int
-        Stations (or segments' station-years, or recordings) held out.
-    model : object
-        The bound fitted without the fold (a :class:`~tropobound.noise.models.NoiseModel`).
-    frequency, bound, held_out, training : numpy.ndarray
-        Hz; the bound's sampled PSD, the fold's envelope and the other folds' envelope (m2/Hz).
+        A key of :data:`SPLITS`.
+    unit : str
+        The station (or recording).
+    record_year : int
+        The record year of a station-year unit (-1 otherwise).
+    score_db : float
+        ``max_f 10 log10(E(f) / B(f))``, dB: by how much the bound fitted
+        without the unit must be raised for the unit to lie under it at every
+        frequency (negative: it lies under by that much).
+    worst_frequency : float
+        Where the score is reached, Hz.
+    sets_envelope : bool
+        Whether the unit sets the fleet envelope somewhere (then the bound
+        without it was refitted; otherwise it is the fleet bound).
     channel : str
         The IMU channel (``""`` for the fleet).
+    frequency, bound, held_out, training : numpy.ndarray or None
+        For units that set the envelope: Hz, the refitted bound's sampled PSD,
+        the unit's envelope and the others' envelope (m2/Hz).
     """
 
     split: str
-    fold: str
-    n_held_out: int
-    model: object
-    frequency: np.ndarray
-    bound: np.ndarray
-    held_out: np.ndarray
-    training: np.ndarray
+    unit: str
+    record_year: int
+    score_db: float
+    worst_frequency: float
+    sets_envelope: bool
     channel: str = ""
-    grid: np.ndarray | None = None  # per frequency, "eq13" or "unstable" (the fleet's constraints)
+    frequency: np.ndarray | None = field(default=None, repr=False)
+    bound: np.ndarray | None = field(default=None, repr=False)
+    held_out: np.ndarray | None = field(default=None, repr=False)
+    training: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def margin_db(self) -> np.ndarray:
-        """:func:`margins_db` of the bound over the held-out envelope, per frequency."""
+        """:func:`margins_db` of the refitted bound over the unit's envelope, per frequency (refitted units)."""
         return margins_db(self.bound, self.held_out)
 
+
+@dataclass(frozen=True)
+class Calibration:
+    """The calibration of one bound: every unit's score, the rank quantile, the lift applied, the level reached.
+
+    Attributes
+    ----------
+    units : list of HeldOutUnit
+    requested : float or None
+        ``bound.coverage`` (None: not calibrated, the paper's bound).
+    rank : int
+        ``k = ceil((n + 1) c)`` (0 when not calibrated or nothing is held out).
+    quantile_db : float
+        The ``k``-th smallest score (the largest when ``k > n``), dB.
+    applied_db : float
+        ``max(0, quantile_db)``: the lift of the fleet bound's PSD, dB.
+    reached : float
+        ``#{score <= applied_db} / (n + 1)``.
+    reachable : float
+        ``n / (n + 1)``: the highest level ``n`` units can support.
+    warning : str
+        Why the requested level was not reached (``""`` when it was).
+    channel : str
+    """
+
+    units: list[HeldOutUnit]
+    requested: float | None
+    rank: int
+    quantile_db: float
+    applied_db: float
+    reached: float
+    reachable: float
+    warning: str = ""
+    channel: str = ""
+
     @property
-    def inflation_needed_db(self) -> float:
-        """How far the bound's PSD must be raised (dB, >= 0) for the fold to lie under it."""
-        m = self.margin_db
-        return float(max(0.0, -np.min(m))) if m.size else 0.0
+    def n_units(self) -> int:
+        """Units held out one at a time."""
+        return len(self.units)
+
+    @property
+    def split(self) -> str:
+        """What the units are (a key of :data:`SPLITS`; ``"station"`` when there is none)."""
+        return self.units[0].split if self.units else "station"
+
+    def statement(self) -> str:
+        """The coverage claim in words."""
+        what = {
+            "station": "a new station of the same population",
+            "station_year": "a new year of one of these stations",
+            "recording": "a new recording of the same sensor model",
+        }[self.split]
+        level = f"at least {100 * self.reached:.1f} %"
+        asked = f"requested {100 * self.requested:g} %" if self.requested else "not calibrated (bound.coverage null)"
+        return (
+            f"The probability that {what} lies below the bound at every frequency of the fit is {level} "
+            f"({asked}; {self.n_units} units held out one at a time, lift {self.applied_db:.2f} dB)."
+        )
 
 
 def record_years(start: np.ndarray, end: np.ndarray, t0: np.datetime64) -> np.ndarray:
@@ -189,199 +277,190 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
     )
 
 
-def station_folds(stations: Iterable[str], k: int, seed: int) -> dict[str, int]:
-    """Deal stations into ``min(k, n)`` folds: a permutation of the sorted ids (``numpy`` ``seed``), rank mod k."""
-    ids = sorted({str(s) for s in stations})
-    k = min(int(k), len(ids))
-    order = np.random.default_rng(int(seed)).permutation(len(ids))
-    return {ids[j]: int(r % k) for r, j in enumerate(order)} if k else {}
+def unit_rows(held_out: Sequence[xr.Dataset], by_year: bool) -> tuple[str, list[str], np.ndarray, np.ndarray]:
+    """Each unit's envelope from :func:`held_out_envelopes` datasets (one batch each), stations or station-years.
 
-
-def fold_envelopes(
-    summaries: Iterable[xr.Dataset], folds: dict[str, int]
-) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray], np.ndarray, dict[int, int]]:
-    """Reduce the batches' :func:`held_out_envelopes`, one batch in memory at a time.
+    Station-years are the units when ``by_year`` and the record spans two
+    record years (over all batches); a unit with no non-fault segment is left
+    out (it constrains nothing).
 
     Returns
     -------
-    frequency : numpy.ndarray
-    by_station : numpy.ndarray
-        ``(k, n_frequency)``: each station fold's envelope (``-inf`` where empty).
-    by_year : dict
-        Record year -> its envelope over every station.
-    counts : numpy.ndarray
-        Stations per fold.
-    year_counts : dict
-        Record year -> stations with a segment in it.
+    split : str
+        ``"station"`` or ``"station_year"``.
+    labels : list of str
+        The units' stations.
+    years : numpy.ndarray
+        Their record years (-1 for station units).
+    rows : numpy.ndarray
+        ``(n_units, n_constraints)`` envelopes, m2/Hz.
     """
-    k = max(folds.values()) + 1 if folds else 0
-    f = by_station = None
-    by_year: dict[int, np.ndarray] = {}
-    counts = np.zeros(k, np.int64)
-    year_counts: dict[int, int] = {}
-    for sm in summaries:
-        env = sm["held_out_envelope"].values
-        if f is None:
-            f = sm["constraint_frequency"].values
-            by_station = np.full((k, f.size), -np.inf)
-        station_env = env.max(axis=1)
-        for i, s in enumerate(sm["station"].values):
-            if str(s) not in folds:
-                raise ValueError(f"station {s}: in a PSD batch but not in the fold assignment")
-            j = folds[str(s)]
-            by_station[j] = np.maximum(by_station[j], station_env[i])
-            counts[j] += 1
-        for j, y in enumerate(sm["record_year"].values):
-            y = int(y)
-            year_env = env[:, j].max(axis=0)
-            by_year[y] = np.maximum(by_year[y], year_env) if y in by_year else year_env
-            year_counts[y] = year_counts.get(y, 0) + int(np.any(env[:, j] > -np.inf, axis=1).sum())
-    if f is None:
-        raise ValueError("no PSD batch summary to take held-out envelopes from")
-    by_year = {y: e for y, e in sorted(by_year.items()) if np.any(e > -np.inf)}
-    return f, by_station, by_year, counts, year_counts
+    all_years = sorted({int(y) for h in held_out for y in h["record_year"].values if _has_data(h, int(y))})
+    split = "station_year" if by_year and len(all_years) > 1 else "station"
+    labels, years, rows = [], [], []
+    for h in held_out:
+        env = h["held_out_envelope"].values
+        for i, s in enumerate(h["station"].values):
+            parts = [(int(y), env[i, j]) for j, y in enumerate(h["record_year"].values)]
+            if split == "station":
+                parts = [(-1, env[i].max(axis=0))]
+            for y, e in parts:
+                if np.any(e > -np.inf):
+                    labels.append(str(s))
+                    years.append(y)
+                    rows.append(e)
+    width = held_out[0].sizes["constraint"] if held_out else 0
+    return split, labels, np.asarray(years, np.int32), np.stack(rows) if rows else np.zeros((0, width))
 
 
-def _training(rows: np.ndarray, j: int) -> np.ndarray:
-    others = np.delete(rows, j, axis=0)
-    return others.max(axis=0) if others.size else np.full(rows.shape[1], -np.inf)
+def _has_data(h: xr.Dataset, year: int) -> bool:
+    return bool(np.any(h["held_out_envelope"].sel(record_year=year).values > -np.inf))
 
 
-def held_out_fits(
+def leave_one_out(rows: np.ndarray) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+    """The fleet envelope and, for every unit that sets it somewhere, the envelope of all the others.
+
+    The envelope without unit ``i`` is the fleet envelope except where ``i``
+    alone holds the maximum, where it is the second largest value: one
+    pass over the rows gives every unit's training envelope at once.
+
+    Returns
+    -------
+    full : numpy.ndarray
+        ``rows.max(axis=0)``.
+    others : dict of int to numpy.ndarray
+        Unit index -> the envelope without it, for the units that set the
+        fleet envelope at some frequency; every other unit's is ``full``.
+    """
+    n, width = rows.shape
+    if n == 0:
+        return np.full(width, -np.inf), {}
+    cols = np.arange(width)
+    first = np.argmax(rows, axis=0)
+    full = rows[first, cols]
+    if n == 1:
+        return full, {0: np.full(width, -np.inf)}
+    rest = rows.copy()
+    rest[first, cols] = -np.inf
+    second = rest.max(axis=0)
+    alone = full > second
+    others = {}
+    for i in np.unique(first[alone]):
+        sel = alone & (first == i)
+        env = full.copy()
+        env[sel] = second[sel]
+        others[int(i)] = env
+    return full, others
+
+
+def conformal_rank(n: int, level: float) -> int:
+    """``ceil((n + 1) level)``: the rank of the score whose lift covers a new unit with probability ``>= level``.
+
+    A value above ``n`` means the level cannot be reached with ``n`` units.
+    """
+    return int(math.ceil((n + 1) * float(level) - 1e-12))
+
+
+def _scores(rows: np.ndarray, bounds: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: the largest excess of the row over its bound, dB, and where (Hz)."""
+    excess = -margins_db(bounds, rows)  # -inf where the row has no data
+    worst = np.argmax(excess, axis=1)
+    return excess[np.arange(rows.shape[0]), worst], f[worst]
+
+
+def calibrate(
     rows: np.ndarray,
     labels: Sequence[str],
-    counts: Sequence[int],
-    fit,
+    fit: FitFunction,
     frequency: np.ndarray,
+    *,
     split: str,
+    coverage: float | None,
+    strict: bool = False,
+    years: Sequence[int] | None = None,
     channel: str = "",
-    grid: np.ndarray | None = None,
-) -> list[FoldCoverage]:
-    """For each row (a fold's envelope): fit ``fit(training envelope)`` on the other rows, keep the margins.
+    key: str = "bound.coverage",
+) -> Calibration:
+    """Score every unit against the bound fitted without it and take the conformal lift (module docstring).
 
     Parameters
     ----------
     rows : numpy.ndarray
-        ``(n_folds, n_frequency)`` envelopes, m2/Hz; ``-inf`` where a fold has no data.
+        ``(n_units, n_frequency)`` envelopes, m2/Hz (``-inf``: no data there).
+    labels : sequence of str
+        The units' names.
     fit : callable
         ``envelope -> (model, sampled bound PSD)``: the run's own fit.
-
-    A fold whose training envelope is empty (a single fold) is skipped.
+    frequency : numpy.ndarray
+        Hz, of the columns.
+    split : str
+        What the units are (:data:`SPLITS`).
+    coverage : float or None
+        The level requested; None: scores only, no lift (the paper's bound).
+    strict : bool
+        Raise :class:`~tropobound.errors.ConfigError` when the level cannot be reached.
+    years : sequence of int, optional
+        The record year of each station-year unit.
+    channel : str
+        The IMU channel, for the record.
+    key : str
+        The configuration key named in warnings and errors.
     """
-    out = []
-    for j, (label, n) in enumerate(zip(labels, counts)):
-        train = _training(rows, j)
-        if not np.any(train > -np.inf) or not np.any(rows[j] > -np.inf):
-            continue
-        model, bound = fit(np.maximum(train, 0.0))
-        out.append(FoldCoverage(split, str(label), int(n), model, frequency, bound, rows[j], train, channel, grid))
-    return out
-
-
-def coverage_table(folds: Sequence[FoldCoverage]) -> pd.DataFrame:
-    """``coverage.csv``: per fold and frequency, the held-out and training envelopes, the bound, the margin."""
-    parts = []
-    for c in folds:
-        parts.append(
-            pd.DataFrame(
-                {
-                    "split": c.split,
-                    "fold": c.fold,
-                    **({"channel": c.channel} if c.channel else {}),
-                    "frequency_hz": c.frequency,
-                    **({"grid": c.grid} if c.grid is not None else {}),
-                    "held_out_m2_hz": c.held_out,
-                    "training_m2_hz": c.training,
-                    "bound_m2_hz": c.bound,
-                    "margin_db": c.margin_db,
-                    "exceeds": c.margin_db < 0,
-                }
+    n = rows.shape[0]
+    years = list(years) if years is not None else [-1] * n
+    full, others = leave_one_out(rows)
+    units: list[HeldOutUnit] = []
+    if n >= 2:
+        _, full_bound = fit(np.maximum(full, 0.0))
+        bounds = np.broadcast_to(full_bound, rows.shape).copy()
+        for i, env in others.items():
+            bounds[i] = fit(np.maximum(env, 0.0))[1]
+        score, worst = _scores(rows, bounds, frequency)
+        for i in range(n):
+            refit = i in others
+            detail = (frequency, bounds[i], rows[i], others[i]) if refit else (None, None, None, None)
+            units.append(
+                HeldOutUnit(
+                    split, str(labels[i]), int(years[i]), float(score[i]), float(worst[i]), refit, channel, *detail
+                )
             )
+    return _lift(units, coverage, strict, channel, key)
+
+
+def _lift(units: list[HeldOutUnit], coverage: float | None, strict: bool, channel: str, key: str) -> Calibration:
+    """The rank quantile of the scores, the lift it asks for (floored at 0 dB) and the level it reaches."""
+    n = len(units)
+    scores = np.sort([u.score_db for u in units])
+    reachable = n / (n + 1) if n >= 2 else 0.0
+    where = f" ({channel})" if channel else ""
+    if n < 2:
+        warning = (
+            f"{key}{where}: {n} unit(s), nothing can be held out; the paper's bound is offered uncalibrated"
+            if coverage
+            else ""
         )
-    columns = [
-        "split",
-        "fold",
-        "frequency_hz",
-        "held_out_m2_hz",
-        "training_m2_hz",
-        "bound_m2_hz",
-        "margin_db",
-        "exceeds",
-    ]
-    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=columns)
+        return _checked(Calibration(units, coverage, 0, 0.0, 0.0, 0.0, reachable, warning, channel), strict, key)
+    if not coverage:
+        applied, rank, q, warning = 0.0, 0, float(np.max(scores)), ""
+    else:
+        rank = conformal_rank(n, coverage)
+        q = float(scores[min(rank, n) - 1])
+        applied = max(0.0, q)
+        warning = ""
+        if rank > n:
+            need = math.ceil(coverage / (1 - coverage) - 1e-9) if coverage < 1 else n + 1
+            warning = (
+                f"{key}{where} = {coverage:g} cannot be reached with {n} units held out (the highest is "
+                f"{n}/{n + 1} = {reachable:.3f}; {coverage:g} needs at least {need}): the largest score is applied"
+            )
+    reached = float(np.sum(scores <= applied + 1e-12)) / (n + 1)
+    return _checked(Calibration(units, coverage, rank, q, applied, reached, reachable, warning, channel), strict, key)
 
 
-def _bands(f: np.ndarray, mask: np.ndarray) -> list[list[float]]:
-    """The runs of ``mask`` as ``[f_first, f_last]`` ranges (Hz)."""
-    idx = np.flatnonzero(mask)
-    if not idx.size:
-        return []
-    cuts = np.flatnonzero(np.diff(idx) > 1)
-    starts, ends = np.r_[idx[0], idx[cuts + 1]], np.r_[idx[cuts], idx[-1]]
-    return [[float(f[a]), float(f[b])] for a, b in zip(starts, ends)]
-
-
-def _fold_summary(c: FoldCoverage, describe) -> dict:
-    m = c.margin_db
-    finite = np.isfinite(m)
-    j = int(np.argmin(m))
-    exceed_train = c.held_out > c.training
-    return {
-        "split": c.split,
-        "fold": c.fold,
-        **({"channel": c.channel} if c.channel else {}),
-        "n_held_out": c.n_held_out,
-        "model": describe(c.model),
-        "min_margin_db": float(m[j]),
-        "min_margin_frequency_hz": float(c.frequency[j]),
-        "median_margin_db": float(np.median(m[finite])) if finite.any() else None,
-        "fraction_exceeding_bound": float(np.mean(m < 0)),
-        "fraction_exceeding_training_envelope": float(np.mean(exceed_train)),
-        "bands_exceeding_bound_hz": _bands(c.frequency, m < 0),
-        "inflation_needed_db": c.inflation_needed_db,
-    }
-
-
-def coverage_record(folds: Sequence[FoldCoverage], describe, settings: dict) -> dict:
-    """``coverage.json``: per fold its summary, and over all folds the distribution of held-out margins.
-
-    ``describe`` turns a fold's model into a JSON record; ``settings`` are
-    the folds' configuration, recorded as given.
-    """
-    rows = [_fold_summary(c, describe) for c in folds]
-    all_m = np.concatenate([c.margin_db for c in folds]) if folds else np.zeros(0)
-    all_m = all_m[np.isfinite(all_m)]
-    q = [0.0, 0.01, 0.05, 0.25, 0.5, 0.75, 1.0]
-    return {
-        "settings": settings,
-        "n_folds": len(folds),
-        "splits": sorted({c.split for c in folds}),
-        "inflation_needed_db": max((r["inflation_needed_db"] for r in rows), default=0.0),
-        "folds_needing_inflation": int(sum(r["inflation_needed_db"] > 0 for r in rows)),
-        "fraction_exceeding_bound": float(np.mean(all_m < 0)) if all_m.size else 0.0,
-        "margin_quantiles_db": {f"{p:g}": float(np.quantile(all_m, p)) for p in q} if all_m.size else {},
-        "folds": rows,
-        "method": "fit the run's bound without the fold, compare it with the fold's envelope per frequency "
-        "(what the fit takes: upper confidence limits under psd.confidence)",
-    }
-
-
-def inflation_db(setting: str | float | int | None, record: dict) -> float:
-    """The inflation (dB) ``bound.inflation`` asks for: 0, the cross-validated one, or the number given.
-
-    ``cross_validated`` on a fleet of one station (or one IMU recording) has
-    no fold to measure: it gives 0 dB, and the model record says the
-    evidence is missing (``n_folds`` 0).
-    """
-    if setting is None or setting == "none":
-        return 0.0
-    if setting == "cross_validated":  # with fewer than two stations (recordings) there is no fold: 0 dB
-        return float(record["inflation_needed_db"]) if record.get("n_folds") else 0.0
-    if isinstance(setting, bool) or not isinstance(setting, (int, float)):
-        raise ConfigError("bound.inflation", f"must be none, cross_validated or a number of dB, not {setting!r}")
-    if not np.isfinite(setting) or setting < 0:
-        raise ConfigError("bound.inflation", f"must be a finite number of dB >= 0, not {setting!r}")
-    return float(setting)
+def _checked(cal: Calibration, strict: bool, key: str) -> Calibration:
+    if strict and cal.warning:
+        raise ConfigError(key.rsplit(".", 1)[0] + ".coverage_strict", cal.warning)
+    return cal
 
 
 def offered_bound_fit(summary: xr.Dataset, dt: float, bound_cfg: dict, cache_dir: str | None = None):
@@ -408,40 +487,43 @@ def _summary(item: str | os.PathLike | xr.Dataset, lazy: bool = False):
     return xr.open_dataset(item, engine="netcdf4") if lazy else xr.load_dataset(item, engine="netcdf4")
 
 
-def fleet_coverage(summary_files: Sequence[str | os.PathLike | xr.Dataset], settings: dict, fit) -> list[FoldCoverage]:
-    """The fleet's held-out folds from the PSD batches' summaries (by station; by year if the record has two).
+def fleet_coverage(
+    summary_files: Sequence[str | os.PathLike | xr.Dataset],
+    fit: FitFunction,
+    *,
+    coverage: float | None,
+    by_year: bool = True,
+    strict: bool = False,
+) -> Calibration:
+    """The fleet's calibration from the PSD batches' summaries (stations, or station-years; module docstring).
 
     Parameters
     ----------
     summary_files : sequence of path-like or xarray.Dataset
-        ``psd/batches/{batch}.summary.nc`` with :func:`held_out_envelopes` (or
-        those datasets in memory); files are read twice, one at a time (the
-        station ids, then the envelopes).
-    settings : dict
-        The ``coverage`` configuration: ``folds`` (K), ``seed``, ``by_year``.
+        ``psd/batches/{batch}.summary.nc`` with :func:`held_out_envelopes`
+        (or those datasets in memory), read one at a time.
     fit : callable
         ``envelope -> (model, sampled bound PSD)`` on the constraints
         (``constraint_frequency`` of the summaries).
+    coverage, by_year, strict
+        ``bound.coverage``, ``coverage.by_year``, ``bound.coverage_strict``.
     """
-    stations, grid = [], None
+    parts, f = [], None
     for p in summary_files:
         with _summary(p, lazy=True) as sm:
-            stations += [str(s) for s in sm["station"].values]
-            if grid is None:
-                grid = sm["constraint_grid"].values.astype(str)
-    folds = station_folds(stations, int(settings["folds"]), int(settings["seed"]))
-    f, by_station, by_year, counts, year_counts = fold_envelopes(map(_summary, summary_files), folds)
-    out = held_out_fits(by_station, [str(j) for j in range(len(counts))], counts, fit, f, "station", grid=grid)
-    if settings.get("by_year", True) and len(by_year) > 1:
-        years = list(by_year)
-        n_in_year = [year_counts[y] for y in years]
-        rows = np.stack([by_year[y] for y in years])
-        out += held_out_fits(rows, [str(y) for y in years], n_in_year, fit, f, "year", grid=grid)
-    return out
+            parts.append(sm[["held_out_envelope"]].load())
+            if f is None:
+                f = sm["constraint_frequency"].values
+    if f is None:
+        raise ValueError("no PSD batch summary to take held-out envelopes from")
+    split, labels, years, rows = unit_rows(parts, by_year)
+    return calibrate(rows, labels, fit, f, split=split, coverage=coverage, strict=strict, years=years)
 
 
-def recording_coverage(specs: Sequence[xr.Dataset], fit) -> list[FoldCoverage]:
-    """Leave one IMU recording out, per channel: its upper confidence limits against the others' bound.
+def recording_coverage(
+    specs: Sequence[xr.Dataset], fit, *, coverage: float | None, strict: bool = False
+) -> dict[str, Calibration]:
+    """Per IMU channel, the calibration over recordings (each one's upper confidence limits, as the fit takes).
 
     ``specs`` are the recordings' spectra (``psd_upper`` on ``channel,
     frequency``), compared on the bins every recording has (as
@@ -453,9 +535,113 @@ def recording_coverage(specs: Sequence[xr.Dataset], fit) -> list[FoldCoverage]:
         common = np.intersect1d(common, s["frequency"].values)
     names = [str(s.attrs["recording"]) for s in specs]
     stack = np.stack([s["psd_upper"].sel(frequency=common).values for s in specs])  # recording, channel, frequency
-    out = []
-    for i, c in enumerate(specs[0]["channel"].values):
-        out += held_out_fits(
-            stack[:, i, :], names, [1] * len(names), lambda e: fit(e, common), common, "recording", str(c)
+    return {
+        str(c): calibrate(
+            stack[:, i, :],
+            names,
+            lambda e: fit(e, common),
+            common,
+            split="recording",
+            coverage=coverage,
+            strict=strict,
+            channel=str(c),
+            key="imu.bound.coverage",
         )
-    return out
+        for i, c in enumerate(specs[0]["channel"].values)
+    }
+
+
+def coverage_table(cals: Sequence[Calibration]) -> pd.DataFrame:
+    """``coverage.csv``: per frequency, each envelope-setting unit against the bound refitted without it."""
+    parts = []
+    for cal in cals:
+        for u in cal.units:
+            if not u.sets_envelope:
+                continue
+            parts.append(
+                pd.DataFrame(
+                    {
+                        "split": u.split,
+                        "unit": u.unit,
+                        "record_year": u.record_year,
+                        **({"channel": u.channel} if u.channel else {}),
+                        "frequency_hz": u.frequency,
+                        "held_out_m2_hz": u.held_out,
+                        "training_m2_hz": u.training,
+                        "bound_m2_hz": u.bound,
+                        "margin_db": u.margin_db,
+                        "exceeds": u.margin_db < 0,
+                    }
+                )
+            )
+    columns = ["split", "unit", "record_year", "frequency_hz", "held_out_m2_hz", "training_m2_hz", "bound_m2_hz"]
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=columns + ["margin_db", "exceeds"])
+
+
+def units_table(cals: Sequence[Calibration]) -> pd.DataFrame:
+    """``coverage_units.csv``: every held-out unit's score, whether it sets the envelope, whether it is covered."""
+    rows = [
+        {
+            "split": u.split,
+            "unit": u.unit,
+            "record_year": u.record_year,
+            **({"channel": u.channel} if u.channel else {}),
+            "score_db": u.score_db,
+            "worst_frequency_hz": u.worst_frequency,
+            "sets_envelope": u.sets_envelope,
+            "covered": u.score_db <= cal.applied_db + 1e-12,
+        }
+        for cal in cals
+        for u in cal.units
+    ]
+    columns = ["split", "unit", "record_year", "score_db", "worst_frequency_hz", "sets_envelope", "covered"]
+    return pd.DataFrame(rows, columns=None if rows else columns).sort_values("score_db", ascending=False)
+
+
+def _unit_summary(u: HeldOutUnit) -> dict:
+    m = u.margin_db
+    finite = np.isfinite(m)
+    return {
+        "split": u.split,
+        "unit": u.unit,
+        "record_year": u.record_year,
+        **({"channel": u.channel} if u.channel else {}),
+        "score_db": u.score_db,
+        "worst_frequency_hz": u.worst_frequency,
+        "median_margin_db": float(np.median(m[finite])) if finite.any() else None,
+        "fraction_exceeding_bound": float(np.mean(m < 0)),
+    }
+
+
+def coverage_record(cal: Calibration) -> dict:
+    """``coverage.json``: the coverage statement, the calibration's numbers, and the envelope-setting units."""
+    scores = np.array([u.score_db for u in cal.units])
+    q = [0.0, 0.5, 0.9, 0.95, 0.99, 1.0]
+    return {
+        "statement": cal.statement(),
+        "coverage_requested": cal.requested,
+        "coverage_reached": cal.reached,
+        "coverage_reachable": cal.reachable,
+        "n_units": cal.n_units,
+        "held_out": cal.split,
+        "held_out_means": SPLITS[cal.split],
+        "rank": cal.rank,
+        "quantile_db": cal.quantile_db,
+        "applied_db": cal.applied_db,
+        "warning": cal.warning,
+        "units_setting_envelope": int(sum(u.sets_envelope for u in cal.units)),
+        "units_covered": int(np.sum(scores <= cal.applied_db + 1e-12)) if scores.size else 0,
+        "score_quantiles_db": {f"{p:g}": float(np.quantile(scores, p)) for p in q} if scores.size else {},
+        "setting_units": [_unit_summary(u) for u in cal.units if u.sets_envelope],
+        "method": "leave one unit out: refit the run's bound without it, score = the largest excess (dB) of its "
+        "envelope over that bound; lift = the ceil((n+1) c)-th smallest score, floored at 0 dB (split-conformal)",
+    }
+
+
+def margin_db_setting(value: float | int | None, key: str = "bound.margin_db") -> float:
+    """A fixed margin (dB, >= 0) stacked on the calibrated bound; None is 0."""
+    if value is None:
+        return 0.0
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
+        raise ConfigError(key, f"must be a finite number of dB >= 0, not {value!r}")
+    return float(value)

@@ -33,6 +33,10 @@ __all__ = [
     "bound_constraints",
     "frontier_table",
     "fleet_model_record",
+    "filter_variances",
+    "criteria_compared",
+    "conservatism_steps",
+    "coverage_fields",
 ]
 
 #: The tropospheric bounds offered (``bound.model``): the paper's FOGM, and FOGM + white noise.
@@ -119,28 +123,34 @@ def fit_bound_model(
     """
     g = bound_cfg["tau_grid"]
     taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
+    criterion = bound_cfg["tau_criterion"]
     if kind == "fogm":
-        fit = fit_fogm(envelope, f, dt, criterion=bound_cfg["tau_criterion"], tau=bound_cfg.get("tau_s"), tau_grid=taus)
+        if criterion == "min_predicted_variance":
+            return _fogm_for_filter(envelope, f, dt, bound_cfg, taus)
+        fit = fit_fogm(envelope, f, dt, criterion=criterion, tau=bound_cfg.get("tau_s"), tau_grid=taus)
         frontier = pd.DataFrame({"tau_s": fit.frontier_tau, "sigma_m": fit.frontier_sigma})
         return FleetFit(
             kind, fit.model, fit.sigma, fit.tau, 0.0, fit.criterion, fit.min_margin_db, fit.margin_frequency, frontier
         )
     if kind == "fogm_white":
-        fixed = bound_cfg["tau_criterion"] == "fixed"
-        comp = _composite(envelope, f, dt, [float(bound_cfg["tau_s"])] if fixed else taus, ("white", "fogm"), cache_dir)
-        feas = comp.feasible
-        if fixed:
-            feas = _composite(envelope, f, dt, taus, ("white", "fogm"), cache_dir).feasible
+        feas = _composite(envelope, f, dt, taus, ("white", "fogm"), cache_dir).feasible
         frontier = pd.DataFrame(
             {"tau_s": feas["tau_g_s"], "sigma_m": feas["sigma_g"], "white_level_m2_hz": feas["level"]}
         )
+        label = {"fixed": "fixed", "min_predicted_variance": criterion}.get(criterion, "min_mean_ratio")
+        chosen = taus
+        if criterion == "fixed":
+            chosen = [float(bound_cfg["tau_s"])]
+        elif criterion == "min_predicted_variance":
+            chosen = [float(frontier["tau_s"].iloc[int(np.argmin(filter_variances(frontier, dt, bound_cfg)))])]
+        comp = _composite(envelope, f, dt, chosen, ("white", "fogm"), cache_dir)
         return FleetFit(
             kind,
             comp.model,
             comp.sigma_g,
             comp.tau_g,
             comp.level,
-            "fixed" if fixed else "min_mean_ratio",
+            label,
             comp.min_margin_db,
             comp.margin_frequency,
             frontier,
@@ -174,6 +184,145 @@ def fit_bound_model(
     raise ValueError(f"unknown bound model {kind!r}; choose from {BOUND_MODELS + (COMPOSITE_MODEL,)}")
 
 
+def filter_variances(frontier: pd.DataFrame, dt: float, bound_cfg: dict) -> np.ndarray:
+    """Per frontier point, the zenith tropospheric variance ``bound.filter`` predicts at its mission end, m**2.
+
+    The filter is the worked example's static receiver
+    (:func:`~tropobound.noise.kalman.mission_variances`) with the
+    measurement interval ``filter.interval_s`` (the data's ``dt`` when
+    null), ranging noise ``filter.sigma_range_m`` and mission duration
+    ``filter.mission_s``; each point's model is a FOGM of ``sigma_m``,
+    ``tau_s`` (plus white noise of ``white_level_m2_hz`` where the frontier has it).
+    """
+    from tropobound.noise.kalman import mission_variances
+    from tropobound.noise.models import FOGM, WhiteNoise
+
+    flt = bound_cfg.get("filter") or {}
+    step = float(flt.get("interval_s") or dt)
+    models = [FOGM(float(s), float(t)) for s, t in zip(frontier["sigma_m"], frontier["tau_s"])]
+    if "white_level_m2_hz" in frontier:
+        models = [SumModel((WhiteNoise(float(w)), m)) for w, m in zip(frontier["white_level_m2_hz"], models)]
+    return mission_variances(models, step, float(flt.get("mission_s", 64800.0)), float(flt.get("sigma_range_m", 0.05)))
+
+
+def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, taus: np.ndarray) -> FleetFit:
+    """The FOGM of the frontier whose predicted mission variance (:func:`filter_variances`) is smallest.
+
+    The grid's best point is refined between its neighbours (bounded scalar
+    search in log tau, sigma the smallest bounding one at each tau), and the
+    smallest-sigma point is a candidate too, so the choice never predicts
+    more than ``min_sigma``'s.
+    """
+    from scipy.optimize import minimize_scalar
+
+    from tropobound.noise.bound import min_sigma
+
+    scan = fit_fogm(envelope, f, dt, criterion="min_sigma", tau_grid=taus)
+    frontier = pd.DataFrame({"tau_s": scan.frontier_tau, "sigma_m": scan.frontier_sigma})
+
+    def variance(tau: float) -> float:
+        point = pd.DataFrame({"tau_s": [tau], "sigma_m": [min_sigma(envelope, f, dt, tau)]})
+        return float(filter_variances(point, dt, bound_cfg)[0])
+
+    i = int(np.argmin(filter_variances(frontier, dt, bound_cfg)))
+    lo, hi = np.log(taus[max(i - 1, 0)]), np.log(taus[min(i + 1, taus.size - 1)])
+    res = minimize_scalar(lambda lt: variance(float(np.exp(lt))), bounds=(lo, hi), method="bounded")
+    best = min((float(np.exp(res.x)), float(taus[i]), scan.tau), key=variance)
+    fit = fit_fogm(envelope, f, dt, criterion="fixed", tau=best, tau_grid=taus)
+    return FleetFit(
+        "fogm",
+        fit.model,
+        fit.sigma,
+        fit.tau,
+        0.0,
+        "min_predicted_variance",
+        fit.min_margin_db,
+        fit.margin_frequency,
+        frontier,
+    )
+
+
+def criteria_compared(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, db: float = 0.0) -> list[dict]:
+    """The FOGM each tau criterion picks from the same envelope, raised by ``db``, and what the filter predicts.
+
+    Returns one record per criterion (``min_sigma``, ``min_log_excess``,
+    ``min_predicted_variance``): ``tau_s``, ``sigma_m`` and the zenith
+    tropospheric sd ``bound.filter`` predicts at its mission end
+    (``predicted_sd_m``, :func:`filter_variances`).
+    """
+    out = []
+    g = 10.0 ** (db / 20.0)
+    for c in ("min_sigma", "min_log_excess", "min_predicted_variance"):
+        fit = fit_bound_model(envelope, f, dt, {**bound_cfg, "tau_criterion": c, "tau_s": None}, "fogm")
+        point = pd.DataFrame({"tau_s": [fit.tau], "sigma_m": [fit.sigma * g]})
+        var = float(filter_variances(point, dt, bound_cfg)[0])
+        out.append({"criterion": c, "tau_s": fit.tau, "sigma_m": fit.sigma * g, "predicted_sd_m": float(np.sqrt(var))})
+    return out
+
+
+def conservatism_steps(
+    env: xr.Dataset, dt: float, bound_cfg: dict, confidence: float, calibration_db: float, margin_db: float
+) -> list[dict]:
+    """What each conservative step costs in sigma, from the paper's bound to the model offered.
+
+    The steps, each on top of the one before: the paper's bound (Eq. 19 on
+    the Eq. 13 estimates: ``estimate_envelope`` when the run took
+    confidence limits); the envelope of the upper ``psd.confidence`` limits
+    (when set); the calibrated lift to ``bound.coverage``; the fixed
+    ``bound.margin_db``. Each record: ``step``, ``sigma_m``, ``tau_s`` and
+    ``sigma_ratio`` to the paper's, of the configured kind.
+    """
+    f, e = bound_constraints(env)
+    kind = bound_cfg.get("model", "fogm")
+    steps = []
+    if confidence and "estimate_envelope" in env:
+        est = env["estimate_envelope"].values
+        paper = fit_bound_model(np.concatenate([est, e[est.size :]]), f, dt, bound_cfg, kind)
+        steps.append(("the paper's bound (Eq. 19 on the Eq. 13 estimates)", paper.sigma, paper.tau))
+        fitted = fit_bound_model(e, f, dt, bound_cfg, kind)
+        steps.append(
+            (f"envelope of the upper {confidence:g} confidence limits (psd.confidence)", fitted.sigma, fitted.tau)
+        )
+    else:
+        fitted = fit_bound_model(e, f, dt, bound_cfg, kind)
+        steps.append(("the paper's bound (Eq. 19 on the Eq. 13 estimates)", fitted.sigma, fitted.tau))
+    sigma, tau = steps[-1][1], steps[-1][2]
+    if calibration_db:
+        steps.append(
+            (f"calibrated lift {calibration_db:.3g} dB (bound.coverage)", sigma * 10 ** (calibration_db / 20), tau)
+        )
+    if margin_db:
+        total = calibration_db + margin_db
+        steps.append((f"fixed margin {margin_db:.3g} dB (bound.margin_db)", sigma * 10 ** (total / 20), tau))
+    base = steps[0][1]
+    return [{"step": s, "sigma_m": float(x), "tau_s": float(t), "sigma_ratio": float(x / base)} for s, x, t in steps]
+
+
+def coverage_fields(coverage: dict, margin_db: float) -> dict:
+    """The model record's coverage claim and lift, from the calibration's record (``model/coverage.json``).
+
+    Top-level ``coverage_requested``, ``coverage_reached``, ``n_units`` and
+    ``held_out`` (what a unit is); ``coverage`` with the statement in words
+    and the calibration's numbers; ``inflation``: the lift of the fitted
+    bound's PSD, dB (``calibration_db`` + ``margin_db``); ``warnings``.
+    """
+    keys = ("statement", "coverage_requested", "coverage_reached", "coverage_reachable", "n_units", "held_out")
+    keys += ("held_out_means", "rank", "quantile_db", "applied_db", "warning")
+    return {
+        "coverage_requested": coverage["coverage_requested"],
+        "coverage_reached": coverage["coverage_reached"],
+        "n_units": coverage["n_units"],
+        "held_out": coverage["held_out"],
+        "coverage": {k: coverage[k] for k in keys} | {"record": "model/coverage.json"},
+        "inflation": {
+            "db": float(coverage["applied_db"]) + margin_db,
+            "calibration_db": float(coverage["applied_db"]),
+            "margin_db": margin_db,
+        },
+        "warnings": [coverage["warning"]] if coverage["warning"] else [],
+    }
+
+
 def inflated(fit: FleetFit, db: float, envelope: np.ndarray, f: np.ndarray, dt: float) -> FleetFit:
     """The fit with its PSD raised by ``db`` decibels (:func:`~tropobound.noise.models.scaled`), margins rechecked.
 
@@ -201,6 +350,9 @@ def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
     """Merge batch envelopes into the fleet envelope (Eq. 19), and the unstable segments' periodogram envelope."""
     out = merge_envelopes(parts)
     out.attrs.update(parts[0].attrs)
+    estimates = [p["estimate_envelope"].values for p in parts if "estimate_envelope" in p]
+    if estimates:
+        out["estimate_envelope"] = ("frequency", np.max(estimates, axis=0), parts[0]["estimate_envelope"].attrs)
     if "unstable_envelope" in parts[0]:  # the same reduction (Eq. 19) on the periodogram bins
         names = {
             "unstable_envelope": "envelope",

@@ -22,9 +22,8 @@ import xarray as xr
 from tropobound.errors import InputError
 from tropobound.noise.allan import allan_deviation, octave_taus, spec_model
 from tropobound.noise.bound import CompositeFit, fit_composite
-from tropobound.noise.models import model_components
 from tropobound.spectral.psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
-from tropobound.stages.coverage import FoldCoverage, coverage_record, inflation_db, recording_coverage
+from tropobound.stages.coverage import Calibration, coverage_record, margin_db_setting, recording_coverage
 from tropobound.units import DEG, G0, SI
 
 __all__ = [
@@ -49,7 +48,7 @@ class ImuSpectraParams:
     segments: int = 4  # Welch: the record is cut into this many (half-overlapping: 2 segments - 1 averages)
     bins_per_decade: int = 10
     window: str = "hann"
-    confidence: float = 0.95  # one-sided level of the per-bin upper confidence limit that is bounded (0: the estimate)
+    confidence: float = 0.0  # one-sided level of the per-bin upper confidence limit that is bounded (0: the estimate)
 
     @classmethod
     def from_config(cls, psd: Mapping) -> ImuSpectraParams:
@@ -235,27 +234,28 @@ def fit_channels(env: xr.Dataset, tau_grid: np.ndarray) -> dict[str, CompositeFi
 
 def bound_channels(
     specs: list[xr.Dataset], bound_cfg: dict
-) -> tuple[xr.Dataset, dict[str, CompositeFit], list[FoldCoverage], dict[str, dict]]:
+) -> tuple[xr.Dataset, dict[str, CompositeFit], list[Calibration], dict[str, dict]]:
     """The recordings' spectra to each channel's offered bound: envelope, white + FOGM + random-walk fit
-    (Eq. 26), leave one recording out, and the inflation ``bound_cfg["inflation"]`` asks for.
+    (Eq. 26), each recording held out in turn, and the lift to ``bound_cfg["coverage"]``
+    (:mod:`tropobound.stages.coverage`) plus ``margin_db``.
 
     Parameters
     ----------
     specs : list of xarray.Dataset
         :func:`spectra` of each recording.
     bound_cfg : dict
-        The ``imu.bound`` configuration (``tau_grid``, ``inflation``).
+        The ``imu.bound`` configuration (``tau_grid``, ``coverage``, ``coverage_strict``, ``margin_db``).
 
     Returns
     -------
     env : xarray.Dataset
         :func:`channel_envelope`, with ``bound``: each channel's offered model, sampled.
     fits : dict of str to CompositeFit
-        Per channel, inflated by the dB recorded in ``coverage[channel]["applied_db"]``.
-    folds : list of FoldCoverage
-        Every (channel, recording left out); none with a single recording.
+        Per channel, lifted by the dB recorded in ``coverage[channel]["lift_db"]``.
+    calibrations : list of Calibration
+        One per channel (its units the recordings; none held out with a single recording).
     coverage : dict of str to dict
-        Per channel, :func:`tropobound.stages.coverage.coverage_record` of its folds.
+        Per channel, :func:`tropobound.stages.coverage.coverage_record` of its calibration.
     """
     env = channel_envelope(specs)
     g = bound_cfg["tau_grid"]
@@ -267,21 +267,23 @@ def bound_channels(
         m = fit_composite(envelope, f, dt, taus).model
         return m, m.sampled_psd(f, dt)
 
-    folds = recording_coverage(specs, fit) if len(specs) > 1 else []
+    cals = recording_coverage(
+        specs, fit, coverage=bound_cfg.get("coverage"), strict=bool(bound_cfg.get("coverage_strict", False))
+    )
+    margin = margin_db_setting(bound_cfg.get("margin_db", 0.0), "imu.bound.margin_db")
     coverage = {}
     for c in fits:
-        cf = [x for x in folds if x.channel == c]
-        coverage[c] = coverage_record(cf, model_components, {"split": "leave one recording out"})
-        db = inflation_db(bound_cfg["inflation"], coverage[c])
+        coverage[c] = coverage_record(cals[c])
+        db = coverage[c]["applied_db"] + margin
         fits[c] = fits[c].inflated(db, env["envelope"].sel(channel=c).values, env["frequency"].values, dt)
-        coverage[c]["applied_db"] = db
+        coverage[c]["lift_db"] = db
     f = env["frequency"].values
     env["bound"] = (
         ("channel", "frequency"),
         np.stack([fits[str(c)].model.sampled_psd(f, dt) for c in env["channel"].values]),
         {"long_name": "white + FOGM + random-walk bound (Eq. 26), sampled"},
     )
-    return env, fits, folds, coverage
+    return env, fits, list(cals.values()), coverage
 
 
 def datasheet_specs() -> pd.DataFrame:

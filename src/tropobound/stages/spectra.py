@@ -480,6 +480,13 @@ def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
             ),
             allow_empty=True,
         )
+    if members and "psd_upper" in spectra[0]:  # the paper's envelope too, to price the confidence limits
+        est = [ds["psd"].values[ds["in_envelope"].values.astype(bool)] for ds in spectra]
+        out["estimate_envelope"] = (
+            "frequency",
+            np.concatenate([e for e in est if e.size]).max(axis=0),
+            {"units": "m2 Hz-1", "long_name": "max envelope of the segments' Eq. 13 estimates (Eq. 19, the paper's)"},
+        )
     out.attrs.update({k: spectra[0].attrs[k] for k in ("sample_interval_s", "window_T1_s", "window_T2_s", "estimator")})
     out.attrs["psd_convention"] = PSD_CONVENTION
     return out.merge(unstable_envelope(spectra))
