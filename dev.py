@@ -51,7 +51,11 @@ def main(argv: list[str]) -> int:
         args = [str(BIN / "snakemake"), "--snakefile", str(ROOT / "Snakefile")]
         if not any(a.startswith(("--cores", "-c", "--jobs", "-j")) for a in rest):
             args += ["--cores", "2"]
-        return subprocess.call(args + rest, cwd=ROOT)
+        status = subprocess.call(args + rest, cwd=ROOT)
+        if "-n" not in rest and "--dry-run" not in rest:  # the models' coverage claims, as `tropobound run` ends
+            code = "from tropobound.cli import model_summaries; print(*model_summaries(), sep='\\n')"
+            subprocess.call([str(BIN / "python"), "-c", code], cwd=ROOT)
+        return status
     if cmd == "test":
         return subprocess.call([str(BIN / "python"), "-m", "pytest", *rest], cwd=ROOT)
     return 0

@@ -119,7 +119,7 @@ imu:                       # static IMU recordings -> white + FOGM + random-walk
     method: welch          # or "periodogram" (whole record)
     segments: 4            # Welch: record / segments per FFT, half overlap (7 averages)
     bins_per_decade: 10    # PSD ordinates averaged in log-spaced bins
-    confidence: 0          # 0: the estimates (the paper's); p: each bin's upper p chi-square limit
+    confidence: 0.95       # each bin's upper chi-square limit (a bin of the lowest octave holds 2-4 dof); 0: the estimates
   allan:
     min_clusters: 9        # largest averaging time leaves at least this many clusters
   bound:

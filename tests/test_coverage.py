@@ -1,4 +1,4 @@
-"""Held-out coverage (stages.coverage) and inflated bounds (noise.models.scaled, FleetFit/CompositeFit.inflated)."""
+"""Calibrated coverage (stages.coverage: leave one out, split-conformal lift) and lifted bounds (models.scaled)."""
 
 import numpy as np
 import pytest
@@ -7,13 +7,15 @@ import xarray as xr
 from tropobound.errors import ConfigError
 from tropobound.noise.models import FOGM, RandomWalk, SumModel, WhiteNoise, scaled
 from tropobound.stages.coverage import (
+    calibrate,
+    conformal_rank,
     coverage_record,
-    fold_envelopes,
     held_out_envelopes,
-    held_out_fits,
-    inflation_db,
+    leave_one_out,
+    margin_db_setting,
     record_years,
-    station_folds,
+    unit_rows,
+    units_table,
 )
 from tropobound.stages.fit import fit_bound_model
 
@@ -46,71 +48,6 @@ def test_scaled_raises_the_psd_by_exactly_db(model, db):
     np.testing.assert_allclose(b.R, g * a.R, rtol=1e-13)
 
 
-def test_station_folds_are_balanced_seeded_and_order_free():
-    ids = [f"S{i:03d}" for i in range(23)]
-    a = station_folds(ids, 5, seed=3)
-    assert a == station_folds(ids[::-1], 5, seed=3)
-    assert a != station_folds(ids, 5, seed=4)
-    sizes = np.bincount(list(a.values()))
-    assert sizes.size == 5 and sizes.max() - sizes.min() <= 1
-    assert set(station_folds(ids[:3], 5, seed=0).values()) == {0, 1, 2}  # at most one fold per station
-
-
-def _curves(rng, n, nf, S):
-    """Exchangeable station envelopes: upper limits of chi-square(10) estimates of the same PSD ``S``."""
-    x = rng.chisquare(10, size=(n, nf)) / 10
-    return S[None, :] * x / 0.394  # the 0.95 limit of a 10-dof estimate: chi2.ppf(0.05, 10) / 10 = 0.394
-
-
-def test_exactly_one_fold_per_frequency_exceeds_its_training_envelope(rng):
-    """Exchangeable stations: the fold holding the fleet maximum is the one exceeding, so the fraction is 1/K."""
-    n, nf, k = 60, 300, 5
-    f = np.linspace(0, 0.5 / DT, nf)
-    env = _curves(rng, n, nf, FOGM(0.1, 4 * 3600.0).sampled_psd(f, DT))
-    folds = station_folds([f"S{i:02d}" for i in range(n)], k, seed=1)
-    rows = np.full((k, nf), -np.inf)
-    for i in range(n):
-        rows[folds[f"S{i:02d}"]] = np.maximum(rows[folds[f"S{i:02d}"]], env[i])
-    identity = held_out_fits(rows, list("01234"), [12] * k, lambda e: (None, e), f, "station")
-    exceed = np.array([c.held_out > c.training for c in identity])
-    np.testing.assert_array_equal(exceed.sum(axis=0), np.ones(nf))
-    assert [c.inflation_needed_db > 0 for c in identity].count(True) >= 1
-    fogm = held_out_fits(rows, list("01234"), [12] * k, _fogm_fit(f), f, "station")
-    for c in fogm:
-        assert np.all(c.bound >= c.training)  # the bound lies above its training envelope ...
-        assert np.all((c.margin_db < 0) <= (c.held_out > c.training))  # ... so it is exceeded only where that is
-    assert np.mean([np.mean(c.margin_db < 0) for c in fogm]) <= 1 / k
-
-
-def _fogm_fit(f):
-    def fit(e):
-        b = fit_bound_model(e, f, DT, BOUND, "fogm")
-        return b.model, b.model.sampled_psd(f, DT)
-
-    return fit
-
-
-def test_a_fold_of_the_same_process_needs_no_inflation_on_average():
-    """Stations of one FOGM: over replications, the typical fold needs no inflation and the margin is positive."""
-    rng = np.random.default_rng(2026)
-    nf, k = 200, 5
-    f = np.linspace(0, 0.5 / DT, nf)
-    S = FOGM(0.1, 4 * 3600.0).sampled_psd(f, DT)
-    needed, margins, exceed = [], [], []
-    for _ in range(20):
-        env = _curves(rng, 50, nf, S)
-        rows = np.stack([env[j::k].max(axis=0) for j in range(k)])
-        for c in held_out_fits(rows, list("01234"), [10] * k, _fogm_fit(f), f, "station"):
-            needed.append(c.inflation_needed_db)
-            margins.append(np.median(c.margin_db))
-            exceed.append(np.mean(c.margin_db < 0))
-    assert np.median(needed) == 0.0
-    assert np.mean(margins) > 0.0
-    assert np.mean(exceed) <= 1 / k
-    # and the fitted bound covers the truth: the training envelopes are upper limits
-    assert max(needed) < 3.0
-
-
 def test_held_out_envelopes_reduce_to_the_fleet_envelope_and_years_by_midpoint():
     from tropobound.io.residuals import validate_residuals
     from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra
@@ -130,27 +67,9 @@ def test_held_out_envelopes_reduce_to_the_fleet_envelope_and_years_by_midpoint()
     start = np.array(["2019-01-01T00", "2019-12-31T00", "2019-12-20T00"], dtype="datetime64[s]")
     end = np.array(["2019-02-01T00", "2020-01-10T00", "2020-01-04T00"], dtype="datetime64[s]")
     np.testing.assert_array_equal(record_years(start, end, np.datetime64("2019-01-01T00", "s")), [0, 1, 0])
-    folds = station_folds([str(s) for s in ho["station"].values], 2, seed=0)
-    f, by_station, by_year, counts, year_counts = fold_envelopes([ho], folds)
-    np.testing.assert_array_equal(by_station.max(axis=0)[eq13], batch_envelope(spectra)["envelope"].values)
-    assert counts.sum() == 5 and list(by_year) == [0] and year_counts == {0: 5}
-
-
-def test_coverage_record_and_inflation_setting():
-    f = np.linspace(0, 1e-3, 4)
-    rows = np.array([[1.0, 2.0, 1.0, 0.5], [1.0, 1.0, 3.0, 0.5]])
-    folds = held_out_fits(rows, ["a", "b"], [1, 1], lambda e: (None, e), f, "recording", "gyro_x")
-    rec = coverage_record(folds, lambda m: None, {})
-    # held out a: bound = b's row, exceeded at 2 Hz-index 1 by 10 log10(2); b: by 10 log10(3)
-    assert rec["inflation_needed_db"] == pytest.approx(10 * np.log10(3))
-    assert [r["bands_exceeding_bound_hz"] for r in rec["folds"]] == [[[f[1], f[1]]], [[f[2], f[2]]]]
-    assert inflation_db("none", rec) == 0.0
-    assert inflation_db("cross_validated", rec) == rec["inflation_needed_db"]
-    assert inflation_db(1.5, rec) == 1.5
-    for bad in (-1.0, True, "half", float("inf")):
-        with pytest.raises(ConfigError, match="bound.inflation"):
-            inflation_db(bad, rec)
-    assert inflation_db("cross_validated", coverage_record([], lambda m: None, {})) == 0.0  # one station: no fold
+    split, labels, years, rows = unit_rows([ho], by_year=True)  # one record year: the units are stations
+    assert split == "station" and labels == [str(s) for s in ho["station"].values] and set(years) == {-1}
+    np.testing.assert_array_equal(rows.max(axis=0)[eq13], batch_envelope(spectra)["envelope"].values)
 
 
 def test_inflated_fits_keep_tau_and_raise_the_margin():
@@ -171,6 +90,114 @@ def test_inflated_fits_keep_tau_and_raise_the_margin():
     np.testing.assert_allclose(c2.model.sampled_psd(f[1:], DT), 10**0.1 * comp.model.sampled_psd(f[1:], DT), rtol=1e-13)
 
 
+def _fogm_fit(f):
+    def fit(e):
+        b = fit_bound_model(e, f, DT, BOUND, "fogm")
+        return b.model, b.model.sampled_psd(f, DT)
+
+    return fit
+
+
+def _curves(rng, n, nf, S):
+    """Exchangeable station envelopes: chi-square(10) estimates of the same PSD ``S``."""
+    return S[None, :] * rng.chisquare(10, size=(n, nf)) / 10
+
+
+def test_leave_one_out_is_the_envelope_of_the_others(rng):
+    rows = rng.integers(0, 6, size=(7, 40)).astype(float)  # many ties
+    rows[2, 5] = -np.inf
+    full, others = leave_one_out(rows)
+    np.testing.assert_array_equal(full, rows.max(axis=0))
+    for i in range(rows.shape[0]):
+        brute = np.delete(rows, i, axis=0).max(axis=0)
+        np.testing.assert_array_equal(others.get(i, full), brute)
+        assert (i in others) == bool(np.any(brute < full))  # refitted exactly when it alone sets the envelope
+
+
+@pytest.mark.parametrize(
+    ("n", "level", "rank"), [(4, 0.8, 4), (4, 0.95, 5), (100, 0.95, 96), (19, 0.95, 19), (99, 0.99, 99)]
+)
+def test_conformal_rank(n, level, rank):
+    assert conformal_rank(n, level) == rank
+
+
+def test_scores_lift_and_level_reached_on_exact_values():
+    """Identity fit (the bound is the training envelope): the scores are exact ratios of rows."""
+    f = np.arange(4.0)
+    rows = np.array([[1.0, 2.0, 1.0, 0.5], [1.0, 1.0, 3.0, 0.5], [0.5, 1.0, 1.0, 0.25], [1.0, 1.0, 1.0, 1.0]])
+    identity = lambda e: (None, e)  # noqa: E731
+    cal = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.6)
+    score = {u.unit: u.score_db for u in cal.units}
+    # a: alone at f1 (2 over the others' 1); b: alone at f2 (3 over 1); d: alone at f3 (1 over 0.5); c sets nothing
+    assert score["a"] == pytest.approx(10 * np.log10(2)) and score["b"] == pytest.approx(10 * np.log10(3))
+    assert score["d"] == pytest.approx(10 * np.log10(2)) and score["c"] == pytest.approx(10 * np.log10(0.5 / 1.0))
+    assert [u.sets_envelope for u in cal.units] == [True, True, False, True]
+    assert cal.rank == 3 and cal.quantile_db == pytest.approx(10 * np.log10(2))  # ceil(5 * 0.6) = 3rd smallest
+    assert cal.applied_db == cal.quantile_db and cal.reached == pytest.approx(3 / 5) and not cal.warning
+    low = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.2)  # rank 1: c, below 0 dB
+    assert low.quantile_db < 0 and low.applied_db == 0.0 and low.reached == pytest.approx(1 / 5)  # the paper's floor
+    table = units_table([cal])
+    assert list(table["unit"]) == ["b", "a", "d", "c"] and list(table["covered"]) == [False, True, True, True]
+    rec = coverage_record(cal)
+    assert rec["coverage_requested"] == 0.6 and rec["n_units"] == 4 and rec["held_out"] == "station"
+    assert "a new station of the same population lies below the bound at every frequency" in rec["statement"]
+    assert rec["units_setting_envelope"] == 3 and rec["units_covered"] == 3
+
+
+def test_a_level_four_units_cannot_reach_is_said_or_refused():
+    f = np.arange(3.0)
+    rows = np.array([[1.0, 2.0, 1.0], [2.0, 1.0, 1.0], [1.0, 1.0, 2.0], [1.0, 1.0, 1.5]])
+    cal = calibrate(rows, list("abcd"), lambda e: (None, e), f, split="station", coverage=0.95)
+    assert cal.rank == 5 and cal.applied_db == pytest.approx(10 * np.log10(2))  # the largest score
+    assert cal.reached == pytest.approx(4 / 5) == cal.reachable
+    assert "cannot be reached with 4 units" in cal.warning and "needs at least 19" in cal.warning
+    with pytest.raises(ConfigError, match="bound.coverage_strict"):
+        calibrate(rows, list("abcd"), lambda e: (None, e), f, split="station", coverage=0.95, strict=True)
+    one = calibrate(rows[:1], ["a"], lambda e: (None, e), f, split="recording", coverage=0.9, key="imu.bound.coverage")
+    assert one.applied_db == 0.0 and one.reached == 0.0 and "nothing can be held out" in one.warning
+
+
+def test_margin_setting():
+    assert margin_db_setting(None) == 0.0 and margin_db_setting(1.5) == 1.5
+    for bad in (-1.0, True, "half", float("inf")):
+        with pytest.raises(ConfigError, match="bound.margin_db"):
+            margin_db_setting(bad)
+
+
+@pytest.mark.parametrize("level", [0.8, 0.9])
+def test_the_lift_covers_new_exchangeable_units_at_the_level_requested(level):
+    """Monte Carlo with known truth: fit and calibrate on 30 units, count new units of the same law under the
+    lifted FOGM bound; the share reached is at least the level less two binomial standard errors."""
+    rng = np.random.default_rng(7)
+    nf, n, reps = 120, 30, 40
+    f = np.linspace(0, 0.5 / DT, nf)
+    S = FOGM(0.1, 4 * 3600.0).sampled_psd(f, DT)
+    covered = []
+    for _ in range(reps):
+        rows = _curves(rng, n, nf, S)
+        cal = calibrate(rows, [str(i) for i in range(n)], _fogm_fit(f), f, split="station", coverage=level)
+        model, bound = _fogm_fit(f)(rows.max(axis=0))
+        lifted = bound * 10 ** (cal.applied_db / 10)
+        new = _curves(rng, n, nf, S)
+        covered += list((new <= lifted * (1 + 1e-12)).all(axis=1))
+        assert cal.reached >= level
+    reached = np.mean(covered)
+    assert reached >= level - 2 * np.sqrt(level * (1 - level) / len(covered))
+
+
+def test_station_years_are_the_units_when_the_record_spans_two_years():
+    ho = xr.Dataset(
+        {"held_out_envelope": (("station", "record_year", "constraint"), np.array([[[1.0, 2.0], [3.0, -np.inf]]] * 2))},
+        coords={"station": ["A", "B"], "record_year": [0, 1], "constraint_frequency": ("constraint", [0.0, 1.0])},
+    )
+    split, labels, years, rows = unit_rows([ho], by_year=True)
+    assert split == "station_year" and labels == ["A", "A", "B", "B"] and list(years) == [0, 1, 0, 1]
+    np.testing.assert_array_equal(rows[1], [3.0, -np.inf])
+    split, labels, years, rows = unit_rows([ho], by_year=False)
+    assert split == "station" and labels == ["A", "B"] and list(years) == [-1, -1]
+    np.testing.assert_array_equal(rows[0], [3.0, 2.0])
+
+
 def test_fleet_coverage_reads_summaries_from_files(tmp_path):
     from tropobound.io.files import write_netcdf
     from tropobound.io.residuals import validate_residuals
@@ -187,21 +214,15 @@ def test_fleet_coverage_reads_summaries_from_files(tmp_path):
         write_netcdf(held_out_envelopes(part, valid["time"].values[0]), files[-1])
     with xr.open_dataset(files[0]) as sm:
         f = sm["constraint_frequency"].values
-    folds = fleet_coverage(files, {"folds": 4, "seed": 0, "by_year": True}, _fogm_fit(f))
-    assert [c.split for c in folds] == ["station"] * 4 and sum(c.n_held_out for c in folds) == 8
-    for c in folds:  # each fold's envelope is the maximum of its stations' PSDs
-        with xr.open_dataset(files[0]) as a, xr.open_dataset(files[1]) as b:
-            assert np.all(
-                c.held_out
-                <= np.maximum(
-                    a["held_out_envelope"].max(("station", "record_year")),
-                    b["held_out_envelope"].max(("station", "record_year")),
-                ).values
-            )
+    cal = fleet_coverage(files, _fogm_fit(f), coverage=0.8)
+    assert cal.split == "station" and sorted(u.unit for u in cal.units) == [str(s) for s in valid["station"].values]
+    model, bound = _fogm_fit(f)(np.max([h for h in (u.held_out for u in cal.units) if h is not None], axis=0))
+    for u in cal.units:  # a unit that sets nothing is scored against the fleet bound, <= 0 dB
+        assert u.sets_envelope or u.score_db <= 1e-9
 
 
-def test_leave_one_recording_out_per_channel():
-    """IMU folds: one per recording and channel, on the bins every recording has; the exchangeability identity."""
+def test_each_recording_held_out_per_channel():
+    """IMU units: the recordings, per channel, on the bins every recording has."""
     from tropobound.stages.coverage import recording_coverage
 
     rng = np.random.default_rng(3)
@@ -217,9 +238,9 @@ def test_leave_one_recording_out_per_channel():
                 attrs={"recording": f"rec{r}"},
             )
         )
-    folds = recording_coverage(specs, lambda e, ff: (None, e))
-    assert [(c.channel, c.fold) for c in folds] == [(ch, f"rec{r}") for ch in ("gyro_x", "accel_x") for r in range(4)]
-    assert all(c.frequency.size == 37 for c in folds)  # the common bins
-    for ch in ("gyro_x", "accel_x"):
-        exceed = np.array([c.held_out > c.training for c in folds if c.channel == ch])
-        np.testing.assert_array_equal(exceed.sum(axis=0), 1)
+    cals = recording_coverage(specs, lambda e, ff: (None, e), coverage=0.8)
+    assert list(cals) == ["gyro_x", "accel_x"]
+    for c in cals.values():
+        assert [u.unit for u in c.units] == [f"rec{r}" for r in range(4)] and c.split == "recording"
+        assert all(u.frequency.size == 37 for u in c.units if u.sets_envelope)  # the common bins
+        assert c.rank == 4 and c.reached == pytest.approx(0.8)

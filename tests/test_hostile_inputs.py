@@ -293,8 +293,8 @@ def test_short_window_on_a_user_file_is_refused_before_any_job(world):
 
 # -- the exit status carries the guarantee ---------------------------------------------------------------------
 
-# a lag range far too short for the fleet's correlation times, and the fitted bound as it is (no inflation)
-BROKEN = "window: {T1_s: 1200, T2_s: 2400}\ncache: {enabled: false}\nbound: {inflation: none}\n"
+# a lag range far too short for the fleet's correlation times, and the fitted bound as it is (no lift)
+BROKEN = "window: {T1_s: 1200, T2_s: 2400}\ncache: {enabled: false}\nbound: {coverage: null}\n"
 
 
 @pytest.mark.workflow

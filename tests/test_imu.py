@@ -130,7 +130,7 @@ def test_welch_and_periodogram_are_two_sided_and_keep_parseval(rng):
 @pytest.mark.parametrize("method", ["welch", "periodogram"])
 def test_periodogram_estimates_are_unbiased_on_average(method):
     """White + random walk + flicker of known PSD: the mean estimate over 24 records is the truth."""
-    params = ImuSpectraParams(method=method, segments=4, bins_per_decade=8)
+    params = ImuSpectraParams(method=method, segments=4, bins_per_decade=8, confidence=0.95)
     dt = 1 / 125
     ratios, uppers, ords = [], [], None
     for k in range(24):

@@ -98,10 +98,14 @@ def test_outputs_follow_the_contract(user_run):
     chosen = frontier[frontier["chosen"]]
     assert len(chosen) == 1 and chosen["tau_s"].iloc[0] == pytest.approx(model["tau_s"])
     # min_sigma: the chosen point is the smallest sigma of the frontier
-    # (the fitted point: the offered model is inflated by the held-out folds' figure, bound.inflation)
+    # (the fitted point: the offered model is lifted by the calibration to bound.coverage)
     infl = model["inflation"]
     coverage = json.loads((d / "results/model/coverage.json").read_text())
-    assert infl["setting"] == "cross_validated" and infl["db"] == coverage["inflation_needed_db"] >= 0
+    assert infl["db"] == infl["calibration_db"] == coverage["applied_db"] >= 0 and infl["margin_db"] == 0
+    assert model["coverage_requested"] == 0.95 and model["n_units"] == 5 and model["held_out"] == "station"
+    assert model["coverage_reached"] == coverage["coverage_reached"] == pytest.approx(5 / 6)  # 5 stations: at most
+    assert "cannot be reached with 5 units" in model["warnings"][0]
+    assert "lies below the bound at every frequency" in model["coverage"]["statement"]
     fitted = model["sigma_m"] / 10 ** (infl["db"] / 20)
     assert fitted <= frontier["sigma_m"].min() * (1 + 1e-12)
     assert chosen["sigma_m"].iloc[0] == pytest.approx(fitted, rel=1e-12)
@@ -465,7 +469,7 @@ def test_fogm_white_bound_end_to_end(user_run, tmp_path):
     fogm = json.loads((user_run / "results/model/fleet_model.json").read_text())
     assert model["model"] == "fogm_white" and model["bounds"] is True
     assert [c["kind"] for c in model["components"]] == ["white", "fogm"]
-    # the same envelope: the same fitted FOGM, each inflated by its own kind's held-out figure
+    # the same envelope: the same fitted FOGM, each lifted by its own kind's calibration
     unscale = 10 ** (-model["inflation"]["db"] / 20)
     assert model["candidates"]["fogm"]["sigma_m"] * unscale == pytest.approx(
         fogm["sigma_m"] * 10 ** (-fogm["inflation"]["db"] / 20), rel=1e-12

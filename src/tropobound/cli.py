@@ -6,7 +6,8 @@
     tropobound rerun STATION [--model M] [ARGS]  recompute one station's PSD job and everything downstream
     tropobound report [PATH] [ARGS]             snakemake --report PATH (default results/report/report.html)
 
-``rerun`` finds the batch holding the station in the last run's
+``run`` ends with one line per fitted model: its sigma and tau, and the
+coverage requested and reached (the model file's claim). ``rerun`` finds the batch holding the station in the last run's
 ``results/[{model}/]psd/stations.csv`` and runs ``snakemake --forcerun`` on
 that batch's PSD file (a PSD job computes a batch of stations; see
 ``psd.batch_size``).
@@ -21,7 +22,7 @@ from pathlib import Path
 from tropobound.errors import InputError
 from tropobound.ids import check_id
 
-__all__ = ["main", "rerun_target"]
+__all__ = ["main", "rerun_target", "model_summaries"]
 
 _HAS_CORES = ("--cores", "-c", "--jobs", "-j", "--profile", "--workflow-profile", "--executor", "-e")
 
@@ -30,6 +31,34 @@ def _snakemake(args: list[str]) -> int:
     if not any(a.split("=", 1)[0] in _HAS_CORES or a.startswith(("-c", "-j")) for a in args):
         args = ["--cores", "2", *args]
     return subprocess.call([sys.executable, "-m", "snakemake", *args])
+
+
+def model_summaries(results: str | Path = "results") -> list[str]:
+    """One line per model a run wrote (``results/[{model}/]model/fleet_model.json``, ``results/imu/model.json``):
+    the bound and the coverage it claims, then its warnings."""
+    import json
+
+    lines = []
+    root = Path(results)
+    for path in sorted([*root.glob("model/fleet_model.json"), *root.glob("*/model/fleet_model.json")]):
+        m = json.loads(path.read_text())
+        req = m.get("coverage_requested")
+        asked = f"requested {100 * req:g} %" if req else "uncalibrated (bound.coverage null)"
+        lines.append(
+            f"{path}: {m['model']} sigma {100 * m['sigma_m']:.2f} cm, tau {m['tau_s'] / 3600:.2f} h; coverage "
+            f"{asked}, reached {100 * m.get('coverage_reached', 0.0):.1f} % ({m.get('n_units', 0)} "
+            f"{m.get('held_out', 'station')} units held out)"
+        )
+        lines += [f"  warning: {w}" for w in m.get("warnings", [])]
+    imu = root / "imu" / "model.json"
+    if imu.exists():
+        m = json.loads(imu.read_text())
+        lines.append(
+            f"{imu}: coverage requested {100 * (m.get('coverage_requested') or 0):g} %, reached "
+            f"{100 * m.get('coverage_reached', 0.0):.1f} % on every channel ({m.get('n_units', 0)} recordings)"
+        )
+        lines += [f"  warning: {w}" for w in m.get("warnings", [])]
+    return lines
 
 
 def rerun_target(station: str, model: str = "", results: str | Path = "results") -> str:
@@ -63,7 +92,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     cmd, rest = argv[0], argv[1:]
     if cmd == "run":
-        return _snakemake(rest)
+        status = _snakemake(rest)
+        for line in model_summaries():
+            print(line)
+        return status
     if cmd == "report":
         path = rest.pop(0) if rest and not rest[0].startswith("-") else "results/report/report.html"
         return subprocess.call([sys.executable, "-m", "snakemake", "--report", path, *rest])

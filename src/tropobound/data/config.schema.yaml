@@ -231,7 +231,7 @@ properties:
           method: {type: string, enum: [welch, periodogram], default: welch}
           segments: {type: integer, minimum: 1, default: 4}
           bins_per_decade: {type: integer, minimum: 1, default: 10}
-          confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0}
+          confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.95}
         additionalProperties: false
       allan:
         type: object

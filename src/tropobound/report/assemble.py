@@ -86,7 +86,7 @@ FIGURE_KINDS = {
     "frontier": ("Bound", "the (tau, sigma) frontier"),
     "overview": ("Fleet", "fleet overview and station map"),
     "kalman": ("Kalman check", "predicted against actual variance"),
-    "coverage": ("Held-out coverage", "margin of each held-out fold"),
+    "coverage": ("Held-out coverage", "margin of each envelope-setting unit held out"),
     "stations": ("Stations", "residuals, segments and faults"),
     "station_psds": ("Stations", "segment PSDs against the bound"),
     "window": ("Method", "Figure 2: the Langel window"),

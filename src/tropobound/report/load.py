@@ -58,8 +58,8 @@ class RunSummary:
     figures: list  # dicts from the figure directory's index: name, section, caption, png, pdf
     figdir: Path
     comparison: pd.DataFrame | None = None  # verify/model_comparison.csv: the example filters under each bound
-    coverage: dict | None = None  # model/coverage.json: the held-out folds (stages.coverage)
-    coverage_margins: pd.DataFrame | None = None  # model/coverage.csv: their margins per frequency
+    coverage: dict | None = None  # model/coverage.json: the calibration (stages.coverage)
+    coverage_margins: pd.DataFrame | None = None  # model/coverage.csv: the envelope-setting units per frequency
     bias: pd.DataFrame | None = None  # verify/bias.csv: per station, the bias bounds (noise.bias)
     frontier: pd.DataFrame | None = None  # model/frontier.csv: the tightest bound per tau
 

@@ -464,7 +464,7 @@ def _checked(cal: Calibration, strict: bool, key: str) -> Calibration:
 
 
 def offered_bound_fit(summary: xr.Dataset, dt: float, bound_cfg: dict, cache_dir: str | None = None):
-    """The fit a held-out fold makes: ``envelope -> (model, sampled bound PSD)`` on the constraints of a
+    """The fit each held-out unit's refit makes: ``envelope -> (model, sampled bound PSD)`` on the constraints of a
     batch summary (``constraint_frequency``, ``constraint_grid``), by the run's own rule for the offered
     kind (:func:`tropobound.stages.fit.offered_fit`: the composite where a FOGM is pinned by unstable
     segments). ``dt`` in s; ``bound_cfg`` the ``bound`` configuration.

@@ -48,7 +48,7 @@ class ImuSpectraParams:
     segments: int = 4  # Welch: the record is cut into this many (half-overlapping: 2 segments - 1 averages)
     bins_per_decade: int = 10
     window: str = "hann"
-    confidence: float = 0.0  # one-sided level of the per-bin upper confidence limit that is bounded (0: the estimate)
+    confidence: float = 0.95  # one-sided level of the per-bin upper confidence limit that is bounded (0: the estimate)
 
     @classmethod
     def from_config(cls, psd: Mapping) -> ImuSpectraParams:

@@ -1,0 +1,111 @@
+"""Tight as well as safe: the calibrated bound on new stations, the price of each step, the filter's criterion."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import tropobound
+from tropobound.errors import ConfigError
+from tropobound.noise.kalman import check_coordinates, gnss_example, mission_variances, riccati
+from tropobound.noise.models import FOGM, SumModel, WhiteNoise
+from tropobound.stages.fit import conservatism_steps, criteria_compared, fit_bound_model
+from tropobound.synthetic.population import Population, draw_stations, held_out_scores
+
+DT = 300.0
+BOUND = {
+    "model": "fogm",
+    "tau_criterion": "min_sigma",
+    "tau_s": None,
+    "tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60},
+    "filter": {"interval_s": None, "sigma_range_m": 0.05, "mission_s": 6 * 3600.0},
+}
+
+
+@pytest.mark.parametrize("model", [FOGM(0.08, 5 * 3600.0), SumModel((WhiteNoise(0.3), FOGM(0.05, 2 * 3600.0)))])
+def test_mission_variances_are_the_riccati_recursions_last_covariance(model):
+    ex = gnss_example(model, DT)
+    K, P = riccati(ex.design, 72)
+    direct = check_coordinates(ex, K[-1], P[-1])[ex.check_tropo_index, ex.check_tropo_index]
+    (batched,) = mission_variances([model], DT, 72 * DT, 0.05)
+    assert batched == pytest.approx(direct, rel=1e-12)
+
+
+def test_the_filter_criterion_predicts_no_more_than_the_others_and_still_bounds():
+    f = np.linspace(0, 0.5 / DT, 300)
+    env = FOGM(0.05, 3 * 3600.0).sampled_psd(f, DT) + FOGM(0.03, 20 * 3600.0).sampled_psd(f, DT)
+    rows = {r["criterion"]: r for r in criteria_compared(env, f, DT, BOUND)}
+    best = rows["min_predicted_variance"]["predicted_sd_m"]
+    assert best <= rows["min_sigma"]["predicted_sd_m"] * (1 + 1e-9)
+    assert best <= rows["min_log_excess"]["predicted_sd_m"] * (1 + 1e-9)
+    fit = fit_bound_model(env, f, DT, {**BOUND, "tau_criterion": "min_predicted_variance"}, "fogm")
+    assert fit.criterion == "min_predicted_variance" and fit.tau == pytest.approx(
+        rows["min_predicted_variance"]["tau_s"]
+    )
+    assert np.all(fit.model.sampled_psd(f, DT) >= env * (1 - 1e-9))
+    white = fit_bound_model(env, f, DT, {**BOUND, "tau_criterion": "min_predicted_variance"}, "fogm_white")
+    assert white.criterion == "min_predicted_variance" and np.all(white.model.sampled_psd(f, DT) >= env * (1 - 1e-7))
+
+
+def test_each_conservative_step_is_priced_in_sigma():
+    f = np.linspace(0, 0.5 / DT, 200)
+    est = FOGM(0.05, 3 * 3600.0).sampled_psd(f, DT)
+    env = xr.Dataset(
+        {"envelope": ("frequency", 2 * est), "estimate_envelope": ("frequency", est)}, coords={"frequency": f}
+    )
+    steps = conservatism_steps(env, DT, BOUND, 0.95, calibration_db=1.0, margin_db=2.0)
+    assert [s["step"].split()[0] for s in steps] == ["the", "envelope", "calibrated", "fixed"]
+    paper = fit_bound_model(est, f, DT, BOUND, "fogm").sigma
+    assert steps[0]["sigma_m"] == pytest.approx(paper) and steps[0]["sigma_ratio"] == 1.0
+    assert steps[1]["sigma_ratio"] == pytest.approx(np.sqrt(2), rel=1e-6)  # twice the PSD: sqrt 2 in sigma
+    assert steps[2]["sigma_m"] == pytest.approx(steps[1]["sigma_m"] * 10 ** (1 / 20))
+    assert steps[3]["sigma_m"] == pytest.approx(steps[1]["sigma_m"] * 10 ** (3 / 20))
+    only = conservatism_steps(env.drop_vars("estimate_envelope"), DT, BOUND, 0.0, 0.0, 0.0)
+    assert len(only) == 1
+
+
+@pytest.mark.parametrize(
+    ("old", "says"),
+    [
+        ({"bound": {"inflation": "cross_validated"}}, "bound.coverage"),
+        ({"coverage": {"folds": 5}}, "one station"),
+        ({"imu": {"bound": {"inflation": 1.0}}}, "imu.bound.coverage"),
+    ],
+)
+def test_a_retired_key_is_refused_with_what_replaced_it(old, says):
+    with pytest.raises(ConfigError, match=says):
+        tropobound.settings(old)
+
+
+def test_the_default_reaches_its_coverage_on_new_stations_of_a_population():
+    """The library's defaults fitted on one draw of a population, checked on a second draw of new stations
+    (the pipeline's own estimates): the share under the bound is at least the level less two binomial SEs."""
+    cfg = {"window": {"T1_s": 3 * 3600.0, "T2_s": 6 * 3600.0}, "bound": {"coverage": 0.9}}
+    pops = [
+        Population(sigma_range_m=(0.02, 0.05), tau_range_s=(1800.0, 7200.0), white_range_m=(0.0, 0.004)),
+        Population(sigma_range_m=(0.01, 0.03), tau_range_s=(3600.0, 4 * 3600.0), seasonal_fraction=0.5),
+    ]
+    covered, reached = [], []
+    for k in range(6):
+        pop = pops[k % 2]
+        fit_ds, _, _ = draw_stations(pop, 30, seed=100 + k, days=10, sample_interval_s=900.0)
+        new_ds, _, _ = draw_stations(pop, 30, seed=200 + k, days=10, sample_interval_s=900.0)
+        b = tropobound.fit_bound(fit_ds, config=cfg)
+        reached.append(b.coverage["coverage_reached"])
+        covered += list(held_out_scores(b.model, new_ds, cfg) <= 1e-9)
+    assert min(reached) >= 0.9
+    share = float(np.mean(covered))
+    assert share >= 0.9 - 2 * np.sqrt(0.9 * 0.1 / len(covered)), share
+
+
+def test_the_run_ends_with_each_models_coverage_claim(tmp_path):
+    import json
+
+    from tropobound.cli import model_summaries
+
+    (tmp_path / "mops" / "model").mkdir(parents=True)
+    record = {"model": "fogm", "sigma_m": 0.0925, "tau_s": 50040.0, "coverage_requested": 0.95}
+    record |= {"coverage_reached": 5 / 6, "n_units": 5, "held_out": "station", "warnings": ["cannot be reached"]}
+    (tmp_path / "mops" / "model" / "fleet_model.json").write_text(json.dumps(record))
+    lines = model_summaries(tmp_path)
+    assert "sigma 9.25 cm, tau 13.90 h; coverage requested 95 %, reached 83.3 % (5 station units" in lines[0]
+    assert lines[1] == "  warning: cannot be reached"
