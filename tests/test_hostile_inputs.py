@@ -538,7 +538,7 @@ def test_sinex_site_codes_follow_the_grammar(tmp_path):
         ]
     )
     (tmp_path / "a.TRO").write_text(sinex)
-    with pytest.raises(InputError, match=r"a.TRO: line 7: station id '../X' is refused"):
+    with pytest.raises(InputError, match=r"a.TRO: line 10: station id '../X' is refused"):  # its first solution line
         read_sinex_tro(tmp_path / "a.TRO")
 
 

@@ -130,14 +130,16 @@ def test_sinex_tro_by_the_format(tmp_path):
 
     p = tmp_path / "IGS0OPSFIN_20201010000_01D_05M_TRO.TRO"
     p.write_text(SINEX.format(rows=sinex_rows(288)))
-    sites, coords, desc = read_sinex_tro(p)
-    assert list(sites) == ["WTZR"] and len(sites["WTZR"]) == 288
-    assert desc["SAMPLING TROP"] == "300"
+    tro = read_sinex_tro(p)
+    coords, sol = tro.coords, tro.solution
+    assert list(sol["station"].unique()) == ["WTZR"] and len(sol) == 288 and tro.version == "2.00"
+    assert tro.sampling_s == 300 and tro.description["SAMPLING TROP"] == "300"
+    assert sol["ztd_std_mm"].iloc[0] == 1.2  # the STDEV after TROTOT, not another parameter's
     # Wettzell: 49.144 N, 12.879 E, 666 m ellipsoidal
     assert coords.loc["WTZR", "lat_deg"] == pytest.approx(49.1442, abs=1e-3)
     assert coords.loc["WTZR", "lon_deg"] == pytest.approx(12.8789, abs=1e-3)
     assert coords.loc["WTZR", "height_m"] == pytest.approx(666.0, abs=2.0)
-    assert sites["WTZR"]["time"].iloc[0] == np.datetime64("2020-04-10T00:00:00")
+    assert sol["time"].iloc[0] == np.datetime64("2020-04-10T00:00:00")
     ds, rej = sinex_fleet([p])
     assert ds.sizes["time"] == 366 * 288 and ds["ztd"].attrs["units"] == "mm"
     assert int(np.isfinite(ds["ztd"].values).sum()) == 288 - int(rej.query("reason == 'outlier'")["count"].sum())
@@ -150,17 +152,28 @@ def test_sinex_tro_by_the_format(tmp_path):
         (lambda s: s.replace("-TROP/SOLUTION\n", ""), "not closed"),
         (lambda s: s.replace("TROTOT STDEV  TGNTOT", "TGNTOT STDEV  TGETOT"), "no TROTOT"),
         (lambda s: s.replace("20:101:00300", "20:400:00300"), "bad SINEX epoch"),
-        (lambda s: s.replace(" WTZR 20:101:00600", " ABCD 20:101:00600"), "without TROP/STA_COORDINATES"),
+        (
+            lambda s: s.replace(" WTZR 20:101:00600", " ABCD 20:101:00600"),
+            "station ABCD: solution for a site without coordinates",
+        ),
         (
             lambda s: s.replace("+TROP/STA_COORDINATES", "+TROP/STA_COORD").replace(
                 "-TROP/STA_COORDINATES", "-TROP/STA_COORD"
             ),
-            "no TROP/STA_COORDINATES",
+            "without coordinates",
+        ),
+        (lambda s: s.replace("20:101:00300 ", "20:101:00300 x", 1), "line 18: a missing or non-numeric"),
+        (
+            lambda s: s.replace(" SOLUTION_FIELDS_1             TROTOT STDEV  TGNTOT STDEV  TGETOT STDEV\n", ""),
+            "names no solution columns",
         ),
         (
-            lambda s: s.replace("   1.2  -0.612  0.056  0.393  0.051\n WTZR 20:101:00900", "\n WTZR 20:101:00900"),
-            "values for 6 solution fields",
+            lambda s: s.replace(
+                "-0.612  0.056  0.393  0.051\n WTZR 20:101:00900", "-0.612 0.056 0.393 0.051 7 8\n WTZR 20:101:00900"
+            ),
+            "line 19: more values than the 6 parameters",
         ),
+        (lambda s: s.replace("4075580.385   931853.958  4801568.231", "0.0 0.0 0.0"), "not on the Earth"),
     ],
 )
 def test_sinex_tro_errors(tmp_path, mutate, match):

@@ -1,8 +1,9 @@
-"""Readers of measured zenith total delays (ZTD): SuomiNet ``.plt`` and IGS troposphere SINEX files.
+"""Readers of measured zenith total delays (ZTD): SuomiNet ``.plt`` and troposphere SINEX files
+(:mod:`tropobound.io.sinex`).
 
 Both put every station on one uniform grid. Every epoch that is not kept is
-counted per station with its reason (``missing``, ``off_grid``,
-``duplicate_conflict``, ``duplicate``, ``outlier``, ``implausible`` (a ZTD
+counted per station with its reason (``missing``, ``off_grid``, ``duplicate_conflict``,
+``duplicate``, ``duplicate_file`` (the same epoch in another file), ``outlier``, ``implausible`` (a ZTD
 outside the physical range, by default 1.0 to 3.0 m), and for the meteorology
 ``pressure_range`` and ``barometer_fault``): nothing is dropped silently.
 """
@@ -24,7 +25,8 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.errors import InputError
-from tropobound.ids import check_id, check_ids
+from tropobound.ids import check_ids
+from tropobound.io.sinex import ecef_to_geodetic, read_sinex_tro, resolve_duplicates
 
 __all__ = [
     "MINUTE",
@@ -304,139 +306,6 @@ def suominet_fleet(
     )
 
 
-def ecef_to_geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
-    """Earth-centred Cartesian coordinates (m) to GRS80 latitude, longitude (deg) and ellipsoidal height (m).
-
-    Bowring's initial value and three fixed-point iterations (well below
-    1e-9 deg and 1 mm for terrestrial points).
-    """
-    a, f = 6378137.0, 1 / 298.257222101
-    e2 = f * (2 - f)
-    lon = np.arctan2(y, x)
-    p = np.hypot(x, y)
-    lat = np.arctan2(z, p * (1 - e2))
-    for _ in range(5):
-        N = a / np.sqrt(1 - e2 * np.sin(lat) ** 2)
-        h = p / np.cos(lat) - N
-        lat = np.arctan2(z, p * (1 - e2 * N / (N + h)))
-    N = a / np.sqrt(1 - e2 * np.sin(lat) ** 2)
-    h = p / np.cos(lat) - N
-    return float(np.degrees(lat)), float(np.degrees(lon)), float(h)
-
-
-def _sinex_epoch(s: str, path, line_no: int) -> np.datetime64:
-    try:
-        yy, doy, sec = (int(v) for v in s.split(":"))
-    except ValueError as exc:
-        raise InputError(path, f"line {line_no}: bad SINEX epoch {s!r} (expected YY:DOY:SSSSS)") from exc
-    if not (1 <= doy <= 366 and 0 <= sec <= 86400):
-        raise InputError(path, f"line {line_no}: bad SINEX epoch {s!r} (day of year or seconds out of range)")
-    year = yy + (1900 if yy >= 50 else 2000) if yy < 100 else yy
-    if doy == 366 and not calendar.isleap(year):
-        raise InputError(path, f"line {line_no}: bad SINEX epoch {s!r} (day 366 of {year}, not a leap year)")
-    return (
-        np.datetime64(f"{year}-01-01T00:00:00", "ns") + np.timedelta64(doy - 1, "D") + np.timedelta64(sec, "s")
-    ).astype("datetime64[ns]")
-
-
-def read_sinex_tro(path: str | os.PathLike) -> tuple[dict[str, pd.DataFrame], pd.DataFrame, dict]:
-    """An IGS troposphere SINEX file (``.TRO``, SINEX_TRO 1.00/2.00; optionally gzipped).
-
-    Reads the ``%=TRO`` header, ``TROP/DESCRIPTION`` (``SOLUTION_FIELDS_1``
-    names the columns of ``TROP/SOLUTION``; ``TROTOT`` is the zenith total
-    delay, mm), ``TROP/STA_COORDINATES`` (X, Y, Z in m, converted to
-    latitude, longitude and ellipsoidal height) and ``TROP/SOLUTION``
-    (``SITE YY:DOY:SSSSS`` then the fields). Comment lines start with ``*``.
-
-    Returns
-    -------
-    by_site : dict of pandas.DataFrame
-        Per site: ``time``, ``ztd_mm`` and ``ztd_std_mm`` when given.
-    coords : pandas.DataFrame
-        Indexed by station: ``lat_deg``, ``lon_deg``, ``height_m``.
-    description : dict
-        The ``TROP/DESCRIPTION`` keywords.
-
-    Raises
-    ------
-    InputError
-        For a missing header, an unterminated or missing block, a solution
-        without ``TROTOT``, a malformed line or epoch, or a site without
-        coordinates; the message names the file, the line and the site.
-    """
-    path = Path(path)
-    opener = gzip.open if path.suffix == ".gz" else open
-    try:
-        with opener(path, "rt") as fh:
-            lines = fh.read().splitlines()
-    except (OSError, UnicodeDecodeError, EOFError, zlib.error) as exc:
-        raise InputError(path, f"cannot be read ({type(exc).__name__}: {exc})") from exc
-    if not lines or not lines[0].startswith("%=TRO"):
-        raise InputError(path, "not a troposphere SINEX file: the first line must start with '%=TRO'")
-    blocks: dict[str, list[tuple[int, str]]] = {}
-    current = None
-    for no, line in enumerate(lines[1:], start=2):
-        if line.startswith("+"):
-            if current is not None:
-                raise InputError(path, f"line {no}: block +{line[1:].strip()} opens inside +{current}")
-            current = line[1:].strip()
-            blocks[current] = []
-        elif line.startswith("-"):
-            if current != line[1:].strip():
-                raise InputError(path, f"line {no}: -{line[1:].strip()} closes a block that is not open")
-            current = None
-        elif line.startswith("%=ENDTRO"):
-            break
-        elif current is not None and not line.startswith("*") and line.strip():
-            blocks[current].append((no, line))
-    if current is not None:
-        raise InputError(path, f"block +{current} is not closed")
-    for need in ("TROP/SOLUTION", "TROP/STA_COORDINATES"):
-        if need not in blocks:
-            raise InputError(path, f"no {need} block")
-    desc = {}
-    for _, line in blocks.get("TROP/DESCRIPTION", []):
-        key, val = line[:30].strip(), line[30:].strip()
-        desc[key] = val
-    fields = desc.get("SOLUTION_FIELDS_1", "TROTOT STDEV").split()
-    if "TROTOT" not in fields:
-        raise InputError(path, f"SOLUTION_FIELDS_1 ({' '.join(fields)}) has no TROTOT (zenith total delay)")
-    i_ztd = fields.index("TROTOT")
-    i_std = i_ztd + 1 if i_ztd + 1 < len(fields) and fields[i_ztd + 1] == "STDEV" else None
-    coords = {}
-    for no, line in blocks["TROP/STA_COORDINATES"]:
-        parts = line.split()
-        try:
-            site = parts[0].upper()
-            x, y, z = (float(v) for v in parts[4:7])
-        except (IndexError, ValueError) as exc:
-            raise InputError(path, f"line {no}: bad TROP/STA_COORDINATES line") from exc
-        check_id(site, f"{path}: line {no}")
-        lat, lon, h = ecef_to_geodetic(x, y, z)
-        coords[site] = {"lat_deg": lat, "lon_deg": lon, "height_m": h}
-    rows: dict[str, list] = {}
-    for no, line in blocks["TROP/SOLUTION"]:
-        parts = line.split()
-        if len(parts) < 2 + len(fields):
-            raise InputError(
-                path,
-                f"line {no}: {len(parts) - 2} values for {len(fields)} solution fields",
-                station=parts[0] if parts else None,
-            )
-        site = check_id(parts[0].upper(), f"{path}: line {no}")
-        t = _sinex_epoch(parts[1], path, no)
-        try:
-            v = [float(p) for p in parts[2 : 2 + len(fields)]]
-        except ValueError as exc:
-            raise InputError(path, f"line {no}: non-numeric solution value", station=site) from exc
-        rows.setdefault(site, []).append((t, v[i_ztd], v[i_std] if i_std is not None else np.nan))
-    missing = sorted(set(rows) - set(coords))
-    if missing:
-        raise InputError(path, "solution for a site without TROP/STA_COORDINATES", station=", ".join(missing))
-    by_site = {s: pd.DataFrame(r, columns=["time", "ztd_mm", "ztd_std_mm"]) for s, r in rows.items()}
-    return by_site, pd.DataFrame.from_dict(coords, orient="index"), desc
-
-
 def sinex_fleet(
     paths: Iterable[str | os.PathLike],
     *,
@@ -444,35 +313,54 @@ def sinex_fleet(
     outlier_k: float = 6.0,
     ztd_range_m: tuple[float, float] = (1.0, 3.0),
 ) -> tuple[xr.Dataset, pd.DataFrame]:
-    """Troposphere SINEX files (e.g. daily files of several stations) as one fleet dataset.
+    """Troposphere SINEX files (1.00 and 2.00, daily and weekly, gzipped or not, mixed) as one fleet dataset.
 
-    The grid step is ``SAMPLING TROP`` of the first file's description (s)
-    unless given; epochs are at whole multiples of it from 00:00.
+    Each file is read by its own description (:func:`tropobound.io.sinex.read_sinex_tro`). The same
+    station and epoch in several files (day boundaries, overlapping weeks, several analysis centres)
+    is resolved by one rule (:func:`~tropobound.io.sinex.resolve_duplicates`): the estimate of the
+    file whose solution interval is centred nearest the epoch; the others are counted per station
+    as ``duplicate_file`` in the rejections. The grid step is the files' sampling interval unless
+    given (files that disagree on it are an error); epochs are whole multiples of it from 00:00.
     """
-    by_site: dict[str, list[pd.DataFrame]] = {}
-    coords = []
-    step = sample_interval_s
-    for p in sorted(map(Path, paths)):
-        sites, c, desc = read_sinex_tro(p)
-        coords.append(c)
-        for s, df in sites.items():
-            by_site.setdefault(s, []).append(df)
-        if step is None and "SAMPLING TROP" in desc:
-            step = float(desc["SAMPLING TROP"].split()[0])
-    if not by_site:
+    files = [read_sinex_tro(p) for p in sorted(map(Path, paths))]
+    if not files:
         raise InputError("ztd.files", "no troposphere SINEX solution given")
+    steps = {f.sampling_s for f in files if f.sampling_s}
+    step = sample_interval_s
     if step is None:
-        raise InputError(str(paths), "no SAMPLING TROP in the description; give sample_interval_s")
-    allc = pd.concat(coords)
-    allc = allc[~allc.index.duplicated(keep="first")]
-    return grid_fleet(
-        {k: pd.concat(v, ignore_index=True) for k, v in by_site.items()},
-        allc,
+        if len(steps) != 1:
+            raise InputError(
+                str(files[0].path),
+                f"the files state sampling intervals {sorted(steps)} s: one run takes one (give sample_interval_s)"
+                if steps
+                else "no sampling interval in the description (TROPO SAMPLING INTERVAL / SAMPLING TROP)",
+            )
+        step = steps.pop()
+    centres = [
+        f.interval[0] + (f.interval[1] - f.interval[0]) / 2 if f.interval[0] is not None else None for f in files
+    ]
+    kept, dropped = resolve_duplicates([f.solution for f in files], centres)
+    coords = pd.concat([f.coords for f in files])
+    codes = coords.groupby(level=0)["site_code"].unique()
+    clash = codes[codes.map(len) > 1]
+    if len(clash):
+        s = clash.index[0]
+        raise InputError("ztd.files", f"site codes {' and '.join(clash.iloc[0])} in different files give one id", s)
+    coords = coords[~coords.index.duplicated(keep="first")]
+    by_site = {s: g[["time", "ztd_mm"]].reset_index(drop=True) for s, g in kept.groupby("station")}
+    ds, rejected = grid_fleet(
+        by_site,
+        coords,
         sample_interval_s=step,
         outlier_k=outlier_k,
         ztd_range_m=ztd_range_m,
         source="IGS troposphere SINEX",
     )
+    extra = pd.DataFrame({"station": dropped.index, "reason": "duplicate_file", "count": dropped.to_numpy()})
+    rejected = pd.concat([rejected, extra[extra["count"] > 0]], ignore_index=True).sort_values(["station", "reason"])
+    ds = ds.assign_coords(site_code=("station", coords.loc[ds["station"].values, "site_code"].to_numpy(str)))
+    ds["site_code"].attrs["long_name"] = "the SINEX file's site code"
+    return ds, rejected.reset_index(drop=True)
 
 
 def is_sinex(path: str | os.PathLike) -> bool:
@@ -486,7 +374,7 @@ def ztd_station_ids(paths: Iterable[str | os.PathLike]) -> list[str]:
     ids = set()
     for p in paths:
         if is_sinex(p):
-            ids |= set(read_sinex_tro(p)[0])
+            ids |= set(read_sinex_tro(p).solution["station"])
         else:
             m = _NAME.match(Path(p).name)
             if not m:

@@ -1,0 +1,420 @@
+"""Troposphere SINEX (SINEX_TRO 1.00 and 2.00): read by the file's own description, vectorised.
+
+The columns of ``TROP/SOLUTION`` are never assumed: SINEX_TRO 1.00 names
+them in ``TROP/DESCRIPTION`` as ``SOLUTION_FIELDS_1`` (``TROTOT`` in mm),
+2.00 as ``TROPO PARAMETER NAMES`` with ``TROPO PARAMETER UNITS`` (the factor
+a value in SI units was multiplied by: ``1e+03`` for mm) and ``TROPO
+PARAMETER WIDTH``. A file without a description of its columns, or whose
+description has no ``TROTOT``, is refused naming the file.
+
+Site codes are 4 characters (1.00) or 9 (2.00, e.g. ``ZIMM00CHE``); the
+station id is the first four, upper case, and the long code is kept (two
+long codes with one 4-character id are an error naming both). Coordinates
+come from ``TROP/STA_COORDINATES`` (1.00) or ``SITE/COORDINATES`` (2.00),
+Cartesian X, Y, Z in m; else from ``SITE/ID``'s approximate longitude,
+latitude and ellipsoidal height. Epochs are ``YY:DOY:SSSSS`` or
+``YYYY:DOY:SSSSS``.
+
+Parsing is by blocks: the blocks are found by one regular-expression pass
+over the text, the text of ``TROP/SOLUTION`` is handed to
+:func:`pandas.read_csv` at once (whitespace-separated, the epoch's colons
+read as separators, typed columns) and epochs are converted as arrays, so no
+Python runs per data line (``benchmarks/ztd_read.py``); only a file already
+found malformed is scanned line by line, to name the line.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import os
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from tropobound.errors import InputError
+from tropobound.ids import check_id
+
+__all__ = ["SinexTro", "read_sinex_tro", "sinex_epochs", "ecef_to_geodetic", "resolve_duplicates"]
+
+#: ``TROP/DESCRIPTION`` keywords read (longest first, so that a keyword is not taken for a shorter one).
+_KEYWORDS = (
+    "TROPO PARAMETER NAMES",
+    "TROPO PARAMETER UNITS",
+    "TROPO PARAMETER WIDTH",
+    "TROPO SAMPLING INTERVAL",
+    "SOLUTION_FIELDS_1",
+    "SAMPLING INTERVAL",
+    "SAMPLING TROP",
+    "TIME SYSTEM",
+)
+
+
+@dataclass(frozen=True)
+class SinexTro:
+    """One troposphere SINEX file, read.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+    version : str
+        ``"1.00"`` or ``"2.00"`` (the header's).
+    solution : pandas.DataFrame
+        ``station`` (4-character id), ``time`` (datetime64[ns]), ``ztd_mm``,
+        ``ztd_std_mm`` (NaN where the file has no sigma), ``line`` (the line
+        number in the file).
+    coords : pandas.DataFrame
+        Indexed by station: ``lat_deg``, ``lon_deg``, ``height_m`` (ellipsoidal),
+        ``site_code`` (the file's code), ``name`` (``SITE/ID``'s description).
+    interval : tuple of numpy.datetime64
+        The header's solution start and end.
+    sampling_s : float or None
+        The description's sampling interval, s.
+    description : dict
+    """
+
+    path: Path
+    version: str
+    solution: pd.DataFrame
+    coords: pd.DataFrame
+    interval: tuple
+    sampling_s: float | None
+    description: dict = field(default_factory=dict)
+
+
+def ecef_to_geodetic(x, y, z):
+    """Earth-centred Cartesian coordinates (m) to GRS80 latitude, longitude (deg) and ellipsoidal height (m).
+
+    Bowring's initial value and five fixed-point iterations (well below 1e-9 deg
+    and 1 mm for terrestrial points); arrays or scalars.
+    """
+    a, f = 6378137.0, 1 / 298.257222101
+    e2 = f * (2 - f)
+    x, y, z = (np.asarray(v, float) for v in (x, y, z))
+    lon = np.arctan2(y, x)
+    p = np.hypot(x, y)
+    lat = np.arctan2(z, p * (1 - e2))
+    for _ in range(5):
+        N = a / np.sqrt(1 - e2 * np.sin(lat) ** 2)
+        h = p / np.cos(lat) - N
+        lat = np.arctan2(z, p * (1 - e2 * N / (N + h)))
+    N = a / np.sqrt(1 - e2 * np.sin(lat) ** 2)
+    h = p / np.cos(lat) - N
+    out = np.degrees(lat), np.degrees(lon), h
+    return tuple(float(v) for v in out) if np.ndim(out[0]) == 0 else out
+
+
+def sinex_epochs(year: np.ndarray, doy: np.ndarray, sec: np.ndarray, path, lines: np.ndarray) -> np.ndarray:
+    """``YY(YY):DOY:SSSSS`` fields as datetime64[ns], checked; a bad one is an error naming its line.
+
+    Two-digit years are 1950-2049 (SINEX's rule).
+    """
+    year = np.where(year < 50, year + 2000, np.where(year < 100, year + 1900, year)).astype(np.int64)
+    leap = (year % 4 == 0) & ((year % 100 != 0) | (year % 400 == 0))
+    bad = (doy < 1) | (doy > 365 + leap) | (sec < 0) | (sec > 86400)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(
+            path,
+            f"line {int(lines[i])}: bad SINEX epoch {int(year[i])}:{int(doy[i]):03d}:{int(sec[i]):05d} "
+            "(day of year or seconds out of range)",
+        )
+    start = (year - 1970).astype("datetime64[Y]").astype("datetime64[ns]")
+    return start + ((doy.astype(np.int64) - 1) * 86400 + sec.astype(np.int64)) * np.timedelta64(1, "s")
+
+
+def _read_bytes(path: Path) -> bytes:
+    opener = gzip.open if path.suffix.lower() == ".gz" else open
+    try:
+        with opener(path, "rb") as fh:
+            return fh.read()
+    except (OSError, EOFError, zlib.error) as exc:
+        raise InputError(path, f"cannot be read ({type(exc).__name__}: {exc})") from exc
+
+
+@dataclass(frozen=True)
+class _Text:
+    """A SINEX file's bytes and its blocks: name -> (first byte of the body, end of the body)."""
+
+    data: bytes
+    blocks: dict
+
+    def line_of(self, pos: int) -> int:
+        """1-based line number of the byte at ``pos``."""
+        return self.data.count(b"\n", 0, pos) + 1
+
+    def rows(self, name: str) -> list[tuple[int, str]]:
+        """The data lines of a (small) block with their line numbers; comments and blank lines left out."""
+        if name not in self.blocks:
+            return []
+        a, b = self.blocks[name]
+        first = self.line_of(a)
+        text = self.data[a:b].decode("utf-8", "replace")
+        return [(first + k, t) for k, t in enumerate(text.splitlines()) if t[:1] == " " and t.strip()]
+
+
+def _all(data: bytes, sep: bytes, end: int) -> list[int]:
+    """Every position of ``sep`` in ``data[:end]`` (one pass of :meth:`bytes.find`)."""
+    out, pos = [], data.find(sep, 0, end)
+    while pos >= 0:
+        out.append(pos)
+        pos = data.find(sep, pos + 1, end)
+    return out
+
+
+def _blocks(data: bytes, path: Path) -> _Text:
+    """Find the blocks by their ``+``/``-`` lines: a search for line starts of ``+``, ``-`` and ``%``, so no
+    Python runs per data line (data lines start with a space, comments with ``*``)."""
+    out, current, start = {}, None, 0
+    end = data.find(b"\n%=ENDTRO")
+    data_end = end if end >= 0 else len(data)
+    marks = sorted(p + 1 for sep in (b"\n+", b"\n-") for p in _all(data, sep, data_end))
+    line, counted = 1, 0
+    for h in marks:
+        eol = data.find(b"\n", h)
+        eol = len(data) if eol < 0 else eol
+        name = data[h + 1 : eol].decode("utf-8", "replace").strip()
+        line, counted = line + data.count(b"\n", counted, h), h
+        if data[h : h + 1] == b"+":
+            if current is not None:
+                raise InputError(path, f"line {line}: block +{name} opens inside +{current}")
+            current, start = name, eol + 1
+        else:
+            if current != name:
+                raise InputError(path, f"line {line}: -{name} closes a block that is not open")
+            out[current] = (start, h)
+            current = None
+    if current is not None:
+        raise InputError(path, f"block +{current} is not closed")
+    return _Text(data, out)
+
+
+def _description(rows: list[tuple[int, str]]) -> dict[str, str]:
+    desc = {}
+    for _, line in rows:
+        text = line.strip()
+        key = next((k for k in _KEYWORDS if text.startswith(k)), None)
+        if key is not None:
+            desc[key] = text[len(key) :].strip()
+    return desc
+
+
+def _columns(desc: dict, version: str, path: Path) -> tuple[list[str], list[float]]:
+    """The solution's parameter names and the factor each value is in (value = SI x factor)."""
+    if "TROPO PARAMETER NAMES" in desc:
+        names = desc["TROPO PARAMETER NAMES"].split()
+        units = desc.get("TROPO PARAMETER UNITS", "").split()
+        if len(units) != len(names):
+            raise InputError(
+                path,
+                f"TROP/DESCRIPTION: {len(names)} TROPO PARAMETER NAMES but {len(units)} TROPO PARAMETER UNITS; "
+                "the units of the columns must be stated",
+            )
+        try:
+            factors = [float(u) for u in units]
+        except ValueError as exc:
+            raise InputError(path, f"TROP/DESCRIPTION: TROPO PARAMETER UNITS {units} are not numbers") from exc
+        return names, factors
+    if "SOLUTION_FIELDS_1" in desc:
+        names = desc["SOLUTION_FIELDS_1"].split()
+        return names, [1e3 if n in ("TROTOT", "STDEV", "STDDEV", "TRODRY", "TROWET") else 1.0 for n in names]
+    raise InputError(
+        path,
+        f"SINEX_TRO {version}: TROP/DESCRIPTION names no solution columns (TROPO PARAMETER NAMES in 2.00, "
+        "SOLUTION_FIELDS_1 in 1.00); the columns are not guessed",
+    )
+
+
+def _header(first: str, path: Path) -> tuple[str, tuple]:
+    if not first.startswith("%=TRO"):
+        raise InputError(path, "not a troposphere SINEX file: the first line must start with '%=TRO'")
+    parts = first.split()
+    version = parts[1] if len(parts) > 1 else ""
+    if version not in ("0.01", "1.00", "2.00"):
+        raise InputError(path, f"line 1: SINEX_TRO version {version!r}; 1.00 and 2.00 are read")
+    try:
+        ep = [[int(v) for v in parts[k].split(":")] for k in (5, 6)]
+        t = sinex_epochs(*(np.array(c) for c in zip(*ep)), path, np.array([1, 1]))
+        interval = (t[0], t[1])
+    except (IndexError, ValueError):
+        interval = (None, None)
+    return version, interval
+
+
+def _data_lines(block: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets of the data lines of a block (those starting with a space, not blank), and of its newlines."""
+    buf = np.frombuffer(block, dtype=np.uint8)
+    newlines = np.flatnonzero(buf == 10)
+    starts = np.r_[0, newlines + 1]
+    starts = starts[starts < buf.size]
+    nxt = np.r_[starts[1:] - 1, buf.size]
+    keep = (buf[starts] == 32) & (nxt - starts > 1)
+    return starts[keep], newlines
+
+
+def _solution_table(block: bytes, offsets, numbers, names: list[str], path: Path) -> pd.DataFrame:
+    """The block as ``site`` (categorical), ``year``, ``doy``, ``sec`` and the parameters (floats)."""
+    unique = [n if names.count(n) == 1 else f"{n}.{k}" for k, n in enumerate(names)]  # STDEV follows each one
+    cols = ["site", "year", "doy", "sec", *unique]
+    dtypes = {"site": "category", "year": np.int64, "doy": np.int64, "sec": np.int64} | dict.fromkeys(
+        unique, np.float64
+    )
+    try:
+        return pd.read_csv(
+            io.BytesIO(block.replace(b":", b" ")), sep=r"\s+", header=None, names=cols, comment="*", dtype=dtypes
+        )
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise _solution_error(block, offsets, numbers, names, path, exc) from None
+
+
+def _solution(sx: _Text, names: list[str], factors: list[float], path: Path) -> tuple[pd.DataFrame, dict]:
+    """``TROP/SOLUTION`` by one :func:`pandas.read_csv` of the block (epoch colons as separators), checked."""
+    if "TROTOT" not in names:
+        raise InputError(path, f"the solution's parameters ({' '.join(names)}) have no TROTOT (zenith total delay)")
+    a, b = sx.blocks["TROP/SOLUTION"]
+    block = sx.data[a:b]
+    offsets, newlines = _data_lines(block)
+    numbers = sx.line_of(a) + np.searchsorted(newlines, offsets)
+    unique = [n if names.count(n) == 1 else f"{n}.{k}" for k, n in enumerate(names)]
+    df = _solution_table(block, offsets, numbers, names, path)
+    if len(df) != offsets.size or df[["year", "doy", "sec", "TROTOT"]].isna().any(axis=None):
+        raise _solution_error(block, offsets, numbers, names, path, None)
+    code = df["site"].cat.rename_categories([str(c).upper() for c in df["site"].cat.categories])
+    ids = _site_ids(code, pd.Series(numbers), path)  # before anything else: an id is checked before it is used
+    t = sinex_epochs(df["year"].to_numpy(), df["doy"].to_numpy(), df["sec"].to_numpy(), path, numbers)
+    i = names.index("TROTOT")
+    ztd_mm = df["TROTOT"].to_numpy(float) * (1e3 / factors[i])
+    has_sd = i + 1 < len(names) and names[i + 1] in ("STDDEV", "STDEV")
+    sd = df[unique[i + 1]].to_numpy(float) * (1e3 / factors[i + 1]) if has_sd else np.nan
+    out = pd.DataFrame({"station": code.map(ids), "code": code, "time": t, "ztd_mm": ztd_mm, "ztd_std_mm": sd})
+    return out.assign(line=numbers), ids
+
+
+def _solution_error(block: bytes, offsets, numbers, names: list[str], path: Path, exc) -> InputError:
+    """The first malformed solution line, found line by line (only once something is wrong)."""
+    for off, no in zip(offsets, numbers):
+        eol = block.find(b"\n", off)
+        parts = block[off : eol if eol >= 0 else None].decode("utf-8", "replace").replace(":", " ").split()
+        site = parts[0] if parts else None
+        if len(parts) > 4 + len(names):
+            return InputError(path, f"line {no}: more values than the {len(names)} parameters described", station=site)
+        try:
+            [int(v) for v in parts[1:4]]
+            float(parts[4 + names.index("TROTOT")])
+            [float(v) for v in parts[4:]]
+        except (ValueError, IndexError):
+            return InputError(
+                path,
+                f"line {no}: a missing or non-numeric epoch or value ({len(names)} parameters described: "
+                f"{' '.join(names)})",
+                station=site,
+            )
+    return InputError(path, f"TROP/SOLUTION could not be read ({exc})")
+
+
+def _site_ids(codes: pd.Series, lines: pd.Series, path: Path) -> dict[str, str]:
+    """Long site code -> 4-character station id; two codes on one id are an error naming both."""
+    out, seen = {}, {}
+    first = lines.groupby(np.asarray(codes, dtype=object)).min()
+    for code in sorted(set(codes)):
+        sid = check_id(code[:4].upper(), f"{path}: line {int(first[code])}")
+        if sid in seen and seen[sid] != code:
+            raise InputError(path, f"site codes {seen[sid]} and {code} both give station id {sid}", station=sid)
+        seen[sid] = code
+        out[code] = sid
+    return out
+
+
+def _coordinates(sx: _Text, path: Path) -> pd.DataFrame:
+    """Per site code: latitude, longitude, height from Cartesian coordinates, else from SITE/ID; and its name."""
+    rows = {}
+    for name in ("TROP/STA_COORDINATES", "SITE/COORDINATES"):
+        for no, line in sx.rows(name):
+            parts = line.split()
+            try:
+                code = parts[0].upper()
+                xyz = [float(v) for v in (parts[6:9] if name == "SITE/COORDINATES" else parts[4:7])]
+            except (IndexError, ValueError) as exc:
+                raise InputError(path, f"line {no}: bad {name} line") from exc
+            r = float(np.linalg.norm(xyz))
+            if not 6.2e6 < r < 6.5e6:
+                raise InputError(
+                    path,
+                    f"line {no}: {name} X, Y, Z = {xyz} m lie {r / 1e3:.0f} km from the geocentre, not on the Earth",
+                    station=code,
+                )
+            lat, lon, h = ecef_to_geodetic(*xyz)
+            rows[code] = {"lat_deg": lat, "lon_deg": lon, "height_m": h, "name": ""}
+    for no, line in sx.rows("SITE/ID"):
+        parts = line.split()
+        code = parts[0].upper() if parts else ""
+        try:
+            lon, lat, h = (float(v) for v in parts[-4:-1])
+        except (IndexError, ValueError) as exc:
+            raise InputError(path, f"line {no}: bad SITE/ID line (longitude, latitude, height expected)") from exc
+        if not (-90 <= lat <= 90 and -360 <= lon <= 360 and -500 < h < 9000):
+            raise InputError(path, f"line {no}: SITE/ID position {lat}, {lon}, {h} m is not on the Earth", station=code)
+        desc = " ".join(parts[4:-4]) if len(parts) > 8 else ""
+        if code not in rows:
+            rows[code] = {"lat_deg": lat, "lon_deg": (lon + 180) % 360 - 180, "height_m": h, "name": desc}
+        else:
+            rows[code]["name"] = desc
+    return pd.DataFrame.from_dict(rows, orient="index", columns=["lat_deg", "lon_deg", "height_m", "name"])
+
+
+def read_sinex_tro(path: str | os.PathLike) -> SinexTro:
+    """Read one troposphere SINEX file (1.00 or 2.00, optionally gzipped) by its own description.
+
+    Raises
+    ------
+    InputError
+        A missing header or block, an unclosed block, columns not described,
+        no ``TROTOT``, a malformed line or epoch, coordinates off the Earth, a
+        site without coordinates, or two site codes on one station id; the
+        message names the file, the line and the site.
+    """
+    path = Path(path)
+    data = _read_bytes(path)
+    eol = data.find(b"\n")
+    version, interval = _header(data[: eol if eol >= 0 else None].decode("utf-8", "replace"), path)
+    sx = _blocks(data, path)
+    if "TROP/SOLUTION" not in sx.blocks:
+        raise InputError(path, "no TROP/SOLUTION block")
+    desc = _description(sx.rows("TROP/DESCRIPTION"))
+    names, factors = _columns(desc, version, path)
+    sol, ids = _solution(sx, names, factors, path)
+    coords = _coordinates(sx, path)
+    missing = sorted(set(sol["code"]) - set(coords.index))
+    if missing:
+        raise InputError(
+            path,
+            "solution for a site without coordinates (no SITE/COORDINATES, TROP/STA_COORDINATES or SITE/ID line)",
+            station=", ".join(missing),
+        )
+    coords = coords.loc[list(ids)].assign(site_code=list(ids)).set_axis([ids[c] for c in ids])
+    sampling = next(
+        (desc[k] for k in ("TROPO SAMPLING INTERVAL", "SAMPLING TROP", "SAMPLING INTERVAL") if k in desc), None
+    )
+    step = float(sampling.split()[0]) if sampling else None
+    return SinexTro(path, version, sol.drop(columns="code"), coords, interval, step, desc)
+
+
+def resolve_duplicates(tables: list[pd.DataFrame], centres: list) -> tuple[pd.DataFrame, pd.Series]:
+    """One estimate per station and epoch from several files: the file whose solution interval is centred
+    nearest the epoch wins (ties: the first file); values that agree (to 1e-6 mm) collapse.
+
+    Returns the kept rows and, per station, how many rows of other files were dropped (``duplicate_file``).
+    """
+    if not tables:
+        return pd.DataFrame(columns=["station", "time", "ztd_mm", "ztd_std_mm"]), pd.Series(dtype=np.int64)
+    parts = []
+    for k, (t, c) in enumerate(zip(tables, centres)):
+        dist = np.abs((t["time"].to_numpy() - c) / np.timedelta64(1, "s")) if c is not None else np.inf
+        parts.append(t.assign(_file=k, _dist=dist))
+    df = pd.concat(parts, ignore_index=True).sort_values(["station", "time", "_dist", "_file"], kind="stable")
+    first = ~df.duplicated(["station", "time"], keep="first")
+    dropped = df.loc[~first, "station"].value_counts()
+    return df.loc[first].drop(columns=["_file", "_dist"]).reset_index(drop=True), dropped

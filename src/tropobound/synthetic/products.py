@@ -1,0 +1,146 @@
+"""Synthetic troposphere products of a network, written as networks publish them (for tests and benchmarks).
+
+:func:`network` draws a network's zenith total delays (a station-dependent
+mean plus a FOGM, m) and :func:`write_sinex_tro` writes any span of it as a
+SINEX_TRO 1.00 file (4-character sites, ``SOLUTION_FIELDS_1``, mm,
+``YY:DOY:SSSSS``) or a 2.00 file (9-character sites, ``TROPO PARAMETER
+NAMES`` in another order, stated ``UNITS`` and ``WIDTH``, ``SITE/ID`` and
+``SITE/COORDINATES``, ``YYYY:DOY:SSSSS``), optionally gzipped. Nothing is
+committed: the files go where the caller says (a temporary directory).
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import scipy.signal as ss
+
+__all__ = ["Network", "network", "write_sinex_tro"]
+
+
+@dataclass(frozen=True)
+class Network:
+    """Stations (9-character codes), positions (ECEF, m), epochs and zenith total delays (m)."""
+
+    codes: list[str]
+    xyz: np.ndarray  # (n, 3)
+    lat_lon_h: np.ndarray  # (n, 3): deg, deg, m
+    time: np.ndarray  # datetime64[ns]
+    ztd_m: np.ndarray  # (n, n_time)
+
+
+def network(
+    n_stations: int, days: float, sample_interval_s: float, seed: int = 0, start: str = "2020-01-01"
+) -> Network:
+    """A network on land: ZTD = 2.2-2.5 m plus a FOGM of 1-5 cm and 2-12 h, as sampled every ``sample_interval_s``."""
+    from tropobound.noise.models import FOGM
+
+    rng = np.random.default_rng(seed)
+    n = int(round(days * 86400 / sample_interval_s))
+    lat = rng.uniform(-60, 60, n_stations)
+    lon = rng.uniform(-180, 180, n_stations)
+    h = rng.uniform(0, 1500, n_stations)
+    a, f = 6378137.0, 1 / 298.257222101
+    e2 = f * (2 - f)
+    phi, lam = np.radians(lat), np.radians(lon)
+    N = a / np.sqrt(1 - e2 * np.sin(phi) ** 2)
+    xyz = np.stack(
+        [(N + h) * np.cos(phi) * np.cos(lam), (N + h) * np.cos(phi) * np.sin(lam), (N * (1 - e2) + h) * np.sin(phi)],
+        axis=1,
+    )
+    z = np.empty((n_stations, n))
+    for i in range(n_stations):
+        p, _ = FOGM(1.0, float(rng.uniform(2, 12)) * 3600).discrete(sample_interval_s)
+        s = float(rng.uniform(0.01, 0.05))
+        drive = rng.standard_normal(n) * s * np.sqrt(1 - p**2)
+        z[i] = 2.2 + 0.3 * rng.random() - h[i] * 2.3e-4 + ss.lfilter([1.0], [1.0, -p], drive)
+    time = np.datetime64(start, "ns") + (np.arange(n) * sample_interval_s * 1e9).astype("timedelta64[ns]")
+    codes = [f"S{i:03d}00XYZ"[:9] if i < 1000 else f"{i:04d}00XYZ" for i in range(n_stations)]
+    return Network(codes, xyz, np.stack([lat, lon, h], axis=1), time, z)
+
+
+def _epochs(t: np.ndarray, four_digit: bool) -> np.ndarray:
+    ts = pd.DatetimeIndex(t)
+    year = ts.year.to_numpy() if four_digit else ts.year.to_numpy() % 100
+    sec = (ts.hour * 3600 + ts.minute * 60 + ts.second).to_numpy()
+    width = 4 if four_digit else 2
+    return np.char.add(
+        np.char.add(np.char.zfill(year.astype(str), width), ":"),
+        np.char.add(
+            np.char.add(np.char.zfill(ts.day_of_year.to_numpy().astype(str), 3), ":"), np.char.zfill(sec.astype(str), 5)
+        ),
+    )
+
+
+def _sinex_epoch(t: np.datetime64, four_digit: bool) -> str:
+    return str(_epochs(np.array([t]), four_digit)[0])
+
+
+def write_sinex_tro(
+    path: str | os.PathLike,
+    net: Network,
+    *,
+    version: str = "2.00",
+    span: slice = slice(None),
+    stations: list[int] | None = None,
+    ztd_unit: str = "mm",
+    sample_interval_s: float = 300.0,
+) -> Path:
+    """Write epochs ``span`` of stations ``stations`` (default all) of ``net`` as one SINEX_TRO file.
+
+    ``version`` ``"1.00"``: ``SOLUTION_FIELDS_1 TROTOT STDEV`` in mm, 4-character sites,
+    ``TROP/STA_COORDINATES``, two-digit years. ``"2.00"``: ``TROPO PARAMETER NAMES TGNTOT STDDEV TROTOT
+    STDDEV`` (the delay not first), units ``1e+03`` (mm) or ``1`` (m) by ``ztd_unit``, 9-character
+    sites, ``SITE/ID`` and ``SITE/COORDINATES``, four-digit years. A name ending in ``.gz`` is gzipped.
+    """
+    path = Path(path)
+    idx = list(range(len(net.codes))) if stations is None else list(stations)
+    t = net.time[span]
+    v2 = version == "2.00"
+    start, end = _sinex_epoch(t[0], v2), _sinex_epoch(t[-1] + np.timedelta64(int(sample_interval_s), "s"), v2)
+    out = io.StringIO()
+    out.write(f"%=TRO {version} TBD {start} TBD {start} {end} P MIX\n+TROP/DESCRIPTION\n")
+    scale = 1e3 if (ztd_unit == "mm" or not v2) else 1.0
+    if v2:
+        unit = "1e+03" if scale == 1e3 else "1"
+        out.write(f" TROPO SAMPLING INTERVAL       {int(sample_interval_s)}\n")
+        out.write(" TROPO PARAMETER NAMES         TGNTOT STDDEV TROTOT STDDEV\n")
+        out.write(f" TROPO PARAMETER UNITS         1e+03 1e+03 {unit} {unit}\n")
+        out.write(" TROPO PARAMETER WIDTH         7 6 9 7\n-TROP/DESCRIPTION\n+SITE/ID\n")
+        for i in idx:
+            lat, lon, h = net.lat_lon_h[i]
+            out.write(
+                f" {net.codes[i]} A 00000M000 P synthetic station {i:<5d} {lon:10.6f} {lat:10.6f} {h:9.3f} {h:9.3f}\n"
+            )
+        out.write("-SITE/ID\n+SITE/COORDINATES\n")
+        for i in idx:
+            x, y, z = net.xyz[i]
+            out.write(f" {net.codes[i]} A    1 P {start} {end} {x:12.3f} {y:12.3f} {z:12.3f} IGS14 TBD\n")
+        out.write("-SITE/COORDINATES\n")
+    else:
+        out.write(f" SAMPLING TROP                 {int(sample_interval_s)}\n")
+        out.write(" SOLUTION_FIELDS_1             TROTOT STDEV\n-TROP/DESCRIPTION\n+TROP/STA_COORDINATES\n")
+        for i in idx:
+            x, y, z = net.xyz[i]
+            out.write(f" {net.codes[i][:4]}  A    1 P {x:12.3f} {y:12.3f} {z:12.3f} IGS14 TBD\n")
+        out.write("-TROP/STA_COORDINATES\n")
+    out.write("+TROP/SOLUTION\n")
+    ep = _epochs(t, v2)
+    fmt = "%.4f" if scale == 1.0 else "%.1f"
+    for i in idx:
+        site = net.codes[i] if v2 else net.codes[i][:4]
+        head = np.char.add(f" {site} ", ep)
+        if v2:
+            head = np.char.add(head, " 0.12 0.05")
+        vals = np.char.add(np.char.add(" ", np.char.mod(fmt, net.ztd_m[i, span] * scale)), " " + fmt % (1.5e-3 * scale))
+        out.write("\n".join(np.char.add(head, vals).tolist()) + "\n")
+    body = out.getvalue() + "-TROP/SOLUTION\n%=ENDTRO\n"
+    data = body.encode()
+    path.write_bytes(gzip.compress(data) if path.suffix == ".gz" else data)
+    return path
