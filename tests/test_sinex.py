@@ -79,8 +79,8 @@ def test_duplicates_are_taken_from_the_file_centred_nearest():
     b = pd.DataFrame({"station": "A", "time": t[1:], "ztd_mm": [20.0, 30.0]})
     centres = [np.datetime64("2021-01-01T12:00", "ns"), np.datetime64("2021-01-02T12:00", "ns")]
     kept, dropped = resolve_duplicates([a, b], centres)
-    # 00:00 is 12 h from both centres: the first file; 01:00 is nearer the second
-    assert list(kept["ztd_mm"]) == [1.0, 2.0, 30.0] and dropped.to_dict() == {"A": 2}
+    # 00:00 is 12 h from both centres: the later file, whose interval it starts; 01:00 is nearer the second
+    assert list(kept["ztd_mm"]) == [1.0, 20.0, 30.0] and dropped.to_dict() == {"A": 2}
 
 
 def test_two_long_codes_on_one_id_and_undescribed_columns_are_refused(tmp_path, net):

@@ -404,17 +404,32 @@ def read_sinex_tro(path: str | os.PathLike) -> SinexTro:
 
 def resolve_duplicates(tables: list[pd.DataFrame], centres: list) -> tuple[pd.DataFrame, pd.Series]:
     """One estimate per station and epoch from several files: the file whose solution interval is centred
-    nearest the epoch wins (ties: the first file); values that agree (to 1e-6 mm) collapse.
+    nearest the epoch wins (ties, as an epoch at midnight between two daily files: the later file, whose
+    interval it starts); values that agree collapse the same way.
 
-    Returns the kept rows and, per station, how many rows of other files were dropped (``duplicate_file``).
+    ``centres`` gives each table's centre (``None``: the table's own ``centre`` column, per row, as for
+    the daily members of an archive). Returns the kept rows and, per station, how many rows of other files
+    were dropped (``duplicate_file``).
     """
     if not tables:
         return pd.DataFrame(columns=["station", "time", "ztd_mm", "ztd_std_mm"]), pd.Series(dtype=np.int64)
     parts = []
     for k, (t, c) in enumerate(zip(tables, centres)):
-        dist = np.abs((t["time"].to_numpy() - c) / np.timedelta64(1, "s")) if c is not None else np.inf
-        parts.append(t.assign(_file=k, _dist=dist))
-    df = pd.concat(parts, ignore_index=True).sort_values(["station", "time", "_dist", "_file"], kind="stable")
+        centre = t["centre"].to_numpy() if c is None and "centre" in t else c
+        if centre is None:
+            dist = np.full(len(t), np.inf)
+        else:
+            dist = np.abs((t["time"].to_numpy() - centre) / np.timedelta64(1, "s"))
+            dist = np.where(np.isnan(dist), np.inf, dist)
+        later = -(
+            centre.astype("datetime64[ns]").astype(np.int64) if centre is not None else np.zeros(len(t), np.int64)
+        )
+        parts.append(t.assign(_file=-k, _dist=dist, _later=np.broadcast_to(later, (len(t),))))
+    # equally near (an epoch at midnight between two daily files): the later file, whose interval it starts
+    keys = ["station", "time", "_dist", "_file", "_later"]
+    df = pd.concat(parts, ignore_index=True).sort_values(keys, kind="stable")
     first = ~df.duplicated(["station", "time"], keep="first")
     dropped = df.loc[~first, "station"].value_counts()
-    return df.loc[first].drop(columns=["_file", "_dist"]).reset_index(drop=True), dropped
+    return df.loc[first].drop(columns=["_file", "_dist"] + (["centre"] if "centre" in df else [])).reset_index(
+        drop=True
+    ), dropped

@@ -26,6 +26,7 @@ import xarray as xr
 
 from tropobound.errors import InputError
 from tropobound.ids import check_ids
+from tropobound.io.networks import is_bernese, is_ngl, read_bernese_trp, read_ngl, read_station_coordinates
 from tropobound.io.sinex import ecef_to_geodetic, read_sinex_tro, resolve_duplicates
 
 __all__ = [
@@ -37,6 +38,7 @@ __all__ = [
     "ecef_to_geodetic",
     "read_sinex_tro",
     "sinex_fleet",
+    "network_fleet",
     "is_sinex",
     "ztd_station_ids",
     "read_ztd_files",
@@ -306,47 +308,82 @@ def suominet_fleet(
     )
 
 
-def sinex_fleet(
+def _product(path: Path) -> tuple[pd.DataFrame, pd.DataFrame, float | None]:
+    """One network product file: its epochs (with each row's file centre, ``centre``), coordinates, sampling."""
+    if is_ngl(path):
+        site, sol, coords = read_ngl(path)
+        return sol, coords, 300.0
+    if is_bernese(path):
+        sol = read_bernese_trp(path)
+        t = sol["time"].to_numpy()
+        return sol.assign(centre=t.min() + (t.max() - t.min()) / 2), pd.DataFrame(), None
+    f = read_sinex_tro(path)
+    a, b = f.interval
+    centre = a + (b - a) / 2 if a is not None else np.datetime64("NaT", "ns")
+    return f.solution.assign(centre=centre), f.coords, f.sampling_s
+
+
+def _step(tables: list[pd.DataFrame], stated: set, where: str) -> float:
+    """The grid step: the one sampling interval the files state, else the median epoch spacing."""
+    if len(stated) > 1:
+        raise InputError(where, f"the files state sampling intervals {sorted(stated)} s: one run takes one")
+    if stated:
+        return float(stated.pop())
+    dts = [np.diff(np.unique(g["time"].to_numpy())) for t in tables for _, g in t.groupby("station")]
+    dts = np.concatenate([d for d in dts if d.size]) if dts else np.zeros(0)
+    if not dts.size:
+        raise InputError(where, "no sampling interval stated and too few epochs to tell it")
+    return float(np.median(dts) / np.timedelta64(1, "s"))
+
+
+def network_fleet(
     paths: Iterable[str | os.PathLike],
+    stations_csv: str | os.PathLike | None = None,
     *,
     sample_interval_s: float | None = None,
     outlier_k: float = 6.0,
     ztd_range_m: tuple[float, float] = (1.0, 3.0),
 ) -> tuple[xr.Dataset, pd.DataFrame]:
-    """Troposphere SINEX files (1.00 and 2.00, daily and weekly, gzipped or not, mixed) as one fleet dataset.
+    """Network products as one fleet dataset: troposphere SINEX (1.00 and 2.00, daily and weekly, gzipped or
+    not), NGL station-year archives and Bernese ``.TRP`` files, mixed in one run.
 
-    Each file is read by its own description (:func:`tropobound.io.sinex.read_sinex_tro`). The same
-    station and epoch in several files (day boundaries, overlapping weeks, several analysis centres)
-    is resolved by one rule (:func:`~tropobound.io.sinex.resolve_duplicates`): the estimate of the
-    file whose solution interval is centred nearest the epoch; the others are counted per station
-    as ``duplicate_file`` in the rejections. The grid step is the files' sampling interval unless
-    given (files that disagree on it are an error); epochs are whole multiples of it from 00:00.
+    Each file is read by its own description (:mod:`tropobound.io.sinex`, :mod:`tropobound.io.networks`).
+    The same station and epoch in several files (day boundaries, overlapping weeks, several analysis
+    centres) is resolved by one rule (:func:`~tropobound.io.sinex.resolve_duplicates`): the estimate of the
+    file whose solution interval is centred nearest the epoch; the others are counted per station as
+    ``duplicate_file`` in the rejections. Coordinates come from ``stations_csv`` when given (the project's
+    csv or NGL's ``llh`` list, :func:`~tropobound.io.networks.read_station_coordinates`), else from the
+    files (Bernese files carry none). The grid step is the files' sampling interval unless given (files
+    that disagree are an error); epochs are whole multiples of it from 00:00.
     """
-    files = [read_sinex_tro(p) for p in sorted(map(Path, paths))]
-    if not files:
-        raise InputError("ztd.files", "no troposphere SINEX solution given")
-    steps = {f.sampling_s for f in files if f.sampling_s}
-    step = sample_interval_s
-    if step is None:
-        if len(steps) != 1:
-            raise InputError(
-                str(files[0].path),
-                f"the files state sampling intervals {sorted(steps)} s: one run takes one (give sample_interval_s)"
-                if steps
-                else "no sampling interval in the description (TROPO SAMPLING INTERVAL / SAMPLING TROP)",
-            )
-        step = steps.pop()
-    centres = [
-        f.interval[0] + (f.interval[1] - f.interval[0]) / 2 if f.interval[0] is not None else None for f in files
-    ]
-    kept, dropped = resolve_duplicates([f.solution for f in files], centres)
-    coords = pd.concat([f.coords for f in files])
-    codes = coords.groupby(level=0)["site_code"].unique()
-    clash = codes[codes.map(len) > 1]
-    if len(clash):
-        s = clash.index[0]
-        raise InputError("ztd.files", f"site codes {' and '.join(clash.iloc[0])} in different files give one id", s)
-    coords = coords[~coords.index.duplicated(keep="first")]
+    read = [(Path(p), *_product(Path(p))) for p in sorted(map(Path, paths))]
+    if not read:
+        raise InputError("ztd.files", "no network product file given")
+    where = str(read[0][0])
+    tables = [r[1] for r in read]
+    step = sample_interval_s or _step(tables, {r[3] for r in read if r[3]}, where)
+    kept, dropped = resolve_duplicates(tables, [None] * len(tables))
+    if stations_csv:
+        coords = read_station_coordinates(stations_csv)
+    else:
+        coords = pd.concat([r[2] for r in read if len(r[2])]) if any(len(r[2]) for r in read) else pd.DataFrame()
+        if "site_code" in coords:
+            codes = coords.groupby(level=0)["site_code"].unique()
+            clash = codes[codes.map(len) > 1]
+            if len(clash):
+                raise InputError(
+                    "ztd.files",
+                    f"site codes {' and '.join(clash.iloc[0])} in different files give one id",
+                    clash.index[0],
+                )
+        coords = coords[~coords.index.duplicated(keep="first")]
+    missing = sorted(set(kept["station"]) - set(coords.index))
+    if missing:
+        raise InputError(
+            stations_csv or where,
+            "no coordinates for these stations (Bernese files carry none: give ztd.stations_csv)",
+            station=", ".join(missing),
+        )
     by_site = {s: g[["time", "ztd_mm"]].reset_index(drop=True) for s, g in kept.groupby("station")}
     ds, rejected = grid_fleet(
         by_site,
@@ -354,13 +391,20 @@ def sinex_fleet(
         sample_interval_s=step,
         outlier_k=outlier_k,
         ztd_range_m=ztd_range_m,
-        source="IGS troposphere SINEX",
+        source="network troposphere products",
     )
     extra = pd.DataFrame({"station": dropped.index, "reason": "duplicate_file", "count": dropped.to_numpy()})
     rejected = pd.concat([rejected, extra[extra["count"] > 0]], ignore_index=True).sort_values(["station", "reason"])
-    ds = ds.assign_coords(site_code=("station", coords.loc[ds["station"].values, "site_code"].to_numpy(str)))
-    ds["site_code"].attrs["long_name"] = "the SINEX file's site code"
+    if "site_code" in coords:
+        ds = ds.assign_coords(
+            site_code=("station", coords.loc[ds["station"].values, "site_code"].fillna("").to_numpy(str))
+        )
+        ds["site_code"].attrs["long_name"] = "the product's site code"
     return ds, rejected.reset_index(drop=True)
+
+
+#: The name the SINEX reader had before the other products joined it.
+sinex_fleet = network_fleet
 
 
 def is_sinex(path: str | os.PathLike) -> bool:
@@ -370,26 +414,34 @@ def is_sinex(path: str | os.PathLike) -> bool:
 
 
 def ztd_station_ids(paths: Iterable[str | os.PathLike]) -> list[str]:
-    """Station ids of measured-delay files, for building the DAG (SINEX files are parsed)."""
+    """Station ids of measured-delay files, for building the DAG (products are parsed)."""
     ids = set()
     for p in paths:
-        if is_sinex(p):
+        if is_ngl(p):
+            ids.add(read_ngl(p)[0])
+        elif is_bernese(p):
+            ids |= set(read_bernese_trp(p)["station"])
+        elif is_sinex(p):
             ids |= set(read_sinex_tro(p).solution["station"])
         else:
             m = _NAME.match(Path(p).name)
             if not m:
-                raise InputError(p, "neither a SuomiNet .plt nor a troposphere SINEX (.TRO) file")
+                raise InputError(
+                    p,
+                    "not a measured-delay file: SuomiNet .plt, troposphere SINEX (.TRO), NGL (SITE.YYYY.trop.zip) "
+                    "or Bernese (.TRP)",
+                )
             ids.add(m["site"].upper())
     return check_ids(sorted(ids), "ztd.files")
 
 
 def read_ztd_files(paths: list, stations_csv: str | None = None, **kw) -> tuple[xr.Dataset, pd.DataFrame]:
-    """SuomiNet or troposphere SINEX files (not mixed) to one fleet dataset (see the two readers)."""
-    kinds = {is_sinex(p) for p in paths}
-    if len(kinds) != 1:
-        raise InputError(str(paths[0]), "mixed SuomiNet and SINEX files in one run")
-    if kinds == {True}:
-        return sinex_fleet(paths, **{k: kw[k] for k in ("outlier_k", "ztd_range_m") if k in kw})
+    """SuomiNet files, or network products (SINEX, NGL, Bernese; these mixed), to one fleet dataset."""
+    products = {bool(is_sinex(p) or is_ngl(p) or is_bernese(p)) for p in paths}
+    if len(products) != 1:
+        raise InputError(str(paths[0]), "SuomiNet files and network products in one run: give one kind")
+    if products == {True}:
+        return network_fleet(paths, stations_csv, **{k: kw[k] for k in ("outlier_k", "ztd_range_m") if k in kw})
     if not stations_csv:
         raise InputError(str(paths[0]), "SuomiNet files need station coordinates (config ztd.stations_csv)")
     return suominet_fleet(paths, stations_csv, **kw)

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 import scipy.signal as ss
 
-__all__ = ["Network", "network", "write_sinex_tro"]
+__all__ = ["Network", "network", "write_sinex_tro", "write_ngl_archive", "write_bernese_trp"]
 
 
 @dataclass(frozen=True)
@@ -144,3 +144,74 @@ def write_sinex_tro(
     data = body.encode()
     path.write_bytes(gzip.compress(data) if path.suffix == ".gz" else data)
     return path
+
+
+def _dms(x: float) -> str:
+    s = -1 if x < 0 else 1
+    x = abs(x)
+    d, m = int(x), int((x - int(x)) * 60)
+    sec = (x - d - m / 60) * 3600
+    return f"{s * d:4d} {m:2d} {sec:4.1f}"
+
+
+def write_ngl_archive(directory: str | os.PathLike, net: Network, station: int, year: int) -> Path:
+    """Station ``station``'s epochs of ``year`` as NGL distributes them: ``SITE.YYYY.trop.zip`` of daily
+    ``SITE.YYYY.DDD.trop.gz`` SINEX files, columns named by the solution's ``*SITE`` header line (TROTOT,
+    TRWET, the gradients, WVAPOR, MTEMP, each with ``_SIG``; mm and K), a ``TROP/DESCRIPTION`` naming other
+    fields (as NGL's do), ``SITE/ID`` in degrees, minutes, seconds, and NGL's interchanged gradient columns."""
+    import zipfile
+
+    site = net.codes[station][:4]
+    ts = pd.DatetimeIndex(net.time)
+    out = Path(directory) / f"{site}.{year}.trop.zip"
+    lat, lon, h = net.lat_lon_h[station]
+    with zipfile.ZipFile(out, "w") as z:
+        for doy in sorted(set(ts[ts.year == year].day_of_year)):
+            sel = np.flatnonzero((ts.year == year) & (ts.day_of_year == doy))
+            ep = _epochs(net.time[sel], False)
+            ztd = 1e3 * net.ztd_m[station, sel]
+            head = (
+                f"%=TRO 1.00 NGL {ep[0]} NGL {ep[0]} {ep[-1]} P MIX\n+TROP/DESCRIPTION\n"
+                " SAMPLING TROP                 300\n SOLUTION_FIELDS_1             TRODRY TROWET\n-TROP/DESCRIPTION\n"
+                f"+SITE/ID\n {site}  A 00000M000 P synthetic NGL station {_dms(lon % 360)} {_dms(lat)} {h:7.1f}\n"
+                "-SITE/ID\n+TROP/SOLUTION\n"
+                "*SITE ____EPOCH___ TROTOT _SIG TRWET _SIG TGNTOT _SIG TGETOT _SIG WVAPOR _SIG MTEMP _SIG\n"
+            )
+            # NGL's files carry the east gradient under TGNTOT and the north one under TGETOT
+            rows = np.char.add(np.char.add(f" {site} ", ep), np.char.mod(" %7.1f 1.5", ztd))
+            rows = np.char.add(rows, np.char.mod(" %6.1f 1.2  0.40 0.05 -0.20 0.05", ztd - 2100.0))
+            rows = np.char.add(rows, np.char.mod(" %5.1f 0.3 280.0 1.0", (ztd - 2100.0) / 6.5))
+            body = head + "\n".join(rows.tolist()) + "\n-TROP/SOLUTION\n%=ENDTRO\n"
+            z.writestr(f"{site}.{year}.{doy:03d}.trop.gz", gzip.compress(body.encode()))
+    return out
+
+
+def write_bernese_trp(path: str | os.PathLike, net: Network, *, span: slice = slice(None)) -> Path:
+    """Epochs ``span`` of every station as a Bernese ``.TRP`` file: the header and columns of the Bernese
+    GNSS Software (name with DOMES number, flag, epoch, MOD_U, CORR_U, SIGMA_U, TOTAL_U, gradients; m)."""
+    t = pd.DatetimeIndex(net.time[span])
+    stamp = np.array(t.strftime("%Y %m %d %H %M %S"))
+    lines = [
+        "SYNTHETIC: troposphere results                                  01-JAN-21 00:00",
+        "-" * 133,
+        " A PRIORI MODEL:  -17   MAPPING FUNCTION:    8   GRADIENT MODEL:    4   MIN. ELEVATION:    5   "
+        "TABULAR INTERVAL:  3600 / 86400",
+        "",
+        " STATION NAME     FLG   YYYY MM DD HH MM SS   YYYY MM DD HH MM SS   MOD_U   CORR_U  SIGMA_U TOTAL_U  "
+        "CORR_N  SIGMA_N  CORR_E  SIGMA_E",
+        "",
+    ]
+    for i, code in enumerate(net.codes):
+        ztd = net.ztd_m[i, span]
+        mod = np.round(2.3 - net.lat_lon_h[i, 2] * 2.3e-4, 4)
+        corr = np.round(ztd - mod, 5)
+        name = f" {code[:4]} {10000 + i:05d}M001"
+        head = f"{name:<19}A    "
+        rows = np.char.add(np.char.add(head, stamp), " " * 23)
+        vals = np.char.mod("%9.4f", np.full(ztd.size, mod))
+        vals = np.char.add(vals, np.char.mod("%9.5f", corr))
+        vals = np.char.add(vals, " 0.00110")
+        vals = np.char.add(vals, np.char.mod("%8.5f", mod + corr))
+        lines += np.char.add(np.char.add(rows, vals), " -0.00005 0.00007  0.00015 0.00008").tolist()
+    Path(path).write_text("\n".join(lines) + "\n")
+    return Path(path)
