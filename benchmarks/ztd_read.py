@@ -55,7 +55,8 @@ def main() -> None:
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
     print(
-        f"SINEX_TRO 2.00, {args.stations} stations x {args.days:g} days at 5 min: {rows:,} rows, median of {args.repeats}"
+        f"SINEX_TRO 2.00, {args.stations} stations x {args.days:g} days at 5 min: {rows:,} rows, "
+        f"median of {args.repeats}"
     )
     print(f"  read_sinex_tro        {t_read:7.3f} s  {rows / t_read / 1e6:6.2f} M rows/s  peak {peak / 2**20:.0f} MiB")
     print(f"  bare pandas.read_csv  {t_bare:7.3f} s  {rows / t_bare / 1e6:6.2f} M rows/s")

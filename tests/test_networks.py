@@ -94,7 +94,8 @@ def test_an_ngl_archive_in_metres_or_with_another_layout_is_refused(tmp_path, ne
         network_fleet([q], _llh(tmp_path, net))
     r = write_ngl_archive(tmp_path, net, 2, 2022)
     _edit_member(r, "S002.2022.002.trop.gz", lambda t: t.replace(" S002 22:002:00600", " S002 22:002:0x600", 1))
-    with pytest.raises(InputError, match=r"S002.2022.002.trop.gz: station S002: line 1[0-9]: a missing or non-numeric epoch"):
+    bad_epoch = r"S002.2022.002.trop.gz: station S002: line 1[0-9]: a missing or non-numeric epoch"
+    with pytest.raises(InputError, match=bad_epoch):
         read_ngl(r)
 
 
