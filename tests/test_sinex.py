@@ -108,3 +108,16 @@ def test_a_dry_delay_column_is_not_read_as_the_total(tmp_path, net):
     p.write_text(text.replace(" 0.12 0.05 ", " 1500.0 0.05 "))
     tro = read_sinex_tro(p)
     np.testing.assert_allclose(tro.solution.query("station == 'S000'")["ztd_mm"], 1e3 * net.ztd_m[0, :24], atol=0.051)
+
+
+def test_1_00_and_2_00_files_of_one_network_mix_and_keep_the_long_code(tmp_path, net):
+    a = write_sinex_tro(tmp_path / "D.TRO", net, version="1.00", span=slice(0, 48), sample_interval_s=DT)
+    b = write_sinex_tro(tmp_path / "W.TRO", net, version="2.00", span=slice(24, 96), sample_interval_s=DT)
+    ds, rej = sinex_fleet([a, b])
+    assert list(ds["site_code"].values) == ["S00000XYZ", "S00100XYZ", "S00200XYZ", "S00300XYZ"]
+    assert rej.query("reason == 'duplicate_file'")["count"].tolist() == [24] * 4
+    c = tmp_path / "X.TRO"
+    c.write_text(b.read_text().replace("S00100XYZ", "S00001XYZ").replace(" S00001XYZ", " S00001XYZ", 1))
+    d = write_sinex_tro(tmp_path / "Y.TRO", net, version="2.00", span=slice(96, 120), sample_interval_s=DT)
+    with pytest.raises(InputError, match="site codes"):
+        sinex_fleet([c, d])

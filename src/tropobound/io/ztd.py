@@ -287,7 +287,7 @@ def suominet_fleet(
         One row per station and reason with the count of epochs (or met
         readings) removed.
     """
-    coords = pd.read_csv(stations_csv).set_index("station")
+    coords = read_station_coordinates(stations_csv)
     by_site: dict[str, list[pd.DataFrame]] = {}
     for p in sorted(map(Path, paths)):
         df = read_plt(p)
@@ -367,8 +367,9 @@ def network_fleet(
         coords = read_station_coordinates(stations_csv)
     else:
         coords = pd.concat([r[2] for r in read if len(r[2])]) if any(len(r[2]) for r in read) else pd.DataFrame()
-        if "site_code" in coords:
-            codes = coords.groupby(level=0)["site_code"].unique()
+        if "site_code" in coords:  # a 1.00 file's 4-character code is the same site as a 2.00 file's long one
+            long = coords["site_code"].fillna("").str.len() > 4
+            codes = coords[long].groupby(level=0)["site_code"].unique()
             clash = codes[codes.map(len) > 1]
             if len(clash):
                 raise InputError(
@@ -376,6 +377,7 @@ def network_fleet(
                     f"site codes {' and '.join(clash.iloc[0])} in different files give one id",
                     clash.index[0],
                 )
+            coords = pd.concat([coords[long], coords[~long]])  # the long code kept
         coords = coords[~coords.index.duplicated(keep="first")]
     missing = sorted(set(kept["station"]) - set(coords.index))
     if missing:

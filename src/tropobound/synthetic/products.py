@@ -215,3 +215,43 @@ def write_bernese_trp(path: str | os.PathLike, net: Network, *, span: slice = sl
         lines += np.char.add(np.char.add(rows, vals), " -0.00005 0.00007  0.00015 0.00008").tolist()
     Path(path).write_text("\n".join(lines) + "\n")
     return Path(path)
+
+
+def write_examples(directory: str | os.PathLike, n_stations: int = 8, days: float = 60.0, seed: int = 2021) -> dict:
+    """One synthetic network written in every product format, for the README's examples.
+
+    ``DIR/sinex_v1/`` daily SINEX_TRO 1.00 files, ``DIR/sinex_v2/`` weekly 2.00 combinations (gzipped,
+    overlapping by a day), ``DIR/ngl/`` NGL station-year archives with NGL's ``llh`` list, ``DIR/bernese/``
+    weekly ``.TRP`` files with a station csv: 5-minute epochs from 2021-01-01.
+    """
+    root = Path(directory)
+    net = network(n_stations, days, 300.0, seed=seed, start="2021-01-01")
+    day = 288
+    n_days = int(days)
+    out = {k: root / k for k in ("sinex_v1", "sinex_v2", "ngl", "bernese")}
+    for d in out.values():
+        d.mkdir(parents=True, exist_ok=True)
+    for k in range(n_days):
+        write_sinex_tro(out["sinex_v1"] / f"NET{k:03d}.TRO", net, version="1.00", span=slice(k * day, (k + 1) * day))
+    for w in range(0, n_days, 7):
+        span = slice(w * day, min((w + 8) * day, n_days * day))
+        write_sinex_tro(out["sinex_v2"] / f"NETW{w:03d}.TRO.gz", net, version="2.00", span=span)
+        write_bernese_trp(
+            out["bernese"] / f"NETW{w:03d}.TRP", net, span=slice(w * day, min((w + 7) * day, n_days * day))
+        )
+    for i in range(n_stations):
+        write_ngl_archive(out["ngl"], net, i, 2021)
+    llh = [f"{c[:4]} {lat:.6f} {lon % 360:.6f} {h:.2f}" for c, (lat, lon, h) in zip(net.codes, net.lat_lon_h)]
+    (out["ngl"] / "llh.out").write_text("\n".join(llh) + "\n")
+    csv = ["station,lat_deg,lon_deg,height_m"] + [
+        f"{c[:4]},{a:.6f},{b:.6f},{h:.2f}" for c, (a, b, h) in zip(net.codes, net.lat_lon_h)
+    ]
+    (out["bernese"] / "stations.csv").write_text("\n".join(csv) + "\n")
+    return out
+
+
+if __name__ == "__main__":  # python -m tropobound.synthetic.products DIR
+    import sys
+
+    for kind, path in write_examples(sys.argv[1] if len(sys.argv) > 1 else "resources/products").items():
+        print(f"{kind}: {path}")
