@@ -643,3 +643,23 @@ def test_readme_report_command_as_written(tmp_path):
     pages = json.loads((tmp_path / "results/report/figures/figures.json").read_text())
     drawn = [r for r in pages if r["kind"] == "stations"]
     assert drawn and all(s in page for r in drawn for s in r["stations"])
+
+
+@pytest.mark.parametrize("split", [1, 2])
+def test_a_residuals_glob_of_one_or_several_files_runs_to_the_guarantee(tmp_path, split):
+    """Issue 30's first case: `residuals:` a glob (the README's input form) of one file or of the stations
+    split over two files gives a model whose provenance names every file and one digest of them."""
+    ds, _ = generate_fleet(seed=3, n_stations=4, days=28, storm_station=None)
+    parts = [ds.isel(station=slice(0, 2)), ds.isel(station=slice(2, 4))] if split == 2 else [ds]
+    for k, p in enumerate(parts):
+        p.to_netcdf(tmp_path / f"part{k}.nc")
+    (tmp_path / "small.yaml").write_text(SMALL + "coverage: {by_year: false}\n")
+    res = snakemake(
+        tmp_path, "--configfile", str(tmp_path / "small.yaml"), "--config", f"residuals={tmp_path / 'part*.nc'}"
+    )
+    assert res.returncode == 0
+    model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
+    assert model["bounds"] is True and model["n_stations"] == 4
+    prov = model["provenance"]
+    expect = [str(tmp_path / f"part{k}.nc") for k in range(split)]
+    assert prov["input"] == (expect if split == 2 else expect[0]) and len(prov["input_sha256"]) == 64

@@ -79,7 +79,12 @@ def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
         ("driving station / segment", f"{m['driving_station']} / {m['driving_segment']}"),
         ("stations / segments", f"{m['n_stations']} / {m['n_segments']}"),
         ("tropobound version", m["provenance"]["tropobound_version"]),
-        ("input", m["provenance"]["input"]),
+        (
+            "input",
+            ", ".join(m["provenance"]["input"])
+            if isinstance(m["provenance"]["input"], list)
+            else m["provenance"]["input"],
+        ),
         ("input SHA-256", m["provenance"]["input_sha256"][:16] + "..."),
     ]
     if "bounds" in m:

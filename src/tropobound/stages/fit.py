@@ -15,7 +15,7 @@ from tropobound.noise.bound import CompositeFit, check_bound, fit_composite, fit
 from tropobound.noise.models import NoiseModel, RandomWalk, SumModel, model_components, scaled
 from tropobound.spectral.envelope import merge_envelopes
 from tropobound.spectral.psd import PSD_CONVENTION
-from tropobound.stages.provenance import file_sha256
+from tropobound.stages.provenance import input_digest
 from tropobound.units import decibel_attrs
 
 __all__ = [
@@ -518,7 +518,7 @@ def fleet_model_record(
     dt: float,
     n_stations: int,
     n_segments: int,
-    input_path: str,
+    input_path: str | list,
     config: dict,
     candidates: dict | None = None,
 ) -> dict:
@@ -584,8 +584,7 @@ def fleet_model_record(
             "numpy": _pkg_version("numpy"),
             "scipy": _pkg_version("scipy"),
             "xarray": _pkg_version("xarray"),
-            "input": str(input_path),
-            "input_sha256": file_sha256(input_path),
+            **dict(zip(("input", "input_sha256"), input_digest(input_path))),
             "config": json.loads(json.dumps(config, default=str)),
         },
     }
