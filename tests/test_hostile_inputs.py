@@ -657,3 +657,25 @@ def test_planted_cache_entries_in_a_real_run_are_recomputed_not_loaded(world, mo
     assert "failed its check" in text
     again = json.loads((run / "results/verify/verify.json").read_text())
     assert again["worst_ratio"] == record["worst_ratio"] and again["holds"] == record["holds"]
+
+
+@pytest.mark.workflow
+def test_a_fifo_as_residuals_is_refused_before_it_is_opened(world):
+    """Issue 30: a named pipe as `residuals` hung the DAG build with nothing printed."""
+    fifo = world / "inputs" / "fleet.nc"
+    os.mkfifo(fifo)
+    hostile(
+        world, config=f"residuals: '{fifo}'", want=["config residuals:", "is a FIFO (named pipe), not a regular file"]
+    )
+
+
+def test_special_files_are_refused_by_the_path_check(tmp_path):
+    from tropobound.config import check_path
+    from tropobound.errors import ConfigError
+
+    os.mkfifo(tmp_path / "pipe")
+    with pytest.raises(ConfigError, match="ztd.files: .*pipe' is a FIFO"):
+        check_path(str(tmp_path / "pipe"), "ztd.files")
+    with pytest.raises(ConfigError, match="character device"):
+        check_path("/dev/null", "imu.recordings")
+    assert check_path(str(tmp_path), "cache.dir") == str(tmp_path)  # a directory is no special file

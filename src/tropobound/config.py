@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import os
+import stat
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -111,14 +112,30 @@ def _check_grid(grid: Mapping, key: str) -> None:
         raise ConfigError(key, f"min_s = {grid['min_s']:g} must be below max_s = {grid['max_s']:g}")
 
 
+#: Special files a configured path may not name: opening one blocks (a FIFO) or reads a device.
+_SPECIAL = {
+    stat.S_IFIFO: "a FIFO (named pipe)",
+    stat.S_IFCHR: "a character device",
+    stat.S_IFBLK: "a block device",
+    stat.S_IFSOCK: "a socket",
+}
+
+
 def check_path(path: str, key: str) -> str:
-    """Refuse a configured path Snakemake would read as a pattern (braces) or that holds control characters."""
+    """Refuse a configured path Snakemake would read as a pattern (braces), that holds control characters, or
+    that names a special file (FIFO, device, socket), before anything opens it."""
     if any(c in str(path) for c in "{}") or any(ord(c) < 32 for c in str(path)):
         raise ConfigError(
             key,
             f"path {str(path)!r} holds braces or control characters, which Snakemake would "
             "take for wildcards; rename the file",
         )
+    try:
+        kind = _SPECIAL.get(stat.S_IFMT(os.stat(path).st_mode)) if str(path) else None
+    except OSError:  # absent (or unreadable): the reader says so, naming the file
+        kind = None
+    if kind:
+        raise ConfigError(key, f"{str(path)!r} is {kind}, not a regular file: give the file itself")
     return str(path)
 
 

@@ -55,7 +55,10 @@ def residual_source():
         files = sorted(glob.glob(spec))
         if not files:
             raise WorkflowError(f"residuals: the pattern {spec!r} matches no file")
-        return files
+        try:
+            return [check_path(f, "residuals") for f in files]
+        except ConfigError as exc:
+            raise WorkflowError(str(exc))
     return spec
 
 
