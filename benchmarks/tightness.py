@@ -14,7 +14,9 @@ Settings measured, each with the calibration's lift taken from the same held-out
 
 Printed per setting: the level requested, the coverage reached (the share of new stations covered, with its
 binomial standard error), the worst new station's excess (dB, over all populations), the share of the new
-stable stations whose true windowed PSD lies under the bound and the worst one's excess (dB), and the median over
+stable stations whose true windowed PSD lies under the bound and the worst one's excess (dB: over all populations,
+and the median over populations of each population's worst), the share of populations none of whose new stations'
+true PSDs exceeds the bound by more than 1 dB, and the median over
 populations of sigma over the tightest FOGM covering every true windowed PSD of the fitted draw (its stable
 stations).
 
@@ -93,9 +95,10 @@ def main() -> None:
     )
     print(
         "| setting | requested | coverage reached (+- 1 se) | worst new station (dB) | new true PSDs covered "
-        "| worst true PSD (dB) | sigma / truth (median, p90) |"
+        "| worst true PSD (dB): all, median population | populations with none short by > 1 dB "
+        "| sigma / truth (median, p90) |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for label, base, level in settings:
         excess, ratio, truth = [], [], []
         for r in results:
@@ -104,12 +107,14 @@ def main() -> None:
             excess.append(d["excess"] - db)
             truth.append(d["truth"] - db)
             ratio.append(d["sigma_ratio"] * 10 ** (db / 20))
+        worst = np.array([x.max() for x in truth])
         e, t = np.concatenate(excess), np.concatenate(truth)
         p = float(np.mean(e <= 1e-9))
         se = float(np.sqrt(p * (1 - p) / e.size))
         req = f"{level:g}" if level else "-"
         print(
-            f"| {label} | {req} | {p:.3f} +- {se:.3f} | {e.max():+.2f} | {np.mean(t <= 1e-9):.3f} | {t.max():+.2f} | "
+            f"| {label} | {req} | {p:.3f} +- {se:.3f} | {e.max():+.2f} | {np.mean(t <= 1e-9):.3f} | {t.max():+.2f}, "
+            f"{np.median(worst):+.2f} | {np.mean(worst <= 1.0):.3f} | "
             f"{np.median(ratio):.2f}, "
             f"{np.quantile(ratio, 0.9):.2f} |"
         )
