@@ -16,10 +16,10 @@ Run:  .venv/bin/python benchmarks/kalman_drive.py [--repeat 7] [--taps 400]
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 from scipy import signal
+from timing import median_time  # benchmarks/timing.py
 
 from tropobound.noise.kalman import (
     error_covariances_from_series,
@@ -55,15 +55,6 @@ def baseline(h: np.ndarray, u: np.ndarray, max_gap: int = 12) -> tuple[np.ndarra
                 P0 = P0 + e.T @ e
         n += seg.size - L
     return P0 / n, Pk / n
-
-
-def median_time(f, repeat: int) -> float:
-    t = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        t.append(time.perf_counter() - t0)
-    return float(np.median(t))
 
 
 def main() -> None:

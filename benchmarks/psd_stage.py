@@ -13,26 +13,16 @@ Run:  .venv/bin/python benchmarks/psd_stage.py [--repeats 5]
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 import scipy.fft as sfft
+from timing import median_time  # benchmarks/timing.py
 
 from tropobound.io.residuals import validate_residuals
 from tropobound.segmentation.segment import SegmentParams
 from tropobound.spectral.psd import max_lag_samples
 from tropobound.stages.spectra import SpectralParams, batch_spectra, fleet_segment_psds, segment_fleet
 from tropobound.synthetic.fleet import generate_fleet
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:

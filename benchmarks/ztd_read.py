@@ -14,25 +14,15 @@ from __future__ import annotations
 
 import argparse
 import io
-import statistics
 import tempfile
-import time
 import tracemalloc
 from pathlib import Path
 
 import pandas as pd
+from timing import median_time  # benchmarks/timing.py
 
 from tropobound.io.sinex import read_sinex_tro
 from tropobound.synthetic.products import network, write_sinex_tro
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import test_coverage
 import xarray as xr
 
 import tropobound
@@ -12,13 +13,7 @@ from tropobound.stages.fit import conservatism_steps, criteria_compared, fit_bou
 from tropobound.synthetic.population import Population, draw_stations, held_out_scores
 
 DT = 300.0
-BOUND = {
-    "model": "fogm",
-    "tau_criterion": "min_sigma",
-    "tau_s": None,
-    "tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60},
-    "filter": {"interval_s": None, "sigma_range_m": 0.05, "mission_s": 6 * 3600.0},
-}
+BOUND = {**test_coverage.BOUND, "filter": {"interval_s": None, "sigma_range_m": 0.05, "mission_s": 6 * 3600.0}}
 
 
 @pytest.mark.parametrize("model", [FOGM(0.08, 5 * 3600.0), SumModel((WhiteNoise(0.3), FOGM(0.05, 2 * 3600.0)))])
