@@ -104,3 +104,18 @@ def test_the_run_ends_with_each_models_coverage_claim(tmp_path):
     lines = model_summaries(tmp_path)
     assert "sigma 9.25 cm, tau 13.90 h; coverage requested 95 %, reached 83.3 % (5 station units" in lines[0]
     assert lines[1] == "  warning: cannot be reached"
+
+
+def test_a_tau_at_the_end_of_its_grid_is_said_with_the_key_to_widen():
+    from tropobound.stages.fit import grid_edge_warning
+
+    grid = {"min_s": 0.1, "max_s": 1e5, "n": 50}
+    assert "lower end of imu.bound.tau_grid (min_s = 0.1 s)" in grid_edge_warning(0.1, grid, "imu.bound.tau_grid")
+    assert "widen bound.tau_grid.max_s" in grid_edge_warning(1e5, grid, "bound.tau_grid")
+    assert grid_edge_warning(3.7, grid, "bound.tau_grid") == ""
+    f = np.linspace(0, 0.5 / DT, 200)
+    env = FOGM(0.05, 5 * 86400.0).sampled_psd(f, DT)  # a tau beyond the grid's top: the fit is pinned there
+    fit = fit_bound_model(env, f, DT, {**BOUND, "tau_grid": {"min_s": 600, "max_s": 86400.0, "n": 30}}, "fogm")
+    assert "upper end of bound.tau_grid" in grid_edge_warning(
+        fit.tau, {"min_s": 600, "max_s": 86400.0}, "bound.tau_grid"
+    )

@@ -19,6 +19,7 @@ from tropobound.stages.fit import (
     fleet_model,
     fleet_model_record,
     frontier_table,
+    grid_edge_warning,
 )
 from tropobound.stages.runlog import logged
 
@@ -47,6 +48,8 @@ with logged(snakemake.log[0]) as log:
     )
     record["bias"] = bias_bounds(segs)[0] | {"window_s": float(cfg["window"]["T1_s"])}
     record.update(coverage_fields(coverage, margin))
+    edge = "" if fit.criterion == "fixed" else grid_edge_warning(fit.tau, cfg["bound"]["tau_grid"], "bound.tau_grid")
+    record["warnings"] += [edge] if edge else []
     confidence = float(cfg["psd"]["confidence"])
     record["conservatism"] = conservatism_steps(env, dt, cfg["bound"], confidence, coverage["applied_db"], margin)
     f_c, e_c = bound_constraints(env)

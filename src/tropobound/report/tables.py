@@ -76,6 +76,7 @@ def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
             if "coverage_reached" in m
             else []
         ),
+        *([("warnings", " ".join(m["warnings"]))] if m.get("warnings") else []),
         ("driving station / segment", f"{m['driving_station']} / {m['driving_segment']}"),
         ("stations / segments", f"{m['n_stations']} / {m['n_segments']}"),
         ("tropobound version", m["provenance"]["tropobound_version"]),
@@ -263,6 +264,7 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
             ("datasheet", str(model.get("datasheet") or "none")),
             ("coverage requested", _level(model.get("coverage_requested"))),
             ("coverage reached", f"{_level(model.get('coverage_reached'))} ({model.get('n_units', 0)} recordings)"),
+            *([("warnings", " ".join(model["warnings"]))] if model.get("warnings") else []),
         ],
         columns=["quantity", "value"],
     )

@@ -37,6 +37,7 @@ __all__ = [
     "criteria_compared",
     "conservatism_steps",
     "coverage_fields",
+    "grid_edge_warning",
 ]
 
 #: The tropospheric bounds offered (``bound.model``): the paper's FOGM, and FOGM + white noise.
@@ -296,6 +297,22 @@ def conservatism_steps(
         steps.append((f"fixed margin {margin_db:.3g} dB (bound.margin_db)", sigma * 10 ** (total / 20), tau))
     base = steps[0][1]
     return [{"step": s, "sigma_m": float(x), "tau_s": float(t), "sigma_ratio": float(x / base)} for s, x, t in steps]
+
+
+def grid_edge_warning(tau: float, grid: dict, key: str, what: str = "tau") -> str:
+    """A warning when a fitted correlation time sits at an end of its scan grid (``""`` otherwise).
+
+    At an end the objective may still be falling: the best bound can lie beyond the grid, so the
+    message names the grid key to widen.
+    """
+    lo, hi = float(grid["min_s"]), float(grid["max_s"])
+    for end, value, side in (("min_s", lo, "lower"), ("max_s", hi, "upper")):
+        if abs(tau - value) <= 1e-9 * value:
+            return (
+                f"{what} = {tau:.6g} s is at the {side} end of {key} ({end} = {value:g} s): the tightest bound may "
+                f"lie beyond it; widen {key}.{end}"
+            )
+    return ""
 
 
 def coverage_fields(coverage: dict, margin_db: float) -> dict:
