@@ -61,7 +61,7 @@ validation:
   min_valid_factor: 10     # a station needs >= factor * T2/dt valid samples
   max_abs_m: 3.0           # a residual beyond this (m) is an error: larger than a whole zenith delay
   max_robust_sd_m: 0.5     # a station whose robust sd exceeds this (m) is an error (units?)
-  min_robust_sd_m: 0.0001  # ... below this a warning (metres labelled as mm?)
+  min_robust_sd_m: 0.003   # ... below this (3 mm) an error too: metres labelled as cm or mm?
 
 verify:
   allow_violation: false   # true: a broken Kalman check is reported but the run exits 0

@@ -204,8 +204,13 @@ def test_plausibility_of_residuals(tmp_path):
     d.to_netcdf(tmp_path / "g.nc")
     with pytest.raises(InputError, match="robust standard deviation 1.779 m .* exceeds validation.max_robust_sd_m"):
         open_residuals(tmp_path / "g.nc")
-    out = check(1e-3 * 1e-1, "mm")  # metres labelled "mm", tenfold smaller still
-    assert "metres labelled as millimetres" in out.attrs["plausibility_warnings"]
+    for units in ("cm", "mm"):  # issue 30: metres labelled cm or mm, read 100 or 1000 times too small
+        d = ds.copy(deep=True)
+        d["residual"].attrs["units"] = units
+        d.to_netcdf(tmp_path / f"{units}.nc")
+        with pytest.raises(InputError, match=r"below validation.min_robust_sd_m = 3 mm.*labelled cm or mm") as info:
+            open_residuals(tmp_path / f"{units}.nc")
+        assert info.value.station == "S000"
     assert "plausibility_warnings" not in check(1.0).attrs
 
 

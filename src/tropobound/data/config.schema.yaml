@@ -109,7 +109,7 @@ properties:
       min_valid_factor: {type: number, minimum: 1, default: 10}
       max_abs_m: {type: number, exclusiveMinimum: 0, default: 3.0}
       max_robust_sd_m: {type: number, exclusiveMinimum: 0, default: 0.5}
-      min_robust_sd_m: {type: number, minimum: 0, default: 0.0001}
+      min_robust_sd_m: {type: number, minimum: 0, default: 0.003}
     additionalProperties: false
   verify:
     type: object

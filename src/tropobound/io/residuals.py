@@ -64,14 +64,16 @@ class Plausibility:
     a working model are centimetres. So a sample beyond ``max_abs_m`` or a
     station whose robust standard deviation (1.4826 times the median absolute
     deviation) exceeds ``max_robust_sd_m`` is not a residual (wrong units, a
-    ZTD given as a residual, corrupt data) and is an error; a robust standard
-    deviation below ``min_robust_sd_m`` (0.1 mm: below the noise of any GNSS
-    delay estimate) suggests metres labelled as millimetres and is a warning.
+    ZTD given as a residual, corrupt data) and is an error; so is a robust
+    standard deviation below ``min_robust_sd_m`` (3 mm: zenith-delay residuals
+    scatter by more, a delay estimate's own noise being a few mm), which is what
+    residuals in metres labelled cm or mm look like (100 or 1000 times too small:
+    a bound fitted to them would be unsafe by as much).
     """
 
     max_abs_m: float = 3.0
     max_robust_sd_m: float = 0.5
-    min_robust_sd_m: float = 1e-4
+    min_robust_sd_m: float = 0.003
 
     @classmethod
     def from_config(cls, validation: Mapping) -> Plausibility:
@@ -79,7 +81,7 @@ class Plausibility:
         return cls(
             *(
                 float(validation.get(k, d))
-                for k, d in (("max_abs_m", 3.0), ("max_robust_sd_m", 0.5), ("min_robust_sd_m", 1e-4))
+                for k, d in (("max_abs_m", 3.0), ("max_robust_sd_m", 0.5), ("min_robust_sd_m", 0.003))
             )
         )
 
@@ -393,16 +395,16 @@ def check_plausible(
             "residual; are the units right?",
             station=ids[s],
         )
-    warnings = []
     for s in np.flatnonzero(rsd < limits.min_robust_sd_m):
-        msg = (
-            f"{path}: station {ids[s]}: robust standard deviation {rsd[s]:.3g} m is below "
-            f"validation.min_robust_sd_m = {limits.min_robust_sd_m:g} m (file units {units!r}): "
-            "metres labelled as millimetres?"
+        raise InputError(
+            path,
+            f"robust standard deviation {1e3 * rsd[s]:.3g} mm (file units {units!r}) is below "
+            f"validation.min_robust_sd_m = {1e3 * limits.min_robust_sd_m:g} mm, less than any zenith-delay "
+            "residual scatters (the delay estimate's own noise is a few mm): are the units right (metres "
+            "labelled cm or mm)? Set validation.min_robust_sd_m lower (0 to accept) if the data are right",
+            station=ids[s],
         )
-        log.warning(msg)
-        warnings.append(msg)
-    return warnings
+    return []
 
 
 def check_lag_pairs(valid: np.ndarray, max_lag: int, dt: float, ids: list[str], path: str | os.PathLike) -> None:
