@@ -684,3 +684,20 @@ def test_special_files_are_refused_by_the_path_check(tmp_path):
     with pytest.raises(ConfigError, match="character device"):
         check_path("/dev/null", "imu.recordings")
     assert check_path(str(tmp_path), "cache.dir") == str(tmp_path)  # a directory is no special file
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key"),
+    [
+        ({"window": {"T2_s": float("inf")}}, "window.T2_s"),
+        ({"window": {"T1_s": float("nan")}}, "window.T1_s"),
+        ({"bound": {"tau_grid": {"max_s": float("inf")}}}, "bound.tau_grid.max_s"),
+    ],
+)
+def test_an_infinite_window_or_grid_is_refused_naming_the_key(overrides, key):
+    """Issue 30: `window.T2_s: .inf` ended in an OverflowError."""
+    import tropobound
+    from tropobound.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=rf"config {key}: .* is not a finite number of seconds"):
+        tropobound.settings(overrides)

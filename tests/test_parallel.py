@@ -74,3 +74,18 @@ def test_threaded_fan_out_does_not_import_distributed():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_an_unreachable_scheduler_is_a_clear_error_naming_the_key(monkeypatch):
+    """Issue 30: no scheduler at the address gave a raw OSError traceback after 30 s."""
+    import socket
+
+    from tropobound.errors import ConfigError
+    from tropobound.stages import parallel
+
+    with socket.socket() as s:  # a port on this machine that nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    monkeypatch.setattr(parallel, "CONNECT_TIMEOUT_S", 2.0)
+    with pytest.raises(ConfigError, match=rf"dask.scheduler: no Dask scheduler answers at tcp://127.0.0.1:{port}"):
+        parallel.fan_out(abs, [1, -2], scheduler=f"tcp://127.0.0.1:{port}")

@@ -13,6 +13,7 @@ computes every PSD and then fails on a setting it could have refused at once.
 from __future__ import annotations
 
 import copy
+import math
 import os
 import stat
 from collections.abc import Mapping
@@ -93,7 +94,11 @@ def settings(overrides: Mapping | None = None) -> dict:
 
 
 def check_window(T1: float, T2: float, dt: float | None = None, where: str = "window") -> None:
-    """Refuse ``T2 <= T1`` and, with a sample interval ``dt`` (s), a window of fewer than a few samples."""
+    """Refuse ``T2 <= T1``, an infinite window and, with a sample interval ``dt`` (s), a window of fewer than a
+    few samples."""
+    for name, value in (("T1_s", T1), ("T2_s", T2)):
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}.{name}", f"{value!r} is not a finite number of seconds (Eq. 11-12 window)")
     if not T2 > T1:
         raise ConfigError(
             f"{where}.T2_s", f"T2 = {T2:g} s must exceed T1 = {T1:g} s (Eq. 11-12: the taper runs from T1 to T2)"
@@ -108,6 +113,9 @@ def check_window(T1: float, T2: float, dt: float | None = None, where: str = "wi
 
 
 def _check_grid(grid: Mapping, key: str) -> None:
+    for end in ("min_s", "max_s"):
+        if not math.isfinite(float(grid[end])):
+            raise ConfigError(f"{key}.{end}", f"{grid[end]!r} is not a finite number of seconds")
     if not float(grid["min_s"]) < float(grid["max_s"]):
         raise ConfigError(key, f"min_s = {grid['min_s']:g} must be below max_s = {grid['max_s']:g}")
 

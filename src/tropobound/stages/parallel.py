@@ -26,6 +26,7 @@ import dask.local
 import dask.threaded
 
 from tropobound.config import check_scheduler
+from tropobound.errors import ConfigError
 
 __all__ = ["THREADS", "check_scheduler", "fan_out"]
 
@@ -35,11 +36,22 @@ THREADS = "threads"
 SCHEDULER_ENV = "TROPOBOUND_DASK_SCHEDULER"
 
 
+#: How long a job waits for the configured Dask scheduler before it says none answers, s.
+CONNECT_TIMEOUT_S = 10.0
+
+
 @contextlib.contextmanager
 def _client(address: str) -> Iterator[Any]:
     from distributed import Client
 
-    client = Client(address, set_as_default=False)
+    try:
+        client = Client(address, set_as_default=False, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:
+        raise ConfigError(
+            "dask.scheduler",
+            f"no Dask scheduler answers at {address} within {CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}): start "
+            "one there (dask_jobqueue or `dask scheduler`), or set dask.scheduler: threads",
+        ) from None
     try:
         yield client
     finally:
