@@ -110,6 +110,8 @@ imu:                       # static IMU recordings -> white + FOGM + random-walk
   limits:                  # a static recording beyond these (SI) is refused: wrong units?
     max_gyro_rad_s: 35     # 2000 deg/s, the largest common full scale
     max_accel_m_s2: 200    # about 20 g
+    max_interval_s: 1.0    # IMUs run at 1 Hz or faster: a longer interval is refused (ms labelled s?)
+    gravity_range: [0.5, 2.0]  # a static accelerometer triad's mean norm, in g (m/s2 labelled g reads 9.8)
   synthetic:
     seed: 2026
     n_recordings: 5

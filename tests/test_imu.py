@@ -320,3 +320,44 @@ def test_model_json_records_the_bound_and_the_datasheet(tmp_path):
     assert len(e["turn_on_bias"]) == 3 and e["bias_repeatability"] > 0
     assert e["datasheet_units"]["arw_deg_per_sqrt_h"] == pytest.approx(np.sqrt(e["white_level"]) / DEG * 60)
     assert 0 <= e["datasheet_below_envelope_fraction"] <= 1
+
+
+def _default_recording(hours=0.05):
+    from tropobound.synthetic.imu import default_truth, synthetic_recording
+
+    return synthetic_recording("unit0", 1, hours, 125.0, default_truth())
+
+
+@pytest.mark.parametrize(
+    ("scale", "guess"),
+    [(np.pi / 180, "rad/s labelled deg/s"), (180 / np.pi, "deg/s labelled rad/s")],
+)
+def test_gyros_mislabelled_by_the_radian_are_refused_against_the_datasheet(scale, guess):
+    """Issue 30: rad/s under a deg/s header gave a white-noise bound 57 times too small (unsafe), and the reverse."""
+    from tropobound.stages.imu import check_noise_levels
+
+    rec = _default_recording()
+    gyro = rec["kind"].values == "gyro"
+    rec["signal"].values[:, gyro] *= scale
+    sp = spectra(rec, ImuSpectraParams(segments=4))
+    with pytest.raises(InputError, match=rf"channel gyro_x: white noise .* STIM300 .*{guess}.*imu.channel_units"):
+        check_noise_levels([sp], "STIM300 (10 g accel)")
+    check_noise_levels([spectra(_default_recording(), ImuSpectraParams(segments=4))], "STIM300 (10 g accel)")
+    check_noise_levels([sp], None)  # no datasheet named: nothing to check against
+
+
+def test_accelerometers_in_the_wrong_unit_of_gravity_and_a_time_in_ms_are_refused():
+    from tropobound.io.imu import ImuLimits, validate_recording
+
+    rec = _default_recording()
+    validate_recording(rec)  # at rest, level: accel z reads 1 g
+    for scale, says in ((G0, r"reads 9.81 g.*m/s2 labelled g"), (1 / G0, r"reads 0.102 g.*g labelled m/s2")):
+        bad = rec.copy(deep=True)
+        bad["signal"].values[:, bad["kind"].values == "accel"] *= scale
+        with pytest.raises(InputError, match=says):
+            validate_recording(bad, limits=ImuLimits(max_accel_m_s2=1e4))
+    slow = rec.assign_coords(time=rec["time"].values[0] + (rec["time"].values - rec["time"].values[0]) * 1000)
+    with pytest.raises(
+        InputError, match=r"sample interval 8 s is above imu.limits.max_interval_s = 1 s.*ms labelled s"
+    ):
+        validate_recording(slow)

@@ -22,7 +22,7 @@ from tropobound.errors import InputError
 from tropobound.io.imu import ImuLimits, read_imu, recording_dataset, uniform_times, validate_recording
 from tropobound.noise.bound import CompositeFit
 from tropobound.noise.models import NoiseModel
-from tropobound.stages.imu import ImuSpectraParams, bound_channels, spectra
+from tropobound.stages.imu import ImuSpectraParams, bound_channels, check_noise_levels, spectra
 
 __all__ = ["ImuBound", "fit"]
 
@@ -125,5 +125,6 @@ def fit(
         spectra(_recording(r, i, dt, channels, units, imu), ps, int(imu["allan"]["min_clusters"]), threads=threads)
         for i, r in enumerate(recordings)
     ]
+    check_noise_levels(specs, imu["datasheet"] or None)
     env, fits, _, coverage = bound_channels(specs, imu["bound"])
     return ImuBound({c: f.model for c, f in fits.items()}, fits, env, specs, coverage, cfg)

@@ -8,13 +8,14 @@ from tropobound import __version__
 from tropobound.io.files import write_netcdf
 from tropobound.stages.coverage import units_table
 from tropobound.stages.fit import grid_edge_warning
-from tropobound.stages.imu import bound_channels, feasible_table, imu_model_record
+from tropobound.stages.imu import bound_channels, check_noise_levels, feasible_table, imu_model_record
 from tropobound.stages.provenance import file_sha256
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.imu
     specs = [xr.load_dataset(p, engine="netcdf4") for p in snakemake.input.spectra]
+    check_noise_levels(specs, cfg["datasheet"] or None)
     env, fits, cals, coverage = bound_channels(specs, cfg["bound"])
     units_table(cals).to_csv(snakemake.output.coverage, index=False)
     prov = {

@@ -214,6 +214,13 @@ properties:
         properties:
           max_gyro_rad_s: {type: number, exclusiveMinimum: 0, default: 35}
           max_accel_m_s2: {type: number, exclusiveMinimum: 0, default: 200}
+          max_interval_s: {type: number, exclusiveMinimum: 0, default: 1.0}
+          gravity_range:
+            type: array
+            items: {type: number, exclusiveMinimum: 0}
+            minItems: 2
+            maxItems: 2
+            default: [0.5, 2.0]
         additionalProperties: false
       synthetic:
         type: object

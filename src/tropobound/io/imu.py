@@ -25,7 +25,7 @@ import xarray as xr
 
 from tropobound.errors import InputError
 from tropobound.ids import check_id
-from tropobound.units import SI, to_si
+from tropobound.units import G0, SI, to_si
 
 __all__ = [
     "STEP_TOLERANCE",
@@ -52,11 +52,18 @@ class ImuLimits:
     defaults are the largest full-scale ranges of tactical and MEMS IMUs
     (2000 deg/s = 35 rad/s, 20 g = 196 m/s^2): a sample beyond them is not
     a reading (wrong units, corrupt file). A channel whose samples are all
-    equal is a dead or disconnected sensor and is refused as well.
+    equal is a dead or disconnected sensor and is refused as well. IMUs run at
+    1 Hz or faster, so a sample interval above ``max_interval_s`` is refused
+    (a time column in ms labelled s); and a static triad of accelerometers
+    measures gravity, so the norm of their means must lie within
+    ``gravity_range`` times 9.80665 m/s^2 (m/s^2 labelled g reads 9.8 g, g
+    labelled m/s^2 reads 0.1 g).
     """
 
     max_gyro_rad_s: float = 35.0
     max_accel_m_s2: float = 200.0
+    max_interval_s: float = 1.0
+    gravity_range: tuple[float, float] = (0.5, 2.0)
 
 
 _RECORDING_SUFFIX = re.compile(r"(\.csv)?(\.gz)?$|\.(nc4?|netcdf|rda|RData|rdata)$")
@@ -138,7 +145,31 @@ def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimit
                     src,
                     f"recording {rec}: channel {c} is constant ({x[0, j]:g} {SI[kind]}): a dead or disconnected sensor",
                 )
+        _check_rate_and_gravity(ds, step / 1e9, limits, src, rec)
     return ds
+
+
+def _check_rate_and_gravity(ds: xr.Dataset, dt: float, limits: ImuLimits, src, rec) -> None:
+    """The interval against the rates IMUs run at; a static accelerometer triad's mean norm against g."""
+    if dt > limits.max_interval_s:
+        raise InputError(
+            src,
+            f"recording {rec}: sample interval {dt:g} s is above imu.limits.max_interval_s = "
+            f"{limits.max_interval_s:g} s; IMUs run at 1 Hz or faster: is the time column in ms labelled s? "
+            "(raise the key if the recording is right)",
+        )
+    accel = ds["kind"].values == "accel"
+    if accel.sum() == 3:
+        g = float(np.linalg.norm(ds["signal"].values[:, accel].mean(axis=0))) / G0
+        lo, hi = limits.gravity_range
+        if not lo <= g <= hi:
+            units = sorted({str(u) for u in ds["source_units"].values[accel]})
+            raise InputError(
+                src,
+                f"recording {rec}: the static accelerometers' mean reads {g:.3g} g, not 1 g (units "
+                f"{', '.join(units)}): are they in m/s2 labelled g, or g labelled m/s2? Fix imu.channel_units "
+                "(or the file's units)",
+            )
 
 
 def uniform_times(n: int, dt: float, start: str = "2000-01-01") -> np.ndarray:

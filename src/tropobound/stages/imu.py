@@ -305,6 +305,42 @@ def spec_for(name: str, kind: str):
     return spec_model("accel", float(r["accel_vrw_m_per_s_per_sqrt_h"]), float(r["accel_bias_instability_mg"]))
 
 
+def check_noise_levels(specs: list[xr.Dataset], spec_name: str | None, factor: float = 10.0) -> None:
+    """Refuse a channel whose white noise is ``factor`` times its datasheet's or more, either way.
+
+    The recording's PSD over its top decade (where white noise dominates) against the datasheet's PSD
+    there (``imu.datasheet``, :func:`spec_for`), as an amplitude ratio: a recording in rad/s labelled
+    deg/s reads 57 times too quiet, the reverse 57 times too loud, g labelled mg 1000 times. None:
+    no datasheet named, nothing to check against.
+    """
+    if not spec_name:
+        return
+    for sp in specs:
+        f = sp["frequency"].values
+        top = f >= f.max() / 10
+        for c, kind in zip(sp["channel"].values, sp["kind"].values):
+            ref = spec_for(spec_name, str(kind)).psd(f[top])
+            ratio = float(np.sqrt(np.median(sp["psd"].sel(channel=c).values[top] / ref)))
+            if not 1 / factor < ratio < factor:
+                raise InputError(
+                    sp.attrs.get("source", sp.attrs.get("recording", "?")),
+                    f"recording {sp.attrs.get('recording', '?')}: channel {c}: white noise {ratio:.3g} times the "
+                    f"{spec_name} datasheet's (imu.datasheet), {'louder' if ratio > 1 else 'quieter'} by more than "
+                    f"{factor:g} times: {_unit_guess(str(kind), ratio)} Fix imu.channel_units (or the file's "
+                    'units), or set imu.datasheet to this sensor\'s row ("" for none)',
+                )
+
+
+def _unit_guess(kind: str, ratio: float) -> str:
+    """What a noise ratio to the datasheet suggests about the units."""
+    looks = {
+        "gyro": ((180 / np.pi, "deg/s labelled rad/s?"), (np.pi / 180, "rad/s labelled deg/s?")),
+        "accel": ((G0, "m/s2 labelled g?"), (1 / G0, "g labelled m/s2?")),
+    }[kind]
+    best = min(looks, key=lambda x: abs(np.log(ratio / x[0])))
+    return f"it looks like {best[1]}" if abs(np.log(ratio / best[0])) < np.log(3) else "are the units right?"
+
+
 def imu_model_record(
     fits: dict[str, CompositeFit], env: xr.Dataset, specs: list[xr.Dataset], spec_name: str | None, provenance: dict
 ) -> dict:

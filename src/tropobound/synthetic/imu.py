@@ -14,7 +14,8 @@ __all__ = ["synthetic_recording", "default_truth", "truth_psd"]
 def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, truth: dict) -> xr.Dataset:
     """A static recording with known PSD: white + flicker + random walk + a turn-on bias, per channel.
 
-    ``truth`` maps channel -> ``{"kind", "N", "B", "K", "bias_sd"}`` in SI
+    ``truth`` maps channel -> ``{"kind", "N", "B", "K", "bias_sd"}`` in SI (and optionally ``gravity``: the
+    constant the channel reads at rest, m/s^2; the default's accel z reads 9.80665, a level IMU)
     (N: two-sided white level ``N**2``; B: flicker ``B**2/(2 pi f)``; K:
     random walk ``(K/2 pi f)**2``; the bias is drawn from N(0, bias_sd)).
     Flicker noise is synthesised in the frequency domain on the record's DFT
@@ -37,7 +38,7 @@ def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, trut
         x = np.fft.irfft(spec, n)
         x += p["N"] / np.sqrt(dt) * rng.standard_normal(n)
         x += np.cumsum(p["K"] * np.sqrt(dt) * rng.standard_normal(n))
-        x += p["bias_sd"] * rng.standard_normal()
+        x += p["bias_sd"] * rng.standard_normal() + p.get("gravity", 0.0)
         cols.append(x)
     x = np.column_stack(cols)
     return recording_dataset(
@@ -68,6 +69,7 @@ def default_truth() -> dict:
             "B": s * 0.05e-3 * G0 / FLICKER_FLOOR,
             "K": s * 2e-4 / 60,
             "bias_sd": 0.75e-3 * G0,
+            "gravity": G0 if axis == "z" else 0.0,  # level and at rest: accel z reads 1 g
         }
     return truth
 
