@@ -701,3 +701,25 @@ def test_an_infinite_window_or_grid_is_refused_naming_the_key(overrides, key):
 
     with pytest.raises(ConfigError, match=rf"config {key}: .* is not a finite number of seconds"):
         tropobound.settings(overrides)
+
+
+def test_a_station_of_95_percent_gaps_is_refused_by_name_at_validation():
+    """Issue 30: a year at 30 min with 95 % gaps passed validation (876 valid samples, above the 720 minimum)
+    and then failed in the bias bounds naming no station, or was silently left out of the fleet's bias."""
+    import tropobound
+
+    ds, _ = generate_fleet(seed=4, n_stations=4, sample_interval_s=1800.0, storm_station=None)
+    x = ds["residual"].values
+    rng = np.random.default_rng(0)
+    x[1, rng.random(x.shape[1]) < 0.95] = np.nan
+    with pytest.raises(
+        InputError, match=r"station S001: no window of T1 \(36 samples of 1800 s\) has half its samples"
+    ):
+        tropobound.fit_bound(ds)
+    from tropobound.io.residuals import check_bias_windows
+
+    valid = np.zeros((1, 100), bool)
+    valid[0, 10:15] = True  # 5 valid in a row: a window of 10 is half valid there
+    check_bias_windows(valid, 10, 60.0, ["A"], "f")
+    with pytest.raises(InputError, match="station B: no window of T1"):
+        check_bias_windows(valid, 12, 60.0, ["B"], "f")

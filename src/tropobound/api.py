@@ -214,6 +214,7 @@ def fit_bound(
         min_valid=lambda d: params.min_valid(d, validation["min_valid_factor"]),
         max_lag=lambda d: max_lag_samples(params.T2, d),
         plausibility=Plausibility.from_config(validation),
+        bias_window=lambda d: round(params.T1 / d),
     )
     step = float(ds.attrs["sample_interval_s"])
     spectra = batch_spectra(ds, params, threads=threads, scheduler="threads")

@@ -25,6 +25,7 @@ with logged(snakemake.log[0]) as log:
         snakemake.params.variable,
         min_valid=lambda dt: params.min_valid(dt, validation["min_valid_factor"]),
         max_lag=lambda dt: max_lag_samples(params.T2, dt),
+        bias_window=lambda dt: round(params.T1 / dt),
         plausibility=Plausibility.from_config(validation),
         chunk_stations=snakemake.params.chunk_stations,
         # known here first for runs from measured delays (user files are checked while the DAG is built)

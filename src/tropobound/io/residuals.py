@@ -39,6 +39,7 @@ __all__ = [
     "validate_residuals",
     "check_plausible",
     "check_lag_pairs",
+    "check_bias_windows",
     "open_residuals",
     "validate_source",
     "open_validated",
@@ -242,6 +243,7 @@ def check_values(
     min_valid: int | Callable[[float], int] = 2,
     max_lag: int | Callable[[float], int] | None = None,
     plausibility: Plausibility | None = Plausibility(),
+    bias_window: int | Callable[[float], int] | None = None,
 ) -> tuple[np.ndarray, list[str]]:
     """The contract's checks of the values of some stations (``x`` on station x time, file units).
 
@@ -268,6 +270,8 @@ def check_values(
     if max_lag is not None:
         K = int(max_lag(dt)) if callable(max_lag) else int(max_lag)
         check_lag_pairs(valid, min(K, x.shape[1] - 1), dt, ids, path)
+    if bias_window is not None:
+        check_bias_windows(valid, int(bias_window(dt)) if callable(bias_window) else int(bias_window), dt, ids, path)
     return x, warnings
 
 
@@ -325,6 +329,7 @@ def validate_residuals(
     min_valid: int | Callable[[float], int] = 2,
     max_lag: int | Callable[[float], int] | None = None,
     plausibility: Plausibility | None = Plausibility(),
+    bias_window: int | Callable[[float], int] | None = None,
 ) -> xr.Dataset:
     """Check a residual dataset against the contract and normalise it.
 
@@ -347,6 +352,10 @@ def validate_residuals(
         Physical limits on the values (None: no check). Warnings (a spread
         too small) are logged and kept in the attribute
         ``plausibility_warnings``.
+    bias_window : int or callable, optional
+        The bias check's window (T1), samples (or a function of the sample
+        interval): every station must have a window of it with half its
+        samples valid (:func:`check_bias_windows`).
 
     Returns
     -------
@@ -360,7 +369,9 @@ def validate_residuals(
     """
     da, units, dt, ids, (lat, lon, hgt) = _check_header(ds, path, variable)
     x = da.transpose("station", "time").values.astype(float)
-    x, warnings = check_values(x, ids, ds["time"].values, dt, path, str(units), min_valid, max_lag, plausibility)
+    x, warnings = check_values(
+        x, ids, ds["time"].values, dt, path, str(units), min_valid, max_lag, plausibility, bias_window=bias_window
+    )
     out = validated_dataset(x, da.attrs, units, ids, ds["time"].values, (lat, lon, hgt), path, dt)
     if warnings:
         out.attrs["plausibility_warnings"] = "; ".join(warnings)
@@ -405,6 +416,22 @@ def check_plausible(
             station=ids[s],
         )
     return []
+
+
+def check_bias_windows(valid: np.ndarray, window: int, dt: float, ids: list[str], path: str | os.PathLike) -> None:
+    """Refuse a station with no window of ``window`` samples (T1) half valid: the bias bound (the largest mean
+    over such a window, :func:`tropobound.noise.bias.window_mean_max`) cannot be formed for it."""
+    w = max(1, min(int(window), valid.shape[1]))
+    c = np.concatenate([np.zeros((valid.shape[0], 1), np.int64), np.cumsum(valid, axis=1)], axis=1)
+    best = (c[:, w:] - c[:, :-w]).max(axis=1)
+    for s in np.flatnonzero(best < max(1, w // 2)):
+        raise InputError(
+            path,
+            f"no window of T1 ({w} samples of {dt:g} s) has half its samples valid (at most {int(best[s])}; "
+            f"{100 * (1 - valid[s].mean()):.0f} % of the epochs are missing): the bias over T1 cannot be bounded; "
+            "drop the station or fill its record",
+            station=ids[s],
+        )
 
 
 def check_lag_pairs(valid: np.ndarray, max_lag: int, dt: float, ids: list[str], path: str | os.PathLike) -> None:
@@ -452,6 +479,7 @@ def validate_source(
     max_lag: int | Callable[[float], int] | None = None,
     plausibility: Plausibility | None = Plausibility(),
     chunk_stations: int = 64,
+    bias_window: int | Callable[[float], int] | None = None,
     check_interval: Callable[[float], None] | None = None,
     map_chunks: Callable[[Callable, list], list] | None = None,
 ) -> tuple[xr.Dataset, list[str]]:
@@ -514,7 +542,9 @@ def validate_source(
                 raw = np.asarray(da.isel(station=slice(a, b)).values, dtype=float)
             except Exception as exc:
                 raise InputError(label, f"data cannot be read ({type(exc).__name__}: {exc})", station=ids[a]) from exc
-            x, w = check_values(raw, ids[a:b], times, dt, label, str(units), min_valid, max_lag, plausibility)
+            x, w = check_values(
+                raw, ids[a:b], times, dt, label, str(units), min_valid, max_lag, plausibility, bias_window=bias_window
+            )
             warned[a] = w
             part = xr.Dataset(
                 {"residual": (("station", "time"), x)},

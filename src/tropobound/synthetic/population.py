@@ -149,6 +149,7 @@ def held_out_scores(model, dataset: xr.Dataset, config: dict, threads: int = 1) 
         min_valid=lambda d: params.min_valid(d, cfg["validation"]["min_valid_factor"]),
         max_lag=lambda d: max_lag_samples(params.T2, d),
         plausibility=Plausibility.from_config(cfg["validation"]),
+        bias_window=lambda d: round(params.T1 / d),
     )
     dt = float(ds.attrs["sample_interval_s"])
     spectra = batch_spectra(ds, params, threads=threads, scheduler="threads")
