@@ -723,3 +723,31 @@ def test_a_station_of_95_percent_gaps_is_refused_by_name_at_validation():
     check_bias_windows(valid, 10, 60.0, ["A"], "f")
     with pytest.raises(InputError, match="station B: no window of T1"):
         check_bias_windows(valid, 12, 60.0, ["B"], "f")
+
+
+@pytest.mark.workflow
+def test_a_planted_link_to_outside_stops_the_run_before_any_write(world):
+    """Issue 30: a symlink planted at results/benchmarks/validate_residuals.tsv was written through."""
+    run = world / "run"
+    (run / "results" / "benchmarks").mkdir(parents=True)
+    os.symlink(world / "outside" / "victim.nc", run / "results" / "benchmarks" / "validate_residuals.tsv")
+    res = snakemake(run)
+    text = all_text(run, res)
+    assert res.returncode != 0 and "results/benchmarks/validate_residuals.tsv -> " in text, text[-2000:]
+    assert "point outside it" in text
+    assert (world / "outside" / "victim.nc").read_text() == "precious"
+
+
+@pytest.mark.workflow
+def test_a_killed_runs_stale_lock_does_not_stop_the_resume(world):
+    """Issue 30: after kill -9 the README's --rerun-incomplete was refused until --unlock."""
+    run = world / "run"
+    assert snakemake(run, "-n").returncode == 0
+    locks = run / ".snakemake" / "locks"
+    locks.mkdir(parents=True, exist_ok=True)
+    (locks / "0.output.lock").write_text(str(run / "results" / "guarantee.json") + "\n")  # what a killed run leaves
+    (locks / "0.input.lock").write_text(str(run / "resources" / "default_fleet.nc") + "\n")
+    res = snakemake(run, "--rerun-incomplete", "--until", "validate_residuals")
+    text = all_text(run, res)
+    assert res.returncode == 0, text[-3000:]
+    assert "removed the stale Snakemake lock" in text and not list(locks.glob("*.lock"))

@@ -31,6 +31,8 @@ __all__ = [
     "check_scheduler",
     "check_window",
     "outside_run_dir",
+    "outside_links",
+    "clear_stale_snakemake_locks",
 ]
 
 #: Fewest samples the Langel window's flat part (T1) may span: below that Eq. 13 resolves nothing.
@@ -152,6 +154,32 @@ def outside_run_dir(path: str, run_dir: str | os.PathLike = ".") -> bool:
     base = os.path.realpath(run_dir)
     full = os.path.realpath(os.path.join(base, path))
     return os.path.commonpath([base, full]) != base
+
+
+def outside_links(run_dir: str | os.PathLike, dirs: tuple[str, ...]) -> list[tuple[str, str]]:
+    """Symbolic links under ``dirs`` of ``run_dir`` (the run's outputs, logs, benchmarks) that resolve outside
+    it: a job writing its output, log or benchmark file there would write through them. ``(link, target)``."""
+    base = Path(os.path.realpath(run_dir))
+    out = []
+    for d in dirs:
+        root = base / d
+        if not root.exists() and not root.is_symlink():
+            continue
+        for p in [root, *root.rglob("*")] if root.is_dir() and not root.is_symlink() else [root]:
+            if p.is_symlink() and outside_run_dir(os.path.realpath(p), base):
+                out.append((str(p.relative_to(base)), os.path.realpath(p)))
+    return out
+
+
+def clear_stale_snakemake_locks(run_dir: str | os.PathLike) -> list[str]:
+    """Remove Snakemake's own lock files of ``run_dir`` (``.snakemake/locks``); call only while holding the
+    run directory's lock, when no other run can be working there (they are a killed run's). Returns them."""
+    locks = Path(run_dir) / ".snakemake" / "locks"
+    removed = []
+    for f in sorted(locks.glob("*.lock")) if locks.is_dir() else []:
+        f.unlink()
+        removed.append(str(f))
+    return removed
 
 
 def check_config(config: Mapping) -> list[str]:

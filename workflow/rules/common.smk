@@ -14,7 +14,7 @@ import numpy as np
 
 from snakemake.logging import logger
 
-from tropobound.config import check_config, check_path, check_window
+from tropobound.config import check_config, check_path, check_window, clear_stale_snakemake_locks, outside_links
 from tropobound.errors import ConfigError, InputError
 from tropobound.io.imu import recording_name
 from tropobound.io.residuals import fleet_index, open_source, station_chunk
@@ -383,6 +383,15 @@ def lock_run_directory():
     fh.write(f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}: {' '.join(sys.argv)}")
     fh.flush()
     _RUN_LOCK.append(fh)
+    for stale in clear_stale_snakemake_locks("."):  # holding the flock, no other run is here: a killed run's
+        logger.warning(f"removed the stale Snakemake lock {stale} of a run that did not end (killed?)")
+    links = outside_links(".", ("results", "logs", "resources", ".snakemake/log"))
+    if links:
+        raise WorkflowError(
+            "links in the run directory point outside it, so writes would land there: "
+            + ", ".join(f"{a} -> {b}" for a, b in links)
+            + "; remove them"
+        )
 
 
 def figure_category(wildcards):
