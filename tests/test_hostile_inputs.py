@@ -218,6 +218,10 @@ def test_plausibility_of_residuals(tmp_path):
 def test_megametre_residuals_stop_the_run_at_validation(world):
     path = fleet_file(world, scale=1e6)
     hostile(world, "--config", f"residuals={path}", want=[str(path), "station S000", "validation.max_abs_m"])
+    res = snakemake(world / "run", "--config", f"residuals={path}")
+    assert "Traceback (most recent call last)" not in res.stdout + res.stderr  # the message alone; the log has it
+    log = (world / "run" / "logs" / "validate_residuals.log").read_text()
+    assert "InputError" in log and "Traceback (most recent call last)" in log
 
 
 def test_every_third_sample_valid_is_refused_at_validation(tmp_path):
