@@ -755,3 +755,28 @@ def test_a_killed_runs_stale_lock_does_not_stop_the_resume(world):
     text = all_text(run, res)
     assert res.returncode == 0, text[-3000:]
     assert "removed the stale Snakemake lock" in text and not list(locks.glob("*.lock"))
+
+
+def test_a_plt_linked_to_a_system_file_is_refused_without_quoting_it(tmp_path):
+    """Issue 30: a .plt symlinked to a system file quoted its first line in the error."""
+    secret = tmp_path / "secret.txt"
+    secret.write_text("sys-account:x:hunter2 secret text\n")
+    link = tmp_path / "ABCDdy_2015.plt"
+    os.symlink(secret, link)
+    with pytest.raises(
+        InputError, match=r"ABCDdy_2015.plt: station ABCD: cannot be read as a SuomiNet .plt table"
+    ) as info:
+        read_plt(link)
+    assert "hunter2" not in str(info.value) and "secret text" not in str(info.value)
+
+
+def test_a_360_day_calendar_is_named_not_asked_for(tmp_path):
+    """Issue 30: the 360-day calendar's error asked for the CF units the file already has."""
+    from tropobound.io.residuals import open_residuals
+
+    ds, _ = generate_fleet(seed=3, n_stations=2, days=14, storm_station=None)
+    ds = ds.assign_coords(time=np.arange(ds.sizes["time"]) * 300.0)
+    ds["time"].attrs.update(units="seconds since 2018-01-01", calendar="360_day")
+    ds.to_netcdf(tmp_path / "f.nc")
+    with pytest.raises(InputError, match=r"units 'seconds since 2018-01-01' in the '360_day' calendar"):
+        open_residuals(tmp_path / "f.nc")

@@ -177,6 +177,16 @@ def station_ids(path: str | os.PathLike) -> list[str]:
 
 def _check_time(path, t: xr.DataArray) -> float:
     if not np.issubdtype(t.dtype, np.datetime64):
+        units = t.attrs.get("units") or t.encoding.get("units")
+        calendar = t.attrs.get("calendar") or t.encoding.get("calendar")
+        if units and calendar and str(calendar).lower() not in ("standard", "gregorian", "proleptic_gregorian"):
+            raise InputError(
+                path,
+                f"'time' has units {units!r} in the {calendar!r} calendar, whose dates are not real epochs: "
+                "GNSS residuals need the standard (Gregorian) calendar; convert the time axis",
+            )
+        if units:
+            raise InputError(path, f"'time' has units {units!r}, which do not decode to dates (dtype {t.dtype})")
         raise InputError(path, f"'time' is not datetime64 (dtype {t.dtype}); give CF units such as 'seconds since ...'")
     v = t.values.astype("datetime64[ns]")
     if v.size < 2:

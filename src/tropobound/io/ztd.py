@@ -74,12 +74,11 @@ def read_plt(path: str | os.PathLike) -> pd.DataFrame:
             warnings.simplefilter("ignore", UserWarning)  # numpy's "input contained no data"
             a = np.loadtxt(fh, ndmin=2)
     except (OSError, ValueError, EOFError, zlib.error, UnicodeDecodeError) as exc:
-        what = (
-            "truncated or corrupt gzip file"
-            if isinstance(exc, (EOFError, zlib.error, gzip.BadGzipFile))
-            else "cannot be read as a SuomiNet .plt table"
-        )
-        raise InputError(path, f"{what} ({type(exc).__name__}: {exc})", station=m["site"]) from exc
+        if isinstance(exc, (EOFError, zlib.error, gzip.BadGzipFile)):
+            raise InputError(path, f"truncated or corrupt gzip file ({type(exc).__name__})", station=m["site"]) from exc
+        at = re.search(r"row (\d+), column (\d+)", str(exc))  # the file's own text is not quoted back
+        where = f": row {int(at[1]) + 1}, column {at[2]} is not a number" if at else f" ({type(exc).__name__})"
+        raise InputError(path, f"cannot be read as a SuomiNet .plt table{where}", station=m["site"]) from exc
     if a.size == 0:
         raise InputError(path, "the file holds no epochs (empty)", station=m["site"])
     if a.shape[1] < 7:
