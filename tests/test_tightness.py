@@ -119,3 +119,14 @@ def test_a_tau_at_the_end_of_its_grid_is_said_with_the_key_to_widen():
     assert "upper end of bound.tau_grid" in grid_edge_warning(
         fit.tau, {"min_s": 600, "max_s": 86400.0}, "bound.tau_grid"
     )
+
+
+def test_the_command_has_plain_help_and_a_version(capsys):
+    from tropobound import __version__
+    from tropobound.cli import main
+
+    assert main(["--version"]) == 0 and capsys.readouterr().out.strip() == f"tropobound {__version__}"
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: tropobound COMMAND") and "``" not in out and "::" not in out
+    assert main(["frobnicate"]) == 2 and "usage:" in capsys.readouterr().err

@@ -22,7 +22,22 @@ from pathlib import Path
 from tropobound.errors import InputError
 from tropobound.ids import check_id
 
-__all__ = ["main", "rerun_target", "model_summaries"]
+__all__ = ["main", "rerun_target", "model_summaries", "USAGE"]
+
+#: The command's help, as plain text (the module docstring is the developers' reStructuredText).
+USAGE = """usage: tropobound COMMAND [ARGS]
+
+commands:
+  run [SNAKEMAKE ARGS]              run the workflow (all targets; --cores 2 unless cores, jobs or a
+                                    profile is given), then print each model's sigma, tau and coverage
+  rerun STATION [--model M] [ARGS]  recompute the PSD job holding STATION and everything downstream
+  report [PATH] [ARGS]              Snakemake's offline report (default results/report/report.html)
+
+options:
+  -h, --help                        this help
+  --version                         the installed tropobound version
+
+Run it in the workflow's directory; further arguments go to Snakemake, whose exit status is returned."""
 
 _HAS_CORES = ("--cores", "-c", "--jobs", "-j", "--profile", "--workflow-profile", "--executor", "-e")
 
@@ -87,8 +102,13 @@ def rerun_target(station: str, model: str = "", results: str | Path = "results")
 def main(argv: list[str] | None = None) -> int:
     """Run ``tropobound`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["--version"]:
+        from tropobound import __version__
+
+        print(f"tropobound {__version__}")
+        return 0
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in ("run", "rerun", "report"):
-        print(__doc__)
+        print(USAGE, file=sys.stdout if argv[:1] in (["-h"], ["--help"]) else sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     cmd, rest = argv[0], argv[1:]
     if cmd == "run":
