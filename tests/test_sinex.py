@@ -121,3 +121,23 @@ def test_1_00_and_2_00_files_of_one_network_mix_and_keep_the_long_code(tmp_path,
     d = write_sinex_tro(tmp_path / "Y.TRO", net, version="2.00", span=slice(96, 120), sample_interval_s=DT)
     with pytest.raises(InputError, match="site codes"):
         sinex_fleet([c, d])
+
+
+def test_a_1_00_site_id_is_read_in_degrees_minutes_seconds(tmp_path, net):
+    """SINEX 1.00's SITE/ID gives longitude and latitude as degrees, minutes, seconds (2.00: decimal), the sign
+    on the degrees even within a degree of the equator or the meridian (-0)."""
+    from tropobound.synthetic.products import dms
+
+    p = write_sinex_tro(tmp_path / "D.TRO", net, version="1.00", span=slice(0, 24), sample_interval_s=DT)
+    text = p.read_text()
+    a, b = text.index("+TROP/STA_COORDINATES"), text.index("-TROP/STA_COORDINATES\n") + len("-TROP/STA_COORDINATES\n")
+    lines = [
+        f" {c[:4]}  A 00000M000 P synthetic {dms(lon)} {dms(lat)} {h:7.1f}\n"
+        for c, (lat, lon, h) in zip(net.codes, net.lat_lon_h)
+    ]
+    lines[0] = f" {net.codes[0][:4]}  A 00000M000 P synthetic {dms(-0.25)} {dms(-0.5)} 10.0\n"
+    p.write_text(text[:a] + "+SITE/ID\n" + "".join(lines) + "-SITE/ID\n" + text[b:])
+    tro = read_sinex_tro(p)
+    want = net.lat_lon_h[:, :2].copy()
+    want[0] = [-0.5, -0.25]
+    np.testing.assert_allclose(tro.coords[["lat_deg", "lon_deg"]].to_numpy(), want, atol=1e-4)

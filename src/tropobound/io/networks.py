@@ -40,7 +40,7 @@ import pandas as pd
 
 from tropobound.errors import InputError
 from tropobound.ids import check_id
-from tropobound.io.sinex import _blocks, _data_lines, sinex_epochs
+from tropobound.io.sinex import sinex_blocks, sinex_epochs, site_ids, solution_block
 
 __all__ = ["is_ngl", "is_bernese", "read_ngl", "read_bernese_trp", "read_station_coordinates", "NGL_UNITS"]
 
@@ -98,35 +98,16 @@ def _ngl_daily(name: str, data: bytes, site: str, archive: Path) -> pd.DataFrame
     m = _NGL_DAILY.match(Path(name).name)
     if m is None or m["site"].upper() != site:
         raise InputError(archive, f"member {name!r} is not a daily file of station {site} (SITE.YYYY.DDD.trop.gz)")
-    sx = _blocks(data, Path(where))
+    sx = sinex_blocks(data, Path(where))
     if "TROP/SOLUTION" not in sx.blocks:
         raise InputError(where, "no TROP/SOLUTION block")
     a, b = sx.blocks["TROP/SOLUTION"]
-    block = sx.data[a:b]
-    cols = _ngl_columns(block, where)
-    offsets, newlines = _data_lines(block)
-    numbers = sx.line_of(a) + np.searchsorted(newlines, offsets)
-    names = ["site", "year", "doy", "sec", *cols]
-    try:
-        df = pd.read_csv(
-            io.BytesIO(block.replace(b":", b" ")),
-            sep=r"\s+",
-            header=None,
-            names=names,
-            comment="*",
-            dtype={"site": str} | dict.fromkeys(cols, np.float64),
-        )
-    except (ValueError, pd.errors.ParserError) as exc:
-        raise InputError(where, f"TROP/SOLUTION does not match its {len(cols)} columns ({exc})") from None
-    epoch = df[["year", "doy", "sec"]].apply(pd.to_numeric, errors="coerce")
-    bad = (epoch.isna().any(axis=1) | df["TROTOT"].isna()).to_numpy()
-    if bad.any() or len(df) != offsets.size:
-        line = numbers[int(np.flatnonzero(bad)[0])] if bad.any() else numbers[0]
-        raise InputError(where, f"line {line}: a missing or non-numeric epoch or TROTOT", station=site)
-    other = sorted(set(df["site"].str.upper()) - {site})
+    cols = _ngl_columns(sx.data[a:b], where)
+    df, numbers = solution_block(sx, cols, Path(where))
+    other = sorted(set(df["site"].astype(str).str.upper()) - {site})
     if other:
         raise InputError(where, f"holds site {other[0]}, not the archive's station {site}", station=site)
-    t = sinex_epochs(*(epoch[c].to_numpy(np.int64) for c in ("year", "doy", "sec")), where, numbers)
+    t = sinex_epochs(df["year"].to_numpy(), df["doy"].to_numpy(), df["sec"].to_numpy(), where, numbers)
     out = pd.DataFrame({"station": site, "time": t, "ztd_mm": df["TROTOT"].to_numpy() * 1e3 / NGL_UNITS["TROTOT"]})
     out["ztd_std_mm"] = df["TROTOT_SIG"].to_numpy() if "TROTOT_SIG" in df else np.nan
     for c in ("TGNTOT", "TGETOT"):  # NGL: the north and east gradient columns (and sigmas) are interchanged
@@ -158,23 +139,13 @@ def read_ngl(path: str | os.PathLike) -> tuple[str, pd.DataFrame, pd.DataFrame]:
     if not members:
         raise InputError(path, "the archive holds no daily file", station=site)
     days = [_ngl_daily(n, d, site, path) for n, d in members]
-    coords = _site_id_dms(members[0][1], path, site)
+    coords = _site_id_positions(members[0][1], path)
     return site, pd.concat(days, ignore_index=True), coords
 
 
-def _site_id_dms(data: bytes, path: Path, site: str) -> pd.DataFrame:
-    """SINEX 1.00 ``SITE/ID`` positions (longitude and latitude as degrees, minutes, seconds; height, m)."""
-    sx = _blocks(data, path)
-    rows = {}
-    for no, line in sx.rows("SITE/ID"):
-        parts = line.split()
-        try:
-            lon_d, lon_m, lon_s, lat_d, lat_m, lat_s, h = (float(v) for v in parts[-7:])
-        except (ValueError, IndexError) as exc:
-            raise InputError(path, f"line {no}: bad SITE/ID line (degrees, minutes, seconds expected)") from exc
-        lat = np.copysign(abs(lat_d) + lat_m / 60 + lat_s / 3600, lat_d if lat_d else 1.0)
-        lon = np.copysign(abs(lon_d) + lon_m / 60 + lon_s / 3600, lon_d if lon_d else 1.0)
-        rows[parts[0].upper()] = {"lat_deg": lat, "lon_deg": (lon + 180) % 360 - 180, "height_m": h}
+def _site_id_positions(data: bytes, path: Path) -> pd.DataFrame:
+    """The member's ``SITE/ID`` positions (SINEX 1.00: degrees, minutes, seconds; :func:`.sinex.site_ids`)."""
+    rows = site_ids(sinex_blocks(data, path), path, dms=True)
     return pd.DataFrame.from_dict(rows, orient="index", columns=["lat_deg", "lon_deg", "height_m"])
 
 

@@ -38,7 +38,16 @@ import pandas as pd
 from tropobound.errors import InputError
 from tropobound.ids import check_id
 
-__all__ = ["SinexTro", "read_sinex_tro", "sinex_epochs", "ecef_to_geodetic", "resolve_duplicates"]
+__all__ = [
+    "SinexTro",
+    "read_sinex_tro",
+    "sinex_blocks",
+    "solution_block",
+    "site_ids",
+    "sinex_epochs",
+    "ecef_to_geodetic",
+    "resolve_duplicates",
+]
 
 #: ``TROP/DESCRIPTION`` keywords read (longest first, so that a keyword is not taken for a shorter one).
 _KEYWORDS = (
@@ -165,7 +174,7 @@ def _all(data: bytes, sep: bytes, end: int) -> list[int]:
     return out
 
 
-def _blocks(data: bytes, path: Path) -> _Text:
+def sinex_blocks(data: bytes, path: Path) -> _Text:
     """Find the blocks by their ``+``/``-`` lines: a search for line starts of ``+``, ``-`` and ``%``, so no
     Python runs per data line (data lines start with a space, comments with ``*``)."""
     out, current, start = {}, None, 0
@@ -255,9 +264,14 @@ def _data_lines(block: bytes) -> tuple[np.ndarray, np.ndarray]:
     return starts[keep], newlines
 
 
+def _unique(names: list[str]) -> list[str]:
+    """Column names for the table: a repeated name (the STDEV after each parameter) gets its position."""
+    return [n if names.count(n) == 1 else f"{n}.{k}" for k, n in enumerate(names)]
+
+
 def _solution_table(block: bytes, offsets, numbers, names: list[str], path: Path) -> pd.DataFrame:
     """The block as ``site`` (categorical), ``year``, ``doy``, ``sec`` and the parameters (floats)."""
-    unique = [n if names.count(n) == 1 else f"{n}.{k}" for k, n in enumerate(names)]  # STDEV follows each one
+    unique = _unique(names)
     cols = ["site", "year", "doy", "sec", *unique]
     dtypes = {"site": "category", "year": np.int64, "doy": np.int64, "sec": np.int64} | dict.fromkeys(
         unique, np.float64
@@ -270,18 +284,26 @@ def _solution_table(block: bytes, offsets, numbers, names: list[str], path: Path
         raise _solution_error(block, offsets, numbers, names, path, exc) from None
 
 
-def _solution(sx: _Text, names: list[str], factors: list[float], path: Path) -> tuple[pd.DataFrame, dict]:
-    """``TROP/SOLUTION`` by one :func:`pandas.read_csv` of the block (epoch colons as separators), checked."""
-    if "TROTOT" not in names:
-        raise InputError(path, f"the solution's parameters ({' '.join(names)}) have no TROTOT (zenith total delay)")
+def solution_block(sx: _Text, names: list[str], path: Path) -> tuple[pd.DataFrame, np.ndarray]:
+    """``TROP/SOLUTION`` read with the parameter ``names`` (which hold ``TROTOT``): the table (:func:`_unique`
+    column names after ``site``, ``year``, ``doy``, ``sec``) and each row's line number in the file; a
+    malformed line, or one without an epoch or ``TROTOT``, is an error naming it."""
     a, b = sx.blocks["TROP/SOLUTION"]
     block = sx.data[a:b]
     offsets, newlines = _data_lines(block)
     numbers = sx.line_of(a) + np.searchsorted(newlines, offsets)
-    unique = [n if names.count(n) == 1 else f"{n}.{k}" for k, n in enumerate(names)]
     df = _solution_table(block, offsets, numbers, names, path)
     if len(df) != offsets.size or df[["year", "doy", "sec", "TROTOT"]].isna().any(axis=None):
         raise _solution_error(block, offsets, numbers, names, path, None)
+    return df, numbers
+
+
+def _solution(sx: _Text, names: list[str], factors: list[float], path: Path) -> tuple[pd.DataFrame, dict]:
+    """``TROP/SOLUTION`` by one :func:`pandas.read_csv` of the block (epoch colons as separators), checked."""
+    if "TROTOT" not in names:
+        raise InputError(path, f"the solution's parameters ({' '.join(names)}) have no TROTOT (zenith total delay)")
+    df, numbers = solution_block(sx, names, path)
+    unique = _unique(names)
     code = df["site"].cat.rename_categories([str(c).upper() for c in df["site"].cat.categories])
     ids = _site_ids(code, pd.Series(numbers), path)  # before anything else: an id is checked before it is used
     t = sinex_epochs(df["year"].to_numpy(), df["doy"].to_numpy(), df["sec"].to_numpy(), path, numbers)
@@ -328,7 +350,7 @@ def _site_ids(codes: pd.Series, lines: pd.Series, path: Path) -> dict[str, str]:
     return out
 
 
-def _coordinates(sx: _Text, path: Path) -> pd.DataFrame:
+def _coordinates(sx: _Text, path: Path, version: str) -> pd.DataFrame:
     """Per site code: latitude, longitude, height from Cartesian coordinates, else from SITE/ID; and its name."""
     rows = {}
     for name in ("TROP/STA_COORDINATES", "SITE/COORDINATES"):
@@ -348,21 +370,38 @@ def _coordinates(sx: _Text, path: Path) -> pd.DataFrame:
                 )
             lat, lon, h = ecef_to_geodetic(*xyz)
             rows[code] = {"lat_deg": lat, "lon_deg": lon, "height_m": h, "name": ""}
+    for code, pos in site_ids(sx, path, dms=version != "2.00").items():
+        if code not in rows:
+            rows[code] = pos
+        else:
+            rows[code]["name"] = pos["name"]
+    return pd.DataFrame.from_dict(rows, orient="index", columns=["lat_deg", "lon_deg", "height_m", "name"])
+
+
+def site_ids(sx: _Text, path: Path, dms: bool) -> dict[str, dict]:
+    """``SITE/ID`` approximate positions per site code: ``lat_deg``, ``lon_deg`` (-180..180), ``height_m`` and
+    the description (``name``). SINEX 1.00 gives longitude and latitude as degrees, minutes, seconds then the
+    height (``dms``); SINEX_TRO 2.00 as decimal longitude, latitude, ellipsoidal and sea-level heights."""
+    rows = {}
     for no, line in sx.rows("SITE/ID"):
         parts = line.split()
         code = parts[0].upper() if parts else ""
         try:
-            lon, lat, h = (float(v) for v in parts[-4:-1])
+            if dms:
+                lon_d, lon_m, lon_s, lat_d, lat_m, lat_s, h = (float(v) for v in parts[-7:])
+                # the sign is the degrees' (-0 for a place within a degree south or west: copysign keeps it)
+                lat = np.copysign(abs(lat_d) + lat_m / 60 + lat_s / 3600, lat_d)
+                lon = np.copysign(abs(lon_d) + lon_m / 60 + lon_s / 3600, lon_d)
+            else:
+                lon, lat, h = (float(v) for v in parts[-4:-1])
         except (IndexError, ValueError) as exc:
-            raise InputError(path, f"line {no}: bad SITE/ID line (longitude, latitude, height expected)") from exc
+            layout = "degrees, minutes, seconds" if dms else "longitude, latitude, height"
+            raise InputError(path, f"line {no}: bad SITE/ID line ({layout} expected)") from exc
         if not (-90 <= lat <= 90 and -360 <= lon <= 360 and -500 < h < 9000):
             raise InputError(path, f"line {no}: SITE/ID position {lat}, {lon}, {h} m is not on the Earth", station=code)
-        desc = " ".join(parts[4:-4]) if len(parts) > 8 else ""
-        if code not in rows:
-            rows[code] = {"lat_deg": lat, "lon_deg": (lon + 180) % 360 - 180, "height_m": h, "name": desc}
-        else:
-            rows[code]["name"] = desc
-    return pd.DataFrame.from_dict(rows, orient="index", columns=["lat_deg", "lon_deg", "height_m", "name"])
+        desc = " ".join(parts[4 : -(7 if dms else 4)])
+        rows[code] = {"lat_deg": float(lat), "lon_deg": (float(lon) + 180) % 360 - 180, "height_m": h, "name": desc}
+    return rows
 
 
 def read_sinex_tro(path: str | os.PathLike) -> SinexTro:
@@ -380,13 +419,13 @@ def read_sinex_tro(path: str | os.PathLike) -> SinexTro:
     data = _read_bytes(path)
     eol = data.find(b"\n")
     version, interval = _header(data[: eol if eol >= 0 else None].decode("utf-8", "replace"), path)
-    sx = _blocks(data, path)
+    sx = sinex_blocks(data, path)
     if "TROP/SOLUTION" not in sx.blocks:
         raise InputError(path, "no TROP/SOLUTION block")
     desc = _description(sx.rows("TROP/DESCRIPTION"))
     names, factors = _columns(desc, version, path)
     sol, ids = _solution(sx, names, factors, path)
-    coords = _coordinates(sx, path)
+    coords = _coordinates(sx, path, version)
     missing = sorted(set(sol["code"]) - set(coords.index))
     if missing:
         raise InputError(

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 import scipy.signal as ss
 
-__all__ = ["Network", "network", "write_sinex_tro", "write_ngl_archive", "write_bernese_trp"]
+__all__ = ["Network", "network", "dms", "write_sinex_tro", "write_ngl_archive", "write_bernese_trp"]
 
 
 @dataclass(frozen=True)
@@ -146,12 +146,13 @@ def write_sinex_tro(
     return path
 
 
-def _dms(x: float) -> str:
-    s = -1 if x < 0 else 1
-    x = abs(x)
-    d, m = int(x), int((x - int(x)) * 60)
-    sec = (x - d - m / 60) * 3600
-    return f"{s * d:4d} {m:2d} {sec:4.1f}"
+def dms(x: float) -> str:
+    """Degrees as SINEX 1.00's ``SITE/ID`` writes them: degrees, minutes, seconds, the sign on the degrees
+    (``-0`` within a degree south or west)."""
+    a = abs(x)
+    d, m = int(a), int((a - int(a)) * 60)
+    sec = (a - d - m / 60) * 3600
+    return f"{('-' if x < 0 else '') + str(d):>4} {m:2d} {sec:7.4f}"
 
 
 def write_ngl_archive(directory: str | os.PathLike, net: Network, station: int, year: int) -> Path:
@@ -173,7 +174,7 @@ def write_ngl_archive(directory: str | os.PathLike, net: Network, station: int, 
             head = (
                 f"%=TRO 1.00 NGL {ep[0]} NGL {ep[0]} {ep[-1]} P MIX\n+TROP/DESCRIPTION\n"
                 " SAMPLING TROP                 300\n SOLUTION_FIELDS_1             TRODRY TROWET\n-TROP/DESCRIPTION\n"
-                f"+SITE/ID\n {site}  A 00000M000 P synthetic NGL station {_dms(lon % 360)} {_dms(lat)} {h:7.1f}\n"
+                f"+SITE/ID\n {site}  A 00000M000 P synthetic NGL station {dms(lon % 360)} {dms(lat)} {h:7.1f}\n"
                 "-SITE/ID\n+TROP/SOLUTION\n"
                 "*SITE ____EPOCH___ TROTOT _SIG TRWET _SIG TGNTOT _SIG TGETOT _SIG WVAPOR _SIG MTEMP _SIG\n"
             )
