@@ -47,15 +47,21 @@ def test_each_conservative_step_is_priced_in_sigma():
     env = xr.Dataset(
         {"envelope": ("frequency", 2 * est), "estimate_envelope": ("frequency", est)}, coords={"frequency": f}
     )
-    steps = conservatism_steps(env, DT, BOUND, 0.95, calibration_db=1.0, margin_db=2.0)
+    fitted = fit_bound_model(2 * est, f, DT, BOUND, "fogm")
+    steps = conservatism_steps(env, DT, BOUND, fitted, 0.95, calibration_db=1.0, margin_db=2.0)
     assert [s["step"].split()[0] for s in steps] == ["the", "envelope", "calibrated", "fixed"]
     paper = fit_bound_model(est, f, DT, BOUND, "fogm").sigma
     assert steps[0]["sigma_m"] == pytest.approx(paper) and steps[0]["sigma_ratio"] == 1.0
     assert steps[1]["sigma_ratio"] == pytest.approx(np.sqrt(2), rel=1e-6)  # twice the PSD: sqrt 2 in sigma
     assert steps[2]["sigma_m"] == pytest.approx(steps[1]["sigma_m"] * 10 ** (1 / 20))
     assert steps[3]["sigma_m"] == pytest.approx(steps[1]["sigma_m"] * 10 ** (3 / 20))
-    only = conservatism_steps(env.drop_vars("estimate_envelope"), DT, BOUND, 0.0, 0.0, 0.0)
-    assert len(only) == 1
+    only = conservatism_steps(env.drop_vars("estimate_envelope"), DT, BOUND, fitted, 0.0, 0.0, 0.0)
+    assert len(only) == 1 and only[0]["sigma_m"] == pytest.approx(fitted.sigma)
+    from tropobound.stages.fit import inflated
+
+    lifted = inflated(fitted, 1.5, 2 * est, f, DT)  # the candidate as fleet_model hands it over: lifted
+    steps = conservatism_steps(env.drop_vars("estimate_envelope"), DT, BOUND, lifted, 0.0, 1.5, 0.0)
+    assert steps[0]["sigma_m"] == pytest.approx(fitted.sigma) and steps[1]["sigma_m"] == pytest.approx(lifted.sigma)
 
 
 @pytest.mark.parametrize(

@@ -51,7 +51,10 @@ with logged(snakemake.log[0]) as log:
     edge = "" if fit.criterion == "fixed" else grid_edge_warning(fit.tau, cfg["bound"]["tau_grid"], "bound.tau_grid")
     record["warnings"] += [edge] if edge else []
     confidence = float(cfg["psd"]["confidence"])
-    record["conservatism"] = conservatism_steps(env, dt, cfg["bound"], confidence, coverage["applied_db"], margin)
+    configured = candidates[cfg["bound"]["model"]]
+    record["conservatism"] = conservatism_steps(
+        env, dt, cfg["bound"], configured, confidence, coverage["applied_db"], margin
+    )
     f_c, e_c = bound_constraints(env)
     record["tau_criteria"] = criteria_compared(e_c, f_c, dt, cfg["bound"], lift)
     write_netcdf(out, snakemake.output.envelope)

@@ -134,17 +134,17 @@ def fit_bound_model(
             kind, fit.model, fit.sigma, fit.tau, 0.0, fit.criterion, fit.min_margin_db, fit.margin_frequency, frontier
         )
     if kind == "fogm_white":
-        feas = _composite(envelope, f, dt, taus, ("white", "fogm"), cache_dir).feasible
+        comp = scan = _composite(envelope, f, dt, taus, ("white", "fogm"), cache_dir)  # the programs' own choice
+        feas = scan.feasible
         frontier = pd.DataFrame(
             {"tau_s": feas["tau_g_s"], "sigma_m": feas["sigma_g"], "white_level_m2_hz": feas["level"]}
         )
-        label = {"fixed": "fixed", "min_predicted_variance": criterion}.get(criterion, "min_mean_ratio")
-        chosen = taus
+        label = criterion if criterion in ("fixed", "min_predicted_variance") else "min_mean_ratio"
         if criterion == "fixed":
-            chosen = [float(bound_cfg["tau_s"])]
+            comp = _composite(envelope, f, dt, [float(bound_cfg["tau_s"])], ("white", "fogm"), cache_dir)
         elif criterion == "min_predicted_variance":
-            chosen = [float(frontier["tau_s"].iloc[int(np.argmin(filter_variances(frontier, dt, bound_cfg)))])]
-        comp = _composite(envelope, f, dt, chosen, ("white", "fogm"), cache_dir)
+            best = float(frontier["tau_s"].iloc[int(np.argmin(filter_variances(frontier, dt, bound_cfg)))])
+            comp = _composite(envelope, f, dt, [best], ("white", "fogm"), cache_dir)
         return FleetFit(
             kind,
             comp.model,
@@ -262,32 +262,35 @@ def criteria_compared(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg:
 
 
 def conservatism_steps(
-    env: xr.Dataset, dt: float, bound_cfg: dict, confidence: float, calibration_db: float, margin_db: float
+    env: xr.Dataset,
+    dt: float,
+    bound_cfg: dict,
+    fitted: FleetFit,
+    confidence: float,
+    calibration_db: float,
+    margin_db: float,
 ) -> list[dict]:
     """What each conservative step costs in sigma, from the paper's bound to the model offered.
 
     The steps, each on top of the one before: the paper's bound (Eq. 19 on
     the Eq. 13 estimates: ``estimate_envelope`` when the run took
-    confidence limits); the envelope of the upper ``psd.confidence`` limits
-    (when set); the calibrated lift to ``bound.coverage``; the fixed
-    ``bound.margin_db``. Each record: ``step``, ``sigma_m``, ``tau_s`` and
-    ``sigma_ratio`` to the paper's, of the configured kind.
+    confidence limits, refitted there); the envelope of the upper
+    ``psd.confidence`` limits (when set); the calibrated lift to
+    ``bound.coverage``; the fixed ``bound.margin_db``. ``fitted`` is the
+    run's fit of its kind to ``env`` (:func:`fleet_model`'s candidate, its
+    lift undone here). Each record: ``step``, ``sigma_m``, ``tau_s`` and
+    ``sigma_ratio`` to the paper's.
     """
-    f, e = bound_constraints(env)
-    kind = bound_cfg.get("model", "fogm")
+    sigma, tau = fitted.sigma * 10 ** (-fitted.inflation_db / 20), fitted.tau
     steps = []
     if confidence and "estimate_envelope" in env:
+        f, e = bound_constraints(env)
         est = env["estimate_envelope"].values
-        paper = fit_bound_model(np.concatenate([est, e[est.size :]]), f, dt, bound_cfg, kind)
+        paper = fit_bound_model(np.concatenate([est, e[est.size :]]), f, dt, bound_cfg, fitted.kind)
         steps.append(("the paper's bound (Eq. 19 on the Eq. 13 estimates)", paper.sigma, paper.tau))
-        fitted = fit_bound_model(e, f, dt, bound_cfg, kind)
-        steps.append(
-            (f"envelope of the upper {confidence:g} confidence limits (psd.confidence)", fitted.sigma, fitted.tau)
-        )
+        steps.append((f"envelope of the upper {confidence:g} confidence limits (psd.confidence)", sigma, tau))
     else:
-        fitted = fit_bound_model(e, f, dt, bound_cfg, kind)
-        steps.append(("the paper's bound (Eq. 19 on the Eq. 13 estimates)", fitted.sigma, fitted.tau))
-    sigma, tau = steps[-1][1], steps[-1][2]
+        steps.append(("the paper's bound (Eq. 19 on the Eq. 13 estimates)", sigma, tau))
     if calibration_db:
         steps.append(
             (f"calibrated lift {calibration_db:.3g} dB (bound.coverage)", sigma * 10 ** (calibration_db / 20), tau)
