@@ -81,12 +81,15 @@ __all__ = [
 #: Length of a record year, s (the year units hold out 365.25-day spans from the record's first epoch).
 RECORD_YEAR_S = 365.25 * 86400.0
 
-#: What a held-out unit is, in the words of the coverage statement.
-SPLITS = {
-    "station": "stations (a new station of the same population)",
-    "station_year": "station-years (a new year of one of the fleet's stations)",
-    "recording": "recordings (a new recording of the same sensor model)",
+#: What a held-out unit is (plural), and the new unit the coverage statement speaks of.
+_UNITS = {
+    "station": ("stations", "a new station of the same population"),
+    "station_year": ("station-years", "a new year of one of the fleet's stations"),
+    "recording": ("recordings", "a new recording of the same sensor model"),
 }
+
+#: What a held-out unit is, in the words of the coverage statement.
+SPLITS = {k: f"{plural} ({new})" for k, (plural, new) in _UNITS.items()}
 
 #: The fitting function the calibration calls: envelope (m2/Hz) -> (model, its sampled PSD on the same grid).
 FitFunction = Callable[[np.ndarray], tuple[object, np.ndarray]]
@@ -184,11 +187,7 @@ class Calibration:
 
     def statement(self) -> str:
         """The coverage claim in words."""
-        what = {
-            "station": "a new station of the same population",
-            "station_year": "a new year of one of these stations",
-            "recording": "a new recording of the same sensor model",
-        }[self.split]
+        what = _UNITS[self.split][1]
         level = f"at least {100 * self.reached:.1f} %"
         asked = f"requested {100 * self.requested:g} %" if self.requested else "not calibrated (bound.coverage null)"
         return (
