@@ -38,7 +38,7 @@ from tropobound.stages.coverage import (
 from tropobound.stages.fit import FleetFit, fleet_envelope, fleet_model
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 
-__all__ = ["FleetBound", "fit_bound", "residual_dataset"]
+__all__ = ["FleetBound", "fit_bound", "fleet_spectra", "residual_dataset"]
 
 POSITIONS = ("lat", "lon", "height")
 
@@ -152,6 +152,24 @@ def residual_dataset(
     )
 
 
+def fleet_spectra(dataset: xr.Dataset, cfg: dict, *, threads: int = 1) -> tuple[xr.Dataset, list[xr.Dataset]]:
+    """The data contract's checks of :func:`residual_dataset`'s output, then every station's segments and
+    Eq. 13 estimates, with the settings ``cfg`` (filled in, :func:`tropobound.settings`): what
+    :func:`fit_bound` starts from. Returns the validated dataset (m) and the stations' spectra."""
+    params = SpectralParams.from_config(cfg)
+    validation = cfg["validation"]
+    ds = validate_residuals(
+        dataset,
+        IN_MEMORY,
+        "residual",
+        min_valid=lambda d: params.min_valid(d, validation["min_valid_factor"]),
+        max_lag=lambda d: max_lag_samples(params.T2, d),
+        plausibility=Plausibility.from_config(validation),
+        bias_window=lambda d: round(params.T1 / d),
+    )
+    return ds, batch_spectra(ds, params, threads=threads, scheduler="threads")
+
+
 def fit_bound(
     residuals: xr.DataArray | xr.Dataset | np.ndarray,
     dt: float | None = None,
@@ -205,19 +223,8 @@ def fit_bound(
     True
     """
     cfg = _settings(dict(config or {}))
-    params = SpectralParams.from_config(cfg)
-    validation = cfg["validation"]
-    ds = validate_residuals(
-        residual_dataset(residuals, dt, variable, units),
-        IN_MEMORY,
-        "residual",
-        min_valid=lambda d: params.min_valid(d, validation["min_valid_factor"]),
-        max_lag=lambda d: max_lag_samples(params.T2, d),
-        plausibility=Plausibility.from_config(validation),
-        bias_window=lambda d: round(params.T1 / d),
-    )
+    ds, spectra = fleet_spectra(residual_dataset(residuals, dt, variable, units), cfg, threads=threads)
     step = float(ds.attrs["sample_interval_s"])
-    spectra = batch_spectra(ds, params, threads=threads, scheduler="threads")
     env = fleet_envelope([batch_envelope(spectra)])
     segments = segments_table(spectra)
     held_out = held_out_envelopes(spectra, ds["time"].values[0])

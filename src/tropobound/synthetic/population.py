@@ -133,27 +133,13 @@ def held_out_scores(model, dataset: xr.Dataset, config: dict, threads: int = 1) 
     is compared with ``model.sampled_psd``: the score of
     :mod:`tropobound.stages.coverage`, for stations the fit never saw.
     """
-    from tropobound.api import IN_MEMORY, residual_dataset
+    from tropobound.api import fleet_spectra, residual_dataset
     from tropobound.config import settings
-    from tropobound.io.residuals import Plausibility, validate_residuals
     from tropobound.noise.bound import margins_db
     from tropobound.stages.coverage import held_out_envelopes
-    from tropobound.stages.spectra import SpectralParams, batch_spectra
 
-    cfg = settings(config)
-    params = SpectralParams.from_config(cfg)
-    ds = validate_residuals(
-        residual_dataset(dataset),
-        IN_MEMORY,
-        "residual",
-        min_valid=lambda d: params.min_valid(d, cfg["validation"]["min_valid_factor"]),
-        max_lag=lambda d: max_lag_samples(params.T2, d),
-        plausibility=Plausibility.from_config(cfg["validation"]),
-        bias_window=lambda d: round(params.T1 / d),
-    )
-    dt = float(ds.attrs["sample_interval_s"])
-    spectra = batch_spectra(ds, params, threads=threads, scheduler="threads")
+    ds, spectra = fleet_spectra(residual_dataset(dataset), settings(config), threads=threads)
     h = held_out_envelopes(spectra, ds["time"].values[0])
     env = h["held_out_envelope"].values.max(axis=1)
-    bound = model.sampled_psd(h["constraint_frequency"].values, dt)
+    bound = model.sampled_psd(h["constraint_frequency"].values, float(ds.attrs["sample_interval_s"]))
     return -margins_db(np.broadcast_to(bound, env.shape), env).min(axis=1)
