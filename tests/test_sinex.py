@@ -75,10 +75,13 @@ def test_duplicates_are_taken_from_the_file_centred_nearest():
     import pandas as pd
 
     t = np.array(["2021-01-01T23:00", "2021-01-02T00:00", "2021-01-02T01:00"], dtype="datetime64[ns]")
-    a = pd.DataFrame({"station": "A", "time": t, "ztd_mm": [1.0, 2.0, 3.0]})
-    b = pd.DataFrame({"station": "A", "time": t[1:], "ztd_mm": [20.0, 30.0]})
-    centres = [np.datetime64("2021-01-01T12:00", "ns"), np.datetime64("2021-01-02T12:00", "ns")]
-    kept, dropped = resolve_duplicates([a, b], centres)
+    a = pd.DataFrame(
+        {"station": "A", "time": t, "ztd_mm": [1.0, 2.0, 3.0], "centre": np.datetime64("2021-01-01T12:00")}
+    )
+    b = pd.DataFrame(
+        {"station": "A", "time": t[1:], "ztd_mm": [20.0, 30.0], "centre": np.datetime64("2021-01-02T12:00")}
+    )
+    kept, dropped = resolve_duplicates([a, b])
     # 00:00 is 12 h from both centres: the later file, whose interval it starts; 01:00 is nearer the second
     assert list(kept["ztd_mm"]) == [1.0, 20.0, 30.0] and dropped.to_dict() == {"A": 2}
 

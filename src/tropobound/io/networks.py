@@ -42,7 +42,15 @@ from tropobound.errors import InputError
 from tropobound.ids import check_id
 from tropobound.io.sinex import sinex_blocks, sinex_epochs, site_ids, solution_block
 
-__all__ = ["is_ngl", "is_bernese", "read_ngl", "read_bernese_trp", "read_station_coordinates", "NGL_UNITS"]
+__all__ = [
+    "is_ngl",
+    "ngl_station",
+    "is_bernese",
+    "read_ngl",
+    "read_bernese_trp",
+    "read_station_coordinates",
+    "NGL_UNITS",
+]
 
 #: NGL's columns and the factor of their values over SI (mm for delays and water vapour; K).
 NGL_UNITS = {"TROTOT": 1e3, "TRWET": 1e3, "TGNTOT": 1e3, "TGETOT": 1e3, "WVAPOR": 1e3, "MTEMP": 1.0}
@@ -57,6 +65,14 @@ def is_ngl(path: str | os.PathLike) -> bool:
     """NGL by name: a station-year archive ``SITE.YYYY.trop.zip`` or a daily ``SITE.YYYY.DDD.trop.gz``."""
     name = Path(path).name
     return bool(_NGL_ARCHIVE.match(name) or _NGL_DAILY.match(name))
+
+
+def ngl_station(path: str | os.PathLike) -> str:
+    """The station an NGL file holds, by its name (``SITE.YYYY.trop.zip``, ``SITE.YYYY.DDD.trop.gz``), checked."""
+    m = _NGL_ARCHIVE.match(Path(path).name) or _NGL_DAILY.match(Path(path).name)
+    if m is None:
+        raise InputError(path, "not an NGL troposphere file (SITE.YYYY.trop.zip or SITE.YYYY.DDD.trop.gz)")
+    return check_id(m["site"].upper(), path)
 
 
 def is_bernese(path: str | os.PathLike) -> bool:
@@ -131,10 +147,7 @@ def read_ngl(path: str | os.PathLike) -> tuple[str, pd.DataFrame, pd.DataFrame]:
         From the first member's ``SITE/ID`` (empty when it has none).
     """
     path = Path(path)
-    m = _NGL_ARCHIVE.match(path.name) or _NGL_DAILY.match(path.name)
-    if m is None:
-        raise InputError(path, "not an NGL troposphere file (SITE.YYYY.trop.zip or SITE.YYYY.DDD.trop.gz)")
-    site = check_id(m["site"].upper(), path)
+    site = ngl_station(path)
     members = _ngl_members(path)
     if not members:
         raise InputError(path, "the archive holds no daily file", station=site)

@@ -441,34 +441,27 @@ def read_sinex_tro(path: str | os.PathLike) -> SinexTro:
     return SinexTro(path, version, sol.drop(columns="code"), coords, interval, step, desc)
 
 
-def resolve_duplicates(tables: list[pd.DataFrame], centres: list) -> tuple[pd.DataFrame, pd.Series]:
+def resolve_duplicates(tables: list[pd.DataFrame]) -> tuple[pd.DataFrame, pd.Series]:
     """One estimate per station and epoch from several files: the file whose solution interval is centred
     nearest the epoch wins (ties, as an epoch at midnight between two daily files: the later file, whose
     interval it starts); values that agree collapse the same way.
 
-    ``centres`` gives each table's centre (``None``: the table's own ``centre`` column, per row, as for
-    the daily members of an archive). Returns the kept rows and, per station, how many rows of other files
-    were dropped (``duplicate_file``).
+    Each table's ``centre`` column gives the centre of the file each row comes from (per row, so that the
+    daily members of an archive count as files; NaT or no column: no centre, ranked last). Returns the
+    kept rows without it and, per station, how many rows of other files were dropped (``duplicate_file``).
     """
     if not tables:
         return pd.DataFrame(columns=["station", "time", "ztd_mm", "ztd_std_mm"]), pd.Series(dtype=np.int64)
     parts = []
-    for k, (t, c) in enumerate(zip(tables, centres)):
-        centre = t["centre"].to_numpy() if c is None and "centre" in t else c
-        if centre is None:
-            dist = np.full(len(t), np.inf)
-        else:
-            dist = np.abs((t["time"].to_numpy() - centre) / np.timedelta64(1, "s"))
-            dist = np.where(np.isnan(dist), np.inf, dist)
-        later = -(
-            centre.astype("datetime64[ns]").astype(np.int64) if centre is not None else np.zeros(len(t), np.int64)
-        )
-        parts.append(t.assign(_file=-k, _dist=dist, _later=np.broadcast_to(later, (len(t),))))
+    for k, t in enumerate(tables):
+        centre = t["centre"].to_numpy("datetime64[ns]") if "centre" in t else np.full(len(t), np.datetime64("NaT"))
+        dist = np.abs((t["time"].to_numpy() - centre) / np.timedelta64(1, "s"))
+        later = np.where(np.isnat(centre), 0, -centre.astype(np.int64))  # a later centre sorts first
+        parts.append(t.assign(_file=-k, _dist=np.where(np.isnan(dist), np.inf, dist), _later=later))
     # equally near (an epoch at midnight between two daily files): the later file, whose interval it starts
     keys = ["station", "time", "_dist", "_file", "_later"]
     df = pd.concat(parts, ignore_index=True).sort_values(keys, kind="stable")
     first = ~df.duplicated(["station", "time"], keep="first")
     dropped = df.loc[~first, "station"].value_counts()
-    return df.loc[first].drop(columns=["_file", "_dist"] + (["centre"] if "centre" in df else [])).reset_index(
-        drop=True
-    ), dropped
+    drop = ["_file", "_dist", "_later"] + (["centre"] if "centre" in df else [])
+    return df.loc[first].drop(columns=drop).reset_index(drop=True), dropped

@@ -26,7 +26,7 @@ import xarray as xr
 
 from tropobound.errors import InputError
 from tropobound.ids import check_ids
-from tropobound.io.networks import is_bernese, is_ngl, read_bernese_trp, read_ngl, read_station_coordinates
+from tropobound.io.networks import is_bernese, is_ngl, ngl_station, read_bernese_trp, read_ngl, read_station_coordinates
 from tropobound.io.sinex import ecef_to_geodetic, read_sinex_tro, resolve_duplicates
 
 __all__ = [
@@ -361,7 +361,7 @@ def network_fleet(
     where = str(read[0][0])
     tables = [r[1] for r in read]
     step = sample_interval_s or _step(tables, {r[3] for r in read if r[3]}, where)
-    kept, dropped = resolve_duplicates(tables, [None] * len(tables))
+    kept, dropped = resolve_duplicates(tables)
     if stations_csv:
         coords = read_station_coordinates(stations_csv)
     else:
@@ -418,8 +418,8 @@ def ztd_station_ids(paths: Iterable[str | os.PathLike]) -> list[str]:
     """Station ids of measured-delay files, for building the DAG (products are parsed)."""
     ids = set()
     for p in paths:
-        if is_ngl(p):
-            ids.add(read_ngl(p)[0])
+        if is_ngl(p):  # the station is the archive's name (its reader checks every member against it)
+            ids.add(ngl_station(p))
         elif is_bernese(p):
             ids |= set(read_bernese_trp(p)["station"])
         elif is_sinex(p):
