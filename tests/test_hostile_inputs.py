@@ -28,7 +28,8 @@ from tropobound.ids import check_ids, id_path
 from tropobound.io.files import read_table, write_netcdf
 from tropobound.io.imu import read_imu, recording_name
 from tropobound.io.residuals import open_residuals
-from tropobound.io.ztd import read_plt, read_sinex_tro, suominet_fleet
+from tropobound.io.ztd import read_plt, read_sinex_tro
+from tropobound.stages.gridding import suominet_fleet
 from tropobound.synthetic.fleet import generate_fleet
 from tropobound.synthetic.imu import default_truth, synthetic_recording
 

@@ -8,7 +8,7 @@ import pytest
 
 from tropobound.errors import InputError
 from tropobound.io.networks import read_bernese_trp, read_ngl, read_station_coordinates
-from tropobound.io.ztd import network_fleet, read_ztd_files
+from tropobound.stages.gridding import network_fleet, read_ztd_files
 from tropobound.synthetic.products import network, write_bernese_trp, write_ngl_archive
 
 DT = 300.0

@@ -8,7 +8,8 @@ import pytest
 
 from conftest import SHARED, requires_shared
 from tropobound.errors import InputError
-from tropobound.io.ztd import read_plt, robust_outliers, suominet_fleet
+from tropobound.io.ztd import read_plt, robust_outliers
+from tropobound.stages.gridding import suominet_fleet
 from tropobound.troposphere import GPT2w, model_ztd, ztd_residuals
 
 SUOMI = SHARED / "data" / "suominet_arizona"
@@ -126,7 +127,8 @@ def sinex_rows(n, start_sec=0):
 
 
 def test_sinex_tro_by_the_format(tmp_path):
-    from tropobound.io.ztd import read_sinex_tro, sinex_fleet
+    from tropobound.io.ztd import read_sinex_tro
+    from tropobound.stages.gridding import network_fleet as sinex_fleet
 
     p = tmp_path / "IGS0OPSFIN_20201010000_01D_05M_TRO.TRO"
     p.write_text(SINEX.format(rows=sinex_rows(288)))

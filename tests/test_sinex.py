@@ -8,7 +8,7 @@ import pytest
 import tropobound
 from tropobound.errors import InputError
 from tropobound.io.sinex import read_sinex_tro, resolve_duplicates
-from tropobound.io.ztd import sinex_fleet
+from tropobound.stages.gridding import network_fleet as sinex_fleet
 from tropobound.synthetic.products import network, write_sinex_tro
 from tropobound.troposphere import ztd_residuals
 

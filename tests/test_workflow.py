@@ -370,13 +370,13 @@ ztd:
         model = json.loads((tmp_path / f"results/{m}/model/fleet_model.json").read_text())
         assert model["n_stations"] == 2 and model["sample_interval_s"] == 1800
         assert model["min_margin_db"] >= 0
-        res = xr.open_dataset(tmp_path / f"results/residuals/{m}.nc")
+        res = xr.open_dataset(tmp_path / f"results/residuals/{m}/00000.nc")
         assert res["residual"].attrs["model"] == m and res["residual"].attrs["units"] == "m"
         assert json.loads((tmp_path / f"results/{m}/verify/verify.json").read_text())["holds"]
         sig[m] = model["sigma_m"]
     assert all(0.02 < s < 0.3 for s in sig.values()), sig  # a few cm, as real residuals are
     checked = {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path)}
-    assert {"results/ztd/ztd.nc", "results/residuals/mops.nc", "results/gpt2w/envelope.nc"} <= checked
+    assert {"results/ztd/batches/00000.nc", "results/residuals/mops/00000.nc", "results/gpt2w/envelope.nc"} <= checked
 
 
 def test_sinex_delays_workflow(tmp_path):

@@ -295,6 +295,11 @@ def model_ztd(ds, model: str, gpt2w: GPT2w | None = None) -> np.ndarray:
     gpt2w : GPT2w, optional
         Required for ``"gpt2w"``.
     """
+    if model == "saastamoinen_met" and "pressure" not in ds:
+        raise ValueError(
+            "model 'saastamoinen_met' needs measured surface meteorology (SuomiNet files); "
+            f"these delays ({ds.attrs.get('source', 'no source')}) carry none: choose mops or gpt2w"
+        )
     t = ds["time"].values
     out = np.empty((ds.sizes["station"], t.size))
     for i in range(ds.sizes["station"]):

@@ -18,12 +18,11 @@ from tropobound.config import check_config, check_path, check_window, clear_stal
 from tropobound.errors import ConfigError, InputError
 from tropobound.io.imu import recording_name
 from tropobound.io.residuals import fleet_index, open_source, station_chunk
-from tropobound.io.ztd import ztd_station_ids
+from tropobound.plan import groups_of_stations, inventory_years, ztd_file_groups, ztd_inventory
 from tropobound.synthetic.fleet import station_names
 
 SYNTHETIC_INPUT = "resources/default_fleet.nc"
 SYNTHETIC_TRUTH = "resources/default_fleet.truth.json"
-ZTD = "results/ztd/ztd.nc"
 # Software of every rule (see the file); relative to workflow/rules/.
 CONDA_ENV = "../envs/tropobound.yaml"
 
@@ -41,6 +40,57 @@ def ztd_files():
 
 def from_ztd():
     return bool(config["ztd"]["files"])
+
+
+@functools.cache
+def inventory():
+    """Kind, stations and years of every measured-delay file, from names and headers (tropobound.plan)."""
+    try:
+        return ztd_inventory(ztd_files())
+    except InputError as exc:
+        raise WorkflowError(str(exc))
+
+
+@functools.cache
+def ztd_groups():
+    """The measured-delay files (by place in the inventory) cut into `ztd_parse` jobs of `ztd.group_mb` of text."""
+    return ztd_file_groups(inventory(), float(config["ztd"]["group_mb"]))
+
+
+def ztd_group_labels():
+    return [batch_label(g) for g in range(len(ztd_groups()))]
+
+
+def ztd_group_files(wildcards):
+    """The files of parsing job `wildcards.group`."""
+    return [inventory()[k].path for k in ztd_groups()[int(wildcards.group)]]
+
+
+def ztd_group_numbers(wildcards):
+    """Each file's place in the run's sorted list of files (the rank of duplicates across files)."""
+    return ztd_groups()[int(wildcards.group)]
+
+
+def ztd_group_text_mb(wildcards):
+    return sum(inventory()[k].text_bytes for k in ztd_groups()[int(wildcards.group)]) / 1e6
+
+
+def ztd_batch_rows(wildcards):
+    """The parsed groups that hold a station of batch `wildcards.batch` (all of them for network files)."""
+    groups = groups_of_stations(inventory(), ztd_groups(), batch_members(wildcards))
+    return [f"results/ztd/parsed/{batch_label(g)}.parquet" for g in groups]
+
+
+def ztd_batch_screen(wildcards):
+    """The screening keys of `ztd` for one batch: per-station entries of its own stations only (an edit of
+    one station's barometer reruns that station's batch)."""
+    members = set(batch_members(wildcards))
+    return {
+        "outlier_k": config["ztd"]["outlier_k"],
+        "ztd_range_m": config["ztd"]["plausible_m"],
+        "pressure_range_hpa": {k: v for k, v in config["ztd"]["pressure_range_hpa"].items() if k in members},
+        "barometer_faults": {k: v for k, v in config["ztd"]["barometer_faults"].items() if k in members},
+    }
 
 
 @functools.cache
@@ -65,13 +115,18 @@ def residual_source():
 def runs():
     """(name, prefix, residual source) of every run."""
     if from_ztd():
-        return [(m, f"results/{m}/", f"results/residuals/{m}.nc") for m in config["ztd"]["models"]]
+        return [(m, f"results/{m}/", residual_batches(m)) for m in config["ztd"]["models"]]
     return [("", "results/", residual_source() if config["residuals"] else SYNTHETIC_INPUT)]
+
+
+def residual_batches(model):
+    """The residual files of a run from measured delays: one per station batch."""
+    return [f"results/residuals/{model}/{b}.nc" for b in batch_labels()]
 
 
 def run_values():
     """Values of the `{run}` wildcard: "" for the default run (outputs under results/), "{model}/" for measured delays."""
-    return [prefix[len("results/") :] for _name, prefix, _input in runs()]
+    return [f"{m}/" for m in config["ztd"]["models"]] if from_ztd() else [""]
 
 
 def run_input(wildcards):
@@ -86,6 +141,7 @@ def run_name(wildcards):
 wildcard_constraints:
     run="(" + "|".join(re.escape(v) for v in run_values()) + ")",
     batch=r"\d{5}",
+    group=r"\d{5}",
 
 
 @functools.cache  # read once per DAG build: several rule definitions ask
@@ -99,7 +155,7 @@ def stations():
     """
     try:
         if from_ztd():
-            return ztd_station_ids(ztd_files())
+            return sorted({s for f in inventory() for s in f.stations})
         if not config["residuals"]:
             return station_names(int(config["synthetic"]["n_stations"]))
         ids, dt = fleet_index(residual_source())
@@ -135,6 +191,13 @@ def source_variable(wildcards):
 def residual_store(wildcards):
     """What the stages read once validation has passed: the input itself, or its validated copy."""
     return f"results/{wildcards.run}data/residuals.nc" if copies_input() else run_input(wildcards)
+
+
+def batch_store(wildcards):
+    """What a PSD batch reads: a run from measured delays has its batch's own residual file."""
+    if from_ztd():
+        return f"results/residuals/{run_name(wildcards)}/{wildcards.batch}.nc"
+    return residual_store(wildcards)
 
 
 def store_variable(wildcards):
@@ -245,7 +308,7 @@ def psd_batch_runtime(wildcards, attempt):
 def config_years():
     """Length of the record in years, at least 1 (for resource estimates only)."""
     if from_ztd():
-        return 1.0
+        return inventory_years(inventory())
     if not config["residuals"]:
         return max(1.0, (config["synthetic"].get("days") or 365) / 365)
     with open_source(residual_source()) as ds:
@@ -300,7 +363,8 @@ def psd_settings():
 def model_settings():
     """The configuration a fleet model depends on: recorded in its provenance, a rerun trigger of the fit only."""
     keys = ("residuals", "variable", "ztd", "window", "segmentation", "classification", "validation", "bound")
-    return {**{k: config[k] for k in keys}, "psd": psd_settings()}
+    ztd = {k: v for k, v in config["ztd"].items() if k != "group_mb"}  # how the files are read, not what
+    return {**{k: config[k] for k in keys}, "ztd": ztd, "psd": psd_settings()}
 
 
 def fit_settings():

@@ -20,38 +20,100 @@ rule simulate_default_fleet:
         "../scripts/simulate.py"
 
 
-rule read_ztd:
+# Measured delays, scattered (tropobound.stages.gridding): each group of files is parsed by one job,
+# the fleet's grid is planned from the groups' summaries, and each station batch (the PSD batches')
+# is gridded from the groups that hold its stations and turned into residuals per model.
+
+
+rule ztd_parse:
     input:
-        files=ztd_files(),
+        ztd_group_files,
+    output:
+        rows="results/ztd/parsed/{group}.parquet",
+        summary="results/ztd/parsed/{group}.json",
+    log:
+        "logs/ztd/parse_{group}.log",
+    benchmark:
+        "results/benchmarks/ztd_parse_{group}.tsv"
+    conda:
+        CONDA_ENV
+    resources:
+        # measured: about 250 MB plus 5 bytes per byte of text (a row of SINEX text is 40-60 bytes)
+        mem_mb=lambda wc, attempt: int((300 + 5 * ztd_group_text_mb(wc)) * attempt),
+        runtime=lambda wc, attempt: int((5 + ztd_group_text_mb(wc) / 20) * attempt),
+    params:
+        file_numbers=ztd_group_numbers,
+    script:
+        "../scripts/ztd_parse.py"
+
+
+rule ztd_plan:
+    input:
+        summaries=expand("results/ztd/parsed/{group}.json", group=ztd_group_labels()) if from_ztd() else [],
         stations=[config["ztd"]["stations_csv"]] if config["ztd"]["stations_csv"] else [],
     output:
-        ztd=ZTD,
-        rejections="results/ztd/rejections.csv",
+        "results/ztd/grid.json",
     log:
-        "logs/read_ztd.log",
-    benchmark:
-        "results/benchmarks/read_ztd.tsv"
+        "logs/ztd/plan.log",
     conda:
         CONDA_ENV
     params:
-        ztd=config["ztd"],
+        stations=stations() if from_ztd() else [],
     script:
-        "../scripts/read_ztd.py"
+        "../scripts/ztd_plan.py"
+
+
+rule ztd_grid:
+    input:
+        plan="results/ztd/grid.json",
+        rows=ztd_batch_rows,
+    output:
+        ztd="results/ztd/batches/{batch}.nc",
+        rejections="results/ztd/batches/{batch}.rejections.csv",
+    log:
+        "logs/ztd/grid_{batch}.log",
+    benchmark:
+        "results/benchmarks/ztd_grid_{batch}.tsv"
+    conda:
+        CONDA_ENV
+    resources:
+        mem_mb=lambda wc, attempt: int((400 + 6 * len(batch_members(wc)) * config_years()) * attempt),
+        runtime=lambda wc, attempt: int((5 + len(batch_members(wc)) * config_years() / 10) * attempt),
+    params:
+        stations=batch_members,
+        screen=ztd_batch_screen,
+    script:
+        "../scripts/ztd_grid.py"
+
+
+rule ztd_rejections:
+    input:
+        expand("results/ztd/batches/{batch}.rejections.csv", batch=batch_labels()) if from_ztd() else [],
+    output:
+        "results/ztd/rejections.csv",
+    log:
+        "logs/ztd/rejections.log",
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/ztd_rejections.py"
 
 
 rule ztd_residuals:
     input:
-        ZTD,
+        "results/ztd/batches/{batch}.nc",
     output:
-        "results/residuals/{model}.nc",
+        "results/residuals/{model}/{batch}.nc",
     log:
-        "logs/ztd_residuals_{model}.log",
+        "logs/ztd/residuals_{model}_{batch}.log",
     benchmark:
-        "results/benchmarks/ztd_residuals_{model}.tsv"
+        "results/benchmarks/ztd_residuals_{model}_{batch}.tsv"
     wildcard_constraints:
         model="mops|gpt2w|saastamoinen_met",
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=lambda wc, attempt: int((600 + 3 * len(batch_members(wc)) * config_years()) * attempt),
     params:
         grid=gpt2w_grid(),
     script:

@@ -7,7 +7,7 @@
 
 rule psd_batch:
     input:
-        store=residual_store,
+        store=batch_store,
         validation="results/{run}data/validation.json",
     output:
         psd="results/{run}psd/batches/{batch}.nc",

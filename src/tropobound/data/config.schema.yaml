@@ -38,6 +38,13 @@ properties:
         minItems: 2
         maxItems: 2
         default: [1.0, 3.0]
+      group_mb:
+        description: >-
+          text read per parsing job (MB; compressed files count at 8x their size): the files are cut into
+          jobs of this much, SuomiNet and NGL files by station, SINEX and Bernese files in their sorted order
+        type: number
+        exclusiveMinimum: 0
+        default: 200
     additionalProperties: false
   synthetic:
     type: object

@@ -47,6 +47,8 @@ __all__ = [
     "sinex_epochs",
     "ecef_to_geodetic",
     "resolve_duplicates",
+    "sinex_site_codes",
+    "is_sinex",
 ]
 
 #: ``TROP/DESCRIPTION`` keywords read (longest first, so that a keyword is not taken for a shorter one).
@@ -441,14 +443,64 @@ def read_sinex_tro(path: str | os.PathLike) -> SinexTro:
     return SinexTro(path, version, sol.drop(columns="code"), coords, interval, step, desc)
 
 
+def is_sinex(path: str | os.PathLike) -> bool:
+    """Troposphere SINEX by name: ``.TRO`` or ``.tro``, optionally gzipped."""
+    name = Path(path).name.lower()
+    return name.endswith(".tro") or name.endswith(".tro.gz")
+
+
+#: The blocks that list a file's sites before its solution.
+_SITE_BLOCKS = ("SITE/ID", "SITE/COORDINATES", "TROP/STA_COORDINATES")
+
+
+def _head_bytes(path: Path, marker: bytes = b"\n+TROP/SOLUTION", chunk: int = 1 << 16) -> bytes:
+    """The file's text up to ``marker`` (all of it when absent), read in chunks (gzipped or not)."""
+    opener = gzip.open if path.suffix.lower() == ".gz" else open
+    out = bytearray()
+    try:
+        with opener(path, "rb") as fh:
+            while block := fh.read(chunk):
+                out += block
+                at = out.find(marker, max(0, len(out) - len(block) - len(marker)))
+                if at >= 0:
+                    return bytes(out[: at + 1])
+    except (OSError, EOFError, zlib.error) as exc:
+        raise InputError(path, f"cannot be read ({type(exc).__name__}: {exc})") from exc
+    return bytes(out)
+
+
+def sinex_site_codes(path: str | os.PathLike) -> tuple[dict[str, int], tuple]:
+    """The site codes a troposphere SINEX file lists before its solution, and its header's interval, without
+    reading the solution (for planning: a few kilobytes of a file of megabytes).
+
+    The codes are those of ``SITE/ID``, ``SITE/COORDINATES`` and ``TROP/STA_COORDINATES``: every site of the
+    solution is in one of them, since :func:`read_sinex_tro` refuses a solution for a site without
+    coordinates. Each code comes with the number of the first line that lists it; none means none of
+    these blocks is there (the file must then be read whole).
+    """
+    path = Path(path)
+    data = _head_bytes(path)
+    eol = data.find(b"\n")
+    _version, interval = _header(data[: eol if eol >= 0 else None].decode("utf-8", "replace"), path)
+    sx = sinex_blocks(data, path)
+    codes: dict[str, int] = {}
+    for name in _SITE_BLOCKS:
+        for no, line in sx.rows(name):
+            codes.setdefault(line.split()[0].upper(), no)
+    return dict(sorted(codes.items())), interval
+
+
 def resolve_duplicates(tables: list[pd.DataFrame]) -> tuple[pd.DataFrame, pd.Series]:
     """One estimate per station and epoch from several files: the file whose solution interval is centred
     nearest the epoch wins (ties, as an epoch at midnight between two daily files: the later file, whose
     interval it starts); values that agree collapse the same way.
 
     Each table's ``centre`` column gives the centre of the file each row comes from (per row, so that the
-    daily members of an archive count as files; NaT or no column: no centre, ranked last). Returns the
-    kept rows without it and, per station, how many rows of other files were dropped (``duplicate_file``).
+    daily members of an archive count as files; NaT or no column: no centre, ranked last). A ``file_no``
+    column gives each row's file's place in the run's sorted list of files (else the table's place in
+    ``tables``): of files equally near and equally late, the later in that list wins. Returns the
+    kept rows without these columns and, per station, how many rows of other files were dropped
+    (``duplicate_file``).
     """
     if not tables:
         return pd.DataFrame(columns=["station", "time", "ztd_mm", "ztd_std_mm"]), pd.Series(dtype=np.int64)
@@ -457,11 +509,12 @@ def resolve_duplicates(tables: list[pd.DataFrame]) -> tuple[pd.DataFrame, pd.Ser
         centre = t["centre"].to_numpy("datetime64[ns]") if "centre" in t else np.full(len(t), np.datetime64("NaT"))
         dist = np.abs((t["time"].to_numpy() - centre) / np.timedelta64(1, "s"))
         later = np.where(np.isnat(centre), 0, -centre.astype(np.int64))  # a later centre sorts first
-        parts.append(t.assign(_file=-k, _dist=np.where(np.isnan(dist), np.inf, dist), _later=later))
+        rank = -t["file_no"].to_numpy(np.int64) if "file_no" in t else -k
+        parts.append(t.assign(_file=rank, _dist=np.where(np.isnan(dist), np.inf, dist), _later=later))
     # equally near (an epoch at midnight between two daily files): the later file, whose interval it starts
     keys = ["station", "time", "_dist", "_file", "_later"]
     df = pd.concat(parts, ignore_index=True).sort_values(keys, kind="stable")
     first = ~df.duplicated(["station", "time"], keep="first")
     dropped = df.loc[~first, "station"].value_counts()
-    drop = ["_file", "_dist", "_later"] + (["centre"] if "centre" in df else [])
+    drop = ["_file", "_dist", "_later"] + [c for c in ("centre", "file_no") if c in df]
     return df.loc[first].drop(columns=drop).reset_index(drop=True), dropped

@@ -1,7 +1,9 @@
-"""Readers of measured zenith total delays (ZTD): SuomiNet ``.plt`` and troposphere SINEX files
-(:mod:`tropobound.io.sinex`).
+"""Readers of measured zenith total delays (ZTD): SuomiNet ``.plt`` files, network products
+(:func:`product_rows`: :mod:`tropobound.io.sinex`, :mod:`tropobound.io.networks`), and the gridding
+of per-station tables (:func:`grid_fleet`; the stage that runs it over a network is
+:mod:`tropobound.stages.gridding`).
 
-Both put every station on one uniform grid. Every epoch that is not kept is
+The grid is one uniform time axis for the fleet. Every epoch that is not kept is
 counted per station with its reason (``missing``, ``off_grid``, ``duplicate_conflict``,
 ``duplicate``, ``duplicate_file`` (the same epoch in another file), ``outlier``, ``implausible`` (a ZTD
 outside the physical range, by default 1.0 to 3.0 m), and for the meteorology
@@ -17,7 +19,7 @@ import re
 import warnings
 import zlib
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -25,29 +27,23 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.errors import InputError
-from tropobound.ids import check_ids
-from tropobound.io.networks import is_bernese, is_ngl, ngl_station, read_bernese_trp, read_ngl, read_station_coordinates
-from tropobound.io.sinex import ecef_to_geodetic, read_sinex_tro, resolve_duplicates
+from tropobound.io.networks import is_bernese, is_ngl, read_bernese_trp, read_ngl
+from tropobound.io.sinex import ecef_to_geodetic, read_sinex_tro
 
-__all__ = [
-    "MINUTE",
-    "read_plt",
-    "robust_outliers",
-    "grid_fleet",
-    "suominet_fleet",
-    "ecef_to_geodetic",
-    "read_sinex_tro",
-    "sinex_fleet",
-    "network_fleet",
-    "is_sinex",
-    "ztd_station_ids",
-    "read_ztd_files",
-]
+__all__ = ["MINUTE", "read_plt", "robust_outliers", "grid_fleet", "product_rows", "read_sinex_tro", "ecef_to_geodetic"]
 
 _NAME = re.compile(r"^(?P<site>[A-Za-z0-9]{4})(?P<kind>dy|hr)_(?P<year>\d{4})\.plt(\.gz)?$")
 
 
 MINUTE = np.timedelta64(60, "s")
+_MET = ("pressure_hpa", "temp_c", "rh_pct")
+#: Column of the tables -> variable of the gridded dataset and its attributes.
+_VARIABLES = {
+    "ztd_mm": ("ztd", {"units": "mm", "long_name": "zenith total delay"}),
+    "pressure_hpa": ("pressure", {"units": "hPa", "long_name": "surface pressure"}),
+    "temp_c": ("temperature", {"units": "degC", "long_name": "surface temperature"}),
+    "rh_pct": ("relative_humidity", {"units": "%", "long_name": "surface relative humidity"}),
+}
 
 
 def read_plt(path: str | os.PathLike) -> pd.DataFrame:
@@ -131,6 +127,7 @@ def grid_fleet(
     outlier_k: float = 6.0,
     ztd_range_m: tuple[float, float] = (1.0, 3.0),
     source: str = "",
+    span: tuple[np.datetime64, np.datetime64] | None = None,
 ) -> tuple[xr.Dataset, pd.DataFrame]:
     """Per-site tables of epochs onto one uniform grid, counting every rejection.
 
@@ -148,18 +145,31 @@ def grid_fleet(
         sea level and 1.2 m on the highest GNSS sites, so an epoch outside is
         rejected (``implausible``) before the outlier screen. A station left
         without any epoch is an error (wrong units, say).
+    span : (numpy.datetime64, numpy.datetime64), optional
+        The grid's first year start and the end (exclusive; the grid starts
+        ``offset_s`` after the first): by default 1 January of the first
+        epoch's year to 1 January after the last one's. A batch of a scattered
+        read is given the fleet's (:mod:`tropobound.stages.gridding`).
 
-    Other parameters are those of :func:`suominet_fleet`.
+    The meteorology (``pressure``, ``temperature``, ``relative_humidity``) is
+    on the grid when a table has any of it (SuomiNet); products without
+    meteorology give ``ztd`` alone. Other parameters are those of
+    :func:`tropobound.stages.gridding.suominet_fleet`.
     """
     step = np.timedelta64(int(sample_interval_s * 1e9), "ns")
     off = np.timedelta64(int(offset_s * 1e9), "ns")
     tol = min(2 * MINUTE, step / 10)
-    t_all = pd.concat([d["time"] for d in by_site.values()])
-    y0 = np.datetime64(f"{pd.Timestamp(t_all.min()).year}-01-01T00:00:00", "ns")
-    y1 = np.datetime64(f"{pd.Timestamp(t_all.max()).year + 1}-01-01T00:00:00", "ns")
+    if span is None:
+        t_all = pd.concat([d["time"] for d in by_site.values()])
+        span = (
+            np.datetime64(f"{pd.Timestamp(t_all.min()).year}-01-01T00:00:00", "ns"),
+            np.datetime64(f"{pd.Timestamp(t_all.max()).year + 1}-01-01T00:00:00", "ns"),
+        )
+    y0, y1 = (np.datetime64(t, "ns") for t in span)
     grid = np.arange(y0 + off, y1, step)
     sites = sorted(by_site)
-    cols = ("ztd_mm", "pressure_hpa", "temp_c", "rh_pct")
+    has_met = any(c in d for d in by_site.values() for c in _MET)
+    cols = ("ztd_mm", *(_MET if has_met else ()))
     vals = {k: np.full((len(sites), grid.size), np.nan) for k in cols}
     rejected = []
     for i, site in enumerate(sites):
@@ -204,30 +214,21 @@ def grid_fleet(
         count["outlier"] += int(out.sum())
         z[out] = np.nan
         met_bad = np.zeros(grid.size, bool)
-        if pressure_range_hpa and site in pressure_range_hpa:
+        if has_met and pressure_range_hpa and site in pressure_range_hpa:
             lo, hi = pressure_range_hpa[site]
             p = vals["pressure_hpa"][i]
             bad = np.isfinite(p) & ((p < lo) | (p > hi))
             count["pressure_range"] += int(bad.sum())
             met_bad |= bad
-        for a, b in (barometer_faults or {}).get(site, []):
+        for a, b in (barometer_faults or {}).get(site, []) if has_met else ():
             win = (grid >= np.datetime64(a)) & (grid < np.datetime64(b)) & np.isfinite(vals["pressure_hpa"][i])
             count["barometer_fault"] += int(win.sum())
             met_bad |= win
-        for c in ("pressure_hpa", "temp_c", "rh_pct"):
+        for c in cols[1:]:
             vals[c][i, met_bad] = np.nan
         rejected += [{"station": site, "reason": r, "count": n} for r, n in sorted(count.items())]
     ds = xr.Dataset(
-        {
-            "ztd": (("station", "time"), vals["ztd_mm"], {"units": "mm", "long_name": "zenith total delay"}),
-            "pressure": (("station", "time"), vals["pressure_hpa"], {"units": "hPa", "long_name": "surface pressure"}),
-            "temperature": (("station", "time"), vals["temp_c"], {"units": "degC", "long_name": "surface temperature"}),
-            "relative_humidity": (
-                ("station", "time"),
-                vals["rh_pct"],
-                {"units": "%", "long_name": "surface relative humidity"},
-            ),
-        },
+        {name: (("station", "time"), vals[col], attrs) for col, (name, attrs) in _VARIABLES.items() if col in cols},
         coords={
             "station": ("station", np.array(sites, dtype=object)),
             "time": ("time", grid),
@@ -244,71 +245,11 @@ def grid_fleet(
     return ds, pd.DataFrame(rejected, columns=["station", "reason", "count"])
 
 
-def suominet_fleet(
-    paths: Iterable[str | os.PathLike],
-    stations_csv: str | os.PathLike,
-    *,
-    sample_interval_s: float = 1800.0,
-    offset_s: float = 900.0,
-    pressure_range_hpa: Mapping[str, tuple[float, float]] | None = None,
-    barometer_faults: Mapping[str, list[tuple[str, str]]] | None = None,
-    outlier_window_s: float = 86400.0,
-    outlier_k: float = 6.0,
-    ztd_range_m: tuple[float, float] = (1.0, 3.0),
-) -> tuple[xr.Dataset, pd.DataFrame]:
-    """SuomiNet files of several stations and years as one fleet dataset on a uniform grid.
-
-    Parameters
-    ----------
-    paths : iterable of path-like
-        ``.plt`` files; several years per station are concatenated.
-    stations_csv : path-like
-        ``station, lat_deg, lon_deg, height_m`` (ellipsoidal) per station.
-    sample_interval_s, offset_s : float
-        The grid: SuomiNet epochs are at hh:15 and hh:45, i.e. 30 min steps
-        offset by 15 min. An epoch more than 2 min off the grid is rejected.
-    pressure_range_hpa : mapping, optional
-        Per station, the plausible surface pressure range; readings outside
-        are barometer errors (meteorology set to NaN, ZTD kept).
-    barometer_faults : mapping, optional
-        Per station, ``[(start, end), ...]`` intervals of a known faulty
-        barometer (meteorology set to NaN).
-    outlier_window_s, outlier_k : float
-        ZTD outliers: farther than ``outlier_k`` robust sd from a running
-        median over ``outlier_window_s``.
-
-    Returns
-    -------
-    dataset : xarray.Dataset
-        ``ztd`` (mm) and ``pressure``, ``temperature``, ``relative_humidity``
-        on ``(station, time)``; ``lat``, ``lon``, ``height`` per station.
-    rejections : pandas.DataFrame
-        One row per station and reason with the count of epochs (or met
-        readings) removed.
-    """
-    coords = read_station_coordinates(stations_csv)
-    by_site: dict[str, list[pd.DataFrame]] = {}
-    for p in sorted(map(Path, paths)):
-        df = read_plt(p)
-        by_site.setdefault(df.attrs["site"], []).append(df)
-    if not by_site:
-        raise InputError(str(stations_csv), "no SuomiNet file given")
-    return grid_fleet(
-        {k: pd.concat(v, ignore_index=True) for k, v in by_site.items()},
-        coords,
-        sample_interval_s=sample_interval_s,
-        offset_s=offset_s,
-        pressure_range_hpa=pressure_range_hpa,
-        barometer_faults=barometer_faults,
-        outlier_window_s=outlier_window_s,
-        outlier_k=outlier_k,
-        ztd_range_m=ztd_range_m,
-        source="SuomiNet (UCAR) .plt files",
-    )
-
-
-def _product(path: Path) -> tuple[pd.DataFrame, pd.DataFrame, float | None]:
-    """One network product file: its epochs (with each row's file centre, ``centre``), coordinates, sampling."""
+def product_rows(path: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, float | None]:
+    """One network product file (SINEX_TRO, NGL, Bernese): its epochs (``station``, ``time``, ``ztd_mm``, ...,
+    and each row's file centre, ``centre``), the coordinates it gives (indexed by station), its stated
+    sampling interval (s, None when it states none)."""
+    path = Path(path)
     if is_ngl(path):
         site, sol, coords = read_ngl(path)
         return sol, coords, 300.0
@@ -320,129 +261,3 @@ def _product(path: Path) -> tuple[pd.DataFrame, pd.DataFrame, float | None]:
     a, b = f.interval
     centre = a + (b - a) / 2 if a is not None else np.datetime64("NaT", "ns")
     return f.solution.assign(centre=centre), f.coords, f.sampling_s
-
-
-def _step(tables: list[pd.DataFrame], stated: set, where: str) -> float:
-    """The grid step: the one sampling interval the files state, else the median epoch spacing."""
-    if len(stated) > 1:
-        raise InputError(where, f"the files state sampling intervals {sorted(stated)} s: one run takes one")
-    if stated:
-        return float(stated.pop())
-    dts = [np.diff(np.unique(g["time"].to_numpy())) for t in tables for _, g in t.groupby("station")]
-    dts = np.concatenate([d for d in dts if d.size]) if dts else np.zeros(0)
-    if not dts.size:
-        raise InputError(where, "no sampling interval stated and too few epochs to tell it")
-    return float(np.median(dts) / np.timedelta64(1, "s"))
-
-
-def network_fleet(
-    paths: Iterable[str | os.PathLike],
-    stations_csv: str | os.PathLike | None = None,
-    *,
-    sample_interval_s: float | None = None,
-    outlier_k: float = 6.0,
-    ztd_range_m: tuple[float, float] = (1.0, 3.0),
-) -> tuple[xr.Dataset, pd.DataFrame]:
-    """Network products as one fleet dataset: troposphere SINEX (1.00 and 2.00, daily and weekly, gzipped or
-    not), NGL station-year archives and Bernese ``.TRP`` files, mixed in one run.
-
-    Each file is read by its own description (:mod:`tropobound.io.sinex`, :mod:`tropobound.io.networks`).
-    The same station and epoch in several files (day boundaries, overlapping weeks, several analysis
-    centres) is resolved by one rule (:func:`~tropobound.io.sinex.resolve_duplicates`): the estimate of the
-    file whose solution interval is centred nearest the epoch; the others are counted per station as
-    ``duplicate_file`` in the rejections. Coordinates come from ``stations_csv`` when given (the project's
-    csv or NGL's ``llh`` list, :func:`~tropobound.io.networks.read_station_coordinates`), else from the
-    files (Bernese files carry none). The grid step is the files' sampling interval unless given (files
-    that disagree are an error); epochs are whole multiples of it from 00:00.
-    """
-    read = [(Path(p), *_product(Path(p))) for p in sorted(map(Path, paths))]
-    if not read:
-        raise InputError("ztd.files", "no network product file given")
-    where = str(read[0][0])
-    tables = [r[1] for r in read]
-    step = sample_interval_s or _step(tables, {r[3] for r in read if r[3]}, where)
-    kept, dropped = resolve_duplicates(tables)
-    if stations_csv:
-        coords = read_station_coordinates(stations_csv)
-    else:
-        coords = pd.concat([r[2] for r in read if len(r[2])]) if any(len(r[2]) for r in read) else pd.DataFrame()
-        if "site_code" in coords:  # a 1.00 file's 4-character code is the same site as a 2.00 file's long one
-            long = coords["site_code"].fillna("").str.len() > 4
-            codes = coords[long].groupby(level=0)["site_code"].unique()
-            clash = codes[codes.map(len) > 1]
-            if len(clash):
-                raise InputError(
-                    "ztd.files",
-                    f"site codes {' and '.join(clash.iloc[0])} in different files give one id",
-                    clash.index[0],
-                )
-            coords = pd.concat([coords[long], coords[~long]])  # the long code kept
-        coords = coords[~coords.index.duplicated(keep="first")]
-    missing = sorted(set(kept["station"]) - set(coords.index))
-    if missing:
-        raise InputError(
-            stations_csv or where,
-            "no coordinates for these stations (Bernese files carry none: give ztd.stations_csv)",
-            station=", ".join(missing),
-        )
-    by_site = {s: g[["time", "ztd_mm"]].reset_index(drop=True) for s, g in kept.groupby("station")}
-    ds, rejected = grid_fleet(
-        by_site,
-        coords,
-        sample_interval_s=step,
-        outlier_k=outlier_k,
-        ztd_range_m=ztd_range_m,
-        source="network troposphere products",
-    )
-    extra = pd.DataFrame({"station": dropped.index, "reason": "duplicate_file", "count": dropped.to_numpy()})
-    rejected = pd.concat([rejected, extra[extra["count"] > 0]], ignore_index=True).sort_values(["station", "reason"])
-    if "site_code" in coords:
-        ds = ds.assign_coords(
-            site_code=("station", coords.loc[ds["station"].values, "site_code"].fillna("").to_numpy(str))
-        )
-        ds["site_code"].attrs["long_name"] = "the product's site code"
-    return ds, rejected.reset_index(drop=True)
-
-
-#: The name the SINEX reader had before the other products joined it.
-sinex_fleet = network_fleet
-
-
-def is_sinex(path: str | os.PathLike) -> bool:
-    """Troposphere SINEX by name: ``.TRO`` or ``.tro``, optionally gzipped."""
-    name = Path(path).name.lower()
-    return name.endswith(".tro") or name.endswith(".tro.gz")
-
-
-def ztd_station_ids(paths: Iterable[str | os.PathLike]) -> list[str]:
-    """Station ids of measured-delay files, for building the DAG (products are parsed)."""
-    ids = set()
-    for p in paths:
-        if is_ngl(p):  # the station is the archive's name (its reader checks every member against it)
-            ids.add(ngl_station(p))
-        elif is_bernese(p):
-            ids |= set(read_bernese_trp(p)["station"])
-        elif is_sinex(p):
-            ids |= set(read_sinex_tro(p).solution["station"])
-        else:
-            m = _NAME.match(Path(p).name)
-            if not m:
-                raise InputError(
-                    p,
-                    "not a measured-delay file: SuomiNet .plt, troposphere SINEX (.TRO), NGL (SITE.YYYY.trop.zip) "
-                    "or Bernese (.TRP)",
-                )
-            ids.add(m["site"].upper())
-    return check_ids(sorted(ids), "ztd.files")
-
-
-def read_ztd_files(paths: list, stations_csv: str | None = None, **kw) -> tuple[xr.Dataset, pd.DataFrame]:
-    """SuomiNet files, or network products (SINEX, NGL, Bernese; these mixed), to one fleet dataset."""
-    products = {bool(is_sinex(p) or is_ngl(p) or is_bernese(p)) for p in paths}
-    if len(products) != 1:
-        raise InputError(str(paths[0]), "SuomiNet files and network products in one run: give one kind")
-    if products == {True}:
-        return network_fleet(paths, stations_csv, **{k: kw[k] for k in ("outlier_k", "ztd_range_m") if k in kw})
-    if not stations_csv:
-        raise InputError(str(paths[0]), "SuomiNet files need station coordinates (config ztd.stations_csv)")
-    return suominet_fleet(paths, stations_csv, **kw)
