@@ -120,6 +120,13 @@ rule ztd_residuals:
         "../scripts/ztd_residuals.py"
 
 
+rule residuals:
+    """Only the reading: measured delays to every run's residuals and the rejections (`snakemake residuals`)."""
+    input:
+        [f for m in config["ztd"]["models"] for f in residual_batches(m)] if from_ztd() else [],
+        ["results/ztd/rejections.csv"] if from_ztd() else [],
+
+
 rule validate_residuals:
     input:
         run_input,

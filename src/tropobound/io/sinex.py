@@ -342,8 +342,12 @@ def _solution_error(block: bytes, offsets, numbers, names: list[str], path: Path
 def _site_ids(codes: pd.Series, lines: pd.Series, path: Path) -> dict[str, str]:
     """Long site code -> 4-character station id; two codes on one id are an error naming both."""
     out, seen = {}, {}
-    first = lines.groupby(np.asarray(codes, dtype=object)).min()
-    for code in sorted(set(codes)):
+    cat = pd.Categorical(codes)
+    present = np.unique(cat.codes[cat.codes >= 0])
+    at = np.full(len(cat.categories), np.iinfo(np.int64).max)
+    np.minimum.at(at, cat.codes, np.asarray(lines, np.int64))
+    first = dict(zip(cat.categories[present], at[present]))
+    for code in sorted(first):
         sid = check_id(code[:4].upper(), f"{path}: line {int(first[code])}")
         if sid in seen and seen[sid] != code:
             raise InputError(path, f"site codes {seen[sid]} and {code} both give station id {sid}", station=sid)
@@ -428,7 +432,7 @@ def read_sinex_tro(path: str | os.PathLike) -> SinexTro:
     names, factors = _columns(desc, version, path)
     sol, ids = _solution(sx, names, factors, path)
     coords = _coordinates(sx, path, version)
-    missing = sorted(set(sol["code"]) - set(coords.index))
+    missing = sorted(set(sol["code"].unique()) - set(coords.index))
     if missing:
         raise InputError(
             path,

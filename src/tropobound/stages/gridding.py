@@ -72,7 +72,8 @@ def _read_file(path: Path) -> tuple[pd.DataFrame, pd.DataFrame, float | None, st
 def _spacing(rows: pd.DataFrame) -> float | None:
     """Median spacing of each station's distinct epochs, s (None with fewer than two)."""
     t = rows[["station", "time"]].drop_duplicates().sort_values(["station", "time"])
-    same = t["station"].to_numpy()[1:] == t["station"].to_numpy()[:-1]
+    code = pd.Categorical(t["station"]).codes
+    same = code[1:] == code[:-1]
     d = np.diff(t["time"].to_numpy())[same] / np.timedelta64(1, "s")
     return float(np.median(d)) if d.size else None
 
@@ -108,14 +109,16 @@ def parse_files(paths: Sequence[str | os.PathLike], file_numbers: Sequence[int])
         kinds.add(kind)
     if len(kinds) > 1:
         raise InputError(str(paths[0]), "SuomiNet files and network products in one run: give one kind")
-    rows = pd.concat(parts, ignore_index=True).sort_values(["station", "time"], kind="stable", ignore_index=True)
-    rows["station"] = rows["station"].astype(str)
+    rows = pd.concat(parts, ignore_index=True)
+    rows["station"] = pd.Categorical(rows["station"].astype(str))  # sorted categories: sorts as the ids do
+    rows = rows.sort_values(["station", "time"], kind="stable", ignore_index=True)
+    stations = [str(s) for s in rows["station"].unique()]
     site_table = pd.concat(sites, ignore_index=True) if sites else pd.DataFrame(columns=["station", *_SITE_COLUMNS])
     t = rows["time"].to_numpy()
     summary = {
         "kind": kinds.pop() if kinds else "products",
         "files": [str(p) for p in paths],
-        "stations": sorted(set(rows["station"])),
+        "stations": sorted(stations),
         "n_rows": len(rows),
         "t_min": str(t.min()) if t.size else None,
         "t_max": str(t.max()) if t.size else None,
@@ -287,7 +290,9 @@ def _chunk(rows: pd.DataFrame, plan: GridPlan, screen: Mapping) -> tuple[xr.Data
     dropped = pd.Series(dtype=np.int64)
     if plan.kind == "products":
         rows, dropped = resolve_duplicates([rows])
-    by_site = {str(s): g.drop(columns="station").reset_index(drop=True) for s, g in rows.groupby("station")}
+    by_site = {
+        str(s): g.drop(columns="station").reset_index(drop=True) for s, g in rows.groupby("station", observed=True)
+    }
     ds, rejected = grid_fleet(
         by_site,
         plan.coords,
@@ -326,7 +331,7 @@ def grid_batch(
     for i in range(0, len(ids), chunk_stations):
         chunk = ids[i : i + chunk_stations]
         rows = load(chunk)
-        missing = sorted(set(chunk) - set(rows["station"].astype(str)))
+        missing = sorted(set(chunk) - {str(s) for s in rows["station"].unique()})
         if missing:
             raise InputError("ztd.files", "no epoch of this station in any file", ", ".join(missing))
         ds, rej = _chunk(rows, plan, screen)
@@ -350,7 +355,7 @@ def _one_process(
         raise InputError(str(stations_csv or "ztd.files"), "no measured-delay file given")
     rows, summary = parse_files(paths, range(len(paths)))
     plan = plan_grid([summary], stations_csv, **plan_kw)
-    by_station = rows.groupby("station", sort=False)
+    by_station = rows.groupby("station", sort=False, observed=True)
     return grid_batch(
         lambda ids: pd.concat([by_station.get_group(s) for s in ids], ignore_index=True),
         plan,

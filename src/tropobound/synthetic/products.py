@@ -21,7 +21,15 @@ import numpy as np
 import pandas as pd
 import scipy.signal as ss
 
-__all__ = ["Network", "network", "dms", "write_sinex_tro", "write_ngl_archive", "write_bernese_trp"]
+__all__ = [
+    "Network",
+    "network",
+    "dms",
+    "write_sinex_tro",
+    "write_sinex_days",
+    "write_ngl_archive",
+    "write_bernese_trp",
+]
 
 
 @dataclass(frozen=True)
@@ -144,6 +152,57 @@ def write_sinex_tro(
     data = body.encode()
     path.write_bytes(gzip.compress(data) if path.suffix == ".gz" else data)
     return path
+
+
+def _fixed_rows(codes: np.ndarray, epochs: np.ndarray, ztd_m: np.ndarray) -> bytes:
+    """SINEX_TRO 2.00 solution lines ``" CODE YYYY:DOY:SSSSS 0.12 0.05 2345.6 1.5"`` of every station and
+    epoch, built as a fixed-width byte array (the delay in mm to 0.1 mm, 1000.0 to 9999.9)."""
+    n, m = ztd_m.shape
+    tenths = np.round(ztd_m * 1e4).astype(np.int64)
+    if tenths.min() < 10000 or tenths.max() > 99999:
+        raise ValueError("the fixed-width writer takes zenith delays of 1.0 to 9.9999 m")
+    row = np.zeros((n, m, 47), np.uint8)
+    row[:, :, 0] = row[:, :, 10] = ord(" ")
+    row[:, :, 1:10] = np.frombuffer(codes.astype("S9").tobytes(), np.uint8).reshape(n, 1, 9)
+    row[:, :, 11:25] = np.frombuffer(epochs.astype("S14").tobytes(), np.uint8).reshape(1, m, 14)
+    row[:, :, 25:36] = np.frombuffer(b" 0.12 0.05 ", np.uint8)
+    for k, place in enumerate((10000, 1000, 100, 10)):
+        row[:, :, 36 + k] = ord("0") + (tenths // place) % 10
+    row[:, :, 40] = ord(".")
+    row[:, :, 41] = ord("0") + tenths % 10
+    row[:, :, 42:47] = np.frombuffer(b" 1.5\n", np.uint8)
+    return row.tobytes()
+
+
+def write_sinex_days(directory: str | os.PathLike, net: Network, *, compresslevel: int = 1) -> list[Path]:
+    """Every whole day of ``net`` as one gzipped SINEX_TRO 2.00 daily file of all its stations
+    (``NETYYYYDDD.TRO.gz``, 5-minute epochs; the layout of :func:`write_sinex_tro`), the solution lines built
+    as fixed-width bytes (:func:`_fixed_rows`), for benchmarks at network scale."""
+    ts = pd.DatetimeIndex(net.time)
+    step = int((net.time[1] - net.time[0]) / np.timedelta64(1, "s"))
+    per_day = 86400 // step
+    codes = np.array(net.codes)
+    sites = "".join(
+        f" {c} A 00000M000 P synthetic station {i:<5d} {lon:10.6f} {lat:10.6f} {h:9.3f} {h:9.3f}\n"
+        for i, (c, (lat, lon, h)) in enumerate(zip(net.codes, net.lat_lon_h))
+    )
+    out = []
+    for start in range(0, net.time.size - per_day + 1, per_day):
+        t = net.time[start : start + per_day]
+        a, b = _sinex_epoch(t[0], True), _sinex_epoch(t[-1] + np.timedelta64(step, "s"), True)
+        head = (
+            f"%=TRO 2.00 TBD {a} TBD {a} {b} P MIX\n+TROP/DESCRIPTION\n TROPO SAMPLING INTERVAL       {step}\n"
+            " TROPO PARAMETER NAMES         TGNTOT STDDEV TROTOT STDDEV\n"
+            " TROPO PARAMETER UNITS         1e+03 1e+03 1e+03 1e+03\n"
+            " TROPO PARAMETER WIDTH         7 6 9 7\n-TROP/DESCRIPTION\n"
+            f"+SITE/ID\n{sites}-SITE/ID\n+TROP/SOLUTION\n"
+        )
+        body = _fixed_rows(codes, _epochs(t, True), net.ztd_m[:, start : start + per_day])
+        path = Path(directory) / f"NET{ts[start].year}{ts[start].day_of_year:03d}.TRO.gz"
+        data = head.encode() + body + b"-TROP/SOLUTION\n%=ENDTRO\n"
+        path.write_bytes(gzip.compress(data, compresslevel=compresslevel))
+        out.append(path)
+    return out
 
 
 def dms(x: float) -> str:
