@@ -19,7 +19,7 @@ ztd:
   barometer_faults: {}     # per station [[start, end], ...]: known faulty barometer
   outlier_k: 6             # ZTD outliers: > k robust sd from a 1-day running median
   plausible_m: [1.0, 3.0]  # ZTD outside this range (m) is rejected per epoch, counted as "implausible"
-  group_mb: 200            # text (MB) read per parsing job; the files are cut into jobs of this much
+  group_mb: 500            # text (MB) read per parsing job; the files are cut into jobs of this much
 
 synthetic:
   seed: 2018

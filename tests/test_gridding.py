@@ -25,6 +25,7 @@ from tropobound.stages.gridding import (
     grid_batch,
     network_fleet,
     parse_files,
+    parse_group,
     parsed_loader,
     plan_grid,
     read_summary,
@@ -93,9 +94,9 @@ def _scattered(files, groups, batches, tmp):
     """The workflow's three steps through files: parse each group, plan, grid each batch."""
     summaries, parquet = [], []
     for g, members in enumerate(groups):
-        rows, summary = parse_files([files[k] for k in members], members)
-        write_parsed(rows, summary, tmp / f"{g}.parquet", tmp / f"{g}.json")
+        written = parse_group([files[k] for k in members], members, tmp / f"{g}.parquet", tmp / f"{g}.json")
         summaries.append(read_summary(tmp / f"{g}.json"))
+        assert summaries[-1] == written
         parquet.append(tmp / f"{g}.parquet")
     plan = plan_grid(summaries, expected=[s for b in batches for s in b])
     plan.to_json(tmp / "grid.json")

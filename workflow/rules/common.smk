@@ -71,8 +71,10 @@ def ztd_group_numbers(wildcards):
     return ztd_groups()[int(wildcards.group)]
 
 
-def ztd_group_text_mb(wildcards):
-    return sum(inventory()[k].text_bytes for k in ztd_groups()[int(wildcards.group)]) / 1e6
+def ztd_group_text_mb(wildcards, largest=False):
+    """Text of parsing job `wildcards.group` (MB): all its files', or its largest file's."""
+    sizes = [inventory()[k].text_bytes / 1e6 for k in ztd_groups()[int(wildcards.group)]]
+    return max(sizes) if largest else sum(sizes)
 
 
 def ztd_batch_rows(wildcards):

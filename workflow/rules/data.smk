@@ -38,8 +38,8 @@ rule ztd_parse:
     conda:
         CONDA_ENV
     resources:
-        # measured: about 250 MB plus 5 bytes per byte of text (a row of SINEX text is 40-60 bytes)
-        mem_mb=lambda wc, attempt: int((300 + 5 * ztd_group_text_mb(wc)) * attempt),
+        # one file in memory at a time: about 300 MB plus 5 bytes per byte of the largest file's text
+        mem_mb=lambda wc, attempt: int((300 + 5 * ztd_group_text_mb(wc, largest=True)) * attempt),
         runtime=lambda wc, attempt: int((5 + ztd_group_text_mb(wc) / 20) * attempt),
     params:
         file_numbers=ztd_group_numbers,

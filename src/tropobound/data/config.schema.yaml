@@ -44,7 +44,7 @@ properties:
           jobs of this much, SuomiNet and NGL files by station, SINEX and Bernese files in their sorted order
         type: number
         exclusiveMinimum: 0
-        default: 200
+        default: 500
     additionalProperties: false
   synthetic:
     type: object

@@ -508,17 +508,37 @@ def resolve_duplicates(tables: list[pd.DataFrame]) -> tuple[pd.DataFrame, pd.Ser
     """
     if not tables:
         return pd.DataFrame(columns=["station", "time", "ztd_mm", "ztd_std_mm"]), pd.Series(dtype=np.int64)
-    parts = []
-    for k, t in enumerate(tables):
-        centre = t["centre"].to_numpy("datetime64[ns]") if "centre" in t else np.full(len(t), np.datetime64("NaT"))
-        dist = np.abs((t["time"].to_numpy() - centre) / np.timedelta64(1, "s"))
-        later = np.where(np.isnat(centre), 0, -centre.astype(np.int64))  # a later centre sorts first
-        rank = -t["file_no"].to_numpy(np.int64) if "file_no" in t else -k
-        parts.append(t.assign(_file=rank, _dist=np.where(np.isnan(dist), np.inf, dist), _later=later))
-    # equally near (an epoch at midnight between two daily files): the later file, whose interval it starts
-    keys = ["station", "time", "_dist", "_file", "_later"]
-    df = pd.concat(parts, ignore_index=True).sort_values(keys, kind="stable")
-    first = ~df.duplicated(["station", "time"], keep="first")
-    dropped = df.loc[~first, "station"].value_counts()
-    drop = ["_file", "_dist", "_later"] + [c for c in ("centre", "file_no") if c in df]
-    return df.loc[first].drop(columns=drop).reset_index(drop=True), dropped
+    df = pd.concat([t.assign(_table=k) for k, t in enumerate(tables)], ignore_index=True)
+    order, in_dup = _same_station_and_epoch(df)
+    keep = ~in_dup
+    if in_dup.any():  # only the rows another file repeats are ranked
+        dups = df[in_dup]
+        ranked = dups.assign(**_ranks(dups)).sort_values(["station", "time", "_dist", "_file", "_later"], kind="stable")
+        first = ~ranked.duplicated(["station", "time"], keep="first")
+        keep[df.index.get_indexer(ranked.index[first.to_numpy()])] = True
+        dropped = ranked.loc[~first, "station"].value_counts()
+    else:
+        dropped = pd.Series(0, index=pd.Index(df["station"].unique()), dtype=np.int64)
+    drop = ["_table"] + [c for c in ("centre", "file_no") if c in df]
+    return df.take(order[keep[order]]).drop(columns=drop).reset_index(drop=True), dropped
+
+
+def _same_station_and_epoch(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """The rows' order by station and epoch, and which rows share their station and epoch with another."""
+    code = pd.Categorical(df["station"]).codes.astype(np.int64)
+    t = df["time"].to_numpy("datetime64[ns]").view(np.int64)
+    order = np.lexsort((t, code))
+    same = (code[order][1:] == code[order][:-1]) & (t[order][1:] == t[order][:-1])
+    in_dup = np.zeros(len(df), bool)
+    in_dup[order[1:][same]] = in_dup[order[:-1][same]] = True
+    return order, in_dup
+
+
+def _ranks(rows: pd.DataFrame) -> dict[str, np.ndarray]:
+    """Sort keys of repeated rows: distance of the epoch from its file's centre, the file's place (later
+    first), the centre (later first)."""
+    centre = rows["centre"].to_numpy("datetime64[ns]") if "centre" in rows else np.full(len(rows), np.datetime64("NaT"))
+    dist = np.abs((rows["time"].to_numpy() - centre) / np.timedelta64(1, "s"))
+    later = np.where(np.isnat(centre), 0, -centre.astype(np.int64))
+    place = rows["file_no"].to_numpy(np.int64) if "file_no" in rows else rows["_table"].to_numpy(np.int64)
+    return {"_dist": np.where(np.isnan(dist), np.inf, dist), "_file": -place, "_later": later}

@@ -40,6 +40,7 @@ from tropobound.io.ztd import grid_fleet, product_rows, read_plt
 __all__ = [
     "GridPlan",
     "parse_files",
+    "parse_group",
     "write_parsed",
     "read_summary",
     "parsed_loader",
@@ -51,22 +52,30 @@ __all__ = [
     "read_ztd_files",
 ]
 
-#: Stations gridded at once inside a batch: bounds a job's rows in memory.
-CHUNK_STATIONS = 32
+#: Station-years gridded at once inside a batch: bounds a job's rows in memory (64 station-years of 5-minute
+#: rows are about 7 million, 200 MB).
+CHUNK_STATION_YEARS = 64
 #: Rows per Parquet row group: a batch's read skips the groups of other stations by their statistics.
-ROW_GROUP = 1 << 17
+ROW_GROUP = 1 << 15
 SUOMINET_SOURCE = "SuomiNet (UCAR) .plt files"
 PRODUCTS_SOURCE = "network troposphere products"
 _SITE_COLUMNS = ["lat_deg", "lon_deg", "height_m", "site_code", "name"]
 
 
-def _read_file(path: Path) -> tuple[pd.DataFrame, pd.DataFrame, float | None, str]:
-    """One file's rows, the coordinates it gives, its stated sampling (s) and its kind."""
+def _read_file(path: Path, number: int) -> tuple[pd.DataFrame, pd.DataFrame, float | None, str]:
+    """One file's rows (sorted by station and epoch, with ``file_no``), the coordinates it gives, its stated
+    sampling (s) and its kind."""
     if path.name.lower().endswith((".plt", ".plt.gz")):
-        df = read_plt(path)
-        return df.assign(station=df.attrs["site"]), pd.DataFrame(), None, "suominet"
-    rows, coords, sampling = product_rows(path)
-    return rows, coords, sampling, "products"
+        rows = read_plt(path)
+        rows, coords, sampling, kind = rows.assign(station=rows.attrs["site"]), pd.DataFrame(), None, "suominet"
+    else:
+        rows, coords, sampling = product_rows(path)
+        kind = "products"
+    keep = ["station", "time", "ztd_mm"] + [c for c in ("centre", "pressure_hpa", "temp_c", "rh_pct") if c in rows]
+    ids = rows["station"].astype("category")
+    ids = ids.cat.reorder_categories(sorted(ids.cat.categories))  # sorts as the ids do
+    rows = rows[keep].assign(station=ids, file_no=np.int32(number))
+    return rows.sort_values(["station", "time"], kind="stable", ignore_index=True), coords, sampling, kind
 
 
 def _spacing(rows: pd.DataFrame) -> float | None:
@@ -78,8 +87,56 @@ def _spacing(rows: pd.DataFrame) -> float | None:
     return float(np.median(d)) if d.size else None
 
 
+class _Summary:
+    """What a group's files say, gathered file by file (:func:`parse_files`)."""
+
+    def __init__(self, paths: Sequence[str | os.PathLike]):
+        self.files = [str(p) for p in paths]
+        self.sites: list[pd.DataFrame] = []
+        self.stated: set[float] = set()
+        self.kinds: set[str] = set()
+        self.stations: set[str] = set()
+        self.spacings: list[float] = []
+        self.n_rows, self.t_min, self.t_max = 0, None, None
+
+    def add(self, rows: pd.DataFrame, coords: pd.DataFrame, sampling: float | None, kind: str) -> None:
+        if len(coords):
+            self.sites.append(coords.reindex(columns=_SITE_COLUMNS).rename_axis("station").reset_index())
+        self.stated |= {sampling} if sampling else set()
+        self.kinds.add(kind)
+        if len(self.kinds) > 1:
+            raise InputError(self.files[0], "SuomiNet files and network products in one run: give one kind")
+        self.stations.update(str(s) for s in rows["station"].unique())
+        if not self.stated and (sp := _spacing(rows)) is not None:
+            self.spacings.append(sp)
+        self.n_rows += len(rows)
+        if len(rows):
+            t = rows["time"].to_numpy()
+            lo, hi = t.min(), t.max()
+            self.t_min = lo if self.t_min is None else min(lo, self.t_min)
+            self.t_max = hi if self.t_max is None else max(hi, self.t_max)
+
+    def record(self) -> dict:
+        sites = (
+            pd.concat(self.sites, ignore_index=True)
+            if self.sites
+            else pd.DataFrame(columns=["station", *_SITE_COLUMNS])
+        )
+        return {
+            "kind": next(iter(self.kinds), "products"),
+            "files": self.files,
+            "stations": sorted(self.stations),
+            "n_rows": self.n_rows,
+            "t_min": None if self.t_min is None else str(self.t_min),
+            "t_max": None if self.t_max is None else str(self.t_max),
+            "sampling_s": sorted(self.stated),
+            "spacing_s": None if self.stated or not self.spacings else float(np.median(self.spacings)),
+            "sites": json.loads(sites.to_json(orient="records")),
+        }
+
+
 def parse_files(paths: Sequence[str | os.PathLike], file_numbers: Sequence[int]) -> tuple[pd.DataFrame, dict]:
-    """Read one group of files (one kind) into rows and a summary.
+    """Read one group of files (one kind) into rows and a summary, in memory (:func:`parse_group` streams them).
 
     Parameters
     ----------
@@ -91,46 +148,55 @@ def parse_files(paths: Sequence[str | os.PathLike], file_numbers: Sequence[int])
     Returns
     -------
     rows : pandas.DataFrame
-        ``station``, ``time``, ``ztd_mm``, ``file_no``, ``centre`` (products) or ``pressure_hpa``,
-        ``temp_c``, ``rh_pct`` (SuomiNet); sorted by station and time.
+        ``station`` (categorical), ``time``, ``ztd_mm``, ``centre`` (products) or ``pressure_hpa``,
+        ``temp_c``, ``rh_pct`` (SuomiNet), ``file_no``; sorted by station and time.
     summary : dict
         ``kind``, ``files``, ``stations``, ``n_rows``, ``t_min``, ``t_max`` (ISO), ``sampling_s`` (the
         intervals the files state), ``spacing_s`` (median epoch spacing), ``sites`` (coordinates given
         by the files: ``station``, ``lat_deg``, ``lon_deg``, ``height_m``, ``site_code``, ``name``).
     """
-    parts, sites, stated, kinds = [], [], set(), set()
+    summary, parts = _Summary(paths), []
     for path, no in zip(map(Path, paths), file_numbers):
-        rows, coords, sampling, kind = _read_file(path)
-        keep = ["station", "time", "ztd_mm"] + [c for c in ("centre", "pressure_hpa", "temp_c", "rh_pct") if c in rows]
-        parts.append(rows[keep].assign(file_no=np.int32(no)))
-        if len(coords):
-            sites.append(coords.reindex(columns=_SITE_COLUMNS).rename_axis("station").reset_index())
-        stated |= {sampling} if sampling else set()
-        kinds.add(kind)
-    if len(kinds) > 1:
-        raise InputError(str(paths[0]), "SuomiNet files and network products in one run: give one kind")
+        rows, *rest = _read_file(path, no)
+        summary.add(rows, *rest)
+        parts.append(rows)
     rows = pd.concat(parts, ignore_index=True)
     rows["station"] = pd.Categorical(rows["station"].astype(str))  # sorted categories: sorts as the ids do
-    rows = rows.sort_values(["station", "time"], kind="stable", ignore_index=True)
-    stations = [str(s) for s in rows["station"].unique()]
-    site_table = pd.concat(sites, ignore_index=True) if sites else pd.DataFrame(columns=["station", *_SITE_COLUMNS])
-    t = rows["time"].to_numpy()
-    summary = {
-        "kind": kinds.pop() if kinds else "products",
-        "files": [str(p) for p in paths],
-        "stations": sorted(stations),
-        "n_rows": len(rows),
-        "t_min": str(t.min()) if t.size else None,
-        "t_max": str(t.max()) if t.size else None,
-        "sampling_s": sorted(stated),
-        "spacing_s": None if stated else _spacing(rows),
-        "sites": json.loads(site_table.to_json(orient="records")),
-    }
-    return rows, summary
+    return rows.sort_values(["station", "time"], kind="stable", ignore_index=True), summary.record()
+
+
+def parse_group(
+    paths: Sequence[str | os.PathLike],
+    file_numbers: Sequence[int],
+    rows_path: str | os.PathLike,
+    summary_path: str | os.PathLike,
+) -> dict:
+    """:func:`parse_files` streamed to Parquet: one file in memory at a time, its rows (sorted by station)
+    written as row groups of :data:`ROW_GROUP` rows, whose station statistics let a batch read only
+    its own; then the summary (JSON). Returns the summary."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    summary, writer = _Summary(paths), None
+    with atomic_output(rows_path) as tmp:
+        try:
+            for path, no in zip(map(Path, paths), file_numbers):
+                rows, *rest = _read_file(path, no)
+                summary.add(rows, *rest)
+                table = pa.Table.from_pandas(rows, preserve_index=False)
+                table = table.cast(table.schema.set(0, pa.field("station", pa.string())))
+                writer = writer or pq.ParquetWriter(tmp, table.schema)
+                writer.write_table(table, row_group_size=ROW_GROUP)
+        finally:
+            if writer is not None:
+                writer.close()
+    record = summary.record()
+    write_text(json.dumps(record, indent=1), summary_path)
+    return record
 
 
 def write_parsed(rows: pd.DataFrame, summary: dict, rows_path: str | os.PathLike, summary_path: str | os.PathLike):
-    """A group's rows as Parquet (row groups of :data:`ROW_GROUP` rows, sorted by station) and its summary."""
+    """Rows of :func:`parse_files` as Parquet (row groups of :data:`ROW_GROUP` rows) and their summary."""
     with atomic_output(rows_path) as tmp:
         rows.to_parquet(tmp, index=False, row_group_size=ROW_GROUP)
     write_text(json.dumps(summary, indent=1), summary_path)
@@ -147,7 +213,10 @@ def parsed_loader(paths: Sequence[str | os.PathLike]) -> Callable[[Sequence[str]
         want = [str(s) for s in stations]
         parts = [pd.read_parquet(p, filters=[("station", "in", want)]) for p in paths]
         parts = [p for p in parts if len(p)]
-        return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=["station", "time", "ztd_mm"])
+        if not parts:
+            return pd.DataFrame(columns=["station", "time", "ztd_mm"])
+        rows = pd.concat(parts, ignore_index=True)
+        return rows.assign(station=pd.Categorical(rows["station"].astype(str)))
 
     return load
 
@@ -315,9 +384,10 @@ def grid_batch(
     barometer_faults: Mapping[str, list[tuple[str, str]]] | None = None,
     outlier_k: float = 6.0,
     ztd_range_m: tuple[float, float] = (1.0, 3.0),
-    chunk_stations: int = CHUNK_STATIONS,
+    chunk_stations: int | None = None,
 ) -> tuple[xr.Dataset, pd.DataFrame]:
-    """A batch of stations on the fleet's grid, ``chunk_stations`` at a time: the dataset of
+    """A batch of stations on the fleet's grid, ``chunk_stations`` at a time (by default
+    :data:`CHUNK_STATION_YEARS` over the record's years): the dataset of
     :func:`tropobound.io.ztd.grid_fleet` and every rejection counted per station and reason (with
     ``duplicate_file`` for the epochs other files gave too)."""
     screen = {
@@ -327,6 +397,8 @@ def grid_batch(
         "ztd_range_m": ztd_range_m,
     }
     ids = sorted(map(str, stations))
+    years = max(1.0, (plan.end - plan.start) / np.timedelta64(365, "D"))
+    chunk_stations = chunk_stations or max(1, int(CHUNK_STATION_YEARS / years))
     parts, rejected = [], []
     for i in range(0, len(ids), chunk_stations):
         chunk = ids[i : i + chunk_stations]
