@@ -179,3 +179,20 @@ ztd: {{files: ["{tmp_path}/ngl/*.trop.zip"], stations_csv: {llh}, models: [mops]
     table = pd.read_csv(tmp_path / "results/ztd/rejections.csv").sort_values(["station", "reason"], ignore_index=True)
     pd.testing.assert_frame_equal(table, rej.sort_values(["station", "reason"], ignore_index=True), check_dtype=False)
     assert json.loads((tmp_path / "results/mops/model/fleet_model.json").read_text())["n_stations"] == 4
+
+
+def test_row_groups_never_straddle_a_batch(sinex_files, tmp_path):
+    """Cut at the batches' first stations, every row group holds one batch's stations: a batch's filtered
+    read touches its own row groups only."""
+    import pyarrow.parquet as pq
+
+    parse_group(sinex_files, range(len(sinex_files)), tmp_path / "g.parquet", tmp_path / "g.json", split_at=["S002"])
+    meta = pq.ParquetFile(tmp_path / "g.parquet").metadata
+    col = meta.schema.names.index("station")
+    spans = [
+        (meta.row_group(i).column(col).statistics.min, meta.row_group(i).column(col).statistics.max)
+        for i in range(meta.num_row_groups)
+    ]
+    assert all((hi < "S002") or (lo >= "S002") for lo, hi in spans)
+    assert any(hi == "S001" for _lo, hi in spans) and any(lo == "S002" for lo, _hi in spans)
+    assert max(meta.row_group(i).num_rows for i in range(meta.num_row_groups)) <= 1 << 15

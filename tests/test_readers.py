@@ -76,6 +76,22 @@ def test_robust_outliers():
     assert m[500] and m.sum() == 1
 
 
+@pytest.mark.parametrize("window", [3, 4, 47, 48, 288])
+def test_the_running_median_is_pandas_centred_rolling_median(window):
+    """The outlier screen's running median (bottleneck) equals pandas' centred rolling median exactly, gaps
+    and record ends included: the mask is the one the documented definition gives."""
+    rng = np.random.default_rng(window)
+    x = np.cumsum(rng.standard_normal(5000))
+    x[rng.random(x.size) < 0.1] = np.nan
+    x[:30] = np.nan
+    x[[700, 2500]] = [80.0, -90.0]
+    med = pd.Series(x).rolling(window, center=True, min_periods=max(window // 4, 1)).median().to_numpy()
+    dev = x - med
+    mad = np.nanmedian(np.abs(dev - np.nanmedian(dev)))
+    np.testing.assert_array_equal(robust_outliers(x, window, 4.0), np.abs(dev) > 4.0 * 1.4826 * mad)
+    assert robust_outliers(x, window, 4.0)[[700, 2500]].all()
+
+
 @requires_shared("data", "suominet_arizona", "P014dy_2012.plt.gz")
 def test_suominet_shared_files_and_residuals():
     paths = sorted(SUOMI.glob("*dy_2012.plt.gz"))

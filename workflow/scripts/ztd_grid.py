@@ -1,6 +1,7 @@
 """One batch of stations on the fleet's grid, every rejection counted (rule ztd_grid)."""
 
 from tropobound.io.files import write_netcdf, write_text
+from tropobound.io.residuals import residual_encoding
 from tropobound.stages.gridding import GridPlan, grid_batch, parsed_loader
 from tropobound.stages.runlog import logged
 
@@ -15,7 +16,8 @@ with logged(snakemake.log[0]) as log:
         outlier_k=screen["outlier_k"],
         ztd_range_m=tuple(screen["ztd_range_m"]),
     )
-    write_netcdf(ds, snakemake.output.ztd)
+    # one chunk per station, not deflated, as the residual stores (io.residuals.residual_encoding)
+    write_netcdf(ds, snakemake.output.ztd, {v: residual_encoding(ds.sizes["time"]) for v in ds.data_vars})
     write_text(rejections.to_csv(index=False), snakemake.output.rejections)
     for _, r in rejections.iterrows():
         log.info("%s: %d epochs or readings removed: %s", r["station"], r["count"], r["reason"])

@@ -40,12 +40,12 @@ def atomic_output(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Pat
         raise
 
 
-def write_netcdf(ds: xr.Dataset, path: str | os.PathLike) -> None:
-    """Write a CF-1.8 netCDF (:func:`tropobound.io.cf.conform`) atomically (temporary file, then rename):
-    no partial output."""
+def write_netcdf(ds: xr.Dataset, path: str | os.PathLike, encoding: dict | None = None) -> None:
+    """Write a CF-1.8 netCDF (:func:`tropobound.io.cf.conform`, with the writer's own ``encoding`` of some
+    variables) atomically (temporary file, then rename): no partial output."""
     from tropobound.io.cf import conform
 
-    ds, encoding = conform(ds)
+    ds, encoding = conform(ds, encoding)
     with atomic_output(path, ".nc.tmp") as tmp:
         ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
 

@@ -22,6 +22,7 @@ from collections import Counter
 from collections.abc import Mapping
 from pathlib import Path
 
+import bottleneck as bn
 import numpy as np
 import pandas as pd
 import xarray as xr
@@ -104,15 +105,18 @@ def robust_outliers(x: np.ndarray, window: int, k: float) -> np.ndarray:
     """Mask of values farther than ``k`` robust sd from a running median of ``window`` samples.
 
     The robust sd is ``1.4826 MAD`` of the deviations from the running
-    median over the whole series (NaN ignored).
+    median over the whole series (NaN ignored). The running median is centred
+    as pandas centres a rolling window (``rolling(window, center=True,
+    min_periods=max(window // 4, 1)).median()``, equal to it), computed by
+    :func:`bottleneck.move_median`.
     """
-    s = pd.Series(x)
-    med = s.rolling(window, center=True, min_periods=max(window // 4, 1)).median()
-    dev = s - med
+    half = (window - 1) // 2
+    med = bn.move_median(np.r_[x, np.full(half, np.nan)], window, min_count=max(window // 4, 1))[half:]
+    dev = x - med
     mad = np.nanmedian(np.abs(dev - np.nanmedian(dev)))
     if not mad > 0:
         return np.zeros(x.size, bool)
-    return (np.abs(dev) > k * 1.4826 * mad).to_numpy()
+    return np.abs(dev) > k * 1.4826 * mad
 
 
 def grid_fleet(

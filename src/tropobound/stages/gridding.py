@@ -52,9 +52,9 @@ __all__ = [
     "read_ztd_files",
 ]
 
-#: Station-years gridded at once inside a batch: bounds a job's rows in memory (64 station-years of 5-minute
-#: rows are about 7 million, 200 MB).
-CHUNK_STATION_YEARS = 64
+#: Station-years gridded at once inside a batch: bounds a job's rows in memory (32 station-years of 5-minute
+#: rows are about 3.4 million, 100 MB).
+CHUNK_STATION_YEARS = 32
 #: Rows per Parquet row group: a batch's read skips the groups of other stations by their statistics.
 ROW_GROUP = 1 << 15
 SUOMINET_SOURCE = "SuomiNet (UCAR) .plt files"
@@ -165,15 +165,24 @@ def parse_files(paths: Sequence[str | os.PathLike], file_numbers: Sequence[int])
     return rows.sort_values(["station", "time"], kind="stable", ignore_index=True), summary.record()
 
 
+def _batch_slices(rows: pd.DataFrame, split_at: Sequence[str]) -> list[slice]:
+    """Slices of rows sorted by station (sorted categories) that start at each id of ``split_at``."""
+    cut = np.searchsorted(np.asarray(rows["station"].cat.categories, dtype=object), np.asarray(split_at, dtype=object))
+    edges = np.unique(np.r_[0, np.searchsorted(rows["station"].cat.codes.to_numpy(), cut), len(rows)])
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
 def parse_group(
     paths: Sequence[str | os.PathLike],
     file_numbers: Sequence[int],
     rows_path: str | os.PathLike,
     summary_path: str | os.PathLike,
+    split_at: Sequence[str] = (),
 ) -> dict:
     """:func:`parse_files` streamed to Parquet: one file in memory at a time, its rows (sorted by station)
-    written as row groups of :data:`ROW_GROUP` rows, whose station statistics let a batch read only
-    its own; then the summary (JSON). Returns the summary."""
+    written as row groups of at most :data:`ROW_GROUP` rows that never straddle a station of ``split_at``
+    (the first station of each batch), so that a batch's read, by the row groups' station statistics,
+    reads its own rows only; then the summary (JSON). Returns the summary."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -186,7 +195,8 @@ def parse_group(
                 table = pa.Table.from_pandas(rows, preserve_index=False)
                 table = table.cast(table.schema.set(0, pa.field("station", pa.string())))
                 writer = writer or pq.ParquetWriter(tmp, table.schema)
-                writer.write_table(table, row_group_size=ROW_GROUP)
+                for part in _batch_slices(rows, split_at):
+                    writer.write_table(table.slice(part.start, part.stop - part.start), row_group_size=ROW_GROUP)
         finally:
             if writer is not None:
                 writer.close()
@@ -209,14 +219,18 @@ def read_summary(path: str | os.PathLike) -> dict:
 def parsed_loader(paths: Sequence[str | os.PathLike]) -> Callable[[Sequence[str]], pd.DataFrame]:
     """Rows of given stations from the groups' Parquet files (only the row groups holding them are read)."""
 
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     def load(stations: Sequence[str]) -> pd.DataFrame:
         want = [str(s) for s in stations]
-        parts = [pd.read_parquet(p, filters=[("station", "in", want)]) for p in paths]
-        parts = [p for p in parts if len(p)]
-        if not parts:
+        tables = [pq.read_table(p, filters=[("station", "in", want)], read_dictionary=["station"]) for p in paths]
+        tables = [t for t in tables if t.num_rows]
+        if not tables:
             return pd.DataFrame(columns=["station", "time", "ztd_mm"])
-        rows = pd.concat(parts, ignore_index=True)
-        return rows.assign(station=pd.Categorical(rows["station"].astype(str)))
+        rows = pa.concat_tables(tables).unify_dictionaries().to_pandas()  # station: one categorical
+        ids = rows["station"]
+        return rows.assign(station=ids.cat.reorder_categories(sorted(ids.cat.categories)))
 
     return load
 
