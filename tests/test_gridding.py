@@ -22,6 +22,8 @@ from tropobound.plan import (
 )
 from tropobound.stages.gridding import (
     GridPlan,
+    chunk_size,
+    chunk_starts,
     grid_batch,
     network_fleet,
     parse_files,
@@ -196,3 +198,10 @@ def test_row_groups_never_straddle_a_batch(sinex_files, tmp_path):
     assert all((hi < "S002") or (lo >= "S002") for lo, hi in spans)
     assert any(hi == "S001" for _lo, hi in spans) and any(lo == "S002" for lo, _hi in spans)
     assert max(meta.row_group(i).num_rows for i in range(meta.num_row_groups)) <= 1 << 15
+
+
+def test_chunks_follow_the_record_length():
+    """32 station-years a chunk: 32 stations of one year, 16 of two; the row groups' cut points are the first
+    station of each chunk of each batch."""
+    assert [chunk_size(y) for y in (0.5, 1, 2, 3, 100)] == [32, 32, 16, 10, 1]
+    assert chunk_starts([["C", "A", "B"], ["E", "D"]], 16.0) == ["A", "C", "D"]

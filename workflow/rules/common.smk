@@ -19,6 +19,7 @@ from tropobound.errors import ConfigError, InputError
 from tropobound.io.imu import recording_name
 from tropobound.io.residuals import fleet_index, open_source, station_chunk
 from tropobound.plan import groups_of_stations, inventory_years, ztd_file_groups, ztd_inventory
+from tropobound.stages.gridding import chunk_starts
 from tropobound.synthetic.fleet import station_names
 
 SYNTHETIC_INPUT = "resources/default_fleet.nc"

@@ -43,8 +43,8 @@ rule ztd_parse:
         runtime=lambda wc, attempt: int((5 + ztd_group_text_mb(wc) / 20) * attempt),
     params:
         file_numbers=ztd_group_numbers,
-        # row groups cut at the batches' first stations: a batch reads its own rows only
-        split_at=lambda wc: [b[0] for b in batches()],
+        # row groups cut where the batches' chunks start: a chunk of a batch reads its own rows only
+        split_at=lambda wc: chunk_starts(batches(), config_years()),
     script:
         "../scripts/ztd_parse.py"
 

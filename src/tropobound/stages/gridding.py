@@ -47,6 +47,8 @@ __all__ = [
     "plan_grid",
     "grid_batch",
     "fleet_coordinates",
+    "chunk_size",
+    "chunk_starts",
     "suominet_fleet",
     "network_fleet",
     "read_ztd_files",
@@ -165,6 +167,18 @@ def parse_files(paths: Sequence[str | os.PathLike], file_numbers: Sequence[int])
     return rows.sort_values(["station", "time"], kind="stable", ignore_index=True), summary.record()
 
 
+def chunk_size(years: float) -> int:
+    """Stations gridded at once in a batch of a record of ``years`` (:data:`CHUNK_STATION_YEARS`)."""
+    return max(1, int(CHUNK_STATION_YEARS / max(1.0, years)))
+
+
+def chunk_starts(batches: Sequence[Sequence[str]], years: float) -> list[str]:
+    """The first station of every chunk of every batch (each batch's stations sorted): where a parsing job
+    cuts its row groups (:func:`parse_group`), so that each of :func:`grid_batch`'s reads is one chunk's rows."""
+    k = chunk_size(years)
+    return [s for b in batches for s in sorted(b)[::k]]
+
+
 def _batch_slices(rows: pd.DataFrame, split_at: Sequence[str]) -> list[slice]:
     """Slices of rows sorted by station (sorted categories) that start at each id of ``split_at``."""
     cut = np.searchsorted(np.asarray(rows["station"].cat.categories, dtype=object), np.asarray(split_at, dtype=object))
@@ -181,8 +195,9 @@ def parse_group(
 ) -> dict:
     """:func:`parse_files` streamed to Parquet: one file in memory at a time, its rows (sorted by station)
     written as row groups of at most :data:`ROW_GROUP` rows that never straddle a station of ``split_at``
-    (the first station of each batch), so that a batch's read, by the row groups' station statistics,
-    reads its own rows only; then the summary (JSON). Returns the summary."""
+    (the first station of each chunk of each batch, :func:`chunk_starts`), so that a chunk's read, by the
+    row groups' station statistics, reads its own rows only; then the summary (JSON). Returns the
+    summary."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -217,14 +232,25 @@ def read_summary(path: str | os.PathLike) -> dict:
 
 
 def parsed_loader(paths: Sequence[str | os.PathLike]) -> Callable[[Sequence[str]], pd.DataFrame]:
-    """Rows of given stations from the groups' Parquet files (only the row groups holding them are read)."""
-
+    """Rows of given stations from the groups' Parquet files: each file's footer is read once, and of its row
+    groups only those whose station range meets the wanted stations' are read (the stations of a chunk are
+    a range of the sorted ids, and :func:`parse_group` cuts row groups where chunks start)."""
     import pyarrow as pa
+    import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
+    files = [pq.ParquetFile(p, read_dictionary=["station"]) for p in paths]
+    spans = [_station_spans(f.metadata) for f in files]
+
     def load(stations: Sequence[str]) -> pd.DataFrame:
-        want = [str(s) for s in stations]
-        tables = [pq.read_table(p, filters=[("station", "in", want)], read_dictionary=["station"]) for p in paths]
+        want = sorted(str(s) for s in stations)
+        lo, hi = want[0], want[-1]
+        tables = []
+        for f, span in zip(files, spans):
+            hit = [i for i, (a, b) in enumerate(span) if a <= hi and b >= lo]
+            if hit:
+                t = f.read_row_groups(hit)
+                tables.append(t.filter(pc.is_in(t["station"].cast(pa.string()), value_set=pa.array(want))))
         tables = [t for t in tables if t.num_rows]
         if not tables:
             return pd.DataFrame(columns=["station", "time", "ztd_mm"])
@@ -233,6 +259,16 @@ def parsed_loader(paths: Sequence[str | os.PathLike]) -> Callable[[Sequence[str]
         return rows.assign(station=ids.cat.reorder_categories(sorted(ids.cat.categories)))
 
     return load
+
+
+def _station_spans(meta) -> list[tuple[str, str]]:
+    """Smallest and largest station id of every row group (from the footer's statistics)."""
+    col = meta.schema.names.index("station")
+    out = []
+    for i in range(meta.num_row_groups):
+        st = meta.row_group(i).column(col).statistics
+        out.append((st.min, st.max) if st is not None and st.has_min_max else ("", "\U0010ffff"))
+    return out
 
 
 @dataclass(frozen=True)
@@ -411,8 +447,7 @@ def grid_batch(
         "ztd_range_m": ztd_range_m,
     }
     ids = sorted(map(str, stations))
-    years = max(1.0, (plan.end - plan.start) / np.timedelta64(365, "D"))
-    chunk_stations = chunk_stations or max(1, int(CHUNK_STATION_YEARS / years))
+    chunk_stations = chunk_stations or chunk_size(int(str(plan.end)[:4]) - int(str(plan.start)[:4]))
     parts, rejected = [], []
     for i in range(0, len(ids), chunk_stations):
         chunk = ids[i : i + chunk_stations]
