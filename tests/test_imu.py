@@ -173,6 +173,36 @@ def test_turn_on_bias_is_reported_and_removed():
     np.testing.assert_allclose(sp2["adev"].values, sp["adev"].values, rtol=1e-6)
 
 
+def test_spectra_equal_their_peers_and_say_where_each_bin_sits():
+    """The stage's estimates against the libraries of the field, recomputed here: the overlapping Allan
+    deviation is allantools' ``oadev`` of the bias-removed channel, the PSD is scipy.signal.welch's (one-sided
+    density halved: two-sided) averaged in log bins, and each bin sits at the mean frequency of its
+    ordinates, as its coordinate says."""
+    import allantools
+    import scipy.fft as sfft
+    from scipy import signal
+
+    rec = synthetic_recording("peer", 9, 0.2, 125.0, TRUTH)
+    params = ImuSpectraParams()
+    sp = spectra(rec, params)
+    assert sp["frequency"].attrs["long_name"] == "mean frequency of the PSD ordinates averaged in the bin"
+    for j in range(sp.sizes["channel"]):
+        y = rec["signal"].values[:, j] - rec["signal"].values[:, j].mean()
+        tau, adev, _err, _n = allantools.oadev(y, rate=125.0, data_type="freq", taus=sp["tau"].values)
+        np.testing.assert_allclose(sp["adev"].values[j], adev, rtol=1e-12)
+        np.testing.assert_allclose(sp["tau"].values, tau)
+        nper = sfft.prev_fast_len(y.size // params.segments, real=True)
+        f, S1 = signal.welch(y, fs=125.0, window="hann", nperseg=nper, noverlap=nper // 2)
+        S2 = S1.copy()
+        S2[1 : -1 if nper % 2 == 0 else None] /= 2  # 0 Hz and Nyquist were not doubled
+        edges = np.geomspace(f[1], f[-1], int(np.ceil(np.log10(f[-1] / f[1]) * params.bins_per_decade)) + 1)
+        idx = np.clip(np.searchsorted(edges, f[1:], side="right") - 1, 0, edges.size - 2)
+        members = [np.flatnonzero(idx == b) for b in range(edges.size - 1)]
+        members = [m for m in members if m.size]
+        np.testing.assert_allclose(sp["frequency"].values, [f[1:][m].mean() for m in members], rtol=1e-12)
+        np.testing.assert_allclose(sp["psd"].values[j], [S2[1:][m].mean() for m in members], rtol=1e-9)
+
+
 # --- the composite bound -------------------------------------------------------------------------------------
 
 

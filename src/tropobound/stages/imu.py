@@ -40,6 +40,10 @@ __all__ = [
 ]
 
 
+#: The spectra's frequency coordinate: what :func:`tropobound.spectral.psd.log_bins` places each bin at.
+FREQUENCY_ATTRS = {"units": "Hz", "long_name": "mean frequency of the PSD ordinates averaged in the bin"}
+
+
 @dataclass(frozen=True)
 class ImuSpectraParams:
     """How a recording's PSD is estimated (config ``imu.psd``)."""
@@ -154,7 +158,7 @@ def spectra(
             "kind": ("channel", rec["kind"].values),
             "units": ("channel", rec["units"].values),
             "source_units": ("channel", rec["source_units"].values),
-            "frequency": ("frequency", fb, {"units": "Hz", "long_name": "geometric centre of the bin"}),
+            "frequency": ("frequency", fb, FREQUENCY_ATTRS),
             "tau": ("tau", t, {"units": "s", "long_name": "Allan averaging time"}),
         },
         attrs={
@@ -217,7 +221,7 @@ def channel_envelope(specs: list[xr.Dataset]) -> xr.Dataset:
             "channel": specs[0]["channel"].values,
             "kind": ("channel", specs[0]["kind"].values),
             "units": ("channel", specs[0]["units"].values),
-            "frequency": ("frequency", common, {"units": "Hz", "long_name": "geometric centre of the bin"}),
+            "frequency": ("frequency", common, FREQUENCY_ATTRS),
         },
         attrs={"sample_interval_s": specs[0].attrs["sample_interval_s"], "psd_convention": PSD_CONVENTION},
     )
