@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
+from timing import rule_table  # benchmarks/timing.py
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {1000: 130.0, 10000: 900.0}  # whole-run seconds on 2 cores (issue 13)
@@ -49,17 +50,7 @@ def run_size(n: int, years: float, cores: int, keep: Path | None) -> tuple[float
         wall = time.perf_counter() - t0
         if res.returncode != 0:
             raise SystemExit(f"run of {n} stations failed:\n{res.stderr[-3000:]}")
-        rows = []
-        for tsv in (Path(d) / "results").rglob("benchmarks/*.tsv"):
-            b = pd.read_csv(tsv, sep="\t")
-            rows.append(
-                {"rule": rule_of(tsv), "s": b["s"].iloc[0], "cpu_s": b["cpu_time"].iloc[0], "rss": b["max_rss"].iloc[0]}
-            )
-        table = (
-            pd.DataFrame(rows)
-            .groupby("rule")
-            .agg(wall_s=("s", "sum"), cpu_s=("cpu_s", "sum"), peak_mib=("rss", "max"), jobs=("s", "size"))
-        )
+        table = rule_table((Path(d) / "results").rglob("benchmarks/*.tsv"), rule_of)
         sizes = {p.name: p.stat().st_size / 2**20 for p in (Path(d) / "results" / "report").glob("*.*")}
         copy = Path(d) / "results/data/residuals.nc"  # absent: validation read the input in place
         sizes["data/residuals.nc"] = copy.stat().st_size / 2**20 if copy.exists() else 0.0

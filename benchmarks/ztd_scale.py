@@ -29,11 +29,9 @@ import time
 from pathlib import Path
 
 import pandas as pd
+from timing import median_time, rule_table  # benchmarks/timing.py
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from timing import median_time  # noqa: E402
-
-from tropobound.synthetic.products import network, write_sinex_days  # noqa: E402
+from tropobound.synthetic.products import network, write_sinex_days
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = {1000: 300.0}  # 1,000 station-years on 2 cores (issue 25)
@@ -73,17 +71,7 @@ def run_size(n: int, cores: int, keep: Path | None) -> dict:
         wall = time.perf_counter() - t0
         if res.returncode != 0:
             raise SystemExit(f"run of {n} station-years failed:\n{res.stderr[-3000:]}")
-        jobs = []
-        for tsv in (Path(d) / "results" / "benchmarks").glob("*.tsv"):
-            b = pd.read_csv(tsv, sep="\t")
-            jobs.append(
-                {"rule": rule_of(tsv), "s": b["s"].iloc[0], "cpu_s": b["cpu_time"].iloc[0], "rss": b["max_rss"].iloc[0]}
-            )
-        table = (
-            pd.DataFrame(jobs)
-            .groupby("rule")
-            .agg(wall_s=("s", "sum"), cpu_s=("cpu_s", "sum"), peak_mib=("rss", "max"), jobs=("s", "size"))
-        )
+        table = rule_table((Path(d) / "results" / "benchmarks").glob("*.tsv"), rule_of)
         gz_mb = sum(f.stat().st_size for f in files) / 1e6
         return {"wall": wall, "table": table, "rows": rows, "bare": bare, "written": written, "gz_mb": gz_mb}
 
