@@ -28,6 +28,7 @@ from __future__ import annotations
 import gzip
 import io
 import os
+import re
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -167,13 +168,8 @@ class _Text:
         return [(first + k, t) for k, t in enumerate(text.splitlines()) if t[:1] == " " and t.strip()]
 
 
-def _all(data: bytes, sep: bytes, end: int) -> list[int]:
-    """Every position of ``sep`` in ``data[:end]`` (one pass of :meth:`bytes.find`)."""
-    out, pos = [], data.find(sep, 0, end)
-    while pos >= 0:
-        out.append(pos)
-        pos = data.find(sep, pos + 1, end)
-    return out
+#: A line that opens or closes a block.
+_MARK = re.compile(rb"\n[+-]")
 
 
 def sinex_blocks(data: bytes, path: Path) -> _Text:
@@ -182,7 +178,7 @@ def sinex_blocks(data: bytes, path: Path) -> _Text:
     out, current, start = {}, None, 0
     end = data.find(b"\n%=ENDTRO")
     data_end = end if end >= 0 else len(data)
-    marks = sorted(p + 1 for sep in (b"\n+", b"\n-") for p in _all(data, sep, data_end))
+    marks = [m.start() + 1 for m in _MARK.finditer(data, 0, data_end)]  # one pass of the C regex engine
     line, counted = 1, 0
     for h in marks:
         eol = data.find(b"\n", h)
