@@ -144,3 +144,22 @@ def test_a_1_00_site_id_is_read_in_degrees_minutes_seconds(tmp_path, net):
     want = net.lat_lon_h[:, :2].copy()
     want[0] = [-0.5, -0.25]
     np.testing.assert_allclose(tro.coords[["lat_deg", "lon_deg"]].to_numpy(), want, atol=1e-4)
+
+
+@pytest.mark.parametrize("extra", ["", "*a comment\n", "\n", "   \n"])
+def test_each_row_keeps_its_line_number(tmp_path, extra):
+    """The ``line`` of every solution row is its line in the file, whether the block is all data lines (numbered
+    in order) or holds a comment or an empty line (numbered one by one); a line of spaces is a line without an
+    epoch, named."""
+    from test_readers import SINEX, sinex_rows
+
+    rows = sinex_rows(20).splitlines(keepends=True)
+    text = SINEX.format(rows="".join(rows[:7] + [extra] + rows[7:]))
+    p = tmp_path / "d.TRO"
+    p.write_text(text)
+    want = [k + 1 for k, ln in enumerate(text.splitlines()) if ln.startswith(" WTZR 20:101")]
+    if extra.strip() or not extra.startswith(" "):
+        assert read_sinex_tro(p).solution["line"].tolist() == want
+    else:
+        with pytest.raises(InputError, match="line 24: a missing or non-numeric epoch"):
+            read_sinex_tro(p)

@@ -134,8 +134,10 @@ def sinex_epochs(year: np.ndarray, doy: np.ndarray, sec: np.ndarray, path, lines
             f"line {int(lines[i])}: bad SINEX epoch {int(year[i])}:{int(doy[i]):03d}:{int(sec[i]):05d} "
             "(day of year or seconds out of range)",
         )
-    start = (year - 1970).astype("datetime64[Y]").astype("datetime64[ns]")
-    return start + ((doy.astype(np.int64) - 1) * 86400 + sec.astype(np.int64)) * np.timedelta64(1, "s")
+    y0 = int(year.min()) if year.size else 1970
+    starts = (np.arange(y0, int(year.max(initial=y0)) + 1) - 1970).astype("datetime64[Y]").astype("datetime64[ns]")
+    seconds = (doy.astype(np.int64) - 1) * 86400 + sec.astype(np.int64)
+    return starts[year - y0] + seconds * np.timedelta64(1_000_000_000, "ns")
 
 
 def _read_bytes(path: Path) -> bytes:
@@ -156,7 +158,7 @@ class _Text:
 
     def line_of(self, pos: int) -> int:
         """1-based line number of the byte at ``pos``."""
-        return self.data.count(b"\n", 0, pos) + 1
+        return _line_at(self.data, pos)
 
     def rows(self, name: str) -> list[tuple[int, str]]:
         """The data lines of a (small) block with their line numbers; comments and blank lines left out."""
@@ -166,6 +168,11 @@ class _Text:
         first = self.line_of(a)
         text = self.data[a:b].decode("utf-8", "replace")
         return [(first + k, t) for k, t in enumerate(text.splitlines()) if t[:1] == " " and t.strip()]
+
+
+def _line_at(data: bytes, pos: int) -> int:
+    """1-based number of the line holding byte ``pos``."""
+    return data.count(b"\n", 0, pos) + 1
 
 
 #: A line that opens or closes a block.
@@ -179,19 +186,17 @@ def sinex_blocks(data: bytes, path: Path) -> _Text:
     end = data.find(b"\n%=ENDTRO")
     data_end = end if end >= 0 else len(data)
     marks = [m.start() + 1 for m in _MARK.finditer(data, 0, data_end)]  # one pass of the C regex engine
-    line, counted = 1, 0
     for h in marks:
         eol = data.find(b"\n", h)
         eol = len(data) if eol < 0 else eol
         name = data[h + 1 : eol].decode("utf-8", "replace").strip()
-        line, counted = line + data.count(b"\n", counted, h), h
         if data[h : h + 1] == b"+":
             if current is not None:
-                raise InputError(path, f"line {line}: block +{name} opens inside +{current}")
+                raise InputError(path, f"line {_line_at(data, h)}: block +{name} opens inside +{current}")
             current, start = name, eol + 1
         else:
             if current != name:
-                raise InputError(path, f"line {line}: -{name} closes a block that is not open")
+                raise InputError(path, f"line {_line_at(data, h)}: -{name} closes a block that is not open")
             out[current] = (start, h)
             current = None
     if current is not None:
@@ -267,7 +272,7 @@ def _unique(names: list[str]) -> list[str]:
     return [n if names.count(n) == 1 else f"{n}.{k}" for k, n in enumerate(names)]
 
 
-def _solution_table(block: bytes, offsets, numbers, names: list[str], path: Path) -> pd.DataFrame:
+def _solution_table(block: bytes, first: int, names: list[str], path: Path) -> pd.DataFrame:
     """The block as ``site`` (categorical), ``year``, ``doy``, ``sec`` and the parameters (floats)."""
     unique = _unique(names)
     cols = ["site", "year", "doy", "sec", *unique]
@@ -279,7 +284,7 @@ def _solution_table(block: bytes, offsets, numbers, names: list[str], path: Path
             io.BytesIO(block.replace(b":", b" ")), sep=r"\s+", header=None, names=cols, comment="*", dtype=dtypes
         )
     except (ValueError, pd.errors.ParserError) as exc:
-        raise _solution_error(block, offsets, numbers, names, path, exc) from None
+        raise _solution_error(block, *_numbered(block, first), names, path, exc) from None
 
 
 def solution_block(sx: _Text, names: list[str], path: Path) -> tuple[pd.DataFrame, np.ndarray]:
@@ -287,13 +292,22 @@ def solution_block(sx: _Text, names: list[str], path: Path) -> tuple[pd.DataFram
     column names after ``site``, ``year``, ``doy``, ``sec``) and each row's line number in the file; a
     malformed line, or one without an epoch or ``TROTOT``, is an error naming it."""
     a, b = sx.blocks["TROP/SOLUTION"]
-    block = sx.data[a:b]
-    offsets, newlines = _data_lines(block)
-    numbers = sx.line_of(a) + np.searchsorted(newlines, offsets)
-    df = _solution_table(block, offsets, numbers, names, path)
-    if len(df) != offsets.size or df[["year", "doy", "sec", "TROTOT"]].isna().any(axis=None):
-        raise _solution_error(block, offsets, numbers, names, path, None)
+    block, first = sx.data[a:b], sx.line_of(a)
+    df = _solution_table(block, first, names, path)
+    n = block.count(b"\n")
+    simple = block[:1] == b" " and block.count(b"\n ") == n - 1  # every line starts as a data line does
+    numbers = first + np.arange(n) if simple else _numbered(block, first)[1]
+    if simple and len(df) != n:  # a line of blanks is no row: number the data lines one by one
+        numbers = _numbered(block, first)[1]
+    if len(df) != numbers.size or df[["year", "doy", "sec", "TROTOT"]].isna().any(axis=None):
+        raise _solution_error(block, *_numbered(block, first), names, path, None)
     return df, numbers
+
+
+def _numbered(block: bytes, first: int) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets of the block's data lines and their line numbers in the file (the block's first line ``first``)."""
+    offsets, newlines = _data_lines(block)
+    return offsets, first + np.searchsorted(newlines, offsets)
 
 
 def _solution(sx: _Text, names: list[str], factors: list[float], path: Path) -> tuple[pd.DataFrame, dict]:
