@@ -17,12 +17,12 @@ Printed, measured in this run, per detector:
   for a range of ``glr`` thresholds, with the change-point detector's single point.
 
 With ``--residuals`` (netCDF files of ``residual(station, time)``, e.g. the workflow's
-``results/residuals/mops.nc`` from ``config/suominet_multiyear.yaml``), also the detections on real
+``results/residuals/mops/00000.nc`` from ``config/suominet_multiyear.yaml``, its one batch), also the detections on real
 residuals per station-year, by threshold, and the fraction of them that another station of the same
 file shares (same sign, within a day): a shift seen across a region is weather, not a station fault.
 
 Run:  .venv/bin/python benchmarks/fault_power.py [--years 25] [--reps 30] [--seed 1] [--days 365]
-      [--residuals results/residuals/mops.nc ...]
+      [--residuals results/residuals/mops/00000.nc ...]
 """
 
 from __future__ import annotations
