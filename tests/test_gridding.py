@@ -31,7 +31,6 @@ from tropobound.stages.gridding import (
     parsed_loader,
     plan_grid,
     read_summary,
-    write_parsed,
 )
 from tropobound.synthetic.products import network, write_ngl_archive, write_sinex_tro
 
@@ -138,11 +137,17 @@ def test_the_plan_refuses_a_listed_station_without_epochs_and_two_samplings(sine
 
 
 def test_a_batch_reads_only_its_stations_row_groups(sinex_files, tmp_path):
+    """The streamed group holds the in-memory parse's rows, and a read of one station returns its rows only."""
     rows, summary = parse_files(sinex_files, range(len(sinex_files)))
-    write_parsed(rows, summary, tmp_path / "g.parquet", tmp_path / "g.json")
+    written = parse_group(sinex_files, range(len(sinex_files)), tmp_path / "g.parquet", tmp_path / "g.json")
+    assert written == summary == json.loads((tmp_path / "g.json").read_text())
     got = parsed_loader([tmp_path / "g.parquet"])(["S003"])
     assert set(got["station"]) == {"S003"} and len(got) == (rows["station"] == "S003").sum()
-    assert json.loads((tmp_path / "g.json").read_text())["n_rows"] == len(rows)
+    cols = ["time", "file_no", "ztd_mm", "centre"]  # the same rows, in the file's order rather than by epoch
+    pd.testing.assert_frame_equal(
+        got[cols].sort_values(["time", "file_no"], ignore_index=True),
+        rows.loc[rows["station"] == "S003", cols].sort_values(["time", "file_no"], ignore_index=True),
+    )
 
 
 @pytest.mark.workflow
@@ -205,3 +210,11 @@ def test_chunks_follow_the_record_length():
     station of each chunk of each batch."""
     assert [chunk_size(y) for y in (0.5, 1, 2, 3, 100)] == [32, 32, 16, 10, 1]
     assert chunk_starts([["C", "A", "B"], ["E", "D"]], 16.0) == ["A", "C", "D"]
+
+
+def test_a_file_of_no_known_kind_is_told_so_by_the_plan_and_the_reader(tmp_path):
+    p = tmp_path / "delays.txt"
+    p.write_text("%=TRO 2.00\n")
+    for read in (ztd_inventory, network_fleet):
+        with pytest.raises(InputError, match="delays.txt: not a measured-delay file: SuomiNet .plt, troposphere SINEX"):
+            read([p])

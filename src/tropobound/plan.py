@@ -23,10 +23,10 @@ from tropobound.errors import InputError
 from tropobound.ids import check_id, check_ids
 from tropobound.io.networks import is_bernese, is_ngl, ngl_station, read_bernese_trp
 from tropobound.io.sinex import is_sinex, read_sinex_tro, sinex_site_codes
+from tropobound.io.ztd import PLT_NAME, UNKNOWN_FILE
 
 __all__ = ["FileInventory", "ztd_inventory", "ztd_file_groups", "groups_of_stations", "inventory_years"]
 
-_PLT = re.compile(r"^(?P<site>[A-Za-z0-9]{4})(?P<kind>dy|hr)_(?P<year>\d{4})\.plt(\.gz)?$")
 _NGL_YEAR = re.compile(r"^[A-Za-z0-9]{4}\.(?P<year>\d{4})\.")
 #: Text per byte of a compressed file (gzip of SINEX text is about 1:6 to 1:10): for sizing groups only.
 COMPRESSION = 8.0
@@ -93,13 +93,9 @@ def _entry(path: Path) -> tuple[str, tuple[str, ...], tuple[int, int]]:
         t = sol["time"].to_numpy()
         years = (int(str(t.min())[:4]), int(str(t.max())[:4])) if t.size else (1980, 1980)
         return "bernese", tuple(sorted(set(sol["station"]))), years
-    m = _PLT.match(name)
+    m = PLT_NAME.match(name)
     if not m:
-        raise InputError(
-            path,
-            "not a measured-delay file: SuomiNet .plt, troposphere SINEX (.TRO), NGL (SITE.YYYY.trop.zip) "
-            "or Bernese (.TRP)",
-        )
+        raise InputError(path, UNKNOWN_FILE)
     return "suominet", (check_id(m["site"].upper(), path),), (int(m["year"]), int(m["year"]))
 
 

@@ -538,7 +538,8 @@ def _same_station_and_epoch(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     code = pd.Categorical(df["station"]).codes.astype(np.int64)
     t = df["time"].to_numpy("datetime64[ns]").view(np.int64)
     order = np.lexsort((t, code))
-    same = (code[order][1:] == code[order][:-1]) & (t[order][1:] == t[order][:-1])
+    code, t = code[order], t[order]
+    same = (code[1:] == code[:-1]) & (t[1:] == t[:-1])
     in_dup = np.zeros(len(df), bool)
     in_dup[order[1:][same]] = in_dup[order[:-1][same]] = True
     return order, in_dup

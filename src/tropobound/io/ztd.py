@@ -29,11 +29,27 @@ import xarray as xr
 
 from tropobound.errors import InputError
 from tropobound.io.networks import is_bernese, is_ngl, read_bernese_trp, read_ngl
-from tropobound.io.sinex import ecef_to_geodetic, read_sinex_tro
+from tropobound.io.sinex import ecef_to_geodetic, is_sinex, read_sinex_tro
 
-__all__ = ["MINUTE", "read_plt", "robust_outliers", "grid_fleet", "product_rows", "read_sinex_tro", "ecef_to_geodetic"]
+__all__ = [
+    "MINUTE",
+    "PLT_NAME",
+    "UNKNOWN_FILE",
+    "read_plt",
+    "is_plt",
+    "robust_outliers",
+    "grid_fleet",
+    "product_rows",
+    "read_sinex_tro",
+    "ecef_to_geodetic",
+]
 
-_NAME = re.compile(r"^(?P<site>[A-Za-z0-9]{4})(?P<kind>dy|hr)_(?P<year>\d{4})\.plt(\.gz)?$")
+#: A SuomiNet file's name: ``{SITE}dy_{YEAR}.plt`` or ``{SITE}hr_{YEAR}.plt``, optionally gzipped.
+PLT_NAME = re.compile(r"^(?P<site>[A-Za-z0-9]{4})(?P<kind>dy|hr)_(?P<year>\d{4})\.plt(\.gz)?$")
+#: What a file of none of the read kinds is told.
+UNKNOWN_FILE = (
+    "not a measured-delay file: SuomiNet .plt, troposphere SINEX (.TRO), NGL (SITE.YYYY.trop.zip) or Bernese (.TRP)"
+)
 
 
 MINUTE = np.timedelta64(60, "s")
@@ -62,7 +78,7 @@ def read_plt(path: str | os.PathLike) -> pd.DataFrame:
         attribute ``site``.
     """
     path = Path(path)
-    m = _NAME.match(path.name)
+    m = PLT_NAME.match(path.name)
     if not m:
         raise InputError(path, "not a SuomiNet file name ({SITE}dy_{YEAR}.plt or {SITE}hr_{YEAR}.plt, optionally .gz)")
     opener = gzip.open if path.suffix == ".gz" else open
@@ -249,6 +265,11 @@ def grid_fleet(
     return ds, pd.DataFrame(rejected, columns=["station", "reason", "count"])
 
 
+def is_plt(path: str | os.PathLike) -> bool:
+    """A SuomiNet file by its suffix (``.plt``, ``.plt.gz``; :func:`read_plt` checks the rest of the name)."""
+    return Path(path).name.lower().endswith((".plt", ".plt.gz"))
+
+
 def product_rows(path: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, float | None]:
     """One network product file (SINEX_TRO, NGL, Bernese): its epochs (``station``, ``time``, ``ztd_mm``, ...,
     and each row's file centre, ``centre``), the coordinates it gives (indexed by station), its stated
@@ -261,6 +282,8 @@ def product_rows(path: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, f
         sol = read_bernese_trp(path)
         t = sol["time"].to_numpy()
         return sol.assign(centre=t.min() + (t.max() - t.min()) / 2), pd.DataFrame(), None
+    if not is_sinex(path):
+        raise InputError(path, UNKNOWN_FILE)
     f = read_sinex_tro(path)
     a, b = f.interval
     centre = a + (b - a) / 2 if a is not None else np.datetime64("NaT", "ns")

@@ -2,10 +2,10 @@
 
 The three steps of reading zenith total delays (rules ``ztd_parse``, ``ztd_plan``, ``ztd_grid``):
 
-1. :func:`parse_files`: one group of files (:func:`tropobound.plan.ztd_file_groups`) read by their own
+1. :func:`parse_group`: one group of files (:func:`tropobound.plan.ztd_file_groups`) read by their own
    readers into rows (``station``, ``time``, ``ztd_mm``, each row's file centre and file number, the
    meteorology of SuomiNet files) and a summary (stations, span, stated sampling, the coordinates the
-   files give), written as Parquet and JSON (:func:`write_parsed`).
+   files give), streamed to Parquet and JSON (:func:`parse_files` holds them in memory instead).
 2. :func:`plan_grid`: from every group's summary, the fleet's grid (step, offset, first and last year)
    and each station's coordinates, with the checks that need the whole network (one kind of input,
    one sampling, coordinates for every station, no site-code clash).
@@ -14,9 +14,8 @@ The three steps of reading zenith total delays (rules ``ztd_parse``, ``ztd_plan`
    (:func:`tropobound.io.sinex.resolve_duplicates`), screened and put on the grid
    (:func:`tropobound.io.ztd.grid_fleet`), a few stations at a time.
 
-No job holds more than its group or its batch. The library's one-process readers
-(:func:`tropobound.io.ztd.network_fleet`, :func:`~tropobound.io.ztd.suominet_fleet`) are the same three
-steps on one group and one batch.
+No job holds more than one file of its group, or its batch. The one-process readers (:func:`network_fleet`,
+:func:`suominet_fleet`, :func:`read_ztd_files`) are the same three steps on one group and one batch.
 """
 
 from __future__ import annotations
@@ -35,13 +34,12 @@ from tropobound.errors import InputError
 from tropobound.io.files import atomic_output, write_text
 from tropobound.io.networks import read_station_coordinates
 from tropobound.io.sinex import resolve_duplicates
-from tropobound.io.ztd import grid_fleet, product_rows, read_plt
+from tropobound.io.ztd import grid_fleet, is_plt, product_rows, read_plt
 
 __all__ = [
     "GridPlan",
     "parse_files",
     "parse_group",
-    "write_parsed",
     "read_summary",
     "parsed_loader",
     "plan_grid",
@@ -67,7 +65,7 @@ _SITE_COLUMNS = ["lat_deg", "lon_deg", "height_m", "site_code", "name"]
 def _read_file(path: Path, number: int) -> tuple[pd.DataFrame, pd.DataFrame, float | None, str]:
     """One file's rows (sorted by station and epoch, with ``file_no``), the coordinates it gives, its stated
     sampling (s) and its kind."""
-    if path.name.lower().endswith((".plt", ".plt.gz")):
+    if is_plt(path):
         rows = read_plt(path)
         rows, coords, sampling, kind = rows.assign(station=rows.attrs["site"]), pd.DataFrame(), None, "suominet"
     else:
@@ -218,13 +216,6 @@ def parse_group(
     record = summary.record()
     write_text(json.dumps(record, indent=1), summary_path)
     return record
-
-
-def write_parsed(rows: pd.DataFrame, summary: dict, rows_path: str | os.PathLike, summary_path: str | os.PathLike):
-    """Rows of :func:`parse_files` as Parquet (row groups of :data:`ROW_GROUP` rows) and their summary."""
-    with atomic_output(rows_path) as tmp:
-        rows.to_parquet(tmp, index=False, row_group_size=ROW_GROUP)
-    write_text(json.dumps(summary, indent=1), summary_path)
 
 
 def read_summary(path: str | os.PathLike) -> dict:
@@ -563,12 +554,9 @@ def network_fleet(
 
 
 def read_ztd_files(paths: list, stations_csv: str | None = None, **kw) -> tuple[xr.Dataset, pd.DataFrame]:
-    """SuomiNet files, or network products (SINEX, NGL, Bernese; these mixed), to one fleet dataset."""
-    from tropobound.plan import ztd_inventory
-
-    kinds = {f.kind == "suominet" for f in ztd_inventory(paths)}
-    if kinds == {False}:
+    """SuomiNet files, or network products (SINEX, NGL, Bernese; these mixed), to one fleet dataset (SuomiNet
+    files and products mixed, or SuomiNet files without ``stations_csv``, are errors of :func:`parse_files`
+    and :func:`plan_grid`)."""
+    if not any(is_plt(p) for p in paths):
         return network_fleet(paths, stations_csv, **{k: kw[k] for k in ("outlier_k", "ztd_range_m") if k in kw})
-    if not stations_csv:
-        raise InputError(str(paths[0]), "SuomiNet files need station coordinates (config ztd.stations_csv)")
     return suominet_fleet(paths, stations_csv, **kw)
