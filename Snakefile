@@ -30,6 +30,7 @@ include: "workflow/rules/bound.smk"
 include: "workflow/rules/verify.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/imu.smk"
+include: "workflow/rules/monitor.smk"
 
 
 rule all:

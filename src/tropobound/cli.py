@@ -5,6 +5,7 @@
     tropobound run [SNAKEMAKE ARGS]             snakemake (all targets; --cores 2 unless cores/jobs/profile given)
     tropobound rerun STATION [--model M] [ARGS]  recompute one station's PSD job and everything downstream
     tropobound report [PATH] [ARGS]             snakemake --report PATH (default results/report/report.html)
+    tropobound monitor MODEL [ARGS]             snakemake monitor with monitor.model MODEL (non-zero if exceeded)
 
 ``run`` ends with one line per fitted model: its sigma and tau, and the
 coverage requested and reached (the model file's claim). ``rerun`` finds the batch holding the station in the last run's
@@ -22,7 +23,7 @@ from pathlib import Path
 from tropobound.errors import InputError
 from tropobound.ids import check_id
 
-__all__ = ["main", "rerun_target", "model_summaries", "USAGE"]
+__all__ = ["main", "monitor", "rerun_target", "model_summaries", "USAGE"]
 
 #: The command's help, as plain text (the module docstring is the developers' reStructuredText).
 USAGE = """usage: tropobound COMMAND [ARGS]
@@ -32,6 +33,8 @@ commands:
                                     profile is given), then print each model's sigma, tau and coverage
   rerun STATION [--model M] [ARGS]  recompute the PSD job holding STATION and everything downstream
   report [PATH] [ARGS]              Snakemake's offline report (default results/report/report.html)
+  monitor MODEL [ARGS]              judge the configured data against the deployed model MODEL (a copy of a
+                                    fleet_model.json); exits non-zero when a station exceeds it
 
 options:
   -h, --help                        this help
@@ -99,6 +102,25 @@ def rerun_target(station: str, model: str = "", results: str | Path = "results")
     return str(prefix / "psd" / "batches" / f"{hit['batch'].iloc[0]}.nc")
 
 
+def monitor(args: list[str]) -> int:
+    """``tropobound monitor MODEL [ARGS]``: ``snakemake monitor`` with ``monitor.model`` set; Snakemake's status."""
+    import json
+
+    if not args or args[0].startswith("-"):
+        print(
+            "tropobound monitor: give the deployed model, e.g. tropobound monitor deployed/fleet_model.json",
+            file=sys.stderr,
+        )
+        return 2
+    setting = "monitor=" + json.dumps({"model": args[0]})
+    rest = list(args[1:])
+    if "--config" in rest:  # one --config: Snakemake keeps the last
+        rest.insert(rest.index("--config") + 1, setting)
+    else:
+        rest += ["--config", setting]
+    return _snakemake(["monitor", *rest])  # the rule monitor logs the verdict, naming the stations
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``tropobound`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -107,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
 
         print(f"tropobound {__version__}")
         return 0
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in ("run", "rerun", "report"):
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in ("run", "rerun", "report", "monitor"):
         print(USAGE, file=sys.stdout if argv[:1] in (["-h"], ["--help"]) else sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     cmd, rest = argv[0], argv[1:]
@@ -116,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         for line in model_summaries():
             print(line)
         return status
+    if cmd == "monitor":
+        return monitor(rest)
     if cmd == "report":
         path = rest.pop(0) if rest and not rest[0].startswith("-") else "results/report/report.html"
         return subprocess.call([sys.executable, "-m", "snakemake", "--report", path, *rest])

@@ -19,13 +19,21 @@ from pathlib import Path
 
 import numpy as np
 
-from tropobound.errors import InputError
+from tropobound.config import check_path
+from tropobound.errors import ConfigError, InputError
 from tropobound.ids import check_id, check_ids
 from tropobound.io.networks import is_bernese, is_ngl, ngl_station, read_bernese_trp
 from tropobound.io.sinex import is_sinex, read_sinex_tro, sinex_site_codes
 from tropobound.io.ztd import PLT_NAME, UNKNOWN_FILE
 
-__all__ = ["FileInventory", "ztd_inventory", "ztd_file_groups", "groups_of_stations", "inventory_years"]
+__all__ = [
+    "FileInventory",
+    "ztd_inventory",
+    "ztd_file_groups",
+    "groups_of_stations",
+    "inventory_years",
+    "deployed_model_path",
+]
 
 _NGL_YEAR = re.compile(r"^[A-Za-z0-9]{4}\.(?P<year>\d{4})\.")
 #: Text per byte of a compressed file (gzip of SINEX text is about 1:6 to 1:10): for sizing groups only.
@@ -154,3 +162,25 @@ def groups_of_stations(
     """The groups (by place in ``groups``) holding a file of any of ``stations``: what a batch's gridding reads."""
     want = set(stations)
     return [g for g, files in enumerate(groups) if any(want.intersection(inventory[k].stations) for k in files)]
+
+
+def deployed_model_path(value: str | None, run_dir: str | os.PathLike = ".") -> str:
+    """The ``monitor.model`` file, refused when unset, absent, or among the run's own results.
+
+    A model under the run's ``results/`` is an output of the run's rules: a
+    run could rewrite the very model it is monitoring against. Copy a
+    deployed model out first (the README's monitor section does).
+    """
+    if not value:
+        raise ConfigError("monitor.model", "no deployed model: set monitor.model to a fleet_model.json")
+    path = check_path(str(value), "monitor.model")
+    if not os.path.isfile(os.path.join(run_dir, path)):
+        raise ConfigError("monitor.model", f"{path!r} is not a file")
+    results = os.path.realpath(os.path.join(run_dir, "results"))
+    if os.path.commonpath([results, os.path.realpath(os.path.join(run_dir, path))]) == results:
+        raise ConfigError(
+            "monitor.model",
+            f"{path!r} is one of this run's results, which a run may rewrite: copy the deployed model out of "
+            "results/ and name the copy",
+        )
+    return path

@@ -18,7 +18,7 @@ from tropobound.config import check_config, check_path, check_window, clear_stal
 from tropobound.errors import ConfigError, InputError
 from tropobound.io.imu import recording_name
 from tropobound.io.residuals import fleet_index, open_source, station_chunk
-from tropobound.plan import groups_of_stations, inventory_years, ztd_file_groups, ztd_inventory
+from tropobound.plan import deployed_model_path, groups_of_stations, inventory_years, ztd_file_groups, ztd_inventory
 from tropobound.stages.gridding import chunk_starts
 from tropobound.synthetic.fleet import station_names
 

@@ -184,6 +184,25 @@ properties:
         type: boolean
         default: true
     additionalProperties: false
+  monitor:
+    description: the run's data judged against a deployed bound (snakemake monitor); the model is never refitted
+    type: object
+    default: {}
+    properties:
+      model:
+        description: a deployed fleet_model.json (not one of this run's results, which the run may rewrite)
+        type: ["string", "null"]
+        minLength: 1
+        default: null
+      confidence:
+        description: >-
+          family-wise per station: a station whose PSD lies at or below the bound raises a false alarm with
+          probability at most 1 - confidence
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.99
+    additionalProperties: false
   report:
     type: object
     default: {}

@@ -70,6 +70,8 @@ class Card:
     coverage: str
     plot: str = ""
     plot_caption: str = ""
+    check_name: str = "Kalman check"
+    verdicts: tuple[str, str] = ("HELD", "BROKEN")  # the words for holds and not
 
 
 def anchor(*parts: str) -> str:

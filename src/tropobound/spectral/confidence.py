@@ -1,4 +1,4 @@
-"""Sampling distribution of PSD estimates: equivalent degrees of freedom and upper confidence limits.
+"""Sampling distribution of PSD estimates: equivalent degrees of freedom, upper and lower confidence limits.
 
 A PSD estimate ``S_hat`` of a Gaussian process is approximately distributed as
 ``S chi2_nu / nu`` about the quantity it estimates (Percival & Walden 1993,
@@ -15,7 +15,14 @@ import numpy.typing as npt
 
 from tropobound.spectral.window import langel
 
-__all__ = ["lag_window_dof", "lag_window_bandwidth", "upper_limit", "segment_upper_limits"]
+__all__ = [
+    "lag_window_dof",
+    "lag_window_bandwidth",
+    "upper_limit",
+    "lower_limit",
+    "segment_upper_limits",
+    "segment_dof",
+]
 
 
 def lag_window_dof(n_pairs: npt.ArrayLike, dt: float, T1: float, T2: float) -> np.ndarray:
@@ -98,6 +105,37 @@ def upper_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.n
     return S * (nu / (2.0 * gammaincinv(nu / 2.0, 1.0 - confidence)))[inverse.reshape(dof.shape)]
 
 
+def lower_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.ndarray:
+    """One-sided lower confidence limit of a PSD estimate: ``S dof / chi2.ppf(confidence, dof)``.
+
+    The estimated quantity lies above it with probability ``confidence`` (in
+    (0, 1)); ``S`` in u**2/Hz, ``dof`` broadcast against it.
+    """
+    from scipy.special import gammaincinv
+
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    S = np.asarray(S, dtype=float)
+    dof = np.asarray(dof, dtype=float)
+    nu, inverse = np.unique(dof, return_inverse=True)
+    return S * (nu / (2.0 * gammaincinv(nu / 2.0, confidence)))[inverse.reshape(dof.shape)]
+
+
+def segment_dof(
+    n_pairs: np.ndarray, frequency: np.ndarray, dt: float, T1: float, T2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Equivalent degrees of freedom of Eq. 13 estimates (rows of segments): ``(S,)`` away from 0 Hz and
+    Nyquist, and ``(S, F)`` per frequency, halved within half a bandwidth of either; NaN for a row without a
+    valid pair at some lag (a fault's)."""
+    K = n_pairs.shape[-1] - 1
+    ok = n_pairs.min(axis=-1) > 0
+    dof = np.full(n_pairs.shape[0], np.nan)
+    dof[ok] = lag_window_dof(n_pairs[ok], dt, T1, T2)
+    half = lag_window_bandwidth(K, dt, T1, T2) / 2
+    per_f = np.where((frequency < half) | (frequency > frequency[-1] - half), 0.5, 1.0)
+    return dof, dof[:, None] * per_f
+
+
 def segment_upper_limits(
     psd: np.ndarray, n_pairs: np.ndarray, frequency: np.ndarray, dt: float, T1: float, T2: float, confidence: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -115,12 +153,8 @@ def segment_upper_limits(
     upper : numpy.ndarray
         ``(S, F)``, u**2/Hz.
     """
-    K = n_pairs.shape[-1] - 1
     ok = n_pairs.min(axis=-1) > 0
-    dof = np.full(n_pairs.shape[0], np.nan)
-    dof[ok] = lag_window_dof(n_pairs[ok], dt, T1, T2)
-    half = lag_window_bandwidth(K, dt, T1, T2) / 2
-    per_f = np.where((frequency < half) | (frequency > frequency[-1] - half), 0.5, 1.0)
+    dof, per_f = segment_dof(n_pairs, frequency, dt, T1, T2)
     upper = np.full(np.shape(psd), np.nan)
-    upper[ok] = upper_limit(psd[ok], dof[ok, None] * per_f, confidence)
+    upper[ok] = upper_limit(psd[ok], per_f[ok], confidence)
     return dof, upper

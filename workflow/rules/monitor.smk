@@ -1,0 +1,44 @@
+# The monitor (README: "Monitoring a deployed bound"): the run's data, estimated as a fit estimates it
+# (rule psd_batch), judged against a deployed model (`monitor.model`) that no rule writes or refits.
+# monitor_check writes the tables and the page; the target `monitor` fails when a segment exceeds, so
+# `snakemake monitor` exits non-zero and the tables stay (they are monitor_check's outputs).
+
+
+def monitor_model(wildcards):
+    try:
+        return deployed_model_path(config["monitor"]["model"])
+    except ConfigError as exc:
+        raise WorkflowError(str(exc))
+
+
+rule monitor_check:
+    input:
+        bundles=batch_files(".nc"),
+        model=monitor_model,
+    output:
+        segments="results/{run}monitor/segments.csv",
+        exceedances="results/{run}monitor/exceedances.csv",
+        summary="results/{run}monitor/summary.json",
+        page="results/{run}monitor/monitor.html",
+    log:
+        "logs/{run}monitor.log",
+    conda:
+        CONDA_ENV
+    resources:
+        mem_mb=1500,
+        runtime=30,
+    params:
+        confidence=config["monitor"]["confidence"],
+    script:
+        "../scripts/monitor.py"
+
+
+rule monitor:
+    input:
+        summaries=[f"{prefix}monitor/summary.json" for _name, prefix, _input in runs()],
+    log:
+        "logs/monitor_verdict.log",
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/monitor_verdict.py"

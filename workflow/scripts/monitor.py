@@ -1,0 +1,27 @@
+"""New data judged against a deployed bound: segments, exceedances, summary and page (rule monitor_check)."""
+
+import json
+
+from tropobound.io.files import write_text
+from tropobound.report.monitor import monitor_page
+from tropobound.stages.monitor import exceedances, monitor_bundles, monitor_summary, read_deployed
+from tropobound.stages.runlog import logged
+
+with logged(snakemake.log[0]) as log:
+    path = snakemake.input.model
+    model = read_deployed(path)
+    confidence = float(snakemake.params.confidence)
+    segments, positions, exceeding = monitor_bundles(snakemake.input.bundles, model, path, confidence)
+    summary = monitor_summary(segments, model, path, confidence)
+    segments.to_csv(snakemake.output.segments, index=False)
+    exceedances(segments).to_csv(snakemake.output.exceedances, index=False)
+    write_text(json.dumps(summary, indent=2), snakemake.output.summary)
+    write_text(monitor_page(segments, summary, model, exceeding, positions), snakemake.output.page)
+    log.info("%s", summary["statement"])
+    log.info(
+        "%d stations: %d exceed (%s), %d too short to judge",
+        summary["n_stations"],
+        len(summary["exceeding_stations"]),
+        ", ".join(summary["exceeding_stations"][:20]),
+        len(summary["too_short_stations"]),
+    )
