@@ -182,6 +182,20 @@ def clear_stale_snakemake_locks(run_dir: str | os.PathLike) -> list[str]:
     return removed
 
 
+def _check_groups(groups: Mapping | None) -> None:
+    """``bound.groups``: increasing latitude edges, a column for ``by: column``, each month in one season."""
+    if not groups:
+        return
+    edges = groups.get("edges")
+    if edges is not None and not all(a < b for a, b in zip(edges, edges[1:])):
+        raise ConfigError("bound.groups.edges", f"latitude edges must increase, got {list(edges)}")
+    if groups["by"] == "column" and not groups.get("column"):
+        raise ConfigError("bound.groups.column", "by: column needs column, a station coordinate of the residual file")
+    months = [m for ms in (groups.get("seasons") or {}).values() for m in ms]
+    if len(months) != len(set(months)):
+        raise ConfigError("bound.groups.seasons", f"a month is in two seasons: {groups['seasons']}")
+
+
 def check_config(config: Mapping) -> list[str]:
     """Refuse inconsistent settings of a validated configuration; return warnings.
 
@@ -220,6 +234,7 @@ def check_config(config: Mapping) -> list[str]:
             f"tau_s is set but tau_criterion is {b['tau_criterion']!r}, which "
             "chooses tau itself; set tau_criterion: fixed or remove tau_s",
         )
+    _check_groups(b.get("groups"))
     _check_grid(config["imu"]["bound"]["tau_grid"], "imu.bound.tau_grid")
     if "dask" in config:
         try:

@@ -56,3 +56,31 @@ rule fit_bound:
         cache=cache_dir(),
     script:
         "../scripts/fit_bound.py"
+
+
+rule bound_groups:
+    input:
+        summaries=batch_files(".summary.nc"),
+        residuals=run_input,
+        model="results/{run}model/fleet_model.json",
+    output:
+        groups="results/{run}model/groups.json",
+        table="results/{run}model/groups.csv",
+    log:
+        "logs/{run}bound_groups.log",
+    benchmark:
+        "results/{run}benchmarks/bound_groups.tsv"
+    conda:
+        CONDA_ENV
+    resources:
+        mem_mb=1500,
+        runtime=30,
+    params:
+        groups=groups_settings(),
+        bound=fit_settings(),
+        level=config["bound"]["coverage"],
+        margin_db=config["bound"]["margin_db"],
+        by_year=config["coverage"]["by_year"],
+        cache=cache_dir(),
+    script:
+        "../scripts/bound_groups.py"

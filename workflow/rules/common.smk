@@ -20,6 +20,7 @@ from tropobound.io.imu import recording_name
 from tropobound.io.residuals import fleet_index, open_source, station_chunk
 from tropobound.plan import deployed_model_path, groups_of_stations, inventory_years, ztd_file_groups, ztd_inventory
 from tropobound.stages.gridding import chunk_starts
+from tropobound.stages.groups import group_settings
 from tropobound.synthetic.fleet import station_names
 
 SYNTHETIC_INPUT = "resources/default_fleet.nc"
@@ -333,6 +334,7 @@ def run_targets(prefix):
         f"{prefix}verify/verify.json",
         f"{prefix}verify/model_comparison.csv",
         f"{prefix}verify/bias.csv",
+        *([f"{prefix}model/groups.json"] if groups_settings() else []),
     ]
 
 
@@ -367,13 +369,26 @@ def model_settings():
     """The configuration a fleet model depends on: recorded in its provenance, a rerun trigger of the fit only."""
     keys = ("residuals", "variable", "ztd", "window", "segmentation", "classification", "validation", "bound")
     ztd = {k: v for k, v in config["ztd"].items() if k != "group_mb"}  # how the files are read, not what
-    return {**{k: config[k] for k in keys}, "ztd": ztd, "psd": psd_settings()}
+    bound = {k: v for k, v in config["bound"].items() if k != "groups"}  # the group bounds' own rule reads it
+    return {**{k: config[k] for k in keys}, "ztd": ztd, "bound": bound, "psd": psd_settings()}
 
 
 def fit_settings():
     """The `bound` keys a fit depends on (not `margin_db`, which only `fit_bound` applies, nor the coverage level,
     which only the calibration's quantile reads)."""
-    return {k: v for k, v in config["bound"].items() if k not in ("margin_db", "coverage", "coverage_strict")}
+    skip = ("margin_db", "coverage", "coverage_strict", "groups")
+    return {k: v for k, v in config["bound"].items() if k not in skip}
+
+
+def groups_settings():
+    """`bound.groups` with its defaults (None: no groups)."""
+    return group_settings(config["bound"].get("groups"))
+
+
+def season_settings():
+    """The seasons a PSD job cuts its segments at (`bound.groups` by season), else None."""
+    g = groups_settings()
+    return g["seasons"] if g and g["by"] == "season" else None
 
 
 def imu_settings(*keys):

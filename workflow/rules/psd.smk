@@ -32,5 +32,6 @@ rule psd_batch:
         psd=psd_settings(),
         segmentation=config["segmentation"],
         classification=config["classification"],
+        seasons=season_settings(),
     script:
         "../scripts/psd_batch.py"

@@ -7,6 +7,7 @@ from tropobound.io.products import write_psd_bundle
 from tropobound.io.residuals import open_validated
 from tropobound.report.summaries import batch_summary
 from tropobound.stages.coverage import held_out_envelopes
+from tropobound.stages.groups import batch_season_envelopes
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 
@@ -21,8 +22,11 @@ with logged(snakemake.log[0]) as log:
     write_psd_bundle(spectra, snakemake.output.psd, batch=snakemake.wildcards.batch)
     write_netcdf(batch_envelope(spectra), snakemake.output.envelope)
     segments_table(spectra).to_csv(snakemake.output.segments, index=False)
-    held_out = held_out_envelopes(spectra, batch["time"].values[0])
-    write_netcdf(xr.merge([batch_summary(spectra), held_out], combine_attrs="drop_conflicts"), snakemake.output.summary)
+    parts = [batch_summary(spectra), held_out_envelopes(spectra, batch["time"].values[0])]
+    if snakemake.params.seasons:  # bound.groups by season: the segments cut at the seasons, estimated again
+        kw = {"threads": snakemake.threads, "scheduler": snakemake.resources.dask_scheduler}
+        parts.append(batch_season_envelopes(batch, spectra, params, snakemake.params.seasons, **kw))
+    write_netcdf(xr.merge(parts, combine_attrs="drop_conflicts"), snakemake.output.summary)
     log.info(
         "%d stations, %d segments, Dask scheduler %s (%d threads)",
         len(stations),

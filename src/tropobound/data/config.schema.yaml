@@ -165,6 +165,27 @@ properties:
         type: number
         minimum: 0
         default: 0
+      groups:
+        description: >-
+          one bound per group besides the global one (model/groups.json): stations by latitude band, Koeppen-Geiger
+          climate class or a station coordinate of the residual file, or segments by season; null: none
+        type: ["object", "null"]
+        default: null
+        properties:
+          by: {type: string, enum: [latitude, climate, column, season]}
+          edges:
+            description: latitude band edges (degrees, increasing), for by latitude
+            type: array
+            items: {type: number, minimum: -90, maximum: 90}
+            minItems: 2
+          column: {type: string, minLength: 1, description: "a station coordinate of the residual file, for by column"}
+          seasons:
+            description: season name -> months (1-12), for by season (default DJF, MAM, JJA, SON)
+            type: object
+            minProperties: 1
+            additionalProperties: {type: array, items: {type: integer, minimum: 1, maximum: 12}, minItems: 1}
+        required: [by]
+        additionalProperties: false
       filter:
         description: the user's filter, for tau_criterion min_predicted_variance (the worked example's receiver)
         type: object

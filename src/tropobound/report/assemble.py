@@ -16,6 +16,7 @@ from tropobound.report.figures import (
     BOUND_NAMES,
     envelope_of,
     fig_coverage,
+    fig_groups,
     fig_imu_allan,
     fig_imu_feasible,
     fig_imu_psd,
@@ -33,6 +34,7 @@ from tropobound.report.html import (
     envelope_plot,
     figure_block,
     frontier_plot,
+    group_map,
     plot_block,
     plot_html,
     render_html,
@@ -48,6 +50,7 @@ from tropobound.report.tables import (
     coverage_statement,
     criteria_table,
     faults_table,
+    groups_table,
     held_out_table,
     imu_tables,
     model_table,
@@ -91,6 +94,7 @@ FIGURE_KINDS = {
     "station_psds": ("Stations", "segment PSDs against the bound"),
     "window": ("Method", "Figure 2: the Langel window"),
     "models": ("Method", "residual models compared"),
+    "groups": ("Bound", "the bounds per group"),
     "imu_psd": ("Inertial sensors", "Figure 5: PSDs, datasheet and bound"),
     "imu_allan": ("Inertial sensors", "Allan deviations"),
     "imu_feasible": ("Inertial sensors", "the feasible set of bounds"),
@@ -398,6 +402,8 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
                 "coverage",
                 run.name or "fleet",
             )
+        if run.groups:
+            _add_groups(run, head, table_section, add_new, html_section)
         for d in [d for d in run.figures if d["section"] != head]:  # the station pages
             copy(run.figdir, d)
     if imu is not None:
@@ -427,6 +433,34 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
     html_path.write_text(render_html(cards, list(sections.values())))
     (figdir / FIGURE_INDEX).write_text(json.dumps(records, indent=1))
     return {"pdf": pdf_path, "html": html_path, "figures": figures}
+
+
+def _add_groups(run: RunSummary, head: str, table_section, add_new, html_section) -> None:
+    """The run's bounds per group: their table, one figure of all the bounds and (station groups) a map."""
+    title = f"Bounds per group: {run_title(run)}"
+    excluded = run.groups[0].get("season_pieces_excluded")
+    note = f" ({excluded} season pieces shorter than a segment's minimum length excluded)" if excluded else ""
+    table = groups_table(run.groups)
+    table_section(
+        f"tropobound report: {title}",
+        title,
+        [(f"The bounds per group{note}", table)],
+        [(f"The bounds per group{note}", table)],
+    )
+    caption = (
+        "Each group's calibrated bound (sampled PSD) against the global one; a group offered the global "
+        "bound (too few units for the level) has no line of its own."
+    )
+    add_new(fig_groups(run), f"groups_{run.name or 'fleet'}", title, caption, "groups", run.name or "fleet")
+    if run.groups[1].get("held_out") != "station_season" and {"lat", "lon"} <= set(run.margins.columns):
+        html_section(title).blocks.append(
+            plot_block(
+                "Groups on the map",
+                "Each station at its position, coloured by its group.",
+                group_map(run.margins, run.groups, f"Groups, {run_title(run)}"),
+                anchor(title, "map"),
+            )
+        )
 
 
 def _card(run: RunSummary, head: str) -> Card:

@@ -449,6 +449,37 @@ def fig_models(runs: list[RunOutputs | RunSummary]) -> Figure:
     return fig
 
 
+def fig_groups(run: RunSummary) -> Figure:
+    """The bounds per group on one figure (the global bound thick, black), log-log."""
+    from tropobound.noise.models import model_from_components
+
+    fig = Figure(figsize=WIDE)
+    ax = fig.subplots()
+    f = run.envelope["frequency"].values
+    sel = f > 0
+    dt = float(run.model["sample_interval_s"])
+    ax.loglog(
+        f[sel], run.envelope["bound"].values[sel], lw=2.2, color="black", label=f"global: {bound_label(run.model)}"
+    )
+    for g in run.groups[1:]:
+        if g.get("fallback"):
+            continue
+        psd = model_from_components(g["components"]).sampled_psd(f, dt)
+        ax.loglog(
+            f[sel],
+            psd[sel],
+            lw=1.2,
+            label=f"{g['name']}: sigma {100 * g['sigma_m']:.2f} cm, tau {g['tau_s'] / 3600:.2f} h",
+        )
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
+    ax.set_title("Bounds per group (bound.groups) and the global bound")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def _imu_panels(imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c, e: f"{c} ({e['units']})") -> Figure:
     """One panel per channel, two columns; ``draw(ax, channel, entry)`` draws its curves."""
     chans = [str(c) for c in imu.envelope["channel"].values]

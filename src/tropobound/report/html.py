@@ -35,6 +35,7 @@ __all__ = [
     "envelope_plot",
     "frontier_plot",
     "station_map",
+    "group_map",
     "render_html",
 ]
 
@@ -220,6 +221,33 @@ def station_map(margins: pd.DataFrame, title: str):
             hovertemplate="%{text}<br>lat %{y:.3f}, lon %{x:.3f}<br>margin %{marker.color:.2f} dB<extra></extra>",
         )
     )
+    fig.update_layout(
+        title=title,
+        xaxis={"title": "longitude (deg)"},
+        yaxis={"title": "latitude (deg)", "scaleanchor": "x"},
+        height=480,
+        margin={"l": 60, "r": 20, "t": 50, "b": 50},
+    )
+    return fig
+
+
+def group_map(positions: pd.DataFrame, groups: list[dict], title: str):
+    """The stations at their positions, one colour per group (``groups.json`` rows after the global one)."""
+    import plotly.graph_objects as go
+
+    fig = go.Figure()
+    for g in groups[1:]:
+        m = positions[positions["station"].isin(g["stations"])]
+        fig.add_trace(
+            go.Scatter(
+                x=m["lon"],
+                y=m["lat"],
+                mode="markers",
+                name=str(g["name"]),
+                text=m["station"].astype(str),
+                hovertemplate="%{text}<br>lat %{y:.3f}, lon %{x:.3f}<extra>" + str(g["name"]) + "</extra>",
+            )
+        )
     fig.update_layout(
         title=title,
         xaxis={"title": "longitude (deg)"},

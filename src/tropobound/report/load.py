@@ -62,6 +62,7 @@ class RunSummary:
     coverage_margins: pd.DataFrame | None = None  # model/coverage.csv: the envelope-setting units per frequency
     bias: pd.DataFrame | None = None  # verify/bias.csv: per station, the bias bounds (noise.bias)
     frontier: pd.DataFrame | None = None  # model/frontier.csv: the tightest bound per tau
+    groups: list | None = None  # model/groups.json: the bounds per group (bound.groups), the global row first
 
 
 def load_run(
@@ -140,6 +141,9 @@ def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummar
         coverage_margins=pd.read_csv(p / "model" / "coverage.csv"),
         bias=read_table(p / "verify" / "bias.csv"),
         frontier=pd.read_csv(p / "model" / "frontier.csv"),
+        groups=json.loads((p / "model" / "groups.json").read_text())
+        if (p / "model" / "groups.json").exists()
+        else None,
     )
 
 

@@ -277,3 +277,24 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
             held_out_table([r for e in model["channels"].values() for r in e["coverage"].get("setting_units", [])]),
         ),
     ]
+
+
+def groups_table(groups: list[dict]) -> pd.DataFrame:
+    """``groups.json`` as a table: each group's bound, units, coverage and Kalman check (the global row first)."""
+    rows = []
+    for g in groups:
+        reached = g.get("coverage_reached")
+        rows.append(
+            {
+                "group": g["name"],
+                "stations": len(g["stations"]),
+                "units held out": f"{g.get('n_units')} {g.get('held_out', '')}",
+                "sigma (cm)": f"{100 * g['sigma_m']:.2f}",
+                "tau (h)": f"{g['tau_s'] / 3600:.2f}",
+                "coverage requested": "" if g.get("coverage_requested") is None else f"{g['coverage_requested']:g}",
+                "coverage reached": "" if reached is None else f"{reached:.3f}",
+                "Kalman check (envelope)": {True: "holds", False: "BROKEN", None: ""}[g.get("kalman_holds")],
+                "note": g.get("warning") or ("the global model" if g["kind"] == "global" else ""),
+            }
+        )
+    return pd.DataFrame(rows)

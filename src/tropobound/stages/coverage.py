@@ -65,6 +65,9 @@ __all__ = [
     "Calibration",
     "record_years",
     "held_out_envelopes",
+    "envelopes_by",
+    "constraint_count",
+    "constraint_coords",
     "unit_rows",
     "leave_one_out",
     "conformal_rank",
@@ -86,6 +89,7 @@ _UNITS = {
     "station": ("stations", "a new station of the same population"),
     "station_year": ("station-years", "a new year of one of the fleet's stations"),
     "recording": ("recordings", "a new recording of the same sensor model"),
+    "station_season": ("station-seasons", "a new station's season of the same population"),
 }
 
 #: What a held-out unit is, in the words of the coverage statement.
@@ -221,8 +225,6 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
         ``held_out_envelope`` (m2/Hz) on ``(station, record_year, constraint)``,
         ``-inf`` where a station has no segment in a year.
     """
-    f = spectra[0]["frequency"].values
-    fu = spectra[0]["unstable_frequency"].values if "unstable_frequency" in spectra[0].coords else np.zeros(0)
     years_of = []
     for ds in spectra:
         keep = ds["in_envelope"].values.astype(bool)
@@ -230,24 +232,11 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
     years = np.unique(np.concatenate(years_of)) if years_of else np.zeros(0, np.int32)
     if years.size == 0:
         years = np.zeros(1, np.int32)
-    env = np.full((len(spectra), years.size, f.size + fu.size), -np.inf)
-    for i, (ds, yr) in enumerate(zip(spectra, years_of)):
-        keep = ds["in_envelope"].values.astype(bool)
-        if not keep.any():
-            continue
-        p = ds["psd_upper" if "psd_upper" in ds else "psd"].values[keep]
-        if fu.size:
-            u = ds["unstable_psd_upper"].values[keep]
-            p = np.concatenate([p, np.where(np.isfinite(u), u, -np.inf)], axis=1)
-        for j, y in enumerate(years):
-            sel = yr == y
-            if sel.any():
-                env[i, j] = p[sel].max(axis=0)
     return xr.Dataset(
         {
             "held_out_envelope": (
                 ("station", "record_year", "constraint"),
-                env,
+                envelopes_by(spectra, years_of, years),
                 {
                     "units": "m2 Hz-1",
                     "long_name": "envelope of the station's non-fault segments of the record year (as the fit takes)",
@@ -261,19 +250,63 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
                 years.astype(np.int32),
                 {"long_name": "365.25-day span from the record's first epoch holding the segment's mid-point"},
             ),
-            "constraint_frequency": (
-                "constraint",
-                np.concatenate([f, fu]),
-                {"units": "Hz", "long_name": "frequency of the bound's constraint"},
-            ),
-            "constraint_grid": (
-                "constraint",
-                np.array(["eq13"] * f.size + ["unstable"] * fu.size, dtype=object),
-                {"long_name": "eq13: the Eq. 13 grid; unstable: the unstable segments' periodogram bins"},
-            ),
+            **constraint_coords(spectra[0]),
         },
         attrs={"record_start": str(np.datetime_as_string(t0, unit="s"))},
     )
+
+
+def _constraint_values(ds: xr.Dataset, keep: np.ndarray) -> np.ndarray:
+    """The kept segments' values on the bound's constraints: ``psd_upper`` (else ``psd``), then the unstable
+    periodogram limits (``-inf`` where a segment has none)."""
+    p = ds["psd_upper" if "psd_upper" in ds else "psd"].values[keep]
+    if "unstable_frequency" in ds.coords and ds.sizes["unstable_frequency"]:
+        u = ds["unstable_psd_upper"].values[keep]
+        p = np.concatenate([p, np.where(np.isfinite(u), u, -np.inf)], axis=1)
+    return p
+
+
+def constraint_count(ds: xr.Dataset) -> int:
+    """Length of the ``constraint`` axis of a station's spectra: Eq. 13 frequencies and unstable bins."""
+    return ds.sizes["frequency"] + (ds.sizes["unstable_frequency"] if "unstable_frequency" in ds.coords else 0)
+
+
+def envelopes_by(spectra: Sequence[xr.Dataset], labels: Sequence[np.ndarray], values: np.ndarray) -> np.ndarray:
+    """Per station and label value, the envelope of its non-fault segments bearing that label.
+
+    ``labels[i]`` holds one label per *non-fault* segment of ``spectra[i]``
+    (in order); returns ``(station, value, constraint)`` m2/Hz, ``-inf`` where
+    a station has no segment with the label.
+    """
+    env = np.full((len(spectra), len(values), constraint_count(spectra[0])), -np.inf)
+    for i, (ds, lab) in enumerate(zip(spectra, labels)):
+        keep = ds["in_envelope"].values.astype(bool)
+        if not keep.any():
+            continue
+        p = _constraint_values(ds, keep)
+        for j, v in enumerate(values):
+            sel = np.asarray(lab) == v
+            if sel.any():
+                env[i, j] = p[sel].max(axis=0)
+    return env
+
+
+def constraint_coords(ds: xr.Dataset) -> dict:
+    """The ``constraint`` axis's coordinates of a station's spectra: the Eq. 13 grid, then the unstable bins."""
+    f = ds["frequency"].values
+    fu = ds["unstable_frequency"].values if "unstable_frequency" in ds.coords else np.zeros(0)
+    return {
+        "constraint_frequency": (
+            "constraint",
+            np.concatenate([f, fu]),
+            {"units": "Hz", "long_name": "frequency of the bound's constraint"},
+        ),
+        "constraint_grid": (
+            "constraint",
+            np.array(["eq13"] * f.size + ["unstable"] * fu.size, dtype=object),
+            {"long_name": "eq13: the Eq. 13 grid; unstable: the unstable segments' periodogram bins"},
+        ),
+    }
 
 
 def unit_rows(held_out: Sequence[xr.Dataset], by_year: bool) -> tuple[str, list[str], np.ndarray, np.ndarray]:
