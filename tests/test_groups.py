@@ -168,12 +168,17 @@ def test_season_pieces_cut_at_the_season_boundaries_and_drop_short_ones():
     ds.attrs["sample_interval_s"] = DT
     spectra = batch_spectra(ds, PARAMS)[0]
     time = ds["time"].values
-    pieces, labels, excluded = season_pieces(spectra, time, DEFAULT_SEASONS, lambda tau: 10 * 86400 / DT)
+    valid = np.isfinite(ds["residual"].values[0])
+    pieces, labels, excluded = season_pieces(spectra, time, valid, DEFAULT_SEASONS, lambda tau: 10 * 86400 / DT)
     assert labels == ["DJF", "MAM"] and excluded == 0
     assert pd.Timestamp(time[pieces[1].start]) == pd.Timestamp("2018-03-01")
     assert pieces[0].stop == pieces[1].start and pieces[1].stop == time.size
-    pieces, labels, excluded = season_pieces(spectra, time, DEFAULT_SEASONS, lambda tau: 60 * 86400 / DT)
-    assert labels == ["MAM"] and excluded == 1
+    pieces, labels, excluded = season_pieces(spectra, time, valid, DEFAULT_SEASONS, lambda tau: 59 * 86400 / DT)
+    assert labels == ["MAM"] and excluded == 1  # DJF: 58.1 days of valid samples, MAM 60.1
+    gappy = valid.copy()
+    gappy[time >= np.datetime64("2018-03-01")] = False  # MAM has no data: too few valid samples, excluded
+    pieces, labels, excluded = season_pieces(spectra, time, gappy, DEFAULT_SEASONS, lambda tau: 10 * 86400 / DT)
+    assert labels == ["DJF"] and excluded == 1
 
 
 def test_group_settings_are_checked_before_any_job():

@@ -134,7 +134,7 @@ def _season_of_month(seasons: dict[str, list[int]]) -> np.ndarray:
 
 
 def season_pieces(
-    ds: xr.Dataset, time: np.ndarray, seasons: dict[str, list[int]], min_samples
+    ds: xr.Dataset, time: np.ndarray, valid: np.ndarray, seasons: dict[str, list[int]], min_samples
 ) -> tuple[list[Segment], list[str], int]:
     """A station's non-fault segments cut at season boundaries (its faults kept, so their epochs stay masked).
 
@@ -145,10 +145,13 @@ def season_pieces(
         ``reason``, ``in_envelope``, ``tau_s``).
     time : numpy.ndarray
         The station's epochs (datetime64).
+    valid : numpy.ndarray
+        Per epoch, whether the station has a value.
     seasons : dict
         Season name -> months.
     min_samples : callable
-        ``tau_s -> fewest samples of a segment`` (the segmentation's minimum length).
+        ``tau_s -> fewest samples of a segment`` (the segmentation's minimum length): a piece needs that many
+        valid samples.
 
     Returns
     -------
@@ -160,6 +163,7 @@ def season_pieces(
         Pieces shorter than the minimum length, left out.
     """
     month_season = _season_of_month(seasons)[pd.DatetimeIndex(time).month.values]
+    n_valid = np.concatenate([[0], np.cumsum(valid)])
     names = list(seasons)
     pieces, excluded = [], 0
     for k in range(ds.sizes["segment"]):
@@ -172,7 +176,7 @@ def season_pieces(
         cuts = np.flatnonzero(np.diff(s)) + 1
         need = min_samples(float(ds["tau_s"].values[k]))
         for a, b in zip(np.r_[0, cuts], np.r_[cuts, n]):
-            if s[a] < 0 or b - a < need:
+            if s[a] < 0 or n_valid[i0 + b] - n_valid[i0 + a] < need:
                 excluded += 1
                 continue
             stats = {"tau_s": float(ds["tau_s"].values[k])}
@@ -224,7 +228,8 @@ def batch_season_envelopes(
 
     pieces, labels, keep, excluded = {}, [], [], 0
     for i, ds in enumerate(spectra):
-        p, lab, ex = season_pieces(ds, batch["time"].values, seasons, need)
+        valid = np.isfinite(batch["residual"].sel(station=ds["station"].values).values)
+        p, lab, ex = season_pieces(ds, batch["time"].values, valid, seasons, need)
         excluded += ex
         if p:
             pieces[str(ds["station"].values)] = p

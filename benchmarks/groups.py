@@ -1,0 +1,77 @@
+"""Bounds per group (bound.groups) on the default fleet and on SuomiNet 2015, beside the global model.
+
+Runs the workflow (targets ``model/groups.json``) in temporary directories beside the project (so that the
+SuomiNet config's ``../shared`` paths resolve), with latitude bands and with seasons, and prints one table
+row per group: stations, units held out, sigma, tau, coverage requested and reached, and whether the group
+was offered the global bound. SuomiNet 2015 is skipped when ``../shared`` is absent.
+
+Run:  .venv/bin/python benchmarks/groups.py
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "data" / "suominet_arizona"
+GROUPS = {"latitude": "{by: latitude}", "season": "{by: season}"}
+
+
+def run(name: str, configfile: Path | None, targets: list[str], by: str) -> list[tuple[str, dict]]:
+    """One workflow run in a fresh directory beside the project; the groups.json of each target."""
+    d = Path(tempfile.mkdtemp(prefix=f"groups_{name}_", dir=ROOT.parent))
+    try:
+        (d / "groups.yaml").write_text(f"bound:\n  groups: {GROUPS[by]}\n")
+        configs = ["--configfile", *([str(configfile)] if configfile else []), str(d / "groups.yaml")]
+        cmd = [
+            sys.executable,
+            "-m",
+            "snakemake",
+            "--snakefile",
+            str(ROOT / "Snakefile"),
+            "--cores",
+            "2",
+            "--directory",
+            str(d),
+            *targets,
+            *configs,
+        ]
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        return [(t.split("/")[1] if t.count("/") > 2 else "", json.loads((d / t).read_text())) for t in targets]
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def main() -> None:
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    print(f"# benchmarks/groups.py, {datetime.date.today()}, commit {commit.stdout.strip()}")
+    print(
+        "| data | groups | group | stations | units held out | sigma (cm) | tau (h) | coverage requested, reached |"
+        " offered |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    cases = [("default fleet", None, ["results/model/groups.json"])]
+    if SHARED.exists():
+        sn = ["results/mops/model/groups.json", "results/gpt2w/model/groups.json"]
+        cases.append(("SuomiNet 2015", ROOT / "config" / "suominet.yaml", sn))
+    for data, configfile, targets in cases:
+        for by in GROUPS:
+            for model, rows in run(data.split()[0], configfile, targets, by):
+                label = f"{data} {model.upper()}".strip()
+                for r in rows:
+                    offered = "global" if r["kind"] == "global" else ("global (fallback)" if r["fallback"] else "own")
+                    print(
+                        f"| {label} | {by} | {r['name']} | {len(r['stations'])} | {r['n_units']} {r['held_out']} | "
+                        f"{100 * r['sigma_m']:.2f} | {r['tau_s'] / 3600:.2f} | {r['coverage_requested']:g}, "
+                        f"{r['coverage_reached']:.3f} | {offered} |"
+                    )
+
+
+if __name__ == "__main__":
+    main()
