@@ -20,14 +20,22 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data" / "suominet_arizona"
-GROUPS = {"latitude": "{by: latitude}", "season": "{by: season}"}
+GROUPS = {"latitude": "{by: latitude}", "season": "{by: season}", "region": "{by: column, column: region}"}
+TWO = "window: {T1_s: 21600, T2_s: 43200}\n"
 
 
 def run(name: str, configfile: Path | None, targets: list[str], by: str) -> list[tuple[str, dict]]:
     """One workflow run in a fresh directory beside the project; the groups.json of each target."""
     d = Path(tempfile.mkdtemp(prefix=f"groups_{name}_", dir=ROOT.parent))
     try:
-        (d / "groups.yaml").write_text(f"bound:\n  groups: {GROUPS[by]}\n")
+        extra = ""
+        if name == "two":  # the dry and wet fleet of tests/test_groups.py
+            sys.path.insert(0, str(ROOT / "tests"))
+            from test_groups import two_populations
+
+            two_populations(seed=1).to_netcdf(d / "fleet.nc")
+            extra = TWO + f"residuals: {d / 'fleet.nc'}\n"
+        (d / "groups.yaml").write_text(extra + f"bound:\n  groups: {GROUPS[by]}\n")
         configs = ["--configfile", *([str(configfile)] if configfile else []), str(d / "groups.yaml")]
         cmd = [
             sys.executable,
@@ -56,12 +64,13 @@ def main() -> None:
         " offered |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
-    cases = [("default fleet", None, ["results/model/groups.json"])]
+    cases = [("default fleet", None, ["results/model/groups.json"], ("latitude", "season"))]
     if SHARED.exists():
         sn = ["results/mops/model/groups.json", "results/gpt2w/model/groups.json"]
-        cases.append(("SuomiNet 2015", ROOT / "config" / "suominet.yaml", sn))
-    for data, configfile, targets in cases:
-        for by in GROUPS:
+        cases.append(("SuomiNet 2015", ROOT / "config" / "suominet.yaml", sn, ("latitude", "season")))
+    cases.append(("two populations", None, ["results/model/groups.json"], ("region",)))
+    for data, configfile, targets, kinds in cases:
+        for by in kinds:
             for model, rows in run(data.split()[0], configfile, targets, by):
                 label = f"{data} {model.upper()}".strip()
                 for r in rows:
