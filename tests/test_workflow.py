@@ -483,6 +483,77 @@ def test_fogm_white_bound_end_to_end(user_run, tmp_path):
     assert "FOGM + white bound" in (d / "results/report/summary.html").read_text()
 
 
+def test_monitor_passes_its_own_data_and_names_the_three_scaled_stations(user_run, tmp_path):
+    """`snakemake monitor` with the run's model deployed: on the data it was fitted on it exits 0; on a copy with
+    three stations scaled by 2, `tropobound monitor MODEL` exits non-zero and exceedances.csv names those three
+    and no other. The deployed model is never rewritten."""
+    import shutil
+
+    d = tmp_path / "run"
+    shutil.copytree(user_run, d, symlinks=True)
+    deployed = tmp_path / "deployed.json"
+    shutil.copy(d / "results/model/fleet_model.json", deployed)
+    base = ("--configfile", str(d / "small.yaml"), "--config", f"residuals={user_run / 'fleet.nc'}")
+    out = snakemake(d, "monitor", *base, f"monitor={{model: {deployed}}}")
+    assert jobs_planned(out.stdout + out.stderr) == {"monitor_check", "monitor"}  # the fit's PSDs are reused
+    own = pd.read_csv(d / "results/monitor/segments.csv")
+    assert set(own["verdict"]) <= {"within", "fault", "unstable", "too_short"} and (own["verdict"] == "within").any()
+    assert pd.read_csv(d / "results/monitor/exceedances.csv").empty
+
+    scaled = sorted(own.groupby("station")["excess_db"].max().nlargest(3).index)
+    copy = xr.load_dataset(user_run / "fleet.nc")
+    copy["residual"].loc[{"station": scaled}] = copy["residual"].sel(station=scaled) * 2
+    copy.to_netcdf(tmp_path / "scaled.nc")
+    new = tmp_path / "new"
+    new.mkdir()
+    cli = [sys.executable, "-m", "tropobound.cli", "monitor", str(deployed), "--snakefile", str(ROOT / "Snakefile")]
+    args = ["--configfile", str(d / "small.yaml"), "--config", f"residuals={tmp_path / 'scaled.nc'}"]
+    res = subprocess.run([*cli, *args], cwd=new, capture_output=True, text=True)  # the README's command
+    assert res.returncode != 0, res.stderr[-2000:]
+    assert f"3 EXCEED the deployed bound: {', '.join(scaled)}" in res.stderr
+    table = pd.read_csv(new / "results/monitor/exceedances.csv")
+    assert sorted(table["station"].unique()) == scaled
+    assert (table["lower_excess_db"] > 0).all() and (table["excess_db"] > table["lower_excess_db"]).all()
+    summary = json.loads((new / "results/monitor/summary.json").read_text())
+    assert summary["exceeding_stations"] == scaled and not summary["passed"]
+    page = (new / "results/monitor/monitor.html").read_text()
+    assert "EXCEEDED" in page and all(f"Station {s}" in page for s in scaled)
+    assert json.loads(deployed.read_text()) == json.loads((d / "results/model/fleet_model.json").read_text())
+
+
+def test_groups_rerun_only_their_rule_and_reach_the_report(user_run, tmp_path):
+    """`bound.groups` on a copy of a finished run: latitude bands rerun only the groups' rule and what follows
+    (seasons the PSD jobs too, which estimate the season pieces); a band too small for the level says so and
+    is offered the global bound; the report has the section."""
+    import shutil
+
+    d = tmp_path / "run"
+    shutil.copytree(user_run, d, symlinks=True)
+    args = (
+        "--configfile",
+        str(d / "small.yaml"),
+        str(d / "groups.yaml"),
+        "--config",
+        f"residuals={user_run / 'fleet.nc'}",
+    )
+    (d / "groups.yaml").write_text("bound:\n  groups: {by: season}\n")
+    assert {"psd_batch", "bound_groups"} <= jobs_planned(snakemake(d, "-n", *args).stdout)
+    (d / "groups.yaml").write_text("bound:\n  groups: {by: latitude, edges: [-90, 0, 90]}\n")
+    assert jobs_planned(snakemake(d, "-n", *args).stdout) == {"bound_groups", "report", "guarantee"}
+    snakemake(d, *args)
+    rows = json.loads((d / "results/model/groups.json").read_text())
+    glob = json.loads((d / "results/model/fleet_model.json").read_text())
+    assert rows[0]["name"] == "global" and rows[0]["sigma_m"] == glob["sigma_m"]
+    assert [r["name"] for r in rows[1:]] == [b for b in ("-90..0 deg", "0..90 deg") if b in {r["name"] for r in rows}]
+    assert sum(len(r["stations"]) for r in rows[1:]) == len(rows[0]["stations"]) == 5
+    for r in rows[1:]:  # at most 4 stations a band: 0.95 is out of reach
+        assert r["fallback"] and r["sigma_m"] == glob["sigma_m"] and "cannot be reached" in r["warning"]
+    table = pd.read_csv(d / "results/model/groups.csv")
+    assert list(table["name"]) == [r["name"] for r in rows] and table["n_stations"].iloc[0] == 5
+    html = (d / "results/report/summary.html").read_text()
+    assert "Bounds per group" in html and "Groups on the map" in html and "offered the global bound" in html
+
+
 def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
     """profiles/cluster-generic: every job a job script started as its own process by submit.sh (as a queue
     would); the same input and settings give the same model, envelope, segments and Kalman check.
