@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import xarray as xr
+import yaml
 
 from conftest import ROOT, assert_cf, snakemake_command
 from tropobound.io.products import read_station_psd
@@ -280,6 +281,36 @@ def jobs_planned(out: str) -> set[str]:
     return {line.split()[0] for line in table.splitlines()[3:] if line.strip()} - {"all"}
 
 
+def test_rerun_from_inside_a_directory_run_reruns_that_run(user_run, tmp_path):
+    """The first hour: inside a `snakemake --directory DIR --config residuals=mine.nc` run, a bare
+    `tropobound rerun S003` reruns that station on that data (the run's record), no synthetic fleet appears,
+    and the model is unchanged. A later run on other data replaces the earlier outputs and says so."""
+    import shutil
+
+    d = tmp_path / "run"
+    shutil.copytree(user_run, d, symlinks=True)
+    record = yaml.safe_load((d / "results/run/config.yaml").read_text())
+    assert record["residuals"] == str(user_run / "fleet.nc") and record["window"]["T1_s"] == 21600
+    before = json.loads((d / "results/model/fleet_model.json").read_text())
+    res = subprocess.run(
+        [sys.executable, "-m", "tropobound.cli", "rerun", "S003"], cwd=d, capture_output=True, text=True
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "rerunning this directory's recorded run" in res.stderr and "psd_batch" in res.stderr
+    assert not (d / "resources/default_fleet.nc").exists()
+    after = json.loads((d / "results/model/fleet_model.json").read_text())
+    assert (after["sigma_m"], after["tau_s"]) == (before["sigma_m"], before["tau_s"])
+
+    other = tmp_path / "other.nc"
+    xr.load_dataset(user_run / "fleet.nc").isel(station=[0, 1, 2]).to_netcdf(other)
+    res = snakemake(
+        d, "results/data/validation.json", "--configfile", str(d / "small.yaml"), "--config", f"residuals={other}"
+    )
+    assert f"held a run of residuals '{user_run / 'fleet.nc'}'" in res.stderr and "outputs were removed" in res.stderr
+    assert not (d / "results/model").exists() and not (d / "results/psd").exists()
+    assert yaml.safe_load((d / "results/run/config.yaml").read_text())["residuals"] == str(other)
+
+
 def test_edits_rerun_only_the_jobs_that_use_the_key(user_run):
     """Each rule gets only the config keys it uses: how-to-run keys rerun nothing, report keys only the report."""
     d = user_run
@@ -296,6 +327,7 @@ def test_edits_rerun_only_the_jobs_that_use_the_key(user_run):
     assert planned("cache: {max_mb: 100}\n") == {"report", "guarantee"}
     assert planned("verify: {allow_violation: true}\n") == {"guarantee"}
     assert "fit_bound" in planned("bound: {tau_grid: {n: 50}}\n")
+    assert planned("monitor: {confidence: 0.9}\n") == set()  # only the monitor reads it
 
 
 @pytest.mark.parametrize(("n", "psd_jobs", "verify_jobs"), [(100, 5, 1), (1000, 16, 8), (10000, 40, 40)])

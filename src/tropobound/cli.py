@@ -45,10 +45,18 @@ Run it in the workflow's directory; further arguments go to Snakemake, whose exi
 _HAS_CORES = ("--cores", "-c", "--jobs", "-j", "--profile", "--workflow-profile", "--executor", "-e")
 
 
-def _snakemake(args: list[str]) -> int:
+def _snakemake(args: list[str], rerun: bool = False) -> int:
+    """Snakemake in the current directory; a directory holding a run's record reruns that run
+    (:func:`tropobound.runs.recorded_arguments`: ``rerun`` always, the other commands inside a ``--directory``
+    run, which has no Snakefile of its own)."""
+    from tropobound.runs import recorded_arguments
+
+    record = recorded_arguments(args, always=rerun)
+    if record:
+        print(f"tropobound: rerunning this directory's recorded run ({' '.join(record)})", file=sys.stderr)
     if not any(a.split("=", 1)[0] in _HAS_CORES or a.startswith(("-c", "-j")) for a in args):
         args = ["--cores", "2", *args]
-    return subprocess.call([sys.executable, "-m", "snakemake", *args])
+    return subprocess.call([sys.executable, "-m", "snakemake", *args, *record])
 
 
 def model_summaries(results: str | Path = "results") -> list[str]:
@@ -142,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         return monitor(rest)
     if cmd == "report":
         path = rest.pop(0) if rest and not rest[0].startswith("-") else "results/report/report.html"
-        return subprocess.call([sys.executable, "-m", "snakemake", "--report", path, *rest])
+        return _snakemake(["--report", path, *rest])
     if not rest or rest[0].startswith("-"):
         print("tropobound rerun: give a station id, e.g. tropobound rerun S042", file=sys.stderr)
         return 2
@@ -156,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tropobound rerun: {exc}", file=sys.stderr)
         return 1
     print(f"tropobound rerun: station {station} is computed by {target}", flush=True)
-    return _snakemake(["--forcerun", target, *rest])
+    return _snakemake(["--forcerun", target, *rest], rerun=True)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -18,6 +18,7 @@ from tropobound.config import check_config, check_path, check_window, clear_stal
 from tropobound.errors import ConfigError, InputError
 from tropobound.io.imu import recording_name
 from tropobound.io.residuals import fleet_index, open_source, station_chunk
+from tropobound.runs import replace_earlier_run, write_record
 from tropobound.plan import deployed_model_path, groups_of_stations, inventory_years, ztd_file_groups, ztd_inventory
 from tropobound.stages.gridding import chunk_starts
 from tropobound.stages.groups import group_settings
@@ -474,6 +475,10 @@ def lock_run_directory():
             + ", ".join(f"{a} -> {b}" for a, b in links)
             + "; remove them"
         )
+    replaced = replace_earlier_run(config, ".", keep=(config["cache"]["dir"],))
+    if replaced:
+        logger.warning(replaced)
+    write_record(config, workflow.main_snakefile)
 
 
 def figure_category(wildcards):
