@@ -24,6 +24,10 @@ include: "workflow/rules/common.smk"
 check_settings()
 
 
+onstart:
+    start_run()
+
+
 include: "workflow/rules/data.smk"
 include: "workflow/rules/psd.smk"
 include: "workflow/rules/bound.smk"

@@ -475,7 +475,12 @@ def lock_run_directory():
             + ", ".join(f"{a} -> {b}" for a, b in links)
             + "; remove them"
         )
-    replaced = replace_earlier_run(config, ".", keep=(config["cache"]["dir"],))
+
+
+def start_run():
+    """When jobs are about to run (`onstart`): replace an earlier run on other data, then record this one
+    (tropobound.runs). Not in a dry run, a report or a run with nothing to do."""
+    replaced = replace_earlier_run(config, ".", keep=(config["cache"]["dir"], "results/imu"))
     if replaced:
         logger.warning(replaced)
     write_record(config, workflow.main_snakefile)
