@@ -20,6 +20,7 @@ rule monitor_check:
         exceedances="results/{run}monitor/exceedances.csv",
         summary="results/{run}monitor/summary.json",
         page="results/{run}monitor/monitor.html",
+        assets=directory("results/{run}monitor/assets"),
     log:
         "logs/{run}monitor.log",
     conda:

@@ -47,6 +47,7 @@ rule report:
     output:
         pdf=report("results/report/report.pdf", caption="../report/pdf.rst", category="Reports"),
         html=report("results/report/summary.html", caption="../report/summary.rst", category="Reports"),
+        assets=directory("results/report/assets"),
         figures=report(
             directory("results/report/figures"),
             patterns=["{name}.png"],

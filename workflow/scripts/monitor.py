@@ -1,6 +1,7 @@
 """New data judged against a deployed bound: segments, exceedances, summary and page (rule monitor_check)."""
 
 import json
+from pathlib import Path
 
 from tropobound.io.files import write_text
 from tropobound.report.monitor import monitor_page
@@ -16,7 +17,10 @@ with logged(snakemake.log[0]) as log:
     segments.to_csv(snakemake.output.segments, index=False)
     exceedances(segments).to_csv(snakemake.output.exceedances, index=False)
     write_text(json.dumps(summary, indent=2), snakemake.output.summary)
-    write_text(monitor_page(segments, summary, model, exceeding, positions), snakemake.output.page)
+    write_text(
+        monitor_page(segments, summary, model, exceeding, positions, Path(snakemake.output.page).parent),
+        snakemake.output.page,
+    )
     log.info("%s", summary["statement"])
     log.info(
         "%d stations: %d exceed (%s), %d too short to judge",

@@ -294,7 +294,8 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         records.append({"name": png_path.stem, "kind": kind, "run": run, "stations": list(stations)})
         title = FIGURE_KINDS[kind][1] + (f": {', '.join(stations)}" if stations else "")
         pdf_items.append(FigureItem(section, caption, pdf, bookmark=title))
-        html_section(section).blocks.append(figure_block(title, caption, png_path, anchor(section, png_path.stem)))
+        rel = png_path.relative_to(out).as_posix()  # the page loads the PNG beside it, not a data URI
+        html_section(section).blocks.append(figure_block(title, caption, png_path, anchor(section, png_path.stem), rel))
 
     def copy(src: Path, d: dict) -> None:
         """A figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
@@ -430,7 +431,7 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             "models",
         )
     build_pdf(pdf_items, pdf_path)
-    html_path.write_text(render_html(cards, list(sections.values())))
+    html_path.write_text(render_html(cards, list(sections.values()), assets=out))
     (figdir / FIGURE_INDEX).write_text(json.dumps(records, indent=1))
     return {"pdf": pdf_path, "html": html_path, "figures": figures}
 

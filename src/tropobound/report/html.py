@@ -37,6 +37,7 @@ __all__ = [
     "station_map",
     "group_map",
     "render_html",
+    "PLOTLY_JS",
 ]
 
 
@@ -98,10 +99,15 @@ def table_block(title: str, df: pd.DataFrame, anchor_id: str = "") -> Block:
     return Block("table", title, html=html, anchor=anchor_id)
 
 
-def figure_block(title: str, caption: str, png: Path, anchor_id: str = "") -> Block:
-    """A drawn figure, embedded as a PNG data URI."""
-    src = "data:image/png;base64," + base64.b64encode(Path(png).read_bytes()).decode()
+def figure_block(title: str, caption: str, png: Path, anchor_id: str = "", src: str | None = None) -> Block:
+    """A drawn figure: ``src``, its path relative to the page, or else the PNG embedded as a data URI."""
+    if src is None:
+        src = "data:image/png;base64," + base64.b64encode(Path(png).read_bytes()).decode()
     return Block("figure", title, caption, src=src, anchor=anchor_id)
+
+
+#: Where a page's plotly.js is written, relative to the page (:func:`render_html` with ``assets``).
+PLOTLY_JS = "assets/plotly.min.js"
 
 
 def plot_block(title: str, caption: str, fig, anchor_id: str = "") -> Block:
@@ -258,8 +264,12 @@ def group_map(positions: pd.DataFrame, groups: list[dict], title: str):
     return fig
 
 
-def render_html(cards: list[Card], sections: list[Section]) -> str:
-    """The page: the summary cards first, then every section, with a table of contents."""
+def render_html(cards: list[Card], sections: list[Section], assets: Path | None = None) -> str:
+    """The page: the summary cards first, then every section, with a table of contents.
+
+    ``assets``: the page's directory, where plotly.js is written once (:data:`PLOTLY_JS`) for the page to
+    load from a file beside it (offline, and shared by the pages of one directory); None: inlined.
+    """
     import plotly.offline
     from itables import options
     from itables.javascript import generate_init_offline_itables_html
@@ -268,10 +278,14 @@ def render_html(cards: list[Card], sections: list[Section]) -> str:
     from tropobound import __version__
 
     env = Environment(loader=PackageLoader("tropobound.report", "templates"), autoescape=select_autoescape(["j2"]))
+    if assets is not None:
+        (Path(assets) / PLOTLY_JS).parent.mkdir(parents=True, exist_ok=True)
+        (Path(assets) / PLOTLY_JS).write_text(plotly.offline.get_plotlyjs())
     return env.get_template("summary.html.j2").render(
         cards=cards,
         sections=sections,
-        plotly_js=plotly.offline.get_plotlyjs(),
+        plotly_src=PLOTLY_JS if assets is not None else "",
+        plotly_js="" if assets is not None else plotly.offline.get_plotlyjs(),
         itables_init=generate_init_offline_itables_html(options.dt_bundle),
         generated=_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         version=__version__,

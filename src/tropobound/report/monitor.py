@@ -4,6 +4,7 @@ against the deployed bound, and the tables (:mod:`tropobound.stages.monitor` mak
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -65,6 +66,7 @@ def monitor_page(
     model: dict,
     stations: Mapping[str, xr.Dataset],
     positions: pd.DataFrame,
+    assets: Path | None = None,
 ) -> str:
     """The page's HTML (one offline file; every text from the data escaped by the template).
 
@@ -80,6 +82,8 @@ def monitor_page(
         The PSD datasets of the exceeding stations to draw.
     positions : pandas.DataFrame
         ``station, lat, lon`` (degrees).
+    assets : pathlib.Path, optional
+        The page's directory, to load plotly.js from beside it (:func:`~tropobound.report.html.render_html`).
     """
     by = summary["segments_by_verdict"]
     n_exc = len(summary["exceeding_stations"])
@@ -123,4 +127,4 @@ def monitor_page(
         Section("monitor-stations", "Exceeding stations", plots),
         Section("monitor-segments", "Every segment", [table_block("Segments and verdicts", shown, "segments")]),
     ]
-    return render_html([card], sections)
+    return render_html([card], sections, assets=assets)
