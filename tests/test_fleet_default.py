@@ -73,3 +73,29 @@ def test_categories_recorded(fleet):
     assert set(table["category"]) <= {"wss", "slow", "unstable", "fault"}
     assert (table["category"] == "unstable").sum() == 0  # no 1/f noise in this fleet
     assert table["reason"].str.len().min() > 10
+
+
+def test_the_readmes_default_model_line_is_what_the_default_fit_gives():
+    """The README's set-up section quotes the default run's summary line; the library's fit of the same data
+    (the workflow's, by test_workflow's library-equals-workflow test) must give exactly that line's figures."""
+    import re
+    from pathlib import Path
+
+    import tropobound
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    m = re.search(
+        r"fleet_model\.json: fogm sigma ([\d.]+) cm, tau ([\d.]+) h; coverage requested 95 %, "
+        r"reached ([\d.]+) % \((\d+) station units",
+        readme,
+    )
+    assert m, "the README's set-up section has no default model line"
+    ds, _ = generate_fleet()
+    b = tropobound.fit_bound(ds, threads=2)
+    got = (
+        f"{100 * b.fit.sigma:.2f}",
+        f"{b.fit.tau / 3600:.2f}",
+        f"{100 * b.coverage['coverage_reached']:.1f}",
+        str(b.coverage["n_units"]),
+    )
+    assert got == m.groups()
