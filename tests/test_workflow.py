@@ -766,3 +766,35 @@ def test_a_residuals_glob_of_one_or_several_files_runs_to_the_guarantee(tmp_path
     prov = model["provenance"]
     expect = [str(tmp_path / f"part{k}.nc") for k in range(split)]
     assert prov["input"] == (expect if split == 2 else expect[0]) and len(prov["input_sha256"]) == 64
+
+
+def _planned_resources(out: str) -> dict[str, dict[str, str]]:
+    """Rule -> its jobs' resources (the last job's) from a dry run's job listing."""
+    got = {}
+    for block in re.split(r"\n(?=(?:local)?rule \w+:)", out):
+        m = re.match(r"(?:local)?rule (\w+):", block)
+        r = re.search(r"^\s+resources: (.*)$", block, re.M)
+        if m and r:
+            got[m.group(1)] = dict(kv.split("=", 1) for kv in r.group(1).split(", "))
+    return got
+
+
+@pytest.mark.parametrize("profile", ["local", "slurm"])
+def test_a_users_default_resources_keep_the_per_rule_models(tmp_path, profile):
+    """`--default-resources` on the command line (as Snakemake's documentation shows) replaces the profile's
+    defaults, not the rules' memory and runtime models: every job keeps its own mem_mb and runtime."""
+    import importlib.util
+
+    if profile == "slurm" and importlib.util.find_spec("snakemake_executor_plugin_slurm") is None:
+        pytest.skip("needs snakemake-executor-plugin-slurm (the cluster extra: pip install -e '.[cluster]')")
+    base = ("-n", "-F", "--profile", str(ROOT / "profiles" / profile))
+    extra = ("slurm_account=ACCOUNT", "slurm_partition=PARTITION") if profile == "slurm" else ("foo=1",)
+    plain = _planned_resources(snakemake(tmp_path, *base).stdout)
+    users = _planned_resources(snakemake(tmp_path, *base, "--default-resources", *extra).stdout)
+    assert {"psd_batch", "verify_batch", "fit_bound", "report"} <= set(plain)
+    for rule, res in plain.items():
+        if rule == "all":
+            continue
+        assert "mem_mb" in res and "runtime" in res, rule
+        assert (users[rule]["mem_mb"], users[rule]["runtime"]) == (res["mem_mb"], res["runtime"]), rule
+    assert plain["psd_batch"]["mem_mb"] == "480"  # 400 MB + 4 MB per station-year, 20 stations a job

@@ -51,6 +51,9 @@ rule fit_bound:
         "results/{run}benchmarks/fit_bound.tsv"
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=1500,
+        runtime=30,
     params:
         settings=model_settings(),
         cache=cache_dir(),

@@ -59,6 +59,9 @@ rule ztd_plan:
         "logs/ztd/plan.log",
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=1000,
+        runtime=10,
     params:
         stations=stations() if from_ztd() else [],
     script:
@@ -97,6 +100,9 @@ rule ztd_rejections:
         "logs/ztd/rejections.log",
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=500,
+        runtime=10,
     script:
         "../scripts/ztd_rejections.py"
 
@@ -116,6 +122,7 @@ rule ztd_residuals:
         CONDA_ENV
     resources:
         mem_mb=lambda wc, attempt: int((600 + 3 * len(batch_members(wc)) * config_years()) * attempt),
+        runtime=lambda wc, attempt: int((10 + len(batch_members(wc)) * config_years() / 10) * attempt),
     params:
         grid=gpt2w_grid(),
     script:

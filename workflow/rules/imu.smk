@@ -12,6 +12,9 @@ rule imu_simulate:
         "results/benchmarks/imu_simulate.tsv"
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=1500,
+        runtime=30,
     params:
         synthetic=config["imu"]["synthetic"],
     script:
@@ -29,6 +32,9 @@ rule imu_spectra:
         "results/benchmarks/imu_spectra/{recording}.tsv"
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=3000,
+        runtime=60,
     threads: config["imu"]["threads"]
     params:
         imu=imu_settings("variable", "channel_units", "limits", "psd", "allan"),
@@ -51,6 +57,9 @@ rule imu_model:
         "results/benchmarks/imu_model.tsv"
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=1500,
+        runtime=30,
     params:
         imu=imu_settings("variable", "channel_units", "limits", "psd", "allan", "bound", "datasheet"),
     script:
@@ -73,6 +82,9 @@ rule imu_report:
         "results/benchmarks/imu_report.tsv"
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=2000,
+        runtime=30,
     script:
         "../scripts/imu_report.py"
 

@@ -41,5 +41,8 @@ rule monitor:
         "logs/monitor_verdict.log",
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=500,
+        runtime=5,
     script:
         "../scripts/monitor_verdict.py"

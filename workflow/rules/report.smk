@@ -62,6 +62,9 @@ rule report:
         "results/benchmarks/report.tsv"
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=2000,
+        runtime=30,
     params:
         runs=[(_name, _prefix) for _name, _prefix, _input in runs()],
         cache=cache_dir(),

@@ -67,6 +67,9 @@ rule guarantee:
         "logs/guarantee.log",
     conda:
         CONDA_ENV
+    resources:
+        mem_mb=500,
+        runtime=5,
     params:
         runs=[_name or "default" for _name, _prefix, _input in runs()],
         allow_violation=config["verify"]["allow_violation"],
