@@ -28,6 +28,10 @@ onstart:
     start_run()
 
 
+onsuccess:
+    record_run()
+
+
 include: "workflow/rules/data.smk"
 include: "workflow/rules/psd.smk"
 include: "workflow/rules/bound.smk"

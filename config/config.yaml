@@ -85,9 +85,16 @@ bound:
     interval_s: null       # measurement interval, s (null: the data's)
     sigma_range_m: 0.05    # white ranging noise sd, m
     mission_s: 64800       # the variance is predicted at the end of this mission (s)
+  # One bound per group besides the global one (model/groups.json), e.g. {by: latitude}, {by: season},
+  # {by: climate} (Koeppen-Geiger), {by: column, column: region}; edges / seasons optional. null: none.
+  groups: null
 
 coverage:                  # the calibration's units (model/coverage*.csv, coverage.json)
   by_year: true            # station-years instead of stations when the record spans two record years
+
+monitor:                   # `tropobound monitor MODEL` / `snakemake monitor`: new data against a deployed bound
+  model: null              # a deployed fleet_model.json, copied out of results/ (never rewritten)
+  confidence: 0.99         # family-wise per station: a station that follows the model alarms with probability <= 0.01
 
 report:
   closest_stations: 24     # per-station pages for the stations closest to the bound (plus every fault / unstable one)

@@ -235,8 +235,18 @@ def test_html_report_in_a_browser(user_run, tmp_path):
         page.wait_for_timeout(300)
         descending = margins()
         assert descending == sorted(descending, reverse=True) and descending != ascending
+        # every interactive figure has both axis titles; no page scrolls sideways at 1280 px
+        untitled = page.evaluate(
+            "Array.from(document.querySelectorAll('.plotly-graph-div')).filter(d => !d.querySelector('.xtitle') "
+            "|| !d.querySelector('.ytitle')).length"
+        )
+        assert untitled == 0
+        page.set_viewport_size({"width": 1280, "height": 900})
+        page.wait_for_timeout(300)
+        assert page.evaluate("document.documentElement.scrollWidth") <= 1280
         page.screenshot(path=str(tmp_path / "summary.png"), full_page=False)
         browser.close()
+    assert page_path.stat().st_size <= 2e6  # plotly.js and the figures load from beside the page
 
 
 def test_dry_run_and_lint(user_run):

@@ -477,12 +477,25 @@ def lock_run_directory():
         )
 
 
+def monitor_model(wildcards):
+    """The deployed model `monitor.model` (tropobound.plan.deployed_model_path refuses one of this run's results)."""
+    try:
+        return deployed_model_path(config["monitor"]["model"])
+    except ConfigError as exc:
+        raise WorkflowError(str(exc))
+
+
 def start_run():
-    """When jobs are about to run (`onstart`): replace an earlier run on other data, then record this one
-    (tropobound.runs). Not in a dry run, a report or a run with nothing to do."""
+    """When jobs are about to run (`onstart`): replace an earlier run on other data (tropobound.runs). Not in a
+    dry run, a report or a run with nothing to do."""
     replaced = replace_earlier_run(config, ".", keep=(config["cache"]["dir"], "results/imu"))
     if replaced:
         logger.warning(replaced)
+
+
+def record_run():
+    """When the run has succeeded (`onsuccess`): record what it was made from (tropobound.runs), so that a
+    failed run leaves no output of its own."""
     write_record(config, workflow.main_snakefile)
 
 

@@ -32,10 +32,10 @@ rule imu_spectra:
         "results/benchmarks/imu_spectra/{recording}.tsv"
     conda:
         CONDA_ENV
+    threads: config["imu"]["threads"]
     resources:
         mem_mb=3000,
         runtime=60,
-    threads: config["imu"]["threads"]
     params:
         imu=imu_settings("variable", "channel_units", "limits", "psd", "allan"),
     script:

@@ -4,13 +4,6 @@
 # `snakemake monitor` exits non-zero and the tables stay (they are monitor_check's outputs).
 
 
-def monitor_model(wildcards):
-    try:
-        return deployed_model_path(config["monitor"]["model"])
-    except ConfigError as exc:
-        raise WorkflowError(str(exc))
-
-
 rule monitor_check:
     input:
         bundles=batch_files(".nc"),
