@@ -134,6 +134,7 @@ imu:                       # static IMU recordings -> white + FOGM + random-walk
     min_clusters: 9        # largest averaging time leaves at least this many clusters
   bound:
     tau_grid: {min_s: 0.1, max_s: 100000, n: 50}   # tau_G scanned, one linear program each
+    max_lines: 3           # narrow lines tried as terms of their own, kept where they lower the predicted variance; 0: Eq. 26
     coverage: 0.95         # probability a new recording lies below the bound (leave one recording out)
     coverage_strict: false
     margin_db: 0

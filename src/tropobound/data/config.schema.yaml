@@ -305,6 +305,13 @@ properties:
               max_s: {type: number, exclusiveMinimum: 0, default: 100000}
               n: {type: integer, minimum: 1, default: 50}
             additionalProperties: false
+          max_lines:
+            description: >-
+              narrow spectral lines tried as terms of their own (a second-order Gauss-Markov process each), the
+              most prominent first; a line is kept only where it lowers the bound's predicted variance; 0: Eq. 26
+            type: integer
+            minimum: 0
+            default: 3
           coverage:
             description: the probability that a new recording lies below the bound at every bin (leave one recording out, split-conformal); null for none
             type: ["number", "null"]

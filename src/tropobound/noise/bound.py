@@ -8,6 +8,7 @@ interval (its ``phi``, ``q`` reproduce exactly that sampled process).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,7 @@ import numpy.typing as npt
 from scipy.optimize import linprog, minimize_scalar
 
 from tropobound.errors import BoundViolation
-from tropobound.noise.models import FOGM, RandomWalk, SumModel, WhiteNoise
+from tropobound.noise.models import FOGM, RandomWalk, SpectralLine, SumModel, WhiteNoise
 
 __all__ = [
     "TAU_CRITERIA",
@@ -211,13 +212,19 @@ COMPOSITE_COMPONENTS = ("white", "fogm", "random_walk")
 
 
 def composite_columns(
-    f: npt.ArrayLike, dt: float, tau_g: float, components: tuple[str, ...] = COMPOSITE_COMPONENTS
+    f: npt.ArrayLike,
+    dt: float,
+    tau_g: float,
+    components: tuple[str, ...] = COMPOSITE_COMPONENTS,
+    lines: tuple[tuple[float, float], ...] = (),
 ) -> np.ndarray:
     """Unit sampled PSDs of Eq. 26's components on ``f``: white level 1, FOGM sigma 1, random walk K 1.
 
     The composite ``level + sigma_G**2 FOGM(1, tau_G) + K**2 RW(1)`` is
     linear in ``x = (level, sigma_G**2, K**2)``: ``A @ x``. ``components``
-    picks the columns (e.g. ``("white", "fogm")`` for a FOGM + white bound).
+    picks the columns (e.g. ``("white", "fogm")`` for a FOGM + white bound);
+    each ``(f0, zeta)`` of ``lines`` adds the column of a unit
+    :class:`~tropobound.noise.models.SpectralLine`, whose unknown is its variance.
     """
     f = np.asarray(f, dtype=float)
     unit = {
@@ -228,7 +235,8 @@ def composite_columns(
     unknown = set(components) - set(unit)
     if unknown or not components:
         raise ValueError(f"composite components must be taken from {COMPOSITE_COMPONENTS}, not {components}")
-    return np.column_stack([unit[c]() for c in components])
+    cols = [unit[c]() for c in components] + [SpectralLine(1.0, f0, z).sampled_psd(f, dt) for f0, z in lines]
+    return np.column_stack(cols)
 
 
 def composite_lp(
@@ -237,6 +245,7 @@ def composite_lp(
     dt: float,
     tau_g: float,
     components: tuple[str, ...] = COMPOSITE_COMPONENTS,
+    lines: tuple[tuple[float, float], ...] = (),
 ) -> tuple[np.ndarray, float]:
     """The tightest white + FOGM + random-walk bound of an envelope for one FOGM correlation time.
 
@@ -257,14 +266,14 @@ def composite_lp(
     -------
     x : numpy.ndarray
         The unknowns of ``components``: ``(level, sigma_G**2, K**2)`` by
-        default, two-sided u**2/Hz, u**2, u**2/s.
+        default, two-sided u**2/Hz, u**2, u**2/s; then each line's variance, u**2.
     objective : float
         The mean ratio (>= 1; 1 would be the envelope itself).
     """
     env = np.asarray(envelope, dtype=float)
     f = np.asarray(f, dtype=float)
     keep = env > 0
-    cols = composite_columns(f[keep], dt, tau_g, components)
+    cols = composite_columns(f[keep], dt, tau_g, components, lines)
     A = cols / env[keep, None]
     scale = 1.0 / A.max(axis=0)
     As = A * scale
@@ -292,16 +301,18 @@ class CompositeFit:
     margin_frequency: float
     feasible: np.ndarray  # structured: tau_g_s, level, sigma_g, K, objective
     components: tuple[str, ...] = COMPOSITE_COMPONENTS
+    lines: tuple[SpectralLine, ...] = ()  # narrow lines, each its own term (stages.imu.find_lines)
+    without_lines: CompositeFit | None = None  # the same fit without its lines, for what they save
 
     @property
     def model(self) -> SumModel:
-        """The bound as a :class:`SumModel` of the fitted components."""
+        """The bound as a :class:`SumModel` of the fitted components, then its lines."""
         parts = {
             "white": WhiteNoise(self.level),
             "fogm": FOGM(self.sigma_g, self.tau_g),
             "random_walk": RandomWalk(self.K),
         }
-        return SumModel(tuple(parts[c] for c in self.components))
+        return SumModel(tuple(parts[c] for c in self.components) + tuple(self.lines))
 
     def inflated(self, db: float, envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float) -> CompositeFit:
         """Every component's power raised by ``db`` decibels (``level`` x g, ``sigma_g`` and ``K`` x sqrt(g),
@@ -310,21 +321,18 @@ class CompositeFit:
             return self
         g = 10.0 ** (float(db) / 10.0)
         r = np.sqrt(g)
-        out = CompositeFit(
-            self.level * g,
-            self.sigma_g * r,
-            self.tau_g,
-            self.K * r,
-            self.objective,
-            0.0,
-            0.0,
-            self.feasible,
-            self.components,
+        lines = tuple(SpectralLine(x.sigma * r, x.f0, x.zeta) for x in self.lines)
+        base = self.without_lines.inflated(db, envelope, f, dt) if self.without_lines is not None else None
+        out = dataclasses.replace(
+            self, level=self.level * g, sigma_g=self.sigma_g * r, K=self.K * r, lines=lines, without_lines=base
         )
         margin, at = check_bound(out.model.sampled_psd(np.asarray(f, float), dt), envelope, f)
-        return CompositeFit(
-            out.level, out.sigma_g, out.tau_g, out.K, out.objective, margin, at, self.feasible, self.components
-        )
+        return dataclasses.replace(out, min_margin_db=margin, margin_frequency=at)
+
+    def stationary_variance(self, dt: float) -> float:
+        """What a filter designed with the bound predicts for one sample of the sensor error before any
+        measurement, its random walk aside: ``level / dt + sigma_G**2 + sum(line sigma**2)``, u**2."""
+        return self.level / dt + self.sigma_g**2 + sum(x.sigma**2 for x in self.lines)
 
     def discrete(self, dt: float) -> dict:
         """State-space form at ``dt`` (:meth:`SumModel.state_space`), as the model JSON records it.
@@ -351,8 +359,13 @@ def fit_composite(
     dt: float,
     tau_grid: npt.ArrayLike,
     components: tuple[str, ...] = COMPOSITE_COMPONENTS,
+    lines: tuple[tuple[float, float], ...] = (),
 ) -> CompositeFit:
     """Scan ``tau_G`` over ``tau_grid``, solve :func:`composite_lp` at each, keep the tightest; check it.
+
+    ``lines``: ``(f0, zeta)`` of narrow lines, each given its own
+    :class:`~tropobound.noise.models.SpectralLine` term whose variance the
+    programs choose (a line the program gives no power is dropped).
 
     ``components`` must include ``"fogm"``; ``("white", "fogm")`` fits the
     FOGM + white bound of the tropospheric residuals (``bound.model:
@@ -372,15 +385,18 @@ def fit_composite(
     f = np.asarray(f, dtype=float)
     if "fogm" not in components:
         raise ValueError(f"a scan over tau_G needs a FOGM component, not {components}")
-    rows = []
+    rows, line_vars = [], []
     for t in np.asarray(tau_grid, dtype=float):
-        x, obj = composite_lp(env, f, dt, float(t), components)
+        x, obj = composite_lp(env, f, dt, float(t), components, lines)
         v = dict(zip(components, x))
         rows.append((float(t), v.get("white", 0.0), np.sqrt(v["fogm"]), np.sqrt(v.get("random_walk", 0.0)), obj))
+        line_vars.append(x[len(components) :])
     feas = np.array(
         rows, dtype=[("tau_g_s", float), ("level", float), ("sigma_g", float), ("K", float), ("objective", float)]
     )
-    b = feas[int(np.argmin(feas["objective"]))]
+    k = int(np.argmin(feas["objective"]))
+    b = feas[k]
+    terms = tuple(SpectralLine(float(np.sqrt(v)), f0, z) for (f0, z), v in zip(lines, line_vars[k]) if v > 0)
     fit = CompositeFit(
         float(b["level"]),
         float(b["sigma_g"]),
@@ -391,6 +407,7 @@ def fit_composite(
         0.0,
         feas,
         tuple(components),
+        terms,
     )
     margin, at = check_bound(fit.model.sampled_psd(f, dt), env, f)
-    return CompositeFit(fit.level, fit.sigma_g, fit.tau_g, fit.K, fit.objective, margin, at, feas, tuple(components))
+    return dataclasses.replace(fit, min_margin_db=margin, margin_frequency=at)

@@ -26,6 +26,7 @@ __all__ = [
     "WhiteNoise",
     "RandomWalk",
     "Flicker",
+    "SpectralLine",
     "SumModel",
     "model_components",
     "model_from_components",
@@ -247,6 +248,73 @@ class Flicker:
 
 
 @dataclass(frozen=True)
+class SpectralLine:
+    """A narrow spectral line: a second-order Gauss-Markov process (a damped oscillator driven by white noise).
+
+    ``x'' + 2 zeta w0 x' + w0**2 x = w``, ``w0 = 2 pi f0``, ``w`` white of two-sided PSD
+    ``q = 4 zeta w0**3 sigma**2``, so that the variance of ``x`` is ``sigma**2``:
+
+    ``psd(f) = q / ((w0**2 - w**2)**2 + (2 zeta w0 w)**2)``, ``w = 2 pi f``,
+
+    peaked at ``f0`` with a half-power width of about ``2 zeta f0`` (Hz) when ``zeta`` is small. Its two
+    states (the line and its rate) are what a Kalman filter carries for it, as it carries one for a FOGM.
+
+    Parameters
+    ----------
+    sigma : float
+        Standard deviation, u.
+    f0 : float
+        Natural frequency, Hz.
+    zeta : float
+        Damping ratio, in (0, 1).
+    """
+
+    sigma: float
+    f0: float
+    zeta: float
+
+    def __post_init__(self) -> None:
+        if not (self.f0 > 0 and 0 < self.zeta < 1 and self.sigma >= 0):
+            raise ValueError(f"a spectral line needs f0 > 0, 0 < zeta < 1, sigma >= 0; got {self}")
+
+    @property
+    def _w0(self) -> float:
+        return TWO_PI * self.f0
+
+    @property
+    def q(self) -> float:
+        """Two-sided PSD of the driving white noise, u**2 s**-3."""
+        return 4.0 * self.zeta * self._w0**3 * self.sigma**2
+
+    def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        w = TWO_PI * np.asarray(f, dtype=float)
+        return self.q / ((self._w0**2 - w**2) ** 2 + (2.0 * self.zeta * self._w0 * w) ** 2)
+
+    def state_space(self, dt: float) -> DiscreteModel:
+        """Exact discretisation: ``F = expm(A dt)``, ``Q`` by Van Loan's method, ``P0`` stationary
+        (``diag(sigma**2, w0**2 sigma**2)``: the line and its rate are uncorrelated)."""
+        w0, z = self._w0, self.zeta
+        A = np.array([[0.0, 1.0], [-(w0**2), -2.0 * z * w0]])
+        Bq = np.array([[0.0, 0.0], [0.0, self.q]])
+        M = sla.expm(np.block([[-A, Bq], [np.zeros((2, 2)), A.T]]) * dt)
+        F = M[2:, 2:].T
+        Q = F @ M[:2, 2:]
+        Q = 0.5 * (Q + Q.T)
+        P0 = np.diag([self.sigma**2, (w0 * self.sigma) ** 2])
+        return DiscreteModel(F, Q, np.array([[1.0, 0.0]]), 0.0, P0, ("line", "line_rate"))
+
+    def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        """PSD of the sampled line (an ARMA(2, 1)), exactly the aliased sum of :meth:`psd`:
+        ``dt H (zI - F)^-1 Q (zI - F)^-H H^T`` on the unit circle, ``z = exp(2 pi i f dt)``."""
+        d = self.state_space(dt)
+        z = np.exp(2j * np.pi * np.asarray(f, dtype=float) * dt)
+        (a, b), (c, e) = d.F
+        det = (z - a) * (z - e) - b * c
+        g = np.stack([(z - e) / det, b / det], axis=-1)  # H (zI - F)^-1 = first row of the inverse
+        return dt * np.real(np.einsum("...i,ij,...j->...", g, d.Q, np.conj(g)))
+
+
+@dataclass(frozen=True)
 class SumModel:
     """Sum of independent components (e.g. Eq. 26: white + FOGM + random walk)."""
 
@@ -276,6 +344,7 @@ _KINDS = {
     "fogm": (FOGM, {"sigma": "u", "tau": "s"}),
     "white": (WhiteNoise, {"level": "u2 Hz-1 (two-sided)"}),
     "random_walk": (RandomWalk, {"K": "u s-1/2"}),
+    "line": (SpectralLine, {"sigma": "u", "f0": "Hz", "zeta": "1"}),
 }
 
 
@@ -325,6 +394,8 @@ def scaled(model: NoiseModel, db: float) -> NoiseModel:
             out.append(RandomWalk(c.K * np.sqrt(g)))
         elif isinstance(c, Flicker):
             out.append(Flicker(c.sigma_f * np.sqrt(g)))
+        elif isinstance(c, SpectralLine):
+            out.append(SpectralLine(c.sigma * np.sqrt(g), c.f0, c.zeta))
         else:
             raise TypeError(f"cannot scale a {type(c).__name__} component")
     return SumModel(tuple(out)) if isinstance(model, SumModel) else out[0]

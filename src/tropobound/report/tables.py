@@ -217,6 +217,30 @@ def held_out_table(units: list[dict]) -> pd.DataFrame:
     )
 
 
+def imu_lines_table(model: dict) -> pd.DataFrame:
+    """Per line term: frequency, width, variance, and the channel's N, sigma_G and predicted variance with and
+    without its lines (``model.json``'s ``lines`` and ``without_lines``)."""
+    rows = []
+    for c, e in model["channels"].items():
+        base = e.get("without_lines")
+        for x in e.get("lines", []):
+            rows.append(
+                {
+                    "channel": c,
+                    "line (Hz)": f"{x['f0_hz']:.4g}",
+                    "width (Hz)": f"{x['width_hz']:.3g}",
+                    f"variance ({e['units']})²": f"{x['variance']:.3g}",
+                    "N with / without lines": f"{e['N']:.3g} / {base['N']:.3g}" if base else "",
+                    "sigma_G with / without": f"{e['sigma_G']:.3g} / {base['sigma_G']:.3g}" if base else "",
+                    "predicted variance with / without": f"{e['stationary_variance']:.3g} / "
+                    f"{base['stationary_variance']:.3g}"
+                    if base
+                    else "",
+                }
+            )
+    return pd.DataFrame(rows)
+
+
 def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
     rows, cmp = [], []
     for c, e in model["channels"].items():
@@ -254,6 +278,7 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
                 else f"{100 * e['datasheet_below_envelope_fraction']:.0f} % of bins",
             }
         )
+    lines = imu_lines_table(model)
     head = pd.DataFrame(
         [
             ("recordings", ", ".join(model["recordings"])),
@@ -271,6 +296,7 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
     return [
         ("The IMU model", head),
         ("Bound per channel (SI: rad/s, m/s2; N0 is Table 1's)", pd.DataFrame(rows)),
+        *([("Spectral lines given their own term, and what each channel's lines save", lines)] if len(lines) else []),
         ("In datasheet units, against the datasheet", pd.DataFrame(cmp)),
         (
             "Each recording held out in turn: the recordings setting the envelope, against the others' bound",

@@ -12,6 +12,7 @@ channel and removed before the PSD and the Allan deviation.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -30,6 +31,8 @@ __all__ = [
     "ImuSpectraParams",
     "spectra",
     "channel_envelope",
+    "find_lines",
+    "fit_with_lines",
     "fit_channels",
     "bound_channels",
     "datasheet_specs",
@@ -227,12 +230,53 @@ def channel_envelope(specs: list[xr.Dataset]) -> xr.Dataset:
     )
 
 
-def fit_channels(env: xr.Dataset, tau_grid: np.ndarray) -> dict[str, CompositeFit]:
-    """:func:`tropobound.bound.fit_composite` for every channel of the envelope."""
+#: A bin is a candidate line when it exceeds the median of its LINE_NEIGHBOURS neighbours on each side by
+#: LINE_FACTOR (and both adjacent bins); at most ``imu.bound.max_lines`` are tried, the most prominent first.
+LINE_FACTOR = 2.0
+LINE_NEIGHBOURS = 2
+
+
+def find_lines(envelope: np.ndarray, f: np.ndarray) -> list[tuple[float, float]]:
+    """Candidate narrow lines of a channel's envelope, ``(f0, zeta)``, the most prominent first.
+
+    A line's ``f0`` is its bin's frequency and its half-power width the bin's
+    (half the distance between the adjacent bins' frequencies), so
+    ``zeta = width / (2 f0)``: the line term spreads its power over the bin
+    the estimate averaged it over, never into a spike between the grid's
+    frequencies.
+    """
+    E, n, w = np.asarray(envelope, float), len(f), LINE_NEIGHBOURS
+    found = []
+    for k in range(w, n - w):
+        around = np.median(np.r_[E[k - w : k], E[k + 1 : k + 1 + w]])
+        if E[k] > LINE_FACTOR * around and E[k] > max(E[k - 1], E[k + 1]):
+            zeta = min(0.5, 0.25 * (f[k + 1] - f[k - 1]) / f[k])
+            found.append((E[k] / around, float(f[k]), float(zeta)))
+    return [(f0, z) for _, f0, z in sorted(found, reverse=True)]
+
+
+def fit_with_lines(
+    envelope: np.ndarray, f: np.ndarray, dt: float, tau_grid: np.ndarray, max_lines: int
+) -> CompositeFit:
+    """Eq. 26's bound, then each candidate line (:func:`find_lines`) given its own term where it lowers the
+    predicted variance (:meth:`~tropobound.noise.bound.CompositeFit.stationary_variance`); the paper's bound
+    when no line pays. The result keeps the fit without lines (``without_lines``)."""
+    base = fit_composite(envelope, f, dt, tau_grid)
+    best, chosen = base, []
+    for line in find_lines(envelope, f)[: max(0, int(max_lines))]:
+        trial = fit_composite(envelope, f, dt, tau_grid, lines=(*chosen, line))
+        if len(trial.lines) > len(best.lines) and trial.stationary_variance(dt) < best.stationary_variance(dt):
+            best, chosen = trial, [*chosen, line]
+    return dataclasses.replace(best, without_lines=base) if best.lines else best
+
+
+def fit_channels(env: xr.Dataset, tau_grid: np.ndarray, max_lines: int = 0) -> dict[str, CompositeFit]:
+    """:func:`fit_with_lines` for every channel of the envelope."""
     dt = env.attrs["sample_interval_s"]
     f = env["frequency"].values
     return {
-        str(c): fit_composite(env["envelope"].sel(channel=c).values, f, dt, tau_grid) for c in env["channel"].values
+        str(c): fit_with_lines(env["envelope"].sel(channel=c).values, f, dt, tau_grid, max_lines)
+        for c in env["channel"].values
     }
 
 
@@ -264,11 +308,12 @@ def bound_channels(
     env = channel_envelope(specs)
     g = bound_cfg["tau_grid"]
     taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
-    fits = fit_channels(env, taus)
+    max_lines = int(bound_cfg.get("max_lines", 0))
+    fits = fit_channels(env, taus, max_lines)
     dt = env.attrs["sample_interval_s"]
 
     def fit(envelope, f):
-        m = fit_composite(envelope, f, dt, taus).model
+        m = fit_with_lines(envelope, f, dt, taus, max_lines).model
         return m, m.sampled_psd(f, dt)
 
     cals = recording_coverage(
@@ -353,7 +398,8 @@ def imu_model_record(
     dt = env.attrs["sample_interval_s"]
     f = env["frequency"].values
     out = {
-        "model": "white+fogm+random_walk (Eq. 26)",
+        "model": "white+fogm+random_walk (Eq. 26)"
+        + (" + spectral lines" if any(x.lines for x in fits.values()) else ""),
         "psd_convention": PSD_CONVENTION,
         "sample_interval_s": dt,
         "psd_method": f"{specs[0].attrs['psd_method']} ({specs[0].attrs['psd_segments']} segments), "
@@ -388,7 +434,18 @@ def imu_model_record(
             "turn_on_bias": biases.tolist(),
             "bias_repeatability": float(biases.std(ddof=1)) if biases.size > 1 else None,
             "datasheet_units": _datasheet_units(kind, N, fit),
+            "lines": [_line_record(x) for x in fit.lines],
+            "stationary_variance": fit.stationary_variance(dt),
         }
+        if fit.without_lines is not None:
+            b = fit.without_lines
+            entry["without_lines"] = {
+                "N": float(np.sqrt(b.level)),
+                "sigma_G": b.sigma_g,
+                "tau_G_s": b.tau_g,
+                "K": b.K,
+                "stationary_variance": b.stationary_variance(dt),
+            }
         if spec_name:
             spec = spec_for(spec_name, kind)
             ratio = fit.model.sampled_psd(f, dt) / spec.sampled_psd(f, dt)
@@ -402,6 +459,18 @@ def imu_model_record(
             )
         out["channels"][c] = entry
     return out
+
+
+def _line_record(line) -> dict:
+    """A line term in the units a filter takes: its variance and the continuous driving PSD ``q``."""
+    return {
+        "f0_hz": line.f0,
+        "zeta": line.zeta,
+        "width_hz": 2 * line.zeta * line.f0,
+        "sigma": line.sigma,
+        "variance": line.sigma**2,
+        "q_continuous": line.q,
+    }
 
 
 def _datasheet_units(kind: str, N: float, fit: CompositeFit) -> dict:
@@ -421,10 +490,11 @@ def _datasheet_units(kind: str, N: float, fit: CompositeFit) -> dict:
 
 def composite_model(entry: dict):
     """The bound of one channel of ``model.json`` as a :class:`tropobound.models.SumModel`."""
-    from tropobound.noise.models import FOGM, RandomWalk, SumModel, WhiteNoise
+    from tropobound.noise.models import FOGM, RandomWalk, SpectralLine, SumModel, WhiteNoise
 
+    lines = tuple(SpectralLine(x["sigma"], x["f0_hz"], x["zeta"]) for x in entry.get("lines", []))
     return SumModel(
-        (WhiteNoise(entry["white_level"]), FOGM(entry["sigma_G"], entry["tau_G_s"]), RandomWalk(entry["K"]))
+        (WhiteNoise(entry["white_level"]), FOGM(entry["sigma_G"], entry["tau_G_s"]), RandomWalk(entry["K"]), *lines)
     )
 
 
