@@ -222,7 +222,7 @@ def test_html_report_in_a_browser(user_run, tmp_path):
         assert missing == []
         table = page.locator("[id$='stations-by-margin-to-the-bound-closest-first'] table.dataTable")
         heads = [h.inner_text().strip() for h in table.locator("thead th").all()]
-        col = heads.index("min_margin_db")
+        col = heads.index("smallest margin (dB)")
 
         def margins():
             cells = table.locator(f"tbody tr td:nth-child({col + 1})").all()

@@ -52,6 +52,7 @@ from tropobound.report.tables import (
     faults_table,
     groups_table,
     held_out_table,
+    human_headers,
     imu_tables,
     model_table,
     station_margins,
@@ -312,10 +313,10 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         return sections[title]
 
     def table_section(title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
-        pdf_items.append(TableItem(heading, title, pdf_tables))
+        pdf_items.append(TableItem(heading, title, [(h, human_headers(df)) for h, df in pdf_tables]))
         sec = html_section(heading)
         for h, df in html_tables:
-            sec.blocks.append(table_block(h, df, anchor(heading, h)))
+            sec.blocks.append(table_block(h, human_headers(df), anchor(heading, h)))
 
     def add_new(fig: Figure, name: str, section: str, caption: str, kind: str, run: str = "") -> None:
         png, pdf = render(fig)

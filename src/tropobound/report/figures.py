@@ -329,7 +329,7 @@ def fig_stations(data: dict) -> Figure:
         cats = pd.Series(seg["category"], dtype=object).value_counts().to_dict()
         ax.set_title(f"{s}: " + ", ".join(f"{n} {c}" for c, n in cats.items()), fontsize=8, loc="left")
         ax.set_ylabel("cm", fontsize=8)
-        ax.tick_params(labelsize=7)
+        ax.tick_params(labelsize=8)
     axes[-1, 0].set_xlabel("time (UTC); dashed: segment starts; red shading: faults (excluded)")
     fig.subplots_adjust(left=0.08, right=0.98, top=0.97, bottom=0.05, hspace=0.55)  # no tight_layout: one draw
     return fig
@@ -356,7 +356,7 @@ def fig_station_psds(data: dict) -> Figure:
         ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.2)
         ax.set_title(stations[k], fontsize=8)
         ax.minorticks_off()
-        ax.tick_params(labelsize=6)
+        ax.tick_params(labelsize=8)
         ax.grid(True, which="both", lw=0.2)
     fig.supxlabel("frequency (Hz)", fontsize=8)
     fig.supylabel("two-sided PSD (m$^2$/Hz); red: fleet bound", fontsize=8)
@@ -390,10 +390,10 @@ def fig_kalman(run: RunOutputs | RunSummary) -> Figure:
     ax.set_xlabel("predicted variance (m$^2$)")
     ax.set_ylabel("actual variance (m$^2$)")
     ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=8)
     ax2.set_xlabel("tropospheric actual / predicted\n(per segment and output)")
     ax2.set_ylabel("count")
-    ax2.legend(fontsize=7)
+    ax2.legend(fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -421,7 +421,7 @@ def fig_coverage(run: RunSummary) -> Figure:
     )
     ax.grid(True, which="both", lw=0.3)
     if len(ax.get_lines()) <= 25:
-        ax.legend(fontsize=6, ncol=2)
+        ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
     return fig
 
@@ -475,7 +475,7 @@ def fig_groups(run: RunSummary) -> Figure:
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
     ax.set_title("Bounds per group (bound.groups) and the global bound")
     ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -493,9 +493,9 @@ def _imu_panels(imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c,
         e = imu.model["channels"][c]
         draw(ax, c, e)
         ax.set_title(title(c, e), fontsize=8)
-        ax.tick_params(labelsize=6)
+        ax.tick_params(labelsize=8)
         ax.grid(True, which="both", lw=0.2)
-    axes[0].legend(fontsize=6)
+    axes[0].legend(fontsize=8)
     fig.supxlabel(xlabel, fontsize=8)
     fig.supylabel(ylabel, fontsize=8)
     fig.tight_layout()
@@ -525,7 +525,8 @@ def fig_imu_psd(imu: ImuOutputs) -> Figure:
             ax.loglog(
                 f, spec_for(imu.model["datasheet"], e["kind"]).sampled_psd(f, dt), color="k", lw=1.0, label="datasheet"
             )
-        ax.loglog(f, composite_model(e).sampled_psd(f, dt), color="red", lw=1.4, label="bound (Eq. 26)")
+        label = "bound (Eq. 26 + lines)" if e.get("lines") else "bound (Eq. 26)"
+        ax.loglog(f, composite_model(e).sampled_psd(f, dt), color="red", lw=1.4, label=label)
 
     return _imu_panels(
         imu,
@@ -572,7 +573,7 @@ def fig_imu_feasible(imu: ImuOutputs) -> Figure:
     ax.set_ylabel("mean ratio bound / envelope (objective)")
     ax.set_title("Feasible white + FOGM + random-walk bounds: one linear program per tau_G (dots: chosen)")
     ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
 

@@ -206,6 +206,17 @@ def frontier_plot(frontier: pd.DataFrame, title: str):
     return fig
 
 
+def _fitted_axes(lon: pd.Series, lat: pd.Series) -> dict:
+    """Map axes fitted to the stations (5 % and at least 1 deg of padding), equal degrees on both."""
+    out = {}
+    for name, v, title in (("xaxis", lon, "longitude (deg)"), ("yaxis", lat, "latitude (deg)")):
+        lo, hi = (float(v.min()), float(v.max())) if len(v) else (-1.0, 1.0)
+        pad = max(1.0, 0.05 * (hi - lo))
+        out[name] = {"title": title, "range": [lo - pad, hi + pad], "constrain": "domain"}
+    out["yaxis"]["scaleanchor"] = "x"
+    return out
+
+
 def station_map(margins: pd.DataFrame, title: str):
     """The stations at their positions, coloured by their smallest margin to the bound (no base map: the page
     works offline)."""
@@ -228,11 +239,7 @@ def station_map(margins: pd.DataFrame, title: str):
         )
     )
     fig.update_layout(
-        title=title,
-        xaxis={"title": "longitude (deg)"},
-        yaxis={"title": "latitude (deg)", "scaleanchor": "x"},
-        height=480,
-        margin={"l": 60, "r": 20, "t": 50, "b": 50},
+        title=title, height=480, margin={"l": 60, "r": 20, "t": 50, "b": 50}, **_fitted_axes(m["lon"], m["lat"])
     )
     return fig
 
@@ -256,10 +263,9 @@ def group_map(positions: pd.DataFrame, groups: list[dict], title: str):
         )
     fig.update_layout(
         title=title,
-        xaxis={"title": "longitude (deg)"},
-        yaxis={"title": "latitude (deg)", "scaleanchor": "x"},
         height=480,
         margin={"l": 60, "r": 20, "t": 50, "b": 50},
+        **_fitted_axes(positions["lon"], positions["lat"]),
     )
     return fig
 

@@ -42,7 +42,7 @@ def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
 
 def pdf_bytes(fig: Figure) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="pdf", metadata={"CreationDate": None})
+    fig.savefig(buf, format="pdf", dpi=300, metadata={"CreationDate": None})  # rasterised dense traces at 300 dpi
     return buf.getvalue()
 
 

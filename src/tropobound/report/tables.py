@@ -324,3 +324,26 @@ def groups_table(groups: list[dict]) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows)
+
+
+#: Raw column names of the run's tables -> the headers the reports show (units in brackets).
+HEADERS = {
+    "min_margin_db": "smallest margin (dB)",
+    "at_hz": "at (Hz)",
+    "lat": "latitude (deg)",
+    "lon": "longitude (deg)",
+    "height": "height (m)",
+    "step_m": "step (m)",
+    "fault_z": "fault statistic",
+    "detection_delay_s": "detection delay (s)",
+    "max_abs_segment_mean_m": "largest segment mean (m)",
+    "max_abs_window_mean_m": "largest T1-window mean (m)",
+    "mean_of_segment_means_m": "mean of segment means (m)",
+    "score_db": "score (dB)",
+    "worst_frequency_hz": "worst frequency (Hz)",
+}
+
+
+def human_headers(df: pd.DataFrame) -> pd.DataFrame:
+    """The table with the report's headers (:data:`HEADERS`); the files keep their raw names."""
+    return df.rename(columns={k: v for k, v in HEADERS.items() if k in df.columns})
