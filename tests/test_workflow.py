@@ -594,6 +594,10 @@ def test_groups_rerun_only_their_rule_and_reach_the_report(user_run, tmp_path):
     assert list(table["name"]) == [r["name"] for r in rows] and table["n_stations"].iloc[0] == 5
     html = (d / "results/report/summary.html").read_text()
     assert "Bounds per group" in html and "Groups on the map" in html and "offered the global bound" in html
+    # without bound.groups again, the report no longer shows the groups of the earlier configuration
+    assert jobs_planned(snakemake(d, "-n", *args[:2], *args[3:]).stdout) == {"report", "guarantee"}
+    snakemake(d, *args[:2], *args[3:])
+    assert "Bounds per group" not in (d / "results/report/summary.html").read_text()
 
 
 def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):

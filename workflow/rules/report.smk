@@ -67,6 +67,7 @@ rule report:
         runtime=30,
     params:
         runs=[(_name, _prefix) for _name, _prefix, _input in runs()],
+        groups=bool(groups_settings()),
         cache=cache_dir(),
         cache_max_mb=config["cache"]["max_mb"],
     script:

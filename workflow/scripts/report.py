@@ -9,7 +9,10 @@ from tropobound.report.load import load_summary
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
-    runs = [load_summary(name, prefix, f"{prefix}report/pages") for name, prefix in snakemake.params.runs]
+    runs = [
+        load_summary(name, prefix, f"{prefix}report/pages", groups=snakemake.params.groups)
+        for name, prefix in snakemake.params.runs
+    ]
     imu = None
     if snakemake.input.imu:
         imu = (json.loads(open(snakemake.input.imu[0]).read()), snakemake.input.imu[1])

@@ -123,8 +123,9 @@ def _summaries(files: list | None, envelope: Path) -> dict:
     return {"margins": margins, "curves": curves}
 
 
-def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummary:
-    """Read what the final report needs of a run: model, segments, Kalman check, and its figure directory."""
+def load_summary(name: str, prefix: str | Path, figdir: str | Path, groups: bool = False) -> RunSummary:
+    """Read what the final report needs of a run: model, segments, Kalman check, and its figure directory;
+    ``groups``: the bounds per group too (``bound.groups`` set; a groups.json of an earlier run is not read)."""
     p, d = Path(prefix), Path(figdir)
     return RunSummary(
         name=name,
@@ -141,9 +142,7 @@ def load_summary(name: str, prefix: str | Path, figdir: str | Path) -> RunSummar
         coverage_margins=pd.read_csv(p / "model" / "coverage.csv"),
         bias=read_table(p / "verify" / "bias.csv"),
         frontier=pd.read_csv(p / "model" / "frontier.csv"),
-        groups=json.loads((p / "model" / "groups.json").read_text())
-        if (p / "model" / "groups.json").exists()
-        else None,
+        groups=json.loads((p / "model" / "groups.json").read_text()) if groups else None,
     )
 
 
