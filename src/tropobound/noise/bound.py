@@ -360,12 +360,16 @@ def fit_composite(
     tau_grid: npt.ArrayLike,
     components: tuple[str, ...] = COMPOSITE_COMPONENTS,
     lines: tuple[tuple[float, float], ...] = (),
-) -> CompositeFit:
+    max_variance: float | None = None,
+) -> CompositeFit | None:
     """Scan ``tau_G`` over ``tau_grid``, solve :func:`composite_lp` at each, keep the tightest; check it.
 
     ``lines``: ``(f0, zeta)`` of narrow lines, each given its own
     :class:`~tropobound.noise.models.SpectralLine` term whose variance the
     programs choose (a line the program gives no power is dropped).
+    ``max_variance``: only scan points whose stationary variance
+    (:meth:`CompositeFit.stationary_variance`) is below it are eligible; None
+    is returned when there is none.
 
     ``components`` must include ``"fogm"``; ``("white", "fogm")`` fits the
     FOGM + white bound of the tropospheric residuals (``bound.model:
@@ -394,7 +398,13 @@ def fit_composite(
     feas = np.array(
         rows, dtype=[("tau_g_s", float), ("level", float), ("sigma_g", float), ("K", float), ("objective", float)]
     )
-    k = int(np.argmin(feas["objective"]))
+    objective = feas["objective"].copy()
+    if max_variance is not None:
+        var = feas["level"] / dt + feas["sigma_g"] ** 2 + np.array([float(np.sum(v)) for v in line_vars])
+        objective[var >= max_variance] = np.inf
+        if not np.isfinite(objective).any():
+            return None
+    k = int(np.argmin(objective))
     b = feas[k]
     terms = tuple(SpectralLine(float(np.sqrt(v)), f0, z) for (f0, z), v in zip(lines, line_vars[k]) if v > 0)
     fit = CompositeFit(

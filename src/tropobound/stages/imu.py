@@ -259,13 +259,17 @@ def fit_with_lines(
     envelope: np.ndarray, f: np.ndarray, dt: float, tau_grid: np.ndarray, max_lines: int
 ) -> CompositeFit:
     """Eq. 26's bound, then each candidate line (:func:`find_lines`) given its own term where it lowers the
-    predicted variance (:meth:`~tropobound.noise.bound.CompositeFit.stationary_variance`); the paper's bound
-    when no line pays. The result keeps the fit without lines (``without_lines``)."""
+    predicted variance (:meth:`~tropobound.noise.bound.CompositeFit.stationary_variance`): the tightest bound
+    of the tau_G scan with the line among those that predict less than the best bound so far; the paper's
+    bound when no line pays. The result keeps the fit without lines (``without_lines``)."""
     base = fit_composite(envelope, f, dt, tau_grid)
     best, chosen = base, []
     for line in find_lines(envelope, f)[: max(0, int(max_lines))]:
-        trial = fit_composite(envelope, f, dt, tau_grid, lines=(*chosen, line))
-        if len(trial.lines) > len(best.lines) and trial.stationary_variance(dt) < best.stationary_variance(dt):
+        # among the scan's bounds with the line that predict less than the best so far, the tightest
+        trial = fit_composite(
+            envelope, f, dt, tau_grid, lines=(*chosen, line), max_variance=best.stationary_variance(dt)
+        )
+        if trial is not None and len(trial.lines) > len(best.lines):
             best, chosen = trial, [*chosen, line]
     return dataclasses.replace(best, without_lines=base) if best.lines else best
 
