@@ -19,6 +19,10 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from conftest import snakemake_command  # noqa: E402
+
 SHARED = ROOT.parent / "shared" / "data" / "suominet_arizona"
 GROUPS = {"latitude": "{by: latitude}", "season": "{by: season}", "region": "{by: column, column: region}"}
 TWO = "window: {T1_s: 21600, T2_s: 43200}\n"
@@ -30,26 +34,13 @@ def run(name: str, configfile: Path | None, targets: list[str], by: str) -> list
     try:
         extra = ""
         if name == "two":  # the dry and wet fleet of tests/test_groups.py
-            sys.path.insert(0, str(ROOT / "tests"))
             from test_groups import two_populations
 
             two_populations(seed=1).to_netcdf(d / "fleet.nc")
             extra = TWO + f"residuals: {d / 'fleet.nc'}\n"
         (d / "groups.yaml").write_text(extra + f"bound:\n  groups: {GROUPS[by]}\n")
         configs = ["--configfile", *([str(configfile)] if configfile else []), str(d / "groups.yaml")]
-        cmd = [
-            sys.executable,
-            "-m",
-            "snakemake",
-            "--snakefile",
-            str(ROOT / "Snakefile"),
-            "--cores",
-            "2",
-            "--directory",
-            str(d),
-            *targets,
-            *configs,
-        ]
+        cmd = snakemake_command(d, *targets, *configs)
         subprocess.run(cmd, check=True, capture_output=True, text=True)
         return [(t.split("/")[1] if t.count("/") > 2 else "", json.loads((d / t).read_text())) for t in targets]
     finally:

@@ -26,6 +26,10 @@ from tropobound.noise.allan import avar_white, model_avar
 from tropobound.stages.imu import composite_model
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from conftest import snakemake_command  # noqa: E402
+
 SHARED = ROOT.parent / "shared" / "data"
 
 
@@ -33,21 +37,9 @@ def run(max_lines: int) -> tuple[dict, list[xr.Dataset]]:
     d = Path(tempfile.mkdtemp(prefix="imu_lines_", dir=ROOT.parent))
     try:
         (d / "lines.yaml").write_text(f"imu:\n  bound:\n    max_lines: {max_lines}\n")
-        cmd = [
-            sys.executable,
-            "-m",
-            "snakemake",
-            "--snakefile",
-            str(ROOT / "Snakefile"),
-            "--cores",
-            "2",
-            "--directory",
-            str(d),
-            "imu",
-            "--configfile",
-            str(ROOT / "config" / "adis16405.yaml"),
-            str(d / "lines.yaml"),
-        ]
+        cmd = snakemake_command(
+            d, "imu", "--configfile", str(ROOT / "config" / "adis16405.yaml"), str(d / "lines.yaml")
+        )
         subprocess.run(cmd, check=True, capture_output=True, text=True)
         model = json.loads((d / "results/imu/model.json").read_text())
         return model, [xr.load_dataset(d / f"results/imu/spectra/{r}.nc") for r in model["recordings"]]
