@@ -426,6 +426,17 @@ def fig_coverage(run: RunSummary) -> Figure:
     return fig
 
 
+def _psd_figure(fig: Figure, ax, title: str) -> Figure:
+    """A log-log PSD axis finished: labels (two-sided, m2/Hz), title, grid, legend."""
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
+    ax.set_title(title)
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def fig_models(runs: list[RunOutputs | RunSummary]) -> Figure:
     """The residual models compared: one bound per model."""
     fig = Figure(figsize=WIDE)
@@ -440,13 +451,7 @@ def fig_models(runs: list[RunOutputs | RunSummary]) -> Figure:
             label=f"{r.name}: {bound_label(r.model)}",
         )
         ax.loglog(f[sel], r.envelope["envelope"].values[sel], lw=0.6, color=line.get_color(), alpha=0.6)
-    ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
-    ax.set_title("Residual models compared: envelopes (thin) and bounds (thick)")
-    ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return _psd_figure(fig, ax, "Residual models compared: envelopes (thin) and bounds (thick)")
 
 
 def fig_groups(run: RunSummary) -> Figure:
@@ -471,13 +476,7 @@ def fig_groups(run: RunSummary) -> Figure:
             lw=1.2,
             label=f"{g['name']}: sigma {100 * g['sigma_m']:.2f} cm, tau {g['tau_s'] / 3600:.2f} h",
         )
-    ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
-    ax.set_title("Bounds per group (bound.groups) and the global bound")
-    ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return _psd_figure(fig, ax, "Bounds per group (bound.groups) and the global bound")
 
 
 def _imu_panels(imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c, e: f"{c} ({e['units']})") -> Figure:
