@@ -310,10 +310,18 @@ def station_page_data(run: RunOutputs, kind: str, stations: list[str]) -> dict:
     }
 
 
+def _page_size(n: int, per_row: int, full_rows: int = 8) -> tuple[float, float]:
+    """A station page's size: the full page for ``full_rows`` rows of panels, shorter for fewer (a page of one
+    station is not one panel stretched over a page)."""
+    rows = max(1, int(np.ceil(n / per_row)))
+    full = int(np.ceil(full_rows / per_row)) if per_row > 1 else full_rows
+    return PAGE[0], PAGE[1] * max(min(rows, full), 2) / full
+
+
 def fig_stations(data: dict) -> Figure:
     """Time series with segment boundaries and faults shaded (the paper's Figures 3 and 6)."""
     stations = data["stations"]
-    fig = Figure(figsize=PAGE)
+    fig = Figure(figsize=_page_size(len(stations), per_row=1))
     axes = fig.subplots(len(stations), 1, squeeze=False)
     t = data["time"]
     for ax, s, y, seg in zip(axes[:, 0], stations, data["residual"], data["segments"]):
@@ -331,7 +339,8 @@ def fig_stations(data: dict) -> Figure:
         ax.set_ylabel("cm", fontsize=8)
         ax.tick_params(labelsize=8)
     axes[-1, 0].set_xlabel("time (UTC); dashed: segment starts; red shading: faults (excluded)")
-    fig.subplots_adjust(left=0.08, right=0.98, top=0.97, bottom=0.05, hspace=0.55)  # no tight_layout: one draw
+    h = fig.get_figheight()  # margins in inches, so a short page keeps its labels
+    fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.35 / h, bottom=0.58 / h, hspace=0.55)  # no tight_layout
     return fig
 
 
@@ -341,7 +350,7 @@ def fig_station_psds(data: dict) -> Figure:
     n = len(stations)
     cols = 2
     rows = int(np.ceil(n / cols))
-    fig = Figure(figsize=PAGE)
+    fig = Figure(figsize=_page_size(n, per_row=cols))
     axes = fig.subplots(rows, cols, squeeze=False)
     f = data["frequency"]
     sel = f > 0
