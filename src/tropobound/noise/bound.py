@@ -30,6 +30,7 @@ __all__ = [
     "composite_columns",
     "composite_lp",
     "CompositeFit",
+    "composite_variance",
     "fit_composite",
 ]
 
@@ -288,6 +289,12 @@ def composite_lp(
     return x, float((A @ x).mean())
 
 
+def composite_variance(level: npt.ArrayLike, sigma_g: npt.ArrayLike, lines_var: npt.ArrayLike, dt: float):
+    """A composite bound's variance of one sample, its random walk aside: ``level / dt + sigma_G**2`` plus the
+    lines' variances ``lines_var``, u**2 (elementwise over scan points)."""
+    return np.asarray(level) / dt + np.asarray(sigma_g) ** 2 + np.asarray(lines_var)
+
+
 @dataclass(frozen=True)
 class CompositeFit:
     """A white + FOGM + random-walk bound (Eq. 26) and the feasible set it was chosen from."""
@@ -331,8 +338,8 @@ class CompositeFit:
 
     def stationary_variance(self, dt: float) -> float:
         """What a filter designed with the bound predicts for one sample of the sensor error before any
-        measurement, its random walk aside: ``level / dt + sigma_G**2 + sum(line sigma**2)``, u**2."""
-        return self.level / dt + self.sigma_g**2 + sum(x.sigma**2 for x in self.lines)
+        measurement, its random walk aside (:func:`composite_variance`), u**2."""
+        return float(composite_variance(self.level, self.sigma_g, sum(x.sigma**2 for x in self.lines), dt))
 
     def discrete(self, dt: float) -> dict:
         """State-space form at ``dt`` (:meth:`SumModel.state_space`), as the model JSON records it.
@@ -400,7 +407,7 @@ def fit_composite(
     )
     objective = feas["objective"].copy()
     if max_variance is not None:
-        var = feas["level"] / dt + feas["sigma_g"] ** 2 + np.array([float(np.sum(v)) for v in line_vars])
+        var = composite_variance(feas["level"], feas["sigma_g"], np.array([np.sum(v) for v in line_vars]), dt)
         objective[var >= max_variance] = np.inf
         if not np.isfinite(objective).any():
             return None

@@ -97,12 +97,17 @@ def upper_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.n
         raise ValueError(f"confidence must be in [0, 1), got {confidence!r}")
     if confidence == 0:
         return S.copy()
+    return _over_chi2_quantile(S, dof, 1.0 - confidence)
+
+
+def _over_chi2_quantile(S: np.ndarray, dof: npt.ArrayLike, q: float) -> np.ndarray:
+    """``S dof / chi2.ppf(q, dof)``, elementwise."""
     # chi2.ppf(q, nu) = 2 gammaincinv(nu / 2, q): scipy.special, without scipy.stats' 1 s import in every job
     from scipy.special import gammaincinv
 
     dof = np.asarray(dof, dtype=float)
     nu, inverse = np.unique(dof, return_inverse=True)  # few distinct values: one quantile each
-    return S * (nu / (2.0 * gammaincinv(nu / 2.0, 1.0 - confidence)))[inverse.reshape(dof.shape)]
+    return S * (nu / (2.0 * gammaincinv(nu / 2.0, q)))[inverse.reshape(dof.shape)]
 
 
 def lower_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.ndarray:
@@ -111,14 +116,9 @@ def lower_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.n
     The estimated quantity lies above it with probability ``confidence`` (in
     (0, 1)); ``S`` in u**2/Hz, ``dof`` broadcast against it.
     """
-    from scipy.special import gammaincinv
-
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
-    S = np.asarray(S, dtype=float)
-    dof = np.asarray(dof, dtype=float)
-    nu, inverse = np.unique(dof, return_inverse=True)
-    return S * (nu / (2.0 * gammaincinv(nu / 2.0, confidence)))[inverse.reshape(dof.shape)]
+    return _over_chi2_quantile(np.asarray(S, dtype=float), dof, confidence)
 
 
 def segment_dof(
