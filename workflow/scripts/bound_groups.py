@@ -3,17 +3,16 @@
 import json
 
 import pandas as pd
-import xarray as xr
 
 from tropobound.io.files import write_text
 from tropobound.io.residuals import open_source
 from tropobound.stages.coverage import margin_db_setting, offered_bound_fit
-from tropobound.stages.groups import fleet_groups, station_coordinates, station_groups
+from tropobound.stages.groups import fleet_groups, read_unit_envelopes, station_coordinates, station_groups
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     settings = snakemake.params.groups
-    summaries = [xr.load_dataset(p, engine="netcdf4") for p in snakemake.input.summaries]
+    summaries = read_unit_envelopes(snakemake.input.summaries, settings)
     model = json.loads(open(snakemake.input.model).read())
     dt = float(model["sample_interval_s"])
     members = None

@@ -50,6 +50,7 @@ __all__ = [
     "season_pieces",
     "season_envelopes",
     "batch_season_envelopes",
+    "read_unit_envelopes",
     "group_units",
     "fit_group",
     "fleet_groups",
@@ -238,6 +239,17 @@ def batch_season_envelopes(
     est = batch_spectra(batch.isel(station=keep), params, segments=pieces, **parallel) if keep else []
     out = season_envelopes(est, labels, list(seasons), like=spectra[0])
     out.attrs["season_pieces_excluded"] = int(excluded)
+    return out
+
+
+def read_unit_envelopes(paths: Sequence[str | os.PathLike], settings: dict) -> list[xr.Dataset]:
+    """From each PSD batch's summary only what the groups read (``held_out_envelope``, or ``season_envelope``
+    by season, with the constraint axis), one file open at a time."""
+    var = "season_envelope" if settings["by"] == "season" else "held_out_envelope"
+    out = []
+    for p in paths:
+        with xr.open_dataset(p, engine="netcdf4") as sm:
+            out.append(sm[[var]].load())
     return out
 
 
