@@ -191,3 +191,15 @@ def test_group_settings_are_checked_before_any_job():
     with pytest.raises(ConfigError, match="a month is in two seasons"):
         _check_groups({"by": "season", "seasons": {"wet": [6, 7, 8, 9], "dry": [9, 10]}})
     assert group_settings(None) is None and group_settings({"by": "season"})["seasons"] == DEFAULT_SEASONS
+
+
+def test_a_group_name_from_the_file_is_text_on_the_map():
+    """A column value is the user's data: on the plotly map it is escaped (no tag, no %{...} template)."""
+    from tropobound.report.html import group_map
+
+    positions = pd.DataFrame({"station": ["A", "B"], "lat": [1.0, 2.0], "lon": [3.0, 4.0]})
+    hostile = '<a href="javascript:alert(1)">x</a> %{y}'
+    fig = group_map(positions, [{"name": "global"}, {"name": hostile, "stations": ["A", "B"]}], "t")
+    trace = fig.data[0]
+    assert "<a" not in trace.name and "%{y}" not in trace.name and "&lt;a href" in trace.name
+    assert "<a" not in trace.hovertemplate and trace.hovertemplate.count("%{") == 3

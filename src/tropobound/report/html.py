@@ -18,6 +18,7 @@ import base64
 import datetime as _dt
 import re
 from dataclasses import dataclass, field
+from html import escape
 from pathlib import Path
 
 import numpy as np
@@ -251,14 +252,15 @@ def group_map(positions: pd.DataFrame, groups: list[dict], title: str):
     fig = go.Figure()
     for g in groups[1:]:
         m = positions[positions["station"].isin(g["stations"])]
+        name = escape(str(g["name"])).replace("%", "&#37;")  # a column's value: plotly reads tags and %{..}
         fig.add_trace(
             go.Scatter(
                 x=m["lon"],
                 y=m["lat"],
                 mode="markers",
-                name=str(g["name"]),
+                name=name,
                 text=m["station"].astype(str),
-                hovertemplate="%{text}<br>lat %{y:.3f}, lon %{x:.3f}<extra>" + str(g["name"]) + "</extra>",
+                hovertemplate="%{text}<br>lat %{y:.3f}, lon %{x:.3f}<extra>" + name + "</extra>",
             )
         )
     fig.update_layout(
