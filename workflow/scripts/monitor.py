@@ -4,7 +4,7 @@ import json
 from pathlib import Path
 
 from tropobound.io.files import write_text
-from tropobound.report.monitor import monitor_page
+from tropobound.report.monitor import MAX_STATION_PLOTS, monitor_page
 from tropobound.stages.monitor import exceedances, monitor_bundles, monitor_summary, read_deployed
 from tropobound.stages.runlog import logged
 
@@ -12,7 +12,9 @@ with logged(snakemake.log[0]) as log:
     path = snakemake.input.model
     model = read_deployed(path)
     confidence = float(snakemake.params.confidence)
-    segments, positions, exceeding = monitor_bundles(snakemake.input.bundles, model, path, confidence)
+    segments, positions, exceeding = monitor_bundles(
+        snakemake.input.bundles, model, path, confidence, keep=MAX_STATION_PLOTS
+    )
     summary = monitor_summary(segments, model, path, confidence)
     segments.to_csv(snakemake.output.segments, index=False)
     exceedances(segments).to_csv(snakemake.output.exceedances, index=False)

@@ -199,17 +199,24 @@ def monitor_segments(stations: Iterable[xr.Dataset], model: dict, confidence: fl
 
 
 def monitor_bundles(
-    bundles: Iterable[str | os.PathLike], model: dict, model_path: str | os.PathLike, confidence: float
+    bundles: Iterable[str | os.PathLike],
+    model: dict,
+    model_path: str | os.PathLike,
+    confidence: float,
+    keep: int = 24,
 ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, xr.Dataset]]:
     """Judge every station of a run's PSD bundles, reading one bundle at a time.
 
     Returns the segment table (:func:`monitor_segments`), the stations'
-    positions (``station, lat, lon``) and the PSD datasets of the exceeding
-    stations (for the page).
+    positions (``station, lat, lon``) and the PSD datasets of the ``keep``
+    worst exceeding stations (for the page; memory: at most ``keep`` stations
+    beside one bundle, however many exceed).
     """
+    import heapq
+
     from tropobound.io.products import iter_psd_bundle
 
-    parts, positions, kept = [], [], {}
+    parts, positions, worst = [], [], []  # worst: a min-heap of (lower excess dB, order, station, dataset)
     for path in bundles:
         for ds in iter_psd_bundle(path):
             if not parts:
@@ -219,11 +226,14 @@ def monitor_bundles(
             name = str(ds["station"].values)
             where = {c: float(ds[c]) if c in ds.coords else np.nan for c in ("lat", "lon")}
             positions.append({"station": name, **where})
-            if (rows["verdict"] == "exceeds").any():
-                kept[name] = ds
+            hit = rows.loc[rows["verdict"] == "exceeds", "lower_excess_db"]
+            if len(hit):
+                heapq.heappush(worst, (float(hit.max()), len(parts), name, ds))
+                if len(worst) > keep:
+                    heapq.heappop(worst)
     if not parts:
         raise ValueError("no station to monitor")
-    return pd.concat(parts, ignore_index=True), pd.DataFrame(positions), kept
+    return pd.concat(parts, ignore_index=True), pd.DataFrame(positions), {name: ds for _, _, name, ds in worst}
 
 
 def exceedances(segments: pd.DataFrame) -> pd.DataFrame:
