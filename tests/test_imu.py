@@ -352,6 +352,42 @@ def test_model_json_records_the_bound_and_the_datasheet(tmp_path):
     assert 0 <= e["datasheet_below_envelope_fraction"] <= 1
 
 
+def test_imu_tables_give_each_channel_its_own_units_and_no_empty_cells():
+    from tropobound.report.tables import imu_tables
+
+    specs = [spectra(synthetic_recording(f"r{k}", k, 0.5, 125.0, TRUTH)) for k in range(3)]
+    env = channel_envelope(specs)
+    m = imu_model_record(fit_channels(env, np.geomspace(0.1, 1e4, 10)), env, specs, "STIM300 (10 g accel)", {})
+    m["warnings"] = ["first <b>", "second"]
+    tables = dict(imu_tables(m))
+    head = tables["The IMU model"].set_index("quantity")["value"]
+    assert head["warning 1"] == "first <b>" and head["warning 2"] == "second"  # one row each; escaped by the page
+    per = tables["Bound per channel (SI units; N0 is Table 1's)"].set_index("channel")
+    assert per.loc["gyro_x", "FOGM sigma_G"].endswith(" rad/s") and per.loc["accel_x", "FOGM sigma_G"].endswith(" m/s²")
+    assert per.loc["accel_x", "random walk K"].endswith(" m/s²/√s")
+    ds = tables["In datasheet units, against the datasheet"].set_index("channel")
+    arw = m["channels"]["gyro_x"]["datasheet_units"]["arw_deg_per_sqrt_h"]
+    assert ds.loc["gyro_x", "white noise (ARW / VRW)"] == f"{arw:.4g} deg/√h"
+    assert ds.loc["accel_x", "white noise (ARW / VRW)"].endswith(" m/s/√h")
+    assert ds.loc["accel_x", "FOGM sigma_G"].endswith(" mg") and ds.loc["gyro_x", "FOGM sigma_G"].endswith(" deg/h")
+    for df in tables.values():
+        cells = df.astype(str).to_numpy().ravel()
+        assert not any(c in ("nan", "NaN", "None") for c in cells)
+        assert not any("_per_" in str(c) for c in df.columns)
+
+
+def test_ranked_tables_say_how_many_rows_they_show():
+    from tropobound.report.tables import ranked_title, unranked_title
+
+    assert ranked_title("Stations by bias", 100, 15) == (
+        "Stations by bias (the first 15 of 100; every row in the HTML report and its csv)"
+    )
+    assert ranked_title("Stations by bias", 100) == "Stations by bias (all 100)"
+    assert ranked_title("Stations by bias", 7, 15) == "Stations by bias (all 7)"
+    for t in (ranked_title("Faults (excluded)", 100, 15), ranked_title("Faults (excluded)", 3)):
+        assert unranked_title(t) == "Faults (excluded)"  # the anchor stays the same whatever the count
+
+
 def _default_recording(hours=0.05):
     from tropobound.synthetic.imu import default_truth, synthetic_recording
 

@@ -127,6 +127,22 @@ def test_a_tau_at_the_end_of_its_grid_is_said_with_the_key_to_widen():
     )
 
 
+def test_an_imu_tau_at_its_grid_end_is_warned_only_where_the_fogm_is_used():
+    from tropobound.stages.imu import attach_coverage
+
+    grid = {"min_s": 0.1, "max_s": 1e5, "n": 50}
+    model = {"channels": {"Accel. Y": {"tau_G_s": 0.1, "sigma_G": 0.0}, "Accel. Z": {"tau_G_s": 0.1, "sigma_G": 2e-3}}}
+    cov = {c: {"coverage_reached": 0.8, "n_units": 4, "warning": "", "lift_db": 1.0} for c in model["channels"]}
+    cov["Accel. Y"]["warning"] = "0.95 cannot be reached"
+    attach_coverage(model, cov, 0.95, grid)
+    assert model["channels"]["Accel. Y"]["warnings"] == []  # no FOGM term: no tau_G to widen
+    (edge,) = model["channels"]["Accel. Z"]["warnings"]
+    assert edge.startswith("Accel. Z: tau_G = 0.1 s is at the lower end of imu.bound.tau_grid")
+    assert model["warnings"] == ["0.95 cannot be reached", edge]
+    assert (model["coverage_requested"], model["coverage_reached"], model["n_units"]) == (0.95, 0.8, 4)
+    assert model["channels"]["Accel. Z"]["inflation_db"] == 1.0
+
+
 def test_the_command_has_plain_help_and_a_version(capsys):
     from tropobound import __version__
     from tropobound.cli import main

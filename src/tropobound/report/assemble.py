@@ -55,7 +55,9 @@ from tropobound.report.tables import (
     human_headers,
     imu_tables,
     model_table,
+    ranked_title,
     station_margins,
+    unranked_title,
     verify_table,
 )
 
@@ -316,7 +318,7 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         pdf_items.append(TableItem(heading, title, [(h, human_headers(df)) for h, df in pdf_tables]))
         sec = html_section(heading)
         for h, df in html_tables:
-            sec.blocks.append(table_block(h, human_headers(df), anchor(heading, h)))
+            sec.blocks.append(table_block(h, human_headers(df), anchor(heading, unranked_title(h))))
 
     def add_new(fig: Figure, name: str, section: str, caption: str, kind: str, run: str = "") -> None:
         png, pdf = render(fig)
@@ -366,20 +368,22 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
                 if run.coverage
                 else []
             ),
+            ("Segments per category", classification_table(run)),
+            ("Faults (excluded from the model)", faults_table(run)),
+        ]
+        ranked = [
             *(
-                [("Stations by bias: what the zero-mean model leaves to a bias budget", run.bias.head(15))]
+                [("Stations by bias: what the zero-mean model leaves to a bias budget", run.bias, 15)]
                 if run.bias is not None
                 else []
             ),
-            ("Segments per category", classification_table(run)),
-            ("Faults (excluded from the model)", faults_table(run)),
-            ("Stations by margin to the bound, closest first", run.margins.head(25)),
+            ("Stations by margin to the bound, closest first", run.margins, 25),
         ]
         table_section(
             f"tropobound report: {run_title(run)}",
             head,
-            tables,
-            tables[:-1] + [("Stations by margin to the bound, closest first", run.margins)],
+            tables + [(ranked_title(t, len(df), n), df.head(n)) for t, df, n in ranked],
+            tables + [(ranked_title(t, len(df)), df) for t, df, _ in ranked],
         )
         for d in [d for d in run.figures if d["section"] == head]:  # Figure 4, the frontier
             copy(run.figdir, d)

@@ -540,7 +540,7 @@ def fig_imu_psd(imu: ImuOutputs) -> Figure:
         imu,
         draw,
         "frequency (Hz)",
-        "two-sided PSD (unit$^2$/Hz); grey: recordings",
+        "two-sided PSD (each panel's unit$^2$/Hz); grey: recordings",
         title=lambda c, e: f"{c} ({e['units']}): margin {e['min_margin_db']:.2g} dB",
     )
 
@@ -566,7 +566,7 @@ def fig_imu_allan(imu: ImuOutputs) -> Figure:
             )
         ax.loglog(T, np.sqrt(model_avar(composite_model(e), T)), color="red", lw=1.4, label="bound")
 
-    return _imu_panels(imu, draw, "averaging time (s)", "Allan deviation (unit)")
+    return _imu_panels(imu, draw, "averaging time (s)", "Allan deviation (each panel's unit); grey: recordings")
 
 
 def fig_imu_feasible(imu: ImuOutputs) -> Figure:
@@ -579,9 +579,9 @@ def fig_imu_feasible(imu: ImuOutputs) -> Figure:
         ax.plot(best["tau_g_s"], best["objective"], "o", color=line.get_color())
     ax.set_xlabel("FOGM correlation time tau_G (s)")
     ax.set_ylabel("mean ratio bound / envelope (objective)")
-    ax.set_title("Feasible white + FOGM + random-walk bounds: one linear program per tau_G (dots: chosen)")
+    ax.set_title("Feasible white + FOGM + random-walk bounds, one linear program per tau_G (dots: chosen)", fontsize=9)
     ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     return fig
 

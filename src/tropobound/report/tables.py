@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pandas as pd
 
 from tropobound.report.load import RunOutputs, RunSummary
@@ -217,23 +219,28 @@ def held_out_table(units: list[dict]) -> pd.DataFrame:
     )
 
 
+def _si(units: str) -> str:
+    """An SI unit as the reports print it (``m/s2`` -> ``m/s²``)."""
+    return units.replace("s2", "s²")
+
+
 def imu_lines_table(model: dict) -> pd.DataFrame:
     """Per line term: frequency, width, variance, and the channel's N, sigma_G and predicted variance with and
-    without its lines (``model.json``'s ``lines`` and ``without_lines``)."""
+    without its lines (``model.json``'s ``lines`` and ``without_lines``), each in its channel's unit."""
     rows = []
     for c, e in model["channels"].items():
-        base = e.get("without_lines")
+        base, u = e.get("without_lines"), _si(e["units"])
         for x in e.get("lines", []):
             rows.append(
                 {
                     "channel": c,
                     "line (Hz)": f"{x['f0_hz']:.4g}",
                     "width (Hz)": f"{x['width_hz']:.3g}",
-                    f"variance ({e['units']})²": f"{x['variance']:.3g}",
-                    "N with / without lines": f"{e['N']:.3g} / {base['N']:.3g}" if base else "",
-                    "sigma_G with / without": f"{e['sigma_G']:.3g} / {base['sigma_G']:.3g}" if base else "",
+                    "variance": f"{x['variance']:.3g} ({u})²",
+                    "N with / without lines": f"{e['N']:.3g} / {base['N']:.3g} {u}/√Hz" if base else "",
+                    "sigma_G with / without": f"{e['sigma_G']:.3g} / {base['sigma_G']:.3g} {u}" if base else "",
                     "predicted variance with / without": f"{e['stationary_variance']:.3g} / "
-                    f"{base['stationary_variance']:.3g}"
+                    f"{base['stationary_variance']:.3g} ({u})²"
                     if base
                     else "",
                 }
@@ -241,45 +248,66 @@ def imu_lines_table(model: dict) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
-    rows, cmp = [], []
+#: Per sensor kind: the datasheet-unit keys of ``model.json`` (white, FOGM sigma, random walk) and their units.
+DATASHEET_TERMS = {
+    "gyro": (
+        ("arw_deg_per_sqrt_h", "deg/√h"),
+        ("sigma_G_deg_per_h", "deg/h"),
+        ("rrw_deg_per_h_per_sqrt_h", "deg/h/√h"),
+    ),
+    "accel": (
+        ("vrw_m_per_s_per_sqrt_h", "m/s/√h"),
+        ("sigma_G_mg", "mg"),
+        ("rrw_m_per_s2_per_sqrt_h", "m/s²/√h"),
+    ),
+}
+
+
+def imu_channel_table(model: dict) -> pd.DataFrame:
+    """The bound per channel in SI units, each value with its channel's unit."""
+    rows = []
     for c, e in model["channels"].items():
-        du = e["datasheet_units"]
-        rw, fo, rr = (
-            ("arw_deg_per_sqrt_h", "sigma_G_deg_per_h", "rrw_deg_per_h_per_sqrt_h")
-            if e["kind"] == "gyro"
-            else ("vrw_m_per_s_per_sqrt_h", "sigma_G_mg", "rrw_m_per_s2_per_sqrt_h")
-        )
+        u, rep = _si(e["units"]), e["bias_repeatability"]
         rows.append(
             {
                 "channel": c,
-                "units": e["units"],
-                "N0 (2x level)": f"{e['N0']:.4g}",
-                "sigma_G": f"{e['sigma_G']:.4g}",
-                "tau_G (s)": f"{e['tau_G_s']:.4g}",
-                "K": f"{e['K']:.4g}",
-                "margin (dB)": f"{e['min_margin_db']:.2g}",
+                "N0 (Table 1; 2x the level)": f"{e['N0']:.4g} ({u})²/Hz",
+                "FOGM sigma_G": f"{e['sigma_G']:.4g} {u}",
+                "FOGM tau_G (s)": f"{e['tau_G_s']:.4g}",
+                "random walk K": f"{e['K']:.4g} {u}/√s",
+                "smallest margin (dB)": f"{e['min_margin_db']:.2g}",
                 "lift (dB)": f"{e.get('inflation_db', 0.0):.3g}",
                 "coverage reached": _level(e.get("coverage", {}).get("coverage_reached")),
-                "bias repeat.": "" if e["bias_repeatability"] is None else f"{e['bias_repeatability']:.3g}",
+                "turn-on bias repeatability": "" if rep is None else f"{rep:.3g} {u}",
             }
         )
-        cmp.append(
+    return pd.DataFrame(rows)
+
+
+def imu_datasheet_table(model: dict) -> pd.DataFrame:
+    """The bound in the datasheet's units of each channel's kind (:data:`DATASHEET_TERMS`), against the datasheet."""
+    rows = []
+    for c, e in model["channels"].items():
+        du = e["datasheet_units"]
+        white, fogm, rw = (f"{du[k]:.4g} {u}" for k, u in DATASHEET_TERMS[e["kind"]])
+        ratio = e.get("bound_over_datasheet")
+        below = e.get("datasheet_below_envelope_fraction")
+        rows.append(
             {
                 "channel": c,
-                rw: f"{du[rw]:.4g}",
-                fo: f"{du[fo]:.4g}",
-                rr: f"{du[rr]:.4g}",
-                "bound/datasheet PSD": ""
-                if "bound_over_datasheet" not in e
-                else f"{e['bound_over_datasheet']['min']:.3g} to {e['bound_over_datasheet']['max']:.3g}",
-                "datasheet below data": ""
-                if "datasheet_below_envelope_fraction" not in e
-                else f"{100 * e['datasheet_below_envelope_fraction']:.0f} % of bins",
+                "white noise (ARW / VRW)": white,
+                "FOGM sigma_G": fogm,
+                "random walk": rw,
+                "bound / datasheet PSD": "" if ratio is None else f"{ratio['min']:.3g} to {ratio['max']:.3g}",
+                "datasheet below the data": "" if below is None else f"{100 * below:.0f} % of bins",
             }
         )
-    lines = imu_lines_table(model)
-    head = pd.DataFrame(
+    return pd.DataFrame(rows)
+
+
+def imu_summary_table(model: dict) -> pd.DataFrame:
+    """The IMU model's header: recordings, band, PSD, objective, coverage and one row per warning."""
+    return pd.DataFrame(
         [
             ("recordings", ", ".join(model["recordings"])),
             ("sample interval (s)", f"{model['sample_interval_s']:g}"),
@@ -289,20 +317,38 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
             ("datasheet", str(model.get("datasheet") or "none")),
             ("coverage requested", _level(model.get("coverage_requested"))),
             ("coverage reached", f"{_level(model.get('coverage_reached'))} ({model.get('n_units', 0)} recordings)"),
-            *([("warnings", " ".join(model["warnings"]))] if model.get("warnings") else []),
+            *((f"warning {i}", w) for i, w in enumerate(model.get("warnings", []), 1)),
         ],
         columns=["quantity", "value"],
     )
+
+
+def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
+    """The IMU report's tables, titled, in page order (``model.json`` of the ``imu`` target)."""
+    lines = imu_lines_table(model)
+    setting = [r for e in model["channels"].values() for r in e.get("coverage", {}).get("setting_units", [])]
     return [
-        ("The IMU model", head),
-        ("Bound per channel (SI: rad/s, m/s2; N0 is Table 1's)", pd.DataFrame(rows)),
+        ("The IMU model", imu_summary_table(model)),
+        ("Bound per channel (SI units; N0 is Table 1's)", imu_channel_table(model)),
         *([("Spectral lines given their own term, and what each channel's lines save", lines)] if len(lines) else []),
-        ("In datasheet units, against the datasheet", pd.DataFrame(cmp)),
+        ("In datasheet units, against the datasheet", imu_datasheet_table(model)),
         (
             "Each recording held out in turn: the recordings setting the envelope, against the others' bound",
-            held_out_table([r for e in model["channels"].values() for r in e["coverage"].get("setting_units", [])]),
+            held_out_table(setting),
         ),
     ]
+
+
+def ranked_title(title: str, total: int, shown: int | None = None) -> str:
+    """A ranked table's title with its count: every one of ``total`` rows, or the first ``shown`` of them."""
+    if shown is None or shown >= total:
+        return f"{title} (all {total})"
+    return f"{title} (the first {shown} of {total}; every row in the HTML report and its csv)"
+
+
+def unranked_title(title: str) -> str:
+    """``title`` without the count :func:`ranked_title` adds: what its anchor is made from, stable across fleets."""
+    return re.sub(r" \((all \d+|the first \d+ of \d+; [^)]*)\)$", "", title)
 
 
 def groups_table(groups: list[dict]) -> pd.DataFrame:

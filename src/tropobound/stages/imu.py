@@ -38,6 +38,7 @@ __all__ = [
     "datasheet_specs",
     "spec_for",
     "imu_model_record",
+    "attach_coverage",
     "composite_model",
     "feasible_table",
 ]
@@ -463,6 +464,32 @@ def imu_model_record(
             )
         out["channels"][c] = entry
     return out
+
+
+def attach_coverage(model: dict, coverage: dict[str, dict], requested: float, tau_grid: dict) -> dict:
+    """Add each channel's calibration (``bound_channels``' coverage records) and the warnings to ``model``.
+
+    The model's ``coverage_reached`` is the lowest channel's; ``warnings`` are the
+    channels' unreachable levels and every tau_G at an end of ``imu.bound.tau_grid``
+    (:func:`~tropobound.stages.fit.grid_edge_warning`). A channel whose FOGM is not
+    used (sigma_G = 0) has no tau_G to widen, so its tau_G is never warned about.
+    """
+    from tropobound.stages.fit import grid_edge_warning
+
+    model["coverage_requested"] = requested
+    model["coverage_reached"] = min(r["coverage_reached"] for r in coverage.values())
+    model["n_units"] = max(r["n_units"] for r in coverage.values())
+    model["held_out"] = "recording"
+    model["warnings"] = [r["warning"] for r in coverage.values() if r["warning"]]
+    for c, e in model["channels"].items():
+        edge = (
+            grid_edge_warning(e["tau_G_s"], tau_grid, "imu.bound.tau_grid", f"{c}: tau_G") if e["sigma_G"] > 0 else ""
+        )
+        e["warnings"] = [edge] if edge else []
+        model["warnings"] += e["warnings"]
+        e["inflation_db"] = coverage[c]["lift_db"]
+        e["coverage"] = coverage[c]
+    return model
 
 
 def _line_record(line) -> dict:
