@@ -92,3 +92,25 @@ def test_summaries_read_one_batch_at_a_time_and_figure4_samples(tmp_path):
     assert few.attrs == {"n_members": n, "every": every} and few.sizes["member"] <= 3
     np.testing.assert_array_equal(few["psd"].values, every_curve["psd"].values[::every])
     assert list(few["station"].values) == list(every_curve["station"].values[::every])
+
+
+def test_the_model_comparison_names_each_bound_in_words_and_marks_the_runs():
+    from types import SimpleNamespace
+
+    from tropobound.report.tables import comparison_table
+
+    rows = [
+        {"filter": "gnss", "output": "zenith", "model": m, "predicted_sd_m": sd, "ratio": r}
+        for m, sd, r in (("fogm", 0.0123, 0.5), ("fogm_white", 0.0150, 0.4))
+    ]
+    run = SimpleNamespace(comparison=pd.DataFrame(rows), model={"model": "fogm"})
+    out = comparison_table(run)
+    assert list(out.columns) == [
+        "filter",
+        "output",
+        "FOGM *: predicted sd (cm)",
+        "FOGM *: envelope / predicted",
+        "FOGM + white: predicted sd (cm)",
+        "FOGM + white: envelope / predicted",
+    ]
+    assert out.iloc[0].tolist() == ["gnss", "zenith", "1.230", "0.5000", "1.500", "0.4000"]

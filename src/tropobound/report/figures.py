@@ -13,6 +13,7 @@ from matplotlib.figure import Figure
 
 from tropobound.report.load import ImuOutputs, RunOutputs, RunSummary
 from tropobound.report.summaries import segment_curves
+from tropobound.report.tables import BOUND_NAMES
 from tropobound.spectral.envelope import log_bin_max
 from tropobound.spectral.window import langel
 
@@ -76,9 +77,6 @@ def run_title(run: RunOutputs | RunSummary) -> str:
 
 
 #: How the report names each kind of bound (``bound.model``).
-BOUND_NAMES = {"fogm": "FOGM", "fogm_white": "FOGM + white", "fogm_white_rw": "white + FOGM + random walk"}
-
-
 def bound_label(model: dict) -> str:
     """The bound's parameters in words: ``FOGM bound: sigma = 14.46 cm, tau = 6.24 h`` (+ the white sd)."""
     name, sigma_cm, tau_h = BOUND_NAMES[model["model"]], 100 * model["sigma_m"], model["tau_s"] / 3600

@@ -9,6 +9,9 @@ import pandas as pd
 from tropobound.report.load import RunOutputs, RunSummary
 from tropobound.report.summaries import station_margins_of
 
+#: The bound models' names in the reports (``bound.model`` -> words).
+BOUND_NAMES = {"fogm": "FOGM", "fogm_white": "FOGM + white", "fogm_white_rw": "white + FOGM + random walk"}
+
 __all__ = [
     "station_margins",
     "model_table",
@@ -195,7 +198,7 @@ def comparison_table(run: RunSummary) -> pd.DataFrame:
     out = c[["filter", "output"]].drop_duplicates().reset_index(drop=True)
     for kind, g in c.groupby("model", sort=False):
         g = g.set_index(["filter", "output"])
-        label = f"{kind}{' *' if kind == chosen else ''}"
+        label = f"{BOUND_NAMES.get(kind, kind)}{' *' if kind == chosen else ''}"
         keys = list(zip(out["filter"], out["output"]))
         out[f"{label}: predicted sd (cm)"] = [f"{100 * g.loc[k, 'predicted_sd_m']:.3f}" for k in keys]
         out[f"{label}: envelope / predicted"] = [f"{g.loc[k, 'ratio']:.4f}" for k in keys]
