@@ -17,6 +17,7 @@ sizes of the report files.
 from __future__ import annotations
 
 import argparse
+import datetime
 import subprocess
 import sys
 import tempfile
@@ -57,6 +58,38 @@ def run_size(n: int, years: float, cores: int, keep: Path | None) -> tuple[float
         return wall, table, sizes
 
 
+def _cell(table: pd.DataFrame, rule: str, col: str) -> float:
+    return float(table[col].get(rule, float("nan")))
+
+
+def markdown(results: dict, cases: list) -> str:
+    """The README's table: one column per size, the rows the README shows (from the same run)."""
+    rows = {
+        "whole run": lambda w, t, f: f"{w:.0f} s",
+        "PSD jobs (CPU)": lambda w, t, f: (
+            f"{_cell(t, 'psd_batch', 'cpu_s'):.0f} s, {_cell(t, 'psd_batch', 'jobs'):.0f} jobs"
+        ),
+        "Kalman-check jobs (CPU)": lambda w, t, f: (
+            f"{_cell(t, 'verify_batch', 'cpu_s'):.0f} s, {_cell(t, 'verify_batch', 'jobs'):.0f} jobs"
+        ),
+        "simulation, validation (wall)": lambda w, t, f: (
+            f"{_cell(t, 'simulate_default_fleet', 'wall_s'):.1f} s, {_cell(t, 'validate_residuals', 'wall_s'):.1f} s"
+        ),
+        "fit, figures, report (wall)": lambda w, t, f: (
+            ", ".join(f"{_cell(t, r, 'wall_s'):.1f}" for r in ("fit_bound", "report_figures", "report")) + " s"
+        ),
+        "largest job": lambda w, t, f: f"{t['peak_mib'].max():.0f} MiB ({t['peak_mib'].idxmax()})",
+        "report.pdf / summary.html": lambda w, t, f: (
+            f"{f.get('report.pdf', 0):.1f} / {f.get('summary.html', 0):.1f} MB"
+        ),
+    }
+    head = "| | " + " | ".join(f"{n:,} stations x {y:g} y" for n, y in cases) + " |"
+    lines = [head, "|---" * (len(cases) + 1) + "|"]
+    for name, cell in rows.items():
+        lines.append(f"| {name} | " + " | ".join(cell(*results[c]) for c in cases) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 1000])
@@ -67,6 +100,10 @@ def main() -> None:
     args = ap.parse_args()
     sizes = sorted(set(args.sizes + ([10000] if args.big else [])))
     cases = [(n, y) for y in sorted(set(args.years)) for n in sizes]
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
+    ).stdout.strip()
+    print(f"# benchmarks/scale.py, {datetime.date.today()}, commit {commit}, {args.cores} cores")
     results = {}
     for n, years in cases:
         wall, table, files = run_size(n, years, args.cores, args.tmp)
@@ -97,6 +134,7 @@ def main() -> None:
         )
         print(growth.round(2).to_string())
         print(f"whole run: {results[case][0] / results[base][0]:.2f}x")
+    print("\n" + markdown(results, cases))
 
 
 if __name__ == "__main__":

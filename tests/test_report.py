@@ -68,8 +68,8 @@ def test_summaries_read_one_batch_at_a_time_and_figure4_samples(tmp_path):
     """read_summaries: the margins of the stations' PSDs, and at most max_curves of Figure 4's curves."""
     from tropobound.io.files import write_netcdf
     from tropobound.io.residuals import validate_residuals
-    from tropobound.report.summaries import batch_summary, read_summaries, segment_curves, station_margins_of
     from tropobound.stages.spectra import SpectralParams, batch_spectra
+    from tropobound.stages.summaries import batch_summary, read_summaries, segment_curves, station_margins_of
     from tropobound.synthetic.fleet import generate_fleet
 
     ds, _ = generate_fleet(seed=5, n_stations=6, days=20, storm_station=2)

@@ -5,11 +5,11 @@ import xarray as xr
 from tropobound.io.files import write_netcdf
 from tropobound.io.products import write_psd_bundle
 from tropobound.io.residuals import open_validated
-from tropobound.report.summaries import batch_summary
 from tropobound.stages.coverage import held_out_envelopes
 from tropobound.stages.groups import batch_season_envelopes
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
+from tropobound.stages.summaries import batch_summary
 
 with logged(snakemake.log[0]) as log:
     params = SpectralParams.from_config(

@@ -29,6 +29,7 @@ import xarray as xr
 from tropobound.errors import InputError
 from tropobound.ids import check_ids
 from tropobound.io.cf import COORDINATE_ATTRS, conform
+from tropobound.spectral.acf import lagged_products, sample_interval_s
 from tropobound.units import UNIT_SCALE
 
 __all__ = [
@@ -85,17 +86,6 @@ class Plausibility:
                 for k, d in (("max_abs_m", 3.0), ("max_robust_sd_m", 0.5), ("min_robust_sd_m", 0.003))
             )
         )
-
-
-def sample_interval_s(times: np.ndarray) -> float:
-    """Uniform sample interval, s, of a datetime64 (or seconds) coordinate."""
-    t = np.asarray(times)
-    if t.size < 2:
-        raise ValueError("need at least two epochs")
-    d = np.diff(t)
-    if np.issubdtype(d.dtype, np.timedelta64):
-        return float(d[0] / np.timedelta64(1, "s"))
-    return float(d[0])
 
 
 def is_zarr(path: str | os.PathLike) -> bool:
@@ -446,8 +436,6 @@ def check_bias_windows(valid: np.ndarray, window: int, dt: float, ids: list[str]
 
 def check_lag_pairs(valid: np.ndarray, max_lag: int, dt: float, ids: list[str], path: str | os.PathLike) -> None:
     """Refuse a station without a pair of valid samples at some lag ``0..max_lag`` (Eq. 13 needs each)."""
-    from tropobound.spectral.acf import lagged_products
-
     # lag k has at least (N - k) - 2 (missing samples) valid pairs: stations with few gaps need no transform
     n_miss = valid.shape[1] - valid.sum(axis=1)
     doubt = np.flatnonzero(valid.shape[1] - max_lag - 2 * n_miss < 1)

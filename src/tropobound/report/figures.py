@@ -12,10 +12,10 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from tropobound.report.load import ImuOutputs, RunOutputs, RunSummary
-from tropobound.report.summaries import segment_curves
 from tropobound.report.tables import BOUND_NAMES
 from tropobound.spectral.envelope import log_bin_max
 from tropobound.spectral.window import langel
+from tropobound.stages.summaries import segment_curves
 
 __all__ = [
     "BOUND_NAMES",

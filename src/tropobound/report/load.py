@@ -40,7 +40,7 @@ class RunOutputs:
     verify: dict | None = None
     verify_summary: pd.DataFrame | None = None
     comparison: pd.DataFrame | None = None  # verify/model_comparison.csv
-    margins: pd.DataFrame | None = None  # per-station margins from the batches' summaries (report.summaries)
+    margins: pd.DataFrame | None = None  # per-station margins from the batches' summaries (stages.summaries)
     curves: xr.Dataset | None = None  # Figure 4's reduced segment PSDs from the batches' summaries
 
 
@@ -116,7 +116,7 @@ def _store(prefix: Path) -> tuple:
 def _summaries(files: list | None, envelope: Path) -> dict:
     if not files:
         return {}
-    from tropobound.report.summaries import read_summaries
+    from tropobound.stages.summaries import read_summaries
 
     bound = xr.load_dataset(envelope, engine="netcdf4")["bound"].values
     margins, curves = read_summaries(files, bound)

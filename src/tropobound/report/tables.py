@@ -7,7 +7,7 @@ import re
 import pandas as pd
 
 from tropobound.report.load import RunOutputs, RunSummary
-from tropobound.report.summaries import station_margins_of
+from tropobound.stages.summaries import station_margins_of
 
 #: The bound models' names in the reports (``bound.model`` -> words).
 BOUND_NAMES = {"fogm": "FOGM", "fogm_white": "FOGM + white", "fogm_white_rw": "white + FOGM + random walk"}
@@ -31,7 +31,7 @@ def station_margins(run: RunOutputs) -> pd.DataFrame:
     """Per station: the smallest margin (dB) of the bound over its non-fault segment PSDs, closest first.
 
     The run's per-batch summaries when it has them (``run.margins``), else computed from its PSDs
-    (:func:`tropobound.report.summaries.station_margins_of`).
+    (:func:`tropobound.stages.summaries.station_margins_of`).
     """
     if run.margins is not None:
         return run.margins.sort_values("min_margin_db", kind="stable").reset_index(drop=True)

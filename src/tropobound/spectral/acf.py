@@ -12,7 +12,18 @@ import numpy.typing as npt
 import scipy.fft as sfft
 import xarray as xr
 
-__all__ = ["lagged_products", "sample_acf", "acf"]
+__all__ = ["lagged_products", "sample_acf", "acf", "sample_interval_s"]
+
+
+def sample_interval_s(times: np.ndarray) -> float:
+    """Uniform sample interval, s, of a datetime64 (or seconds) coordinate (its first step)."""
+    t = np.asarray(times)
+    if t.size < 2:
+        raise ValueError("need at least two epochs")
+    d = np.diff(t)
+    if np.issubdtype(d.dtype, np.timedelta64):
+        return float(d[0] / np.timedelta64(1, "s"))
+    return float(d[0])
 
 
 def _block_length(max_lag: int) -> int:
@@ -162,8 +173,6 @@ def acf(da: xr.DataArray, max_lag: int, dim: str = "time") -> xr.Dataset:
         ``acf`` (units of ``da`` squared) and ``n_pairs`` on a new ``lag``
         dimension whose coordinate is the lag in seconds.
     """
-    from tropobound.io.residuals import sample_interval_s
-
     dt = sample_interval_s(da[dim].values)
     R, n = sample_acf(da.transpose(..., dim).values, max_lag)
     other = [d for d in da.dims if d != dim]

@@ -1,4 +1,4 @@
-"""What the report needs of each PSD batch, written by the batch's own job: station envelopes and curves.
+"""Each PSD batch's summary, written by its own job: station envelopes and curves for the report.
 
 A report over 10,000 stations cannot reread every station's PSDs. So each
 PSD job (rule ``psd_batch``) also writes ``psd/batches/{batch}.summary.nc``
