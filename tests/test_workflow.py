@@ -665,34 +665,46 @@ imu:
 """
 
 
-def test_imu_target_on_the_synthetic_default(tmp_path):
-    """`snakemake imu`: recordings -> spectra -> per-channel model, feasible set, figures; then the main report."""
+def test_imu_target_on_the_synthetic_default(user_run, tmp_path):
+    """`snakemake imu`: recordings -> spectra -> per-channel model, feasible set, figures; then the main report.
+
+    In a copy of the module's user run: adding the ``imu`` keys reruns only what reads them (the IMU rules and
+    the report), so the main report's IMU section costs no second fit.
+    """
+    import shutil
+
     from pypdf import PdfReader
 
     from tropobound.synthetic.imu import truth_psd
 
-    (tmp_path / "imu.yaml").write_text(SMALL + IMU_SMALL)
-    snakemake(tmp_path, "imu", "--configfile", str(tmp_path / "imu.yaml"))
-    model = json.loads((tmp_path / "results/imu/model.json").read_text())
+    run = tmp_path / "run"
+    shutil.copytree(user_run, run, symlinks=True)
+    (run / "imu.yaml").write_text(IMU_SMALL)
+    args = ["--configfile", str(run / "small.yaml"), str(run / "imu.yaml")]
+    args += ["--config", f"residuals={user_run / 'fleet.nc'}"]
+    snakemake(run, "imu", *args)
+    model = json.loads((run / "results/imu/model.json").read_text())
     assert model["psd_convention"] == "two-sided" and model["n_recordings"] == 3
     assert set(model["channels"]) == {f"{k}_{a}" for k in ("gyro", "accel") for a in "xyz"}
-    env = xr.open_dataset(tmp_path / "results/imu/envelope.nc")
+    env = xr.open_dataset(run / "results/imu/envelope.nc")
     assert np.all(env["bound"].values >= env["envelope"].values)
-    truth = json.loads((tmp_path / "resources/imu/truth.json").read_text())
+    truth = json.loads((run / "resources/imu/truth.json").read_text())
     f, dt = env["frequency"].values, env.attrs["sample_interval_s"]
     for c, e in model["channels"].items():
         assert e["min_margin_db"] >= 0 and e["units"] == ("rad/s" if c.startswith("gyro") else "m/s2")
         assert np.all(env["bound"].sel(channel=c).values >= truth_psd(truth["channels"][c], f, dt)), c
         assert e["discrete"]["dt_s"] == pytest.approx(0.008) and len(e["turn_on_bias"]) == 3
-    feas = pd.read_csv(tmp_path / "results/imu/feasible.csv")
+    feas = pd.read_csv(run / "results/imu/feasible.csv")
     assert len(feas) == 6 * 12 and feas.groupby("channel")["chosen"].sum().eq(1).all()
-    text = "\n".join(p.extract_text() for p in PdfReader(tmp_path / "results/imu/report/report.pdf").pages)
+    text = "\n".join(p.extract_text() for p in PdfReader(run / "results/imu/report/report.pdf").pages)
     assert "inertial sensors" in text and "Figure 5" in text and "Allan" in text
-    # the main report gains the IMU section
-    snakemake(tmp_path, "--configfile", str(tmp_path / "imu.yaml"))
-    text = "\n".join(p.extract_text() for p in PdfReader(tmp_path / "results/report/report.pdf").pages)
+    # the main report gains the IMU section; nothing upstream of the report reruns
+    res = snakemake(run, *args)
+    ran = set(re.findall(r"^(?:local)?rule (\w+):", res.stdout + res.stderr, flags=re.M))
+    assert "report" in ran and not ran & {"psd_batch", "fit_bound", "verify_batch", "validate_residuals"}, res.stderr[-3000:]
+    text = "\n".join(p.extract_text() for p in PdfReader(run / "results/report/report.pdf").pages)
     assert "inertial sensors" in text and "Kalman check" in text
-    checked = {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path)}
+    checked = {p.relative_to(run).as_posix() for p in assert_cf(run)}
     assert {"results/imu/envelope.nc", "resources/imu/synthetic_00.nc", "results/envelope.nc"} <= checked
 
 
