@@ -701,7 +701,8 @@ def test_imu_target_on_the_synthetic_default(user_run, tmp_path):
     # the main report gains the IMU section; nothing upstream of the report reruns
     res = snakemake(run, *args)
     ran = set(re.findall(r"^(?:local)?rule (\w+):", res.stdout + res.stderr, flags=re.M))
-    assert "report" in ran and not ran & {"psd_batch", "fit_bound", "verify_batch", "validate_residuals"}, res.stderr[-3000:]
+    upstream = {"psd_batch", "fit_bound", "verify_batch", "validate_residuals"}
+    assert "report" in ran and not ran & upstream, sorted(ran)
     text = "\n".join(p.extract_text() for p in PdfReader(run / "results/report/report.pdf").pages)
     assert "inertial sensors" in text and "Kalman check" in text
     checked = {p.relative_to(run).as_posix() for p in assert_cf(run)}
