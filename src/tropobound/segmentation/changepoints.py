@@ -15,7 +15,6 @@ the window that holds it in its centre. A record of one window (a year of
 from __future__ import annotations
 
 import numpy as np
-import ruptures as rpt
 
 __all__ = ["changepoints", "window_samples", "WINDOW_S"]
 
@@ -53,6 +52,8 @@ def changepoints(z: np.ndarray, min_size: int, pen: float, window: int) -> list[
         neighbouring windows may be closer than ``min_size``: the callers
         merge short pieces.
     """
+    import ruptures as rpt  # here, not at the top: it costs 0.9 s (scipy.signal) that readers of params skip
+
     n = int(z.size)
 
     def search(a: int, b: int) -> list[int]:

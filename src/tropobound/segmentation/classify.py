@@ -25,8 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.signal as ss
-from scipy.optimize import least_squares
 
 from tropobound.segmentation.changepoints import changepoints, window_samples
 from tropobound.segmentation.faults import BoxFault, detect_boxes, detection_delay, fault_scan, robust_lag1
@@ -358,6 +356,9 @@ def spectral_shape(x: np.ndarray, dt: float) -> tuple[float, float]:
         FOGM: well below 1 when the PSD has no plateau and no ``f**-2`` knee,
         i.e. the series is unstable (1/f^n); above 1 for a FOGM.
     """
+    import scipy.signal as ss  # here: a job that only reads these parameters does not pay for scipy.signal
+    from scipy.optimize import least_squares
+
     y = x - np.nanmean(x)
     y = np.where(np.isfinite(y), y, 0.0)
     f, p = ss.welch(y, fs=1.0 / dt, nperseg=max(y.size // 8, 16), detrend="constant")
