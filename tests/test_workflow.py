@@ -638,6 +638,31 @@ def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
     pd.testing.assert_frame_equal(va, vb)
 
 
+def test_the_workflow_deployed_as_a_module_equals_the_direct_run(user_run, tmp_path):
+    """The catalogue's usage: another directory's Snakefile takes the workflow as a ``module`` with the user's
+    config and ``use rule * from tropobound``; the same data and settings give the user run's model, envelope,
+    segments and guarantee (the schema and every path resolve beside the project's Snakefile)."""
+    d = tmp_path / "deploy"
+    d.mkdir()
+    cfg = yaml.safe_load(SMALL) | {"residuals": str(user_run / "fleet.nc")}
+    (d / "config.yaml").write_text(yaml.safe_dump(cfg))
+    (d / "Snakefile").write_text(
+        'configfile: "config.yaml"\n\n\n'
+        f"module tropobound:\n    snakefile:\n        {str(ROOT / 'Snakefile')!r}\n    config:\n        config\n\n\n"
+        "use rule * from tropobound\n"
+    )
+    exe = str(Path(sys.executable).parent / "snakemake")
+    res = subprocess.run([exe, "--cores", "2"], cwd=d, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-3000:]
+    a, b = user_run / "results", d / "results"
+    ma, mb = (json.loads((r / "model/fleet_model.json").read_text()) for r in (a, b))
+    assert (ma["sigma_m"], ma["tau_s"], ma["bounds"]) == (mb["sigma_m"], mb["tau_s"], mb["bounds"])
+    xr.testing.assert_identical(*(_without_history(r / "envelope.nc") for r in (a, b)))
+    pd.testing.assert_frame_equal(pd.read_csv(a / "segments.csv"), pd.read_csv(b / "segments.csv"))
+    assert all(r["bounds"] for r in json.loads((b / "guarantee.json").read_text())["runs"].values())
+    assert (b / "report/summary.html").exists()
+
+
 def test_an_input_chunked_by_time_is_copied_and_gives_the_same_results(user_run, tmp_path):
     """A file read in place (user_run: contiguous, station first) and the same file chunked by day, which
     validation copies one station a chunk: the same segments, envelope and Kalman check."""

@@ -339,7 +339,8 @@ def run_targets(prefix):
     ]
 
 
-SHARED_GPT2W = Path(workflow.basedir).parent / "shared" / "data" / "gpt_grids" / "gpt2_5w.grd"
+# beside the checkout (this file is workflow/rules/common.smk), also when the workflow is used as a module
+SHARED_GPT2W = Path(workflow.current_basedir).parents[1].parent / "shared" / "data" / "gpt_grids" / "gpt2_5w.grd"
 
 
 def gpt2w_grid():
