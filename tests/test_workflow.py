@@ -43,6 +43,15 @@ def _without_history(path):
     return ds
 
 
+def assert_same_results(a: Path, b: Path) -> None:
+    """Two runs' ``results/`` hold the same model, envelope (but for its history), segments and Kalman check."""
+    ma, mb = (json.loads((r / "model/fleet_model.json").read_text()) for r in (a, b))
+    assert (ma["sigma_m"], ma["tau_s"], ma["bounds"]) == (mb["sigma_m"], mb["tau_s"], mb["bounds"])
+    xr.testing.assert_identical(*(_without_history(r / "envelope.nc") for r in (a, b)))
+    for table in ("segments.csv", "verify/summary.csv"):
+        pd.testing.assert_frame_equal(pd.read_csv(a / table), pd.read_csv(b / table))
+
+
 @pytest.fixture(scope="module")
 def user_run(tmp_path_factory):
     """A user's file (in cm) run with `--directory DIR --config residuals=PATH`."""
@@ -629,13 +638,7 @@ def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
     # every job ran through the submit script (its output file is the proof), none locally but the light ones
     submitted = {p.name.split(".")[1] for p in (d / "logs/cluster").glob("snakejob.*.out")}
     assert {"validate_residuals", "psd_batch", "coverage", "fit_bound", "verify_batch", "verify"} <= submitted
-    a, b = user_run / "results", d / "results"
-    ma, mb = (json.loads((r / "model/fleet_model.json").read_text()) for r in (a, b))
-    assert (ma["sigma_m"], ma["tau_s"], ma["bounds"]) == (mb["sigma_m"], mb["tau_s"], mb["bounds"])
-    xr.testing.assert_identical(*(_without_history(r / "envelope.nc") for r in (a, b)))
-    pd.testing.assert_frame_equal(pd.read_csv(a / "segments.csv"), pd.read_csv(b / "segments.csv"))
-    va, vb = (pd.read_csv(r / "verify/summary.csv") for r in (a, b))
-    pd.testing.assert_frame_equal(va, vb)
+    assert_same_results(user_run / "results", d / "results")
 
 
 def test_the_workflow_deployed_as_a_module_equals_the_direct_run(user_run, tmp_path):
@@ -654,13 +657,9 @@ def test_the_workflow_deployed_as_a_module_equals_the_direct_run(user_run, tmp_p
     exe = str(Path(sys.executable).parent / "snakemake")
     res = subprocess.run([exe, "--cores", "2"], cwd=d, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-3000:]
-    a, b = user_run / "results", d / "results"
-    ma, mb = (json.loads((r / "model/fleet_model.json").read_text()) for r in (a, b))
-    assert (ma["sigma_m"], ma["tau_s"], ma["bounds"]) == (mb["sigma_m"], mb["tau_s"], mb["bounds"])
-    xr.testing.assert_identical(*(_without_history(r / "envelope.nc") for r in (a, b)))
-    pd.testing.assert_frame_equal(pd.read_csv(a / "segments.csv"), pd.read_csv(b / "segments.csv"))
-    assert all(r["bounds"] for r in json.loads((b / "guarantee.json").read_text())["runs"].values())
-    assert (b / "report/summary.html").exists()
+    assert_same_results(user_run / "results", d / "results")
+    assert all(r["bounds"] for r in json.loads((d / "results/guarantee.json").read_text())["runs"].values())
+    assert (d / "results/report/summary.html").exists()
 
 
 def test_an_input_chunked_by_time_is_copied_and_gives_the_same_results(user_run, tmp_path):
@@ -676,10 +675,7 @@ def test_an_input_chunked_by_time_is_copied_and_gives_the_same_results(user_run,
     copy = xr.open_dataset(tmp_path / "results/data/residuals.nc")
     assert copy["residual"].encoding["chunksizes"] == (1, ds.sizes["time"]) and copy["residual"].attrs["units"] == "m"
     assert json.loads((tmp_path / "results/data/validation.json").read_text())["copy"] == "results/data/residuals.nc"
-    a, b = user_run / "results", tmp_path / "results"
-    xr.testing.assert_identical(*(_without_history(r / "envelope.nc") for r in (a, b)))
-    pd.testing.assert_frame_equal(pd.read_csv(a / "segments.csv"), pd.read_csv(b / "segments.csv"))
-    pd.testing.assert_frame_equal(pd.read_csv(a / "verify/summary.csv"), pd.read_csv(b / "verify/summary.csv"))
+    assert_same_results(user_run / "results", tmp_path / "results")
 
 
 IMU_SMALL = """
