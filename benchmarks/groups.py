@@ -10,13 +10,14 @@ Run:  .venv/bin/python benchmarks/groups.py
 
 from __future__ import annotations
 
-import datetime
 import json
 import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from timing import stamp  # benchmarks/timing.py
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -48,8 +49,7 @@ def run(name: str, configfile: Path | None, targets: list[str], by: str) -> list
 
 
 def main() -> None:
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    print(f"# benchmarks/groups.py, {datetime.date.today()}, commit {commit.stdout.strip()}")
+    print(stamp(__file__))
     print(
         "| data | groups | group | stations | units held out | sigma (cm) | tau (h) | coverage requested, reached |"
         " offered |"

@@ -11,7 +11,6 @@ Run:  .venv/bin/python benchmarks/imu_lines.py
 
 from __future__ import annotations
 
-import datetime
 import json
 import shutil
 import subprocess
@@ -21,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
+from timing import stamp  # benchmarks/timing.py
 
 from tropobound.noise.allan import avar_white, model_avar
 from tropobound.stages.imu import composite_model
@@ -72,10 +72,7 @@ def rows(model: dict, spectra: list[xr.Dataset], label: str) -> list[str]:
 def main() -> None:
     if not (SHARED / "imu_adis16405_calgary").exists():
         sys.exit(f"needs the shared ADIS16405 recordings, {SHARED / 'imu_adis16405_calgary'}")
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    print(
-        f"# benchmarks/imu_lines.py, {datetime.date.today()}, commit {commit.stdout.strip()}: ADIS16405, 4 recordings"
-    )
+    print(f"{stamp(__file__)}: ADIS16405, 4 recordings")
     print(
         "| channel | model | lines | white ADEV at 1 s / measured | bound ADEV at 1 s / measured | sigma_G | "
         "tau_G (s) | bound / measured ADEV, min | bound / Welch upper limit, min |"

@@ -12,12 +12,11 @@ Run:  .venv/bin/python benchmarks/monitor.py [--stations 1000]
 from __future__ import annotations
 
 import argparse
-import datetime
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+from timing import stamp  # benchmarks/timing.py
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -37,11 +36,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stations", type=int, default=1000)
     args = ap.parse_args()
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    print(
-        f"# benchmarks/monitor.py, {datetime.date.today()}, commit {commit.stdout.strip()}: "
-        f"{args.stations} stations per row"
-    )
+    print(f"{stamp(__file__)}: {args.stations} stations per row")
     print("| errors scaled by | PSD over the bound | record | flagged at confidence 0.9 | flagged at 0.99 |")
     print("|---|---|---|---|---|")
     rows = [(1.0, 20), (1.0, 60), (1.0, 180), (1.1, 60), (1.25, 20), (1.25, 60), (2.0, 20)]

@@ -17,7 +17,6 @@ sizes of the report files.
 from __future__ import annotations
 
 import argparse
-import datetime
 import subprocess
 import sys
 import tempfile
@@ -25,7 +24,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
-from timing import rule_table  # benchmarks/timing.py
+from timing import rule_table, stamp  # benchmarks/timing.py
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {1000: 130.0, 10000: 900.0}  # whole-run seconds on 2 cores (issue 13)
@@ -100,10 +99,7 @@ def main() -> None:
     args = ap.parse_args()
     sizes = sorted(set(args.sizes + ([10000] if args.big else [])))
     cases = [(n, y) for y in sorted(set(args.years)) for n in sizes]
-    commit = subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
-    ).stdout.strip()
-    print(f"# benchmarks/scale.py, {datetime.date.today()}, commit {commit}, {args.cores} cores")
+    print(f"{stamp(__file__)}, {args.cores} cores")
     results = {}
     for n, years in cases:
         wall, table, files = run_size(n, years, args.cores, args.tmp)

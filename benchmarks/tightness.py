@@ -26,13 +26,11 @@ Run:  .venv/bin/python benchmarks/tightness.py [--populations 200] [--stations 1
 from __future__ import annotations
 
 import argparse
-import datetime
-import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from timing import stamp  # benchmarks/timing.py
 
 import tropobound
 from tropobound.noise.bound import fit_fogm, margins_db
@@ -85,11 +83,8 @@ def main() -> None:
     settings = [("paper", "paper", None), ("confidence", "confidence", None)]
     settings += [(f"calibrated {c:g}", "paper", c) for c in LEVELS]
     settings += [("confidence + calibrated 0.95", "confidence", 0.95)]
-    commit = subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=Path(__file__).parent
-    ).stdout.strip()
     print(
-        f"# benchmarks/tightness.py, {datetime.date.today()}, commit {commit}: {args.populations} populations x "
+        f"{stamp(__file__)}: {args.populations} populations x "
         f"{args.stations} stations fitted, {args.stations} new ones checked, {args.days:g} days at {DT:g} s, "
         f"{time.perf_counter() - t0:.0f} s"
     )

@@ -2,10 +2,19 @@
 
 from __future__ import annotations
 
+import datetime
 import statistics
+import subprocess
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
+
+
+def stamp(script: str | Path) -> str:
+    """A benchmark's header line, ``# benchmarks/NAME, DATE, commit HASH``: what ran, when, on which commit."""
+    root = Path(__file__).resolve().parents[1]
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True)
+    return f"# benchmarks/{Path(script).name}, {datetime.date.today()}, commit {commit.stdout.strip()}"
 
 
 def median_time(fn: Callable[[], object], repeats: int) -> float:

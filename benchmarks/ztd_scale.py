@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
-from timing import median_time, rule_table  # benchmarks/timing.py
+from timing import median_time, rule_table, stamp  # benchmarks/timing.py
 
 from tropobound.synthetic.products import network, write_sinex_days
 
@@ -82,8 +82,7 @@ def main() -> None:
     ap.add_argument("--cores", type=int, default=2)
     ap.add_argument("--tmp", type=Path, default=None, help="directory for the runs (default: the system's)")
     args = ap.parse_args()
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    print(f"{time.strftime('%Y-%m-%d')}, commit {commit.stdout.strip()}, {args.cores} cores")
+    print(f"{stamp(__file__)}, {args.cores} cores")
     out = {}
     for n in sorted(set(args.sizes)):
         r = out[n] = run_size(n, args.cores, args.tmp)
