@@ -13,7 +13,6 @@ from matplotlib.figure import Figure
 
 from tropobound.io.files import read_table
 from tropobound.report.figures import (
-    BOUND_NAMES,
     envelope_of,
     fig_coverage,
     fig_groups,
@@ -44,6 +43,7 @@ from tropobound.report.html import (
 from tropobound.report.load import INDEX, MARGINS, ImuOutputs, RunOutputs, RunSummary
 from tropobound.report.render import FigureItem, TableItem, build_pdf, render, render_page
 from tropobound.report.tables import (
+    BOUND_NAMES,
     classification_table,
     comparison_table,
     conservatism_table,

@@ -18,7 +18,6 @@ from tropobound.spectral.window import langel
 from tropobound.stages.summaries import segment_curves
 
 __all__ = [
-    "BOUND_NAMES",
     "bound_label",
     "run_title",
     "fleet_figure_data",
@@ -76,7 +75,6 @@ def run_title(run: RunOutputs | RunSummary) -> str:
     return f"run '{run.name}'" if run.name else "fleet run"
 
 
-#: How the report names each kind of bound (``bound.model``).
 def bound_label(model: dict) -> str:
     """The bound's parameters in words: ``FOGM bound: sigma = 14.46 cm, tau = 6.24 h`` (+ the white sd)."""
     name, sigma_cm, tau_h = BOUND_NAMES[model["model"]], 100 * model["sigma_m"], model["tau_s"] / 3600

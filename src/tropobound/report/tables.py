@@ -23,7 +23,18 @@ __all__ = [
     "coverage_statement",
     "conservatism_table",
     "criteria_table",
+    "BOUND_NAMES",
+    "DATASHEET_TERMS",
+    "imu_lines_table",
+    "imu_channel_table",
+    "imu_datasheet_table",
+    "imu_summary_table",
     "imu_tables",
+    "ranked_title",
+    "unranked_title",
+    "groups_table",
+    "HEADERS",
+    "human_headers",
 ]
 
 

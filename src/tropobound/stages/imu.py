@@ -25,6 +25,7 @@ from tropobound.noise.allan import allan_deviation, octave_taus, spec_model
 from tropobound.noise.bound import CompositeFit, fit_composite
 from tropobound.spectral.psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
 from tropobound.stages.coverage import Calibration, coverage_record, margin_db_setting, recording_coverage
+from tropobound.stages.fit import grid_edge_warning
 from tropobound.units import DEG, G0, SI
 
 __all__ = [
@@ -474,8 +475,6 @@ def attach_coverage(model: dict, coverage: dict[str, dict], requested: float, ta
     (:func:`~tropobound.stages.fit.grid_edge_warning`). A channel whose FOGM is not
     used (sigma_G = 0) has no tau_G to widen, so its tau_G is never warned about.
     """
-    from tropobound.stages.fit import grid_edge_warning
-
     model["coverage_requested"] = requested
     model["coverage_reached"] = min(r["coverage_reached"] for r in coverage.values())
     model["n_units"] = max(r["n_units"] for r in coverage.values())
