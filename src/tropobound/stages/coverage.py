@@ -72,6 +72,7 @@ __all__ = [
     "leave_one_out",
     "conformal_rank",
     "calibrate",
+    "read_summary_variable",
     "fleet_coverage",
     "offered_bound_fit",
     "recording_coverage",
@@ -519,6 +520,16 @@ def _summary(item: str | os.PathLike | xr.Dataset, lazy: bool = False):
     return xr.open_dataset(item, engine="netcdf4") if lazy else xr.load_dataset(item, engine="netcdf4")
 
 
+def read_summary_variable(items: Sequence[str | os.PathLike | xr.Dataset], var: str) -> list[xr.Dataset]:
+    """``var``, with its coordinates, from each PSD batch summary (a file, or a dataset in memory), loaded one
+    file open at a time: the other variables of the summaries are never read."""
+    out = []
+    for item in items:
+        with _summary(item, lazy=True) as sm:
+            out.append(sm[[var]].load())
+    return out
+
+
 def fleet_coverage(
     summary_files: Sequence[str | os.PathLike | xr.Dataset],
     fit: FitFunction,
@@ -540,14 +551,10 @@ def fleet_coverage(
     coverage, by_year, strict
         ``bound.coverage``, ``coverage.by_year``, ``bound.coverage_strict``.
     """
-    parts, f = [], None
-    for p in summary_files:
-        with _summary(p, lazy=True) as sm:
-            parts.append(sm[["held_out_envelope"]].load())
-            if f is None:
-                f = sm["constraint_frequency"].values
-    if f is None:
+    parts = read_summary_variable(summary_files, "held_out_envelope")
+    if not parts:
         raise ValueError("no PSD batch summary to take held-out envelopes from")
+    f = parts[0]["constraint_frequency"].values
     split, labels, years, rows = unit_rows(parts, by_year)
     return calibrate(rows, labels, fit, f, split=split, coverage=coverage, strict=strict, years=years)
 

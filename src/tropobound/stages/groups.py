@@ -37,7 +37,14 @@ import xarray as xr
 from tropobound.errors import InputError
 from tropobound.noise.models import model_components, scaled
 from tropobound.segmentation.segment import Segment
-from tropobound.stages.coverage import calibrate, constraint_coords, constraint_count, envelopes_by, unit_rows
+from tropobound.stages.coverage import (
+    calibrate,
+    constraint_coords,
+    constraint_count,
+    envelopes_by,
+    read_summary_variable,
+    unit_rows,
+)
 
 __all__ = [
     "GROUP_BY",
@@ -245,12 +252,7 @@ def batch_season_envelopes(
 def read_unit_envelopes(paths: Sequence[str | os.PathLike], settings: dict) -> list[xr.Dataset]:
     """From each PSD batch's summary only what the groups read (``held_out_envelope``, or ``season_envelope``
     by season, with the constraint axis), one file open at a time."""
-    var = "season_envelope" if settings["by"] == "season" else "held_out_envelope"
-    out = []
-    for p in paths:
-        with xr.open_dataset(p, engine="netcdf4") as sm:
-            out.append(sm[[var]].load())
-    return out
+    return read_summary_variable(paths, "season_envelope" if settings["by"] == "season" else "held_out_envelope")
 
 
 def group_units(
