@@ -300,14 +300,23 @@ def jobs_planned(out: str) -> set[str]:
     return {line.split()[0] for line in table.splitlines()[3:] if line.strip()} - {"all"}
 
 
-def test_rerun_from_inside_a_directory_run_reruns_that_run(user_run, tmp_path):
-    """The first hour: inside a `snakemake --directory DIR --config residuals=mine.nc` run, a bare
-    `tropobound rerun S003` reruns that station on that data (the run's record), no synthetic fleet appears,
-    and the model is unchanged. A later run on other data replaces the earlier outputs and says so."""
+def copy_of_user_run(user_run: Path, tmp_path: Path, *configfiles: str) -> tuple[Path, tuple[str, ...]]:
+    """A copy of the finished user run (its outputs and Snakemake's records) and the arguments that rerun it
+    there with the copy's ``configfiles`` (names) on top, on the run's own input file (a changed path would be
+    a changed input set)."""
     import shutil
 
     d = tmp_path / "run"
     shutil.copytree(user_run, d, symlinks=True)
+    files = [str(d / name) for name in ("small.yaml", *configfiles)]
+    return d, ("--configfile", *files, "--config", f"residuals={user_run / 'fleet.nc'}")
+
+
+def test_rerun_from_inside_a_directory_run_reruns_that_run(user_run, tmp_path):
+    """The first hour: inside a `snakemake --directory DIR --config residuals=mine.nc` run, a bare
+    `tropobound rerun S003` reruns that station on that data (the run's record), no synthetic fleet appears,
+    and the model is unchanged. A later run on other data replaces the earlier outputs and says so."""
+    d, _ = copy_of_user_run(user_run, tmp_path)
     record = yaml.safe_load((d / "results/run/config.yaml").read_text())
     assert record["residuals"] == str(user_run / "fleet.nc") and record["window"]["T1_s"] == 21600
     before = json.loads((d / "results/model/fleet_model.json").read_text())
@@ -505,17 +514,11 @@ def test_reports_pdf_html_and_snakemake_report(user_run, tmp_path):
 def test_fogm_white_bound_end_to_end(user_run, tmp_path):
     """`bound.model: fogm_white` on a copy of a finished run: only the fit and what follows rerun; the model
     file records both parts, the white part is in the check, the report names the bound and compares."""
-    import shutil
-
-    d = tmp_path / "run"
-    shutil.copytree(user_run, d, symlinks=True)
-    # the same input file as the finished run (a changed path would be a changed input set)
-    args = ("--configfile", str(d / "small.yaml"), "--config", f"residuals={user_run / 'fleet.nc'}")
-    extra = d / "white.yaml"
-    extra.write_text("bound: {model: fogm_white}\n")
-    plan = jobs_planned(snakemake(d, "-n", *args[:2], str(extra), *args[2:]).stdout)
+    d, args = copy_of_user_run(user_run, tmp_path, "white.yaml")
+    (d / "white.yaml").write_text("bound: {model: fogm_white}\n")
+    plan = jobs_planned(snakemake(d, "-n", *args).stdout)
     assert "fit_bound" in plan and not plan & {"validate_residuals"} and not any(j.startswith("psd") for j in plan)
-    snakemake(d, *args[:2], str(extra), *args[2:])
+    snakemake(d, *args)
     model = json.loads((d / "results/model/fleet_model.json").read_text())
     fogm = json.loads((user_run / "results/model/fleet_model.json").read_text())
     assert model["model"] == "fogm_white" and model["bounds"] is True
@@ -540,11 +543,9 @@ def test_monitor_passes_its_own_data_and_names_the_three_scaled_stations(user_ru
     and no other. The deployed model is never rewritten."""
     import shutil
 
-    d = tmp_path / "run"
-    shutil.copytree(user_run, d, symlinks=True)
+    d, base = copy_of_user_run(user_run, tmp_path)
     deployed = tmp_path / "deployed.json"
     shutil.copy(d / "results/model/fleet_model.json", deployed)
-    base = ("--configfile", str(d / "small.yaml"), "--config", f"residuals={user_run / 'fleet.nc'}")
     out = snakemake(d, "monitor", *base, f"monitor={{model: {deployed}}}")
     assert jobs_planned(out.stdout + out.stderr) == {"monitor_check", "monitor"}  # the fit's PSDs are reused
     own = pd.read_csv(d / "results/monitor/segments.csv")
@@ -576,17 +577,7 @@ def test_groups_rerun_only_their_rule_and_reach_the_report(user_run, tmp_path):
     """`bound.groups` on a copy of a finished run: latitude bands rerun only the groups' rule and what follows
     (seasons the PSD jobs too, which estimate the season pieces); a band too small for the level says so and
     is offered the global bound; the report has the section."""
-    import shutil
-
-    d = tmp_path / "run"
-    shutil.copytree(user_run, d, symlinks=True)
-    args = (
-        "--configfile",
-        str(d / "small.yaml"),
-        str(d / "groups.yaml"),
-        "--config",
-        f"residuals={user_run / 'fleet.nc'}",
-    )
+    d, args = copy_of_user_run(user_run, tmp_path, "groups.yaml")
     (d / "groups.yaml").write_text("bound:\n  groups: {by: season}\n")
     assert {"psd_batch", "bound_groups"} <= jobs_planned(snakemake(d, "-n", *args).stdout)
     (d / "groups.yaml").write_text("bound:\n  groups: {by: latitude, edges: [-90, 0, 90]}\n")
@@ -692,17 +683,12 @@ def test_imu_target_on_the_synthetic_default(user_run, tmp_path):
     In a copy of the module's user run: adding the ``imu`` keys reruns only what reads them (the IMU rules and
     the report), so the main report's IMU section costs no second fit.
     """
-    import shutil
-
     from pypdf import PdfReader
 
     from tropobound.synthetic.imu import truth_psd
 
-    run = tmp_path / "run"
-    shutil.copytree(user_run, run, symlinks=True)
+    run, args = copy_of_user_run(user_run, tmp_path, "imu.yaml")
     (run / "imu.yaml").write_text(IMU_SMALL)
-    args = ["--configfile", str(run / "small.yaml"), str(run / "imu.yaml")]
-    args += ["--config", f"residuals={user_run / 'fleet.nc'}"]
     snakemake(run, "imu", *args)
     model = json.loads((run / "results/imu/model.json").read_text())
     assert model["psd_convention"] == "two-sided" and model["n_recordings"] == 3
@@ -721,7 +707,7 @@ def test_imu_target_on_the_synthetic_default(user_run, tmp_path):
     assert "inertial sensors" in text and "Figure 5" in text and "Allan" in text
     # the main report gains the IMU section; nothing upstream of the report reruns
     res = snakemake(run, *args)
-    ran = set(re.findall(r"^(?:local)?rule (\w+):", res.stdout + res.stderr, flags=re.M))
+    ran = jobs_planned(res.stdout + res.stderr)
     upstream = {"psd_batch", "fit_bound", "verify_batch", "validate_residuals"}
     assert "report" in ran and not ran & upstream, sorted(ran)
     text = "\n".join(p.extract_text() for p in PdfReader(run / "results/report/report.pdf").pages)
