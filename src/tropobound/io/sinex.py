@@ -16,11 +16,13 @@ latitude and ellipsoidal height. Epochs are ``YY:DOY:SSSSS`` or
 ``YYYY:DOY:SSSSS``.
 
 Parsing is by blocks: the blocks are found by one regular-expression pass
-over the text, the text of ``TROP/SOLUTION`` is handed to
-:func:`pandas.read_csv` at once (whitespace-separated, the epoch's colons
-read as separators, typed columns) and epochs are converted as arrays, so no
-Python runs per data line (``benchmarks/ztd_read.py``); only a file already
-found malformed is scanned line by line, to name the line.
+over the text; a ``TROP/SOLUTION`` whose lines all sit in the same columns
+(as the format writes them) is read column by column by
+:func:`~tropobound.io.fixed_width.read_fixed_width`, any other by one
+whitespace :func:`pandas.read_csv` (the epoch's colons read as separators,
+typed columns), and epochs are converted as arrays, so no Python runs per
+data line (``benchmarks/ztd_read.py``); only a file already found malformed
+is scanned line by line, to name the line.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ import pandas as pd
 
 from tropobound.errors import InputError
 from tropobound.ids import check_id
+from tropobound.io.fixed_width import read_fixed_width
 
 __all__ = [
     "SinexTro",
@@ -272,16 +275,25 @@ def _unique(names: list[str]) -> list[str]:
     return [n if names.count(n) == 1 else f"{n}.{k}" for k, n in enumerate(names)]
 
 
-def _solution_table(block: bytes, first: int, names: list[str], path: Path) -> pd.DataFrame:
-    """The block as ``site`` (categorical), ``year``, ``doy``, ``sec`` and the parameters (floats)."""
-    unique = _unique(names)
-    cols = ["site", "year", "doy", "sec", *unique]
-    dtypes = {"site": "category", "year": np.int64, "doy": np.int64, "sec": np.int64} | dict.fromkeys(
-        unique, np.float64
+def _dtypes(names: list[str]) -> dict[str, object]:
+    """The solution table's columns in their order on the line, with their types."""
+    return {"site": "category", "year": np.int64, "doy": np.int64, "sec": np.int64} | dict.fromkeys(
+        _unique(names), np.float64
     )
+
+
+def _solution_table(block: bytes, first: int, names: list[str], path: Path) -> pd.DataFrame:
+    """The block as ``site`` (categorical), ``year``, ``doy``, ``sec`` and the parameters (floats), by a
+    whitespace :func:`pandas.read_csv` (comments and blank lines skipped)."""
+    dtypes = _dtypes(names)
     try:
         return pd.read_csv(
-            io.BytesIO(block.replace(b":", b" ")), sep=r"\s+", header=None, names=cols, comment="*", dtype=dtypes
+            io.BytesIO(block.replace(b":", b" ")),
+            sep=r"\s+",
+            header=None,
+            names=list(dtypes),
+            comment="*",
+            dtype=dtypes,
         )
     except (ValueError, pd.errors.ParserError) as exc:
         raise _solution_error(block, *_numbered(block, first), names, path, exc) from None
@@ -290,9 +302,14 @@ def _solution_table(block: bytes, first: int, names: list[str], path: Path) -> p
 def solution_block(sx: _Text, names: list[str], path: Path) -> tuple[pd.DataFrame, np.ndarray]:
     """``TROP/SOLUTION`` read with the parameter ``names`` (which hold ``TROTOT``): the table (:func:`_unique`
     column names after ``site``, ``year``, ``doy``, ``sec``) and each row's line number in the file; a
-    malformed line, or one without an epoch or ``TROTOT``, is an error naming it."""
+    malformed line, or one without an epoch or ``TROTOT``, is an error naming it. The block is read by its
+    fixed columns when every line has them (:func:`~tropobound.io.fixed_width.read_fixed_width`), else by
+    :func:`_solution_table`."""
     a, b = sx.blocks["TROP/SOLUTION"]
     block, first = sx.data[a:b], sx.line_of(a)
+    df = read_fixed_width(block, _dtypes(names), separators=b":")  # None unless every line is a data line
+    if df is not None and not df[["TROTOT"]].isna().any(axis=None):
+        return df, first + np.arange(len(df))
     df = _solution_table(block, first, names, path)
     n = block.count(b"\n")
     simple = block[:1] == b" " and block.count(b"\n ") == n - 1  # every line starts as a data line does
@@ -311,7 +328,7 @@ def _numbered(block: bytes, first: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _solution(sx: _Text, names: list[str], factors: list[float], path: Path) -> tuple[pd.DataFrame, dict]:
-    """``TROP/SOLUTION`` by one :func:`pandas.read_csv` of the block (epoch colons as separators), checked."""
+    """``TROP/SOLUTION`` read (:func:`solution_block`) and checked: station ids, epochs, the delay in mm."""
     if "TROTOT" not in names:
         raise InputError(path, f"the solution's parameters ({' '.join(names)}) have no TROTOT (zenith total delay)")
     df, numbers = solution_block(sx, names, path)
