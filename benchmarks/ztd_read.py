@@ -2,7 +2,7 @@
 
 A synthetic SINEX_TRO 2.00 file (``tropobound.synthetic.products``; ``--stations`` x ``--days`` at 5 min, one
 row per station and epoch: site, epoch, four parameters) is written to a temporary directory and read by
-``tropobound.io.sinex.read_sinex_tro`` (the block split, the description, the solution by ``pandas.read_csv``,
+``tropobound.io.sinex.read_sinex_tro`` (the block split, the description, the solution by its fixed columns,
 epochs as arrays, coordinates). The baseline is ``pandas.read_csv`` (C engine, whitespace) of the solution
 block's lines alone, with no epoch conversion or checks. Prints medians of ``--repeats`` runs, rows a second
 on one core, their ratio, and the reader's peak memory (tracemalloc).
@@ -19,7 +19,7 @@ import tracemalloc
 from pathlib import Path
 
 import pandas as pd
-from timing import median_time  # benchmarks/timing.py
+from timing import median_time, stamp  # benchmarks/timing.py
 
 from tropobound.io.sinex import read_sinex_tro
 from tropobound.synthetic.products import network, write_sinex_tro
@@ -44,6 +44,7 @@ def main() -> None:
         read_sinex_tro(path)
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
+    print(stamp(__file__))
     print(
         f"SINEX_TRO 2.00, {args.stations} stations x {args.days:g} days at 5 min: {rows:,} rows, "
         f"median of {args.repeats}"
