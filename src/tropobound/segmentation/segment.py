@@ -200,33 +200,11 @@ def segment_station(
     if params.method != "changepoint":
         raise ValueError(f"unknown segmentation method {params.method!r}")
     K = int(np.ceil(T2 / dt - 1e-9))
-    faults = detect_faults(x, dt, cls)
-    xm = mask_faults(x, faults)
+    faults, xm, shape, fault_note = _screen_faults(x, dt, cls)
     valid = np.flatnonzero(np.isfinite(xm))
     first, last = int(valid[0]), int(valid[-1]) + 1
-    shape = spectral_shape(xm[first:last], dt)
-    fault_note = ""
-    if faults and np.isfinite(shape[1]) and shape[1] < cls.unstable_cost_ratio:
-        # 1/f^n noise: the fault scan's AR(1) model (and its false-alarm rate) does not hold, so its
-        # candidates are not trusted; the data stay in (the conservative side) and the reason says so
-        fault_note = (
-            f"fault scan not applied: 1/f^n noise, for which its AR(1) model does not hold "
-            f"({len(faults)} candidate(s) left in)"
-        )
-        faults, xm = [], x
-        valid = np.flatnonzero(np.isfinite(xm))
-        first, last = int(valid[0]), int(valid[-1]) + 1
-        shape = spectral_shape(xm[first:last], dt)
-    phi = float(np.clip(lag01(xm)[1], -0.9999, 0.9999))
-    e = np.full_like(xm, np.nan)
-    e[1:] = xm[1:] - phi * xm[:-1]
     block = max(int(round(params.block_s / dt)), 1)
-    ms, _ = block_means(e * e, block)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z_all = np.log(ms)
-    z_all[~np.isfinite(z_all)] = np.nan
-    t_all = (np.arange(z_all.size) + 0.5) * block * dt
-    keep = np.flatnonzero(np.isfinite(z_all))
+    z_all, t_all = _log_block_variance(xm, dt, block)
     # An ACF that has not decayed to 1/e within the lag range gives only tau >= T2: the length
     # rules then use T2 (and the segment's reason says so).
     tau_of: dict[tuple[int, int], tuple[float, int]] = {}  # the merge loop asks again for parts it has seen
@@ -237,25 +215,81 @@ def segment_station(
         return tau_of[a, b]
 
     tau_st = tau_pairs(first, last)[0]
-    tau_for_len = tau_st if np.isfinite(tau_st) else K * dt
-    min_len = max(params.min_corr_times * tau_for_len, params.min_length_T2 * T2)
+    min_len = max(params.min_corr_times * (tau_st if np.isfinite(tau_st) else K * dt), params.min_length_T2 * T2)
     min_blocks = max(int(np.ceil(min_len / (block * dt))), 2)
-    bounds = [first, last]
-    if keep.size >= 2 * min_blocks:
-        z = z_all[keep]
-        d = np.diff(z)
-        v = (1.4826 * np.median(np.abs(d - np.median(d)))) ** 2 / 2.0
-        if v > 0:
-            bk = changepoints(z, min_blocks, 2.0 * v * np.log(z.size), window_samples(block * dt))
-            bounds = [first] + [int(keep[int(b)]) * block for b in bk[:-1]] + [last]
+    bounds = _variance_changes(z_all, first, last, block, min_blocks, dt)
+    bounds, taus, notes = _merge_short(bounds, tau_pairs, xm, z_all, t_all, dt, K, params)
+    segments = [
+        _classified(a, b, tau, "; ".join(filter(None, (note, fault_note))), z_all, t_all, shape, dt, K, params, cls)
+        for (a, b), tau, note in zip(zip(bounds[:-1], bounds[1:]), taus, notes)
+    ]
+    segments += [_fault_segment(f) for f in faults]
+    return sorted(segments, key=lambda s: (s.start, s.category == "fault"))
+
+
+def _screen_faults(x: np.ndarray, dt: float, cls: ClassifyParams) -> tuple[list, np.ndarray, tuple, str]:
+    """Step 1: the faults (Appendix A), the series with them masked, its spectral shape, and a note.
+
+    The shape is tested on the valid span of the masked record. When it is 1/f^n, the fault scan's AR(1)
+    model (and its false-alarm rate) does not hold: its candidates are not trusted, the data stay in (the
+    conservative side) and the note says so.
+    """
+    faults = detect_faults(x, dt, cls)
+    xm = mask_faults(x, faults)
+    shape = _valid_span_shape(xm, dt)
+    if not (faults and np.isfinite(shape[1]) and shape[1] < cls.unstable_cost_ratio):
+        return faults, xm, shape, ""
+    note = (
+        f"fault scan not applied: 1/f^n noise, for which its AR(1) model does not hold "
+        f"({len(faults)} candidate(s) left in)"
+    )
+    return [], x, _valid_span_shape(x, dt), note
+
+
+def _valid_span_shape(x: np.ndarray, dt: float) -> tuple:
+    """:func:`~tropobound.segmentation.classify.spectral_shape` of ``x`` from its first to its last valid sample."""
+    valid = np.flatnonzero(np.isfinite(x))
+    return spectral_shape(x[int(valid[0]) : int(valid[-1]) + 1], dt)
+
+
+def _log_block_variance(xm: np.ndarray, dt: float, block: int) -> tuple[np.ndarray, np.ndarray]:
+    """Step 2's statistic: log mean square of the prewhitened series per block of ``block`` samples, and the
+    blocks' centre times (s); NaN for a block without data."""
+    phi = float(np.clip(lag01(xm)[1], -0.9999, 0.9999))
+    e = np.full_like(xm, np.nan)
+    e[1:] = xm[1:] - phi * xm[:-1]
+    ms, _ = block_means(e * e, block)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z_all = np.log(ms)
+    z_all[~np.isfinite(z_all)] = np.nan
+    return z_all, (np.arange(z_all.size) + 0.5) * block * dt
+
+
+def _variance_changes(z_all: np.ndarray, first: int, last: int, block: int, min_blocks: int, dt: float) -> list[int]:
+    """Step 2: segment bounds (samples) at the changes in the mean of ``z`` found by PELT, BIC penalty."""
+    keep = np.flatnonzero(np.isfinite(z_all))
+    if keep.size < 2 * min_blocks:
+        return [first, last]
+    z = z_all[keep]
+    d = np.diff(z)
+    v = (1.4826 * np.median(np.abs(d - np.median(d)))) ** 2 / 2.0
+    if not v > 0:
+        return [first, last]
+    bk = changepoints(z, min_blocks, 2.0 * v * np.log(z.size), window_samples(block * dt))
+    return [first] + [int(keep[int(b)]) * block for b in bk[:-1]] + [last]
+
+
+def _merge_short(bounds, tau_pairs, xm, z_all, t_all, dt, K, params) -> tuple[list[int], list[float], list[str]]:
+    """Step 3 (Section 5.1.1): merge a part shorter than ten of its correlation times, or with too few valid
+    data for its ACF (``min_length_T2 T2`` of valid samples, a valid pair at every lag), into the neighbour
+    of closer variance, until every part passes or one is left. Returns the bounds, each part's
+    correlation time and its note."""
     notes = [""] * (len(bounds) - 1)
 
     def zmean(a: int, b: int) -> float:
         sel = (t_all >= a * dt) & (t_all < b * dt)
         return float(np.nanmean(z_all[sel])) if np.any(np.isfinite(z_all[sel])) else 0.0
 
-    # Section 5.1.1: at least ten correlation times of the segment itself, and enough valid data
-    # (min_length_T2 T2 of valid samples, a valid pair at every lag) for its ACF.
     while True:
         tp = [tau_pairs(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         taus = [t for t, _ in tp]
@@ -267,7 +301,7 @@ def segment_station(
             or np.isfinite(xm[a:b]).sum() < params.min_length_T2 * K
         ]
         if not short or len(bounds) == 2:
-            break
+            return bounds, taus, notes
         i = short[0]
         zi = zmean(bounds[i], bounds[i + 1])
         left = abs(zmean(bounds[i - 1], bounds[i]) - zi) if i > 0 else np.inf
@@ -281,36 +315,35 @@ def segment_station(
             + "merged: a part was shorter than 10 correlation times or had too few valid samples"
             + ("; " + merged if merged else "")
         )
-    segments = []
-    for (a, b), tau, note in zip(zip(bounds[:-1], bounds[1:]), taus, notes):
-        sel = (t_all >= a * dt) & (t_all < b * dt)
-        cat, reason, stats = classify_segment(dt, tau, z_all[sel], t_all[sel], shape, cls, K * dt)
-        tau_len = tau if np.isfinite(tau) else K * dt
-        stats = dict(stats, tau_s=tau, meets_min_length=bool((b - a) * dt >= params.min_corr_times * tau_len))
-        if not np.isfinite(tau):
-            reason += f"; correlation time beyond the lag range T2 = {K * dt / 3600:g} h (length checked against T2)"
-        if not stats["meets_min_length"]:
-            reason += f"; FLAG: spans {(b - a) * dt / 86400:.1f} d < {params.min_corr_times:g} correlation times"
-        if note:
-            reason += "; " + note
-        if fault_note:
-            reason += "; " + fault_note
-        segments.append(Segment(a, b, cat, reason, stats))
-    for f in faults:
-        segments.append(
-            Segment(
-                f.start,
-                f.stop,
-                "fault",
-                f"mean step of {100 * f.step_m:+.1f} cm (statistic {f.z:+.1f}"
-                + (
-                    f", ramps {f.ramp_s / 3600:g} h; a real-time monitor alarms {f.delay_s / 3600:.1f} h after "
-                    "the start"
-                    if np.isfinite(f.delay_s)
-                    else ""
-                )
-                + "): storm-like transient, excluded (Appendix A)",
-                {"step_m": f.step_m, "fault_z": f.z, "detection_delay_s": f.delay_s},
-            )
-        )
-    return sorted(segments, key=lambda s: (s.start, s.category == "fault"))
+
+
+def _classified(a, b, tau, note, z_all, t_all, shape, dt, K, params, cls) -> Segment:
+    """Step 4: the segment ``[a, b)`` classified, its length checked, its reason complete."""
+    sel = (t_all >= a * dt) & (t_all < b * dt)
+    cat, reason, stats = classify_segment(dt, tau, z_all[sel], t_all[sel], shape, cls, K * dt)
+    tau_len = tau if np.isfinite(tau) else K * dt
+    stats = dict(stats, tau_s=tau, meets_min_length=bool((b - a) * dt >= params.min_corr_times * tau_len))
+    if not np.isfinite(tau):
+        reason += f"; correlation time beyond the lag range T2 = {K * dt / 3600:g} h (length checked against T2)"
+    if not stats["meets_min_length"]:
+        reason += f"; FLAG: spans {(b - a) * dt / 86400:.1f} d < {params.min_corr_times:g} correlation times"
+    if note:
+        reason += "; " + note
+    return Segment(a, b, cat, reason, stats)
+
+
+def _fault_segment(f) -> Segment:
+    """A fault (Appendix A) as a segment excluded from the PSDs, with its step and detection delay."""
+    ramp = (
+        f", ramps {f.ramp_s / 3600:g} h; a real-time monitor alarms {f.delay_s / 3600:.1f} h after the start"
+        if np.isfinite(f.delay_s)
+        else ""
+    )
+    return Segment(
+        f.start,
+        f.stop,
+        "fault",
+        f"mean step of {100 * f.step_m:+.1f} cm (statistic {f.z:+.1f}{ramp}): storm-like transient, excluded "
+        "(Appendix A)",
+        {"step_m": f.step_m, "fault_z": f.z, "detection_delay_s": f.delay_s},
+    )
