@@ -177,16 +177,9 @@ def grid_fleet(
     :func:`tropobound.stages.gridding.suominet_fleet`.
     """
     step = np.timedelta64(int(sample_interval_s * 1e9), "ns")
-    off = np.timedelta64(int(offset_s * 1e9), "ns")
-    tol = min(2 * MINUTE, step / 10)
-    if span is None:
-        t_all = pd.concat([d["time"] for d in by_site.values()])
-        span = (
-            np.datetime64(f"{pd.Timestamp(t_all.min()).year}-01-01T00:00:00", "ns"),
-            np.datetime64(f"{pd.Timestamp(t_all.max()).year + 1}-01-01T00:00:00", "ns"),
-        )
-    y0, y1 = (np.datetime64(t, "ns") for t in span)
-    grid = np.arange(y0 + off, y1, step)
+    y0, y1 = _grid_span(by_site, span)
+    start = y0 + np.timedelta64(int(offset_s * 1e9), "ns")
+    grid = np.arange(start, y1, step)
     sites = sorted(by_site)
     has_met = any(c in d for d in by_site.values() for c in _MET)
     cols = ("ztd_mm", *(_MET if has_met else ()))
@@ -195,74 +188,118 @@ def grid_fleet(
     for i, site in enumerate(sites):
         if site not in coords.index:
             raise InputError(source, "no coordinates for this station", station=site)
-        df = by_site[site].copy()
-        for c in cols:
-            if c not in df:
-                df[c] = np.nan
         count: Counter = Counter()
-        count["missing"] += int(df["ztd_mm"].isna().sum())
-        k = np.round((df["time"].to_numpy() - (y0 + off)) / step).astype(np.int64)
-        off_grid = np.abs(df["time"].to_numpy() - (y0 + off + k * step)) > tol
-        count["off_grid"] += int(off_grid.sum())
-        df = df.assign(k=k)[~off_grid]
-        dup = df.duplicated("k", keep=False)
-        if dup.any():
-            groups = df[dup].groupby("k")[list(cols)].nunique(dropna=False)
-            conflict = groups.index[(groups > 1).any(axis=1)]
-            count["duplicate_conflict"] += int(df["k"].isin(conflict).sum())
-            df = df[~df["k"].isin(conflict)]
-            n0 = len(df)
-            df = df.drop_duplicates("k")
-            count["duplicate"] += n0 - len(df)
+        df = _on_grid(by_site[site], cols, start, step, count)
         for c in cols:
             vals[c][i, df["k"].to_numpy()] = df[c].to_numpy()
-        z = vals["ztd_mm"][i]
-        lo, hi = ztd_range_m
-        bad = np.isfinite(z) & ~((z >= 1e3 * lo) & (z <= 1e3 * hi))
-        count["implausible"] += int(bad.sum())
-        if bad.any() and not (np.isfinite(z) & ~bad).any():
-            raise InputError(
-                source,
-                f"every zenith delay is outside the plausible {lo:g}-{hi:g} m (ztd.plausible_m; "
-                f"e.g. {z[np.flatnonzero(bad)[0]] / 1e3:.6g} m): are the units right?",
-                station=site,
+        window = max(int(outlier_window_s / sample_interval_s), 3)
+        _screen_delay(vals["ztd_mm"][i], ztd_range_m, window, outlier_k, count, source=source, site=site)
+        if has_met:
+            met_bad = _met_faults(
+                grid,
+                vals["pressure_hpa"][i],
+                (pressure_range_hpa or {}).get(site),
+                (barometer_faults or {}).get(site, []),
+                count,
             )
-        z[bad] = np.nan
-        if not np.isfinite(z).any():
-            raise InputError(source, "no valid zenith delay on the grid", station=site)
-        out = robust_outliers(z, max(int(outlier_window_s / sample_interval_s), 3), outlier_k)
-        count["outlier"] += int(out.sum())
-        z[out] = np.nan
-        met_bad = np.zeros(grid.size, bool)
-        if has_met and pressure_range_hpa and site in pressure_range_hpa:
-            lo, hi = pressure_range_hpa[site]
-            p = vals["pressure_hpa"][i]
-            bad = np.isfinite(p) & ((p < lo) | (p > hi))
-            count["pressure_range"] += int(bad.sum())
-            met_bad |= bad
-        for a, b in (barometer_faults or {}).get(site, []) if has_met else ():
-            win = (grid >= np.datetime64(a)) & (grid < np.datetime64(b)) & np.isfinite(vals["pressure_hpa"][i])
-            count["barometer_fault"] += int(win.sum())
-            met_bad |= win
-        for c in cols[1:]:
-            vals[c][i, met_bad] = np.nan
+            for c in cols[1:]:
+                vals[c][i, met_bad] = np.nan
         rejected += [{"station": site, "reason": r, "count": n} for r, n in sorted(count.items())]
-    ds = xr.Dataset(
-        {name: (("station", "time"), vals[col], attrs) for col, (name, attrs) in _VARIABLES.items() if col in cols},
+    ds = _grid_dataset(vals, sites, grid, coords, source)
+    return ds, pd.DataFrame(rejected, columns=["station", "reason", "count"])
+
+
+def _grid_span(by_site: Mapping[str, pd.DataFrame], span) -> tuple[np.datetime64, np.datetime64]:
+    """The grid's first year start and its end: ``span``, or the whole years of the epochs."""
+    if span is None:
+        t_all = pd.concat([d["time"] for d in by_site.values()])
+        span = (
+            np.datetime64(f"{pd.Timestamp(t_all.min()).year}-01-01T00:00:00", "ns"),
+            np.datetime64(f"{pd.Timestamp(t_all.max()).year + 1}-01-01T00:00:00", "ns"),
+        )
+    return tuple(np.datetime64(t, "ns") for t in span)
+
+
+def _on_grid(table: pd.DataFrame, cols: tuple, start, step, count: Counter) -> pd.DataFrame:
+    """A site's epochs with their grid index ``k``: missing, off-grid and duplicate epochs counted and dropped.
+
+    An epoch more than 2 min (or a tenth of the step) off the grid is rejected; duplicates that agree
+    collapse to one (``duplicate``), duplicates that disagree are all rejected (``duplicate_conflict``).
+    """
+    df = table.copy()
+    for c in cols:
+        if c not in df:
+            df[c] = np.nan
+    count["missing"] += int(df["ztd_mm"].isna().sum())
+    t = df["time"].to_numpy()
+    k = np.round((t - start) / step).astype(np.int64)
+    off_grid = np.abs(t - (start + k * step)) > min(2 * MINUTE, step / 10)
+    count["off_grid"] += int(off_grid.sum())
+    df = df.assign(k=k)[~off_grid]
+    dup = df.duplicated("k", keep=False)
+    if dup.any():
+        groups = df[dup].groupby("k")[list(cols)].nunique(dropna=False)
+        conflict = groups.index[(groups > 1).any(axis=1)]
+        count["duplicate_conflict"] += int(df["k"].isin(conflict).sum())
+        df = df[~df["k"].isin(conflict)]
+        n0 = len(df)
+        df = df.drop_duplicates("k")
+        count["duplicate"] += n0 - len(df)
+    return df
+
+
+def _screen_delay(z: np.ndarray, ztd_range_m, window: int, k: float, count: Counter, *, source, site) -> None:
+    """Set implausible delays (outside ``ztd_range_m``) and then robust outliers to NaN in place, counted.
+
+    A station whose every delay is implausible (wrong units, say) or that is left with none is an error.
+    """
+    lo, hi = ztd_range_m
+    bad = np.isfinite(z) & ~((z >= 1e3 * lo) & (z <= 1e3 * hi))
+    count["implausible"] += int(bad.sum())
+    if bad.any() and not (np.isfinite(z) & ~bad).any():
+        raise InputError(
+            source,
+            f"every zenith delay is outside the plausible {lo:g}-{hi:g} m (ztd.plausible_m; "
+            f"e.g. {z[np.flatnonzero(bad)[0]] / 1e3:.6g} m): are the units right?",
+            station=site,
+        )
+    z[bad] = np.nan
+    if not np.isfinite(z).any():
+        raise InputError(source, "no valid zenith delay on the grid", station=site)
+    out = robust_outliers(z, window, k)
+    count["outlier"] += int(out.sum())
+    z[out] = np.nan
+
+
+def _met_faults(grid: np.ndarray, p: np.ndarray, p_range, faults, count: Counter) -> np.ndarray:
+    """Mask of epochs whose meteorology is rejected: pressure outside ``p_range`` (hPa) or in a barometer fault."""
+    bad = np.zeros(grid.size, bool)
+    if p_range:
+        lo, hi = p_range
+        out = np.isfinite(p) & ((p < lo) | (p > hi))
+        count["pressure_range"] += int(out.sum())
+        bad |= out
+    for a, b in faults:
+        win = (grid >= np.datetime64(a)) & (grid < np.datetime64(b)) & np.isfinite(p)
+        count["barometer_fault"] += int(win.sum())
+        bad |= win
+    return bad
+
+
+def _grid_dataset(vals: dict, sites: list[str], grid: np.ndarray, coords: pd.DataFrame, source: str) -> xr.Dataset:
+    """The gridded fleet with its CF attributes and station coordinates."""
+    at = coords.loc[sites]
+    return xr.Dataset(
+        {name: (("station", "time"), vals[col], attrs) for col, (name, attrs) in _VARIABLES.items() if col in vals},
         coords={
             "station": ("station", np.array(sites, dtype=object)),
             "time": ("time", grid),
-            "lat": ("station", coords.loc[sites, "lat_deg"].to_numpy(float), {"units": "degrees_north"}),
-            "lon": ("station", coords.loc[sites, "lon_deg"].to_numpy(float), {"units": "degrees_east"}),
-            "height": (
-                "station",
-                coords.loc[sites, "height_m"].to_numpy(float),
-                {"units": "m", "long_name": "ellipsoidal height"},
-            ),
+            "lat": ("station", at["lat_deg"].to_numpy(float), {"units": "degrees_north"}),
+            "lon": ("station", at["lon_deg"].to_numpy(float), {"units": "degrees_east"}),
+            "height": ("station", at["height_m"].to_numpy(float), {"units": "m", "long_name": "ellipsoidal height"}),
         },
         attrs={"Conventions": "CF-1.8", "source": source},
     )
-    return ds, pd.DataFrame(rejected, columns=["station", "reason", "count"])
 
 
 def is_plt(path: str | os.PathLike) -> bool:
