@@ -167,42 +167,49 @@ def joint_covariance(
         Actual a posteriori error covariances, shape (n_steps, n, n), of the
         estimate against the true states, the replaced one being ``u``.
     """
-    F, H, Q = design.F, design.H, design.Q
+    if gains.ndim != 3:
+        raise ValueError("pass steady-state gains as a (n_steps, n, m) array, e.g. np.broadcast_to(K, ...)")
+    F, H = design.F, design.H
     R = design.R if R is None else np.asarray(R, dtype=float)
-    An, Wn, c, S0 = noise.F, noise.Q, noise.H.reshape(1, -1), noise.P0
-    n, ns = F.shape[0], An.shape[0]
+    n = F.shape[0]
     g = np.zeros((n, 1))
     g[index] = 1.0
-    phi = F[index, index]
-    Q_rest = Q.copy()
-    Q_rest[index, :] = Q_rest[:, index] = 0.0
-    P0_rest = np.array(design.P0, dtype=float)
-    P0_rest[index, :] = P0_rest[:, index] = 0.0
-    steps = gains.shape[0] if gains.ndim == 3 else 1
-    if gains.ndim == 2:
-        raise ValueError("pass steady-state gains as a (n_steps, n, m) array, e.g. np.broadcast_to(K, ...)")
-    I = np.eye(n)
-    out = np.empty((steps, n, n))
+    Q_rest, P0_rest = (_without(np.array(m, dtype=float), index) for m in (design.Q, design.P0))
+    out = np.empty((gains.shape[0], n, n))
     Py = None
-    for k in range(steps):
-        K = gains[k]
-        B = I - K @ H
+    for k, K in enumerate(gains):
+        B = np.eye(n) - K @ H
         if k == 0:
-            # e0 = -B x0 + K v0, x0 = [rest; c s0]
-            Gs = -B @ g @ c
-            Pe = B @ P0_rest @ B.T + Gs @ S0 @ Gs.T + K @ R @ K.T
-            Pes = Gs @ S0
-            Py = np.block([[Pe, Pes], [Pes.T, S0]])
+            Py = _joint_initial(B, K, g, noise, P0_rest, R)
         else:
-            Phi = np.block([[B @ F, -B @ g @ c @ (An - phi * np.eye(ns))], [np.zeros((ns, n)), An]])
-            Gw = np.vstack([-B @ g @ c, np.eye(ns)])
-            Py = (
-                Phi @ Py @ Phi.T
-                + Gw @ Wn @ Gw.T
-                + np.block([[B @ Q_rest @ B.T + K @ R @ K.T, np.zeros((n, ns))], [np.zeros((ns, n + ns))]])
-            )
+            Py = _joint_step(Py, B, K, g, F, noise, Q_rest, R, phi=F[index, index])
         out[k] = 0.5 * (Py[:n, :n] + Py[:n, :n].T)
     return out
+
+
+def _without(M: np.ndarray, index: int) -> np.ndarray:
+    """``M`` with row and column ``index`` zeroed: the design's covariance of every state but the replaced one."""
+    M[index, :] = M[:, index] = 0.0
+    return M
+
+
+def _joint_initial(B, K, g, noise: StateSpace, P0_rest, R) -> np.ndarray:
+    """Covariance of ``[e0; s0]``: ``e0 = -B x0 + K v0`` with ``x0 = [rest; c s0]``."""
+    c, S0 = noise.H.reshape(1, -1), noise.P0
+    Gs = -B @ g @ c
+    Pe = B @ P0_rest @ B.T + Gs @ S0 @ Gs.T + K @ R @ K.T
+    Pes = Gs @ S0
+    return np.block([[Pe, Pes], [Pes.T, S0]])
+
+
+def _joint_step(Py, B, K, g, F, noise: StateSpace, Q_rest, R, *, phi: float) -> np.ndarray:
+    """Covariance of ``[e; s]`` one step on (the recursion of :func:`joint_covariance`)."""
+    An, Wn, c = noise.F, noise.Q, noise.H.reshape(1, -1)
+    n, ns = F.shape[0], An.shape[0]
+    Phi = np.block([[B @ F, -B @ g @ c @ (An - phi * np.eye(ns))], [np.zeros((ns, n)), An]])
+    Gw = np.vstack([-B @ g @ c, np.eye(ns)])
+    rest = np.block([[B @ Q_rest @ B.T + K @ R @ K.T, np.zeros((n, ns))], [np.zeros((ns, n + ns))]])
+    return Phi @ Py @ Phi.T + Gw @ Wn @ Gw.T + rest
 
 
 def bound_check(P_actual: npt.ArrayLike, P_predicted: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
