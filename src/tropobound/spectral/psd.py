@@ -4,6 +4,27 @@ Convention, everywhere in tropobound: power spectral densities are
 **two-sided**, in (units of the series)**2/Hz (m^2/Hz for tropospheric
 residuals), on frequencies from 0 to the Nyquist frequency ``1/(2 dt)``. The
 variance of the series is the integral of the PSD over ``[-f_N, f_N]``.
+
+Why :func:`segment_psds` prewhitens by default. With random missing epochs the set of valid pairs changes
+from lag to lag, so the sample ACF of ``x`` carries an estimation error
+that is nearly white across lags, of a size set by the *total* variance
+of the series. Its transform is a flat noise floor. A tropospheric PSD
+falls by five or six decades from 0 Hz to Nyquist, so near Nyquist that
+floor is comparable to the signal: segment estimates scatter by several
+times the true value, some below zero, and the envelope (a maximum)
+keeps the high ones, inflating the bound and moving its tau. The
+prewhitened series has a nearly flat spectrum and a variance tens of
+times smaller, so the same gap-induced error is small against its PSD at
+every frequency; the recolouring convolution is smooth in lag, so it
+shapes that error like the signal's own spectrum instead of spreading it
+flat. This is the classical prewhitening of lag-window estimators
+(Blackman & Tukey 1958; Percival & Walden 1993, Section 6.5), done in the
+lag domain so that Eq. 13 is applied unchanged: for an AR(1)-like series
+the recoloured ACF has the expectation of the true ACF (``R_e`` is then
+short, so the truncation at ``K'`` loses nothing), and without gaps it
+agrees with the direct estimate to within its own scatter.
+``benchmarks/gap_estimator.py`` measures both estimators on the synthetic
+fleet against its generating truth.
 """
 
 from __future__ import annotations
@@ -224,26 +245,7 @@ def segment_psds(
 
     Notes
     -----
-    Why prewhiten. With random missing epochs the set of valid pairs changes
-    from lag to lag, so the sample ACF of ``x`` carries an estimation error
-    that is nearly white across lags, of a size set by the *total* variance
-    of the series. Its transform is a flat noise floor. A tropospheric PSD
-    falls by five or six decades from 0 Hz to Nyquist, so near Nyquist that
-    floor is comparable to the signal: segment estimates scatter by several
-    times the true value, some below zero, and the envelope (a maximum)
-    keeps the high ones, inflating the bound and moving its tau. The
-    prewhitened series has a nearly flat spectrum and a variance tens of
-    times smaller, so the same gap-induced error is small against its PSD at
-    every frequency; the recolouring convolution is smooth in lag, so it
-    shapes that error like the signal's own spectrum instead of spreading it
-    flat. This is the classical prewhitening of lag-window estimators
-    (Blackman & Tukey 1958; Percival & Walden 1993, Section 6.5), done in the
-    lag domain so that Eq. 13 is applied unchanged: for an AR(1)-like series
-    the recoloured ACF has the expectation of the true ACF (``R_e`` is then
-    short, so the truncation at ``K'`` loses nothing), and without gaps it
-    agrees with the direct estimate to within its own scatter.
-    ``benchmarks/gap_estimator.py`` measures both estimators on the synthetic
-    fleet against its generating truth.
+    Why the estimator is prewhitened by default: see the module's docstring.
     """
     X = np.atleast_2d(np.asarray(X, dtype=float))
     if X.ndim != 2:
@@ -257,30 +259,7 @@ def segment_psds(
         R, n_pairs = sample_acf(X, K, workers=workers)
         phi = np.zeros(X.shape[0])
     elif estimator == "prewhitened":
-        if phi_max is None:
-            phi_max = float(np.exp(-dt / T2))
-        r0, phi = lag01(X)
-        phi = np.clip(phi, -phi_max, phi_max)
-        with np.errstate(divide="ignore"):
-            tau_phi = np.where((np.abs(phi) > 0) & (np.abs(phi) < 1), -dt / np.log(np.abs(phi)), 0.0)
-        need = K + np.ceil(4 * tau_phi / dt).astype(int)
-        Kp = int(min(need.max(), X.shape[-1] - 2))
-        if Kp < K:
-            raise ValueError(f"segments of {X.shape[-1]} epochs are too short for {K} lags")
-        E = np.full_like(X, np.nan)
-        E[:, 1:] = X[:, 1:] - phi[:, None] * X[:, :-1]
-        # e has a nearly flat spectrum: single-precision FFTs lose nothing here
-        Re, ne = sample_acf(E, Kp, dtype=np.float32, workers=workers)
-        R = np.empty((X.shape[0], K + 1))
-        for i in range(X.shape[0]):
-            usable = np.flatnonzero(ne[i] == 0)
-            top = min(int(need[i]), Kp, (int(usable[0]) - 1) if usable.size else Kp)
-            R[i] = recolour_acf(Re[i, : max(top, K) + 1], float(phi[i]), K)
-        n_pairs = ne[:, : K + 1]
-        bad = ~(np.abs(R[:, 0] / np.where(r0 > 0, r0, np.nan) - 1) <= 0.5)
-        if bad.any():
-            R[bad], n_pairs[bad] = sample_acf(X[bad], K, workers=workers)
-            phi[bad] = 0.0
+        R, n_pairs, phi = _prewhitened_acf(X, K, dt, float(np.exp(-dt / T2)) if phi_max is None else phi_max, workers)
     else:
         raise ValueError(f"unknown estimator {estimator!r}: use 'prewhitened' or 'direct'")
     empty = np.any(n_pairs == 0, axis=-1)
@@ -288,6 +267,34 @@ def segment_psds(
         raise ValueError(f"segment {int(np.flatnonzero(empty)[0])}: some lags up to {K} samples have no valid pair")
     S = psd_from_acf(R, dt, T1, T2, pad_factor, workers)
     return SegmentSpectrum(psd=S, frequency=f, acf=R, n_pairs=n_pairs, prewhiten_phi=phi, n_valid=n_valid)
+
+
+def _prewhitened_acf(X: np.ndarray, K: int, dt: float, phi_max: float, workers: int | None):
+    """The ``"prewhitened"`` estimator of :func:`segment_psds`: the ACF (lags 0..K), valid pairs per lag and
+    the prewhitening coefficient of each row; a row the AR(1) prewhitener does not suit gets the direct one."""
+    r0, phi = lag01(X)
+    phi = np.clip(phi, -phi_max, phi_max)
+    with np.errstate(divide="ignore"):
+        tau_phi = np.where((np.abs(phi) > 0) & (np.abs(phi) < 1), -dt / np.log(np.abs(phi)), 0.0)
+    need = K + np.ceil(4 * tau_phi / dt).astype(int)
+    Kp = int(min(need.max(), X.shape[-1] - 2))
+    if Kp < K:
+        raise ValueError(f"segments of {X.shape[-1]} epochs are too short for {K} lags")
+    E = np.full_like(X, np.nan)
+    E[:, 1:] = X[:, 1:] - phi[:, None] * X[:, :-1]
+    # e has a nearly flat spectrum: single-precision FFTs lose nothing here
+    Re, ne = sample_acf(E, Kp, dtype=np.float32, workers=workers)
+    R = np.empty((X.shape[0], K + 1))
+    for i in range(X.shape[0]):
+        usable = np.flatnonzero(ne[i] == 0)
+        top = min(int(need[i]), Kp, (int(usable[0]) - 1) if usable.size else Kp)
+        R[i] = recolour_acf(Re[i, : max(top, K) + 1], float(phi[i]), K)
+    n_pairs = ne[:, : K + 1]
+    bad = ~(np.abs(R[:, 0] / np.where(r0 > 0, r0, np.nan) - 1) <= 0.5)
+    if bad.any():
+        R[bad], n_pairs[bad] = sample_acf(X[bad], K, workers=workers)
+        phi[bad] = 0.0
+    return R, n_pairs, phi
 
 
 def segment_psd(x: npt.ArrayLike, dt: float, T1: float, T2: float, **kwargs) -> SegmentSpectrum:
