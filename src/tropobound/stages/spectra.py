@@ -100,8 +100,6 @@ def _station_dataset(
     t = station["time"].values
     dt = float(station.attrs["sample_interval_s"])
     name = str(station["station"].values)
-    K = spec.acf.shape[-1] - 1
-    ns = len(segs)
     masked = mask_faults(x, segs)
     # a fault's own statistics are of its epochs; every other segment's exclude all faults
     seg_x = [x[s.start : s.stop] if not s.in_envelope else masked[s.start : s.stop] for s in segs]
@@ -109,91 +107,10 @@ def _station_dataset(
     unstable, f_unstable = _unstable_periodograms(seg_x, segs, dt, params)
     return xr.Dataset(
         {
-            "psd": (
-                ("segment", "frequency"),
-                spec.psd,
-                {
-                    "units": "m2 Hz-1",
-                    "long_name": "segment PSD of the Langel-windowed ACF (Eq. 13)",
-                    "psd_convention": PSD_CONVENTION,
-                },
-            ),
-            **upper,
-            **unstable,
-            "acf": (("segment", "lag"), spec.acf, {"units": "m2", "long_name": "ACF of the segment fed to Eq. 13"}),
-            "n_pairs": (("segment", "lag"), spec.n_pairs, {"units": "1", "long_name": "valid pairs per lag"}),
-            "segment_start": ("segment", t[[s.start for s in segs]], {"long_name": "first epoch of the segment"}),
-            "segment_end": ("segment", t[[s.stop - 1 for s in segs]], {"long_name": "last epoch of the segment"}),
-            "n_valid": ("segment", np.asarray(spec.n_valid), {"units": "1", "long_name": "valid samples"}),
-            "first_index": (
-                "segment",
-                np.array([s.start for s in segs], dtype=np.int64),
-                {"units": "1", "long_name": "index of the segment's first epoch on the validated time grid"},
-            ),
-            "n_samples": (
-                "segment",
-                np.array([s.stop - s.start for s in segs]),
-                {"units": "1", "long_name": "epochs spanned"},
-            ),
-            "mean": (
-                "segment",
-                np.array([np.nanmean(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
-                {"units": "m", "long_name": "mean (removed before the ACF: a bias is not part of the FOGM model)"},
-            ),
-            "max_window_mean": (
-                "segment",
-                np.array([window_mean_max(v, round(params.T1 / dt)) for v in seg_x]),
-                {"units": "m", "long_name": "largest |mean| over a moving window of T1 (noise.bias)"},
-            ),
-            "std": (
-                "segment",
-                np.array([np.nanstd(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
-                {"units": "m", "long_name": "standard deviation (fault epochs of other segments excluded)"},
-            ),
-            "correlation_time": (
-                "segment",
-                np.array([correlation_time(a, dt) if np.isfinite(a[0]) else np.nan for a in spec.acf]),
-                {"units": "s", "long_name": "1/e correlation time of the segment ACF"},
-            ),
-            "prewhiten_phi": (
-                "segment",
-                np.asarray(spec.prewhiten_phi),
-                {"units": "1", "long_name": "prewhitening coefficient (0: direct Eq. 13)"},
-            ),
-            "category": (
-                "segment",
-                np.array([s.category for s in segs], dtype=object),
-                {"long_name": "classification"},
-            ),
-            "reason": (
-                "segment",
-                np.array([s.reason for s in segs], dtype=object),
-                {"long_name": "reason for the classification"},
-            ),
-            "in_envelope": (
-                "segment",
-                np.array([s.in_envelope for s in segs], dtype=np.int8),
-                {"units": "1", "long_name": "1 if the segment enters the envelope (not a fault)"},
-            ),
-            **{
-                k: ("segment", np.array([float(s.stats.get(k, np.nan)) for s in segs]), {"units": u, "long_name": ln})
-                for k, (u, ln) in STAT_COLUMNS.items()
-            },
+            **_spectrum_variables(spec, t, segs, upper, unstable),
+            **_segment_statistics(seg_x, segs, spec, dt, params),
         },
-        coords={
-            "segment": ("segment", np.arange(ns, dtype=np.int32), {"long_name": "segment index within the station"}),
-            "frequency": ("frequency", spec.frequency, {"units": "Hz", "long_name": "frequency"}),
-            "unstable_frequency": (
-                "unstable_frequency",
-                f_unstable,
-                UNSTABLE_FREQUENCY_ATTRS,
-            ),
-            "lag": ("lag", np.arange(K + 1) * dt, {"units": "s", "long_name": "lag"}),
-            "station": ((), name, {"long_name": "station id"}),
-            "lat": ((), float(station["lat"].values), {"units": "degrees_north", "standard_name": "latitude"}),
-            "lon": ((), float(station["lon"].values), {"units": "degrees_east", "standard_name": "longitude"}),
-            "height": ((), float(station["height"].values), {"units": "m", "long_name": "station height"}),
-        },
+        coords=_station_coords(station, spec, f_unstable, name, dt),
         attrs={
             "Conventions": "CF-1.8",
             "title": f"tropobound segment PSDs of station {name}",
@@ -206,6 +123,114 @@ def _station_dataset(
             "tropobound_version": __version__,
         },
     )
+
+
+def _spectrum_variables(spec: SegmentSpectrum, t: np.ndarray, segs: list[Segment], upper: dict, unstable: dict) -> dict:
+    """The segments' PSDs (with their ``upper`` limits and the ``unstable`` periodograms), ACFs, valid pairs and
+    where each segment lies on the time grid."""
+    return {
+        "psd": (
+            ("segment", "frequency"),
+            spec.psd,
+            {
+                "units": "m2 Hz-1",
+                "long_name": "segment PSD of the Langel-windowed ACF (Eq. 13)",
+                "psd_convention": PSD_CONVENTION,
+            },
+        ),
+        **upper,
+        **unstable,
+        "acf": (("segment", "lag"), spec.acf, {"units": "m2", "long_name": "ACF of the segment fed to Eq. 13"}),
+        "n_pairs": (("segment", "lag"), spec.n_pairs, {"units": "1", "long_name": "valid pairs per lag"}),
+        "segment_start": ("segment", t[[s.start for s in segs]], {"long_name": "first epoch of the segment"}),
+        "segment_end": ("segment", t[[s.stop - 1 for s in segs]], {"long_name": "last epoch of the segment"}),
+        "n_valid": ("segment", np.asarray(spec.n_valid), {"units": "1", "long_name": "valid samples"}),
+        "first_index": (
+            "segment",
+            np.array([s.start for s in segs], dtype=np.int64),
+            {"units": "1", "long_name": "index of the segment's first epoch on the validated time grid"},
+        ),
+        "n_samples": (
+            "segment",
+            np.array([s.stop - s.start for s in segs]),
+            {"units": "1", "long_name": "epochs spanned"},
+        ),
+    }
+
+
+def _segment_statistics(
+    seg_x: list[np.ndarray], segs: list[Segment], spec: SegmentSpectrum, dt: float, params: SpectralParams
+) -> dict:
+    """Each segment's mean, spread, correlation time, classification and the statistics of :data:`STAT_COLUMNS`."""
+    return {
+        "mean": (
+            "segment",
+            np.array([np.nanmean(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
+            {"units": "m", "long_name": "mean (removed before the ACF: a bias is not part of the FOGM model)"},
+        ),
+        "max_window_mean": (
+            "segment",
+            np.array([window_mean_max(v, round(params.T1 / dt)) for v in seg_x]),
+            {"units": "m", "long_name": "largest |mean| over a moving window of T1 (noise.bias)"},
+        ),
+        "std": (
+            "segment",
+            np.array([np.nanstd(v) if np.isfinite(v).any() else np.nan for v in seg_x]),
+            {"units": "m", "long_name": "standard deviation (fault epochs of other segments excluded)"},
+        ),
+        "correlation_time": (
+            "segment",
+            np.array([correlation_time(a, dt) if np.isfinite(a[0]) else np.nan for a in spec.acf]),
+            {"units": "s", "long_name": "1/e correlation time of the segment ACF"},
+        ),
+        "prewhiten_phi": (
+            "segment",
+            np.asarray(spec.prewhiten_phi),
+            {"units": "1", "long_name": "prewhitening coefficient (0: direct Eq. 13)"},
+        ),
+        "category": (
+            "segment",
+            np.array([s.category for s in segs], dtype=object),
+            {"long_name": "classification"},
+        ),
+        "reason": (
+            "segment",
+            np.array([s.reason for s in segs], dtype=object),
+            {"long_name": "reason for the classification"},
+        ),
+        "in_envelope": (
+            "segment",
+            np.array([s.in_envelope for s in segs], dtype=np.int8),
+            {"units": "1", "long_name": "1 if the segment enters the envelope (not a fault)"},
+        ),
+        **{
+            k: ("segment", np.array([float(s.stats.get(k, np.nan)) for s in segs]), {"units": u, "long_name": ln})
+            for k, (u, ln) in STAT_COLUMNS.items()
+        },
+    }
+
+
+def _station_coords(station: xr.Dataset, spec: SegmentSpectrum, f_unstable: np.ndarray, name: str, dt: float) -> dict:
+    """The output's coordinates: segment, frequency, lag, and the station's id and position."""
+    K = spec.acf.shape[-1] - 1
+    return {
+        "segment": (
+            "segment",
+            np.arange(spec.acf.shape[0], dtype=np.int32),
+            {"long_name": "segment index within the station"},
+        ),
+        "frequency": ("frequency", spec.frequency, {"units": "Hz", "long_name": "frequency"}),
+        "unstable_frequency": (
+            "unstable_frequency",
+            f_unstable,
+            UNSTABLE_FREQUENCY_ATTRS,
+        ),
+        "lag": ("lag", np.arange(K + 1) * dt, {"units": "s", "long_name": "lag"}),
+        "station": ((), name, {"long_name": "station id"}),
+        "lat": ((), float(station["lat"].values), {"units": "degrees_north", "standard_name": "latitude"}),
+        "lon": ((), float(station["lon"].values), {"units": "degrees_east", "standard_name": "longitude"}),
+        "height": ((), float(station["height"].values), {"units": "m", "long_name": "station height"}),
+    }
 
 
 def _unstable_periodograms(
