@@ -219,6 +219,12 @@ def _check_header(ds: xr.Dataset, path: str | os.PathLike, variable: str):
         raise InputError(path, f"variable '{variable}' has unknown units '{units}' (expected m, cm or mm)")
     dt = _check_time(path, ds["time"])
     ids = check_ids(ds["station"].values, path)
+    lat, lon, hgt = _check_positions(ds, path, ids)
+    return da, units, dt, ids, (lat, lon, hgt)
+
+
+def _check_positions(ds: xr.Dataset, path: str | os.PathLike, ids: list[str]) -> tuple[np.ndarray, ...]:
+    """Each station's ``lat``, ``lon`` (degrees) and ``height`` (m), present, one per station and on the Earth."""
     for c in ("lat", "lon", "height"):
         if c not in ds.variables:
             raise InputError(path, f"missing per-station coordinate '{c}'")
@@ -230,7 +236,7 @@ def _check_header(ds: xr.Dataset, path: str | os.PathLike, variable: str):
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise InputError(path, f"'{name}' = {float(vals[i]):g} is outside [{lo}, {hi}]", station=ids[i])
-    return da, units, dt, ids, (lat, lon, hgt)
+    return lat, lon, hgt
 
 
 def check_values(
@@ -519,10 +525,6 @@ def validate_source(
     warnings : list of str
         Plausibility warnings (also in the copy's ``plausibility_warnings``).
     """
-    import dask.array as dsa
-
-    from tropobound.io.files import atomic_output
-
     label = source_label(path)
     with open_source(path) as src:
         da, units, dt, ids, (lat, lon, hgt) = _check_header(src, label, variable)
@@ -530,53 +532,91 @@ def validate_source(
             check_interval(dt)
         da = da.transpose("station", "time")
         times = src["time"].values.astype("datetime64[ns]")
-        n, nt = len(ids), times.size
+        n = len(ids)
         step = max(1, min(int(chunk_stations), n))
-        warned: dict[int, list[str]] = {}
-        gaps: dict[int, xr.Dataset] = {}  # by first station: a copy's chunks may be computed in any order
-
-        def block(a: int, b: int) -> np.ndarray:  # one call per chunk, perhaps side by side: results keyed by a
-            try:
-                raw = np.asarray(da.isel(station=slice(a, b)).values, dtype=float)
-            except Exception as exc:
-                raise InputError(label, f"data cannot be read ({type(exc).__name__}: {exc})", station=ids[a]) from exc
-            x, w = check_values(
-                raw, ids[a:b], times, dt, label, str(units), min_valid, max_lag, plausibility, bias_window=bias_window
-            )
-            warned[a] = w
-            part = xr.Dataset(
-                {"residual": (("station", "time"), x)},
-                coords={"station": ids[a:b], "time": times},
-                attrs={"sample_interval_s": dt},
-            )
-            gaps[a] = gap_summary(part)
-            return x
-
+        check = _ChunkCheck(da, ids, times, dt, label, str(units), (min_valid, max_lag, plausibility, bias_window))
         if copy_to is None:
             (map_chunks or (lambda f, xs: list(map(f, xs))))(
-                lambda a: block(a, min(a + step, n)) is None, list(range(0, n, step))
+                lambda a: check(a, min(a + step, n)) is None, list(range(0, n, step))
             )
         else:
-            chunks = (tuple(min(step, n - a) for a in range(0, n, step)), (nt,))
-            data = dsa.map_blocks(
-                lambda block_info=None: block(*block_info[None]["array-location"][0]),
-                dtype=float,
-                chunks=chunks,
-                meta=np.empty((0, 0)),
-            )
-            ds = validated_dataset(data, da.attrs, units, ids, times, (lat, lon, hgt), label, dt)
-            ds, encoding = conform(ds, {"residual": residual_encoding(nt)})
-            with atomic_output(copy_to, ".nc.tmp") as tmp:
-                # one chunk in memory: the source is read and the copy written by one thread, in order
-                ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding, compute=False).compute(scheduler="synchronous")
-                warnings = [w for a in sorted(warned) for w in warned[a]]
-                if warnings:
-                    import netCDF4
+            header = (da.attrs, units, ids, times, (lat, lon, hgt), label, dt)
+            _write_validated_copy(check, header, step, copy_to, check.warned)
+    gaps = xr.concat([check.gaps[a] for a in sorted(check.gaps)], dim="station")
+    return gaps.assign_attrs(sample_interval_s=dt), check.warnings()
 
-                    with netCDF4.Dataset(tmp, "a") as nc:
-                        nc.setncattr("plausibility_warnings", "; ".join(warnings))
-    warnings = [w for a in sorted(warned) for w in warned[a]]  # in station order, however the chunks ran
-    return xr.concat([gaps[a] for a in sorted(gaps)], dim="station").assign_attrs(sample_interval_s=dt), warnings
+
+class _ChunkCheck:
+    """:func:`check_values` of stations ``a:b`` of a source, called once per chunk, perhaps side by side: the
+    warnings and gap summaries are kept by first station, so the result is in station order however the
+    chunks ran."""
+
+    def __init__(self, da: xr.DataArray, ids, times, dt: float, label: str, units: str, limits: tuple) -> None:
+        self.da, self.ids, self.times, self.dt, self.label, self.units = da, ids, times, dt, label, units
+        self.min_valid, self.max_lag, self.plausibility, self.bias_window = limits
+        self.warned: dict[int, list[str]] = {}
+        self.gaps: dict[int, xr.Dataset] = {}
+
+    def __call__(self, a: int, b: int) -> np.ndarray:
+        """The checked values (m) of stations ``a:b``."""
+        ids = self.ids
+        try:
+            raw = np.asarray(self.da.isel(station=slice(a, b)).values, dtype=float)
+        except Exception as exc:
+            raise InputError(self.label, f"data cannot be read ({type(exc).__name__}: {exc})", station=ids[a]) from exc
+        x, self.warned[a] = check_values(
+            raw,
+            ids[a:b],
+            self.times,
+            self.dt,
+            self.label,
+            self.units,
+            self.min_valid,
+            self.max_lag,
+            self.plausibility,
+            bias_window=self.bias_window,
+        )
+        part = xr.Dataset(
+            {"residual": (("station", "time"), x)},
+            coords={"station": ids[a:b], "time": self.times},
+            attrs={"sample_interval_s": self.dt},
+        )
+        self.gaps[a] = gap_summary(part)
+        return x
+
+    def warnings(self) -> list[str]:
+        """Every chunk's plausibility warnings, in station order."""
+        return [w for a in sorted(self.warned) for w in self.warned[a]]
+
+
+def _write_validated_copy(
+    block: Callable[[int, int], np.ndarray], header: tuple, step: int, copy_to: str | os.PathLike, warned: dict
+) -> None:
+    """Write the checked chunks (``block(a, b)`` for stations ``a:b``) as the validated copy, by one thread in
+    order, with one chunk in memory; the plausibility ``warned`` go into its ``plausibility_warnings``."""
+    import dask.array as dsa
+
+    from tropobound.io.files import atomic_output
+
+    attrs, units, ids, times, coords, label, dt = header
+    n, nt = len(ids), times.size
+    chunks = (tuple(min(step, n - a) for a in range(0, n, step)), (nt,))
+    data = dsa.map_blocks(
+        lambda block_info=None: block(*block_info[None]["array-location"][0]),
+        dtype=float,
+        chunks=chunks,
+        meta=np.empty((0, 0)),
+    )
+    ds = validated_dataset(data, attrs, units, ids, times, coords, label, dt)
+    ds, encoding = conform(ds, {"residual": residual_encoding(nt)})
+    with atomic_output(copy_to, ".nc.tmp") as tmp:
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding, compute=False).compute(scheduler="synchronous")
+        warnings = [w for a in sorted(warned) for w in warned[a]]
+        if warnings:
+            import netCDF4
+
+            with netCDF4.Dataset(tmp, "a") as nc:
+                nc.setncattr("plausibility_warnings", "; ".join(warnings))
 
 
 def station_chunk(path: str | os.PathLike | list, variable: str = "residual") -> int:
