@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import multiprocessing
 import shutil
@@ -197,57 +198,12 @@ def draw_figures(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tag = run.name or "fleet"
-    head = f"Bound: {run_title(run)}"
-    index = []
-
-    def write(name: str, section: str, caption: str, png: bytes, pdf: bytes, kind: str, stations=()) -> None:
-        (out / f"{name}.png").write_bytes(png)
-        (out / f"{name}.pdf").write_bytes(pdf)
-        index.append(
-            {
-                "name": name,
-                "section": section,
-                "caption": caption,
-                "png": f"{name}.png",
-                "pdf": f"{name}.pdf",
-                "kind": kind,
-                "run": tag,
-                "stations": list(stations),
-            }
-        )
-
-    margins = station_margins(run)
-    if getattr(run, "residuals", None) is not None and "lat" in run.residuals:
-        r = run.residuals
-        pos = pd.DataFrame({"lat": r["lat"].values, "lon": r["lon"].values}, index=r["station"].values.astype(str))
-        margins = margins.join(pos, on="station")
+    index: list[dict] = []
+    write = functools.partial(_write_figure, out, index, tag)
+    margins = _margins_with_positions(run)
     margins.to_csv(out / MARGINS, index=False)
-    fig4 = fleet_figure_data(run, "envelope", margins)
-    grey = (
-        "Every segment PSD (grey)"
-        if fig4["every"] == 1
-        else f"One in {fig4['every']} of the {fig4['n_curves']} segment PSDs (grey, a systematic sample in fleet order)"
-    )
-    for name, kind, caption in (
-        (
-            f"fig4_{tag}",
-            "envelope",
-            f"{grey}, the envelope of {envelope_of(run.model)} (black) and the "
-            f"{BOUND_NAMES[run.model['model']]} bound (red): the paper's Figure 4.",
-        ),
-        (
-            f"frontier_{tag}",
-            "frontier",
-            "The tightest bound per FOGM correlation time (the frontier) and the chosen point.",
-        ),
-        (
-            f"overview_{tag}",
-            "overview",
-            "The fleet at a glance: segment standard deviations and correlation times, each station's smallest "
-            "margin to the bound, and the stations on a map coloured by that margin.",
-        ),
-    ):
-        data = fig4 if kind == "envelope" else fleet_figure_data(run, kind, margins)
+    head = f"Bound: {run_title(run)}"
+    for name, kind, caption, data in _fleet_pages(run, margins, tag):
         write(name, head, caption, *_page_job(kind, data, cache_dir), kind=kind)
     order = stations_to_draw(margins, run.segments, closest)
     if hasattr(run.psd, "subset"):  # PSDs read on access: read the drawn stations' once, bundle by bundle
@@ -256,7 +212,6 @@ def draw_figures(
     if max_station_pages is not None:
         pages = pages[:max_station_pages]
     jobs = [(kind, k, group) for k, group in enumerate(pages) for kind in ("stations", "station_psds")]
-    section = f"Stations: {run_title(run)}"
     # each job carries only its page's data (a few stations' series and PSDs), not the run
     args = [(kind, station_page_data(run, kind, group), cache_dir) for kind, _, group in jobs]
     if processes > 1 and len(jobs) > 2:
@@ -264,10 +219,130 @@ def draw_figures(
             drawn = pool.starmap(_page_job, args, chunksize=1)
     else:
         drawn = [_page_job(*a) for a in args]
+    section = f"Stations: {run_title(run)}"
     for (kind, k, group), (png, pdf) in zip(jobs, drawn):
         write(f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], png, pdf, kind=kind, stations=group)
     (out / INDEX).write_text(json.dumps(index, indent=1))
     return index
+
+
+def _write_figure(
+    out: Path,
+    index: list,
+    tag: str,
+    name: str,
+    section: str,
+    caption: str,
+    png: bytes,
+    pdf: bytes,
+    kind: str,
+    stations=(),
+) -> None:
+    """One drawn figure as ``{name}.png`` and ``{name}.pdf`` under ``out``, and its entry in ``index``."""
+    (out / f"{name}.png").write_bytes(png)
+    (out / f"{name}.pdf").write_bytes(pdf)
+    index.append(
+        {
+            "name": name,
+            "section": section,
+            "caption": caption,
+            "png": f"{name}.png",
+            "pdf": f"{name}.pdf",
+            "kind": kind,
+            "run": tag,
+            "stations": list(stations),
+        }
+    )
+
+
+def _margins_with_positions(run: RunOutputs) -> pd.DataFrame:
+    """:func:`station_margins`, with each station's ``lat`` and ``lon`` when the run has its residuals."""
+    margins = station_margins(run)
+    if getattr(run, "residuals", None) is not None and "lat" in run.residuals:
+        r = run.residuals
+        pos = pd.DataFrame({"lat": r["lat"].values, "lon": r["lon"].values}, index=r["station"].values.astype(str))
+        margins = margins.join(pos, on="station")
+    return margins
+
+
+def _fleet_pages(run: RunOutputs, margins: pd.DataFrame, tag: str) -> list[tuple[str, str, str, dict]]:
+    """Figure 4, the frontier and the overview: name, kind, caption and the data each is drawn from."""
+    fig4 = fleet_figure_data(run, "envelope", margins)
+    grey = (
+        "Every segment PSD (grey)"
+        if fig4["every"] == 1
+        else f"One in {fig4['every']} of the {fig4['n_curves']} segment PSDs (grey, a systematic sample in fleet order)"
+    )
+    return [
+        (
+            f"fig4_{tag}",
+            "envelope",
+            f"{grey}, the envelope of {envelope_of(run.model)} (black) and the "
+            f"{BOUND_NAMES[run.model['model']]} bound (red): the paper's Figure 4.",
+            fig4,
+        ),
+        (
+            f"frontier_{tag}",
+            "frontier",
+            "The tightest bound per FOGM correlation time (the frontier) and the chosen point.",
+            fleet_figure_data(run, "frontier", margins),
+        ),
+        (
+            f"overview_{tag}",
+            "overview",
+            "The fleet at a glance: segment standard deviations and correlation times, each station's smallest "
+            "margin to the bound, and the stations on a map coloured by that margin.",
+            fleet_figure_data(run, "overview", margins),
+        ),
+    ]
+
+
+class _Report:
+    """The report being assembled: the PDF's items, the HTML page's sections and every PNG, in report order."""
+
+    def __init__(self, out: Path) -> None:
+        self.out, self.figdir = out, out / "figures"
+        self.figdir.mkdir(parents=True, exist_ok=True)
+        self.pdf_items: list[TableItem | FigureItem] = []
+        self.figures: list[Path] = []
+        self.records: list[dict] = []  # what each figure shows, for Snakemake's report (FIGURE_INDEX)
+        self.sections: dict[str, Section] = {}  # by title
+
+    def html_section(self, title: str) -> Section:
+        """The HTML page's section of this title, opened at its first use."""
+        if title not in self.sections:
+            self.sections[title] = Section(anchor(title), title)
+        return self.sections[title]
+
+    def add(self, section: str, caption: str, png_path: Path, pdf: bytes, kind: str, run: str, stations=()) -> None:
+        """A figure already under ``figures/``: its PDF page, its HTML block (loading the PNG beside it)."""
+        self.figures.append(png_path)
+        self.records.append({"name": png_path.stem, "kind": kind, "run": run, "stations": list(stations)})
+        title = FIGURE_KINDS[kind][1] + (f": {', '.join(stations)}" if stations else "")
+        self.pdf_items.append(FigureItem(section, caption, pdf, bookmark=title))
+        rel = png_path.relative_to(self.out).as_posix()
+        block = figure_block(title, caption, png_path, anchor(section, png_path.stem), rel)
+        self.html_section(section).blocks.append(block)
+
+    def copy(self, src: Path, d: dict) -> None:
+        """A figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
+        shutil.copyfile(src / d["png"], self.figdir / d["png"])
+        kind = d.get("kind") or figure_kind(d["name"])
+        pdf = (src / d["pdf"]).read_bytes()
+        self.add(d["section"], d["caption"], self.figdir / d["png"], pdf, kind, d.get("run", ""), d.get("stations", ()))
+
+    def add_new(self, fig: Figure, name: str, section: str, caption: str, kind: str, run: str = "") -> None:
+        """A figure drawn here: rendered, written under ``figures/`` and added."""
+        png, pdf = render(fig)
+        (self.figdir / f"{name}.png").write_bytes(png)
+        self.add(section, caption, self.figdir / f"{name}.png", pdf, kind, run)
+
+    def table_section(self, title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
+        """Tables under ``heading``: ``pdf_tables`` on the PDF's pages, ``html_tables`` on the page."""
+        self.pdf_items.append(TableItem(heading, title, [(h, human_headers(df)) for h, df in pdf_tables]))
+        sec = self.html_section(heading)
+        for h, df in html_tables:
+            sec.blocks.append(table_block(h, human_headers(df), anchor(heading, unranked_title(h))))
 
 
 def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dict, Path] | None = None) -> dict:
@@ -285,142 +360,129 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         ``pdf``, ``html`` and ``figures`` paths.
     """
     out = Path(out_dir)
-    figdir = out / "figures"
-    figdir.mkdir(parents=True, exist_ok=True)
-    pdf_path, html_path = out / "report.pdf", out / "summary.html"
-    pdf_items: list[TableItem | FigureItem] = []  # the PDF's tables and figures, in report order
-    figures: list[Path] = []  # every PNG, in report order
-    records: list[dict] = []  # what each figure shows, for Snakemake's report (FIGURE_INDEX)
-
-    def add(section: str, caption: str, png_path: Path, pdf: bytes, kind: str, run: str, stations=()) -> None:
-        figures.append(png_path)
-        records.append({"name": png_path.stem, "kind": kind, "run": run, "stations": list(stations)})
-        title = FIGURE_KINDS[kind][1] + (f": {', '.join(stations)}" if stations else "")
-        pdf_items.append(FigureItem(section, caption, pdf, bookmark=title))
-        rel = png_path.relative_to(out).as_posix()  # the page loads the PNG beside it, not a data URI
-        html_section(section).blocks.append(figure_block(title, caption, png_path, anchor(section, png_path.stem), rel))
-
-    def copy(src: Path, d: dict) -> None:
-        """A figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
-        shutil.copyfile(src / d["png"], figdir / d["png"])
-        kind = d.get("kind") or figure_kind(d["name"])
-        pdf = (src / d["pdf"]).read_bytes()
-        add(d["section"], d["caption"], figdir / d["png"], pdf, kind, d.get("run", ""), d.get("stations", ()))
-
-    sections: dict[str, Section] = {}  # the HTML page's sections, by title, in report order
-
-    def html_section(title: str) -> Section:
-        if title not in sections:
-            sections[title] = Section(anchor(title), title)
-        return sections[title]
-
-    def table_section(title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
-        pdf_items.append(TableItem(heading, title, [(h, human_headers(df)) for h, df in pdf_tables]))
-        sec = html_section(heading)
-        for h, df in html_tables:
-            sec.blocks.append(table_block(h, human_headers(df), anchor(heading, unranked_title(h))))
-
-    def add_new(fig: Figure, name: str, section: str, caption: str, kind: str, run: str = "") -> None:
-        png, pdf = render(fig)
-        (figdir / f"{name}.png").write_bytes(png)
-        add(section, caption, figdir / f"{name}.png", pdf, kind, run)
-
-    cards: list[Card] = []
-    for run in runs:
-        head = f"Bound: {run_title(run)}"
-        cards.append(_card(run, head))
-        sec = html_section(head)
-        if run.frontier is not None:
-            sec.blocks.append(
-                plot_block(
-                    "The (tau, sigma) frontier, interactive",
-                    "The tightest bound per FOGM correlation time and the chosen point; hover for values.",
-                    frontier_plot(run.frontier, f"Frontier, {run_title(run)}"),
-                    anchor(head, "frontier-plot"),
-                )
-            )
-        if {"lat", "lon"} <= set(run.margins.columns):
-            sec.blocks.append(
-                plot_block(
-                    "Station map",
-                    "Each station at its position, coloured by its smallest margin to the bound (dB; capped at 20).",
-                    station_map(run.margins, f"Stations by margin, {run_title(run)}"),
-                    anchor(head, "map"),
-                )
-            )
-        tables = [
-            ("The model", model_table(run)),
-            ("The Kalman check", verify_table(run)),
-            *(
-                [("The example filters under each candidate bound (* the run's model)", comparison_table(run))]
-                if run.comparison is not None
-                else []
-            ),
-            *(
-                [
-                    ("What each conservative step costs in sigma", conservatism_table(run.model)),
-                    ("The tau criteria compared: the user's filter's predicted variance", criteria_table(run.model)),
-                    (
-                        "Held-out coverage: the units that set the envelope, against the bound refitted without them",
-                        held_out_table(run.coverage["setting_units"]),
-                    ),
-                ]
-                if run.coverage
-                else []
-            ),
-            ("Segments per category", classification_table(run)),
-            ("Faults (excluded from the model)", faults_table(run)),
-        ]
-        ranked = [
-            *(
-                [("Stations by bias: what the zero-mean model leaves to a bias budget", run.bias, 15)]
-                if run.bias is not None
-                else []
-            ),
-            ("Stations by margin to the bound, closest first", run.margins, 25),
-        ]
-        table_section(
-            f"tropobound report: {run_title(run)}",
-            head,
-            tables + [(ranked_title(t, len(df), n), df.head(n)) for t, df, n in ranked],
-            tables + [(ranked_title(t, len(df)), df) for t, df, _ in ranked],
-        )
-        for d in [d for d in run.figures if d["section"] == head]:  # Figure 4, the frontier
-            copy(run.figdir, d)
-        add_new(
-            fig_kalman(run),
-            f"kalman_{run.name or 'fleet'}",
-            head,
-            "Predicted against actual error variance "
-            "of the example filters for every segment, output and the envelope.",
-            "kalman",
-            run.name or "fleet",
-        )
-        if run.coverage and run.coverage["units_setting_envelope"]:
-            add_new(
-                fig_coverage(run),
-                f"coverage_{run.name or 'fleet'}",
-                head,
-                "Held-out coverage: for each station (or station-year) that sets the envelope somewhere, the margin "
-                "of the bound refitted without it over its envelope, per frequency. Below 0 dB it exceeds that bound; "
-                "the dashed line is what the offered (lifted) model covers. Every other unit is scored against the "
-                "fleet bound itself (model/coverage_units.csv).",
-                "coverage",
-                run.name or "fleet",
-            )
-        if run.groups:
-            _add_groups(run, head, table_section, add_new, html_section)
-        for d in [d for d in run.figures if d["section"] != head]:  # the station pages
-            copy(run.figdir, d)
+    rep = _Report(out)
+    cards = [_run_section(rep, run) for run in runs]
     if imu is not None:
         imu_model, imu_dir = imu[0], Path(imu[1])
         tables = imu_tables(imu_model)
-        table_section("tropobound report: inertial sensors", "Inertial sensors (Section 5.2)", tables, tables)
+        rep.table_section("tropobound report: inertial sensors", "Inertial sensors (Section 5.2)", tables, tables)
         for d in json.loads((imu_dir / INDEX).read_text()):
-            copy(imu_dir, d)
+            rep.copy(imu_dir, d)
+    _method_figures(rep, runs)
+    pdf_path, html_path = out / "report.pdf", out / "summary.html"
+    build_pdf(rep.pdf_items, pdf_path)
+    html_path.write_text(render_html(cards, list(rep.sections.values()), assets=out))
+    (rep.figdir / FIGURE_INDEX).write_text(json.dumps(rep.records, indent=1))
+    return {"pdf": pdf_path, "html": html_path, "figures": rep.figures}
+
+
+def _run_section(rep: _Report, run: RunSummary) -> Card:
+    """One run's part of the report: its interactive plots, tables, figures and station pages; its card."""
+    head = f"Bound: {run_title(run)}"
+    tag = run.name or "fleet"
+    sec = rep.html_section(head)
+    sec.blocks += _run_plots(run, head)
+    tables = _run_tables(run)
+    ranked = [
+        *(
+            [("Stations by bias: what the zero-mean model leaves to a bias budget", run.bias, 15)]
+            if run.bias is not None
+            else []
+        ),
+        ("Stations by margin to the bound, closest first", run.margins, 25),
+    ]
+    rep.table_section(
+        f"tropobound report: {run_title(run)}",
+        head,
+        tables + [(ranked_title(t, len(df), n), df.head(n)) for t, df, n in ranked],
+        tables + [(ranked_title(t, len(df)), df) for t, df, _ in ranked],
+    )
+    for d in [d for d in run.figures if d["section"] == head]:  # Figure 4, the frontier
+        rep.copy(run.figdir, d)
+    rep.add_new(
+        fig_kalman(run),
+        f"kalman_{tag}",
+        head,
+        "Predicted against actual error variance of the example filters for every segment, output and the envelope.",
+        "kalman",
+        tag,
+    )
+    if run.coverage and run.coverage["units_setting_envelope"]:
+        rep.add_new(fig_coverage(run), f"coverage_{tag}", head, COVERAGE_CAPTION, "coverage", tag)
+    if run.groups:
+        _add_groups(run, head, rep.table_section, rep.add_new, rep.html_section)
+    for d in [d for d in run.figures if d["section"] != head]:  # the station pages
+        rep.copy(run.figdir, d)
+    return _card(run, head)
+
+
+#: The held-out coverage figure's caption.
+COVERAGE_CAPTION = (
+    "Held-out coverage: for each station (or station-year) that sets the envelope somewhere, the margin "
+    "of the bound refitted without it over its envelope, per frequency. Below 0 dB it exceeds that bound; "
+    "the dashed line is what the offered (lifted) model covers. Every other unit is scored against the "
+    "fleet bound itself (model/coverage_units.csv)."
+)
+
+
+def _run_plots(run: RunSummary, head: str) -> list:
+    """The run's interactive plots: the frontier and the station map, where the run has them."""
+    blocks = []
+    if run.frontier is not None:
+        blocks.append(
+            plot_block(
+                "The (tau, sigma) frontier, interactive",
+                "The tightest bound per FOGM correlation time and the chosen point; hover for values.",
+                frontier_plot(run.frontier, f"Frontier, {run_title(run)}"),
+                anchor(head, "frontier-plot"),
+            )
+        )
+    if {"lat", "lon"} <= set(run.margins.columns):
+        blocks.append(
+            plot_block(
+                "Station map",
+                "Each station at its position, coloured by its smallest margin to the bound (dB; capped at 20).",
+                station_map(run.margins, f"Stations by margin, {run_title(run)}"),
+                anchor(head, "map"),
+            )
+        )
+    return blocks
+
+
+def _run_tables(run: RunSummary) -> list[tuple[str, pd.DataFrame]]:
+    """The run's tables (all rows in both the PDF and the page), before the ranked station tables."""
+    coverage = (
+        [
+            ("What each conservative step costs in sigma", conservatism_table(run.model)),
+            ("The tau criteria compared: the user's filter's predicted variance", criteria_table(run.model)),
+            (
+                "Held-out coverage: the units that set the envelope, against the bound refitted without them",
+                held_out_table(run.coverage["setting_units"]),
+            ),
+        ]
+        if run.coverage
+        else []
+    )
+    comparison = (
+        [("The example filters under each candidate bound (* the run's model)", comparison_table(run))]
+        if run.comparison is not None
+        else []
+    )
+    return [
+        ("The model", model_table(run)),
+        ("The Kalman check", verify_table(run)),
+        *comparison,
+        *coverage,
+        ("Segments per category", classification_table(run)),
+        ("Faults (excluded from the model)", faults_table(run)),
+    ]
+
+
+def _method_figures(rep: _Report, runs: list[RunSummary]) -> None:
+    """The Langel window of the first run (Figure 2) and, for several runs, the bounds compared."""
     if runs:
         m0 = runs[0].model
-        add_new(
+        rep.add_new(
             fig_window(m0["window_T1_s"], m0["window_T2_s"]),
             "window",
             "Method",
@@ -428,17 +490,13 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
             "window",
         )
     if len(runs) > 1:
-        add_new(
+        rep.add_new(
             fig_models(runs),
             "models",
             "Residual models compared",
             "One bound per residual model (e.g. MOPS and GPT2w, Section 5.1.2).",
             "models",
         )
-    build_pdf(pdf_items, pdf_path)
-    html_path.write_text(render_html(cards, list(sections.values()), assets=out))
-    (figdir / FIGURE_INDEX).write_text(json.dumps(records, indent=1))
-    return {"pdf": pdf_path, "html": html_path, "figures": figures}
 
 
 def _add_groups(run: RunSummary, head: str, table_section, add_new, html_section) -> None:
