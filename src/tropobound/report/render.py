@@ -209,7 +209,7 @@ def build_pdf(items: list[TableItem | FigureItem], path, title: str = "tropoboun
 
     def parent(section: str, page: int):
         if section not in parents:
-            parents[section] = writer.add_outline_item(section, page)
+            parents[section] = writer.add_outline_item(title=section, page_number=page)
         return parents[section]
 
     i = 0
@@ -221,7 +221,7 @@ def build_pdf(items: list[TableItem | FigureItem], path, title: str = "tropoboun
             writer.append(io.BytesIO(data))
             top = parent(it.section, first)
             for name, k in starts:
-                writer.add_outline_item(name, first + k, parent=top)
+                writer.add_outline_item(title=name, page_number=first + k, parent=top)
             i += 1
             continue
         j = i
@@ -231,7 +231,7 @@ def build_pdf(items: list[TableItem | FigureItem], path, title: str = "tropoboun
             top = parent(it.section, k)
             for f in on:
                 if f.bookmark:
-                    writer.add_outline_item(f.bookmark, k, parent=top)
+                    writer.add_outline_item(title=f.bookmark, page_number=k, parent=top)
         i = j
     writer.add_metadata({"/Title": title})
     writer.page_mode = "/UseOutlines"
