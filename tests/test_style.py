@@ -1,4 +1,4 @@
-"""The code is clean under the project's ruff configuration (lint and format) and snakefmt."""
+"""The code is clean under the project's ruff configuration and snakefmt; no long function."""
 
 from __future__ import annotations
 
@@ -71,3 +71,20 @@ def test_the_package_has_no_import_circle_and_no_stage_imports_the_reports():
         if m.split(".")[1:2] and m.split(".")[1] in upstream and d.startswith("tropobound.report")
     }
     assert not leaks, sorted(leaks)
+
+
+#: Longest function, in lines with its docstring: a reader sees it at once (issue 27).
+MAX_FUNCTION_LINES = 80
+
+
+def test_no_function_is_longer_than_a_screen():
+    import ast
+
+    long = []
+    for p in sorted((ROOT / "src" / "tropobound").rglob("*.py")) + sorted((ROOT / "workflow" / "scripts").glob("*.py")):
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                n = node.end_lineno - node.lineno + 1
+                if n > MAX_FUNCTION_LINES:
+                    long.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name} ({n} lines)")
+    assert not long, f"longer than {MAX_FUNCTION_LINES} lines: " + "; ".join(long)

@@ -251,10 +251,8 @@ def segment_psds(
     if X.ndim != 2:
         raise ValueError("segment_psds takes a 2-D array of segments (rows)")
     K = max_lag_samples(T2, dt)
-    n_valid = np.isfinite(X).sum(axis=-1)
-    if np.any(n_valid < 2):
+    if np.any((n_valid := np.isfinite(X).sum(axis=-1)) < 2):
         raise ValueError("a segment has fewer than two valid samples")
-    f = frequency_grid(K, dt, pad_factor)
     if estimator == "direct":
         R, n_pairs = sample_acf(X, K, workers=workers)
         phi = np.zeros(X.shape[0])
@@ -265,7 +263,7 @@ def segment_psds(
     empty = np.any(n_pairs == 0, axis=-1)
     if empty.any():
         raise ValueError(f"segment {int(np.flatnonzero(empty)[0])}: some lags up to {K} samples have no valid pair")
-    S = psd_from_acf(R, dt, T1, T2, pad_factor, workers)
+    S, f = psd_from_acf(R, dt, T1, T2, pad_factor, workers), frequency_grid(K, dt, pad_factor)
     return SegmentSpectrum(psd=S, frequency=f, acf=R, n_pairs=n_pairs, prewhiten_phi=phi, n_valid=n_valid)
 
 
