@@ -43,6 +43,10 @@ def _without_history(path):
     return ds
 
 
+#: What :func:`assert_same_results` compares, as Snakemake targets (a run made for the comparison stops there).
+SAME_RESULTS_TARGETS = ("results/model/fleet_model.json", "results/verify/summary.csv")
+
+
 def assert_same_results(a: Path, b: Path) -> None:
     """Two runs' ``results/`` hold the same model, envelope (but for its history), segments and Kalman check."""
     ma, mb = (json.loads((r / "model/fleet_model.json").read_text()) for r in (a, b))
@@ -422,7 +426,8 @@ ztd:
   gpt2w_grid: {shared}/gpt_grids/gpt2_5w.grd
   pressure_range_hpa: {{P014: [870, 1000], SA48: [910, 1000]}}
 """)
-    snakemake(tmp_path, "--configfile", str(tmp_path / "real.yaml"))
+    models = [f"results/{m}/{f}" for m in ("mops", "gpt2w") for f in ("model/fleet_model.json", "verify/verify.json")]
+    snakemake(tmp_path, "results/ztd/rejections.csv", *models, "--configfile", str(tmp_path / "real.yaml"))
     rej = pd.read_csv(tmp_path / "results/ztd/rejections.csv")
     assert set(rej["station"]) == {"P014", "SA48"} and "outlier" in set(rej["reason"])
     sig = {}
@@ -462,7 +467,7 @@ ztd:
   models: [mops]
 """
     )
-    snakemake(tmp_path, "--configfile", str(tmp_path / "sinex.yaml"))
+    snakemake(tmp_path, "results/mops/model/fleet_model.json", "--configfile", str(tmp_path / "sinex.yaml"))
     model = json.loads((tmp_path / "results/mops/model/fleet_model.json").read_text())
     assert model["n_stations"] == 1 and model["sample_interval_s"] == 300
     assert 0.02 < model["sigma_m"] < 0.2
@@ -619,8 +624,7 @@ def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
             str(ROOT / "profiles/cluster-generic"),
             "--cluster-generic-submit-cmd",
             submit,
-            "results/model/fleet_model.json",
-            "results/verify/summary.csv",
+            *SAME_RESULTS_TARGETS,
         ],
         capture_output=True,
         text=True,
@@ -662,7 +666,14 @@ def test_an_input_chunked_by_time_is_copied_and_gives_the_same_results(user_run,
     ds = xr.load_dataset(user_run / "fleet.nc")
     ds.to_netcdf(tmp_path / "by_day.nc", encoding={"residual": {"chunksizes": (5, 288)}})
     (tmp_path / "small.yaml").write_text(SMALL)
-    snakemake(tmp_path, "--configfile", str(tmp_path / "small.yaml"), "--config", f"residuals={tmp_path / 'by_day.nc'}")
+    snakemake(
+        tmp_path,
+        *SAME_RESULTS_TARGETS,
+        "--configfile",
+        str(tmp_path / "small.yaml"),
+        "--config",
+        f"residuals={tmp_path / 'by_day.nc'}",
+    )
     copy = xr.open_dataset(tmp_path / "results/data/residuals.nc")
     assert copy["residual"].encoding["chunksizes"] == (1, ds.sizes["time"]) and copy["residual"].attrs["units"] == "m"
     assert json.loads((tmp_path / "results/data/validation.json").read_text())["copy"] == "results/data/residuals.nc"
@@ -792,7 +803,12 @@ def test_a_residuals_glob_of_one_or_several_files_runs_to_the_guarantee(tmp_path
         p.to_netcdf(tmp_path / f"part{k}.nc")
     (tmp_path / "small.yaml").write_text(SMALL + "coverage: {by_year: false}\n")
     res = snakemake(
-        tmp_path, "--configfile", str(tmp_path / "small.yaml"), "--config", f"residuals={tmp_path / 'part*.nc'}"
+        tmp_path,
+        "results/model/fleet_model.json",  # the model and its Kalman check; the reports are tested elsewhere
+        "--configfile",
+        str(tmp_path / "small.yaml"),
+        "--config",
+        f"residuals={tmp_path / 'part*.nc'}",
     )
     assert res.returncode == 0
     model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
