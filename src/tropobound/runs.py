@@ -21,12 +21,23 @@ import os
 import shutil
 from collections.abc import Mapping
 from pathlib import Path
+from typing import IO
 
 import yaml
 
 from tropobound import __version__
+from tropobound.config import clear_stale_snakemake_locks, outside_links
 
-__all__ = ["RECORD", "data_source", "read_record", "write_record", "replace_earlier_run", "recorded_arguments"]
+__all__ = [
+    "RECORD",
+    "data_source",
+    "read_record",
+    "write_record",
+    "replace_earlier_run",
+    "recorded_arguments",
+    "RunDirectoryError",
+    "lock_run_directory",
+]
 
 #: Where a run directory's record lives (relative to the directory).
 RECORD = Path("results") / "run"
@@ -110,3 +121,59 @@ def recorded_arguments(args: list[str], run_dir: str | os.PathLike = ".", always
         return []
     out = [] if has_snakefile else ["--snakefile", record["snakefile"]]
     return [*out, "--configfile", str(RECORD / "config.yaml")]
+
+
+class RunDirectoryError(RuntimeError):
+    """The run directory cannot take this run: another run works in it, or its outputs link outside it."""
+
+
+def lock_run_directory(run_dir: str | os.PathLike = ".") -> tuple[IO, list[str]]:
+    """One run at a time in a working directory, told plainly (Snakemake would say "incomplete files").
+
+    Takes an exclusive ``flock`` on ``.snakemake/tropobound.lock``, which the kernel releases when the
+    process exits, however it exits: no stale lock to remove by hand. Holding it, no other run is
+    working here, so Snakemake's own locks left by a killed run are removed.
+
+    Returns
+    -------
+    handle : file object
+        The open lock file: keep it open for the run.
+    removed : list of str
+        The stale Snakemake locks removed.
+
+    Raises
+    ------
+    RunDirectoryError
+        Another run holds the lock (the message says which), or a link under ``results``, ``logs``,
+        ``resources`` or ``.snakemake/log`` points outside the directory (writes would land there).
+    """
+    import fcntl
+    import sys
+    import time
+
+    path = Path(run_dir) / ".snakemake" / "tropobound.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fh = open(path, "a+")  # held open for the run
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.seek(0)
+        holder = fh.read().strip() or "unknown"
+        fh.close()
+        raise RunDirectoryError(
+            f"another Snakemake run is working in {Path(run_dir).resolve()} ({holder}); wait for it to finish. "
+            "Its outputs are being written, not left incomplete: do not use --rerun-incomplete or --unlock."
+        ) from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}: {' '.join(sys.argv)}")
+    fh.flush()
+    removed = clear_stale_snakemake_locks(run_dir)
+    links = outside_links(run_dir, ("results", "logs", "resources", ".snakemake/log"))
+    if links:
+        raise RunDirectoryError(
+            "links in the run directory point outside it, so writes would land there: "
+            + ", ".join(f"{a} -> {b}" for a, b in links)
+            + "; remove them"
+        )
+    return fh, removed

@@ -1,5 +1,4 @@
-"""Planning the workflow's jobs from its inputs, before any job runs (what ``common.smk`` asks while the DAG
-is built).
+"""What planning knows of each measured-delay file before any job runs: its kind, stations, years and size.
 
 Measured delays are read scattered: the files are cut into groups, one ``ztd_parse`` job each
 (:func:`ztd_file_groups`), and the station batches are gridded from every group that holds one of

@@ -1,0 +1,432 @@
+"""The workflow's jobs planned from its configuration and inputs, while the DAG is built.
+
+A *run* is one residual data set taken to one bound. Starting from residuals (the default) there is
+one run, with outputs under ``results/``. Starting from measured zenith delays (``ztd.files``) there
+is one run per tropospheric model, with outputs under ``results/{model}/`` (the paper compares MOPS
+with GPT2w). Each run's stations are cut into PSD *batches* (one ``psd_batch`` job each), the
+batches into Kalman-check groups, and measured-delay files into parsing groups
+(:mod:`tropobound.plan.inventory`).
+
+:class:`Plan` answers every question the rules ask of the configuration (their inputs, params,
+resources and targets), so that ``workflow/rules/common.smk`` is only Snakemake glue and the
+planning is tested without Snakemake (``tests/test_plan.py``).
+"""
+
+from __future__ import annotations
+
+import functools
+import glob
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from tropobound.config import check_path, check_window
+from tropobound.errors import ConfigError, InputError
+from tropobound.io.imu import recording_name
+from tropobound.io.residuals import fleet_index, open_source, station_chunk
+from tropobound.plan.inventory import (
+    deployed_model_path,
+    groups_of_stations,
+    inventory_years,
+    ztd_file_groups,
+    ztd_inventory,
+)
+from tropobound.stages.groups import group_settings
+from tropobound.synthetic.fleet import station_names
+
+__all__ = [
+    "Plan",
+    "batch_label",
+    "SYNTHETIC_INPUT",
+    "SYNTHETIC_TRUTH",
+    "AUTO_BATCH",
+    "VERIFY_MIN_STATIONS",
+    "VERIFY_JOBS",
+]
+
+SYNTHETIC_INPUT = "resources/default_fleet.nc"
+SYNTHETIC_TRUTH = "resources/default_fleet.truth.json"
+#: Bounds of the automatic batch size (``psd.batch_size: auto``): at least this many stations per PSD
+#: job (a process start costs about 2.5 s), at most this many (a job holds its batch: 64, 128 and 256
+#: station-years of 5-min data peak at 350, 500 and 820 MB).
+AUTO_BATCH = (20, 256)
+#: Fewest stations per Kalman-check job (``verify_batch``): small fleets get a few jobs, not one per PSD batch.
+VERIFY_MIN_STATIONS = 100
+#: Kalman-check jobs a large fleet is cut into (each then holds n/VERIFY_JOBS stations).
+VERIFY_JOBS = 40
+
+
+def _planning(method: Callable) -> Callable:
+    """Turn the package's :class:`ConfigError` and :class:`InputError` into the plan's ``error`` (Snakemake's
+    ``WorkflowError``, which it reports without a traceback)."""
+
+    @functools.wraps(method)
+    def wrapper(self: Plan, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except (ConfigError, InputError) as exc:
+            if self.error is None:
+                raise
+            raise self.error(str(exc)) from None
+
+    return wrapper
+
+
+def _once(method: Callable) -> Callable:
+    """Compute a plan's answer once (several rule definitions ask the same while the DAG is built)."""
+
+    @functools.wraps(method)
+    def wrapper(self: Plan):
+        if method.__name__ not in self._answers:
+            self._answers[method.__name__] = method(self)
+        return self._answers[method.__name__]
+
+    return wrapper
+
+
+def batch_label(b: int) -> str:
+    """The ``{batch}`` (and ``{group}``) wildcard of job ``b``: five digits."""
+    return f"{b:05d}"
+
+
+class Plan:
+    """The jobs of one workflow run, planned from its configuration (the schema's, defaults filled in).
+
+    Parameters
+    ----------
+    config : mapping
+        The workflow's configuration; read when a question is asked, not copied.
+    error : exception class, optional
+        Raised, with the message, in place of :class:`ConfigError` and :class:`InputError`
+        (``WorkflowError`` in ``common.smk``); by default those propagate.
+    shared_gpt2w : path-like, optional
+        The project's shared GPT2w grid, used when ``ztd.gpt2w_grid`` is empty and it exists.
+
+    Notes
+    -----
+    Methods taking ``wildcards`` are Snakemake input and params functions: ``wildcards.run`` (``""``
+    or ``"{model}/"``), ``wildcards.batch`` and ``wildcards.group`` (five digits).
+    """
+
+    def __init__(
+        self, config: Mapping, *, error: type[Exception] | None = None, shared_gpt2w: str | Path | None = None
+    ) -> None:
+        self.config = config
+        self.error = error
+        self.shared_gpt2w = Path(shared_gpt2w) if shared_gpt2w else None
+        self._answers: dict[str, object] = {}
+
+    # measured delays
+
+    @_planning
+    def ztd_files(self) -> list[str]:
+        """Measured-delay files named by the ``ztd.files`` glob patterns (sorted, deduplicated)."""
+        patterns = self.config["ztd"]["files"]
+        out = sorted({p for pat in patterns for p in glob.glob(pat)})
+        if patterns and not out:
+            raise ConfigError("ztd.files", f"{patterns} match no file")
+        return [check_path(p, "ztd.files") for p in out]
+
+    def from_ztd(self) -> bool:
+        """Whether the run starts from measured delays (``ztd.files``) rather than residuals."""
+        return bool(self.config["ztd"]["files"])
+
+    @_once
+    @_planning
+    def inventory(self) -> list:
+        """Kind, stations and years of every measured-delay file, from names and headers."""
+        return ztd_inventory(self.ztd_files())
+
+    @_once
+    def ztd_groups(self) -> list[list[int]]:
+        """The measured-delay files (by place in the inventory) cut into ``ztd_parse`` jobs of ``ztd.group_mb``."""
+        return ztd_file_groups(self.inventory(), float(self.config["ztd"]["group_mb"]))
+
+    def ztd_group_labels(self) -> list[str]:
+        """The ``{group}`` wildcard of every parsing job."""
+        return [batch_label(g) for g in range(len(self.ztd_groups()))]
+
+    def ztd_group_files(self, wildcards) -> list[str]:
+        """The files of parsing job ``wildcards.group``."""
+        return [self.inventory()[k].path for k in self.ztd_groups()[int(wildcards.group)]]
+
+    def ztd_group_numbers(self, wildcards) -> list[int]:
+        """Each file's place in the run's sorted list of files (the rank of duplicates across files)."""
+        return self.ztd_groups()[int(wildcards.group)]
+
+    def ztd_group_text_mb(self, wildcards, largest: bool = False) -> float:
+        """Text of parsing job ``wildcards.group`` (MB): all its files', or its largest file's."""
+        sizes = [self.inventory()[k].text_bytes / 1e6 for k in self.ztd_groups()[int(wildcards.group)]]
+        return max(sizes) if largest else sum(sizes)
+
+    def ztd_batch_rows(self, wildcards) -> list[str]:
+        """The parsed groups that hold a station of batch ``wildcards.batch`` (all of them for network files)."""
+        groups = groups_of_stations(self.inventory(), self.ztd_groups(), self.batch_members(wildcards))
+        return [f"results/ztd/parsed/{batch_label(g)}.parquet" for g in groups]
+
+    def ztd_batch_screen(self, wildcards) -> dict:
+        """The screening keys of ``ztd`` for one batch: per-station entries of its own stations only (an edit
+        of one station's barometer reruns that station's batch)."""
+        members = set(self.batch_members(wildcards))
+        ztd = self.config["ztd"]
+        return {
+            "outlier_k": ztd["outlier_k"],
+            "ztd_range_m": ztd["plausible_m"],
+            "pressure_range_hpa": {k: v for k, v in ztd["pressure_range_hpa"].items() if k in members},
+            "barometer_faults": {k: v for k, v in ztd["barometer_faults"].items() if k in members},
+        }
+
+    def gpt2w_grid(self) -> str:
+        """The configured GPT2w grid, else the project's shared copy where it exists, else ``""``."""
+        if self.config["ztd"]["gpt2w_grid"]:
+            return self.config["ztd"]["gpt2w_grid"]
+        return str(self.shared_gpt2w) if self.shared_gpt2w and self.shared_gpt2w.exists() else ""
+
+    # runs and their residuals
+
+    @_once
+    @_planning
+    def residual_source(self) -> str | list[str]:
+        """The configured residuals: a netCDF file, a zarr store, or a glob pattern of netCDF files (sorted)."""
+        spec = check_path(self.config["residuals"], "residuals")
+        if not glob.has_magic(spec):
+            return spec
+        files = sorted(glob.glob(spec))
+        if not files:
+            raise ConfigError("residuals", f"the pattern {spec!r} matches no file")
+        return [check_path(f, "residuals") for f in files]
+
+    def runs(self) -> list[tuple[str, str, object]]:
+        """(name, prefix, residual source) of every run."""
+        if self.from_ztd():
+            return [(m, f"results/{m}/", self.residual_batches(m)) for m in self.config["ztd"]["models"]]
+        return [("", "results/", self.residual_source() if self.config["residuals"] else SYNTHETIC_INPUT)]
+
+    def residual_batches(self, model: str) -> list[str]:
+        """The residual files of a run from measured delays: one per station batch."""
+        return [f"results/residuals/{model}/{b}.nc" for b in self.batch_labels()]
+
+    def run_values(self) -> list[str]:
+        """Values of the ``{run}`` wildcard: ``""`` for the default run, ``"{model}/"`` for measured delays."""
+        return [f"{m}/" for m in self.config["ztd"]["models"]] if self.from_ztd() else [""]
+
+    def run_input(self, wildcards):
+        """The residual file (or files) of the run ``wildcards.run``."""
+        return {prefix[len("results/") :]: inp for _name, prefix, inp in self.runs()}[wildcards.run]
+
+    @staticmethod
+    def run_name(wildcards) -> str:
+        """The run's name: its model, or ``""``."""
+        return wildcards.run.rstrip("/")
+
+    @_once
+    @_planning
+    def stations(self) -> list[str]:
+        """Station ids, known when the DAG is built, each checked against :mod:`tropobound.ids`.
+
+        For a user file only its coordinates are read here (and the window checked against its sample
+        interval); for measured delays, the site codes of the file names or SINEX blocks; full validation is
+        the ``validate_residuals`` rule, which runs before any per-station work.
+        """
+        if self.from_ztd():
+            return sorted({s for f in self.inventory() for s in f.stations})
+        if not self.config["residuals"]:
+            return station_names(int(self.config["synthetic"]["n_stations"]))
+        ids, dt = fleet_index(self.residual_source())
+        check_window(float(self.config["window"]["T1_s"]), float(self.config["window"]["T2_s"]), dt)
+        return ids
+
+    @_once
+    @_planning
+    def copies_input(self) -> bool:
+        """Whether validation also writes a copy of the input (``results/data/residuals.nc``) for the stages.
+
+        Not for the inputs this workflow writes (the synthetic fleet, one station a chunk; residuals from
+        measured delays, contiguous with ``station`` first), nor for a user's netCDF file or zarr store whose
+        storage chunk holds at most a batch of stations: the stages read those directly. A set of files, or
+        a layout where reading one station reads more than a batch, is copied once, one station a chunk.
+        """
+        if self.from_ztd() or not self.config["residuals"]:
+            return False
+        return station_chunk(self.residual_source(), self.config["variable"]) > self.batch_size(len(self.stations()))
+
+    def source_variable(self, wildcards) -> str:
+        """The residual variable of a run's input (residuals from measured delays always say ``residual``)."""
+        return "residual" if wildcards.run else self.config["variable"]
+
+    def residual_store(self, wildcards):
+        """What the stages read once validation has passed: the input itself, or its validated copy."""
+        return f"results/{wildcards.run}data/residuals.nc" if self.copies_input() else self.run_input(wildcards)
+
+    def batch_store(self, wildcards):
+        """What a PSD batch reads: a run from measured delays has its batch's own residual file."""
+        if self.from_ztd():
+            return f"results/residuals/{self.run_name(wildcards)}/{wildcards.batch}.nc"
+        return self.residual_store(wildcards)
+
+    def store_variable(self, wildcards) -> str:
+        """The residual variable of what the stages read."""
+        return "residual" if self.copies_input() else self.source_variable(wildcards)
+
+    def validation_outputs(self) -> dict[str, str]:
+        """``validate_residuals``' outputs: the gap table, the record of the check, and the copy if one is made."""
+        out = {"gaps": "results/{run}data/gaps.csv", "record": "results/{run}data/validation.json"}
+        return out | ({"validated_copy": "results/{run}data/residuals.nc"} if self.copies_input() else {})
+
+    # batches and resources
+
+    def batch_size(self, n_stations: int) -> int:
+        """Stations per PSD job: ``psd.batch_size``, or for ``auto`` about n/16 within :data:`AUTO_BATCH`,
+        divided by the record's length in years (a job holds its stations' whole records)."""
+        size = self.config["psd"]["batch_size"]
+        if size == "auto":
+            lo, hi = AUTO_BATCH
+            return max(1, int(min(hi, max(lo, -(-n_stations // 16))) // self.config_years()))
+        return int(size)
+
+    @_once
+    def batches(self) -> list[list[str]]:
+        """Stations cut into PSD jobs of :meth:`batch_size` stations: one process per batch, not per station."""
+        ids = self.stations()
+        size = self.batch_size(len(ids))
+        return [ids[i : i + size] for i in range(0, len(ids), size)]
+
+    def batch_labels(self) -> list[str]:
+        """The ``{batch}`` wildcard of every PSD job."""
+        return [batch_label(b) for b in range(len(self.batches()))]
+
+    def batch_members(self, wildcards) -> list[str]:
+        """Station ids of the batch ``wildcards.batch``."""
+        return self.batches()[int(wildcards.batch)]
+
+    def batch_files(self, suffix: str) -> Callable:
+        """An input function: every batch's file ``psd/batches/{batch}{suffix}`` of the run ``{run}``."""
+        return lambda wildcards: [f"results/{wildcards.run}psd/batches/{b}{suffix}" for b in self.batch_labels()]
+
+    @_once
+    def verify_groups(self) -> dict[str, list[str]]:
+        """PSD batch labels grouped into Kalman-check jobs of at least :data:`VERIFY_MIN_STATIONS` stations, or
+        n/:data:`VERIFY_JOBS` for a fleet of n (10,000 stations make 40 jobs, not 157), divided by the
+        record's length in years (a job holds its stations' records)."""
+        labels = self.batch_labels()
+        size = len(self.batches()[0]) if self.batches() else 1
+        want = max(VERIFY_MIN_STATIONS, -(-len(self.stations()) // VERIFY_JOBS)) / self.config_years()
+        k = max(1, -(-int(want) // size))
+        return {labels[i]: labels[i : i + k] for i in range(0, len(labels), k)}
+
+    def verify_group_segments(self, wildcards) -> list[str]:
+        """The segment tables of the PSD batches of Kalman-check job ``wildcards.batch``."""
+        return [f"results/{wildcards.run}psd/batches/{b}.segments.csv" for b in self.verify_groups()[wildcards.batch]]
+
+    def verify_group_members(self, wildcards) -> list[str]:
+        """Station ids of Kalman-check job ``wildcards.batch`` (its PSD batches' stations)."""
+        return [s for b in self.verify_groups()[wildcards.batch] for s in self.batches()[int(b)]]
+
+    def psd_batch_mem_mb(self, wildcards, attempt: int) -> int:
+        """Memory of a PSD job (MB): a base plus 4 MB per station-year of 5-min data (measured: 350, 500 and
+        820 MB at 64, 128 and 256), doubled on a retry."""
+        return int((400 + 4 * len(self.batch_members(wildcards)) * self.config_years()) * attempt)
+
+    def psd_batch_runtime(self, wildcards, attempt: int) -> int:
+        """Run time of a PSD job (minutes): ~1 s CPU per station-year, with a wide margin, doubled on a retry."""
+        return int((10 + len(self.batch_members(wildcards)) * self.config_years() / 6) * attempt)
+
+    @_once
+    @_planning
+    def config_years(self) -> float:
+        """Length of the record in years, at least 1 (for resource estimates only)."""
+        if self.from_ztd():
+            return inventory_years(self.inventory())
+        if not self.config["residuals"]:
+            return max(1.0, (self.config["synthetic"].get("days") or 365) / 365)
+        with open_source(self.residual_source()) as ds:
+            span = (ds["time"].values[-1] - ds["time"].values[0]) / np.timedelta64(1, "D")
+        return max(1.0, float(span) / 365)
+
+    def run_targets(self, prefix: str) -> list[str]:
+        """What a run leaves: the model (written by ``verify``, with its verdict), the envelope, tables, the check."""
+        return [
+            f"{prefix}envelope.nc",
+            f"{prefix}model/fleet_model.json",
+            f"{prefix}model/frontier.csv",
+            f"{prefix}model/coverage.csv",
+            f"{prefix}model/coverage.json",
+            f"{prefix}model/coverage_units.csv",
+            f"{prefix}segments.csv",
+            f"{prefix}verify/summary.csv",
+            f"{prefix}verify/verify.json",
+            f"{prefix}verify/model_comparison.csv",
+            f"{prefix}verify/bias.csv",
+            *([f"{prefix}model/groups.json"] if self.groups_settings() else []),
+        ]
+
+    # the keys each rule reads
+
+    def psd_settings(self) -> dict:
+        """The ``psd`` keys that shape a PSD (not ``threads`` or ``batch_size``, which only say how it is run)."""
+        return {k: self.config["psd"][k] for k in ("estimator", "pad_factor", "confidence")}
+
+    def model_settings(self) -> dict:
+        """The configuration a fleet model depends on: recorded in its provenance, a rerun trigger of the fit."""
+        c = self.config
+        keys = ("residuals", "variable", "ztd", "window", "segmentation", "classification", "validation", "bound")
+        ztd = {k: v for k, v in c["ztd"].items() if k != "group_mb"}  # how the files are read, not what
+        bound = {k: v for k, v in c["bound"].items() if k != "groups"}  # the group bounds' own rule reads it
+        return {**{k: c[k] for k in keys}, "ztd": ztd, "bound": bound, "psd": self.psd_settings()}
+
+    def fit_settings(self) -> dict:
+        """The ``bound`` keys a fit depends on (not ``margin_db``, which only ``fit_bound`` applies, nor the
+        coverage level, which only the calibration's quantile reads)."""
+        skip = ("margin_db", "coverage", "coverage_strict", "groups")
+        return {k: v for k, v in self.config["bound"].items() if k not in skip}
+
+    def groups_settings(self) -> dict | None:
+        """``bound.groups`` with its defaults (None: no groups)."""
+        return group_settings(self.config["bound"].get("groups"))
+
+    def season_settings(self) -> list | None:
+        """The seasons a PSD job cuts its segments at (``bound.groups`` by season), else None."""
+        g = self.groups_settings()
+        return g["seasons"] if g and g["by"] == "season" else None
+
+    def imu_settings(self, *keys: str) -> dict:
+        """The ``imu`` keys a rule uses (so that ``imu.threads`` or ``imu.in_report`` rerun nothing)."""
+        return {k: self.config["imu"][k] for k in keys}
+
+    def cache_dir(self) -> str:
+        """The content-addressed cache of the fit's programs, the Kalman check and the pages (``""``: off)."""
+        return self.config["cache"]["dir"] if self.config["cache"]["enabled"] else ""
+
+    @_planning
+    def monitor_model(self, wildcards=None) -> str:
+        """The deployed model ``monitor.model`` (refused when it is one of this run's results)."""
+        return deployed_model_path(self.config["monitor"]["model"])
+
+    # inertial sensors
+
+    def imu_synthetic_names(self) -> list[str]:
+        """The synthetic default recordings' names."""
+        return [f"synthetic_{k:02d}" for k in range(int(self.config["imu"]["synthetic"]["n_recordings"]))]
+
+    @_once
+    @_planning
+    def imu_recordings(self) -> dict[str, str]:
+        """Recording name (file stem) -> path: the ``imu.recordings`` globs, else the synthetic default."""
+        patterns = self.config["imu"]["recordings"]
+        if not patterns:
+            return {r: f"resources/imu/{r}.nc" for r in self.imu_synthetic_names()}
+        paths = sorted({p for pat in patterns for p in glob.glob(pat)})
+        if not paths:
+            raise ConfigError("imu.recordings", f"{patterns} match no file")
+        out: dict[str, str] = {}
+        for p in paths:
+            name = recording_name(check_path(p, "imu.recordings"))
+            if name in out:
+                raise ConfigError("imu.recordings", f"two recordings named {name!r}: {out[name]} and {p}")
+            out[name] = p
+        return out
+
+    def imu_spectra_files(self) -> list[str]:
+        """Each recording's spectra file."""
+        return [f"results/imu/spectra/{r}.nc" for r in self.imu_recordings()]
