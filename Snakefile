@@ -44,8 +44,8 @@ include: "workflow/rules/monitor.smk"
 rule all:
     default_target: True
     input:
-        [t for _name, _prefix, _input in runs() for t in run_targets(_prefix)],
-        ["results/ztd/rejections.csv"] if from_ztd() else [],
+        [t for _name, _prefix, _input in PLAN.runs() for t in PLAN.run_targets(_prefix)],
+        ["results/ztd/rejections.csv"] if PLAN.from_ztd() else [],
         "results/report/report.pdf",
         "results/report/summary.html",
         "results/guarantee.json",

@@ -362,7 +362,7 @@ def test_edits_rerun_only_the_jobs_that_use_the_key(user_run):
     assert planned("monitor: {confidence: 0.9}\n") == set()  # only the monitor reads it
 
 
-@pytest.mark.parametrize(("n", "psd_jobs", "verify_jobs"), [(100, 5, 1), (1000, 16, 8), (10000, 40, 40)])
+@pytest.mark.parametrize(("n", "psd_jobs", "verify_jobs"), [(10000, 40, 40)])  # smaller fleets: tests/test_plan.py
 def test_batches_follow_the_fleet(tmp_path, n, psd_jobs, verify_jobs):
     """psd.batch_size auto: about n/16 stations a PSD job within [20, 256]; Kalman-check jobs of at least
     max(100, n/40) stations (a dry run: nothing is simulated)."""

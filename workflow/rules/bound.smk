@@ -8,8 +8,8 @@
 
 rule coverage:
     input:
-        envelopes=batch_files(".envelope.nc"),
-        summaries=batch_files(".summary.nc"),
+        envelopes=PLAN.batch_files(".envelope.nc"),
+        summaries=PLAN.batch_files(".summary.nc"),
     output:
         table="results/{run}model/coverage.csv",
         units="results/{run}model/coverage_units.csv",
@@ -24,20 +24,20 @@ rule coverage:
         mem_mb=1500,
         runtime=30,
     params:
-        bound=fit_settings(),
+        bound=PLAN.fit_settings(),
         level=config["bound"]["coverage"],
         strict=config["bound"]["coverage_strict"],
         by_year=config["coverage"]["by_year"],
-        cache=cache_dir(),
+        cache=PLAN.cache_dir(),
     script:
         "../scripts/coverage.py"
 
 
 rule fit_bound:
     input:
-        envelopes=batch_files(".envelope.nc"),
-        segments=batch_files(".segments.csv"),
-        residuals=run_input,
+        envelopes=PLAN.batch_files(".envelope.nc"),
+        segments=PLAN.batch_files(".segments.csv"),
+        residuals=PLAN.run_input,
         coverage="results/{run}model/coverage.json",
     output:
         segments="results/{run}segments.csv",
@@ -55,16 +55,16 @@ rule fit_bound:
         mem_mb=1500,
         runtime=30,
     params:
-        settings=model_settings(),
-        cache=cache_dir(),
+        settings=PLAN.model_settings(),
+        cache=PLAN.cache_dir(),
     script:
         "../scripts/fit_bound.py"
 
 
 rule bound_groups:
     input:
-        summaries=batch_files(".summary.nc"),
-        residuals=run_input,
+        summaries=PLAN.batch_files(".summary.nc"),
+        residuals=PLAN.run_input,
         model="results/{run}model/fleet_model.json",
     output:
         groups="results/{run}model/groups.json",
@@ -79,11 +79,11 @@ rule bound_groups:
         mem_mb=1500,
         runtime=30,
     params:
-        groups=groups_settings(),
-        bound=fit_settings(),
+        groups=PLAN.groups_settings(),
+        bound=PLAN.fit_settings(),
         level=config["bound"]["coverage"],
         margin_db=config["bound"]["margin_db"],
         by_year=config["coverage"]["by_year"],
-        cache=cache_dir(),
+        cache=PLAN.cache_dir(),
     script:
         "../scripts/bound_groups.py"

@@ -27,7 +27,7 @@ rule simulate_default_fleet:
 
 rule ztd_parse:
     input:
-        ztd_group_files,
+        PLAN.ztd_group_files,
     output:
         rows="results/ztd/parsed/{group}.parquet",
         summary="results/ztd/parsed/{group}.json",
@@ -39,19 +39,19 @@ rule ztd_parse:
         CONDA_ENV
     resources:
         # one file in memory at a time: about 300 MB plus 5 bytes per byte of the largest file's text
-        mem_mb=lambda wc, attempt: int((300 + 5 * ztd_group_text_mb(wc, largest=True)) * attempt),
-        runtime=lambda wc, attempt: int((5 + ztd_group_text_mb(wc) / 20) * attempt),
+        mem_mb=lambda wc, attempt: int((300 + 5 * PLAN.ztd_group_text_mb(wc, largest=True)) * attempt),
+        runtime=lambda wc, attempt: int((5 + PLAN.ztd_group_text_mb(wc) / 20) * attempt),
     params:
-        file_numbers=ztd_group_numbers,
+        file_numbers=PLAN.ztd_group_numbers,
         # row groups cut where the batches' chunks start: a chunk of a batch reads its own rows only
-        split_at=lambda wc: chunk_starts(batches(), config_years()),
+        split_at=lambda wc: chunk_starts(PLAN.batches(), PLAN.config_years()),
     script:
         "../scripts/ztd_parse.py"
 
 
 rule ztd_plan:
     input:
-        summaries=expand("results/ztd/parsed/{group}.json", group=ztd_group_labels()) if from_ztd() else [],
+        summaries=expand("results/ztd/parsed/{group}.json", group=PLAN.ztd_group_labels()) if PLAN.from_ztd() else [],
         stations=[config["ztd"]["stations_csv"]] if config["ztd"]["stations_csv"] else [],
     output:
         "results/ztd/grid.json",
@@ -63,7 +63,7 @@ rule ztd_plan:
         mem_mb=1000,
         runtime=10,
     params:
-        stations=stations() if from_ztd() else [],
+        stations=PLAN.stations() if PLAN.from_ztd() else [],
     script:
         "../scripts/ztd_plan.py"
 
@@ -71,7 +71,7 @@ rule ztd_plan:
 rule ztd_grid:
     input:
         plan="results/ztd/grid.json",
-        rows=ztd_batch_rows,
+        rows=PLAN.ztd_batch_rows,
     output:
         ztd="results/ztd/batches/{batch}.nc",
         rejections="results/ztd/batches/{batch}.rejections.csv",
@@ -82,18 +82,18 @@ rule ztd_grid:
     conda:
         CONDA_ENV
     resources:
-        mem_mb=lambda wc, attempt: int((400 + 6 * len(batch_members(wc)) * config_years()) * attempt),
-        runtime=lambda wc, attempt: int((5 + len(batch_members(wc)) * config_years() / 10) * attempt),
+        mem_mb=lambda wc, attempt: int((400 + 6 * len(PLAN.batch_members(wc)) * PLAN.config_years()) * attempt),
+        runtime=lambda wc, attempt: int((5 + len(PLAN.batch_members(wc)) * PLAN.config_years() / 10) * attempt),
     params:
-        stations=batch_members,
-        screen=ztd_batch_screen,
+        stations=PLAN.batch_members,
+        screen=PLAN.ztd_batch_screen,
     script:
         "../scripts/ztd_grid.py"
 
 
 rule ztd_rejections:
     input:
-        expand("results/ztd/batches/{batch}.rejections.csv", batch=batch_labels()) if from_ztd() else [],
+        expand("results/ztd/batches/{batch}.rejections.csv", batch=PLAN.batch_labels()) if PLAN.from_ztd() else [],
     output:
         "results/ztd/rejections.csv",
     log:
@@ -121,10 +121,10 @@ rule ztd_residuals:
     conda:
         CONDA_ENV
     resources:
-        mem_mb=lambda wc, attempt: int((600 + 3 * len(batch_members(wc)) * config_years()) * attempt),
-        runtime=lambda wc, attempt: int((10 + len(batch_members(wc)) * config_years() / 10) * attempt),
+        mem_mb=lambda wc, attempt: int((600 + 3 * len(PLAN.batch_members(wc)) * PLAN.config_years()) * attempt),
+        runtime=lambda wc, attempt: int((10 + len(PLAN.batch_members(wc)) * PLAN.config_years() / 10) * attempt),
     params:
-        grid=gpt2w_grid(),
+        grid=PLAN.gpt2w_grid(),
     script:
         "../scripts/ztd_residuals.py"
 
@@ -132,15 +132,15 @@ rule ztd_residuals:
 rule residuals:
     """Only the reading: measured delays to every run's residuals and the rejections (`snakemake residuals`)."""
     input:
-        [f for m in config["ztd"]["models"] for f in residual_batches(m)] if from_ztd() else [],
-        ["results/ztd/rejections.csv"] if from_ztd() else [],
+        [f for m in config["ztd"]["models"] for f in PLAN.residual_batches(m)] if PLAN.from_ztd() else [],
+        ["results/ztd/rejections.csv"] if PLAN.from_ztd() else [],
 
 
 rule validate_residuals:
     input:
-        run_input,
+        PLAN.run_input,
     output:
-        **validation_outputs(),
+        **PLAN.validation_outputs(),
     log:
         "logs/{run}validate_residuals.log",
     benchmark:
@@ -151,10 +151,10 @@ rule validate_residuals:
     threads: 2
     resources:
         mem_mb=1500,
-        runtime=lambda wc, attempt: int((10 + len(stations()) * config_years() / 60) * attempt),
+        runtime=lambda wc, attempt: int((10 + len(PLAN.stations()) * PLAN.config_years() / 60) * attempt),
     params:
         chunk_stations=16,
-        variable=source_variable,
+        variable=PLAN.source_variable,
         window=config["window"],
         validation=config["validation"],
     script:

@@ -4,7 +4,7 @@
 
 rule imu_simulate:
     output:
-        recordings=[f"resources/imu/{r}.nc" for r in imu_synthetic_names()],
+        recordings=[f"resources/imu/{r}.nc" for r in PLAN.imu_synthetic_names()],
         truth="resources/imu/truth.json",
     log:
         "logs/imu/simulate.log",
@@ -23,7 +23,7 @@ rule imu_simulate:
 
 rule imu_spectra:
     input:
-        lambda wc: imu_recordings()[wc.recording],
+        lambda wc: PLAN.imu_recordings()[wc.recording],
     output:
         "results/imu/spectra/{recording}.nc",
     log:
@@ -37,15 +37,15 @@ rule imu_spectra:
         mem_mb=3000,
         runtime=60,
     params:
-        imu=imu_settings("variable", "channel_units", "limits", "psd", "allan"),
+        imu=PLAN.imu_settings("variable", "channel_units", "limits", "psd", "allan"),
     script:
         "../scripts/imu_spectra.py"
 
 
 rule imu_model:
     input:
-        spectra=imu_spectra_files(),
-        recordings=list(imu_recordings().values()),
+        spectra=PLAN.imu_spectra_files(),
+        recordings=list(PLAN.imu_recordings().values()),
     output:
         model="results/imu/model.json",
         envelope="results/imu/envelope.nc",
@@ -61,7 +61,7 @@ rule imu_model:
         mem_mb=1500,
         runtime=30,
     params:
-        imu=imu_settings("variable", "channel_units", "limits", "psd", "allan", "bound", "datasheet"),
+        imu=PLAN.imu_settings("variable", "channel_units", "limits", "psd", "allan", "bound", "datasheet"),
     script:
         "../scripts/imu_model.py"
 
@@ -71,7 +71,7 @@ rule imu_report:
         model="results/imu/model.json",
         envelope="results/imu/envelope.nc",
         feasible="results/imu/feasible.csv",
-        spectra=imu_spectra_files(),
+        spectra=PLAN.imu_spectra_files(),
     output:
         pages=directory("results/imu/report/pages"),
         pdf=report("results/imu/report/report.pdf", caption="../report/imu.rst", category="IMU"),

@@ -6,8 +6,8 @@
 
 rule monitor_check:
     input:
-        bundles=batch_files(".nc"),
-        model=monitor_model,
+        bundles=PLAN.batch_files(".nc"),
+        model=PLAN.monitor_model,
     output:
         segments="results/{run}monitor/segments.csv",
         exceedances="results/{run}monitor/exceedances.csv",
@@ -29,7 +29,7 @@ rule monitor_check:
 
 rule monitor:
     input:
-        summaries=[f"{prefix}monitor/summary.json" for _name, prefix, _input in runs()],
+        summaries=[f"{prefix}monitor/summary.json" for _name, prefix, _input in PLAN.runs()],
     log:
         "logs/monitor_verdict.log",
     conda:

@@ -7,7 +7,7 @@
 
 rule psd_batch:
     input:
-        store=batch_store,
+        store=PLAN.batch_store,
         validation="results/{run}data/validation.json",
     output:
         psd="results/{run}psd/batches/{batch}.nc",
@@ -22,16 +22,16 @@ rule psd_batch:
         CONDA_ENV
     threads: config["psd"]["threads"]
     resources:
-        mem_mb=psd_batch_mem_mb,
-        runtime=psd_batch_runtime,
+        mem_mb=PLAN.psd_batch_mem_mb,
+        runtime=PLAN.psd_batch_runtime,
         dask_scheduler=config["dask"]["scheduler"],
     params:
-        stations=batch_members,
-        variable=store_variable,
+        stations=PLAN.batch_members,
+        variable=PLAN.store_variable,
         window=config["window"],
-        psd=psd_settings(),
+        psd=PLAN.psd_settings(),
         segmentation=config["segmentation"],
         classification=config["classification"],
-        seasons=season_settings(),
+        seasons=PLAN.season_settings(),
     script:
         "../scripts/psd_batch.py"

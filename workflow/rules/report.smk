@@ -12,10 +12,10 @@ rule report_figures:
         frontier="results/{run}model/frontier.csv",
         envelope="results/{run}envelope.nc",
         segments="results/{run}segments.csv",
-        store=residual_store,
+        store=PLAN.residual_store,
         validation="results/{run}data/validation.json",
-        psd=batch_files(".nc"),
-        summaries=batch_files(".summary.nc"),
+        psd=PLAN.batch_files(".nc"),
+        summaries=PLAN.batch_files(".summary.nc"),
     output:
         directory("results/{run}report/pages"),
     log:
@@ -29,11 +29,11 @@ rule report_figures:
     threads: branch_threads
     resources:
         mem_mb=2000,
-        runtime=lambda wc, attempt: int((10 + len(stations()) / 100) * attempt),
+        runtime=lambda wc, attempt: int((10 + len(PLAN.stations()) / 100) * attempt),
     params:
-        name=run_name,
-        variable=store_variable,
-        cache=cache_dir(),
+        name=PLAN.run_name,
+        variable=PLAN.store_variable,
+        cache=PLAN.cache_dir(),
         report=config["report"],
     script:
         "../scripts/report_figures.py"
@@ -41,8 +41,8 @@ rule report_figures:
 
 rule report:
     input:
-        [t for _name, _prefix, _input in runs() for t in run_targets(_prefix)],
-        pages=[f"{_prefix}report/pages" for _name, _prefix, _input in runs()],
+        [t for _name, _prefix, _input in PLAN.runs() for t in PLAN.run_targets(_prefix)],
+        pages=[f"{_prefix}report/pages" for _name, _prefix, _input in PLAN.runs()],
         imu=["results/imu/model.json", "results/imu/report/pages"] if config["imu"]["in_report"] else [],
     output:
         pdf=report("results/report/report.pdf", caption="../report/pdf.rst", category="Reports"),
@@ -66,9 +66,9 @@ rule report:
         mem_mb=2000,
         runtime=30,
     params:
-        runs=[(_name, _prefix) for _name, _prefix, _input in runs()],
-        groups=bool(groups_settings()),
-        cache=cache_dir(),
+        runs=[(_name, _prefix) for _name, _prefix, _input in PLAN.runs()],
+        groups=bool(PLAN.groups_settings()),
+        cache=PLAN.cache_dir(),
         cache_max_mb=config["cache"]["max_mb"],
     script:
         "../scripts/report.py"

@@ -1,6 +1,6 @@
 # The guarantee on the user's data: example Kalman filters designed with the fleet model (Eq. 4-5, 10, App. B).
 # `verify_batch` drives the filters with the segments of a group of PSD batches (at least
-# VERIFY_MIN_STATIONS stations a job, see common.smk); `verify` adds the envelope's check, reduces
+# VERIFY_MIN_STATIONS stations a job, see tropobound.plan.Plan.verify_groups); `verify` adds the envelope's check, reduces
 # the batches and writes the model file with its verdict ("bounds"); `guarantee`, the last job of a run, makes
 # the run's exit status carry it: a broken check fails the run unless verify.allow_violation is set.
 
@@ -8,8 +8,8 @@
 rule verify_batch:
     input:
         fit="results/{run}model/fit.json",
-        segments=verify_group_segments,
-        store=residual_store,
+        segments=PLAN.verify_group_segments,
+        store=PLAN.residual_store,
         validation="results/{run}data/validation.json",
     output:
         checks="results/{run}verify/batches/{batch}.csv",
@@ -22,12 +22,12 @@ rule verify_batch:
     threads: branch_threads
     resources:
         mem_mb=1500,
-        runtime=lambda wc, attempt: int((10 + len(verify_group_members(wc)) * config_years() / 10) * attempt),
+        runtime=lambda wc, attempt: int((10 + len(PLAN.verify_group_members(wc)) * PLAN.config_years() / 10) * attempt),
         dask_scheduler=config["dask"]["scheduler"],
     params:
-        stations=verify_group_members,
-        variable=store_variable,
-        cache=cache_dir(),
+        stations=PLAN.verify_group_members,
+        variable=PLAN.store_variable,
+        cache=PLAN.cache_dir(),
     script:
         "../scripts/verify_batch.py"
 
@@ -37,7 +37,7 @@ rule verify:
         fit="results/{run}model/fit.json",
         envelope="results/{run}envelope.nc",
         segments="results/{run}segments.csv",
-        batches=lambda wc: [f"results/{wc.run}verify/batches/{b}.csv" for b in verify_groups()],
+        batches=lambda wc: [f"results/{wc.run}verify/batches/{b}.csv" for b in PLAN.verify_groups()],
     output:
         summary="results/{run}verify/summary.csv",
         record="results/{run}verify/verify.json",
@@ -59,7 +59,7 @@ rule verify:
 
 rule guarantee:
     input:
-        models=[f"{_prefix}model/fleet_model.json" for _name, _prefix, _input in runs()],
+        models=[f"{_prefix}model/fleet_model.json" for _name, _prefix, _input in PLAN.runs()],
         reports=["results/report/report.pdf", "results/report/summary.html"],
     output:
         "results/guarantee.json",
@@ -71,7 +71,7 @@ rule guarantee:
         mem_mb=500,
         runtime=5,
     params:
-        runs=[_name or "default" for _name, _prefix, _input in runs()],
+        runs=[_name or "default" for _name, _prefix, _input in PLAN.runs()],
         allow_violation=config["verify"]["allow_violation"],
     script:
         "../scripts/guarantee.py"

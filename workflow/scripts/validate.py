@@ -1,7 +1,7 @@
 """Validate the residual source against the data contract, one chunk of stations at a time (rule validate_residuals).
 
 The stages read the source itself afterwards, or the validated copy when the rule makes one
-(`copies_input` in common.smk).
+(`Plan.copies_input`, tropobound.plan).
 """
 
 import json
