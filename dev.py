@@ -28,6 +28,7 @@ def _fingerprint() -> str:
 
 
 def ensure_env() -> None:
+    """Create ``.venv/`` and install the package with its test extras, again whenever pyproject.toml changes."""
     if sys.version_info < (3, 11):  # noqa: UP036 (dev.py runs under any python3 to say so)
         sys.exit(f"tropobound needs Python 3.11 or newer; this is {sys.version.split()[0]}")
     if not (BIN / "python").exists():
@@ -42,6 +43,7 @@ def ensure_env() -> None:
 
 
 def main(argv: list[str]) -> int:
+    """Run ``run`` (the workflow), ``test`` (the tests) or ``env`` (the set-up alone); return the exit status."""
     if not argv or argv[0] not in ("run", "test", "env"):
         print(__doc__)
         return 2

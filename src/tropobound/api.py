@@ -98,8 +98,9 @@ def residual_dataset(
     units: str = "m",
     start: str = "2000-01-01",
 ) -> xr.Dataset:
-    """The data contract's dataset (``residual`` on ``station x time`` with ``lat``, ``lon``, ``height``) from
-    what a notebook holds; not yet checked (:func:`fit_bound` checks it).
+    """Return the data contract's dataset from what a notebook holds.
+
+    ``residual`` on ``station x time`` with ``lat``, ``lon``, ``height``; not yet checked (:func:`fit_bound` checks it).
 
     Parameters
     ----------
@@ -153,9 +154,12 @@ def residual_dataset(
 
 
 def fleet_spectra(dataset: xr.Dataset, cfg: dict, *, threads: int = 1) -> tuple[xr.Dataset, list[xr.Dataset]]:
-    """The data contract's checks of :func:`residual_dataset`'s output, then every station's segments and
-    Eq. 13 estimates, with the settings ``cfg`` (filled in, :func:`tropobound.settings`): what
-    :func:`fit_bound` starts from. Returns the validated dataset (m) and the stations' spectra."""
+    """Check the data, then estimate every station's segments and spectra: what :func:`fit_bound` starts from.
+
+    The data contract's checks of :func:`residual_dataset`'s output, then every station's segments and Eq. 13 estimates,
+    with the settings ``cfg`` (filled in, :func:`tropobound.settings`). Returns the validated dataset (m) and the
+    stations' spectra.
+    """
     params = SpectralParams.from_config(cfg)
     validation = cfg["validation"]
     ds = validate_residuals(

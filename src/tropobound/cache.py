@@ -54,7 +54,7 @@ _META = "entry.json"
 
 @cache
 def module_closure(name: str) -> tuple[str, ...]:
-    """The modules of ``name``'s own package (``tropobound``) that it imports, directly or not, itself included."""
+    """Return the ``tropobound`` modules that ``name`` imports, directly or not, itself included."""
     root = name.split(".")[0]
     seen: set[str] = set()
     todo = [name]
@@ -88,8 +88,11 @@ def module_closure(name: str) -> tuple[str, ...]:
 
 
 def source_key(*modules: str) -> str:
-    """SHA-256 of the source of the named modules and of every ``tropobound`` module they import,
-    and of the versions of the numerical libraries."""
+    """Return the SHA-256 of the named modules' code and of the numerical libraries' versions.
+
+    The source of the named modules and of every ``tropobound`` module they import, and the versions of the numerical
+    libraries.
+    """
     h = hashlib.sha256(CACHE_FORMAT.encode())
     for name in ("numpy", "scipy", "matplotlib"):
         h.update(f"{name}={importlib.import_module(name).__version__};".encode())

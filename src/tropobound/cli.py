@@ -46,9 +46,11 @@ _HAS_CORES = ("--cores", "-c", "--jobs", "-j", "--profile", "--workflow-profile"
 
 
 def _snakemake(args: list[str], rerun: bool = False) -> int:
-    """Snakemake in the current directory; a directory holding a run's record reruns that run
-    (:func:`tropobound.runs.recorded_arguments`: ``rerun`` always, the other commands inside a ``--directory``
-    run, which has no Snakefile of its own)."""
+    """Run Snakemake in the current directory.
+
+    A directory holding a run's record reruns that run (:func:`tropobound.runs.recorded_arguments`: ``rerun`` always,
+    the other commands inside a ``--directory`` run, which has no Snakefile of its own).
+    """
     from tropobound.runs import recorded_arguments
 
     record = recorded_arguments(args, always=rerun)
@@ -60,8 +62,10 @@ def _snakemake(args: list[str], rerun: bool = False) -> int:
 
 
 def model_summaries(results: str | Path = "results") -> list[str]:
-    """One line per model a run wrote (``results/[{model}/]model/fleet_model.json``, ``results/imu/model.json``):
-    the bound and the coverage it claims, then its warnings."""
+    """One line per model a run wrote (``results/[{model}/]model/fleet_model.json``, ``results/imu/model.json``).
+
+    The bound and the coverage it claims, then its warnings.
+    """
     import json
 
     lines = []
@@ -88,7 +92,7 @@ def model_summaries(results: str | Path = "results") -> list[str]:
 
 
 def rerun_target(station: str, model: str = "", results: str | Path = "results") -> str:
-    """The PSD bundle (``results/[{model}/]psd/batches/{batch}.nc``) whose job computes ``station``.
+    """Return the PSD bundle (``results/[{model}/]psd/batches/{batch}.nc``) whose job computes ``station``.
 
     Raises
     ------

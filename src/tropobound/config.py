@@ -72,8 +72,9 @@ def _merge(base: dict, over: Mapping) -> dict:
 
 
 def settings(overrides: Mapping | None = None) -> dict:
-    """The workflow's configuration with ``overrides`` (the keys of ``config/config.yaml``, nested):
-    validated against :data:`SCHEMA` with every default filled in, then :func:`check_config`.
+    """Return the workflow's configuration with ``overrides`` (the keys of ``config/config.yaml``, nested).
+
+    Validated against :data:`SCHEMA` with every default filled in, then :func:`check_config`.
 
     Raises
     ------
@@ -96,8 +97,10 @@ def settings(overrides: Mapping | None = None) -> dict:
 
 
 def check_window(T1: float, T2: float, dt: float | None = None, where: str = "window") -> None:
-    """Refuse ``T2 <= T1``, an infinite window and, with a sample interval ``dt`` (s), a window of fewer than a
-    few samples."""
+    """Refuse a window the data cannot support.
+
+    ``T2 <= T1``, an infinite window and, with a sample interval ``dt`` (s), a window of fewer than a few samples.
+    """
     for name, value in (("T1_s", T1), ("T2_s", T2)):
         if not math.isfinite(value):
             raise ConfigError(f"{where}.{name}", f"{value!r} is not a finite number of seconds (Eq. 11-12 window)")
@@ -132,8 +135,11 @@ _SPECIAL = {
 
 
 def check_path(path: str, key: str) -> str:
-    """Refuse a configured path Snakemake would read as a pattern (braces), that holds control characters, or
-    that names a special file (FIFO, device, socket), before anything opens it."""
+    """Refuse a configured path that is not a plain file name, before anything opens it.
+
+    A path Snakemake would read as a pattern (braces), that holds control characters, or that names a special file
+    (FIFO, device, socket).
+    """
     if any(c in str(path) for c in "{}") or any(ord(c) < 32 for c in str(path)):
         raise ConfigError(
             key,
@@ -150,15 +156,17 @@ def check_path(path: str, key: str) -> str:
 
 
 def outside_run_dir(path: str, run_dir: str | os.PathLike = ".") -> bool:
-    """True if ``path`` (relative paths taken from ``run_dir``) lies outside ``run_dir``."""
+    """Return True if ``path`` (relative paths taken from ``run_dir``) lies outside ``run_dir``."""
     base = os.path.realpath(run_dir)
     full = os.path.realpath(os.path.join(base, path))
     return os.path.commonpath([base, full]) != base
 
 
 def outside_links(run_dir: str | os.PathLike, dirs: tuple[str, ...]) -> list[tuple[str, str]]:
-    """Symbolic links under ``dirs`` of ``run_dir`` (the run's outputs, logs, benchmarks) that resolve outside
-    it: a job writing its output, log or benchmark file there would write through them. ``(link, target)``."""
+    """Symbolic links under ``dirs`` of ``run_dir`` (the run's outputs, logs, benchmarks) that resolve outside it.
+
+    A job writing its output, log or benchmark file there would write through them. ``(link, target)``.
+    """
     base = Path(os.path.realpath(run_dir))
     out = []
     for d in dirs:
@@ -172,8 +180,11 @@ def outside_links(run_dir: str | os.PathLike, dirs: tuple[str, ...]) -> list[tup
 
 
 def clear_stale_snakemake_locks(run_dir: str | os.PathLike) -> list[str]:
-    """Remove Snakemake's own lock files of ``run_dir`` (``.snakemake/locks``); call only while holding the
-    run directory's lock, when no other run can be working there (they are a killed run's). Returns them."""
+    """Remove Snakemake's own lock files of ``run_dir`` (``.snakemake/locks``).
+
+    Call only while holding the run directory's lock, when no other run can be working there (they are a killed run's).
+    Returns them.
+    """
     locks = Path(run_dir) / ".snakemake" / "locks"
     removed = []
     for f in sorted(locks.glob("*.lock")) if locks.is_dir() else []:

@@ -44,7 +44,7 @@ RECORD = Path("results") / "run"
 
 
 def data_source(config: Mapping) -> dict:
-    """What a run's residuals come from: the input keys (the synthetic settings when it generates its own)."""
+    """Return what a run's residuals come from: the input keys (the synthetic settings when it generates its own)."""
     ztd = config.get("ztd", {}) or {}
     out = {"residuals": config.get("residuals") or "", "variable": config.get("variable", "residual")}
     if ztd.get("files"):
@@ -55,7 +55,7 @@ def data_source(config: Mapping) -> dict:
 
 
 def read_record(run_dir: str | os.PathLike = ".") -> dict | None:
-    """The directory's record: ``{"config": ..., "snakefile": ..., "version": ...}``, or None if it has none."""
+    """Return the directory's record: ``{"config": ..., "snakefile": ..., "version": ...}``, or None if it has none."""
     d = Path(run_dir) / RECORD
     try:
         config = yaml.safe_load((d / "config.yaml").read_text())
@@ -108,8 +108,10 @@ def replace_earlier_run(config: Mapping, run_dir: str | os.PathLike = ".", keep:
 
 
 def recorded_arguments(args: list[str], run_dir: str | os.PathLike = ".", always: bool = False) -> list[str]:
-    """Snakemake arguments that rerun the directory's recorded run: ``--snakefile`` (when the directory has no
-    Snakefile of its own) and ``--configfile results/run/config.yaml``, unless ``args`` name their own.
+    """Snakemake arguments that rerun the directory's recorded run.
+
+    ``--snakefile`` (when the directory has no Snakefile of its own) and ``--configfile results/run/config.yaml``,
+    unless ``args`` name their own.
 
     ``always``: also when the directory has a Snakefile (a rerun of one station reruns the recorded run);
     otherwise only a run directory without one (a ``--directory`` run) takes the record.

@@ -34,7 +34,7 @@ def _mops_table() -> np.ndarray:
 
 
 def mops_table() -> np.ndarray:
-    """The DO-229 table (copied into the package: a published standard).
+    """Return the DO-229 table (copied into the package: a published standard).
 
     Rows ``|lat| = 15, 30, 45, 60, 75`` deg; columns lat, P0 (hPa), T0 (K),
     e0 (hPa), beta0 (K/m), lambda0, then the five seasonal amplitudes.

@@ -67,7 +67,7 @@ def to_si(unit: str, where: str) -> tuple[str, float]:
 
 
 def decibel_attrs(long_name: str) -> dict[str, str]:
-    """netCDF attributes of a level in decibels, ``10 log10`` of a power ratio.
+    """NetCDF attributes of a level in decibels, ``10 log10`` of a power ratio.
 
     UDUNITS (and so CF) has no logarithmic units: the value is dimensionless,
     ``units = "1"``, and the ``long_name`` says it is in dB.

@@ -1,5 +1,7 @@
-"""Segment table, fleet envelope (Eq. 19), the bound lifted to its calibrated coverage, frontier and model record
-(rule fit_bound)."""
+"""Fit the bound (rule fit_bound).
+
+Segment table, fleet envelope (Eq. 19), the bound lifted to its calibrated coverage, frontier and model record.
+"""
 
 import json
 

@@ -55,8 +55,10 @@ def _fits_int32(values: np.ndarray) -> bool:
 
 
 def cf_encoding(ds: xr.Dataset, encoding: dict | None = None) -> dict:
-    """The ``to_netcdf`` encoding of ``ds`` under this module's rules, merged under ``encoding``
-    (a writer's own entries, e.g. the residuals' chunks, win)."""
+    """Return the ``to_netcdf`` encoding of ``ds`` under this module's rules, merged under ``encoding``.
+
+    A writer's own entries (e.g. the residuals' chunks) win.
+    """
     own = encoding or {}
     out: dict[str, dict] = {}
     for name, var in ds.variables.items():
@@ -77,8 +79,11 @@ def cf_encoding(ds: xr.Dataset, encoding: dict | None = None) -> dict:
 
 
 def conform(ds: xr.Dataset, encoding: dict | None = None) -> tuple[xr.Dataset, dict]:
-    """``ds`` with the CF global attributes (``Conventions``, ``history`` appended to any earlier line),
-    the shared coordinates' attributes (:data:`COORDINATE_ATTRS`) where missing, and its :func:`cf_encoding`."""
+    """Return ``ds`` with its CF attributes and its :func:`cf_encoding`.
+
+    The CF global attributes (``Conventions``, ``history`` appended to any earlier line) and the shared coordinates'
+    attributes (:data:`COORDINATE_ATTRS`) where missing.
+    """
     ds = ds.copy()
     for name, attrs in COORDINATE_ATTRS.items():
         if name in ds.variables:

@@ -41,8 +41,10 @@ def atomic_output(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Pat
 
 
 def write_netcdf(ds: xr.Dataset, path: str | os.PathLike, encoding: dict | None = None) -> None:
-    """Write a CF-1.8 netCDF (:func:`tropobound.io.cf.conform`, with the writer's own ``encoding`` of some
-    variables) atomically (temporary file, then rename): no partial output."""
+    """Write a CF-1.8 netCDF atomically (temporary file, then rename): no partial output.
+
+    The dataset is conformed by :func:`tropobound.io.cf.conform`, with the writer's own ``encoding`` of some variables.
+    """
     from tropobound.io.cf import conform
 
     ds, encoding = conform(ds, encoding)

@@ -35,7 +35,7 @@ def read_fixed_width(block: bytes, dtypes: dict[str, object], separators: bytes 
     Parameters
     ----------
     block : bytes
-        The lines, each ending in ``\\n``.
+        The lines, each ending in a newline.
     dtypes : dict
         Field name -> ``"category"``, :class:`numpy.int64` or
         :class:`numpy.float64`, in the fields' order on the line.
@@ -64,8 +64,11 @@ def read_fixed_width(block: bytes, dtypes: dict[str, object], separators: bytes 
 
 
 def _grid(block: bytes) -> np.ndarray | None:
-    """The block as (lines, line length) bytes, or ``None`` when its lines differ in length or one does not
-    start with a space (as every SINEX data line does; a comment starts with ``*``)."""
+    """Return the block as (lines, line length) bytes, or ``None`` when it is not one.
+
+    ``None`` when its lines differ in length or one does not start with a space (as every SINEX data line does; a
+    comment starts with ``*``).
+    """
     width = block.find(b"\n") + 1
     if width <= 1 or len(block) % width or block.count(b"\n") != len(block) // width:
         return None

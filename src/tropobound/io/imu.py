@@ -70,13 +70,14 @@ _RECORDING_SUFFIX = re.compile(r"(\.csv)?(\.gz)?$|\.(nc4?|netcdf|rda|RData|rdata
 
 
 def recording_name(path: str | os.PathLike) -> str:
-    """A recording's name: its file name without the format suffix, checked by :mod:`tropobound.ids`."""
+    """Return a recording's name: its file name without the format suffix, checked by :mod:`tropobound.ids`."""
     return check_id(_RECORDING_SUFFIX.sub("", Path(path).name, count=1), str(path), kind="recording")
 
 
 def recording_dataset(
     name: str, source: str, t: np.ndarray, x: np.ndarray, channels: list[str], units: list[str]
 ) -> xr.Dataset:
+    """Build a checked recording dataset: the channels in SI units, with their kinds and source units."""
     kinds, factors = zip(*(to_si(u, f"{source}: recording {name}, channel {c}") for c, u in zip(channels, units)))
     x = np.asarray(x, dtype=float) * np.asarray(factors)[None, :]
     ds = xr.Dataset(
@@ -150,7 +151,7 @@ def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimit
 
 
 def _check_rate_and_gravity(ds: xr.Dataset, dt: float, limits: ImuLimits, src, rec) -> None:
-    """The interval against the rates IMUs run at; a static accelerometer triad's mean norm against g."""
+    """Check the interval against the rates IMUs run at, and a static accelerometer triad's mean norm against g."""
     if dt > limits.max_interval_s:
         raise InputError(
             src,
@@ -173,11 +174,12 @@ def _check_rate_and_gravity(ds: xr.Dataset, dt: float, limits: ImuLimits, src, r
 
 
 def uniform_times(n: int, dt: float, start: str = "2000-01-01") -> np.ndarray:
+    """Return ``n`` epochs ``dt`` seconds apart from ``start`` (datetime64[ns])."""
     return np.datetime64(start, "ns") + (np.arange(n) * dt * 1e9).round().astype("timedelta64[ns]")
 
 
 def read_imu_netcdf(path: str | os.PathLike, variable: str = "imu") -> xr.Dataset:
-    """A netCDF recording: ``variable(time, channel)`` with a ``units`` attribute or a ``units(channel)`` coordinate."""
+    """Read a netCDF recording: ``variable(time, channel)``, a ``units`` attribute or ``units(channel)``."""
     try:
         src = xr.load_dataset(path)
     except Exception as exc:  # noqa: BLE001 - any reader failure is the file's
@@ -205,7 +207,7 @@ _HEADER_UNIT = re.compile(r"^\s*(?P<name>.+?)\s*[\[(](?P<unit>[^\])]+)[\])]\s*$"
 
 
 def read_imu_csv(path: str | os.PathLike, units: dict[str, str] | None = None, time_column: str = "time") -> xr.Dataset:
-    """A CSV recording: a time column (seconds, or ISO dates) and one column per channel.
+    """Return a CSV recording: a time column (seconds, or ISO dates) and one column per channel.
 
     Units come from the header (``gyro_x [deg/s]`` or ``gyro_x (deg/s)``) or
     from ``units`` (channel name -> unit); a channel with neither is an error.
@@ -247,7 +249,7 @@ def read_imu_csv(path: str | os.PathLike, units: dict[str, str] | None = None, t
 
 
 def read_imu_rda(path: str | os.PathLike, units: dict[str, str] | None = None) -> xr.Dataset:
-    """An R ``.rda`` file holding one ``imu`` object (SMAC-Group ``imudata``): a matrix with ``freq`` (Hz).
+    """Return an R ``.rda`` file holding one ``imu`` object (SMAC-Group ``imudata``): a matrix with ``freq`` (Hz).
 
     The files carry no units; by default gyroscope columns are deg/s and
     accelerometer columns g (the ADIS16405 quantisation shows it: 0.05 deg/s

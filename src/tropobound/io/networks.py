@@ -68,7 +68,7 @@ def is_ngl(path: str | os.PathLike) -> bool:
 
 
 def ngl_station(path: str | os.PathLike) -> str:
-    """The station an NGL file holds, by its name (``SITE.YYYY.trop.zip``, ``SITE.YYYY.DDD.trop.gz``), checked."""
+    """Return the station an NGL file holds, by its name (``SITE.YYYY.trop.zip``, ``SITE.YYYY.DDD.trop.gz``)."""
     m = _NGL_ARCHIVE.match(Path(path).name) or _NGL_DAILY.match(Path(path).name)
     if m is None:
         raise InputError(path, "not an NGL troposphere file (SITE.YYYY.trop.zip or SITE.YYYY.DDD.trop.gz)")
@@ -76,13 +76,13 @@ def ngl_station(path: str | os.PathLike) -> str:
 
 
 def is_bernese(path: str | os.PathLike) -> bool:
-    """A Bernese troposphere file by name: ``.TRP`` (any case), optionally gzipped."""
+    """Whether the path is a Bernese troposphere file by name: ``.TRP`` (any case), optionally gzipped."""
     name = Path(path).name.lower()
     return name.endswith(".trp") or name.endswith(".trp.gz")
 
 
 def _ngl_members(path: Path) -> list[tuple[str, bytes]]:
-    """The daily files of an NGL archive (or the one daily file), decompressed."""
+    """Return the daily files of an NGL archive (or the one daily file), decompressed."""
     try:
         if path.suffix == ".zip":
             with zipfile.ZipFile(path) as z:
@@ -95,7 +95,7 @@ def _ngl_members(path: Path) -> list[tuple[str, bytes]]:
 
 
 def _ngl_columns(block: bytes, where: str) -> list[str]:
-    """The solution's columns from its ``*SITE`` header line, each ``_SIG`` named after the column before it."""
+    """Return the solution's columns from its ``*SITE`` header line, each ``_SIG`` named after the column before it."""
     header = next((ln for ln in block.decode("ascii", "replace").splitlines() if ln.startswith("*SITE")), None)
     if header is None:
         raise InputError(where, "TROP/SOLUTION has no *SITE header line naming its columns (NGL's layout)")
@@ -134,7 +134,7 @@ def _ngl_daily(name: str, data: bytes, site: str, archive: Path) -> pd.DataFrame
 
 
 def read_ngl(path: str | os.PathLike) -> tuple[str, pd.DataFrame, pd.DataFrame]:
-    """An NGL station-year archive (or one daily file): the station, its epochs, and ``SITE/ID`` coordinates.
+    """Return an NGL station-year archive (or one daily file): the station, its epochs, and ``SITE/ID`` coordinates.
 
     Returns
     -------
@@ -157,13 +157,13 @@ def read_ngl(path: str | os.PathLike) -> tuple[str, pd.DataFrame, pd.DataFrame]:
 
 
 def _site_id_positions(data: bytes, path: Path) -> pd.DataFrame:
-    """The member's ``SITE/ID`` positions (SINEX 1.00: degrees, minutes, seconds; :func:`.sinex.site_ids`)."""
+    """Return the member's ``SITE/ID`` positions (SINEX 1.00: degrees, minutes, seconds; :func:`.sinex.site_ids`)."""
     rows = site_ids(sinex_blocks(data, path), path, dms=True)
     return pd.DataFrame.from_dict(rows, orient="index", columns=["lat_deg", "lon_deg", "height_m"])
 
 
 def read_bernese_trp(path: str | os.PathLike) -> pd.DataFrame:
-    """A Bernese ``.TRP`` file: ``station``, ``domes``, ``time``, ``ztd_mm`` (``TOTAL_U``), ``ztd_std_mm``, ``line``.
+    """Read a Bernese ``.TRP`` file: ``station``, ``domes``, ``time``, ``ztd_mm`` (``TOTAL_U``), its sigma, ``line``.
 
     Raises
     ------
@@ -221,8 +221,10 @@ def read_bernese_trp(path: str | os.PathLike) -> pd.DataFrame:
 
 
 def read_station_coordinates(path: str | os.PathLike) -> pd.DataFrame:
-    """Station positions: the project's csv (``station, lat_deg, lon_deg, height_m``) or NGL's ``llh`` list
-    (``SITE lat lon height`` by whitespace, longitude 0-360), checked to lie on the Earth.
+    """Station positions.
+
+    The project's csv (``station, lat_deg, lon_deg, height_m``) or NGL's ``llh`` list (``SITE lat lon height`` by
+    whitespace, longitude 0-360), checked to lie on the Earth.
     """
     path = Path(path)
     try:

@@ -49,7 +49,7 @@ _STATION_COORDS = ("station", "lat", "lon", "height")
 
 
 def _ragged(spectra: list[xr.Dataset], batch: str) -> xr.Dataset:
-    """The batch's station datasets as one indexed ragged array over ``segment``."""
+    """Return the batch's station datasets as one indexed ragged array over ``segment``."""
     first = spectra[0]
     per_seg = [k for k, v in first.data_vars.items() if v.dims[:1] == ("segment",)]
     counts = [ds.sizes["segment"] for ds in spectra]
@@ -80,7 +80,7 @@ def _ragged(spectra: list[xr.Dataset], batch: str) -> xr.Dataset:
 
 
 def _names(flat: xr.Dataset) -> list[str]:
-    """The station ids of an (opened) bundle, in order."""
+    """Return the station ids of an (opened) bundle, in order."""
     return [str(s) for s in flat["station"].values]
 
 
@@ -119,7 +119,7 @@ def write_psd_bundle(spectra: list[xr.Dataset], path: str | os.PathLike, batch: 
 
 
 def bundle_stations(path: str | os.PathLike) -> list[str]:
-    """The stations of a bundle, in order."""
+    """Return the stations of a bundle, in order."""
     with xr.open_dataset(path, engine="netcdf4") as flat:
         return _names(flat)
 
@@ -134,7 +134,7 @@ def read_station_psd(path: str | os.PathLike, station: str) -> xr.Dataset:
 
 
 def iter_psd_bundle(path: str | os.PathLike) -> Iterator[xr.Dataset]:
-    """The station datasets of a bundle, in order, from one reading of the file (memory: one bundle)."""
+    """Return the station datasets of a bundle, in order, from one reading of the file (memory: one bundle)."""
     flat = xr.load_dataset(path, engine="netcdf4")
     for i in range(flat.sizes["station"]):
         yield _station(flat, i)
@@ -151,14 +151,17 @@ class PSDBundles(Mapping):
         self._where = {s: Path(b) for b in bundles for s in bundle_stations(b)}
 
     def __getitem__(self, station: str) -> xr.Dataset:
+        """Read one station's PSD dataset from its bundle."""
         if station not in self._where:
             raise KeyError(station)
         return read_station_psd(self._where[station], station)
 
     def __iter__(self) -> Iterator[str]:
+        """Iterate over the station ids, in order."""
         return iter(self._where)
 
     def __len__(self) -> int:
+        """Return the number of stations."""
         return len(self._where)
 
     def items(self) -> Iterator[tuple[str, xr.Dataset]]:  # type: ignore[override]
@@ -168,10 +171,11 @@ class PSDBundles(Mapping):
                 yield str(ds["station"].values), ds
 
     def values(self) -> Iterator[xr.Dataset]:  # type: ignore[override]
+        """Iterate over the station datasets, bundle by bundle."""
         return (ds for _, ds in self.items())
 
     def subset(self, stations: list[str]) -> dict[str, xr.Dataset]:
-        """These stations' datasets, each bundle holding some of them read once (memory: those stations)."""
+        """Return these stations' datasets, each bundle holding some of them read once (memory: those stations)."""
         out = {}
         for b in dict.fromkeys(self._where[s] for s in stations):
             flat = xr.load_dataset(b, engine="netcdf4")
@@ -181,7 +185,7 @@ class PSDBundles(Mapping):
 
 
 def bundle_path(segments_table: str | os.PathLike) -> Path:
-    """The PSD bundle beside a batch's segment table: ``{batch}.segments.csv`` -> ``{batch}.nc``."""
+    """Return the PSD bundle beside a batch's segment table: ``{batch}.segments.csv`` -> ``{batch}.nc``."""
     p = Path(segments_table)
     return p.with_name(p.name.split(".")[0] + ".nc")
 

@@ -89,7 +89,7 @@ class Plausibility:
 
 
 def is_zarr(path: str | os.PathLike) -> bool:
-    """A zarr store: a directory with zarr metadata (v2 ``.zgroup``, v3 ``zarr.json``)."""
+    """Whether the path is a zarr store: a directory with zarr metadata (v2 ``.zgroup``, v3 ``zarr.json``)."""
     p = Path(path)
     return p.is_dir() and ((p / ".zgroup").exists() or (p / "zarr.json").exists())
 
@@ -201,7 +201,7 @@ def _check_time(path, t: xr.DataArray) -> float:
 
 
 def _check_header(ds: xr.Dataset, path: str | os.PathLike, variable: str):
-    """The contract's checks that need no residual values: dimensions, variable, units, time, ids, positions."""
+    """Return the contract's checks that need no residual values: dimensions, variable, units, time, ids, positions."""
     for dim in ("station", "time"):
         if dim not in ds.dims:
             raise InputError(path, f"missing dimension '{dim}' (dimensions are {list(ds.dims)})")
@@ -251,7 +251,7 @@ def check_values(
     plausibility: Plausibility | None = Plausibility(),
     bias_window: int | Callable[[float], int] | None = None,
 ) -> tuple[np.ndarray, list[str]]:
-    """The contract's checks of the values of some stations (``x`` on station x time, file units).
+    """Return the contract's checks of the values of some stations (``x`` on station x time, file units).
 
     Returns the values in m and the plausibility warnings; raises
     :class:`InputError` naming the file and the station. Station by
@@ -282,7 +282,7 @@ def check_values(
 
 
 def residual_encoding(n_times: int) -> dict:
-    """The netCDF4 encoding of ``residual`` in a store written here (the validated copy, the synthetic fleet).
+    """Return the netCDF4 encoding of ``residual`` in a store written here (the validated copy, the synthetic fleet).
 
     float64, lossless, one chunk per station's whole record of ``n_times``
     epochs (a batch reads only its stations), not deflated: lossless
@@ -300,7 +300,7 @@ POSITION_ATTRS = {c: COORDINATE_ATTRS[c] for c in ("lat", "lon", "height")}
 def validated_dataset(
     x, attrs: Mapping, units: str, ids: list[str], times: np.ndarray, positions: tuple, source: str, dt: float
 ) -> xr.Dataset:
-    """The validated residuals as the workflow stores them: ``residual`` in m on ``(station, time)``.
+    """Return the validated residuals as the workflow stores them: ``residual`` in m on ``(station, time)``.
 
     ``x`` (numpy or dask, or a lazily read :class:`xarray.Variable` on
     ``(station, time)``, already in m), the source variable's ``attrs`` and
@@ -425,8 +425,11 @@ def check_plausible(
 
 
 def check_bias_windows(valid: np.ndarray, window: int, dt: float, ids: list[str], path: str | os.PathLike) -> None:
-    """Refuse a station with no window of ``window`` samples (T1) half valid: the bias bound (the largest mean
-    over such a window, :func:`tropobound.noise.bias.window_mean_max`) cannot be formed for it."""
+    """Refuse a station with no window of ``window`` samples (T1) half valid.
+
+    The bias bound (the largest mean over such a window, :func:`tropobound.noise.bias.window_mean_max`) cannot be formed
+    for it.
+    """
     w = max(1, min(int(window), valid.shape[1]))
     c = np.concatenate([np.zeros((valid.shape[0], 1), np.int64), np.cumsum(valid, axis=1)], axis=1)
     best = (c[:, w:] - c[:, :-w]).max(axis=1)
@@ -547,9 +550,10 @@ def validate_source(
 
 
 class _ChunkCheck:
-    """:func:`check_values` of stations ``a:b`` of a source, called once per chunk, perhaps side by side: the
-    warnings and gap summaries are kept by first station, so the result is in station order however the
-    chunks ran."""
+    """:func:`check_values` of stations ``a:b`` of a source, called once per chunk, perhaps side by side.
+
+    The warnings and gap summaries are kept by first station, so the result is in station order however the chunks ran.
+    """
 
     def __init__(self, da: xr.DataArray, ids, times, dt: float, label: str, units: str, limits: tuple) -> None:
         self.da, self.ids, self.times, self.dt, self.label, self.units = da, ids, times, dt, label, units
@@ -558,7 +562,7 @@ class _ChunkCheck:
         self.gaps: dict[int, xr.Dataset] = {}
 
     def __call__(self, a: int, b: int) -> np.ndarray:
-        """The checked values (m) of stations ``a:b``."""
+        """Return the checked values (m) of stations ``a:b``."""
         ids = self.ids
         try:
             raw = np.asarray(self.da.isel(station=slice(a, b)).values, dtype=float)
@@ -592,8 +596,10 @@ class _ChunkCheck:
 def _write_validated_copy(
     block: Callable[[int, int], np.ndarray], header: tuple, step: int, copy_to: str | os.PathLike, warned: dict
 ) -> None:
-    """Write the checked chunks (``block(a, b)`` for stations ``a:b``) as the validated copy, by one thread in
-    order, with one chunk in memory; the plausibility ``warned`` go into its ``plausibility_warnings``."""
+    """Write the checked chunks as the validated copy, by one thread in order, one chunk in memory.
+
+    ``block(a, b)`` checks stations ``a:b``; the plausibility ``warned`` go into the copy's ``plausibility_warnings``.
+    """
     import dask.array as dsa
 
     from tropobound.io.files import atomic_output
@@ -644,7 +650,7 @@ def station_chunk(path: str | os.PathLike | list, variable: str = "residual") ->
 
 
 def open_validated(path: str | os.PathLike | list, variable: str = "residual") -> xr.Dataset:
-    """A validated source as the stages read it: ``residual`` in m on ``(station, time)``, lazily.
+    """Return a validated source as the stages read it: ``residual`` in m on ``(station, time)``, lazily.
 
     For a source that :func:`validate_source` has passed (or its copy, with
     ``variable`` ``"residual"``): only the coordinates are checked again.

@@ -164,7 +164,7 @@ class _Text:
         return _line_at(self.data, pos)
 
     def rows(self, name: str) -> list[tuple[int, str]]:
-        """The data lines of a (small) block with their line numbers; comments and blank lines left out."""
+        """Return the data lines of a (small) block with their line numbers; comments and blank lines left out."""
         if name not in self.blocks:
             return []
         a, b = self.blocks[name]
@@ -183,8 +183,11 @@ _MARK = re.compile(rb"\n[+-]")
 
 
 def sinex_blocks(data: bytes, path: Path) -> _Text:
-    """Find the blocks by their ``+``/``-`` lines: a search for line starts of ``+``, ``-`` and ``%``, so no
-    Python runs per data line (data lines start with a space, comments with ``*``)."""
+    """Find the blocks by their ``+``/``-`` lines.
+
+    A search for line starts of ``+``, ``-`` and ``%``, so no Python runs per data line (data lines start with a space,
+    comments with ``*``).
+    """
     out, current, start = {}, None, 0
     end = data.find(b"\n%=ENDTRO")
     data_end = end if end >= 0 else len(data)
@@ -218,7 +221,7 @@ def _description(rows: list[tuple[int, str]]) -> dict[str, str]:
 
 
 def _columns(desc: dict, version: str, path: Path) -> tuple[list[str], list[float]]:
-    """The solution's parameter names and the factor each value is in (value = SI x factor)."""
+    """Return the solution's parameter names and the factor each value is in (value = SI x factor)."""
     if "TROPO PARAMETER NAMES" in desc:
         names = desc["TROPO PARAMETER NAMES"].split()
         units = desc.get("TROPO PARAMETER UNITS", "").split()
@@ -276,15 +279,17 @@ def _unique(names: list[str]) -> list[str]:
 
 
 def _dtypes(names: list[str]) -> dict[str, object]:
-    """The solution table's columns in their order on the line, with their types."""
+    """Return the solution table's columns in their order on the line, with their types."""
     return {"site": "category", "year": np.int64, "doy": np.int64, "sec": np.int64} | dict.fromkeys(
         _unique(names), np.float64
     )
 
 
 def _solution_table(block: bytes, first: int, names: list[str], path: Path) -> pd.DataFrame:
-    """The block as ``site`` (categorical), ``year``, ``doy``, ``sec`` and the parameters (floats), by a
-    whitespace :func:`pandas.read_csv` (comments and blank lines skipped)."""
+    """Read the block by a whitespace :func:`pandas.read_csv` (comments and blank lines skipped).
+
+    The table has ``site`` (categorical), ``year``, ``doy``, ``sec`` and the parameters (floats).
+    """
     dtypes = _dtypes(names)
     try:
         return pd.read_csv(
@@ -300,11 +305,13 @@ def _solution_table(block: bytes, first: int, names: list[str], path: Path) -> p
 
 
 def solution_block(sx: _Text, names: list[str], path: Path) -> tuple[pd.DataFrame, np.ndarray]:
-    """``TROP/SOLUTION`` read with the parameter ``names`` (which hold ``TROTOT``): the table (:func:`_unique`
-    column names after ``site``, ``year``, ``doy``, ``sec``) and each row's line number in the file; a
-    malformed line, or one without an epoch or ``TROTOT``, is an error naming it. The block is read by its
+    """``TROP/SOLUTION`` read with the parameter ``names`` (which hold ``TROTOT``).
+
+    The table (:func:`_unique` column names after ``site``, ``year``, ``doy``, ``sec``) and each row's line number in
+    the file; a malformed line, or one without an epoch or ``TROTOT``, is an error naming it. The block is read by its
     fixed columns when every line has them (:func:`~tropobound.io.fixed_width.read_fixed_width`), else by
-    :func:`_solution_table`."""
+    :func:`_solution_table`.
+    """
     a, b = sx.blocks["TROP/SOLUTION"]
     block, first = sx.data[a:b], sx.line_of(a)
     df = read_fixed_width(block, _dtypes(names), separators=b":")  # None unless every line is a data line
@@ -345,7 +352,7 @@ def _solution(sx: _Text, names: list[str], factors: list[float], path: Path) -> 
 
 
 def _solution_error(block: bytes, offsets, numbers, names: list[str], path: Path, exc) -> InputError:
-    """The first malformed solution line, found line by line (only once something is wrong)."""
+    """Return the first malformed solution line, found line by line (only once something is wrong)."""
     for off, no in zip(offsets, numbers):
         eol = block.find(b"\n", off)
         parts = block[off : eol if eol >= 0 else None].decode("utf-8", "replace").replace(":", " ").split()
@@ -412,9 +419,12 @@ def _coordinates(sx: _Text, path: Path, version: str) -> pd.DataFrame:
 
 
 def site_ids(sx: _Text, path: Path, dms: bool) -> dict[str, dict]:
-    """``SITE/ID`` approximate positions per site code: ``lat_deg``, ``lon_deg`` (-180..180), ``height_m`` and
-    the description (``name``). SINEX 1.00 gives longitude and latitude as degrees, minutes, seconds then the
-    height (``dms``); SINEX_TRO 2.00 as decimal longitude, latitude, ellipsoidal and sea-level heights."""
+    """``SITE/ID`` approximate positions per site code.
+
+    ``lat_deg``, ``lon_deg`` (-180..180), ``height_m`` and the description (``name``). SINEX 1.00 gives longitude and
+    latitude as degrees, minutes, seconds then the height (``dms``); SINEX_TRO 2.00 as decimal longitude, latitude,
+    ellipsoidal and sea-level heights.
+    """
     rows = {}
     for no, line in sx.rows("SITE/ID"):
         parts = line.split()
@@ -485,7 +495,7 @@ _SITE_BLOCKS = ("SITE/ID", "SITE/COORDINATES", "TROP/STA_COORDINATES")
 
 
 def _head_bytes(path: Path, marker: bytes = b"\n+TROP/SOLUTION", chunk: int = 1 << 16) -> bytes:
-    """The file's text up to ``marker`` (all of it when absent), read in chunks (gzipped or not)."""
+    """Return the file's text up to ``marker`` (all of it when absent), read in chunks (gzipped or not)."""
     opener = gzip.open if path.suffix.lower() == ".gz" else open
     out = bytearray()
     try:
@@ -501,8 +511,9 @@ def _head_bytes(path: Path, marker: bytes = b"\n+TROP/SOLUTION", chunk: int = 1 
 
 
 def sinex_site_codes(path: str | os.PathLike) -> tuple[dict[str, int], tuple]:
-    """The site codes a troposphere SINEX file lists before its solution, and its header's interval, without
-    reading the solution (for planning: a few kilobytes of a file of megabytes).
+    """Return the site codes a SINEX file lists before its solution, and its header's interval.
+
+    The solution is not read (for planning: a few kilobytes of a file of megabytes).
 
     The codes are those of ``SITE/ID``, ``SITE/COORDINATES`` and ``TROP/STA_COORDINATES``: every site of the
     solution is in one of them, since :func:`read_sinex_tro` refuses a solution for a site without
@@ -522,9 +533,10 @@ def sinex_site_codes(path: str | os.PathLike) -> tuple[dict[str, int], tuple]:
 
 
 def resolve_duplicates(tables: list[pd.DataFrame]) -> tuple[pd.DataFrame, pd.Series]:
-    """One estimate per station and epoch from several files: the file whose solution interval is centred
-    nearest the epoch wins (ties, as an epoch at midnight between two daily files: the later file, whose
-    interval it starts); values that agree collapse the same way.
+    """One estimate per station and epoch from several files.
+
+    The file whose solution interval is centred nearest the epoch wins (ties, as an epoch at midnight between two daily
+    files: the later file, whose interval it starts); values that agree collapse the same way.
 
     Each table's ``centre`` column gives the centre of the file each row comes from (per row, so that the
     daily members of an archive count as files; NaT or no column: no centre, ranked last). A ``file_no``
@@ -551,7 +563,7 @@ def resolve_duplicates(tables: list[pd.DataFrame]) -> tuple[pd.DataFrame, pd.Ser
 
 
 def _same_station_and_epoch(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """The rows' order by station and epoch, and which rows share their station and epoch with another."""
+    """Return the rows' order by station and epoch, and which rows share their station and epoch with another."""
     code = pd.Categorical(df["station"]).codes.astype(np.int64)
     t = df["time"].to_numpy("datetime64[ns]").view(np.int64)
     order = np.lexsort((t, code))
@@ -563,8 +575,10 @@ def _same_station_and_epoch(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _ranks(rows: pd.DataFrame) -> dict[str, np.ndarray]:
-    """Sort keys of repeated rows: distance of the epoch from its file's centre, the file's place (later
-    first), the centre (later first)."""
+    """Sort keys of repeated rows.
+
+    Distance of the epoch from its file's centre, the file's place (later first), the centre (later first).
+    """
     centre = rows["centre"].to_numpy("datetime64[ns]") if "centre" in rows else np.full(len(rows), np.datetime64("NaT"))
     dist = np.abs((rows["time"].to_numpy() - centre) / np.timedelta64(1, "s"))
     later = np.where(np.isnat(centre), 0, -centre.astype(np.int64))

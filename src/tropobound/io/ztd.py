@@ -1,6 +1,7 @@
-"""Readers of measured zenith total delays (ZTD): SuomiNet ``.plt`` files, network products
-(:func:`product_rows`: :mod:`tropobound.io.sinex`, :mod:`tropobound.io.networks`), and the gridding
-of per-station tables (:func:`grid_fleet`; the stage that runs it over a network is
+"""Readers of measured zenith total delays (ZTD), and the gridding of per-station tables.
+
+SuomiNet ``.plt`` files, network products (:func:`product_rows`, :mod:`tropobound.io.sinex`,
+:mod:`tropobound.io.networks`), and :func:`grid_fleet` (the stage that runs it over a network is
 :mod:`tropobound.stages.gridding`).
 
 The grid is one uniform time axis for the fleet. Every epoch that is not kept is
@@ -210,7 +211,7 @@ def grid_fleet(
 
 
 def _grid_span(by_site: Mapping[str, pd.DataFrame], span) -> tuple[np.datetime64, np.datetime64]:
-    """The grid's first year start and its end: ``span``, or the whole years of the epochs."""
+    """Return the grid's first year start and its end: ``span``, or the whole years of the epochs."""
     if span is None:
         t_all = pd.concat([d["time"] for d in by_site.values()])
         span = (
@@ -221,7 +222,7 @@ def _grid_span(by_site: Mapping[str, pd.DataFrame], span) -> tuple[np.datetime64
 
 
 def _on_grid(table: pd.DataFrame, cols: tuple, start, step, count: Counter) -> pd.DataFrame:
-    """A site's epochs with their grid index ``k``: missing, off-grid and duplicate epochs counted and dropped.
+    """Return a site's epochs with their grid index ``k``: missing, off-grid and duplicate epochs counted and dropped.
 
     An epoch more than 2 min (or a tenth of the step) off the grid is rejected; duplicates that agree
     collapse to one (``duplicate``), duplicates that disagree are all rejected (``duplicate_conflict``).
@@ -287,7 +288,7 @@ def _met_faults(grid: np.ndarray, p: np.ndarray, p_range, faults, count: Counter
 
 
 def _grid_dataset(vals: dict, sites: list[str], grid: np.ndarray, coords: pd.DataFrame, source: str) -> xr.Dataset:
-    """The gridded fleet with its CF attributes and station coordinates."""
+    """Return the gridded fleet with its CF attributes and station coordinates."""
     at = coords.loc[sites]
     return xr.Dataset(
         {name: (("station", "time"), vals[col], attrs) for col, (name, attrs) in _VARIABLES.items() if col in vals},
@@ -303,14 +304,16 @@ def _grid_dataset(vals: dict, sites: list[str], grid: np.ndarray, coords: pd.Dat
 
 
 def is_plt(path: str | os.PathLike) -> bool:
-    """A SuomiNet file by its suffix (``.plt``, ``.plt.gz``; :func:`read_plt` checks the rest of the name)."""
+    """Whether the path is a SuomiNet file by its suffix, ``.plt`` or ``.plt.gz`` (:func:`read_plt` checks the rest)."""
     return Path(path).name.lower().endswith((".plt", ".plt.gz"))
 
 
 def product_rows(path: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, float | None]:
-    """One network product file (SINEX_TRO, NGL, Bernese): its epochs (``station``, ``time``, ``ztd_mm``, ...,
-    and each row's file centre, ``centre``), the coordinates it gives (indexed by station), its stated
-    sampling interval (s, None when it states none)."""
+    """One network product file (SINEX_TRO, NGL, Bernese).
+
+    Its epochs (``station``, ``time``, ``ztd_mm``, ..., and each row's file centre, ``centre``), the coordinates it
+    gives (indexed by station), its stated sampling interval (s, None when it states none).
+    """
     path = Path(path)
     if is_ngl(path):
         site, sol, coords = read_ngl(path)

@@ -188,7 +188,7 @@ def allan_parameters(T: npt.ArrayLike, adev: npt.ArrayLike) -> dict:
 
 
 def spec_model(kind: str, random_walk: float, bias_instability: float) -> SumModel:
-    """A datasheet's noise figures as a PSD model: white (from ARW/VRW) plus flicker (from bias instability).
+    """Return a datasheet's noise figures as a PSD model: white (from ARW/VRW) plus flicker (from bias instability).
 
     Parameters
     ----------

@@ -44,7 +44,7 @@ def window_mean_max(x: np.ndarray, window: int) -> float:
 
 
 def bias_bounds(segments: pd.DataFrame) -> tuple[dict, pd.DataFrame]:
-    """The fleet's and each station's bias bounds from the segment table (non-fault segments).
+    """Return the fleet's and each station's bias bounds from the segment table (non-fault segments).
 
     Parameters
     ----------

@@ -123,6 +123,7 @@ class BoundFit:
 
     @property
     def model(self) -> FOGM:
+        """The bound as a :class:`~tropobound.noise.models.FOGM`."""
         return FOGM(self.sigma, self.tau)
 
 
@@ -219,7 +220,7 @@ def composite_columns(
     components: tuple[str, ...] = COMPOSITE_COMPONENTS,
     lines: tuple[tuple[float, float], ...] = (),
 ) -> np.ndarray:
-    """Unit sampled PSDs of Eq. 26's components on ``f``: white level 1, FOGM sigma 1, random walk K 1.
+    """Return unit sampled PSDs of Eq. 26's components on ``f``: white level 1, FOGM sigma 1, random walk K 1.
 
     The composite ``level + sigma_G**2 FOGM(1, tau_G) + K**2 RW(1)`` is
     linear in ``x = (level, sigma_G**2, K**2)``: ``A @ x``. ``components``
@@ -248,7 +249,7 @@ def composite_lp(
     components: tuple[str, ...] = COMPOSITE_COMPONENTS,
     lines: tuple[tuple[float, float], ...] = (),
 ) -> tuple[np.ndarray, float]:
-    """The tightest white + FOGM + random-walk bound of an envelope for one FOGM correlation time.
+    """Return the tightest white + FOGM + random-walk bound of an envelope for one FOGM correlation time.
 
     Solves (scipy.optimize.linprog, HiGHS)
 
@@ -290,8 +291,10 @@ def composite_lp(
 
 
 def composite_variance(level: npt.ArrayLike, sigma_g: npt.ArrayLike, lines_var: npt.ArrayLike, dt: float):
-    """A composite bound's variance of one sample, its random walk aside: ``level / dt + sigma_G**2`` plus the
-    lines' variances ``lines_var``, u**2 (elementwise over scan points)."""
+    """Return a composite bound's variance of one sample, its random walk aside.
+
+    ``level / dt + sigma_G**2`` plus the lines' variances ``lines_var``, u**2 (elementwise over scan points).
+    """
     return np.asarray(level) / dt + np.asarray(sigma_g) ** 2 + np.asarray(lines_var)
 
 
@@ -322,8 +325,10 @@ class CompositeFit:
         return SumModel(tuple(parts[c] for c in self.components) + tuple(self.lines))
 
     def inflated(self, db: float, envelope: npt.ArrayLike, f: npt.ArrayLike, dt: float) -> CompositeFit:
-        """Every component's power raised by ``db`` decibels (``level`` x g, ``sigma_g`` and ``K`` x sqrt(g),
-        ``g = 10**(db/10)``, tau_G kept), its margin over ``envelope`` rechecked; the scan kept."""
+        """Raise every component's power by ``db`` decibels and recheck the margin over ``envelope``.
+
+        ``level`` x g, ``sigma_g`` and ``K`` x sqrt(g), ``g = 10**(db/10)``, tau_G kept; the scan kept.
+        """
         if db == 0:
             return self
         g = 10.0 ** (float(db) / 10.0)
@@ -337,8 +342,10 @@ class CompositeFit:
         return dataclasses.replace(out, min_margin_db=margin, margin_frequency=at)
 
     def stationary_variance(self, dt: float) -> float:
-        """What a filter designed with the bound predicts for one sample of the sensor error before any
-        measurement, its random walk aside (:func:`composite_variance`), u**2."""
+        """Return the variance a filter designed with the bound predicts for one sample of the sensor error, u**2.
+
+        Before any measurement, its random walk aside (:func:`composite_variance`).
+        """
         return float(composite_variance(self.level, self.sigma_g, sum(x.sigma**2 for x in self.lines), dt))
 
     def discrete(self, dt: float) -> dict:

@@ -76,6 +76,7 @@ class StateSpace:
 
     @property
     def n(self) -> int:
+        """The number of states."""
         return self.F.shape[0]
 
 
@@ -274,7 +275,7 @@ def fogm_truth(components: list, dt: float, white_var: float = 0.0) -> StateSpac
 
 
 def truth_state_space(model: NoiseModel, dt: float) -> StateSpace:
-    """A noise model as a truth for :func:`joint_covariance`: its states, its white part one more state.
+    """Return a noise model as a truth for :func:`joint_covariance`: its states, its white part one more state.
 
     The model's :meth:`~tropobound.noise.models.NoiseModel.state_space` at
     ``dt``, with the white variance ``R`` made a state of ``phi = 0`` so that
@@ -320,7 +321,7 @@ class GNSSExample:
 
 
 def _tropo_block(model: NoiseModel, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, tuple]:
-    """The model's states as the filter's tropospheric block: ``phi``, ``q``, ``P0`` per state, white variance.
+    """Return the model's states as the filter's tropospheric block: ``phi``, ``q``, ``P0`` per state, white variance.
 
     A FOGM first (one stable state), optionally a random walk (``phi = 1``;
     its unknown start gets ``P0 = 1 m**2``).
@@ -354,7 +355,7 @@ def gnss_example(
     ins: bool = False,
     accel_q_m2_per_s3: float = 1e-6,
 ) -> GNSSExample:
-    """A static GNSS receiver (or an INS-aided one) estimating position, clock and zenith troposphere.
+    """Return a static GNSS receiver (or an INS-aided one) estimating position, clock and zenith troposphere.
 
     Measurements ``z_i = -u_i . p + b + m(el_i) T + eps_i`` for satellites at
     the given elevations and azimuths, with ``m(el) = 1/sin(el)`` (the
@@ -586,8 +587,9 @@ def error_covariances_from_series(
 def error_moments_from_series(
     hs: tuple[np.ndarray, ...], u: np.ndarray, max_gap: int = 12
 ) -> list[tuple[np.ndarray, np.ndarray, int] | None]:
-    """The error's sample covariance with the series' mean removed, and its second moment with the mean kept,
-    for several filters driven by one series, in one pass.
+    """Return the error's sample covariance (mean removed) and second moment (mean kept) of several filters.
+
+    The filters are driven by one series, in one pass.
 
     With ``y`` the series less its mean ``m``, each filter's error over the
     summed outputs ``k = L .. N-1`` of a run is ``e[k] + m s`` (``s = sum_l
@@ -692,7 +694,7 @@ def tropo_covariance(ex: GNSSExample, K: np.ndarray, model: NoiseModel, dt: floa
 
 
 def check_coordinates(ex: GNSSExample, K: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """The filter's predicted covariance with the tropospheric state compared with the whole zenith residual.
+    """Return the filter's predicted covariance with the tropospheric state compared with the whole zenith residual.
 
     A design whose model has a white part ``w`` (variance per sample)
     estimates only the FOGM part ``T`` of the residual ``u = T + w``; the
@@ -724,7 +726,7 @@ def check_coordinates(ex: GNSSExample, K: np.ndarray, P: np.ndarray) -> np.ndarr
 
 
 def mission_variances(models: Sequence[NoiseModel], dt: float, duration: float, sigma_range_m: float) -> np.ndarray:
-    """The zenith tropospheric variance the worked example's filter predicts at the end of a mission, per model.
+    """Return the zenith tropospheric variance the worked example's filter predicts at the end of a mission, per model.
 
     Each model is the design of :func:`gnss_example` (six satellites,
     ranging noise ``sigma_range_m``, measurements every ``dt`` s), started

@@ -91,6 +91,7 @@ class DiscreteModel:
 
     @property
     def n(self) -> int:
+        """The number of states."""
         return self.F.shape[0]
 
 
@@ -108,11 +109,14 @@ class NoiseModel(Protocol):
     finite-dimensional form, such as flicker noise, raise ``TypeError``).
     """
 
-    def psd(self, f: npt.ArrayLike) -> np.ndarray: ...
+    def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        """Return the continuous two-sided PSD at ``f`` (Hz), (units)**2/Hz."""
 
-    def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray: ...
+    def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        """Return the PSD of the process sampled every ``dt`` seconds, aliasing included, at ``f`` (Hz)."""
 
-    def state_space(self, dt: float) -> DiscreteModel: ...
+    def state_space(self, dt: float) -> DiscreteModel:
+        """Return the exact discrete-time state-space form at step ``dt`` (s)."""
 
 
 @dataclass(frozen=True)
@@ -177,9 +181,11 @@ class WhiteNoise:
         return cls(level=n0 / 2.0)
 
     def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        """Return the flat PSD ``level`` at every ``f``."""
         return np.full(np.shape(f), float(self.level))
 
     def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        """Return the sampled PSD: the continuous one (white noise is its own sampled form)."""
         return self.psd(f)
 
     def variance(self, dt: float) -> float:
@@ -203,11 +209,13 @@ class RandomWalk:
     K: float
 
     def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        """Return the random walk's PSD ``(K / (2 pi f))**2`` at ``f`` (Hz); infinite at 0."""
         f = np.asarray(f, dtype=float)
         with np.errstate(divide="ignore"):
             return (self.K / (TWO_PI * f)) ** 2
 
     def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        """Return the sampled random walk's PSD ``(K dt)**2 / (4 sin(pi f dt)**2)`` at ``f`` (Hz)."""
         f = np.asarray(f, dtype=float)
         with np.errstate(divide="ignore"):
             return (self.K * dt) ** 2 / (4.0 * np.sin(np.pi * f * dt) ** 2)
@@ -236,14 +244,17 @@ class Flicker:
     sigma_f: float
 
     def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        """Return the flicker PSD ``sigma_f**2 / (2 pi |f|)`` at ``f`` (Hz); infinite at 0."""
         f = np.abs(np.asarray(f, dtype=float))
         with np.errstate(divide="ignore"):
             return self.sigma_f**2 / (TWO_PI * f)
 
     def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        """Return the sampled PSD: the continuous one (flicker noise has no exact sampled form)."""
         return self.psd(f)
 
     def state_space(self, dt: float) -> DiscreteModel:
+        """Refuse: flicker noise has no finite-dimensional state-space form (bound it, Section 5.2)."""
         raise TypeError("flicker noise has no finite-dimensional state-space form: bound it (Section 5.2)")
 
 
@@ -274,6 +285,7 @@ class SpectralLine:
     zeta: float
 
     def __post_init__(self) -> None:
+        """Refuse a line without ``f0 > 0``, ``0 < zeta < 1`` and ``sigma >= 0``."""
         if not (self.f0 > 0 and 0 < self.zeta < 1 and self.sigma >= 0):
             raise ValueError(f"a spectral line needs f0 > 0, 0 < zeta < 1, sigma >= 0; got {self}")
 
@@ -287,12 +299,16 @@ class SpectralLine:
         return 4.0 * self.zeta * self._w0**3 * self.sigma**2
 
     def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        """Return the line's PSD at ``f`` (Hz): a second-order resonance at ``f0`` with damping ``zeta``."""
         w = TWO_PI * np.asarray(f, dtype=float)
         return self.q / ((self._w0**2 - w**2) ** 2 + (2.0 * self.zeta * self._w0 * w) ** 2)
 
     def state_space(self, dt: float) -> DiscreteModel:
-        """Exact discretisation: ``F = expm(A dt)``, ``Q`` by Van Loan's method, ``P0`` stationary
-        (``diag(sigma**2, w0**2 sigma**2)``: the line and its rate are uncorrelated)."""
+        """Exact discretisation.
+
+        ``F = expm(A dt)``, ``Q`` by Van Loan's method, ``P0`` stationary (``diag(sigma**2, w0**2 sigma**2)``: the line
+        and its rate are uncorrelated).
+        """
         w0, z = self._w0, self.zeta
         A = np.array([[0.0, 1.0], [-(w0**2), -2.0 * z * w0]])
         Bq = np.array([[0.0, 0.0], [0.0, self.q]])
@@ -304,8 +320,10 @@ class SpectralLine:
         return DiscreteModel(F, Q, np.array([[1.0, 0.0]]), 0.0, P0, ("line", "line_rate"))
 
     def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
-        """PSD of the sampled line (an ARMA(2, 1)), exactly the aliased sum of :meth:`psd`:
-        ``dt H (zI - F)^-1 Q (zI - F)^-H H^T`` on the unit circle, ``z = exp(2 pi i f dt)``."""
+        """PSD of the sampled line (an ARMA(2, 1)), exactly the aliased sum of :meth:`psd`.
+
+        ``dt H (zI - F)^-1 Q (zI - F)^-H H^T`` on the unit circle, ``z = exp(2 pi i f dt)``.
+        """
         d = self.state_space(dt)
         z = np.exp(2j * np.pi * np.asarray(f, dtype=float) * dt)
         (a, b), (c, e) = d.F
@@ -321,13 +339,15 @@ class SumModel:
     components: tuple = field(default_factory=tuple)
 
     def psd(self, f: npt.ArrayLike) -> np.ndarray:
+        """Return the sum of the components' PSDs at ``f`` (Hz)."""
         return sum((c.psd(f) for c in self.components), np.zeros(np.shape(f)))
 
     def sampled_psd(self, f: npt.ArrayLike, dt: float) -> np.ndarray:
+        """Return the sum of the components' sampled PSDs at ``f`` (Hz)."""
         return sum((c.sampled_psd(f, dt) for c in self.components), np.zeros(np.shape(f)))
 
     def state_space(self, dt: float) -> DiscreteModel:
-        """The components' states side by side (block diagonal), their white parts summed."""
+        """Return the components' states side by side (block diagonal), their white parts summed."""
         parts = [c.state_space(dt) for c in self.components]
         return DiscreteModel(
             sla.block_diag(*[p.F for p in parts]).reshape(sum(p.n for p in parts), -1),
@@ -349,7 +369,7 @@ _KINDS = {
 
 
 def model_components(model: NoiseModel) -> list[dict]:
-    """A model as a list of ``{"kind": ..., parameter: value}`` records (the model JSON's ``components``)."""
+    """Return a model as a list of ``{"kind": ..., parameter: value}`` records (the model JSON's ``components``)."""
     comps = model.components if isinstance(model, SumModel) else (model,)
     out = []
     for c in comps:
@@ -374,7 +394,7 @@ def model_from_components(records: list[dict]) -> NoiseModel:
 
 
 def scaled(model: NoiseModel, db: float) -> NoiseModel:
-    """The model with its PSD raised by ``db`` decibels at every frequency (an inflated bound).
+    """Return the model with its PSD raised by ``db`` decibels at every frequency (an inflated bound).
 
     Every component's power is multiplied by ``g = 10**(db/10)``: a FOGM's
     ``sigma`` and a random walk's ``K`` by ``sqrt(g)`` (``tau`` kept), white

@@ -1,5 +1,8 @@
-"""Planning the workflow's jobs before any job runs: each file's inventory, and the DAG's runs, batches,
-resources, targets and the keys each rule reads (:class:`Plan`, what ``workflow/rules/common.smk`` asks)."""
+"""Planning the workflow's jobs before any job runs.
+
+Each file's inventory, and the DAG's runs, batches, resources, targets and the keys each rule reads (:class:`Plan`, what
+``workflow/rules/common.smk`` asks).
+"""
 
 from tropobound.plan.dag import (
     AUTO_BATCH,

@@ -58,8 +58,11 @@ VERIFY_JOBS = 40
 
 
 def _planning(method: Callable) -> Callable:
-    """Turn the package's :class:`ConfigError` and :class:`InputError` into the plan's ``error`` (Snakemake's
-    ``WorkflowError``, which it reports without a traceback)."""
+    """Turn the package's input and configuration errors into the plan's ``error``.
+
+    :class:`ConfigError` and :class:`InputError` become Snakemake's ``WorkflowError``, which it reports without a
+    traceback.
+    """
 
     @functools.wraps(method)
     def wrapper(self: Plan, *args, **kwargs):
@@ -86,7 +89,7 @@ def _once(method: Callable) -> Callable:
 
 
 def batch_label(b: int) -> str:
-    """The ``{batch}`` (and ``{group}``) wildcard of job ``b``: five digits."""
+    """Return the ``{batch}`` (and ``{group}``) wildcard of job ``b``: five digits."""
     return f"{b:05d}"
 
 
@@ -140,15 +143,15 @@ class Plan:
 
     @_once
     def ztd_groups(self) -> list[list[int]]:
-        """The measured-delay files (by place in the inventory) cut into ``ztd_parse`` jobs of ``ztd.group_mb``."""
+        """Return the files (by place in the inventory) cut into ``ztd_parse`` jobs of ``ztd.group_mb``."""
         return ztd_file_groups(self.inventory(), float(self.config["ztd"]["group_mb"]))
 
     def ztd_group_labels(self) -> list[str]:
-        """The ``{group}`` wildcard of every parsing job."""
+        """Return the ``{group}`` wildcard of every parsing job."""
         return [batch_label(g) for g in range(len(self.ztd_groups()))]
 
     def ztd_group_files(self, wildcards) -> list[str]:
-        """The files of parsing job ``wildcards.group``."""
+        """Return the files of parsing job ``wildcards.group``."""
         return [self.inventory()[k].path for k in self.ztd_groups()[int(wildcards.group)]]
 
     def ztd_group_numbers(self, wildcards) -> list[int]:
@@ -161,13 +164,15 @@ class Plan:
         return max(sizes) if largest else sum(sizes)
 
     def ztd_batch_rows(self, wildcards) -> list[str]:
-        """The parsed groups that hold a station of batch ``wildcards.batch`` (all of them for network files)."""
+        """Return the parsed groups that hold a station of batch ``wildcards.batch`` (all of them for network files)."""
         groups = groups_of_stations(self.inventory(), self.ztd_groups(), self.batch_members(wildcards))
         return [f"results/ztd/parsed/{batch_label(g)}.parquet" for g in groups]
 
     def ztd_batch_screen(self, wildcards) -> dict:
-        """The screening keys of ``ztd`` for one batch: per-station entries of its own stations only (an edit
-        of one station's barometer reruns that station's batch)."""
+        """Return the screening keys of ``ztd`` for one batch.
+
+        Per-station entries of its own stations only (an edit of one station's barometer reruns that station's batch).
+        """
         members = set(self.batch_members(wildcards))
         ztd = self.config["ztd"]
         return {
@@ -178,7 +183,7 @@ class Plan:
         }
 
     def gpt2w_grid(self) -> str:
-        """The configured GPT2w grid, else the project's shared copy where it exists, else ``""``."""
+        """Return the configured GPT2w grid, else the project's shared copy where it exists, else ``""``."""
         if self.config["ztd"]["gpt2w_grid"]:
             return self.config["ztd"]["gpt2w_grid"]
         return str(self.shared_gpt2w) if self.shared_gpt2w and self.shared_gpt2w.exists() else ""
@@ -188,7 +193,7 @@ class Plan:
     @_once
     @_planning
     def residual_source(self) -> str | list[str]:
-        """The configured residuals: a netCDF file, a zarr store, or a glob pattern of netCDF files (sorted)."""
+        """Return the configured residuals: a netCDF file, a zarr store, or a glob pattern of netCDF files (sorted)."""
         spec = check_path(self.config["residuals"], "residuals")
         if not glob.has_magic(spec):
             return spec
@@ -204,7 +209,7 @@ class Plan:
         return [("", "results/", self.residual_source() if self.config["residuals"] else SYNTHETIC_INPUT)]
 
     def residual_batches(self, model: str) -> list[str]:
-        """The residual files of a run from measured delays: one per station batch."""
+        """Return the residual files of a run from measured delays: one per station batch."""
         return [f"results/residuals/{model}/{b}.nc" for b in self.batch_labels()]
 
     def run_values(self) -> list[str]:
@@ -212,12 +217,12 @@ class Plan:
         return [f"{m}/" for m in self.config["ztd"]["models"]] if self.from_ztd() else [""]
 
     def run_input(self, wildcards):
-        """The residual file (or files) of the run ``wildcards.run``."""
+        """Return the residual file (or files) of the run ``wildcards.run``."""
         return {prefix[len("results/") :]: inp for _name, prefix, inp in self.runs()}[wildcards.run]
 
     @staticmethod
     def run_name(wildcards) -> str:
-        """The run's name: its model, or ``""``."""
+        """Return the run's name: its model, or ``""``."""
         return wildcards.run.rstrip("/")
 
     @_once
@@ -252,21 +257,21 @@ class Plan:
         return station_chunk(self.residual_source(), self.config["variable"]) > self.batch_size(len(self.stations()))
 
     def source_variable(self, wildcards) -> str:
-        """The residual variable of a run's input (residuals from measured delays always say ``residual``)."""
+        """Return the residual variable of a run's input (residuals from measured delays always say ``residual``)."""
         return "residual" if wildcards.run else self.config["variable"]
 
     def residual_store(self, wildcards):
-        """What the stages read once validation has passed: the input itself, or its validated copy."""
+        """Return what the stages read once validation has passed: the input itself, or its validated copy."""
         return f"results/{wildcards.run}data/residuals.nc" if self.copies_input() else self.run_input(wildcards)
 
     def batch_store(self, wildcards):
-        """What a PSD batch reads: a run from measured delays has its batch's own residual file."""
+        """Return what a PSD batch reads: a run from measured delays has its batch's own residual file."""
         if self.from_ztd():
             return f"results/residuals/{self.run_name(wildcards)}/{wildcards.batch}.nc"
         return self.residual_store(wildcards)
 
     def store_variable(self, wildcards) -> str:
-        """The residual variable of what the stages read."""
+        """Return the residual variable of what the stages read."""
         return "residual" if self.copies_input() else self.source_variable(wildcards)
 
     def validation_outputs(self) -> dict[str, str]:
@@ -277,8 +282,11 @@ class Plan:
     # batches and resources
 
     def batch_size(self, n_stations: int) -> int:
-        """Stations per PSD job: ``psd.batch_size``, or for ``auto`` about n/16 within :data:`AUTO_BATCH`,
-        divided by the record's length in years (a job holds its stations' whole records)."""
+        """Stations per PSD job.
+
+        ``psd.batch_size``, or for ``auto`` about n/16 within :data:`AUTO_BATCH`, divided by the record's length in
+        years (a job holds its stations' whole records).
+        """
         size = self.config["psd"]["batch_size"]
         if size == "auto":
             lo, hi = AUTO_BATCH
@@ -293,7 +301,7 @@ class Plan:
         return [ids[i : i + size] for i in range(0, len(ids), size)]
 
     def batch_labels(self) -> list[str]:
-        """The ``{batch}`` wildcard of every PSD job."""
+        """Return the ``{batch}`` wildcard of every PSD job."""
         return [batch_label(b) for b in range(len(self.batches()))]
 
     def batch_members(self, wildcards) -> list[str]:
@@ -301,14 +309,16 @@ class Plan:
         return self.batches()[int(wildcards.batch)]
 
     def batch_files(self, suffix: str) -> Callable:
-        """An input function: every batch's file ``psd/batches/{batch}{suffix}`` of the run ``{run}``."""
+        """Return an input function: every batch's file ``psd/batches/{batch}{suffix}`` of the run ``{run}``."""
         return lambda wildcards: [f"results/{wildcards.run}psd/batches/{b}{suffix}" for b in self.batch_labels()]
 
     @_once
     def verify_groups(self) -> dict[str, list[str]]:
-        """PSD batch labels grouped into Kalman-check jobs of at least :data:`VERIFY_MIN_STATIONS` stations, or
-        n/:data:`VERIFY_JOBS` for a fleet of n (10,000 stations make 40 jobs, not 157), divided by the
-        record's length in years (a job holds its stations' records)."""
+        """Return the PSD batch labels grouped into Kalman-check jobs.
+
+        At least :data:`VERIFY_MIN_STATIONS` stations a job, or n/:data:`VERIFY_JOBS` for a fleet of n (10,000 stations
+        make 40 jobs, not 157), divided by the record's length in years (a job holds its stations' records).
+        """
         labels = self.batch_labels()
         size = len(self.batches()[0]) if self.batches() else 1
         want = max(VERIFY_MIN_STATIONS, -(-len(self.stations()) // VERIFY_JOBS)) / self.config_years()
@@ -316,7 +326,7 @@ class Plan:
         return {labels[i]: labels[i : i + k] for i in range(0, len(labels), k)}
 
     def verify_group_segments(self, wildcards) -> list[str]:
-        """The segment tables of the PSD batches of Kalman-check job ``wildcards.batch``."""
+        """Return the segment tables of the PSD batches of Kalman-check job ``wildcards.batch``."""
         return [f"results/{wildcards.run}psd/batches/{b}.segments.csv" for b in self.verify_groups()[wildcards.batch]]
 
     def verify_group_members(self, wildcards) -> list[str]:
@@ -324,8 +334,10 @@ class Plan:
         return [s for b in self.verify_groups()[wildcards.batch] for s in self.batches()[int(b)]]
 
     def psd_batch_mem_mb(self, wildcards, attempt: int) -> int:
-        """Memory of a PSD job (MB): a base plus 4 MB per station-year of 5-min data (measured: 350, 500 and
-        820 MB at 64, 128 and 256), doubled on a retry."""
+        """Return the memory of a PSD job (MB): a base plus 4 MB per station-year of 5-min data.
+
+        Measured: 350, 500 and 820 MB at 64, 128 and 256 station-years. Doubled on a retry.
+        """
         return int((400 + 4 * len(self.batch_members(wildcards)) * self.config_years()) * attempt)
 
     def psd_batch_runtime(self, wildcards, attempt: int) -> int:
@@ -345,7 +357,7 @@ class Plan:
         return max(1.0, float(span) / 365)
 
     def run_targets(self, prefix: str) -> list[str]:
-        """What a run leaves: the model (written by ``verify``, with its verdict), the envelope, tables, the check."""
+        """Return what a run leaves: the model (written by ``verify``, with its verdict), envelope, tables, check."""
         return [
             f"{prefix}envelope.nc",
             f"{prefix}model/fleet_model.json",
@@ -364,11 +376,11 @@ class Plan:
     # the keys each rule reads
 
     def psd_settings(self) -> dict:
-        """The ``psd`` keys that shape a PSD (not ``threads`` or ``batch_size``, which only say how it is run)."""
+        """Return the ``psd`` keys that shape a PSD (not ``threads`` or ``batch_size``: how it is run)."""
         return {k: self.config["psd"][k] for k in ("estimator", "pad_factor", "confidence")}
 
     def model_settings(self) -> dict:
-        """The configuration a fleet model depends on: recorded in its provenance, a rerun trigger of the fit."""
+        """Return the configuration a fleet model depends on: recorded in its provenance, a rerun trigger of the fit."""
         c = self.config
         keys = ("residuals", "variable", "ztd", "window", "segmentation", "classification", "validation", "bound")
         ztd = {k: v for k, v in c["ztd"].items() if k != "group_mb"}  # how the files are read, not what
@@ -376,8 +388,11 @@ class Plan:
         return {**{k: c[k] for k in keys}, "ztd": ztd, "bound": bound, "psd": self.psd_settings()}
 
     def fit_settings(self) -> dict:
-        """The ``bound`` keys a fit depends on (not ``margin_db``, which only ``fit_bound`` applies, nor the
-        coverage level, which only the calibration's quantile reads)."""
+        """Return the ``bound`` keys a fit depends on.
+
+        Not ``margin_db``, which only ``fit_bound`` applies, nor the coverage level, which only the calibration's
+        quantile reads.
+        """
         skip = ("margin_db", "coverage", "coverage_strict", "groups")
         return {k: v for k, v in self.config["bound"].items() if k not in skip}
 
@@ -386,33 +401,33 @@ class Plan:
         return group_settings(self.config["bound"].get("groups"))
 
     def season_settings(self) -> list | None:
-        """The seasons a PSD job cuts its segments at (``bound.groups`` by season), else None."""
+        """Return the seasons a PSD job cuts its segments at (``bound.groups`` by season), else None."""
         g = self.groups_settings()
         return g["seasons"] if g and g["by"] == "season" else None
 
     def imu_settings(self, *keys: str) -> dict:
-        """The ``imu`` keys a rule uses (so that ``imu.threads`` or ``imu.in_report`` rerun nothing)."""
+        """Return the ``imu`` keys a rule uses (so that ``imu.threads`` or ``imu.in_report`` rerun nothing)."""
         return {k: self.config["imu"][k] for k in keys}
 
     def cache_dir(self) -> str:
-        """The content-addressed cache of the fit's programs, the Kalman check and the pages (``""``: off)."""
+        """Return the content-addressed cache of the fit's programs, the Kalman check and the pages (``""``: off)."""
         return self.config["cache"]["dir"] if self.config["cache"]["enabled"] else ""
 
     @_planning
     def monitor_model(self, wildcards=None) -> str:
-        """The deployed model ``monitor.model`` (refused when it is one of this run's results)."""
+        """Return the deployed model ``monitor.model`` (refused when it is one of this run's results)."""
         return deployed_model_path(self.config["monitor"]["model"])
 
     # inertial sensors
 
     def imu_synthetic_names(self) -> list[str]:
-        """The synthetic default recordings' names."""
+        """Return the synthetic default recordings' names."""
         return [f"synthetic_{k:02d}" for k in range(int(self.config["imu"]["synthetic"]["n_recordings"]))]
 
     @_once
     @_planning
     def imu_recordings(self) -> dict[str, str]:
-        """Recording name (file stem) -> path: the ``imu.recordings`` globs, else the synthetic default."""
+        """Return each recording's path by its name (file stem): ``imu.recordings``, else the synthetic default."""
         patterns = self.config["imu"]["recordings"]
         if not patterns:
             return {r: f"resources/imu/{r}.nc" for r in self.imu_synthetic_names()}

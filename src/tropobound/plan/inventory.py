@@ -107,8 +107,10 @@ def _entry(path: Path) -> tuple[str, tuple[str, ...], tuple[int, int]]:
 
 
 def ztd_inventory(paths: Iterable[str | os.PathLike]) -> list[FileInventory]:
-    """The inventory of every file, in the sorted order of ``paths``; SuomiNet files and network products in
-    one run are an error (one run takes one kind of input)."""
+    """Return the inventory of every file, in the sorted order of ``paths``.
+
+    SuomiNet files and network products in one run are an error (one run takes one kind of input).
+    """
     out = []
     for p in sorted(map(str, paths)):
         kind, ids, years = _entry(Path(p))
@@ -128,8 +130,9 @@ def inventory_years(inventory: Sequence[FileInventory]) -> float:
 
 
 def ztd_file_groups(inventory: Sequence[FileInventory], max_text_mb: float) -> list[list[int]]:
-    """The files (by their place in ``inventory``) cut into ``ztd_parse`` jobs of at most ``max_text_mb`` of
-    text each (a single larger file is a job of its own).
+    """Cut the files into ``ztd_parse`` jobs of at most ``max_text_mb`` of text each.
+
+    The files by their place in ``inventory``; a single larger file is a job of its own.
 
     One-station files (SuomiNet, NGL) go by station, a station's files always in one job, stations in
     their sorted order; network files (SINEX, Bernese) in their sorted order (days, weeks).
@@ -158,13 +161,13 @@ def ztd_file_groups(inventory: Sequence[FileInventory], max_text_mb: float) -> l
 def groups_of_stations(
     inventory: Sequence[FileInventory], groups: Sequence[Sequence[int]], stations: Iterable[str]
 ) -> list[int]:
-    """The groups (by place in ``groups``) holding a file of any of ``stations``: what a batch's gridding reads."""
+    """Return the groups (by place) holding a file of any of ``stations``: what a batch's gridding reads."""
     want = set(stations)
     return [g for g, files in enumerate(groups) if any(want.intersection(inventory[k].stations) for k in files)]
 
 
 def deployed_model_path(value: str | None, run_dir: str | os.PathLike = ".") -> str:
-    """The ``monitor.model`` file, refused when unset, absent, or among the run's own results.
+    """Return the ``monitor.model`` file, refused when unset, absent, or among the run's own results.
 
     A model under the run's ``results/`` is an output of the run's rules: a
     run could rewrite the very model it is monitoring against. Copy a

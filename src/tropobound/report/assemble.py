@@ -108,8 +108,11 @@ _NAME_PREFIX = {"fig4": "envelope"}
 
 
 def figure_kind(name: str) -> str:
-    """The kind (:data:`FIGURE_KINDS`) of a figure named as :func:`draw_figures` and :func:`assemble_reports`
-    name them (``fig4_fleet``, ``station_psds_mops_003``, ``window``, ...)."""
+    """Return the kind (:data:`FIGURE_KINDS`) of a figure by its name.
+
+    Names as :func:`draw_figures` and :func:`assemble_reports` give them (``fig4_fleet``, ``station_psds_mops_003``,
+    ``window``, ...).
+    """
     for kind in sorted(FIGURE_KINDS, key=len, reverse=True):
         if name == kind or name.startswith(kind + "_"):
             return kind
@@ -120,8 +123,10 @@ def figure_kind(name: str) -> str:
 
 
 def figure_labels(figdir: str | Path, name: str) -> dict[str, str]:
-    """Snakemake report labels of figure ``name`` (its file stem) of ``figdir``: what it shows, the run, and
-    the stations on it (``FIGURE_INDEX``, written by :func:`assemble_reports`)."""
+    """Snakemake report labels of figure ``name`` (its file stem) of ``figdir``.
+
+    What it shows, the run, and the stations on it (``FIGURE_INDEX``, written by :func:`assemble_reports`).
+    """
     rec = {r["name"]: r for r in json.loads((Path(figdir) / FIGURE_INDEX).read_text())}[name]
     kind = rec["kind"]
     stations = rec.get("stations") or []
@@ -133,7 +138,7 @@ def figure_labels(figdir: str | Path, name: str) -> dict[str, str]:
 
 
 def figure_category(name: str) -> str:
-    """The Snakemake report category of figure ``name``."""
+    """Return the Snakemake report category of figure ``name``."""
     return FIGURE_KINDS[figure_kind(name)][0]
 
 
@@ -144,7 +149,7 @@ STATION_CAPTIONS = {
 
 
 def stations_to_draw(margins, segments, closest: int | None) -> list[str]:
-    """The stations that get pages: the ``closest`` to the bound, and every station with a fault or an unstable segment.
+    """Return the stations that get pages: the ``closest`` to the bound, and any with a fault or an unstable segment.
 
     In the order of ``margins`` (closest first); ``closest=None`` draws every station.
     """
@@ -309,13 +314,13 @@ class _Report:
         self.sections: dict[str, Section] = {}  # by title
 
     def html_section(self, title: str) -> Section:
-        """The HTML page's section of this title, opened at its first use."""
+        """Return the HTML page's section of this title, opened at its first use."""
         if title not in self.sections:
             self.sections[title] = Section(anchor(title), title)
         return self.sections[title]
 
     def add(self, section: str, caption: str, png_path: Path, pdf: bytes, kind: str, run: str, stations=()) -> None:
-        """A figure already under ``figures/``: its PDF page, its HTML block (loading the PNG beside it)."""
+        """Add a figure already under ``figures/``: its PDF page, its HTML block (loading the PNG beside it)."""
         self.figures.append(png_path)
         self.records.append({"name": png_path.stem, "kind": kind, "run": run, "stations": list(stations)})
         title = FIGURE_KINDS[kind][1] + (f": {', '.join(stations)}" if stations else "")
@@ -325,14 +330,14 @@ class _Report:
         self.html_section(section).blocks.append(block)
 
     def copy(self, src: Path, d: dict) -> None:
-        """A figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
+        """Add a figure drawn earlier (an ``index.json`` entry of ``src``): its PNG copied, its PDF page merged."""
         shutil.copyfile(src / d["png"], self.figdir / d["png"])
         kind = d.get("kind") or figure_kind(d["name"])
         pdf = (src / d["pdf"]).read_bytes()
         self.add(d["section"], d["caption"], self.figdir / d["png"], pdf, kind, d.get("run", ""), d.get("stations", ()))
 
     def add_new(self, fig: Figure, name: str, section: str, caption: str, kind: str, run: str = "") -> None:
-        """A figure drawn here: rendered, written under ``figures/`` and added."""
+        """Render a figure drawn here, write it under ``figures/`` and add it."""
         png, pdf = render(fig)
         (self.figdir / f"{name}.png").write_bytes(png)
         self.add(section, caption, self.figdir / f"{name}.png", pdf, kind, run)
@@ -426,7 +431,7 @@ COVERAGE_CAPTION = (
 
 
 def _run_plots(run: RunSummary, head: str) -> list:
-    """The run's interactive plots: the frontier and the station map, where the run has them."""
+    """Return the run's interactive plots: the frontier and the station map, where the run has them."""
     blocks = []
     if run.frontier is not None:
         blocks.append(
@@ -450,7 +455,7 @@ def _run_plots(run: RunSummary, head: str) -> list:
 
 
 def _run_tables(run: RunSummary) -> list[tuple[str, pd.DataFrame]]:
-    """The run's tables (all rows in both the PDF and the page), before the ranked station tables."""
+    """Return the run's tables (all rows in both the PDF and the page), before the ranked station tables."""
     coverage = (
         [
             ("What each conservative step costs in sigma", conservatism_table(run.model)),
@@ -479,7 +484,7 @@ def _run_tables(run: RunSummary) -> list[tuple[str, pd.DataFrame]]:
 
 
 def _method_figures(rep: _Report, runs: list[RunSummary]) -> None:
-    """The Langel window of the first run (Figure 2) and, for several runs, the bounds compared."""
+    """Add the Langel window of the first run (Figure 2) and, for several runs, the bounds compared."""
     if runs:
         m0 = runs[0].model
         rep.add_new(
@@ -500,7 +505,7 @@ def _method_figures(rep: _Report, runs: list[RunSummary]) -> None:
 
 
 def _add_groups(run: RunSummary, head: str, table_section, add_new, html_section) -> None:
-    """The run's bounds per group: their table, one figure of all the bounds and (station groups) a map."""
+    """Add the run's bounds per group: their table, one figure of all the bounds and (station groups) a map."""
     title = f"Bounds per group: {run_title(run)}"
     excluded = run.groups[0].get("season_pieces_excluded")
     note = f" ({excluded} season pieces shorter than a segment's minimum length excluded)" if excluded else ""
@@ -528,7 +533,7 @@ def _add_groups(run: RunSummary, head: str, table_section, add_new, html_section
 
 
 def _card(run: RunSummary, head: str) -> Card:
-    """The run's one-screen summary: its model, the Kalman check's verdict, Figure 4 to zoom."""
+    """Return the run's one-screen summary: its model, the Kalman check's verdict, Figure 4 to zoom."""
     m, v = run.model, run.verify
     return Card(
         title=run_title(run),
@@ -575,7 +580,7 @@ def build_reports(
 
 
 def draw_imu_figures(imu: ImuOutputs, out_dir: str | Path) -> list[dict]:
-    """The IMU section's figures (PNG + placed PDF page) and ``index.json``, like :func:`draw_figures`."""
+    """Return the IMU section's figures (PNG + placed PDF page) and ``index.json``, like :func:`draw_figures`."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     index = []

@@ -1,5 +1,7 @@
-"""The report's figures: Figure 4 (segment PSDs, envelope, bound), the frontier, the Langel window
-(Figure 2), per-station series and PSDs, the Kalman check, models compared, the IMU figures (Figure 5).
+"""The report's figures.
+
+Figure 4 (segment PSDs, envelope, bound), the frontier, the Langel window (Figure 2), per-station series and PSDs, the
+Kalman check, models compared, the IMU figures (Figure 5).
 
 Figures are matplotlib ``Figure`` objects drawn without pyplot (so importing this module leaves
 the user's backend alone), sized for print.
@@ -72,11 +74,12 @@ def _minmax(t: np.ndarray, y: np.ndarray, bins: int = 2000) -> tuple[np.ndarray,
 
 
 def run_title(run: RunOutputs | RunSummary) -> str:
+    """Return how the report names a run: its name, or the fleet run."""
     return f"run '{run.name}'" if run.name else "fleet run"
 
 
 def bound_label(model: dict) -> str:
-    """The bound's parameters in words: ``FOGM bound: sigma = 14.46 cm, tau = 6.24 h`` (+ the white sd)."""
+    """Return the bound's parameters in words: ``FOGM bound: sigma = 14.46 cm, tau = 6.24 h`` (+ the white sd)."""
     name, sigma_cm, tau_h = BOUND_NAMES[model["model"]], 100 * model["sigma_m"], model["tau_s"] / 3600
     text = f"{name} bound: sigma = {sigma_cm:.2f} cm, tau = {tau_h:.2f} h"
     if model.get("white_var_m2", 0.0) > 0:
@@ -85,7 +88,7 @@ def bound_label(model: dict) -> str:
 
 
 def envelope_of(model: dict) -> str:
-    """What the fleet envelope is the maximum of (``psd.confidence``, recorded in the model as ``psd_confidence``)."""
+    """Return what the fleet envelope is the maximum of (``psd.confidence``, the model's ``psd_confidence``)."""
     p = float(model.get("psd_confidence", 0.0))
     return f"the segments' upper {p:g} confidence limits" if p else "the segment PSDs"
 
@@ -96,7 +99,7 @@ def envelope_label(model: dict) -> str:
 
 
 def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict:
-    """The arrays and labels a fleet figure (``kind`` "envelope", "frontier" or "overview") is drawn from.
+    """Return the arrays and labels a fleet figure (``kind`` "envelope", "frontier" or "overview") is drawn from.
 
     Like :func:`station_page_data`, the figure's cache key is computed from
     them: after a rerun that changes none of them the figure is read back.
@@ -149,7 +152,7 @@ def fleet_figure_data(run: RunOutputs, kind: str, margins: pd.DataFrame) -> dict
 
 
 def _unstable_data(env) -> dict:
-    """The unstable segments' periodogram envelope and the bound at its bins, where the fleet has any."""
+    """Return the unstable segments' periodogram envelope and the bound at its bins, where the fleet has any."""
     if "unstable_bound" not in env:
         return {}
     keep = env["unstable_envelope"].values > -np.inf
@@ -161,7 +164,7 @@ def _unstable_data(env) -> dict:
 
 
 def fig_envelope(data: dict) -> Figure:
-    """The paper's Figure 4: every segment PSD in grey, the envelope, the bound in red (:func:`fleet_figure_data`)."""
+    """Draw the paper's Figure 4: segment PSDs in grey, the envelope, the bound in red (:func:`fleet_figure_data`)."""
     fig = Figure(figsize=WIDE)
     ax = fig.subplots()
     f = data["frequency"]
@@ -191,7 +194,7 @@ def fig_envelope(data: dict) -> Figure:
 
 
 def fig_frontier(data: dict) -> Figure:
-    """The tightest bound per FOGM correlation time and the chosen point (:func:`fleet_figure_data`)."""
+    """Return the tightest bound per FOGM correlation time and the chosen point (:func:`fleet_figure_data`)."""
     fig = Figure(figsize=WIDE)
     ax = fig.subplots()
     tau_h, sigma_cm, chosen = data["tau_s"] / 3600, 100 * data["sigma_m"], data["chosen"]
@@ -231,7 +234,7 @@ def fig_frontier(data: dict) -> Figure:
 
 
 def fig_overview(data: dict) -> Figure:
-    """The fleet at a glance: distributions of segment sigma and tau, of station margins, and a station map.
+    """Return the fleet at a glance: distributions of segment sigma and tau, of station margins, and a station map.
 
     Drawn from :func:`fleet_figure_data`; the map colours each station by
     its smallest margin to the bound (dB,
@@ -266,7 +269,7 @@ def fig_overview(data: dict) -> Figure:
 
 
 def fig_window(T1: float, T2: float) -> Figure:
-    """The paper's Figure 2: the Langel window with the chosen T1 and T2."""
+    """Return the paper's Figure 2: the Langel window with the chosen T1 and T2."""
     fig = Figure(figsize=(8.27, 3.6))
     ax = fig.subplots()
     tau = np.linspace(-1.3 * T2, 1.3 * T2, 2001)
@@ -284,7 +287,7 @@ def fig_window(T1: float, T2: float) -> Figure:
 
 
 def station_page_data(run: RunOutputs, kind: str, stations: list[str]) -> dict:
-    """The arrays one per-station page is drawn from (and its cache key is computed from)."""
+    """Return the arrays one per-station page is drawn from (and its cache key is computed from)."""
     if kind == "stations":
         idx = {str(s): i for i, s in enumerate(run.residuals["station"].values)}
         return {
@@ -307,8 +310,11 @@ def station_page_data(run: RunOutputs, kind: str, stations: list[str]) -> dict:
 
 
 def _page_size(n: int, per_row: int, full_rows: int = 8) -> tuple[float, float]:
-    """A station page's size: the full page for ``full_rows`` rows of panels, shorter for fewer (a page of one
-    station is not one panel stretched over a page)."""
+    """Return a station page's size.
+
+    The full page for ``full_rows`` rows of panels, shorter for fewer (a page of one station is not one panel stretched
+    over a page).
+    """
     rows = max(1, int(np.ceil(n / per_row)))
     full = int(np.ceil(full_rows / per_row)) if per_row > 1 else full_rows
     return PAGE[0], PAGE[1] * max(min(rows, full), 2) / full
@@ -432,7 +438,7 @@ def fig_coverage(run: RunSummary) -> Figure:
 
 
 def _psd_figure(fig: Figure, ax, title: str) -> Figure:
-    """A log-log PSD axis finished: labels (two-sided, m2/Hz), title, grid, legend."""
+    """Return a log-log PSD axis finished: labels (two-sided, m2/Hz), title, grid, legend."""
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("two-sided PSD (m$^2$/Hz)")
     ax.set_title(title)
@@ -443,7 +449,7 @@ def _psd_figure(fig: Figure, ax, title: str) -> Figure:
 
 
 def fig_models(runs: list[RunOutputs | RunSummary]) -> Figure:
-    """The residual models compared: one bound per model."""
+    """Return the residual models compared: one bound per model."""
     fig = Figure(figsize=WIDE)
     ax = fig.subplots()
     for r in runs:
@@ -460,7 +466,7 @@ def fig_models(runs: list[RunOutputs | RunSummary]) -> Figure:
 
 
 def fig_groups(run: RunSummary) -> Figure:
-    """The bounds per group on one figure (the global bound thick, black), log-log."""
+    """Return the bounds per group on one figure (the global bound thick, black), log-log."""
     from tropobound.noise.models import model_from_components
 
     fig = Figure(figsize=WIDE)
@@ -507,7 +513,7 @@ def _imu_panels(imu: ImuOutputs, draw, xlabel: str, ylabel: str, title=lambda c,
 
 
 def fig_imu_psd(imu: ImuOutputs) -> Figure:
-    """The paper's Figure 5 per channel: every recording's PSD (grey), the datasheet (black), the bound (red)."""
+    """Return the paper's Figure 5 per channel: every recording's PSD (grey), the datasheet (black), the bound (red)."""
     from tropobound.stages.imu import composite_model, spec_for
 
     env = imu.envelope
@@ -566,7 +572,7 @@ def fig_imu_allan(imu: ImuOutputs) -> Figure:
 
 
 def fig_imu_feasible(imu: ImuOutputs) -> Figure:
-    """The feasible set: for each tau_G, the tightest bound's objective, per channel."""
+    """Return the feasible set: for each tau_G, the tightest bound's objective, per channel."""
     fig = Figure(figsize=WIDE)
     ax = fig.subplots()
     for c, d in imu.feasible.groupby("channel", sort=False):

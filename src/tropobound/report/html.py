@@ -56,6 +56,8 @@ class Block:
 
 @dataclass
 class Section:
+    """One section of the HTML page: its anchor ``id``, its title and its blocks in order."""
+
     id: str
     title: str
     blocks: list[Block] = field(default_factory=list)
@@ -78,12 +80,12 @@ class Card:
 
 
 def anchor(*parts: str) -> str:
-    """An HTML id from text: lower case letters, digits and ``-`` only."""
+    """Return an HTML id from text: lower case letters, digits and ``-`` only."""
     return re.sub(r"[^a-z0-9]+", "-", "-".join(parts).lower()).strip("-") or "section"
 
 
 def table_block(title: str, df: pd.DataFrame, anchor_id: str = "") -> Block:
-    """A sortable, filterable table (itables, offline; its cells escaped)."""
+    """Return a sortable, filterable table (itables, offline; its cells escaped)."""
     from itables import to_html_datatable
 
     html = to_html_datatable(
@@ -101,7 +103,7 @@ def table_block(title: str, df: pd.DataFrame, anchor_id: str = "") -> Block:
 
 
 def figure_block(title: str, caption: str, png: Path, anchor_id: str = "", src: str | None = None) -> Block:
-    """A drawn figure: ``src``, its path relative to the page, or else the PNG embedded as a data URI."""
+    """Return a drawn figure: ``src``, its path relative to the page, or else the PNG embedded as a data URI."""
     if src is None:
         src = "data:image/png;base64," + base64.b64encode(Path(png).read_bytes()).decode()
     return Block("figure", title, caption, src=src, anchor=anchor_id)
@@ -112,18 +114,20 @@ PLOTLY_JS = "assets/plotly.min.js"
 
 
 def plot_block(title: str, caption: str, fig, anchor_id: str = "") -> Block:
-    """An interactive plotly figure (its JavaScript is in the page's head)."""
+    """Return an interactive plotly figure (its JavaScript is in the page's head)."""
     return Block("plot", title, caption, html=plot_html(fig), anchor=anchor_id)
 
 
 def plot_html(fig) -> str:
-    """A plotly figure's markup for the page (no JavaScript: the page's head holds it once)."""
+    """Return a plotly figure's markup for the page (no JavaScript: the page's head holds it once)."""
     return fig.to_html(full_html=False, include_plotlyjs=False, config={"displaylogo": False, "responsive": True})
 
 
 def envelope_plot(envelope, title: str):
-    """Figure 4 to zoom: the envelope (Eq. 19) and the bound against frequency, log-log; hovering an
-    envelope point names the station and segment that set it. ``envelope`` as ``results/envelope.nc``."""
+    """Figure 4 to zoom: the envelope (Eq. 19) and the bound against frequency, log-log.
+
+    Hovering an envelope point names the station and segment that set it. ``envelope`` as ``results/envelope.nc``.
+    """
     import plotly.graph_objects as go
 
     f = envelope["frequency"].values
@@ -174,7 +178,7 @@ def envelope_plot(envelope, title: str):
 
 
 def frontier_plot(frontier: pd.DataFrame, title: str):
-    """The (tau, sigma) frontier with the chosen point, to hover."""
+    """Return the (tau, sigma) frontier with the chosen point, to hover."""
     import plotly.graph_objects as go
 
     fig = go.Figure()
@@ -219,8 +223,10 @@ def _fitted_axes(lon: pd.Series, lat: pd.Series) -> dict:
 
 
 def station_map(margins: pd.DataFrame, title: str):
-    """The stations at their positions, coloured by their smallest margin to the bound (no base map: the page
-    works offline)."""
+    """Return the stations at their positions, coloured by their smallest margin to the bound.
+
+    No base map: the page works offline.
+    """
     import plotly.graph_objects as go
 
     m = margins[np.isfinite(margins["lat"]) & np.isfinite(margins["lon"])]
@@ -246,7 +252,7 @@ def station_map(margins: pd.DataFrame, title: str):
 
 
 def group_map(positions: pd.DataFrame, groups: list[dict], title: str):
-    """The stations at their positions, one colour per group (``groups.json`` rows after the global one)."""
+    """Return the stations at their positions, one colour per group (``groups.json`` rows after the global one)."""
     import plotly.graph_objects as go
 
     fig = go.Figure()
@@ -273,7 +279,7 @@ def group_map(positions: pd.DataFrame, groups: list[dict], title: str):
 
 
 def render_html(cards: list[Card], sections: list[Section], assets: Path | None = None) -> str:
-    """The page: the summary cards first, then every section, with a table of contents.
+    """Return the page: the summary cards first, then every section, with a table of contents.
 
     ``assets``: the page's directory, where plotly.js is written once (:data:`PLOTLY_JS`) for the page to
     load from a file beside it (offline, and shared by the pages of one directory); None: inlined.

@@ -106,7 +106,7 @@ def load_run(
 
 
 def _store(prefix: Path) -> tuple:
-    """The residual store and variable a run's stages read, from its record of validation."""
+    """Return the residual store and variable a run's stages read, from its record of validation."""
     record = json.loads((prefix / "data" / "validation.json").read_text())
     if record["copy"]:
         return prefix / "data" / "residuals.nc", "residual"
@@ -124,8 +124,10 @@ def _summaries(files: list | None, envelope: Path) -> dict:
 
 
 def load_summary(name: str, prefix: str | Path, figdir: str | Path, groups: bool = False) -> RunSummary:
-    """Read what the final report needs of a run: model, segments, Kalman check, and its figure directory;
-    ``groups``: the bounds per group too (``bound.groups`` set; a groups.json of an earlier run is not read)."""
+    """Read what the final report needs of a run: model, segments, Kalman check, and its figure directory; ``groups``.
+
+    The bounds per group too (``bound.groups`` set; a groups.json of an earlier run is not read).
+    """
     p, d = Path(prefix), Path(figdir)
     return RunSummary(
         name=name,
@@ -157,6 +159,7 @@ class ImuOutputs:
 
 
 def load_imu(prefix: str | Path, spectra_files: list) -> ImuOutputs:
+    """Load the IMU model, envelope and feasible set under ``prefix``, and the recordings' spectra."""
     p = Path(prefix)
     return ImuOutputs(
         model=json.loads((p / "model.json").read_text()),

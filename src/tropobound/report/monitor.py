@@ -1,5 +1,8 @@
-"""The monitor's HTML page (``results/monitor/monitor.html``): the verdict, a map, each exceeding station's PSD
-against the deployed bound, and the tables (:mod:`tropobound.stages.monitor` makes the numbers)."""
+"""The monitor's HTML page (``results/monitor/monitor.html``).
+
+The verdict, a map, each exceeding station's PSD against the deployed bound, and the tables
+(:mod:`tropobound.stages.monitor` makes the numbers).
+"""
 
 from __future__ import annotations
 
@@ -68,7 +71,7 @@ def monitor_page(
     positions: pd.DataFrame,
     assets: Path | None = None,
 ) -> str:
-    """The page's HTML (one offline file; every text from the data escaped by the template).
+    """Return the page's HTML (one offline file; every text from the data escaped by the template).
 
     Parameters
     ----------

@@ -35,25 +35,29 @@ SHRINK = 0.7  # a figure may shrink to this fraction of the text width to share 
 
 
 def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
+    """Render ``fig`` as PNG bytes at ``dpi``."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
 
 
 def pdf_bytes(fig: Figure) -> bytes:
+    """Render ``fig`` as PDF bytes (no creation date, so that the bytes depend on the figure only)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="pdf", dpi=300, metadata={"CreationDate": None})  # rasterised dense traces at 300 dpi
     return buf.getvalue()
 
 
 def render(fig: Figure) -> tuple[bytes, bytes]:
-    """A figure as PNG bytes (for the HTML page) and as a one-page vector PDF (placed, with its heading and
-    caption, by :func:`build_pdf`)."""
+    """Render a figure as PNG bytes (for the HTML page) and as a one-page vector PDF.
+
+    The PDF is placed, with its heading and caption, by :func:`build_pdf`.
+    """
     return png_bytes(fig), pdf_bytes(fig)
 
 
 def render_page(kind: str, data: dict) -> tuple[bytes, bytes]:
-    """A figure of :data:`~tropobound.report.figures.PAGE_FIGURES` drawn from its data (PNG, vector PDF)."""
+    """Return a figure of :data:`~tropobound.report.figures.PAGE_FIGURES` drawn from its data (PNG, vector PDF)."""
     return render(PAGE_FIGURES[kind](data))
 
 
@@ -91,7 +95,7 @@ def _cell(v) -> str:
 
 
 def _tables_pdf(item: TableItem) -> tuple[bytes, list[tuple[str, int]]]:
-    """The tables as A4 pages (reportlab), and the page (0-based, within them) each table starts on."""
+    """Return the tables as A4 pages (reportlab), and the page (0-based, within them) each table starts on."""
     from reportlab.lib import colors
     from reportlab.lib.pagesizes import A4
     from reportlab.platypus import Paragraph, SimpleDocTemplate, Spacer, Table, TableStyle
@@ -145,7 +149,7 @@ def _tables_pdf(item: TableItem) -> tuple[bytes, list[tuple[str, int]]]:
 
 
 def _text_page(heading: str, captions: list[tuple[float, float, str]]) -> bytes:
-    """An A4 page with a heading and captions (x, y from the bottom in points, text), for the figures."""
+    """Return an A4 page with a heading and captions (x, y from the bottom in points, text), for the figures."""
     from reportlab.lib.pagesizes import A4
     from reportlab.pdfgen.canvas import Canvas
     from reportlab.platypus import Frame, Paragraph
@@ -165,8 +169,10 @@ def _text_page(heading: str, captions: list[tuple[float, float, str]]) -> bytes:
 
 
 def _figure_pages(items: list[FigureItem], writer):
-    """Figures of one section packed top to bottom on A4 pages added to ``writer``, each scaled to the text
-    width (and the page), vector; yields ``(page index, [items on it])``."""
+    """Pack the figures of one section top to bottom on A4 pages added to ``writer``.
+
+    Each is scaled to the text width (and the page), vector; yields ``(page index, [items on it])``.
+    """
     from pypdf import PdfReader, Transformation
     from reportlab.lib.pagesizes import A4
 
@@ -200,8 +206,10 @@ def _figure_pages(items: list[FigureItem], writer):
 
 
 def build_pdf(items: list[TableItem | FigureItem], path, title: str = "tropobound PSD-bounding report") -> int:
-    """The report: the items in order (tables set by reportlab; consecutive figures of one section packed
-    onto A4 pages), with a bookmark per section and per table and figure. Returns the page count."""
+    """Write the report PDF: the items in order, with a bookmark per section and per table and figure.
+
+    Tables are set by reportlab, consecutive figures of one section packed onto A4 pages. Returns the page count.
+    """
     from pypdf import PdfReader, PdfWriter
 
     writer = PdfWriter()

@@ -50,6 +50,7 @@ def station_margins(run: RunOutputs) -> pd.DataFrame:
 
 
 def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
+    """Return the model's table: the bound's parameters, its window, sampling and discrete form."""
     m = run.model
     white = m.get("white_var_m2", 0.0)
     rows = [
@@ -114,13 +115,13 @@ def _level(p: float | None) -> str:
 
 
 def coverage_statement(m: dict) -> str:
-    """The model record's coverage claim in words, with its warning (``""`` for a record without one)."""
+    """Return the model record's coverage claim in words, with its warning (``""`` for a record without one)."""
     c = m.get("coverage") or {}
     return " ".join(x for x in (c.get("statement", ""), c.get("warning", "")) if x)
 
 
 def conservatism_table(m: dict) -> pd.DataFrame:
-    """What each conservative step costs in sigma (:func:`tropobound.stages.fit.conservatism_steps`)."""
+    """Return what each conservative step costs in sigma (:func:`tropobound.stages.fit.conservatism_steps`)."""
     return pd.DataFrame(
         [
             {
@@ -135,7 +136,7 @@ def conservatism_table(m: dict) -> pd.DataFrame:
 
 
 def criteria_table(m: dict) -> pd.DataFrame:
-    """The FOGM each tau criterion picks and the tropospheric sd the user's filter predicts with it."""
+    """Return the FOGM each tau criterion picks and the tropospheric sd the user's filter predicts with it."""
     return pd.DataFrame(
         [
             {
@@ -150,10 +151,12 @@ def criteria_table(m: dict) -> pd.DataFrame:
 
 
 def classification_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
+    """Return the number of segments per category."""
     return run.segments.groupby("category").size().rename("segments").reset_index()
 
 
 def faults_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
+    """Return the faults excluded from the model: station, span, step and reason."""
     f = run.segments[run.segments["category"] == "fault"]
     cols = ["station", "start", "end", "step_m"] + [c for c in ("fault_z", "detection_delay_s") if c in f]
     out = f[cols + ["reason"]].reset_index(drop=True)
@@ -165,6 +168,7 @@ def faults_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
 
 
 def verify_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
+    """Return the Kalman check's table: the worst actual/predicted ratio, its verdict, where, and the bias bound."""
     v = run.verify
     rows = [
         ("worst actual/predicted variance", f"{v['worst_ratio']:.6f}"),
@@ -199,7 +203,7 @@ def verify_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
 
 
 def comparison_table(run: RunSummary) -> pd.DataFrame:
-    """The example filters designed with each candidate bound: predicted sd (cm) and the envelope's ratio.
+    """Return the example filters designed with each candidate bound: predicted sd (cm) and the envelope's ratio.
 
     From ``verify/model_comparison.csv`` (:func:`tropobound.stages.verify.compare_models`);
     the run's own model is marked with ``*``.
@@ -234,13 +238,16 @@ def held_out_table(units: list[dict]) -> pd.DataFrame:
 
 
 def _si(units: str) -> str:
-    """An SI unit as the reports print it (``m/s2`` -> ``m/s²``)."""
+    """Return an SI unit as the reports print it (``m/s2`` -> ``m/s²``)."""
     return units.replace("s2", "s²")
 
 
 def imu_lines_table(model: dict) -> pd.DataFrame:
-    """Per line term: frequency, width, variance, and the channel's N, sigma_G and predicted variance with and
-    without its lines (``model.json``'s ``lines`` and ``without_lines``), each in its channel's unit."""
+    """Per line term.
+
+    Frequency, width, variance, and the channel's N, sigma_G and predicted variance with and without its lines
+    (``model.json``'s ``lines`` and ``without_lines``), each in its channel's unit.
+    """
     rows = []
     for c, e in model["channels"].items():
         base, u = e.get("without_lines"), _si(e["units"])
@@ -278,7 +285,7 @@ DATASHEET_TERMS = {
 
 
 def imu_channel_table(model: dict) -> pd.DataFrame:
-    """The bound per channel in SI units, each value with its channel's unit."""
+    """Return the bound per channel in SI units, each value with its channel's unit."""
     rows = []
     for c, e in model["channels"].items():
         u, rep = _si(e["units"]), e["bias_repeatability"]
@@ -299,7 +306,7 @@ def imu_channel_table(model: dict) -> pd.DataFrame:
 
 
 def imu_datasheet_table(model: dict) -> pd.DataFrame:
-    """The bound in the datasheet's units of each channel's kind (:data:`DATASHEET_TERMS`), against the datasheet."""
+    """Return the bound in each channel kind's datasheet units (:data:`DATASHEET_TERMS`), against the datasheet."""
     rows = []
     for c, e in model["channels"].items():
         du = e["datasheet_units"]
@@ -320,7 +327,7 @@ def imu_datasheet_table(model: dict) -> pd.DataFrame:
 
 
 def imu_summary_table(model: dict) -> pd.DataFrame:
-    """The IMU model's header: recordings, band, PSD, objective, coverage and one row per warning."""
+    """Return the IMU model's header: recordings, band, PSD, objective, coverage and one row per warning."""
     return pd.DataFrame(
         [
             ("recordings", ", ".join(model["recordings"])),
@@ -338,7 +345,7 @@ def imu_summary_table(model: dict) -> pd.DataFrame:
 
 
 def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
-    """The IMU report's tables, titled, in page order (``model.json`` of the ``imu`` target)."""
+    """Return the IMU report's tables, titled, in page order (``model.json`` of the ``imu`` target)."""
     lines = imu_lines_table(model)
     setting = [r for e in model["channels"].values() for r in e.get("coverage", {}).get("setting_units", [])]
     return [
@@ -354,7 +361,7 @@ def imu_tables(model: dict) -> list[tuple[str, pd.DataFrame]]:
 
 
 def ranked_title(title: str, total: int, shown: int | None = None) -> str:
-    """A ranked table's title with its count: every one of ``total`` rows, or the first ``shown`` of them."""
+    """Return a ranked table's title with its count: every one of ``total`` rows, or the first ``shown`` of them."""
     if shown is None or shown >= total:
         return f"{title} (all {total})"
     return f"{title} (the first {shown} of {total}; every row in the HTML report and its csv)"
@@ -405,5 +412,5 @@ HEADERS = {
 
 
 def human_headers(df: pd.DataFrame) -> pd.DataFrame:
-    """The table with the report's headers (:data:`HEADERS`); the files keep their raw names."""
+    """Return the table with the report's headers (:data:`HEADERS`); the files keep their raw names."""
     return df.rename(columns={k: v for k, v in HEADERS.items() if k in df.columns})

@@ -112,6 +112,7 @@ class ClassifyParams:
 
     @classmethod
     def from_config(cls, cfg: dict) -> ClassifyParams:
+        """Build the parameters from the ``classification`` configuration section."""
         return cls(
             **{
                 k: (str(v) if k == "fault_method" else float(v))
@@ -165,9 +166,11 @@ FAULT_SCALE_WINDOW_S = 90 * DAY
 
 
 def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyParams()) -> list[Fault]:
-    """Storm-like mean shifts (Appendix A) by ``params.fault_method``: ``changepoint`` (the default: a
-    penalised change-point search on 6 h block means) or ``glr`` (the matched filter of a box-shaped mean
-    change, :mod:`tropobound.segmentation.faults`, whose power ``benchmarks/fault_power.py`` measures).
+    """Find the storm-like mean shifts (Appendix A) by ``params.fault_method``.
+
+    ``changepoint`` (the default: a penalised change-point search on 6 h block means) or ``glr`` (the matched
+    filter of a box-shaped mean change, :mod:`tropobound.segmentation.faults`, whose power
+    ``benchmarks/fault_power.py`` measures).
 
     Parameters
     ----------
@@ -253,10 +256,12 @@ def _detect_faults_changepoint(x: np.ndarray, dt: float, params: ClassifyParams)
 
 
 def monitor_delays(x: np.ndarray, dt: float, faults: list[Fault], params: ClassifyParams) -> list[Fault]:
-    """``faults`` with ``delay_s``: how long after its start a real-time monitor, seeing only past data,
-    would alarm on each (:func:`tropobound.segmentation.faults.detection_delay` of a sharp box with the
-    fault's start, end and step, on the whitened ``fault_glr_block_s`` block means, at
-    ``fault_glr_threshold``). NaN when the monitor would not alarm before the fault ends.
+    """``faults`` with ``delay_s``.
+
+    How long after its start a real-time monitor, seeing only past data, would alarm on each
+    (:func:`tropobound.segmentation.faults.detection_delay` of a sharp box with the fault's start, end and step, on the
+    whitened ``fault_glr_block_s`` block means, at ``fault_glr_threshold``). NaN when the monitor would not alarm before
+    the fault ends.
     """
     if not faults:
         return faults
@@ -271,8 +276,11 @@ def monitor_delays(x: np.ndarray, dt: float, faults: list[Fault], params: Classi
 
 
 def _glr_blocks(x: np.ndarray, dt: float, params: ClassifyParams) -> tuple[int, np.ndarray, int]:
-    """The GLR's blocks: samples per block (``fault_glr_block_s``), the block means, and the local noise
-    scale's window in blocks (:data:`FAULT_SCALE_WINDOW_S`)."""
+    """Return the GLR's blocks.
+
+    Samples per block (``fault_glr_block_s``), the block means, and the local noise scale's window in blocks
+    (:data:`FAULT_SCALE_WINDOW_S`).
+    """
     block = max(int(round(params.fault_glr_block_s / dt)), 1)
     y, _ = block_means(x, block)
     return block, y, int(round(FAULT_SCALE_WINDOW_S / (block * dt)))

@@ -135,8 +135,10 @@ def local_scale(e: np.ndarray, window: int, valid: np.ndarray | None = None) -> 
 
 
 def fault_scan(y: np.ndarray, scale_window: int) -> FaultScan:
-    """The block means ``y`` (NaN: missing) whitened as AR(1) noise (:func:`whiten_ar1`), with their
-    local robust scale (:func:`local_scale` over ``scale_window`` blocks, filled blocks left out)."""
+    """Whiten the block means ``y`` (NaN: missing) as AR(1) noise, with their local robust scale.
+
+    :func:`whiten_ar1`, and :func:`local_scale` over ``scale_window`` blocks, filled blocks left out.
+    """
     e, phi = whiten_ar1(y)
     valid = np.isfinite(y)
     valid[1:] &= np.isfinite(y[:-1])
@@ -144,8 +146,11 @@ def fault_scan(y: np.ndarray, scale_window: int) -> FaultScan:
 
 
 def trapezoid(duration: int, ramp: int) -> np.ndarray:
-    """The template ``r``: a ramp of ``ramp`` blocks up, a plateau, a ramp down; ``duration`` from start of the
-    rise to start of the fall (blocks). Length ``duration + ramp + 1``; its first value is 0 for ramps."""
+    """Return the template ``r``: a ramp of ``ramp`` blocks up, a plateau, a ramp down.
+
+    ``duration`` from start of the rise to start of the fall (blocks). Length ``duration + ramp + 1``; its first value
+    is 0 for ramps.
+    """
     up = np.arange(1, ramp + 1) / (ramp + 1) if ramp else np.zeros(0)
     plateau = np.ones(max(duration - ramp, 1))
     return np.concatenate([up, plateau, up[::-1]])
@@ -160,7 +165,7 @@ def _whitened_template(r: np.ndarray, phi: float) -> np.ndarray:
 
 
 def scan_boxes(scan: FaultScan, durations: np.ndarray, ramps: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The statistic of every (duration, ramp, start): ``z``, the amplitude and the template lengths.
+    """Return the statistic of every (duration, ramp, start): ``z``, the amplitude and the template lengths.
 
     Returns
     -------
@@ -211,8 +216,10 @@ def detect_boxes(
     max_faults: int = 10,
     edge_threshold: float = 2.0,
 ) -> tuple[list[BoxFault], FaultScan]:
-    """Box-shaped mean changes of the block means ``y`` (NaN: missing): :func:`scan_boxes`, then the best
-    non-overlapping candidates with ``|z| >= threshold`` and ``|amplitude| >= min_amplitude``.
+    """Box-shaped mean changes of the block means ``y`` (NaN: missing).
+
+    :func:`scan_boxes`, then the best non-overlapping candidates with ``|z| >= threshold`` and ``|amplitude| >=
+    min_amplitude``.
 
     Parameters
     ----------
@@ -245,7 +252,7 @@ def _search(
     max_faults: int,
     edge_threshold: float,
 ) -> list[BoxFault]:
-    """The best non-overlapping candidates of one scan (see :func:`detect_boxes`)."""
+    """Return the best non-overlapping candidates of one scan (see :func:`detect_boxes`)."""
     z, amp, length, calib = scan_boxes(scan, np.asarray(durations), np.asarray(ramps))
     ok = np.isfinite(z) & (np.abs(z) >= threshold) & (np.abs(amp) >= min_amplitude)
     score = np.where(ok, np.abs(z), -np.inf)
@@ -272,9 +279,11 @@ def _search(
 
 
 def _refine(scan: FaultScan, a0: int, lo_d: int, hi_d: int, ramps: np.ndarray, L0: int, calib: np.ndarray) -> BoxFault:
-    """The best (start, duration, ramp) on the block grid around a coarse candidate: every duration between
-    the neighbours of the coarse one, starts within a quarter of its length, every ramp; each ramp's
-    statistic calibrated as the coarse template's (``calib``, per ramp)."""
+    """Return the best (start, duration, ramp) on the block grid around a coarse candidate.
+
+    Every duration between the neighbours of the coarse one, starts within a quarter of its length, every ramp; each
+    ramp's statistic calibrated as the coarse template's (``calib``, per ramp).
+    """
     e, s = scan.e, scan.scale
     n = e.size
     best = None
@@ -294,7 +303,7 @@ def _refine(scan: FaultScan, a0: int, lo_d: int, hi_d: int, ramps: np.ndarray, L
 
 
 def edge_statistics(scan: FaultScan, fault: BoxFault) -> tuple[float, float]:
-    """The statistic of each edge alone (its ramp and the block after, in the step's direction).
+    """Return the statistic of each edge alone (its ramp and the block after, in the step's direction).
 
     A storm's edges stand far above the noise's increments; a slow excursion
     of correlated (or 1/f) noise that a box happens to fit has no such edges.

@@ -58,6 +58,7 @@ class Segment:
     stats: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
+        """Refuse an unknown category or an empty or negative span."""
         if self.category not in CATEGORIES:
             raise ValueError(f"unknown category {self.category!r}")
         if not 0 <= self.start < self.stop:
@@ -70,7 +71,7 @@ class Segment:
 
 
 def whole_series(x: np.ndarray) -> list[Segment]:
-    """The whole record, from its first to its last valid sample, as one segment."""
+    """Return the whole record, from its first to its last valid sample, as one segment."""
     valid = np.flatnonzero(np.isfinite(x))
     if valid.size == 0:
         raise ValueError("no valid sample")
@@ -122,12 +123,13 @@ class SegmentParams:
 
     @classmethod
     def from_config(cls, cfg: dict) -> SegmentParams:
+        """Build the parameters from the ``segmentation`` configuration section."""
         kw = {k: (v if k == "method" else float(v)) for k, v in cfg.items() if k in cls.__dataclass_fields__}
         return cls(**kw)
 
 
 def mask_faults(x: np.ndarray, segments: list) -> np.ndarray:
-    """A copy of ``x`` with the epochs of every fault (``in_envelope`` False) set to NaN."""
+    """Return a copy of ``x`` with the epochs of every fault (``in_envelope`` False) set to NaN."""
     out = np.array(x, dtype=float, copy=True)
     for s in segments:
         if not getattr(s, "in_envelope", False):
@@ -253,8 +255,11 @@ def _valid_span_shape(x: np.ndarray, dt: float) -> tuple:
 
 
 def _log_block_variance(xm: np.ndarray, dt: float, block: int) -> tuple[np.ndarray, np.ndarray]:
-    """Step 2's statistic: log mean square of the prewhitened series per block of ``block`` samples, and the
-    blocks' centre times (s); NaN for a block without data."""
+    """Step 2's statistic.
+
+    Log mean square of the prewhitened series per block of ``block`` samples, and the blocks' centre times (s); NaN for
+    a block without data.
+    """
     phi = float(np.clip(lag01(xm)[1], -0.9999, 0.9999))
     e = np.full_like(xm, np.nan)
     e[1:] = xm[1:] - phi * xm[:-1]
@@ -280,10 +285,12 @@ def _variance_changes(z_all: np.ndarray, first: int, last: int, block: int, min_
 
 
 def _merge_short(bounds, tau_pairs, xm, z_all, t_all, dt, K, params) -> tuple[list[int], list[float], list[str]]:
-    """Step 3 (Section 5.1.1): merge a part shorter than ten of its correlation times, or with too few valid
-    data for its ACF (``min_length_T2 T2`` of valid samples, a valid pair at every lag), into the neighbour
-    of closer variance, until every part passes or one is left. Returns the bounds, each part's
-    correlation time and its note."""
+    """Step 3 (Section 5.1.1).
+
+    Merge a part shorter than ten of its correlation times, or with too few valid data for its ACF (``min_length_T2 T2``
+    of valid samples, a valid pair at every lag), into the neighbour of closer variance, until every part passes or one
+    is left. Returns the bounds, each part's correlation time and its note.
+    """
     notes = [""] * (len(bounds) - 1)
 
     def zmean(a: int, b: int) -> float:
@@ -333,7 +340,7 @@ def _classified(a, b, tau, note, z_all, t_all, shape, dt, K, params, cls) -> Seg
 
 
 def _fault_segment(f) -> Segment:
-    """A fault (Appendix A) as a segment excluded from the PSDs, with its step and detection delay."""
+    """Return a fault (Appendix A) as a segment excluded from the PSDs, with its step and detection delay."""
     ramp = (
         f", ramps {f.ramp_s / 3600:g} h; a real-time monitor alarms {f.delay_s / 3600:.1f} h after the start"
         if np.isfinite(f.delay_s)

@@ -36,7 +36,7 @@ def _block_length(max_lag: int) -> int:
 def lagged_products(
     a: npt.ArrayLike, b: npt.ArrayLike | None = None, max_lag: int = 0, workers: int | None = None
 ) -> np.ndarray:
-    """Sums of lagged products ``c[k] = sum_i a[i] b[i + k]`` for ``0 <= k <= max_lag``.
+    """Sum of lagged products ``c[k] = sum_i a[i] b[i + k]`` for ``0 <= k <= max_lag``.
 
     Computed along the last axis by overlap-save block FFTs (``scipy.fft``):
     the series is cut into blocks of ``B`` samples, each block is correlated

@@ -124,9 +124,11 @@ def lower_limit(S: npt.ArrayLike, dof: npt.ArrayLike, confidence: float) -> np.n
 def segment_dof(
     n_pairs: np.ndarray, frequency: np.ndarray, dt: float, T1: float, T2: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Equivalent degrees of freedom of Eq. 13 estimates (rows of segments): ``(S,)`` away from 0 Hz and
-    Nyquist, and ``(S, F)`` per frequency, halved within half a bandwidth of either; NaN for a row without a
-    valid pair at some lag (a fault's)."""
+    """Equivalent degrees of freedom of Eq. 13 estimates (rows of segments).
+
+    ``(S,)`` away from 0 Hz and Nyquist, and ``(S, F)`` per frequency, halved within half a bandwidth of either; NaN for
+    a row without a valid pair at some lag (a fault's).
+    """
     K = n_pairs.shape[-1] - 1
     ok = n_pairs.min(axis=-1) > 0
     dof = np.full(n_pairs.shape[0], np.nan)

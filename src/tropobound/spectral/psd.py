@@ -60,7 +60,7 @@ PSD_CONVENTION = "two-sided"
 
 
 def max_lag_samples(T2: float, dt: float) -> int:
-    """Number of lags ``K`` such that ``K dt >= T2`` (the window is zero beyond)."""
+    """Return the number of lags ``K`` such that ``K dt >= T2`` (the window is zero beyond)."""
     return int(np.ceil(T2 / dt - 1e-9))
 
 
@@ -268,8 +268,11 @@ def segment_psds(
 
 
 def _prewhitened_acf(X: np.ndarray, K: int, dt: float, phi_max: float, workers: int | None):
-    """The ``"prewhitened"`` estimator of :func:`segment_psds`: the ACF (lags 0..K), valid pairs per lag and
-    the prewhitening coefficient of each row; a row the AR(1) prewhitener does not suit gets the direct one."""
+    """Return the ``"prewhitened"`` estimator of :func:`segment_psds`.
+
+    The ACF (lags 0..K), valid pairs per lag and the prewhitening coefficient of each row; a row the AR(1) prewhitener
+    does not suit gets the direct one.
+    """
     r0, phi = lag01(X)
     phi = np.clip(phi, -phi_max, phi_max)
     with np.errstate(divide="ignore"):
@@ -312,7 +315,7 @@ def segment_psd(x: npt.ArrayLike, dt: float, T1: float, T2: float, **kwargs) -> 
 
 
 def _two_sided(S1: np.ndarray, nfft: int) -> np.ndarray:
-    """scipy's one-sided density (interior bins doubled) back to the two-sided one on ``0..f_N``."""
+    """Scipy's one-sided density (interior bins doubled) back to the two-sided one on ``0..f_N``."""
     S = np.array(S1, dtype=float, copy=True)
     stop = -1 if nfft % 2 == 0 else None  # the Nyquist bin, when present, is not doubled
     S[..., 1:stop] *= 0.5

@@ -191,7 +191,7 @@ class Calibration:
         return self.units[0].split if self.units else "station"
 
     def statement(self) -> str:
-        """The coverage claim in words."""
+        """Return the coverage claim in words."""
         what = _UNITS[self.split][1]
         level = f"at least {100 * self.reached:.1f} %"
         asked = f"requested {100 * self.requested:g} %" if self.requested else "not calibrated (bound.coverage null)"
@@ -202,7 +202,7 @@ class Calibration:
 
 
 def record_years(start: np.ndarray, end: np.ndarray, t0: np.datetime64) -> np.ndarray:
-    """The record year (0, 1, ...) of each segment: the 365.25-day span from ``t0`` holding its mid-point."""
+    """Return the record year (0, 1, ...) of each segment: the 365.25-day span from ``t0`` holding its mid-point."""
     mid = (start - t0) / np.timedelta64(1, "s") + 0.5 * (end - start) / np.timedelta64(1, "s")
     return np.floor(np.asarray(mid, dtype=float) / RECORD_YEAR_S).astype(np.int32)
 
@@ -258,8 +258,10 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
 
 
 def _constraint_values(ds: xr.Dataset, keep: np.ndarray) -> np.ndarray:
-    """The kept segments' values on the bound's constraints: ``psd_upper`` (else ``psd``), then the unstable
-    periodogram limits (``-inf`` where a segment has none)."""
+    """Return the kept segments' values on the bound's constraints.
+
+    ``psd_upper`` (else ``psd``), then the unstable periodogram limits (``-inf`` where a segment has none).
+    """
     p = ds["psd_upper" if "psd_upper" in ds else "psd"].values[keep]
     if "unstable_frequency" in ds.coords and ds.sizes["unstable_frequency"]:
         u = ds["unstable_psd_upper"].values[keep]
@@ -293,7 +295,7 @@ def envelopes_by(spectra: Sequence[xr.Dataset], labels: Sequence[np.ndarray], va
 
 
 def constraint_coords(ds: xr.Dataset) -> dict:
-    """The ``constraint`` axis's coordinates of a station's spectra: the Eq. 13 grid, then the unstable bins."""
+    """Return the ``constraint`` axis's coordinates of a station's spectra: the Eq. 13 grid, then the unstable bins."""
     f = ds["frequency"].values
     fu = ds["unstable_frequency"].values if "unstable_frequency" in ds.coords else np.zeros(0)
     return {
@@ -351,7 +353,7 @@ def _has_data(h: xr.Dataset, year: int) -> bool:
 
 
 def leave_one_out(rows: np.ndarray) -> tuple[np.ndarray, dict[int, np.ndarray]]:
-    """The fleet envelope and, for every unit that sets it somewhere, the envelope of all the others.
+    """Return the fleet envelope and, for every unit that sets it somewhere, the envelope of all the others.
 
     The envelope without unit ``i`` is the fleet envelope except where ``i``
     alone holds the maximum, where it is the second largest value: one
@@ -461,7 +463,7 @@ def calibrate(
 
 
 def _lift(units: list[HeldOutUnit], coverage: float | None, strict: bool, channel: str, key: str) -> Calibration:
-    """The rank quantile of the scores, the lift it asks for (floored at 0 dB) and the level it reaches."""
+    """Return the rank quantile of the scores, the lift it asks for (floored at 0 dB) and the level it reaches."""
     n = len(units)
     scores = np.sort([u.score_db for u in units])
     reachable = n / (n + 1) if n >= 2 else 0.0
@@ -497,10 +499,11 @@ def _checked(cal: Calibration, strict: bool, key: str) -> Calibration:
 
 
 def offered_bound_fit(summary: xr.Dataset, dt: float, bound_cfg: dict, cache_dir: str | None = None):
-    """The fit each held-out unit's refit makes: ``envelope -> (model, sampled bound PSD)`` on the constraints of a
-    batch summary (``constraint_frequency``, ``constraint_grid``), by the run's own rule for the offered
-    kind (:func:`tropobound.stages.fit.offered_fit`: the composite where a FOGM is pinned by unstable
-    segments). ``dt`` in s; ``bound_cfg`` the ``bound`` configuration.
+    """Return the fit each held-out unit's refit makes.
+
+    ``envelope -> (model, sampled bound PSD)`` on the constraints of a batch summary (``constraint_frequency``,
+    ``constraint_grid``), by the run's own rule for the offered kind (:func:`tropobound.stages.fit.offered_fit`: the
+    composite where a FOGM is pinned by unstable segments). ``dt`` in s; ``bound_cfg`` the ``bound`` configuration.
     """
     f = summary["constraint_frequency"].values
     unstable_rows = summary["constraint_grid"].values.astype(str) == "unstable"
@@ -514,15 +517,17 @@ def offered_bound_fit(summary: xr.Dataset, dt: float, bound_cfg: dict, cache_dir
 
 
 def _summary(item: str | os.PathLike | xr.Dataset, lazy: bool = False):
-    """A batch summary given in memory, or read from its file (``lazy``: opened, to read a few variables)."""
+    """Return a batch summary given in memory, or read from its file (``lazy``: opened, to read a few variables)."""
     if isinstance(item, xr.Dataset):
         return contextlib.nullcontext(item) if lazy else item
     return xr.open_dataset(item, engine="netcdf4") if lazy else xr.load_dataset(item, engine="netcdf4")
 
 
 def read_summary_variable(items: Sequence[str | os.PathLike | xr.Dataset], var: str) -> list[xr.Dataset]:
-    """``var``, with its coordinates, from each PSD batch summary (a file, or a dataset in memory), loaded one
-    file open at a time: the other variables of the summaries are never read."""
+    """Read ``var``, with its coordinates, from each PSD batch summary, one file open at a time.
+
+    A summary is a file or a dataset in memory; its other variables are never read.
+    """
     out = []
     for item in items:
         with _summary(item, lazy=True) as sm:
@@ -538,7 +543,7 @@ def fleet_coverage(
     by_year: bool = True,
     strict: bool = False,
 ) -> Calibration:
-    """The fleet's calibration from the PSD batches' summaries (stations, or station-years; module docstring).
+    """Return the fleet's calibration from the PSD batches' summaries (stations, or station-years; module docstring).
 
     Parameters
     ----------
@@ -678,7 +683,7 @@ def coverage_record(cal: Calibration) -> dict:
 
 
 def margin_db_setting(value: float | int | None, key: str = "bound.margin_db") -> float:
-    """A fixed margin (dB, >= 0) stacked on the calibrated bound; None is 0."""
+    """Return a fixed margin (dB, >= 0) stacked on the calibrated bound; None is 0."""
     if value is None:
         return 0.0
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:

@@ -207,7 +207,7 @@ def filter_variances(frontier: pd.DataFrame, dt: float, bound_cfg: dict) -> np.n
 
 
 def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, taus: np.ndarray) -> FleetFit:
-    """The FOGM of the frontier whose predicted mission variance (:func:`filter_variances`) is smallest.
+    """Return the FOGM of the frontier whose predicted mission variance (:func:`filter_variances`) is smallest.
 
     The grid's best point is refined between its neighbours (bounded scalar
     search in log tau, sigma the smallest bounding one at each tau), and the
@@ -244,7 +244,7 @@ def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: 
 
 
 def criteria_compared(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, db: float = 0.0) -> list[dict]:
-    """The FOGM each tau criterion picks from the same envelope, raised by ``db``, and what the filter predicts.
+    """Return the FOGM each tau criterion picks from the same envelope, raised by ``db``, and what the filter predicts.
 
     Returns one record per criterion (``min_sigma``, ``min_log_excess``,
     ``min_predicted_variance``): ``tau_s``, ``sigma_m`` and the zenith
@@ -270,7 +270,7 @@ def conservatism_steps(
     calibration_db: float,
     margin_db: float,
 ) -> list[dict]:
-    """What each conservative step costs in sigma, from the paper's bound to the model offered.
+    """Return what each conservative step costs in sigma, from the paper's bound to the model offered.
 
     The steps, each on top of the one before: the paper's bound (Eq. 19 on
     the Eq. 13 estimates: ``estimate_envelope`` when the run took
@@ -303,7 +303,7 @@ def conservatism_steps(
 
 
 def grid_edge_warning(tau: float, grid: dict, key: str, what: str = "tau") -> str:
-    """A warning when a fitted correlation time sits at an end of its scan grid (``""`` otherwise).
+    """Return a warning when a fitted correlation time sits at an end of its scan grid (``""`` otherwise).
 
     At an end the objective may still be falling: the best bound can lie beyond the grid, so the
     message names the grid key to widen.
@@ -319,7 +319,7 @@ def grid_edge_warning(tau: float, grid: dict, key: str, what: str = "tau") -> st
 
 
 def coverage_fields(coverage: dict, margin_db: float) -> dict:
-    """The model record's coverage claim and lift, from the calibration's record (``model/coverage.json``).
+    """Return the model record's coverage claim and lift, from the calibration's record (``model/coverage.json``).
 
     Top-level ``coverage_requested``, ``coverage_reached``, ``n_units`` and
     ``held_out`` (what a unit is); ``coverage`` with the statement in words
@@ -344,7 +344,7 @@ def coverage_fields(coverage: dict, margin_db: float) -> dict:
 
 
 def inflated(fit: FleetFit, db: float, envelope: np.ndarray, f: np.ndarray, dt: float) -> FleetFit:
-    """The fit with its PSD raised by ``db`` decibels (:func:`~tropobound.noise.models.scaled`), margins rechecked.
+    """Return the fit with its PSD raised by ``db`` dB (:func:`~tropobound.noise.models.scaled`), margins rechecked.
 
     sigma scales by ``10**(db/20)``, the white level by ``10**(db/10)``, tau
     is kept; the scan (``frontier``) stays the fitted one.
@@ -393,8 +393,11 @@ def pinned(fit: FleetFit, bound_cfg: dict) -> bool:
 
 
 def offered_kind(configured: FleetFit, bound_cfg: dict, unstable: bool) -> str:
-    """The kind a run offers given the fit of ``bound.model``: that kind, or the composite of Eq. 26 when the
-    constraints hold unstable segments' periodograms and that fit is :func:`pinned`."""
+    """Return the kind a run offers given the fit of ``bound.model``.
+
+    That kind, or the composite of Eq. 26 when the constraints hold unstable segments' periodograms and that fit is
+    :func:`pinned`.
+    """
     if unstable and configured.kind != COMPOSITE_MODEL and pinned(configured, bound_cfg):
         return COMPOSITE_MODEL
     return configured.kind
@@ -403,7 +406,7 @@ def offered_kind(configured: FleetFit, bound_cfg: dict, unstable: bool) -> str:
 def offered_fit(
     envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, unstable: bool, cache_dir: str | None = None
 ) -> FleetFit:
-    """The bound a run offers for these constraints (:func:`offered_kind`), fitted."""
+    """Return the bound a run offers for these constraints (:func:`offered_kind`), fitted."""
     fit = fit_bound_model(envelope, f, dt, bound_cfg, bound_cfg.get("model", "fogm"), cache_dir)
     kind = offered_kind(fit, bound_cfg, unstable)
     return fit if kind == fit.kind else fit_bound_model(envelope, f, dt, bound_cfg, kind, cache_dir)
@@ -415,7 +418,7 @@ def has_unstable(env: xr.Dataset) -> bool:
 
 
 def bound_constraints(env: xr.Dataset) -> tuple[np.ndarray, np.ndarray]:
-    """The frequencies (Hz) and PSD levels a bound must clear: the Eq. 13 envelope, and the unstable one where set."""
+    """Return the frequencies (Hz) and PSD levels a bound must clear: the Eq. 13 envelope, and the unstable one."""
     f, e = env["frequency"].values, env["envelope"].values
     if not has_unstable(env):
         return f, e
@@ -500,7 +503,7 @@ def fleet_model(
 
 
 def frontier_table(fit: FleetFit) -> pd.DataFrame:
-    """The (tau, tightest bound) frontier as a table, with the fitted point inserted and flagged.
+    """Return the (tau, tightest bound) frontier as a table, with the fitted point inserted and flagged.
 
     The fitted point is the bound before any inflation (the offered model is
     ``10**(inflation_db/20)`` above it in sigma), so it lies on the frontier.
@@ -542,7 +545,7 @@ def fleet_model_record(
     config: dict,
     candidates: dict | None = None,
 ) -> dict:
-    """The ``fleet_model.json`` record: the bound, its discrete form, what it was fitted on, the alternatives.
+    """Return the ``fleet_model.json`` record: the bound, its discrete form, what it was fitted on, the alternatives.
 
     ``components`` lists the model as ``{"kind", parameters}`` records
     (:func:`~tropobound.noise.models.model_from_components` reads it back);

@@ -63,8 +63,10 @@ _SITE_COLUMNS = ["lat_deg", "lon_deg", "height_m", "site_code", "name"]
 
 
 def _read_file(path: Path, number: int) -> tuple[pd.DataFrame, pd.DataFrame, float | None, str]:
-    """One file's rows (sorted by station and epoch, with ``file_no``), the coordinates it gives, its stated
-    sampling (s) and its kind."""
+    """Read one file's rows, the coordinates it gives, its stated sampling (s) and its kind.
+
+    The rows are sorted by station and epoch, with ``file_no``.
+    """
     if is_plt(path):
         rows = read_plt(path)
         rows, coords, sampling, kind = rows.assign(station=rows.attrs["site"]), pd.DataFrame(), None, "suominet"
@@ -171,8 +173,11 @@ def chunk_size(years: float) -> int:
 
 
 def chunk_starts(batches: Sequence[Sequence[str]], years: float) -> list[str]:
-    """The first station of every chunk of every batch (each batch's stations sorted): where a parsing job
-    cuts its row groups (:func:`parse_group`), so that each of :func:`grid_batch`'s reads is one chunk's rows."""
+    """Return the first station of every chunk of every batch (each batch's stations sorted).
+
+    Where a parsing job cuts its row groups (:func:`parse_group`), so that each of :func:`grid_batch`'s reads is one
+    chunk's rows.
+    """
     k = chunk_size(years)
     return [s for b in batches for s in sorted(b)[::k]]
 
@@ -191,11 +196,13 @@ def parse_group(
     summary_path: str | os.PathLike,
     split_at: Sequence[str] = (),
 ) -> dict:
-    """:func:`parse_files` streamed to Parquet: one file in memory at a time, its rows (sorted by station)
-    written as row groups of at most :data:`ROW_GROUP` rows that never straddle a station of ``split_at``
-    (the first station of each chunk of each batch, :func:`chunk_starts`), so that a chunk's read, by the
-    row groups' station statistics, reads its own rows only; then the summary (JSON). Returns the
-    summary."""
+    """:func:`parse_files` streamed to Parquet.
+
+    One file in memory at a time, its rows (sorted by station) written as row groups of at most :data:`ROW_GROUP` rows
+    that never straddle a station of ``split_at`` (the first station of each chunk of each batch, :func:`chunk_starts`),
+    so that a chunk's read, by the row groups' station statistics, reads its own rows only; then the summary (JSON).
+    Returns the summary.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -219,13 +226,17 @@ def parse_group(
 
 
 def read_summary(path: str | os.PathLike) -> dict:
+    """Read a parsing job's summary (JSON)."""
     return json.loads(Path(path).read_text())
 
 
 def parsed_loader(paths: Sequence[str | os.PathLike]) -> Callable[[Sequence[str]], pd.DataFrame]:
-    """Rows of given stations from the groups' Parquet files: each file's footer is read once, and of its row
-    groups only those whose station range meets the wanted stations' are read (the stations of a chunk are
-    a range of the sorted ids, and :func:`parse_group` cuts row groups where chunks start)."""
+    """Rows of given stations from the groups' Parquet files.
+
+    Each file's footer is read once, and of its row groups only those whose station range meets the wanted stations' are
+    read (the stations of a chunk are a range of the sorted ids, and :func:`parse_group` cuts row groups where chunks
+    start).
+    """
     import pyarrow as pa
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
@@ -286,9 +297,11 @@ class GridPlan:
 
     @property
     def source(self) -> str:
+        """The ``source`` attribute of the residuals: SuomiNet, or network products."""
         return SUOMINET_SOURCE if self.kind == "suominet" else PRODUCTS_SOURCE
 
     def to_json(self, path: str | os.PathLike) -> None:
+        """Write the plan as JSON at ``path``."""
         record = {
             "kind": self.kind,
             "start": str(self.start),
@@ -301,6 +314,7 @@ class GridPlan:
 
     @classmethod
     def from_json(cls, path: str | os.PathLike) -> GridPlan:
+        """Read a plan written by :meth:`to_json`."""
         r = json.loads(Path(path).read_text())
         coords = pd.DataFrame.from_dict(r["coords"], orient="index")
         return cls(
@@ -314,8 +328,11 @@ class GridPlan:
 
 
 def fleet_coordinates(sites: pd.DataFrame) -> pd.DataFrame:
-    """One position per station from the files' site tables; a station's long (9-character) code is kept over
-    a 1.00 file's 4-character one, and two long codes on one id are an error naming both."""
+    """One position per station from the files' site tables.
+
+    A station's long (9-character) code is kept over a 1.00 file's 4-character one, and two long codes on one id are an
+    error naming both.
+    """
     coords = sites.set_index("station")
     if coords["site_code"].notna().any():
         long = coords["site_code"].fillna("").str.len() > 4
@@ -330,7 +347,7 @@ def fleet_coordinates(sites: pd.DataFrame) -> pd.DataFrame:
 
 
 def _grid_step(summaries: Sequence[dict], where: str) -> float:
-    """The one sampling interval the files state, else the median of the groups' epoch spacings."""
+    """Return the one sampling interval the files state, else the median of the groups' epoch spacings."""
     stated = {s for r in summaries for s in r["sampling_s"]}
     if len(stated) > 1:
         raise InputError(where, f"the files state sampling intervals {sorted(stated)} s: one run takes one")
@@ -354,7 +371,7 @@ def plan_grid(
     offset_s: float | None = None,
     expected: Sequence[str] | None = None,
 ) -> GridPlan:
-    """The fleet's grid and coordinates from every group's summary (:func:`parse_files`).
+    """Return the fleet's grid and coordinates from every group's summary (:func:`parse_files`).
 
     SuomiNet: 30-minute epochs at hh:15 and hh:45 (``sample_interval_s`` 1800, ``offset_s`` 900 unless
     given), coordinates from ``stations_csv`` (required). Products: the step the files state (or
@@ -427,10 +444,12 @@ def grid_batch(
     ztd_range_m: tuple[float, float] = (1.0, 3.0),
     chunk_stations: int | None = None,
 ) -> tuple[xr.Dataset, pd.DataFrame]:
-    """A batch of stations on the fleet's grid, ``chunk_stations`` at a time (by default
-    :data:`CHUNK_STATION_YEARS` over the record's years): the dataset of
-    :func:`tropobound.io.ztd.grid_fleet` and every rejection counted per station and reason (with
-    ``duplicate_file`` for the epochs other files gave too)."""
+    """Grid a batch of stations on the fleet's grid, ``chunk_stations`` at a time.
+
+    By default :data:`CHUNK_STATION_YEARS` over the record's years. Returns the dataset of
+    :func:`tropobound.io.ztd.grid_fleet` and every rejection counted per station and reason (with ``duplicate_file`` for
+    the epochs other files gave too).
+    """
     screen = {
         "pressure_range_hpa": pressure_range_hpa,
         "barometer_faults": barometer_faults,
@@ -461,7 +480,7 @@ def grid_batch(
 def _one_process(
     paths: Sequence[str | os.PathLike], stations_csv, plan_kw: Mapping, screen: Mapping
 ) -> tuple[xr.Dataset, pd.DataFrame]:
-    """The three steps in this process: all files one group, all stations one batch."""
+    """Return the three steps in this process: all files one group, all stations one batch."""
     paths = sorted(map(str, paths))
     if not paths:
         raise InputError(str(stations_csv or "ztd.files"), "no measured-delay file given")
@@ -537,8 +556,10 @@ def network_fleet(
     outlier_k: float = 6.0,
     ztd_range_m: tuple[float, float] = (1.0, 3.0),
 ) -> tuple[xr.Dataset, pd.DataFrame]:
-    """Network products as one fleet dataset (in one process): troposphere SINEX (1.00 and 2.00, daily and
-    weekly, gzipped or not), NGL station-year archives and Bernese ``.TRP`` files, mixed in one run.
+    """Network products as one fleet dataset (in one process).
+
+    Troposphere SINEX (1.00 and 2.00, daily and weekly, gzipped or not), NGL station-year archives and Bernese ``.TRP``
+    files, mixed in one run.
 
     Each file is read by its own description (:mod:`tropobound.io.sinex`, :mod:`tropobound.io.networks`).
     The same station and epoch in several files (day boundaries, overlapping weeks, several analysis
@@ -554,9 +575,11 @@ def network_fleet(
 
 
 def read_ztd_files(paths: list, stations_csv: str | None = None, **kw) -> tuple[xr.Dataset, pd.DataFrame]:
-    """SuomiNet files, or network products (SINEX, NGL, Bernese; these mixed), to one fleet dataset (SuomiNet
-    files and products mixed, or SuomiNet files without ``stations_csv``, are errors of :func:`parse_files`
-    and :func:`plan_grid`)."""
+    """Read SuomiNet files, or network products (SINEX, NGL, Bernese, these mixed), to one fleet dataset.
+
+    SuomiNet files and products mixed, or SuomiNet files without ``stations_csv``, are errors of
+    :func:`parse_files` and :func:`plan_grid`.
+    """
     if not any(is_plt(p) for p in paths):
         return network_fleet(paths, stations_csv, **{k: kw[k] for k in ("outlier_k", "ztd_range_m") if k in kw})
     return suominet_fleet(paths, stations_csv, **kw)

@@ -13,7 +13,7 @@ __all__ = ["verdict", "guarantee"]
 
 
 def verdict(fit: dict, record: dict) -> dict:
-    """The model file (``fleet_model.json``): the fit with the Kalman check's verdict.
+    """Return the model file (``fleet_model.json``): the fit with the Kalman check's verdict.
 
     Adds ``bounds`` (the check held), ``bounds_reason`` (in words, with the
     worst ratio and where it occurred) and ``kalman_check`` (the worst ratios).
@@ -40,7 +40,7 @@ def verdict(fit: dict, record: dict) -> dict:
 
 
 def guarantee(models: Mapping[str, dict], allow_violation: bool = False) -> dict:
-    """The verdict of every run's model; :class:`~tropobound.errors.GuaranteeBroken` if one does not bound.
+    """Return the verdict of every run's model; :class:`~tropobound.errors.GuaranteeBroken` if one does not bound.
 
     With ``allow_violation`` a broken check is recorded and warned about
     instead (the user has accepted a model that is not a bound).

@@ -92,6 +92,7 @@ class ImuSpectraParams:
         return upper_limit(S, dof, self.confidence)
 
     def estimate(self, x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return the frequencies (Hz) and the PSD estimate of ``x`` sampled every ``dt`` seconds, by ``method``."""
         if self.method == "welch":
             return welch_psd(x, dt, self.segments, self.window)
         if self.method == "periodogram":
@@ -102,7 +103,7 @@ class ImuSpectraParams:
 def spectra(
     rec: xr.Dataset, params: ImuSpectraParams = ImuSpectraParams(), min_clusters: int = 9, threads: int = 1
 ) -> xr.Dataset:
-    """A recording's turn-on biases, log-binned two-sided PSDs and Allan deviations, per channel.
+    """Return a recording's turn-on biases, log-binned two-sided PSDs and Allan deviations, per channel.
 
     The bias (the run's mean) is removed first. Channels run in parallel on
     ``threads`` Dask threads (the FFTs release the GIL).
@@ -260,10 +261,13 @@ def find_lines(envelope: np.ndarray, f: np.ndarray) -> list[tuple[float, float]]
 def fit_with_lines(
     envelope: np.ndarray, f: np.ndarray, dt: float, tau_grid: np.ndarray, max_lines: int
 ) -> CompositeFit:
-    """Eq. 26's bound, then each candidate line (:func:`find_lines`) given its own term where it lowers the
-    predicted variance (:meth:`~tropobound.noise.bound.CompositeFit.stationary_variance`): the tightest bound
-    of the tau_G scan with the line among those that predict less than the best bound so far; the paper's
-    bound when no line pays. The result keeps the fit without lines (``without_lines``)."""
+    """Fit Eq. 26's bound, then give each candidate line its own term where that lowers the predicted variance.
+
+    Candidate lines come from :func:`find_lines`; the predicted variance is
+    :meth:`~tropobound.noise.bound.CompositeFit.stationary_variance`. The result is the tightest bound of the tau_G scan
+    with the line among those that predict less than the best bound so far; the paper's bound when no line pays. It
+    keeps the fit without lines (``without_lines``).
+    """
     base = fit_composite(envelope, f, dt, tau_grid)
     best, chosen = base, []
     for line in find_lines(envelope, f)[: max(0, int(max_lines))]:
@@ -289,9 +293,10 @@ def fit_channels(env: xr.Dataset, tau_grid: np.ndarray, max_lines: int = 0) -> d
 def bound_channels(
     specs: list[xr.Dataset], bound_cfg: dict
 ) -> tuple[xr.Dataset, dict[str, CompositeFit], list[Calibration], dict[str, dict]]:
-    """The recordings' spectra to each channel's offered bound: envelope, white + FOGM + random-walk fit
-    (Eq. 26), each recording held out in turn, and the lift to ``bound_cfg["coverage"]``
-    (:mod:`tropobound.stages.coverage`) plus ``margin_db``.
+    """Return the recordings' spectra to each channel's offered bound.
+
+    Envelope, white + FOGM + random-walk fit (Eq. 26), each recording held out in turn, and the lift to
+    ``bound_cfg["coverage"]`` (:mod:`tropobound.stages.coverage`) plus ``margin_db``.
 
     Parameters
     ----------
@@ -342,14 +347,14 @@ def bound_channels(
 
 
 def datasheet_specs() -> pd.DataFrame:
-    """The manufacturer noise figures shipped with the package (STIM300, ADIS16405, ADIS16488)."""
+    """Return the manufacturer noise figures shipped with the package (STIM300, ADIS16405, ADIS16488)."""
     from importlib.resources import files
 
     return pd.read_csv(files("tropobound") / "data" / "imu_datasheet_specs.csv")
 
 
 def spec_for(name: str, kind: str):
-    """The datasheet PSD (white + flicker, :func:`tropobound.allan.spec_model`) of IMU ``name`` for a sensor kind."""
+    """Return the datasheet PSD (white + flicker, :func:`tropobound.allan.spec_model`) of IMU ``name``, one kind."""
     df = datasheet_specs()
     row = df[df["imu"] == name]
     if row.empty:
@@ -387,7 +392,7 @@ def check_noise_levels(specs: list[xr.Dataset], spec_name: str | None, factor: f
 
 
 def _unit_guess(kind: str, ratio: float) -> str:
-    """What a noise ratio to the datasheet suggests about the units."""
+    """Return what a noise ratio to the datasheet suggests about the units."""
     looks = {
         "gyro": ((180 / np.pi, "deg/s labelled rad/s?"), (np.pi / 180, "rad/s labelled deg/s?")),
         "accel": ((G0, "m/s2 labelled g?"), (1 / G0, "g labelled m/s2?")),
@@ -399,8 +404,11 @@ def _unit_guess(kind: str, ratio: float) -> str:
 def imu_model_record(
     fits: dict[str, CompositeFit], env: xr.Dataset, specs: list[xr.Dataset], spec_name: str | None, provenance: dict
 ) -> dict:
-    """``results/imu/model.json``: per channel the bound (Table 1 parameters, SI and datasheet units), its
-    discrete-time state-space form, its margin, the turn-on biases and how it compares with the datasheet."""
+    """``results/imu/model.json``.
+
+    Per channel the bound (Table 1 parameters, SI and datasheet units), its discrete-time state-space form, its margin,
+    the turn-on biases and how it compares with the datasheet.
+    """
     dt = env.attrs["sample_interval_s"]
     f = env["frequency"].values
     out = {
@@ -492,7 +500,7 @@ def attach_coverage(model: dict, coverage: dict[str, dict], requested: float, ta
 
 
 def _line_record(line) -> dict:
-    """A line term in the units a filter takes: its variance and the continuous driving PSD ``q``."""
+    """Return a line term in the units a filter takes: its variance and the continuous driving PSD ``q``."""
     return {
         "f0_hz": line.f0,
         "zeta": line.zeta,
@@ -504,7 +512,7 @@ def _line_record(line) -> dict:
 
 
 def _datasheet_units(kind: str, N: float, fit: CompositeFit) -> dict:
-    """The bound in the units datasheets use: random walk per sqrt(h), FOGM sigma in deg/h or mg."""
+    """Return the bound in the units datasheets use: random walk per sqrt(h), FOGM sigma in deg/h or mg."""
     if kind == "gyro":
         return {
             "arw_deg_per_sqrt_h": N / DEG * 60,
@@ -519,7 +527,7 @@ def _datasheet_units(kind: str, N: float, fit: CompositeFit) -> dict:
 
 
 def composite_model(entry: dict):
-    """The bound of one channel of ``model.json`` as a :class:`tropobound.models.SumModel`."""
+    """Return the bound of one channel of ``model.json`` as a :class:`tropobound.models.SumModel`."""
     from tropobound.noise.models import FOGM, RandomWalk, SpectralLine, SumModel, WhiteNoise
 
     lines = tuple(SpectralLine(x["sigma"], x["f0_hz"], x["zeta"]) for x in entry.get("lines", []))

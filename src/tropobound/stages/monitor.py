@@ -74,7 +74,7 @@ MODEL_KEYS = {
 
 
 def read_deployed(path: str | os.PathLike) -> dict:
-    """The deployed model record (a ``fleet_model.json``), checked for what the monitor reads.
+    """Return the deployed model record (a ``fleet_model.json``), checked for what the monitor reads.
 
     Raises
     ------
@@ -237,7 +237,7 @@ def monitor_bundles(
 
 
 def exceedances(segments: pd.DataFrame) -> pd.DataFrame:
-    """The exceeding segments (``exceedances.csv``): station, start, end, worst frequency and both excesses."""
+    """Return the exceeding segments (``exceedances.csv``): station, start, end, worst frequency and both excesses."""
     cols = ["station", "segment", "start", "end", "worst_frequency_hz", "excess_db", "lower_excess_db"]
     return segments.loc[segments["verdict"] == "exceeds", cols].reset_index(drop=True)
 

@@ -9,6 +9,7 @@ __all__ = ["file_sha256", "input_digest"]
 
 
 def file_sha256(path: str | Path) -> str:
+    """Return the SHA-256 of a file's bytes, read in chunks of 1 MiB."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -17,7 +18,7 @@ def file_sha256(path: str | Path) -> str:
 
 
 def input_digest(paths) -> tuple[str | list[str], str]:
-    """A run's input as recorded: the path (or the sorted list of paths, for a set of files) and one SHA-256.
+    """Return a run's input as recorded: the path (or the sorted list of paths, for a set of files) and one SHA-256.
 
     For several files the digest is the SHA-256 of their paths and digests in order, so it changes when
     any file, or the set, changes.

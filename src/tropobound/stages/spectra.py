@@ -1,5 +1,7 @@
-"""The spectral stage (rule psd_batch): segments and classes per station, segment PSDs (Eq. 11-13),
-per-station datasets, the batch's segment table and partial envelope.
+"""The spectral stage (rule psd_batch).
+
+Segments and classes per station, segment PSDs (Eq. 11-13), per-station datasets, the batch's segment table and partial
+envelope.
 
 Each function takes and returns xarray objects or plain data; the workflow
 scripts only read inputs, call these and write outputs.
@@ -57,6 +59,7 @@ class SpectralParams:
 
     @classmethod
     def from_config(cls, config: dict) -> SpectralParams:
+        """Build the parameters from the workflow's configuration (``window`` and ``psd`` sections)."""
         return cls(
             T1=float(config["window"]["T1_s"]),
             T2=float(config["window"]["T2_s"]),
@@ -126,8 +129,10 @@ def _station_dataset(
 
 
 def _spectrum_variables(spec: SegmentSpectrum, t: np.ndarray, segs: list[Segment], upper: dict, unstable: dict) -> dict:
-    """The segments' PSDs (with their ``upper`` limits and the ``unstable`` periodograms), ACFs, valid pairs and
-    where each segment lies on the time grid."""
+    """Return the segments' PSDs, ACFs, valid pairs and where each segment lies on the time grid.
+
+    With the PSDs' ``upper`` limits and the ``unstable`` periodograms.
+    """
     return {
         "psd": (
             ("segment", "frequency"),
@@ -211,7 +216,7 @@ def _segment_statistics(
 
 
 def _station_coords(station: xr.Dataset, spec: SegmentSpectrum, f_unstable: np.ndarray, name: str, dt: float) -> dict:
-    """The output's coordinates: segment, frequency, lag, and the station's id and position."""
+    """Return the output's coordinates: segment, frequency, lag, and the station's id and position."""
     K = spec.acf.shape[-1] - 1
     return {
         "segment": (
@@ -451,8 +456,11 @@ def station_spectra(station: xr.Dataset, params: SpectralParams, segments: list[
 
 
 def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
-    """One row per segment: station, segment, start, end, category, n_valid, std_m, correlation time,
-    the classification statistics, and the reason."""
+    """One row per segment.
+
+    Station, segment, start, end, category, n_valid, std_m, correlation time, the classification statistics, and the
+    reason.
+    """
     rows = []
     for ds in spectra:
         for k in range(ds.sizes["segment"]):

@@ -107,7 +107,7 @@ def segment_curves(spectra: Iterable[xr.Dataset], f: np.ndarray, n_bins: int = 3
 
 
 def batch_summary(spectra: list[xr.Dataset], n_bins: int = 300) -> xr.Dataset:
-    """The report's summary of a PSD batch: per-station envelopes (and their segments) and Figure 4's curves.
+    """Return the report's summary of a PSD batch: per-station envelopes (and their segments) and Figure 4's curves.
 
     ``station_envelope`` (m2/Hz) on ``(station, frequency)``: the maximum of
     the station's non-fault segment PSDs, ``-inf`` for a station of faults

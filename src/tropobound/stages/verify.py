@@ -87,7 +87,7 @@ class FilterDesign:
 
 
 def design_filters(model: NoiseModel, dt: float, filters: tuple[str, ...] = FILTERS) -> list[FilterDesign]:
-    """The example filters (:func:`tropobound.noise.kalman.gnss_example`) designed with ``model`` at ``dt``."""
+    """Return the example filters (:func:`tropobound.noise.kalman.gnss_example`) designed with ``model`` at ``dt``."""
     from tropobound.noise.kalman import error_impulse_response, gnss_example, steady_state, tropo_covariance
 
     out = []
@@ -192,7 +192,7 @@ def segment_checks(
     scheduler: str | None = None,
     bias_m: float | None = None,
 ) -> pd.DataFrame:
-    """The check for every non-fault segment of ``segments`` (one batch, or the fleet).
+    """Return the check for every non-fault segment of ``segments`` (one batch, or the fleet).
 
     Each segment's measured residuals (its epochs on the grid of
     ``residuals``, ``first_index`` and ``n_samples``; fault epochs of its
@@ -236,7 +236,7 @@ def segment_checks(
 def _envelope_quadratures(
     design: FilterDesign, env: xr.Dataset, model: NoiseModel, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The tropospheric error covariance by Eq. 4 (one quadrature) for the model's PSD and for the envelope."""
+    """Return the tropospheric error covariance by Eq. 4 (one quadrature) for the model's PSD and for the envelope."""
     from tropobound.noise.kalman import error_covariance_from_psd
 
     f = env["frequency"].values
@@ -254,7 +254,7 @@ def _envelope_quadratures(
 def envelope_checks(
     env: xr.Dataset, designs: list[FilterDesign], model: NoiseModel, dt: float
 ) -> tuple[pd.DataFrame, float]:
-    """The check with the envelope as the residual's PSD (Eq. 4), and the quadrature's error.
+    """Return the check with the envelope as the residual's PSD (Eq. 4), and the quadrature's error.
 
     Envelope and model go through the same quadrature of Eq. 4, so that
     ``S_env <= S_model`` on the grid carries over exactly; the quadrature's
@@ -298,7 +298,7 @@ def _bias_record(summary: pd.DataFrame, bias: dict) -> dict:
 def summarise(
     summary: pd.DataFrame, n_in_envelope: int, model: NoiseModel, dt: float, quad_err: float, bias: dict | None = None
 ) -> dict:
-    """The ``verify.json`` record of a summary: the worst ratio and where, whether the bound held.
+    """Return the ``verify.json`` record of a summary: the worst ratio and where, whether the bound held.
 
     ``bias`` (the fit record's bias bounds, :func:`tropobound.noise.bias.bias_bounds`)
     adds the checks with the means kept (``bias``).
@@ -334,7 +334,7 @@ def verify_fleet(
     cache_dir: str | None = None,
     scheduler: str | None = None,
 ) -> tuple[pd.DataFrame, dict]:
-    """The guarantee on the user's data: the example filters against every non-fault segment and the envelope.
+    """Return the guarantee on the user's data: the example filters against every non-fault segment and the envelope.
 
     For each filter (:func:`tropobound.noise.kalman.gnss_example`, static and
     INS-aided) designed with the fleet model (a FOGM, or FOGM + white whose
@@ -396,7 +396,7 @@ def compare_models(
     filters: tuple[str, ...] = FILTERS,
     designs: dict[str, list[FilterDesign]] | None = None,
 ) -> pd.DataFrame:
-    """The example filters designed with each candidate bound: predicted variances, and the envelope's check.
+    """Return the example filters designed with each candidate bound: predicted variances, and the envelope's check.
 
     For each model and filter, the steady-state predicted variance of every
     named output (``P_tropo + P_rest`` in check coordinates, as in

@@ -94,7 +94,7 @@ def _stations(
     storm_sigma_m,
     storm_tau_s,
 ) -> Iterator:
-    """The fleet in generation order: the time axis, then (series, truth) per station, then (lat, lon, height).
+    """Return the fleet in generation order: the time axis, then (series, truth) per station, then (lat, lon, height).
 
     One generator, so that :func:`generate_fleet` (in memory) and :func:`write_fleet`
     (chunk by chunk) draw the same numbers from one ``numpy.random.default_rng(seed)``;
@@ -297,15 +297,17 @@ def write_fleet(path: str | os.PathLike, chunk_stations: int = 64, **kwargs) -> 
 
 
 def truth_to_json(truth: list[StationTruth]) -> list[dict]:
+    """Return the truths as JSON-ready dicts."""
     return [asdict(t) for t in truth]
 
 
 def truth_from_json(rows: list[dict]) -> list[StationTruth]:
+    """Rebuild the truths from :func:`truth_to_json`'s dicts."""
     return [StationTruth(**r) for r in rows]
 
 
 def true_max_psd(t: StationTruth, f: np.ndarray, dt: float) -> np.ndarray:
-    """True sampled PSD (m^2/Hz, two-sided) of the station's noisiest stretch.
+    """Return the true sampled PSD (m^2/Hz, two-sided) of the station's noisiest stretch.
 
     The FOGM at its largest seasonal sigma plus the white noise, as sampled
     every ``dt``; the storm step is a fault, not part of the noise.
@@ -314,9 +316,11 @@ def true_max_psd(t: StationTruth, f: np.ndarray, dt: float) -> np.ndarray:
 
 
 def storm_profile(n: int, start: int, duration: int, ramp: int) -> np.ndarray:
-    """A storm's mean change of unit size over ``n`` samples: from ``start``, a linear ramp of ``ramp``
-    samples up, held until ``start + duration``, a ramp of ``ramp`` samples down (Appendix A's shape: the
-    detector's own template, :func:`tropobound.segmentation.faults.trapezoid`)."""
+    """Return a storm's mean change of unit size over ``n`` samples.
+
+    From ``start``, a linear ramp of ``ramp`` samples up, held until ``start + duration``, a ramp of ``ramp`` samples
+    down (Appendix A's shape: the detector's own template, :func:`tropobound.segmentation.faults.trapezoid`).
+    """
     from tropobound.segmentation.faults import trapezoid
 
     r = np.zeros(n)
@@ -339,9 +343,11 @@ def storm_station_series(
     duration_s: float = 7 * DAY,
     ramp_s: float = 6 * 3600.0,
 ) -> np.ndarray:
-    """One station's residuals (m): a stationary FOGM (``sigma`` m, ``tau`` s) plus white noise, random gaps,
-    and optionally a storm of ``step_m`` (:func:`storm_profile`) from sample ``start``: the fault-power
-    benchmark's and tests' station."""
+    """One station's residuals (m).
+
+    A stationary FOGM (``sigma`` m, ``tau`` s) plus white noise, random gaps, and optionally a storm of ``step_m``
+    (:func:`storm_profile`) from sample ``start``: the fault-power benchmark's and tests' station.
+    """
     from scipy import signal
 
     phi, _ = FOGM(1.0, tau).discrete(dt)

@@ -12,7 +12,7 @@ __all__ = ["synthetic_recording", "default_truth", "truth_psd"]
 
 
 def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, truth: dict) -> xr.Dataset:
-    """A static recording with known PSD: white + flicker + random walk + a turn-on bias, per channel.
+    """Return a static recording with known PSD: white + flicker + random walk + a turn-on bias, per channel.
 
     ``truth`` maps channel -> ``{"kind", "N", "B", "K", "bias_sd"}`` in SI (and optionally ``gravity``: the
     constant the channel reads at rest, m/s^2; the default's accel z reads 9.80665, a level IMU)
@@ -47,8 +47,11 @@ def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, trut
 
 
 def default_truth() -> dict:
-    """Generating parameters of the synthetic default: a STIM300-like IMU (its datasheet's white and flicker
-    levels, per axis scaled by 0.9/1.0/1.1, with a small random walk and the datasheet's turn-on bias)."""
+    """Return the generating parameters of the synthetic default.
+
+    A STIM300-like IMU (its datasheet's white and flicker levels, per axis scaled by 0.9/1.0/1.1, with a small random
+    walk and the datasheet's turn-on bias).
+    """
     from tropobound.noise.allan import FLICKER_FLOOR
 
     truth = {}
@@ -75,7 +78,7 @@ def default_truth() -> dict:
 
 
 def truth_psd(p: dict, f: np.ndarray, dt: float) -> np.ndarray:
-    """The two-sided PSD a :func:`synthetic_recording` channel is drawn from, on ``f`` > 0 (sampled form)."""
+    """Return the two-sided PSD a :func:`synthetic_recording` channel is drawn from, on ``f`` > 0 (sampled form)."""
     from tropobound.noise.models import Flicker, RandomWalk, SumModel, WhiteNoise
 
     return SumModel((WhiteNoise(p["N"] ** 2), Flicker(p["B"]), RandomWalk(p["K"]))).sampled_psd(f, dt)

@@ -54,7 +54,7 @@ class Population:
 
 
 def draw_population(rng: np.random.Generator, unstable_fraction: float = 0.05) -> Population:
-    """A random population: its sigma, tau and white ranges, seasonal share and gaps drawn from broad ranges."""
+    """Return a random population: its sigma, tau and white ranges, seasonal share and gaps drawn from broad ranges."""
     s0 = float(rng.uniform(0.01, 0.05))
     t0 = float(np.exp(rng.uniform(np.log(900.0), np.log(3 * 3600.0))))
     w1 = float(rng.choice([0.0, rng.uniform(0.002, 0.01)]))
@@ -107,7 +107,7 @@ def draw_stations(
 def windowed_truth(
     truth: StationTruth, dt: float, T1: float, T2: float, days: float | None = None, pad_factor: int = 4
 ) -> np.ndarray:
-    """The station's true PSD through the Langel window (Eq. 11-13 of its true ACF), two-sided, m2/Hz.
+    """Return the station's true PSD through the Langel window (Eq. 11-13 of its true ACF), two-sided, m2/Hz.
 
     The FOGM at its largest seasonal sigma over the record's first ``days``
     (the whole year when None; :func:`~tropobound.synthetic.fleet.sigma_profile`)

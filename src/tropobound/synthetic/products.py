@@ -46,7 +46,7 @@ class Network:
 def network(
     n_stations: int, days: float, sample_interval_s: float, seed: int = 0, start: str = "2020-01-01"
 ) -> Network:
-    """A network on land: ZTD = 2.2-2.5 m plus a FOGM of 1-5 cm and 2-12 h, as sampled every ``sample_interval_s``."""
+    """Simulate a network on land: ZTD 2.2-2.5 m plus a FOGM of 1-5 cm, 2-12 h, sampled every ``sample_interval_s``."""
     from tropobound.noise.models import FOGM
 
     rng = np.random.default_rng(seed)
@@ -155,8 +155,10 @@ def write_sinex_tro(
 
 
 def _fixed_rows(codes: np.ndarray, epochs: np.ndarray, ztd_m: np.ndarray) -> bytes:
-    """SINEX_TRO 2.00 solution lines ``" CODE YYYY:DOY:SSSSS 0.12 0.05 2345.6 1.5"`` of every station and
-    epoch, built as a fixed-width byte array (the delay in mm to 0.1 mm, 1000.0 to 9999.9)."""
+    """Build the SINEX_TRO 2.00 solution lines of every station and epoch as a fixed-width byte array.
+
+    Lines ``" CODE YYYY:DOY:SSSSS 0.12 0.05 2345.6 1.5"``, the delay in mm to 0.1 mm (1000.0 to 9999.9).
+    """
     n, m = ztd_m.shape
     tenths = np.round(ztd_m * 1e4).astype(np.int64)
     if tenths.min() < 10000 or tenths.max() > 99999:
@@ -175,9 +177,11 @@ def _fixed_rows(codes: np.ndarray, epochs: np.ndarray, ztd_m: np.ndarray) -> byt
 
 
 def write_sinex_days(directory: str | os.PathLike, net: Network, *, compresslevel: int = 1) -> list[Path]:
-    """Every whole day of ``net`` as one gzipped SINEX_TRO 2.00 daily file of all its stations
-    (``NETYYYYDDD.TRO.gz``, 5-minute epochs; the layout of :func:`write_sinex_tro`), the solution lines built
-    as fixed-width bytes (:func:`_fixed_rows`), for benchmarks at network scale."""
+    """Write every whole day of ``net`` as one gzipped SINEX_TRO 2.00 daily file of all its stations.
+
+    Files ``NETYYYYDDD.TRO.gz``, 5-minute epochs, the layout of :func:`write_sinex_tro`, the solution lines built as
+    fixed-width bytes (:func:`_fixed_rows`), for benchmarks at network scale.
+    """
     ts = pd.DatetimeIndex(net.time)
     step = int((net.time[1] - net.time[0]) / np.timedelta64(1, "s"))
     per_day = 86400 // step
@@ -206,8 +210,10 @@ def write_sinex_days(directory: str | os.PathLike, net: Network, *, compressleve
 
 
 def dms(x: float) -> str:
-    """Degrees as SINEX 1.00's ``SITE/ID`` writes them: degrees, minutes, seconds, the sign on the degrees
-    (``-0`` within a degree south or west)."""
+    """Degrees as SINEX 1.00's ``SITE/ID`` writes them.
+
+    Degrees, minutes, seconds, the sign on the degrees (``-0`` within a degree south or west).
+    """
     a = abs(x)
     d, m = int(a), int((a - int(a)) * 60)
     sec = (a - d - m / 60) * 3600
@@ -215,10 +221,13 @@ def dms(x: float) -> str:
 
 
 def write_ngl_archive(directory: str | os.PathLike, net: Network, station: int, year: int) -> Path:
-    """Station ``station``'s epochs of ``year`` as NGL distributes them: ``SITE.YYYY.trop.zip`` of daily
-    ``SITE.YYYY.DDD.trop.gz`` SINEX files, columns named by the solution's ``*SITE`` header line (TROTOT,
-    TRWET, the gradients, WVAPOR, MTEMP, each with ``_SIG``; mm and K), a ``TROP/DESCRIPTION`` naming other
-    fields (as NGL's do), ``SITE/ID`` in degrees, minutes, seconds, and NGL's interchanged gradient columns."""
+    """Station ``station``'s epochs of ``year`` as NGL distributes them.
+
+    ``SITE.YYYY.trop.zip`` of daily ``SITE.YYYY.DDD.trop.gz`` SINEX files, columns named by the solution's ``*SITE``
+    header line (TROTOT, TRWET, the gradients, WVAPOR, MTEMP, each with ``_SIG``; mm and K), a ``TROP/DESCRIPTION``
+    naming other fields (as NGL's do), ``SITE/ID`` in degrees, minutes, seconds, and NGL's interchanged gradient
+    columns.
+    """
     import zipfile
 
     site = net.codes[station][:4]
@@ -247,8 +256,11 @@ def write_ngl_archive(directory: str | os.PathLike, net: Network, station: int, 
 
 
 def write_bernese_trp(path: str | os.PathLike, net: Network, *, span: slice = slice(None)) -> Path:
-    """Epochs ``span`` of every station as a Bernese ``.TRP`` file: the header and columns of the Bernese
-    GNSS Software (name with DOMES number, flag, epoch, MOD_U, CORR_U, SIGMA_U, TOTAL_U, gradients; m)."""
+    """Epochs ``span`` of every station as a Bernese ``.TRP`` file.
+
+    The header and columns of the Bernese GNSS Software (name with DOMES number, flag, epoch, MOD_U, CORR_U, SIGMA_U,
+    TOTAL_U, gradients; m).
+    """
     t = pd.DatetimeIndex(net.time[span])
     stamp = np.array(t.strftime("%Y %m %d %H %M %S"))
     lines = [
