@@ -9,6 +9,13 @@ Peak memory is the largest resident set of any process of the run
 (resource.getrusage of the children), MiB. A bare `python -c "import
 tropobound.stages.spectra"` is timed in the same run as the per-process floor.
 
+The normaliser is the bare kernel of issue 27, timed in the same run: the
+scipy FFT autocorrelation of 100 station-years at 5 minutes (one `scipy.fft.rfft`
+and `irfft` of length next_fast_len(2N) per station, one worker), 0.35-0.40 s on
+the quiet 2-core host the targets were set on. Each time is also printed as
+``time x 0.35 s / kernel``: the time on that host, and compared with its target
+(default run <= 30 s, rerun <= 10 s).
+
 Run:  .venv/bin/python benchmarks/workflow_run.py [--repeats 3]
 """
 
@@ -23,13 +30,34 @@ import tempfile
 import time
 from pathlib import Path
 
+from timing import median_time, stamp  # benchmarks/timing.py
+
 ROOT = Path(__file__).resolve().parents[1]
+#: The bare kernel's time on the host the targets were set on (issue 27), s.
+KERNEL_REFERENCE_S = 0.35
+TARGETS_S = {"default run": 30.0, "rerun": 10.0}
 
 
 def run(cmd: list[str], cwd: str | None = None) -> float:
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, cwd=cwd)
     return time.perf_counter() - t0
+
+
+def kernel_s(repeats: int = 5) -> float:
+    """Median time of the bare kernel: the FFT autocorrelation of 100 station-years at 5 min, one worker."""
+    import numpy as np
+    import scipy.fft as sfft
+
+    x = np.random.default_rng(0).standard_normal((100, 105_120))
+    n = sfft.next_fast_len(2 * x.shape[1], real=True)
+
+    def acf():
+        X = sfft.rfft(x, n, axis=-1, workers=1)
+        return sfft.irfft(X * X.conj(), n, axis=-1, workers=1)
+
+    acf()
+    return median_time(acf, repeats)
 
 
 def main() -> None:
@@ -48,14 +76,21 @@ def main() -> None:
             (Path(d) / "nocache.yaml").write_text("cache: {enabled: false}\n")
             cold.append(run(tb + ["--configfile", str(Path(d) / "nocache.yaml")], cwd=d))
     peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    kernel = kernel_s()
+    scale = KERNEL_REFERENCE_S / kernel
+    print(stamp(__file__))
+    print(f"bare kernel (FFT autocorrelation, 100 station-years): median {kernel:.3f} s; normaliser x{scale:.2f}")
+    for name, times in (("default run", full), ("rerun", rerun)):
+        t = statistics.median(times)
+        print(f"  {name}: {t:.1f} s here, {t * scale:.1f} s normalised (target <= {TARGETS_S[name]:g} s)")
     print(f"python import floor (one process): median {floor:.2f} s")
     print(
         f"default run (100 stations x 1 year): median {statistics.median(full):.1f} s over {args.repeats} "
-        f"(target < 60 s); {statistics.median(full) / floor:.0f}x the import floor"
+        f"runs; {statistics.median(full) / floor:.0f}x the import floor"
     )
     print(
-        f"single-station rerun (S042's batch, fit, verify, reports): median {statistics.median(rerun):.1f} s "
-        f"(target < 20 s); {', '.join(f'{x:.1f}' for x in rerun)}"
+        f"single-station rerun (S042's batch, fit, verify, reports): median {statistics.median(rerun):.1f} s; "
+        f"{', '.join(f'{x:.1f}' for x in rerun)}"
     )
     print(f"  the same with the cache off (all downstream recomputed): median {statistics.median(cold):.1f} s")
     print(f"peak resident memory of any process: {peak_mib:.0f} MiB")
