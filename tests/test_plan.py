@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from tropobound.config import settings
-from tropobound.errors import ConfigError
-from tropobound.plan import AUTO_BATCH, SYNTHETIC_INPUT, Plan
+from tropobound.errors import ConfigError, InputError
+from tropobound.plan import AUTO_BATCH, RULES_WITH_SETTINGS, SYNTHETIC_INPUT, Plan
 from tropobound.runs import RunDirectoryError, lock_run_directory
 from tropobound.synthetic.fleet import generate_fleet
 from tropobound.synthetic.products import network, write_sinex_days
@@ -123,3 +123,193 @@ def test_the_plan_answers_once_per_dag_build():
     plan = _plan()
     assert plan.batches() is plan.batches() and plan.stations() is plan.stations()
     assert np.all(np.diff([int(b) for b in plan.batch_labels()]) == 1)
+
+
+#: A key that names input files, or decides which files a rule reads (``imu.in_report``): an edit reruns
+#: what reads them, as Snakemake plans from the files; no params are compared for it here.
+INPUT = None
+
+#: Each schema key -> the rules whose params change when it is edited (Snakemake reruns those, and what
+#: depends on their outputs). The fit's provenance (``model_settings``) records every key that shapes the
+#: model; a batch's stations follow ``psd.batch_size`` and the record's length.
+RERUNS = {
+    "residuals": INPUT,
+    "variable": {"fit_bound", "psd_batch", "report_figures", "validate_residuals", "verify_batch"},
+    "ztd.files": INPUT,
+    "ztd.stations_csv": {"fit_bound"},
+    "ztd.models": {"fit_bound"},
+    "ztd.gpt2w_grid": {"fit_bound", "ztd_residuals"},
+    "ztd.pressure_range_hpa": {"fit_bound", "ztd_grid"},
+    "ztd.barometer_faults": {"fit_bound", "ztd_grid"},
+    "ztd.outlier_k": {"fit_bound", "ztd_grid"},
+    "ztd.plausible_m": {"fit_bound", "ztd_grid"},
+    "ztd.group_mb": set(),
+    "synthetic.seed": {"simulate_default_fleet"},
+    "synthetic.n_stations": {"simulate_default_fleet", "verify_batch", "ztd_parse"},
+    "synthetic.year": {"simulate_default_fleet"},
+    "synthetic.sample_interval_s": {"simulate_default_fleet"},
+    "synthetic.days": {"psd_batch", "simulate_default_fleet", "ztd_grid", "ztd_parse"},
+    "window.T1_s": {"fit_bound", "psd_batch", "validate_residuals"},
+    "window.T2_s": {"fit_bound", "psd_batch", "validate_residuals"},
+    "psd.estimator": {"fit_bound", "psd_batch"},
+    "psd.pad_factor": {"fit_bound", "psd_batch"},
+    "psd.confidence": {"fit_bound", "psd_batch"},
+    "psd.batch_size": {"psd_batch", "ztd_grid", "ztd_parse"},
+    "psd.threads": set(),
+    "segmentation.method": {"fit_bound", "psd_batch"},
+    "segmentation.block_s": {"fit_bound", "psd_batch"},
+    "segmentation.min_corr_times": {"fit_bound", "psd_batch"},
+    "segmentation.min_length_T2": {"fit_bound", "psd_batch"},
+    "classification.fault_block_s": {"fit_bound", "psd_batch"},
+    "classification.fault_min_step_m": {"fit_bound", "psd_batch"},
+    "classification.fault_k_sigma": {"fit_bound", "psd_batch"},
+    "classification.fault_method": {"fit_bound", "psd_batch"},
+    "classification.fault_glr_block_s": {"fit_bound", "psd_batch"},
+    "classification.fault_glr_threshold": {"fit_bound", "psd_batch"},
+    "classification.fault_edge_k_sigma": {"fit_bound", "psd_batch"},
+    "classification.fault_max_duration_s": {"fit_bound", "psd_batch"},
+    "classification.wss_trend_t": {"fit_bound", "psd_batch"},
+    "classification.eq3_max_ratio": {"fit_bound", "psd_batch"},
+    "classification.unstable_cost_ratio": {"fit_bound", "psd_batch"},
+    "validation.min_valid_factor": {"fit_bound", "validate_residuals"},
+    "validation.max_abs_m": {"fit_bound", "validate_residuals"},
+    "validation.max_robust_sd_m": {"fit_bound", "validate_residuals"},
+    "validation.min_robust_sd_m": {"fit_bound", "validate_residuals"},
+    "verify.allow_violation": {"guarantee"},
+    "bound.model": {"bound_groups", "coverage", "fit_bound"},
+    "bound.tau_criterion": {"bound_groups", "coverage", "fit_bound"},
+    "bound.tau_s": {"bound_groups", "coverage", "fit_bound"},
+    "bound.tau_grid.min_s": {"bound_groups", "coverage", "fit_bound"},
+    "bound.tau_grid.max_s": {"bound_groups", "coverage", "fit_bound"},
+    "bound.tau_grid.n": {"bound_groups", "coverage", "fit_bound"},
+    "bound.coverage": {"bound_groups", "coverage", "fit_bound"},
+    "bound.coverage_strict": {"coverage", "fit_bound"},
+    "bound.margin_db": {"bound_groups", "fit_bound"},
+    "bound.groups.by": {"bound_groups", "psd_batch"},
+    "bound.groups.edges": {"bound_groups"},
+    "bound.groups.column": {"bound_groups"},
+    "bound.groups.seasons": {"bound_groups", "psd_batch"},
+    "bound.filter.interval_s": {"bound_groups", "coverage", "fit_bound"},
+    "bound.filter.sigma_range_m": {"bound_groups", "coverage", "fit_bound"},
+    "bound.filter.mission_s": {"bound_groups", "coverage", "fit_bound"},
+    "coverage.by_year": {"bound_groups", "coverage"},
+    "monitor.model": INPUT,
+    "monitor.confidence": {"monitor_check"},
+    "report.closest_stations": {"report_figures"},
+    "report.per_page": {"report_figures"},
+    "dask.scheduler": set(),
+    "cache.enabled": {"bound_groups", "coverage", "fit_bound", "report", "report_figures", "verify_batch"},
+    "cache.dir": {"bound_groups", "coverage", "fit_bound", "report", "report_figures", "verify_batch"},
+    "cache.max_mb": {"report"},
+    "imu.recordings": INPUT,
+    "imu.variable": {"imu_model", "imu_spectra"},
+    "imu.channel_units": {"imu_model", "imu_spectra"},
+    "imu.datasheet": {"imu_model"},
+    "imu.in_report": INPUT,
+    "imu.threads": set(),
+    "imu.limits.max_gyro_rad_s": {"imu_model", "imu_spectra"},
+    "imu.limits.max_accel_m_s2": {"imu_model", "imu_spectra"},
+    "imu.limits.max_interval_s": {"imu_model", "imu_spectra"},
+    "imu.limits.gravity_range": {"imu_model", "imu_spectra"},
+    "imu.synthetic.seed": {"imu_simulate"},
+    "imu.synthetic.n_recordings": {"imu_simulate"},
+    "imu.synthetic.hours": {"imu_simulate"},
+    "imu.synthetic.rate_hz": {"imu_simulate"},
+    "imu.psd.method": {"imu_model", "imu_spectra"},
+    "imu.psd.segments": {"imu_model", "imu_spectra"},
+    "imu.psd.bins_per_decade": {"imu_model", "imu_spectra"},
+    "imu.psd.confidence": {"imu_model", "imu_spectra"},
+    "imu.allan.min_clusters": {"imu_model", "imu_spectra"},
+    "imu.bound.tau_grid.min_s": {"imu_model"},
+    "imu.bound.tau_grid.max_s": {"imu_model"},
+    "imu.bound.tau_grid.n": {"imu_model"},
+    "imu.bound.max_lines": {"imu_model"},
+    "imu.bound.coverage": {"imu_model"},
+    "imu.bound.coverage_strict": {"imu_model"},
+    "imu.bound.margin_db": {"imu_model"},
+}
+
+
+def _schema_keys() -> dict[str, dict]:
+    """Every leaf key of the configuration's schema, dotted, with its schema."""
+    import yaml
+
+    from tropobound.config import SCHEMA
+
+    def leaves(node, prefix=""):
+        if not node.get("properties"):
+            return {prefix: node}
+        return {
+            k: v
+            for name, sub in node["properties"].items()
+            for k, v in leaves(sub, f"{prefix}.{name}".lstrip(".")).items()
+        }
+
+    return leaves(yaml.safe_load(SCHEMA.read_text()))
+
+
+def _params(plan: Plan, rule: str):
+    """A rule's params as a job of the default run sees them (functions of the wildcards called)."""
+    wildcards = SimpleNamespace(run="", batch="00000", group="00000")
+    try:
+        params = plan.rule_settings(rule)
+    except (ConfigError, InputError) as exc:
+        return type(exc).__name__
+    out = {}
+    for name, value in params.items():
+        try:
+            out[name] = value(wildcards) if callable(value) else value
+        except (ConfigError, InputError, IndexError, KeyError) as exc:
+            out[name] = type(exc).__name__
+    return out
+
+
+#: The configuration the keys are edited from: a small default fleet with season groups on (so that the
+#: groups' own keys have something to change).
+BASE = {"synthetic": {"n_stations": 40}, "bound": {"groups": {"by": "season"}}}
+
+#: Edits where "a different value of the same kind" would not be a valid one.
+EDITS = {"psd.batch_size": 7, "bound.groups.by": "latitude"}
+
+
+def _edited(value, schema: dict):
+    """A different value of the same kind (of the schema's type when the value is unset)."""
+    if value is None:
+        kinds = str(schema.get("type", "")) + str(schema.get("oneOf", "")) + str(schema.get("anyOf", ""))
+        return 400 if ("number" in kinds or "integer" in kinds) else "edited"
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, int | float):
+        return 2 * value + 1
+    if isinstance(value, str):
+        return value + "_edited"
+    if isinstance(value, list):
+        return [*value, value[-1]] if value else ["edited"]
+    if isinstance(value, dict):
+        return {**value, "S000": [1, 2]}
+    raise TypeError(f"no edit for {value!r}")
+
+
+def test_every_schema_key_reruns_only_the_rules_that_read_it():
+    """Edit each key of the schema in turn: the rules whose params change are the ones the table names, and a
+    key that says only how the work is run (threads, the scheduler, parsing group sizes) changes none."""
+    import copy
+
+    keys = _schema_keys()
+    assert sorted(keys) == sorted(RERUNS), set(keys) ^ set(RERUNS)
+    base_config = settings(BASE)
+    base = Plan(base_config)
+    before = {rule: _params(base, rule) for rule in RULES_WITH_SETTINGS}
+    for key, schema in keys.items():
+        if RERUNS[key] is INPUT:
+            continue
+        config = copy.deepcopy(base_config)
+        *path, last = key.split(".")
+        node = config
+        for part in path:
+            node = node[part]
+        node[last] = EDITS[key] if key in EDITS else _edited(node.get(last), schema)
+        plan = Plan(config)
+        changed = {rule for rule in RULES_WITH_SETTINGS if _params(plan, rule) != before[rule]}
+        assert changed == RERUNS[key], key
+    assert {k for k, rules in RERUNS.items() if rules == set()} >= {"psd.threads", "dask.scheduler", "imu.threads"}

@@ -24,11 +24,7 @@ rule coverage:
         mem_mb=1500,
         runtime=30,
     params:
-        bound=PLAN.fit_settings(),
-        level=config["bound"]["coverage"],
-        strict=config["bound"]["coverage_strict"],
-        by_year=config["coverage"]["by_year"],
-        cache=PLAN.cache_dir(),
+        **PLAN.rule_settings("coverage"),
     script:
         "../scripts/coverage.py"
 
@@ -55,8 +51,7 @@ rule fit_bound:
         mem_mb=1500,
         runtime=30,
     params:
-        settings=PLAN.model_settings(),
-        cache=PLAN.cache_dir(),
+        **PLAN.rule_settings("fit_bound"),
     script:
         "../scripts/fit_bound.py"
 
@@ -79,11 +74,6 @@ rule bound_groups:
         mem_mb=1500,
         runtime=30,
     params:
-        groups=PLAN.groups_settings(),
-        bound=PLAN.fit_settings(),
-        level=config["bound"]["coverage"],
-        margin_db=config["bound"]["margin_db"],
-        by_year=config["coverage"]["by_year"],
-        cache=PLAN.cache_dir(),
+        **PLAN.rule_settings("bound_groups"),
     script:
         "../scripts/bound_groups.py"

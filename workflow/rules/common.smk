@@ -12,7 +12,6 @@ from tropobound.config import check_config
 from tropobound.errors import ConfigError
 from tropobound.plan import SYNTHETIC_INPUT, SYNTHETIC_TRUTH, Plan
 from tropobound.runs import RunDirectoryError, lock_run_directory, replace_earlier_run, write_record
-from tropobound.stages.gridding import chunk_starts
 
 # Software of every rule (see the file); relative to workflow/rules/.
 CONDA_ENV = "../envs/tropobound.yaml"

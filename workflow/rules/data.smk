@@ -15,7 +15,7 @@ rule simulate_default_fleet:
         mem_mb=1000,
         runtime=lambda wc, attempt: int((10 + config["synthetic"]["n_stations"] / 100) * attempt),
     params:
-        synthetic=config["synthetic"],
+        **PLAN.rule_settings("simulate_default_fleet"),
     script:
         "../scripts/simulate.py"
 
@@ -42,9 +42,8 @@ rule ztd_parse:
         mem_mb=lambda wc, attempt: int((300 + 5 * PLAN.ztd_group_text_mb(wc, largest=True)) * attempt),
         runtime=lambda wc, attempt: int((5 + PLAN.ztd_group_text_mb(wc) / 20) * attempt),
     params:
-        file_numbers=PLAN.ztd_group_numbers,
-        # row groups cut where the batches' chunks start: a chunk of a batch reads its own rows only
-        split_at=lambda wc: chunk_starts(PLAN.batches(), PLAN.config_years()),
+        # split_at: row groups cut where the batches' chunks start, so a chunk of a batch reads its own rows only
+        **PLAN.rule_settings("ztd_parse"),
     script:
         "../scripts/ztd_parse.py"
 
@@ -63,7 +62,7 @@ rule ztd_plan:
         mem_mb=1000,
         runtime=10,
     params:
-        stations=PLAN.stations() if PLAN.from_ztd() else [],
+        **PLAN.rule_settings("ztd_plan"),
     script:
         "../scripts/ztd_plan.py"
 
@@ -85,8 +84,7 @@ rule ztd_grid:
         mem_mb=lambda wc, attempt: int((400 + 6 * len(PLAN.batch_members(wc)) * PLAN.config_years()) * attempt),
         runtime=lambda wc, attempt: int((5 + len(PLAN.batch_members(wc)) * PLAN.config_years() / 10) * attempt),
     params:
-        stations=PLAN.batch_members,
-        screen=PLAN.ztd_batch_screen,
+        **PLAN.rule_settings("ztd_grid"),
     script:
         "../scripts/ztd_grid.py"
 
@@ -124,7 +122,7 @@ rule ztd_residuals:
         mem_mb=lambda wc, attempt: int((600 + 3 * len(PLAN.batch_members(wc)) * PLAN.config_years()) * attempt),
         runtime=lambda wc, attempt: int((10 + len(PLAN.batch_members(wc)) * PLAN.config_years() / 10) * attempt),
     params:
-        grid=PLAN.gpt2w_grid(),
+        **PLAN.rule_settings("ztd_residuals"),
     script:
         "../scripts/ztd_residuals.py"
 
@@ -153,9 +151,7 @@ rule validate_residuals:
         mem_mb=1500,
         runtime=lambda wc, attempt: int((10 + len(PLAN.stations()) * PLAN.config_years() / 60) * attempt),
     params:
+        **PLAN.rule_settings("validate_residuals"),
         chunk_stations=16,
-        variable=PLAN.source_variable,
-        window=config["window"],
-        validation=config["validation"],
     script:
         "../scripts/validate.py"

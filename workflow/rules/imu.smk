@@ -16,7 +16,7 @@ rule imu_simulate:
         mem_mb=1500,
         runtime=30,
     params:
-        synthetic=config["imu"]["synthetic"],
+        **PLAN.rule_settings("imu_simulate"),
     script:
         "../scripts/imu_simulate.py"
 
@@ -37,7 +37,7 @@ rule imu_spectra:
         mem_mb=3000,
         runtime=60,
     params:
-        imu=PLAN.imu_settings("variable", "channel_units", "limits", "psd", "allan"),
+        **PLAN.rule_settings("imu_spectra"),
     script:
         "../scripts/imu_spectra.py"
 
@@ -61,7 +61,7 @@ rule imu_model:
         mem_mb=1500,
         runtime=30,
     params:
-        imu=PLAN.imu_settings("variable", "channel_units", "limits", "psd", "allan", "bound", "datasheet"),
+        **PLAN.rule_settings("imu_model"),
     script:
         "../scripts/imu_model.py"
 

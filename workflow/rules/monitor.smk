@@ -22,7 +22,7 @@ rule monitor_check:
         mem_mb=1500,
         runtime=30,
     params:
-        confidence=config["monitor"]["confidence"],
+        **PLAN.rule_settings("monitor_check"),
     script:
         "../scripts/monitor.py"
 

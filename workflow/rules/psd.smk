@@ -26,12 +26,6 @@ rule psd_batch:
         runtime=PLAN.psd_batch_runtime,
         dask_scheduler=config["dask"]["scheduler"],
     params:
-        stations=PLAN.batch_members,
-        variable=PLAN.store_variable,
-        window=config["window"],
-        psd=PLAN.psd_settings(),
-        segmentation=config["segmentation"],
-        classification=config["classification"],
-        seasons=PLAN.season_settings(),
+        **PLAN.rule_settings("psd_batch"),
     script:
         "../scripts/psd_batch.py"

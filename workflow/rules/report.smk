@@ -31,10 +31,7 @@ rule report_figures:
         mem_mb=2000,
         runtime=lambda wc, attempt: int((10 + len(PLAN.stations()) / 100) * attempt),
     params:
-        name=PLAN.run_name,
-        variable=PLAN.store_variable,
-        cache=PLAN.cache_dir(),
-        report=config["report"],
+        **PLAN.rule_settings("report_figures"),
     script:
         "../scripts/report_figures.py"
 
@@ -66,9 +63,6 @@ rule report:
         mem_mb=2000,
         runtime=30,
     params:
-        runs=[(_name, _prefix) for _name, _prefix, _input in PLAN.runs()],
-        groups=bool(PLAN.groups_settings()),
-        cache=PLAN.cache_dir(),
-        cache_max_mb=config["cache"]["max_mb"],
+        **PLAN.rule_settings("report"),
     script:
         "../scripts/report.py"

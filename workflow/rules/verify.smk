@@ -25,9 +25,7 @@ rule verify_batch:
         runtime=lambda wc, attempt: int((10 + len(PLAN.verify_group_members(wc)) * PLAN.config_years() / 10) * attempt),
         dask_scheduler=config["dask"]["scheduler"],
     params:
-        stations=PLAN.verify_group_members,
-        variable=PLAN.store_variable,
-        cache=PLAN.cache_dir(),
+        **PLAN.rule_settings("verify_batch"),
     script:
         "../scripts/verify_batch.py"
 
@@ -71,7 +69,6 @@ rule guarantee:
         mem_mb=500,
         runtime=5,
     params:
-        runs=[_name or "default" for _name, _prefix, _input in PLAN.runs()],
-        allow_violation=config["verify"]["allow_violation"],
+        **PLAN.rule_settings("guarantee"),
     script:
         "../scripts/guarantee.py"

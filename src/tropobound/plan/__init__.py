@@ -6,6 +6,7 @@ Each file's inventory, and the DAG's runs, batches, resources, targets and the k
 
 from tropobound.plan.dag import (
     AUTO_BATCH,
+    RULES_WITH_SETTINGS,
     SYNTHETIC_INPUT,
     SYNTHETIC_TRUTH,
     VERIFY_JOBS,
@@ -28,6 +29,7 @@ __all__ = [
     "SYNTHETIC_INPUT",
     "SYNTHETIC_TRUTH",
     "AUTO_BATCH",
+    "RULES_WITH_SETTINGS",
     "VERIFY_MIN_STATIONS",
     "VERIFY_JOBS",
     "FileInventory",

@@ -32,10 +32,12 @@ from tropobound.plan.inventory import (
     ztd_file_groups,
     ztd_inventory,
 )
+from tropobound.stages.gridding import chunk_starts
 from tropobound.stages.groups import group_settings
 from tropobound.synthetic.fleet import station_names
 
 __all__ = [
+    "RULES_WITH_SETTINGS",
     "Plan",
     "batch_label",
     "SYNTHETIC_INPUT",
@@ -51,6 +53,27 @@ SYNTHETIC_TRUTH = "resources/default_fleet.truth.json"
 #: job (a process start costs about 2.5 s), at most this many (a job holds its batch: 64, 128 and 256
 #: station-years of 5-min data peak at 350, 500 and 820 MB).
 AUTO_BATCH = (20, 256)
+#: The rules whose params :meth:`Plan.rule_settings` gives.
+RULES_WITH_SETTINGS = (
+    "simulate_default_fleet",
+    "ztd_parse",
+    "ztd_plan",
+    "ztd_grid",
+    "ztd_residuals",
+    "validate_residuals",
+    "psd_batch",
+    "coverage",
+    "fit_bound",
+    "bound_groups",
+    "verify_batch",
+    "guarantee",
+    "report_figures",
+    "report",
+    "monitor_check",
+    "imu_simulate",
+    "imu_spectra",
+    "imu_model",
+)
 #: Fewest stations per Kalman-check job (``verify_batch``): small fleets get a few jobs, not one per PSD batch.
 VERIFY_MIN_STATIONS = 100
 #: Kalman-check jobs a large fleet is cut into (each then holds n/VERIFY_JOBS stations).
@@ -417,6 +440,84 @@ class Plan:
     def monitor_model(self, wildcards=None) -> str:
         """Return the deployed model ``monitor.model`` (refused when it is one of this run's results)."""
         return deployed_model_path(self.config["monitor"]["model"])
+
+    def rule_settings(self, rule: str) -> dict:
+        """Return a rule's params that the configuration decides, by name: values, or functions of a job's wildcards.
+
+        A rule takes them as ``**PLAN.rule_settings(name)``, so that an edit of the configuration reruns
+        exactly the rules whose params change (Snakemake's ``params`` rerun trigger).
+        ``tests/test_plan.py`` edits every key of the schema and checks which rules' params change against
+        its table.
+        """
+        c = self.config
+        by_rule = {
+            "simulate_default_fleet": lambda: {"synthetic": c["synthetic"]},
+            "ztd_parse": lambda: {
+                "file_numbers": self.ztd_group_numbers,
+                "split_at": chunk_starts(self.batches(), self.config_years()),
+            },
+            "ztd_plan": lambda: {"stations": self.stations() if self.from_ztd() else []},
+            "ztd_grid": lambda: {"stations": self.batch_members, "screen": self.ztd_batch_screen},
+            "ztd_residuals": lambda: {"grid": self.gpt2w_grid()},
+            "validate_residuals": lambda: {
+                "variable": self.source_variable,
+                "window": c["window"],
+                "validation": c["validation"],
+            },
+            "psd_batch": lambda: {
+                "stations": self.batch_members,
+                "variable": self.store_variable,
+                "window": c["window"],
+                "psd": self.psd_settings(),
+                "segmentation": c["segmentation"],
+                "classification": c["classification"],
+                "seasons": self.season_settings(),
+            },
+            "coverage": lambda: {
+                "bound": self.fit_settings(),
+                "level": c["bound"]["coverage"],
+                "strict": c["bound"]["coverage_strict"],
+                "by_year": c["coverage"]["by_year"],
+                "cache": self.cache_dir(),
+            },
+            "fit_bound": lambda: {"settings": self.model_settings(), "cache": self.cache_dir()},
+            "bound_groups": lambda: {
+                "groups": self.groups_settings(),
+                "bound": self.fit_settings(),
+                "level": c["bound"]["coverage"],
+                "margin_db": c["bound"]["margin_db"],
+                "by_year": c["coverage"]["by_year"],
+                "cache": self.cache_dir(),
+            },
+            "verify_batch": lambda: {
+                "stations": self.verify_group_members,
+                "variable": self.store_variable,
+                "cache": self.cache_dir(),
+            },
+            "guarantee": lambda: {
+                "runs": [name or "default" for name, _prefix, _input in self.runs()],
+                "allow_violation": c["verify"]["allow_violation"],
+            },
+            "report_figures": lambda: {
+                "name": self.run_name,
+                "variable": self.store_variable,
+                "cache": self.cache_dir(),
+                "report": c["report"],
+            },
+            "report": lambda: {
+                "runs": [(name, prefix) for name, prefix, _input in self.runs()],
+                "groups": bool(self.groups_settings()),
+                "cache": self.cache_dir(),
+                "cache_max_mb": c["cache"]["max_mb"],
+            },
+            "monitor_check": lambda: {"confidence": c["monitor"]["confidence"]},
+            "imu_simulate": lambda: {"synthetic": c["imu"]["synthetic"]},
+            "imu_spectra": lambda: {"imu": self.imu_settings("variable", "channel_units", "limits", "psd", "allan")},
+            "imu_model": lambda: {
+                "imu": self.imu_settings("variable", "channel_units", "limits", "psd", "allan", "bound", "datasheet")
+            },
+        }
+        return by_rule[rule]()
 
     # inertial sensors
 
