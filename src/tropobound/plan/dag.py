@@ -53,27 +53,6 @@ SYNTHETIC_TRUTH = "resources/default_fleet.truth.json"
 #: job (a process start costs about 2.5 s), at most this many (a job holds its batch: 64, 128 and 256
 #: station-years of 5-min data peak at 350, 500 and 820 MB).
 AUTO_BATCH = (20, 256)
-#: The rules whose params :meth:`Plan.rule_settings` gives.
-RULES_WITH_SETTINGS = (
-    "simulate_default_fleet",
-    "ztd_parse",
-    "ztd_plan",
-    "ztd_grid",
-    "ztd_residuals",
-    "validate_residuals",
-    "psd_batch",
-    "coverage",
-    "fit_bound",
-    "bound_groups",
-    "verify_batch",
-    "guarantee",
-    "report_figures",
-    "report",
-    "monitor_check",
-    "imu_simulate",
-    "imu_spectra",
-    "imu_model",
-)
 #: Fewest stations per Kalman-check job (``verify_batch``): small fleets get a few jobs, not one per PSD batch.
 VERIFY_MIN_STATIONS = 100
 #: Kalman-check jobs a large fleet is cut into (each then holds n/VERIFY_JOBS stations).
@@ -109,6 +88,14 @@ def _once(method: Callable) -> Callable:
         return self._answers[method.__name__]
 
     return wrapper
+
+
+def _matching(patterns: list[str], key: str) -> list[str]:
+    """Return the files the glob ``patterns`` of config ``key`` match, sorted, each once; none is an error."""
+    out = sorted({p for pat in patterns for p in glob.glob(pat)})
+    if patterns and not out:
+        raise ConfigError(key, f"{patterns} match no file")
+    return out
 
 
 def batch_label(b: int) -> str:
@@ -148,11 +135,7 @@ class Plan:
     @_planning
     def ztd_files(self) -> list[str]:
         """Measured-delay files named by the ``ztd.files`` glob patterns (sorted, deduplicated)."""
-        patterns = self.config["ztd"]["files"]
-        out = sorted({p for pat in patterns for p in glob.glob(pat)})
-        if patterns and not out:
-            raise ConfigError("ztd.files", f"{patterns} match no file")
-        return [check_path(p, "ztd.files") for p in out]
+        return [check_path(p, "ztd.files") for p in _matching(self.config["ztd"]["files"], "ztd.files")]
 
     def from_ztd(self) -> bool:
         """Whether the run starts from measured delays (``ztd.files``) rather than residuals."""
@@ -449,75 +432,7 @@ class Plan:
         ``tests/test_plan.py`` edits every key of the schema and checks which rules' params change against
         its table.
         """
-        c = self.config
-        by_rule = {
-            "simulate_default_fleet": lambda: {"synthetic": c["synthetic"]},
-            "ztd_parse": lambda: {
-                "file_numbers": self.ztd_group_numbers,
-                "split_at": chunk_starts(self.batches(), self.config_years()),
-            },
-            "ztd_plan": lambda: {"stations": self.stations() if self.from_ztd() else []},
-            "ztd_grid": lambda: {"stations": self.batch_members, "screen": self.ztd_batch_screen},
-            "ztd_residuals": lambda: {"grid": self.gpt2w_grid()},
-            "validate_residuals": lambda: {
-                "variable": self.source_variable,
-                "window": c["window"],
-                "validation": c["validation"],
-            },
-            "psd_batch": lambda: {
-                "stations": self.batch_members,
-                "variable": self.store_variable,
-                "window": c["window"],
-                "psd": self.psd_settings(),
-                "segmentation": c["segmentation"],
-                "classification": c["classification"],
-                "seasons": self.season_settings(),
-            },
-            "coverage": lambda: {
-                "bound": self.fit_settings(),
-                "level": c["bound"]["coverage"],
-                "strict": c["bound"]["coverage_strict"],
-                "by_year": c["coverage"]["by_year"],
-                "cache": self.cache_dir(),
-            },
-            "fit_bound": lambda: {"settings": self.model_settings(), "cache": self.cache_dir()},
-            "bound_groups": lambda: {
-                "groups": self.groups_settings(),
-                "bound": self.fit_settings(),
-                "level": c["bound"]["coverage"],
-                "margin_db": c["bound"]["margin_db"],
-                "by_year": c["coverage"]["by_year"],
-                "cache": self.cache_dir(),
-            },
-            "verify_batch": lambda: {
-                "stations": self.verify_group_members,
-                "variable": self.store_variable,
-                "cache": self.cache_dir(),
-            },
-            "guarantee": lambda: {
-                "runs": [name or "default" for name, _prefix, _input in self.runs()],
-                "allow_violation": c["verify"]["allow_violation"],
-            },
-            "report_figures": lambda: {
-                "name": self.run_name,
-                "variable": self.store_variable,
-                "cache": self.cache_dir(),
-                "report": c["report"],
-            },
-            "report": lambda: {
-                "runs": [(name, prefix) for name, prefix, _input in self.runs()],
-                "groups": bool(self.groups_settings()),
-                "cache": self.cache_dir(),
-                "cache_max_mb": c["cache"]["max_mb"],
-            },
-            "monitor_check": lambda: {"confidence": c["monitor"]["confidence"]},
-            "imu_simulate": lambda: {"synthetic": c["imu"]["synthetic"]},
-            "imu_spectra": lambda: {"imu": self.imu_settings("variable", "channel_units", "limits", "psd", "allan")},
-            "imu_model": lambda: {
-                "imu": self.imu_settings("variable", "channel_units", "limits", "psd", "allan", "bound", "datasheet")
-            },
-        }
-        return by_rule[rule]()
+        return _RULE_SETTINGS[rule](self)
 
     # inertial sensors
 
@@ -532,11 +447,8 @@ class Plan:
         patterns = self.config["imu"]["recordings"]
         if not patterns:
             return {r: f"resources/imu/{r}.nc" for r in self.imu_synthetic_names()}
-        paths = sorted({p for pat in patterns for p in glob.glob(pat)})
-        if not paths:
-            raise ConfigError("imu.recordings", f"{patterns} match no file")
         out: dict[str, str] = {}
-        for p in paths:
+        for p in _matching(patterns, "imu.recordings"):
             name = recording_name(check_path(p, "imu.recordings"))
             if name in out:
                 raise ConfigError("imu.recordings", f"two recordings named {name!r}: {out[name]} and {p}")
@@ -546,3 +458,76 @@ class Plan:
     def imu_spectra_files(self) -> list[str]:
         """Each recording's spectra file."""
         return [f"results/imu/spectra/{r}.nc" for r in self.imu_recordings()]
+
+
+#: Each rule's configured params (:meth:`Plan.rule_settings`): values, or functions of a job's wildcards.
+_RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
+    "simulate_default_fleet": lambda p: {"synthetic": p.config["synthetic"]},
+    "ztd_parse": lambda p: {
+        "file_numbers": p.ztd_group_numbers,
+        "split_at": chunk_starts(p.batches(), p.config_years()),
+    },
+    "ztd_plan": lambda p: {"stations": p.stations() if p.from_ztd() else []},
+    "ztd_grid": lambda p: {"stations": p.batch_members, "screen": p.ztd_batch_screen},
+    "ztd_residuals": lambda p: {"grid": p.gpt2w_grid()},
+    "validate_residuals": lambda p: {
+        "variable": p.source_variable,
+        "window": p.config["window"],
+        "validation": p.config["validation"],
+    },
+    "psd_batch": lambda p: {
+        "stations": p.batch_members,
+        "variable": p.store_variable,
+        "window": p.config["window"],
+        "psd": p.psd_settings(),
+        "segmentation": p.config["segmentation"],
+        "classification": p.config["classification"],
+        "seasons": p.season_settings(),
+    },
+    "coverage": lambda p: {
+        "bound": p.fit_settings(),
+        "level": p.config["bound"]["coverage"],
+        "strict": p.config["bound"]["coverage_strict"],
+        "by_year": p.config["coverage"]["by_year"],
+        "cache": p.cache_dir(),
+    },
+    "fit_bound": lambda p: {"settings": p.model_settings(), "cache": p.cache_dir()},
+    "bound_groups": lambda p: {
+        "groups": p.groups_settings(),
+        "bound": p.fit_settings(),
+        "level": p.config["bound"]["coverage"],
+        "margin_db": p.config["bound"]["margin_db"],
+        "by_year": p.config["coverage"]["by_year"],
+        "cache": p.cache_dir(),
+    },
+    "verify_batch": lambda p: {
+        "stations": p.verify_group_members,
+        "variable": p.store_variable,
+        "cache": p.cache_dir(),
+    },
+    "guarantee": lambda p: {
+        "runs": [name or "default" for name, _prefix, _input in p.runs()],
+        "allow_violation": p.config["verify"]["allow_violation"],
+    },
+    "report_figures": lambda p: {
+        "name": p.run_name,
+        "variable": p.store_variable,
+        "cache": p.cache_dir(),
+        "report": p.config["report"],
+    },
+    "report": lambda p: {
+        "runs": [(name, prefix) for name, prefix, _input in p.runs()],
+        "groups": bool(p.groups_settings()),
+        "cache": p.cache_dir(),
+        "cache_max_mb": p.config["cache"]["max_mb"],
+    },
+    "monitor_check": lambda p: {"confidence": p.config["monitor"]["confidence"]},
+    "imu_simulate": lambda p: {"synthetic": p.config["imu"]["synthetic"]},
+    "imu_spectra": lambda p: {"imu": p.imu_settings("variable", "channel_units", "limits", "psd", "allan")},
+    "imu_model": lambda p: {
+        "imu": p.imu_settings("variable", "channel_units", "limits", "psd", "allan", "bound", "datasheet")
+    },
+}
+
+#: The rules whose params :meth:`Plan.rule_settings` gives.
+RULES_WITH_SETTINGS = tuple(_RULE_SETTINGS)
