@@ -15,8 +15,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-import scipy.fft as sfft
-from timing import median_time  # benchmarks/timing.py
+from timing import bare_acf, median_time  # benchmarks/timing.py
 
 from tropobound.io.residuals import validate_residuals
 from tropobound.segmentation.segment import SegmentParams
@@ -35,11 +34,9 @@ def main() -> None:
     params = SpectralParams(T1=18 * 3600.0, T2=36 * 3600.0)
     K = max_lag_samples(params.T2, 300.0)
     x = np.nan_to_num(ds["residual"].values)
-    L = sfft.next_fast_len(2 * x.shape[1], real=True)
 
     def baseline():
-        X = sfft.rfft(x, L, axis=-1, workers=2)
-        return sfft.irfft(X * X.conj(), L, axis=-1, workers=2)[:, : K + 1]
+        return bare_acf(x, workers=2, lags=K)
 
     def stage():
         return fleet_segment_psds(ds, params, threads=2)

@@ -27,6 +27,17 @@ def median_time(fn: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
+def bare_acf(x, workers: int, lags: int | None = None):
+    """The bare kernel benchmarks normalise by: the FFT autocorrelation of each row of ``x`` (one
+    ``scipy.fft.rfft`` and ``irfft`` of length next_fast_len(2N)), lags 0 to ``lags`` (all by default)."""
+    import scipy.fft as sfft
+
+    n = sfft.next_fast_len(2 * x.shape[-1], real=True)
+    X = sfft.rfft(x, n, axis=-1, workers=workers)
+    r = sfft.irfft(X * X.conj(), n, axis=-1, workers=workers)
+    return r if lags is None else r[..., : lags + 1]
+
+
 def rule_table(tsvs: Iterable[Path], rule_of: Callable[[Path], str]):
     """Per rule, from Snakemake's ``benchmark:`` files: summed wall and CPU time (s), the largest resident
     memory of any one job (MiB) and the number of jobs."""

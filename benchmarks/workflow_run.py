@@ -30,7 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from timing import median_time, stamp  # benchmarks/timing.py
+from timing import bare_acf, median_time, stamp  # benchmarks/timing.py
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The bare kernel's time on the host the targets were set on (issue 27), s.
@@ -47,17 +47,10 @@ def run(cmd: list[str], cwd: str | None = None) -> float:
 def kernel_s(repeats: int = 5) -> float:
     """Median time of the bare kernel: the FFT autocorrelation of 100 station-years at 5 min, one worker."""
     import numpy as np
-    import scipy.fft as sfft
 
     x = np.random.default_rng(0).standard_normal((100, 105_120))
-    n = sfft.next_fast_len(2 * x.shape[1], real=True)
-
-    def acf():
-        X = sfft.rfft(x, n, axis=-1, workers=1)
-        return sfft.irfft(X * X.conj(), n, axis=-1, workers=1)
-
-    acf()
-    return median_time(acf, repeats)
+    bare_acf(x, workers=1)
+    return median_time(lambda: bare_acf(x, workers=1), repeats)
 
 
 def main() -> None:
