@@ -415,7 +415,7 @@ def _run_section(rep: _Report, run: RunSummary) -> Card:
     if run.coverage and run.coverage["units_setting_envelope"]:
         rep.add_new(fig_coverage(run), f"coverage_{tag}", head, COVERAGE_CAPTION, "coverage", tag)
     if run.groups:
-        _add_groups(run, head, rep.table_section, rep.add_new, rep.html_section)
+        _add_groups(rep, run)
     for d in [d for d in run.figures if d["section"] != head]:  # the station pages
         rep.copy(run.figdir, d)
     return _card(run, head)
@@ -504,13 +504,13 @@ def _method_figures(rep: _Report, runs: list[RunSummary]) -> None:
         )
 
 
-def _add_groups(run: RunSummary, head: str, table_section, add_new, html_section) -> None:
+def _add_groups(rep: _Report, run: RunSummary) -> None:
     """Add the run's bounds per group: their table, one figure of all the bounds and (station groups) a map."""
     title = f"Bounds per group: {run_title(run)}"
     excluded = run.groups[0].get("season_pieces_excluded")
     note = f" ({excluded} season pieces shorter than a segment's minimum length excluded)" if excluded else ""
     table = groups_table(run.groups)
-    table_section(
+    rep.table_section(
         f"tropobound report: {title}",
         title,
         [(f"The bounds per group{note}", table)],
@@ -520,9 +520,9 @@ def _add_groups(run: RunSummary, head: str, table_section, add_new, html_section
         "Each group's calibrated bound (sampled PSD) against the global one; a group offered the global "
         "bound (too few units for the level) has no line of its own."
     )
-    add_new(fig_groups(run), f"groups_{run.name or 'fleet'}", title, caption, "groups", run.name or "fleet")
+    rep.add_new(fig_groups(run), f"groups_{run.name or 'fleet'}", title, caption, "groups", run.name or "fleet")
     if run.groups[1].get("held_out") != "station_season" and {"lat", "lon"} <= set(run.margins.columns):
-        html_section(title).blocks.append(
+        rep.html_section(title).blocks.append(
             plot_block(
                 "Groups on the map",
                 "Each station at its position, coloured by its group.",
