@@ -2,8 +2,9 @@
 
 Libraries: matplotlib draws each figure once, as a PNG (the HTML page) and as a
 one-page vector PDF; reportlab sets the tables (real, selectable tables that
-break across pages) and the headings and captions; pypdf places each vector
-figure on its A4 page (scaled, not rasterised) and writes the bookmarks.
+break across pages) and the headings and captions; pikepdf places each vector
+figure on its A4 page as a form XObject (scaled, not rasterised, its content
+stream not parsed again); pypdf joins the pages and writes the bookmarks.
 """
 
 from __future__ import annotations
@@ -41,10 +42,19 @@ def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
     return buf.getvalue()
 
 
+#: Resolution of the traces a figure rasterises inside its vector PDF (dense series and PSDs), dots per inch:
+#: at 150 a 0.3-point line is still resolved, and the page costs half the time it does at 300.
+RASTER_DPI = 150
+
+
 def pdf_bytes(fig: Figure) -> bytes:
-    """Render ``fig`` as PDF bytes (no creation date, so that the bytes depend on the figure only)."""
+    """Render ``fig`` as PDF bytes (no creation date, so that the bytes depend on the figure only).
+
+    Text, axes and the bound stay vector; the artists drawn ``rasterized=True``
+    are embedded at :data:`RASTER_DPI`.
+    """
     buf = io.BytesIO()
-    fig.savefig(buf, format="pdf", dpi=300, metadata={"CreationDate": None})  # rasterised dense traces at 300 dpi
+    fig.savefig(buf, format="pdf", dpi=RASTER_DPI, metadata={"CreationDate": None})
     return buf.getvalue()
 
 
@@ -171,9 +181,11 @@ def _text_page(heading: str, captions: list[tuple[float, float, str]]) -> bytes:
 def _figure_pages(items: list[FigureItem], writer):
     """Pack the figures of one section top to bottom on A4 pages added to ``writer``.
 
-    Each is scaled to the text width (and the page), vector; yields ``(page index, [items on it])``.
+    Each is scaled to the text width (and the page) and placed as a form
+    XObject (pikepdf's overlay: vector, its content not parsed again); yields
+    ``(page index, [items on it])``.
     """
-    from pypdf import PdfReader, Transformation
+    import pikepdf
     from reportlab.lib.pagesizes import A4
 
     width, height = A4  # the text page's size, which the figures are placed on
@@ -181,8 +193,8 @@ def _figure_pages(items: list[FigureItem], writer):
     pages: list[list[tuple[FigureItem, object, float, float]]] = [[]]
     y = height - MARGIN - HEADING
     for it in items:
-        fig = PdfReader(io.BytesIO(it.pdf)).pages[0]
-        w, h = float(fig.mediabox.width), float(fig.mediabox.height)
+        fig = pikepdf.Pdf.open(io.BytesIO(it.pdf))
+        w, h = (float(v) for v in fig.pages[0].mediabox[2:])
         s = min(usable / w, (height - 2 * MARGIN - HEADING - CAPTION) / h)
         room = (y - CAPTION - MARGIN) / h  # the scale that fits what is left of the page
         if pages[-1] and room < s:
@@ -196,12 +208,15 @@ def _figure_pages(items: list[FigureItem], writer):
     for placed in pages:
         if not placed:
             continue
-        section = placed[0][0].section
         captions = [(MARGIN, bottom, it.caption) for it, _fig, _s, bottom in placed]
-        page = writer.add_page(PdfReader(io.BytesIO(_text_page(section, captions))).pages[0])
-        for _item, fig, s, bottom in placed:
-            w = float(fig.mediabox.width) * s
-            page.merge_transformed_page(fig, Transformation().scale(s, s).translate(MARGIN + (usable - w) / 2, bottom))
+        with pikepdf.Pdf.open(io.BytesIO(_text_page(placed[0][0].section, captions))) as text:
+            for _item, fig, s, bottom in placed:
+                w, h = (float(v) * s for v in fig.pages[0].mediabox[2:])
+                x = MARGIN + (usable - w) / 2
+                text.pages[0].add_overlay(fig.pages[0], pikepdf.Rectangle(x, bottom, x + w, bottom + h))
+            buf = io.BytesIO()
+            text.save(buf, deterministic_id=True)
+        writer.append(buf)
         yield len(writer.pages) - 1, [it for it, *_ in placed]
 
 
