@@ -29,11 +29,10 @@ from tropobound.noise.models import NoiseModel
 from tropobound.spectral.psd import max_lag_samples
 from tropobound.stages.coverage import (
     Calibration,
+    calibrate_fleet,
     coverage_record,
-    fleet_coverage,
     held_out_envelopes,
     margin_db_setting,
-    offered_bound_fit,
 )
 from tropobound.stages.fit import FleetFit, fleet_envelope, fleet_model
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
@@ -233,13 +232,7 @@ def fit_bound(
     segments = segments_table(spectra)
     held_out = held_out_envelopes(spectra, ds["time"].values[0])
     b = cfg["bound"]
-    calibration = fleet_coverage(
-        [held_out],
-        offered_bound_fit(held_out, step, b),
-        coverage=b["coverage"],
-        by_year=cfg["coverage"]["by_year"],
-        strict=b["coverage_strict"],
-    )
+    calibration = calibrate_fleet([held_out], step, b, by_year=cfg["coverage"]["by_year"])
     coverage = coverage_record(calibration)
     db = coverage["applied_db"] + margin_db_setting(b["margin_db"])
     fit, out, _ = fleet_model(env, step, b, inflation_db=db)

@@ -1,6 +1,7 @@
-"""Fit the bound (rule fit_bound).
+"""Calibrate and fit the bound (rule fit_bound).
 
-Segment table, fleet envelope (Eq. 19), the bound lifted to its calibrated coverage, frontier and model record.
+Segment table, fleet envelope (Eq. 19), the held-out coverage calibration, the bound lifted to its calibrated
+coverage, frontier and model record.
 """
 
 import json
@@ -11,7 +12,13 @@ import xarray as xr
 from tropobound.io.files import read_table, write_netcdf, write_text
 from tropobound.io.products import station_index
 from tropobound.noise.bias import bias_bounds
-from tropobound.stages.coverage import margin_db_setting
+from tropobound.stages.coverage import (
+    calibrate_fleet,
+    coverage_record,
+    coverage_table,
+    margin_db_setting,
+    units_table,
+)
 from tropobound.stages.fit import (
     bound_constraints,
     conservatism_steps,
@@ -27,6 +34,7 @@ from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     cfg = snakemake.params.settings
+    cache = snakemake.params.cache
     parts = [xr.load_dataset(p, engine="netcdf4") for p in snakemake.input.envelopes]
     env = fleet_envelope(parts)
     tables = [read_table(p) for p in snakemake.input.segments]
@@ -34,10 +42,19 @@ with logged(snakemake.log[0]) as log:
     segs.to_csv(snakemake.output.segments, index=False)
     station_index(snakemake.input.segments, tables).to_csv(snakemake.output.index, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
-    coverage = json.loads(open(snakemake.input.coverage).read())
+
+    cal = calibrate_fleet(list(snakemake.input.summaries), dt, cfg["bound"], by_year=snakemake.params.by_year, cache_dir=cache)
+    coverage_table([cal]).to_csv(snakemake.output.coverage_table, index=False)
+    units_table([cal]).to_csv(snakemake.output.coverage_units, index=False)
+    coverage = coverage_record(cal)
+    write_text(json.dumps(coverage, indent=2), snakemake.output.coverage)
+    log.info("%s", coverage["statement"])
+    if coverage["warning"]:
+        log.warning("%s", coverage["warning"])
+
     margin = margin_db_setting(cfg["bound"]["margin_db"])
     lift = float(coverage["applied_db"]) + margin
-    fit, out, candidates = fleet_model(env, dt, cfg["bound"], cache_dir=snakemake.params.cache, inflation_db=lift)
+    fit, out, candidates = fleet_model(env, dt, cfg["bound"], cache_dir=cache, inflation_db=lift)
     record = fleet_model_record(
         fit,
         out,
@@ -64,7 +81,7 @@ with logged(snakemake.log[0]) as log:
     write_text(json.dumps(record, indent=2), snakemake.output.fit)
     log.info(
         "%s bound: sigma = %.4f m, tau = %.0f s (%.2f h), white %.3g m2/Hz, min margin %.3g dB at %.4g Hz, "
-        "driven by %s",
+        "driven by %s; %d of %d units set the envelope somewhere (refitted); rank %d, lift %.3g dB",
         fit.kind,
         fit.sigma,
         fit.tau,
@@ -73,7 +90,10 @@ with logged(snakemake.log[0]) as log:
         fit.min_margin_db,
         fit.margin_frequency,
         record["driving_station"],
+        coverage["units_setting_envelope"],
+        coverage["n_units"],
+        coverage["rank"],
+        coverage["applied_db"],
     )
-    log.info("%s", coverage["statement"])
     for w in record["warnings"]:
         log.warning("%s", w)

@@ -484,14 +484,11 @@ _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
         "classification": p.config["classification"],
         "seasons": p.season_settings(),
     },
-    "coverage": lambda p: {
-        "bound": p.fit_settings(),
-        "level": p.config["bound"]["coverage"],
-        "strict": p.config["bound"]["coverage_strict"],
+    "fit_bound": lambda p: {
+        "settings": p.model_settings(),
         "by_year": p.config["coverage"]["by_year"],
         "cache": p.cache_dir(),
     },
-    "fit_bound": lambda p: {"settings": p.model_settings(), "cache": p.cache_dir()},
     "bound_groups": lambda p: {
         "groups": p.groups_settings(),
         "bound": p.fit_settings(),

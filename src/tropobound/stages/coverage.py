@@ -70,6 +70,7 @@ __all__ = [
     "constraint_coords",
     "unit_rows",
     "leave_one_out",
+    "calibrate_fleet",
     "conformal_rank",
     "calibrate",
     "read_summary_variable",
@@ -562,6 +563,45 @@ def fleet_coverage(
     f = parts[0]["constraint_frequency"].values
     split, labels, years, rows = unit_rows(parts, by_year)
     return calibrate(rows, labels, fit, f, split=split, coverage=coverage, strict=strict, years=years)
+
+
+def calibrate_fleet(
+    summaries: Sequence[str | os.PathLike | xr.Dataset],
+    dt: float,
+    bound_cfg: dict,
+    *,
+    by_year: bool = True,
+    cache_dir: str | None = None,
+) -> Calibration:
+    """Return the calibration of the fleet bound: the offered fit (:func:`offered_bound_fit`) on each held-out unit.
+
+    The one order the library (:func:`tropobound.api.fit_bound`) and the
+    workflow (rule ``fit_bound``) both follow: the refit's constraints from the
+    first summary, then :func:`fleet_coverage` over all of them.
+
+    Parameters
+    ----------
+    summaries : sequence of path-like or xarray.Dataset
+        The PSD batches' summaries (:func:`held_out_envelopes`), files or datasets.
+    dt : float
+        Sample interval, s.
+    bound_cfg : dict
+        The ``bound`` configuration; its ``coverage`` and ``coverage_strict`` set the level.
+    by_year : bool
+        ``coverage.by_year``: hold out station-years rather than stations.
+    cache_dir : str, optional
+        :mod:`tropobound.cache` directory of the refits' linear programs.
+    """
+    first = summaries[0]
+    with contextlib.nullcontext(first) if isinstance(first, xr.Dataset) else xr.open_dataset(first, engine="netcdf4") as sm:
+        fit = offered_bound_fit(sm, dt, bound_cfg, cache_dir)
+    return fleet_coverage(
+        summaries,
+        fit,
+        coverage=bound_cfg["coverage"],
+        by_year=by_year,
+        strict=bool(bound_cfg["coverage_strict"]),
+    )
 
 
 def recording_coverage(
