@@ -43,7 +43,9 @@ with logged(snakemake.log[0]) as log:
     station_index(snakemake.input.segments, tables).to_csv(snakemake.output.index, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
 
-    cal = calibrate_fleet(list(snakemake.input.summaries), dt, cfg["bound"], by_year=snakemake.params.by_year, cache_dir=cache)
+    cal = calibrate_fleet(
+        list(snakemake.input.summaries), dt, cfg["bound"], by_year=snakemake.params.by_year, cache_dir=cache
+    )
     coverage_table([cal]).to_csv(snakemake.output.coverage_table, index=False)
     units_table([cal]).to_csv(snakemake.output.coverage_units, index=False)
     coverage = coverage_record(cal)

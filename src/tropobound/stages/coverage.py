@@ -593,7 +593,8 @@ def calibrate_fleet(
         :mod:`tropobound.cache` directory of the refits' linear programs.
     """
     first = summaries[0]
-    with contextlib.nullcontext(first) if isinstance(first, xr.Dataset) else xr.open_dataset(first, engine="netcdf4") as sm:
+    opened = isinstance(first, xr.Dataset)
+    with contextlib.nullcontext(first) if opened else xr.open_dataset(first, engine="netcdf4") as sm:
         fit = offered_bound_fit(sm, dt, bound_cfg, cache_dir)
     return fleet_coverage(
         summaries,
