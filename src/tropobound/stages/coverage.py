@@ -593,8 +593,8 @@ def calibrate_fleet(
         :mod:`tropobound.cache` directory of the refits' linear programs.
     """
     first = summaries[0]
-    opened = isinstance(first, xr.Dataset)
-    with contextlib.nullcontext(first) if opened else xr.open_dataset(first, engine="netcdf4") as sm:
+    in_memory = isinstance(first, xr.Dataset)
+    with contextlib.nullcontext(first) if in_memory else xr.open_dataset(first, engine="netcdf4") as sm:
         fit = offered_bound_fit(sm, dt, bound_cfg, cache_dir)
     return fleet_coverage(
         summaries,
