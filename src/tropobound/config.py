@@ -22,6 +22,9 @@ from pathlib import Path
 from .errors import ConfigError
 
 __all__ = [
+    "DEFAULT_SEASONS",
+    "GROUP_BY",
+    "group_settings",
     "MIN_WINDOW_SAMPLES",
     "SCHEMA",
     "settings",
@@ -268,3 +271,20 @@ def check_scheduler(scheduler: str) -> str:
     if s == "threads" or ("://" in s and s.split("://", 1)[0] in ("tcp", "tls", "inproc", "ucx")):
         return s
     raise ValueError(f"dask.scheduler must be 'threads' or a distributed address such as tcp://host:8786, not {s!r}")
+
+
+#: What stations or segments can be grouped by.
+GROUP_BY = ("latitude", "climate", "column", "season")
+
+#: Meteorological seasons (months) of ``by: season`` unless ``seasons`` is given.
+DEFAULT_SEASONS = {"DJF": [12, 1, 2], "MAM": [3, 4, 5], "JJA": [6, 7, 8], "SON": [9, 10, 11]}
+
+
+def group_settings(cfg: dict | None) -> dict | None:
+    """Return ``bound.groups`` completed with its defaults (None: no groups)."""
+    if not cfg:
+        return None
+    out = {"edges": [-90.0, -30.0, 30.0, 90.0], "column": None, "seasons": DEFAULT_SEASONS} | dict(cfg)
+    if out["by"] not in GROUP_BY:
+        raise ValueError(f"bound.groups.by must be one of {GROUP_BY}, got {out['by']!r}")
+    return out

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["ID_PATTERN", "ID_RULE", "check_id", "check_ids", "id_path"]
+__all__ = ["ID_PATTERN", "ID_RULE", "check_id", "check_ids", "id_path", "station_names"]
 
 #: Identifiers allowed as station and recording names.
 ID_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,63}")
@@ -83,3 +83,9 @@ def id_path(directory: str | os.PathLike, ident: str, suffix: str) -> Path:
     if os.path.commonpath([os.path.abspath(base), os.path.abspath(path)]) != os.path.abspath(base):
         raise InputError(str(directory), f"id {ident!r} names a path outside the directory")
     return path
+
+
+def station_names(n: int) -> list[str]:
+    """Return the synthetic fleet's deterministic ids ``S000``, ``S001``, ... (zero-padded to the fleet size)."""
+    width = max(3, len(str(n - 1)))
+    return [f"S{i:0{width}d}" for i in range(n)]

@@ -21,10 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tropobound.config import check_path, check_window
+from tropobound.config import check_path, check_window, group_settings
 from tropobound.errors import ConfigError, InputError
-from tropobound.io.imu import recording_name
-from tropobound.io.residuals import fleet_index, open_source, station_chunk
+from tropobound.ids import station_names
 from tropobound.plan.inventory import (
     deployed_model_path,
     groups_of_stations,
@@ -32,9 +31,6 @@ from tropobound.plan.inventory import (
     ztd_file_groups,
     ztd_inventory,
 )
-from tropobound.stages.gridding import chunk_starts
-from tropobound.stages.groups import group_settings
-from tropobound.synthetic.fleet import station_names
 
 __all__ = [
     "RULES_WITH_SETTINGS",
@@ -244,6 +240,8 @@ class Plan:
             return sorted({s for f in self.inventory() for s in f.stations})
         if not self.config["residuals"]:
             return station_names(int(self.config["synthetic"]["n_stations"]))
+        from tropobound.io.residuals import fleet_index  # netCDF readers, only for a user's file
+
         ids, dt = fleet_index(self.residual_source())
         check_window(float(self.config["window"]["T1_s"]), float(self.config["window"]["T2_s"]), dt)
         return ids
@@ -260,6 +258,8 @@ class Plan:
         """
         if self.from_ztd() or not self.config["residuals"]:
             return False
+        from tropobound.io.residuals import station_chunk
+
         return station_chunk(self.residual_source(), self.config["variable"]) > self.batch_size(len(self.stations()))
 
     def source_variable(self, wildcards) -> str:
@@ -358,6 +358,8 @@ class Plan:
             return inventory_years(self.inventory())
         if not self.config["residuals"]:
             return max(1.0, (self.config["synthetic"].get("days") or 365) / 365)
+        from tropobound.io.residuals import open_source
+
         with open_source(self.residual_source()) as ds:
             span = (ds["time"].values[-1] - ds["time"].values[0]) / np.timedelta64(1, "D")
         return max(1.0, float(span) / 365)
@@ -448,6 +450,8 @@ class Plan:
         if not patterns:
             return {r: f"resources/imu/{r}.nc" for r in self.imu_synthetic_names()}
         out: dict[str, str] = {}
+        from tropobound.io.imu import recording_name
+
         for p in _matching(patterns, "imu.recordings"):
             name = recording_name(check_path(p, "imu.recordings"))
             if name in out:
@@ -460,12 +464,24 @@ class Plan:
         return [f"results/imu/spectra/{r}.nc" for r in self.imu_recordings()]
 
 
+def _chunk_starts(p: Plan) -> list[str]:
+    """Return where a parsing job cuts its row groups (:func:`tropobound.stages.gridding.chunk_starts`).
+
+    Empty unless the residuals come from measured delays (the rule is defined then, never run).
+    """
+    if not p.from_ztd():
+        return []
+    from tropobound.stages.gridding import chunk_starts  # the parsers' stack, only for measured delays
+
+    return chunk_starts(p.batches(), p.config_years())
+
+
 #: Each rule's configured params (:meth:`Plan.rule_settings`): values, or functions of a job's wildcards.
 _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
     "simulate_default_fleet": lambda p: {"synthetic": p.config["synthetic"]},
     "ztd_parse": lambda p: {
         "file_numbers": p.ztd_group_numbers,
-        "split_at": chunk_starts(p.batches(), p.config_years()),
+        "split_at": _chunk_starts(p),
     },
     "ztd_plan": lambda p: {"stations": p.stations() if p.from_ztd() else []},
     "ztd_grid": lambda p: {"stations": p.batch_members, "screen": p.ztd_batch_screen},
@@ -502,9 +518,11 @@ _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
         "variable": p.store_variable,
         "cache": p.cache_dir(),
     },
+    "verify": lambda p: {"cache": p.cache_dir()},
     "guarantee": lambda p: {
         "runs": [name or "default" for name, _prefix, _input in p.runs()],
         "allow_violation": p.config["verify"]["allow_violation"],
+        "cache": p.cache_dir(),
     },
     "report_figures": lambda p: {
         "name": p.run_name,

@@ -21,9 +21,6 @@ import numpy as np
 from tropobound.config import check_path
 from tropobound.errors import ConfigError, InputError
 from tropobound.ids import check_id, check_ids
-from tropobound.io.networks import is_bernese, is_ngl, ngl_station, read_bernese_trp
-from tropobound.io.sinex import is_sinex, read_sinex_tro, sinex_site_codes
-from tropobound.io.ztd import PLT_NAME, UNKNOWN_FILE
 
 __all__ = [
     "FileInventory",
@@ -73,6 +70,8 @@ def _text_bytes(path: Path) -> float:
 
 
 def _sinex_entry(path: Path) -> tuple[str, tuple[str, ...], tuple[int, int]]:
+    from tropobound.io.sinex import read_sinex_tro, sinex_site_codes
+
     codes, (start, end) = sinex_site_codes(path)
     if not codes:  # no site list before the solution: read it whole (its reader names what is wrong)
         f = read_sinex_tro(path)
@@ -89,6 +88,10 @@ def _sinex_entry(path: Path) -> tuple[str, tuple[str, ...], tuple[int, int]]:
 
 def _entry(path: Path) -> tuple[str, tuple[str, ...], tuple[int, int]]:
     """Kind, stations and years of one file, from its name or header."""
+    from tropobound.io.networks import is_bernese, is_ngl, ngl_station, read_bernese_trp  # the readers' stack
+    from tropobound.io.sinex import is_sinex
+    from tropobound.io.ztd import PLT_NAME, UNKNOWN_FILE
+
     name = path.name
     if is_ngl(path):
         year = int(_NGL_YEAR.match(name)["year"])

@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from tropobound.config import DEFAULT_SEASONS, GROUP_BY, group_settings
 from tropobound.errors import InputError
 from tropobound.noise.models import model_components, scaled
 from tropobound.segmentation.segment import Segment
@@ -63,23 +64,7 @@ __all__ = [
     "fleet_groups",
 ]
 
-#: What stations or segments can be grouped by.
-GROUP_BY = ("latitude", "climate", "column", "season")
-
-#: Meteorological seasons (months) of ``by: season`` unless ``seasons`` is given.
-DEFAULT_SEASONS = {"DJF": [12, 1, 2], "MAM": [3, 4, 5], "JJA": [6, 7, 8], "SON": [9, 10, 11]}
-
 _KG_MAIN = {"A": "A (tropical)", "B": "B (arid)", "C": "C (temperate)", "D": "D (continental)", "E": "E (polar)"}
-
-
-def group_settings(cfg: dict | None) -> dict | None:
-    """``bound.groups`` completed with its defaults (None: no groups)."""
-    if not cfg:
-        return None
-    out = {"edges": [-90.0, -30.0, 30.0, 90.0], "column": None, "seasons": DEFAULT_SEASONS} | dict(cfg)
-    if out["by"] not in GROUP_BY:
-        raise ValueError(f"bound.groups.by must be one of {GROUP_BY}, got {out['by']!r}")
-    return out
 
 
 def latitude_band(lat: float, edges: Sequence[float]) -> str | None:

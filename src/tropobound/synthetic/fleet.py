@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from tropobound.ids import station_names
 from tropobound.io.cf import history_line
 from tropobound.io.residuals import POSITION_ATTRS, residual_encoding
 from tropobound.noise.models import FOGM, WhiteNoise
@@ -59,12 +60,6 @@ class StationTruth:
     def sigma_max_m(self) -> float:
         """Largest instantaneous FOGM standard deviation over the year, m."""
         return self.sigma_m * (1.0 + self.seasonal_amplitude)
-
-
-def station_names(n: int) -> list[str]:
-    """Deterministic ids ``S000``, ``S001``, ... (zero-padded to the fleet size)."""
-    width = max(3, len(str(n - 1)))
-    return [f"S{i:0{width}d}" for i in range(n)]
 
 
 def sigma_profile(t_doy: np.ndarray, sigma: float, amplitude: float, peak_doy: float, year_days: float) -> np.ndarray:
