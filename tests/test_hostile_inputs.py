@@ -12,6 +12,7 @@ import fcntl
 import gzip
 import json
 import os
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -644,8 +645,9 @@ def test_sinex_site_code_that_names_a_path_stops_before_any_job(world):
 
 @pytest.mark.workflow
 def test_planted_cache_entries_in_a_real_run_are_recomputed_not_loaded(world, monkeypatch):
-    """A run, then every cached array replaced by a pickle that would write a file if loaded: the
-    Kalman check is rerun from the cache directory, loads none of it, and gives the same record."""
+    """A run, then every cached part (arrays, and the outputs of reused jobs) replaced by a pickle that would
+    write a file if loaded: the Kalman check is rerun from the cache directory, loads none of it, and gives the
+    same record."""
     import pickle
 
     run = world / "run"
@@ -655,8 +657,8 @@ def test_planted_cache_entries_in_a_real_run_are_recomputed_not_loaded(world, mo
     pwned = world / "outside" / "pwned"
     monkeypatch.setenv("TB_PWNED", str(pwned))
     planted = 0
-    for arr in (run / "results/cache").glob("*/*/*.npy"):
-        arr.write_bytes(pickle.dumps(Evil()))
+    for part in (run / "results/cache").glob("*/*/p*.*"):  # .npy arrays, .bin bytes
+        part.write_bytes(pickle.dumps(Evil()))
         planted += 1
     assert planted > 0
     before = listing(world, run)
@@ -781,3 +783,49 @@ def test_a_360_day_calendar_is_named_not_asked_for(tmp_path):
     ds.to_netcdf(tmp_path / "f.nc")
     with pytest.raises(InputError, match=r"units 'seconds since 2018-01-01' in the '360_day' calendar"):
         open_residuals(tmp_path / "f.nc")
+
+
+class _Job:
+    """The parts of a Snakemake ``script:`` object that :func:`tropobound.cache.reuse_outputs` reads."""
+
+    def __init__(self, d, params):
+        self.rule, self.input, self.log = "demo", [str(d / "in.nc"), str(d / "in.txt")], [str(d / "demo.log")]
+        self.output = [str(d / "out.txt"), str(d / "pages")]
+        self.params, self.wildcards = params, {}
+
+
+def test_a_job_is_reused_only_when_its_inputs_settings_and_code_are_unchanged(tmp_path):
+    """Outputs come back byte for byte without running the job; new bytes, settings or a netCDF's values rerun it,
+    a netCDF written again with only its history changed does not; a forged entry is refused."""
+    xr.Dataset({"x": ("t", np.arange(4.0))}, attrs={"history": "1"}).to_netcdf(tmp_path / "in.nc")
+    (tmp_path / "in.txt").write_text("a")
+    calls = []
+
+    def run():
+        calls.append(1)
+        (tmp_path / "out.txt").write_text(f"{(tmp_path / 'in.txt').read_text()} {len(calls)}")
+        (tmp_path / "pages").mkdir(exist_ok=True)
+        (tmp_path / "pages" / "p.png").write_bytes(b"\x89PNG" + bytes(len(calls)))
+
+    def job(params=None):
+        (tmp_path / "out.txt").unlink(missing_ok=True)  # Snakemake removes a job's outputs before it starts
+        shutil.rmtree(tmp_path / "pages", ignore_errors=True)
+        return cache.reuse_outputs(_Job(tmp_path, params or {"k": 1}), run, tmp_path / "cache")
+
+    assert job() is False and len(calls) == 1
+    first = (tmp_path / "out.txt").read_text(), (tmp_path / "pages" / "p.png").read_bytes()
+    assert job() is True and len(calls) == 1
+    assert ((tmp_path / "out.txt").read_text(), (tmp_path / "pages" / "p.png").read_bytes()) == first
+    assert "reused" in (tmp_path / "demo.log").read_text()
+    xr.Dataset({"x": ("t", np.arange(4.0))}, attrs={"history": "2"}).to_netcdf(tmp_path / "in.nc")
+    assert job() is True  # the same values, written again
+    xr.Dataset({"x": ("t", np.arange(4.0) + 1)}, attrs={"history": "2"}).to_netcdf(tmp_path / "in.nc")
+    assert job() is False and len(calls) == 2
+    assert job({"k": 2}) is False and len(calls) == 3
+    (tmp_path / "in.txt").write_text("b")
+    assert job({"k": 2}) is False and (tmp_path / "out.txt").read_text() == "b 4"
+    for meta in (tmp_path / "cache").glob("*/*/entry.json"):  # forge every entry: each is refused, the job runs
+        m = json.loads(meta.read_text())
+        m["parts"] = {k: "0" * 64 for k in m["parts"]}
+        meta.write_text(json.dumps(m))
+    assert job({"k": 2}) is False and len(calls) == 5 and (tmp_path / "out.txt").read_text() == "b 5"

@@ -27,6 +27,7 @@ import ast
 import contextlib
 import hashlib
 import hmac
+import importlib.metadata
 import importlib.util
 import io
 import json
@@ -42,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["memoize", "source_key", "module_closure", "trim", "CACHE_FORMAT"]
+__all__ = ["memoize", "reuse_outputs", "source_key", "module_closure", "trim", "CACHE_FORMAT", "REUSE_MAX_INPUT_MB"]
 
 log = logging.getLogger("tropobound")
 
@@ -52,38 +53,81 @@ _KEY_FILE = ".key"
 _META = "entry.json"
 
 
+def _import_statements(source: str) -> ast.Module:
+    """Return the import statements of ``source`` (at any depth), parsed alone: a fraction of parsing it all.
+
+    A line of a docstring that reads as an import counts too: the closure only grows, and a key only gets stricter.
+    """
+    lines = source.splitlines()
+    found: list[str] = []
+    i = 0
+    while i < len(lines):
+        line = lines[i].strip()
+        i += 1
+        if not line.startswith(("import ", "from ")):
+            continue
+        while (line.count("(") > line.count(")") or line.endswith("\\")) and i < len(lines):
+            line = line.rstrip("\\") + " " + lines[i].strip()
+            i += 1
+        found.append(line.split("#", 1)[0].rstrip())
+    try:
+        return ast.parse("\n".join(found))
+    except SyntaxError:  # "from" or "import" opening a line of a string: parse the whole source
+        return ast.parse(source)
+
+
+def _imported(tree: ast.AST, package: str, root: str) -> list[str]:
+    """Return the modules under ``root`` that the parsed source ``tree`` imports (``package``: where it sits)."""
+    out: list[str] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [a.name for a in node.names if a.name.split(".")[0] == root]
+        elif isinstance(node, ast.ImportFrom):
+            name = "." * node.level + (node.module or "")
+            base = importlib.util.resolve_name(name, package) if node.level else (node.module or "")
+            if base.split(".")[0] == root:
+                out += [base, *(f"{base}.{a.name}" for a in node.names)]  # `from . import x` names a module
+    return out
+
+
+@cache
+def _package_dir(root: str) -> Path | None:
+    """Return the directory of the top-level package ``root`` (found, and imported if need be, by itself only)."""
+    spec = importlib.util.find_spec(root)
+    return Path(spec.submodule_search_locations[0]) if spec and spec.submodule_search_locations else None
+
+
+def _module_file(name: str) -> tuple[Path, bool] | None:
+    """Return the source file of a module of a package and whether it is a package, found without importing it."""
+    root, *parts = name.split(".")
+    top = _package_dir(root)
+    if top is None:
+        return None
+    base = top.joinpath(*parts)
+    if (base / "__init__.py").is_file():
+        return base / "__init__.py", True
+    if base.with_suffix(".py").is_file():
+        return base.with_suffix(".py"), False
+    return None  # `from .models import FOGM`: a name, not a module
+
+
 @cache
 def module_closure(name: str) -> tuple[str, ...]:
-    """Return the ``tropobound`` modules that ``name`` imports, directly or not, itself included."""
+    """Return the modules of ``name``'s top-level package that it imports, directly or not, itself included.
+
+    Read from their source files, none of them imported.
+    """
     root = name.split(".")[0]
     seen: set[str] = set()
     todo = [name]
     while todo:
         mod = todo.pop()
-        if mod in seen:
-            continue
-        try:
-            spec = importlib.util.find_spec(mod)
-        except (ImportError, AttributeError, ValueError):  # `from .models import FOGM`: a name, not a module
-            spec = None
-        if spec is None or spec.origin is None or not spec.origin.endswith(".py"):
+        found = _module_file(mod) if mod not in seen and mod.split(".")[0] == root else None
+        if found is None:
             continue
         seen.add(mod)
-        tree = ast.parse(Path(spec.origin).read_text())
-        package = mod if spec.submodule_search_locations else mod.rpartition(".")[0]
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                todo += [a.name for a in node.names if a.name.split(".")[0] == root]
-            elif isinstance(node, ast.ImportFrom):
-                base = (
-                    importlib.util.resolve_name("." * node.level + (node.module or ""), package)
-                    if node.level
-                    else (node.module or "")
-                )
-                if base.split(".")[0] != root:
-                    continue
-                todo.append(base)
-                todo += [f"{base}.{a.name}" for a in node.names]  # `from . import x` names a module
+        path, is_package = found
+        todo += _imported(_import_statements(path.read_text()), mod if is_package else mod.rpartition(".")[0], root)
     return tuple(sorted(seen))
 
 
@@ -94,10 +138,10 @@ def source_key(*modules: str) -> str:
     libraries.
     """
     h = hashlib.sha256(CACHE_FORMAT.encode())
-    for name in ("numpy", "scipy", "matplotlib"):
-        h.update(f"{name}={importlib.import_module(name).__version__};".encode())
+    for name in ("numpy", "scipy", "matplotlib"):  # read from the installed metadata, not by importing them
+        h.update(f"{name}={importlib.metadata.version(name)};".encode())
     for name in sorted({m for mod in modules for m in module_closure(mod)}):
-        h.update(name.encode() + b"\0" + Path(importlib.util.find_spec(name).origin).read_bytes())
+        h.update(name.encode() + b"\0" + _module_file(name)[0].read_bytes())
     return h.hexdigest()
 
 
@@ -288,6 +332,137 @@ def memoize(func: Callable, cache_dir: str | Path | None, depends: tuple[str, ..
         return value
 
     return call
+
+
+# -- whole jobs ---------------------------------------------------------------------------------------
+
+#: The line Snakemake's ``script:`` directive ends its preamble with; the rule's own script follows it.
+_PREAMBLE_END = "######## snakemake preamble end #########"
+#: Inputs larger than this in total are not hashed for a job's reuse (the job runs), MiB.
+REUSE_MAX_INPUT_MB = 1024.0
+#: A netCDF input up to this size is keyed by its content (:func:`_netcdf_digest`), a larger one by its bytes
+#: (faster to hash; a large file is an input the run reads, not one it writes again), MiB.
+CONTENT_DIGEST_MAX_MB = 16.0
+
+
+def _tree_files(path: Path) -> list[tuple[str, Path]]:
+    """Return ``(relative name, path)`` of a file (name ``""``) or of every file under a directory, sorted."""
+    if path.is_dir():
+        return sorted((p.relative_to(path).as_posix(), p) for p in path.rglob("*") if p.is_file())
+    return [("", path)]
+
+
+def _job_key(job: Any, script: str) -> str | None:
+    """Return the key of a Snakemake job: its rule, wildcards, params, script and its modules, and its inputs' bytes.
+
+    None when the inputs exceed :data:`REUSE_MAX_INPUT_MB` or a param is not data.
+    """
+    files = [(str(i), rel, p) for i in job.input for rel, p in _tree_files(Path(i))]
+    if sum(p.stat().st_size for _, _, p in files) > REUSE_MAX_INPUT_MB * 2**20:
+        return None
+    h = hashlib.sha256(f"{CACHE_FORMAT};job;{job.rule};".encode())
+    body = script.split(_PREAMBLE_END, 1)[-1]
+    modules = _imported(_import_statements(body), "tropobound", "tropobound")
+    h.update(source_key(*modules).encode() + body.encode())
+    try:
+        _feed(h, (dict(job.wildcards.items()), dict(job.params.items())))
+    except TypeError:
+        return None
+    for name, rel, path in files:
+        _feed(h, (name, rel))
+        by_content = path.suffix == ".nc" and path.stat().st_size <= CONTENT_DIGEST_MAX_MB * 2**20
+        h.update(_netcdf_digest(path) if by_content else _file_digest(path))
+    return h.hexdigest()
+
+
+def _file_digest(path: Path) -> bytes:
+    """Return the SHA-256 of a file's bytes."""
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").digest()
+
+
+def _netcdf_digest(path: Path) -> bytes:
+    """Return the SHA-256 of a netCDF file's content: dimensions, variables (raw values), attributes, groups.
+
+    Not its bytes, and not the CF ``history`` attribute: a file written again
+    from the same data differs in the time its history line records (and in
+    HDF5's own layout), not in what a job reads from it.
+    """
+    import netCDF4
+
+    h = hashlib.sha256()
+
+    def attrs(obj) -> None:
+        for k in sorted(a for a in obj.ncattrs() if a != "history"):
+            _feed(h, (k, np.asarray(obj.getncattr(k))))
+
+    def walk(group) -> None:
+        attrs(group)
+        _feed(h, [(d, len(group.dimensions[d])) for d in sorted(group.dimensions)])
+        for name in sorted(group.variables):
+            v = group.variables[name]
+            v.set_auto_maskandscale(False)
+            _feed(h, (name, str(v.dtype), v.dimensions))
+            attrs(v)
+            _feed(h, np.asarray(v[...]))
+        for name in sorted(group.groups):
+            _feed(h, name)
+            walk(group.groups[name])
+
+    with netCDF4.Dataset(path) as nc:
+        walk(nc)
+    return h.digest()
+
+
+def _restore(outputs: list, value: list) -> None:
+    """Write a stored job's outputs: each ``(path, [(relative name, bytes), ...])``, directories created."""
+    for out, (path, files) in zip(outputs, value, strict=True):
+        if str(out) != path:
+            raise ValueError(f"entry is for {path!r}, not {out!r}")
+        for rel, data in files:
+            target = Path(path) / rel if rel else Path(path)
+            if rel and (Path(rel).is_absolute() or ".." in Path(rel).parts):
+                raise ValueError(f"entry names {rel!r} outside {path}")
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
+        if not files:  # an empty output directory
+            Path(path).mkdir(parents=True, exist_ok=True)
+
+
+def reuse_outputs(job: Any, run: Callable[[], None], cache_dir: str | Path | None) -> bool:
+    """Run a workflow job, or write the outputs an identical earlier job stored; True when reused.
+
+    Snakemake reruns every job downstream of a rerun one, even when what it
+    reads came out byte for byte the same. This keys the job (``job``: the
+    ``snakemake`` object of a ``script:``) on its rule, wildcards and params,
+    on its script and the source of the ``tropobound`` modules the script
+    imports (:func:`module_closure`), and on the bytes of every input file
+    (each file of an input directory); when the cache holds that key, the
+    outputs are written from it and ``run`` is not called (the script keeps
+    its heavy imports inside ``run``, so a reused job costs a fraction of a
+    second). Otherwise ``run()`` makes the outputs, which are then stored.
+    The key covers the declared inputs only, as Snakemake's own rerun rules
+    do: a script must read nothing else. Reuse is off with ``cache_dir``
+    empty, and for inputs over :data:`REUSE_MAX_INPUT_MB`. A reused job's log
+    says so.
+    """
+    store = _Store(cache_dir) if cache_dir else None
+    key = _job_key(job, Path(run.__code__.co_filename).read_text()) if store and store.secret else None
+    hit, value = store.load(key) if key else (False, None)
+    if hit:
+        try:
+            _restore(list(job.output), value)
+        except (OSError, ValueError) as exc:
+            log.warning("cache entry %s of %s could not be restored (%s): the job runs", key, job.rule, exc)
+        else:
+            for path in job.log:
+                Path(path).write_text(f"{job.rule}: inputs, settings and code unchanged; reused entry {key}\n")
+            return True
+    run()
+    if key:
+        outputs = [(str(o), [(rel, p.read_bytes()) for rel, p in _tree_files(Path(o))]) for o in job.output]
+        store.save(key, outputs)
+    return False
 
 
 def trim(cache_dir: str | Path | None, max_mb: float) -> None:

@@ -51,6 +51,8 @@ rule verify:
     resources:
         mem_mb=1500,
         runtime=30,
+    params:
+        **PLAN.rule_settings("verify"),
     script:
         "../scripts/verify.py"
 
