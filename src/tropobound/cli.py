@@ -100,18 +100,18 @@ def rerun_target(station: str, model: str = "", results: str | Path = "results")
         If the station id breaks the id rule, the run has no station index
         yet, or the station is not in it.
     """
-    from tropobound.io.files import read_table
+    import csv  # not pandas: the command's own start is part of every rerun's wait
 
     station = check_id(station, "the command line")
     prefix = Path(results) / check_id(model, "--model", "model") if model else Path(results)
     index = prefix / "psd" / "stations.csv"
     if not index.exists():
         raise InputError(index, "no station index: run the workflow once (tropobound run) before a rerun")
-    table = read_table(index)
-    hit = table[table["station"] == station]
-    if hit.empty:
-        raise InputError(index, f"station {station!r} is not in this run ({len(table)} stations)")
-    return str(prefix / "psd" / "batches" / f"{hit['batch'].iloc[0]}.nc")
+    with open(index, newline="") as fh:
+        batches = {row["station"]: row["batch"] for row in csv.DictReader(fh)}
+    if station not in batches:
+        raise InputError(index, f"station {station!r} is not in this run ({len(batches)} stations)")
+    return str(prefix / "psd" / "batches" / f"{check_id(batches[station], index, 'batch')}.nc")
 
 
 def monitor(args: list[str]) -> int:
