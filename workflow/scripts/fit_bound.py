@@ -77,7 +77,7 @@ with logged(snakemake.log[0]) as log:
         env, dt, cfg["bound"], configured, confidence, coverage["applied_db"], margin
     )
     f_c, e_c = bound_constraints(env)
-    record["tau_criteria"] = criteria_compared(e_c, f_c, dt, cfg["bound"], lift)
+    record["tau_criteria"] = criteria_compared(e_c, f_c, dt, cfg["bound"], lift, cache_dir=cache)
     write_netcdf(out, snakemake.output.envelope)
     frontier_table(fit).to_csv(snakemake.output.frontier, index=False)
     write_text(json.dumps(record, indent=2), snakemake.output.fit)

@@ -243,21 +243,34 @@ def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: 
     )
 
 
-def criteria_compared(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, db: float = 0.0) -> list[dict]:
+def criteria_compared(
+    envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, db: float = 0.0, cache_dir: str | None = None
+) -> list[dict]:
     """Return the FOGM each tau criterion picks from the same envelope, raised by ``db``, and what the filter predicts.
 
     Returns one record per criterion (``min_sigma``, ``min_log_excess``,
     ``min_predicted_variance``): ``tau_s``, ``sigma_m`` and the zenith
     tropospheric sd ``bound.filter`` predicts at its mission end
-    (``predicted_sd_m``, :func:`filter_variances`).
+    (``predicted_sd_m``, :func:`filter_variances`). With ``cache_dir``, the
+    three fits and their filters are read back when the envelope and the
+    settings are unchanged (:mod:`tropobound.cache`).
     """
+    from tropobound.cache import memoize
+
+    rows = memoize(_criteria_rows, cache_dir)(envelope, f, dt, bound_cfg, float(db))
+    keys = ("criterion", "tau_s", "sigma_m", "predicted_sd_m")
+    return [dict(zip(keys, row, strict=True)) for row in rows]
+
+
+def _criteria_rows(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, db: float) -> list[tuple]:
+    """:func:`criteria_compared`'s records as ``(criterion, tau_s, sigma_m, predicted_sd_m)`` tuples (cacheable)."""
     out = []
     g = 10.0 ** (db / 20.0)
     for c in ("min_sigma", "min_log_excess", "min_predicted_variance"):
         fit = fit_bound_model(envelope, f, dt, {**bound_cfg, "tau_criterion": c, "tau_s": None}, "fogm")
         point = pd.DataFrame({"tau_s": [fit.tau], "sigma_m": [fit.sigma * g]})
         var = float(filter_variances(point, dt, bound_cfg)[0])
-        out.append({"criterion": c, "tau_s": fit.tau, "sigma_m": fit.sigma * g, "predicted_sd_m": float(np.sqrt(var))})
+        out.append((c, float(fit.tau), float(fit.sigma * g), float(np.sqrt(var))))
     return out
 
 
