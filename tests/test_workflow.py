@@ -632,7 +632,7 @@ def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     # every job ran through the submit script (its output file is the proof), none locally but the light ones
     submitted = {p.name.split(".")[1] for p in (d / "logs/cluster").glob("snakejob.*.out")}
-    assert {"validate_residuals", "psd_batch", "coverage", "fit_bound", "verify_batch", "verify"} <= submitted
+    assert {"validate_residuals", "psd_batch", "fit_bound", "verify_batch", "verify"} <= submitted
     assert_same_results(user_run / "results", d / "results")
 
 

@@ -163,6 +163,30 @@ def _unstable_data(env) -> dict:
     }
 
 
+def _curves(ax, x: np.ndarray, ys, colours, lw: float, zorder: float = 1) -> None:
+    """Draw many curves on log axes as one rasterised line collection (one image in a PDF, not one per curve).
+
+    ``ys`` are curves over ``x`` (or ``(x, y)`` pairs); each is cut where it is
+    not positive (a gap, as a line with NaN has); ``colours`` one per curve.
+    """
+    from matplotlib.collections import LineCollection
+
+    segments, seg_colours = [], []
+    for y, c in zip(ys, colours):
+        xx, yy = y if isinstance(y, tuple) else (x, y)
+        ok = np.isfinite(yy) & (yy > 0) & (xx > 0)
+        edges = np.flatnonzero(np.diff(np.r_[0, ok.view(np.int8), 0]))
+        for a, b in zip(edges[::2], edges[1::2]):
+            if b - a > 1:
+                segments.append(np.column_stack([xx[a:b], yy[a:b]]))
+                seg_colours.append(c)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    if segments:
+        ax.add_collection(LineCollection(segments, colors=seg_colours, linewidths=lw, zorder=zorder, rasterized=True))
+        ax.autoscale_view()
+
+
 def fig_envelope(data: dict) -> Figure:
     """Draw the paper's Figure 4: segment PSDs in grey, the envelope, the bound in red (:func:`fleet_figure_data`)."""
     fig = Figure(figsize=WIDE)
@@ -170,7 +194,7 @@ def fig_envelope(data: dict) -> Figure:
     f = data["frequency"]
     sel = f > 0
     pb = data["curve_psd"]
-    ax.loglog(data["curve_frequency"], np.where(pb > 0, pb, np.nan).T, color="0.75", lw=0.4, zorder=1, rasterized=True)
+    _curves(ax, data["curve_frequency"], pb, ["0.75"] * len(pb), lw=0.4)
     ax.loglog(f[sel], data["envelope"][sel], color="k", lw=1.0, label=data["envelope_label"], zorder=2)
     ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.6, zorder=3, label=data["bound_label"])
     if "unstable_frequency" in data:
@@ -360,10 +384,12 @@ def fig_station_psds(data: dict) -> Figure:
         if k >= n:
             ax.axis("off")
             continue
-        for p, cat, inside in zip(data["psd"][k], data["category"][k], data["in_envelope"][k]):
-            if inside:
-                fb, pb = log_bin_max(f, p)
-                ax.loglog(fb, np.where(pb > 0, pb, np.nan), color=CAT_COLOURS.get(cat, "0.5"), lw=0.6, rasterized=True)
+        drawn = [
+            (log_bin_max(f, p), CAT_COLOURS.get(cat, "0.5"))
+            for p, cat, inside in zip(data["psd"][k], data["category"][k], data["in_envelope"][k])
+            if inside
+        ]
+        _curves(ax, f, [c for c, _ in drawn], [colour for _, colour in drawn], lw=0.6)
         ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.2)
         ax.set_title(stations[k], fontsize=8)
         ax.minorticks_off()

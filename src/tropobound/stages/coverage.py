@@ -55,8 +55,6 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.errors import ConfigError
-from tropobound.noise.bound import margins_db
-from tropobound.stages.fit import offered_fit
 
 __all__ = [
     "RECORD_YEAR_S",
@@ -143,7 +141,9 @@ class HeldOutUnit:
 
     @property
     def margin_db(self) -> np.ndarray:
-        """:func:`margins_db` of the refitted bound over the unit's envelope, per frequency (refitted units)."""
+        """Margin of the refitted bound over the unit's envelope per frequency, dB (refitted units)."""
+        from tropobound.noise.bound import margins_db
+
         return margins_db(self.bound, self.held_out)
 
 
@@ -399,6 +399,8 @@ def conformal_rank(n: int, level: float) -> int:
 
 def _scores(rows: np.ndarray, bounds: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row: the largest excess of the row over its bound, dB, and where (Hz)."""
+    from tropobound.noise.bound import margins_db  # the fit's stack: not for the PSD jobs, which import this module
+
     excess = -margins_db(bounds, rows)  # -inf where the row has no data
     worst = np.argmax(excess, axis=1)
     return excess[np.arange(rows.shape[0]), worst], f[worst]
@@ -506,6 +508,8 @@ def offered_bound_fit(summary: xr.Dataset, dt: float, bound_cfg: dict, cache_dir
     ``constraint_grid``), by the run's own rule for the offered kind (:func:`tropobound.stages.fit.offered_fit`: the
     composite where a FOGM is pinned by unstable segments). ``dt`` in s; ``bound_cfg`` the ``bound`` configuration.
     """
+    from tropobound.stages.fit import offered_fit
+
     f = summary["constraint_frequency"].values
     unstable_rows = summary["constraint_grid"].values.astype(str) == "unstable"
 
