@@ -16,6 +16,7 @@ import xarray as xr
 import yaml
 
 from conftest import ROOT, assert_cf, snakemake_command
+from tropobound.errors import ConfigError, InputError
 from tropobound.io.products import read_station_psd
 from tropobound.synthetic.fleet import generate_fleet
 
@@ -360,6 +361,89 @@ def test_edits_rerun_only_the_jobs_that_use_the_key(user_run):
     assert planned("verify: {allow_violation: true}\n") == {"guarantee"}
     assert "fit_bound" in planned("bound: {tau_grid: {n: 50}}\n")
     assert planned("monitor: {confidence: 0.9}\n") == set()  # only the monitor reads it
+
+
+def _nested(key: str, value) -> dict:
+    """``{"a": {"b": value}}`` for the key ``a.b``."""
+    *path, last = key.split(".")
+    node: dict = {last: value}
+    for part in reversed(path):
+        node = {part: node}
+    return node
+
+
+def test_every_schema_key_is_dry_run_and_reruns_only_what_reads_it(user_run, tmp_path):
+    """Issue 27: for every key of the schema, a Snakemake dry run of the finished run with that key edited plans
+    exactly the rules whose params read it (tropobound.plan, pinned key by key in tests/test_plan.py) and what
+    depends on their outputs: nothing else reruns. An edit the settings refuse is refused by the dry run too.
+    The keys that name the input files (``residuals``, ``ztd.files``, ...) change the DAG's inputs, not params."""
+    import copy
+
+    from test_plan import EDITS, INPUT, RERUNS, _edited, _params, _schema_keys
+
+    from tropobound.config import settings
+    from tropobound.plan import RULES_WITH_SETTINGS, Plan
+
+    d, _ = copy_of_user_run(user_run, tmp_path)
+    user = {**yaml.safe_load((d / "small.yaml").read_text()), "residuals": str(user_run / "fleet.nc")}
+    base = settings(copy.deepcopy(user))
+    before = {r: _params(Plan(base), r) for r in RULES_WITH_SETTINGS}
+    requests, expected_changes = [], {}
+    for key, schema in _schema_keys().items():
+        if RERUNS[key] is INPUT:
+            continue
+        node = base
+        for part in key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        edit = _nested(key, EDITS[key] if key in EDITS else _edited(node, schema))
+        try:
+            plan = Plan(settings(_merged(copy.deepcopy(user), edit)))
+            expected_changes[key] = {r for r in RULES_WITH_SETTINGS if _params(plan, r) != before[r]}
+        except (ConfigError, InputError):
+            expected_changes[key] = "error"
+        requests.append(
+            {"name": key, "configfiles": [str(d / "small.yaml")], "config": {**edit, "residuals": user["residuals"]}}
+        )
+    rules = {*RULES_WITH_SETTINGS, "verify"}
+    plain = {"config": {"residuals": user["residuals"]}, "configfiles": [str(d / "small.yaml")]}
+    requests += [{"name": "every job", **plain, "forceall": True}]
+    requests += [{"name": f"force {r}", **plain, "forcerun": [r]} for r in sorted(rules)]
+    (tmp_path / "requests.json").write_text(json.dumps(requests))
+
+    res = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "tests" / "snakemake_dry_runs.py"),
+            str(d),
+            str(ROOT / "Snakefile"),
+            str(tmp_path / "requests.json"),
+            str(tmp_path / "result.json"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    result = json.loads((tmp_path / "result.json").read_text())
+    in_dag = set(result["every job"])
+    downstream = {r: set(result[f"force {r}"]) if r in in_dag else set() for r in rules}  # and what reads them
+    assert result["force psd_batch"] and set(result["force psd_batch"]) >= {"psd_batch", "fit_bound", "report"}
+    wrong = {}
+    for key, changed in expected_changes.items():
+        got = result[key]
+        # a rule the run did not have (bound_groups when groups are turned on) is new work where its params change
+        new = set() if changed == "error" else {r for r in changed if r not in in_dag and r in got}
+        want = "error" if changed == "error" else sorted(set().union(new, *(downstream[r] for r in changed)))
+        if (want == "error") != str(got).startswith("error") or (want != "error" and got != want):
+            wrong[key] = (want, got)
+    assert not wrong, json.dumps(wrong, indent=1)
+    assert len(expected_changes) >= 80
+
+
+def _merged(base: dict, edit: dict) -> dict:
+    """``base`` with the nested ``edit`` merged in (dicts key by key, as Snakemake merges ``--config``)."""
+    for k, v in edit.items():
+        base[k] = _merged(dict(base.get(k) or {}), v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+    return base
 
 
 @pytest.mark.parametrize(("n", "psd_jobs", "verify_jobs"), [(10000, 40, 40)])  # smaller fleets: tests/test_plan.py

@@ -129,12 +129,17 @@ class RunDirectoryError(RuntimeError):
     """The run directory cannot take this run: another run works in it, or its outputs link outside it."""
 
 
+#: The run-directory locks this process holds, by lock file: taken again, not waited for.
+_HELD_LOCKS: dict[Path, IO] = {}
+
+
 def lock_run_directory(run_dir: str | os.PathLike = ".") -> tuple[IO, list[str]]:
     """One run at a time in a working directory, told plainly (Snakemake would say "incomplete files").
 
     Takes an exclusive ``flock`` on ``.snakemake/tropobound.lock``, which the kernel releases when the
     process exits, however it exits: no stale lock to remove by hand. Holding it, no other run is
-    working here, so Snakemake's own locks left by a killed run are removed.
+    working here, so Snakemake's own locks left by a killed run are removed. A process that holds it
+    already (the Snakemake API building workflows one after another) gets its handle back.
 
     Returns
     -------
@@ -155,6 +160,9 @@ def lock_run_directory(run_dir: str | os.PathLike = ".") -> tuple[IO, list[str]]
 
     path = Path(run_dir) / ".snakemake" / "tropobound.lock"
     path.parent.mkdir(parents=True, exist_ok=True)
+    held = _HELD_LOCKS.get(path.resolve())
+    if held is not None and not held.closed:  # this process holds it (workflows built one after another in it)
+        return held, []
     fh = open(path, "a+")  # held open for the run
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -166,6 +174,7 @@ def lock_run_directory(run_dir: str | os.PathLike = ".") -> tuple[IO, list[str]]
             f"another Snakemake run is working in {Path(run_dir).resolve()} ({holder}); wait for it to finish. "
             "Its outputs are being written, not left incomplete: do not use --rerun-incomplete or --unlock."
         ) from None
+    _HELD_LOCKS[path.resolve()] = fh
     fh.seek(0)
     fh.truncate()
     fh.write(f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}: {' '.join(sys.argv)}")

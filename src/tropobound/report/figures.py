@@ -361,7 +361,8 @@ def fig_stations(data: dict) -> Figure:
                 ax.axvline(a, color="red", ls="--", lw=0.8)
                 ax.axvspan(a, b, color=CAT_COLOURS.get(cat, "0.9"), alpha=0.08, lw=0)
         cats = pd.Series(seg["category"], dtype=object).value_counts().to_dict()
-        ax.set_title(f"{s}: " + ", ".join(f"{n} {c}" for c, n in cats.items()), fontsize=8, loc="left")
+        title = f"{s}: " + ", ".join(f"{n} {c}" for c, n in cats.items())
+        ax.set_title(title, fontsize=8, loc="left", y=1.0)  # a fixed place: no search over the axes below it
         ax.set_ylabel("cm", fontsize=8)
         ax.tick_params(labelsize=8)
     axes[-1, 0].set_xlabel("time (UTC); dashed: segment starts; red shading: faults (excluded)")
@@ -391,7 +392,7 @@ def fig_station_psds(data: dict) -> Figure:
         ]
         _curves(ax, f, [c for c, _ in drawn], [colour for _, colour in drawn], lw=0.6)
         ax.loglog(f[sel], data["bound"][sel], color="red", lw=1.2)
-        ax.set_title(stations[k], fontsize=8)
+        ax.set_title(stations[k], fontsize=8, y=1.0)
         ax.minorticks_off()
         ax.tick_params(labelsize=8)
         ax.grid(True, which="both", lw=0.2)
