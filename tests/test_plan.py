@@ -1,6 +1,8 @@
 """The workflow's plan (tropobound.plan.Plan) on small inputs, without Snakemake: runs, batches, resources,
 targets, the keys each rule reads, and the run directory's lock (tropobound.runs)."""
 
+import subprocess
+import sys
 from types import SimpleNamespace
 
 import numpy as np
@@ -110,8 +112,17 @@ def test_bad_inputs_are_the_plans_error_naming_the_key(tmp_path):
 def test_the_run_directory_takes_one_run_and_no_outward_link(tmp_path):
     handle, removed = lock_run_directory(tmp_path)
     assert removed == [] and "pid" in (tmp_path / ".snakemake/tropobound.lock").read_text()
-    with pytest.raises(RunDirectoryError, match="another Snakemake run is working"):
-        lock_run_directory(tmp_path)
+    assert lock_run_directory(tmp_path) == (handle, [])  # this process holds it: its handle back
+    other = subprocess.run(  # another process is refused, told who holds it
+        [
+            sys.executable,
+            "-c",
+            f"from tropobound.runs import lock_run_directory; lock_run_directory({str(tmp_path)!r})",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert other.returncode != 0 and "another Snakemake run is working" in other.stderr and "pid" in other.stderr
     handle.close()
     (tmp_path / "results").mkdir()
     (tmp_path / "results" / "out").symlink_to(tmp_path.parent)
@@ -198,8 +209,26 @@ RERUNS = {
     "report.closest_stations": {"report_figures"},
     "report.per_page": {"report_figures"},
     "dask.scheduler": set(),
-    "cache.enabled": {"bound_groups", "fit_bound", "guarantee", "report", "report_figures", "verify", "verify_batch"},
-    "cache.dir": {"bound_groups", "fit_bound", "guarantee", "report", "report_figures", "verify", "verify_batch"},
+    "cache.enabled": {
+        "bound_groups",
+        "fit_bound",
+        "guarantee",
+        "psd_batch",
+        "report",
+        "report_figures",
+        "verify",
+        "verify_batch",
+    },
+    "cache.dir": {
+        "bound_groups",
+        "fit_bound",
+        "guarantee",
+        "psd_batch",
+        "report",
+        "report_figures",
+        "verify",
+        "verify_batch",
+    },
     "cache.max_mb": {"report"},
     "imu.recordings": INPUT,
     "imu.variable": {"imu_model", "imu_spectra"},

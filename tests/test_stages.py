@@ -32,6 +32,29 @@ def small():
     return ds, params, parts
 
 
+def test_segments_from_the_cache_are_the_segments_computed(small, tmp_path, monkeypatch):
+    """A station's segments (bounds, classes, reasons and every statistic) come back from the cache unchanged,
+    and without the change-point search; a changed sample is searched again."""
+    from tropobound.stages import spectra
+
+    ds, params, _ = small
+    direct = spectra.segment_fleet(ds, params)
+    stored = spectra.segment_fleet(ds, params, cache_dir=tmp_path)
+
+    def searched(*args, **kwargs):
+        raise RuntimeError("searched again")
+
+    monkeypatch.setattr(spectra, "segment_station", searched)
+    again = spectra.segment_fleet(ds, params, cache_dir=tmp_path)
+    for result in (stored, again):
+        assert result == direct  # start, stop, category, reason
+        assert [[s.stats for s in v] for v in result.values()] == [[s.stats for s in v] for v in direct.values()]
+    changed = ds.copy(deep=True)
+    changed["residual"][0, 100] += 0.01
+    with pytest.raises(ValueError, match="searched again"):
+        spectra.segment_fleet(changed, params, cache_dir=tmp_path)
+
+
 def test_merged_batch_envelopes_equal_the_envelope_of_the_whole_fleet(small):
     ds, params, parts = small
     merged = fleet_envelope([batch_envelope(p) for p in parts])

@@ -499,6 +499,7 @@ _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
         "segmentation": p.config["segmentation"],
         "classification": p.config["classification"],
         "seasons": p.season_settings(),
+        "cache": p.cache_dir(),
     },
     "fit_bound": lambda p: {
         "settings": p.model_settings(),

@@ -9,6 +9,8 @@ scripts only read inputs, call these and write outputs.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import partial
@@ -317,22 +319,44 @@ def _segment_rows(x: np.ndarray, segs: list[list[Segment]], chunks: list[np.ndar
     return out
 
 
-def _segment_one(item: tuple[str, np.ndarray], dt: float, params: SpectralParams) -> list[Segment]:
+def _segment_one(item: tuple[str, np.ndarray], dt: float, params: SpectralParams, cache_dir: str | None = None):
     name, x = item
     try:
-        return segment_station(x, dt, params.T2, params.segmentation, params.classification)
+        if not cache_dir:
+            return segment_station(x, dt, params.T2, params.segmentation, params.classification)
+        from tropobound.cache import memoize
+
+        rows = memoize(_segment_rows_of, cache_dir)(
+            x, dt, params.T2, dataclasses.asdict(params.segmentation), dataclasses.asdict(params.classification)
+        )
+        return [Segment(a, b, cat, reason, json.loads(stats)) for a, b, cat, reason, stats in rows]
     except Exception as exc:
         raise ValueError(f"station {name}: segmentation failed: {exc}") from exc
 
 
+def _segment_rows_of(x: np.ndarray, dt: float, T2: float, segmentation: dict, classification: dict) -> list[tuple]:
+    """:func:`segment_station` as ``(start, stop, category, reason, stats as JSON)`` rows, which the cache keeps."""
+    segs = segment_station(x, dt, T2, SegmentParams(**segmentation), ClassifyParams(**classification))
+    return [(s.start, s.stop, s.category, s.reason, json.dumps(s.stats, default=float)) for s in segs]
+
+
 def segment_fleet(
-    ds: xr.Dataset, params: SpectralParams, threads: int = 1, scheduler: str | None = None
+    ds: xr.Dataset,
+    params: SpectralParams,
+    threads: int = 1,
+    scheduler: str | None = None,
+    cache_dir: str | None = None,
 ) -> dict[str, list[Segment]]:
-    """:func:`tropobound.segment.segment_station` for every station, in parallel (:func:`~.parallel.fan_out`)."""
+    """:func:`tropobound.segment.segment_station` for every station, in parallel (:func:`~.parallel.fan_out`).
+
+    With ``cache_dir``, a station whose samples, sample interval and settings are unchanged gets its segments
+    back from the cache (:mod:`tropobound.cache`) without the change-point search (nor its library's import).
+    """
     dt = float(ds.attrs["sample_interval_s"])
     x = ds["residual"].values
     names = [str(s) for s in ds["station"].values]
-    out = fan_out(partial(_segment_one, dt=dt, params=params), list(zip(names, x)), threads, scheduler)
+    one = partial(_segment_one, dt=dt, params=params, cache_dir=cache_dir or None)
+    out = fan_out(one, list(zip(names, x)), threads, scheduler)
     return dict(zip(names, out))
 
 
