@@ -99,3 +99,19 @@ def test_errors():
     x[::200] = 1.0
     with pytest.raises(ValueError, match="no valid"):
         segment_psd(x, DT, T1, T2, estimator="direct")
+
+
+@pytest.mark.parametrize("kp", [144, 8000])  # the direct convolution, and the transforms beyond it
+def test_recolouring_convolves_as_scipy_signal_does(kp):
+    """recolour_acf's convolution (numpy's direct one for short ACFs, scipy.fft's product of transforms for long
+    ones, so that a PSD job does not import scipy.signal) equals scipy.signal.fftconvolve's."""
+    from scipy import signal
+
+    from tropobound.spectral.psd import recolour_acf
+
+    re_ = np.random.default_rng(kp).standard_normal(kp + 1)
+    phi, k = 0.93, 144
+    full = np.concatenate([re_[:0:-1], re_])
+    h = phi ** np.abs(np.arange(-(kp + k), kp + k + 1)) / (1 - phi**2)
+    want = signal.fftconvolve(full, h, mode="full")[2 * kp + k : 3 * kp + 2 * k + 1 - kp]
+    np.testing.assert_allclose(recolour_acf(re_, phi, k), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
