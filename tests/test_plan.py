@@ -140,6 +140,9 @@ def test_the_plan_answers_once_per_dag_build():
 #: what reads them, as Snakemake plans from the files; no params are compared for it here.
 INPUT = None
 
+#: The rules that keep results in the cache (tropobound.cache), whose params name it.
+CACHED = {"bound_groups", "fit_bound", "guarantee", "psd_batch", "report", "report_figures", "verify", "verify_batch"}
+
 #: Each schema key -> the rules whose params change when it is edited (Snakemake reruns those, and what
 #: depends on their outputs). The fit's provenance (``model_settings``) records every key that shapes the
 #: model; a batch's stations follow ``psd.batch_size`` and the record's length.
@@ -209,26 +212,8 @@ RERUNS = {
     "report.closest_stations": {"report_figures"},
     "report.per_page": {"report_figures"},
     "dask.scheduler": set(),
-    "cache.enabled": {
-        "bound_groups",
-        "fit_bound",
-        "guarantee",
-        "psd_batch",
-        "report",
-        "report_figures",
-        "verify",
-        "verify_batch",
-    },
-    "cache.dir": {
-        "bound_groups",
-        "fit_bound",
-        "guarantee",
-        "psd_batch",
-        "report",
-        "report_figures",
-        "verify",
-        "verify_batch",
-    },
+    "cache.enabled": CACHED,
+    "cache.dir": CACHED,
     "cache.max_mb": {"report"},
     "imu.recordings": INPUT,
     "imu.variable": {"imu_model", "imu_spectra"},
