@@ -9,7 +9,8 @@ Peak memory is the largest resident set of any process of the run
 (resource.getrusage of the children), MiB. A bare `python -c "import
 tropobound.stages.spectra"` is timed in the same run as the per-process floor.
 
-The normaliser is the bare kernel of issue 27, timed in the same run: the
+The normaliser is the bare kernel of issue 27, timed in the same run (before each repeat and after the
+last, the median of those: the shared host's speed drifts over minutes): the
 scipy FFT autocorrelation of 100 station-years at 5 minutes (one `scipy.fft.rfft`
 and `irfft` of length next_fast_len(2N) per station, one worker), 0.35-0.40 s on
 the quiet 2-core host the targets were set on. Each time is also printed as
@@ -59,8 +60,9 @@ def main() -> None:
     args = ap.parse_args()
     smk = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", "2"]
     floor = statistics.median(run([sys.executable, "-c", "import tropobound.stages.spectra"]) for _ in range(3))
-    full, rerun, cold = [], [], []
+    full, rerun, cold, kernels = [], [], [], []
     for _ in range(args.repeats):
+        kernels.append(kernel_s(3))  # before each repeat: the shared host's speed drifts over minutes
         with tempfile.TemporaryDirectory() as d:
             full.append(run(smk + ["--directory", d]))
             # the README's command, `tropobound rerun S042`, in the run's directory
@@ -69,10 +71,14 @@ def main() -> None:
             (Path(d) / "nocache.yaml").write_text("cache: {enabled: false}\n")
             cold.append(run(tb + ["--configfile", str(Path(d) / "nocache.yaml")], cwd=d))
     peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    kernel = kernel_s()
+    kernels.append(kernel_s(3))
+    kernel = statistics.median(kernels)
     scale = KERNEL_REFERENCE_S / kernel
     print(stamp(__file__))
-    print(f"bare kernel (FFT autocorrelation, 100 station-years): median {kernel:.3f} s; normaliser x{scale:.2f}")
+    print(
+        f"bare kernel (FFT autocorrelation, 100 station-years): median {kernel:.3f} s of "
+        f"{', '.join(f'{k:.3f}' for k in kernels)} (before each repeat and after); normaliser x{scale:.2f}"
+    )
     for name, times in (("default run", full), ("rerun", rerun)):
         t = statistics.median(times)
         print(f"  {name}: {t:.1f} s here, {t * scale:.1f} s normalised (target <= {TARGETS_S[name]:g} s)")
