@@ -304,11 +304,26 @@ def _edited(value, schema: dict):
     raise TypeError(f"no edit for {value!r}")
 
 
+def edited_config(config: dict, key: str, schema: dict) -> tuple[dict, object]:
+    """A copy of ``config`` with the dotted ``key`` edited (:data:`EDITS`, else :func:`_edited`), and the new value.
+
+    A section that is unset (``bound.groups: null``) becomes a mapping holding the edited key.
+    """
+    import copy
+
+    out = copy.deepcopy(config)
+    *path, last = key.split(".")
+    node = out
+    for part in path:
+        node[part] = node.get(part) or {}
+        node = node[part]
+    node[last] = EDITS[key] if key in EDITS else _edited(node.get(last), schema)
+    return out, node[last]
+
+
 def test_every_schema_key_reruns_only_the_rules_that_read_it():
     """Edit each key of the schema in turn: the rules whose params change are the ones the table names, and a
     key that says only how the work is run (threads, the scheduler, parsing group sizes) changes none."""
-    import copy
-
     keys = _schema_keys()
     assert sorted(keys) == sorted(RERUNS), set(keys) ^ set(RERUNS)
     base_config = settings(BASE)
@@ -317,12 +332,7 @@ def test_every_schema_key_reruns_only_the_rules_that_read_it():
     for key, schema in keys.items():
         if RERUNS[key] is INPUT:
             continue
-        config = copy.deepcopy(base_config)
-        *path, last = key.split(".")
-        node = config
-        for part in path:
-            node = node[part]
-        node[last] = EDITS[key] if key in EDITS else _edited(node.get(last), schema)
+        config, _ = edited_config(base_config, key, schema)
         plan = Plan(config)
         changed = {rule for rule in RULES_WITH_SETTINGS if _params(plan, rule) != before[rule]}
         assert changed == RERUNS[key], key

@@ -377,27 +377,23 @@ def test_every_schema_key_is_dry_run_and_reruns_only_what_reads_it(user_run, tmp
     exactly the rules whose params read it (tropobound.plan, pinned key by key in tests/test_plan.py) and what
     depends on their outputs: nothing else reruns. An edit the settings refuse is refused by the dry run too.
     The keys that name the input files (``residuals``, ``ztd.files``, ...) change the DAG's inputs, not params."""
-    import copy
-
-    from test_plan import EDITS, INPUT, RERUNS, _edited, _params, _schema_keys
+    from test_plan import INPUT, RERUNS, _params, _schema_keys, edited_config
 
     from tropobound.config import settings
     from tropobound.plan import RULES_WITH_SETTINGS, Plan
 
     d, _ = copy_of_user_run(user_run, tmp_path)
     user = {**yaml.safe_load((d / "small.yaml").read_text()), "residuals": str(user_run / "fleet.nc")}
-    base = settings(copy.deepcopy(user))
+    base = settings(user)
     before = {r: _params(Plan(base), r) for r in RULES_WITH_SETTINGS}
     requests, expected_changes = [], {}
     for key, schema in _schema_keys().items():
         if RERUNS[key] is INPUT:
             continue
-        node = base
-        for part in key.split("."):
-            node = node.get(part) if isinstance(node, dict) else None
-        edit = _nested(key, EDITS[key] if key in EDITS else _edited(node, schema))
+        config, value = edited_config(base, key, schema)
+        edit = _nested(key, value)
         try:
-            plan = Plan(settings(_merged(copy.deepcopy(user), edit)))
+            plan = Plan(settings(config))
             expected_changes[key] = {r for r in RULES_WITH_SETTINGS if _params(plan, r) != before[r]}
         except (ConfigError, InputError):
             expected_changes[key] = "error"
@@ -437,13 +433,6 @@ def test_every_schema_key_is_dry_run_and_reruns_only_what_reads_it(user_run, tmp
             wrong[key] = (want, got)
     assert not wrong, json.dumps(wrong, indent=1)
     assert len(expected_changes) >= 80
-
-
-def _merged(base: dict, edit: dict) -> dict:
-    """``base`` with the nested ``edit`` merged in (dicts key by key, as Snakemake merges ``--config``)."""
-    for k, v in edit.items():
-        base[k] = _merged(dict(base.get(k) or {}), v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
-    return base
 
 
 @pytest.mark.parametrize(("n", "psd_jobs", "verify_jobs"), [(10000, 40, 40)])  # smaller fleets: tests/test_plan.py
