@@ -13,7 +13,7 @@ import dataclasses
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import partial
+from functools import lru_cache, partial
 
 import numpy as np
 import pandas as pd
@@ -324,14 +324,20 @@ def _segment_one(item: tuple[str, np.ndarray], dt: float, params: SpectralParams
     try:
         if not cache_dir:
             return segment_station(x, dt, params.T2, params.segmentation, params.classification)
-        from tropobound.cache import memoize
-
-        rows = memoize(_segment_rows_of, cache_dir)(
+        rows = _cached_segment_rows(cache_dir)(
             x, dt, params.T2, dataclasses.asdict(params.segmentation), dataclasses.asdict(params.classification)
         )
         return [Segment(a, b, cat, reason, json.loads(stats)) for a, b, cat, reason, stats in rows]
     except Exception as exc:
         raise ValueError(f"station {name}: segmentation failed: {exc}") from exc
+
+
+@lru_cache(maxsize=4)
+def _cached_segment_rows(cache_dir: str):
+    """:func:`_segment_rows_of`, cached in ``cache_dir`` (built once per process, not once per station)."""
+    from tropobound.cache import memoize
+
+    return memoize(_segment_rows_of, cache_dir)
 
 
 def _segment_rows_of(x: np.ndarray, dt: float, T2: float, segmentation: dict, classification: dict) -> list[tuple]:
@@ -355,7 +361,7 @@ def segment_fleet(
     dt = float(ds.attrs["sample_interval_s"])
     x = ds["residual"].values
     names = [str(s) for s in ds["station"].values]
-    one = partial(_segment_one, dt=dt, params=params, cache_dir=cache_dir or None)
+    one = partial(_segment_one, dt=dt, params=params, cache_dir=cache_dir)
     out = fan_out(one, list(zip(names, x)), threads, scheduler)
     return dict(zip(names, out))
 
