@@ -353,12 +353,12 @@ def _tree_files(path: Path) -> list[tuple[str, Path]]:
 
 
 def _job_key(job: Any, script: str) -> str | None:
-    """Return the key of a Snakemake job: its rule, wildcards, params, script and its modules, and its inputs' bytes.
+    """Return the key of a Snakemake job: its rule, wildcards, params, script and its modules, and its inputs.
 
     None when the inputs exceed :data:`REUSE_MAX_INPUT_MB` or a param is not data.
     """
-    files = [(str(i), rel, p) for i in job.input for rel, p in _tree_files(Path(i))]
-    if sum(p.stat().st_size for _, _, p in files) > REUSE_MAX_INPUT_MB * 2**20:
+    files = [(str(i), rel, p, p.stat().st_size) for i in job.input for rel, p in _tree_files(Path(i))]
+    if sum(size for *_, size in files) > REUSE_MAX_INPUT_MB * 2**20:
         return None
     h = hashlib.sha256(f"{CACHE_FORMAT};job;{job.rule};".encode())
     body = script.split(_PREAMBLE_END, 1)[-1]
@@ -368,9 +368,9 @@ def _job_key(job: Any, script: str) -> str | None:
         _feed(h, (dict(job.wildcards.items()), dict(job.params.items())))
     except TypeError:
         return None
-    for name, rel, path in files:
+    for name, rel, path, size in files:
         _feed(h, (name, rel))
-        by_content = path.suffix == ".nc" and path.stat().st_size <= CONTENT_DIGEST_MAX_MB * 2**20
+        by_content = path.suffix == ".nc" and size <= CONTENT_DIGEST_MAX_MB * 2**20
         h.update(_netcdf_digest(path) if by_content else _file_digest(path))
     return h.hexdigest()
 
@@ -420,9 +420,9 @@ def _restore(outputs: list, value: list) -> None:
         if str(out) != path:
             raise ValueError(f"entry is for {path!r}, not {out!r}")
         for rel, data in files:
-            target = Path(path) / rel if rel else Path(path)
             if rel and (Path(rel).is_absolute() or ".." in Path(rel).parts):
                 raise ValueError(f"entry names {rel!r} outside {path}")
+            target = Path(path) / rel if rel else Path(path)
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(data)
         if not files:  # an empty output directory
@@ -436,8 +436,9 @@ def reuse_outputs(job: Any, run: Callable[[], None], cache_dir: str | Path | Non
     reads came out byte for byte the same. This keys the job (``job``: the
     ``snakemake`` object of a ``script:``) on its rule, wildcards and params,
     on its script and the source of the ``tropobound`` modules the script
-    imports (:func:`module_closure`), and on the bytes of every input file
-    (each file of an input directory); when the cache holds that key, the
+    imports (:func:`module_closure`), and on every input file (each file of
+    an input directory): a netCDF file up to :data:`CONTENT_DIGEST_MAX_MB`
+    by its content (:func:`_netcdf_digest`), any other by its bytes. When the cache holds that key, the
     outputs are written from it and ``run`` is not called (the script keeps
     its heavy imports inside ``run``, so a reused job costs a fraction of a
     second). Otherwise ``run()`` makes the outputs, which are then stored.
