@@ -63,8 +63,11 @@ def envelope_with_line(line_gain: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
 def test_a_narrow_line_gets_its_own_term_and_the_white_level_comes_down():
     f, env = envelope_with_line()
     taus = np.geomspace(0.1, 1e5, 30)
-    ((f0, zeta),) = find_lines(env, f)
-    assert f0 == pytest.approx(f[np.argmin(np.abs(f - 17.9))]) and 0 < zeta < 0.5
+    ((f0, zetas),) = find_lines(env, f)
+    k = int(np.argmin(np.abs(f - 17.9)))
+    width = 0.5 * (f[k + 1] - f[k - 1])  # the bin's width, Hz
+    assert f0 == pytest.approx(f[k])
+    assert zetas == pytest.approx((width / (np.pi * f0), width / (2 * f0)), rel=1e-12)  # power-matched, bin-wide
     fit = fit_with_lines(env, f, DT, taus, max_lines=3)
     base = fit.without_lines
     assert len(fit.lines) == 1 and base is not None and not base.lines
@@ -74,6 +77,21 @@ def test_a_narrow_line_gets_its_own_term_and_the_white_level_comes_down():
         assert np.all(m.model.sampled_psd(f, DT) >= env)
     paper = fit_with_lines(env, f, DT, taus, max_lines=0)  # max_lines 0: Eq. 26 as before
     assert not paper.lines and paper.level == base.level and paper.without_lines is None
+
+
+def test_a_power_matched_line_carries_the_power_the_bin_measured():
+    """The line's variance is the bin's excess power, 2 x excess PSD x bin width (two-sided), not pi / 2 times it:
+    a Lorentzian's area is pi / 2 times its peak x half-power width, and its half-power width is 2 / pi of the bin's."""
+    f, env = envelope_with_line()
+    fit = fit_with_lines(env, f, DT, np.geomspace(0.1, 1e5, 30), max_lines=3)
+    ((line,),) = (fit.lines,)
+    k = int(np.argmin(np.abs(f - 17.9)))
+    width = 0.5 * (f[k + 1] - f[k - 1])
+    assert line.zeta == pytest.approx(width / (np.pi * line.f0), rel=1e-12)  # the power-matched width predicts less
+    others = fit.model.sampled_psd(f[k : k + 1], DT)[0] - line.sampled_psd(f[k : k + 1], DT)[0]
+    excess_power = 2.0 * (env[k] - others) * width
+    assert line.sigma**2 == pytest.approx(excess_power, rel=0.01)
+    assert np.all(fit.model.sampled_psd(f, DT) >= env * (1 - 1e-9))
 
 
 def test_no_line_no_term():

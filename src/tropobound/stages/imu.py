@@ -22,9 +22,15 @@ import xarray as xr
 
 from tropobound.errors import InputError
 from tropobound.noise.allan import allan_deviation, octave_taus, spec_model
-from tropobound.noise.bound import CompositeFit, fit_composite
+from tropobound.noise.bound import CompositeFit, check_bound, fit_composite
 from tropobound.spectral.psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
-from tropobound.stages.coverage import Calibration, coverage_record, margin_db_setting, recording_coverage
+from tropobound.stages.coverage import (
+    Calibration,
+    coverage_record,
+    margin_db_setting,
+    recording_coverage,
+    spread_shape,
+)
 from tropobound.stages.fit import grid_edge_warning
 from tropobound.units import DEG, G0, SI
 
@@ -239,22 +245,29 @@ LINE_FACTOR = 2.0
 LINE_NEIGHBOURS = 2
 
 
-def find_lines(envelope: np.ndarray, f: np.ndarray) -> list[tuple[float, float]]:
-    """Candidate narrow lines of a channel's envelope, ``(f0, zeta)``, the most prominent first.
+def find_lines(envelope: np.ndarray, f: np.ndarray) -> list[tuple[float, tuple[float, float]]]:
+    """Candidate narrow lines of a channel's envelope, ``(f0, widths)``, the most prominent first.
 
-    A line's ``f0`` is its bin's frequency and its half-power width the bin's
-    (half the distance between the adjacent bins' frequencies), so
-    ``zeta = width / (2 f0)``: the line term spreads its power over the bin
-    the estimate averaged it over, never into a spike between the grid's
-    frequencies.
+    A line's ``f0`` is its bin's frequency; ``widths`` are the two damping
+    ratios it is tried with, for a bin of width ``D`` (half the distance
+    between the adjacent bins' frequencies):
+
+    - *power-matched*: half-power width ``2 D / pi``, ``zeta = D / (pi f0)``.
+      Its peak, set on the bin's excess over the other terms, then carries
+      exactly the bin's excess power (a Lorentzian's area is ``pi / 2`` times
+      peak x half-power width): the line's variance is the power the estimate
+      measured in the bin, not more.
+    - *bin-wide*: half-power width ``D``, ``zeta = D / (2 f0)``, whose
+      flanks also cover a line that the estimate spread into the next bins.
     """
     E, n, w = np.asarray(envelope, float), len(f), LINE_NEIGHBOURS
     found = []
     for k in range(w, n - w):
         around = np.median(np.r_[E[k - w : k], E[k + 1 : k + 1 + w]])
         if E[k] > LINE_FACTOR * around and E[k] > max(E[k - 1], E[k + 1]):
-            zeta = min(0.5, 0.25 * (f[k + 1] - f[k - 1]) / f[k])
-            found.append((E[k] / around, float(f[k]), float(zeta)))
+            width = 0.5 * (f[k + 1] - f[k - 1])
+            zetas = (min(0.5, width / (np.pi * f[k])), min(0.5, 0.5 * width / f[k]))
+            found.append((E[k] / around, float(f[k]), tuple(float(z) for z in zetas)))
     return [(f0, z) for _, f0, z in sorted(found, reverse=True)]
 
 
@@ -263,20 +276,25 @@ def fit_with_lines(
 ) -> CompositeFit:
     """Fit Eq. 26's bound, then give each candidate line its own term where that lowers the predicted variance.
 
-    Candidate lines come from :func:`find_lines`; the predicted variance is
-    :meth:`~tropobound.noise.bound.CompositeFit.stationary_variance`. The result is the tightest bound of the tau_G scan
-    with the line among those that predict less than the best bound so far; the paper's bound when no line pays. It
-    keeps the fit without lines (``without_lines``).
+    Candidate lines come from :func:`find_lines`, each tried at both its widths; the predicted variance is
+    :meth:`~tropobound.noise.bound.CompositeFit.stationary_variance`. A line is kept, at the width that predicts
+    less, with the tightest bound of the tau_G scan among those that predict less than the best bound so far; the
+    paper's bound when no line pays. It keeps the fit without lines (``without_lines``).
     """
     base = fit_composite(envelope, f, dt, tau_grid)
     best, chosen = base, []
-    for line in find_lines(envelope, f)[: max(0, int(max_lines))]:
-        # among the scan's bounds with the line that predict less than the best so far, the tightest
-        trial = fit_composite(
-            envelope, f, dt, tau_grid, lines=(*chosen, line), max_variance=best.stationary_variance(dt)
-        )
-        if trial is not None and len(trial.lines) > len(best.lines):
-            best, chosen = trial, [*chosen, line]
+    for f0, zetas in find_lines(envelope, f)[: max(0, int(max_lines))]:
+        trials = []
+        for zeta in zetas:
+            line = (f0, zeta)
+            trial = fit_composite(
+                envelope, f, dt, tau_grid, lines=(*chosen, line), max_variance=best.stationary_variance(dt)
+            )
+            if trial is not None and len(trial.lines) > len(best.lines):
+                trials.append((trial.stationary_variance(dt), len(trials), trial, line))
+        if trials:
+            _, _, best, line = min(trials)
+            chosen = [*chosen, line]
     return dataclasses.replace(best, without_lines=base) if best.lines else best
 
 
@@ -327,16 +345,30 @@ def bound_channels(
         m = fit_with_lines(envelope, f, dt, taus, max_lines).model
         return m, m.sampled_psd(f, dt)
 
+    shape = spread_shape if bound_cfg.get("lift", "uniform") == "spread" else None
     cals = recording_coverage(
-        specs, fit, coverage=bound_cfg.get("coverage"), strict=bool(bound_cfg.get("coverage_strict", False))
+        specs,
+        fit,
+        coverage=bound_cfg.get("coverage"),
+        strict=bool(bound_cfg.get("coverage_strict", False)),
+        shape=shape,
     )
     margin = margin_db_setting(bound_cfg.get("margin_db", 0.0), "imu.bound.margin_db")
     coverage = {}
     for c in fits:
         coverage[c] = coverage_record(cals[c])
-        db = coverage[c]["applied_db"] + margin
-        fits[c] = fits[c].inflated(db, env["envelope"].sel(channel=c).values, env["frequency"].values, dt)
-        coverage[c]["lift_db"] = db
+        fits[c] = lifted_fit(
+            fits[c],
+            cals[c],
+            margin,
+            env["envelope"].sel(channel=c).values,
+            env["frequency"].values,
+            dt,
+            taus,
+            max_lines,
+        )
+        coverage[c]["lift_db"] = cals[c].applied_db + margin
+        coverage[c]["lift_db_min"] = float(np.min(cals[c].lift_db)) + margin
     f = env["frequency"].values
     env["bound"] = (
         ("channel", "frequency"),
@@ -344,6 +376,31 @@ def bound_channels(
         {"long_name": "white + FOGM + random-walk bound (Eq. 26), sampled"},
     )
     return env, fits, list(cals.values()), coverage
+
+
+def lifted_fit(
+    fit: CompositeFit,
+    cal: Calibration,
+    margin_db: float,
+    envelope: np.ndarray,
+    f: np.ndarray,
+    dt: float,
+    tau_grid: np.ndarray,
+    max_lines: int,
+) -> CompositeFit:
+    """Return the offered bound: ``fit`` lifted by the calibration's lift plus ``margin_db``.
+
+    A uniform lift raises every term (:meth:`~tropobound.noise.bound.CompositeFit.inflated`). A shaped one
+    (:func:`~tropobound.stages.coverage.spread_shape`) is not a raise of the terms: the bound is refitted
+    (:func:`fit_with_lines`) above the fitted PSD lifted by ``cal.lift_db + margin_db``, so it lies on or
+    above that at every frequency, and its margin is stated over the envelope.
+    """
+    if cal.shape is None or cal.applied_db <= 0:
+        return fit.inflated(cal.applied_db + margin_db, envelope, f, dt)
+    target = fit.model.sampled_psd(f, dt) * 10.0 ** ((cal.lift_db + margin_db) / 10.0)
+    out = fit_with_lines(target, f, dt, tau_grid, max_lines)
+    margin, at = check_bound(out.model.sampled_psd(f, dt), envelope, f)
+    return dataclasses.replace(out, min_margin_db=margin, margin_frequency=at)
 
 
 def datasheet_specs() -> pd.DataFrame:
