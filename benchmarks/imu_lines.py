@@ -1,8 +1,9 @@
-"""The IMU bound with and without narrow spectral lines as terms of their own, on the shared ADIS16405 recordings.
+"""The IMU bound with and without narrow spectral lines and the lift shaped by the recordings' spread (ADIS16405).
 
-Runs ``snakemake imu --configfile config/adis16405.yaml`` twice in temporary directories beside the project (so
-the config's ``../shared`` paths resolve), with ``imu.bound.max_lines`` 0 (Eq. 26 as the paper) and 3 (the
-default), and prints per channel: the lines taken, the white level's and the whole bound's Allan deviation at
+Runs ``snakemake imu --configfile config/adis16405.yaml`` three times in temporary directories beside the project
+(so the config's ``../shared`` paths resolve): Eq. 26 as the paper with a uniform lift (``imu.bound.max_lines`` 0,
+``imu.bound.lift`` uniform), the lines with a uniform lift, and the defaults (lines, the spread-shaped lift); it
+prints per channel: the lines taken, the white level's and the whole bound's Allan deviation at
 1 s over the largest measured one, and the smallest ratio of the bound to every measured Allan deviation and to
 every Welch upper limit (both >= 1: the bound holds).
 
@@ -33,10 +34,10 @@ from conftest import snakemake_command  # noqa: E402
 SHARED = ROOT.parent / "shared" / "data"
 
 
-def run(max_lines: int) -> tuple[dict, list[xr.Dataset]]:
+def run(max_lines: int, lift: str) -> tuple[dict, list[xr.Dataset]]:
     d = Path(tempfile.mkdtemp(prefix="imu_lines_", dir=ROOT.parent))
     try:
-        (d / "lines.yaml").write_text(f"imu:\n  bound:\n    max_lines: {max_lines}\n")
+        (d / "lines.yaml").write_text(f"imu:\n  bound:\n    max_lines: {max_lines}\n    lift: {lift}\n")
         cmd = snakemake_command(
             d, "imu", "--configfile", str(ROOT / "config" / "adis16405.yaml"), str(d / "lines.yaml")
         )
@@ -78,10 +79,13 @@ def main() -> None:
         "tau_G (s) | bound / measured ADEV, min | bound / Welch upper limit, min |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
-    paper, lines = run(0), run(3)
-    for a, b in zip(rows(*paper, "Eq. 26"), rows(*lines, "with lines")):
-        print(a)
-        print(b)
+    runs = [
+        rows(*run(0, "uniform"), "Eq. 26, uniform lift"),
+        rows(*run(3, "uniform"), "lines, uniform lift"),
+        rows(*run(3, "spread"), "lines, spread lift (default)"),
+    ]
+    for channel in zip(*runs):
+        print("\n".join(channel))
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from tropobound.stages.coverage import (
     leave_one_out,
     margin_db_setting,
     record_years,
+    spread_shape,
     unit_rows,
     units_table,
 )
@@ -183,6 +184,71 @@ def test_the_lift_covers_new_exchangeable_units_at_the_level_requested(level):
         assert cal.reached >= level
     reached = np.mean(covered)
     assert reached >= level - 2 * np.sqrt(level * (1 - level) / len(covered))
+
+
+def test_a_shaped_lift_scores_over_its_shape_and_a_flat_shape_is_the_uniform_lift():
+    """Exact values: with a fixed shape w, each score is the raw one over w where it is reached; w = 1 is uniform."""
+    f = np.arange(4.0)
+    rows = np.array([[1.0, 2.0, 1.0, 0.5], [1.0, 1.0, 3.0, 0.5], [0.5, 1.0, 1.0, 0.25], [1.0, 1.0, 1.0, 1.0]])
+    identity = lambda e: (None, e)  # noqa: E731
+    w = np.array([1.0, 0.5, 1.0, 0.25])
+    cal = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.6, shape=lambda r: w)
+    score = {u.unit: u.score_db for u in cal.units}
+    db2, db3 = 10 * np.log10(2), 10 * np.log10(3)
+    assert score["a"] == pytest.approx(db2 / 0.5) and score["b"] == pytest.approx(db3)  # a at f1, b at f2
+    assert score["d"] == pytest.approx(db2 / 0.25)  # d at f3, where the shape is a quarter
+    assert score["c"] == pytest.approx(-db2)  # c sets nothing: its largest (negative) excess over w, at f0
+    assert cal.quantile_db == pytest.approx(db2 / 0.5) and np.allclose(cal.lift_db, db2 / 0.5 * w)  # 3rd of 4
+    assert coverage_record(cal)["lift_shape"] == "spread" and "shaped by the units' spread" in cal.statement()
+    flat = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.6, shape=lambda r: np.ones(4))
+    plain = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.6)
+    assert [u.score_db for u in flat.units] == [u.score_db for u in plain.units] and plain.shape is None
+    assert flat.applied_db == plain.applied_db == plain.lift_db
+
+
+def test_the_spread_shape_follows_where_the_units_differ():
+    """Units that agree above 1 Hz and differ by up to 10x below: w = 1 at the low end, the floor at the high."""
+    rng = np.random.default_rng(5)
+    f = np.geomspace(1e-3, 10, 40)
+    drift = 10 ** rng.uniform(0, 1, size=(6, 1)) * (f < 1)[None, :]
+    rows = 1e-6 * (1 + drift * (1e-2 / f) ** 2) * rng.uniform(0.98, 1.02, size=(6, 40))
+    w = spread_shape(rows)
+    assert w.max() == 1.0 and np.all(w >= 0.2) and w[0] > 0.8 and np.all(w[f > 2] == 0.2)
+    assert spread_shape(rows[:1]) is None and spread_shape(np.ones((3, 40))) is None
+    gappy = rows.copy()
+    gappy[1:, -1] = -np.inf  # one unit has the last bin: it gets the whole lift
+    assert spread_shape(gappy)[-1] == 1.0
+
+
+@pytest.mark.parametrize("level", [0.8, 0.9])
+def test_the_shaped_lift_covers_new_units_at_the_level_requested_and_lifts_less_where_they_agree(level):
+    """Monte Carlo with known truth: units share a white level and differ in a low-frequency drift (log-uniform
+    over a decade) seen through chi-square(10) estimates. Fit (the envelope itself) and calibrate on 30 units
+    with the spread shape, then count new units under the lifted bound: at least the level less two binomial
+    standard errors; and the lift at the top frequencies is below the uniform lift of the same units."""
+    rng = np.random.default_rng(11)
+    n, reps = 30, 40
+    f = np.geomspace(1e-3, 10, 40)
+    identity = lambda e: (None, e)  # noqa: E731
+
+    def units(k):
+        drift = 10 ** rng.uniform(0, 1, size=(k, 1))
+        return 1e-6 * (1 + drift * (1e-2 / f) ** 2) * rng.chisquare(10, size=(k, f.size)) / 10
+
+    covered, saved = [], []
+    for _ in range(reps):
+        rows = units(n)
+        cal = calibrate(
+            rows, [str(i) for i in range(n)], identity, f, split="recording", coverage=level, shape=spread_shape
+        )
+        uniform = calibrate(rows, [str(i) for i in range(n)], identity, f, split="recording", coverage=level)
+        lifted = rows.max(axis=0) * 10 ** (cal.lift_db / 10)
+        covered += list((units(n) <= lifted * (1 + 1e-12)).all(axis=1))
+        saved.append(uniform.applied_db - cal.lift_db[-1])
+        assert cal.reached >= level
+    se = np.sqrt(level * (1 - level) / len(covered))
+    assert np.mean(covered) >= level - 2 * se
+    assert np.median(saved) > 0
 
 
 def test_station_years_are_the_units_when_the_record_spans_two_years():

@@ -240,6 +240,7 @@ RERUNS = {
     "imu.bound.max_lines": {"imu_model"},
     "imu.bound.coverage": {"imu_model"},
     "imu.bound.coverage_strict": {"imu_model"},
+    "imu.bound.lift": {"imu_model"},
     "imu.bound.margin_db": {"imu_model"},
 }
 

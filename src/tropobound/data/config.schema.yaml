@@ -319,6 +319,14 @@ properties:
             exclusiveMaximum: 1
             default: 0.95
           coverage_strict: {type: boolean, default: false}
+          lift:
+            description: >-
+              the calibrated lift's shape over frequency: spread (by how much the recordings differ at each
+              frequency, from the others' for each held-out one: the lift goes where units differ) or uniform (the
+              same dB at every frequency)
+            type: string
+            enum: [spread, uniform]
+            default: spread
           margin_db: {type: number, minimum: 0, default: 0}
         additionalProperties: false
     additionalProperties: false

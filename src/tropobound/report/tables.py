@@ -297,12 +297,21 @@ def imu_channel_table(model: dict) -> pd.DataFrame:
                 "FOGM tau_G (s)": f"{e['tau_G_s']:.4g}",
                 "random walk K": f"{e['K']:.4g} {u}/√s",
                 "smallest margin (dB)": f"{e['min_margin_db']:.2g}",
-                "lift (dB)": f"{e.get('inflation_db', 0.0):.3g}",
+                "lift (dB)": _lift_text(e),
                 "coverage reached": _level(e.get("coverage", {}).get("coverage_reached")),
                 "turn-on bias repeatability": "" if rep is None else f"{rep:.3g} {u}",
             }
         )
     return pd.DataFrame(rows)
+
+
+def _lift_text(entry: dict) -> str:
+    """Return the channel's calibrated lift, dB: one number, or its range over frequency when shaped by the spread."""
+    cov = entry.get("coverage", {})
+    top = entry.get("inflation_db", 0.0)
+    if cov.get("lift_shape") == "spread" and top > 0:
+        return f"{cov['lift_db_min']:.3g} to {top:.3g} (by the recordings' spread)"
+    return f"{top:.3g}"
 
 
 def imu_datasheet_table(model: dict) -> pd.DataFrame:

@@ -36,6 +36,17 @@ It is reached by leave-one-out split-conformal calibration (jackknife):
    score is applied, ``coverage_reached`` says ``n / (n + 1)``, and a warning
    (an error with ``bound.coverage_strict``) says how many units ``c`` needs.
 
+**A lift shaped by the units' spread** (``imu.bound.lift: spread``, the IMU
+default). The nested family need not be a uniform raise: with a fixed shape
+``w(f)`` in ``(0, 1]`` the bound lifted by ``lambda`` is ``B(f) 10**(lambda
+w(f) / 10)``, a unit's score is ``s_i = max_f 10 log10(E_i(f) / B_{-i}(f)) /
+w_{-i}(f)`` (dB of lift where ``w = 1``), and steps 3 and 4 are unchanged
+(the normalised scores of locally weighted conformal prediction: Papadopoulos
+et al. 2008; Lei et al. 2018). :func:`spread_shape` takes ``w`` from how much
+the units differ at each frequency, computed, like the bound, without the
+held-out unit: recordings that differ by drifts of minutes get the lift there
+and not in their common white level. ``w = 1`` everywhere is the uniform lift.
+
 ``coverage_reached`` is ``#{i : s_i <= applied} / (n + 1)``: the level the
 applied lift guarantees by the same argument. The estimation noise of the
 held-out estimates is in the scores already, so no confidence limit is
@@ -45,6 +56,7 @@ needed on top (``psd.confidence`` stays available and its price is stated).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -70,6 +82,7 @@ __all__ = [
     "leave_one_out",
     "calibrate_fleet",
     "conformal_rank",
+    "spread_shape",
     "calibrate",
     "read_summary_variable",
     "fleet_coverage",
@@ -114,7 +127,8 @@ class HeldOutUnit:
     score_db : float
         ``max_f 10 log10(E(f) / B(f))``, dB: by how much the bound fitted
         without the unit must be raised for the unit to lie under it at every
-        frequency (negative: it lies under by that much).
+        frequency (negative: it lies under by that much). With a lift shape
+        ``w``, ``max_f 10 log10(E(f) / B(f)) / w(f)``: the lift where ``w = 1``.
     worst_frequency : float
         Where the score is reached, Hz.
     sets_envelope : bool
@@ -169,6 +183,8 @@ class Calibration:
     warning : str
         Why the requested level was not reached (``""`` when it was).
     channel : str
+    shape : numpy.ndarray or None
+        The lift's shape ``w(f)`` over the fit's frequencies (:func:`spread_shape`); None: uniform.
     """
 
     units: list[HeldOutUnit]
@@ -180,6 +196,12 @@ class Calibration:
     reachable: float
     warning: str = ""
     channel: str = ""
+    shape: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def lift_db(self) -> np.ndarray | float:
+        """The lift per frequency, dB: ``applied_db`` times the shape (``applied_db`` when uniform)."""
+        return self.applied_db if self.shape is None else self.applied_db * self.shape
 
     @property
     def n_units(self) -> int:
@@ -196,9 +218,12 @@ class Calibration:
         what = _UNITS[self.split][1]
         level = f"at least {100 * self.reached:.1f} %"
         asked = f"requested {100 * self.requested:g} %" if self.requested else "not calibrated (bound.coverage null)"
+        lift = f"lift {self.applied_db:.2f} dB"
+        if self.shape is not None:
+            lift = f"lift {np.min(self.lift_db):.2f} to {self.applied_db:.2f} dB, shaped by the units' spread"
         return (
             f"The probability that {what} lies below the bound at every frequency of the fit is {level} "
-            f"({asked}; {self.n_units} units held out one at a time, lift {self.applied_db:.2f} dB)."
+            f"({asked}; {self.n_units} units held out one at a time, {lift})."
         )
 
 
@@ -397,11 +422,49 @@ def conformal_rank(n: int, level: float) -> int:
     return int(math.ceil((n + 1) * float(level) - 1e-12))
 
 
-def _scores(rows: np.ndarray, bounds: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per row: the largest excess of the row over its bound, dB, and where (Hz)."""
+#: :func:`spread_shape`: the bins of the running median, and the least share of the top lift a frequency gets.
+SPREAD_BINS = 5
+SPREAD_FLOOR = 0.2
+
+
+def spread_shape(rows: np.ndarray) -> np.ndarray | None:
+    """Return the lift's shape from the units' spread: how much their envelopes differ at each frequency.
+
+    ``w(f)``: the standard deviation over units of ``10 log10 rows`` (dB),
+    its running median over :data:`SPREAD_BINS` bins (one unit's narrow
+    line does not make its bin the widest), divided by its largest value and
+    floored at :data:`SPREAD_FLOOR` (no frequency is left without lift).
+    Columns where fewer than two units have data get ``w = 1``.
+
+    Returns None (a uniform lift) with fewer than two units.
+    """
+    from scipy.ndimage import median_filter
+
+    if rows.shape[0] < 2:
+        return None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        db = np.where(rows > 0, 10.0 * np.log10(rows), np.nan)
+    have = np.sum(np.isfinite(db), axis=0) >= 2
+    sd = np.zeros(rows.shape[1])
+    with np.errstate(invalid="ignore"):
+        sd[have] = np.nanstd(db[:, have], axis=0, ddof=1)
+    sd = median_filter(sd, size=SPREAD_BINS, mode="nearest")
+    if not np.any(sd > 0):
+        return None
+    w = np.maximum(sd / sd.max(), SPREAD_FLOOR)
+    w[~have] = 1.0
+    return w
+
+
+def _scores(
+    rows: np.ndarray, bounds: np.ndarray, f: np.ndarray, shapes: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: the largest excess of the row over its bound, dB (over the row's lift shape), and where (Hz)."""
     from tropobound.noise.bound import margins_db  # the fit's stack: not for the PSD jobs, which import this module
 
     excess = -margins_db(bounds, rows)  # -inf where the row has no data
+    if shapes is not None:
+        excess = excess / shapes
     worst = np.argmax(excess, axis=1)
     return excess[np.arange(rows.shape[0]), worst], f[worst]
 
@@ -418,6 +481,7 @@ def calibrate(
     years: Sequence[int] | None = None,
     channel: str = "",
     key: str = "bound.coverage",
+    shape: Callable[[np.ndarray], np.ndarray | None] | None = None,
 ) -> Calibration:
     """Score every unit against the bound fitted without it and take the conformal lift (module docstring).
 
@@ -443,17 +507,21 @@ def calibrate(
         The IMU channel, for the record.
     key : str
         The configuration key named in warnings and errors.
+    shape : callable, optional
+        ``rows -> w(f) or None`` (:func:`spread_shape`): the lift's shape, computed for each unit from the
+        others' rows and for the offered bound from all; None: the uniform lift.
     """
     n = rows.shape[0]
     years = list(years) if years is not None else [-1] * n
     full, others = leave_one_out(rows)
     units: list[HeldOutUnit] = []
+    full_shape, shapes = _shapes(rows, shape)
     if n >= 2:
         _, full_bound = fit(np.maximum(full, 0.0))
         bounds = np.broadcast_to(full_bound, rows.shape).copy()
         for i, env in others.items():
             bounds[i] = fit(np.maximum(env, 0.0))[1]
-        score, worst = _scores(rows, bounds, frequency)
+        score, worst = _scores(rows, bounds, frequency, shapes)
         for i in range(n):
             refit = i in others
             detail = (frequency, bounds[i], rows[i], others[i]) if refit else (None, None, None, None)
@@ -462,7 +530,18 @@ def calibrate(
                     split, str(labels[i]), int(years[i]), float(score[i]), float(worst[i]), refit, channel, *detail
                 )
             )
-    return _lift(units, coverage, strict, channel, key)
+    cal = _lift(units, coverage, strict, channel, key)
+    return dataclasses.replace(cal, shape=full_shape) if shapes is not None else cal
+
+
+def _shapes(rows: np.ndarray, shape) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Return the offered bound's lift shape (from all rows) and each unit's (the others'; 1 where none), or Nones."""
+    full = shape(rows) if shape is not None and rows.shape[0] >= 2 else None
+    if full is None:
+        return None, None
+    ones = np.ones(rows.shape[1])
+    each = [shape(np.delete(rows, i, axis=0)) for i in range(rows.shape[0])]
+    return full, np.stack([ones if w is None else w for w in each])
 
 
 def _lift(units: list[HeldOutUnit], coverage: float | None, strict: bool, channel: str, key: str) -> Calibration:
@@ -610,14 +689,15 @@ def calibrate_fleet(
 
 
 def recording_coverage(
-    specs: Sequence[xr.Dataset], fit, *, coverage: float | None, strict: bool = False
+    specs: Sequence[xr.Dataset], fit, *, coverage: float | None, strict: bool = False, shape=None
 ) -> dict[str, Calibration]:
     """Per IMU channel, the calibration over recordings (each one's upper confidence limits, as the fit takes).
 
     ``specs`` are the recordings' spectra (``psd_upper`` on ``channel,
     frequency``), compared on the bins every recording has (as
     :func:`~tropobound.stages.imu.channel_envelope` takes them); ``fit`` is
-    ``(envelope, frequency) -> (model, sampled bound PSD)``.
+    ``(envelope, frequency) -> (model, sampled bound PSD)``; ``shape`` as
+    :func:`calibrate` takes it.
     """
     common = specs[0]["frequency"].values
     for s in specs[1:]:
@@ -635,6 +715,7 @@ def recording_coverage(
             strict=strict,
             channel=str(c),
             key="imu.bound.coverage",
+            shape=shape,
         )
         for i, c in enumerate(specs[0]["channel"].values)
     }
@@ -717,13 +798,17 @@ def coverage_record(cal: Calibration) -> dict:
         "rank": cal.rank,
         "quantile_db": cal.quantile_db,
         "applied_db": cal.applied_db,
+        "lift_shape": "uniform" if cal.shape is None else "spread",
+        "lift_db_min": float(np.min(cal.lift_db)),
         "warning": cal.warning,
         "units_setting_envelope": int(sum(u.sets_envelope for u in cal.units)),
         "units_covered": int(np.sum(scores <= cal.applied_db + 1e-12)) if scores.size else 0,
         "score_quantiles_db": {f"{p:g}": float(np.quantile(scores, p)) for p in q} if scores.size else {},
         "setting_units": [_unit_summary(u) for u in cal.units if u.sets_envelope],
         "method": "leave one unit out: refit the run's bound without it, score = the largest excess (dB) of its "
-        "envelope over that bound; lift = the ceil((n+1) c)-th smallest score, floored at 0 dB (split-conformal)",
+        "envelope over that bound"
+        + ("" if cal.shape is None else " over the lift's shape (the spread of the others' envelopes)")
+        + "; lift = the ceil((n+1) c)-th smallest score, floored at 0 dB (split-conformal)",
     }
 
 
