@@ -137,4 +137,5 @@ imu:                       # static IMU recordings -> white + FOGM + random-walk
     max_lines: 3           # narrow lines tried as terms of their own, kept where they lower the predicted variance; 0: Eq. 26
     coverage: 0.95         # probability a new recording lies below the bound (leave one recording out)
     coverage_strict: false
+    lift: spread           # the lift per frequency follows the recordings' spread there; uniform: the same dB everywhere
     margin_db: 0

@@ -427,3 +427,29 @@ def test_accelerometers_in_the_wrong_unit_of_gravity_and_a_time_in_ms_are_refuse
         InputError, match=r"sample interval 8 s is above imu.limits.max_interval_s = 1 s.*ms labelled s"
     ):
         validate_recording(slow)
+
+
+@requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu4.rda")
+def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement():
+    """Issue 29 on the four real recordings: Gyro Z's white level within 1.3x the measured angle random walk, each
+    accelerometer's bound at 1 s within 1.5x the measured Allan deviation, and every bound on or above every
+    recording's Allan deviation and Welch upper limit (the defaults: lines and the spread-shaped lift)."""
+    from tropobound.imu import fit as fit_imu
+    from tropobound.noise.allan import avar_white
+
+    files = sorted(str(p) for p in ADIS.glob("adis_16405_imu[1-4].rda"))
+    out = fit_imu(files, config={"imu": {"datasheet": "ADIS16405"}}, threads=2)
+    T = out.spectra[0]["tau"].values
+    at_1s = lambda y: float(np.exp(np.interp(0.0, np.log(T), np.log(y))))  # noqa: E731
+    dt = out.envelope.attrs["sample_interval_s"]
+    for c, model in out.models.items():
+        measured = np.max([s["adev"].sel(channel=c).values for s in out.spectra], axis=0)
+        bound = np.sqrt(model_avar(model, T))
+        assert np.all(bound >= measured), c
+        for s in out.spectra:
+            f = s["frequency"].values
+            assert np.all(model.sampled_psd(f, dt) >= s["psd_upper"].sel(channel=c).values * (1 - 1e-9)), c
+        if c == "Gyro. Z":
+            assert np.sqrt(avar_white(out.fits[c].level, 1.0)) <= 1.3 * at_1s(measured)
+        if c.startswith("Accel"):
+            assert at_1s(bound) <= 1.5 * at_1s(measured), (c, at_1s(bound) / at_1s(measured))
