@@ -22,7 +22,9 @@ rule report_figures:
         "logs/{run}report_figures.log",
     benchmark:
         "results/{run}benchmarks/report_figures.tsv"
-    # started as soon as the fit is there, beside the Kalman check (which it does not need)
+    # started as soon as the fit is there, beside the Kalman check (which it does not need); it declares half
+    # the cores, and draws with a process per CPU it may use (a cluster job: its allocation), since the check
+    # beside it ends well before it does
     priority: 10
     conda:
         CONDA_ENV

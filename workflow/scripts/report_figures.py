@@ -25,7 +25,7 @@ def run() -> None:
             run,
             snakemake.output[0],
             per_page=snakemake.params.report["per_page"],
-            processes=snakemake.threads,
+            processes=None,  # the CPUs the job may use: the Kalman check beside it ends first
             cache_dir=snakemake.params.cache,
             closest=snakemake.params.report["closest_stations"],
         )

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import multiprocessing
+import os
 import shutil
 from pathlib import Path
 
@@ -166,7 +166,7 @@ def draw_figures(
     out_dir: str | Path,
     per_page: int = 8,
     max_station_pages: int | None = None,
-    processes: int = 1,
+    processes: int | None = 1,
     cache_dir: str | Path | None = None,
     closest: int | None = None,
 ) -> list[dict]:
@@ -184,8 +184,9 @@ def draw_figures(
         Stations per page of the per-station figures (ordered by margin, closest first).
     max_station_pages : int, optional
         Cap on per-station pages (all stations by default).
-    processes : int
-        Processes drawing the per-station pages (forked; matplotlib is not thread-safe).
+    processes : int or None
+        Processes drawing the pages, the fleet's and the stations' (forked; matplotlib is not thread-safe);
+        None: as many as the CPUs this process may run on (``os.sched_getaffinity``: a cluster job's allocation).
     cache_dir : path-like, optional
         :mod:`tropobound.cache` directory: a page whose data and drawing code
         are unchanged is not drawn again.
@@ -203,30 +204,29 @@ def draw_figures(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tag = run.name or "fleet"
-    index: list[dict] = []
-    write = functools.partial(_write_figure, out, index, tag)
     margins = _margins_with_positions(run)
     margins.to_csv(out / MARGINS, index=False)
-    head = f"Bound: {run_title(run)}"
-    for name, kind, caption, data in _fleet_pages(run, margins, tag):
-        write(name, head, caption, *_page_job(kind, data, cache_dir), kind=kind)
+    head, section = f"Bound: {run_title(run)}", f"Stations: {run_title(run)}"
+    pages = [(name, head, caption, kind, data, ()) for name, kind, caption, data in _fleet_pages(run, margins, tag)]
     order = stations_to_draw(margins, run.segments, closest)
     if hasattr(run.psd, "subset"):  # PSDs read on access: read the drawn stations' once, bundle by bundle
         run = dataclasses.replace(run, psd=run.psd.subset(order))
-    pages = [order[i : i + per_page] for i in range(0, len(order), per_page)]
-    if max_station_pages is not None:
-        pages = pages[:max_station_pages]
-    jobs = [(kind, k, group) for k, group in enumerate(pages) for kind in ("stations", "station_psds")]
-    # each job carries only its page's data (a few stations' series and PSDs), not the run
-    args = [(kind, station_page_data(run, kind, group), cache_dir) for kind, _, group in jobs]
-    if processes > 1 and len(jobs) > 2:
+    groups = [order[i : i + per_page] for i in range(0, len(order), per_page)][:max_station_pages]
+    for k, group in enumerate(groups):
+        for kind in ("stations", "station_psds"):
+            # each page carries only its own data (a few stations' series and PSDs), not the run
+            data = station_page_data(run, kind, group)
+            pages.append((f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], kind, data, group))
+    args = [(kind, data, cache_dir) for _, _, _, kind, data, _ in pages]
+    processes = len(os.sched_getaffinity(0)) if processes is None else processes
+    if processes > 1 and len(args) > 2:  # the fleet's pages and the stations' in one pool
         with multiprocessing.get_context("fork").Pool(processes) as pool:
             drawn = pool.starmap(_page_job, args, chunksize=1)
     else:
         drawn = [_page_job(*a) for a in args]
-    section = f"Stations: {run_title(run)}"
-    for (kind, k, group), (png, pdf) in zip(jobs, drawn):
-        write(f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], png, pdf, kind=kind, stations=group)
+    index: list[dict] = []
+    for (name, heading, caption, kind, _, group), (png, pdf) in zip(pages, drawn):
+        _write_figure(out, index, tag, name, heading, caption, png, pdf, kind=kind, stations=group)
     (out / INDEX).write_text(json.dumps(index, indent=1))
     return index
 
