@@ -115,3 +115,22 @@ def test_recolouring_convolves_as_scipy_signal_does(kp):
     h = phi ** np.abs(np.arange(-(kp + k), kp + k + 1)) / (1 - phi**2)
     want = signal.fftconvolve(full, h, mode="full")[2 * kp + k : 3 * kp + 2 * k + 1 - kp]
     np.testing.assert_allclose(recolour_acf(re_, phi, k), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+@pytest.mark.parametrize(("na", "nb"), [(50, 70), (3000, 2000)])  # the direct sum, and the transforms
+def test_convolve_is_scipy_signal_fftconvolve_and_broadcasts_along_an_axis(na, nb):
+    """tropobound.spectral.acf.convolve, 1-D and as the Kalman check drives a filter: a (L, 1) input against an
+    (L, n) impulse response along axis 0, equals scipy.signal.fftconvolve(..., axes=0) to rounding."""
+    from scipy import signal
+
+    from tropobound.spectral.acf import convolve
+
+    rng = np.random.default_rng(na)
+    a, b = rng.standard_normal(na), rng.standard_normal(nb)
+    want = signal.fftconvolve(a, b)
+    np.testing.assert_allclose(convolve(a, b), want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
+    u, h = rng.standard_normal((na, 1)), rng.standard_normal((na, 3))
+    want2 = signal.fftconvolve(u, h, axes=0)
+    got2 = convolve(u, h)
+    assert got2.shape == want2.shape == (2 * na - 1, 3)
+    np.testing.assert_allclose(got2, want2, rtol=1e-10, atol=1e-12 * np.abs(want2).max())

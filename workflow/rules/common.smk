@@ -63,6 +63,14 @@ def branch_threads(wildcards):
         return 1
 
 
+def all_threads(wildcards):
+    """Threads of `report`, the last job: every core (read when the job is scheduled, as branch_threads)."""
+    try:
+        return max(1, workflow.cores)
+    except WorkflowError:
+        return 1
+
+
 def start_run():
     """When jobs are about to run (`onstart`): replace an earlier run on other data (tropobound.runs). Not in a
     dry run, a report or a run with nothing to do."""

@@ -61,6 +61,8 @@ rule report:
         "results/benchmarks/report.tsv"
     conda:
         CONDA_ENV
+    # the last job: its figures (the Kalman check, the coverage, the method's) are drawn on every core
+    threads: all_threads
     resources:
         mem_mb=2000,
         runtime=30,

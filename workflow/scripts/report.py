@@ -21,7 +21,7 @@ def run() -> None:
         imu = None
         if snakemake.input.imu:
             imu = (json.loads(open(snakemake.input.imu[0]).read()), snakemake.input.imu[1])
-        out = assemble_reports(runs, Path(snakemake.output.pdf).parent, imu=imu)
+        out = assemble_reports(runs, Path(snakemake.output.pdf).parent, imu=imu, processes=snakemake.threads)
         trim(snakemake.params.cache, snakemake.params.cache_max_mb)
         log.info("wrote %s, %s and %d figures", out["pdf"], out["html"], len(out["figures"]))
 

@@ -524,9 +524,7 @@ def driven_outer_sum(
     numpy.ndarray
         ``(n, n)``, units u**2 times those of ``h`` squared.
     """
-    from scipy import signal
-
-    from tropobound.spectral.acf import lagged_products
+    from tropobound.spectral.acf import convolve, lagged_products
 
     u = np.asarray(u, dtype=float)
     L, N = h.shape[0], u.size
@@ -534,8 +532,8 @@ def driven_outer_sum(
         raise ValueError(f"need more than 2 L = {2 * L} samples, got {N}")
     G = _lag_gram(h) if G is None else G
     T = lagged_products(u, max_lag=L - 1) if T is None else T[:L]
-    head = signal.fftconvolve(u[:L, None], h, axes=0)[:L]  # outputs 0..L-1 (the transient)
-    tail = signal.fftconvolve(u[N - L :, None], h, axes=0)[L:]  # outputs N..N+L-2 (past the end)
+    head = convolve(u[:L, None], h)[:L]  # outputs 0..L-1 (the transient)
+    tail = convolve(u[N - L :, None], h)[L:]  # outputs N..N+L-2 (past the end)
     return np.tensordot(T, G, axes=1) - head.T @ head - tail.T @ tail
 
 

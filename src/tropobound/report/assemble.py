@@ -7,6 +7,7 @@ import json
 import multiprocessing
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
@@ -302,6 +303,14 @@ def _fleet_pages(run: RunOutputs, margins: pd.DataFrame, tag: str) -> list[tuple
     ]
 
 
+#: The figures :meth:`_Report.render_pending` draws, by index (forked workers inherit the list).
+_PENDING: list[Callable[[], Figure]] = []
+
+
+def _render_pending(i: int) -> tuple[bytes, bytes]:
+    return render(_PENDING[i]())
+
+
 class _Report:
     """The report being assembled: the PDF's items, the HTML page's sections and every PNG, in report order."""
 
@@ -312,6 +321,7 @@ class _Report:
         self.figures: list[Path] = []
         self.records: list[dict] = []  # what each figure shows, for Snakemake's report (FIGURE_INDEX)
         self.sections: dict[str, Section] = {}  # by title
+        self.pending: list[tuple[Callable[[], Figure], Path, FigureItem]] = []  # drawn by render_pending
 
     def html_section(self, title: str) -> Section:
         """Return the HTML page's section of this title, opened at its first use."""
@@ -336,11 +346,30 @@ class _Report:
         pdf = (src / d["pdf"]).read_bytes()
         self.add(d["section"], d["caption"], self.figdir / d["png"], pdf, kind, d.get("run", ""), d.get("stations", ()))
 
-    def add_new(self, fig: Figure, name: str, section: str, caption: str, kind: str, run: str = "") -> None:
-        """Render a figure drawn here, write it under ``figures/`` and add it."""
-        png, pdf = render(fig)
-        (self.figdir / f"{name}.png").write_bytes(png)
-        self.add(section, caption, self.figdir / f"{name}.png", pdf, kind, run)
+    def add_new(
+        self, draw: Callable[[], Figure], name: str, section: str, caption: str, kind: str, run: str = ""
+    ) -> None:
+        """Add a figure drawn here, in its place; :meth:`render_pending` draws it and writes it under ``figures/``."""
+        png = self.figdir / f"{name}.png"
+        self.add(section, caption, png, b"", kind, run)
+        self.pending.append((draw, png, self.pdf_items[-1]))
+
+    def render_pending(self, processes: int = 1) -> None:
+        """Draw the figures :meth:`add_new` placed, in ``processes`` forked processes: PNG written, PDF page set."""
+        global _PENDING
+        _PENDING = [draw for draw, _, _ in self.pending]
+        try:
+            if processes > 1 and len(_PENDING) > 1:
+                with multiprocessing.get_context("fork").Pool(min(processes, len(_PENDING))) as pool:
+                    drawn = pool.map(_render_pending, range(len(_PENDING)), chunksize=1)
+            else:
+                drawn = [_render_pending(i) for i in range(len(_PENDING))]
+        finally:
+            _PENDING = []
+        for (_, png_path, item), (png, pdf) in zip(self.pending, drawn):
+            png_path.write_bytes(png)
+            item.pdf = pdf
+        self.pending = []
 
     def table_section(self, title: str, heading: str, pdf_tables: list, html_tables: list) -> None:
         """Tables under ``heading``: ``pdf_tables`` on the PDF's pages, ``html_tables`` on the page."""
@@ -350,14 +379,18 @@ class _Report:
             sec.blocks.append(table_block(h, human_headers(df), anchor(heading, unranked_title(h))))
 
 
-def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dict, Path] | None = None) -> dict:
+def assemble_reports(
+    runs: list[RunSummary], out_dir: str | Path, imu: tuple[dict, Path] | None = None, processes: int | None = 1
+) -> dict:
     """Write ``report.pdf``, ``summary.html`` and ``figures/`` (every PNG) under ``out_dir``.
 
     Reads only small files: each run's model, segments, Kalman check and the
     figures :func:`draw_figures` wrote; the PDF is their pages merged (pypdf)
     with the table pages and the Kalman figure drawn here. ``imu``, the IMU
     model (``results/imu/model.json``) and the directory
-    :func:`draw_imu_figures` wrote, adds the inertial-sensor section.
+    :func:`draw_imu_figures` wrote, adds the inertial-sensor section. The figures drawn here (the Kalman
+    check, the held-out coverage, the method's) are drawn in ``processes`` processes (None: one per CPU this
+    process may run on).
 
     Returns
     -------
@@ -374,6 +407,7 @@ def assemble_reports(runs: list[RunSummary], out_dir: str | Path, imu: tuple[dic
         for d in json.loads((imu_dir / INDEX).read_text()):
             rep.copy(imu_dir, d)
     _method_figures(rep, runs)
+    rep.render_pending(len(os.sched_getaffinity(0)) if processes is None else processes)
     pdf_path, html_path = out / "report.pdf", out / "summary.html"
     build_pdf(rep.pdf_items, pdf_path)
     html_path.write_text(render_html(cards, list(rep.sections.values()), assets=out))
@@ -405,7 +439,7 @@ def _run_section(rep: _Report, run: RunSummary) -> Card:
     for d in [d for d in run.figures if d["section"] == head]:  # Figure 4, the frontier
         rep.copy(run.figdir, d)
     rep.add_new(
-        fig_kalman(run),
+        lambda: fig_kalman(run),
         f"kalman_{tag}",
         head,
         "Predicted against actual error variance of the example filters for every segment, output and the envelope.",
@@ -413,7 +447,7 @@ def _run_section(rep: _Report, run: RunSummary) -> Card:
         tag,
     )
     if run.coverage and run.coverage["units_setting_envelope"]:
-        rep.add_new(fig_coverage(run), f"coverage_{tag}", head, COVERAGE_CAPTION, "coverage", tag)
+        rep.add_new(lambda: fig_coverage(run), f"coverage_{tag}", head, COVERAGE_CAPTION, "coverage", tag)
     if run.groups:
         _add_groups(rep, run)
     for d in [d for d in run.figures if d["section"] != head]:  # the station pages
@@ -488,7 +522,7 @@ def _method_figures(rep: _Report, runs: list[RunSummary]) -> None:
     if runs:
         m0 = runs[0].model
         rep.add_new(
-            fig_window(m0["window_T1_s"], m0["window_T2_s"]),
+            lambda: fig_window(m0["window_T1_s"], m0["window_T2_s"]),
             "window",
             "Method",
             "The Langel window (Eq. 11-12) with the chosen T1 and T2: the paper's Figure 2.",
@@ -496,7 +530,7 @@ def _method_figures(rep: _Report, runs: list[RunSummary]) -> None:
         )
     if len(runs) > 1:
         rep.add_new(
-            fig_models(runs),
+            lambda: fig_models(runs),
             "models",
             "Residual models compared",
             "One bound per residual model (e.g. MOPS and GPT2w, Section 5.1.2).",
@@ -520,7 +554,7 @@ def _add_groups(rep: _Report, run: RunSummary) -> None:
         "Each group's calibrated bound (sampled PSD) against the global one; a group offered the global "
         "bound (too few units for the level) has no line of its own."
     )
-    rep.add_new(fig_groups(run), f"groups_{run.name or 'fleet'}", title, caption, "groups", run.name or "fleet")
+    rep.add_new(lambda: fig_groups(run), f"groups_{run.name or 'fleet'}", title, caption, "groups", run.name or "fleet")
     if run.groups[1].get("held_out") != "station_season" and {"lat", "lon"} <= set(run.margins.columns):
         rep.html_section(title).blocks.append(
             plot_block(

@@ -12,7 +12,7 @@ import numpy.typing as npt
 import scipy.fft as sfft
 import xarray as xr
 
-__all__ = ["lagged_products", "sample_acf", "acf", "sample_interval_s"]
+__all__ = ["convolve", "lagged_products", "sample_acf", "acf", "sample_interval_s"]
 
 
 def sample_interval_s(times: np.ndarray) -> float:
@@ -24,6 +24,28 @@ def sample_interval_s(times: np.ndarray) -> float:
     if np.issubdtype(d.dtype, np.timedelta64):
         return float(d[0] / np.timedelta64(1, "s"))
     return float(d[0])
+
+
+#: Above this product of lengths :func:`convolve` transforms; at or below it, the direct sum is faster.
+DIRECT_CONVOLUTION_MAX = 4_000_000
+
+
+def convolve(a: npt.ArrayLike, b: npt.ArrayLike, axis: int = 0) -> np.ndarray:
+    """Full linear convolution of ``a`` and ``b`` along ``axis``, the other axes broadcast.
+
+    What ``scipy.signal.fftconvolve(a, b, axes=axis)`` returns, by the
+    product of ``scipy.fft`` transforms of a fast length (``np.convolve``
+    for two short 1-D inputs): scipy.signal would cost every job that
+    convolves about a second of imports. Length ``a.shape[axis] +
+    b.shape[axis] - 1`` along ``axis``.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    n = a.shape[axis] + b.shape[axis] - 1
+    if a.ndim == b.ndim == 1 and a.size * b.size <= DIRECT_CONVOLUTION_MAX:
+        return np.convolve(a, b, mode="full")
+    nfft = sfft.next_fast_len(n, real=True)
+    spec = sfft.rfft(a, nfft, axis=axis) * sfft.rfft(b, nfft, axis=axis)
+    return np.take(sfft.irfft(spec, nfft, axis=axis), np.arange(n), axis=axis)
 
 
 def _block_length(max_lag: int) -> int:

@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.fft as sfft
 
-from tropobound.spectral.acf import sample_acf
+from tropobound.spectral.acf import convolve, sample_acf
 from tropobound.spectral.window import langel
 
 __all__ = [
@@ -162,10 +162,6 @@ def lag01(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return r0, np.where(r0 > 0, np.nan_to_num(r1) / r0, 0.0)
 
 
-#: Largest product of lengths :func:`recolour_acf` convolves directly (``numpy.convolve``, exact); an FFT beyond.
-DIRECT_CONVOLUTION_MAX = 4_000_000
-
-
 def recolour_acf(Re: np.ndarray, phi: float, max_lag: int) -> np.ndarray:
     """ACF of ``x`` from the ACF of its prewhitened series ``e[i] = x[i] - phi x[i-1]``.
 
@@ -182,12 +178,7 @@ def recolour_acf(Re: np.ndarray, phi: float, max_lag: int) -> np.ndarray:
     full = np.concatenate([Re[:0:-1], Re])  # lags -K'..K'
     m = np.arange(-(Kp + max_lag), Kp + max_lag + 1)
     h = phi ** np.abs(m) / (1.0 - phi**2)
-    if full.size * h.size <= DIRECT_CONVOLUTION_MAX:
-        conv = np.convolve(full, h, mode="full")
-    else:  # scipy.signal.fftconvolve's product of transforms, by scipy.fft: scipy.signal costs a PSD job ~1 s
-        n = full.size + h.size - 1
-        nfft = sfft.next_fast_len(n, real=True)
-        conv = sfft.irfft(sfft.rfft(full, nfft) * sfft.rfft(h, nfft), nfft)[:n]
+    conv = convolve(full, h)
     off = 2 * Kp + max_lag  # index of lag 0 in the full convolution
     return conv[off : off + max_lag + 1]
 
