@@ -36,7 +36,7 @@ psd:
   estimator: prewhitened   # or "direct" (plain Eq. 13 on the gapped sample ACF)
   pad_factor: 4
   confidence: 0            # 0: the envelope of the Eq. 13 estimates (the paper's); p: of their upper p limits (a priced extra step)
-  batch_size: auto         # stations per PSD job: auto (about n/16 within 20..256, / years) or a number
+  batch_size: auto         # stations per PSD job: auto (about n/16 within 50..256, / years) or a number
   threads: 1               # Dask threads per PSD job
 
 segmentation:

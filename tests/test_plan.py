@@ -21,7 +21,7 @@ def _plan(**overrides) -> Plan:
 
 
 @pytest.mark.parametrize(
-    ("n", "batch", "psd_jobs", "verify_jobs"), [(100, 20, 5, 1), (1000, 63, 16, 8), (10000, 256, 40, 40)]
+    ("n", "batch", "psd_jobs", "verify_jobs"), [(100, 50, 2, 1), (1000, 63, 16, 8), (10000, 256, 40, 40)]
 )
 def test_batches_follow_the_fleet(n, batch, psd_jobs, verify_jobs):
     """psd.batch_size auto: about n/16 stations a PSD job within AUTO_BATCH; Kalman-check jobs of at least
@@ -281,7 +281,7 @@ def _params(plan: Plan, rule: str):
 
 #: The configuration the keys are edited from: a small default fleet with season groups on (so that the
 #: groups' own keys have something to change).
-BASE = {"synthetic": {"n_stations": 40}, "bound": {"groups": {"by": "season"}}}
+BASE = {"synthetic": {"n_stations": 60}, "bound": {"groups": {"by": "season"}}}
 
 #: Edits where "a different value of the same kind" would not be a valid one.
 EDITS = {"psd.batch_size": 7, "bound.groups.by": "latitude"}

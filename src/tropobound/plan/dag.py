@@ -46,9 +46,10 @@ __all__ = [
 SYNTHETIC_INPUT = "resources/default_fleet.nc"
 SYNTHETIC_TRUTH = "resources/default_fleet.truth.json"
 #: Bounds of the automatic batch size (``psd.batch_size: auto``): at least this many stations per PSD
-#: job (a process start costs about 2.5 s), at most this many (a job holds its batch: 64, 128 and 256
-#: station-years of 5-min data peak at 350, 500 and 820 MB).
-AUTO_BATCH = (20, 256)
+#: job (a process start costs about 2.5 s, 0.9 s of it the change-point library's import), at most
+#: this many (a job holds its batch: 64, 128 and 256 station-years of 5-min data peak at 350, 500 and
+#: 820 MB).
+AUTO_BATCH = (50, 256)
 #: Fewest stations per Kalman-check job (``verify_batch``): small fleets get a few jobs, not one per PSD batch.
 VERIFY_MIN_STATIONS = 100
 #: Kalman-check jobs a large fleet is cut into (each then holds n/VERIFY_JOBS stations).
