@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -53,6 +55,59 @@ def test_segments_from_the_cache_are_the_segments_computed(small, tmp_path, monk
     changed["residual"][0, 100] += 0.01
     with pytest.raises(ValueError, match="searched again"):
         spectra.segment_fleet(changed, params, cache_dir=tmp_path)
+
+
+def test_segment_spectra_from_the_cache_equal_a_full_estimate_and_a_grown_record_recomputes_its_end(
+    small, tmp_path, monkeypatch
+):
+    """Segment PSDs with the cache equal those without (to 1e-6 of the largest value: the prewhitened estimator's
+    single-precision FFTs are as long as a chunk's longest need, so a segment's digits beyond the seventh depend on
+    the segments estimated with it; counts and coefficients exactly); a second pass
+    estimates nothing; a record that grew by a week estimates only the segments whose samples changed (its open
+    last one and what follows), and still equals a full estimate of the grown record."""
+    from tropobound.stages import spectra
+
+    _, params, _ = small
+    month, _ = generate_fleet(seed=7, n_stations=4, days=28, storm_station=None)
+    grown = validate_residuals(month, "grown", min_valid=10)
+    ds = validate_residuals(month.isel(time=slice(0, 21 * 288)), "three weeks", min_valid=10)
+    mid, n, m = 14 * 288, ds.sizes["time"], grown.sizes["time"]  # two segments a station: a closed one, an open one
+    segs = {
+        k: [dataclasses.replace(v[0], stop=mid), dataclasses.replace(v[0], start=mid, stop=n)]
+        for k, v in spectra.segment_fleet(ds, params).items()
+    }
+    _, direct = spectra.fleet_segment_psds(ds, params, segments=segs)
+    rows = []
+    real = spectra._psd_chunk
+    monkeypatch.setattr(spectra, "_psd_chunk", lambda X, dt, params: rows.append(len(X)) or real(X, dt, params))
+    _, stored = spectra.fleet_segment_psds(ds, params, segments=segs, cache_dir=tmp_path)
+    assert sum(rows) == direct.psd.shape[0] > 0
+    rows.clear()
+    _, again = spectra.fleet_segment_psds(ds, params, segments=segs, cache_dir=tmp_path)
+    assert rows == []  # every segment from the cache
+    for got in (stored, again):
+        np.testing.assert_array_equal(got.frequency, direct.frequency)
+        _same_spectra(got, direct)
+    one = spectra._psd_row(
+        spectra.mask_faults(ds["residual"].values[0], segs["S000"])[: segs["S000"][0].stop],
+        DT,
+        (params.T1, params.T2, params.estimator, params.pad_factor),
+    )
+    np.testing.assert_allclose(one[0], direct.psd[0], rtol=1e-6, atol=1e-6 * np.abs(direct.psd).max())  # its key
+    gsegs = {k: [v[0], dataclasses.replace(v[1], stop=m)] for k, v in segs.items()}  # the open one grew
+    _, full = spectra.fleet_segment_psds(grown, params, segments=gsegs)
+    rows.clear()
+    _, updated = spectra.fleet_segment_psds(grown, params, segments=gsegs, cache_dir=tmp_path)
+    assert sum(rows) == 4 == full.psd.shape[0] // 2  # the open segments only
+    _same_spectra(updated, full)
+
+
+def _same_spectra(got, want) -> None:
+    for k in ("n_pairs", "n_valid", "prewhiten_phi"):
+        np.testing.assert_array_equal(getattr(got, k), getattr(want, k), err_msg=k)
+    for k in ("psd", "acf"):
+        w = getattr(want, k)
+        np.testing.assert_allclose(getattr(got, k), w, rtol=1e-6, atol=1e-6 * np.abs(w).max(), err_msg=k)
 
 
 def test_merged_batch_envelopes_equal_the_envelope_of_the_whole_fleet(small):

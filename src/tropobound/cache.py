@@ -43,7 +43,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["memoize", "reuse_outputs", "source_key", "module_closure", "trim", "CACHE_FORMAT", "REUSE_MAX_INPUT_MB"]
+__all__ = [
+    "Memo",
+    "memoize",
+    "reuse_outputs",
+    "source_key",
+    "module_closure",
+    "trim",
+    "CACHE_FORMAT",
+    "REUSE_MAX_INPUT_MB",
+]
 
 log = logging.getLogger("tropobound")
 
@@ -305,6 +314,34 @@ class _Store:
             raise
 
 
+class Memo:
+    """``func``'s entries in ``cache_dir`` one by one, for a caller that computes the misses together.
+
+    ``key(*args)`` names the entry of ``func(*args)`` (its arguments by content and the source of its module and
+    of ``depends``, as :func:`memoize` keys them); ``get(key)`` returns ``(hit, value)``; ``put(key, value)`` stores
+    it. A vectorised computation looks its items up, computes the misses in one call and puts each.
+    """
+
+    def __init__(self, func: Callable, cache_dir: str | Path, depends: tuple[str, ...] = ()) -> None:
+        """Open the store; :attr:`usable` is False when its key file cannot be trusted (nothing is cached)."""
+        self.func, self.store = func, _Store(cache_dir)
+        self.usable = self.store.secret is not None
+        self.code = source_key(func.__module__, *depends) if self.usable else ""
+
+    def key(self, *args: Any, **kwargs: Any) -> str:
+        """Return the entry's name for ``func(*args, **kwargs)``."""
+        return hashlib.sha256(f"{self.code}:{_argument_hash(self.func, args, kwargs)}".encode()).hexdigest()
+
+    def get(self, key: str) -> tuple[bool, Any]:
+        """Return ``(True, value)`` for a checked entry, ``(False, None)`` otherwise."""
+        return self.store.load(key) if self.usable else (False, None)
+
+    def put(self, key: str, value: Any) -> None:
+        """Store ``value`` under ``key``."""
+        if self.usable:
+            self.store.save(key, value)
+
+
 def memoize(func: Callable, cache_dir: str | Path | None, depends: tuple[str, ...] = ()) -> Callable:
     """``func`` cached in ``cache_dir``, keyed on its arguments and on the source of ``depends``.
 
@@ -317,18 +354,17 @@ def memoize(func: Callable, cache_dir: str | Path | None, depends: tuple[str, ..
     """
     if not cache_dir:
         return func
-    store = _Store(cache_dir)
-    if store.secret is None:
+    memo = Memo(func, cache_dir, depends)
+    if not memo.usable:
         return func
-    code = source_key(func.__module__, *depends)
 
     def call(*args: Any, **kwargs: Any) -> Any:
-        key = hashlib.sha256(f"{code}:{_argument_hash(func, args, kwargs)}".encode()).hexdigest()
-        hit, value = store.load(key)
+        key = memo.key(*args, **kwargs)
+        hit, value = memo.get(key)
         if hit:
             return value
         value = func(*args, **kwargs)
-        store.save(key, value)
+        memo.put(key, value)
         return value
 
     return call

@@ -20,7 +20,7 @@ with logged(snakemake.log[0]) as log:
         batch = ds.sel(station=stations).load()
     run = {"threads": snakemake.threads, "scheduler": snakemake.resources.dask_scheduler}
     segments = segment_fleet(batch, params, cache_dir=snakemake.params.cache, **run)  # by content, from the cache
-    spectra = batch_spectra(batch, params, segments=segments, **run)
+    spectra = batch_spectra(batch, params, segments=segments, cache_dir=snakemake.params.cache, **run)
     write_psd_bundle(spectra, snakemake.output.psd, batch=snakemake.wildcards.batch)
     write_netcdf(batch_envelope(spectra), snakemake.output.envelope)
     segments_table(spectra).to_csv(snakemake.output.segments, index=False)

@@ -302,12 +302,12 @@ def _upper_limits(spec: SegmentSpectrum, dt: float, params: SpectralParams) -> d
     }
 
 
-def _segment_rows(x: np.ndarray, segs: list[list[Segment]], chunks: list[np.ndarray], rows) -> list[np.ndarray]:
+def _segment_rows(masked: Mapping[int, np.ndarray], chunks: list[np.ndarray], rows) -> list[np.ndarray]:
     """Each chunk's non-fault segments as NaN-padded rows (its own longest segment wide), fault epochs masked.
 
-    One array per chunk, built directly: no fleet-wide stack is allocated and then copied.
+    ``masked``: station index -> its series with fault epochs NaN. One array per chunk, built directly: no
+    fleet-wide stack is allocated and then copied.
     """
-    masked = {i: mask_faults(x[i], segs[i]) for i in {i for i, _ in rows}}
     out = []
     for c in chunks:
         width = max(rows[r][1].stop - rows[r][1].start for r in c)
@@ -377,6 +377,7 @@ def fleet_segment_psds(
     threads: int = 1,
     segments: Mapping[str, list[Segment]] | None = None,
     scheduler: str | None = None,
+    cache_dir: str | None = None,
 ) -> tuple[list[list[Segment]], SegmentSpectrum]:
     """Segment PSDs (Eq. 11-13) of every segment of every station, in parallel (:func:`~.parallel.fan_out`).
 
@@ -397,6 +398,10 @@ def fleet_segment_psds(
         Default: :func:`segment_fleet` with ``params.segmentation``.
     scheduler : str, optional
         ``dask.scheduler``: ``"threads"`` or a ``distributed`` address.
+    cache_dir : str, optional
+        :mod:`tropobound.cache` directory: a segment whose samples (fault epochs masked), sample interval and
+        estimator settings are unchanged gets its estimate back, and only the others are computed (a grown
+        record recomputes its open last segment and the new ones).
 
     Returns
     -------
@@ -412,40 +417,91 @@ def fleet_segment_psds(
         segments = segment_fleet(ds, params, threads, scheduler)
     segs = [list(segments[n]) if n in segments else whole_series(x[i]) for i, n in enumerate(names)]
     rows = [(i, s) for i, ss in enumerate(segs) for s in ss if s.in_envelope]
+    masked = {i: mask_faults(x[i], segs[i]) for i in {i for i, _ in rows}}
+    K = max_lag_samples(params.T2, dt)
+    f = frequency_grid(K, dt, params.pad_factor)
+    memo, keys, found = _reused_rows(masked, rows, dt, params, cache_dir)
+    todo = [r for r in range(len(rows)) if r not in found]
+    computed = _computed_rows(masked, rows, todo, dt, params, threads, scheduler, names, ds["time"].values)
+    for r, value in zip(todo, computed):
+        found[r] = value
+        if memo is not None:
+            memo.put(keys[r], value)
+    cat = {
+        k: np.array([found[r][j] for r in range(len(rows))], dtype=dtype).reshape(len(rows), *shape)
+        for j, (k, dtype, shape) in enumerate(_row_fields(f.size, K + 1))
+    }
+    return segs, SegmentSpectrum(frequency=f, **cat)
+
+
+def _row_fields(nf: int, nl: int) -> tuple:
+    """Each field of one segment's estimate: name, dtype, shape (``nf`` frequencies, ``nl`` lags)."""
+    return (
+        ("psd", float, (nf,)),
+        ("acf", float, (nl,)),
+        ("n_pairs", np.int64, (nl,)),
+        ("prewhiten_phi", float, ()),
+        ("n_valid", np.int64, ()),
+    )
+
+
+def _psd_row(samples: np.ndarray, dt: float, settings: tuple) -> tuple:
+    """Return one segment's Eq. 11-13 estimate as the fields of :func:`_row_fields`.
+
+    ``settings`` is ``(T1, T2, estimator, pad_factor)``. What a cache entry of segment spectra holds:
+    :func:`fleet_segment_psds` computes its rows in vectorised chunks (equal to this to rounding) and keys each
+    as this function of the segment's samples.
+    """
+    T1, T2, estimator, pad = settings
+    p = segment_psds(samples[None, :], dt, T1, T2, estimator=estimator, pad_factor=pad, workers=1)
+    return p.psd[0], p.acf[0], p.n_pairs[0], float(p.prewhiten_phi[0]), int(p.n_valid[0])
+
+
+def _reused_rows(masked, rows, dt: float, params: SpectralParams, cache_dir: str | None):
+    """Return the cache of segment spectra, each row's key, and the rows found in it (row -> its fields)."""
+    if not cache_dir or not rows:
+        return None, [], {}
+    from tropobound.cache import Memo
+
+    memo = Memo(_psd_row, cache_dir, depends=("tropobound.spectral.psd",))
+    if not memo.usable:
+        return None, [], {}
+    settings = (params.T1, params.T2, params.estimator, params.pad_factor)
+    keys = [memo.key(masked[i][s.start : s.stop], dt, settings) for i, s in rows]
+    found = {}
+    for r, k in enumerate(keys):
+        hit, value = memo.get(k)
+        if hit:
+            found[r] = value
+    return memo, keys, found
+
+
+def _computed_rows(masked, rows, todo, dt, params, threads, scheduler, names, times) -> list[tuple]:
+    """Eq. 11-13 for the rows ``todo``, in vectorised chunks of similar length (:func:`fleet_segment_psds`)."""
+    if not todo:
+        return []
+    sub = [rows[r] for r in todo]
     # at most ROWS_PER_TASK segments per vectorised call: the padded FFTs of a call are its memory
     # (segments of similar length together, so little of a call is padding)
-    n_tasks = max(int(threads), -(-len(rows) // ROWS_PER_TASK), 1)
-    by_length = np.argsort([s.stop - s.start for _, s in rows], kind="stable")
+    n_tasks = max(int(threads), -(-len(sub) // ROWS_PER_TASK), 1)
+    by_length = np.argsort([s.stop - s.start for _, s in sub], kind="stable")
     chunks = [c for c in np.array_split(by_length, n_tasks) if c.size]
-    if not chunks:  # every segment of these stations is a fault
-        K = max_lag_samples(params.T2, dt)
-        f = frequency_grid(K, dt, params.pad_factor)
-        return segs, SegmentSpectrum(
-            psd=np.empty((0, f.size)),
-            frequency=f,
-            acf=np.empty((0, K + 1)),
-            n_pairs=np.empty((0, K + 1), np.int64),
-            prewhiten_phi=np.empty(0),
-            n_valid=np.empty(0, np.int64),
-        )
     try:
         parts = fan_out(
-            partial(_psd_chunk, dt=dt, params=params), _segment_rows(x, segs, chunks, rows), threads, scheduler
+            partial(_psd_chunk, dt=dt, params=params), _segment_rows(masked, chunks, sub), threads, scheduler
         )
     except ValueError:
-        for r, (i, s) in enumerate(rows):  # name the station and segment that failed
+        for r, (i, s) in enumerate(sub):  # name the station and segment that failed
             try:
-                _psd_chunk(_segment_rows(x, segs, [np.array([r])], rows)[0], dt, params)
+                _psd_chunk(_segment_rows(masked, [np.array([r])], sub)[0], dt, params)
             except ValueError as exc:
-                t = ds["time"].values
-                raise ValueError(f"station {names[i]}: segment [{t[s.start]}, {t[s.stop - 1]}]: {exc}") from exc
+                raise ValueError(f"station {names[i]}: segment [{times[s.start]}, {times[s.stop - 1]}]: {exc}") from exc
         raise
-    order = np.argsort(np.concatenate(chunks))  # back to the order of the rows
-    cat = {
-        k: np.concatenate([np.atleast_1d(getattr(p, k)) for p in parts])[order]
-        for k in ("psd", "acf", "n_pairs", "prewhiten_phi", "n_valid")
-    }
-    return segs, SegmentSpectrum(frequency=parts[0].frequency, **cat)
+    out: list[tuple] = [()] * len(sub)
+    for c, p in zip(chunks, parts):
+        for k, r in enumerate(c):
+            out[r] = (p.psd[k], p.acf[k], p.n_pairs[k], float(p.prewhiten_phi[k]), int(p.n_valid[k]))
+    return out
 
 
 def batch_spectra(
@@ -454,9 +510,10 @@ def batch_spectra(
     threads: int = 1,
     segments: Mapping[str, list[Segment]] | None = None,
     scheduler: str | None = None,
+    cache_dir: str | None = None,
 ) -> list[xr.Dataset]:
-    """Per-station datasets of segment PSDs (:func:`fleet_segment_psds`, then packaging)."""
-    segs, spec = fleet_segment_psds(ds, params, threads, segments, scheduler)
+    """Per-station datasets of segment PSDs (:func:`fleet_segment_psds`, with its cache, then packaging)."""
+    segs, spec = fleet_segment_psds(ds, params, threads, segments, scheduler, cache_dir)
     out = []
     r = 0
     nf, nl = spec.psd.shape[-1], spec.acf.shape[-1]
