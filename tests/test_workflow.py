@@ -920,4 +920,4 @@ def test_a_users_default_resources_keep_the_per_rule_models(tmp_path, profile):
             continue
         assert "mem_mb" in res and "runtime" in res, rule
         assert (users[rule]["mem_mb"], users[rule]["runtime"]) == (res["mem_mb"], res["runtime"]), rule
-    assert plain["psd_batch"]["mem_mb"] == "480"  # 400 MB + 4 MB per station-year, 20 stations a job
+    assert plain["psd_batch"]["mem_mb"] == "600"  # 400 MB + 4 MB per station-year, 50 stations a job
