@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import linprog, minimize_scalar
 
 from tropobound.errors import BoundViolation
 from tropobound.noise.models import FOGM, RandomWalk, SpectralLine, SumModel, WhiteNoise
@@ -197,6 +196,8 @@ def fit_fogm(
             vals = np.array([_log_excess(env, f, dt, t) for t in taus])
         i = int(np.argmin(vals))
         lo, hi = taus[max(i - 1, 0)], taus[min(i + 1, taus.size - 1)]
+        from scipy.optimize import minimize_scalar  # here: a fit read back from the cache does not import it
+
         res = minimize_scalar(
             lambda lt: obj(float(np.exp(lt))),
             bounds=(np.log(lo), np.log(hi)),
@@ -280,6 +281,8 @@ def composite_lp(
     scale = 1.0 / A.max(axis=0)
     As = A * scale
     n = As.shape[1]
+    from scipy.optimize import linprog  # here: a fit read back from the cache does not import it
+
     res = linprog(As.mean(axis=0), A_ub=-As, b_ub=-np.ones(As.shape[0]), bounds=[(0, None)] * n, method="highs")
     if res.status != 0:
         raise BoundViolation(f"no {' + '.join(components)} bound found at tau_G = {tau_g:g} s: {res.message}")
