@@ -51,24 +51,23 @@ def check_settings():
     PLAN.stations()
 
 
-def branch_threads(wildcards):
-    """Threads of `verify` and of `report_figures`, which run side by side after the fit: half the cores.
-
-    A function, so that `workflow.cores` is read when a job is scheduled, not while the workflow
-    is parsed (`snakemake --report` and `--executor` runs give no --cores).
-    """
+def _cores():
+    """`workflow.cores`, read when a job is scheduled, not while the workflow is parsed (`snakemake --report`
+    and `--executor` runs give no --cores: 1)."""
     try:
-        return max(1, workflow.cores // 2)
+        return workflow.cores
     except WorkflowError:
         return 1
+
+
+def branch_threads(wildcards):
+    """Threads of `verify` and of `report_figures`, which run side by side after the fit: half the cores."""
+    return max(1, _cores() // 2)
 
 
 def all_threads(wildcards):
-    """Threads of `report`, the last job: every core (read when the job is scheduled, as branch_threads)."""
-    try:
-        return max(1, workflow.cores)
-    except WorkflowError:
-        return 1
+    """Threads of `report`, the last job: every core."""
+    return max(1, _cores())
 
 
 def start_run():

@@ -218,13 +218,8 @@ def draw_figures(
             # each page carries only its own data (a few stations' series and PSDs), not the run
             data = station_page_data(run, kind, group)
             pages.append((f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], kind, data, group))
-    args = [(kind, data, cache_dir) for _, _, _, kind, data, _ in pages]
-    processes = len(os.sched_getaffinity(0)) if processes is None else processes
-    if processes > 1 and len(args) > 2:  # the fleet's pages and the stations' in one pool
-        with multiprocessing.get_context("fork").Pool(processes) as pool:
-            drawn = pool.starmap(_page_job, args, chunksize=1)
-    else:
-        drawn = [_page_job(*a) for a in args]
+    # the fleet's pages and the stations' in one pool
+    drawn = _forked_starmap(_page_job, [(kind, data, cache_dir) for _, _, _, kind, data, _ in pages], processes)
     index: list[dict] = []
     for (name, heading, caption, kind, _, group), (png, pdf) in zip(pages, drawn):
         _write_figure(out, index, tag, name, heading, caption, png, pdf, kind=kind, stations=group)
@@ -303,6 +298,19 @@ def _fleet_pages(run: RunOutputs, margins: pd.DataFrame, tag: str) -> list[tuple
     ]
 
 
+def _forked_starmap(func: Callable, args: list[tuple], processes: int | None) -> list:
+    """Return ``[func(*a) for a in args]``, in up to ``processes`` forked processes (matplotlib is not thread-safe).
+
+    ``processes`` None: as many as the CPUs this process may run on (``os.sched_getaffinity``: a cluster job's
+    allocation). One process, or a single item, runs here.
+    """
+    n = min(len(os.sched_getaffinity(0)) if processes is None else processes, len(args))
+    if n <= 1:
+        return [func(*a) for a in args]
+    with multiprocessing.get_context("fork").Pool(n) as pool:
+        return pool.starmap(func, args, chunksize=1)
+
+
 #: The figures :meth:`_Report.render_pending` draws, by index (forked workers inherit the list).
 _PENDING: list[Callable[[], Figure]] = []
 
@@ -354,16 +362,12 @@ class _Report:
         self.add(section, caption, png, b"", kind, run)
         self.pending.append((draw, png, self.pdf_items[-1]))
 
-    def render_pending(self, processes: int = 1) -> None:
+    def render_pending(self, processes: int | None = 1) -> None:
         """Draw the figures :meth:`add_new` placed, in ``processes`` forked processes: PNG written, PDF page set."""
         global _PENDING
         _PENDING = [draw for draw, _, _ in self.pending]
         try:
-            if processes > 1 and len(_PENDING) > 1:
-                with multiprocessing.get_context("fork").Pool(min(processes, len(_PENDING))) as pool:
-                    drawn = pool.map(_render_pending, range(len(_PENDING)), chunksize=1)
-            else:
-                drawn = [_render_pending(i) for i in range(len(_PENDING))]
+            drawn = _forked_starmap(_render_pending, [(i,) for i in range(len(_PENDING))], processes)
         finally:
             _PENDING = []
         for (_, png_path, item), (png, pdf) in zip(self.pending, drawn):
@@ -407,7 +411,7 @@ def assemble_reports(
         for d in json.loads((imu_dir / INDEX).read_text()):
             rep.copy(imu_dir, d)
     _method_figures(rep, runs)
-    rep.render_pending(len(os.sched_getaffinity(0)) if processes is None else processes)
+    rep.render_pending(processes)
     pdf_path, html_path = out / "report.pdf", out / "summary.html"
     build_pdf(rep.pdf_items, pdf_path)
     html_path.write_text(render_html(cards, list(rep.sections.values()), assets=out))
