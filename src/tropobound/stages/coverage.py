@@ -799,7 +799,6 @@ def coverage_record(cal: Calibration) -> dict:
         "quantile_db": cal.quantile_db,
         "applied_db": cal.applied_db,
         "lift_shape": "uniform" if cal.shape is None else "spread",
-        "lift_db_min": float(np.min(cal.lift_db)),
         "warning": cal.warning,
         "units_setting_envelope": int(sum(u.sets_envelope for u in cal.units)),
         "units_covered": int(np.sum(scores <= cal.applied_db + 1e-12)) if scores.size else 0,

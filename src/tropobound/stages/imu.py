@@ -13,8 +13,9 @@ channel and removed before the PSD and the Allan deviation.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import pandas as pd
@@ -355,21 +356,13 @@ def bound_channels(
     )
     margin = margin_db_setting(bound_cfg.get("margin_db", 0.0), "imu.bound.margin_db")
     coverage = {}
+    f = env["frequency"].values
+    refit = partial(fit_with_lines, f=f, dt=dt, tau_grid=taus, max_lines=max_lines)
     for c in fits:
         coverage[c] = coverage_record(cals[c])
-        fits[c] = lifted_fit(
-            fits[c],
-            cals[c],
-            margin,
-            env["envelope"].sel(channel=c).values,
-            env["frequency"].values,
-            dt,
-            taus,
-            max_lines,
-        )
+        fits[c] = lifted_fit(fits[c], cals[c], margin, env["envelope"].sel(channel=c).values, f, dt, refit)
         coverage[c]["lift_db"] = cals[c].applied_db + margin
         coverage[c]["lift_db_min"] = float(np.min(cals[c].lift_db)) + margin
-    f = env["frequency"].values
     env["bound"] = (
         ("channel", "frequency"),
         np.stack([fits[str(c)].model.sampled_psd(f, dt) for c in env["channel"].values]),
@@ -385,20 +378,20 @@ def lifted_fit(
     envelope: np.ndarray,
     f: np.ndarray,
     dt: float,
-    tau_grid: np.ndarray,
-    max_lines: int,
+    refit: Callable[[np.ndarray], CompositeFit],
 ) -> CompositeFit:
     """Return the offered bound: ``fit`` lifted by the calibration's lift plus ``margin_db``.
 
     A uniform lift raises every term (:meth:`~tropobound.noise.bound.CompositeFit.inflated`). A shaped one
-    (:func:`~tropobound.stages.coverage.spread_shape`) is not a raise of the terms: the bound is refitted
-    (:func:`fit_with_lines`) above the fitted PSD lifted by ``cal.lift_db + margin_db``, so it lies on or
-    above that at every frequency, and its margin is stated over the envelope.
+    (:func:`~tropobound.stages.coverage.spread_shape`) is not a raise of the terms: the bound is refitted by
+    ``refit`` (the run's :func:`fit_with_lines`, envelope -> fit) above the fitted PSD lifted by
+    ``cal.lift_db + margin_db``, so it lies on or above that at every frequency, and its margin is stated over
+    the envelope.
     """
     if cal.shape is None or cal.applied_db <= 0:
         return fit.inflated(cal.applied_db + margin_db, envelope, f, dt)
     target = fit.model.sampled_psd(f, dt) * 10.0 ** ((cal.lift_db + margin_db) / 10.0)
-    out = fit_with_lines(target, f, dt, tau_grid, max_lines)
+    out = refit(target)
     margin, at = check_bound(out.model.sampled_psd(f, dt), envelope, f)
     return dataclasses.replace(out, min_margin_db=margin, margin_frequency=at)
 

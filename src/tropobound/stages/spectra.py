@@ -463,7 +463,7 @@ def _reused_rows(masked, rows, dt: float, params: SpectralParams, cache_dir: str
         return None, [], {}
     from tropobound.cache import Memo
 
-    memo = Memo(_psd_row, cache_dir, depends=("tropobound.spectral.psd",))
+    memo = Memo(_psd_row, cache_dir)  # keyed on this module's source and what it imports (spectral.psd)
     if not memo.usable:
         return None, [], {}
     settings = (params.T1, params.T2, params.estimator, params.pad_factor)
