@@ -421,28 +421,28 @@ def fleet_segment_psds(
     K = max_lag_samples(params.T2, dt)
     f = frequency_grid(K, dt, params.pad_factor)
     memo, keys, found = _reused_rows(masked, rows, dt, params, cache_dir)
+    cat = {k: np.empty((len(rows), *shape), dtype) for k, dtype, shape in _row_fields(f.size, K + 1)}
+    for r, value in found.items():
+        for k, v in zip(_FIELD_NAMES, value):
+            cat[k][r] = v
     todo = [r for r in range(len(rows)) if r not in found]
-    computed = _computed_rows(masked, rows, todo, dt, params, threads, scheduler, names, ds["time"].values)
-    for r, value in zip(todo, computed):
-        found[r] = value
-        if memo is not None:
-            memo.put(keys[r], value)
-    cat = {
-        k: np.array([found[r][j] for r in range(len(rows))], dtype=dtype).reshape(len(rows), *shape)
-        for j, (k, dtype, shape) in enumerate(_row_fields(f.size, K + 1))
-    }
+    if todo:
+        computed = _computed_rows(masked, rows, todo, dt, params, threads, scheduler, names, ds["time"].values)
+        for k in _FIELD_NAMES:
+            cat[k][todo] = computed[k]
+    if memo is not None:
+        for r in todo:
+            memo.put(keys[r], tuple(cat[k][r] for k in _FIELD_NAMES))
     return segs, SegmentSpectrum(frequency=f, **cat)
+
+
+#: The fields of a segment's estimate, in the order :func:`_row_fields` and a cache entry hold them.
+_FIELD_NAMES = ("psd", "acf", "n_pairs", "prewhiten_phi", "n_valid")
 
 
 def _row_fields(nf: int, nl: int) -> tuple:
     """Each field of one segment's estimate: name, dtype, shape (``nf`` frequencies, ``nl`` lags)."""
-    return (
-        ("psd", float, (nf,)),
-        ("acf", float, (nl,)),
-        ("n_pairs", np.int64, (nl,)),
-        ("prewhiten_phi", float, ()),
-        ("n_valid", np.int64, ()),
-    )
+    return tuple(zip(_FIELD_NAMES, (float, float, np.int64, float, np.int64), ((nf,), (nl,), (nl,), (), ())))
 
 
 def _psd_row(samples: np.ndarray, dt: float, settings: tuple) -> tuple:
@@ -476,10 +476,11 @@ def _reused_rows(masked, rows, dt: float, params: SpectralParams, cache_dir: str
     return memo, keys, found
 
 
-def _computed_rows(masked, rows, todo, dt, params, threads, scheduler, names, times) -> list[tuple]:
-    """Eq. 11-13 for the rows ``todo``, in vectorised chunks of similar length (:func:`fleet_segment_psds`)."""
-    if not todo:
-        return []
+def _computed_rows(masked, rows, todo, dt, params, threads, scheduler, names, times) -> dict[str, np.ndarray]:
+    """Eq. 11-13 for the rows ``todo``, in vectorised chunks of similar length (:func:`fleet_segment_psds`).
+
+    Each field of :func:`_row_fields`, one row per item of ``todo``, in its order.
+    """
     sub = [rows[r] for r in todo]
     # at most ROWS_PER_TASK segments per vectorised call: the padded FFTs of a call are its memory
     # (segments of similar length together, so little of a call is padding)
@@ -497,11 +498,8 @@ def _computed_rows(masked, rows, todo, dt, params, threads, scheduler, names, ti
             except ValueError as exc:
                 raise ValueError(f"station {names[i]}: segment [{times[s.start]}, {times[s.stop - 1]}]: {exc}") from exc
         raise
-    out: list[tuple] = [()] * len(sub)
-    for c, p in zip(chunks, parts):
-        for k, r in enumerate(c):
-            out[r] = (p.psd[k], p.acf[k], p.n_pairs[k], float(p.prewhiten_phi[k]), int(p.n_valid[k]))
-    return out
+    order = np.argsort(np.concatenate(chunks))  # back to the order of ``todo``
+    return {k: np.concatenate([np.atleast_1d(getattr(p, k)) for p in parts])[order] for k in _FIELD_NAMES}
 
 
 def batch_spectra(
