@@ -17,7 +17,7 @@ from tropobound.noise.models import (
     model_from_components,
     scaled,
 )
-from tropobound.stages.imu import find_lines, fit_with_lines
+from tropobound.stages.imu import find_lines, fit_with_lines, lifted_fit
 
 DT = 0.01
 LINE = SpectralLine(0.3, 2.0, 0.05)
@@ -92,6 +92,29 @@ def test_a_power_matched_line_carries_the_power_the_bin_measured():
     excess_power = 2.0 * (env[k] - others) * width
     assert line.sigma**2 == pytest.approx(excess_power, rel=0.01)
     assert np.all(fit.model.sampled_psd(f, DT) >= env * (1 - 1e-9))
+
+
+def test_the_shaped_lift_refits_a_bound_above_the_lifted_psd_and_a_flat_one_raises_every_term():
+    """stages.imu.lifted_fit: with a shape w, the offered bound's PSD lies on or above the fitted PSD lifted by
+    q w(f) + margin at every frequency (so above the envelope), and above it by less than the uniform lift where
+    w < 1; without a shape every term is raised by exactly q + margin dB."""
+    from functools import partial
+
+    from tropobound.stages.coverage import Calibration
+
+    f, env = envelope_with_line()
+    taus = np.geomspace(0.1, 1e5, 30)
+    fit = fit_with_lines(env, f, DT, taus, max_lines=3)
+    refit = partial(fit_with_lines, f=f, dt=DT, tau_grid=taus, max_lines=3)
+    w = np.where(f < 1e-2, 1.0, 0.2)  # the lift where the units differ: below 10 mHz
+    shaped = Calibration([], 0.8, 5, 4.0, 4.0, 0.8, 0.8, shape=w)
+    out = lifted_fit(fit, shaped, 0.5, env, f, DT, refit)
+    target = fit.model.sampled_psd(f, DT) * 10 ** ((4.0 * w + 0.5) / 10)
+    got = out.model.sampled_psd(f, DT)
+    assert np.all(got >= target * (1 - 1e-9)) and np.all(got >= env) and out.min_margin_db >= 0.5 - 1e-9
+    uniform = lifted_fit(fit, Calibration([], 0.8, 5, 4.0, 4.0, 0.8, 0.8), 0.5, env, f, DT, refit)
+    np.testing.assert_allclose(uniform.model.sampled_psd(f, DT), fit.model.sampled_psd(f, DT) * 10**0.45, rtol=1e-9)
+    assert out.level < uniform.level  # the white band, where w = 0.2, is not raised by the full 4.5 dB
 
 
 def test_no_line_no_term():
