@@ -33,9 +33,8 @@ import numpy as np
 from timing import stamp  # benchmarks/timing.py
 
 import tropobound
-from tropobound.noise.bound import fit_fogm, margins_db
 from tropobound.stages.coverage import conformal_rank
-from tropobound.synthetic.population import draw_population, draw_stations, held_out_scores, windowed_truth
+from tropobound.synthetic.population import against_truth, draw_population, draw_stations, held_out_scores
 
 DT = 900.0
 T1, T2 = 3 * 3600.0, 6 * 3600.0
@@ -55,19 +54,14 @@ def one_population(seed: int, n: int, days: float) -> dict:
     pop = draw_population(rng)
     fit_ds, truth, unstable = draw_stations(pop, n, seed=2 * seed + 1, days=days, sample_interval_s=DT)
     new_ds, new_truth, new_unstable = draw_stations(pop, n, seed=2 * seed + 2, days=days, sample_interval_s=DT)
-    new_true = np.stack([windowed_truth(t, DT, T1, T2, days) for t, u in zip(new_truth, new_unstable) if not u])
-    stable = [t for t, u in zip(truth, unstable) if not u]
-    true_env = np.max([windowed_truth(t, DT, T1, T2, days) for t in stable], axis=0)
     out = {}
     for name, conf in (("paper", 0.0), ("confidence", 0.95)):
         cfg = {**WINDOW, "psd": {"confidence": conf}, "bound": {"coverage": None}}
         b = tropobound.fit_bound(fit_ds, config=cfg)
-        f = b.envelope["frequency"].values
-        ref = fit_fogm(true_env, f, DT, tau_grid=np.geomspace(600, 1e6, 200)).sigma
+        ratio, truth_excess = against_truth(b, truth, unstable, new_truth, new_unstable, dt=DT, T1=T1, T2=T2, days=days)
         scores = np.array([u.score_db for u in b.calibration.units])
         new = held_out_scores(b.model, new_ds, cfg)
-        truth_excess = -margins_db(np.broadcast_to(b.model.sampled_psd(f, DT), new_true.shape), new_true).min(axis=1)
-        out[name] = {"excess": new, "truth": truth_excess, "sigma_ratio": b.fit.sigma / ref, "scores": scores}
+        out[name] = {"excess": new, "truth": truth_excess, "sigma_ratio": ratio, "scores": scores}
     return out
 
 

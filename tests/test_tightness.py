@@ -10,7 +10,13 @@ from tropobound.errors import ConfigError
 from tropobound.noise.kalman import check_coordinates, gnss_example, mission_variances, riccati
 from tropobound.noise.models import FOGM, SumModel, WhiteNoise
 from tropobound.stages.fit import conservatism_steps, criteria_compared, fit_bound_model
-from tropobound.synthetic.population import Population, draw_stations, held_out_scores
+from tropobound.synthetic.population import (
+    Population,
+    against_truth,
+    draw_population,
+    draw_stations,
+    held_out_scores,
+)
 
 DT = 300.0
 BOUND = {**test_coverage.BOUND, "filter": {"interval_s": None, "sigma_range_m": 0.05, "mission_s": 6 * 3600.0}}
@@ -96,6 +102,33 @@ def test_the_default_reaches_its_coverage_on_new_stations_of_a_population():
     assert min(reached) >= 0.9
     share = float(np.mean(covered))
     assert share >= 0.9 - 2 * np.sqrt(0.9 * 0.1 / len(covered)), share
+
+
+def test_the_default_is_within_1_25_of_the_truth_and_no_new_station_is_short_by_1_db():
+    """Issue 24's done-when on populations of the generator's kind (FOGM and FOGM + white stations, a share slowly
+    varying, 5 % unstable, gaps): the defaults (``bound.coverage: 0.95``) fitted on 50 stations of each of six random
+    populations, checked against the known truth and on 50 new stations of the same population.
+
+    Over these populations the median sigma is within 1.25 times the tightest FOGM covering every true windowed PSD,
+    no new station's true PSD lies more than 1 dB above the bound, the new stations' estimates lie under it at the
+    level asked (less two binomial standard errors), and the bound is never under the paper's (its floor).
+    ``benchmarks/tightness.py`` measures the same over 200 populations of 100 stations."""
+    dt, T1, T2, days = 900.0, 3 * 3600.0, 6 * 3600.0, 12.0
+    cfg = {"window": {"T1_s": T1, "T2_s": T2}}
+    ratios, worst, covered = [], [], []
+    for seed in range(6):
+        pop = draw_population(np.random.default_rng(seed))
+        fit_ds, truth, unstable = draw_stations(pop, 50, seed=2 * seed + 1, days=days, sample_interval_s=dt)
+        new_ds, new_truth, new_unstable = draw_stations(pop, 50, seed=2 * seed + 2, days=days, sample_interval_s=dt)
+        b = tropobound.fit_bound(fit_ds, config=cfg)
+        assert b.coverage["coverage_requested"] == 0.95 and b.inflation_db >= 0.0
+        ratio, excess = against_truth(b, truth, unstable, new_truth, new_unstable, dt=dt, T1=T1, T2=T2, days=days)
+        ratios.append(ratio)
+        worst.append(float(excess.max()))
+        covered += list(held_out_scores(b.model, new_ds, cfg) <= 1e-9)
+    assert np.median(ratios) <= 1.25, ratios
+    assert max(worst) <= 1.0, worst
+    assert np.mean(covered) >= 0.95 - 2 * np.sqrt(0.95 * 0.05 / len(covered)), np.mean(covered)
 
 
 def test_the_run_ends_with_each_models_coverage_claim(tmp_path):

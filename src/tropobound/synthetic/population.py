@@ -23,7 +23,7 @@ from tropobound.noise.models import FOGM
 from tropobound.spectral.psd import max_lag_samples, psd_from_acf
 from tropobound.synthetic.fleet import StationTruth, generate_fleet, sigma_profile
 
-__all__ = ["Population", "draw_population", "draw_stations", "windowed_truth"]
+__all__ = ["Population", "draw_population", "draw_stations", "windowed_truth", "held_out_scores", "against_truth"]
 
 
 @dataclass(frozen=True)
@@ -143,3 +143,46 @@ def held_out_scores(model, dataset: xr.Dataset, config: dict, threads: int = 1) 
     env = h["held_out_envelope"].values.max(axis=1)
     bound = model.sampled_psd(h["constraint_frequency"].values, float(ds.attrs["sample_interval_s"]))
     return -margins_db(np.broadcast_to(bound, env.shape), env).min(axis=1)
+
+
+def against_truth(
+    bound,
+    truth: list[StationTruth],
+    unstable: np.ndarray,
+    new_truth: list[StationTruth],
+    new_unstable: np.ndarray,
+    *,
+    dt: float,
+    T1: float,
+    T2: float,
+    days: float,
+) -> tuple[float, np.ndarray]:
+    """How tight and how safe a fitted bound is against the known truth of its population.
+
+    Parameters
+    ----------
+    bound : tropobound.api.FleetBound
+        A bound fitted on a draw whose truth is ``truth`` (``unstable`` marks the stations given a random walk).
+    new_truth, new_unstable : list of StationTruth, numpy.ndarray
+        A second draw of the same population, which the fit never saw.
+    dt, T1, T2, days : float
+        Sample interval, window (s) and record length (days) of both draws.
+
+    Returns
+    -------
+    sigma_ratio : float
+        The bound's sigma over that of the tightest FOGM whose sampled PSD covers every true windowed PSD
+        (:func:`windowed_truth`) of the fitted draw's stable stations (``fit_fogm`` on their maximum, tau from 600 s
+        to 1e6 s): 1 is as tight as the truth allows.
+    truth_excess_db : numpy.ndarray
+        Per stable station of the new draw, by how much its true windowed PSD exceeds the bound's sampled PSD at
+        its worst frequency, dB (<= 0: the bound covers it).
+    """
+    from tropobound.noise.bound import fit_fogm, margins_db
+
+    f = bound.envelope["frequency"].values
+    true_env = np.max([windowed_truth(t, dt, T1, T2, days) for t, u in zip(truth, unstable) if not u], axis=0)
+    reference = fit_fogm(true_env, f, dt, tau_grid=np.geomspace(600.0, 1e6, 200)).sigma
+    new_true = np.stack([windowed_truth(t, dt, T1, T2, days) for t, u in zip(new_truth, new_unstable) if not u])
+    offered = np.broadcast_to(bound.model.sampled_psd(f, dt), new_true.shape)
+    return float(bound.fit.sigma / reference), -margins_db(offered, new_true).min(axis=1)
