@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 
 from tropobound.report.load import ImuOutputs, RunOutputs, RunSummary
@@ -344,22 +345,40 @@ def _page_size(n: int, per_row: int, full_rows: int = 8) -> tuple[float, float]:
     return PAGE[0], PAGE[1] * max(min(rows, full), 2) / full
 
 
+def _segment_marks(ax, seg: dict) -> None:
+    """Shade a station's segments by category (faults darker) and dash each non-fault segment's start.
+
+    One collection each for the shading and the dashes (not an artist per segment): x in dates, y the axes' height.
+    """
+    from matplotlib.collections import LineCollection, PolyCollection
+    from matplotlib.dates import date2num
+
+    a = date2num(np.asarray(seg["start"], dtype="datetime64[ns]"))
+    b = date2num(np.asarray(seg["end"], dtype="datetime64[ns]"))
+    fault = np.asarray(seg["category"], dtype=object) == "fault"
+    colours = [
+        (CAT_COLOURS["fault"], 0.35) if f else (CAT_COLOURS.get(c, "0.9"), 0.08) for c, f in zip(seg["category"], fault)
+    ]
+    to_axes = ax.get_xaxis_transform()  # x in data (dates), y from 0 to 1 of the axes
+    spans = [[(x0, 0.0), (x0, 1.0), (x1, 1.0), (x1, 0.0)] for x0, x1 in zip(a, b)]
+    ax.add_collection(
+        PolyCollection(spans, facecolors=[to_rgba(c, alpha) for c, alpha in colours], linewidths=0, transform=to_axes)
+    )
+    starts = [[(x0, 0.0), (x0, 1.0)] for x0 in a[~fault]]
+    ax.add_collection(LineCollection(starts, colors="red", linestyles="--", linewidths=0.8, transform=to_axes))
+
+
 def fig_stations(data: dict) -> Figure:
     """Time series with segment boundaries and faults shaded (the paper's Figures 3 and 6)."""
     stations = data["stations"]
     fig = Figure(figsize=_page_size(len(stations), per_row=1))
-    axes = fig.subplots(len(stations), 1, squeeze=False)
+    # one time axis for the page (the stations share the run's epochs): its dates are placed and labelled once
+    axes = fig.subplots(len(stations), 1, squeeze=False, sharex=True)
     t = data["time"]
     for ax, s, y, seg in zip(axes[:, 0], stations, data["residual"], data["segments"]):
         tt, yy = _minmax(t, y)
         ax.plot(tt, 100 * yy, color="k", lw=0.3, rasterized=True)
-        for a, b, cat in zip(seg["start"], seg["end"], seg["category"]):
-            a, b = np.datetime64(a), np.datetime64(b)
-            if cat == "fault":
-                ax.axvspan(a, b, color=CAT_COLOURS["fault"], alpha=0.35, lw=0)
-            else:
-                ax.axvline(a, color="red", ls="--", lw=0.8)
-                ax.axvspan(a, b, color=CAT_COLOURS.get(cat, "0.9"), alpha=0.08, lw=0)
+        _segment_marks(ax, seg)
         cats = pd.Series(seg["category"], dtype=object).value_counts().to_dict()
         title = f"{s}: " + ", ".join(f"{n} {c}" for c, n in cats.items())
         ax.set_title(title, fontsize=8, loc="left", y=1.0)  # a fixed place: no search over the axes below it
