@@ -347,7 +347,8 @@ def spectral_shape(x: np.ndarray, dt: float) -> tuple[float, float]:
     The Welch PSD (segments of ``T/8``, Hann, half overlap; gaps zero-filled
     after removing the mean), averaged in 40 logarithmic frequency bins, is
     fitted in log space (``scipy.optimize.least_squares`` with analytic
-    Jacobians, bins weighted by the square root of their count) by two
+    Jacobians, bins weighted by the square root of their count; Levenberg-Marquardt for the
+    unbounded FOGM, the trust-region reflective method for the bounded power law) by two
     three-parameter models (:func:`log_fogm_white`, :func:`log_power_white`):
 
     * FOGM + white: ``2 s2 tau / (1 + (2 pi f tau)**2) + W`` (a plateau below
@@ -376,10 +377,11 @@ def spectral_shape(x: np.ndarray, dt: float) -> tuple[float, float]:
     if f.size < 8:
         return float("nan"), float("nan")
     idx = np.digitize(np.log(f), np.linspace(np.log(f[0]), np.log(f[-1]), 40))
-    bins = np.unique(idx)
-    lf = np.array([np.log(f[idx == i]).mean() for i in bins])
-    lp = np.array([np.log(p[idx == i]).mean() for i in bins])
-    w = np.sqrt(np.array([(idx == i).sum() for i in bins], dtype=float))
+    count = np.bincount(idx)
+    full = count > 0
+    lf = np.bincount(idx, np.log(f))[full] / count[full]
+    lp = np.bincount(idx, np.log(p))[full] / count[full]
+    w = np.sqrt(count[full].astype(float))
     F = np.exp(lf)
     var = float(np.mean(y * y))
 
@@ -388,7 +390,8 @@ def spectral_shape(x: np.ndarray, dt: float) -> tuple[float, float]:
             lambda th: (model(th, F)[0] - lp) * w, x0, jac=lambda th: model(th, F)[1] * w[:, None], **kw
         )
 
-    r1 = fit(log_fogm_white, [np.log(var), np.log(6 * 3600.0), np.log(1e-2 * var * dt)])
+    # unbounded: Levenberg-Marquardt (MINPACK), the same minimum as the trust-region method at a fraction of its cost
+    r1 = fit(log_fogm_white, [np.log(var), np.log(6 * 3600.0), np.log(1e-2 * var * dt)], method="lm")
     r2 = fit(
         log_power_white,
         [np.log(1e-6 * var), 1.0, np.log(1e-2 * var * dt)],
