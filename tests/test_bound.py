@@ -128,3 +128,46 @@ def test_fogm_white_bounds_any_envelope_and_is_no_looser_than_the_fogm(noise, ta
         s = min_sigma(env, f, dt, t)
         _, obj = composite_lp(env, f, dt, t, ("white", "fogm"))
         assert obj <= np.mean(FOGM(s, t).sampled_psd(f, dt) / env) * (1 + 1e-9)
+
+
+def _one_program(env, f, dt, tau, components):
+    """The composite program with every frequency's constraint at once: the reference of the constraint generation."""
+    from scipy.optimize import linprog
+
+    from tropobound.noise.bound import composite_columns
+
+    A = composite_columns(f, dt, tau, components) / env[:, None]
+    scale = 1.0 / A.max(axis=0)
+    res = linprog((A * scale).mean(axis=0), A_ub=-A * scale, b_ub=-np.ones(f.size), method="highs")
+    return res.fun
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), tau=st.floats(600.0, 1e6))
+def test_the_composite_program_by_constraint_generation_is_the_program_with_every_frequency(seed, tau):
+    """Solved on a few frequencies and the constraints it breaks added, the program's optimum is the optimum with all
+    2,000 constraints at once (to 1e-9), whatever the envelope; the tau scan, each tau started from the last one's
+    constraints, gives each tau's optimum too, and every point bounds the envelope."""
+    from tropobound.noise.bound import COMPOSITE_COMPONENTS, composite_lp, fit_composite
+    from tropobound.noise.models import RandomWalk, SumModel, WhiteNoise
+
+    r = np.random.default_rng(seed)
+    dt = 300.0
+    f = np.linspace(0.5 / dt / 2000, 0.5 / dt, 2000)
+    truth = SumModel(
+        (WhiteNoise(10 ** r.uniform(-3, 0)), FOGM(10 ** r.uniform(-2, -0.5), tau), RandomWalk(10 ** r.uniform(-6, -4)))
+    )
+    env = truth.sampled_psd(f, dt) * r.chisquare(4, f.size) / 4
+    for comps in (COMPOSITE_COMPONENTS, ("white", "fogm")):
+        x, obj = composite_lp(env, f, dt, tau, comps)
+        assert obj == pytest.approx(_one_program(env, f, dt, tau, comps), rel=1e-9)
+    taus = np.geomspace(600.0, 1e6, 6)
+    scan = fit_composite(env, f, dt, taus, COMPOSITE_COMPONENTS)
+    for row in scan.feasible:
+        assert row["objective"] == pytest.approx(
+            _one_program(env, f, dt, row["tau_g_s"], COMPOSITE_COMPONENTS), rel=1e-9
+        )
+        S = SumModel(
+            (WhiteNoise(row["level"]), FOGM(row["sigma_g"], row["tau_g_s"]), RandomWalk(row["K"]))
+        ).sampled_psd(f, dt)
+        assert np.all(S >= env)

@@ -260,7 +260,12 @@ def composite_lp(
     where ``S = A @ x`` (:func:`composite_columns`, the columns of
     ``components``). Rows are scaled by the envelope and columns by their
     largest entry, so the program is well conditioned across the ten decades
-    an IMU PSD spans. The solver's solution is then scaled up, if need be,
+    an IMU PSD spans. The program is solved by constraint generation: on a
+    subset of the frequencies first, then with the constraints the solution
+    breaks added, until it meets all of them; its optimum is then the full
+    program's (a relaxation's optimum that is feasible for the full program
+    is optimal for it), found with a few small programs instead of one with
+    every frequency. The solver's solution is then scaled up, if need be,
     until it meets every constraint exactly in floating point, plus a
     relative 1e-12 so that it still does when the sum is evaluated another
     way (e.g. from sigma_G and K).
@@ -273,6 +278,20 @@ def composite_lp(
     objective : float
         The mean ratio (>= 1; 1 would be the envelope itself).
     """
+    x, objective, _ = _composite_program(envelope, f, dt, tau_g, components, lines)
+    return x, objective
+
+
+#: Frequencies the constraint generation of :func:`composite_lp` starts from (evenly spaced in index), and the most
+#: broken constraints it adds per round.
+LP_START_ROWS, LP_ADDED_ROWS = 32, 8
+
+
+def _composite_program(envelope, f, dt: float, tau_g: float, components, lines, start=None):
+    """:func:`composite_lp`, starting from the constraint rows ``start`` (e.g. the previous tau's active set).
+
+    Returns ``x``, the objective and the rows of the last program (to start the next tau from).
+    """
     env = np.asarray(envelope, dtype=float)
     f = np.asarray(f, dtype=float)
     keep = env > 0
@@ -280,17 +299,27 @@ def composite_lp(
     A = cols / env[keep, None]
     scale = 1.0 / A.max(axis=0)
     As = A * scale
-    n = As.shape[1]
+    m, n = As.shape
     from scipy.optimize import linprog  # here: a fit read back from the cache does not import it
 
-    res = linprog(As.mean(axis=0), A_ub=-As, b_ub=-np.ones(As.shape[0]), bounds=[(0, None)] * n, method="highs")
-    if res.status != 0:
-        raise BoundViolation(f"no {' + '.join(components)} bound found at tau_G = {tau_g:g} s: {res.message}")
+    rows = np.linspace(0, m - 1, min(LP_START_ROWS, m)).astype(int)
+    rows = np.unique(np.r_[rows, As.argmin(axis=0), [] if start is None else start])
+    rows = rows[rows < m].astype(int)
+    while True:
+        res = linprog(As.mean(axis=0), A_ub=-As[rows], b_ub=-np.ones(rows.size), bounds=[(0, None)] * n, method="highs")
+        if res.status != 0:
+            raise BoundViolation(f"no {' + '.join(components)} bound found at tau_G = {tau_g:g} s: {res.message}")
+        slack = As @ np.maximum(res.x, 0.0) - 1.0
+        slack[rows] = 0.0  # the program's own rows hold to the solver's tolerance (the scaling below makes them exact)
+        broken = np.flatnonzero(slack < -1e-9)
+        if broken.size == 0:
+            break
+        rows = np.union1d(rows, broken[np.argsort(slack[broken])[:LP_ADDED_ROWS]])
     x = np.maximum(res.x, 0.0) * scale
     # raised to meet every constraint, with 1e-12 to spare for the rounding of other ways of evaluating the sum
     S = cols @ x
     x = x * max(1.0, float(np.max(env[keep] / S))) * (1.0 + 1e-12)
-    return x, float((A @ x).mean())
+    return x, float((A @ x).mean()), rows
 
 
 def composite_variance(level: npt.ArrayLike, sigma_g: npt.ArrayLike, lines_var: npt.ArrayLike, dt: float):
@@ -406,9 +435,9 @@ def fit_composite(
     f = np.asarray(f, dtype=float)
     if "fogm" not in components:
         raise ValueError(f"a scan over tau_G needs a FOGM component, not {components}")
-    rows, line_vars = [], []
+    rows, line_vars, active = [], [], None
     for t in np.asarray(tau_grid, dtype=float):
-        x, obj = composite_lp(env, f, dt, float(t), components, lines)
+        x, obj, active = _composite_program(env, f, dt, float(t), components, lines, active)  # from the last tau's
         v = dict(zip(components, x))
         rows.append((float(t), v.get("white", 0.0), np.sqrt(v["fogm"]), np.sqrt(v.get("random_walk", 0.0)), obj))
         line_vars.append(x[len(components) :])
