@@ -71,9 +71,7 @@ def markdown(results: dict, cases: list) -> str:
         "Kalman-check jobs (CPU)": lambda w, t, f: (
             f"{_cell(t, 'verify_batch', 'cpu_s'):.0f} s, {_cell(t, 'verify_batch', 'jobs'):.0f} jobs"
         ),
-        "simulation, validation (wall)": lambda w, t, f: (
-            f"{_cell(t, 'simulate_default_fleet', 'wall_s'):.1f} s, {_cell(t, 'validate_residuals', 'wall_s'):.1f} s"
-        ),
+        "simulation and validation (wall)": lambda w, t, f: f"{_cell(t, 'validate_residuals', 'wall_s'):.1f} s",
         "fit, figures, report (wall)": lambda w, t, f: (
             ", ".join(f"{_cell(t, r, 'wall_s'):.1f}" for r in ("fit_bound", "report_figures", "report")) + " s"
         ),

@@ -10,7 +10,7 @@ from snakemake.logging import logger
 
 from tropobound.config import check_config
 from tropobound.errors import ConfigError
-from tropobound.plan import SYNTHETIC_INPUT, SYNTHETIC_TRUTH, Plan
+from tropobound.plan import Plan
 from tropobound.runs import RunDirectoryError, lock_run_directory, replace_earlier_run, write_record
 
 # Software of every rule (see the file); relative to workflow/rules/.

@@ -1,23 +1,5 @@
-# Input data: the synthetic default fleet, measured zenith delays to residuals, validation.
-
-
-rule simulate_default_fleet:
-    output:
-        data=SYNTHETIC_INPUT,
-        truth=SYNTHETIC_TRUTH,
-    log:
-        "logs/simulate_default_fleet.log",
-    benchmark:
-        "results/benchmarks/simulate_default_fleet.tsv"
-    conda:
-        CONDA_ENV
-    resources:
-        mem_mb=1000,
-        runtime=lambda wc, attempt: int((10 + config["synthetic"]["n_stations"] / 100) * attempt),
-    params:
-        **PLAN.rule_settings("simulate_default_fleet"),
-    script:
-        "../scripts/simulate.py"
+# Input data: measured zenith delays to residuals; validation (which generates the synthetic default fleet
+# first when the run has no input of its own).
 
 
 # Measured delays, scattered (tropobound.stages.gridding): each group of files is parsed by one job,
@@ -136,7 +118,7 @@ rule residuals:
 
 rule validate_residuals:
     input:
-        PLAN.run_input,
+        PLAN.validation_input,
     output:
         **PLAN.validation_outputs(),
     log:

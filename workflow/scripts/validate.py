@@ -1,6 +1,7 @@
 """Validate the residual source against the data contract, one chunk of stations at a time (rule validate_residuals).
 
-The stages read the source itself afterwards, or the validated copy when the rule makes one
+Without an input of the run's own, the embedded synthetic default fleet is generated first (chunk by chunk) and is
+the source. The stages read the source itself afterwards, or the validated copy when the rule makes one
 (`Plan.copies_input`, tropobound.plan).
 """
 
@@ -15,8 +16,24 @@ from tropobound.stages.parallel import THREADS, fan_out
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams
 
+
+def simulate(data: str, truth_path: str, synthetic: dict, log) -> str:
+    """Write the synthetic default fleet (netCDF) and its truth (JSON); return the fleet's path."""
+    from tropobound.synthetic.fleet import truth_to_json, write_fleet
+
+    args = {k: synthetic[k] for k in ("seed", "n_stations", "year", "sample_interval_s", "days")}
+    truth = write_fleet(data, **args)
+    source = "tropobound.synthetic.generate_fleet(seed={seed}, n_stations={n_stations}, year={year})".format(**args)
+    write_text(json.dumps({"generator": source, "stations": truth_to_json(truth)}, indent=1), truth_path)
+    log.info("wrote the synthetic default fleet: %d stations", len(truth))
+    return data
+
+
 with logged(snakemake.log[0]) as log:
-    source = list(snakemake.input) if len(snakemake.input) > 1 else snakemake.input[0]
+    if "synthetic" in snakemake.output.keys():
+        source = simulate(snakemake.output.synthetic, snakemake.output.truth, snakemake.params.synthetic, log)
+    else:
+        source = list(snakemake.input) if len(snakemake.input) > 1 else snakemake.input[0]
     window, validation = snakemake.params.window, snakemake.params.validation
     params = SpectralParams(T1=window["T1_s"], T2=window["T2_s"])
     gaps, warnings = validate_source(

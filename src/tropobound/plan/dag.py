@@ -95,6 +95,12 @@ def _matching(patterns: list[str], key: str) -> list[str]:
     return out
 
 
+def _with_run(path: str) -> str:
+    """``path`` with the ``{run}`` wildcard before its file name (``""`` for the default run: the path itself)."""
+    head, _, name = path.rpartition("/")
+    return f"{head}/{{run}}{name}"
+
+
 def batch_label(b: int) -> str:
     """Return the ``{batch}`` (and ``{group}``) wildcard of job ``b``: five digits."""
     return f"{b:05d}"
@@ -281,9 +287,23 @@ class Plan:
         """Return the residual variable of what the stages read."""
         return "residual" if self.copies_input() else self.source_variable(wildcards)
 
+    def simulates(self) -> bool:
+        """Whether the run's input is the embedded synthetic fleet (no ``residuals`` file, no measured delays)."""
+        return not (self.config["residuals"] or self.from_ztd())
+
+    def validation_input(self, wildcards):
+        """Return what ``validate_residuals``' job reads: the run's input, or nothing (it generates the fleet)."""
+        return [] if self.simulates() else self.run_input(wildcards)
+
     def validation_outputs(self) -> dict[str, str]:
-        """``validate_residuals``' outputs: the gap table, the record of the check, and the copy if one is made."""
+        """``validate_residuals``' outputs: the gap table, the record of the check, and the copy if one is made.
+
+        With the synthetic default fleet, also the fleet and its truth: the job generates them, then checks them
+        (one job, not two one after the other; ``{run}`` is ``""`` there, as Snakemake wants it in every output).
+        """
         out = {"gaps": "results/{run}data/gaps.csv", "record": "results/{run}data/validation.json"}
+        if self.simulates():
+            out |= {"synthetic": _with_run(SYNTHETIC_INPUT), "truth": _with_run(SYNTHETIC_TRUTH)}
         return out | ({"validated_copy": "results/{run}data/residuals.nc"} if self.copies_input() else {})
 
     # batches and resources
@@ -479,7 +499,6 @@ def _chunk_starts(p: Plan) -> list[str]:
 
 #: Each rule's configured params (:meth:`Plan.rule_settings`): values, or functions of a job's wildcards.
 _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
-    "simulate_default_fleet": lambda p: {"synthetic": p.config["synthetic"]},
     "ztd_parse": lambda p: {
         "file_numbers": p.ztd_group_numbers,
         "split_at": _chunk_starts(p),
@@ -488,6 +507,7 @@ _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
     "ztd_grid": lambda p: {"stations": p.batch_members, "screen": p.ztd_batch_screen},
     "ztd_residuals": lambda p: {"grid": p.gpt2w_grid()},
     "validate_residuals": lambda p: {
+        "synthetic": p.config["synthetic"] if p.simulates() else {},
         "variable": p.source_variable,
         "window": p.config["window"],
         "validation": p.config["validation"],
