@@ -51,6 +51,15 @@ def test_the_default_run_and_a_users_file():
     assert default.stations()[:2] == ["S000", "S001"] and not default.copies_input()
     assert default.run_targets("results/")[:2] == ["results/envelope.nc", "results/model/fleet_model.json"]
     assert "results/model/groups.json" in _plan(bound={"groups": {"by": "season"}}).run_targets("results/")
+    # the validation job generates the synthetic fleet it checks: it reads nothing, and writes the fleet too
+    wc = SimpleNamespace(run="")
+    assert default.simulates() and default.validation_input(wc) == []
+    out = default.validation_outputs()
+    assert (out["synthetic"], out["truth"]) == (
+        "resources/{run}default_fleet.nc",
+        "resources/{run}default_fleet.truth.json",
+    )
+    assert default.rule_settings("validate_residuals")["synthetic"] == default.config["synthetic"]
 
 
 @pytest.mark.parametrize(("chunks", "copies"), [({"station": 1}, False), ({"time": 24}, True)])
@@ -67,6 +76,10 @@ def test_an_input_is_copied_only_when_a_station_reads_more_than_a_batch(tmp_path
     assert plan.residual_store(wc) == ("results/data/residuals.nc" if copies else str(path))
     assert plan.batch_members(wc) == plan.stations()[2:]
     assert ("validated_copy" in plan.validation_outputs()) is copies
+    assert (
+        not plan.simulates() and plan.validation_input(wc) == str(path) and "synthetic" not in plan.validation_outputs()
+    )
+    assert plan.rule_settings("validate_residuals")["synthetic"] == {}  # a user's file: no synthetic key reruns it
 
 
 def test_measured_delays_give_one_run_per_model_and_parsing_groups(tmp_path):
