@@ -59,7 +59,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1)
     args = ap.parse_args()
     year, _ = generate_fleet()
-    epochs = int(round(DAYS_BEFORE * 86400 / float(year.attrs["sample_interval_s"])))
+    epochs = DAYS_BEFORE * 86400 // 300  # the default fleet's 5-minute epochs
     updates, fulls = [], []
     for _ in range(args.repeats):
         with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
