@@ -4,7 +4,8 @@ The default fleet (100 stations, 5-minute epochs) is written as a user's residua
 fitted by the README's command (``--config residuals=residuals.nc``). The file then grows by the last 7 days (the
 same path, the whole year) and the same command runs again in the same directory: the *update*, served by that
 run's cache (``results/cache``: a segment whose samples did not change keeps its spectrum and its Kalman drives).
-A fresh directory fits the grown file from scratch: the *full fit*. The two models must be equal.
+A fresh directory fits the grown file from scratch: the *full fit*. The two models are the same to the digits
+that cached segment spectra keep (1e-6: single-precision FFTs, see ``tests/test_stages.py``).
 
 What an update cannot reuse, by the method: every station's segmentation and classification (the change-point
 penalty, the station's correlation time, the fault scan and the instability test all read the whole record), a
@@ -70,15 +71,20 @@ def main() -> None:
             updates.append(snakemake(a))
             write(year, b / "residuals.nc")
             fulls.append(snakemake(b))
-            same = model(a) == model(b)
-            fitted = model(b)
+            updated, fitted = model(a), model(b)
+            differ = max(abs(updated[k] / fitted[k] - 1.0) for k in fitted)
     update, full = statistics.median(updates), statistics.median(fulls)
     print(stamp(__file__))
     print(
         f"100 stations, {DAYS_BEFORE} days fitted, then 7 days appended; median of {args.repeats}: "
         f"update {update:.1f} s, full fit of the grown year {full:.1f} s, ratio {update / full:.2f} (target <= 0.2)"
     )
-    print(f"models equal: {same} (sigma {100 * fitted['sigma_m']:.2f} cm, tau {fitted['tau_s'] / 3600:.2f} h)")
+    print(
+        f"update's model against the full fit's: sigma {100 * updated['sigma_m']:.6f} and "
+        f"{100 * fitted['sigma_m']:.6f} "
+        f"cm, tau {updated['tau_s'] / 3600:.6f} and {fitted['tau_s'] / 3600:.6f} h: relative difference "
+        f"{differ:.1e} (the cached segment spectra's single-precision FFTs, 1e-6 at most)"
+    )
 
 
 if __name__ == "__main__":
