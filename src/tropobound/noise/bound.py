@@ -287,10 +287,18 @@ def composite_lp(
 LP_START_ROWS, LP_ADDED_ROWS = 32, 8
 
 
-def _composite_program(envelope, f, dt: float, tau_g: float, components, lines, start=None):
-    """:func:`composite_lp`, starting from the constraint rows ``start`` (e.g. the previous tau's active set).
+def _composite_program(
+    envelope: npt.ArrayLike,
+    f: npt.ArrayLike,
+    dt: float,
+    tau_g: float,
+    components: tuple[str, ...],
+    lines: tuple[tuple[float, float], ...],
+    start: np.ndarray | None = None,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """:func:`composite_lp`, its constraint generation started from the rows ``start`` too.
 
-    Returns ``x``, the objective and the rows of the last program (to start the next tau from).
+    Returns ``x``, the objective, and the rows that bind at the solution (where the next tau of a scan starts).
     """
     env = np.asarray(envelope, dtype=float)
     f = np.asarray(f, dtype=float)
@@ -302,16 +310,14 @@ def _composite_program(envelope, f, dt: float, tau_g: float, components, lines, 
     m, n = As.shape
     from scipy.optimize import linprog  # here: a fit read back from the cache does not import it
 
-    rows = np.linspace(0, m - 1, min(LP_START_ROWS, m)).astype(int)
-    rows = np.unique(np.r_[rows, As.argmin(axis=0), [] if start is None else start])
-    rows = rows[rows < m].astype(int)
+    spread = np.linspace(0, m - 1, min(LP_START_ROWS, m))
+    rows = np.unique(np.r_[spread, As.argmin(axis=0), [] if start is None else start]).astype(int)
     while True:
         res = linprog(As.mean(axis=0), A_ub=-As[rows], b_ub=-np.ones(rows.size), bounds=[(0, None)] * n, method="highs")
         if res.status != 0:
             raise BoundViolation(f"no {' + '.join(components)} bound found at tau_G = {tau_g:g} s: {res.message}")
         slack = As @ np.maximum(res.x, 0.0) - 1.0
-        slack[rows] = 0.0  # the program's own rows hold to the solver's tolerance (the scaling below makes them exact)
-        broken = np.flatnonzero(slack < -1e-9)
+        broken = np.setdiff1d(np.flatnonzero(slack < -1e-9), rows)  # the program's own rows hold to its tolerance
         if broken.size == 0:
             break
         rows = np.union1d(rows, broken[np.argsort(slack[broken])[:LP_ADDED_ROWS]])
@@ -319,7 +325,7 @@ def _composite_program(envelope, f, dt: float, tau_g: float, components, lines, 
     # raised to meet every constraint, with 1e-12 to spare for the rounding of other ways of evaluating the sum
     S = cols @ x
     x = x * max(1.0, float(np.max(env[keep] / S))) * (1.0 + 1e-12)
-    return x, float((A @ x).mean()), rows
+    return x, float((A @ x).mean()), rows[slack[rows] < 1e-6]
 
 
 def composite_variance(level: npt.ArrayLike, sigma_g: npt.ArrayLike, lines_var: npt.ArrayLike, dt: float):
