@@ -5,7 +5,8 @@ The configuration key ``dask.scheduler`` picks where a stage's tasks run:
 ``"threads"`` (the default)
     Dask's threaded scheduler inside the job, with the job's Snakemake
     ``threads`` as workers (the heavy parts, FFTs and the segment drives,
-    release the GIL).
+    release the GIL); with one thread, the calls one after the other in the
+    job's own thread, as Dask's synchronous scheduler would run them.
 ``"tcp://host:port"`` (any ``distributed`` address)
     The tasks are sent to that scheduler's workers through a
     :class:`distributed.Client` opened for the call and closed after it. On
@@ -20,10 +21,6 @@ import contextlib
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
-
-import dask
-import dask.local
-import dask.threaded
 
 from tropobound.config import check_scheduler
 from tropobound.errors import ConfigError
@@ -79,13 +76,16 @@ def fan_out(
         variable ``TROPOBOUND_DASK_SCHEDULER``, else ``"threads"``.
     """
     scheduler = check_scheduler(scheduler or os.environ.get(SCHEDULER_ENV, THREADS))
+    if scheduler == THREADS and int(threads) <= 1:
+        return [fn(x) for x in items]  # Dask's synchronous scheduler, without Dask's import (0.16 s a job)
+    import dask
+    import dask.threaded
+
     tasks = [dask.delayed(fn)(x) for x in items]
     if not tasks:
         return []
     if scheduler == THREADS:
-        # the schedulers themselves, not their names: a name makes Dask import distributed (0.5 s a job)
-        if int(threads) <= 1:
-            return list(dask.compute(*tasks, scheduler=dask.local.get_sync))
+        # the scheduler itself, not its name: a name makes Dask import distributed (0.5 s a job)
         return list(dask.compute(*tasks, scheduler=dask.threaded.get, num_workers=int(threads)))
     with _client(scheduler) as client:
         return list(dask.compute(*tasks, scheduler=client))
