@@ -1,6 +1,7 @@
 """Tight as well as safe: the calibrated bound on new stations, the price of each step, the filter's criterion."""
 
 import numpy as np
+import pandas as pd
 import pytest
 import test_coverage
 import xarray as xr
@@ -43,6 +44,16 @@ def test_the_filter_criterion_predicts_no_more_than_the_others_and_still_bounds(
         rows["min_predicted_variance"]["tau_s"]
     )
     assert np.all(fit.model.sampled_psd(f, DT) >= env * (1 - 1e-9))
+    # the refined choice is the best of the frontier's continuum: no tau of a dense scan predicts less
+    from tropobound.noise.bound import min_sigma
+    from tropobound.stages.fit import filter_variances
+
+    g = BOUND["tau_grid"]
+    dense = np.geomspace(g["min_s"], g["max_s"], 4000)
+    sigmas = [min_sigma(env, f, DT, float(t)) for t in dense]
+    scan = filter_variances(pd.DataFrame({"tau_s": dense, "sigma_m": sigmas}), DT, BOUND)
+    chosen = filter_variances(pd.DataFrame({"tau_s": [fit.tau], "sigma_m": [fit.sigma]}), DT, BOUND)[0]
+    assert chosen <= scan.min() * (1 + 1e-6)
     white = fit_bound_model(env, f, DT, {**BOUND, "tau_criterion": "min_predicted_variance"}, "fogm_white")
     assert white.criterion == "min_predicted_variance" and np.all(white.model.sampled_psd(f, DT) >= env * (1 - 1e-7))
 

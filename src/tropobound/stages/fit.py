@@ -206,29 +206,38 @@ def filter_variances(frontier: pd.DataFrame, dt: float, bound_cfg: dict) -> np.n
     return mission_variances(models, step, float(flt.get("mission_s", 64800.0)), float(flt.get("sigma_range_m", 0.05)))
 
 
+#: Taus per refinement of :func:`_fogm_for_filter`: a bracket of two grid steps cut into 16.
+REFINE_POINTS = 17
+
+
 def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, taus: np.ndarray) -> FleetFit:
     """Return the FOGM of the frontier whose predicted mission variance (:func:`filter_variances`) is smallest.
 
-    The grid's best point is refined between its neighbours (bounded scalar
-    search in log tau, sigma the smallest bounding one at each tau), and the
-    smallest-sigma point is a candidate too, so the choice never predicts
-    more than ``min_sigma``'s.
+    The grid's best point is refined between its neighbours (sigma the smallest bounding one at each tau): twice,
+    :data:`REFINE_POINTS` taus evenly spaced in log tau whose filters run all at once, the second time between the
+    first's best point's neighbours. The smallest-sigma point is a candidate too, so the choice never predicts more
+    than ``min_sigma``'s.
     """
-    from scipy.optimize import minimize_scalar
-
     from tropobound.noise.bound import min_sigma
 
     scan = fit_fogm(envelope, f, dt, criterion="min_sigma", tau_grid=taus)
     frontier = pd.DataFrame({"tau_s": scan.frontier_tau, "sigma_m": scan.frontier_sigma})
 
-    def variance(tau: float) -> float:
-        point = pd.DataFrame({"tau_s": [tau], "sigma_m": [min_sigma(envelope, f, dt, tau)]})
-        return float(filter_variances(point, dt, bound_cfg)[0])
+    def variances(tau: np.ndarray) -> np.ndarray:
+        points = pd.DataFrame({"tau_s": tau, "sigma_m": [min_sigma(envelope, f, dt, float(t)) for t in tau]})
+        return filter_variances(points, dt, bound_cfg)
 
     i = int(np.argmin(filter_variances(frontier, dt, bound_cfg)))
+    tried = np.array([float(taus[i]), float(scan.tau)])
+    predicted = variances(tried)
     lo, hi = np.log(taus[max(i - 1, 0)]), np.log(taus[min(i + 1, taus.size - 1)])
-    res = minimize_scalar(lambda lt: variance(float(np.exp(lt))), bounds=(lo, hi), method="bounded")
-    best = min((float(np.exp(res.x)), float(taus[i]), scan.tau), key=variance)
+    for _ in range(2):
+        grid = np.exp(np.linspace(lo, hi, REFINE_POINTS))
+        v = variances(grid)
+        k = int(np.argmin(v))
+        tried, predicted = np.r_[tried, grid], np.r_[predicted, v]
+        lo, hi = np.log(grid[max(k - 1, 0)]), np.log(grid[min(k + 1, grid.size - 1)])
+    best = float(tried[int(np.argmin(predicted))])
     fit = fit_fogm(envelope, f, dt, criterion="fixed", tau=best, tau_grid=taus)
     return FleetFit(
         "fogm",
