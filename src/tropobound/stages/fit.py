@@ -11,7 +11,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.noise.bound import CompositeFit, check_bound, fit_composite, fit_fogm, margins_db
+from tropobound.noise.bound import BoundFit, CompositeFit, check_bound, fit_composite, fit_fogm, margins_db
 from tropobound.noise.models import NoiseModel, RandomWalk, SumModel, model_components, scaled
 from tropobound.spectral.envelope import merge_envelopes
 from tropobound.spectral.psd import PSD_CONVENTION
@@ -107,6 +107,22 @@ def _composite(
     return CompositeFit(*values, components=tuple(components))
 
 
+def _fogm_values(envelope: np.ndarray, f: np.ndarray, dt: float, criterion: str, tau, taus: np.ndarray) -> tuple:
+    """:func:`~tropobound.noise.bound.fit_fogm` as plain values, so that :mod:`tropobound.cache` can keep it."""
+    b = fit_fogm(envelope, f, dt, criterion=criterion, tau=tau, tau_grid=taus)
+    return (b.sigma, b.tau, b.criterion, b.min_margin_db, b.margin_frequency, b.frontier_tau, b.frontier_sigma)
+
+
+def _fogm(
+    envelope: np.ndarray, f: np.ndarray, dt: float, criterion: str, tau, taus: np.ndarray, cache_dir: str | None
+) -> BoundFit:
+    """:func:`~tropobound.noise.bound.fit_fogm`, read back from ``cache_dir`` for an envelope fitted before."""
+    from tropobound.cache import memoize
+
+    tau = None if tau is None else float(tau)
+    return BoundFit(*memoize(_fogm_values, cache_dir)(envelope, f, dt, criterion, tau, np.asarray(taus, dtype=float)))
+
+
 def fit_bound_model(
     envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, kind: str, cache_dir: str | None = None
 ) -> FleetFit:
@@ -118,9 +134,8 @@ def fit_bound_model(
     columns: one linear program per tau for the tightest (white level,
     sigma**2) pair, tau chosen by the programs' objective (the mean ratio of
     bound to envelope over the frequency grid), or fixed at ``tau_s`` under
-    ``tau_criterion: fixed``. With ``cache_dir`` the linear programs' result
-    is kept in :mod:`tropobound.cache`, keyed on the envelope: a rerun that
-    leaves the envelope unchanged does not solve them again.
+    ``tau_criterion: fixed``. With ``cache_dir`` the fit (the FOGM's scan, the linear programs) is kept in
+    :mod:`tropobound.cache`, keyed on the envelope: a rerun that leaves the envelope unchanged does not fit it again.
     """
     g = bound_cfg["tau_grid"]
     taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
@@ -128,7 +143,7 @@ def fit_bound_model(
     if kind == "fogm":
         if criterion == "min_predicted_variance":
             return _fogm_for_filter(envelope, f, dt, bound_cfg, taus)
-        fit = fit_fogm(envelope, f, dt, criterion=criterion, tau=bound_cfg.get("tau_s"), tau_grid=taus)
+        fit = _fogm(envelope, f, dt, criterion, bound_cfg.get("tau_s"), taus, cache_dir)
         frontier = pd.DataFrame({"tau_s": fit.frontier_tau, "sigma_m": fit.frontier_sigma})
         return FleetFit(
             kind, fit.model, fit.sigma, fit.tau, 0.0, fit.criterion, fit.min_margin_db, fit.margin_frequency, frontier
