@@ -571,6 +571,33 @@ def segments_table(spectra: list[xr.Dataset]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _envelope_members(spectra: list[xr.Dataset]) -> xr.DataArray | None:
+    """Return the batch's non-fault segment PSDs (``psd_upper`` when present) on ``member x frequency``.
+
+    Labelled by station and segment; None when every segment is a fault. The stations must share one frequency grid.
+    """
+    var = "psd_upper" if "psd_upper" in spectra[0] else "psd"
+    f = spectra[0]["frequency"]
+    rows, stations, segments = [], [], []
+    for ds in spectra:
+        if not np.array_equal(ds["frequency"].values, f.values):
+            raise ValueError(f"station {ds['station'].values} has another frequency grid than the batch's first")
+        keep = ds["in_envelope"].values.astype(bool)
+        if keep.any():
+            rows.append(ds[var].values[keep])
+            stations += [str(ds["station"].values)] * int(keep.sum())
+            segments.append(ds["segment"].values[keep])
+    if not rows:
+        return None
+    return xr.DataArray(
+        np.concatenate(rows),
+        dims=("member", "frequency"),
+        coords={"frequency": f, "station": ("member", stations), "segment": ("member", np.concatenate(segments))},
+        attrs=spectra[0][var].attrs,
+        name=var,
+    )
+
+
 def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
     """Envelope over the non-fault segments of a batch of stations (of ``psd_upper`` when present).
 
@@ -578,15 +605,9 @@ def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
     (station ``""``, segment -1), which any other batch overrides in
     :func:`fleet_envelope`.
     """
-    members = []
-    for ds in spectra:
-        keep = ds["in_envelope"].values.astype(bool)
-        if keep.any():
-            p = ds["psd_upper" if "psd_upper" in ds else "psd"].isel(segment=np.flatnonzero(keep))
-            p = p.assign_coords(station=("segment", [str(ds["station"].values)] * int(keep.sum())))
-            members.append(p.rename(segment="member").assign_coords(segment=("member", p["segment"].values)))
-    if members:
-        out = envelope(xr.concat(members, dim="member", coords="different", compat="equals", join="exact"))
+    members = _envelope_members(spectra)
+    if members is not None:
+        out = envelope(members)
     else:
         f = spectra[0]["frequency"].values
         out = envelope(
@@ -598,7 +619,7 @@ def batch_envelope(spectra: list[xr.Dataset]) -> xr.Dataset:
             ),
             allow_empty=True,
         )
-    if members and "psd_upper" in spectra[0]:  # the paper's envelope too, to price the confidence limits
+    if members is not None and "psd_upper" in spectra[0]:  # the paper's envelope too, to price the confidence limits
         est = [ds["psd"].values[ds["in_envelope"].values.astype(bool)] for ds in spectra]
         out["estimate_envelope"] = (
             "frequency",
