@@ -242,9 +242,10 @@ def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: 
         points = pd.DataFrame({"tau_s": tau, "sigma_m": [min_sigma(envelope, f, dt, float(t)) for t in tau]})
         return filter_variances(points, dt, bound_cfg)
 
-    i = int(np.argmin(filter_variances(frontier, dt, bound_cfg)))
+    on_grid = filter_variances(frontier, dt, bound_cfg)
+    i = int(np.argmin(on_grid))
     tried = np.array([float(taus[i]), float(scan.tau)])
-    predicted = variances(tried)
+    predicted = np.r_[on_grid[i], variances(tried[1:])]  # the grid's best point is predicted already
     lo, hi = np.log(taus[max(i - 1, 0)]), np.log(taus[min(i + 1, taus.size - 1)])
     for _ in range(2):
         grid = np.exp(np.linspace(lo, hi, REFINE_POINTS))
