@@ -1,0 +1,102 @@
+"""Tolerance limits (tropobound.tolerance): order statistics, the noise correction, the GPD tail, by Monte Carlo."""
+
+import numpy as np
+import pytest
+from scipy import special, stats
+
+from tropobound.tolerance import (
+    coverage_at_confidence,
+    deconvolved_scores,
+    mean_excess,
+    order_statistic_rank,
+    score_noise_variance,
+    tail_exceedances,
+    tail_fit,
+    units_needed,
+)
+
+
+@pytest.mark.parametrize(("n", "p", "c"), [(59, 0.95, 0.95), (100, 0.95, 0.95), (100, 0.9, 0.99), (30, 0.8, 0.95)])
+def test_the_rank_is_the_smallest_order_statistic_wilks_allows(n, p, c):
+    k = order_statistic_rank(n, p, c)
+    assert stats.binom.cdf(k - 1, n, p) >= c and (k == 1 or stats.binom.cdf(k - 2, n, p) < c)
+    assert coverage_at_confidence(k, n, c) >= p > coverage_at_confidence(k - 1, n, c)
+
+
+def test_the_95_95_rule_and_what_100_units_support():
+    assert units_needed(0.95, 0.95) == 59 and order_statistic_rank(59, 0.95, 0.95) == 59
+    assert order_statistic_rank(58, 0.95, 0.95) is None and units_needed(0.99, 0.95) == 299
+    assert coverage_at_confidence(100, 100, 0.95) == pytest.approx(0.05 ** (1 / 100))  # 0.970: the largest of 100
+
+
+def test_an_order_statistic_covers_its_level_with_its_confidence_by_monte_carlo():
+    """Uniform units (F(x) = x): the k-th smallest of 100 covers 0.95 in at least 95 % of fleets, and not much more."""
+    rng = np.random.default_rng(3)
+    k = order_statistic_rank(100, 0.95, 0.95)
+    covers = np.sort(rng.random((20000, 100)), axis=1)[:, k - 1] >= 0.95
+    exact = stats.binom.cdf(k - 1, 100, 0.95)
+    assert covers.mean() == pytest.approx(exact, abs=4 * np.sqrt(exact * (1 - exact) / covers.size))
+    assert exact >= 0.95
+
+
+def test_the_noise_correction_restores_the_true_scores_spread():
+    rng = np.random.default_rng(1)
+    t = rng.normal(0.0, 1.0, 4000)
+    s = t + rng.normal(0.0, 0.7, t.size)
+    corrected, kappa = deconvolved_scores(s, np.full(s.size, 0.49))
+    assert kappa == pytest.approx(1 / np.sqrt(1.49), rel=0.03)
+    assert np.std(corrected) == pytest.approx(1.0, rel=0.03) and np.mean(corrected) == pytest.approx(np.mean(s))
+    same, one = deconvolved_scores(s, np.zeros(s.size))
+    assert one == 1.0 and np.array_equal(same, s)
+
+
+@pytest.mark.parametrize("nu", [8.0, 60.0])
+def test_the_score_noise_is_the_chi_square_estimates_log_variance(nu):
+    """One frequency: the score noise is 10 log10(chi2_nu / nu), whose variance is (10 / ln 10)**2 psi'(nu / 2)."""
+    rows, bounds = np.full((3, 1), 2.0), np.ones((3, 1))
+    v = score_noise_variance(rows, bounds, np.full((3, 1), nu), draws=4000)
+    truth = (10 / np.log(10)) ** 2 * special.polygamma(1, nu / 2)
+    np.testing.assert_allclose(v, truth, rtol=0.1)
+    assert np.all(score_noise_variance(rows, bounds, np.full((3, 1), np.inf)) == 0)  # noise-free
+
+
+LAWS = {
+    "exponential": stats.expon(0, 1.5),
+    "normal": stats.norm(0, 2.0),
+    "uniform": stats.uniform(0, 8.0),
+    "bounded gpd": stats.genpareto(-0.3, scale=2.0),
+}
+
+
+@pytest.mark.parametrize("law", list(LAWS))
+def test_the_tail_limit_covers_the_true_quantile_with_its_confidence(law):
+    """100 units, exceedance 1e-3 (beyond any order statistic): the upper limit is under the law's true quantile in
+    at most 5 % of 80 fleets (within two binomial standard errors)."""
+    rng = np.random.default_rng(list(LAWS).index(law))
+    dist, p, fleets = LAWS[law], 1e-3, 80
+    truth = dist.isf(p)
+    misses = [tail_fit(dist.rvs(100, random_state=rng), p, 0.95).upper_db < truth for _ in range(fleets)]
+    assert np.mean(misses) <= 0.05 + 2 * np.sqrt(0.05 * 0.95 / fleets)
+
+
+def test_a_bounded_tail_gets_an_endpoint_and_an_exponential_one_does_not():
+    rng = np.random.default_rng(4)
+    bounded = tail_fit(stats.uniform(0, 8).rvs(400, random_state=rng), 1e-5, 0.95)
+    assert bounded.shape < 0 and bounded.upper_db < 8.0 + 1.5  # near the endpoint, though 1e-5 is far beyond
+    expo = tail_fit(stats.expon(0, 1.5).rvs(400, random_state=rng), 1e-5, 0.95)
+    assert expo.upper_db > stats.expon(0, 1.5).isf(1e-5)  # an exponential tail is extrapolated, not cut
+
+
+def test_the_tail_fit_refuses_too_few_units_and_a_level_inside_the_tail():
+    with pytest.raises(ValueError, match="at least 60 units"):
+        tail_fit(np.arange(59.0), 1e-4, 0.95)
+    with pytest.raises(ValueError, match="not beyond the tail"):
+        tail_fit(np.arange(100.0), 0.3, 0.95)
+    assert tail_exceedances(100, 2.5, 15) == 25 and tail_exceedances(60, 2.5, 15) == 15  # at most a quarter
+    assert tail_exceedances(1000, 2.5, 15) == 80 and tail_exceedances(10000, 2.5, 15) == 250
+
+
+def test_the_mean_excess_of_an_exponential_is_its_scale():
+    x = stats.expon(0, 2.0).rvs(20000, random_state=np.random.default_rng(5))
+    np.testing.assert_allclose(mean_excess(x, np.array([0.5, 1.0, 2.0])), 2.0, rtol=0.05)
+    assert np.isnan(mean_excess(x, np.array([1e9]))[0])
