@@ -76,10 +76,17 @@ bound:
     max_s: 1000000
     n: 200
   # The probability that a new station of the same population (a new year of a fleet station, when
-  # years are held out) lies below the bound at every frequency of the fit: reached by holding each
-  # station out in turn (split-conformal; the paper's bound is the floor). null: the paper's bound.
+  # years are held out) has a true PSD below the bound at every frequency of the fit, held with
+  # `confidence` for the stations fitted: each station held out in turn, its score corrected for its
+  # estimates' noise, then order statistics (Wilks) or, beyond them, a generalized Pareto tail
+  # (e.g. 0.9999). The paper's bound is the floor. null: the paper's bound.
   coverage: 0.95
-  coverage_strict: false   # true: a level the number of stations cannot reach is an error, not a warning
+  confidence: 0.95         # of the statement, for these stations (a tolerance limit: 95/95 by default)
+  coverage_strict: false   # true: a level the stations cannot support is an error, not a warning (from 0.99 always)
+  tail:                    # the tail beyond the order statistics
+    per_sqrt_n: 2.5        # the tail is the 2.5 sqrt(n) largest scores of n (25 of 100), at most a quarter of them
+    min_exceedances: 15    # at least this many above the threshold (a tail fit needs four times as many stations)
+    max_shape: 0.0         # GPD shape bound of the scores in dB: 0, no heavier than exponential (a power-law PSD tail)
   margin_db: 0             # a fixed margin (dB) on top, its price in sigma stated in the model record
   filter:                  # the user's filter, for tau_criterion min_predicted_variance (the worked example)
     interval_s: null       # measurement interval, s (null: the data's)
@@ -135,7 +142,9 @@ imu:                       # static IMU recordings -> white + FOGM + random-walk
   bound:
     tau_grid: {min_s: 0.1, max_s: 100000, n: 50}   # tau_G scanned, one linear program each
     max_lines: 3           # narrow lines tried as terms of their own, kept where they lower the predicted variance; 0: Eq. 26
+    line_tolerance: 0.25   # a line may move by this share of its frequency in a new unit (the recordings' spread widens it)
     coverage: 0.95         # probability a new recording lies below the bound (leave one recording out)
+    confidence: 0.95       # of that statement for the recordings fitted (four support 0.47 at 0.95)
     coverage_strict: false
     lift: spread           # the lift per frequency follows the recordings' spread there; uniform: the same dB everywhere
     margin_db: 0

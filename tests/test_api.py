@@ -76,3 +76,13 @@ def test_the_library_docs_page_runs_as_written(capsys):
         exec(compile(code, "docs/library.md", "exec"), namespace)
     out = capsys.readouterr().out
     assert "fogm" in out and "station S001: infinite value" in out and "gyro_x" in out
+
+
+def test_an_integrity_level_a_small_fleet_cannot_support_is_refused_naming_the_units_it_needs():
+    from tropobound.errors import ConfigError
+    from tropobound.synthetic.fleet import generate_fleet
+
+    ds, _ = generate_fleet(seed=4, n_stations=8, days=20, storm_station=None)
+    window = {"T1_s": 3 * 3600.0, "T2_s": 6 * 3600.0}
+    with pytest.raises(ConfigError, match=r"bound.coverage.*8 units.*needs at least 60.*integrity level is refused"):
+        tropobound.fit_bound(ds, config={"window": window, "bound": {"coverage": 0.9999}})

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import xarray as xr
+from scipy import stats
 
 from tropobound.errors import ConfigError
 from tropobound.noise.models import FOGM, RandomWalk, SumModel, WhiteNoise, scaled
@@ -127,35 +128,62 @@ def test_scores_lift_and_level_reached_on_exact_values():
     f = np.arange(4.0)
     rows = np.array([[1.0, 2.0, 1.0, 0.5], [1.0, 1.0, 3.0, 0.5], [0.5, 1.0, 1.0, 0.25], [1.0, 1.0, 1.0, 1.0]])
     identity = lambda e: (None, e)  # noqa: E731
-    cal = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.6)
+    cal = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.3, confidence=0.75)
     score = {u.unit: u.score_db for u in cal.units}
     # a: alone at f1 (2 over the others' 1); b: alone at f2 (3 over 1); d: alone at f3 (1 over 0.5); c sets nothing
     assert score["a"] == pytest.approx(10 * np.log10(2)) and score["b"] == pytest.approx(10 * np.log10(3))
     assert score["d"] == pytest.approx(10 * np.log10(2)) and score["c"] == pytest.approx(10 * np.log10(0.5 / 1.0))
     assert [u.sets_envelope for u in cal.units] == [True, True, False, True]
-    assert cal.rank == 3 and cal.quantile_db == pytest.approx(10 * np.log10(2))  # ceil(5 * 0.6) = 3rd smallest
-    assert cal.applied_db == cal.quantile_db and cal.reached == pytest.approx(3 / 5) and not cal.warning
-    low = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.2)  # rank 1: c, below 0 dB
-    assert low.quantile_db < 0 and low.applied_db == 0.0 and low.reached == pytest.approx(1 / 5)  # the paper's floor
+    # Wilks: the 3rd of 4 is the first with P(Binom(4, 0.3) <= k - 1) >= 0.75 (0.24, 0.65, 0.92)
+    assert cal.method == "rank" and cal.rank == 3 and cal.quantile_db == pytest.approx(10 * np.log10(2))
+    assert cal.applied_db == cal.quantile_db and not cal.warning and not cal.corrected
+    assert cal.reached == pytest.approx(stats.beta.ppf(0.25, 3, 2)) and cal.reached >= 0.3
+    low = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.1, confidence=0.6)  # rank 1: c
+    assert low.rank == 1 and low.quantile_db < 0 and low.applied_db == 0.0  # the paper's floor
+    assert low.reached == pytest.approx(stats.beta.ppf(0.4, 1, 4))
     table = units_table([cal])
     assert list(table["unit"]) == ["b", "a", "d", "c"] and list(table["covered"]) == [False, True, True, True]
     rec = coverage_record(cal)
-    assert rec["coverage_requested"] == 0.6 and rec["n_units"] == 4 and rec["held_out"] == "station"
-    assert "a new station of the same population lies below the bound at every frequency" in rec["statement"]
+    assert rec["coverage_requested"] == 0.3 and rec["n_units"] == 4 and rec["held_out"] == "station"
+    assert rec["confidence"] == 0.75 and rec["coverage_method"] == "rank" and rec["about"] == "estimated PSD"
+    assert (
+        "a new station of the same population has an estimated PSD below the bound at every frequency"
+        in (rec["statement"])
+    )
+    assert "with 75.0 % confidence" in rec["statement"] and "the 3rd of 4 scores" in rec["statement"]
     assert rec["units_setting_envelope"] == 3 and rec["units_covered"] == 3
 
 
-def test_a_level_four_units_cannot_reach_is_said_or_refused():
+def test_a_level_four_units_cannot_support_is_said_or_refused():
     f = np.arange(3.0)
     rows = np.array([[1.0, 2.0, 1.0], [2.0, 1.0, 1.0], [1.0, 1.0, 2.0], [1.0, 1.0, 1.5]])
     cal = calibrate(rows, list("abcd"), lambda e: (None, e), f, split="station", coverage=0.95)
-    assert cal.rank == 5 and cal.applied_db == pytest.approx(10 * np.log10(2))  # the largest score
-    assert cal.reached == pytest.approx(4 / 5) == cal.reachable
-    assert "cannot be reached with 4 units" in cal.warning and "needs at least 19" in cal.warning
+    assert cal.method == "largest" and cal.applied_db == pytest.approx(10 * np.log10(2))  # the largest score
+    assert cal.reached == pytest.approx(0.05 ** (1 / 4)) == cal.reachable  # 0.473 with 95 % confidence
+    assert "cannot be supported with 0.95 confidence by 4 units" in cal.warning and "needs at least 59" in cal.warning
     with pytest.raises(ConfigError, match="bound.coverage_strict"):
         calibrate(rows, list("abcd"), lambda e: (None, e), f, split="station", coverage=0.95, strict=True)
+    with pytest.raises(ConfigError, match=r"bound.coverage.*needs at least 60.*integrity level is refused"):
+        calibrate(rows, list("abcd"), lambda e: (None, e), f, split="station", coverage=0.9999)
     one = calibrate(rows[:1], ["a"], lambda e: (None, e), f, split="recording", coverage=0.9, key="imu.bound.coverage")
     assert one.applied_db == 0.0 and one.reached == 0.0 and "nothing can be held out" in one.warning
+
+
+def test_an_integrity_level_on_100_units_takes_the_tail_and_states_it():
+    rng = np.random.default_rng(2)
+    nf, n = 60, 100
+    f = np.linspace(0, 0.5 / DT, nf)
+    S = FOGM(0.1, 4 * 3600.0).sampled_psd(f, DT)
+    rows = S[None, :] * 10 ** (rng.normal(0, 1.5, (n, 1)) / 10) * rng.chisquare(200, (n, nf)) / 200
+    dof = np.full(rows.shape, 200.0)
+    cal = calibrate(rows, [str(i) for i in range(n)], _fogm_fit(f), f, split="station", coverage=0.9999, dof=dof)
+    assert cal.method == "tail" and cal.tail is not None and cal.corrected and 0 < cal.kappa < 1
+    assert cal.reached == 0.9999 and cal.applied_db == pytest.approx(max(0.0, cal.tail.upper_db))
+    assert cal.applied_db > max(u.corrected_db for u in cal.units)  # beyond every unit
+    rec = coverage_record(cal)
+    assert rec["tail"]["n_exceedances"] == 25 and rec["exceedance"] == pytest.approx(1e-4)
+    assert "generalized Pareto tail over the 25 largest of 100" in rec["statement"]
+    assert "a true PSD" in rec["statement"] and "99.99 %" in rec["statement"]
 
 
 def test_margin_setting():
@@ -166,24 +194,25 @@ def test_margin_setting():
 
 
 @pytest.mark.parametrize("level", [0.8, 0.9])
-def test_the_lift_covers_new_exchangeable_units_at_the_level_requested(level):
-    """Monte Carlo with known truth: fit and calibrate on 30 units, count new units of the same law under the
-    lifted FOGM bound; the share reached is at least the level less two binomial standard errors."""
+def test_the_lift_covers_new_exchangeable_units_at_the_level_with_its_confidence(level):
+    """Monte Carlo with known truth: fit and calibrate on 30 units; in at least 95 % of such fleets (less two
+    binomial standard errors) the lifted FOGM bound covers at least ``level`` of 2,000 new units of the same law."""
     rng = np.random.default_rng(7)
     nf, n, reps = 120, 30, 40
     f = np.linspace(0, 0.5 / DT, nf)
     S = FOGM(0.1, 4 * 3600.0).sampled_psd(f, DT)
-    covered = []
+    held = []
     for _ in range(reps):
         rows = _curves(rng, n, nf, S)
         cal = calibrate(rows, [str(i) for i in range(n)], _fogm_fit(f), f, split="station", coverage=level)
         model, bound = _fogm_fit(f)(rows.max(axis=0))
         lifted = bound * 10 ** (cal.applied_db / 10)
-        new = _curves(rng, n, nf, S)
-        covered += list((new <= lifted * (1 + 1e-12)).all(axis=1))
-        assert cal.reached >= level
-    reached = np.mean(covered)
-    assert reached >= level - 2 * np.sqrt(level * (1 - level) / len(covered))
+        new = _curves(rng, 2000, nf, S)
+        held.append(
+            np.mean((new <= lifted * (1 + 1e-12)).all(axis=1)) >= level - 2 * np.sqrt(level * (1 - level) / 2000)
+        )
+        assert cal.reached >= level and cal.method == "rank"
+    assert np.mean(held) >= 0.95 - 2 * np.sqrt(0.95 * 0.05 / reps)
 
 
 def test_a_shaped_lift_scores_over_its_shape_and_a_flat_shape_is_the_uniform_lift():
@@ -192,7 +221,7 @@ def test_a_shaped_lift_scores_over_its_shape_and_a_flat_shape_is_the_uniform_lif
     rows = np.array([[1.0, 2.0, 1.0, 0.5], [1.0, 1.0, 3.0, 0.5], [0.5, 1.0, 1.0, 0.25], [1.0, 1.0, 1.0, 1.0]])
     identity = lambda e: (None, e)  # noqa: E731
     w = np.array([1.0, 0.5, 1.0, 0.25])
-    cal = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.6, shape=lambda r: w)
+    cal = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.3, confidence=0.75, shape=lambda r: w)
     score = {u.unit: u.score_db for u in cal.units}
     db2, db3 = 10 * np.log10(2), 10 * np.log10(3)
     assert score["a"] == pytest.approx(db2 / 0.5) and score["b"] == pytest.approx(db3)  # a at f1, b at f2
@@ -200,8 +229,10 @@ def test_a_shaped_lift_scores_over_its_shape_and_a_flat_shape_is_the_uniform_lif
     assert score["c"] == pytest.approx(-db2)  # c sets nothing: its largest (negative) excess over w, at f0
     assert cal.quantile_db == pytest.approx(db2 / 0.5) and np.allclose(cal.lift_db, db2 / 0.5 * w)  # 3rd of 4
     assert coverage_record(cal)["lift_shape"] == "spread" and "shaped by the units' spread" in cal.statement()
-    flat = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.6, shape=lambda r: np.ones(4))
-    plain = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.6)
+    flat = calibrate(
+        rows, list("abcd"), identity, f, split="station", coverage=0.3, confidence=0.75, shape=lambda r: np.ones(4)
+    )
+    plain = calibrate(rows, list("abcd"), identity, f, split="station", coverage=0.3, confidence=0.75)
     assert [u.score_db for u in flat.units] == [u.score_db for u in plain.units] and plain.shape is None
     assert flat.applied_db == plain.applied_db == plain.lift_db
 
@@ -304,9 +335,18 @@ def test_each_recording_held_out_per_channel():
                 attrs={"recording": f"rec{r}"},
             )
         )
-    cals = recording_coverage(specs, lambda e, ff: (None, e), coverage=0.8)
+    cals = recording_coverage(specs, lambda e, ff, c: (None, e), coverage=0.8, confidence=0.55)
     assert list(cals) == ["gyro_x", "accel_x"]
     for c in cals.values():
         assert [u.unit for u in c.units] == [f"rec{r}" for r in range(4)] and c.split == "recording"
         assert all(u.frequency.size == 37 for u in c.units if u.sets_envelope)  # the common bins
-        assert c.rank == 4 and c.reached == pytest.approx(0.8)
+        assert c.rank == 4 and c.reached == pytest.approx(0.45 ** (1 / 4))  # P(Binom(4, 0.8) <= 3) = 0.59
+
+
+def test_uncalibrated_offers_the_papers_bound_and_states_what_it_supports():
+    """``bound.coverage: null``: no lift even where units exceed the bound; the level the paper's bound supports."""
+    f = np.arange(3.0)
+    rows = np.array([[1.0, 2.0, 1.0], [2.0, 1.0, 1.0], [1.0, 1.0, 2.0], [0.5, 0.5, 0.5]])
+    cal = calibrate(rows, list("abcd"), lambda e: (None, e), f, split="station", coverage=None, confidence=0.6)
+    assert cal.method == "none" and cal.applied_db == 0.0 and cal.quantile_db > 0 and not cal.warning
+    assert cal.reached == pytest.approx(stats.beta.ppf(0.4, 1, 4))  # only d lies under the bound fitted without it

@@ -85,8 +85,8 @@ def test_the_readmes_default_model_line_is_what_the_default_fit_gives():
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     m = re.search(
-        r"fleet_model\.json: fogm sigma ([\d.]+) cm, tau ([\d.]+) h; coverage requested 95 %, "
-        r"reached ([\d.]+) % \((\d+) station units",
+        r"fleet_model\.json: fogm sigma ([\d.]+) cm, tau ([\d.]+) h; coverage requested 95.0 %, "
+        r"reached ([\d.]+) % of new stations' true PSDs with 95.0 % confidence \(rank; (\d+) station units",
         readme,
     )
     assert m, "the README's set-up section has no default model line"

@@ -33,7 +33,7 @@ BOUND = {
     "tau_s": None,
     "tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60},
 }
-LEVEL = 0.95
+LEVEL = 0.9  # 40 stations support it with 0.95 confidence (29 do), 6 do not
 POPULATIONS = {
     "dry": {"sigma_range_m": (0.008, 0.015), "tau_range_s": (1800.0, 3600.0)},
     "wet": {"sigma_range_m": (0.04, 0.07), "tau_range_s": (3 * 3600.0, 8 * 3600.0)},
@@ -89,7 +89,8 @@ def test_the_dry_group_gets_a_bound_well_below_the_global_one(fitted):
     assert set(by) == {"global", "dry", "wet"}
     assert by["global"]["sigma_m"] == glob["sigma_m"]
     assert by["dry"]["sigma_m"] <= 0.6 * glob["sigma_m"]
-    assert by["wet"]["sigma_m"] == pytest.approx(glob["sigma_m"], rel=0.05)  # the wet stations set the global one
+    # the wet stations set the global bound; their 40 need their largest score for 0.9 at 0.95 (the 80 the 78th)
+    assert glob["sigma_m"] * 0.95 <= by["wet"]["sigma_m"] <= glob["sigma_m"] * 1.5
     for g in ("dry", "wet"):
         r = by[g]
         assert not r["fallback"] and r["n_units"] == 40 and len(r["stations"]) == 40
@@ -133,7 +134,7 @@ def test_a_group_too_small_for_the_level_says_so_and_takes_the_global_bound(fitt
     )
     for r in rows[1:]:
         assert r["fallback"] and r["sigma_m"] == glob["sigma_m"] and r["tau_s"] == glob["tau_s"]
-        assert "cannot be reached with 6 units" in r["warning"] and "global bound" in r["warning"]
+        assert "cannot be supported with 0.95 confidence by 6 units" in r["warning"] and "global bound" in r["warning"]
         assert r["coverage_reached"] == glob["coverage_reached"]
 
 

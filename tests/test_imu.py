@@ -431,14 +431,16 @@ def test_accelerometers_in_the_wrong_unit_of_gravity_and_a_time_in_ms_are_refuse
 
 @requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu4.rda")
 def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement():
-    """Issue 29 on the four real recordings: Gyro Z's white level within 1.3x the measured angle random walk, each
-    accelerometer's bound at 1 s within 1.5x the measured Allan deviation, and every bound on or above every
-    recording's Allan deviation and Welch upper limit (the defaults: lines and the spread-shaped lift)."""
+    """Issue 29 on the four real recordings, with fixed lines (``line_tolerance: 0``): Gyro Z's white level within
+    1.3x the measured angle random walk, each accelerometer's bound at 1 s within 1.5x the measured Allan deviation,
+    and every bound on or above every recording's Allan deviation and Welch upper limit (lines and the
+    spread-shaped lift). The default tolerance's price is measured in the next test."""
     from tropobound.imu import fit as fit_imu
     from tropobound.noise.allan import avar_white
 
     files = sorted(str(p) for p in ADIS.glob("adis_16405_imu[1-4].rda"))
-    out = fit_imu(files, config={"imu": {"datasheet": "ADIS16405"}}, threads=2)
+    cfg = {"imu": {"datasheet": "ADIS16405", "bound": {"line_tolerance": 0.0}}}
+    out = fit_imu(files, config=cfg, threads=2)
     T = out.spectra[0]["tau"].values
     at_1s = lambda y: float(np.exp(np.interp(0.0, np.log(T), np.log(y))))  # noqa: E731
     dt = out.envelope.attrs["sample_interval_s"]
@@ -453,3 +455,34 @@ def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement():
             assert np.sqrt(avar_white(out.fits[c].level, 1.0)) <= 1.3 * at_1s(measured)
         if c.startswith("Accel"):
             assert at_1s(bound) <= 1.5 * at_1s(measured), (c, at_1s(bound) / at_1s(measured))
+
+
+@requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu4.rda")
+def test_the_adis16405_bound_covers_each_recordings_line_moved_by_its_tolerance():
+    """The defaults (``imu.bound.line_tolerance`` 0.25): for every recording and channel with a line term, the
+    line's bin moved to each neighbouring bin inside the tolerance band, at the level its power has there (power
+    over bin width), lies under the bound; the record states the tolerance and its price against fixed lines."""
+    from tropobound.imu import fit as fit_imu
+    from tropobound.stages.imu import find_lines
+
+    files = sorted(str(p) for p in ADIS.glob("adis_16405_imu[1-4].rda"))
+    out = fit_imu(files, config={"imu": {"datasheet": "ADIS16405"}}, threads=2)
+    f, dt = out.envelope["frequency"].values, out.envelope.attrs["sample_interval_s"]
+    mid = np.sqrt(f[1:] * f[:-1])
+    width = np.r_[mid, f[-1] ** 2 / mid[-1]] - np.r_[f[0] ** 2 / mid[0], mid]
+    moved = 0
+    for c, model in out.models.items():
+        cov = out.coverage[c]
+        if not out.fits[c].lines:
+            continue
+        assert cov["line_tolerance"] >= 0.25 and cov["line_tolerance_price"]["variance_ratio"] > 0
+        bound = model.sampled_psd(f, dt)
+        for s in out.spectra:
+            up = s["psd_upper"].sel(channel=c, frequency=f).values
+            for f0, _ in find_lines(out.envelope["envelope"].sel(channel=c).values, f)[:3]:
+                k = int(np.argmin(np.abs(f - f0)))
+                for j in (k - 1, k + 1):
+                    if abs(f[j] / f[k] - 1) <= 0.25 + (width[k] + width[j]) / (2 * f[k]):
+                        assert bound[j] >= up[k] * width[k] / width[j] * (1 - 1e-9), (c, s.attrs["recording"], f[j])
+                        moved += 1
+    assert moved >= 12  # lines on gyro z and the three accelerometers, four recordings, both neighbours

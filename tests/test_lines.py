@@ -164,3 +164,60 @@ def test_a_filter_designed_with_a_line_predicts_at_least_the_actual_variance(tru
     predicted, actual = _filter_error_variance(design, truth, 300, 4000, seed=1)
     se = actual * np.sqrt(2 / 4000)
     assert (actual <= predicted + 2 * se) if bounded else (actual > predicted + 2 * se), (actual, predicted)
+
+
+def _unit_with_line(f0: float) -> dict:
+    """One accelerometer channel with a narrow line at ``f0`` (Hz) standing well above its white floor."""
+    from tropobound.units import G0
+
+    return {
+        "accel_x": {
+            "kind": "accel",
+            "N": 0.06 / 60,
+            "B": 1e-9,
+            "K": 1e-7,
+            "bias_sd": 0.0,
+            "line": {"sigma": 0.02, "f0": f0, "zeta": 0.005},
+            "gravity": 0.0 * G0,
+        }
+    }
+
+
+def _binned_truth(truth: dict, params, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The true PSD as the IMU spectra see it: on the Welch grid, averaged in the same log bins."""
+    from tropobound.spectral.psd import log_bins
+    from tropobound.synthetic.imu import truth_psd
+
+    f, _ = params.estimate(np.zeros(n), dt)
+    fb, Sb, _ = log_bins(f[1:], truth_psd(truth["accel_x"], f[1:], dt), params.bins_per_decade)
+    return fb, Sb
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 0.25])
+def test_a_line_tolerance_covers_new_units_whose_line_moves_within_it(tolerance):
+    """Four synthetic units show their line within 4 % of 3 Hz; new units have it anywhere in 3 Hz (1 +- 0.22).
+    With a 0.25 tolerance every new unit's true PSD lies under the bound; with fixed lines (0) some do not."""
+    from tropobound.config import settings
+    from tropobound.stages.imu import ImuSpectraParams, bound_channels, spectra
+    from tropobound.synthetic.imu import synthetic_recording
+
+    rate, hours, f0 = 125.0, 0.25, 3.0
+    params = ImuSpectraParams()
+    specs = [
+        spectra(synthetic_recording(f"r{k}", 70 + k, hours, rate, _unit_with_line(f0 * (1 + u))), params)
+        for k, u in enumerate((-0.03, 0.0, 0.02, 0.04))
+    ]
+    cfg = settings({"imu": {"bound": {"line_tolerance": tolerance}}})["imu"]["bound"]
+    env, fits, _, coverage = bound_channels(specs, cfg)
+    assert coverage["accel_x"]["line_tolerance"] == pytest.approx(max(tolerance, 0.04), abs=0.03) or tolerance == 0
+    dt, n = 1.0 / rate, int(hours * 3600 * rate)
+    short = []
+    for u in np.linspace(-0.22, 0.22, 9):
+        fb, truth = _binned_truth(_unit_with_line(f0 * (1 + u)), params, n, dt)
+        bound = fits["accel_x"].model.sampled_psd(fb, dt)
+        short.append(float(np.max(10 * np.log10(truth / bound))))
+    if tolerance:
+        assert max(short) <= 0.0, short
+        assert coverage["accel_x"]["line_tolerance_price"]["max_psd_db"] > 0  # it costs, and says how much
+    else:
+        assert max(short) > 1.0, short  # fixed lines: a unit whose line moved a bin is not covered

@@ -149,11 +149,15 @@ def test_the_run_ends_with_each_models_coverage_claim(tmp_path):
 
     (tmp_path / "mops" / "model").mkdir(parents=True)
     record = {"model": "fogm", "sigma_m": 0.0925, "tau_s": 50040.0, "coverage_requested": 0.95}
-    record |= {"coverage_reached": 5 / 6, "n_units": 5, "held_out": "station", "warnings": ["cannot be reached"]}
+    record |= {"coverage_reached": 0.549, "n_units": 5, "held_out": "station", "warnings": ["cannot be supported"]}
+    record |= {"confidence": 0.95, "coverage_method": "largest"}
     (tmp_path / "mops" / "model" / "fleet_model.json").write_text(json.dumps(record))
     lines = model_summaries(tmp_path)
-    assert "sigma 9.25 cm, tau 13.90 h; coverage requested 95 %, reached 83.3 % (5 station units" in lines[0]
-    assert lines[1] == "  warning: cannot be reached"
+    assert (
+        "sigma 9.25 cm, tau 13.90 h; coverage requested 95.0 %, reached 54.9 % of new stations' true PSDs " in lines[0]
+    )
+    assert "with 95.0 % confidence (largest; 5 station units held out)" in lines[0]
+    assert lines[1] == "  warning: cannot be supported"
 
 
 def test_a_tau_at_the_end_of_its_grid_is_said_with_the_key_to_widen():
@@ -176,7 +180,10 @@ def test_an_imu_tau_at_its_grid_end_is_warned_only_where_the_fogm_is_used():
 
     grid = {"min_s": 0.1, "max_s": 1e5, "n": 50}
     model = {"channels": {"Accel. Y": {"tau_G_s": 0.1, "sigma_G": 0.0}, "Accel. Z": {"tau_G_s": 0.1, "sigma_G": 2e-3}}}
-    cov = {c: {"coverage_reached": 0.8, "n_units": 4, "warning": "", "lift_db": 1.0} for c in model["channels"]}
+    cov = {
+        c: {"coverage_reached": 0.8, "confidence": 0.5, "n_units": 4, "warning": "", "lift_db": 1.0}
+        for c in model["channels"]
+    }
     cov["Accel. Y"]["warning"] = "0.95 cannot be reached"
     attach_coverage(model, cov, 0.95, grid)
     assert model["channels"]["Accel. Y"]["warnings"] == []  # no FOGM term: no tau_G to widen

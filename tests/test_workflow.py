@@ -118,9 +118,12 @@ def test_outputs_follow_the_contract(user_run):
     coverage = json.loads((d / "results/model/coverage.json").read_text())
     assert infl["db"] == infl["calibration_db"] == coverage["applied_db"] >= 0 and infl["margin_db"] == 0
     assert model["coverage_requested"] == 0.95 and model["n_units"] == 5 and model["held_out"] == "station"
-    assert model["coverage_reached"] == coverage["coverage_reached"] == pytest.approx(5 / 6)  # 5 stations: at most
-    assert "cannot be reached with 5 units" in model["warnings"][0]
-    assert "lies below the bound at every frequency" in model["coverage"]["statement"]
+    # 5 stations: their largest score covers 0.05 ** (1 / 5) = 0.549 of new stations with 95 % confidence
+    assert model["coverage_reached"] == coverage["coverage_reached"] == pytest.approx(0.05 ** (1 / 5))
+    assert model["confidence"] == coverage["confidence"] == 0.95 and model["coverage_method"] == "largest"
+    assert "cannot be supported with 0.95 confidence by 5 units" in model["warnings"][0]
+    assert "has a true PSD below the bound at every frequency" in model["coverage"]["statement"]
+    assert coverage["about"] == "true PSD" and 0 < coverage["noise_kept_kappa"] <= 1
     fitted = model["sigma_m"] / 10 ** (infl["db"] / 20)
     assert fitted <= frontier["sigma_m"].min() * (1 + 1e-12)
     assert chosen["sigma_m"].iloc[0] == pytest.approx(fitted, rel=1e-12)
@@ -667,7 +670,7 @@ def test_groups_rerun_only_their_rule_and_reach_the_report(user_run, tmp_path):
     assert [r["name"] for r in rows[1:]] == [b for b in ("-90..0 deg", "0..90 deg") if b in {r["name"] for r in rows}]
     assert sum(len(r["stations"]) for r in rows[1:]) == len(rows[0]["stations"]) == 5
     for r in rows[1:]:  # at most 4 stations a band: 0.95 is out of reach
-        assert r["fallback"] and r["sigma_m"] == glob["sigma_m"] and "cannot be reached" in r["warning"]
+        assert r["fallback"] and r["sigma_m"] == glob["sigma_m"] and "cannot be supported" in r["warning"]
     table = pd.read_csv(d / "results/model/groups.csv")
     assert list(table["name"]) == [r["name"] for r in rows] and table["n_stations"].iloc[0] == 5
     html = (d / "results/report/summary.html").read_text()
@@ -921,3 +924,27 @@ def test_a_users_default_resources_keep_the_per_rule_models(tmp_path, profile):
         assert "mem_mb" in res and "runtime" in res, rule
         assert (users[rule]["mem_mb"], users[rule]["runtime"]) == (res["mem_mb"], res["runtime"]), rule
     assert plain["psd_batch"]["mem_mb"] == "600"  # 400 MB + 4 MB per station-year, 50 stations a job
+
+
+def test_an_integrity_level_on_a_fleet_of_64_states_its_tail_and_draws_its_diagnostics(tmp_path):
+    """``bound.coverage: 0.9999`` on 64 synthetic stations: beyond any order statistic, so the lift is the
+    generalized Pareto tail's upper limit; the model, the CLI line and the report say so, and draw its plots."""
+    from pypdf import PdfReader
+
+    from tropobound.cli import model_summaries
+
+    (tmp_path / "tail.yaml").write_text(
+        "synthetic: {n_stations: 64, days: 60}\nbound: {coverage: 0.9999}\nreport: {closest_stations: 1}\n"
+    )
+    snakemake(tmp_path, "--configfile", str(tmp_path / "tail.yaml"))
+    model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
+    assert model["coverage_method"] == "tail" and model["coverage_reached"] == 0.9999
+    assert model["confidence"] == 0.95 and model["exceedance"] == pytest.approx(1e-4)
+    tail = model["coverage"]["tail"]
+    assert tail["n_exceedances"] == 20 and tail["shape"] <= 0 and tail["upper_db"] >= tail["quantile_db"]
+    assert "99.99 %" in model["coverage"]["statement"] and "generalized Pareto tail" in model["coverage"]["statement"]
+    line = model_summaries(tmp_path / "results")[0]
+    assert "reached 99.99 % of new stations' true PSDs with 95.0 % confidence (tail" in line
+    assert list((tmp_path / "results/report/figures").glob("tail_*.png"))
+    text = "\n".join(p.extract_text() for p in PdfReader(tmp_path / "results/report/report.pdf").pages)
+    assert "Mean excess" in text or "mean excess" in text

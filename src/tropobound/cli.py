@@ -68,24 +68,28 @@ def model_summaries(results: str | Path = "results") -> list[str]:
     """
     import json
 
+    from tropobound.tolerance import percent
+
     lines = []
     root = Path(results)
     for path in sorted([*root.glob("model/fleet_model.json"), *root.glob("*/model/fleet_model.json")]):
         m = json.loads(path.read_text())
         req = m.get("coverage_requested")
-        asked = f"requested {100 * req:g} %" if req else "uncalibrated (bound.coverage null)"
+        asked = f"requested {percent(req)}" if req else "uncalibrated (bound.coverage null)"
         lines.append(
             f"{path}: {m['model']} sigma {100 * m['sigma_m']:.2f} cm, tau {m['tau_s'] / 3600:.2f} h; coverage "
-            f"{asked}, reached {100 * m.get('coverage_reached', 0.0):.1f} % ({m.get('n_units', 0)} "
-            f"{m.get('held_out', 'station')} units held out)"
+            f"{asked}, reached {percent(m.get('coverage_reached', 0.0))} of new stations' true PSDs with "
+            f"{percent(m.get('confidence', 0.95))} confidence ({m.get('coverage_method', 'rank')}; "
+            f"{m.get('n_units', 0)} {m.get('held_out', 'station')} units held out)"
         )
         lines += [f"  warning: {w}" for w in m.get("warnings", [])]
     imu = root / "imu" / "model.json"
     if imu.exists():
         m = json.loads(imu.read_text())
         lines.append(
-            f"{imu}: coverage requested {100 * (m.get('coverage_requested') or 0):g} %, reached "
-            f"{100 * m.get('coverage_reached', 0.0):.1f} % on every channel ({m.get('n_units', 0)} recordings)"
+            f"{imu}: coverage requested {percent(m.get('coverage_requested') or 0)}, reached "
+            f"{percent(m.get('coverage_reached', 0.0))} on every channel with {percent(m.get('confidence', 0.95))} "
+            f"confidence ({m.get('n_units', 0)} recordings)"
         )
         lines += [f"  warning: {w}" for w in m.get("warnings", [])]
     return lines

@@ -6,7 +6,7 @@ import pandas as pd
 
 from tropobound.io.files import write_text
 from tropobound.io.residuals import open_source
-from tropobound.stages.coverage import margin_db_setting, offered_bound_fit
+from tropobound.stages.coverage import TailSettings, margin_db_setting, offered_bound_fit
 from tropobound.stages.groups import fleet_groups, read_unit_envelopes, station_coordinates, station_groups
 from tropobound.stages.runlog import logged
 
@@ -29,6 +29,8 @@ with logged(snakemake.log[0]) as log:
         margin_db=margin_db_setting(snakemake.params.margin_db),
         by_year=snakemake.params.by_year,
         dt=dt,
+        confidence=float(snakemake.params.confidence),
+        tail=TailSettings.from_config(snakemake.params.tail),
     )
     if settings["by"] == "season":
         excluded = sum(int(s.attrs.get("season_pieces_excluded", 0)) for s in summaries)

@@ -149,17 +149,38 @@ properties:
       coverage:
         description: >-
           the probability that a new station of the same population (or a new year of one of the fleet's
-          stations, when years are held out) lies below the bound at every frequency of the fit; reached by
-          leave-one-out split-conformal calibration (the paper's bound is the floor); null: the paper's bound,
-          uncalibrated
+          stations, when years are held out) has a true PSD below the bound at every frequency of the fit, held
+          with bound.confidence (order statistics of the held-out units' noise-corrected scores, or their
+          generalized Pareto tail beyond them, e.g. 0.9999); the paper's bound is the floor; null: the paper's
+          bound, uncalibrated
         type: ["number", "null"]
         exclusiveMinimum: 0
         exclusiveMaximum: 1
         default: 0.95
       coverage_strict:
-        description: "true: a coverage that the number of units held out cannot reach is an error, not a warning"
+        description: >-
+          true: a coverage that the units held out cannot support at bound.confidence is an error, not a warning
+          (from 0.99 it is always an error)
         type: boolean
         default: false
+      confidence:
+        description: >-
+          the confidence of the coverage statement for the units fitted (a tolerance limit: the probability, over
+          the draw of the fleet, that a new unit's true PSD lies under the bound with at least the stated coverage)
+        type: number
+        exclusiveMinimum: 0.5
+        exclusiveMaximum: 1
+        default: 0.95
+      tail:
+        description: >-
+          the generalized Pareto tail of the corrected scores taken for levels the order statistics cannot reach
+        type: object
+        default: {}
+        properties:
+          per_sqrt_n: {type: number, exclusiveMinimum: 0, default: 2.5, description: "the tail is the per_sqrt_n sqrt(n) largest of n scores (at most a quarter of them)"}
+          min_exceedances: {type: integer, minimum: 10, default: 15, description: "the fewest units above the threshold (a tail fit needs four times as many units)"}
+          max_shape: {type: number, minimum: -0.5, maximum: 0.5, default: 0.0, description: "upper bound of the GPD shape of the scores in dB (0: no heavier than exponential, a power-law PSD tail)"}
+        additionalProperties: false
       margin_db:
         description: a fixed margin (dB >= 0) stacked on the calibrated bound; its price in sigma is stated
         type: number
@@ -312,13 +333,28 @@ properties:
             type: integer
             minimum: 0
             default: 3
+          line_tolerance:
+            description: >-
+              the least relative band a spectral line's frequency may move in (a new unit's line anywhere in
+              f0 (1 +- line_tolerance) lies under the bound); the recordings' own spread of each line's peak
+              widens it; 0: lines fixed at the frequencies the recordings show
+            type: number
+            minimum: 0
+            maximum: 0.5
+            default: 0.25
           coverage:
-            description: the probability that a new recording lies below the bound at every bin (leave one recording out, split-conformal); null for none
+            description: the probability that a new recording lies below the bound at every bin (leave one recording out, order statistics at imu.bound.confidence); null for none
             type: ["number", "null"]
             exclusiveMinimum: 0
             exclusiveMaximum: 1
             default: 0.95
           coverage_strict: {type: boolean, default: false}
+          confidence:
+            description: the confidence of the coverage statement for the recordings fitted (as bound.confidence)
+            type: number
+            exclusiveMinimum: 0.5
+            exclusiveMaximum: 1
+            default: 0.95
           lift:
             description: >-
               the calibrated lift's shape over frequency: spread (by how much the recordings differ at each

@@ -419,10 +419,10 @@ class Plan:
     def fit_settings(self) -> dict:
         """Return the ``bound`` keys a fit depends on.
 
-        Not ``margin_db``, which only ``fit_bound`` applies, nor the coverage level, which only the calibration's
-        quantile reads.
+        Not ``margin_db``, which only ``fit_bound`` applies, nor the coverage level, its confidence and tail, which
+        only the calibration's quantile reads.
         """
-        skip = ("margin_db", "coverage", "coverage_strict", "groups")
+        skip = ("margin_db", "coverage", "coverage_strict", "confidence", "tail", "groups")
         return {k: v for k, v in self.config["bound"].items() if k not in skip}
 
     def groups_settings(self) -> dict | None:
@@ -531,6 +531,8 @@ _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
         "groups": p.groups_settings(),
         "bound": p.fit_settings(),
         "level": p.config["bound"]["coverage"],
+        "confidence": p.config["bound"]["confidence"],
+        "tail": p.config["bound"]["tail"],
         "margin_db": p.config["bound"]["margin_db"],
         "by_year": p.config["coverage"]["by_year"],
         "cache": p.cache_dir(),

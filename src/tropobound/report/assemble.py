@@ -23,6 +23,7 @@ from tropobound.report.figures import (
     fig_imu_psd,
     fig_kalman,
     fig_models,
+    fig_tail,
     fig_window,
     fleet_figure_data,
     run_title,
@@ -95,6 +96,7 @@ FIGURE_KINDS = {
     "overview": ("Fleet", "fleet overview and station map"),
     "kalman": ("Kalman check", "predicted against actual variance"),
     "coverage": ("Held-out coverage", "margin of each envelope-setting unit held out"),
+    "tail": ("Held-out coverage", "the tail of the held-out scores: mean excess and QQ plot"),
     "stations": ("Stations", "residuals, segments and faults"),
     "station_psds": ("Stations", "segment PSDs against the bound"),
     "window": ("Method", "Figure 2: the Langel window"),
@@ -452,12 +454,22 @@ def _run_section(rep: _Report, run: RunSummary) -> Card:
     )
     if run.coverage and run.coverage["units_setting_envelope"]:
         rep.add_new(lambda: fig_coverage(run), f"coverage_{tag}", head, COVERAGE_CAPTION, "coverage", tag)
+    if run.coverage and run.coverage.get("tail"):
+        rep.add_new(lambda: fig_tail(run), f"tail_{tag}", head, TAIL_CAPTION, "tail", tag)
     if run.groups:
         _add_groups(rep, run)
     for d in [d for d in run.figures if d["section"] != head]:  # the station pages
         rep.copy(run.figdir, d)
     return _card(run, head)
 
+
+#: The tail diagnostics' caption.
+TAIL_CAPTION = (
+    "The tail that sets the lift: left, the mean excess of the held-out units' corrected scores over each "
+    "threshold (a generalized Pareto tail has it linear beyond the threshold, falling for a bounded one); "
+    "right, the excesses over the threshold against the fitted GPD's quantiles. The lift is the requested "
+    "quantile's largest value in the joint confidence region of the tail's shape and scale (model/coverage.json)."
+)
 
 #: The held-out coverage figure's caption.
 COVERAGE_CAPTION = (

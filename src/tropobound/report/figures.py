@@ -34,6 +34,7 @@ __all__ = [
     "fig_station_psds",
     "fig_kalman",
     "fig_coverage",
+    "fig_tail",
     "fig_models",
     "fig_imu_psd",
     "fig_imu_allan",
@@ -479,6 +480,44 @@ def fig_coverage(run: RunSummary) -> Figure:
     ax.grid(True, which="both", lw=0.3)
     if len(ax.get_lines()) <= 25:
         ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def fig_tail(run: RunSummary) -> Figure:
+    """Return the tail diagnostics of the calibration: the mean-excess plot and the GPD's QQ plot (coverage.json)."""
+    from tropobound.tolerance import mean_excess
+
+    rec = run.coverage
+    tail = rec["tail"]
+    scores = np.asarray(rec["corrected_scores_db"], dtype=float)
+    fig = Figure(figsize=WIDE)
+    me, qq = fig.subplots(1, 2)
+    u = np.sort(scores)[:-3]  # every threshold with at least three scores above it
+    me.plot(u, mean_excess(scores, u), "o-", ms=3, lw=0.8, label="mean excess of the corrected scores")
+    me.axvline(tail["threshold_db"], color="red", ls="--", lw=1, label=f"threshold ({tail['n_exceedances']} above)")
+    me.set_xlabel("threshold u (dB)")
+    me.set_ylabel("mean of score - u over scores > u (dB)")
+    me.set_title("Mean excess: straight and not rising beyond the threshold for a GPD tail", fontsize=8)
+    y = np.asarray(tail["excesses_db"], dtype=float)
+    p = (np.arange(1, y.size + 1) - 0.5) / y.size
+    from scipy.stats import genpareto
+
+    model = genpareto.ppf(p, tail["shape"], scale=tail["scale_db"])
+    qq.plot(model, y, "o", ms=3, label="excesses over the threshold")
+    top = float(max(model.max(), y.max()))
+    qq.plot([0, top], [0, top], "k-", lw=0.8, label="the fitted GPD")
+    qq.set_xlabel(f"GPD quantile (shape {tail['shape']:.2f}, scale {tail['scale_db']:.2f} dB)")
+    qq.set_ylabel("excess (dB)")
+    qq.set_title(
+        f"QQ: 1 - {tail['exceedance']:.3g} quantile {tail['quantile_db']:.2f} dB, upper limit "
+        f"{tail['upper_db']:.2f} dB at {tail['confidence']:g}",
+        fontsize=8,
+    )
+    for ax in (me, qq):
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"Tail of the held-out scores, {run_title(run)}", fontsize=9)
     fig.tight_layout()
     return fig
 

@@ -84,6 +84,8 @@ def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
                     "coverage reached",
                     f"{_level(m['coverage_reached'])} ({m['n_units']} {m['held_out']} units held out)",
                 ),
+                ("confidence of the statement", _level(m.get("confidence"))),
+                ("how the lift was set", str((m.get("coverage") or {}).get("coverage_method_means", ""))),
                 (
                     "lift of the fitted bound (dB)",
                     f"{m['inflation']['db']:.3g} (calibration {m['inflation']['calibration_db']:.3g}, "
@@ -111,7 +113,9 @@ def model_table(run: RunOutputs | RunSummary) -> pd.DataFrame:
 
 
 def _level(p: float | None) -> str:
-    return "none (the paper's bound)" if not p else f"{100 * p:.1f} %"
+    from tropobound.tolerance import percent
+
+    return "none (the paper's bound)" if not p else percent(p)
 
 
 def coverage_statement(m: dict) -> str:
@@ -299,10 +303,22 @@ def imu_channel_table(model: dict) -> pd.DataFrame:
                 "smallest margin (dB)": f"{e['min_margin_db']:.2g}",
                 "lift (dB)": _lift_text(e),
                 "coverage reached": _level(e.get("coverage", {}).get("coverage_reached")),
+                "line tolerance (price)": _tolerance_text(e.get("coverage", {})),
                 "turn-on bias repeatability": "" if rep is None else f"{rep:.3g} {u}",
             }
         )
     return pd.DataFrame(rows)
+
+
+def _tolerance_text(cov: dict) -> str:
+    """Return a channel's line tolerance and its price against fixed lines, or "" without lines."""
+    tol, price = cov.get("line_tolerance", 0.0), cov.get("line_tolerance_price") or {}
+    if not tol:
+        return ""
+    return (
+        f"+-{100 * tol:.0f} % (variance x{price.get('variance_ratio', 1.0):.2f}, PSD up to "
+        f"+{price.get('max_psd_db', 0.0):.1f} dB against fixed lines)"
+    )
 
 
 def _lift_text(entry: dict) -> str:
@@ -347,6 +363,12 @@ def imu_summary_table(model: dict) -> pd.DataFrame:
             ("datasheet", str(model.get("datasheet") or "none")),
             ("coverage requested", _level(model.get("coverage_requested"))),
             ("coverage reached", f"{_level(model.get('coverage_reached'))} ({model.get('n_units', 0)} recordings)"),
+            ("confidence of the statement", _level(model.get("confidence"))),
+            (
+                "line tolerance",
+                "each spectral line covered over its bin widened by the channel's tolerance (imu.bound."
+                "line_tolerance, or the recordings' own spread of the line where larger): see the channel table",
+            ),
             *((f"warning {i}", w) for i, w in enumerate(model.get("warnings", []), 1)),
         ],
         columns=["quantity", "value"],

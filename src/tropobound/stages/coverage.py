@@ -1,15 +1,15 @@
-"""Calibrated coverage: the bound offered reaches a stated probability on units the fit never saw.
+"""Calibrated coverage: the bound offered holds a stated probability, with a stated confidence, on units never seen.
 
 The paper's bound (Eq. 19 on the Eq. 13 estimates, a FOGM above it) touches
 its own envelope by construction; what a filter designer needs is how often
-data it has *not* seen lie under it. ``bound.coverage = c`` states that
-probability: **the probability that a new station of the same population
-(or, when years are held out, a new year of one of the fleet's stations)
-lies below the bound at every frequency of the fit**, "lies below" meaning
-that the envelope of its segments' estimates (what the fit takes) is under
-the bound's PSD at every constraint frequency.
+data it has *not* seen lie under it. ``bound.coverage = p`` with
+``bound.confidence = c`` states that: **with confidence c for the units fitted,
+a new station of the same population (or, when years are held out, a new year
+of one of the fleet's stations) has a true PSD below the bound at every
+frequency of the fit with probability at least p** ("true PSD": its PSD seen
+through the Langel window, what its Eq. 13 estimate estimates).
 
-It is reached by leave-one-out split-conformal calibration (jackknife):
+It is reached in four steps:
 
 1. Units are the fleet's stations, or its station-years when
    ``coverage.by_year`` is set and the record spans two record years
@@ -23,34 +23,36 @@ It is reached by leave-one-out split-conformal calibration (jackknife):
    frequencies where unit ``i`` sets the fleet envelope: only those units
    need a refit, all others are scored against the fleet bound
    (:func:`leave_one_out`).
-3. The offered bound is the fleet bound raised by ``max(0, q)`` dB, with
-   ``q`` the ``k = ceil((n + 1) c)``-th smallest of the ``n`` scores. For
-   exchangeable units the score of a new unit against the fleet bound is
-   then at most ``q`` with probability at least ``k / (n + 1) >= c`` (the
-   rank argument of split-conformal prediction; exact when a larger envelope
-   gives a pointwise larger bound, as for a fixed tau, and measured by
-   ``benchmarks/tightness.py`` for the scanned one). The paper's bound is the
-   floor: a negative ``q`` never shrinks it.
-4. With ``n`` units the highest level the rank can reach is ``n / (n + 1)``.
-   A level beyond it is not silently replaced by a maximum: the largest
-   score is applied, ``coverage_reached`` says ``n / (n + 1)``, and a warning
-   (an error with ``bound.coverage_strict``) says how many units ``c`` needs.
+3. The scores are estimates: their spread holds the units' true differences
+   and the sampling noise of their Eq. 13 estimates. The noise's share is
+   measured by a parametric bootstrap of each unit's score with its
+   estimates' degrees of freedom (``held_out_dof``) and taken out by variance
+   matching (:func:`tropobound.tolerance.deconvolved_scores`), so that the
+   *corrected* scores speak of true PSDs. Rows that are upper confidence
+   limits (``psd.confidence`` > 0, the IMU) carry their noise already and are
+   not corrected.
+4. The lift is the corrected score that covers ``p`` with confidence ``c``:
+   the ``k``-th smallest, Wilks's ``k`` (:func:`tropobound.tolerance.order_statistic_rank`)
+   where the units suffice (59 for 0.95 at 0.95); beyond the order statistics,
+   the upper confidence limit of the ``1 - p`` quantile of a generalized Pareto
+   tail of the largest scores (:func:`tropobound.tolerance.tail_fit`), with at
+   least 60 units; otherwise the largest score, with a warning naming how many
+   units the level needs (an error with ``bound.coverage_strict``, and always
+   from 0.99). The paper's bound is the floor: a negative lift never shrinks it.
 
 **A lift shaped by the units' spread** (``imu.bound.lift: spread``, the IMU
 default). The nested family need not be a uniform raise: with a fixed shape
 ``w(f)`` in ``(0, 1]`` the bound lifted by ``lambda`` is ``B(f) 10**(lambda
 w(f) / 10)``, a unit's score is ``s_i = max_f 10 log10(E_i(f) / B_{-i}(f)) /
-w_{-i}(f)`` (dB of lift where ``w = 1``), and steps 3 and 4 are unchanged
-(the normalised scores of locally weighted conformal prediction: Papadopoulos
-et al. 2008; Lei et al. 2018). :func:`spread_shape` takes ``w`` from how much
-the units differ at each frequency, computed, like the bound, without the
-held-out unit: recordings that differ by drifts of minutes get the lift there
-and not in their common white level. ``w = 1`` everywhere is the uniform lift.
+w_{-i}(f)`` (dB of lift where ``w = 1``), and the steps are unchanged (the
+normalised scores of locally weighted conformal prediction: Papadopoulos et
+al. 2008; Lei et al. 2018). :func:`spread_shape` takes ``w`` from how much the
+units differ at each frequency, computed, like the bound, without the held-out
+unit. ``w = 1`` everywhere is the uniform lift.
 
-``coverage_reached`` is ``#{i : s_i <= applied} / (n + 1)``: the level the
-applied lift guarantees by the same argument. The estimation noise of the
-held-out estimates is in the scores already, so no confidence limit is
-needed on top (``psd.confidence`` stays available and its price is stated).
+``coverage_reached`` is the coverage the applied lift supports with confidence
+``c``: ``Beta(m, n - m + 1)``'s ``1 - c`` quantile for the ``m`` corrected
+scores under it (the requested level where the tail set the lift).
 """
 
 from __future__ import annotations
@@ -67,6 +69,17 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.errors import ConfigError
+from tropobound.tolerance import (
+    MAX_TAIL_SHARE,
+    TailFit,
+    coverage_at_confidence,
+    deconvolved_scores,
+    order_statistic_rank,
+    percent,
+    score_noise_variance,
+    tail_fit,
+    units_needed,
+)
 
 __all__ = [
     "RECORD_YEAR_S",
@@ -79,6 +92,12 @@ __all__ = [
     "constraint_count",
     "constraint_coords",
     "unit_rows",
+    "unit_rows_with_dof",
+    "dofs_by",
+    "covered",
+    "TailSettings",
+    "METHODS",
+    "INTEGRITY_LEVEL",
     "leave_one_out",
     "calibrate_fleet",
     "conformal_rank",
@@ -139,6 +158,11 @@ class HeldOutUnit:
     frequency, bound, held_out, training : numpy.ndarray or None
         For units that set the envelope: Hz, the refitted bound's sampled PSD,
         the unit's envelope and the others' envelope (m2/Hz).
+    true_score_db : float or None
+        The score of the unit's true PSD as the calibration estimates it: the
+        score with the estimation noise's share of the units' spread taken out
+        (:func:`tropobound.tolerance.deconvolved_scores`), dB; None where the
+        scores are not corrected (upper confidence limits, or no degrees of freedom).
     """
 
     split: str
@@ -152,6 +176,12 @@ class HeldOutUnit:
     bound: np.ndarray | None = field(default=None, repr=False)
     held_out: np.ndarray | None = field(default=None, repr=False)
     training: np.ndarray | None = field(default=None, repr=False)
+    true_score_db: float | None = None
+
+    @property
+    def corrected_db(self) -> float:
+        """The score with the estimation noise's share of the spread taken out (the score itself where none is)."""
+        return self.score_db if self.true_score_db is None else self.true_score_db
 
     @property
     def margin_db(self) -> np.ndarray:
@@ -162,8 +192,50 @@ class HeldOutUnit:
 
 
 @dataclass(frozen=True)
+class TailSettings:
+    """``bound.tail``: the generalized Pareto tail beyond the order statistics (:func:`~tropobound.tolerance.tail_fit`).
+
+    Attributes
+    ----------
+    per_sqrt_n : float
+        The tail is the ``per_sqrt_n sqrt(n)`` largest of ``n`` scores (at most a quarter of them).
+    min_exceedances : int
+        The fewest units above the threshold; four times it is the fewest units a tail fit takes.
+    max_shape : float
+        The GPD shape's upper bound (0: a tail in dB no heavier than exponential).
+    """
+
+    per_sqrt_n: float = 2.5
+    min_exceedances: int = 15
+    max_shape: float = 0.0
+
+    @classmethod
+    def from_config(cls, section: dict | None) -> TailSettings:
+        """Read ``bound.tail`` (the schema has filled its defaults; None: these defaults)."""
+        return cls(**section) if section else cls()
+
+    @property
+    def min_units(self) -> int:
+        """The fewest units a tail fit takes: ``min_exceedances`` over the largest share a tail may take."""
+        return int(math.ceil(self.min_exceedances / MAX_TAIL_SHARE - 1e-9))
+
+
+#: Levels from which a claim the units cannot support is an error whatever ``coverage_strict`` says: integrity levels.
+INTEGRITY_LEVEL = 0.99
+
+#: How the lift was set: the method named in the record, the report and the CLI.
+METHODS = {
+    "none": "not calibrated (the paper's bound)",
+    "rank": "order statistics (Wilks): the k-th smallest corrected score",
+    "tail": "a generalized Pareto tail of the corrected scores, its quantile the largest in the joint likelihood "
+    "region",
+    "largest": "the largest corrected score (the level requested cannot be supported by these units)",
+}
+
+
+@dataclass(frozen=True)
 class Calibration:
-    """The calibration of one bound: every unit's score, the rank quantile, the lift applied, the level reached.
+    """The calibration of one bound: every unit's score, the lift, the level it supports and with what confidence.
 
     Attributes
     ----------
@@ -171,20 +243,30 @@ class Calibration:
     requested : float or None
         ``bound.coverage`` (None: not calibrated, the paper's bound).
     rank : int
-        ``k = ceil((n + 1) c)`` (0 when not calibrated or nothing is held out).
+        The order statistic taken (0 when not calibrated, nothing is held out, or the tail set the lift).
     quantile_db : float
-        The ``k``-th smallest score (the largest when ``k > n``), dB.
+        The corrected score (or the tail's upper limit) the method gives, dB.
     applied_db : float
         ``max(0, quantile_db)``: the lift of the fleet bound's PSD, dB.
     reached : float
-        ``#{score <= applied_db} / (n + 1)``.
+        The coverage of a new unit's true PSD the applied lift supports with ``confidence``.
     reachable : float
-        ``n / (n + 1)``: the highest level ``n`` units can support.
+        The highest level the order statistics of these units support with ``confidence`` (the largest score's).
     warning : str
         Why the requested level was not reached (``""`` when it was).
     channel : str
     shape : numpy.ndarray or None
         The lift's shape ``w(f)`` over the fit's frequencies (:func:`spread_shape`); None: uniform.
+    confidence : float
+        ``bound.confidence``: the probability, over the draw of the fitted units, that the statement holds.
+    method : str
+        A key of :data:`METHODS`.
+    kappa : float
+        The share of the scores' spread kept by the noise correction (1: none taken out).
+    corrected : bool
+        Whether the scores were corrected for the estimation noise (the statement is then about true PSDs).
+    tail : TailFit or None
+        The tail fit, where it set the lift.
     """
 
     units: list[HeldOutUnit]
@@ -197,6 +279,11 @@ class Calibration:
     warning: str = ""
     channel: str = ""
     shape: np.ndarray | None = field(default=None, repr=False)
+    confidence: float = 0.95
+    method: str = "none"
+    kappa: float = 1.0
+    corrected: bool = False
+    tail: TailFit | None = field(default=None, repr=False)
 
     @property
     def lift_db(self) -> np.ndarray | float:
@@ -213,18 +300,46 @@ class Calibration:
         """What the units are (a key of :data:`SPLITS`; ``"station"`` when there is none)."""
         return self.units[0].split if self.units else "station"
 
+    @property
+    def exceedance(self) -> float:
+        """``1 - reached``: the probability a new unit's PSD lies above the bound somewhere, as stated."""
+        return 1.0 - self.reached
+
     def statement(self) -> str:
-        """Return the coverage claim in words."""
+        """Return the coverage claim in words: the level, about which quantity, and with what confidence."""
         what = _UNITS[self.split][1]
-        level = f"at least {100 * self.reached:.1f} %"
-        asked = f"requested {100 * self.requested:g} %" if self.requested else "not calibrated (bound.coverage null)"
+        quantity = "a true PSD" if self.corrected else "an estimated PSD"
+        level = f"at least {percent(self.reached)}, with {percent(self.confidence)} confidence for these units"
+        asked = f"requested {percent(self.requested)}" if self.requested else "not calibrated (bound.coverage null)"
         lift = f"lift {self.applied_db:.2f} dB"
         if self.shape is not None:
             lift = f"lift {np.min(self.lift_db):.2f} to {self.applied_db:.2f} dB, shaped by the units' spread"
+        how = self._how()
         return (
-            f"The probability that {what} lies below the bound at every frequency of the fit is {level} "
-            f"({asked}; {self.n_units} units held out one at a time, {lift})."
+            f"The probability that {what} has {quantity} below the bound at every frequency of the fit is {level} "
+            f"({asked}; {self.n_units} units held out one at a time; {how}; {lift})."
         )
+
+    def _how(self) -> str:
+        noise = f"the estimation noise taken out (kappa {self.kappa:.2f})" if self.corrected else "scores as estimated"
+        if self.method == "rank":
+            return f"order statistics: the {_ordinal(self.rank)} of {self.n_units} scores, {noise}"
+        if self.method == "tail" and self.tail is not None:
+            t = self.tail
+            return (
+                f"a generalized Pareto tail over the {t.n_exceedances} largest of {t.n_units} scores (shape "
+                f"{t.shape:.2f}, at most {t.max_shape:g}), its 1 - {t.exceedance:.3g} quantile the largest in the "
+                f"joint {percent(t.confidence)} likelihood region of shape and scale, {noise}"
+            )
+        if self.method == "largest":
+            return f"the largest score (the level requested cannot be supported), {noise}"
+        return noise
+
+
+def _ordinal(k: int) -> str:
+    """Write ``k`` as an ordinal: 1st, 2nd, 3rd, 4th, ..., 11th, 12th, 13th, 21st."""
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
 
 
 def record_years(start: np.ndarray, end: np.ndarray, t0: np.datetime64) -> np.ndarray:
@@ -250,7 +365,8 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
     -------
     xarray.Dataset
         ``held_out_envelope`` (m2/Hz) on ``(station, record_year, constraint)``,
-        ``-inf`` where a station has no segment in a year.
+        ``-inf`` where a station has no segment in a year, and ``held_out_dof``:
+        the degrees of freedom of the estimate that sets it (:func:`dofs_by`).
     """
     years_of = []
     for ds in spectra:
@@ -268,7 +384,16 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
                     "units": "m2 Hz-1",
                     "long_name": "envelope of the station's non-fault segments of the record year (as the fit takes)",
                 },
-            )
+            ),
+            "held_out_dof": (
+                ("station", "record_year", "constraint"),
+                dofs_by(spectra, years_of, years),
+                {
+                    "units": "1",
+                    "long_name": "equivalent degrees of freedom of the estimate setting held_out_envelope (inf: taken "
+                    "as noise-free, the unstable periodogram bins and upper confidence limits)",
+                },
+            ),
         },
         coords={
             "station": ("station", np.array([str(d["station"].values) for d in spectra], dtype=object)),
@@ -320,6 +445,48 @@ def envelopes_by(spectra: Sequence[xr.Dataset], labels: Sequence[np.ndarray], va
     return env
 
 
+def _constraint_dof(ds: xr.Dataset, keep: np.ndarray) -> np.ndarray:
+    """Return the kept segments' degrees of freedom on the constraints: Eq. 13's (halved at the ends), then inf.
+
+    ``inf`` (taken as noise-free) for upper confidence limits (``psd.confidence`` > 0, which carry their own noise)
+    and for the unstable periodogram bins (the correction then takes out less spread: the safe side).
+    """
+    from tropobound.spectral.confidence import segment_dof
+
+    width = constraint_count(ds)
+    if "psd_upper" in ds:
+        return np.full((int(keep.sum()), width), np.inf)
+    f = ds["frequency"].values
+    attrs = ds.attrs
+    _, per_f = segment_dof(
+        ds["n_pairs"].values[keep],
+        f,
+        float(attrs["sample_interval_s"]),
+        float(attrs["window_T1_s"]),
+        float(attrs["window_T2_s"]),
+    )
+    return np.concatenate([per_f, np.full((per_f.shape[0], width - f.size), np.inf)], axis=1)
+
+
+def dofs_by(spectra: Sequence[xr.Dataset], labels: Sequence[np.ndarray], values: np.ndarray) -> np.ndarray:
+    """Per station and label value, the degrees of freedom of the segment that sets :func:`envelopes_by` there.
+
+    ``(station, value, constraint)``; ``inf`` where no segment has the label or the constraint is noise-free.
+    """
+    out = np.full((len(spectra), len(values), constraint_count(spectra[0])), np.inf)
+    for i, (ds, lab) in enumerate(zip(spectra, labels)):
+        keep = ds["in_envelope"].values.astype(bool)
+        if not keep.any():
+            continue
+        p, nu = _constraint_values(ds, keep), _constraint_dof(ds, keep)
+        for j, v in enumerate(values):
+            sel = np.asarray(lab) == v
+            if sel.any():
+                top = np.argmax(p[sel], axis=0)
+                out[i, j] = nu[sel][top, np.arange(p.shape[1])]
+    return out
+
+
 def constraint_coords(ds: xr.Dataset) -> dict:
     """Return the ``constraint`` axis's coordinates of a station's spectra: the Eq. 13 grid, then the unstable bins."""
     f = ds["frequency"].values
@@ -356,22 +523,39 @@ def unit_rows(held_out: Sequence[xr.Dataset], by_year: bool) -> tuple[str, list[
     rows : numpy.ndarray
         ``(n_units, n_constraints)`` envelopes, m2/Hz.
     """
+    split, labels, years, rows, _ = unit_rows_with_dof(held_out, by_year)
+    return split, labels, years, rows
+
+
+def unit_rows_with_dof(
+    held_out: Sequence[xr.Dataset], by_year: bool
+) -> tuple[str, list[str], np.ndarray, np.ndarray, np.ndarray | None]:
+    """:func:`unit_rows` and, where the summaries have ``held_out_dof``, each row's degrees of freedom (else None).
+
+    A station unit's degrees of freedom at a constraint are those of its record year that sets its envelope there.
+    """
     all_years = sorted({int(y) for h in held_out for y in h["record_year"].values if _has_data(h, int(y))})
     split = "station_year" if by_year and len(all_years) > 1 else "station"
-    labels, years, rows = [], [], []
+    with_dof = all("held_out_dof" in h for h in held_out)
+    labels, years, rows, dofs = [], [], [], []
     for h in held_out:
         env = h["held_out_envelope"].values
+        nu = h["held_out_dof"].values if with_dof else np.full(env.shape, np.inf)
         for i, s in enumerate(h["station"].values):
-            parts = [(int(y), env[i, j]) for j, y in enumerate(h["record_year"].values)]
+            parts = [(int(y), env[i, j], nu[i, j]) for j, y in enumerate(h["record_year"].values)]
             if split == "station":
-                parts = [(-1, env[i].max(axis=0))]
-            for y, e in parts:
+                top = np.argmax(env[i], axis=0)
+                cols = np.arange(env.shape[-1])
+                parts = [(-1, env[i][top, cols], nu[i][top, cols])]
+            for y, e, d in parts:
                 if np.any(e > -np.inf):
                     labels.append(str(s))
                     years.append(y)
                     rows.append(e)
+                    dofs.append(d)
     width = held_out[0].sizes["constraint"] if held_out else 0
-    return split, labels, np.asarray(years, np.int32), np.stack(rows) if rows else np.zeros((0, width))
+    stack = lambda a: np.stack(a) if a else np.zeros((0, width))  # noqa: E731
+    return split, labels, np.asarray(years, np.int32), stack(rows), stack(dofs) if with_dof else None
 
 
 def _has_data(h: xr.Dataset, year: int) -> bool:
@@ -482,8 +666,11 @@ def calibrate(
     channel: str = "",
     key: str = "bound.coverage",
     shape: Callable[[np.ndarray], np.ndarray | None] | None = None,
+    confidence: float = 0.95,
+    dof: np.ndarray | None = None,
+    tail: TailSettings | None = None,
 ) -> Calibration:
-    """Score every unit against the bound fitted without it and take the conformal lift (module docstring).
+    """Score every unit against the bound fitted without it and take the lift for ``coverage`` at ``confidence``.
 
     Parameters
     ----------
@@ -500,7 +687,8 @@ def calibrate(
     coverage : float or None
         The level requested; None: scores only, no lift (the paper's bound).
     strict : bool
-        Raise :class:`~tropobound.errors.ConfigError` when the level cannot be reached.
+        Raise :class:`~tropobound.errors.ConfigError` when the level cannot be supported (always, from
+        :data:`INTEGRITY_LEVEL`).
     years : sequence of int, optional
         The record year of each station-year unit.
     channel : str
@@ -510,28 +698,44 @@ def calibrate(
     shape : callable, optional
         ``rows -> w(f) or None`` (:func:`spread_shape`): the lift's shape, computed for each unit from the
         others' rows and for the offered bound from all; None: the uniform lift.
+    confidence : float
+        ``bound.confidence``: of the tolerance statement (module :mod:`tropobound.tolerance`).
+    dof : numpy.ndarray, optional
+        The rows' estimates' degrees of freedom (same shape; ``inf`` where noise-free): the scores are then
+        corrected for the estimation noise (:func:`~tropobound.tolerance.deconvolved_scores`). None: the rows
+        are taken as they are (upper confidence limits, which carry their own noise).
+    tail : TailSettings, optional
+        ``bound.tail``; None: its defaults.
     """
     n = rows.shape[0]
     years = list(years) if years is not None else [-1] * n
     full, others = leave_one_out(rows)
     units: list[HeldOutUnit] = []
     full_shape, shapes = _shapes(rows, shape)
+    kappa, corrected = 1.0, None
     if n >= 2:
         _, full_bound = fit(np.maximum(full, 0.0))
         bounds = np.broadcast_to(full_bound, rows.shape).copy()
         for i, env in others.items():
             bounds[i] = fit(np.maximum(env, 0.0))[1]
         score, worst = _scores(rows, bounds, frequency, shapes)
-        for i in range(n):
-            refit = i in others
-            detail = (frequency, bounds[i], rows[i], others[i]) if refit else (None, None, None, None)
-            units.append(
-                HeldOutUnit(
-                    split, str(labels[i]), int(years[i]), float(score[i]), float(worst[i]), refit, channel, *detail
-                )
-            )
-    cal = _lift(units, coverage, strict, channel, key)
-    return dataclasses.replace(cal, shape=full_shape) if shapes is not None else cal
+        if dof is not None:
+            corrected, kappa = deconvolved_scores(score, score_noise_variance(rows, bounds, dof, shapes))
+        context = (split, labels, years, channel, frequency, rows, bounds, others)
+        units = [_unit(i, context, score, worst, corrected) for i in range(n)]
+    cal = _lift(units, coverage, strict, channel, key, confidence, tail or TailSettings())
+    return dataclasses.replace(cal, shape=full_shape, kappa=kappa, corrected=corrected is not None)
+
+
+def _unit(i: int, context: tuple, score: np.ndarray, worst: np.ndarray, corrected: np.ndarray | None) -> HeldOutUnit:
+    """Return unit ``i``'s record: its score, where, and (for a unit that sets the envelope) its refit's curves."""
+    split, labels, years, channel, frequency, rows, bounds, others = context
+    refit = i in others
+    detail = (frequency, bounds[i], rows[i], others[i]) if refit else (None, None, None, None)
+    true = None if corrected is None else float(corrected[i])
+    return HeldOutUnit(
+        split, str(labels[i]), int(years[i]), float(score[i]), float(worst[i]), refit, channel, *detail, true
+    )
 
 
 def _shapes(rows: np.ndarray, shape) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -544,34 +748,84 @@ def _shapes(rows: np.ndarray, shape) -> tuple[np.ndarray | None, np.ndarray | No
     return full, np.stack([ones if w is None else w for w in each])
 
 
-def _lift(units: list[HeldOutUnit], coverage: float | None, strict: bool, channel: str, key: str) -> Calibration:
-    """Return the rank quantile of the scores, the lift it asks for (floored at 0 dB) and the level it reaches."""
+def covered(score_db: float | np.ndarray, applied_db: float) -> bool | np.ndarray:
+    """Whether a (corrected) score lies under the applied lift: the one rule every count of covered units uses."""
+    return np.asarray(score_db) <= applied_db + 1e-12
+
+
+def _lift(
+    units: list[HeldOutUnit],
+    coverage: float | None,
+    strict: bool,
+    channel: str,
+    key: str,
+    confidence: float,
+    tail: TailSettings,
+) -> Calibration:
+    """Return the lift for ``coverage`` at ``confidence`` from the corrected scores, and the level it supports.
+
+    Order statistics where they reach the level (:func:`~tropobound.tolerance.order_statistic_rank`), else a
+    generalized Pareto tail when there are units enough for one, else the largest score with a warning (an
+    error with ``strict`` or from :data:`INTEGRITY_LEVEL`) naming how many units the level needs.
+    """
     n = len(units)
-    scores = np.sort([u.score_db for u in units])
-    reachable = n / (n + 1) if n >= 2 else 0.0
+    scores = np.sort([u.corrected_db for u in units])
     where = f" ({channel})" if channel else ""
+    base = {"units": units, "requested": coverage, "channel": channel, "confidence": float(confidence)}
     if n < 2:
         warning = (
             f"{key}{where}: {n} unit(s), nothing can be held out; the paper's bound is offered uncalibrated"
             if coverage
             else ""
         )
-        return _checked(Calibration(units, coverage, 0, 0.0, 0.0, 0.0, reachable, warning, channel), strict, key)
+        return _checked(
+            Calibration(**base, rank=0, quantile_db=0.0, applied_db=0.0, reached=0.0, reachable=0.0, warning=warning),
+            strict,
+            key,
+        )
+    reachable = coverage_at_confidence(n, n, confidence)
+    rank, tail_fit_, warning = 0, None, ""
     if not coverage:
-        applied, rank, q, warning = 0.0, 0, float(np.max(scores)), ""
+        method, q = "none", float(scores[-1])
+    elif (k := order_statistic_rank(n, coverage, confidence)) is not None:
+        method, rank, q = "rank", k, float(scores[k - 1])
+    elif n >= tail.min_units:
+        tail_fit_ = tail_fit(
+            scores,
+            1.0 - coverage,
+            confidence,
+            per_sqrt_n=tail.per_sqrt_n,
+            min_exceedances=tail.min_exceedances,
+            max_shape=tail.max_shape,
+        )
+        method, q = "tail", tail_fit_.upper_db
     else:
-        rank = conformal_rank(n, coverage)
-        q = float(scores[min(rank, n) - 1])
-        applied = max(0.0, q)
-        warning = ""
-        if rank > n:
-            need = math.ceil(coverage / (1 - coverage) - 1e-9) if coverage < 1 else n + 1
-            warning = (
-                f"{key}{where} = {coverage:g} cannot be reached with {n} units held out (the highest is "
-                f"{n}/{n + 1} = {reachable:.3f}; {coverage:g} needs at least {need}): the largest score is applied"
-            )
-    reached = float(np.sum(scores <= applied + 1e-12)) / (n + 1)
-    return _checked(Calibration(units, coverage, rank, q, applied, reached, reachable, warning, channel), strict, key)
+        need = min(units_needed(coverage, confidence), tail.min_units)
+        warning = (
+            f"{key}{where} = {coverage:g} cannot be supported with {confidence:g} confidence by {n} units held out "
+            f"(the largest of them supports {reachable:.3f}; {coverage:g} needs at least {need}: "
+            f"{units_needed(coverage, confidence)} for order statistics, {tail.min_units} for a tail fit): "
+            "the largest score is applied"
+        )
+        if coverage >= INTEGRITY_LEVEL:
+            raise ConfigError(key, warning.replace("the largest score is applied", "an integrity level is refused"))
+        method, rank, q = "largest", n, float(scores[-1])
+    applied = max(0.0, q) if method != "none" else 0.0
+    reached = coverage_at_confidence(int(np.sum(covered(scores, applied))), n, confidence)
+    if method == "tail":
+        reached = max(reached, float(coverage))
+    cal = Calibration(
+        **base,
+        rank=rank,
+        quantile_db=q,
+        applied_db=applied,
+        reached=reached,
+        reachable=reachable,
+        warning=warning,
+        method=method,
+        tail=tail_fit_,
+    )
+    return _checked(cal, strict, key)
 
 
 def _checked(cal: Calibration, strict: bool, key: str) -> Calibration:
@@ -607,15 +861,18 @@ def _summary(item: str | os.PathLike | xr.Dataset, lazy: bool = False):
     return xr.open_dataset(item, engine="netcdf4") if lazy else xr.load_dataset(item, engine="netcdf4")
 
 
-def read_summary_variable(items: Sequence[str | os.PathLike | xr.Dataset], var: str) -> list[xr.Dataset]:
-    """Read ``var``, with its coordinates, from each PSD batch summary, one file open at a time.
+def read_summary_variable(
+    items: Sequence[str | os.PathLike | xr.Dataset], var: str | Sequence[str]
+) -> list[xr.Dataset]:
+    """Read ``var`` (a name, or names of which those present), with its coordinates, from each PSD batch summary.
 
-    A summary is a file or a dataset in memory; its other variables are never read.
+    One file open at a time; a summary is a file or a dataset in memory; its other variables are never read.
     """
+    names = [var] if isinstance(var, str) else list(var)
     out = []
     for item in items:
         with _summary(item, lazy=True) as sm:
-            out.append(sm[[var]].load())
+            out.append(sm[[v for v in names if v in sm or v == names[0]]].load())
     return out
 
 
@@ -626,6 +883,8 @@ def fleet_coverage(
     coverage: float | None,
     by_year: bool = True,
     strict: bool = False,
+    confidence: float = 0.95,
+    tail: TailSettings | None = None,
 ) -> Calibration:
     """Return the fleet's calibration from the PSD batches' summaries (stations, or station-years; module docstring).
 
@@ -637,15 +896,27 @@ def fleet_coverage(
     fit : callable
         ``envelope -> (model, sampled bound PSD)`` on the constraints
         (``constraint_frequency`` of the summaries).
-    coverage, by_year, strict
-        ``bound.coverage``, ``coverage.by_year``, ``bound.coverage_strict``.
+    coverage, by_year, strict, confidence, tail
+        ``bound.coverage``, ``coverage.by_year``, ``bound.coverage_strict``, ``bound.confidence``, ``bound.tail``.
     """
-    parts = read_summary_variable(summary_files, "held_out_envelope")
+    parts = read_summary_variable(summary_files, ["held_out_envelope", "held_out_dof"])
     if not parts:
         raise ValueError("no PSD batch summary to take held-out envelopes from")
     f = parts[0]["constraint_frequency"].values
-    split, labels, years, rows = unit_rows(parts, by_year)
-    return calibrate(rows, labels, fit, f, split=split, coverage=coverage, strict=strict, years=years)
+    split, labels, years, rows, dof = unit_rows_with_dof(parts, by_year)
+    return calibrate(
+        rows,
+        labels,
+        fit,
+        f,
+        split=split,
+        coverage=coverage,
+        strict=strict,
+        years=years,
+        confidence=confidence,
+        dof=dof,
+        tail=tail,
+    )
 
 
 def calibrate_fleet(
@@ -685,19 +956,21 @@ def calibrate_fleet(
         coverage=bound_cfg["coverage"],
         by_year=by_year,
         strict=bool(bound_cfg["coverage_strict"]),
+        confidence=float(bound_cfg["confidence"]),
+        tail=TailSettings.from_config(bound_cfg["tail"]),
     )
 
 
 def recording_coverage(
-    specs: Sequence[xr.Dataset], fit, *, coverage: float | None, strict: bool = False, shape=None
+    specs: Sequence[xr.Dataset], fit, *, coverage: float | None, strict: bool = False, shape=None, confidence: float
 ) -> dict[str, Calibration]:
     """Per IMU channel, the calibration over recordings (each one's upper confidence limits, as the fit takes).
 
     ``specs`` are the recordings' spectra (``psd_upper`` on ``channel,
     frequency``), compared on the bins every recording has (as
     :func:`~tropobound.stages.imu.channel_envelope` takes them); ``fit`` is
-    ``(envelope, frequency) -> (model, sampled bound PSD)``; ``shape`` as
-    :func:`calibrate` takes it.
+    ``(envelope, frequency, channel) -> (model, sampled bound PSD)``; ``shape`` and ``confidence`` as
+    :func:`calibrate` takes them. The rows are upper confidence limits, so the scores are not corrected.
     """
     common = specs[0]["frequency"].values
     for s in specs[1:]:
@@ -708,7 +981,7 @@ def recording_coverage(
         str(c): calibrate(
             stack[:, i, :],
             names,
-            lambda e: fit(e, common),
+            lambda e, c=str(c): fit(e, common, c),
             common,
             split="recording",
             coverage=coverage,
@@ -716,6 +989,7 @@ def recording_coverage(
             channel=str(c),
             key="imu.bound.coverage",
             shape=shape,
+            confidence=confidence,
         )
         for i, c in enumerate(specs[0]["channel"].values)
     }
@@ -759,12 +1033,14 @@ def units_table(cals: Sequence[Calibration]) -> pd.DataFrame:
             "score_db": u.score_db,
             "worst_frequency_hz": u.worst_frequency,
             "sets_envelope": u.sets_envelope,
-            "covered": u.score_db <= cal.applied_db + 1e-12,
+            "true_score_db": u.corrected_db,
+            "covered": bool(covered(u.corrected_db, cal.applied_db)),
         }
         for cal in cals
         for u in cal.units
     ]
-    columns = ["split", "unit", "record_year", "score_db", "worst_frequency_hz", "sets_envelope", "covered"]
+    columns = ["split", "unit", "record_year", "score_db", "worst_frequency_hz", "sets_envelope", "true_score_db"]
+    columns += ["covered"]
     return pd.DataFrame(rows, columns=None if rows else columns).sort_values("score_db", ascending=False)
 
 
@@ -785,29 +1061,43 @@ def _unit_summary(u: HeldOutUnit) -> dict:
 
 def coverage_record(cal: Calibration) -> dict:
     """``coverage.json``: the coverage statement, the calibration's numbers, and the envelope-setting units."""
-    scores = np.array([u.score_db for u in cal.units])
+    scores = np.array([u.corrected_db for u in cal.units])
     q = [0.0, 0.5, 0.9, 0.95, 0.99, 1.0]
     return {
         "statement": cal.statement(),
         "coverage_requested": cal.requested,
         "coverage_reached": cal.reached,
+        "exceedance": cal.exceedance,
+        "confidence": cal.confidence,
+        "about": "true PSD" if cal.corrected else "estimated PSD",
         "coverage_reachable": cal.reachable,
+        "coverage_method": cal.method,
+        "coverage_method_means": METHODS[cal.method],
         "n_units": cal.n_units,
         "held_out": cal.split,
         "held_out_means": SPLITS[cal.split],
         "rank": cal.rank,
         "quantile_db": cal.quantile_db,
         "applied_db": cal.applied_db,
+        "noise_kept_kappa": cal.kappa,
+        "tail": cal.tail.record() if cal.tail is not None else None,
         "lift_shape": "uniform" if cal.shape is None else "spread",
         "warning": cal.warning,
         "units_setting_envelope": int(sum(u.sets_envelope for u in cal.units)),
-        "units_covered": int(np.sum(scores <= cal.applied_db + 1e-12)) if scores.size else 0,
+        "units_covered": int(np.sum(covered(scores, cal.applied_db))) if scores.size else 0,
         "score_quantiles_db": {f"{p:g}": float(np.quantile(scores, p)) for p in q} if scores.size else {},
+        "corrected_scores_db": [float(v) for v in np.sort(scores)],
         "setting_units": [_unit_summary(u) for u in cal.units if u.sets_envelope],
         "method": "leave one unit out: refit the run's bound without it, score = the largest excess (dB) of its "
         "envelope over that bound"
         + ("" if cal.shape is None else " over the lift's shape (the spread of the others' envelopes)")
-        + "; lift = the ceil((n+1) c)-th smallest score, floored at 0 dB (split-conformal)",
+        + (
+            "; the estimation noise's share of the scores' spread taken out (parametric bootstrap of each unit's "
+            "score with its degrees of freedom, variance matching)"
+            if cal.corrected
+            else ""
+        )
+        + f"; lift = {METHODS[cal.method]}, at {cal.confidence:g} confidence, floored at 0 dB",
     }
 
 

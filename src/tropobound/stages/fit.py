@@ -366,9 +366,13 @@ def coverage_fields(coverage: dict, margin_db: float) -> dict:
     """
     keys = ("statement", "coverage_requested", "coverage_reached", "coverage_reachable", "n_units", "held_out")
     keys += ("held_out_means", "rank", "quantile_db", "applied_db", "warning")
+    keys += ("exceedance", "confidence", "about", "coverage_method", "coverage_method_means", "tail")
     return {
         "coverage_requested": coverage["coverage_requested"],
         "coverage_reached": coverage["coverage_reached"],
+        "confidence": coverage["confidence"],
+        "exceedance": coverage["exceedance"],
+        "coverage_method": coverage["coverage_method"],
         "n_units": coverage["n_units"],
         "held_out": coverage["held_out"],
         "coverage": {k: coverage[k] for k in keys} | {"record": "model/coverage.json"},

@@ -35,10 +35,12 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.config import DEFAULT_SEASONS, GROUP_BY, group_settings
-from tropobound.errors import InputError
+from tropobound.errors import ConfigError, InputError
 from tropobound.noise.models import model_components, scaled
 from tropobound.segmentation.segment import Segment
 from tropobound.stages.coverage import (
+    Calibration,
+    TailSettings,
     calibrate,
     constraint_coords,
     constraint_count,
@@ -303,6 +305,18 @@ def _envelope_check(model, f: np.ndarray, grid: np.ndarray, envelope: np.ndarray
     }
 
 
+def _group_calibration(name, units, fit, f, coverage, confidence, tail) -> tuple[Calibration | None, str]:
+    """Return a group's calibration, or None and why when its level is an integrity level it cannot support."""
+    split, labels, years, rows = units
+    key = f"bound.groups ({name})"
+    try:
+        return calibrate(
+            rows, labels, fit, f, split=split, coverage=coverage, years=years, key=key, confidence=confidence, tail=tail
+        ), ""
+    except ConfigError as err:  # the global bound, said
+        return None, str(err)
+
+
 def fit_group(
     name: str,
     units: tuple[str, list[str], np.ndarray, np.ndarray],
@@ -313,6 +327,8 @@ def fit_group(
     margin_db: float,
     dt: float,
     fallback: dict,
+    confidence: float = 0.95,
+    tail: TailSettings | None = None,
 ) -> dict:
     """One group's row of ``groups.json``: its calibrated bound, or the global one when it cannot support its own.
 
@@ -325,24 +341,28 @@ def fit_group(
     fit : callable
         ``envelope -> (model, sampled PSD)``, the run's offered fit
         (:func:`~.coverage.offered_bound_fit`).
-    coverage, margin_db
-        ``bound.coverage`` and ``bound.margin_db``.
+    coverage, margin_db, confidence, tail
+        ``bound.coverage``, ``bound.margin_db``, ``bound.confidence`` and ``bound.tail``.
     fallback : dict
         The global model's ``sigma_m``, ``tau_s`` and ``coverage_reached``.
     """
     split, labels, years, rows = units
     f, grid = constraints
-    cal = calibrate(rows, labels, fit, f, split=split, coverage=coverage, years=years, key=f"bound.groups ({name})")
+    cal, refused = _group_calibration(name, units, fit, f, coverage, confidence, tail)
     row = {
         "name": name,
         "kind": "group",
         "stations": sorted(set(labels)),
-        "n_units": cal.n_units,
+        "n_units": len(labels),
         "held_out": split,
         "coverage_requested": coverage,
     }
-    if cal.warning or cal.n_units < 2:
-        why = cal.warning or f"bound.groups ({name}): {cal.n_units} unit(s), nothing can be held out"
+    if cal is None or cal.warning or cal.n_units < 2:
+        why = (
+            refused
+            if cal is None
+            else cal.warning or f"bound.groups ({name}): {cal.n_units} unit(s), nothing can be held out"
+        )
         return row | {
             "sigma_m": fallback["sigma_m"],
             "tau_s": fallback["tau_s"],
@@ -376,6 +396,8 @@ def fleet_groups(
     margin_db: float,
     by_year: bool,
     dt: float,
+    confidence: float = 0.95,
+    tail: TailSettings | None = None,
 ) -> list[dict]:
     """``groups.json``: the global model's row, then one row per group (:func:`fit_group`)."""
     units = group_units(summaries, settings, members, by_year)
@@ -388,7 +410,18 @@ def fleet_groups(
         **{k: global_model.get(k) for k in ("coverage_requested", "coverage_reached")},
     }
     rows = [
-        fit_group(g, u, constraints, fit, coverage=coverage, margin_db=margin_db, dt=dt, fallback=global_model)
+        fit_group(
+            g,
+            u,
+            constraints,
+            fit,
+            coverage=coverage,
+            margin_db=margin_db,
+            dt=dt,
+            fallback=global_model,
+            confidence=confidence,
+            tail=tail,
+        )
         for g, u in units.items()
     ]
     return [head, *rows]

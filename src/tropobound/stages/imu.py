@@ -13,7 +13,7 @@ channel and removed before the PSD and the Allan deviation.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
 
@@ -272,8 +272,62 @@ def find_lines(envelope: np.ndarray, f: np.ndarray) -> list[tuple[float, tuple[f
     return [(f0, z) for _, f0, z in sorted(found, reverse=True)]
 
 
+#: How far from a line's frequency (relative) a recording's peak is looked for when measuring the line's spread.
+LINE_SEARCH = 0.5
+
+
+def tolerant_envelope(envelope: np.ndarray, f: np.ndarray, lines: Sequence[float], tolerance: float) -> np.ndarray:
+    """Return the envelope with each line's peak held over the band its frequency may move in.
+
+    A line found at the bin ``f0`` may sit anywhere in that bin, ``[lo, hi]`` (its edges: the geometric means
+    of neighbouring bins' frequencies), and may move by ``tolerance`` (relative) from there: every bin ``j``
+    overlapping ``[lo (1 - tolerance), hi (1 + tolerance)]`` is raised to the level the line's power has there,
+    ``E_k w_k / w_j`` (a bin's value is the power in it over its width ``w``). A unit whose line (of the same
+    power, narrower than a bin) sits anywhere in that band lies under a bound of this envelope.
+    """
+    f = np.asarray(f, dtype=float)
+    mid = np.sqrt(f[1:] * f[:-1])
+    lo = np.r_[f[0] ** 2 / mid[0], mid]
+    hi = np.r_[mid, f[-1] ** 2 / mid[-1]]
+    out = np.array(envelope, dtype=float)
+    for f0 in lines:
+        k = int(np.argmin(np.abs(f - f0)))
+        band = (hi > lo[k] * (1.0 - tolerance)) & (lo < hi[k] * (1.0 + tolerance))
+        out[band] = np.maximum(out[band], envelope[k] * (hi[k] - lo[k]) / (hi[band] - lo[band]))
+    return out
+
+
+def line_spread(rows: np.ndarray, f: np.ndarray, f0: float, search: float = LINE_SEARCH) -> float:
+    """Return the relative spread of a line's frequency over recordings: ``max |f_r / f0 - 1|`` (0: none moves).
+
+    ``rows`` are the recordings' PSDs of one channel on the bins ``f``; each recording's peak is its largest bin
+    within ``[f0 / (1 + search), f0 (1 + search)]``, counted where it stands ``LINE_FACTOR`` above the median of
+    that search window (the recording shows the line).
+    """
+    band = (f >= f0 / (1.0 + search)) & (f <= f0 * (1.0 + search))
+    if band.sum() < 3:
+        return 0.0
+    spread = 0.0
+    for r in np.asarray(rows, dtype=float):
+        k = int(np.argmax(r[band]))
+        if r[band][k] > LINE_FACTOR * np.median(r[band]):
+            spread = max(spread, abs(f[band][k] / f0 - 1.0))
+    return spread
+
+
+def line_tolerance(rows: np.ndarray, f: np.ndarray, envelope: np.ndarray, max_lines: int, minimum: float) -> float:
+    """Return a channel's line tolerance: the recordings' largest line spread (:func:`line_spread`), >= ``minimum``.
+
+    0 where the channel has no candidate line (:func:`find_lines` on ``envelope``, the first ``max_lines``).
+    """
+    lines = [f0 for f0, _ in find_lines(envelope, f)[: max(0, int(max_lines))]]
+    if not lines:
+        return 0.0
+    return max(float(minimum), *(line_spread(rows, f, f0) for f0 in lines))
+
+
 def fit_with_lines(
-    envelope: np.ndarray, f: np.ndarray, dt: float, tau_grid: np.ndarray, max_lines: int
+    envelope: np.ndarray, f: np.ndarray, dt: float, tau_grid: np.ndarray, max_lines: int, tolerance: float = 0.0
 ) -> CompositeFit:
     """Fit Eq. 26's bound, then give each candidate line its own term where that lowers the predicted variance.
 
@@ -281,10 +335,18 @@ def fit_with_lines(
     :meth:`~tropobound.noise.bound.CompositeFit.stationary_variance`. A line is kept, at the width that predicts
     less, with the tightest bound of the tau_G scan among those that predict less than the best bound so far; the
     paper's bound when no line pays. It keeps the fit without lines (``without_lines``).
+
+    With a ``tolerance`` (relative, ``imu.bound.line_tolerance``) every fit is of the envelope with each
+    candidate line held over ``f0 (1 +- tolerance)`` (:func:`tolerant_envelope`), and a line term is at least as
+    wide as that band (``zeta >= tolerance``): the bound covers the line wherever in the band it sits.
     """
+    candidates = find_lines(envelope, f)[: max(0, int(max_lines))]
+    if tolerance > 0 and candidates:
+        envelope = tolerant_envelope(envelope, f, [f0 for f0, _ in candidates], tolerance)
+        candidates = [(f0, tuple(min(0.5, max(z, tolerance)) for z in zetas)) for f0, zetas in candidates]
     base = fit_composite(envelope, f, dt, tau_grid)
     best, chosen = base, []
-    for f0, zetas in find_lines(envelope, f)[: max(0, int(max_lines))]:
+    for f0, zetas in candidates:
         trials = []
         for zeta in zetas:
             line = (f0, zeta)
@@ -299,13 +361,48 @@ def fit_with_lines(
     return dataclasses.replace(best, without_lines=base) if best.lines else best
 
 
-def fit_channels(env: xr.Dataset, tau_grid: np.ndarray, max_lines: int = 0) -> dict[str, CompositeFit]:
-    """:func:`fit_with_lines` for every channel of the envelope."""
+def fit_channels(
+    env: xr.Dataset, tau_grid: np.ndarray, max_lines: int = 0, tolerances: dict[str, float] | None = None
+) -> dict[str, CompositeFit]:
+    """:func:`fit_with_lines` for every channel of the envelope (``tolerances``: each channel's line tolerance)."""
     dt = env.attrs["sample_interval_s"]
     f = env["frequency"].values
+    tol = tolerances or {}
     return {
-        str(c): fit_with_lines(env["envelope"].sel(channel=c).values, f, dt, tau_grid, max_lines)
+        str(c): fit_with_lines(env["envelope"].sel(channel=c).values, f, dt, tau_grid, max_lines, tol.get(str(c), 0.0))
         for c in env["channel"].values
+    }
+
+
+def channel_line_tolerances(
+    specs: list[xr.Dataset], env: xr.Dataset, max_lines: int, minimum: float
+) -> dict[str, float]:
+    """Per channel, :func:`line_tolerance` over the recordings' upper limits on the envelope's bins."""
+    f = env["frequency"].values
+    return {
+        str(c): line_tolerance(
+            np.stack([s["psd_upper"].sel(channel=c, frequency=f).values for s in specs]),
+            f,
+            env["envelope"].sel(channel=c).values,
+            max_lines,
+            minimum,
+        )
+        for c in env["channel"].values
+    }
+
+
+def tolerance_price(fit: CompositeFit, fixed: CompositeFit, tolerance: float, f: np.ndarray, dt: float) -> dict:
+    """Return what a channel's line tolerance costs against fixed lines, before any lift: variance and PSD ratios."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        db = 10.0 * np.log10(fit.model.sampled_psd(f, dt) / fixed.model.sampled_psd(f, dt))
+    return {
+        "line_tolerance": tolerance,
+        "line_tolerance_price": {
+            "variance_ratio": float(fit.stationary_variance(dt) / fixed.stationary_variance(dt)),
+            "max_psd_db": float(np.nanmax(db)),
+            "what": "the bound with lines held over f0 (1 +- line_tolerance) against fixed lines: the variance per "
+            "sample it predicts (random walk aside) and its largest PSD rise, before the lift",
+        },
     }
 
 
@@ -339,11 +436,13 @@ def bound_channels(
     g = bound_cfg["tau_grid"]
     taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
     max_lines = int(bound_cfg.get("max_lines", 0))
-    fits = fit_channels(env, taus, max_lines)
+    tolerances = channel_line_tolerances(specs, env, max_lines, float(bound_cfg["line_tolerance"]))
+    fits = fit_channels(env, taus, max_lines, tolerances)
+    fixed = fit_channels(env, taus, max_lines) if any(tolerances.values()) else fits
     dt = env.attrs["sample_interval_s"]
 
-    def fit(envelope, f):
-        m = fit_with_lines(envelope, f, dt, taus, max_lines).model
+    def fit(envelope, f, channel):
+        m = fit_with_lines(envelope, f, dt, taus, max_lines, tolerances[channel]).model
         return m, m.sampled_psd(f, dt)
 
     shape = spread_shape if bound_cfg.get("lift", "uniform") == "spread" else None
@@ -353,13 +452,14 @@ def bound_channels(
         coverage=bound_cfg.get("coverage"),
         strict=bool(bound_cfg.get("coverage_strict", False)),
         shape=shape,
+        confidence=float(bound_cfg["confidence"]),
     )
     margin = margin_db_setting(bound_cfg.get("margin_db", 0.0), "imu.bound.margin_db")
     coverage = {}
     f = env["frequency"].values
     refit = partial(fit_with_lines, f=f, dt=dt, tau_grid=taus, max_lines=max_lines)
     for c in fits:
-        coverage[c] = coverage_record(cals[c])
+        coverage[c] = coverage_record(cals[c]) | tolerance_price(fits[c], fixed[c], tolerances[c], f, dt)
         fits[c] = lifted_fit(fits[c], cals[c], margin, env["envelope"].sel(channel=c).values, f, dt, refit)
         coverage[c]["lift_db"] = cals[c].applied_db + margin
         coverage[c]["lift_db_min"] = float(np.min(cals[c].lift_db)) + margin
@@ -535,6 +635,7 @@ def attach_coverage(model: dict, coverage: dict[str, dict], requested: float, ta
     """
     model["coverage_requested"] = requested
     model["coverage_reached"] = min(r["coverage_reached"] for r in coverage.values())
+    model["confidence"] = min(r["confidence"] for r in coverage.values())
     model["n_units"] = max(r["n_units"] for r in coverage.values())
     model["held_out"] = "recording"
     model["warnings"] = [r["warning"] for r in coverage.values() if r["warning"]]

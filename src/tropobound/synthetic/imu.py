@@ -15,7 +15,8 @@ def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, trut
     """Return a static recording with known PSD: white + flicker + random walk + a turn-on bias, per channel.
 
     ``truth`` maps channel -> ``{"kind", "N", "B", "K", "bias_sd"}`` in SI (and optionally ``gravity``: the
-    constant the channel reads at rest, m/s^2; the default's accel z reads 9.80665, a level IMU)
+    constant the channel reads at rest, m/s^2; the default's accel z reads 9.80665, a level IMU; and ``line``:
+    ``{"sigma", "f0", "zeta"}``, a narrow spectral line, :class:`~tropobound.noise.models.SpectralLine`)
     (N: two-sided white level ``N**2``; B: flicker ``B**2/(2 pi f)``; K:
     random walk ``(K/2 pi f)**2``; the bias is drawn from N(0, bias_sd)).
     Flicker noise is synthesised in the frequency domain on the record's DFT
@@ -31,6 +32,8 @@ def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, trut
     for p in truth.values():
         S = np.zeros_like(f)
         S[1:] = p["B"] ** 2 / (2 * np.pi * f[1:])
+        if "line" in p:
+            S[1:] += _line(p).sampled_psd(f[1:], dt)
         amp = np.sqrt(S * n / dt)
         spec = amp * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
         if n % 2 == 0:
@@ -81,4 +84,11 @@ def truth_psd(p: dict, f: np.ndarray, dt: float) -> np.ndarray:
     """Return the two-sided PSD a :func:`synthetic_recording` channel is drawn from, on ``f`` > 0 (sampled form)."""
     from tropobound.noise.models import Flicker, RandomWalk, SumModel, WhiteNoise
 
-    return SumModel((WhiteNoise(p["N"] ** 2), Flicker(p["B"]), RandomWalk(p["K"]))).sampled_psd(f, dt)
+    parts = (WhiteNoise(p["N"] ** 2), Flicker(p["B"]), RandomWalk(p["K"]))
+    return SumModel(parts + ((_line(p),) if "line" in p else ())).sampled_psd(f, dt)
+
+
+def _line(p: dict):
+    from tropobound.noise.models import SpectralLine
+
+    return SpectralLine(float(p["line"]["sigma"]), float(p["line"]["f0"]), float(p["line"]["zeta"]))
