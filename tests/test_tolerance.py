@@ -48,6 +48,11 @@ def test_the_noise_correction_restores_the_true_scores_spread():
     assert np.std(corrected) == pytest.approx(1.0, rel=0.03) and np.mean(corrected) == pytest.approx(np.mean(s))
     same, one = deconvolved_scores(s, np.zeros(s.size))
     assert one == 1.0 and np.array_equal(same, s)
+    few = s[:5]
+    limit = 4 * np.var(few, ddof=1) / stats.chi2.ppf(0.05, 4)  # the variance's upper 0.95 limit on 5 units
+    _, k5 = deconvolved_scores(few, np.full(5, 0.49), confidence=0.95)
+    assert k5 == pytest.approx(np.sqrt(max(0.0, 1 - 0.49 / limit)))
+    assert deconvolved_scores(s, np.full(s.size, 0.49), confidence=0.95)[1] > kappa  # less is taken out
 
 
 @pytest.mark.parametrize("nu", [8.0, 60.0])

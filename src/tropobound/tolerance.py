@@ -139,18 +139,28 @@ def score_noise_variance(
     return out
 
 
-def deconvolved_scores(scores: np.ndarray, noise_variance: np.ndarray) -> tuple[np.ndarray, float]:
+def deconvolved_scores(
+    scores: np.ndarray, noise_variance: np.ndarray, confidence: float | None = None
+) -> tuple[np.ndarray, float]:
     """Return the scores with the estimation noise's share of their spread taken out, and the factor kept.
 
     ``t_i = m + kappa (s_i - m)``, ``m`` the scores' mean and ``kappa =
     sqrt(max(0, 1 - mean(v) / Var(s)))``: the scores' spread shrunk to what is
-    left of it without the noise (variance matching, Louis 1984). Fewer than
-    three units, or no noise, return the scores unchanged (``kappa = 1``).
+    left of it without the noise (variance matching, Louis 1984). With a
+    ``confidence``, ``Var(s)`` is its upper confidence limit ``(n - 1) s**2 /
+    chi2_{n-1}(1 - confidence)``: a few units' sample variance may be small by
+    chance, and the share taken out is then at most the noise's share of that
+    limit (on 5 units the limit is 5.6 times the sample variance, on 100 1.29).
+    Fewer than three units, or no noise, return the scores unchanged (``kappa = 1``).
     """
+    from scipy.stats import chi2
+
     s = np.asarray(scores, dtype=float)
     if s.size < 3 or not np.any(noise_variance > 0):
         return s.copy(), 1.0
     var = float(np.var(s, ddof=1))
+    if confidence is not None:
+        var *= (s.size - 1) / float(chi2.ppf(1.0 - confidence, s.size - 1))
     kappa = math.sqrt(max(0.0, 1.0 - float(np.mean(noise_variance)) / var)) if var > 0 else 1.0
     m = float(np.mean(s))
     return m + kappa * (s - m), kappa

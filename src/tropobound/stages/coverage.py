@@ -720,7 +720,8 @@ def calibrate(
             bounds[i] = fit(np.maximum(env, 0.0))[1]
         score, worst = _scores(rows, bounds, frequency, shapes)
         if dof is not None:
-            corrected, kappa = deconvolved_scores(score, score_noise_variance(rows, bounds, dof, shapes))
+            noise = score_noise_variance(rows, bounds, dof, shapes)
+            corrected, kappa = deconvolved_scores(score, noise, confidence)
         context = (split, labels, years, channel, frequency, rows, bounds, others)
         units = [_unit(i, context, score, worst, corrected) for i in range(n)]
     cal = _lift(units, coverage, strict, channel, key, confidence, tail or TailSettings())
