@@ -941,7 +941,8 @@ def test_an_integrity_level_on_a_fleet_of_64_states_its_tail_and_draws_its_diagn
     assert model["coverage_method"] == "tail" and model["coverage_reached"] == 0.9999
     assert model["confidence"] == 0.95 and model["exceedance"] == pytest.approx(1e-4)
     tail = model["coverage"]["tail"]
-    assert tail["n_exceedances"] == 20 and tail["shape"] <= 0 and tail["upper_db"] >= tail["quantile_db"]
+    assert tail["n_exceedances"] == 16  # 2.5 sqrt(64) = 20, but at most a quarter of the units
+    assert tail["shape"] <= 0 and tail["upper_db"] >= tail["quantile_db"]
     assert "99.99 %" in model["coverage"]["statement"] and "generalized Pareto tail" in model["coverage"]["statement"]
     line = model_summaries(tmp_path / "results")[0]
     assert "reached 99.99 % of new stations' true PSDs with 95.0 % confidence (tail" in line

@@ -17,7 +17,8 @@ Three steps, each a function here:
    is measured by a parametric bootstrap (the unit's own estimate as the
    truth, redrawn with its degrees of freedom, scored against the same bound)
    and removed by variance matching (the constrained-Bayes estimator of Louis
-   1984): ``t_i = m + kappa (s_i - m)``, ``kappa = sqrt(1 - v / Var(s))``.
+   1984): ``t_i = m + kappa (s_i - m)``, ``kappa = sqrt(1 - v / Var(s))``,
+   ``Var(s)`` at its upper confidence limit.
    For Gaussian scores and noise the ``t_i`` have exactly the true scores'
    distribution; the upward bias of a maximum over frequencies is kept (not
    subtracted), and independent noise across frequencies gives the smallest
