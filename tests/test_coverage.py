@@ -184,6 +184,13 @@ def test_an_integrity_level_on_100_units_takes_the_tail_and_states_it():
     assert rec["tail"]["n_exceedances"] == 25 and rec["exceedance"] == pytest.approx(1e-4)
     assert "generalized Pareto tail over the 25 largest of 100" in rec["statement"]
     assert "a true PSD" in rec["statement"] and "99.99 %" in rec["statement"]
+    assert (
+        "heavy minority" in rec["caveat"]
+        and coverage_record(
+            calibrate(rows, [str(i) for i in range(n)], _fogm_fit(f), f, split="station", coverage=0.95, dof=dof)
+        )["caveat"]
+        == ""
+    )
 
 
 def test_margin_setting():

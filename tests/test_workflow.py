@@ -944,6 +944,7 @@ def test_an_integrity_level_on_a_fleet_of_64_states_its_tail_and_draws_its_diagn
     assert tail["n_exceedances"] == 16  # 2.5 sqrt(64) = 20, but at most a quarter of the units
     assert tail["shape"] <= 0 and tail["upper_db"] >= tail["quantile_db"]
     assert "99.99 %" in model["coverage"]["statement"] and "generalized Pareto tail" in model["coverage"]["statement"]
+    assert any("heavy minority" in w for w in model["warnings"])  # what the tail's confidence was checked on
     line = model_summaries(tmp_path / "results")[0]
     assert "reached 99.99 % of new stations' true PSDs with 95.0 % confidence (tail" in line
     assert list((tmp_path / "results/report/figures").glob("tail_*.png"))

@@ -223,6 +223,13 @@ class TailSettings:
 #: Levels from which a claim the units cannot support is an error whatever ``coverage_strict`` says: integrity levels.
 INTEGRITY_LEVEL = 0.99
 
+#: What the tail's confidence was measured on (docs/tail.md), said with every level set by the tail from 0.999 on.
+TAIL_CAVEAT = (
+    "the tail's confidence was checked by Monte Carlo on bounded and log-normal populations, where it holds; on a "
+    "population with a heavy minority (a tenth of the stations with a Pareto factor) it held in only 55 to 88 % of "
+    "fleets from 0.999 on, for want of the few units that show such a share (docs/tail.md)"
+)
+
 #: How the lift was set: the method named in the record, the report and the CLI.
 METHODS = {
     "none": "not calibrated (the paper's bound)",
@@ -299,6 +306,11 @@ class Calibration:
     def split(self) -> str:
         """What the units are (a key of :data:`SPLITS`; ``"station"`` when there is none)."""
         return self.units[0].split if self.units else "station"
+
+    @property
+    def caveat(self) -> str:
+        """What the statement's confidence rests on beyond the data (``""`` when nothing)."""
+        return TAIL_CAVEAT if self.method == "tail" and (self.requested or 0) >= 0.999 else ""
 
     @property
     def exceedance(self) -> float:
@@ -1084,6 +1096,7 @@ def coverage_record(cal: Calibration) -> dict:
         "tail": cal.tail.record() if cal.tail is not None else None,
         "lift_shape": "uniform" if cal.shape is None else "spread",
         "warning": cal.warning,
+        "caveat": cal.caveat,
         "units_setting_envelope": int(sum(u.sets_envelope for u in cal.units)),
         "units_covered": int(np.sum(covered(scores, cal.applied_db))) if scores.size else 0,
         "score_quantiles_db": {f"{p:g}": float(np.quantile(scores, p)) for p in q} if scores.size else {},

@@ -366,7 +366,7 @@ def coverage_fields(coverage: dict, margin_db: float) -> dict:
     """
     keys = ("statement", "coverage_requested", "coverage_reached", "coverage_reachable", "n_units", "held_out")
     keys += ("held_out_means", "rank", "quantile_db", "applied_db", "warning")
-    keys += ("exceedance", "confidence", "about", "coverage_method", "coverage_method_means", "tail")
+    keys += ("exceedance", "confidence", "about", "coverage_method", "coverage_method_means", "tail", "caveat")
     return {
         "coverage_requested": coverage["coverage_requested"],
         "coverage_reached": coverage["coverage_reached"],
@@ -381,7 +381,7 @@ def coverage_fields(coverage: dict, margin_db: float) -> dict:
             "calibration_db": float(coverage["applied_db"]),
             "margin_db": margin_db,
         },
-        "warnings": [coverage["warning"]] if coverage["warning"] else [],
+        "warnings": [w for w in (coverage["warning"], coverage.get("caveat", "")) if w],
     }
 
 
