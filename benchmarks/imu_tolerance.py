@@ -20,33 +20,17 @@ import numpy as np
 from timing import stamp  # benchmarks/timing.py
 
 from tropobound.config import settings
-from tropobound.spectral.psd import log_bins
 from tropobound.stages.imu import ImuSpectraParams, bound_channels, spectra
-from tropobound.synthetic.imu import synthetic_recording, truth_psd
+from tropobound.synthetic.imu import binned_truth, line_truth, synthetic_recording
 
 RATE, HOURS = 125.0, 0.25
 
 
-def unit(f0: float) -> dict:
-    """One accelerometer channel with a narrow line at ``f0``."""
-    return {
-        "accel_x": {
-            "kind": "accel",
-            "N": 0.06 / 60,
-            "B": 1e-9,
-            "K": 1e-7,
-            "bias_sd": 0.0,
-            "line": {"sigma": 0.02, "f0": f0, "zeta": 0.005},
-        }
-    }
-
-
-def binned_truth(f0: float, params: ImuSpectraParams) -> tuple[np.ndarray, np.ndarray]:
-    """A unit's true PSD on the spectra's log bins."""
+def binned(f0: float, params: ImuSpectraParams) -> tuple[np.ndarray, np.ndarray]:
+    """A line unit's true PSD on the spectra's log bins."""
     dt, n = 1.0 / RATE, int(HOURS * 3600 * RATE)
     f, _ = params.estimate(np.zeros(n), dt)
-    fb, sb, _ = log_bins(f[1:], truth_psd(unit(f0)["accel_x"], f[1:], dt), params.bins_per_decade)
-    return fb, sb
+    return binned_truth(line_truth(f0)["accel_x"], f[1:], dt, params.bins_per_decade)
 
 
 def one(seed: int, spread: float, tolerance: float) -> tuple[float, float]:
@@ -56,7 +40,7 @@ def one(seed: int, spread: float, tolerance: float) -> tuple[float, float]:
     params = ImuSpectraParams()
     fitted = f0 * (1 + rng.uniform(-spread, spread, 4))
     specs = [
-        spectra(synthetic_recording(f"r{k}", 1000 * seed + k, HOURS, RATE, unit(g)), params)
+        spectra(synthetic_recording(f"r{k}", 1000 * seed + k, HOURS, RATE, line_truth(g)), params)
         for k, g in enumerate(fitted)
     ]
     cfg = settings({"imu": {"bound": {"line_tolerance": tolerance}}})["imu"]["bound"]
@@ -64,7 +48,7 @@ def one(seed: int, spread: float, tolerance: float) -> tuple[float, float]:
     model = fits["accel_x"].model
     covered = []
     for g in f0 * (1 + rng.uniform(-spread, spread, 200)):
-        fb, truth = binned_truth(float(g), params)
+        fb, truth = binned(float(g), params)
         covered.append(bool(np.all(truth <= model.sampled_psd(fb, 1.0 / RATE) * (1 + 1e-9))))
     return float(np.mean(covered)), fits["accel_x"].stationary_variance(1.0 / RATE)
 

@@ -166,31 +166,12 @@ def test_a_filter_designed_with_a_line_predicts_at_least_the_actual_variance(tru
     assert (actual <= predicted + 2 * se) if bounded else (actual > predicted + 2 * se), (actual, predicted)
 
 
-def _unit_with_line(f0: float) -> dict:
-    """One accelerometer channel with a narrow line at ``f0`` (Hz) standing well above its white floor."""
-    from tropobound.units import G0
-
-    return {
-        "accel_x": {
-            "kind": "accel",
-            "N": 0.06 / 60,
-            "B": 1e-9,
-            "K": 1e-7,
-            "bias_sd": 0.0,
-            "line": {"sigma": 0.02, "f0": f0, "zeta": 0.005},
-            "gravity": 0.0 * G0,
-        }
-    }
-
-
-def _binned_truth(truth: dict, params, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """The true PSD as the IMU spectra see it: on the Welch grid, averaged in the same log bins."""
-    from tropobound.spectral.psd import log_bins
-    from tropobound.synthetic.imu import truth_psd
+def _binned_truth(f0: float, params, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """A line unit's true PSD as the IMU spectra see it."""
+    from tropobound.synthetic.imu import binned_truth, line_truth
 
     f, _ = params.estimate(np.zeros(n), dt)
-    fb, Sb, _ = log_bins(f[1:], truth_psd(truth["accel_x"], f[1:], dt), params.bins_per_decade)
-    return fb, Sb
+    return binned_truth(line_truth(f0)["accel_x"], f[1:], dt, params.bins_per_decade)
 
 
 @pytest.mark.parametrize("tolerance", [0.0, 0.25])
@@ -199,12 +180,12 @@ def test_a_line_tolerance_covers_new_units_whose_line_moves_within_it(tolerance)
     With a 0.25 tolerance every new unit's true PSD lies under the bound; with fixed lines (0) some do not."""
     from tropobound.config import settings
     from tropobound.stages.imu import ImuSpectraParams, bound_channels, spectra
-    from tropobound.synthetic.imu import synthetic_recording
+    from tropobound.synthetic.imu import line_truth, synthetic_recording
 
     rate, hours, f0 = 125.0, 0.25, 3.0
     params = ImuSpectraParams()
     specs = [
-        spectra(synthetic_recording(f"r{k}", 70 + k, hours, rate, _unit_with_line(f0 * (1 + u))), params)
+        spectra(synthetic_recording(f"r{k}", 70 + k, hours, rate, line_truth(f0 * (1 + u))), params)
         for k, u in enumerate((-0.03, 0.0, 0.02, 0.04))
     ]
     cfg = settings({"imu": {"bound": {"line_tolerance": tolerance}}})["imu"]["bound"]
@@ -213,7 +194,7 @@ def test_a_line_tolerance_covers_new_units_whose_line_moves_within_it(tolerance)
     dt, n = 1.0 / rate, int(hours * 3600 * rate)
     short = []
     for u in np.linspace(-0.22, 0.22, 9):
-        fb, truth = _binned_truth(_unit_with_line(f0 * (1 + u)), params, n, dt)
+        fb, truth = _binned_truth(f0 * (1 + u), params, n, dt)
         bound = fits["accel_x"].model.sampled_psd(fb, dt)
         short.append(float(np.max(10 * np.log10(truth / bound))))
     if tolerance:

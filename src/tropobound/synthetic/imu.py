@@ -8,7 +8,7 @@ import xarray as xr
 from tropobound.io.imu import recording_dataset, uniform_times
 from tropobound.units import DEG, G0, SI
 
-__all__ = ["synthetic_recording", "default_truth", "truth_psd"]
+__all__ = ["synthetic_recording", "default_truth", "truth_psd", "line_truth", "binned_truth"]
 
 
 def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, truth: dict) -> xr.Dataset:
@@ -92,3 +92,25 @@ def _line(p: dict):
     from tropobound.noise.models import SpectralLine
 
     return SpectralLine(float(p["line"]["sigma"]), float(p["line"]["f0"]), float(p["line"]["zeta"]))
+
+
+def line_truth(f0: float, sigma: float = 0.02, zeta: float = 0.005) -> dict:
+    """Return one accelerometer channel (``accel_x``) with a narrow line at ``f0`` (Hz) well above its white floor."""
+    return {
+        "accel_x": {
+            "kind": "accel",
+            "N": 0.06 / 60,
+            "B": 1e-9,
+            "K": 1e-7,
+            "bias_sd": 0.0,
+            "line": {"sigma": sigma, "f0": f0, "zeta": zeta},
+        }
+    }
+
+
+def binned_truth(p: dict, f: np.ndarray, dt: float, bins_per_decade: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return a channel's true PSD as the IMU spectra see it: on their Welch grid ``f`` (Hz, > 0), in their log bins."""
+    from tropobound.spectral.psd import log_bins
+
+    fb, sb, _ = log_bins(f, truth_psd(p, f, dt), bins_per_decade)
+    return fb, sb
