@@ -87,3 +87,26 @@ def assert_cf(root) -> list[Path]:
             assert "tropobound" in nc.getncattr("history"), p
             assert nc.getncattr("Conventions") == "CF-1.8", p
     return files
+
+
+#: Tests CI may skip (``.ci/run`` prints them): each by node id, with why. Any other skip fails a CI run.
+CI_ALLOWED_SKIPS = {
+    "tests/test_workflow.py::test_a_users_default_resources_keep_the_per_rule_models[slurm]": (
+        "the SLURM executor plugin is the cluster extra, which the test environment does not install"
+    ),
+}
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    """Under ``CI=true`` a skipped test that is not in :data:`CI_ALLOWED_SKIPS` fails the run, naming it."""
+    import os
+
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    if os.environ.get("CI") != "true" or reporter is None or hasattr(session.config, "workerinput"):
+        return
+    for nodeid, why in CI_ALLOWED_SKIPS.items():
+        reporter.write_line(f"CI: allowed to skip {nodeid}: {why}")
+    unexpected = sorted({r.nodeid for r in reporter.stats.get("skipped", [])} - set(CI_ALLOWED_SKIPS))
+    if unexpected:
+        reporter.write_line(f"CI: {len(unexpected)} test(s) skipped outside CI_ALLOWED_SKIPS: {', '.join(unexpected)}")
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
