@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from scipy import special, stats
 
+from tropobound.config import settings
 from tropobound.tolerance import (
     coverage_at_confidence,
     deconvolved_scores,
@@ -14,6 +15,8 @@ from tropobound.tolerance import (
     tail_fit,
     units_needed,
 )
+
+TAIL = settings()["bound"]["tail"]  # the schema's defaults: 2.5 sqrt(n) exceedances, at least 15, shape <= 0
 
 
 @pytest.mark.parametrize(("n", "p", "c"), [(59, 0.95, 0.95), (100, 0.95, 0.95), (100, 0.9, 0.99), (30, 0.8, 0.95)])
@@ -80,23 +83,23 @@ def test_the_tail_limit_covers_the_true_quantile_with_its_confidence(law):
     rng = np.random.default_rng(list(LAWS).index(law))
     dist, p, fleets = LAWS[law], 1e-3, 80
     truth = dist.isf(p)
-    misses = [tail_fit(dist.rvs(100, random_state=rng), p, 0.95).upper_db < truth for _ in range(fleets)]
+    misses = [tail_fit(dist.rvs(100, random_state=rng), p, 0.95, **TAIL).upper_db < truth for _ in range(fleets)]
     assert np.mean(misses) <= 0.05 + 2 * np.sqrt(0.05 * 0.95 / fleets)
 
 
 def test_a_bounded_tail_gets_an_endpoint_and_an_exponential_one_does_not():
     rng = np.random.default_rng(4)
-    bounded = tail_fit(stats.uniform(0, 8).rvs(400, random_state=rng), 1e-5, 0.95)
+    bounded = tail_fit(stats.uniform(0, 8).rvs(400, random_state=rng), 1e-5, 0.95, **TAIL)
     assert bounded.shape < 0 and bounded.upper_db < 8.0 + 1.5  # near the endpoint, though 1e-5 is far beyond
-    expo = tail_fit(stats.expon(0, 1.5).rvs(400, random_state=rng), 1e-5, 0.95)
+    expo = tail_fit(stats.expon(0, 1.5).rvs(400, random_state=rng), 1e-5, 0.95, **TAIL)
     assert expo.upper_db > stats.expon(0, 1.5).isf(1e-5)  # an exponential tail is extrapolated, not cut
 
 
 def test_the_tail_fit_refuses_too_few_units_and_a_level_inside_the_tail():
     with pytest.raises(ValueError, match="at least 60 units"):
-        tail_fit(np.arange(59.0), 1e-4, 0.95)
+        tail_fit(np.arange(59.0), 1e-4, 0.95, **TAIL)
     with pytest.raises(ValueError, match="not beyond the tail"):
-        tail_fit(np.arange(100.0), 0.3, 0.95)
+        tail_fit(np.arange(100.0), 0.3, 0.95, **TAIL)
     assert tail_exceedances(100, 2.5, 15) == 25 and tail_exceedances(60, 2.5, 15) == 15  # at most a quarter
     assert tail_exceedances(1000, 2.5, 15) == 80 and tail_exceedances(10000, 2.5, 15) == 250
 

@@ -127,13 +127,14 @@ def score_noise_variance(
     rng = np.random.default_rng(seed)
     noisy = np.isfinite(dof) & (dof > 0)
     nu = np.where(noisy, dof, 1.0)
-    factor = rng.gamma(nu / 2.0, 2.0 / nu, size=(draws, *rows.shape))
-    factor = np.where(noisy, factor, 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        excess = np.where(rows > 0, 10.0 * np.log10(rows * factor / bounds), -np.inf)
-    if shapes is not None:
-        excess = excess / shapes
-    scores = excess.max(axis=-1)  # (draws, n_units)
+        base = np.where(rows > 0, 10.0 * np.log10(rows / bounds), -np.inf)
+    # one draw at a time (the same stream as all at once): memory of one (n_units, n_frequency) array, not `draws`
+    scores = np.empty((draws, rows.shape[0]))
+    for b in range(draws):
+        noise_db = np.where(noisy, 10.0 * np.log10(rng.gamma(nu / 2.0, 2.0 / nu)), 0.0)
+        excess = base + noise_db
+        scores[b] = (excess if shapes is None else excess / shapes).max(axis=-1)
     finite = np.isfinite(scores).all(axis=0)
     out = np.zeros(rows.shape[0])
     out[finite] = scores[:, finite].var(axis=0, ddof=1)
@@ -273,9 +274,9 @@ def tail_fit(
     exceedance: float,
     confidence: float,
     *,
-    per_sqrt_n: float = 2.5,
-    min_exceedances: int = 15,
-    max_shape: float = 0.0,
+    per_sqrt_n: float,
+    min_exceedances: int,
+    max_shape: float,
 ) -> TailFit:
     """Fit a generalized Pareto tail to the largest scores and take the ``1 - exceedance`` quantile's upper limit.
 
@@ -292,9 +293,9 @@ def tail_fit(
         most 6 % (``tests/test_tolerance.py`` measures it).
     per_sqrt_n, min_exceedances : float, int
         The tail: the ``max(min_exceedances, ceil(per_sqrt_n sqrt(n)))`` largest scores, at most a quarter
-        (:func:`tail_exceedances`); the threshold is the next one down.
+        (:func:`tail_exceedances`); the threshold is the next one down (``bound.tail``).
     max_shape : float
-        The shape's upper bound (0: an exponential tail in dB at the heaviest).
+        The shape's upper bound (0: an exponential tail in dB at the heaviest; ``bound.tail``).
 
     Raises
     ------

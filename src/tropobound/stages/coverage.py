@@ -93,7 +93,6 @@ __all__ = [
     "constraint_coords",
     "unit_rows",
     "unit_rows_with_dof",
-    "dofs_by",
     "covered",
     "TailSettings",
     "METHODS",
@@ -205,14 +204,22 @@ class TailSettings:
         The GPD shape's upper bound (0: a tail in dB no heavier than exponential).
     """
 
-    per_sqrt_n: float = 2.5
-    min_exceedances: int = 15
-    max_shape: float = 0.0
+    per_sqrt_n: float
+    min_exceedances: int
+    max_shape: float
 
     @classmethod
-    def from_config(cls, section: dict | None) -> TailSettings:
-        """Read ``bound.tail`` (the schema has filled its defaults; None: these defaults)."""
-        return cls(**section) if section else cls()
+    def from_config(cls, section: dict | None = None) -> TailSettings:
+        """Read ``bound.tail`` as the schema filled it; None: the schema's defaults (the one place they are written)."""
+        if section is None:
+            from tropobound.config import settings
+
+            section = settings()["bound"]["tail"]
+        return cls(**section)
+
+    def keywords(self) -> dict:
+        """Return the settings as :func:`~tropobound.tolerance.tail_fit` takes them."""
+        return dataclasses.asdict(self)
 
     @property
     def min_units(self) -> int:
@@ -378,7 +385,7 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
     xarray.Dataset
         ``held_out_envelope`` (m2/Hz) on ``(station, record_year, constraint)``,
         ``-inf`` where a station has no segment in a year, and ``held_out_dof``:
-        the degrees of freedom of the estimate that sets it (:func:`dofs_by`).
+        the degrees of freedom of the estimate that sets it (:func:`envelopes_by`).
     """
     years_of = []
     for ds in spectra:
@@ -387,11 +394,12 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
     years = np.unique(np.concatenate(years_of)) if years_of else np.zeros(0, np.int32)
     if years.size == 0:
         years = np.zeros(1, np.int32)
+    env, dof = envelopes_by(spectra, years_of, years, with_dof=True)
     return xr.Dataset(
         {
             "held_out_envelope": (
                 ("station", "record_year", "constraint"),
-                envelopes_by(spectra, years_of, years),
+                env,
                 {
                     "units": "m2 Hz-1",
                     "long_name": "envelope of the station's non-fault segments of the record year (as the fit takes)",
@@ -399,7 +407,7 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
             ),
             "held_out_dof": (
                 ("station", "record_year", "constraint"),
-                dofs_by(spectra, years_of, years),
+                dof,
                 {
                     "units": "1",
                     "long_name": "equivalent degrees of freedom of the estimate setting held_out_envelope (inf: taken "
@@ -437,24 +445,35 @@ def constraint_count(ds: xr.Dataset) -> int:
     return ds.sizes["frequency"] + (ds.sizes["unstable_frequency"] if "unstable_frequency" in ds.coords else 0)
 
 
-def envelopes_by(spectra: Sequence[xr.Dataset], labels: Sequence[np.ndarray], values: np.ndarray) -> np.ndarray:
+def envelopes_by(
+    spectra: Sequence[xr.Dataset], labels: Sequence[np.ndarray], values: np.ndarray, with_dof: bool = False
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Per station and label value, the envelope of its non-fault segments bearing that label.
 
     ``labels[i]`` holds one label per *non-fault* segment of ``spectra[i]``
     (in order); returns ``(station, value, constraint)`` m2/Hz, ``-inf`` where
-    a station has no segment with the label.
+    a station has no segment with the label. With ``with_dof``, also the degrees
+    of freedom of the segment that sets each value (same shape; ``inf`` where
+    no segment has the label or the constraint is taken as noise-free,
+    :func:`_constraint_dof`).
     """
-    env = np.full((len(spectra), len(values), constraint_count(spectra[0])), -np.inf)
+    shape = (len(spectra), len(values), constraint_count(spectra[0]))
+    env, dof = np.full(shape, -np.inf), np.full(shape, np.inf)
     for i, (ds, lab) in enumerate(zip(spectra, labels)):
         keep = ds["in_envelope"].values.astype(bool)
         if not keep.any():
             continue
         p = _constraint_values(ds, keep)
+        nu = _constraint_dof(ds, keep) if with_dof else None
         for j, v in enumerate(values):
             sel = np.asarray(lab) == v
             if sel.any():
-                env[i, j] = p[sel].max(axis=0)
-    return env
+                top = np.argmax(p[sel], axis=0)
+                cols = np.arange(p.shape[1])
+                env[i, j] = p[sel][top, cols]
+                if nu is not None:
+                    dof[i, j] = nu[sel][top, cols]
+    return (env, dof) if with_dof else env
 
 
 def _constraint_dof(ds: xr.Dataset, keep: np.ndarray) -> np.ndarray:
@@ -478,25 +497,6 @@ def _constraint_dof(ds: xr.Dataset, keep: np.ndarray) -> np.ndarray:
         float(attrs["window_T2_s"]),
     )
     return np.concatenate([per_f, np.full((per_f.shape[0], width - f.size), np.inf)], axis=1)
-
-
-def dofs_by(spectra: Sequence[xr.Dataset], labels: Sequence[np.ndarray], values: np.ndarray) -> np.ndarray:
-    """Per station and label value, the degrees of freedom of the segment that sets :func:`envelopes_by` there.
-
-    ``(station, value, constraint)``; ``inf`` where no segment has the label or the constraint is noise-free.
-    """
-    out = np.full((len(spectra), len(values), constraint_count(spectra[0])), np.inf)
-    for i, (ds, lab) in enumerate(zip(spectra, labels)):
-        keep = ds["in_envelope"].values.astype(bool)
-        if not keep.any():
-            continue
-        p, nu = _constraint_values(ds, keep), _constraint_dof(ds, keep)
-        for j, v in enumerate(values):
-            sel = np.asarray(lab) == v
-            if sel.any():
-                top = np.argmax(p[sel], axis=0)
-                out[i, j] = nu[sel][top, np.arange(p.shape[1])]
-    return out
 
 
 def constraint_coords(ds: xr.Dataset) -> dict:
@@ -736,7 +736,7 @@ def calibrate(
             corrected, kappa = deconvolved_scores(score, noise, confidence)
         context = (split, labels, years, channel, frequency, rows, bounds, others)
         units = [_unit(i, context, score, worst, corrected) for i in range(n)]
-    cal = _lift(units, coverage, strict, channel, key, confidence, tail or TailSettings())
+    cal = _lift(units, coverage, strict, channel, key, confidence, tail or TailSettings.from_config())
     return dataclasses.replace(cal, shape=full_shape, kappa=kappa, corrected=corrected is not None)
 
 
@@ -803,14 +803,7 @@ def _lift(
     elif (k := order_statistic_rank(n, coverage, confidence)) is not None:
         method, rank, q = "rank", k, float(scores[k - 1])
     elif n >= tail.min_units:
-        tail_fit_ = tail_fit(
-            scores,
-            1.0 - coverage,
-            confidence,
-            per_sqrt_n=tail.per_sqrt_n,
-            min_exceedances=tail.min_exceedances,
-            max_shape=tail.max_shape,
-        )
+        tail_fit_ = tail_fit(scores, 1.0 - coverage, confidence, **tail.keywords())
         method, q = "tail", tail_fit_.upper_db
     else:
         need = min(units_needed(coverage, confidence), tail.min_units)

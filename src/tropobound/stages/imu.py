@@ -438,8 +438,12 @@ def bound_channels(
     max_lines = int(bound_cfg.get("max_lines", 0))
     tolerances = channel_line_tolerances(specs, env, max_lines, float(bound_cfg["line_tolerance"]))
     fits = fit_channels(env, taus, max_lines, tolerances)
-    fixed = fit_channels(env, taus, max_lines) if any(tolerances.values()) else fits
     dt = env.attrs["sample_interval_s"]
+    f = env["frequency"].values
+    fixed = {  # the price's reference: refitted only where a tolerance changed the fit
+        c: fit_with_lines(env["envelope"].sel(channel=c).values, f, dt, taus, max_lines) if tolerances[c] else fit
+        for c, fit in fits.items()
+    }
 
     def fit(envelope, f, channel):
         m = fit_with_lines(envelope, f, dt, taus, max_lines, tolerances[channel]).model
@@ -456,7 +460,6 @@ def bound_channels(
     )
     margin = margin_db_setting(bound_cfg.get("margin_db", 0.0), "imu.bound.margin_db")
     coverage = {}
-    f = env["frequency"].values
     refit = partial(fit_with_lines, f=f, dt=dt, tau_grid=taus, max_lines=max_lines)
     for c in fits:
         coverage[c] = coverage_record(cals[c]) | tolerance_price(fits[c], fixed[c], tolerances[c], f, dt)

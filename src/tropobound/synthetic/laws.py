@@ -246,10 +246,11 @@ def check_fleet(
     (:class:`~tropobound.stages.coverage.TailSettings`; None: the defaults).
     """
     from tropobound.config import settings
-    from tropobound.stages.coverage import calibrate
+    from tropobound.stages.coverage import TailSettings, calibrate
     from tropobound.stages.fit import offered_fit
 
     bound_cfg = settings({"window": {"T1_s": T1, "T2_s": T2}})["bound"]
+    tail = tail or TailSettings.from_config(bound_cfg["tail"])
     st = draw(law, n_stations, rng)
     f, psd, dof = fleet_estimates(st, n_samples, dt, T1, T2, rng)
 
