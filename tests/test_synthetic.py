@@ -48,3 +48,19 @@ def test_fleet_written_chunk_by_chunk_is_the_fleet_in_memory(tmp_path):
         np.testing.assert_array_equal(back[v].values, ds[v].values)
     assert back["residual"].encoding["chunksizes"] == (1, ds.sizes["time"])
     assert back.attrs["featureType"] == "timeSeries" and back["station"].attrs["cf_role"] == "timeseries_id"
+
+
+def test_the_generated_fleet_is_the_same_bytes_every_time(tmp_path):
+    """The workflow's generated fleet is a function of its arguments: written twice, a second apart, its bytes
+    and so the model's input SHA-256 are the same (its CF history carries no time), on a cluster as locally."""
+    import time
+
+    from tropobound.stages.provenance import file_sha256
+    from tropobound.synthetic.fleet import write_fleet
+
+    write_fleet(tmp_path / "a.nc", seed=5, n_stations=6, days=10)
+    time.sleep(1.1)
+    write_fleet(tmp_path / "b.nc", seed=5, n_stations=6, days=10)
+    assert file_sha256(tmp_path / "a.nc") == file_sha256(tmp_path / "b.nc")
+    write_fleet(tmp_path / "c.nc", seed=6, n_stations=6, days=10)
+    assert file_sha256(tmp_path / "c.nc") != file_sha256(tmp_path / "a.nc")

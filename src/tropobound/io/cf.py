@@ -42,10 +42,16 @@ COORDINATE_ATTRS = {
 }
 
 
-def history_line(now: _dt.datetime | None = None) -> str:
-    """``"<UTC ISO time> tropobound <version>"``: one line of the CF ``history`` attribute."""
+def history_line(now: _dt.datetime | None = None, *, timed: bool = True) -> str:
+    """``"<UTC ISO time> tropobound <version>"``: one line of the CF ``history`` attribute.
+
+    ``timed=False`` leaves the time out, for a file that is a function of its arguments alone (the generated
+    default fleet), so that writing it again gives the same bytes and the same SHA-256.
+    """
     from tropobound import __version__
 
+    if not timed:
+        return f"tropobound {__version__}"
     now = now or _dt.datetime.now(_dt.UTC)
     return f"{now.strftime('%Y-%m-%dT%H:%M:%SZ')} tropobound {__version__}"
 

@@ -251,7 +251,7 @@ def write_fleet(path: str | os.PathLike, chunk_stations: int = 64, **kwargs) -> 
             {
                 "Conventions": "CF-1.8",
                 "featureType": "timeSeries",
-                "history": history_line(),
+                "history": history_line(timed=False),  # the same arguments, the same bytes
                 "title": "tropobound synthetic fleet of tropospheric residuals",
                 "source": f"tropobound.synthetic.generate_fleet(seed={seed}, n_stations={n_stations}, year={year})",
             }
