@@ -19,12 +19,26 @@ def simulate_fogm(rng: np.random.Generator, n: int, sigma: float, tau: float, dt
     return ss.lfilter([1.0], [1.0, -phi], drive, zi=[phi * sigma * rng.standard_normal()])[0]
 
 
-def pytest_collection_modifyitems(items) -> None:
+def pytest_addoption(parser) -> None:
+    parser.addoption(
+        "--cluster",
+        action="store_true",
+        help="also run the tests marked cluster: a real one-node SLURM (root, Debian's packages; .ci/run runs them)",
+    )
+
+
+def pytest_collection_modifyitems(config, items) -> None:
     """Under pytest-xdist (``--dist loadgroup``), the tests sharing the module's workflow run ``user_run``
-    go to one worker, which makes that run once; the others spread over the workers."""
+    go to one worker, which makes that run once; the others spread over the workers. Without ``--cluster``,
+    the tests marked ``cluster`` are deselected (not skipped)."""
     for item in items:
         if "user_run" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.xdist_group("user_run"))
+    if not config.getoption("--cluster"):
+        cluster = [item for item in items if item.get_closest_marker("cluster")]
+        if cluster:
+            config.hook.pytest_deselected(items=cluster)
+            items[:] = [item for item in items if not item.get_closest_marker("cluster")]
 
 
 @pytest.fixture
@@ -90,11 +104,7 @@ def assert_cf(root) -> list[Path]:
 
 
 #: Tests CI may skip (``.ci/run`` prints them): each by node id, with why. Any other skip fails a CI run.
-CI_ALLOWED_SKIPS = {
-    "tests/test_workflow.py::test_a_users_default_resources_keep_the_per_rule_models[slurm]": (
-        "the SLURM executor plugin is the cluster extra, which the test environment does not install"
-    ),
-}
+CI_ALLOWED_SKIPS: dict[str, str] = {}
 
 
 def pytest_sessionfinish(session, exitstatus) -> None:
@@ -106,6 +116,8 @@ def pytest_sessionfinish(session, exitstatus) -> None:
         return
     for nodeid, why in CI_ALLOWED_SKIPS.items():
         reporter.write_line(f"CI: allowed to skip {nodeid}: {why}")
+    if not CI_ALLOWED_SKIPS:
+        reporter.write_line("CI: no test is allowed to skip (CI_ALLOWED_SKIPS is empty)")
     unexpected = sorted({r.nodeid for r in reporter.stats.get("skipped", [])} - set(CI_ALLOWED_SKIPS))
     if unexpected:
         reporter.write_line(f"CI: {len(unexpected)} test(s) skipped outside CI_ALLOWED_SKIPS: {', '.join(unexpected)}")

@@ -52,8 +52,13 @@ def check_settings():
 
 
 def _cores():
-    """`workflow.cores`, read when a job is scheduled, not while the workflow is parsed (`snakemake --report`
-    and `--executor` runs give no --cores: 1)."""
+    """The cores a local run schedules on (`--cores`), or 1 where jobs are submitted (a cluster executor) or run
+    inside a submitted job. There the rule's threads are evaluated twice, on the submitting host (what `sbatch`
+    is given) and again on the job's node (what the job asks `srun` for), and must agree whatever either host
+    has: a cluster sets them with `--set-threads` (profiles/slurm), which reaches both. `snakemake --report`
+    gives no --cores: 1."""
+    if workflow.non_local_exec or workflow.remote_exec:
+        return 1
     try:
         return workflow.cores
     except WorkflowError:
