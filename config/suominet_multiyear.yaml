@@ -1,13 +1,14 @@
 # The real-data example: SuomiNet zenith total delays of the four Arizona stations with meteorology, 2012-2015 (multi-year run),
 # residuals against MOPS and GPT2w, one bound per model (results/mops/, results/gpt2w/).
 # Run from the project root:  .venv/bin/snakemake --cores 2 --configfile config/suominet_multiyear.yaml
-# (needs ../shared; KITT has almost no surface meteorology in the daily files, so the
+# The data are the suominet-arizona example data set, fetched by name into the data cache on first
+# use (`tropobound data fetch suominet-arizona`; see README, "Example data"). KITT has almost no surface meteorology in the daily files, so the
 # met-driven Saastamoinen model is left out here; add `saastamoinen_met` for other years).
 ztd:
-  files: ["../shared/data/suominet_arizona/[PS]*dy_201[2-5].plt.gz", "../shared/data/suominet_arizona/AZAMdy_201[2-5].plt.gz"]
-  stations_csv: ../shared/data/suominet_arizona/stations.csv
+  files: ["dataset:suominet-arizona/[PS]*dy_201[2-5].plt", "dataset:suominet-arizona/AZAMdy_201[2-5].plt"]
+  stations_csv: dataset:suominet-arizona/stations.csv
   models: [mops, gpt2w, saastamoinen_met]
-  gpt2w_grid: ../shared/data/gpt_grids/gpt2_5w.grd
+  gpt2w_grid: dataset:gpt-grids/gpt2_5w.grd
   # barometer plausibility cuts and the KITT barometer fault, as published with pwv_kpno
   pressure_range_hpa: {KITT: [775, 1000], AZAM: [880, 925], P014: [870, 1000], SA46: [900, 1000], SA48: [910, 1000]}
   barometer_faults: {KITT: [["2016-01-01", "2016-04-01"]]}

@@ -64,6 +64,42 @@ def snakemake_command(workdir, *args: str, cores: int = 2) -> list[str]:
     ]
 
 
+#: The project's reference copy of each example data set in ../shared (tests and CI fill the data cache from it).
+SHARED_COPIES = {
+    "suominet-arizona": "suominet_arizona",
+    "gpt-grids": "gpt_grids",
+    "adis16405-calgary": "imu_adis16405_calgary",
+}
+
+
+def pytest_configure(config) -> None:
+    """Fill the data cache (``$TROPOBOUND_DATA``, else the user's cache) from ../shared where it holds a data set,
+    so that no test downloads; once, in the controlling process (before pytest-xdist starts its workers)."""
+    from tropobound import datasets
+
+    if hasattr(config, "workerinput"):
+        return
+    for name, folder in SHARED_COPIES.items():
+        if (SHARED / "data" / folder).is_dir() and not datasets.is_filled(name):
+            datasets.from_copy(name, SHARED / "data" / folder)
+
+
+def dataset_file(name: str, file: str) -> Path:
+    """A file of example data set ``name`` in the data cache (:mod:`tropobound.datasets`)."""
+    from tropobound import datasets
+
+    return datasets.cache_dir() / name / file
+
+
+def requires_dataset(name: str):
+    """Skip unless the data cache holds example data set ``name`` (filled from ../shared, or fetched)."""
+    from tropobound import datasets
+
+    return pytest.mark.skipif(
+        not datasets.is_filled(name), reason=f"needs the {name} data set: tropobound data fetch {name}"
+    )
+
+
 def requires_shared(*parts: str):
     """Skip unless ../shared/<parts> exists (CI and developers have it; a bare clone may not)."""
     path = SHARED.joinpath(*parts)

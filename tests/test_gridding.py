@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from conftest import snakemake_command
+from conftest import dataset_file, snakemake_command
 from tropobound.errors import InputError
 from tropobound.io.sinex import read_sinex_tro, sinex_site_codes
 from tropobound.plan import (
@@ -178,7 +178,7 @@ ztd: {{files: ["{tmp_path}/ngl/*.trop.zip"], stations_csv: {llh}, models: [mops]
     ]
     files = sorted(str(p) for p in (tmp_path / "ngl").glob("*.zip"))
     ds, rej = network_fleet(files, llh)
-    shared_grid = ROOT.parent / "shared" / "data" / "gpt_grids" / "gpt2_5w.grd"  # MOPS's geoid, where present
+    shared_grid = dataset_file("gpt-grids", "gpt2_5w.grd")  # MOPS's geoid, where the data cache holds it
     want = ztd_residuals(ds, "mops", GPT2w(str(shared_grid)) if shared_grid.exists() else None)
     got = xr.open_mfdataset(sorted(str(p) for p in (tmp_path / "results/residuals/mops").glob("*.nc")))
     np.testing.assert_array_equal(got["residual"].values, want["residual"].values)

@@ -11,7 +11,7 @@ import xarray as xr
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import SHARED, requires_shared
+from conftest import SHARED, dataset_file, requires_dataset, requires_shared
 from tropobound.errors import BoundViolation, InputError
 from tropobound.io.imu import read_imu, read_imu_rda
 from tropobound.noise.allan import (
@@ -30,7 +30,7 @@ from tropobound.stages.imu import ImuSpectraParams, channel_envelope, fit_channe
 from tropobound.synthetic.imu import synthetic_recording, truth_psd
 from tropobound.units import DEG, G0, to_si
 
-ADIS = SHARED / "data" / "imu_adis16405_calgary"
+ADIS = dataset_file("adis16405-calgary", "")
 SMAC = SHARED / "data" / "imu_allan_reference_smac" / "allan_reference.csv"
 TRUTH = {
     "gyro_x": {
@@ -54,7 +54,7 @@ TRUTH = {
 
 
 @requires_shared("data", "imu_allan_reference_smac", "allan_reference.csv")
-@requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu1.rda")
+@requires_dataset("adis16405-calgary")
 def test_allan_deviation_matches_the_published_adis_curve():
     """adis_16405_imu1 against SMAC-Group avar's adis_av (the same data): 6 significant digits, all channels."""
     ref = pd.read_csv(SMAC)
@@ -325,7 +325,7 @@ def test_unreadable_and_unknown_files(tmp_path):
         read_imu(tmp_path / "x.dat")
 
 
-@requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu2.rda")
+@requires_dataset("adis16405-calgary")
 def test_rda_recording_units_and_rate():
     rec = read_imu(ADIS / "adis_16405_imu2.rda")
     assert rec.sizes == {"time": 1_000_000, "channel": 6}
@@ -429,7 +429,7 @@ def test_accelerometers_in_the_wrong_unit_of_gravity_and_a_time_in_ms_are_refuse
         validate_recording(slow)
 
 
-@requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu4.rda")
+@requires_dataset("adis16405-calgary")
 def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement():
     """Issue 29 on the four real recordings, with fixed lines (``line_tolerance: 0``): Gyro Z's white level within
     1.3x the measured angle random walk, each accelerometer's bound at 1 s within 1.5x the measured Allan deviation,
@@ -457,7 +457,7 @@ def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement():
             assert at_1s(bound) <= 1.5 * at_1s(measured), (c, at_1s(bound) / at_1s(measured))
 
 
-@requires_shared("data", "imu_adis16405_calgary", "adis_16405_imu4.rda")
+@requires_dataset("adis16405-calgary")
 def test_the_adis16405_bound_covers_each_recordings_line_moved_by_its_tolerance():
     """The defaults (``imu.bound.line_tolerance`` 0.25): for every recording and channel with a line term, the
     line's bin moved to each neighbouring bin inside the tolerance band, at the level its power has there (power

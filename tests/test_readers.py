@@ -6,13 +6,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import SHARED, requires_shared
+from conftest import dataset_file, requires_dataset
 from tropobound.errors import InputError
 from tropobound.io.ztd import read_plt, robust_outliers
 from tropobound.stages.gridding import suominet_fleet
 from tropobound.troposphere import GPT2w, model_ztd, ztd_residuals
 
-SUOMI = SHARED / "data" / "suominet_arizona"
+SUOMI = dataset_file("suominet-arizona", "")
 
 
 def write_plt(path, rows):
@@ -92,9 +92,10 @@ def test_the_running_median_is_pandas_centred_rolling_median(window):
     assert robust_outliers(x, window, 4.0)[[700, 2500]].all()
 
 
-@requires_shared("data", "suominet_arizona", "P014dy_2012.plt.gz")
+@requires_dataset("suominet-arizona")
+@requires_dataset("gpt-grids")
 def test_suominet_shared_files_and_residuals():
-    paths = sorted(SUOMI.glob("*dy_2012.plt.gz"))
+    paths = sorted(SUOMI.glob("*dy_2012.plt"))
     ds, rej = suominet_fleet(
         paths, SUOMI / "stations.csv", pressure_range_hpa={"AZAM": (880, 925), "P014": (870, 1000)}
     )
@@ -104,7 +105,7 @@ def test_suominet_shared_files_and_residuals():
     assert 2000 < np.nanmedian(ds["ztd"].values) < 2300  # mm, a ~1 km high semi-arid site
     # every removed epoch is counted
     assert set(rej["reason"]) >= {"missing", "outlier", "pressure_range"}
-    grid = GPT2w(SHARED / "data" / "gpt_grids" / "gpt2_5w.grd")
+    grid = GPT2w(dataset_file("gpt-grids", "gpt2_5w.grd"))
     for model in ("mops", "gpt2w", "saastamoinen_met"):
         r = ztd_residuals(ds, model, grid)
         sd = np.nanstd(r["residual"].values, axis=1)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from conftest import SHARED, requires_shared
+from conftest import dataset_file, requires_dataset
 from tropobound.troposphere import GPT2w, askne_nordius_zwd, met_zwd, mops_table, mops_zenith, saastamoinen_zhd
 
-GRID = SHARED / "data" / "gpt_grids" / "gpt2_5w.grd"
+GRID = dataset_file("gpt-grids", "gpt2_5w.grd")
 
 # TU Wien gpt2_5w.m outputs quoted in ../shared/data/gpt_grids/SOURCE.md (Orekit tests)
 GPT2W_CASES = [
@@ -52,7 +52,7 @@ GPT2W_CASES = [
 ]
 
 
-@requires_shared("data", "gpt_grids", "gpt2_5w.grd")
+@requires_dataset("gpt-grids")
 @pytest.mark.parametrize("case", GPT2W_CASES)
 def test_gpt2w_matches_tu_wien_to_printed_decimals(case):
     mjd, lat, lon, h, p, T, e, Tm, la, ah, aw = case
@@ -61,7 +61,7 @@ def test_gpt2w_matches_tu_wien_to_printed_decimals(case):
         assert abs(float(got[0]) - want) < 5e-10, (got, want)
 
 
-@requires_shared("data", "gpt_grids", "gpt2_5w.grd")
+@requires_dataset("gpt-grids")
 def test_gpt2w_vectorised_and_delays():
     g = GPT2w(GRID)
     r = g(np.array([56141.0, 56141.0 + 182.6]), 48.2, 16.37, 156)

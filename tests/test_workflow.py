@@ -15,7 +15,7 @@ import pytest
 import xarray as xr
 import yaml
 
-from conftest import ROOT, assert_cf, snakemake_command
+from conftest import ROOT, assert_cf, requires_dataset, snakemake_command
 from tropobound.errors import ConfigError, InputError
 from tropobound.io.products import read_station_psd
 from tropobound.synthetic.fleet import generate_fleet
@@ -487,20 +487,18 @@ def test_unreadable_file_is_named_before_any_job(tmp_path):
     assert not (tmp_path / "results").exists()
 
 
-@pytest.mark.skipif(
-    not (ROOT.parent / "shared" / "data" / "suominet_arizona").exists(),
-    reason="needs ../shared/data/suominet_arizona (the project's shared real data), which is absent",
-)
+@requires_dataset("suominet-arizona")
+@requires_dataset("gpt-grids")
 def test_real_suominet_delays_to_one_bound_per_model(tmp_path):
-    """The residual stage on real data: SuomiNet ZTD 2015, MOPS and GPT2w, one bound each."""
-    shared = ROOT.parent / "shared" / "data"
-    (tmp_path / "real.yaml").write_text(f"""
+    """The residual stage on real data: SuomiNet ZTD 2015, MOPS and GPT2w, one bound each (the example data sets
+    named as configs name them)."""
+    (tmp_path / "real.yaml").write_text("""
 ztd:
-  files: ["{shared}/suominet_arizona/P014dy_2015.plt.gz", "{shared}/suominet_arizona/SA48dy_2015.plt.gz"]
-  stations_csv: {shared}/suominet_arizona/stations.csv
+  files: ["dataset:suominet-arizona/P014dy_2015.plt", "dataset:suominet-arizona/SA48dy_2015.plt"]
+  stations_csv: dataset:suominet-arizona/stations.csv
   models: [mops, gpt2w]
-  gpt2w_grid: {shared}/gpt_grids/gpt2_5w.grd
-  pressure_range_hpa: {{P014: [870, 1000], SA48: [910, 1000]}}
+  gpt2w_grid: dataset:gpt-grids/gpt2_5w.grd
+  pressure_range_hpa: {P014: [870, 1000], SA48: [910, 1000]}
 """)
     models = [f"results/{m}/{f}" for m in ("mops", "gpt2w") for f in ("model/fleet_model.json", "verify/verify.json")]
     snakemake(tmp_path, "results/ztd/rejections.csv", *models, "--configfile", str(tmp_path / "real.yaml"))
@@ -815,14 +813,11 @@ def test_imu_bad_recording_names_the_file_and_writes_no_model(tmp_path):
     assert not (tmp_path / "results/imu/spectra/bad.nc").exists()
 
 
-@pytest.mark.skipif(
-    not (ROOT.parent / "shared" / "data" / "imu_adis16405_calgary").exists(),
-    reason="needs ../shared/data/imu_adis16405_calgary (the project's shared real data), which is absent",
-)
+@requires_dataset("adis16405-calgary")
 def test_adis16405_recordings_end_to_end(tmp_path):
     """The four real ADIS16405 recordings (.rda, deg/s and g) -> bound; the datasheet does not bound the data."""
-    adis = ROOT.parent / "shared" / "data" / "imu_adis16405_calgary"
-    (tmp_path / "adis.yaml").write_text(f"imu: {{recordings: ['{adis}/*.rda'], datasheet: ADIS16405}}\n")
+    config = "imu: {recordings: ['dataset:adis16405-calgary/*.rda'], datasheet: ADIS16405}\n"
+    (tmp_path / "adis.yaml").write_text(config)
     snakemake(tmp_path, "imu", "--configfile", str(tmp_path / "adis.yaml"))
     model = json.loads((tmp_path / "results/imu/model.json").read_text())
     assert model["n_recordings"] == 4 and model["sample_interval_s"] == pytest.approx(0.01)

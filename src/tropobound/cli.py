@@ -6,6 +6,7 @@
     tropobound rerun STATION [--model M] [ARGS]  recompute one station's PSD job and everything downstream
     tropobound report [PATH] [ARGS]             snakemake --report PATH (default results/report/report.html)
     tropobound monitor MODEL [ARGS]             snakemake monitor with monitor.model MODEL (non-zero if exceeded)
+    tropobound data list|fetch NAME [--from DIR] the example data sets (tropobound.datasets)
 
 ``run`` ends with one line per fitted model: its sigma and tau, and the
 coverage requested and reached (the model file's claim). ``rerun`` finds the batch holding the station in the last run's
@@ -23,7 +24,7 @@ from pathlib import Path
 from tropobound.errors import InputError
 from tropobound.ids import check_id
 
-__all__ = ["main", "monitor", "rerun_target", "model_summaries", "USAGE"]
+__all__ = ["main", "data", "monitor", "rerun_target", "model_summaries", "USAGE"]
 
 #: The command's help, as plain text (the module docstring is the developers' reStructuredText).
 USAGE = """usage: tropobound COMMAND [ARGS]
@@ -35,6 +36,9 @@ commands:
   report [PATH] [ARGS]              Snakemake's offline report (default results/report/report.html)
   monitor MODEL [ARGS]              judge the configured data against the deployed model MODEL (a copy of a
                                     fleet_model.json); exits non-zero when a station exceeds it
+  data list                         the example data sets, and whether the data cache holds them
+  data fetch NAME [--from DIR]      fetch data set NAME into the data cache ($TROPOBOUND_DATA), each file
+                                    checked against its SHA-256; --from DIR takes a local copy instead
 
 options:
   -h, --help                        this help
@@ -137,6 +141,33 @@ def monitor(args: list[str]) -> int:
     return _snakemake(["monitor", *rest])  # the rule monitor logs the verdict, naming the stations
 
 
+def data(args: list[str]) -> int:
+    """``tropobound data list`` and ``tropobound data fetch NAME [--from DIR]``; 0, or 1 with the error."""
+    from tropobound import datasets
+    from tropobound.errors import ConfigError
+
+    if args[:1] == ["list"]:
+        print(f"data cache: {datasets.cache_dir()}")
+        for name, ds in datasets.DATASETS.items():
+            state = "in the cache" if datasets.is_filled(name) else "not fetched"
+            print(f"  {name}: {ds.title}; {len(ds.files)} files, {state}. License: {ds.license}")
+        return 0
+    if args[:1] != ["fetch"] or len(args) not in (2, 4) or (len(args) == 4 and args[2] != "--from"):
+        print("tropobound data: give `list`, or `fetch NAME [--from DIR]`, e.g. tropobound data fetch suominet-arizona",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    try:
+        if len(args) == 4:
+            folder = datasets.from_copy(args[1], args[3])
+        else:
+            folder = datasets.fetch(args[1])
+    except (ConfigError, InputError) as exc:
+        print(f"tropobound data: {exc}", file=sys.stderr)
+        return 1
+    print(f"{args[1]}: {len(datasets.DATASETS[args[1]].files)} files, checksums verified, in {folder}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``tropobound`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -145,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
 
         print(f"tropobound {__version__}")
         return 0
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in ("run", "rerun", "report", "monitor"):
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in ("run", "rerun", "report", "monitor", "data"):
         print(USAGE, file=sys.stdout if argv[:1] in (["-h"], ["--help"]) else sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     cmd, rest = argv[0], argv[1:]
@@ -156,6 +187,8 @@ def main(argv: list[str] | None = None) -> int:
         return status
     if cmd == "monitor":
         return monitor(rest)
+    if cmd == "data":
+        return data(rest)
     if cmd == "report":
         path = rest.pop(0) if rest and not rest[0].startswith("-") else "results/report/report.html"
         return _snakemake(["--report", path, *rest])

@@ -4,11 +4,11 @@
 # the parts that need Snakemake: its error type, its logger, the `workflow` object.
 
 import re
-from pathlib import Path
 
 from snakemake.logging import logger
 
 from tropobound.config import check_config
+from tropobound.datasets import cache_dir
 from tropobound.errors import ConfigError
 from tropobound.plan import Plan
 from tropobound.runs import RunDirectoryError, lock_run_directory, replace_earlier_run, write_record
@@ -16,10 +16,10 @@ from tropobound.runs import RunDirectoryError, lock_run_directory, replace_earli
 # Software of every rule (see the file); relative to workflow/rules/.
 CONDA_ENV = "../envs/tropobound.yaml"
 
-# beside the checkout (this file is workflow/rules/common.smk), also when the workflow is used as a module
-SHARED_GPT2W = Path(workflow.current_basedir).parents[1].parent / "shared" / "data" / "gpt_grids" / "gpt2_5w.grd"
+# the GPT2w grid when ztd.gpt2w_grid is empty: the gpt-grids example data set, where the data cache holds it
+CACHED_GPT2W = cache_dir() / "gpt-grids" / "gpt2_5w.grd"
 
-PLAN = Plan(config, error=WorkflowError, shared_gpt2w=SHARED_GPT2W)
+PLAN = Plan(config, error=WorkflowError, shared_gpt2w=CACHED_GPT2W)
 
 
 wildcard_constraints:

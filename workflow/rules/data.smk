@@ -33,7 +33,7 @@ rule ztd_parse:
 rule ztd_plan:
     input:
         summaries=expand("results/ztd/parsed/{group}.json", group=PLAN.ztd_group_labels()) if PLAN.from_ztd() else [],
-        stations=[config["ztd"]["stations_csv"]] if config["ztd"]["stations_csv"] else [],
+        stations=[PLAN.stations_csv()] if config["ztd"]["stations_csv"] else [],
     output:
         "results/ztd/grid.json",
     log:

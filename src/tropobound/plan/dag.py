@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tropobound.config import check_path, check_window, group_settings
+from tropobound.datasets import resolve as resolve_dataset
 from tropobound.errors import ConfigError, InputError
 from tropobound.ids import station_names
 from tropobound.plan.inventory import (
@@ -88,11 +89,23 @@ def _once(method: Callable) -> Callable:
 
 
 def _matching(patterns: list[str], key: str) -> list[str]:
-    """Return the files the glob ``patterns`` of config ``key`` match, sorted, each once; none is an error."""
-    out = sorted({p for pat in patterns for p in glob.glob(pat)})
+    """Return the files the glob ``patterns`` of config ``key`` match, sorted, each once; none is an error.
+
+    A pattern ``dataset:NAME/PATTERN`` matches that example data set's files in the data cache, which it fetches
+    first where a file is missing (:func:`tropobound.datasets.resolve`).
+    """
+    out = sorted({p for pat in patterns for d in resolve_dataset(pat) for p in glob.glob(d)})
     if patterns and not out:
         raise ConfigError(key, f"{patterns} match no file")
     return out
+
+
+def _one_file(path: str, key: str) -> str:
+    """Return the file a configured path names: itself, or a data set's one file (``dataset:NAME/FILE``)."""
+    files = resolve_dataset(path)
+    if len(files) != 1:
+        raise ConfigError(key, f"{path!r} names {len(files)} files, not one")
+    return check_path(files[0], key)
 
 
 def _with_run(path: str) -> str:
@@ -117,7 +130,8 @@ class Plan:
         Raised, with the message, in place of :class:`ConfigError` and :class:`InputError`
         (``WorkflowError`` in ``common.smk``); by default those propagate.
     shared_gpt2w : path-like, optional
-        The project's shared GPT2w grid, used when ``ztd.gpt2w_grid`` is empty and it exists.
+        A GPT2w grid used when ``ztd.gpt2w_grid`` is empty and it exists (the workflow gives the ``gpt-grids``
+        data set's copy in the data cache).
 
     Notes
     -----
@@ -191,11 +205,21 @@ class Plan:
             "barometer_faults": {k: v for k, v in ztd["barometer_faults"].items() if k in members},
         }
 
+    @_planning
     def gpt2w_grid(self) -> str:
-        """Return the configured GPT2w grid, else the project's shared copy where it exists, else ``""``."""
+        """Return the configured GPT2w grid, else the example data set's copy in the data cache, else ``""``.
+
+        ``ztd.gpt2w_grid`` is a path or a data set's file (``dataset:gpt-grids/gpt2_5w.grd``).
+        """
         if self.config["ztd"]["gpt2w_grid"]:
-            return self.config["ztd"]["gpt2w_grid"]
+            return _one_file(self.config["ztd"]["gpt2w_grid"], "ztd.gpt2w_grid")
         return str(self.shared_gpt2w) if self.shared_gpt2w and self.shared_gpt2w.exists() else ""
+
+    @_planning
+    def stations_csv(self) -> str:
+        """Return the configured station coordinates (``ztd.stations_csv``: a path or a data set's file), or ``""``."""
+        path = self.config["ztd"]["stations_csv"]
+        return _one_file(path, "ztd.stations_csv") if path else ""
 
     # runs and their residuals
 
