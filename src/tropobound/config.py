@@ -228,14 +228,14 @@ def check_config(config: Mapping) -> list[str]:
         Warnings: a ``cache.dir`` outside the run directory.
     """
     for key, value in (
-        ("residuals", config.get("residuals", "")),
+        ("residuals", config["residuals"]),
         ("ztd.stations_csv", config["ztd"]["stations_csv"]),
         ("ztd.gpt2w_grid", config["ztd"]["gpt2w_grid"]),
         ("cache.dir", config["cache"]["dir"]),
     ):
         check_path(value, key)
     w = config["window"]
-    synthetic = not config.get("residuals") and not config.get("ztd", {}).get("files")
+    synthetic = not config["residuals"] and not config["ztd"]["files"]
     dt = float(config["synthetic"]["sample_interval_s"]) if synthetic else None
     check_window(float(w["T1_s"]), float(w["T2_s"]), dt)
     b = config["bound"]

@@ -45,12 +45,15 @@ RECORD = Path("results") / "run"
 
 def data_source(config: Mapping) -> dict:
     """Return what a run's residuals come from: the input keys (the synthetic settings when it generates its own)."""
-    ztd = config.get("ztd", {}) or {}
-    out = {"residuals": config.get("residuals") or "", "variable": config.get("variable", "residual")}
-    if ztd.get("files"):
-        out["ztd"] = {k: ztd.get(k) for k in ("files", "models", "stations_csv")}
+    from tropobound.config_types import section
+
+    cfg = section("", config).model_dump(mode="json")
+    ztd = cfg["ztd"]
+    out = {"residuals": cfg["residuals"], "variable": cfg["variable"]}
+    if ztd["files"]:
+        out["ztd"] = {k: ztd[k] for k in ("files", "models", "stations_csv")}
     elif not out["residuals"]:
-        out["synthetic"] = dict(config.get("synthetic", {}))
+        out["synthetic"] = cfg["synthetic"]
     return out
 
 

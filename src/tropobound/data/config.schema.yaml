@@ -1,369 +1,429 @@
-$schema: "https://json-schema.org/draft/2020-12/schema"
-description: tropobound workflow configuration
+# Generated from src/tropobound/config_types.py (python -m tropobound.config_types --write): do not edit.
+$schema: https://json-schema.org/draft/2020-12/schema
+description: The workflow's configuration.
 type: object
 properties:
-  residuals:
-    type: string
-    default: ""
-    description: residual netCDF file; empty for the synthetic default fleet
-  variable:
-    type: string
-    default: residual
+  residuals: {description: residual netCDF file, type: string, default: ''}
+  variable: {description: name of the residual variable in that file, type: string, default: residual}
   ztd:
+    description: 'measured zenith total delays: residuals ZTD - model for each of `models`, one bound per model'
     type: object
-    default: {}
     properties:
-      files: {type: array, items: {type: string}, default: []}
-      stations_csv: {type: string, default: ""}
-      models:
+      files:
+        description: glob patterns
         type: array
-        items: {type: string, enum: [mops, gpt2w, saastamoinen_met]}
-        minItems: 1
+        default: []
+        items: {type: string}
+      stations_csv: {description: 'station, lat_deg, lon_deg, height_m (ellipsoidal)', type: string, default: ''}
+      models:
+        description: mops | gpt2w | saastamoinen_met
+        type: array
         default: [mops, gpt2w]
-      gpt2w_grid: {type: string, default: ""}
+        minItems: 1
+        items:
+          type: string
+          enum: [mops, gpt2w, saastamoinen_met]
+      gpt2w_grid: {description: a gpt2_5w.grd file (needed for gpt2w; gives mops its geoid), type: string, default: ''}
       pressure_range_hpa:
-        type: object
-        default: {}
-        additionalProperties: {type: array, items: {type: number}, minItems: 2, maxItems: 2}
-      barometer_faults:
+        description: 'per station [min, max]: barometer readings outside are errors'
         type: object
         default: {}
         additionalProperties:
           type: array
-          items: {type: array, items: {type: string}, minItems: 2, maxItems: 2}
-      outlier_k: {type: number, exclusiveMinimum: 0, default: 6}
+          minItems: 2
+          maxItems: 2
+          items: {type: number}
+      barometer_faults:
+        description: 'per station [[start, end], ...]: known faulty barometer'
+        type: object
+        default: {}
+        additionalProperties:
+          type: array
+          items:
+            type: array
+            minItems: 2
+            maxItems: 2
+            items: {type: string}
+      outlier_k: {description: 'ZTD outliers: > k robust sd from a 1-day running median', type: number, default: 6, exclusiveMinimum: 0}
       plausible_m:
+        description: ZTD outside this range (m) is rejected per epoch, counted as 'implausible'
         type: array
-        items: {type: number, exclusiveMinimum: 0}
+        default: [1.0, 3.0]
         minItems: 2
         maxItems: 2
-        default: [1.0, 3.0]
-      group_mb:
-        description: >-
-          text read per parsing job (MB; compressed files count at 8x their size): the files are cut into
-          jobs of this much, SuomiNet and NGL files by station, SINEX and Bernese files in their sorted order
-        type: number
-        exclusiveMinimum: 0
-        default: 500
+        items: {type: number, exclusiveMinimum: 0}
+      group_mb: {description: text (MB) read per parsing job; the files are cut into jobs of this much, type: number, default: 500,
+        exclusiveMinimum: 0}
     additionalProperties: false
+    default: {}
   synthetic:
+    description: the synthetic default fleet, used when `residuals` and `ztd.files` are empty
     type: object
-    default: {}
     properties:
-      seed: {type: integer, default: 2018}
-      n_stations: {type: integer, minimum: 1, default: 100}
-      year: {type: integer, minimum: 1980, maximum: 2100, default: 2018}
-      sample_interval_s: {type: number, exclusiveMinimum: 0, default: 300}
-      days: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
+      seed: {description: seed of the synthetic fleet (the data are a pure function of the `synthetic` keys), type: integer,
+        default: 2018}
+      n_stations: {description: stations of the synthetic fleet, type: integer, default: 100, minimum: 1}
+      year: {description: calendar year of its epochs, type: integer, default: 2018, minimum: 1980, maximum: 2100}
+      sample_interval_s: {description: its sample interval, type: number, default: 300, exclusiveMinimum: 0}
+      days:
+        description: 'null: the whole year'
+        type: [number, 'null']
+        default: null
+        exclusiveMinimum: 0
     additionalProperties: false
+    default: {}
   window:
+    description: the Langel window of the ACF (Eq. 11-12)
     type: object
-    default: {}
     properties:
-      T1_s: {type: number, exclusiveMinimum: 0, default: 64800}
-      T2_s: {type: number, exclusiveMinimum: 0, default: 129600}
+      T1_s: {description: '18 h: mission duration (longest commercial flight, paper Section 4.3)', type: number, default: 64800,
+        exclusiveMinimum: 0}
+      T2_s: {description: '36 h = 2 T1: end of the taper (ratio of the paper''s Figure 2)', type: number, default: 129600,
+        exclusiveMinimum: 0}
     additionalProperties: false
+    default: {}
   psd:
+    description: the PSD estimates of each segment (Eq. 13) and the PSD jobs
     type: object
-    default: {}
     properties:
-      estimator: {type: string, enum: [prewhitened, direct], default: prewhitened}
-      pad_factor: {type: integer, minimum: 1, maximum: 64, default: 4}
-      confidence:
-        description: >-
-          0 (the default, the paper's): the envelope of the segments' Eq. 13 estimates; p: of their upper p
-          confidence limits, a conservative step whose price in sigma the model record states
-        type: number
-        minimum: 0
-        exclusiveMaximum: 1
-        default: 0
+      estimator:
+        description: or 'direct' (plain Eq. 13 on the gapped sample ACF)
+        type: string
+        enum: [prewhitened, direct]
+        default: prewhitened
+      pad_factor: {description: 'zero padding of the windowed ACF: the frequency grid has spacing 1/(2 T2 pad_factor)', type: integer,
+        default: 4, minimum: 1, maximum: 64}
+      confidence: {description: '0: the envelope of the Eq. 13 estimates (the paper''s); p: of their upper p limits (a priced
+          extra step)', type: number, default: 0, minimum: 0, exclusiveMaximum: 1}
       batch_size:
+        description: 'stations per PSD job: auto (about n/16 within 50..256, / years) or a number'
         default: auto
-        oneOf:
-          - {type: integer, minimum: 1}
-          - {type: string, enum: [auto]}
-      threads: {type: integer, minimum: 1, default: 1}
+        anyOf:
+        - {type: integer, exclusiveMinimum: 0}
+        - {type: string, const: auto}
+      threads: {description: Dask threads per PSD job, type: integer, default: 1, minimum: 1}
     additionalProperties: false
+    default: {}
   segmentation:
+    description: the split of each record into quasi-stationary segments (Section 5.1)
     type: object
-    default: {}
     properties:
-      method: {type: string, enum: [changepoint, none], default: changepoint}
-      block_s: {type: number, exclusiveMinimum: 0, default: 21600}
-      min_corr_times: {type: number, minimum: 1, default: 10}
-      min_length_T2: {type: number, minimum: 1, default: 4}
+      method:
+        description: 'or ''none'': the whole record is one segment'
+        type: string
+        enum: [changepoint, none]
+        default: changepoint
+      block_s: {description: 6 h sub-windows of the variance change-point search, type: number, default: 21600, exclusiveMinimum: 0}
+      min_corr_times: {description: a segment spans >= 10 correlation times (Section 5.1.1), type: number, default: 10, minimum: 1}
+      min_length_T2: {description: '... and >= 4 T2', type: number, default: 4, minimum: 1}
     additionalProperties: false
+    default: {}
   classification:
+    description: 'each segment''s class: WSS, slowly varying, unstable, fault (Appendix A)'
     type: object
-    default: {}
     properties:
-      fault_block_s: {type: number, exclusiveMinimum: 0, default: 21600}
-      fault_min_step_m: {type: number, exclusiveMinimum: 0, default: 0.05}
-      fault_k_sigma: {type: number, exclusiveMinimum: 0, default: 5}
-      fault_method: {type: string, enum: [changepoint, glr], default: changepoint}
-      fault_glr_block_s: {type: number, exclusiveMinimum: 0, default: 3600}
-      fault_glr_threshold: {type: number, exclusiveMinimum: 0, default: 6}
-      fault_edge_k_sigma: {type: number, minimum: 0, default: 0}
-      fault_max_duration_s: {type: number, exclusiveMinimum: 0, default: 2592000}
-      wss_trend_t: {type: number, exclusiveMinimum: 0, default: 3}
-      eq3_max_ratio: {type: number, exclusiveMinimum: 0, default: 0.1}
-      unstable_cost_ratio: {type: number, exclusiveMinimum: 0, default: 0.3}
+      fault_block_s: {description: 6 h block means for the mean-step (fault) search, type: number, default: 21600, exclusiveMinimum: 0}
+      fault_min_step_m: {description: smallest mean step called a fault, type: number, default: 0.05, exclusiveMinimum: 0}
+      fault_k_sigma: {description: '... and its significance under the station''s correlated noise', type: number, default: 5,
+        exclusiveMinimum: 0}
+      fault_method:
+        description: 'changepoint | glr (matched filter: more power, but cuts real weather; see README)'
+        type: string
+        enum: [changepoint, glr]
+        default: changepoint
+      fault_glr_block_s: {description: 'glr: 1 h block means', type: number, default: 3600, exclusiveMinimum: 0}
+      fault_glr_threshold: {description: 'glr: threshold on |z| (1 false fault per 100 synthetic station-years)', type: number,
+        default: 6, exclusiveMinimum: 0}
+      fault_edge_k_sigma: {description: 'glr: each edge alone, in the step''s direction (0: edges agree in sign)', type: number,
+        default: 0, minimum: 0}
+      fault_max_duration_s: {description: '30 d: longer shifts are regimes, not transients', type: number, default: 2592000,
+        exclusiveMinimum: 0}
+      wss_trend_t: {description: variance-trend t-statistic above which a segment is not wss, type: number, default: 3, exclusiveMinimum: 0}
+      eq3_max_ratio: {description: 'Eq. 3: tau |d ln R/dt| below this is ''slow'', above it a fault', type: number, default: 0.1,
+        exclusiveMinimum: 0}
+      unstable_cost_ratio: {description: 'power law fits the PSD 3x better than a FOGM: unstable (1/f^n)', type: number, default: 0.3,
+        exclusiveMinimum: 0}
     additionalProperties: false
+    default: {}
   validation:
+    description: the checks of the residuals before any fit
     type: object
-    default: {}
     properties:
-      min_valid_factor: {type: number, minimum: 1, default: 10}
-      max_abs_m: {type: number, exclusiveMinimum: 0, default: 3.0}
-      max_robust_sd_m: {type: number, exclusiveMinimum: 0, default: 0.5}
-      min_robust_sd_m: {type: number, minimum: 0, default: 0.003}
+      min_valid_factor: {description: a station needs >= factor * T2/dt valid samples, type: number, default: 10, minimum: 1}
+      max_abs_m: {description: 'a residual beyond this (m) is an error: larger than a whole zenith delay', type: number, default: 3.0,
+        exclusiveMinimum: 0}
+      max_robust_sd_m: {description: 'a station whose robust sd exceeds this (m) is an error (units?)', type: number, default: 0.5,
+        exclusiveMinimum: 0}
+      min_robust_sd_m: {description: '... below this (3 mm) an error too: metres labelled as cm or mm?', type: number, default: 0.003,
+        minimum: 0}
     additionalProperties: false
+    default: {}
   verify:
+    description: the Kalman check of the fitted bound (Eq. 4-5, 10, 23)
     type: object
-    default: {}
     properties:
-      allow_violation: {type: boolean, default: false}
+      allow_violation: {description: 'true: a broken Kalman check is reported but the run exits 0', type: boolean, default: false}
     additionalProperties: false
-  bound:
-    type: object
     default: {}
+  bound:
+    description: the model bounding the fleet's envelope (Eq. 19) and its calibrated coverage
+    type: object
     properties:
-      model: {type: string, enum: [fogm, fogm_white, fogm_white_rw], default: fogm}
+      model:
+        description: fogm (the paper's) | fogm_white (FOGM + white noise, the white part in R)
+        type: string
+        enum: [fogm, fogm_white, fogm_white_rw]
+        default: fogm
       tau_criterion:
-        description: >-
-          how the frontier point is chosen: min_sigma (the smallest sigma), min_log_excess (closest in shape),
-          min_predicted_variance (the smallest tropospheric variance the bound.filter predicts at its mission end),
-          fixed (tau_s)
+        description: min_sigma | min_log_excess | min_predicted_variance (by bound.filter) | fixed
         type: string
         enum: [min_sigma, min_log_excess, min_predicted_variance, fixed]
         default: min_sigma
-      tau_s: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
+      tau_s:
+        description: the tau for 'fixed'
+        type: [number, 'null']
+        default: null
+        exclusiveMinimum: 0
       tau_grid:
+        description: the log-spaced correlation times scanned for the FOGM frontier
         type: object
-        default: {}
         properties:
-          min_s: {type: number, exclusiveMinimum: 0, default: 600}
-          max_s: {type: number, exclusiveMinimum: 0, default: 1000000}
-          n: {type: integer, minimum: 3, default: 200}
+          min_s: {description: the log-spaced grid of correlation times written to `frontier.csv`, type: number, default: 600,
+            exclusiveMinimum: 0}
+          max_s: {description: the log-spaced grid of correlation times written to `frontier.csv`, type: number, default: 1000000,
+            exclusiveMinimum: 0}
+          n: {description: the log-spaced grid of correlation times written to `frontier.csv`, type: integer, default: 200,
+            minimum: 3}
         additionalProperties: false
+        default: {}
       coverage:
-        description: >-
-          the probability that a new station of the same population (or a new year of one of the fleet's
-          stations, when years are held out) has a true PSD below the bound at every frequency of the fit, held
-          with bound.confidence (order statistics of the held-out units' noise-corrected scores, or their
-          generalized Pareto tail beyond them, e.g. 0.9999); the paper's bound is the floor; null: the paper's
-          bound, uncalibrated
-        type: ["number", "null"]
+        description: the probability that a new station of the same population (or a new year of one of the fleet's stations,
+          when years are held out) has a true PSD below the bound at every frequency of the fit, held with bound.confidence
+          (order statistics of the held-out units' noise-corrected scores, or their generalized Pareto tail beyond them, e.g.
+          0.9999)
+        type: [number, 'null']
+        default: 0.95
         exclusiveMinimum: 0
         exclusiveMaximum: 1
-        default: 0.95
-      coverage_strict:
-        description: >-
-          true: a coverage that the units held out cannot support at bound.confidence is an error, not a warning
-          (from 0.99 it is always an error)
-        type: boolean
-        default: false
-      confidence:
-        description: >-
-          the confidence of the coverage statement for the units fitted (a tolerance limit: the probability, over
-          the draw of the fleet, that a new unit's true PSD lies under the bound with at least the stated coverage)
-        type: number
-        exclusiveMinimum: 0.5
-        exclusiveMaximum: 1
-        default: 0.95
+      coverage_strict: {description: 'true: a level the stations cannot support is an error, not a warning (from 0.99 always)',
+        type: boolean, default: false}
+      confidence: {description: 'of the statement, for these stations (a tolerance limit: 95/95 by default)', type: number,
+        default: 0.95, exclusiveMinimum: 0.5, exclusiveMaximum: 1}
       tail:
-        description: >-
-          the generalized Pareto tail of the corrected scores taken for levels the order statistics cannot reach
+        description: the tail beyond the order statistics
         type: object
-        default: {}
         properties:
-          per_sqrt_n: {type: number, exclusiveMinimum: 0, default: 2.5, description: "the tail is the per_sqrt_n sqrt(n) largest of n scores (at most a quarter of them)"}
-          min_exceedances: {type: integer, minimum: 10, default: 15, description: "the fewest units above the threshold (a tail fit needs four times as many units)"}
-          max_shape: {type: number, minimum: -0.5, maximum: 0.5, default: 0.0, description: "upper bound of the GPD shape of the scores in dB (0: no heavier than exponential, a power-law PSD tail)"}
+          per_sqrt_n: {description: 'the tail is the 2.5 sqrt(n) largest scores of n (25 of 100), at most a quarter of them',
+            type: number, default: 2.5, exclusiveMinimum: 0}
+          min_exceedances: {description: at least this many above the threshold (a tail fit needs four times as many stations),
+            type: integer, default: 15, minimum: 10}
+          max_shape: {description: 'GPD shape bound of the scores in dB: 0, no heavier than exponential (a power-law PSD tail)',
+            type: number, default: 0.0, minimum: -0.5, maximum: 0.5}
         additionalProperties: false
-      margin_db:
-        description: a fixed margin (dB >= 0) stacked on the calibrated bound; its price in sigma is stated
-        type: number
-        minimum: 0
-        default: 0
+        default: {}
+      margin_db: {description: 'a fixed margin (dB) on top, its price in sigma stated in the model record', type: number,
+        default: 0, minimum: 0}
       groups:
-        description: >-
-          one bound per group besides the global one (model/groups.json): stations by latitude band, Koeppen-Geiger
-          climate class or a station coordinate of the residual file, or segments by season; null: none
-        type: ["object", "null"]
+        description: 'one bound per group besides the global one (model/groups.json): stations by latitude band, Koeppen-Geiger
+          climate class or a station coordinate of the residual file, or segments by season'
+        type: [object, 'null']
         default: null
+        required: [by]
         properties:
-          by: {type: string, enum: [latitude, climate, column, season]}
+          by:
+            description: what the groups are
+            type: string
+            enum: [latitude, climate, column, season]
           edges:
             description: latitude band edges (degrees, increasing), for by latitude
-            type: array
-            items: {type: number, minimum: -90, maximum: 90}
+            type: [array, 'null']
             minItems: 2
-          column: {type: string, minLength: 1, description: "a station coordinate of the residual file, for by column"}
+            items: {type: number, minimum: -90, maximum: 90}
+          column:
+            description: a station coordinate of the residual file, for by column
+            type: [string, 'null']
+            minLength: 1
           seasons:
             description: season name -> months (1-12), for by season (default DJF, MAM, JJA, SON)
-            type: object
+            type: [object, 'null']
             minProperties: 1
-            additionalProperties: {type: array, items: {type: integer, minimum: 1, maximum: 12}, minItems: 1}
-        required: [by]
+            additionalProperties:
+              type: array
+              minItems: 1
+              items: {type: integer, minimum: 1, maximum: 12}
         additionalProperties: false
       filter:
-        description: the user's filter, for tau_criterion min_predicted_variance (the worked example's receiver)
+        description: the user's filter, for tau_criterion min_predicted_variance (the worked example)
         type: object
-        default: {}
         properties:
-          interval_s: {type: ["number", "null"], exclusiveMinimum: 0, default: null, description: "measurement interval, s (null: the data's)"}
-          sigma_range_m: {type: number, exclusiveMinimum: 0, default: 0.05, description: "white ranging noise sd, m"}
-          mission_s: {type: number, exclusiveMinimum: 0, default: 64800, description: "mission duration, s (18 h: the default T1)"}
+          interval_s:
+            description: 'measurement interval, s (null: the data''s)'
+            type: [number, 'null']
+            default: null
+            exclusiveMinimum: 0
+          sigma_range_m: {description: 'white ranging noise sd, m', type: number, default: 0.05, exclusiveMinimum: 0}
+          mission_s: {description: the variance is predicted at the end of this mission (s), type: number, default: 64800,
+            exclusiveMinimum: 0}
         additionalProperties: false
+        default: {}
     additionalProperties: false
+    default: {}
   coverage:
+    description: the calibration's units (model/coverage*.csv, coverage.json)
     type: object
-    default: {}
     properties:
-      by_year:
-        description: hold out station-years (a new year of a fleet station) instead of stations when the record spans two record years
-        type: boolean
-        default: true
+      by_year: {description: station-years instead of stations when the record spans two record years, type: boolean, default: true}
     additionalProperties: false
-  monitor:
-    description: the run's data judged against a deployed bound (snakemake monitor); the model is never refitted
-    type: object
     default: {}
+  monitor:
+    description: '`tropobound monitor MODEL` / `snakemake monitor`: new data against a deployed bound'
+    type: object
     properties:
       model:
-        description: a deployed fleet_model.json (not one of this run's results, which the run may rewrite)
-        type: ["string", "null"]
-        minLength: 1
+        description: a deployed fleet_model.json, copied out of results/ (never rewritten)
+        type: [string, 'null']
         default: null
-      confidence:
-        description: >-
-          family-wise per station: a station whose PSD lies at or below the bound raises a false alarm with
-          probability at most 1 - confidence
-        type: number
-        exclusiveMinimum: 0
-        exclusiveMaximum: 1
-        default: 0.99
+        minLength: 1
+      confidence: {description: 'family-wise per station: a station that follows the model alarms with probability <= 0.01',
+        type: number, default: 0.99, exclusiveMinimum: 0, exclusiveMaximum: 1}
     additionalProperties: false
+    default: {}
   report:
+    description: the HTML and PDF reports
     type: object
-    default: {}
     properties:
-      closest_stations: {type: integer, minimum: 0, default: 24}
-      per_page: {type: integer, minimum: 1, maximum: 16, default: 8}
+      closest_stations: {description: per-station pages for the stations closest to the bound (plus every fault / unstable
+          one), type: integer, default: 24, minimum: 0}
+      per_page: {description: stations per page, type: integer, default: 8, minimum: 1, maximum: 16}
     additionalProperties: false
+    default: {}
   dask:
+    description: where the Dask tasks of the PSD and Kalman-check jobs run
     type: object
-    default: {}
     properties:
-      scheduler: {type: string, minLength: 1, default: threads}
+      scheduler: {description: 'where the PSD and Kalman-check tasks run: threads in each job, or tcp://host:port', type: string,
+        default: threads, minLength: 1}
     additionalProperties: false
+    default: {}
   cache:
+    description: content-addressed results downstream of the fit (see config/README.md)
     type: object
-    default: {}
     properties:
-      enabled: {type: boolean, default: true}
-      dir: {type: string, minLength: 1, default: results/cache}
-      max_mb: {type: number, exclusiveMinimum: 0, default: 2000}
+      enabled: {description: 'cache each station''s segments (the change-point search), each segment''s Eq', type: boolean,
+        default: true}
+      dir: {description: where (relative to the working directory), type: string, default: results/cache, minLength: 1}
+      max_mb: {description: least recently used entries are dropped beyond this, type: number, default: 2000, exclusiveMinimum: 0}
     additionalProperties: false
-  imu:
-    type: object
     default: {}
+  imu:
+    description: static IMU recordings -> white + FOGM + random-walk bound (`snakemake imu`)
+    type: object
     properties:
-      recordings: {type: array, items: {type: string}, default: []}
-      variable: {type: string, default: imu}
-      channel_units: {type: object, additionalProperties: {type: string}, default: {}}
-      datasheet: {type: string, default: "STIM300 (10 g accel)"}
-      in_report: {type: boolean, default: false}
-      threads: {type: integer, minimum: 1, default: 2}
-      limits:
+      recordings:
+        description: 'glob patterns of .nc / .csv / .rda recordings; empty: the synthetic default'
+        type: array
+        default: []
+        items: {type: string}
+      variable: {description: 'netCDF variable (time, channel)', type: string, default: imu}
+      channel_units:
+        description: 'CSV/.rda: channel name (or gyro / accel) -> unit, where the file has none'
         type: object
         default: {}
+        additionalProperties: {type: string}
+      datasheet: {description: row of the package's datasheet table drawn in black; '' for none, type: string, default: STIM300
+          (10 g accel)}
+      in_report: {description: 'true: results/report/report.pdf gains the IMU section (and runs it)', type: boolean, default: false}
+      threads: {description: Dask threads per recording (channels in parallel), type: integer, default: 2, minimum: 1}
+      limits:
+        description: 'a static recording beyond these (SI) is refused: wrong units?'
+        type: object
         properties:
-          max_gyro_rad_s: {type: number, exclusiveMinimum: 0, default: 35}
-          max_accel_m_s2: {type: number, exclusiveMinimum: 0, default: 200}
-          max_interval_s: {type: number, exclusiveMinimum: 0, default: 1.0}
+          max_gyro_rad_s: {description: '2000 deg/s, the largest common full scale', type: number, default: 35, exclusiveMinimum: 0}
+          max_accel_m_s2: {description: about 20 g, type: number, default: 200, exclusiveMinimum: 0}
+          max_interval_s: {description: 'IMUs run at 1 Hz or faster: a longer interval is refused (ms labelled s?)', type: number,
+            default: 1.0, exclusiveMinimum: 0}
           gravity_range:
+            description: a static accelerometer triad's mean norm, in g (m/s2 labelled g reads 9.8)
             type: array
-            items: {type: number, exclusiveMinimum: 0}
+            default: [0.5, 2.0]
             minItems: 2
             maxItems: 2
-            default: [0.5, 2.0]
+            items: {type: number, exclusiveMinimum: 0}
         additionalProperties: false
+        default: {}
       synthetic:
+        description: the synthetic default recordings, used when `imu.recordings` is empty
         type: object
-        default: {}
         properties:
-          seed: {type: integer, default: 2026}
-          n_recordings: {type: integer, minimum: 1, default: 5}
-          hours: {type: number, exclusiveMinimum: 0, default: 2.0}
-          rate_hz: {type: number, exclusiveMinimum: 0, default: 125}
+          seed: {description: 'the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-on
+              bias', type: integer, default: 2026}
+          n_recordings: {description: 'the synthetic default: STIM300-like white + flicker + random walk per channel with
+              a turn-on bias', type: integer, default: 5, minimum: 1}
+          hours: {description: the paper's runs are 10 h; 2 h keeps the demo quick, type: number, default: 2.0, exclusiveMinimum: 0}
+          rate_hz: {description: 'the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-on
+              bias', type: number, default: 125, exclusiveMinimum: 0}
         additionalProperties: false
+        default: {}
       psd:
+        description: the recordings' PSD estimates
         type: object
-        default: {}
         properties:
-          method: {type: string, enum: [welch, periodogram], default: welch}
-          segments: {type: integer, minimum: 1, default: 4}
-          bins_per_decade: {type: integer, minimum: 1, default: 10}
-          confidence: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.95}
+          method:
+            description: or 'periodogram' (whole record)
+            type: string
+            enum: [welch, periodogram]
+            default: welch
+          segments: {description: 'Welch: record / segments per FFT, half overlap (7 averages)', type: integer, default: 4,
+            minimum: 1}
+          bins_per_decade: {description: PSD ordinates averaged in log-spaced bins, type: integer, default: 10, minimum: 1}
+          confidence: {description: 'each bin''s upper chi-square limit (a bin of the lowest octave holds 2-4 dof); 0: the
+              estimates', type: number, default: 0.95, minimum: 0, exclusiveMaximum: 1}
         additionalProperties: false
+        default: {}
       allan:
+        description: the recordings' Allan deviations
         type: object
-        default: {}
         properties:
-          min_clusters: {type: integer, minimum: 2, default: 9}
+          min_clusters: {description: largest averaging time leaves at least this many clusters, type: integer, default: 9,
+            minimum: 2}
         additionalProperties: false
-      bound:
-        type: object
         default: {}
+      bound:
+        description: the white + FOGM + random walk (+ lines) bound of each channel (Eq. 26)
+        type: object
         properties:
           tau_grid:
+            description: tau_G scanned, one linear program each
             type: object
-            default: {}
             properties:
-              min_s: {type: number, exclusiveMinimum: 0, default: 0.1}
-              max_s: {type: number, exclusiveMinimum: 0, default: 100000}
-              n: {type: integer, minimum: 1, default: 50}
+              min_s: {description: the log-spaced tau_G of the scan, type: number, default: 0.1, exclusiveMinimum: 0}
+              max_s: {description: the log-spaced tau_G of the scan, type: number, default: 100000, exclusiveMinimum: 0}
+              n: {description: the log-spaced tau_G of the scan, type: integer, default: 50, minimum: 1}
             additionalProperties: false
-          max_lines:
-            description: >-
-              narrow spectral lines tried as terms of their own (a second-order Gauss-Markov process each), the
-              most prominent first; a line is kept only where it lowers the bound's predicted variance; 0: Eq. 26
-            type: integer
-            minimum: 0
-            default: 3
-          line_tolerance:
-            description: >-
-              the least relative band a spectral line's frequency may move in (a new unit's line anywhere in
-              f0 (1 +- line_tolerance) lies under the bound); the recordings' own spread of each line's peak
-              widens it; 0: lines fixed at the frequencies the recordings show
-            type: number
-            minimum: 0
-            maximum: 0.5
-            default: 0.25
+            default: {}
+          max_lines: {description: 'narrow lines tried as terms of their own, kept where they lower the predicted variance;
+              0: Eq. 26', type: integer, default: 3, minimum: 0}
+          line_tolerance: {description: a line may move by this share of its frequency in a new unit (the recordings' spread
+              widens it), type: number, default: 0.25, minimum: 0, maximum: 0.5}
           coverage:
-            description: the probability that a new recording lies below the bound at every bin (leave one recording out, order statistics at imu.bound.confidence); null for none
-            type: ["number", "null"]
+            description: probability a new recording lies below the bound (leave one recording out)
+            type: [number, 'null']
+            default: 0.95
             exclusiveMinimum: 0
             exclusiveMaximum: 1
-            default: 0.95
-          coverage_strict: {type: boolean, default: false}
-          confidence:
-            description: the confidence of the coverage statement for the recordings fitted (as bound.confidence)
-            type: number
-            exclusiveMinimum: 0.5
-            exclusiveMaximum: 1
-            default: 0.95
+          coverage_strict: {description: 'as `bound.coverage`, per channel, the units being the recordings (`results/imu/coverage.csv`,
+              `model.json`)', type: boolean, default: false}
+          confidence: {description: of that statement for the recordings fitted (four support 0.47 at 0.95), type: number,
+            default: 0.95, exclusiveMinimum: 0.5, exclusiveMaximum: 1}
           lift:
-            description: >-
-              the calibrated lift's shape over frequency: spread (by how much the recordings differ at each
-              frequency, from the others' for each held-out one: the lift goes where units differ) or uniform (the
-              same dB at every frequency)
+            description: 'the lift per frequency follows the recordings'' spread there; uniform: the same dB everywhere'
             type: string
             enum: [spread, uniform]
             default: spread
-          margin_db: {type: number, minimum: 0, default: 0}
+          margin_db: {description: 'as `bound.coverage`, per channel, the units being the recordings (`results/imu/coverage.csv`,
+              `model.json`)', type: number, default: 0, minimum: 0}
         additionalProperties: false
+        default: {}
     additionalProperties: false
+    default: {}
 additionalProperties: false

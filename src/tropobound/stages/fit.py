@@ -11,6 +11,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
+from tropobound.config_types import section
 from tropobound.noise.bound import BoundFit, CompositeFit, check_bound, fit_composite, fit_fogm, margins_db
 from tropobound.noise.models import NoiseModel, RandomWalk, SumModel, model_components, scaled
 from tropobound.spectral.envelope import merge_envelopes
@@ -213,12 +214,12 @@ def filter_variances(frontier: pd.DataFrame, dt: float, bound_cfg: dict) -> np.n
     from tropobound.noise.kalman import mission_variances
     from tropobound.noise.models import FOGM, WhiteNoise
 
-    flt = bound_cfg.get("filter") or {}
-    step = float(flt.get("interval_s") or dt)
+    flt = section("bound.filter", bound_cfg.get("filter"))
+    step = float(flt.interval_s or dt)
     models = [FOGM(float(s), float(t)) for s, t in zip(frontier["sigma_m"], frontier["tau_s"])]
     if "white_level_m2_hz" in frontier:
         models = [SumModel((WhiteNoise(float(w)), m)) for w, m in zip(frontier["white_level_m2_hz"], models)]
-    return mission_variances(models, step, float(flt.get("mission_s", 64800.0)), float(flt.get("sigma_range_m", 0.05)))
+    return mission_variances(models, step, flt.mission_s, flt.sigma_range_m)
 
 
 #: Taus per refinement of :func:`_fogm_for_filter`: a bracket of two grid steps cut into 16.
@@ -449,7 +450,7 @@ def offered_fit(
     envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, unstable: bool, cache_dir: str | None = None
 ) -> FleetFit:
     """Return the bound a run offers for these constraints (:func:`offered_kind`), fitted."""
-    fit = fit_bound_model(envelope, f, dt, bound_cfg, bound_cfg.get("model", "fogm"), cache_dir)
+    fit = fit_bound_model(envelope, f, dt, bound_cfg, section("bound", bound_cfg).model, cache_dir)
     kind = offered_kind(fit, bound_cfg, unstable)
     return fit if kind == fit.kind else fit_bound_model(envelope, f, dt, bound_cfg, kind, cache_dir)
 
@@ -504,7 +505,7 @@ def fleet_model(
     candidates = {
         k: inflated(fit_bound_model(e, f, dt, bound_cfg, k, cache_dir), inflation_db, e, f, dt) for k in kinds
     }
-    fit = candidates[offered_kind(candidates[bound_cfg.get("model", "fogm")], bound_cfg, unstable)]
+    fit = candidates[offered_kind(candidates[section("bound", bound_cfg).model], bound_cfg, unstable)]
     f, e = env["frequency"].values, env["envelope"].values
     out = env.copy()
     out["bound"] = (
@@ -616,7 +617,7 @@ def fleet_model_record(
         if env["unstable_margin"].values[j] < env["margin"].values[i]:
             driving = (unstable["unstable_envelope"]["station"], unstable["unstable_envelope"]["segment"])
     fields = _model_fields(fit, dt)
-    configured = config["bound"].get("model", "fogm")
+    configured = section("bound", config["bound"]).model
     return {
         **{k: fields[k] for k in ("model", "components", "sigma_m", "tau_s", "white_level_m2_hz", "white_var_m2")},
         "tau_criterion": fit.criterion,
@@ -625,7 +626,7 @@ def fleet_model_record(
         "psd_convention": PSD_CONVENTION,
         "psd_units": "m2 Hz-1",
         "estimator": config["psd"]["estimator"],
-        "psd_confidence": float(config["psd"].get("confidence", 0.0)),
+        "psd_confidence": section("psd", config["psd"]).confidence,
         "sample_interval_s": dt,
         "frequency_band_hz": [float(env["frequency"].values[0]), float(env["frequency"].values[-1])],
         "n_frequencies": int(env.sizes["frequency"]),

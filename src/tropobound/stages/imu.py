@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from tropobound.config_types import section
 from tropobound.errors import InputError
 from tropobound.noise.allan import allan_deviation, octave_taus, spec_model
 from tropobound.noise.bound import CompositeFit, check_bound, fit_composite
@@ -432,11 +433,11 @@ def bound_channels(
     coverage : dict of str to dict
         Per channel, :func:`tropobound.stages.coverage.coverage_record` of its calibration.
     """
+    b = section("imu.bound", bound_cfg)
     env = channel_envelope(specs)
-    g = bound_cfg["tau_grid"]
-    taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
-    max_lines = int(bound_cfg.get("max_lines", 0))
-    tolerances = channel_line_tolerances(specs, env, max_lines, float(bound_cfg["line_tolerance"]))
+    taus = np.geomspace(b.tau_grid.min_s, b.tau_grid.max_s, b.tau_grid.n)
+    max_lines = b.max_lines
+    tolerances = channel_line_tolerances(specs, env, max_lines, b.line_tolerance)
     fits = fit_channels(env, taus, max_lines, tolerances)
     dt = env.attrs["sample_interval_s"]
     f = env["frequency"].values
@@ -449,16 +450,11 @@ def bound_channels(
         m = fit_with_lines(envelope, f, dt, taus, max_lines, tolerances[channel]).model
         return m, m.sampled_psd(f, dt)
 
-    shape = spread_shape if bound_cfg.get("lift", "uniform") == "spread" else None
+    shape = spread_shape if b.lift == "spread" else None
     cals = recording_coverage(
-        specs,
-        fit,
-        coverage=bound_cfg.get("coverage"),
-        strict=bool(bound_cfg.get("coverage_strict", False)),
-        shape=shape,
-        confidence=float(bound_cfg["confidence"]),
+        specs, fit, coverage=b.coverage, strict=b.coverage_strict, shape=shape, confidence=b.confidence
     )
-    margin = margin_db_setting(bound_cfg.get("margin_db", 0.0), "imu.bound.margin_db")
+    margin = margin_db_setting(b.margin_db, "imu.bound.margin_db")
     coverage = {}
     refit = partial(fit_with_lines, f=f, dt=dt, tau_grid=taus, max_lines=max_lines)
     for c in fits:

@@ -20,6 +20,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
+from tropobound.config_types import section
 from tropobound.noise.bias import window_mean_max
 from tropobound.segmentation.classify import ClassifyParams
 from tropobound.segmentation.segment import (
@@ -67,9 +68,11 @@ class SpectralParams:
             T2=float(config["window"]["T2_s"]),
             estimator=str(config["psd"]["estimator"]),
             pad_factor=int(config["psd"]["pad_factor"]),
-            confidence=float(config["psd"].get("confidence", 0.0)),
-            segmentation=SegmentParams.from_config(config.get("segmentation", {"method": "none"})),
-            classification=ClassifyParams.from_config(config.get("classification", {})),
+            confidence=section("psd", config["psd"]).confidence,
+            segmentation=SegmentParams.from_config(section("segmentation", config.get("segmentation")).model_dump()),
+            classification=ClassifyParams.from_config(
+                section("classification", config.get("classification")).model_dump()
+            ),
         )
 
     def min_valid(self, dt: float, factor: float) -> int:
