@@ -1,0 +1,572 @@
+"""The calibration statistics: held-out scores and their noise correction, and the lift that covers a level.
+
+With a confidence: Wilks's order statistic, the generalized Pareto tail, or the largest score.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tropobound.errors import ConfigError
+from tropobound.tolerance import (
+    MAX_TAIL_SHARE,
+    TailFit,
+    coverage_at_confidence,
+    deconvolved_scores,
+    order_statistic_rank,
+    percent,
+    score_noise_variance,
+    tail_fit,
+    units_needed,
+)
+
+__all__ = [
+    "SPLITS",
+    "FitFunction",
+    "HeldOutUnit",
+    "TailSettings",
+    "INTEGRITY_LEVEL",
+    "TAIL_CAVEAT",
+    "METHODS",
+    "Calibration",
+    "leave_one_out",
+    "conformal_rank",
+    "SPREAD_BINS",
+    "SPREAD_FLOOR",
+    "spread_shape",
+    "calibrate",
+    "covered",
+    "margin_db_setting",
+]
+
+
+#: What a held-out unit is (plural), and the new unit the coverage statement speaks of.
+_UNITS = {
+    "station": ("stations", "a new station of the same population"),
+    "station_year": ("station-years", "a new year of one of the fleet's stations"),
+    "recording": ("recordings", "a new recording of the same sensor model"),
+    "station_season": ("station-seasons", "a new station's season of the same population"),
+}
+
+
+#: What a held-out unit is, in the words of the coverage statement.
+SPLITS = {k: f"{plural} ({new})" for k, (plural, new) in _UNITS.items()}
+
+
+#: The fitting function the calibration calls: envelope (m2/Hz) -> (model, its sampled PSD on the same grid).
+FitFunction = Callable[[np.ndarray], tuple[object, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class HeldOutUnit:
+    """One held-out unit and its score against the bound fitted without it.
+
+    Attributes
+    ----------
+    split : str
+        A key of :data:`SPLITS`.
+    unit : str
+        The station (or recording).
+    record_year : int
+        The record year of a station-year unit (-1 otherwise).
+    score_db : float
+        ``max_f 10 log10(E(f) / B(f))``, dB: by how much the bound fitted
+        without the unit must be raised for the unit to lie under it at every
+        frequency (negative: it lies under by that much). With a lift shape
+        ``w``, ``max_f 10 log10(E(f) / B(f)) / w(f)``: the lift where ``w = 1``.
+    worst_frequency : float
+        Where the score is reached, Hz.
+    sets_envelope : bool
+        Whether the unit sets the fleet envelope somewhere (then the bound
+        without it was refitted; otherwise it is the fleet bound).
+    channel : str
+        The IMU channel (``""`` for the fleet).
+    frequency, bound, held_out, training : numpy.ndarray or None
+        For units that set the envelope: Hz, the refitted bound's sampled PSD,
+        the unit's envelope and the others' envelope (m2/Hz).
+    true_score_db : float or None
+        The score of the unit's true PSD as the calibration estimates it: the
+        score with the estimation noise's share of the units' spread taken out
+        (:func:`tropobound.tolerance.deconvolved_scores`), dB; None where the
+        scores are not corrected (upper confidence limits, or no degrees of freedom).
+    """
+
+    split: str
+    unit: str
+    record_year: int
+    score_db: float
+    worst_frequency: float
+    sets_envelope: bool
+    channel: str = ""
+    frequency: np.ndarray | None = field(default=None, repr=False)
+    bound: np.ndarray | None = field(default=None, repr=False)
+    held_out: np.ndarray | None = field(default=None, repr=False)
+    training: np.ndarray | None = field(default=None, repr=False)
+    true_score_db: float | None = None
+
+    @property
+    def corrected_db(self) -> float:
+        """The score with the estimation noise's share of the spread taken out (the score itself where none is)."""
+        return self.score_db if self.true_score_db is None else self.true_score_db
+
+    @property
+    def margin_db(self) -> np.ndarray:
+        """Margin of the refitted bound over the unit's envelope per frequency, dB (refitted units)."""
+        from tropobound.noise.bound import margins_db
+
+        return margins_db(self.bound, self.held_out)
+
+
+@dataclass(frozen=True)
+class TailSettings:
+    """``bound.tail``: the generalized Pareto tail beyond the order statistics (:func:`~tropobound.tolerance.tail_fit`).
+
+    Attributes
+    ----------
+    per_sqrt_n : float
+        The tail is the ``per_sqrt_n sqrt(n)`` largest of ``n`` scores (at most a quarter of them).
+    min_exceedances : int
+        The fewest units above the threshold; four times it is the fewest units a tail fit takes.
+    max_shape : float
+        The GPD shape's upper bound (0: a tail in dB no heavier than exponential).
+    """
+
+    per_sqrt_n: float
+    min_exceedances: int
+    max_shape: float
+
+    @classmethod
+    def from_config(cls, section: dict | None = None) -> TailSettings:
+        """Read ``bound.tail`` as the schema filled it; None: the schema's defaults (the one place they are written)."""
+        if section is None:
+            from tropobound.config import settings
+
+            section = settings()["bound"]["tail"]
+        return cls(**section)
+
+    def keywords(self) -> dict:
+        """Return the settings as :func:`~tropobound.tolerance.tail_fit` takes them."""
+        return dataclasses.asdict(self)
+
+    @property
+    def min_units(self) -> int:
+        """The fewest units a tail fit takes: ``min_exceedances`` over the largest share a tail may take."""
+        return int(math.ceil(self.min_exceedances / MAX_TAIL_SHARE - 1e-9))
+
+
+#: Levels from which a claim the units cannot support is an error whatever ``coverage_strict`` says: integrity levels.
+INTEGRITY_LEVEL = 0.99
+
+
+#: What the tail's confidence was measured on (docs/tail.md), said with every level set by the tail from 0.999 on.
+TAIL_CAVEAT = (
+    "the tail's confidence was checked by Monte Carlo on bounded and log-normal populations, where it holds; on a "
+    "population with a heavy minority (a tenth of the stations with a Pareto factor) it held in only 55 to 88 % of "
+    "fleets from 0.999 on, for want of the few units that show such a share (docs/tail.md)"
+)
+
+
+#: How the lift was set: the method named in the record, the report and the CLI.
+METHODS = {
+    "none": "not calibrated (the paper's bound)",
+    "rank": "order statistics (Wilks): the k-th smallest corrected score",
+    "tail": "a generalized Pareto tail of the corrected scores, its quantile the largest in the joint likelihood "
+    "region",
+    "largest": "the largest corrected score (the level requested cannot be supported by these units)",
+}
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The calibration of one bound: every unit's score, the lift, the level it supports and with what confidence.
+
+    Attributes
+    ----------
+    units : list of HeldOutUnit
+    requested : float or None
+        ``bound.coverage`` (None: not calibrated, the paper's bound).
+    rank : int
+        The order statistic taken (0 when not calibrated, nothing is held out, or the tail set the lift).
+    quantile_db : float
+        The corrected score (or the tail's upper limit) the method gives, dB.
+    applied_db : float
+        ``max(0, quantile_db)``: the lift of the fleet bound's PSD, dB.
+    reached : float
+        The coverage of a new unit's true PSD the applied lift supports with ``confidence``.
+    reachable : float
+        The highest level the order statistics of these units support with ``confidence`` (the largest score's).
+    warning : str
+        Why the requested level was not reached (``""`` when it was).
+    channel : str
+    shape : numpy.ndarray or None
+        The lift's shape ``w(f)`` over the fit's frequencies (:func:`spread_shape`); None: uniform.
+    confidence : float
+        ``bound.confidence``: the probability, over the draw of the fitted units, that the statement holds.
+    method : str
+        A key of :data:`METHODS`.
+    kappa : float
+        The share of the scores' spread kept by the noise correction (1: none taken out).
+    corrected : bool
+        Whether the scores were corrected for the estimation noise (the statement is then about true PSDs).
+    tail : TailFit or None
+        The tail fit, where it set the lift.
+    """
+
+    units: list[HeldOutUnit]
+    requested: float | None
+    rank: int
+    quantile_db: float
+    applied_db: float
+    reached: float
+    reachable: float
+    warning: str = ""
+    channel: str = ""
+    shape: np.ndarray | None = field(default=None, repr=False)
+    confidence: float = 0.95
+    method: str = "none"
+    kappa: float = 1.0
+    corrected: bool = False
+    tail: TailFit | None = field(default=None, repr=False)
+
+    @property
+    def lift_db(self) -> np.ndarray | float:
+        """The lift per frequency, dB: ``applied_db`` times the shape (``applied_db`` when uniform)."""
+        return self.applied_db if self.shape is None else self.applied_db * self.shape
+
+    @property
+    def n_units(self) -> int:
+        """Units held out one at a time."""
+        return len(self.units)
+
+    @property
+    def split(self) -> str:
+        """What the units are (a key of :data:`SPLITS`; ``"station"`` when there is none)."""
+        return self.units[0].split if self.units else "station"
+
+    @property
+    def caveat(self) -> str:
+        """What the statement's confidence rests on beyond the data (``""`` when nothing)."""
+        return TAIL_CAVEAT if self.method == "tail" and (self.requested or 0) >= 0.999 else ""
+
+    @property
+    def exceedance(self) -> float:
+        """``1 - reached``: the probability a new unit's PSD lies above the bound somewhere, as stated."""
+        return 1.0 - self.reached
+
+    def statement(self) -> str:
+        """Return the coverage claim in words: the level, about which quantity, and with what confidence."""
+        what = _UNITS[self.split][1]
+        quantity = "a true PSD" if self.corrected else "an estimated PSD"
+        level = f"at least {percent(self.reached)}, with {percent(self.confidence)} confidence for these units"
+        asked = f"requested {percent(self.requested)}" if self.requested else "not calibrated (bound.coverage null)"
+        lift = f"lift {self.applied_db:.2f} dB"
+        if self.shape is not None:
+            lift = f"lift {np.min(self.lift_db):.2f} to {self.applied_db:.2f} dB, shaped by the units' spread"
+        how = self._how()
+        return (
+            f"The probability that {what} has {quantity} below the bound at every frequency of the fit is {level} "
+            f"({asked}; {self.n_units} units held out one at a time; {how}; {lift})."
+        )
+
+    def _how(self) -> str:
+        noise = f"the estimation noise taken out (kappa {self.kappa:.2f})" if self.corrected else "scores as estimated"
+        if self.method == "rank":
+            return f"order statistics: the {_ordinal(self.rank)} of {self.n_units} scores, {noise}"
+        if self.method == "tail" and self.tail is not None:
+            t = self.tail
+            return (
+                f"a generalized Pareto tail over the {t.n_exceedances} largest of {t.n_units} scores (shape "
+                f"{t.shape:.2f}, at most {t.max_shape:g}), its 1 - {t.exceedance:.3g} quantile the largest in the "
+                f"joint {percent(t.confidence)} likelihood region of shape and scale, {noise}"
+            )
+        if self.method == "largest":
+            return f"the largest score (the level requested cannot be supported), {noise}"
+        return noise
+
+
+def _ordinal(k: int) -> str:
+    """Write ``k`` as an ordinal: 1st, 2nd, 3rd, 4th, ..., 11th, 12th, 13th, 21st."""
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
+
+
+def leave_one_out(rows: np.ndarray) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+    """Return the fleet envelope and, for every unit that sets it somewhere, the envelope of all the others.
+
+    The envelope without unit ``i`` is the fleet envelope except where ``i``
+    alone holds the maximum, where it is the second largest value: one
+    pass over the rows gives every unit's training envelope at once.
+
+    Returns
+    -------
+    full : numpy.ndarray
+        ``rows.max(axis=0)``.
+    others : dict of int to numpy.ndarray
+        Unit index -> the envelope without it, for the units that set the
+        fleet envelope at some frequency; every other unit's is ``full``.
+    """
+    n, width = rows.shape
+    if n == 0:
+        return np.full(width, -np.inf), {}
+    cols = np.arange(width)
+    first = np.argmax(rows, axis=0)
+    full = rows[first, cols]
+    if n == 1:
+        return full, {0: np.full(width, -np.inf)}
+    rest = rows.copy()
+    rest[first, cols] = -np.inf
+    second = rest.max(axis=0)
+    alone = full > second
+    others = {}
+    for i in np.unique(first[alone]):
+        sel = alone & (first == i)
+        env = full.copy()
+        env[sel] = second[sel]
+        others[int(i)] = env
+    return full, others
+
+
+def conformal_rank(n: int, level: float) -> int:
+    """``ceil((n + 1) level)``: the rank of the score whose lift covers a new unit with probability ``>= level``.
+
+    A value above ``n`` means the level cannot be reached with ``n`` units.
+    """
+    return int(math.ceil((n + 1) * float(level) - 1e-12))
+
+
+#: :func:`spread_shape`: the bins of the running median, and the least share of the top lift a frequency gets.
+SPREAD_BINS = 5
+
+
+SPREAD_FLOOR = 0.2
+
+
+def spread_shape(rows: np.ndarray) -> np.ndarray | None:
+    """Return the lift's shape from the units' spread: how much their envelopes differ at each frequency.
+
+    ``w(f)``: the standard deviation over units of ``10 log10 rows`` (dB),
+    its running median over :data:`SPREAD_BINS` bins (one unit's narrow
+    line does not make its bin the widest), divided by its largest value and
+    floored at :data:`SPREAD_FLOOR` (no frequency is left without lift).
+    Columns where fewer than two units have data get ``w = 1``.
+
+    Returns None (a uniform lift) with fewer than two units.
+    """
+    from scipy.ndimage import median_filter
+
+    if rows.shape[0] < 2:
+        return None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        db = np.where(rows > 0, 10.0 * np.log10(rows), np.nan)
+    have = np.sum(np.isfinite(db), axis=0) >= 2
+    sd = np.zeros(rows.shape[1])
+    with np.errstate(invalid="ignore"):
+        sd[have] = np.nanstd(db[:, have], axis=0, ddof=1)
+    sd = median_filter(sd, size=SPREAD_BINS, mode="nearest")
+    if not np.any(sd > 0):
+        return None
+    w = np.maximum(sd / sd.max(), SPREAD_FLOOR)
+    w[~have] = 1.0
+    return w
+
+
+def _scores(
+    rows: np.ndarray, bounds: np.ndarray, f: np.ndarray, shapes: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: the largest excess of the row over its bound, dB (over the row's lift shape), and where (Hz)."""
+    from tropobound.noise.bound import margins_db  # the fit's stack: not for the PSD jobs, which import this module
+
+    excess = -margins_db(bounds, rows)  # -inf where the row has no data
+    if shapes is not None:
+        excess = excess / shapes
+    worst = np.argmax(excess, axis=1)
+    return excess[np.arange(rows.shape[0]), worst], f[worst]
+
+
+def calibrate(
+    rows: np.ndarray,
+    labels: Sequence[str],
+    fit: FitFunction,
+    frequency: np.ndarray,
+    *,
+    split: str,
+    coverage: float | None,
+    strict: bool = False,
+    years: Sequence[int] | None = None,
+    channel: str = "",
+    key: str = "bound.coverage",
+    shape: Callable[[np.ndarray], np.ndarray | None] | None = None,
+    confidence: float = 0.95,
+    dof: np.ndarray | None = None,
+    tail: TailSettings | None = None,
+) -> Calibration:
+    """Score every unit against the bound fitted without it and take the lift for ``coverage`` at ``confidence``.
+
+    Parameters
+    ----------
+    rows : numpy.ndarray
+        ``(n_units, n_frequency)`` envelopes, m2/Hz (``-inf``: no data there).
+    labels : sequence of str
+        The units' names.
+    fit : callable
+        ``envelope -> (model, sampled bound PSD)``: the run's own fit.
+    frequency : numpy.ndarray
+        Hz, of the columns.
+    split : str
+        What the units are (:data:`SPLITS`).
+    coverage : float or None
+        The level requested; None: scores only, no lift (the paper's bound).
+    strict : bool
+        Raise :class:`~tropobound.errors.ConfigError` when the level cannot be supported (always, from
+        :data:`INTEGRITY_LEVEL`).
+    years : sequence of int, optional
+        The record year of each station-year unit.
+    channel : str
+        The IMU channel, for the record.
+    key : str
+        The configuration key named in warnings and errors.
+    shape : callable, optional
+        ``rows -> w(f) or None`` (:func:`spread_shape`): the lift's shape, computed for each unit from the
+        others' rows and for the offered bound from all; None: the uniform lift.
+    confidence : float
+        ``bound.confidence``: of the tolerance statement (module :mod:`tropobound.tolerance`).
+    dof : numpy.ndarray, optional
+        The rows' estimates' degrees of freedom (same shape; ``inf`` where noise-free): the scores are then
+        corrected for the estimation noise (:func:`~tropobound.tolerance.deconvolved_scores`). None: the rows
+        are taken as they are (upper confidence limits, which carry their own noise).
+    tail : TailSettings, optional
+        ``bound.tail``; None: its defaults.
+    """
+    n = rows.shape[0]
+    years = list(years) if years is not None else [-1] * n
+    full, others = leave_one_out(rows)
+    units: list[HeldOutUnit] = []
+    full_shape, shapes = _shapes(rows, shape)
+    kappa, corrected = 1.0, None
+    if n >= 2:
+        _, full_bound = fit(np.maximum(full, 0.0))
+        bounds = np.broadcast_to(full_bound, rows.shape).copy()
+        for i, env in others.items():
+            bounds[i] = fit(np.maximum(env, 0.0))[1]
+        score, worst = _scores(rows, bounds, frequency, shapes)
+        if dof is not None:
+            noise = score_noise_variance(rows, bounds, dof, shapes)
+            corrected, kappa = deconvolved_scores(score, noise, confidence)
+        context = (split, labels, years, channel, frequency, rows, bounds, others)
+        units = [_unit(i, context, score, worst, corrected) for i in range(n)]
+    cal = _lift(units, coverage, strict, channel, key, confidence, tail or TailSettings.from_config())
+    return dataclasses.replace(cal, shape=full_shape, kappa=kappa, corrected=corrected is not None)
+
+
+def _unit(i: int, context: tuple, score: np.ndarray, worst: np.ndarray, corrected: np.ndarray | None) -> HeldOutUnit:
+    """Return unit ``i``'s record: its score, where, and (for a unit that sets the envelope) its refit's curves."""
+    split, labels, years, channel, frequency, rows, bounds, others = context
+    refit = i in others
+    detail = (frequency, bounds[i], rows[i], others[i]) if refit else (None, None, None, None)
+    true = None if corrected is None else float(corrected[i])
+    return HeldOutUnit(
+        split, str(labels[i]), int(years[i]), float(score[i]), float(worst[i]), refit, channel, *detail, true
+    )
+
+
+def _shapes(rows: np.ndarray, shape) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Return the offered bound's lift shape (from all rows) and each unit's (the others'; 1 where none), or Nones."""
+    full = shape(rows) if shape is not None and rows.shape[0] >= 2 else None
+    if full is None:
+        return None, None
+    ones = np.ones(rows.shape[1])
+    each = [shape(np.delete(rows, i, axis=0)) for i in range(rows.shape[0])]
+    return full, np.stack([ones if w is None else w for w in each])
+
+
+def covered(score_db: float | np.ndarray, applied_db: float) -> bool | np.ndarray:
+    """Whether a (corrected) score lies under the applied lift: the one rule every count of covered units uses."""
+    return np.asarray(score_db) <= applied_db + 1e-12
+
+
+def _lift(
+    units: list[HeldOutUnit],
+    coverage: float | None,
+    strict: bool,
+    channel: str,
+    key: str,
+    confidence: float,
+    tail: TailSettings,
+) -> Calibration:
+    """Return the lift for ``coverage`` at ``confidence`` from the corrected scores, and the level it supports.
+
+    Order statistics where they reach the level (:func:`~tropobound.tolerance.order_statistic_rank`), else a
+    generalized Pareto tail when there are units enough for one, else the largest score with a warning (an
+    error with ``strict`` or from :data:`INTEGRITY_LEVEL`) naming how many units the level needs.
+    """
+    n = len(units)
+    scores = np.sort([u.corrected_db for u in units])
+    where = f" ({channel})" if channel else ""
+    base = {"units": units, "requested": coverage, "channel": channel, "confidence": float(confidence)}
+    if n < 2:
+        warning = (
+            f"{key}{where}: {n} unit(s), nothing can be held out; the paper's bound is offered uncalibrated"
+            if coverage
+            else ""
+        )
+        return _checked(
+            Calibration(**base, rank=0, quantile_db=0.0, applied_db=0.0, reached=0.0, reachable=0.0, warning=warning),
+            strict,
+            key,
+        )
+    reachable = coverage_at_confidence(n, n, confidence)
+    rank, tail_fit_, warning = 0, None, ""
+    if not coverage:
+        method, q = "none", float(scores[-1])
+    elif (k := order_statistic_rank(n, coverage, confidence)) is not None:
+        method, rank, q = "rank", k, float(scores[k - 1])
+    elif n >= tail.min_units:
+        tail_fit_ = tail_fit(scores, 1.0 - coverage, confidence, **tail.keywords())
+        method, q = "tail", tail_fit_.upper_db
+    else:
+        need = min(units_needed(coverage, confidence), tail.min_units)
+        warning = (
+            f"{key}{where} = {coverage:g} cannot be supported with {confidence:g} confidence by {n} units held out "
+            f"(the largest of them supports {reachable:.3f}; {coverage:g} needs at least {need}: "
+            f"{units_needed(coverage, confidence)} for order statistics, {tail.min_units} for a tail fit): "
+            "the largest score is applied"
+        )
+        if coverage >= INTEGRITY_LEVEL:
+            raise ConfigError(key, warning.replace("the largest score is applied", "an integrity level is refused"))
+        method, rank, q = "largest", n, float(scores[-1])
+    applied = max(0.0, q) if method != "none" else 0.0
+    reached = coverage_at_confidence(int(np.sum(covered(scores, applied))), n, confidence)
+    if method == "tail":
+        reached = max(reached, float(coverage))
+    cal = Calibration(
+        **base,
+        rank=rank,
+        quantile_db=q,
+        applied_db=applied,
+        reached=reached,
+        reachable=reachable,
+        warning=warning,
+        method=method,
+        tail=tail_fit_,
+    )
+    return _checked(cal, strict, key)
+
+
+def _checked(cal: Calibration, strict: bool, key: str) -> Calibration:
+    if strict and cal.warning:
+        raise ConfigError(key.rsplit(".", 1)[0] + ".coverage_strict", cal.warning)
+    return cal
+
+
+def margin_db_setting(value: float | int | None, key: str = "bound.margin_db") -> float:
+    """Return a fixed margin (dB, >= 0) stacked on the calibrated bound; None is 0."""
+    if value is None:
+        return 0.0
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
+        raise ConfigError(key, f"must be a finite number of dB >= 0, not {value!r}")
+    return float(value)

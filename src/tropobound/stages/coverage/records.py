@@ -1,0 +1,119 @@
+"""The calibration as the run writes it: the coverage tables (CSV) and the coverage record (JSON)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from tropobound.stages.coverage.calibration import METHODS, SPLITS, Calibration, HeldOutUnit, covered
+
+__all__ = ["coverage_table", "units_table", "coverage_record"]
+
+
+def coverage_table(cals: Sequence[Calibration]) -> pd.DataFrame:
+    """``coverage.csv``: per frequency, each envelope-setting unit against the bound refitted without it."""
+    parts = []
+    for cal in cals:
+        for u in cal.units:
+            if not u.sets_envelope:
+                continue
+            parts.append(
+                pd.DataFrame(
+                    {
+                        "split": u.split,
+                        "unit": u.unit,
+                        "record_year": u.record_year,
+                        **({"channel": u.channel} if u.channel else {}),
+                        "frequency_hz": u.frequency,
+                        "held_out_m2_hz": u.held_out,
+                        "training_m2_hz": u.training,
+                        "bound_m2_hz": u.bound,
+                        "margin_db": u.margin_db,
+                        "exceeds": u.margin_db < 0,
+                    }
+                )
+            )
+    columns = ["split", "unit", "record_year", "frequency_hz", "held_out_m2_hz", "training_m2_hz", "bound_m2_hz"]
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=columns + ["margin_db", "exceeds"])
+
+
+def units_table(cals: Sequence[Calibration]) -> pd.DataFrame:
+    """``coverage_units.csv``: every held-out unit's score, whether it sets the envelope, whether it is covered."""
+    rows = [
+        {
+            "split": u.split,
+            "unit": u.unit,
+            "record_year": u.record_year,
+            **({"channel": u.channel} if u.channel else {}),
+            "score_db": u.score_db,
+            "worst_frequency_hz": u.worst_frequency,
+            "sets_envelope": u.sets_envelope,
+            "true_score_db": u.corrected_db,
+            "covered": bool(covered(u.corrected_db, cal.applied_db)),
+        }
+        for cal in cals
+        for u in cal.units
+    ]
+    columns = ["split", "unit", "record_year", "score_db", "worst_frequency_hz", "sets_envelope", "true_score_db"]
+    columns += ["covered"]
+    return pd.DataFrame(rows, columns=None if rows else columns).sort_values("score_db", ascending=False)
+
+
+def _unit_summary(u: HeldOutUnit) -> dict:
+    m = u.margin_db
+    finite = np.isfinite(m)
+    return {
+        "split": u.split,
+        "unit": u.unit,
+        "record_year": u.record_year,
+        **({"channel": u.channel} if u.channel else {}),
+        "score_db": u.score_db,
+        "worst_frequency_hz": u.worst_frequency,
+        "median_margin_db": float(np.median(m[finite])) if finite.any() else None,
+        "fraction_exceeding_bound": float(np.mean(m < 0)),
+    }
+
+
+def coverage_record(cal: Calibration) -> dict:
+    """``coverage.json``: the coverage statement, the calibration's numbers, and the envelope-setting units."""
+    scores = np.array([u.corrected_db for u in cal.units])
+    q = [0.0, 0.5, 0.9, 0.95, 0.99, 1.0]
+    return {
+        "statement": cal.statement(),
+        "coverage_requested": cal.requested,
+        "coverage_reached": cal.reached,
+        "exceedance": cal.exceedance,
+        "confidence": cal.confidence,
+        "about": "true PSD" if cal.corrected else "estimated PSD",
+        "coverage_reachable": cal.reachable,
+        "coverage_method": cal.method,
+        "coverage_method_means": METHODS[cal.method],
+        "n_units": cal.n_units,
+        "held_out": cal.split,
+        "held_out_means": SPLITS[cal.split],
+        "rank": cal.rank,
+        "quantile_db": cal.quantile_db,
+        "applied_db": cal.applied_db,
+        "noise_kept_kappa": cal.kappa,
+        "tail": cal.tail.record() if cal.tail is not None else None,
+        "lift_shape": "uniform" if cal.shape is None else "spread",
+        "warning": cal.warning,
+        "caveat": cal.caveat,
+        "units_setting_envelope": int(sum(u.sets_envelope for u in cal.units)),
+        "units_covered": int(np.sum(covered(scores, cal.applied_db))) if scores.size else 0,
+        "score_quantiles_db": {f"{p:g}": float(np.quantile(scores, p)) for p in q} if scores.size else {},
+        "corrected_scores_db": [float(v) for v in np.sort(scores)],
+        "setting_units": [_unit_summary(u) for u in cal.units if u.sets_envelope],
+        "method": "leave one unit out: refit the run's bound without it, score = the largest excess (dB) of its "
+        "envelope over that bound"
+        + ("" if cal.shape is None else " over the lift's shape (the spread of the others' envelopes)")
+        + (
+            "; the estimation noise's share of the scores' spread taken out (parametric bootstrap of each unit's "
+            "score with its degrees of freedom, variance matching)"
+            if cal.corrected
+            else ""
+        )
+        + f"; lift = {METHODS[cal.method]}, at {cal.confidence:g} confidence, floored at 0 dB",
+    }
