@@ -388,3 +388,22 @@ def test_random_walk_design_reduces_to_the_fogm_one_without_the_walk():
     object.__setattr__(general, "check", np.eye(ex.design.n))
     h2 = error_impulse_response(general, K, 400)
     np.testing.assert_allclose(h2, h1, rtol=1e-10, atol=1e-14)
+
+
+def test_one_joseph_update_serves_one_filter_and_a_stack():
+    """joseph_update on a stack of filters equals it filter by filter, and equals the textbook form
+    P = (I - K H) Pm: the update riccati, steady_state and mission_variances share."""
+    from tropobound.noise.kalman import joseph_update
+
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((4, 3, 3))
+    Pm = A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(3)
+    H = rng.standard_normal((4, 2, 3))
+    R = np.stack([np.diag(rng.uniform(0.1, 1.0, 2)) for _ in range(4)])
+    K, P = joseph_update(Pm, H, R)
+    for i in range(4):
+        k, p = joseph_update(Pm[i], H[i], R[i])
+        np.testing.assert_allclose(K[i], k, rtol=1e-12)
+        np.testing.assert_allclose(P[i], p, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(p, (np.eye(3) - k @ H[i]) @ Pm[i], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(p, p.T, rtol=0, atol=0)
