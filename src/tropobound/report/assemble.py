@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import multiprocessing
-import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -63,6 +61,7 @@ from tropobound.report.tables import (
     unranked_title,
     verify_table,
 )
+from tropobound.stages.parallel import fan_out
 
 __all__ = [
     "stations_to_draw",
@@ -79,10 +78,11 @@ __all__ = [
 ]
 
 
-def _page_job(kind: str, data: dict, cache_dir: str | Path | None) -> tuple[bytes, bytes]:
-    """One page, drawn (or read back from the cache) from the page's own data (possibly in a worker)."""
+def _page_job(job: tuple[str, dict, str | Path | None]) -> tuple[bytes, bytes]:
+    """One page ``(kind, data, cache_dir)``, drawn (or read back from the cache) from its own data (in a worker)."""
     from tropobound.cache import memoize
 
+    kind, data, cache_dir = job
     return memoize(render_page, cache_dir)(kind, data)
 
 
@@ -221,7 +221,8 @@ def draw_figures(
             data = station_page_data(run, kind, group)
             pages.append((f"{kind}_{tag}_{k:03d}", section, STATION_CAPTIONS[kind], kind, data, group))
     # the fleet's pages and the stations' in one pool
-    drawn = _forked_starmap(_page_job, [(kind, data, cache_dir) for _, _, _, kind, data, _ in pages], processes)
+    jobs = [(kind, data, cache_dir) for _, _, _, kind, data, _ in pages]
+    drawn = fan_out(_page_job, jobs, processes, processes=True)  # matplotlib is not thread-safe
     index: list[dict] = []
     for (name, heading, caption, kind, _, group), (png, pdf) in zip(pages, drawn):
         _write_figure(out, index, tag, name, heading, caption, png, pdf, kind=kind, stations=group)
@@ -300,19 +301,6 @@ def _fleet_pages(run: RunOutputs, margins: pd.DataFrame, tag: str) -> list[tuple
     ]
 
 
-def _forked_starmap(func: Callable, args: list[tuple], processes: int | None) -> list:
-    """Return ``[func(*a) for a in args]``, in up to ``processes`` forked processes (matplotlib is not thread-safe).
-
-    ``processes`` None: as many as the CPUs this process may run on (``os.sched_getaffinity``: a cluster job's
-    allocation). One process, or a single item, runs here.
-    """
-    n = min(len(os.sched_getaffinity(0)) if processes is None else processes, len(args))
-    if n <= 1:
-        return [func(*a) for a in args]
-    with multiprocessing.get_context("fork").Pool(n) as pool:
-        return pool.starmap(func, args, chunksize=1)
-
-
 #: The figures :meth:`_Report.render_pending` draws, by index (forked workers inherit the list).
 _PENDING: list[Callable[[], Figure]] = []
 
@@ -369,7 +357,7 @@ class _Report:
         global _PENDING
         _PENDING = [draw for draw, _, _ in self.pending]
         try:
-            drawn = _forked_starmap(_render_pending, [(i,) for i in range(len(_PENDING))], processes)
+            drawn = fan_out(_render_pending, range(len(_PENDING)), processes, processes=True)
         finally:
             _PENDING = []
         for (_, png_path, item), (png, pdf) in zip(self.pending, drawn):

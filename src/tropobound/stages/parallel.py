@@ -58,8 +58,10 @@ def _client(address: str) -> Iterator[Any]:
 def fan_out(
     fn: Callable[..., Any],
     items: Iterable[Any] | Sequence[Any],
-    threads: int = 1,
+    threads: int | None = 1,
     scheduler: str | None = None,
+    *,
+    processes: bool = False,
 ) -> list[Any]:
     """``[fn(x) for x in items]``, the calls run as Dask tasks on the configured scheduler, results in order.
 
@@ -69,12 +71,18 @@ def fan_out(
         Called once per item; with a ``distributed`` scheduler it must be
         picklable (a module-level function, or a closure over picklable data).
     items : iterable
-    threads : int
-        Workers of the threaded scheduler (ignored by ``distributed``).
+    threads : int or None
+        Workers of the threaded scheduler (ignored by ``distributed``); with ``processes``, the processes (None:
+        as many as the CPUs this process may run on, ``os.sched_getaffinity``: a cluster job's allocation).
     scheduler : str, optional
         ``"threads"`` or a ``distributed`` address; default the environment
         variable ``TROPOBOUND_DASK_SCHEDULER``, else ``"threads"``.
+    processes : bool
+        Run the calls in forked processes (Dask's multiprocessing scheduler, ``fork`` context) instead: for work
+        that may not share a process, such as matplotlib's figures; the workers inherit the parent's module state.
     """
+    if processes:
+        return _forked(fn, list(items), threads)
     scheduler = check_scheduler(scheduler or os.environ.get(SCHEDULER_ENV, THREADS))
     if scheduler == THREADS and int(threads) <= 1:
         return [fn(x) for x in items]  # Dask's synchronous scheduler, without Dask's import (0.16 s a job)
@@ -89,3 +97,15 @@ def fan_out(
         return list(dask.compute(*tasks, scheduler=dask.threaded.get, num_workers=int(threads)))
     with _client(scheduler) as client:
         return list(dask.compute(*tasks, scheduler=client))
+
+
+def _forked(fn: Callable[..., Any], items: list[Any], processes: int | None) -> list[Any]:
+    n = min(len(os.sched_getaffinity(0)) if processes is None else int(processes), len(items))
+    if n <= 1:
+        return [fn(x) for x in items]
+    import dask
+    import dask.multiprocessing
+
+    with dask.config.set({"multiprocessing.context": "fork"}):
+        tasks = [dask.delayed(fn)(x) for x in items]
+        return list(dask.compute(*tasks, scheduler=dask.multiprocessing.get, num_workers=n))
