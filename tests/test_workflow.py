@@ -198,6 +198,29 @@ def test_the_library_call_gives_the_workflows_bound(user_run):
     segs = pd.read_csv(user_run / "results/segments.csv", dtype={"station": str})
     cols = ["station", "segment", "category", "in_envelope", "n_valid"]
     pd.testing.assert_frame_equal(b.segments[cols].reset_index(drop=True), segs[cols])
+    # the model record, field for field: one pipeline (tropobound.stages.fleet.fit_fleet) behind both
+    fit = json.loads((user_run / "results/model/fit.json").read_text())
+    mine = json.loads(json.dumps(b.record))
+    for rec in (fit, mine):  # where the residuals came from: the run's file, the library's array
+        prov = rec["provenance"]
+        prov.pop("input"), prov.pop("input_sha256"), prov["config"].pop("residuals")
+    _assert_same_record(mine, fit)
+
+
+def _assert_same_record(a, b, where="record"):
+    """``a`` and ``b`` hold the same keys, strings, integers and flags, and numbers to 1e-5 (see above)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and sorted(a) == sorted(b), (where, sorted(set(a) ^ set(b)))
+        for k in a:
+            _assert_same_record(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _assert_same_record(x, y, f"{where}[{i}]")
+    elif isinstance(a, float) and not isinstance(b, bool):
+        assert b == pytest.approx(a, rel=1e-5, abs=1e-12), where
+    else:
+        assert a == b, where
 
 
 def _chromium() -> str:

@@ -6,7 +6,8 @@ validation against the data contract, segmentation and classification
 (Eq. 11-13), the envelope over every segment of every station (Eq. 19), the
 calibration of its coverage on stations held out one at a time, and the
 bound (a FOGM, Section 5.1, or the configured model) lifted to it. The settings are the workflow's: the keys of
-``config/config.yaml``, with the schema's defaults for whatever is not given.
+``config/config.yaml``, with the schema's defaults for whatever is not given. The fit itself is
+:func:`tropobound.stages.fleet.fit_fleet`, the function rule ``fit_bound`` runs.
 
 Memory holds the whole fleet at once: this is for a notebook's few to few
 hundred stations. A fleet of thousands is the workflow's job, which holds
@@ -15,6 +16,7 @@ one batch of stations per job.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -26,23 +28,16 @@ from tropobound.config import settings as _settings
 from tropobound.errors import InputError
 from tropobound.io.residuals import Plausibility, validate_residuals
 from tropobound.noise.models import NoiseModel
+from tropobound.plan import Plan
 from tropobound.spectral.psd import max_lag_samples
-from tropobound.stages.coverage import (
-    Calibration,
-    calibrate_fleet,
-    coverage_record,
-    held_out_envelopes,
-    margin_db_setting,
-)
-from tropobound.stages.fit import FleetFit, fleet_envelope, fleet_model
+from tropobound.stages.coverage import Calibration, held_out_envelopes
+from tropobound.stages.fit import IN_MEMORY, FleetFit, fleet_envelope
+from tropobound.stages.fleet import fit_fleet
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 
 __all__ = ["FleetBound", "fit_bound", "fleet_spectra", "residual_dataset"]
 
 POSITIONS = ("lat", "lon", "height")
-
-#: Where a bound's input came from, in error messages, when it is not a file.
-IN_MEMORY = "<residuals given to tropobound.fit_bound>"
 
 
 @dataclass(frozen=True)
@@ -74,6 +69,9 @@ class FleetBound:
         Every held-out unit's score (:class:`tropobound.stages.coverage.Calibration`).
     settings : dict
         The full configuration used, defaults filled in.
+    record : dict
+        The model record, field for field the workflow's ``model/fit.json`` for the same data and settings
+        (but the input's name and digest: the data in memory, not a file).
     """
 
     model: NoiseModel
@@ -84,6 +82,7 @@ class FleetBound:
     inflation_db: float
     settings: dict = field(repr=False)
     calibration: Calibration | None = field(default=None, repr=False)
+    record: dict = field(default_factory=dict, repr=False)
 
 
 def _station_ids(n: int) -> list[str]:
@@ -228,12 +227,17 @@ def fit_bound(
     cfg = _settings(dict(config or {}))
     ds, spectra = fleet_spectra(residual_dataset(residuals, dt, variable, units), cfg, threads=threads)
     step = float(ds.attrs["sample_interval_s"])
-    env = fleet_envelope([batch_envelope(spectra)])
     segments = segments_table(spectra)
-    held_out = held_out_envelopes(spectra, ds["time"].values[0])
-    b = cfg["bound"]
-    calibration = calibrate_fleet([held_out], step, b, by_year=cfg["coverage"]["by_year"])
-    coverage = coverage_record(calibration)
-    db = coverage["applied_db"] + margin_db_setting(b["margin_db"])
-    fit, out, _ = fleet_model(env, step, b, inflation_db=db)
-    return FleetBound(fit.model, fit, out, segments, coverage, db, cfg, calibration)
+    res = fit_fleet(
+        fleet_envelope([batch_envelope(spectra)]),
+        segments,
+        [held_out_envelopes(spectra, ds["time"].values[0])],
+        step,
+        Plan(cfg).model_settings(),
+        by_year=cfg["coverage"]["by_year"],
+        input_path=None,
+        input_sha256=hashlib.sha256(np.ascontiguousarray(ds["residual"].values).tobytes()).hexdigest(),
+    )
+    return FleetBound(
+        res.fit.model, res.fit, res.envelope, segments, res.coverage, res.lift_db, cfg, res.calibration, res.record
+    )

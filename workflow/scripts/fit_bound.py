@@ -1,7 +1,7 @@
 """Calibrate and fit the bound (rule fit_bound).
 
-Segment table, fleet envelope (Eq. 19), the held-out coverage calibration, the bound lifted to its calibrated
-coverage, frontier and model record.
+Segment table and fleet envelope (Eq. 19), then tropobound.stages.fleet.fit_fleet (the held-out coverage
+calibration, the bound lifted to it, the model record: what tropobound.fit_bound runs too), written.
 """
 
 import json
@@ -11,25 +11,9 @@ import xarray as xr
 
 from tropobound.io.files import read_table, write_netcdf, write_text
 from tropobound.io.products import station_index
-from tropobound.noise.bias import bias_bounds
-from tropobound.stages.coverage import (
-    calibrate_fleet,
-    coverage_record,
-    coverage_table,
-    margin_db_setting,
-    units_table,
-)
-from tropobound.stages.fit import (
-    bound_constraints,
-    conservatism_steps,
-    coverage_fields,
-    criteria_compared,
-    fleet_envelope,
-    fleet_model,
-    fleet_model_record,
-    frontier_table,
-    grid_edge_warning,
-)
+from tropobound.stages.coverage import coverage_table, units_table
+from tropobound.stages.fit import fleet_envelope, frontier_table
+from tropobound.stages.fleet import fit_fleet
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
@@ -43,41 +27,23 @@ with logged(snakemake.log[0]) as log:
     station_index(snakemake.input.segments, tables).to_csv(snakemake.output.index, index=False)
     dt = float(parts[0].attrs["sample_interval_s"])
 
-    cal = calibrate_fleet(
-        list(snakemake.input.summaries), dt, cfg["bound"], by_year=snakemake.params.by_year, cache_dir=cache
+    res = fit_fleet(
+        env,
+        segs,
+        list(snakemake.input.summaries),
+        dt,
+        cfg,
+        by_year=snakemake.params.by_year,
+        input_path=snakemake.input.residuals,
+        cache_dir=cache,
     )
-    coverage_table([cal]).to_csv(snakemake.output.coverage_table, index=False)
-    units_table([cal]).to_csv(snakemake.output.coverage_units, index=False)
-    coverage = coverage_record(cal)
+    fit, out, coverage, record = res.fit, res.envelope, res.coverage, res.record
+    coverage_table([res.calibration]).to_csv(snakemake.output.coverage_table, index=False)
+    units_table([res.calibration]).to_csv(snakemake.output.coverage_units, index=False)
     write_text(json.dumps(coverage, indent=2), snakemake.output.coverage)
     log.info("%s", coverage["statement"])
     if coverage["warning"]:
         log.warning("%s", coverage["warning"])
-
-    margin = margin_db_setting(cfg["bound"]["margin_db"])
-    lift = float(coverage["applied_db"]) + margin
-    fit, out, candidates = fleet_model(env, dt, cfg["bound"], cache_dir=cache, inflation_db=lift)
-    record = fleet_model_record(
-        fit,
-        out,
-        dt,
-        n_stations=int(segs["station"].nunique()),
-        n_segments=int(segs["in_envelope"].sum()),
-        input_path=snakemake.input.residuals,
-        config=cfg,
-        candidates=candidates,
-    )
-    record["bias"] = bias_bounds(segs)[0] | {"window_s": float(cfg["window"]["T1_s"])}
-    record.update(coverage_fields(coverage, margin))
-    edge = "" if fit.criterion == "fixed" else grid_edge_warning(fit.tau, cfg["bound"]["tau_grid"], "bound.tau_grid")
-    record["warnings"] += [edge] if edge else []
-    confidence = float(cfg["psd"]["confidence"])
-    configured = candidates[cfg["bound"]["model"]]
-    record["conservatism"] = conservatism_steps(
-        env, dt, cfg["bound"], configured, confidence, coverage["applied_db"], margin
-    )
-    f_c, e_c = bound_constraints(env)
-    record["tau_criteria"] = criteria_compared(e_c, f_c, dt, cfg["bound"], lift, cache_dir=cache)
     write_netcdf(out, snakemake.output.envelope)
     frontier_table(fit).to_csv(snakemake.output.frontier, index=False)
     write_text(json.dumps(record, indent=2), snakemake.output.fit)

@@ -578,15 +578,20 @@ def _model_fields(fit: FleetFit, dt: float) -> dict:
     }
 
 
+#: How a model record names residuals given in memory (:func:`tropobound.fit_bound`).
+IN_MEMORY = "<residuals given to tropobound.fit_bound>"
+
+
 def fleet_model_record(
     fit: FleetFit,
     env: xr.Dataset,
     dt: float,
     n_stations: int,
     n_segments: int,
-    input_path: str | list,
+    input_path: str | list | None,
     config: dict,
     candidates: dict | None = None,
+    input_sha256: str | None = None,
 ) -> dict:
     """Return the ``fleet_model.json`` record: the bound, its discrete form, what it was fitted on, the alternatives.
 
@@ -595,7 +600,8 @@ def fleet_model_record(
     ``sigma_m``, ``tau_s``, ``phi`` and ``q_m2`` are its FOGM part and
     ``white_var_m2`` the variance of its white part per sample (0 for the
     FOGM), which a filter adds to its measurement noise through the mapping
-    function. ``candidates`` holds every kind fitted to the same envelope.
+    function. ``candidates`` holds every kind fitted to the same envelope. ``input_path`` None: residuals
+    given in memory, recorded as :data:`IN_MEMORY` with their ``input_sha256``.
     """
     i = int(np.argmin(env["margin"].values))
     # The driving station: the one setting the envelope where the bound is tightest.
@@ -650,7 +656,12 @@ def fleet_model_record(
             "numpy": _pkg_version("numpy"),
             "scipy": _pkg_version("scipy"),
             "xarray": _pkg_version("xarray"),
-            **dict(zip(("input", "input_sha256"), input_digest(input_path))),
+            **dict(
+                zip(
+                    ("input", "input_sha256"),
+                    input_digest(input_path) if input_path is not None else (IN_MEMORY, input_sha256),
+                )
+            ),
             "config": json.loads(json.dumps(config, default=str)),
         },
     }
