@@ -5,7 +5,8 @@ Needs only Python 3.11+. Creates `.venv/` beside this file, installs the
 package with its dependencies from PyPI (again whenever pyproject.toml
 changes), then runs `snakemake` or `pytest` inside it. Extra arguments are
 passed on, e.g. `python3 dev.py run -n` (a dry run) or
-`python3 dev.py test -k bound`.
+`python3 dev.py test -k bound`. `python3 dev.py test --fast` is the fast lane: the unit tests
+without the workflow runs and the slow Monte Carlo checks (pytest -m "not workflow and not slow").
 """
 
 from __future__ import annotations
@@ -59,6 +60,8 @@ def main(argv: list[str]) -> int:
             subprocess.call([str(BIN / "python"), "-c", code], cwd=ROOT)
         return status
     if cmd == "test":
+        if "--fast" in rest:
+            rest = [a for a in rest if a != "--fast"] + ["-m", "not workflow and not slow"]
         return subprocess.call([str(BIN / "python"), "-m", "pytest", *rest], cwd=ROOT)
     return 0
 

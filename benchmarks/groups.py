@@ -34,7 +34,7 @@ def run(name: str, configfile: Path | None, targets: list[str], by: str) -> list
     d = Path(tempfile.mkdtemp(prefix=f"groups_{name}_", dir=ROOT.parent))
     try:
         extra = ""
-        if name == "two":  # the dry and wet fleet of tests/test_groups.py
+        if name == "two":  # the dry and wet fleet of tests/unit/stages/test_groups.py
             from test_groups import two_populations
 
             two_populations(seed=1).to_netcdf(d / "fleet.nc")

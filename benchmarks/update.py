@@ -5,7 +5,7 @@ fitted by the README's command (``--config residuals=residuals.nc``). The file t
 same path, the whole year) and the same command runs again in the same directory: the *update*, served by that
 run's cache (``results/cache``: a segment whose samples did not change keeps its spectrum and its Kalman drives).
 A fresh directory fits the grown file from scratch: the *full fit*. The two models are the same to the digits
-that cached segment spectra keep (1e-6: single-precision FFTs, see ``tests/test_stages.py``).
+that cached segment spectra keep (1e-6: single-precision FFTs, see ``tests/unit/stages/test_stages.py``).
 
 What an update cannot reuse, by the method: every station's segmentation and classification (the change-point
 penalty, the station's correlation time, the fault scan and the instability test all read the whole record), a

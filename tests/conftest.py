@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import scipy.signal as ss
+import xarray as xr
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
@@ -29,11 +32,14 @@ def pytest_addoption(parser) -> None:
 
 def pytest_collection_modifyitems(config, items) -> None:
     """Under pytest-xdist (``--dist loadgroup``), the tests sharing the module's workflow run ``user_run``
-    go to one worker, which makes that run once; the others spread over the workers. Without ``--cluster``,
+    go to one worker, which makes that run once; the others spread over the workers. Everything under
+    ``tests/workflow/`` is marked ``workflow``. Without ``--cluster``,
     the tests marked ``cluster`` are deselected (not skipped)."""
     for item in items:
         if "user_run" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.xdist_group("user_run"))
+        if item.nodeid.startswith("tests/workflow/"):
+            item.add_marker(pytest.mark.workflow)
     if not config.getoption("--cluster"):
         cluster = [item for item in items if item.get_closest_marker("cluster")]
         if cluster:
@@ -158,3 +164,23 @@ def pytest_sessionfinish(session, exitstatus) -> None:
     if unexpected:
         reporter.write_line(f"CI: {len(unexpected)} test(s) skipped outside CI_ALLOWED_SKIPS: {', '.join(unexpected)}")
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+def without_history(path):
+    """A netCDF output loaded without its CF ``history`` (the time it was written)."""
+    ds = xr.load_dataset(path)
+    assert ds.attrs.pop("history").split()[1] == "tropobound"
+    return ds
+
+
+#: What :func:`assert_same_results` compares, as Snakemake targets (a run made for the comparison stops there).
+SAME_RESULTS_TARGETS = ("results/model/fleet_model.json", "results/verify/summary.csv")
+
+
+def assert_same_results(a: Path, b: Path) -> None:
+    """Two runs' ``results/`` hold the same model, envelope (but for its history), segments and Kalman check."""
+    ma, mb = (json.loads((r / "model/fleet_model.json").read_text()) for r in (a, b))
+    assert (ma["sigma_m"], ma["tau_s"], ma["bounds"]) == (mb["sigma_m"], mb["tau_s"], mb["bounds"])
+    xr.testing.assert_identical(*(without_history(r / "envelope.nc") for r in (a, b)))
+    for table in ("segments.csv", "verify/summary.csv"):
+        pd.testing.assert_frame_equal(pd.read_csv(a / table), pd.read_csv(b / table))

@@ -883,7 +883,7 @@ class CacheSection(_Section):
                 " bytes, but for the segment estimates: the prewhitened estimator's single-precision FFTs "
                 "are as long as the longest need of the segments estimated together, so a segment estimated"
                 " beside others agrees with its cached estimate to about 1e-7 of the largest value, not to "
-                "the last digit (`tests/test_stages.py`); deleting the directory is always safe. Entries "
+                "the last digit (`tests/unit/stages/test_stages.py`); deleting the directory is always safe. Entries "
                 'are data, never code, and are authenticated (see "Trust" in the README)'
             )
         },
@@ -1054,7 +1054,7 @@ class ImuPsdSection(_Section):
                 "recordings, so the calibrated lift reaches at most 0.8 (four) or 0.83 (five), and the "
                 "lowest bins rest on 2 to 4 degrees of freedom; on the synthetic default the estimates "
                 "alone leave accel z's lowest bin 1.5 dB under its generating PSD "
-                "(`tests/test_workflow.py`)"
+                "(`tests/workflow/test_workflow.py`)"
             )
         },
     )

@@ -290,7 +290,7 @@ def tail_fit(
         Of the upper limit: the largest quantile over the joint likelihood-ratio confidence region of the shape
         and the scale (``2 (l_max - l) <= chi2_2(c)``). The one-parameter profile interval (``chi2_1``) missed
         the true quantile in 13 to 26 % of samples of 100 units at 0.95 (25 exceedances), the joint one in at
-        most 6 % (``tests/test_tolerance.py`` measures it).
+        most 6 % (``tests/unit/test_tolerance.py`` measures it).
     per_sqrt_n, min_exceedances : float, int
         The tail: the ``max(min_exceedances, ceil(per_sqrt_n sqrt(n)))`` largest scores, at most a quarter
         (:func:`tail_exceedances`); the threshold is the next one down (``bound.tail``).

@@ -12,18 +12,15 @@ import os
 import re
 import shlex
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from slurm import ACCOUNT, PARTITION, OneNodeSlurm, missing_programs
 
-from conftest import ROOT, snakemake_command
+from conftest import ROOT, assert_same_results, snakemake_command
 
 pytestmark = pytest.mark.cluster
-
-sys.path.insert(0, str(Path(__file__).parent))
-from slurm import ACCOUNT, PARTITION, OneNodeSlurm, missing_programs  # noqa: E402
 
 #: The plugin's first status check this many seconds after a submission (its default, 40 s, is for big clusters).
 STATUS_WAIT_S = 2
@@ -90,8 +87,6 @@ def test_the_readme_slurm_command_gives_the_local_model_and_retries_a_cancelled_
     its rule's mem_mb and runtime (read back from sacct), a PSD job cancelled while it runs is submitted again,
     no job step asks for more CPUs than its job has, and the model, envelope, segments and Kalman check equal a
     local run's, down to the input's SHA-256."""
-    from test_workflow import assert_same_results
-
     local, remote = tmp_path / "local", tmp_path / "slurm"
     local.mkdir(), remote.mkdir()
     res = subprocess.run(snakemake_command(local), capture_output=True, text=True)

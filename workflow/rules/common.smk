@@ -1,6 +1,6 @@
 # Snakemake glue of the rules. What the rules ask of the configuration (the runs, their inputs,
 # stations, batches, resources, targets and the keys each rule reads) is the package's plan,
-# `PLAN` (tropobound.plan.Plan, tested without Snakemake in tests/test_plan.py); here are only
+# `PLAN` (tropobound.plan.Plan, tested without Snakemake in tests/unit/plan/test_plan.py); here are only
 # the parts that need Snakemake: its error type, its logger, the `workflow` object.
 
 import re

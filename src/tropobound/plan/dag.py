@@ -9,7 +9,7 @@ batches into Kalman-check groups, and measured-delay files into parsing groups
 
 :class:`Plan` answers every question the rules ask of the configuration (their inputs, params,
 resources and targets), so that ``workflow/rules/common.smk`` is only Snakemake glue and the
-planning is tested without Snakemake (``tests/test_plan.py``).
+planning is tested without Snakemake (``tests/unit/plan/test_plan.py``).
 """
 
 from __future__ import annotations
@@ -476,7 +476,7 @@ class Plan:
 
         A rule takes them as ``**PLAN.rule_settings(name)``, so that an edit of the configuration reruns
         exactly the rules whose params change (Snakemake's ``params`` rerun trigger).
-        ``tests/test_plan.py`` edits every key of the schema and checks which rules' params change against
+        ``tests/unit/plan/test_plan.py`` edits every key of the schema and checks which rules' params change against
         its table.
         """
         return _RULE_SETTINGS[rule](self)

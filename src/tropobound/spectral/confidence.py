@@ -38,7 +38,7 @@ def lag_window_dof(n_pairs: npt.ArrayLike, dt: float, T1: float, T2: float) -> n
     a bandwidth (:func:`lag_window_bandwidth`) of either the estimate is real
     by symmetry and has half as many.
 
-    Where it holds (``tests/test_confidence.py``, Monte Carlo): for the
+    Where it holds (``tests/unit/spectral/test_confidence.py``, Monte Carlo): for the
     prewhitened estimator, with the valid pairs of the prewhitened series,
     gaps or not; for the direct one only without gaps (random gaps add a
     white floor of estimation noise that dominates where the PSD is low, the

@@ -578,6 +578,19 @@ def _model_fields(fit: FleetFit, dt: float) -> dict:
     }
 
 
+def _provenance(input_path: str | list | None, input_sha256: str | None, config: dict) -> dict:
+    """Return what a model was fitted with: the versions, the input (a file's digest, or the data's) and settings."""
+    source = input_digest(input_path) if input_path is not None else (IN_MEMORY, input_sha256)
+    return {
+        "tropobound_version": __version__,
+        "numpy": _pkg_version("numpy"),
+        "scipy": _pkg_version("scipy"),
+        "xarray": _pkg_version("xarray"),
+        **dict(zip(("input", "input_sha256"), source)),
+        "config": json.loads(json.dumps(config, default=str)),
+    }
+
+
 #: How a model record names residuals given in memory (:func:`tropobound.fit_bound`).
 IN_MEMORY = "<residuals given to tropobound.fit_bound>"
 
@@ -651,17 +664,5 @@ def fleet_model_record(
         "phi": fields["phi"],
         "q_m2": fields["q_m2"],
         "candidates": {k: _model_fields(c, dt) for k, c in (candidates or {fit.kind: fit}).items()},
-        "provenance": {
-            "tropobound_version": __version__,
-            "numpy": _pkg_version("numpy"),
-            "scipy": _pkg_version("scipy"),
-            "xarray": _pkg_version("xarray"),
-            **dict(
-                zip(
-                    ("input", "input_sha256"),
-                    input_digest(input_path) if input_path is not None else (IN_MEMORY, input_sha256),
-                )
-            ),
-            "config": json.loads(json.dumps(config, default=str)),
-        },
+        "provenance": _provenance(input_path, input_sha256, config),
     }

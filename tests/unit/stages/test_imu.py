@@ -429,6 +429,7 @@ def test_accelerometers_in_the_wrong_unit_of_gravity_and_a_time_in_ms_are_refuse
         validate_recording(slow)
 
 
+@pytest.mark.slow
 @requires_dataset("adis16405-calgary")
 def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement():
     """Issue 29 on the four real recordings, with fixed lines (``line_tolerance: 0``): Gyro Z's white level within
@@ -457,6 +458,7 @@ def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement():
             assert at_1s(bound) <= 1.5 * at_1s(measured), (c, at_1s(bound) / at_1s(measured))
 
 
+@pytest.mark.slow
 @requires_dataset("adis16405-calgary")
 def test_the_adis16405_bound_covers_each_recordings_line_moved_by_its_tolerance():
     """The defaults (``imu.bound.line_tolerance`` 0.25): for every recording and channel with a line term, the

@@ -215,6 +215,7 @@ def test_series_drive_matches_psd():
     assert P_series[t, t] == pytest.approx(P_psd[t, t], rel=0.1)
 
 
+@pytest.mark.slow
 def test_flicker_input_stable_output_matches_monte_carlo():
     """Section 5.2.1: an unstable (1/f) input, a stable filter output; Eq. 23 vs Monte Carlo."""
     rng = np.random.default_rng(11)

@@ -27,6 +27,7 @@ def test_the_quantile_bound_leaves_out_the_share_it_is_asked_to():
     assert s_90 == pytest.approx(0.02, rel=0.02) and s_all > 2 * s_90  # 10 % heavy: 0.8 is the plain stations'
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["bounded", "lognormal"])
 def test_the_stated_level_holds_for_the_fleet_with_its_confidence(name):
     """12 fleets of 100 stations: at 0.95 (order statistics) and 0.99 (the tail), the share of 20,000 new

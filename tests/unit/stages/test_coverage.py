@@ -200,6 +200,7 @@ def test_margin_setting():
             margin_db_setting(bad)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("level", [0.8, 0.9])
 def test_the_lift_covers_new_exchangeable_units_at_the_level_with_its_confidence(level):
     """Monte Carlo with known truth: fit and calibrate on 30 units; in at least 95 % of such fleets (less two
@@ -258,6 +259,7 @@ def test_the_spread_shape_follows_where_the_units_differ():
     assert spread_shape(gappy)[-1] == 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("level", [0.8, 0.9])
 def test_the_shaped_lift_covers_new_units_at_the_level_requested_and_lifts_less_where_they_agree(level):
     """Monte Carlo with known truth: units share a white level and differ in a low-frequency drift (log-uniform

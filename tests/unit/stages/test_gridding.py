@@ -35,7 +35,6 @@ from tropobound.stages.gridding import (
 from tropobound.synthetic.products import network, write_ngl_archive, write_sinex_tro
 
 DAY = 288
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")

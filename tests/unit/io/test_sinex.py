@@ -54,6 +54,7 @@ def test_a_2_00_weekly_combination_is_read_by_its_description(tmp_path, net):
     assert tro.solution["time"].iloc[0] == net.time[7 * DAY]  # YYYY:DOY:SSSSS
 
 
+@pytest.mark.slow
 def test_the_same_network_in_both_formats_gives_the_same_stations_and_model(tmp_path, net):
     (tmp_path / "v1").mkdir()
     (tmp_path / "v2").mkdir()

@@ -11,6 +11,9 @@ from tropobound.stages.fit import fleet_model
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 from tropobound.synthetic.fleet import generate_fleet
 
+#: the default fleet, generated and fitted once for the module (about 50 s of set-up)
+pytestmark = pytest.mark.slow
+
 T1, T2, DT = 18 * 3600.0, 36 * 3600.0, 300.0
 
 
@@ -79,11 +82,11 @@ def test_the_readmes_default_model_line_is_what_the_default_fit_gives():
     """The README's set-up section quotes the default run's summary line; the library's fit of the same data
     (the workflow's, by test_workflow's library-equals-workflow test) must give exactly that line's figures."""
     import re
-    from pathlib import Path
 
     import tropobound
+    from conftest import ROOT
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (ROOT / "README.md").read_text()
     m = re.search(
         r"fleet_model\.json: fogm sigma ([\d.]+) cm, tau ([\d.]+) h; coverage requested 95.0 %, "
         r"reached ([\d.]+) % of new stations' true PSDs with 95.0 % confidence \(rank; (\d+) station units",

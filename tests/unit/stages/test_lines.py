@@ -174,6 +174,7 @@ def _binned_truth(f0: float, params, n: int, dt: float) -> tuple[np.ndarray, np.
     return binned_truth(line_truth(f0)["accel_x"], f[1:], dt, params.bins_per_decade)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tolerance", [0.0, 0.25])
 def test_a_line_tolerance_covers_new_units_whose_line_moves_within_it(tolerance):
     """Four synthetic units show their line within 4 % of 3 Hz; new units have it anywhere in 3 Hz (1 +- 0.22).

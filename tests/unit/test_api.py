@@ -67,6 +67,7 @@ def _blocks(path):
     return re.findall(r"^```python\n(.*?)^```", path.read_text(), flags=re.S | re.M)
 
 
+@pytest.mark.slow
 def test_the_library_docs_page_runs_as_written(capsys):
     """docs/library.md: every python block, in order, in one namespace (its asserts are the checks)."""
     blocks = _blocks(ROOT / "docs/library.md")

@@ -15,7 +15,7 @@ import pytest
 import xarray as xr
 import yaml
 
-from conftest import ROOT, assert_cf, requires_dataset, snakemake_command
+from conftest import ROOT, SAME_RESULTS_TARGETS, assert_cf, assert_same_results, requires_dataset, snakemake_command
 from tropobound.errors import ConfigError, InputError
 from tropobound.io.products import read_station_psd
 from tropobound.synthetic.fleet import generate_fleet
@@ -35,26 +35,6 @@ def snakemake(workdir, *args, check=True):
     if check and res.returncode != 0:
         raise AssertionError(f"snakemake failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
     return res
-
-
-def _without_history(path):
-    """A netCDF output loaded without its CF ``history`` (the time it was written)."""
-    ds = xr.load_dataset(path)
-    assert ds.attrs.pop("history").split()[1] == "tropobound"
-    return ds
-
-
-#: What :func:`assert_same_results` compares, as Snakemake targets (a run made for the comparison stops there).
-SAME_RESULTS_TARGETS = ("results/model/fleet_model.json", "results/verify/summary.csv")
-
-
-def assert_same_results(a: Path, b: Path) -> None:
-    """Two runs' ``results/`` hold the same model, envelope (but for its history), segments and Kalman check."""
-    ma, mb = (json.loads((r / "model/fleet_model.json").read_text()) for r in (a, b))
-    assert (ma["sigma_m"], ma["tau_s"], ma["bounds"]) == (mb["sigma_m"], mb["tau_s"], mb["bounds"])
-    xr.testing.assert_identical(*(_without_history(r / "envelope.nc") for r in (a, b)))
-    for table in ("segments.csv", "verify/summary.csv"):
-        pd.testing.assert_frame_equal(pd.read_csv(a / table), pd.read_csv(b / table))
 
 
 @pytest.fixture(scope="module")
@@ -400,7 +380,7 @@ def _nested(key: str, value) -> dict:
 
 def test_every_schema_key_is_dry_run_and_reruns_only_what_reads_it(user_run, tmp_path):
     """Issue 27: for every key of the schema, a Snakemake dry run of the finished run with that key edited plans
-    exactly the rules whose params read it (tropobound.plan, pinned key by key in tests/test_plan.py) and what
+    exactly the rules whose params read it (tropobound.plan, pinned key by key in tests/unit/plan/test_plan.py) and what
     depends on their outputs: nothing else reruns. An edit the settings refuse is refused by the dry run too.
     The keys that name the input files (``residuals``, ``ztd.files``, ...) change the DAG's inputs, not params."""
     from test_plan import INPUT, RERUNS, _params, _schema_keys, edited_config
@@ -435,7 +415,7 @@ def test_every_schema_key_is_dry_run_and_reruns_only_what_reads_it(user_run, tmp
     res = subprocess.run(
         [
             sys.executable,
-            str(ROOT / "tests" / "snakemake_dry_runs.py"),
+            str(ROOT / "tests" / "workflow" / "snakemake_dry_runs.py"),
             str(d),
             str(ROOT / "Snakefile"),
             str(tmp_path / "requests.json"),
@@ -461,7 +441,9 @@ def test_every_schema_key_is_dry_run_and_reruns_only_what_reads_it(user_run, tmp
     assert len(expected_changes) >= 80
 
 
-@pytest.mark.parametrize(("n", "psd_jobs", "verify_jobs"), [(10000, 40, 40)])  # smaller fleets: tests/test_plan.py
+@pytest.mark.parametrize(
+    ("n", "psd_jobs", "verify_jobs"), [(10000, 40, 40)]
+)  # smaller fleets: tests/unit/plan/test_plan.py
 def test_batches_follow_the_fleet(tmp_path, n, psd_jobs, verify_jobs):
     """psd.batch_size auto: about n/16 stations a PSD job within [20, 256]; Kalman-check jobs of at least
     max(100, n/40) stations (a dry run: nothing is simulated)."""

@@ -97,6 +97,7 @@ def test_the_bound_covers_both_envelopes_and_a_pinned_fogm_gives_the_composite(u
         assert pinned and fit.random_walk_K > 0
 
 
+@pytest.mark.slow
 def test_the_kalman_check_runs_on_the_composite_and_holds(unstable_fleet):
     from tropobound.stages.fit import COMPOSITE_MODEL, fleet_model
     from tropobound.stages.spectra import segments_table

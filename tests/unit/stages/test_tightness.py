@@ -32,6 +32,7 @@ def test_mission_variances_are_the_riccati_recursions_last_covariance(model):
     assert batched == pytest.approx(direct, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_the_filter_criterion_predicts_no_more_than_the_others_and_still_bounds():
     f = np.linspace(0, 0.5 / DT, 300)
     env = FOGM(0.05, 3 * 3600.0).sampled_psd(f, DT) + FOGM(0.03, 20 * 3600.0).sampled_psd(f, DT)
@@ -94,6 +95,7 @@ def test_a_retired_key_is_refused_with_what_replaced_it(old, says):
         tropobound.settings(old)
 
 
+@pytest.mark.slow
 def test_the_default_reaches_its_coverage_on_new_stations_of_a_population():
     """The library's defaults fitted on one draw of a population, checked on a second draw of new stations
     (the pipeline's own estimates): the share under the bound is at least the level less two binomial SEs."""
@@ -115,6 +117,7 @@ def test_the_default_reaches_its_coverage_on_new_stations_of_a_population():
     assert share >= 0.9 - 2 * np.sqrt(0.9 * 0.1 / len(covered)), share
 
 
+@pytest.mark.slow
 def test_the_default_is_within_1_25_of_the_truth_and_no_new_station_is_short_by_1_db():
     """Issue 24's done-when on populations of the generator's kind (FOGM and FOGM + white stations, a share slowly
     varying, 5 % unstable, gaps): the defaults (``bound.coverage: 0.95``) fitted on 50 stations of each of six random

@@ -76,6 +76,7 @@ LAWS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("law", list(LAWS))
 def test_the_tail_limit_covers_the_true_quantile_with_its_confidence(law):
     """100 units, exceedance 1e-3 (beyond any order statistic): the upper limit is under the law's true quantile in
