@@ -488,23 +488,11 @@ class BoundTauGridSection(_Section):
         default=1000000,
         gt=0,
         description="the log-spaced grid of correlation times written to `frontier.csv`",
-        json_schema_extra={
-            "notes": (
-                "the log-spaced grid of correlation times written to `frontier.csv`; the chosen tau is "
-                "refined between grid points. `min_s` must be below `max_s`"
-            )
-        },
     )
     n: int = Field(
         default=200,
         ge=3,
         description="the log-spaced grid of correlation times written to `frontier.csv`",
-        json_schema_extra={
-            "notes": (
-                "the log-spaced grid of correlation times written to `frontier.csv`; the chosen tau is "
-                "refined between grid points. `min_s` must be below `max_s`"
-            )
-        },
     )
 
 
@@ -530,32 +518,12 @@ class BoundTailSection(_Section):
         default=15,
         ge=10,
         description=("at least this many above the threshold (a tail fit needs four times as many stations)"),
-        json_schema_extra={
-            "notes": (
-                "the generalized Pareto tail of the corrected scores taken for levels no order statistic of"
-                " the units reaches: the tail is the `2.5 sqrt(n)` largest of `n` scores (25 of 100, 79 of "
-                "1,000; at most a quarter), at least `min_exceedances` (a tail fit takes four times as many"
-                " units: 60), and the upper bound of its shape in dB (0: a tail no heavier than exponential"
-                " in dB, a power-law tail of the PSD; negative shapes give a bounded population its "
-                "endpoint)"
-            )
-        },
     )
     max_shape: float = Field(
         default=0.0,
         ge=-0.5,
         le=0.5,
         description=("GPD shape bound of the scores in dB: 0, no heavier than exponential (a power-law PSD tail)"),
-        json_schema_extra={
-            "notes": (
-                "the generalized Pareto tail of the corrected scores taken for levels no order statistic of"
-                " the units reaches: the tail is the `2.5 sqrt(n)` largest of `n` scores (25 of 100, 79 of "
-                "1,000; at most a quarter), at least `min_exceedances` (a tail fit takes four times as many"
-                " units: 60), and the upper bound of its shape in dB (0: a tail no heavier than exponential"
-                " in dB, a power-law tail of the PSD; negative shapes give a bounded population its "
-                "endpoint)"
-            )
-        },
     )
 
 
@@ -596,27 +564,11 @@ class BoundFilterSection(_Section):
         default=0.05,
         gt=0,
         description="white ranging noise sd, m",
-        json_schema_extra={
-            "notes": (
-                "the user's filter for `tau_criterion: min_predicted_variance`: the worked example's static"
-                " receiver (six satellites) measuring every `interval_s` (null: the data's interval) with "
-                "white ranging noise of sd `sigma_range_m` (m); the variance is its predicted zenith "
-                "tropospheric variance after `mission_s`"
-            )
-        },
     )
     mission_s: float = Field(
         default=64800,
         gt=0,
         description="the variance is predicted at the end of this mission (s)",
-        json_schema_extra={
-            "notes": (
-                "the user's filter for `tau_criterion: min_predicted_variance`: the worked example's static"
-                " receiver (six satellites) measuring every `interval_s` (null: the data's interval) with "
-                "white ranging noise of sd `sigma_range_m` (m); the variance is its predicted zenith "
-                "tropospheric variance after `mission_s`"
-            )
-        },
     )
 
 
@@ -928,13 +880,6 @@ class ImuLimitsSection(_Section):
         default=200,
         gt=0,
         description="about 20 g",
-        json_schema_extra={
-            "notes": (
-                "a static recording with a gyro sample beyond 35 rad/s (2000 deg/s) or an accelerometer "
-                "sample beyond 200 m/s^2 (about 20 g), the largest full scales of tactical and MEMS IMUs, "
-                "is refused (units?); a channel whose samples are all equal (a dead sensor) is refused too"
-            )
-        },
     )
     max_interval_s: float = Field(
         default=1.0,
@@ -981,23 +926,11 @@ class ImuSyntheticSection(_Section):
         description=(
             "the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-on bias"
         ),
-        json_schema_extra={
-            "notes": (
-                "the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-"
-                "on bias; its generating parameters go to `resources/imu/truth.json`"
-            )
-        },
     )
     hours: float = Field(
         default=2.0,
         gt=0,
         description="the paper's runs are 10 h; 2 h keeps the demo quick",
-        json_schema_extra={
-            "notes": (
-                "the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-"
-                "on bias; its generating parameters go to `resources/imu/truth.json`"
-            )
-        },
     )
     rate_hz: float = Field(
         default=125,
@@ -1005,12 +938,6 @@ class ImuSyntheticSection(_Section):
         description=(
             "the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-on bias"
         ),
-        json_schema_extra={
-            "notes": (
-                "the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-"
-                "on bias; its generating parameters go to `resources/imu/truth.json`"
-            )
-        },
     )
 
 
@@ -1093,23 +1020,11 @@ class ImuBoundTauGridSection(_Section):
         default=100000,
         gt=0,
         description="the log-spaced tau_G of the scan",
-        json_schema_extra={
-            "notes": (
-                "the log-spaced tau_G of the scan; one linear program each, all written to "
-                "`results/imu/feasible.csv`; `min_s` must be below `max_s`"
-            )
-        },
     )
     n: int = Field(
         default=50,
         ge=1,
         description="the log-spaced tau_G of the scan",
-        json_schema_extra={
-            "notes": (
-                "the log-spaced tau_G of the scan; one linear program each, all written to "
-                "`results/imu/feasible.csv`; `min_s` must be below `max_s`"
-            )
-        },
     )
 
 
@@ -1169,28 +1084,12 @@ class ImuBoundSection(_Section):
             "as `bound.coverage`, per channel, the units being the recordings "
             "(`results/imu/coverage.csv`, `model.json`)"
         ),
-        json_schema_extra={
-            "notes": (
-                "as `bound.coverage`, per channel, the units being the recordings "
-                "(`results/imu/coverage.csv`, `model.json`); the rows are upper confidence limits, so the "
-                "scores are not corrected; four recordings support at most 0.473 with 0.95 confidence "
-                "(their largest score), five 0.549"
-            )
-        },
     )
     confidence: float = Field(
         default=0.95,
         gt=0.5,
         lt=1,
         description=("of that statement for the recordings fitted (four support 0.47 at 0.95)"),
-        json_schema_extra={
-            "notes": (
-                "as `bound.coverage`, per channel, the units being the recordings "
-                "(`results/imu/coverage.csv`, `model.json`); the rows are upper confidence limits, so the "
-                "scores are not corrected; four recordings support at most 0.473 with 0.95 confidence "
-                "(their largest score), five 0.549"
-            )
-        },
     )
     lift: Literal["spread", "uniform"] = Field(
         default="spread",
@@ -1214,14 +1113,6 @@ class ImuBoundSection(_Section):
             "as `bound.coverage`, per channel, the units being the recordings "
             "(`results/imu/coverage.csv`, `model.json`)"
         ),
-        json_schema_extra={
-            "notes": (
-                "as `bound.coverage`, per channel, the units being the recordings "
-                "(`results/imu/coverage.csv`, `model.json`); the rows are upper confidence limits, so the "
-                "scores are not corrected; four recordings support at most 0.473 with 0.95 confidence "
-                "(their largest score), five 0.549"
-            )
-        },
     )
 
 
