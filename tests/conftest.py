@@ -184,3 +184,21 @@ def assert_same_results(a: Path, b: Path) -> None:
     xr.testing.assert_identical(*(without_history(r / "envelope.nc") for r in (a, b)))
     for table in ("segments.csv", "verify/summary.csv"):
         pd.testing.assert_frame_equal(pd.read_csv(a / table), pd.read_csv(b / table))
+
+
+def assert_records_valid(workdir) -> list[Path]:
+    """Every record a run wrote (``results/[{model}/]`` files of :data:`tropobound.records.RECORDS`) validates
+    against its JSON Schema as shipped in the package; returns the files checked."""
+    import jsonschema
+
+    from tropobound.records import RECORDS, SCHEMA_DIR
+
+    checked = []
+    results = Path(workdir) / "results"
+    for rel, kind in RECORDS.items():
+        schema = json.loads((SCHEMA_DIR / f"{kind.__name__}.schema.json").read_text())
+        for path in [results / rel, *results.glob(f"*/{rel}")]:
+            if path.exists():
+                jsonschema.validate(json.loads(path.read_text()), schema)
+                checked.append(path)
+    return checked

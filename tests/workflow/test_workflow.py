@@ -15,7 +15,15 @@ import pytest
 import xarray as xr
 import yaml
 
-from conftest import ROOT, SAME_RESULTS_TARGETS, assert_cf, assert_same_results, requires_dataset, snakemake_command
+from conftest import (
+    ROOT,
+    SAME_RESULTS_TARGETS,
+    assert_cf,
+    assert_records_valid,
+    assert_same_results,
+    requires_dataset,
+    snakemake_command,
+)
 from tropobound.errors import ConfigError, InputError
 from tropobound.io.products import read_station_psd
 from tropobound.synthetic.fleet import generate_fleet
@@ -30,10 +38,13 @@ synthetic: {n_stations: 5, days: 28, seed: 11}
 
 
 def snakemake(workdir, *args, check=True):
+    """Run the workflow in ``workdir``; a run that succeeds has every record it wrote checked against its schema."""
     cmd = snakemake_command(workdir, *args)
     res = subprocess.run(cmd, capture_output=True, text=True)
     if check and res.returncode != 0:
         raise AssertionError(f"snakemake failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
+    if res.returncode == 0:
+        assert_records_valid(workdir)
     return res
 
 

@@ -11,6 +11,7 @@ import xarray as xr
 
 from tropobound.io.files import read_table, write_netcdf, write_text
 from tropobound.io.products import station_index
+from tropobound.records import CoverageRecord, ModelRecord, checked
 from tropobound.stages.coverage import coverage_table, units_table
 from tropobound.stages.fit import fleet_envelope, frontier_table
 from tropobound.stages.fleet import fit_fleet
@@ -40,13 +41,13 @@ with logged(snakemake.log[0]) as log:
     fit, out, coverage, record = res.fit, res.envelope, res.coverage, res.record
     coverage_table([res.calibration]).to_csv(snakemake.output.coverage_table, index=False)
     units_table([res.calibration]).to_csv(snakemake.output.coverage_units, index=False)
-    write_text(json.dumps(coverage, indent=2), snakemake.output.coverage)
+    write_text(json.dumps(checked(coverage, CoverageRecord), indent=2), snakemake.output.coverage)
     log.info("%s", coverage["statement"])
     if coverage["warning"]:
         log.warning("%s", coverage["warning"])
     write_netcdf(out, snakemake.output.envelope)
     frontier_table(fit).to_csv(snakemake.output.frontier, index=False)
-    write_text(json.dumps(record, indent=2), snakemake.output.fit)
+    write_text(json.dumps(checked(record, ModelRecord), indent=2), snakemake.output.fit)
     log.info(
         "%s bound: sigma = %.4f m, tau = %.0f s (%.2f h), white %.3g m2/Hz, min margin %.3g dB at %.4g Hz, "
         "driven by %s; %d of %d units set the envelope somewhere (refitted); rank %d, lift %.3g dB",

@@ -8,6 +8,7 @@ def run() -> None:
     import json
 
     from tropobound.io.files import write_text
+    from tropobound.records import GuaranteeRecord, checked
     from tropobound.stages.guarantee import guarantee
     from tropobound.stages.runlog import logged
 
@@ -18,7 +19,7 @@ def run() -> None:
         record = guarantee(models, allow_violation=snakemake.params.allow_violation)
         for w in record["warnings"]:
             log.warning(w)
-        write_text(json.dumps(record, indent=2), snakemake.output[0])
+        write_text(json.dumps(checked(record, GuaranteeRecord), indent=2), snakemake.output[0])
         log.info("%s", "; ".join(f"{r}: {'bounds' if v['bounds'] else 'BROKEN'}" for r, v in record["runs"].items()))
 
 

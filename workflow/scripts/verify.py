@@ -13,6 +13,7 @@ def run() -> None:
     from tropobound.io.files import read_table, write_text
     from tropobound.noise.bias import bias_bounds
     from tropobound.noise.models import model_from_components
+    from tropobound.records import ModelRecord, VerifyRecord, checked
     from tropobound.stages.guarantee import verdict
     from tropobound.stages.runlog import logged
     from tropobound.stages.verify import compare_models, design_filters, envelope_checks, summarise
@@ -33,8 +34,8 @@ def run() -> None:
         compare_models(candidates, env, dt, designs={fit["model"]: designs}).to_csv(
             snakemake.output.comparison, index=False
         )
-        write_text(json.dumps(record, indent=2), snakemake.output.record)
-        write_text(json.dumps(verdict(fit, record), indent=2), snakemake.output.model)
+        write_text(json.dumps(checked(record, VerifyRecord), indent=2), snakemake.output.record)
+        write_text(json.dumps(checked(verdict(fit, record), ModelRecord), indent=2), snakemake.output.model)
         b = record["bias"]
         log.info(
             "bias bound %.4g m (segment means), %.4g m (T1 windows); means kept: model alone worst %.4g, "
