@@ -15,7 +15,17 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["RECORDS", "ModelRecord", "CoverageRecord", "VerifyRecord", "GuaranteeRecord", "checked", "schema_of"]
+__all__ = [
+    "RECORDS",
+    "ModelRecord",
+    "CoverageRecord",
+    "VerifyRecord",
+    "GuaranteeRecord",
+    "ImuModelRecord",
+    "MonitorRecord",
+    "checked",
+    "schema_of",
+]
 
 
 class _Record(BaseModel):
@@ -137,6 +147,51 @@ class GuaranteeRecord(_Record):
     warnings: list[str] = Field(description="broken checks let through")
 
 
+class ImuModelRecord(_Record):
+    """``imu/model.json``: each channel's white + FOGM + random-walk (+ lines) bound (Eq. 26), calibrated."""
+
+    model: str = Field(description="the bound's form (Eq. 26, with spectral lines where kept)")
+    psd_convention: Literal["two-sided"] = Field(description="PSD convention of every level")
+    sample_interval_s: float = Field(gt=0, description="sample interval of the recordings, s")
+    psd_method: str = Field(description="the PSD estimate and the confidence limit bounded")
+    n_recordings: int = Field(ge=1, description="recordings fitted")
+    recordings: list[str] = Field(description="their names (file stems)")
+    frequency_band_hz: list[float] = Field(min_length=2, max_length=2, description="[lowest, highest] bin, Hz")
+    objective: str = Field(description="what the linear program of each tau_G minimises")
+    datasheet: str | None = Field(description="the datasheet row drawn for comparison (null: none)")
+    channels: dict[str, dict[str, Any]] = Field(
+        description="per channel: white level (SI^2/Hz), N, sigma_G and tau_G (s), K, lines, discrete form, margin "
+        "(dB), turn-on bias, datasheet comparison, coverage and lift (dB)"
+    )
+    provenance: dict[str, Any] = Field(description="versions and the settings")
+    coverage_requested: float | None = Field(description="imu.bound.coverage (null: none)")
+    coverage_reached: float = Field(ge=0, le=1, description="the smallest coverage reached over the channels")
+    confidence: float = Field(gt=0, lt=1, description="the confidence of the coverage statement")
+    n_units: int = Field(ge=0, description="recordings held out")
+    held_out: Literal["recording"] = Field(description="what a unit is")
+    warnings: list[str] = Field(description="what the user must know about these bounds")
+
+
+class MonitorRecord(_Record):
+    """``monitor/summary.json``: new data judged against a deployed bound (never refitted)."""
+
+    model: str = Field(description="the deployed model file")
+    sigma_m: float = Field(ge=0, description="its FOGM sigma, m")
+    tau_s: float = Field(gt=0, description="its FOGM tau, s")
+    confidence: float = Field(gt=0, lt=1, description="family-wise confidence per station (monitor.confidence)")
+    statement: str = Field(description="the test, in words")
+    n_stations: int = Field(ge=0, description="stations judged")
+    n_segments: int = Field(ge=0, description="segments")
+    segments_by_verdict: dict[Literal["exceeds", "within", "too_short", "fault", "unstable"], int] = Field(
+        description="segments per verdict"
+    )
+    exceeding_stations: list[str] = Field(description="stations with a segment above the bound")
+    too_short_stations: list[str] = Field(description="stations with no segment long enough to judge")
+    fault_stations: list[str] = Field(description="stations with a fault (reported, not judged)")
+    unstable_stations: list[str] = Field(description="stations with an unstable segment (reported, not judged)")
+    passed: bool = Field(description="no station exceeds")
+
+
 #: The records by the file they describe (a path under a run's ``results/[{model}/]``).
 RECORDS: dict[str, type[_Record]] = {
     "model/fit.json": ModelRecord,
@@ -144,6 +199,8 @@ RECORDS: dict[str, type[_Record]] = {
     "model/coverage.json": CoverageRecord,
     "verify/verify.json": VerifyRecord,
     "guarantee.json": GuaranteeRecord,
+    "imu/model.json": ImuModelRecord,
+    "monitor/summary.json": MonitorRecord,
 }
 
 

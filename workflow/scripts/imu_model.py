@@ -6,6 +6,7 @@ import xarray as xr
 
 from tropobound import __version__
 from tropobound.io.files import write_netcdf
+from tropobound.records import ImuModelRecord, checked
 from tropobound.stages.coverage import units_table
 from tropobound.stages.imu import attach_coverage, bound_channels, check_noise_levels, feasible_table, imu_model_record
 from tropobound.stages.provenance import file_sha256
@@ -27,7 +28,7 @@ with logged(snakemake.log[0]) as log:
     write_netcdf(env, snakemake.output.envelope)
     feasible_table(fits).to_csv(snakemake.output.feasible, index=False)
     with open(snakemake.output.model, "w") as fh:
-        json.dump(model, fh, indent=2)
+        json.dump(checked(model, ImuModelRecord), fh, indent=2)
     for c, r in coverage.items():
         log.info("%s: %s", c, r["statement"])
     for w in model["warnings"]:

@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 from tropobound.io.files import write_text
+from tropobound.records import MonitorRecord, checked
 from tropobound.report.monitor import MAX_STATION_PLOTS, monitor_page
 from tropobound.stages.monitor import exceedances, monitor_bundles, monitor_summary, read_deployed
 from tropobound.stages.runlog import logged
@@ -18,7 +19,7 @@ with logged(snakemake.log[0]) as log:
     summary = monitor_summary(segments, model, path, confidence)
     segments.to_csv(snakemake.output.segments, index=False)
     exceedances(segments).to_csv(snakemake.output.exceedances, index=False)
-    write_text(json.dumps(summary, indent=2), snakemake.output.summary)
+    write_text(json.dumps(checked(summary, MonitorRecord), indent=2), snakemake.output.summary)
     write_text(
         monitor_page(segments, summary, model, exceeding, positions, Path(snakemake.output.page).parent),
         snakemake.output.page,
