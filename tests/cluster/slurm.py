@@ -7,7 +7,7 @@ directory, on ports of 127.0.0.1 free at the start. The clients (``sbatch``, ``s
 cluster through ``SLURM_CONF``, which :meth:`OneNodeSlurm.env` sets, and through Debian's
 ``/etc/slurm/slurm.conf``, a link to it while the cluster runs: the SLURM plugin's job step starts ``srun`` with
 the ``SLURM_*`` variables removed, as on a real cluster, where the configuration is in that place. A machine that
-already has that file, or a munged, is refused.
+already has that file is refused; a munged already running is used.
 """
 
 from __future__ import annotations
@@ -134,10 +134,13 @@ class OneNodeSlurm:
         key = self.root / "munge.key"
         subprocess.run(["mungekey", "--create", f"--keyfile={key}"], check=True, env=self.env())
         key.chmod(0o600)
-        # the clients (sacctmgr, sbatch) ask munge on its default socket, whatever AuthInfo says
+        # the clients (sacctmgr, sbatch) ask munge on its default socket, whatever AuthInfo says; a munged
+        # already there (started by the package's install) serves this cluster as well: every party asks the same one
         self.munge_socket = Path("/run/munge/munge.socket.2")
         if self.munge_socket.exists():
-            raise RuntimeError(f"a munged already listens on {self.munge_socket}; this cluster starts its own")
+            if subprocess.run(["munge", "-n"], capture_output=True).returncode == 0:
+                return
+            raise RuntimeError(f"{self.munge_socket} exists but no munged answers on it: remove it, or start munged")
         self.munge_socket.parent.mkdir(mode=0o755, parents=True, exist_ok=True)
         self._daemon(
             "munged",
