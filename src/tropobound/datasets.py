@@ -145,12 +145,22 @@ def from_copy(name: str, source: str | os.PathLike) -> Path:
     return folder
 
 
+#: Data set folders this process has seen complete with their registry SHA-256 (a Snakefile is parsed by every job,
+#: and each configured path resolves: the files are hashed once a process, not once a path).
+_VERIFIED: set[Path] = set()
+
+
 def is_filled(name: str) -> bool:
     """Whether the cache holds every file of data set ``name`` with its registry SHA-256."""
     import pooch
 
     ds, folder = _dataset(name), cache_dir() / name
-    return all((folder / f).is_file() and pooch.file_hash(str(folder / f)) == h for f, h in ds.files.items())
+    if folder in _VERIFIED:
+        return True
+    filled = all((folder / f).is_file() and pooch.file_hash(str(folder / f)) == h for f, h in ds.files.items())
+    if filled:
+        _VERIFIED.add(folder)
+    return filled
 
 
 def resolve(path: str, fetch_missing: bool = True) -> list[str]:
@@ -167,7 +177,9 @@ def resolve(path: str, fetch_missing: bool = True) -> list[str]:
     names = sorted(f for f in (*ds.files, *ds.bundled) if fnmatch.fnmatchcase(f, pattern or "*"))
     if not names:
         raise ConfigError(path, f"no file of data set {name} matches {pattern!r}")
-    folder = fetch(name) if fetch_missing and not is_filled(name) else cache_dir() / name
-    if fetch_missing:
+    folder = cache_dir() / name
+    if fetch_missing and not is_filled(name):
+        fetch(name)
+    elif fetch_missing:
         _copy_bundled(ds, folder)
     return [str(folder / f) for f in names]
