@@ -17,6 +17,7 @@ one batch of stations per job.
 from __future__ import annotations
 
 import hashlib
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -25,17 +26,18 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.config import settings as _settings
+from tropobound.config_types import Settings, section
 from tropobound.errors import InputError
 from tropobound.io.residuals import Plausibility, validate_residuals
 from tropobound.noise.models import NoiseModel
-from tropobound.plan import Plan
 from tropobound.spectral.psd import max_lag_samples
 from tropobound.stages.coverage import Calibration, held_out_envelopes
 from tropobound.stages.fit import IN_MEMORY, FleetFit, fleet_envelope
 from tropobound.stages.fleet import fit_fleet
+from tropobound.stages.monitor import MonitorResult, monitor_fleet, read_deployed
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 
-__all__ = ["FleetBound", "fit_bound", "fleet_spectra", "residual_dataset"]
+__all__ = ["FleetBound", "fit_bound", "fleet_spectra", "monitor", "residual_dataset"]
 
 POSITIONS = ("lat", "lon", "height")
 
@@ -151,20 +153,19 @@ def residual_dataset(
     )
 
 
-def fleet_spectra(dataset: xr.Dataset, cfg: dict, *, threads: int = 1) -> tuple[xr.Dataset, list[xr.Dataset]]:
+def fleet_spectra(dataset: xr.Dataset, cfg: Settings, *, threads: int = 1) -> tuple[xr.Dataset, list[xr.Dataset]]:
     """Check the data, then estimate every station's segments and spectra: what :func:`fit_bound` starts from.
 
     The data contract's checks of :func:`residual_dataset`'s output, then every station's segments and Eq. 13 estimates,
-    with the settings ``cfg`` (filled in, :func:`tropobound.settings`). Returns the validated dataset (m) and the
-    stations' spectra.
+    with the settings ``cfg``. Returns the validated dataset (m) and the stations' spectra.
     """
-    params = SpectralParams.from_config(cfg)
-    validation = cfg["validation"]
+    params = SpectralParams.from_settings(cfg)
+    validation = cfg.validation
     ds = validate_residuals(
         dataset,
         IN_MEMORY,
         "residual",
-        min_valid=lambda d: params.min_valid(d, validation["min_valid_factor"]),
+        min_valid=lambda d: params.min_valid(d, validation.min_valid_factor),
         max_lag=lambda d: max_lag_samples(params.T2, d),
         plausibility=Plausibility.from_config(validation),
         bias_window=lambda d: round(params.T1 / d),
@@ -225,7 +226,8 @@ def fit_bound(
     True
     """
     cfg = _settings(dict(config or {}))
-    ds, spectra = fleet_spectra(residual_dataset(residuals, dt, variable, units), cfg, threads=threads)
+    typed = section("", cfg)
+    ds, spectra = fleet_spectra(residual_dataset(residuals, dt, variable, units), typed, threads=threads)
     step = float(ds.attrs["sample_interval_s"])
     segments = segments_table(spectra)
     res = fit_fleet(
@@ -233,11 +235,53 @@ def fit_bound(
         segments,
         [held_out_envelopes(spectra, ds["time"].values[0])],
         step,
-        Plan(cfg).model_settings(),
-        by_year=cfg["coverage"]["by_year"],
+        typed,
+        by_year=typed.coverage.by_year,
         input_path=None,
         input_sha256=hashlib.sha256(np.ascontiguousarray(ds["residual"].values).tobytes()).hexdigest(),
     )
     return FleetBound(
         res.fit.model, res.fit, res.envelope, segments, res.coverage, res.lift_db, cfg, res.calibration, res.record
     )
+
+
+def monitor(
+    residuals: xr.DataArray | xr.Dataset | np.ndarray,
+    model: str | os.PathLike,
+    dt: float | None = None,
+    *,
+    config: Mapping | None = None,
+    variable: str = "residual",
+    units: str = "m",
+    threads: int = 1,
+) -> MonitorResult:
+    """Judge new residuals against a deployed bound, never refitting it, as ``snakemake monitor`` does.
+
+    The residuals go through the fit's validation, segmentation and Eq. 13 estimates (:func:`fleet_spectra`),
+    then :func:`tropobound.stages.monitor.monitor_fleet`, the function rule ``monitor_check`` runs: each segment
+    exceeds when the lower ``monitor.confidence`` limit of its estimate lies above the model's PSD somewhere
+    (family-wise per station).
+
+    Parameters
+    ----------
+    residuals, dt, variable, units, threads
+        As :func:`fit_bound` takes them.
+    model : path-like
+        The deployed model (a copy of ``model/fit.json`` or ``fleet_model.json``).
+    config : mapping, optional
+        Settings by the keys of ``config/config.yaml``; ``window`` and ``psd.estimator`` must be the model's.
+
+    Returns
+    -------
+    tropobound.stages.monitor.MonitorResult
+        ``summary`` is field for field the workflow's ``monitor/summary.json`` for the same data and model.
+
+    Raises
+    ------
+    tropobound.errors.InputError
+        Residuals that break the data contract, or a model that does not match them or the settings.
+    """
+    cfg = section("", _settings(dict(config or {})))
+    deployed = read_deployed(model)
+    _, spectra = fleet_spectra(residual_dataset(residuals, dt, variable, units), cfg, threads=threads)
+    return monitor_fleet(spectra, deployed, model, cfg.monitor.confidence)

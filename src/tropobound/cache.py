@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel
 
 __all__ = [
     "Memo",
@@ -174,6 +175,9 @@ def _feed(h: Any, v: Any) -> None:
         h.update(f"L{type(v).__name__}{len(v)};".encode())
         for x in v:
             _feed(h, x)
+    elif isinstance(v, BaseModel):  # a typed configuration section
+        h.update(f"M{type(v).__qualname__};".encode())
+        _feed(h, v.model_dump(mode="json"))
     elif isinstance(v, dict):
         h.update(f"D{len(v)};".encode())
         for k in sorted(v, key=repr):

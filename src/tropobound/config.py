@@ -16,9 +16,11 @@ import copy
 import math
 import os
 import stat
+import typing
 from collections.abc import Mapping
 from pathlib import Path
 
+from .config_types import BoundGroupsSection, section
 from .errors import ConfigError
 
 __all__ = [
@@ -274,17 +276,12 @@ def check_scheduler(scheduler: str) -> str:
 
 
 #: What stations or segments can be grouped by.
-GROUP_BY = ("latitude", "climate", "column", "season")
+GROUP_BY = typing.get_args(BoundGroupsSection.model_fields["by"].annotation)
 
 #: Meteorological seasons (months) of ``by: season`` unless ``seasons`` is given.
-DEFAULT_SEASONS = {"DJF": [12, 1, 2], "MAM": [3, 4, 5], "JJA": [6, 7, 8], "SON": [9, 10, 11]}
+DEFAULT_SEASONS = BoundGroupsSection.model_fields["seasons"].default
 
 
-def group_settings(cfg: dict | None) -> dict | None:
-    """Return ``bound.groups`` completed with its defaults (None: no groups)."""
-    if not cfg:
-        return None
-    out = {"edges": [-90.0, -30.0, 30.0, 90.0], "column": None, "seasons": DEFAULT_SEASONS} | dict(cfg)
-    if out["by"] not in GROUP_BY:
-        raise ValueError(f"bound.groups.by must be one of {GROUP_BY}, got {out['by']!r}")
-    return out
+def group_settings(cfg: Mapping | None) -> BoundGroupsSection | None:
+    """Return ``bound.groups``, typed, its defaults filled (None: no groups)."""
+    return section("bound.groups", cfg) if cfg else None

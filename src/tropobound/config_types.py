@@ -28,13 +28,24 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
 
 from tropobound.errors import ConfigError
 
-__all__ = ["Settings", "section", "json_schema", "default_config_yaml", "reference_markdown", "write_generated"]
+__all__ = [
+    "Settings",
+    "TauGrid",
+    "IMU_SPECTRA_KEYS",
+    "IMU_MODEL_KEYS",
+    "model_settings",
+    "section",
+    "json_schema",
+    "default_config_yaml",
+    "reference_markdown",
+    "write_generated",
+]
 
 
 class _Section(BaseModel):
     """A configuration section: frozen, and no key it does not define."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class ZtdSection(_Section):
@@ -248,7 +259,23 @@ class PsdSection(_Section):
 
 
 class SegmentationSection(_Section):
-    """The ``segmentation`` section."""
+    """The ``segmentation`` section: parameters of the segmentation (times in s).
+
+    Attributes
+    ----------
+    method : {"changepoint", "none"}
+        ``"none"``: the whole record is one segment.
+    block_s : float
+        Sub-window of the variance features: 6 h holds enough samples for a
+        log mean square with ~17 % sampling sd at 5 min, and a year gives
+        1460 of them.
+    min_corr_times : float
+        A segment must span at least this many correlation times (Section
+        5.1.1: an accurate sample PSD needs ten).
+    min_length_T2 : float
+        ...and at least this many times the lag range T2, so its ACF to lag
+        T2 is estimated from several disjoint stretches.
+    """
 
     method: Literal["changepoint", "none"] = Field(
         default="changepoint",
@@ -291,7 +318,55 @@ class SegmentationSection(_Section):
 
 
 class ClassificationSection(_Section):
-    """The ``classification`` section."""
+    """The ``classification`` section: thresholds of the classification (times in s, lengths in m).
+
+    Attributes
+    ----------
+    fault_block_s : float
+        Averaging block of the mean-step search (``changepoint``). 6 h resolves
+        the edges of a storm lasting days while keeping the search short.
+    fault_min_step_m : float
+        Smallest mean shift called a fault. 5 cm: half the paper's Hurricane
+        Lane step (Appendix A, -5 cm to +5 cm), and larger than the mean
+        excursions of residuals of a few cm over the days a storm lasts.
+    fault_k_sigma : float
+        (``changepoint``) The shift must also exceed this many standard
+        deviations of the interval's mean under the station's own correlated
+        noise (long-run variance), i.e. be significant, not a slow FOGM excursion.
+    fault_method : str
+        ``changepoint`` (the default) or ``glr``: the matched filter of a
+        box-shaped mean change (:mod:`tropobound.segmentation.faults`). Both
+        are measured (``benchmarks/fault_power.py``). The GLR finds storms at
+        noisier stations, but on real SuomiNet residuals it also excludes
+        regional weather shifts (about 3.5 per station-year) that the bound
+        must cover; the change-point search excludes none, and a missed storm
+        only enlarges the bound (README, "Storm faults").
+    fault_glr_block_s : float
+        (``glr``) Block of the scan, 1 h: keeps a storm's ramped edges sharp.
+    fault_glr_threshold : float
+        (``glr``) Threshold on ``|z|``, normal without a fault: 6 gives at most
+        one false fault per 100 synthetic storm-free station-years.
+    fault_edge_k_sigma : float
+        Each edge of a fault must also stand out on its own by this many
+        standard deviations of the whitened noise, in the step's direction: a
+        storm has steep edges, a slow FOGM (or 1/f) excursion does not.
+    fault_max_duration_s : float
+        A transient: a mean shift longer than this (30 days) is not a storm
+        but a change of regime, left to the stochastic segmentation.
+    wss_trend_t : float
+        t-statistic of the log-variance trend within a segment above which the
+        segment is not ``wss`` (3: a two-sided test at about 0.3 %).
+    eq3_max_ratio : float
+        Eq. 3 holds when ``tau |d ln R(0)/dt| < eq3_max_ratio``: the ACF
+        changes over one correlation time by less than 10 % of its change
+        with lag over the same time. Above: ``fault`` (rapid, time-varying PSD).
+    unstable_cost_ratio : float
+        A station is ``unstable`` when a power law fits its PSD this much
+        better than a FOGM (:func:`spectral_shape`): 0.3, i.e. a residual sum
+        of squares less than a third. On the default fleet FOGM stations give
+        ratios above 3 over a year (above 0.9 over 60 days); flicker noise
+        gives 0.01-0.15.
+    """
 
     fault_block_s: float = Field(
         default=21600,
@@ -531,16 +606,18 @@ class BoundGroupsSection(_Section):
     """The ``bound.groups`` section: one bound per group besides the global one (``model/groups.json``)."""
 
     by: Literal["latitude", "climate", "column", "season"] = Field(description="what the groups are")
-    edges: list[Annotated[float, Field(ge=-90, le=90)]] | None = Field(
-        default=None, min_length=2, description="latitude band edges (degrees, increasing), for by latitude"
+    edges: list[Annotated[float, Field(ge=-90, le=90)]] = Field(
+        default=[-90.0, -30.0, 30.0, 90.0],
+        min_length=2,
+        description="latitude band edges (degrees, increasing), for by latitude",
     )
     column: str | None = Field(
         default=None, min_length=1, description="a station coordinate of the residual file, for by column"
     )
-    seasons: dict[str, Annotated[list[Annotated[int, Field(ge=1, le=12)]], Field(min_length=1)]] | None = Field(
-        default=None,
+    seasons: dict[str, Annotated[list[Annotated[int, Field(ge=1, le=12)]], Field(min_length=1)]] = Field(
+        default={"DJF": [12, 1, 2], "MAM": [3, 4, 5], "JJA": [6, 7, 8], "SON": [9, 10, 11]},
         min_length=1,
-        description=("season name -> months (1-12), for by season (default DJF, MAM, JJA, SON)"),
+        description="season name -> months (1-12), for by season (the meteorological seasons)",
     )
 
 
@@ -862,7 +939,20 @@ class CacheSection(_Section):
 
 
 class ImuLimitsSection(_Section):
-    """The ``imu.limits`` section."""
+    """The ``imu.limits`` section: physical limits on a static recording, in SI, beyond which it is refused.
+
+    Static: the gyros see the Earth's rate (7.3e-5 rad/s) plus noise and
+    bias, the accelerometers gravity (9.81 m/s^2) plus noise and bias. The
+    defaults are the largest full-scale ranges of tactical and MEMS IMUs
+    (2000 deg/s = 35 rad/s, 20 g = 196 m/s^2): a sample beyond them is not
+    a reading (wrong units, corrupt file). A channel whose samples are all
+    equal is a dead or disconnected sensor and is refused as well. IMUs run at
+    1 Hz or faster, so a sample interval above ``max_interval_s`` is refused
+    (a time column in ms labelled s); and a static triad of accelerometers
+    measures gravity, so the norm of their means must lie within
+    ``gravity_range`` times 9.80665 m/s^2 (m/s^2 labelled g reads 9.8 g, g
+    labelled m/s^2 reads 0.1 g).
+    """
 
     max_gyro_rad_s: float = Field(
         default=35,
@@ -1258,6 +1348,35 @@ class Settings(_Section):
     )
 
 
+#: A grid of correlation times a fit scans (``bound.tau_grid``, ``imu.bound.tau_grid``).
+TauGrid = BoundTauGridSection | ImuBoundTauGridSection
+
+#: The ``psd`` keys that shape a PSD (not ``threads`` or ``batch_size``: how it is run).
+PSD_SHAPE_KEYS = ("estimator", "pad_factor", "confidence")
+
+
+#: The ``imu`` keys a recording's spectra depend on (rule ``imu_spectra``), and then the model (rule ``imu_model``,
+#: recorded in ``imu/model.json``'s provenance).
+IMU_SPECTRA_KEYS = ("variable", "channel_units", "limits", "psd", "allan")
+IMU_MODEL_KEYS = (*IMU_SPECTRA_KEYS, "bound", "datasheet")
+
+
+def model_settings(config: Mapping) -> dict:
+    """Return the configuration a fleet model depends on: recorded in its provenance, a rerun trigger of the fit.
+
+    ``config`` is the filled configuration (a mapping, or :class:`Settings`). Not ``ztd.group_mb`` (how the files are
+    read, not what), ``bound.groups`` (the group bounds' own rule reads it) or the ``psd`` keys of how it is run.
+    """
+    c = config.model_dump(mode="json") if isinstance(config, Settings) else config
+    keys = ("residuals", "variable", "window", "segmentation", "classification", "validation")
+    return {
+        **{k: c[k] for k in keys},
+        "ztd": {k: v for k, v in c["ztd"].items() if k != "group_mb"},
+        "bound": {k: v for k, v in c["bound"].items() if k != "groups"},
+        "psd": {k: c["psd"][k] for k in PSD_SHAPE_KEYS},
+    }
+
+
 # -- reading a section
 
 S = TypeVar("S", bound=_Section)
@@ -1282,6 +1401,15 @@ def _section_model(annotation) -> type[_Section] | None:
 _collect(Settings)
 
 
+def _plain(value: Any) -> Any:
+    """Return a numpy scalar or array, or a typed section, as the JSON value it holds (what YAML would give)."""
+    if isinstance(value, BaseModel):
+        return value.model_dump(mode="json")
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} {value!r}")
+
+
 def section(key: str, values: Mapping | _Section | None = None) -> Any:
     """Return section ``key`` (dotted, e.g. ``"imu.bound"``) of the configuration, typed.
 
@@ -1296,9 +1424,11 @@ def section(key: str, values: Mapping | _Section | None = None) -> Any:
     model = Settings if key == "" else SECTIONS[key]
     if isinstance(values, model):
         return values
-    try:
-        return model.model_validate(dict(values or {}))
-    except ValidationError as exc:
+    try:  # as JSON, as the configuration files are: a list is a tuple's value, a bool is not a number
+        return model.model_validate_json(json.dumps(dict(values or {}), default=_plain))
+    except (TypeError, ValueError) as exc:
+        if not isinstance(exc, ValidationError):
+            raise ConfigError(key or "config", f"not a configuration value: {exc}") from None
         err = exc.errors()[0]
         where = ".".join([*([key] if key else []), *map(str, err["loc"])])
         raise ConfigError(where, err["msg"]) from None
@@ -1339,7 +1469,11 @@ def _inline(node: Any, defs: Mapping) -> Any:
 
 
 def _nullable(node: dict) -> dict:
-    """``anyOf [X, null]`` as ``type: [X, null]`` (the keys of a nullable section then have no default to fill)."""
+    """``anyOf [X, null]`` as ``type: [X, null]``.
+
+    The keys of a nullable section keep no default in the schema: Snakemake's ``validate`` would fill them into
+    the null. :func:`section` fills them when the section is given.
+    """
     options = node.get("anyOf")
     if not (options and len(options) == 2 and {"type": "null"} in options):
         return node
@@ -1348,8 +1482,7 @@ def _nullable(node: dict) -> dict:
         return node
     node = other | {k: v for k, v in node.items() if k != "anyOf"} | {"type": [other["type"], "null"]}
     for prop in node.get("properties", {}).values():
-        if prop.get("default", 0) is None:
-            del prop["default"]
+        prop.pop("default", None)
     return node
 
 

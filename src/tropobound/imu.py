@@ -10,6 +10,7 @@ the ``imu`` keys of ``config/config.yaml``, with the schema's defaults.
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -18,11 +19,12 @@ import numpy as np
 import xarray as xr
 
 from tropobound.config import settings as _settings
+from tropobound.config_types import ImuSection, section
 from tropobound.errors import InputError
-from tropobound.io.imu import ImuLimits, read_imu, recording_dataset, uniform_times, validate_recording
+from tropobound.io.imu import read_imu, recording_dataset, uniform_times, validate_recording
 from tropobound.noise.bound import CompositeFit
 from tropobound.noise.models import NoiseModel
-from tropobound.stages.imu import ImuSpectraParams, bound_channels, check_noise_levels, spectra
+from tropobound.stages.imu import fit_imu, recording_spectra
 
 __all__ = ["ImuBound", "fit"]
 
@@ -48,6 +50,9 @@ class ImuBound:
         Per channel, the leave-one-recording-out record and ``applied_db``.
     settings : dict
         The full configuration used, defaults filled in.
+    record : dict
+        The model record, field for field the workflow's ``results/imu/model.json`` for the same recordings and
+        settings (but the inputs: names and digests of what was given).
     """
 
     models: dict[str, NoiseModel]
@@ -56,14 +61,15 @@ class ImuBound:
     spectra: list[xr.Dataset]
     coverage: dict[str, dict]
     settings: dict = field(repr=False)
+    record: dict = field(default_factory=dict, repr=False)
 
 
 def _recording(
-    item, i: int, dt: float | None, channels: Sequence[str] | None, units: Sequence[str] | None, cfg: dict
+    item, i: int, dt: float | None, channels: Sequence[str] | None, units: Sequence[str] | None, imu: ImuSection
 ) -> xr.Dataset:
-    limits = ImuLimits(**cfg["limits"])
+    limits = imu.limits
     if isinstance(item, str | os.PathLike):
-        return read_imu(item, cfg["variable"], cfg["channel_units"] or None, limits)
+        return read_imu(item, imu.variable, imu.channel_units or None, limits)
     if isinstance(item, xr.Dataset):
         return validate_recording(item, limits=limits)
     x = np.asarray(item, dtype=float)
@@ -119,12 +125,14 @@ def fit(
     if isinstance(recordings, str | os.PathLike | xr.Dataset | np.ndarray):
         recordings = [recordings]
     cfg = _settings(dict(config or {}))
-    imu = cfg["imu"]
-    ps = ImuSpectraParams.from_config(imu["psd"])
-    specs = [
-        spectra(_recording(r, i, dt, channels, units, imu), ps, int(imu["allan"]["min_clusters"]), threads=threads)
-        for i, r in enumerate(recordings)
-    ]
-    check_noise_levels(specs, imu["datasheet"] or None)
-    env, fits, _, coverage = bound_channels(specs, imu["bound"])
-    return ImuBound({c: f.model for c, f in fits.items()}, fits, env, specs, coverage, cfg)
+    imu = section("imu", cfg["imu"])
+    recs = [_recording(r, i, dt, channels, units, imu) for i, r in enumerate(recordings)]
+    specs = [recording_spectra(rec, imu, threads=threads) for rec in recs]
+    res = fit_imu(specs, imu, {str(sp.attrs["recording"]): _digest(rec) for rec, sp in zip(recs, specs)})
+    models = {c: f.model for c, f in res.fits.items()}
+    return ImuBound(models, res.fits, res.envelope, specs, res.coverage, cfg, res.record)
+
+
+def _digest(rec: xr.Dataset) -> str:
+    """SHA-256 of a recording's samples as read (SI units)."""
+    return hashlib.sha256(np.ascontiguousarray(rec["signal"].values).tobytes()).hexdigest()

@@ -76,13 +76,41 @@ def _configuration_gets(tree: ast.AST) -> list[int]:
 def test_no_configuration_is_read_with_a_default_of_its_own():
     """No `.get(<key>, <literal default>)` on configuration in the package: a default lives in the definition
     only (config_types), which a stage reads through `section`."""
+    files = [*(ROOT / "src/tropobound").rglob("*.py"), *(ROOT / "workflow/scripts").glob("*.py")]
     found = {
         str(p.relative_to(ROOT)): lines
-        for p in sorted((ROOT / "src/tropobound").rglob("*.py"))
+        for p in sorted(files)
         if (lines := _configuration_gets(ast.parse(p.read_text())))
     }
     assert not found, found
     assert _configuration_gets(ast.parse("x = bound_cfg.get('lift', 'uniform')\ny = row.get('a', 0)")) == [1]
+
+
+#: Parameter names that hold settings.
+SETTING_NAMES = {"cfg", "config", "settings", "bound", "bound_cfg", "imu", "tail", "section", "segmentation"}
+
+
+def _untyped_settings(tree: ast.AST) -> list[str]:
+    """Functions taking a settings parameter annotated as a raw mapping (``dict``, ``Mapping``)."""
+    out = []
+    for fn in ast.walk(tree):
+        if isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+            for a in [*fn.args.args, *fn.args.kwonlyargs]:
+                text = ast.unparse(a.annotation) if a.annotation else ""
+                if a.arg in SETTING_NAMES and ("dict" in text or "Mapping" in text):
+                    out.append(f"{fn.name}({a.arg}: {text})")
+    return out
+
+
+def test_stages_take_typed_settings_never_a_raw_mapping():
+    """Every stage reads its settings typed (config_types): a raw section's missing key would take no default."""
+    found = {
+        str(p.relative_to(ROOT)): bad
+        for p in sorted((ROOT / "src/tropobound/stages").rglob("*.py"))
+        if (bad := _untyped_settings(ast.parse(p.read_text())))
+    }
+    assert not found, found
+    assert _untyped_settings(ast.parse("def f(x, bound: dict, n: int): pass")) == ["f(bound: dict)"]
 
 
 def test_every_key_has_a_description():

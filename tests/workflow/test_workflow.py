@@ -646,6 +646,16 @@ def test_monitor_passes_its_own_data_and_names_the_three_scaled_stations(user_ru
     own = pd.read_csv(d / "results/monitor/segments.csv")
     assert set(own["verdict"]) <= {"within", "fault", "unstable", "too_short"} and (own["verdict"] == "within").any()
     assert pd.read_csv(d / "results/monitor/exceedances.csv").empty
+    # the library's call judges the same segments, and says the same (tropobound.stages.monitor.monitor_fleet)
+    import yaml
+
+    import tropobound
+
+    mine = tropobound.monitor(xr.load_dataset(user_run / "fleet.nc"), deployed, config=yaml.safe_load(SMALL))
+    _assert_same_record(
+        json.loads(json.dumps(mine.summary)), json.loads((d / "results/monitor/summary.json").read_text())
+    )
+    assert mine.segments["verdict"].tolist() == own["verdict"].tolist()
 
     scaled = sorted(own.groupby("station")["excess_db"].max().nlargest(3).index)
     copy = xr.load_dataset(user_run / "fleet.nc")
@@ -793,6 +803,17 @@ def test_imu_target_on_the_synthetic_default(user_run, tmp_path):
     snakemake(run, "imu", *args)
     model = json.loads((run / "results/imu/model.json").read_text())
     assert model["psd_convention"] == "two-sided" and model["n_recordings"] == 3
+    # the library's call on the same recordings and settings writes the same record (tropobound.stages.imu.fit_imu)
+    import yaml
+
+    import tropobound.imu
+
+    config = yaml.safe_load((run / "small.yaml").read_text()) | yaml.safe_load(IMU_SMALL)
+    recordings = sorted(str(p) for p in (run / "resources/imu").glob("synthetic_*.nc"))
+    mine = json.loads(json.dumps(tropobound.imu.fit(recordings, config=config).record))
+    for rec in (mine, model):  # what the recordings were: the library's names, the workflow's files
+        rec["provenance"].pop("inputs")
+    _assert_same_record(mine, model)
     assert set(model["channels"]) == {f"{k}_{a}" for k in ("gyro", "accel") for a in "xyz"}
     env = xr.open_dataset(run / "results/imu/envelope.nc")
     assert np.all(env["bound"].values >= env["envelope"].values)

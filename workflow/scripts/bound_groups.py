@@ -4,35 +4,40 @@ import json
 
 import pandas as pd
 
+from tropobound.config import group_settings
+from tropobound.config_types import section
 from tropobound.io.files import write_text
 from tropobound.io.residuals import open_source
-from tropobound.stages.coverage import TailSettings, margin_db_setting, offered_bound_fit
+from tropobound.stages.coverage import offered_bound_fit
 from tropobound.stages.groups import fleet_groups, read_unit_envelopes, station_coordinates, station_groups
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
-    settings = snakemake.params.groups
+    settings = group_settings(snakemake.params.groups)
+    p = snakemake.params
+    calibration = {"coverage": p.level, "confidence": p.confidence, "tail": p.tail, "margin_db": p.margin_db}
+    bound = section("bound", p.bound | calibration)
     summaries = read_unit_envelopes(snakemake.input.summaries, settings)
     model = json.loads(open(snakemake.input.model).read())
     dt = float(model["sample_interval_s"])
     members = None
-    if settings["by"] != "season":
+    if settings.by != "season":
         with open_source(snakemake.input.residuals) as ds:
             members = station_groups(station_coordinates(ds), settings, snakemake.input.residuals)
     rows = fleet_groups(
         summaries,
         settings,
         members,
-        offered_bound_fit(summaries[0], dt, snakemake.params.bound, snakemake.params.cache),
+        offered_bound_fit(summaries[0], dt, bound, p.cache),
         global_model=model,
-        coverage=snakemake.params.level,
-        margin_db=margin_db_setting(snakemake.params.margin_db),
-        by_year=snakemake.params.by_year,
+        coverage=bound.coverage,
+        margin_db=bound.margin_db,
+        by_year=p.by_year,
         dt=dt,
-        confidence=float(snakemake.params.confidence),
-        tail=TailSettings.from_config(snakemake.params.tail),
+        confidence=bound.confidence,
+        tail=bound.tail,
     )
-    if settings["by"] == "season":
+    if settings.by == "season":
         excluded = sum(int(s.attrs.get("season_pieces_excluded", 0)) for s in summaries)
         rows[0]["season_pieces_excluded"] = excluded
     write_text(json.dumps(rows, indent=2), snakemake.output.groups)

@@ -9,6 +9,7 @@ import json
 import pandas as pd
 import xarray as xr
 
+from tropobound.config_types import section
 from tropobound.io.files import read_table, write_netcdf, write_text
 from tropobound.io.products import station_index
 from tropobound.records import CoverageRecord, ModelRecord, checked
@@ -18,7 +19,7 @@ from tropobound.stages.fleet import fit_fleet
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
-    cfg = snakemake.params.settings
+    cfg = section("", snakemake.params.settings)
     cache = snakemake.params.cache
     parts = [xr.load_dataset(p, engine="netcdf4") for p in snakemake.input.envelopes]
     env = fleet_envelope(parts)

@@ -6,17 +6,15 @@ from pathlib import Path
 from tropobound.io.files import write_text
 from tropobound.records import MonitorRecord, checked
 from tropobound.report.monitor import MAX_STATION_PLOTS, monitor_page
-from tropobound.stages.monitor import exceedances, monitor_bundles, monitor_summary, read_deployed
+from tropobound.stages.monitor import exceedances, monitor_fleet, read_deployed, stations_of_bundles
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     path = snakemake.input.model
     model = read_deployed(path)
-    confidence = float(snakemake.params.confidence)
-    segments, positions, exceeding = monitor_bundles(
-        snakemake.input.bundles, model, path, confidence, keep=MAX_STATION_PLOTS
-    )
-    summary = monitor_summary(segments, model, path, confidence)
+    stations = stations_of_bundles(snakemake.input.bundles)
+    res = monitor_fleet(stations, model, path, float(snakemake.params.confidence), keep=MAX_STATION_PLOTS)
+    segments, positions, exceeding, summary = res.segments, res.positions, res.exceeding, res.summary
     segments.to_csv(snakemake.output.segments, index=False)
     exceedances(segments).to_csv(snakemake.output.exceedances, index=False)
     write_text(json.dumps(checked(summary, MonitorRecord), indent=2), snakemake.output.summary)

@@ -2,6 +2,7 @@
 
 import xarray as xr
 
+from tropobound.config_types import section
 from tropobound.io.files import write_netcdf
 from tropobound.io.products import write_psd_bundle
 from tropobound.io.residuals import open_validated
@@ -12,9 +13,8 @@ from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spec
 from tropobound.stages.summaries import batch_summary
 
 with logged(snakemake.log[0]) as log:
-    params = SpectralParams.from_config(
-        {k: snakemake.params[k] for k in ("window", "psd", "segmentation", "classification")}
-    )
+    keys = ("window", "psd", "segmentation", "classification")
+    params = SpectralParams.from_settings(section("", {k: snakemake.params[k] for k in keys}))
     stations = list(snakemake.params.stations)
     with open_validated(snakemake.input.store, snakemake.params.variable) as ds:
         batch = ds.sel(station=stations).load()

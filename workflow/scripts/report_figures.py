@@ -7,12 +7,14 @@ def run() -> None:
     """Run the job; its imports are here, so that a reused job does not pay them."""
     from pathlib import Path
 
+    from tropobound.config_types import section
     from tropobound.report.assemble import draw_figures
     from tropobound.report.load import load_run
     from tropobound.stages.runlog import logged
 
     with logged(snakemake.log[0]) as log:
         prefix = Path(snakemake.input.fit).parent.parent  # {run}model/fit.json
+        report = section("report", snakemake.params.report)
         run = load_run(
             snakemake.params.name,
             prefix,
@@ -24,10 +26,10 @@ def run() -> None:
         index = draw_figures(
             run,
             snakemake.output[0],
-            per_page=snakemake.params.report["per_page"],
+            per_page=report.per_page,
             processes=None,  # the CPUs the job may use: the Kalman check beside it ends first
             cache_dir=snakemake.params.cache,
-            closest=snakemake.params.report["closest_stations"],
+            closest=report.closest_stations,
         )
         log.info("wrote %d figures to %s (cache: %s)", len(index), snakemake.output[0], snakemake.params.cache or "off")
 

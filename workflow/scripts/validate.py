@@ -9,6 +9,7 @@ import json
 import os
 
 from tropobound.config import check_window
+from tropobound.config_types import section
 from tropobound.io.files import write_text
 from tropobound.io.residuals import Plausibility, source_label, validate_source
 from tropobound.spectral.psd import max_lag_samples
@@ -34,13 +35,14 @@ with logged(snakemake.log[0]) as log:
         source = simulate(snakemake.output.synthetic, snakemake.output.truth, snakemake.params.synthetic, log)
     else:
         source = list(snakemake.input) if len(snakemake.input) > 1 else snakemake.input[0]
-    window, validation = snakemake.params.window, snakemake.params.validation
-    params = SpectralParams(T1=window["T1_s"], T2=window["T2_s"])
+    window = section("window", snakemake.params.window)
+    validation = section("validation", snakemake.params.validation)
+    params = SpectralParams(T1=window.T1_s, T2=window.T2_s)
     gaps, warnings = validate_source(
         source,
         snakemake.output.get("validated_copy"),
         snakemake.params.variable,
-        min_valid=lambda dt: params.min_valid(dt, validation["min_valid_factor"]),
+        min_valid=lambda dt: params.min_valid(dt, validation.min_valid_factor),
         max_lag=lambda dt: max_lag_samples(params.T2, dt),
         bias_window=lambda dt: round(params.T1 / dt),
         plausibility=Plausibility.from_config(validation),

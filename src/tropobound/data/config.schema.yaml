@@ -236,7 +236,7 @@ properties:
             enum: [latitude, climate, column, season]
           edges:
             description: latitude band edges (degrees, increasing), for by latitude
-            type: [array, 'null']
+            type: array
             minItems: 2
             items: {type: number, minimum: -90, maximum: 90}
           column:
@@ -244,8 +244,8 @@ properties:
             type: [string, 'null']
             minLength: 1
           seasons:
-            description: season name -> months (1-12), for by season (default DJF, MAM, JJA, SON)
-            type: [object, 'null']
+            description: season name -> months (1-12), for by season (the meteorological seasons)
+            type: object
             minProperties: 1
             additionalProperties:
               type: array

@@ -16,13 +16,13 @@ from __future__ import annotations
 import os
 import re
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import xarray as xr
 
+from tropobound.config_types import ImuLimitsSection
 from tropobound.errors import InputError
 from tropobound.ids import check_id
 from tropobound.units import G0, SI, to_si
@@ -43,27 +43,9 @@ __all__ = [
 STEP_TOLERANCE = 1e-3  # relative spread of the time steps accepted as one uniform step
 
 
-@dataclass(frozen=True)
-class ImuLimits:
-    """Physical limits on a static recording, in SI, beyond which it is refused.
-
-    Static: the gyros see the Earth's rate (7.3e-5 rad/s) plus noise and
-    bias, the accelerometers gravity (9.81 m/s^2) plus noise and bias. The
-    defaults are the largest full-scale ranges of tactical and MEMS IMUs
-    (2000 deg/s = 35 rad/s, 20 g = 196 m/s^2): a sample beyond them is not
-    a reading (wrong units, corrupt file). A channel whose samples are all
-    equal is a dead or disconnected sensor and is refused as well. IMUs run at
-    1 Hz or faster, so a sample interval above ``max_interval_s`` is refused
-    (a time column in ms labelled s); and a static triad of accelerometers
-    measures gravity, so the norm of their means must lie within
-    ``gravity_range`` times 9.80665 m/s^2 (m/s^2 labelled g reads 9.8 g, g
-    labelled m/s^2 reads 0.1 g).
-    """
-
-    max_gyro_rad_s: float = 35.0
-    max_accel_m_s2: float = 200.0
-    max_interval_s: float = 1.0
-    gravity_range: tuple[float, float] = (0.5, 2.0)
+#: The physical limits of a static recording: the ``imu.limits`` section, typed
+#: (:class:`tropobound.config_types.ImuLimitsSection`, with their reasons).
+ImuLimits = ImuLimitsSection
 
 
 _RECORDING_SUFFIX = re.compile(r"(\.csv)?(\.gz)?$|\.(nc4?|netcdf|rda|RData|rdata)$")
@@ -100,7 +82,9 @@ def recording_dataset(
     return validate_recording(ds, limits=None)
 
 
-def validate_recording(ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimits | None = ImuLimits()) -> xr.Dataset:
+def validate_recording(
+    ds: xr.Dataset, min_samples: int = 1024, limits: ImuLimits | None = ImuLimitsSection()
+) -> xr.Dataset:
     """Check the recording contract (and ``limits``); an :class:`InputError` naming the recording and the problem."""
     src, rec = ds.attrs.get("source", "?"), ds.attrs.get("recording", "?")
     if "signal" not in ds:
@@ -295,7 +279,7 @@ def read_imu(
     path: str | os.PathLike,
     variable: str = "imu",
     units: dict[str, str] | None = None,
-    limits: ImuLimits | None = ImuLimits(),
+    limits: ImuLimits | None = ImuLimitsSection(),
 ) -> xr.Dataset:
     """Read a recording by its suffix: ``.nc``, ``.csv`` (optionally ``.gz``), ``.rda``/``.RData``.
 

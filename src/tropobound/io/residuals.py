@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from tropobound.config_types import ValidationSection
 from tropobound.errors import InputError
 from tropobound.ids import check_ids
 from tropobound.io.cf import COORDINATE_ATTRS, conform
@@ -57,6 +58,10 @@ __all__ = [
 log = logging.getLogger("tropobound")
 
 
+#: The ``validation`` section's defaults.
+_VALIDATION = ValidationSection()
+
+
 @dataclass(frozen=True)
 class Plausibility:
     """Physical limits on tropospheric residuals (m), beyond which the input is refused.
@@ -73,19 +78,14 @@ class Plausibility:
     a bound fitted to them would be unsafe by as much).
     """
 
-    max_abs_m: float = 3.0
-    max_robust_sd_m: float = 0.5
-    min_robust_sd_m: float = 0.003
+    max_abs_m: float = _VALIDATION.max_abs_m
+    max_robust_sd_m: float = _VALIDATION.max_robust_sd_m
+    min_robust_sd_m: float = _VALIDATION.min_robust_sd_m
 
     @classmethod
-    def from_config(cls, validation: Mapping) -> Plausibility:
+    def from_config(cls, validation: ValidationSection) -> Plausibility:
         """From the ``validation`` section of the configuration."""
-        return cls(
-            *(
-                float(validation.get(k, d))
-                for k, d in (("max_abs_m", 3.0), ("max_robust_sd_m", 0.5), ("min_robust_sd_m", 0.003))
-            )
-        )
+        return cls(validation.max_abs_m, validation.max_robust_sd_m, validation.min_robust_sd_m)
 
 
 def is_zarr(path: str | os.PathLike) -> bool:

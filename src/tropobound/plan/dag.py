@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tropobound.config import check_path, check_window, group_settings
+from tropobound.config_types import IMU_MODEL_KEYS, IMU_SPECTRA_KEYS, PSD_SHAPE_KEYS, model_settings
 from tropobound.datasets import resolve as resolve_dataset
 from tropobound.errors import ConfigError, InputError
 from tropobound.ids import station_names
@@ -430,15 +431,11 @@ class Plan:
 
     def psd_settings(self) -> dict:
         """Return the ``psd`` keys that shape a PSD (not ``threads`` or ``batch_size``: how it is run)."""
-        return {k: self.config["psd"][k] for k in ("estimator", "pad_factor", "confidence")}
+        return {k: self.config["psd"][k] for k in PSD_SHAPE_KEYS}
 
     def model_settings(self) -> dict:
-        """Return the configuration a fleet model depends on: recorded in its provenance, a rerun trigger of the fit."""
-        c = self.config
-        keys = ("residuals", "variable", "ztd", "window", "segmentation", "classification", "validation", "bound")
-        ztd = {k: v for k, v in c["ztd"].items() if k != "group_mb"}  # how the files are read, not what
-        bound = {k: v for k, v in c["bound"].items() if k != "groups"}  # the group bounds' own rule reads it
-        return {**{k: c[k] for k in keys}, "ztd": ztd, "bound": bound, "psd": self.psd_settings()}
+        """Return the configuration a fleet model depends on (:func:`tropobound.config_types.model_settings`)."""
+        return model_settings(self.config)
 
     def fit_settings(self) -> dict:
         """Return the ``bound`` keys a fit depends on.
@@ -451,7 +448,8 @@ class Plan:
 
     def groups_settings(self) -> dict | None:
         """``bound.groups`` with its defaults (None: no groups)."""
-        return group_settings(self.config["bound"].get("groups"))
+        g = group_settings(self.config["bound"]["groups"])
+        return None if g is None else g.model_dump()
 
     def season_settings(self) -> list | None:
         """Return the seasons a PSD job cuts its segments at (``bound.groups`` by season), else None."""
@@ -586,10 +584,8 @@ _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
     },
     "monitor_check": lambda p: {"confidence": p.config["monitor"]["confidence"]},
     "imu_simulate": lambda p: {"synthetic": p.config["imu"]["synthetic"]},
-    "imu_spectra": lambda p: {"imu": p.imu_settings("variable", "channel_units", "limits", "psd", "allan")},
-    "imu_model": lambda p: {
-        "imu": p.imu_settings("variable", "channel_units", "limits", "psd", "allan", "bound", "datasheet")
-    },
+    "imu_spectra": lambda p: {"imu": p.imu_settings(*IMU_SPECTRA_KEYS)},
+    "imu_model": lambda p: {"imu": p.imu_settings(*IMU_MODEL_KEYS)},
 }
 
 #: The rules whose params :meth:`Plan.rule_settings` gives.

@@ -26,6 +26,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from tropobound.config_types import ClassificationSection
 from tropobound.segmentation.changepoints import changepoints, window_samples
 from tropobound.segmentation.faults import BoxFault, detect_boxes, detection_delay, fault_scan, robust_lag1
 
@@ -46,80 +47,9 @@ __all__ = [
 DAY = 86400.0
 
 
-@dataclass(frozen=True)
-class ClassifyParams:
-    """Thresholds of the classification (times in s, lengths in m).
-
-    Attributes
-    ----------
-    fault_block_s : float
-        Averaging block of the mean-step search (``changepoint``). 6 h resolves
-        the edges of a storm lasting days while keeping the search short.
-    fault_min_step_m : float
-        Smallest mean shift called a fault. 5 cm: half the paper's Hurricane
-        Lane step (Appendix A, -5 cm to +5 cm), and larger than the mean
-        excursions of residuals of a few cm over the days a storm lasts.
-    fault_k_sigma : float
-        (``changepoint``) The shift must also exceed this many standard
-        deviations of the interval's mean under the station's own correlated
-        noise (long-run variance), i.e. be significant, not a slow FOGM excursion.
-    fault_method : str
-        ``changepoint`` (the default) or ``glr``: the matched filter of a
-        box-shaped mean change (:mod:`tropobound.segmentation.faults`). Both
-        are measured (``benchmarks/fault_power.py``). The GLR finds storms at
-        noisier stations, but on real SuomiNet residuals it also excludes
-        regional weather shifts (about 3.5 per station-year) that the bound
-        must cover; the change-point search excludes none, and a missed storm
-        only enlarges the bound (README, "Storm faults").
-    fault_glr_block_s : float
-        (``glr``) Block of the scan, 1 h: keeps a storm's ramped edges sharp.
-    fault_glr_threshold : float
-        (``glr``) Threshold on ``|z|``, normal without a fault: 6 gives at most
-        one false fault per 100 synthetic storm-free station-years.
-    fault_edge_k_sigma : float
-        Each edge of a fault must also stand out on its own by this many
-        standard deviations of the whitened noise, in the step's direction: a
-        storm has steep edges, a slow FOGM (or 1/f) excursion does not.
-    fault_max_duration_s : float
-        A transient: a mean shift longer than this (30 days) is not a storm
-        but a change of regime, left to the stochastic segmentation.
-    wss_trend_t : float
-        t-statistic of the log-variance trend within a segment above which the
-        segment is not ``wss`` (3: a two-sided test at about 0.3 %).
-    eq3_max_ratio : float
-        Eq. 3 holds when ``tau |d ln R(0)/dt| < eq3_max_ratio``: the ACF
-        changes over one correlation time by less than 10 % of its change
-        with lag over the same time. Above: ``fault`` (rapid, time-varying PSD).
-    unstable_cost_ratio : float
-        A station is ``unstable`` when a power law fits its PSD this much
-        better than a FOGM (:func:`spectral_shape`): 0.3, i.e. a residual sum
-        of squares less than a third. On the default fleet FOGM stations give
-        ratios above 3 over a year (above 0.9 over 60 days); flicker noise
-        gives 0.01-0.15.
-    """
-
-    fault_block_s: float = 6 * 3600.0
-    fault_min_step_m: float = 0.05
-    fault_k_sigma: float = 5.0
-    fault_method: str = "changepoint"
-    fault_glr_block_s: float = 3600.0
-    fault_glr_threshold: float = 6.0
-    fault_edge_k_sigma: float = 0.0
-    fault_max_duration_s: float = 30 * DAY
-    wss_trend_t: float = 3.0
-    eq3_max_ratio: float = 0.1
-    unstable_cost_ratio: float = 0.3
-
-    @classmethod
-    def from_config(cls, cfg: dict) -> ClassifyParams:
-        """Build the parameters from the ``classification`` configuration section."""
-        return cls(
-            **{
-                k: (str(v) if k == "fault_method" else float(v))
-                for k, v in cfg.items()
-                if k in cls.__dataclass_fields__
-            }
-        )
+#: The classification parameters: the ``classification`` section of the configuration, typed
+#: (:class:`tropobound.config_types.ClassificationSection`, with each threshold's reason).
+ClassifyParams = ClassificationSection
 
 
 @dataclass(frozen=True)
@@ -165,7 +95,7 @@ FAULT_N_DURATIONS = 24
 FAULT_SCALE_WINDOW_S = 90 * DAY
 
 
-def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassifyParams()) -> list[Fault]:
+def detect_faults(x: np.ndarray, dt: float, params: ClassifyParams = ClassificationSection()) -> list[Fault]:
     """Find the storm-like mean shifts (Appendix A) by ``params.fault_method``.
 
     ``changepoint`` (the default: a penalised change-point search on 6 h block means) or ``glr`` (the matched
@@ -428,7 +358,7 @@ def classify_segment(
     z: np.ndarray,
     t: np.ndarray,
     station_shape: tuple[float, float] = (float("nan"), float("nan")),
-    params: ClassifyParams = ClassifyParams(),
+    params: ClassifyParams = ClassificationSection(),
     max_lag_s: float = float("inf"),
 ) -> tuple[str, str, dict]:
     """Category of one segment (Figure 1) and the reason, with the statistics behind it.

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tropobound.config_types import ClassificationSection, SegmentationSection
 from tropobound.segmentation.changepoints import changepoints, window_samples
 from tropobound.segmentation.classify import (
     ClassifyParams,
@@ -96,36 +97,9 @@ def correlation_time(acf: np.ndarray, dt: float) -> float:
     return float((k - 1 + (r0 - target) / (r0 - r1)) * dt)
 
 
-@dataclass(frozen=True)
-class SegmentParams:
-    """Parameters of the segmentation (times in s).
-
-    Attributes
-    ----------
-    method : {"changepoint", "none"}
-        ``"none"``: the whole record is one segment.
-    block_s : float
-        Sub-window of the variance features: 6 h holds enough samples for a
-        log mean square with ~17 % sampling sd at 5 min, and a year gives
-        1460 of them.
-    min_corr_times : float
-        A segment must span at least this many correlation times (Section
-        5.1.1: an accurate sample PSD needs ten).
-    min_length_T2 : float
-        ...and at least this many times the lag range T2, so its ACF to lag
-        T2 is estimated from several disjoint stretches.
-    """
-
-    method: str = "changepoint"
-    block_s: float = 6 * 3600.0
-    min_corr_times: float = 10.0
-    min_length_T2: float = 4.0
-
-    @classmethod
-    def from_config(cls, cfg: dict) -> SegmentParams:
-        """Build the parameters from the ``segmentation`` configuration section."""
-        kw = {k: (v if k == "method" else float(v)) for k, v in cfg.items() if k in cls.__dataclass_fields__}
-        return cls(**kw)
+#: The segmentation parameters: the ``segmentation`` section of the configuration, typed
+#: (:class:`tropobound.config_types.SegmentationSection`, with each threshold's reason).
+SegmentParams = SegmentationSection
 
 
 def mask_faults(x: np.ndarray, segments: list) -> np.ndarray:
@@ -152,8 +126,8 @@ def segment_station(
     x: np.ndarray,
     dt: float,
     T2: float,
-    params: SegmentParams = SegmentParams(),
-    cls: ClassifyParams = ClassifyParams(),
+    params: SegmentParams = SegmentationSection(),
+    cls: ClassifyParams = ClassificationSection(),
 ) -> list[Segment]:
     """Split one station's record into quasi-stationary segments, classify them, find faults.
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, replace
 from importlib.metadata import version as _pkg_version
 
@@ -11,7 +10,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.config_types import section
+from tropobound.config_types import BoundSection, Settings, TauGrid, model_settings
 from tropobound.noise.bound import BoundFit, CompositeFit, check_bound, fit_composite, fit_fogm, margins_db
 from tropobound.noise.models import NoiseModel, RandomWalk, SumModel, model_components, scaled
 from tropobound.spectral.envelope import merge_envelopes
@@ -125,7 +124,7 @@ def _fogm(
 
 
 def fit_bound_model(
-    envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, kind: str, cache_dir: str | None = None
+    envelope: np.ndarray, f: np.ndarray, dt: float, bound: BoundSection, kind: str, cache_dir: str | None = None
 ) -> FleetFit:
     """Fit a bound of kind ``kind`` to an envelope, with the ``bound`` settings (tau grid and criterion).
 
@@ -138,13 +137,13 @@ def fit_bound_model(
     ``tau_criterion: fixed``. With ``cache_dir`` the fit (the FOGM's scan, the linear programs) is kept in
     :mod:`tropobound.cache`, keyed on the envelope: a rerun that leaves the envelope unchanged does not fit it again.
     """
-    g = bound_cfg["tau_grid"]
-    taus = np.geomspace(float(g["min_s"]), float(g["max_s"]), int(g["n"]))
-    criterion = bound_cfg["tau_criterion"]
+    g = bound.tau_grid
+    taus = np.geomspace(g.min_s, g.max_s, g.n)
+    criterion = bound.tau_criterion
     if kind == "fogm":
         if criterion == "min_predicted_variance":
-            return _fogm_for_filter(envelope, f, dt, bound_cfg, taus)
-        fit = _fogm(envelope, f, dt, criterion, bound_cfg.get("tau_s"), taus, cache_dir)
+            return _fogm_for_filter(envelope, f, dt, bound, taus)
+        fit = _fogm(envelope, f, dt, criterion, bound.tau_s, taus, cache_dir)
         frontier = pd.DataFrame({"tau_s": fit.frontier_tau, "sigma_m": fit.frontier_sigma})
         return FleetFit(
             kind, fit.model, fit.sigma, fit.tau, 0.0, fit.criterion, fit.min_margin_db, fit.margin_frequency, frontier
@@ -157,9 +156,9 @@ def fit_bound_model(
         )
         label = criterion if criterion in ("fixed", "min_predicted_variance") else "min_mean_ratio"
         if criterion == "fixed":
-            comp = _composite(envelope, f, dt, [float(bound_cfg["tau_s"])], ("white", "fogm"), cache_dir)
+            comp = _composite(envelope, f, dt, [float(bound.tau_s)], ("white", "fogm"), cache_dir)
         elif criterion == "min_predicted_variance":
-            best = float(frontier["tau_s"].iloc[int(np.argmin(filter_variances(frontier, dt, bound_cfg)))])
+            best = float(frontier["tau_s"].iloc[int(np.argmin(filter_variances(frontier, dt, bound)))])
             comp = _composite(envelope, f, dt, [best], ("white", "fogm"), cache_dir)
         return FleetFit(
             kind,
@@ -201,7 +200,7 @@ def fit_bound_model(
     raise ValueError(f"unknown bound model {kind!r}; choose from {BOUND_MODELS + (COMPOSITE_MODEL,)}")
 
 
-def filter_variances(frontier: pd.DataFrame, dt: float, bound_cfg: dict) -> np.ndarray:
+def filter_variances(frontier: pd.DataFrame, dt: float, bound: BoundSection) -> np.ndarray:
     """Per frontier point, the zenith tropospheric variance ``bound.filter`` predicts at its mission end, m**2.
 
     The filter is the worked example's static receiver
@@ -214,7 +213,7 @@ def filter_variances(frontier: pd.DataFrame, dt: float, bound_cfg: dict) -> np.n
     from tropobound.noise.kalman import mission_variances
     from tropobound.noise.models import FOGM, WhiteNoise
 
-    flt = section("bound.filter", bound_cfg.get("filter"))
+    flt = bound.filter
     step = float(flt.interval_s or dt)
     models = [FOGM(float(s), float(t)) for s, t in zip(frontier["sigma_m"], frontier["tau_s"])]
     if "white_level_m2_hz" in frontier:
@@ -226,7 +225,7 @@ def filter_variances(frontier: pd.DataFrame, dt: float, bound_cfg: dict) -> np.n
 REFINE_POINTS = 17
 
 
-def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, taus: np.ndarray) -> FleetFit:
+def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound: BoundSection, taus: np.ndarray) -> FleetFit:
     """Return the FOGM of the frontier whose predicted mission variance (:func:`filter_variances`) is smallest.
 
     The grid's best point is refined between its neighbours (sigma the smallest bounding one at each tau): twice,
@@ -241,9 +240,9 @@ def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: 
 
     def variances(tau: np.ndarray) -> np.ndarray:
         points = pd.DataFrame({"tau_s": tau, "sigma_m": [min_sigma(envelope, f, dt, float(t)) for t in tau]})
-        return filter_variances(points, dt, bound_cfg)
+        return filter_variances(points, dt, bound)
 
-    on_grid = filter_variances(frontier, dt, bound_cfg)
+    on_grid = filter_variances(frontier, dt, bound)
     i = int(np.argmin(on_grid))
     tried = np.array([float(taus[i]), float(scan.tau)])
     predicted = np.r_[on_grid[i], variances(tried[1:])]  # the grid's best point is predicted already
@@ -270,7 +269,7 @@ def _fogm_for_filter(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: 
 
 
 def criteria_compared(
-    envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, db: float = 0.0, cache_dir: str | None = None
+    envelope: np.ndarray, f: np.ndarray, dt: float, bound: BoundSection, db: float = 0.0, cache_dir: str | None = None
 ) -> list[dict]:
     """Return the FOGM each tau criterion picks from the same envelope, raised by ``db``, and what the filter predicts.
 
@@ -283,19 +282,19 @@ def criteria_compared(
     """
     from tropobound.cache import memoize
 
-    rows = memoize(_criteria_rows, cache_dir)(envelope, f, dt, bound_cfg, float(db))
+    rows = memoize(_criteria_rows, cache_dir)(envelope, f, dt, bound, float(db))
     keys = ("criterion", "tau_s", "sigma_m", "predicted_sd_m")
     return [dict(zip(keys, row, strict=True)) for row in rows]
 
 
-def _criteria_rows(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, db: float) -> list[tuple]:
+def _criteria_rows(envelope: np.ndarray, f: np.ndarray, dt: float, bound: BoundSection, db: float) -> list[tuple]:
     """:func:`criteria_compared`'s records as ``(criterion, tau_s, sigma_m, predicted_sd_m)`` tuples (cacheable)."""
     out = []
     g = 10.0 ** (db / 20.0)
     for c in ("min_sigma", "min_log_excess", "min_predicted_variance"):
-        fit = fit_bound_model(envelope, f, dt, {**bound_cfg, "tau_criterion": c, "tau_s": None}, "fogm")
+        fit = fit_bound_model(envelope, f, dt, bound.model_copy(update={"tau_criterion": c, "tau_s": None}), "fogm")
         point = pd.DataFrame({"tau_s": [fit.tau], "sigma_m": [fit.sigma * g]})
-        var = float(filter_variances(point, dt, bound_cfg)[0])
+        var = float(filter_variances(point, dt, bound)[0])
         out.append((c, float(fit.tau), float(fit.sigma * g), float(np.sqrt(var))))
     return out
 
@@ -303,7 +302,7 @@ def _criteria_rows(envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: di
 def conservatism_steps(
     env: xr.Dataset,
     dt: float,
-    bound_cfg: dict,
+    bound: BoundSection,
     fitted: FleetFit,
     confidence: float,
     calibration_db: float,
@@ -325,7 +324,7 @@ def conservatism_steps(
     if confidence and "estimate_envelope" in env:
         f, e = bound_constraints(env)
         est = env["estimate_envelope"].values
-        paper = fit_bound_model(np.concatenate([est, e[est.size :]]), f, dt, bound_cfg, fitted.kind)
+        paper = fit_bound_model(np.concatenate([est, e[est.size :]]), f, dt, bound, fitted.kind)
         steps.append(("the paper's bound (Eq. 19 on the Eq. 13 estimates)", paper.sigma, paper.tau))
         steps.append((f"envelope of the upper {confidence:g} confidence limits (psd.confidence)", sigma, tau))
     else:
@@ -341,13 +340,13 @@ def conservatism_steps(
     return [{"step": s, "sigma_m": float(x), "tau_s": float(t), "sigma_ratio": float(x / base)} for s, x, t in steps]
 
 
-def grid_edge_warning(tau: float, grid: dict, key: str, what: str = "tau") -> str:
+def grid_edge_warning(tau: float, grid: TauGrid, key: str, what: str = "tau") -> str:
     """Return a warning when a fitted correlation time sits at an end of its scan grid (``""`` otherwise).
 
     At an end the objective may still be falling: the best bound can lie beyond the grid, so the
     message names the grid key to widen.
     """
-    lo, hi = float(grid["min_s"]), float(grid["max_s"])
+    lo, hi = grid.min_s, grid.max_s
     for end, value, side in (("min_s", lo, "lower"), ("max_s", hi, "upper")):
         if abs(tau - value) <= 1e-9 * value:
             return (
@@ -430,29 +429,29 @@ def fleet_envelope(parts: list[xr.Dataset]) -> xr.Dataset:
     return out
 
 
-def pinned(fit: FleetFit, bound_cfg: dict) -> bool:
+def pinned(fit: FleetFit, bound: BoundSection) -> bool:
     """Whether a FOGM fit sits at the tau grid's top: it cannot follow an unstable envelope's 1/f^n rise."""
-    return fit.tau >= float(bound_cfg["tau_grid"]["max_s"]) * (1 - 1e-9)
+    return fit.tau >= bound.tau_grid.max_s * (1 - 1e-9)
 
 
-def offered_kind(configured: FleetFit, bound_cfg: dict, unstable: bool) -> str:
+def offered_kind(configured: FleetFit, bound: BoundSection, unstable: bool) -> str:
     """Return the kind a run offers given the fit of ``bound.model``.
 
     That kind, or the composite of Eq. 26 when the constraints hold unstable segments' periodograms and that fit is
     :func:`pinned`.
     """
-    if unstable and configured.kind != COMPOSITE_MODEL and pinned(configured, bound_cfg):
+    if unstable and configured.kind != COMPOSITE_MODEL and pinned(configured, bound):
         return COMPOSITE_MODEL
     return configured.kind
 
 
 def offered_fit(
-    envelope: np.ndarray, f: np.ndarray, dt: float, bound_cfg: dict, unstable: bool, cache_dir: str | None = None
+    envelope: np.ndarray, f: np.ndarray, dt: float, bound: BoundSection, unstable: bool, cache_dir: str | None = None
 ) -> FleetFit:
     """Return the bound a run offers for these constraints (:func:`offered_kind`), fitted."""
-    fit = fit_bound_model(envelope, f, dt, bound_cfg, section("bound", bound_cfg).model, cache_dir)
-    kind = offered_kind(fit, bound_cfg, unstable)
-    return fit if kind == fit.kind else fit_bound_model(envelope, f, dt, bound_cfg, kind, cache_dir)
+    fit = fit_bound_model(envelope, f, dt, bound, bound.model, cache_dir)
+    kind = offered_kind(fit, bound, unstable)
+    return fit if kind == fit.kind else fit_bound_model(envelope, f, dt, bound, kind, cache_dir)
 
 
 def has_unstable(env: xr.Dataset) -> bool:
@@ -471,7 +470,7 @@ def bound_constraints(env: xr.Dataset) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fleet_model(
-    env: xr.Dataset, dt: float, bound_cfg: dict, cache_dir: str | None = None, inflation_db: float = 0.0
+    env: xr.Dataset, dt: float, bound: BoundSection, cache_dir: str | None = None, inflation_db: float = 0.0
 ) -> tuple[FleetFit, xr.Dataset, dict]:
     """Fit the configured bound (``bound.model``) to the fleet envelope and add it to the envelope dataset.
 
@@ -481,7 +480,7 @@ def fleet_model(
         From :func:`fleet_envelope`.
     dt : float
         Sample interval, s.
-    bound_cfg : dict
+    bound : BoundSection
         The ``bound`` section of the configuration.
     cache_dir : str, optional
         :mod:`tropobound.cache` directory for the linear programs (:func:`fit_bound_model`).
@@ -501,11 +500,9 @@ def fleet_model(
     """
     f, e = bound_constraints(env)
     unstable = has_unstable(env)
-    kinds = BOUND_MODELS + ((COMPOSITE_MODEL,) if unstable or bound_cfg.get("model") == COMPOSITE_MODEL else ())
-    candidates = {
-        k: inflated(fit_bound_model(e, f, dt, bound_cfg, k, cache_dir), inflation_db, e, f, dt) for k in kinds
-    }
-    fit = candidates[offered_kind(candidates[section("bound", bound_cfg).model], bound_cfg, unstable)]
+    kinds = BOUND_MODELS + ((COMPOSITE_MODEL,) if unstable or bound.model == COMPOSITE_MODEL else ())
+    candidates = {k: inflated(fit_bound_model(e, f, dt, bound, k, cache_dir), inflation_db, e, f, dt) for k in kinds}
+    fit = candidates[offered_kind(candidates[bound.model], bound, unstable)]
     f, e = env["frequency"].values, env["envelope"].values
     out = env.copy()
     out["bound"] = (
@@ -578,7 +575,7 @@ def _model_fields(fit: FleetFit, dt: float) -> dict:
     }
 
 
-def _provenance(input_path: str | list | None, input_sha256: str | None, config: dict) -> dict:
+def _provenance(input_path: str | list | None, input_sha256: str | None, settings: Settings) -> dict:
     """Return what a model was fitted with: the versions, the input (a file's digest, or the data's) and settings."""
     source = input_digest(input_path) if input_path is not None else (IN_MEMORY, input_sha256)
     return {
@@ -587,7 +584,7 @@ def _provenance(input_path: str | list | None, input_sha256: str | None, config:
         "scipy": _pkg_version("scipy"),
         "xarray": _pkg_version("xarray"),
         **dict(zip(("input", "input_sha256"), source)),
-        "config": json.loads(json.dumps(config, default=str)),
+        "config": model_settings(settings),
     }
 
 
@@ -602,7 +599,7 @@ def fleet_model_record(
     n_stations: int,
     n_segments: int,
     input_path: str | list | None,
-    config: dict,
+    settings: Settings,
     candidates: dict | None = None,
     input_sha256: str | None = None,
 ) -> dict:
@@ -636,16 +633,16 @@ def fleet_model_record(
         if env["unstable_margin"].values[j] < env["margin"].values[i]:
             driving = (unstable["unstable_envelope"]["station"], unstable["unstable_envelope"]["segment"])
     fields = _model_fields(fit, dt)
-    configured = section("bound", config["bound"]).model
+    configured = settings.bound.model
     return {
         **{k: fields[k] for k in ("model", "components", "sigma_m", "tau_s", "white_level_m2_hz", "white_var_m2")},
         "tau_criterion": fit.criterion,
-        "window_T1_s": float(config["window"]["T1_s"]),
-        "window_T2_s": float(config["window"]["T2_s"]),
+        "window_T1_s": settings.window.T1_s,
+        "window_T2_s": settings.window.T2_s,
         "psd_convention": PSD_CONVENTION,
         "psd_units": "m2 Hz-1",
-        "estimator": config["psd"]["estimator"],
-        "psd_confidence": section("psd", config["psd"]).confidence,
+        "estimator": settings.psd.estimator,
+        "psd_confidence": settings.psd.confidence,
         "sample_interval_s": dt,
         "frequency_band_hz": [float(env["frequency"].values[0]), float(env["frequency"].values[-1])],
         "n_frequencies": int(env.sizes["frequency"]),
@@ -664,5 +661,5 @@ def fleet_model_record(
         "phi": fields["phi"],
         "q_m2": fields["q_m2"],
         "candidates": {k: _model_fields(c, dt) for k, c in (candidates or {fit.kind: fit}).items()},
-        "provenance": _provenance(input_path, input_sha256, config),
+        "provenance": _provenance(input_path, input_sha256, settings),
     }

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import pandas as pd
 import xarray as xr
 
+from tropobound.config_types import Settings
 from tropobound.noise.bias import bias_bounds
-from tropobound.stages.coverage import Calibration, calibrate_fleet, coverage_record, margin_db_setting
+from tropobound.stages.coverage import Calibration, calibrate_fleet, coverage_record
 from tropobound.stages.fit import (
     FleetFit,
     bound_constraints,
@@ -67,7 +68,7 @@ def fit_fleet(
     segments: pd.DataFrame,
     held_out: Sequence,
     dt: float,
-    settings: dict,
+    settings: Settings,
     *,
     by_year: bool,
     input_path: str | list | None,
@@ -86,8 +87,9 @@ def fit_fleet(
         The PSD batches' summaries (files or datasets, :func:`tropobound.stages.coverage.held_out_envelopes`).
     dt : float
         Sample interval, s.
-    settings : dict
-        The configuration the model depends on (the keys the record's provenance holds).
+    settings : Settings
+        The configuration (its keys a model depends on, :func:`tropobound.config_types.model_settings`, are the
+        record's provenance).
     by_year : bool
         ``coverage.by_year``.
     input_path, input_sha256 : str, list or None
@@ -95,10 +97,10 @@ def fit_fleet(
     cache_dir : str, optional
         :mod:`tropobound.cache` directory.
     """
-    b = settings["bound"]
+    b = settings.bound
     cal = calibrate_fleet(list(held_out), dt, b, by_year=by_year, cache_dir=cache_dir)
     coverage = coverage_record(cal)
-    margin = margin_db_setting(b["margin_db"])
+    margin = b.margin_db
     lift = float(coverage["applied_db"]) + margin
     fit, out, candidates = fleet_model(envelope, dt, b, cache_dir=cache_dir, inflation_db=lift)
     base = fleet_model_record(
@@ -109,17 +111,17 @@ def fit_fleet(
         n_segments=int(segments["in_envelope"].sum()),
         input_path=input_path,
         input_sha256=input_sha256,
-        config=settings,
+        settings=settings,
         candidates=candidates,
     )
     claim = coverage_fields(coverage, margin)
-    edge = "" if fit.criterion == "fixed" else grid_edge_warning(fit.tau, b["tau_grid"], "bound.tau_grid")
+    edge = "" if fit.criterion == "fixed" else grid_edge_warning(fit.tau, b.tau_grid, "bound.tau_grid")
     f_c, e_c = bound_constraints(envelope)
-    configured = candidates[b["model"]]
-    psd_confidence = float(settings["psd"]["confidence"])
+    configured = candidates[b.model]
+    psd_confidence = settings.psd.confidence
     record = {
         **base,
-        "bias": bias_bounds(segments)[0] | {"window_s": float(settings["window"]["T1_s"])},
+        "bias": bias_bounds(segments)[0] | {"window_s": settings.window.T1_s},
         **claim,
         "warnings": [*claim["warnings"], *([edge] if edge else [])],
         "conservatism": conservatism_steps(envelope, dt, b, configured, psd_confidence, coverage["applied_db"], margin),

@@ -35,12 +35,12 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.config import DEFAULT_SEASONS, GROUP_BY, group_settings
+from tropobound.config_types import BoundGroupsSection, BoundTailSection
 from tropobound.errors import ConfigError, InputError
 from tropobound.noise.models import model_components, scaled
 from tropobound.segmentation.segment import Segment
 from tropobound.stages.coverage import (
     Calibration,
-    TailSettings,
     calibrate,
     constraint_coords,
     constraint_count,
@@ -94,16 +94,16 @@ def station_coordinates(ds: xr.Dataset) -> pd.DataFrame:
     return pd.DataFrame({"station": ds["station"].values.astype(str), **cols})
 
 
-def station_groups(coords: pd.DataFrame, settings: dict, path: str | os.PathLike) -> dict[str, str]:
+def station_groups(coords: pd.DataFrame, settings: BoundGroupsSection, path: str | os.PathLike) -> dict[str, str]:
     """Station id -> group name for ``latitude``, ``climate`` and ``column`` groups.
 
     ``coords`` holds ``station`` and the residual file's station coordinates
     (``lat``, ``lon`` in degrees, and any other). A station outside the
     latitude edges, or without the column, is an error naming the file.
     """
-    by = settings["by"]
+    by = settings.by
     if by == "column":
-        col = settings["column"]
+        col = settings.column
         if not col or col not in coords:
             have = ", ".join(c for c in coords.columns if c != "station")
             raise InputError(path, f"bound.groups.column {col!r} is not a station coordinate (the file has: {have})")
@@ -113,9 +113,9 @@ def station_groups(coords: pd.DataFrame, settings: dict, path: str | os.PathLike
             raise InputError(path, f"bound.groups.by {by!r} needs station coordinate {c!r}, which the file lacks")
     out = {}
     for s, lat, lon in zip(coords["station"], coords["lat"], coords["lon"]):
-        name = latitude_band(float(lat), settings["edges"]) if by == "latitude" else climate_class(lat, lon)
+        name = latitude_band(float(lat), settings.edges) if by == "latitude" else climate_class(lat, lon)
         if name is None:
-            raise InputError(path, f"station {s}: latitude {lat} lies outside bound.groups.edges {settings['edges']}")
+            raise InputError(path, f"station {s}: latitude {lat} lies outside bound.groups.edges {settings.edges}")
         out[str(s)] = name
     return out
 
@@ -242,16 +242,16 @@ def batch_season_envelopes(
     return out
 
 
-def read_unit_envelopes(paths: Sequence[str | os.PathLike], settings: dict) -> list[xr.Dataset]:
+def read_unit_envelopes(paths: Sequence[str | os.PathLike], settings: BoundGroupsSection) -> list[xr.Dataset]:
     """Read from each PSD batch's summary only what the groups read, one file open at a time.
 
     ``held_out_envelope``, or ``season_envelope`` by season, with the constraint axis.
     """
-    return read_summary_variable(paths, "season_envelope" if settings["by"] == "season" else "held_out_envelope")
+    return read_summary_variable(paths, "season_envelope" if settings.by == "season" else "held_out_envelope")
 
 
 def group_units(
-    summaries: Sequence[xr.Dataset], settings: dict, members: dict[str, str] | None, by_year: bool
+    summaries: Sequence[xr.Dataset], settings: BoundGroupsSection, members: dict[str, str] | None, by_year: bool
 ) -> dict[str, tuple[str, list[str], np.ndarray, np.ndarray]]:
     """Per group: ``(split, unit labels, years, rows)`` as :func:`~.coverage.unit_rows` gives them.
 
@@ -259,19 +259,19 @@ def group_units(
     station-years as the global calibration does); season groups take the
     station-seasons of ``season_envelope``.
     """
-    if settings["by"] != "season":
+    if settings.by != "season":
         split, labels, years, rows = unit_rows(summaries, by_year)
         group = np.array([members[s] for s in labels], dtype=object)
         order = sorted(set(group))
-        if settings["by"] == "latitude":  # south to north
-            bands = [latitude_band(e, settings["edges"]) for e in settings["edges"][:-1]]
+        if settings.by == "latitude":  # south to north
+            bands = [latitude_band(e, settings.edges) for e in settings.edges[:-1]]
             order = [b for b in bands if b in order]
         return {
             g: (split, [labels[i] for i in np.flatnonzero(group == g)], years[group == g], rows[group == g])
             for g in order
         }
     out = {}
-    for k, season in enumerate(settings["seasons"]):
+    for k, season in enumerate(settings.seasons):
         labels, rows = [], []
         for sm in summaries:
             env = sm["season_envelope"].values[:, k]
@@ -328,7 +328,7 @@ def fit_group(
     dt: float,
     fallback: dict,
     confidence: float = 0.95,
-    tail: TailSettings | None = None,
+    tail: BoundTailSection | None = None,
 ) -> dict:
     """One group's row of ``groups.json``: its calibrated bound, or the global one when it cannot support its own.
 
@@ -387,7 +387,7 @@ def fit_group(
 
 def fleet_groups(
     summaries: Sequence[xr.Dataset],
-    settings: dict,
+    settings: BoundGroupsSection,
     members: dict[str, str] | None,
     fit,
     *,
@@ -397,7 +397,7 @@ def fleet_groups(
     by_year: bool,
     dt: float,
     confidence: float = 0.95,
-    tail: TailSettings | None = None,
+    tail: BoundTailSection | None = None,
 ) -> list[dict]:
     """``groups.json``: the global model's row, then one row per group (:func:`fit_group`)."""
     units = group_units(summaries, settings, members, by_year)

@@ -13,15 +13,17 @@ channel and removed before the PSD and the Allan deviation.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
+from typing import Literal
 
 import numpy as np
 import pandas as pd
 import xarray as xr
 
-from tropobound.config_types import section
+from tropobound import __version__
+from tropobound.config_types import IMU_MODEL_KEYS, ImuBoundSection, ImuPsdSection, ImuSection, TauGrid
 from tropobound.errors import InputError
 from tropobound.noise.allan import allan_deviation, octave_taus, spec_model
 from tropobound.noise.bound import CompositeFit, check_bound, fit_composite
@@ -29,7 +31,6 @@ from tropobound.spectral.psd import PSD_CONVENTION, log_bins, periodogram_psd, w
 from tropobound.stages.coverage import (
     Calibration,
     coverage_record,
-    margin_db_setting,
     recording_coverage,
     spread_shape,
 )
@@ -44,6 +45,9 @@ __all__ = [
     "fit_with_lines",
     "fit_channels",
     "bound_channels",
+    "ImuResult",
+    "fit_imu",
+    "recording_spectra",
     "datasheet_specs",
     "spec_for",
     "imu_model_record",
@@ -57,25 +61,24 @@ __all__ = [
 FREQUENCY_ATTRS = {"units": "Hz", "long_name": "mean frequency of the PSD ordinates averaged in the bin"}
 
 
+#: The ``imu.psd`` section's defaults.
+_PSD = ImuPsdSection()
+
+
 @dataclass(frozen=True)
 class ImuSpectraParams:
     """How a recording's PSD is estimated (config ``imu.psd``)."""
 
-    method: str = "welch"  # or "periodogram"
-    segments: int = 4  # Welch: the record is cut into this many (half-overlapping: 2 segments - 1 averages)
-    bins_per_decade: int = 10
+    method: Literal["welch", "periodogram"] = _PSD.method
+    segments: int = _PSD.segments  # Welch: the record is cut into this many (half-overlapping: 2 segments - 1 averages)
+    bins_per_decade: int = _PSD.bins_per_decade
     window: str = "hann"
-    confidence: float = 0.95  # one-sided level of the per-bin upper confidence limit that is bounded (0: the estimate)
+    confidence: float = _PSD.confidence  # one-sided level of the per-bin upper limit that is bounded (0: the estimate)
 
     @classmethod
-    def from_config(cls, psd: Mapping) -> ImuSpectraParams:
+    def from_config(cls, psd: ImuPsdSection) -> ImuSpectraParams:
         """From the ``imu.psd`` configuration."""
-        return cls(
-            str(psd["method"]),
-            int(psd["segments"]),
-            int(psd["bins_per_decade"]),
-            confidence=float(psd["confidence"]),
-        )
+        return cls(psd.method, psd.segments, psd.bins_per_decade, confidence=psd.confidence)
 
     def dof(self, n_ordinates: np.ndarray, n_samples: int) -> np.ndarray:
         """Equivalent degrees of freedom of a log-bin mean (conservative).
@@ -408,18 +411,18 @@ def tolerance_price(fit: CompositeFit, fixed: CompositeFit, tolerance: float, f:
 
 
 def bound_channels(
-    specs: list[xr.Dataset], bound_cfg: dict
+    specs: list[xr.Dataset], b: ImuBoundSection
 ) -> tuple[xr.Dataset, dict[str, CompositeFit], list[Calibration], dict[str, dict]]:
     """Return the recordings' spectra to each channel's offered bound.
 
     Envelope, white + FOGM + random-walk fit (Eq. 26), each recording held out in turn, and the lift to
-    ``bound_cfg["coverage"]`` (:mod:`tropobound.stages.coverage`) plus ``margin_db``.
+    ``imu.bound.coverage`` (:mod:`tropobound.stages.coverage`) plus ``margin_db``.
 
     Parameters
     ----------
     specs : list of xarray.Dataset
         :func:`spectra` of each recording.
-    bound_cfg : dict
+    b : ImuBoundSection
         The ``imu.bound`` configuration (``tau_grid``, ``coverage``, ``coverage_strict``, ``margin_db``).
 
     Returns
@@ -433,7 +436,6 @@ def bound_channels(
     coverage : dict of str to dict
         Per channel, :func:`tropobound.stages.coverage.coverage_record` of its calibration.
     """
-    b = section("imu.bound", bound_cfg)
     env = channel_envelope(specs)
     taus = np.geomspace(b.tau_grid.min_s, b.tau_grid.max_s, b.tau_grid.n)
     max_lines = b.max_lines
@@ -454,7 +456,7 @@ def bound_channels(
     cals = recording_coverage(
         specs, fit, coverage=b.coverage, strict=b.coverage_strict, shape=shape, confidence=b.confidence
     )
-    margin = margin_db_setting(b.margin_db, "imu.bound.margin_db")
+    margin = b.margin_db
     coverage = {}
     refit = partial(fit_with_lines, f=f, dt=dt, tau_grid=taus, max_lines=max_lines)
     for c in fits:
@@ -624,29 +626,83 @@ def imu_model_record(
     return out
 
 
-def attach_coverage(model: dict, coverage: dict[str, dict], requested: float, tau_grid: dict) -> dict:
-    """Add each channel's calibration (``bound_channels``' coverage records) and the warnings to ``model``.
+def attach_coverage(model: dict, coverage: dict[str, dict], requested: float | None, tau_grid: TauGrid) -> dict:
+    """Return ``model`` with each channel's calibration (``bound_channels``' coverage records) and the warnings.
 
     The model's ``coverage_reached`` is the lowest channel's; ``warnings`` are the
     channels' unreachable levels and every tau_G at an end of ``imu.bound.tau_grid``
     (:func:`~tropobound.stages.fit.grid_edge_warning`). A channel whose FOGM is not
     used (sigma_G = 0) has no tau_G to widen, so its tau_G is never warned about.
     """
-    model["coverage_requested"] = requested
-    model["coverage_reached"] = min(r["coverage_reached"] for r in coverage.values())
-    model["confidence"] = min(r["confidence"] for r in coverage.values())
-    model["n_units"] = max(r["n_units"] for r in coverage.values())
-    model["held_out"] = "recording"
-    model["warnings"] = [r["warning"] for r in coverage.values() if r["warning"]]
+    channels = {}
     for c, e in model["channels"].items():
         edge = (
             grid_edge_warning(e["tau_G_s"], tau_grid, "imu.bound.tau_grid", f"{c}: tau_G") if e["sigma_G"] > 0 else ""
         )
-        e["warnings"] = [edge] if edge else []
-        model["warnings"] += e["warnings"]
-        e["inflation_db"] = coverage[c]["lift_db"]
-        e["coverage"] = coverage[c]
-    return model
+        channels[c] = e | {
+            "warnings": [edge] if edge else [],
+            "inflation_db": coverage[c]["lift_db"],
+            "coverage": coverage[c],
+        }
+    return model | {
+        "channels": channels,
+        "coverage_requested": requested,
+        "coverage_reached": min(r["coverage_reached"] for r in coverage.values()),
+        "confidence": min(r["confidence"] for r in coverage.values()),
+        "n_units": max(r["n_units"] for r in coverage.values()),
+        "held_out": "recording",
+        "warnings": [r["warning"] for r in coverage.values() if r["warning"]]
+        + [w for e in channels.values() for w in e["warnings"]],
+    }
+
+
+@dataclass(frozen=True)
+class ImuResult:
+    """What :func:`fit_imu` returns.
+
+    Attributes
+    ----------
+    envelope : xarray.Dataset
+        :func:`channel_envelope` with each channel's ``bound`` (``results/imu/envelope.nc``).
+    fits : dict of str to CompositeFit
+        Per channel, the bound offered, lifted.
+    calibrations : list of Calibration
+        One per channel, the recordings its units.
+    coverage : dict of str to dict
+        Per channel, the calibration's record.
+    record : dict
+        ``results/imu/model.json``.
+    """
+
+    envelope: xr.Dataset
+    fits: dict[str, CompositeFit]
+    calibrations: list[Calibration]
+    coverage: dict[str, dict]
+    record: dict
+
+
+def recording_spectra(rec: xr.Dataset, imu: ImuSection, threads: int = 1) -> xr.Dataset:
+    """Return a recording's spectra and Allan deviation by ``imu.psd`` and ``imu.allan`` (rule imu_spectra)."""
+    return spectra(rec, ImuSpectraParams.from_config(imu.psd), imu.allan.min_clusters, threads=threads)
+
+
+def fit_imu(specs: list[xr.Dataset], imu: ImuSection, inputs: dict[str, str]) -> ImuResult:
+    """Check, bound, calibrate and record the channels: what rule ``imu_model`` and :func:`tropobound.imu.fit` run.
+
+    ``specs`` are the recordings' :func:`recording_spectra`; ``inputs`` each recording's name or path -> its
+    SHA-256, for the record's provenance (with the ``imu`` settings the model depends on).
+    """
+    datasheet = imu.datasheet or None
+    check_noise_levels(specs, datasheet)
+    env, fits, cals, coverage = bound_channels(specs, imu.bound)
+    provenance = {
+        "tropobound_version": __version__,
+        "config": imu.model_dump(mode="json", include=set(IMU_MODEL_KEYS)),
+        "inputs": inputs,
+    }
+    record = imu_model_record(fits, env, specs, datasheet, provenance)
+    record = attach_coverage(record, coverage, imu.bound.coverage, imu.bound.tau_grid)
+    return ImuResult(env, fits, cals, coverage, record)
 
 
 def _line_record(line) -> dict:

@@ -30,7 +30,8 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -47,7 +48,9 @@ __all__ = [
     "check_matches",
     "judge_station",
     "monitor_segments",
-    "monitor_bundles",
+    "MonitorResult",
+    "monitor_fleet",
+    "stations_of_bundles",
     "exceedances",
     "monitor_summary",
     "verdict_message",
@@ -198,42 +201,70 @@ def monitor_segments(stations: Iterable[xr.Dataset], model: dict, confidence: fl
     return pd.concat(parts, ignore_index=True)
 
 
-def monitor_bundles(
-    bundles: Iterable[str | os.PathLike],
+@dataclass(frozen=True)
+class MonitorResult:
+    """What :func:`monitor_fleet` returns.
+
+    Attributes
+    ----------
+    segments : pandas.DataFrame
+        Every segment with its verdict (``monitor/segments.csv``, :func:`judge_station`).
+    positions : pandas.DataFrame
+        ``station, lat, lon`` (deg; NaN where the data have none).
+    exceeding : dict of str to xarray.Dataset
+        The PSDs of the ``keep`` worst exceeding stations, for the page.
+    summary : dict
+        ``monitor/summary.json`` (:func:`monitor_summary`).
+    """
+
+    segments: pd.DataFrame
+    positions: pd.DataFrame
+    exceeding: dict[str, xr.Dataset]
+    summary: dict
+
+
+def monitor_fleet(
+    stations: Iterable[xr.Dataset],
     model: dict,
     model_path: str | os.PathLike,
     confidence: float,
     keep: int = 24,
-) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, xr.Dataset]]:
-    """Judge every station of a run's PSD bundles, reading one bundle at a time.
+) -> MonitorResult:
+    """Judge every station's spectra against the deployed model: rule ``monitor_check``'s and the library's call.
 
-    Returns the segment table (:func:`monitor_segments`), the stations'
-    positions (``station, lat, lon``) and the PSD datasets of the ``keep``
-    worst exceeding stations (for the page; memory: at most ``keep`` stations
-    beside one bundle, however many exceed).
+    ``stations`` are the stations' spectra (:func:`tropobound.stages.spectra.batch_spectra`, or read one PSD bundle
+    at a time, :func:`stations_of_bundles`); the first is checked against the model (:func:`check_matches`).
+    Memory: at most ``keep`` stations beside the one judged, however many exceed.
     """
     import heapq
 
-    from tropobound.io.products import iter_psd_bundle
-
     parts, positions, worst = [], [], []  # worst: a min-heap of (lower excess dB, order, station, dataset)
-    for path in bundles:
-        for ds in iter_psd_bundle(path):
-            if not parts:
-                check_matches(model, model_path, ds.attrs)
-            rows = judge_station(ds, model, confidence)
-            parts.append(rows)
-            name = str(ds["station"].values)
-            where = {c: float(ds[c]) if c in ds.coords else np.nan for c in ("lat", "lon")}
-            positions.append({"station": name, **where})
-            hit = rows.loc[rows["verdict"] == "exceeds", "lower_excess_db"]
-            if len(hit):
-                heapq.heappush(worst, (float(hit.max()), len(parts), name, ds))
-                if len(worst) > keep:
-                    heapq.heappop(worst)
+    for ds in stations:
+        if not parts:
+            check_matches(model, model_path, ds.attrs)
+        rows = judge_station(ds, model, confidence)
+        parts.append(rows)
+        name = str(ds["station"].values)
+        where = {c: float(ds[c]) if c in ds.coords else np.nan for c in ("lat", "lon")}
+        positions.append({"station": name, **where})
+        hit = rows.loc[rows["verdict"] == "exceeds", "lower_excess_db"]
+        if len(hit):
+            heapq.heappush(worst, (float(hit.max()), len(parts), name, ds))
+            if len(worst) > keep:
+                heapq.heappop(worst)
     if not parts:
         raise ValueError("no station to monitor")
-    return pd.concat(parts, ignore_index=True), pd.DataFrame(positions), {name: ds for _, _, name, ds in worst}
+    segments = pd.concat(parts, ignore_index=True)
+    summary = monitor_summary(segments, model, str(model_path), confidence)
+    return MonitorResult(segments, pd.DataFrame(positions), {n: ds for _, _, n, ds in worst}, summary)
+
+
+def stations_of_bundles(bundles: Iterable[str | os.PathLike]) -> Iterator[xr.Dataset]:
+    """Yield each station's spectra from the runs' PSD bundles, one bundle open at a time."""
+    from tropobound.io.products import iter_psd_bundle
+
+    for path in bundles:
+        yield from iter_psd_bundle(path)
 
 
 def exceedances(segments: pd.DataFrame) -> pd.DataFrame:

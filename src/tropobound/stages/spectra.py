@@ -9,7 +9,6 @@ scripts only read inputs, call these and write outputs.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -20,7 +19,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.config_types import section
+from tropobound.config_types import Settings
 from tropobound.noise.bias import window_mean_max
 from tropobound.segmentation.classify import ClassifyParams
 from tropobound.segmentation.segment import (
@@ -61,18 +60,16 @@ class SpectralParams:
     classification: ClassifyParams = field(default_factory=ClassifyParams)
 
     @classmethod
-    def from_config(cls, config: dict) -> SpectralParams:
-        """Build the parameters from the workflow's configuration (``window`` and ``psd`` sections)."""
+    def from_settings(cls, settings: Settings) -> SpectralParams:
+        """Build the parameters from the ``window``, ``psd``, ``segmentation`` and ``classification`` settings."""
         return cls(
-            T1=float(config["window"]["T1_s"]),
-            T2=float(config["window"]["T2_s"]),
-            estimator=str(config["psd"]["estimator"]),
-            pad_factor=int(config["psd"]["pad_factor"]),
-            confidence=section("psd", config["psd"]).confidence,
-            segmentation=SegmentParams.from_config(section("segmentation", config.get("segmentation")).model_dump()),
-            classification=ClassifyParams.from_config(
-                section("classification", config.get("classification")).model_dump()
-            ),
+            T1=settings.window.T1_s,
+            T2=settings.window.T2_s,
+            estimator=settings.psd.estimator,
+            pad_factor=settings.psd.pad_factor,
+            confidence=settings.psd.confidence,
+            segmentation=settings.segmentation,
+            classification=settings.classification,
         )
 
     def min_valid(self, dt: float, factor: float) -> int:
@@ -327,9 +324,7 @@ def _segment_one(item: tuple[str, np.ndarray], dt: float, params: SpectralParams
     try:
         if not cache_dir:
             return segment_station(x, dt, params.T2, params.segmentation, params.classification)
-        rows = _cached_segment_rows(cache_dir)(
-            x, dt, params.T2, dataclasses.asdict(params.segmentation), dataclasses.asdict(params.classification)
-        )
+        rows = _cached_segment_rows(cache_dir)(x, dt, params.T2, params.segmentation, params.classification)
         return [Segment(a, b, cat, reason, json.loads(stats)) for a, b, cat, reason, stats in rows]
     except Exception as exc:
         raise ValueError(f"station {name}: segmentation failed: {exc}") from exc
@@ -343,9 +338,11 @@ def _cached_segment_rows(cache_dir: str):
     return memoize(_segment_rows_of, cache_dir)
 
 
-def _segment_rows_of(x: np.ndarray, dt: float, T2: float, segmentation: dict, classification: dict) -> list[tuple]:
+def _segment_rows_of(
+    x: np.ndarray, dt: float, T2: float, segmentation: SegmentParams, classification: ClassifyParams
+) -> list[tuple]:
     """:func:`segment_station` as ``(start, stop, category, reason, stats as JSON)`` rows, which the cache keeps."""
-    segs = segment_station(x, dt, T2, SegmentParams(**segmentation), ClassifyParams(**classification))
+    segs = segment_station(x, dt, T2, segmentation, classification)
     return [(s.start, s.stop, s.category, s.reason, json.dumps(s.stats, default=float)) for s in segs]
 
 

@@ -243,19 +243,19 @@ def check_fleet(
     The fit is the workflow's (:func:`tropobound.stages.coverage.offered_bound_fit`'s rule, the defaults of
     ``bound``) on the fleet's Eq. 13 estimates; the calibration is :func:`tropobound.stages.coverage.calibrate`
     with the estimates' degrees of freedom (``correct``; else the scores as estimated) and ``tail``
-    (:class:`~tropobound.stages.coverage.TailSettings`; None: the defaults).
+    (``bound.tail``, :class:`~tropobound.config_types.BoundTailSection`; None: the defaults).
     """
-    from tropobound.config import settings
-    from tropobound.stages.coverage import TailSettings, calibrate
+    from tropobound.config_types import section
+    from tropobound.stages.coverage import calibrate
     from tropobound.stages.fit import offered_fit
 
-    bound_cfg = settings({"window": {"T1_s": T1, "T2_s": T2}})["bound"]
-    tail = tail or TailSettings.from_config(bound_cfg["tail"])
+    bound = section("bound")
+    tail = tail or bound.tail
     st = draw(law, n_stations, rng)
     f, psd, dof = fleet_estimates(st, n_samples, dt, T1, T2, rng)
 
     def fit(envelope):
-        b = offered_fit(envelope, f, dt, bound_cfg, False, None)
+        b = offered_fit(envelope, f, dt, bound, False, None)
         return b.model, b.model.sampled_psd(f, dt)
 
     paper_model, paper_psd = fit(psd.max(axis=0))

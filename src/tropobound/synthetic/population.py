@@ -135,10 +135,11 @@ def held_out_scores(model, dataset: xr.Dataset, config: dict, threads: int = 1) 
     """
     from tropobound.api import fleet_spectra, residual_dataset
     from tropobound.config import settings
+    from tropobound.config_types import section
     from tropobound.noise.bound import margins_db
     from tropobound.stages.coverage import held_out_envelopes
 
-    ds, spectra = fleet_spectra(residual_dataset(dataset), settings(config), threads=threads)
+    ds, spectra = fleet_spectra(residual_dataset(dataset), section("", settings(config)), threads=threads)
     h = held_out_envelopes(spectra, ds["time"].values[0])
     env = h["held_out_envelope"].values.max(axis=1)
     bound = model.sampled_psd(h["constraint_frequency"].values, float(ds.attrs["sample_interval_s"]))

@@ -303,7 +303,12 @@ def _params(plan: Plan, rule: str):
 BASE = {"synthetic": {"n_stations": 60}, "bound": {"groups": {"by": "season"}}}
 
 #: Edits where "a different value of the same kind" would not be a valid one.
-EDITS = {"psd.batch_size": 7, "bound.groups.by": "latitude"}
+EDITS = {
+    "psd.batch_size": 7,
+    "bound.groups.by": "latitude",
+    "bound.groups.edges": [-90.0, 0.0, 90.0],
+    "bound.groups.seasons": {"wet": [6, 7, 8, 9], "dry": [10, 11, 12, 1, 2, 3, 4, 5]},
+}
 
 
 def _edited(value, schema: dict):

@@ -145,9 +145,9 @@ def test_method_none_and_params():
     x[:5] = np.nan
     segs = segment_station(x, DT, T2, SegmentParams(method="none"))
     assert len(segs) == 1 and segs[0].start == 5 and segs[0].category == "unclassified"
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="changepoint"):
         segment_station(x, DT, T2, SegmentParams(method="magic"))
-    assert ClassifyParams.from_config({"fault_min_step_m": 0.2}).fault_min_step_m == 0.2
+    assert ClassifyParams(fault_min_step_m=0.2).fault_min_step_m == 0.2
 
 
 # the change-point search by windows: linear in the record's length, the same change points

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from tropobound.config_types import section
 from tropobound.spectral.psd import binned_periodogram, unstable_bin_edges
 
 DT = 300.0
@@ -85,7 +86,7 @@ def test_the_bound_covers_both_envelopes_and_a_pinned_fogm_gives_the_composite(u
         "tau_s": None,
         "tau_grid": {"min_s": 600, "max_s": tau_max, "n": 40},
     }
-    fit, out, cands = fleet_model(env, DT, cfg)
+    fit, out, cands = fleet_model(env, DT, section("bound", cfg))
     assert COMPOSITE_MODEL in cands
     assert np.all(out["bound"].values >= out["envelope"].values)
     keep = out["unstable_envelope"].values > -np.inf
@@ -110,7 +111,7 @@ def test_the_kalman_check_runs_on_the_composite_and_holds(unstable_fleet):
         "tau_s": None,
         "tau_grid": {"min_s": 600, "max_s": 1e6, "n": 40},
     }
-    fit, out, _ = fleet_model(env, DT, cfg)
+    fit, out, _ = fleet_model(env, DT, section("bound", cfg))
     assert fit.kind == COMPOSITE_MODEL
     summary, rec = verify_fleet(valid, segments_table(spectra), out, fit.model, DT)
     assert rec["holds"] and rec["n_segments_checked"] == 4

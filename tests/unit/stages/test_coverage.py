@@ -5,6 +5,7 @@ import pytest
 import xarray as xr
 from scipy import stats
 
+from tropobound.config_types import section
 from tropobound.errors import ConfigError
 from tropobound.noise.models import FOGM, RandomWalk, SumModel, WhiteNoise, scaled
 from tropobound.stages.coverage import (
@@ -13,7 +14,6 @@ from tropobound.stages.coverage import (
     coverage_record,
     held_out_envelopes,
     leave_one_out,
-    margin_db_setting,
     record_years,
     spread_shape,
     unit_rows,
@@ -22,12 +22,10 @@ from tropobound.stages.coverage import (
 from tropobound.stages.fit import fit_bound_model
 
 DT = 300.0
-BOUND = {
-    "model": "fogm",
-    "tau_criterion": "min_sigma",
-    "tau_s": None,
-    "tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60},
-}
+BOUND = section(
+    "bound",
+    {"model": "fogm", "tau_criterion": "min_sigma", "tau_s": None, "tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60}},
+)
 
 
 @pytest.mark.parametrize(
@@ -193,11 +191,13 @@ def test_an_integrity_level_on_100_units_takes_the_tail_and_states_it():
     )
 
 
-def test_margin_setting():
-    assert margin_db_setting(None) == 0.0 and margin_db_setting(1.5) == 1.5
-    for bad in (-1.0, True, "half", float("inf")):
-        with pytest.raises(ConfigError, match="bound.margin_db"):
-            margin_db_setting(bad)
+@pytest.mark.parametrize("key", ["bound", "imu.bound"])
+def test_a_margin_is_a_finite_number_of_db_at_least_zero(key):
+
+    assert section(key).margin_db == 0.0 and section(key, {"margin_db": 1.5}).margin_db == 1.5
+    for bad in (-1.0, True, "half", float("inf"), None):
+        with pytest.raises(ConfigError, match=f"{key}.margin_db"):
+            section(key, {"margin_db": bad})
 
 
 @pytest.mark.slow

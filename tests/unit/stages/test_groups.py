@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 import xarray as xr
 
+from tropobound.config_types import section
 from tropobound.errors import ConfigError, InputError
 from tropobound.noise.models import model_from_components
 from tropobound.stages.coverage import held_out_envelopes, offered_bound_fit
@@ -27,12 +28,10 @@ from tropobound.synthetic.fleet import generate_fleet
 
 DT = 300.0
 PARAMS = SpectralParams(T1=6 * 3600.0, T2=12 * 3600.0)
-BOUND = {
-    "model": "fogm",
-    "tau_criterion": "min_sigma",
-    "tau_s": None,
-    "tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60},
-}
+BOUND = section(
+    "bound",
+    {"model": "fogm", "tau_criterion": "min_sigma", "tau_s": None, "tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60}},
+)
 LEVEL = 0.9  # 40 stations support it with 0.95 confidence (29 do), 6 do not
 POPULATIONS = {
     "dry": {"sigma_range_m": (0.008, 0.015), "tau_range_s": (1800.0, 3600.0)},
@@ -191,7 +190,7 @@ def test_group_settings_are_checked_before_any_job():
         _check_groups({"by": "column"})
     with pytest.raises(ConfigError, match="a month is in two seasons"):
         _check_groups({"by": "season", "seasons": {"wet": [6, 7, 8, 9], "dry": [9, 10]}})
-    assert group_settings(None) is None and group_settings({"by": "season"})["seasons"] == DEFAULT_SEASONS
+    assert group_settings(None) is None and group_settings({"by": "season"}).seasons == DEFAULT_SEASONS
 
 
 def test_a_group_name_from_the_file_is_text_on_the_map():

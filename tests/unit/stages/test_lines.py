@@ -8,6 +8,7 @@ import pytest
 import scipy.linalg as sla
 from scipy.integrate import quad
 
+from tropobound.config_types import section
 from tropobound.noise.models import (
     FOGM,
     SpectralLine,
@@ -179,7 +180,6 @@ def _binned_truth(f0: float, params, n: int, dt: float) -> tuple[np.ndarray, np.
 def test_a_line_tolerance_covers_new_units_whose_line_moves_within_it(tolerance):
     """Four synthetic units show their line within 4 % of 3 Hz; new units have it anywhere in 3 Hz (1 +- 0.22).
     With a 0.25 tolerance every new unit's true PSD lies under the bound; with fixed lines (0) some do not."""
-    from tropobound.config import settings
     from tropobound.stages.imu import ImuSpectraParams, bound_channels, spectra
     from tropobound.synthetic.imu import line_truth, synthetic_recording
 
@@ -189,7 +189,7 @@ def test_a_line_tolerance_covers_new_units_whose_line_moves_within_it(tolerance)
         spectra(synthetic_recording(f"r{k}", 70 + k, hours, rate, line_truth(f0 * (1 + u))), params)
         for k, u in enumerate((-0.03, 0.0, 0.02, 0.04))
     ]
-    cfg = settings({"imu": {"bound": {"line_tolerance": tolerance}}})["imu"]["bound"]
+    cfg = section("imu.bound", {"line_tolerance": tolerance})
     env, fits, _, coverage = bound_channels(specs, cfg)
     assert coverage["accel_x"]["line_tolerance"] == pytest.approx(max(tolerance, 0.04), abs=0.03) or tolerance == 0
     dt, n = 1.0 / rate, int(hours * 3600 * rate)

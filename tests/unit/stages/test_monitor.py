@@ -181,11 +181,12 @@ def test_the_monitor_keeps_only_the_worst_exceeding_stations_for_its_page(tmp_pa
     """Memory stays bounded however many stations exceed: the datasets kept for the page are the ``keep``
     stations whose lower limit exceeds most; the table still has every segment."""
     from tropobound.io.products import write_psd_bundle
-    from tropobound.stages.monitor import monitor_bundles
+    from tropobound.stages.monitor import monitor_fleet, stations_of_bundles
 
     spectra = spectra_at_the_bound(6, days=20, seed=8, scale=2.0)
     write_psd_bundle(spectra[:3], tmp_path / "a.nc", batch="a")
     write_psd_bundle(spectra[3:], tmp_path / "b.nc", batch="b")
-    seg, positions, kept = monitor_bundles([tmp_path / "a.nc", tmp_path / "b.nc"], deployed(), "m.json", 0.99, keep=2)
+    res = monitor_fleet(stations_of_bundles([tmp_path / "a.nc", tmp_path / "b.nc"]), deployed(), "m.json", 0.99, keep=2)
+    seg, positions, kept = res.segments, res.positions, res.exceeding
     assert len(seg) == 6 and (seg["verdict"] == "exceeds").all() and len(positions) == 6
     assert sorted(kept) == sorted(seg.nlargest(2, "lower_excess_db")["station"])

@@ -10,6 +10,7 @@ import pytest
 import xarray as xr
 from pypdf import PdfReader
 
+from tropobound.config_types import section
 from tropobound.io.residuals import validate_residuals
 from tropobound.noise.models import model_from_components
 from tropobound.report.assemble import build_reports
@@ -22,7 +23,7 @@ from tropobound.stages.verify import compare_models, verify_fleet
 from tropobound.synthetic.fleet import generate_fleet
 
 T1, T2, DT = 6 * 3600.0, 12 * 3600.0, 300.0
-BOUND = {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60}, "tau_criterion": "min_sigma"}
+BOUND = section("bound", {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 60}, "tau_criterion": "min_sigma"})
 
 
 @pytest.fixture(scope="module")
@@ -127,7 +128,7 @@ def test_merged_batch_envelopes_equal_the_envelope_of_the_whole_fleet(small):
 def test_fit_lies_on_or_above_the_envelope_and_records_itself(small, kind):
     ds, _, parts = small
     env = fleet_envelope([batch_envelope(p) for p in parts])
-    fit, out, candidates = fleet_model(env, DT, {**BOUND, "model": kind})
+    fit, out, candidates = fleet_model(env, DT, BOUND.model_copy(update={"model": kind}))
     assert fit.kind == kind and set(candidates) == set(BOUND_MODELS)
     assert np.all(out["bound"].values >= out["envelope"].values)
     assert np.nanmin(out["margin"].values) == pytest.approx(fit.min_margin_db, abs=1e-12)
@@ -135,7 +136,7 @@ def test_fit_lies_on_or_above_the_envelope_and_records_itself(small, kind):
     table = frontier_table(fit)
     assert int(table["chosen"].sum()) == 1 and table["tau_s"].is_monotonic_increasing
     segs = pd.concat([segments_table(p) for p in parts], ignore_index=True)
-    settings = {"window": {"T1_s": T1, "T2_s": T2}, "psd": {"estimator": "prewhitened"}, "bound": BOUND}
+    settings = section("", {"window": {"T1_s": T1, "T2_s": T2}, "psd": {"estimator": "prewhitened"}, "bound": BOUND})
     path = ds.attrs["source"]
     rec = fleet_model_record(fit, out, DT, 4, int(segs["in_envelope"].sum()), __file__, settings, candidates)
     assert rec["sigma_m"] == fit.sigma and rec["phi"] == pytest.approx(np.exp(-DT / fit.tau))
@@ -157,14 +158,14 @@ def test_fit_read_back_from_the_cache_is_the_fit(small, tmp_path, monkeypatch):
 
     _, _, parts = small
     env = fleet_envelope([batch_envelope(p) for p in parts])
-    fresh = fleet_model(env, DT, {**BOUND, "model": "fogm_white"})[0]
-    first = fleet_model(env, DT, {**BOUND, "model": "fogm_white"}, cache_dir=str(tmp_path / "cache"))[0]
+    fresh = fleet_model(env, DT, BOUND.model_copy(update={"model": "fogm_white"}))[0]
+    first = fleet_model(env, DT, BOUND.model_copy(update={"model": "fogm_white"}), cache_dir=str(tmp_path / "cache"))[0]
 
     def no_solve(*args, **kwargs):
         raise AssertionError("the linear programs were solved again")
 
     monkeypatch.setattr(stage, "fit_composite", no_solve)
-    again = fleet_model(env, DT, {**BOUND, "model": "fogm_white"}, cache_dir=str(tmp_path / "cache"))[0]
+    again = fleet_model(env, DT, BOUND.model_copy(update={"model": "fogm_white"}), cache_dir=str(tmp_path / "cache"))[0]
     for fit in (first, again):
         assert (fit.sigma, fit.tau, fit.white_level, fit.min_margin_db) == (
             fresh.sigma,
@@ -176,7 +177,7 @@ def test_fit_read_back_from_the_cache_is_the_fit(small, tmp_path, monkeypatch):
     with pytest.raises(AssertionError, match="solved again"):  # a changed envelope is solved again
         changed = env.copy()
         changed["envelope"] = 1.5 * env["envelope"]
-        fleet_model(changed, DT, {**BOUND, "model": "fogm_white"}, cache_dir=str(tmp_path / "cache"))
+        fleet_model(changed, DT, BOUND.model_copy(update={"model": "fogm_white"}), cache_dir=str(tmp_path / "cache"))
 
 
 @pytest.mark.parametrize("kind", BOUND_MODELS)
@@ -184,13 +185,13 @@ def test_verify_and_the_report_assembled_from_the_stages(small, tmp_path, kind):
     ds, _, parts = small
     spectra = [s for p in parts for s in p]
     env = fleet_envelope([batch_envelope(p) for p in parts])
-    fit, out, candidates = fleet_model(env, DT, {**BOUND, "model": kind})
+    fit, out, candidates = fleet_model(env, DT, BOUND.model_copy(update={"model": kind}))
     segs = pd.concat([segments_table(p) for p in parts], ignore_index=True)
     summary, record = verify_fleet(ds, segs, out, fit.model, DT, filters=("gnss",))
     assert record["holds"] and record["n_segments_checked"] == int(segs["in_envelope"].sum())
     comparison = compare_models({k: c.model for k, c in candidates.items()}, out, DT)
     assert set(comparison["model"]) == set(BOUND_MODELS) and (comparison["ratio"] <= 1 + 1e-9).all()
-    settings = {"window": {"T1_s": T1, "T2_s": T2}, "psd": {"estimator": "prewhitened"}, "bound": BOUND}
+    settings = section("", {"window": {"T1_s": T1, "T2_s": T2}, "psd": {"estimator": "prewhitened"}, "bound": BOUND})
     model = verdict(fleet_model_record(fit, out, DT, 4, len(segs), __file__, settings, candidates), record)
     run = RunOutputs(
         name="",

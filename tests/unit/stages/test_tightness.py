@@ -7,6 +7,7 @@ import test_coverage
 import xarray as xr
 
 import tropobound
+from tropobound.config_types import section
 from tropobound.errors import ConfigError
 from tropobound.noise.kalman import check_coordinates, gnss_example, mission_variances, riccati
 from tropobound.noise.models import FOGM, SumModel, WhiteNoise
@@ -20,7 +21,9 @@ from tropobound.synthetic.population import (
 )
 
 DT = 300.0
-BOUND = {**test_coverage.BOUND, "filter": {"interval_s": None, "sigma_range_m": 0.05, "mission_s": 6 * 3600.0}}
+BOUND = test_coverage.BOUND.model_copy(
+    update={"filter": section("bound.filter", {"interval_s": None, "sigma_range_m": 0.05, "mission_s": 6 * 3600.0})}
+)
 
 
 @pytest.mark.parametrize("model", [FOGM(0.08, 5 * 3600.0), SumModel((WhiteNoise(0.3), FOGM(0.05, 2 * 3600.0)))])
@@ -40,7 +43,7 @@ def test_the_filter_criterion_predicts_no_more_than_the_others_and_still_bounds(
     best = rows["min_predicted_variance"]["predicted_sd_m"]
     assert best <= rows["min_sigma"]["predicted_sd_m"] * (1 + 1e-9)
     assert best <= rows["min_log_excess"]["predicted_sd_m"] * (1 + 1e-9)
-    fit = fit_bound_model(env, f, DT, {**BOUND, "tau_criterion": "min_predicted_variance"}, "fogm")
+    fit = fit_bound_model(env, f, DT, BOUND.model_copy(update={"tau_criterion": "min_predicted_variance"}), "fogm")
     assert fit.criterion == "min_predicted_variance" and fit.tau == pytest.approx(
         rows["min_predicted_variance"]["tau_s"]
     )
@@ -49,13 +52,14 @@ def test_the_filter_criterion_predicts_no_more_than_the_others_and_still_bounds(
     from tropobound.noise.bound import min_sigma
     from tropobound.stages.fit import filter_variances
 
-    g = BOUND["tau_grid"]
-    dense = np.geomspace(g["min_s"], g["max_s"], 4000)
+    g = BOUND.tau_grid
+    dense = np.geomspace(g.min_s, g.max_s, 4000)
     sigmas = [min_sigma(env, f, DT, float(t)) for t in dense]
     scan = filter_variances(pd.DataFrame({"tau_s": dense, "sigma_m": sigmas}), DT, BOUND)
     chosen = filter_variances(pd.DataFrame({"tau_s": [fit.tau], "sigma_m": [fit.sigma]}), DT, BOUND)[0]
     assert chosen <= scan.min() * (1 + 1e-6)
-    white = fit_bound_model(env, f, DT, {**BOUND, "tau_criterion": "min_predicted_variance"}, "fogm_white")
+    for_filter = BOUND.model_copy(update={"tau_criterion": "min_predicted_variance"})
+    white = fit_bound_model(env, f, DT, for_filter, "fogm_white")
     assert white.criterion == "min_predicted_variance" and np.all(white.model.sampled_psd(f, DT) >= env * (1 - 1e-7))
 
 
@@ -166,29 +170,30 @@ def test_the_run_ends_with_each_models_coverage_claim(tmp_path):
 def test_a_tau_at_the_end_of_its_grid_is_said_with_the_key_to_widen():
     from tropobound.stages.fit import grid_edge_warning
 
-    grid = {"min_s": 0.1, "max_s": 1e5, "n": 50}
+    grid = section("imu.bound.tau_grid", {"min_s": 0.1, "max_s": 1e5, "n": 50})
     assert "lower end of imu.bound.tau_grid (min_s = 0.1 s)" in grid_edge_warning(0.1, grid, "imu.bound.tau_grid")
     assert "widen bound.tau_grid.max_s" in grid_edge_warning(1e5, grid, "bound.tau_grid")
     assert grid_edge_warning(3.7, grid, "bound.tau_grid") == ""
     f = np.linspace(0, 0.5 / DT, 200)
     env = FOGM(0.05, 5 * 86400.0).sampled_psd(f, DT)  # a tau beyond the grid's top: the fit is pinned there
-    fit = fit_bound_model(env, f, DT, {**BOUND, "tau_grid": {"min_s": 600, "max_s": 86400.0, "n": 30}}, "fogm")
+    short = section("bound", BOUND.model_dump() | {"tau_grid": {"min_s": 600, "max_s": 86400.0, "n": 30}})
+    fit = fit_bound_model(env, f, DT, short, "fogm")
     assert "upper end of bound.tau_grid" in grid_edge_warning(
-        fit.tau, {"min_s": 600, "max_s": 86400.0}, "bound.tau_grid"
+        fit.tau, section("bound.tau_grid", {"min_s": 600, "max_s": 86400.0}), "bound.tau_grid"
     )
 
 
 def test_an_imu_tau_at_its_grid_end_is_warned_only_where_the_fogm_is_used():
     from tropobound.stages.imu import attach_coverage
 
-    grid = {"min_s": 0.1, "max_s": 1e5, "n": 50}
+    grid = section("imu.bound.tau_grid", {"min_s": 0.1, "max_s": 1e5, "n": 50})
     model = {"channels": {"Accel. Y": {"tau_G_s": 0.1, "sigma_G": 0.0}, "Accel. Z": {"tau_G_s": 0.1, "sigma_G": 2e-3}}}
     cov = {
         c: {"coverage_reached": 0.8, "confidence": 0.5, "n_units": 4, "warning": "", "lift_db": 1.0}
         for c in model["channels"]
     }
     cov["Accel. Y"]["warning"] = "0.95 cannot be reached"
-    attach_coverage(model, cov, 0.95, grid)
+    model = attach_coverage(model, cov, 0.95, grid)
     assert model["channels"]["Accel. Y"]["warnings"] == []  # no FOGM term: no tau_G to widen
     (edge,) = model["channels"]["Accel. Z"]["warnings"]
     assert edge.startswith("Accel. Z: tau_G = 0.1 s is at the lower end of imu.bound.tau_grid")

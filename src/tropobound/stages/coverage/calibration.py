@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tropobound.config_types import BoundTailSection
 from tropobound.errors import ConfigError
 from tropobound.tolerance import (
     MAX_TAIL_SHARE,
@@ -29,7 +30,7 @@ __all__ = [
     "SPLITS",
     "FitFunction",
     "HeldOutUnit",
-    "TailSettings",
+    "tail_min_units",
     "INTEGRITY_LEVEL",
     "TAIL_CAVEAT",
     "METHODS",
@@ -41,7 +42,6 @@ __all__ = [
     "spread_shape",
     "calibrate",
     "covered",
-    "margin_db_setting",
 ]
 
 
@@ -122,41 +122,9 @@ class HeldOutUnit:
         return margins_db(self.bound, self.held_out)
 
 
-@dataclass(frozen=True)
-class TailSettings:
-    """``bound.tail``: the generalized Pareto tail beyond the order statistics (:func:`~tropobound.tolerance.tail_fit`).
-
-    Attributes
-    ----------
-    per_sqrt_n : float
-        The tail is the ``per_sqrt_n sqrt(n)`` largest of ``n`` scores (at most a quarter of them).
-    min_exceedances : int
-        The fewest units above the threshold; four times it is the fewest units a tail fit takes.
-    max_shape : float
-        The GPD shape's upper bound (0: a tail in dB no heavier than exponential).
-    """
-
-    per_sqrt_n: float
-    min_exceedances: int
-    max_shape: float
-
-    @classmethod
-    def from_config(cls, section: dict | None = None) -> TailSettings:
-        """Read ``bound.tail`` as the schema filled it; None: the schema's defaults (the one place they are written)."""
-        if section is None:
-            from tropobound.config import settings
-
-            section = settings()["bound"]["tail"]
-        return cls(**section)
-
-    def keywords(self) -> dict:
-        """Return the settings as :func:`~tropobound.tolerance.tail_fit` takes them."""
-        return dataclasses.asdict(self)
-
-    @property
-    def min_units(self) -> int:
-        """The fewest units a tail fit takes: ``min_exceedances`` over the largest share a tail may take."""
-        return int(math.ceil(self.min_exceedances / MAX_TAIL_SHARE - 1e-9))
+def tail_min_units(tail: BoundTailSection) -> int:
+    """Return the fewest units a tail fit takes (``bound.tail``): ``min_exceedances`` over a tail's largest share."""
+    return int(math.ceil(tail.min_exceedances / MAX_TAIL_SHARE - 1e-9))
 
 
 #: Levels from which a claim the units cannot support is an error whatever ``coverage_strict`` says: integrity levels.
@@ -403,7 +371,7 @@ def calibrate(
     shape: Callable[[np.ndarray], np.ndarray | None] | None = None,
     confidence: float = 0.95,
     dof: np.ndarray | None = None,
-    tail: TailSettings | None = None,
+    tail: BoundTailSection | None = None,
 ) -> Calibration:
     """Score every unit against the bound fitted without it and take the lift for ``coverage`` at ``confidence``.
 
@@ -439,7 +407,7 @@ def calibrate(
         The rows' estimates' degrees of freedom (same shape; ``inf`` where noise-free): the scores are then
         corrected for the estimation noise (:func:`~tropobound.tolerance.deconvolved_scores`). None: the rows
         are taken as they are (upper confidence limits, which carry their own noise).
-    tail : TailSettings, optional
+    tail : BoundTailSection, optional
         ``bound.tail``; None: its defaults.
     """
     n = rows.shape[0]
@@ -459,7 +427,7 @@ def calibrate(
             corrected, kappa = deconvolved_scores(score, noise, confidence)
         context = (split, labels, years, channel, frequency, rows, bounds, others)
         units = [_unit(i, context, score, worst, corrected) for i in range(n)]
-    cal = _lift(units, coverage, strict, channel, key, confidence, tail or TailSettings.from_config())
+    cal = _lift(units, coverage, strict, channel, key, confidence, tail or BoundTailSection())
     return dataclasses.replace(cal, shape=full_shape, kappa=kappa, corrected=corrected is not None)
 
 
@@ -496,7 +464,7 @@ def _lift(
     channel: str,
     key: str,
     confidence: float,
-    tail: TailSettings,
+    tail: BoundTailSection,
 ) -> Calibration:
     """Return the lift for ``coverage`` at ``confidence`` from the corrected scores, and the level it supports.
 
@@ -525,15 +493,15 @@ def _lift(
         method, q = "none", float(scores[-1])
     elif (k := order_statistic_rank(n, coverage, confidence)) is not None:
         method, rank, q = "rank", k, float(scores[k - 1])
-    elif n >= tail.min_units:
-        tail_fit_ = tail_fit(scores, 1.0 - coverage, confidence, **tail.keywords())
+    elif n >= tail_min_units(tail):
+        tail_fit_ = tail_fit(scores, 1.0 - coverage, confidence, **tail.model_dump())
         method, q = "tail", tail_fit_.upper_db
     else:
-        need = min(units_needed(coverage, confidence), tail.min_units)
+        need = min(units_needed(coverage, confidence), tail_min_units(tail))
         warning = (
             f"{key}{where} = {coverage:g} cannot be supported with {confidence:g} confidence by {n} units held out "
             f"(the largest of them supports {reachable:.3f}; {coverage:g} needs at least {need}: "
-            f"{units_needed(coverage, confidence)} for order statistics, {tail.min_units} for a tail fit): "
+            f"{units_needed(coverage, confidence)} for order statistics, {tail_min_units(tail)} for a tail fit): "
             "the largest score is applied"
         )
         if coverage >= INTEGRITY_LEVEL:
@@ -561,12 +529,3 @@ def _checked(cal: Calibration, strict: bool, key: str) -> Calibration:
     if strict and cal.warning:
         raise ConfigError(key.rsplit(".", 1)[0] + ".coverage_strict", cal.warning)
     return cal
-
-
-def margin_db_setting(value: float | int | None, key: str = "bound.margin_db") -> float:
-    """Return a fixed margin (dB, >= 0) stacked on the calibrated bound; None is 0."""
-    if value is None:
-        return 0.0
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
-        raise ConfigError(key, f"must be a finite number of dB >= 0, not {value!r}")
-    return float(value)

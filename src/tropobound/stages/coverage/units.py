@@ -12,7 +12,8 @@ from collections.abc import Sequence
 import numpy as np
 import xarray as xr
 
-from tropobound.stages.coverage.calibration import Calibration, FitFunction, TailSettings, calibrate
+from tropobound.config_types import BoundSection, BoundTailSection
+from tropobound.stages.coverage.calibration import Calibration, FitFunction, calibrate
 
 __all__ = [
     "RECORD_YEAR_S",
@@ -248,12 +249,12 @@ def _has_data(h: xr.Dataset, year: int) -> bool:
     return bool(np.any(h["held_out_envelope"].sel(record_year=year).values > -np.inf))
 
 
-def offered_bound_fit(summary: xr.Dataset, dt: float, bound_cfg: dict, cache_dir: str | None = None):
+def offered_bound_fit(summary: xr.Dataset, dt: float, bound: BoundSection, cache_dir: str | None = None):
     """Return the fit each held-out unit's refit makes.
 
     ``envelope -> (model, sampled bound PSD)`` on the constraints of a batch summary (``constraint_frequency``,
     ``constraint_grid``), by the run's own rule for the offered kind (:func:`tropobound.stages.fit.offered_fit`: the
-    composite where a FOGM is pinned by unstable segments). ``dt`` in s; ``bound_cfg`` the ``bound`` configuration.
+    composite where a FOGM is pinned by unstable segments). ``dt`` in s; ``bound`` the ``bound`` configuration.
     """
     from tropobound.stages.fit import offered_fit
 
@@ -262,7 +263,7 @@ def offered_bound_fit(summary: xr.Dataset, dt: float, bound_cfg: dict, cache_dir
 
     def fit(envelope: np.ndarray):
         unstable = bool(np.any(envelope[unstable_rows] > 0))
-        b = offered_fit(envelope, f, dt, bound_cfg, unstable, cache_dir or None)
+        b = offered_fit(envelope, f, dt, bound, unstable, cache_dir or None)
         return b.model, b.model.sampled_psd(f, dt)
 
     return fit
@@ -298,7 +299,7 @@ def fleet_coverage(
     by_year: bool = True,
     strict: bool = False,
     confidence: float = 0.95,
-    tail: TailSettings | None = None,
+    tail: BoundTailSection | None = None,
 ) -> Calibration:
     """Return the fleet's calibration from the PSD batches' summaries (stations, or station-years; module docstring).
 
@@ -336,7 +337,7 @@ def fleet_coverage(
 def calibrate_fleet(
     summaries: Sequence[str | os.PathLike | xr.Dataset],
     dt: float,
-    bound_cfg: dict,
+    bound: BoundSection,
     *,
     by_year: bool = True,
     cache_dir: str | None = None,
@@ -353,7 +354,7 @@ def calibrate_fleet(
         The PSD batches' summaries (:func:`held_out_envelopes`), files or datasets.
     dt : float
         Sample interval, s.
-    bound_cfg : dict
+    bound : BoundSection
         The ``bound`` configuration; its ``coverage`` and ``coverage_strict`` set the level.
     by_year : bool
         ``coverage.by_year``: hold out station-years rather than stations.
@@ -363,15 +364,15 @@ def calibrate_fleet(
     first = summaries[0]
     in_memory = isinstance(first, xr.Dataset)
     with contextlib.nullcontext(first) if in_memory else xr.open_dataset(first, engine="netcdf4") as sm:
-        fit = offered_bound_fit(sm, dt, bound_cfg, cache_dir)
+        fit = offered_bound_fit(sm, dt, bound, cache_dir)
     return fleet_coverage(
         summaries,
         fit,
-        coverage=bound_cfg["coverage"],
+        coverage=bound.coverage,
         by_year=by_year,
-        strict=bool(bound_cfg["coverage_strict"]),
-        confidence=float(bound_cfg["confidence"]),
-        tail=TailSettings.from_config(bound_cfg["tail"]),
+        strict=bound.coverage_strict,
+        confidence=bound.confidence,
+        tail=bound.tail,
     )
 
 
