@@ -29,7 +29,7 @@ def _fingerprint() -> str:
 
 
 def ensure_env() -> None:
-    """Create ``.venv/``; install the package with its test and cluster extras (again when pyproject.toml changes)."""
+    """Create ``.venv/``; install the package with its test, cluster and docs extras (again when pyproject.toml changes)."""
     if sys.version_info < (3, 11):  # noqa: UP036 (dev.py runs under any python3 to say so)
         sys.exit(f"tropobound needs Python 3.11 or newer; this is {sys.version.split()[0]}")
     if not (BIN / "python").exists():
@@ -39,7 +39,7 @@ def ensure_env() -> None:
         pip = [str(BIN / "python"), "-m", "pip", "install", "--disable-pip-version-check", "-q"]
         subprocess.run(pip + ["--upgrade", "pip"], check=True)
         print("installing tropobound and its dependencies into .venv", flush=True)
-        subprocess.run(pip + ["-e", f"{ROOT}[test,cluster]"], check=True)
+        subprocess.run(pip + ["-e", f"{ROOT}[test,cluster,docs]"], check=True)
         STAMP.write_text(_fingerprint())
 
 

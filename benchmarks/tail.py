@@ -25,10 +25,9 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import numpy as np
-from timing import stamp  # benchmarks/timing.py
+from timing import publish, stamp  # benchmarks/timing.py
 
 from tropobound.spectral.psd import frequency_grid, max_lag_samples
 from tropobound.synthetic.laws import LAWS, check_fleet, draw, quantile_bound, true_psds
@@ -90,8 +89,7 @@ def main() -> None:
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write:
-        out = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / Path(args.write).name
-        out.write_text(text)
+        publish(args.write, text)
 
 
 if __name__ == "__main__":

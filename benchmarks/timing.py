@@ -1,10 +1,17 @@
-"""What every benchmark here times with: the median wall time of repeated calls."""
+"""What every benchmark here times with (the median wall time of repeated calls), and how its table reaches the docs.
+
+``python benchmarks/timing.py --write NAME -- python benchmarks/SCRIPT.py [ARGS]`` runs a benchmark and writes
+what it printed to ``docs/benchmarks/NAME.md`` (:func:`publish`), which the documentation includes: the one place
+a figure carries its date and commit.
+"""
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import statistics
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -54,3 +61,42 @@ def rule_table(tsvs: Iterable[Path], rule_of: Callable[[Path], str]):
         .groupby("rule")
         .agg(wall_s=("s", "sum"), cpu_s=("cpu_s", "sum"), peak_mib=("rss", "max"), jobs=("s", "size"))
     )
+
+
+#: Where the benchmarks' tables are written for the documentation to include.
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
+
+
+def publish(name: str, text: str) -> Path:
+    """Write a benchmark's output to ``docs/benchmarks/NAME.md``: its stamp line (:func:`stamp`) in italics, then
+    the table as printed (a Markdown table kept as it is, anything else as preformatted text)."""
+    lines = text.strip("\n").splitlines()
+    head = lines[0].removeprefix("# ") if lines and lines[0].startswith("# benchmarks/") else ""
+    body = lines[1:] if head else lines
+    table = [x for x in body if x.strip()]
+    if table and all(x.startswith("|") or x.startswith("(") for x in table):
+        out = "\n".join(body).strip("\n")
+    else:
+        out = "```text\n" + "\n".join(body).strip("\n") + "\n```"
+    path = DOCS / f"{Path(name).stem}.md"
+    path.write_text((f"*{head}*\n\n" if head else "") + out + "\n")
+    return path
+
+
+def main(argv: list[str]) -> int:
+    """``--write NAME -- CMD ...``: run a benchmark, echo its output, and publish it."""
+    ap = argparse.ArgumentParser(description="run a benchmark and write its table to docs/benchmarks/NAME.md")
+    ap.add_argument("--write", required=True, metavar="NAME")
+    ap.add_argument("cmd", nargs=argparse.REMAINDER)
+    args = ap.parse_args(argv)
+    cmd = args.cmd[1:] if args.cmd[:1] == ["--"] else args.cmd
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    sys.stdout.write(res.stdout)
+    sys.stderr.write(res.stderr)
+    if res.returncode == 0:
+        print(f"wrote {publish(args.write, res.stdout)}")
+    return res.returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

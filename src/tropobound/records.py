@@ -234,7 +234,56 @@ def write_schemas() -> list[str]:
     return changed
 
 
+#: The output reference, generated from the record classes, under the project's root.
+REFERENCE = "docs/reference/records.md"
+
+
+def _field_rows(model: type[BaseModel], prefix: str = "") -> list[str]:
+    from tropobound.config_types import _type_name
+
+    rows = []
+    for name, field in model.model_fields.items():
+        sub = (
+            field.annotation if isinstance(field.annotation, type) and issubclass(field.annotation, BaseModel) else None
+        )
+        kind = "object" if sub else _type_name(field.annotation).replace("|", "\\|")
+        need = "yes" if field.is_required() else "no"
+        text = (field.description or "").replace("|", "\\|")
+        rows.append(f"| `{prefix}{name}` | {kind} | {need} | {text} |")
+        if sub:
+            rows += _field_rows(sub, f"{prefix}{name}.")
+    return rows
+
+
+def reference_markdown() -> str:
+    """Return the output reference: each record's file, its class, and a row per field (type, required, meaning)."""
+    out = [
+        "# Records reference",
+        "",
+        "Generated from `tropobound.records` (`python -m tropobound.records --write`); a test regenerates it. Each "
+        "record is validated before it is written, and its JSON Schema ships in `src/tropobound/data/records/`.",
+    ]
+    files: dict[type, list[str]] = {}
+    for path, kind in RECORDS.items():
+        files.setdefault(kind, []).append(path)
+    for kind, paths in files.items():
+        out += ["", f"## {kind.__name__}", "", " ".join(kind.__doc__.split()), ""]
+        out += ["Written to " + ", ".join(f"`results/{p}`" for p in paths) + ".", ""]
+        out += ["| field | type | required | meaning |", "|---|---|---|---|", *_field_rows(kind)]
+    return "\n".join(out) + "\n"
+
+
+def write_reference(root: str | Path) -> list[str]:
+    """Write the output reference under the project's ``root``; return it if it changed."""
+    path, text = Path(root) / REFERENCE, reference_markdown()
+    if path.exists() and path.read_text() == text:
+        return []
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return [REFERENCE]
+
+
 if __name__ == "__main__":  # pragma: no cover
     if sys.argv[1:] != ["--write"]:
-        sys.exit("usage: python -m tropobound.records --write")
-    print("\n".join(write_schemas()) or "nothing changed")
+        sys.exit("usage: python -m tropobound.records --write   (from the project's root)")
+    print("\n".join(write_schemas() + write_reference(Path.cwd())) or "nothing changed")

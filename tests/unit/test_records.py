@@ -11,6 +11,17 @@ from pydantic import ValidationError
 from tropobound.records import RECORDS, SCHEMA_DIR, CoverageRecord, ModelRecord, _schema_files, checked
 
 
+def test_the_records_reference_is_what_the_classes_say():
+    """docs/reference/records.md is generated (`python -m tropobound.records --write`): a row per field."""
+    from conftest import ROOT
+    from tropobound.records import REFERENCE, reference_markdown
+
+    text = reference_markdown()
+    assert (ROOT / REFERENCE).read_text() == text, "stale: python -m tropobound.records --write"
+    for kind in set(RECORDS.values()):
+        assert f"## {kind.__name__}" in text and all(f"`{name}`" in text for name in kind.model_fields)
+
+
 def test_the_shipped_schemas_are_what_the_classes_write():
     """`python -m tropobound.records --write` after changing a record class; every field has a description."""
     for path, text in _schema_files().items():

@@ -7,7 +7,6 @@ def run() -> None:
     """Run the job; its imports are here, so that a reused job does not pay them."""
     import json
 
-    import pandas as pd
     import xarray as xr
 
     from tropobound.io.files import read_table, write_text
@@ -16,7 +15,7 @@ def run() -> None:
     from tropobound.records import ModelRecord, VerifyRecord, checked
     from tropobound.stages.guarantee import verdict
     from tropobound.stages.runlog import logged
-    from tropobound.stages.verify import compare_models, design_filters, envelope_checks, summarise
+    from tropobound.stages.verify import compare_models, design_filters, reduce_checks
 
     with logged(snakemake.log[0]) as log:
         fit = json.load(open(snakemake.input.fit))
@@ -25,9 +24,10 @@ def run() -> None:
         env = xr.load_dataset(snakemake.input.envelope, engine="netcdf4")
         segments = read_table(snakemake.input.segments)
         designs = design_filters(model, dt)
-        env_rows, quad_err = envelope_checks(env, designs, model, dt)
-        summary = pd.concat([env_rows, *[read_table(p) for p in snakemake.input.batches]], ignore_index=True)
-        record = summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err, fit["bias"])
+        batches = [read_table(p) for p in snakemake.input.batches]
+        summary, record = reduce_checks(
+            env, model, dt, designs, batches, int(segments["in_envelope"].sum()), fit["bias"]
+        )
         bias_bounds(segments)[1].to_csv(snakemake.output.bias, index=False)
         summary.to_csv(snakemake.output.summary, index=False)
         candidates = {k: model_from_components(c["components"]) for k, c in fit["candidates"].items()}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache, partial
 
@@ -23,6 +24,7 @@ __all__ = [
     "envelope_checks",
     "summarise",
     "verify_fleet",
+    "reduce_checks",
     "compare_models",
 ]
 
@@ -381,12 +383,30 @@ def verify_fleet(
         ``worst_ratio`` and where it occurred, ``holds``, ``worst_tropo_ratio``.
     """
     designs = design_filters(model, dt, filters)
-    env_rows, quad_err = envelope_checks(env, designs, model, dt)
     bias = bias_bounds(segments)[0] if "max_abs_window_mean_m" in segments else None
     bias_m = None if bias is None else bias["segment_mean_m"]
     seg_rows = segment_checks(residuals, segments, designs, threads, cache_dir, scheduler, bias_m)
-    summary = pd.concat([env_rows, seg_rows], ignore_index=True)
-    return summary, summarise(summary, int(segments["in_envelope"].sum()), model, dt, quad_err, bias)
+    return reduce_checks(env, model, dt, designs, [seg_rows], int(segments["in_envelope"].sum()), bias)
+
+
+def reduce_checks(
+    env: xr.Dataset,
+    model: NoiseModel,
+    dt: float,
+    designs: list[FilterDesign],
+    batches: Sequence[pd.DataFrame],
+    n_segments: int,
+    bias: dict | None,
+) -> tuple[pd.DataFrame, dict]:
+    """Return the envelope's check (Eq. 4) beside the batches' segment checks, and the record (rule ``verify``).
+
+    ``batches`` are :func:`segment_checks`' rows (rule ``verify_batch``'s files, or one frame in memory);
+    ``bias`` the model record's ``bias`` (:func:`~tropobound.noise.bias.bias_bounds`). Returns the summary
+    table and :func:`summarise`'s record.
+    """
+    env_rows, quad_err = envelope_checks(env, designs, model, dt)
+    summary = pd.concat([env_rows, *batches], ignore_index=True)
+    return summary, summarise(summary, n_segments, model, dt, quad_err, bias)
 
 
 def compare_models(
