@@ -29,7 +29,7 @@ def _fingerprint() -> str:
 
 
 def ensure_env() -> None:
-    """Create ``.venv/``; install the package with its test, cluster and docs extras (again when pyproject.toml changes)."""
+    """Create ``.venv/``; install the package with its test, cluster and docs extras (again when pyproject changes)."""
     if sys.version_info < (3, 11):  # noqa: UP036 (dev.py runs under any python3 to say so)
         sys.exit(f"tropobound needs Python 3.11 or newer; this is {sys.version.split()[0]}")
     if not (BIN / "python").exists():

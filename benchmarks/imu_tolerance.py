@@ -19,7 +19,7 @@ import argparse
 import numpy as np
 from timing import stamp  # benchmarks/timing.py
 
-from tropobound.config import settings
+from tropobound.config_types import section
 from tropobound.stages.imu import ImuSpectraParams, bound_channels, spectra
 from tropobound.synthetic.imu import binned_truth, line_truth, synthetic_recording
 
@@ -43,7 +43,7 @@ def one(seed: int, spread: float, tolerance: float) -> tuple[float, float]:
         spectra(synthetic_recording(f"r{k}", 1000 * seed + k, HOURS, RATE, line_truth(g)), params)
         for k, g in enumerate(fitted)
     ]
-    cfg = settings({"imu": {"bound": {"line_tolerance": tolerance}}})["imu"]["bound"]
+    cfg = section("imu.bound", {"line_tolerance": tolerance})
     _, fits, _, _ = bound_channels(specs, cfg)
     model = fits["accel_x"].model
     covered = []

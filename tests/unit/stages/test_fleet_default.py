@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from tropobound.config_types import section
 from tropobound.io.residuals import validate_residuals
 from tropobound.noise.models import FOGM
 from tropobound.segmentation.segment import SegmentParams
@@ -24,9 +25,8 @@ def fleet():
     params = SpectralParams(T1, T2, segmentation=SegmentParams())
     spectra = batch_spectra(ds, params, threads=2)
     env = batch_envelope(spectra)
-    fit, out, _ = fleet_model(
-        env, DT, {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 200}, "tau_criterion": "min_sigma"}
-    )
+    bound = section("bound", {"tau_grid": {"min_s": 600, "max_s": 1e6, "n": 200}, "tau_criterion": "min_sigma"})
+    fit, out, _ = fleet_model(env, DT, bound)
     return ds, truth, segments_table(spectra), fit, out
 
 
