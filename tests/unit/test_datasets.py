@@ -55,8 +55,8 @@ def _tropobound(*args: str, env) -> subprocess.CompletedProcess:
 @pytest.mark.workflow
 def test_fetch_by_name_fills_a_fresh_cache_and_the_suominet_config_runs_from_it(mirror, tmp_path):
     """`tropobound data fetch suominet-arizona` from the server: every file in the cache with its registry SHA-256;
-    then config/suominet.yaml, which names the data sets, runs from that cache (fetching the GPT2w grid it names
-    on first use)."""
+    then config/suominet.yaml, which names the data sets, reads its delays to residuals from that cache (fetching the
+    GPT2w grid it names on first use; tests/workflow fits them)."""
     root, url = mirror
     for name in ("suominet-arizona", "gpt-grids"):
         _publish(root, name)
@@ -69,11 +69,10 @@ def test_fetch_by_name_fills_a_fresh_cache_and_the_suominet_config_runs_from_it(
     assert files == sorted([*datasets.DATASETS["suominet-arizona"].files, "stations.csv"])
     run = tmp_path / "run"
     run.mkdir()
-    target = "results/mops/model/fleet_model.json"
-    cmd = snakemake_command(run, target, "--configfile", str(ROOT / "config/suominet.yaml"))
+    cmd = snakemake_command(run, "residuals", "--configfile", str(ROOT / "config/suominet.yaml"))  # read to residuals
     res = subprocess.run(cmd, env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-3000:]
-    assert (run / target).exists()
+    assert list((run / "results/residuals/mops").glob("*.nc")) and list((run / "results/residuals/gpt2w").glob("*.nc"))
     assert (cache / "gpt-grids" / "gpt2_5w.grd").exists()  # named by the config, fetched on first use
     listed = _tropobound("data", "list", env=env).stdout
     assert "suominet-arizona" in listed and "gpt-grids" in listed and "not fetched" in listed  # the IMU set

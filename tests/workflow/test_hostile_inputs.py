@@ -651,7 +651,7 @@ def test_planted_cache_entries_in_a_real_run_are_recomputed_not_loaded(world, mo
     import pickle
 
     run = world / "run"
-    res = snakemake(run)
+    res = snakemake(run, "results/verify/verify.json")  # the Kalman check and its cache; not the reports
     assert res.returncode == 0, all_text(run, res)[-3000:]
     record = json.loads((run / "results/verify/verify.json").read_text())
     pwned = world / "outside" / "pwned"
@@ -662,7 +662,7 @@ def test_planted_cache_entries_in_a_real_run_are_recomputed_not_loaded(world, mo
         planted += 1
     assert planted > 0
     before = listing(world, run)
-    res = snakemake(run, "--forcerun", "verify_batch")  # the segment drives, which the cache holds
+    res = snakemake(run, "results/verify/verify.json", "--forcerun", "verify_batch")  # the drives the cache holds
     text = all_text(run, res)
     assert res.returncode == 0, text[-3000:]
     assert not pwned.exists() and listing(world, run) == before

@@ -879,6 +879,7 @@ def test_readme_report_command_as_written(tmp_path):
     cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
     for key, value in yaml.safe_load(SMALL).items():
         cfg[key].update(value)
+    cfg["report"]["closest_stations"] = 1  # one station's page (and the fault's): the pages are tested elsewhere
     (tmp_path / "config" / "config.yaml").write_text(yaml.safe_dump(cfg))
     exe = str(Path(sys.executable).parent / "snakemake")
     run = subprocess.run([exe, "--cores", "2"], cwd=tmp_path, capture_output=True, text=True)

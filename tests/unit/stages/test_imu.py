@@ -429,19 +429,41 @@ def test_accelerometers_in_the_wrong_unit_of_gravity_and_a_time_in_ms_are_refuse
         validate_recording(slow)
 
 
+@pytest.fixture(scope="module")
+def adis_spectra():
+    """The four real recordings' spectra, estimated once (tropobound.stages.imu.recording_spectra)."""
+    from tropobound.config_types import section
+    from tropobound.io.imu import read_imu
+    from tropobound.stages.imu import recording_spectra
+
+    imu = section("imu")
+    files = sorted(str(p) for p in ADIS.glob("adis_16405_imu[1-4].rda"))
+    return [recording_spectra(read_imu(p, imu.variable, None, imu.limits), imu, threads=2) for p in files]
+
+
+def _adis_fit(specs, imu: dict):
+    """The library's fit of the four recordings (tropobound.imu.fit's stages) with these ``imu`` settings."""
+    from types import SimpleNamespace
+
+    from tropobound.config_types import section
+    from tropobound.stages.imu import fit_imu
+
+    res = fit_imu(specs, section("imu", imu), {})
+    models = {c: f.model for c, f in res.fits.items()}
+    return SimpleNamespace(models=models, fits=res.fits, envelope=res.envelope, spectra=specs, coverage=res.coverage)
+
+
 @pytest.mark.slow
+@pytest.mark.xdist_group("adis16405")  # one worker estimates the spectra once
 @requires_dataset("adis16405-calgary")
-def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement():
+def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement(adis_spectra):
     """Issue 29 on the four real recordings, with fixed lines (``line_tolerance: 0``): Gyro Z's white level within
     1.3x the measured angle random walk, each accelerometer's bound at 1 s within 1.5x the measured Allan deviation,
     and every bound on or above every recording's Allan deviation and Welch upper limit (lines and the
     spread-shaped lift). The default tolerance's price is measured in the next test."""
-    from tropobound.imu import fit as fit_imu
     from tropobound.noise.allan import avar_white
 
-    files = sorted(str(p) for p in ADIS.glob("adis_16405_imu[1-4].rda"))
-    cfg = {"imu": {"datasheet": "ADIS16405", "bound": {"line_tolerance": 0.0}}}
-    out = fit_imu(files, config=cfg, threads=2)
+    out = _adis_fit(adis_spectra, {"datasheet": "ADIS16405", "bound": {"line_tolerance": 0.0}})
     T = out.spectra[0]["tau"].values
     at_1s = lambda y: float(np.exp(np.interp(0.0, np.log(T), np.log(y))))  # noqa: E731
     dt = out.envelope.attrs["sample_interval_s"]
@@ -459,16 +481,15 @@ def test_the_adis16405_bound_is_tight_at_1_s_and_above_every_measurement():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("adis16405")  # one worker estimates the spectra once
 @requires_dataset("adis16405-calgary")
-def test_the_adis16405_bound_covers_each_recordings_line_moved_by_its_tolerance():
+def test_the_adis16405_bound_covers_each_recordings_line_moved_by_its_tolerance(adis_spectra):
     """The defaults (``imu.bound.line_tolerance`` 0.25): for every recording and channel with a line term, the
     line's bin moved to each neighbouring bin inside the tolerance band, at the level its power has there (power
     over bin width), lies under the bound; the record states the tolerance and its price against fixed lines."""
-    from tropobound.imu import fit as fit_imu
     from tropobound.stages.imu import find_lines
 
-    files = sorted(str(p) for p in ADIS.glob("adis_16405_imu[1-4].rda"))
-    out = fit_imu(files, config={"imu": {"datasheet": "ADIS16405"}}, threads=2)
+    out = _adis_fit(adis_spectra, {"datasheet": "ADIS16405"})
     f, dt = out.envelope["frequency"].values, out.envelope.attrs["sample_interval_s"]
     mid = np.sqrt(f[1:] * f[:-1])
     width = np.r_[mid, f[-1] ** 2 / mid[-1]] - np.r_[f[0] ** 2 / mid[0], mid]
