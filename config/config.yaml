@@ -75,6 +75,10 @@ bound:  # the model bounding the fleet's envelope (Eq. 19) and its calibrated co
     mission_s: 64800  # the variance is predicted at the end of this mission (s)
 coverage:  # the calibration's units (model/coverage*.csv, coverage.json)
   by_year: true  # station-years instead of stations when the record spans two record years
+export:  # the exports: kalibr, VINS-Fusion, RTKLIB and JSON forms of the bound, each Kalman-checked
+  dt_s: [1.0, 30.0]  # intervals (s) of the FOGM's discrete (phi, q) in the tropospheric export (and the data's)
+  imu_horizon_s: 10.0  # the IMU pair's criterion: the least drift of the integrated error over this outage, s
+  imu_fix_s: 1.0  # the strapdown check's fix: sd of sqrt(white level x this), s
 monitor:  # `tropobound monitor MODEL` / `snakemake monitor`: new data against a deployed bound
   model: null  # a deployed fleet_model.json, copied out of results/ (never rewritten)
   confidence: 0.99  # family-wise per station: a station that follows the model alarms with probability <= 0.01

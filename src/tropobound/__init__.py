@@ -12,7 +12,7 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__", "fit_bound", "FleetBound", "monitor", "settings"]
+__all__ = ["__version__", "export", "fit_bound", "FleetBound", "monitor", "settings"]
 
 #: The library's entry points, imported on first use: ``import tropobound`` stays light (the workflow's
 #: small jobs import the package without numpy's stack).
@@ -20,6 +20,7 @@ _LAZY = {
     "fit_bound": "tropobound.api",
     "FleetBound": "tropobound.api",
     "monitor": "tropobound.api",
+    "export": "tropobound.api",
     "settings": "tropobound.config",
 }
 

@@ -20,6 +20,7 @@ import hashlib
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -37,7 +38,7 @@ from tropobound.stages.fleet import fit_fleet
 from tropobound.stages.monitor import MonitorResult, monitor_fleet, read_deployed
 from tropobound.stages.spectra import SpectralParams, batch_envelope, batch_spectra, segments_table
 
-__all__ = ["FleetBound", "fit_bound", "fleet_spectra", "monitor", "residual_dataset"]
+__all__ = ["FleetBound", "export", "fit_bound", "fleet_spectra", "monitor", "residual_dataset"]
 
 POSITIONS = ("lat", "lon", "height")
 
@@ -285,3 +286,95 @@ def monitor(
     deployed = read_deployed(model)
     _, spectra = fleet_spectra(residual_dataset(residuals, dt, variable, units), cfg, threads=threads)
     return monitor_fleet(spectra, deployed, model, cfg.monitor.confidence)
+
+
+#: The formats ``tropobound export --format`` prints.
+EXPORT_FORMATS = ("kalibr", "vins", "rtklib", "json")
+
+
+def _read_record(path: Path, kind) -> dict:
+    import json
+
+    from pydantic import ValidationError
+
+    if not path.is_file():
+        raise InputError(path, "no such model record: run the workflow (or `snakemake imu`) in this directory first")
+    try:
+        record = json.loads(path.read_text())
+        kind.model_validate(record)
+    except (ValueError, ValidationError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(path, f"not a {kind.__name__} (a tropobound model record): {first}") from None
+    return record
+
+
+def _export_run(prefix: Path, run_dir: Path, dt: float | None, write: bool):
+    """Return the tropospheric exports of one run under ``results/[{model}/]`` (rule ``export_model``'s stages)."""
+    import json
+
+    from tropobound.io.files import read_table
+    from tropobound.io.residuals import open_validated
+    from tropobound.records import ModelRecord, VerifyRecord
+    from tropobound.stages.export import export_troposphere
+
+    model = _read_record(prefix / "model" / "fleet_model.json", ModelRecord)
+    verify = _read_record(prefix / "verify" / "verify.json", VerifyRecord)
+    config = model["provenance"]["config"]
+    export = section("export", {"dt_s": [dt]} if dt else {})
+    validation = json.loads((prefix / "data" / "validation.json").read_text())
+    store = validation["copy"] or validation["store"]
+    variable = "residual" if validation["copy"] else validation["variable"]
+    with open_validated(Path(run_dir) / store if not Path(store).is_absolute() else store, variable) as ds:
+        residuals = ds.load()
+    env = xr.load_dataset(prefix / "envelope.nc", engine="netcdf4")
+    flt = section("bound.filter", config["bound"].get("filter"))
+    res = export_troposphere(model, verify, env, read_table(prefix / "segments.csv"), residuals, flt, export)
+    if write:
+        res.write(prefix / "model" / "exports")
+    return res
+
+
+def _export_imu(results: Path, run_dir: Path, write: bool):
+    """Return the IMU exports (rule ``export_imu``'s stages), from ``results/imu/``."""
+    from tropobound.records import ImuModelRecord
+    from tropobound.stages.export import export_imu, recordings_of
+
+    model = _read_record(results / "imu" / "model.json", ImuModelRecord)
+    prov = model["provenance"]
+    imu = section("imu", {k: v for k, v in prov["config"].items() if k in ("variable", "channel_units", "limits")})
+    paths = [p if Path(p).is_absolute() else str(Path(run_dir) / p) for p in prov["inputs"]]
+    env = xr.load_dataset(results / "imu" / "envelope.nc", engine="netcdf4")
+    res = export_imu(model, env, recordings_of(paths, imu), section("export"))
+    if write:
+        res.write(results / "imu" / "exports")
+    return res
+
+
+def export(run_dir: str | os.PathLike = ".", *, dt: float | None = None, imu: bool | None = None, write: bool = True):
+    """Export a finished run's bounds in the forms the user's filter reads, each still a bound and Kalman-checked.
+
+    What rules ``export_model`` and ``export_imu`` run (:mod:`tropobound.stages.export`), from the records a run
+    left in ``run_dir/results``: for every tropospheric run (``results/`` and ``results/{model}/``) the FOGM's
+    ``(sigma, tau)`` and discrete ``(phi, q)`` (also at ``dt``, s), RTKLIB's random walk and a white + random-walk
+    pair; for an IMU model (``results/imu/``; ``imu`` None: when there is one) kalibr's and VINS-Fusion's pairs.
+    With ``write`` the files are (re)written under each run's ``exports/``.
+
+    Returns
+    -------
+    dict
+        ``{"troposphere": {run name: TroposphereExport}, "imu": ImuExport or None}``.
+
+    Raises
+    ------
+    tropobound.errors.InputError
+        No model record in ``run_dir``, or one that is not a tropobound record (named with the file).
+    """
+    results = Path(run_dir) / "results"
+    prefixes = [p.parent.parent for p in sorted(results.glob("*model/fleet_model.json"))]
+    prefixes += [p.parent.parent for p in sorted(results.glob("*/model/fleet_model.json"))]
+    has_imu = (results / "imu" / "model.json").exists()
+    if not prefixes and not (imu or has_imu):
+        raise InputError(results / "model" / "fleet_model.json", "no model record: run the workflow here first")
+    tropo = {("" if p == results else p.name): _export_run(p, Path(run_dir), dt, write) for p in prefixes}
+    do_imu = has_imu if imu is None else imu
+    return {"troposphere": tropo, "imu": _export_imu(results, Path(run_dir), write) if do_imu else None}

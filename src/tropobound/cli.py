@@ -7,6 +7,7 @@
     tropobound report [PATH] [ARGS]             snakemake --report PATH (default results/report/report.html)
     tropobound monitor MODEL [ARGS]             snakemake monitor with monitor.model MODEL (non-zero if exceeded)
     tropobound data list|fetch NAME [--from DIR] the example data sets (tropobound.datasets)
+    tropobound export [--format F] [--dt S] [RUN_DIR]  the bound as kalibr/VINS-Fusion/RTKLIB/JSON (Kalman-checked)
 
 ``run`` ends with one line per fitted model: its sigma and tau, and the
 coverage requested and reached (the model file's claim). ``rerun`` finds the batch holding the station in the last run's
@@ -24,7 +25,7 @@ from pathlib import Path
 from tropobound.errors import InputError
 from tropobound.ids import check_id
 
-__all__ = ["main", "data", "monitor", "rerun_target", "model_summaries", "USAGE"]
+__all__ = ["main", "data", "export", "monitor", "rerun_target", "model_summaries", "USAGE"]
 
 #: The command's help, as plain text (the module docstring is the developers' reStructuredText).
 USAGE = """usage: tropobound COMMAND [ARGS]
@@ -39,12 +40,21 @@ commands:
   data list                         the example data sets, and whether the data cache holds them
   data fetch NAME [--from DIR]      fetch data set NAME into the data cache ($TROPOBOUND_DATA), each file
                                     checked against its SHA-256; --from DIR takes a local copy instead
+  export [--format F] [--dt S] [RUN_DIR]
+                                    a finished run's bound in the form your filter reads, each form still a
+                                    bound and Kalman-checked: F is kalibr (kalibr/OpenVINS imu.yaml), vins
+                                    (VINS-Fusion), rtklib (stats-prntrop) or json (all, the default); the
+                                    files go to results/[{model}/]model/exports/ and results/imu/exports/;
+                                    --dt S adds the FOGM's discrete (phi, q) at S seconds
 
 options:
   -h, --help                        this help
   --version                         the installed tropobound version
 
 Run it in the workflow's directory; further arguments go to Snakemake, whose exit status is returned."""
+
+#: The commands.
+COMMANDS = ("run", "rerun", "report", "monitor", "data", "export")
 
 _HAS_CORES = ("--cores", "-c", "--jobs", "-j", "--profile", "--workflow-profile", "--executor", "-e")
 
@@ -168,6 +178,45 @@ def data(args: list[str]) -> int:
     return 0
 
 
+def export(args: list[str]) -> int:
+    """``tropobound export [--format kalibr|vins|rtklib|json] [--dt S] [RUN_DIR]``: print the format; 0, or 1."""
+    import argparse
+    import json
+
+    from tropobound.api import EXPORT_FORMATS
+    from tropobound.api import export as export_run
+
+    ap = argparse.ArgumentParser(prog="tropobound export", description="the bound in the form your filter reads")
+    ap.add_argument("--format", choices=EXPORT_FORMATS, default="json")
+    ap.add_argument("--dt", type=float, default=None, help="an interval (s) for the FOGM's discrete (phi, q)")
+    ap.add_argument("run_dir", nargs="?", default=".")
+    opts = ap.parse_args(args)
+    imu = {"kalibr": True, "vins": True, "rtklib": False}.get(opts.format)
+    try:
+        if opts.dt is not None and not opts.dt > 0:
+            raise InputError("--dt", f"must be a positive number of seconds, not {opts.dt}")
+        res = export_run(opts.run_dir, dt=opts.dt, imu=imu)
+        if imu and res["imu"] is None:
+            raise InputError(Path(opts.run_dir) / "results/imu/model.json", "no IMU model: run `snakemake imu` first")
+        if opts.format == "rtklib" and not res["troposphere"]:
+            raise InputError(Path(opts.run_dir) / "results/model/fleet_model.json", "no tropospheric model here")
+    except InputError as exc:
+        print(f"tropobound export: {exc}", file=sys.stderr)
+        return 1
+    if opts.format == "kalibr":
+        print(res["imu"].kalibr, end="")
+    elif opts.format == "vins":
+        print(res["imu"].vins, end="")
+    elif opts.format == "rtklib":
+        for name, r in res["troposphere"].items():
+            print(f"# run {name or '(default)'}\n{r.rtklib}", end="")
+    else:
+        out = {"troposphere": {k or "default": r.record for k, r in res["troposphere"].items()}}
+        out["imu"] = res["imu"].record if res["imu"] else None
+        print(json.dumps(out, indent=2))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``tropobound`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -176,7 +225,11 @@ def main(argv: list[str] | None = None) -> int:
 
         print(f"tropobound {__version__}")
         return 0
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in ("run", "rerun", "report", "monitor", "data"):
+    if (
+        not argv
+        or argv[0] in ("-h", "--help")
+        or argv[0] not in ("run", "rerun", "report", "monitor", "data", "export")
+    ):
         print(USAGE, file=sys.stdout if argv[:1] in (["-h"], ["--help"]) else sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     cmd, rest = argv[0], argv[1:]
@@ -189,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
         return monitor(rest)
     if cmd == "data":
         return data(rest)
+    if cmd == "export":
+        return export(rest)
     if cmd == "report":
         path = rest.pop(0) if rest and not rest[0].startswith("-") else "results/report/report.html"
         return _snakemake(["--report", path, *rest])

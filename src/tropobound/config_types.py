@@ -815,6 +815,38 @@ class CoverageSection(_Section):
     )
 
 
+class ExportSection(_Section):
+    """The ``export`` section: the bound in the form the user's filter reads (``tropobound export``)."""
+
+    dt_s: list[Annotated[float, Field(gt=0)]] = Field(
+        default=[1.0, 30.0],
+        description="intervals (s) of the FOGM's discrete (phi, q) in the tropospheric export (and the data's)",
+    )
+    imu_horizon_s: float = Field(
+        default=10.0,
+        gt=0,
+        description="the IMU pair's criterion: the least drift of the integrated error over this outage, s",
+        json_schema_extra={
+            "notes": (
+                "of all white + random-walk pairs that bound every channel of a kind, the one of least drift of the "
+                "integrated error (attitude for gyros, velocity for accelerometers) over this free-inertial outage: "
+                "n^2 T + K^2 T^3 / 3; the frontier of pairs is written beside it"
+            )
+        },
+    )
+    imu_fix_s: float = Field(
+        default=1.0,
+        gt=0,
+        description="the strapdown check's fix: sd of sqrt(white level x this), s",
+        json_schema_extra={
+            "notes": (
+                "the Kalman check of the IMU exports aids each channel's strapdown filter every sample by a fix of "
+                "the integrated error with this sd: one `imu_fix_s` of the channel's white drift"
+            )
+        },
+    )
+
+
 class MonitorSection(_Section):
     """The ``monitor`` section: the run's data judged against a deployed bound (never refitted)."""
 
@@ -1326,6 +1358,10 @@ class Settings(_Section):
     )
     coverage: CoverageSection = Field(
         default_factory=CoverageSection, description="the calibration's units (model/coverage*.csv, coverage.json)"
+    )
+    export: ExportSection = Field(
+        default_factory=ExportSection,
+        description="the exports: kalibr, VINS-Fusion, RTKLIB and JSON forms of the bound, each Kalman-checked",
     )
     monitor: MonitorSection = Field(
         default_factory=MonitorSection,

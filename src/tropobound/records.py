@@ -23,6 +23,8 @@ __all__ = [
     "GuaranteeRecord",
     "ImuModelRecord",
     "MonitorRecord",
+    "TroposphereExportRecord",
+    "ImuExportRecord",
     "checked",
     "schema_of",
 ]
@@ -192,6 +194,71 @@ class MonitorRecord(_Record):
     passed: bool = Field(description="no station exceeds")
 
 
+class KalmanCheck(_Record):
+    """A Kalman check's summary: the worst actual over predicted variance and whether it is at most 1."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    worst_ratio: float = Field(ge=0, description="worst actual / predicted variance over every filter, output, source")
+    holds: bool = Field(description="worst_ratio <= 1 within 1e-9")
+
+
+class TroposphereForm(_Record):
+    """One form of the tropospheric bound, with its price and its own Kalman check."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    predicted_sd_m: float = Field(
+        ge=0, description="the worked example filter's predicted zenith sd after the mission, m"
+    )
+    kalman_check: KalmanCheck = Field(description="the worked example's filters designed with this form")
+
+
+class TroposphereExportRecord(_Record):
+    """``model/exports/troposphere.json``: the fleet bound in the forms a GNSS engine reads, each still a bound."""
+
+    convention: str = Field(description="continuous/discrete conventions and units of the parameters")
+    sample_interval_s: float = Field(gt=0, description="the data's sample interval, s")
+    fogm: dict[str, Any] = Field(description="sigma_m, tau_s and the discrete (phi, q_m2) at each dt_s")
+    forms: dict[Literal["model", "random_walk", "white_random_walk"], TroposphereForm] = Field(
+        description="the model, the least bounding random walk (K, m/sqrt(s); RTKLIB stats-prntrop) and the "
+        "white + random-walk pair of least predicted sd"
+    )
+    price: str = Field(description="each form's predicted zenith sd of the worked example's filter, in words")
+    holds: bool = Field(description="every export's Kalman check holds")
+    tropobound_version: str = Field(description="the package that wrote it")
+
+
+class ImuPair(_Record):
+    """One sensor kind's white + random-walk pair."""
+
+    noise_density: float = Field(ge=0, description="white noise density n (two-sided PSD n^2), u/sqrt(Hz)")
+    random_walk: float = Field(ge=0, description="bias random walk K (the walk's PSD (K / 2 pi f)^2), u/s/sqrt(Hz)")
+    units: dict[str, str] = Field(description="units of noise_density and random_walk")
+    discrete: dict[str, float] = Field(
+        description="at the sample interval: white sd n/sqrt(dt), walk step sd K sqrt(dt)"
+    )
+    drift_sd_at_horizon: float = Field(ge=0, description="sd of the integrated error after horizon_s, u s")
+    channels: list[str] = Field(description="the channels of the kind it bounds")
+
+
+class ImuExportRecord(_Record):
+    """``imu/exports/imu_noise.json``: the IMU bound as kalibr's / VINS-Fusion's pairs, each Kalman-checked."""
+
+    convention: str = Field(description="continuous/discrete conventions and units")
+    criterion: str = Field(description="how the pair is chosen on the frontier")
+    horizon_s: float = Field(gt=0, description="the criterion's outage, s (export.imu_horizon_s)")
+    update_rate_hz: float = Field(gt=0, description="the recordings' rate, Hz")
+    sample_interval_s: float = Field(gt=0, description="the recordings' interval, s")
+    kinds: dict[str, ImuPair] = Field(description="per sensor kind (gyro, accel) the pair that bounds every channel")
+    channels: dict[str, dict[str, Any]] = Field(
+        description="per channel its kind and the native model's white and walk"
+    )
+    kalman_check: dict[str, Any] = Field(
+        description="the strapdown example's check of the exports and the native model"
+    )
+    holds: bool = Field(description="the exports' Kalman check holds")
+    tropobound_version: str = Field(description="the package that wrote it")
+
+
 #: The records by the file they describe (a path under a run's ``results/[{model}/]``).
 RECORDS: dict[str, type[_Record]] = {
     "model/fit.json": ModelRecord,
@@ -201,6 +268,8 @@ RECORDS: dict[str, type[_Record]] = {
     "guarantee.json": GuaranteeRecord,
     "imu/model.json": ImuModelRecord,
     "monitor/summary.json": MonitorRecord,
+    "model/exports/troposphere.json": TroposphereExportRecord,
+    "imu/exports/imu_noise.json": ImuExportRecord,
 }
 
 

@@ -92,5 +92,6 @@ rule imu_report:
 rule imu:
     input:
         "results/imu/model.json",
+        PLAN.imu_export_targets(),
         "results/imu/report/report.pdf",
         "results/imu/report/summary.html",

@@ -275,6 +275,21 @@ properties:
       by_year: {description: station-years instead of stations when the record spans two record years, type: boolean, default: true}
     additionalProperties: false
     default: {}
+  export:
+    description: 'the exports: kalibr, VINS-Fusion, RTKLIB and JSON forms of the bound, each Kalman-checked'
+    type: object
+    properties:
+      dt_s:
+        description: intervals (s) of the FOGM's discrete (phi, q) in the tropospheric export (and the data's)
+        type: array
+        default: [1.0, 30.0]
+        items: {type: number, exclusiveMinimum: 0}
+      imu_horizon_s: {description: 'the IMU pair''s criterion: the least drift of the integrated error over this outage, s',
+        type: number, default: 10.0, exclusiveMinimum: 0}
+      imu_fix_s: {description: 'the strapdown check''s fix: sd of sqrt(white level x this), s', type: number, default: 1.0,
+        exclusiveMinimum: 0}
+    additionalProperties: false
+    default: {}
   monitor:
     description: '`tropobound monitor MODEL` / `snakemake monitor`: new data against a deployed bound'
     type: object

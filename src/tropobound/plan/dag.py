@@ -425,6 +425,23 @@ class Plan:
             f"{prefix}verify/model_comparison.csv",
             f"{prefix}verify/bias.csv",
             *([f"{prefix}model/groups.json"] if self.groups_settings() else []),
+            *self.export_targets(prefix),
+        ]
+
+    def export_targets(self, prefix: str) -> list[str]:
+        """Return a run's tropospheric exports (rule ``export_model``)."""
+        d = f"{prefix}model/exports"
+        return [f"{d}/troposphere.json", f"{d}/rtklib.conf", f"{d}/frontier.csv", f"{d}/kalman_check.csv"]
+
+    def imu_export_targets(self) -> list[str]:
+        """Return the IMU exports (rule ``export_imu``)."""
+        d = "results/imu/exports"
+        return [
+            f"{d}/kalibr.yaml",
+            f"{d}/vins_fusion.yaml",
+            f"{d}/imu_noise.json",
+            f"{d}/frontier.csv",
+            f"{d}/kalman_check.csv",
         ]
 
     # the keys each rule reads
@@ -583,6 +600,15 @@ _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
         "cache_max_mb": p.config["cache"]["max_mb"],
     },
     "monitor_check": lambda p: {"confidence": p.config["monitor"]["confidence"]},
+    "export_model": lambda p: {
+        "export": {"dt_s": p.config["export"]["dt_s"]},
+        "filter": p.config["bound"]["filter"],
+        "variable": p.store_variable,
+    },
+    "export_imu": lambda p: {
+        "export": {k: p.config["export"][k] for k in ("imu_horizon_s", "imu_fix_s")},
+        "imu": p.imu_settings("variable", "channel_units", "limits"),
+    },
     "imu_simulate": lambda p: {"synthetic": p.config["imu"]["synthetic"]},
     "imu_spectra": lambda p: {"imu": p.imu_settings(*IMU_SPECTRA_KEYS)},
     "imu_model": lambda p: {"imu": p.imu_settings(*IMU_MODEL_KEYS)},

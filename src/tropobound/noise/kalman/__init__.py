@@ -16,9 +16,10 @@ Conventions: discrete time at the sample interval ``dt``; PSDs two-sided on
 ``[-1/(2 dt), 1/(2 dt)]`` (the variance of a sequence is the integral of its
 PSD over that band); a posteriori (after-update) covariances.
 
-Three concerns: :mod:`~tropobound.noise.kalman.riccati` (the design's predicted covariance, one Joseph
+Four concerns: :mod:`~tropobound.noise.kalman.riccati` (the design's predicted covariance, one Joseph
 update, and a state-space truth's actual one), :mod:`~tropobound.noise.kalman.actual` (a truth given as a PSD
-or a series) and :mod:`~tropobound.noise.kalman.example` (the worked GNSS example).
+or a series), :mod:`~tropobound.noise.kalman.example` (the worked GNSS example) and
+:mod:`~tropobound.noise.kalman.strapdown` (the IMU example: one channel's error integrated, aided).
 """
 
 from tropobound.noise.kalman.actual import (
@@ -46,9 +47,12 @@ from tropobound.noise.kalman.riccati import (
     steady_state,
     truth_state_space,
 )
+from tropobound.noise.kalman.strapdown import StrapdownExample, strapdown_example
 
 __all__ = [
     "GNSSExample",
+    "StrapdownExample",
+    "strapdown_example",
     "StateSpace",
     "bound_check",
     "check_coordinates",

@@ -60,7 +60,7 @@ def _tropo_block(model: NoiseModel, dt: float) -> tuple[np.ndarray, np.ndarray, 
     """Return the model's states as the filter's tropospheric block: ``phi``, ``q``, ``P0`` per state, white variance.
 
     A FOGM first (one stable state), optionally a random walk (``phi = 1``;
-    its unknown start gets ``P0 = 1 m**2``).
+    its unknown start gets ``P0 = 1 m**2``); or a random walk alone (RTKLIB's tropospheric state).
     """
     d = model.state_space(dt)
     phi = np.diag(d.F) if d.n else np.zeros(0)
@@ -68,13 +68,13 @@ def _tropo_block(model: NoiseModel, dt: float) -> tuple[np.ndarray, np.ndarray, 
         d.n in (1, 2)
         and np.all(d.H == 1.0)
         and np.array_equal(d.F, np.diag(phi))
-        and phi[0] < 1.0
+        and (phi[0] < 1.0 or d.states == ("random_walk",))
         and (d.n == 1 or d.states[1] == "random_walk")
     )
     if not ok:
         raise ValueError(
-            "the example filters take a tropospheric model of a FOGM, optionally plus a random walk and white "
-            f"noise; got states {d.states}"
+            "the example filters take a tropospheric model of a FOGM, optionally plus a random walk, or a random "
+            f"walk alone, and white noise; got states {d.states}"
         )
     p0 = np.where(phi < 1.0, np.diag(d.P0), 1.0)
     return phi, np.diag(d.Q), p0, float(d.R), tuple(d.states)
@@ -147,7 +147,7 @@ def gnss_example(
     nb = len(base)
     tropo_states = tuple(range(nb, nb + nt))
     check = None
-    if nt > 1:  # the check compares the sum of the tropospheric states with the residual
+    if nt > 1 or phi[0] == 1.0:  # the sum of the tropospheric states against the residual; a walk has no Lyapunov truth
         check = np.zeros((nb + 1, nb + nt))
         check[:nb, :nb] = np.eye(nb)
         check[nb, nb:] = 1.0

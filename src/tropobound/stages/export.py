@@ -1,0 +1,482 @@
+"""Exports: the bound in the form the user's filter reads, still a bound, each Kalman-checked (rules export_*).
+
+- **Troposphere** (``results/{run}model/exports/``): the FOGM as ``(sigma, tau)`` and as discrete ``(phi, q)`` at
+  the data's interval and ``export.dt_s``; the least random walk that bounds the model at every frequency (RTKLIB's
+  ``stats-prntrop``, m/sqrt(s)); the white + random-walk pair of the frontier the worked example's filter predicts
+  least with. Each form's price is that filter's predicted zenith sd after ``bound.filter.mission_s``; each form is
+  checked by the worked example's filters designed with it, against the envelope and every segment
+  (:func:`tropobound.stages.verify.verify_fleet`).
+- **IMU** (``results/imu/exports/``): per sensor kind one white + random-walk pair that bounds every channel of the
+  kind (kalibr's and VINS-Fusion's form), the least drift of the integrated error over ``export.imu_horizon_s``
+  (:func:`tropobound.noise.pairs.tightest_pair`), and the frontier of pairs; each checked, beside the native
+  model, by the strapdown example (:mod:`tropobound.noise.kalman.strapdown`) against the envelope and every
+  recording.
+
+The pairs come from :mod:`tropobound.noise.pairs` (a pair's PSD on or above the model's on all of ``(0, f_N]``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from tropobound import __version__
+from tropobound.config_types import BoundFilterSection, ExportSection
+from tropobound.noise.models import FOGM, NoiseModel, fogm_discrete, model_from_components
+from tropobound.noise.pairs import Pair, dense_grid, dominance, pair_frontier, random_walk_only, tightest_pair
+
+__all__ = [
+    "CONVENTION",
+    "KALIBR_KEYS",
+    "VINS_KEYS",
+    "troposphere_forms",
+    "troposphere_check",
+    "troposphere_record",
+    "rtklib_lines",
+    "imu_pairs",
+    "imu_check",
+    "imu_record",
+    "kalibr_yaml",
+    "vins_yaml",
+    "RATIO_TOLERANCE",
+    "recordings_of",
+    "TroposphereExport",
+    "export_troposphere",
+    "ImuExport",
+    "export_imu",
+]
+
+#: A Kalman check holds when actual <= predicted within this (relative).
+RATIO_TOLERANCE = 1e-9
+
+#: The units convention every export states.
+CONVENTION = (
+    "continuous time, two-sided PSDs: white noise of density n (PSD n^2) and a random walk K (the walk's PSD "
+    "(K / (2 pi f))^2); at sample interval dt the white sequence has sd n / sqrt(dt) and the walk's increments sd "
+    "K sqrt(dt) (kalibr's discretisation)"
+)
+
+#: kalibr's ``imu.yaml`` keys per sensor kind: (noise density, random walk); OpenVINS reads the same.
+KALIBR_KEYS = {
+    "accel": ("accelerometer_noise_density", "accelerometer_random_walk"),
+    "gyro": ("gyroscope_noise_density", "gyroscope_random_walk"),
+}
+
+#: VINS-Fusion's keys per sensor kind.
+VINS_KEYS = {"accel": ("acc_n", "acc_w"), "gyro": ("gyr_n", "gyr_w")}
+
+#: Units of (density, random walk) per kind, SI.
+PAIR_UNITS = {"accel": ("m/s^2/sqrt(Hz)", "m/s^3/sqrt(Hz)"), "gyro": ("rad/s/sqrt(Hz)", "rad/s^2/sqrt(Hz)")}
+
+
+# -- troposphere
+
+
+def _lowest_bin(env: xr.Dataset) -> float:
+    f = env["frequency"].values
+    return float(f[f > 0].min())
+
+
+def troposphere_forms(
+    record: Mapping, env: xr.Dataset, flt: BoundFilterSection
+) -> tuple[dict[str, NoiseModel], pd.DataFrame]:
+    """Return the simpler forms of a fleet model that still bound it: ``random_walk`` and ``white_random_walk``.
+
+    ``record`` is the model record (``model/fleet_model.json``); the pairs bound its model at every frequency of
+    ``(0, f_N]`` (:func:`tropobound.noise.pairs.dominance` on a grid from the envelope's lowest bin). The white +
+    random-walk pair is the frontier's point of least predicted zenith variance of the worked example's filter
+    (``bound.filter``); returns the forms and the frontier with each pair's ``predicted_sd_m``.
+    """
+    from tropobound.noise.kalman import mission_variances
+
+    dt = float(record["sample_interval_s"])
+    model = model_from_components(record["components"])
+    dom = [dominance(model, dense_grid(_lowest_bin(env), dt), dt)]
+    frontier = pair_frontier(dom)
+    pairs = [Pair(float(n), float(k)) for n, k in zip(frontier["density"], frontier["random_walk"])]
+    step = float(flt.interval_s or dt)
+    var = mission_variances([p.model for p in pairs], step, flt.mission_s, flt.sigma_range_m)
+    frontier["predicted_sd_m"] = np.sqrt(var)
+    best = pairs[int(np.argmin(var))]
+    return {"random_walk": random_walk_only(dom).model.components[1], "white_random_walk": best.model}, frontier
+
+
+def _predicted_sd(model: NoiseModel, dt: float, flt: BoundFilterSection) -> float:
+    from tropobound.noise.kalman import mission_variances
+
+    step = float(flt.interval_s or dt)
+    return float(np.sqrt(mission_variances([model], step, flt.mission_s, flt.sigma_range_m)[0]))
+
+
+def troposphere_check(
+    residuals: xr.Dataset,
+    segments: pd.DataFrame,
+    env: xr.Dataset,
+    forms: Mapping[str, NoiseModel],
+    dt: float,
+    threads: int = 1,
+    scheduler: str | None = None,
+) -> tuple[dict[str, dict], pd.DataFrame]:
+    """Return each form's Kalman check: the worked example's filters designed with it.
+
+    Against the envelope and every non-fault segment (:func:`tropobound.stages.verify.verify_fleet`). Per form:
+    worst ratio and where, ``holds`` and the tropospheric part's worst; and the table of each form's worst ratio
+    per filter and output.
+    """
+    from tropobound.stages.verify import verify_fleet
+
+    out, tables = {}, []
+    keys = ("worst_ratio", "where", "holds", "worst_tropo_ratio", "worst_tropo_where")
+    for name, model in forms.items():
+        summary, rec = verify_fleet(residuals, segments, env, model, dt, threads=threads, scheduler=scheduler)
+        out[name] = {k: rec[k] for k in keys}
+        worst = summary.groupby(["filter", "output"], as_index=False)[["ratio", "tropo_ratio"]].max()
+        tables.append(worst.assign(form=name))
+    return out, pd.concat(tables, ignore_index=True)[["form", "filter", "output", "ratio", "tropo_ratio"]]
+
+
+def troposphere_record(
+    record: Mapping,
+    forms: Mapping[str, NoiseModel],
+    checks: Mapping[str, dict],
+    native_check: Mapping,
+    flt: BoundFilterSection,
+    export: ExportSection,
+) -> dict:
+    """Return ``model/exports/troposphere.json``: the FOGM in continuous and discrete form, the forms, their price."""
+    dt = float(record["sample_interval_s"])
+    model = model_from_components(record["components"])
+    intervals = sorted({dt, *export.dt_s})
+    fogm = next((c for c in model.components if isinstance(c, FOGM)), None) if hasattr(model, "components") else model
+    discrete = []
+    if isinstance(fogm, FOGM):
+        discrete = [
+            dict(zip(("dt_s", "phi", "q_m2"), (s, *map(float, fogm_discrete(fogm.sigma, fogm.tau, s)))))
+            for s in intervals
+        ]
+    rw = forms["random_walk"]
+    pair = forms["white_random_walk"].components
+    rows = {
+        "model": {
+            "components": record["components"],
+            "predicted_sd_m": _predicted_sd(model, dt, flt),
+            "kalman_check": {k: native_check[k] for k in ("worst_ratio", "holds", "worst_tropo_ratio")},
+        },
+        "random_walk": {
+            "K_m_per_sqrt_s": float(rw.K),
+            "q_m2_per_s": float(rw.K**2),
+            "rtklib": f"stats-prntrop ={rw.K:.6e}",
+            "predicted_sd_m": _predicted_sd(rw, dt, flt),
+            "kalman_check": checks["random_walk"],
+        },
+        "white_random_walk": {
+            "white_density_m_per_sqrt_hz": float(np.sqrt(pair[0].level)),
+            "white_var_m2_per_sample": float(pair[0].level / dt),
+            "K_m_per_sqrt_s": float(pair[1].K),
+            "predicted_sd_m": _predicted_sd(forms["white_random_walk"], dt, flt),
+            "kalman_check": checks["white_random_walk"],
+        },
+    }
+    return {
+        "convention": CONVENTION,
+        "sample_interval_s": dt,
+        "fogm": {"sigma_m": float(record["sigma_m"]), "tau_s": float(record["tau_s"]), "discrete": discrete},
+        "forms": rows,
+        "price": "predicted zenith tropospheric sd of the worked example's filter (bound.filter) after "
+        f"{flt.mission_s:g} s, m: the model {rows['model']['predicted_sd_m']:.4g}, the random walk "
+        f"{rows['random_walk']['predicted_sd_m']:.4g}, "
+        f"white + random walk {rows['white_random_walk']['predicted_sd_m']:.4g}",
+        "holds": all(c["holds"] for c in checks.values()),
+        "tropobound_version": __version__,
+    }
+
+
+def rtklib_lines(export: Mapping) -> str:
+    """Return the lines of an RTKLIB configuration that carry the random-walk export (``rnx2rtkp -k``, RTKNAVI)."""
+    rw = export["forms"]["random_walk"]
+    return (
+        "# tropobound: the least random walk whose PSD lies on or above the fleet's bound at every frequency\n"
+        f"# (Kalman-checked: worst actual/predicted {rw['kalman_check']['worst_ratio']:.6g}, "
+        f"{'holds' if rw['kalman_check']['holds'] else 'BROKEN'}); m/sqrt(s), process noise q = K^2 dt per step\n"
+        "stats-prntrop      =" + f"{rw['K_m_per_sqrt_s']:.6e}" + "  # (m/sqrt(s)) zenith tropospheric delay\n"
+    )
+
+
+# -- IMU
+
+
+def imu_pairs(record: Mapping, env: xr.Dataset, horizon_s: float) -> dict[str, tuple[Pair, pd.DataFrame]]:
+    """Return per sensor kind the pair that bounds every channel of the kind, and the frontier.
+
+    The pair of least drift of the integrated error (attitude, velocity) over ``horizon_s`` of free inertial
+    navigation, ``n**2 T + K**2 T**3 / 3``, among those whose PSD lies on or above every channel's bound (white +
+    FOGM + random walk + lines, ``imu/model.json``) on all of ``(0, f_N]``. The frontier has each pair's
+    ``drift_sd`` at the horizon.
+    """
+    from tropobound.stages.imu import composite_model
+
+    dt = float(record["sample_interval_s"])
+    f_low = _lowest_bin(env)
+    out = {}
+    for kind in sorted({e["kind"] for e in record["channels"].values()}):
+        doms = [
+            dominance(composite_model(e), dense_grid(f_low, dt, [x["f0_hz"] for x in e.get("lines", [])]), dt)
+            for e in record["channels"].values()
+            if e["kind"] == kind
+        ]
+        pair = tightest_pair(doms, horizon_s, horizon_s**3 / 3.0)
+        frontier = pair_frontier(doms)
+        frontier.insert(0, "kind", kind)
+        frontier["drift_sd"] = np.sqrt(
+            frontier["density"] ** 2 * horizon_s + frontier["random_walk"] ** 2 * horizon_s**3 / 3
+        )
+        out[kind] = (pair, frontier)
+    return out
+
+
+def imu_check(
+    record: Mapping,
+    env: xr.Dataset,
+    pairs: Mapping[str, tuple[Pair, pd.DataFrame]],
+    recordings: Mapping[str, xr.Dataset],
+    fix_s: float,
+) -> pd.DataFrame:
+    """Return the strapdown example's check per channel, design (``native``, ``export``) and source.
+
+    Each channel's filter (:func:`tropobound.noise.kalman.strapdown_example`, aided every sample by a fix of sd
+    ``sqrt(white level x fix_s)``) designed with the channel's bound and with its kind's pair; the actual variance
+    for the envelope as the error's PSD (through the same quadrature as the design's model, so that a PSD under
+    the model gives a ratio under 1) and for every recording's demeaned series. Columns ``channel``, ``design``,
+    ``source``, ``predicted``, ``actual``, ``ratio``.
+    """
+    from tropobound.noise.kalman import strapdown_example
+    from tropobound.stages.imu import composite_model
+
+    dt = float(record["sample_interval_s"])
+    f = env["frequency"].values
+    pos = f > 0
+    rows = []
+    for c, e in record["channels"].items():
+        native = composite_model(e)
+        fix_sd = float(np.sqrt(e["white_level"] * fix_s))
+        for design, model in (("native", native), ("export", pairs[e["kind"]][0].model)):
+            ex = strapdown_example(model, dt, fix_sd)
+            quad = ex.actual_from_psd(f[pos], model.sampled_psd(f[pos], dt))
+            env_actual = ex.actual_from_psd(f[pos], env["envelope"].sel(channel=c).values[pos])
+            rows.append((c, design, "envelope", quad, env_actual))
+            for name, rec in recordings.items():
+                rows.append((c, design, name, ex.predicted, ex.actual_from_series(rec["signal"].sel(channel=c).values)))
+    out = pd.DataFrame(rows, columns=["channel", "design", "source", "predicted", "actual"])
+    out["ratio"] = out["actual"] / out["predicted"]
+    return out
+
+
+def _check_summary(table: pd.DataFrame, design: str) -> dict:
+    t = table[table["design"] == design]
+    w = t.loc[t["ratio"].idxmax()]
+    return {
+        "worst_ratio": float(w["ratio"]),
+        "where": f"{w['channel']}, {w['source']}",
+        "holds": bool(w["ratio"] <= 1.0 + RATIO_TOLERANCE),
+        "n_checks": len(t),
+    }
+
+
+def imu_record(
+    record: Mapping, pairs: Mapping[str, tuple[Pair, pd.DataFrame]], checks: pd.DataFrame, export: ExportSection
+) -> dict:
+    """Return ``imu/exports/imu_noise.json``: per kind the pair with its units and discrete form.
+
+    Per channel the native model's white density and walk beside it; the strapdown check of both.
+    """
+    dt = float(record["sample_interval_s"])
+    T = export.imu_horizon_s
+    kinds = {}
+    for kind, (pair, _) in pairs.items():
+        units = PAIR_UNITS.get(kind, ("u/sqrt(Hz)", "u/s/sqrt(Hz)"))
+        kinds[kind] = {
+            "noise_density": pair.density,
+            "random_walk": pair.random_walk,
+            "units": {"noise_density": units[0], "random_walk": units[1]},
+            "discrete": pair.discrete(dt),
+            "drift_sd_at_horizon": float(np.sqrt(pair.density**2 * T + pair.random_walk**2 * T**3 / 3)),
+            "channels": sorted(c for c, e in record["channels"].items() if e["kind"] == kind),
+        }
+    channels = {
+        c: {
+            "kind": e["kind"],
+            "native_white_density": float(np.sqrt(e["white_level"])),
+            "native_random_walk": float(e["K"]),
+        }
+        for c, e in record["channels"].items()
+    }
+    return {
+        "convention": CONVENTION,
+        "criterion": f"least drift of the integrated error (attitude, velocity) over export.imu_horizon_s = {T:g} s "
+        "of free inertial navigation, n^2 T + K^2 T^3 / 3, among the pairs whose PSD lies on or above every channel's "
+        "bound of the kind at every frequency",
+        "horizon_s": T,
+        "update_rate_hz": 1.0 / dt,
+        "sample_interval_s": dt,
+        "kinds": kinds,
+        "channels": channels,
+        "kalman_check": {
+            "filter": "per channel: theta[k+1] = theta[k] + dt e[k], aided every sample by a fix of theta of sd "
+            f"sqrt(white level x {export.imu_fix_s:g} s); steady state",
+            "export": _check_summary(checks, "export"),
+            "native": _check_summary(checks, "native"),
+        },
+        "holds": _check_summary(checks, "export")["holds"],
+        "tropobound_version": __version__,
+    }
+
+
+def _header(export: Mapping, tool: str) -> list[str]:
+    check = export["kalman_check"]["export"]
+    return [
+        f"# tropobound {export['tropobound_version']}: IMU noise for {tool}, a bound of the recordings' PSD",
+        "# (white + FOGM + random walk + lines, Eq. 26) by one white + random-walk pair per sensor kind.",
+        f"# Convention: {CONVENTION}.",
+        f"# Criterion: {export['criterion']}.",
+        f"# Kalman check (strapdown example, every channel, envelope and every recording): worst actual/predicted "
+        f"{check['worst_ratio']:.6g} at {check['where']}: {'holds' if check['holds'] else 'BROKEN'}.",
+    ]
+
+
+def kalibr_yaml(export: Mapping) -> str:
+    """Return kalibr's ``imu.yaml`` (OpenVINS's ``kalibr_imu_chain.yaml`` takes the same keys under ``imu0``)."""
+    lines = _header(export, "kalibr / OpenVINS")
+    for kind, label in (("accel", "#Accelerometers"), ("gyro", "#Gyroscopes")):
+        if kind not in export["kinds"]:
+            lines.append(f"# no {label[1:].lower()} in the recordings")
+            continue
+        k, (kd, kw) = export["kinds"][kind], KALIBR_KEYS[kind]
+        lines += [
+            label,
+            f"{kd}: {k['noise_density']:.6e}  # [{k['units']['noise_density']}] noise density (continuous-time)",
+            f"{kw}: {k['random_walk']:.6e}  # [{k['units']['random_walk']}] bias random walk",
+        ]
+    lines += ["rostopic: /imu0", f"update_rate: {export['update_rate_hz']:.6g}  # Hz (for the discretisation above)"]
+    return "\n".join(lines) + "\n"
+
+
+def vins_yaml(export: Mapping) -> str:
+    """Return VINS-Fusion's IMU keys, to paste into its configuration (which keeps its ``%YAML:1.0`` header)."""
+    lines = _header(export, "VINS-Fusion")
+    for kind in ("accel", "gyro"):
+        if kind in export["kinds"]:
+            k, (kn, kw) = export["kinds"][kind], VINS_KEYS[kind]
+            lines += [
+                f"{kn}: {k['noise_density']:.6e}  # [{k['units']['noise_density']}] measurement noise density",
+                f"{kw}: {k['random_walk']:.6e}  # [{k['units']['random_walk']}] bias random walk",
+            ]
+    return "\n".join(lines) + "\n"
+
+
+def recordings_of(paths: Sequence[str], imu) -> dict[str, xr.Dataset]:
+    """Read the recordings a model was fitted on (``imu`` the typed ``imu`` settings), by name."""
+    from tropobound.io.imu import read_imu, recording_name
+
+    return {recording_name(p): read_imu(p, imu.variable, imu.channel_units or None, imu.limits) for p in paths}
+
+
+# -- the entry points of the rules and of tropobound.export
+
+
+@dataclass(frozen=True)
+class TroposphereExport:
+    """What :func:`export_troposphere` returns: the record, RTKLIB's lines, the frontier and the checks' table."""
+
+    record: dict
+    rtklib: str
+    frontier: pd.DataFrame
+    checks: pd.DataFrame
+
+    def write(self, folder: str | os.PathLike) -> None:
+        """Write ``troposphere.json`` (validated), ``rtklib.conf``, ``frontier.csv`` and ``kalman_check.csv``."""
+        from tropobound.records import TroposphereExportRecord
+
+        _write(folder, {"troposphere.json": (self.record, TroposphereExportRecord), "rtklib.conf": self.rtklib},
+               {"frontier.csv": self.frontier, "kalman_check.csv": self.checks})  # fmt: skip
+
+
+def _write(folder: str | os.PathLike, texts: Mapping, tables: Mapping[str, pd.DataFrame]) -> None:
+    """Write an export's files: records as validated JSON, texts as they are, tables as CSV."""
+    import json
+
+    from tropobound.io.files import write_text
+    from tropobound.records import checked
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, value in texts.items():
+        text = json.dumps(checked(value[0], value[1]), indent=2) if isinstance(value, tuple) else value
+        write_text(text, out / name)
+    for name, table in tables.items():
+        table.to_csv(out / name, index=False)
+
+
+def export_troposphere(
+    model: Mapping,
+    verify: Mapping,
+    env: xr.Dataset,
+    segments: pd.DataFrame,
+    residuals: xr.Dataset,
+    flt: BoundFilterSection,
+    export: ExportSection,
+    threads: int = 1,
+    scheduler: str | None = None,
+) -> TroposphereExport:
+    """Derive, price and check a fleet model's simpler forms (rule ``export_model``).
+
+    ``model`` is ``model/fleet_model.json``, ``verify`` its Kalman check (``verify/verify.json``), ``residuals`` the
+    validated residuals (m) the segments (``segments.csv``) index.
+    """
+    dt = float(model["sample_interval_s"])
+    forms, frontier = troposphere_forms(model, env, flt)
+    checks, table = troposphere_check(residuals, segments, env, forms, dt, threads, scheduler)
+    record = troposphere_record(model, forms, checks, verify, flt, export)
+    return TroposphereExport(record, rtklib_lines(record), frontier, table)
+
+
+@dataclass(frozen=True)
+class ImuExport:
+    """What :func:`export_imu` returns: the record, kalibr's and VINS-Fusion's files, the frontier, the checks."""
+
+    record: dict
+    kalibr: str
+    vins: str
+    frontier: pd.DataFrame
+    checks: pd.DataFrame
+
+    def write(self, folder: str | os.PathLike) -> None:
+        """Write ``imu_noise.json`` (validated), ``kalibr.yaml``, ``vins_fusion.yaml``, the frontier and the checks."""
+        from tropobound.records import ImuExportRecord
+
+        texts = {
+            "imu_noise.json": (self.record, ImuExportRecord),
+            "kalibr.yaml": self.kalibr,
+            "vins_fusion.yaml": self.vins,
+        }
+        _write(folder, texts, {"frontier.csv": self.frontier, "kalman_check.csv": self.checks})
+
+
+def export_imu(
+    model: Mapping, env: xr.Dataset, recordings: Mapping[str, xr.Dataset], export: ExportSection
+) -> ImuExport:
+    """Derive and check the IMU model's per-kind pairs (rule ``export_imu``).
+
+    ``model`` is ``imu/model.json``, ``env`` ``imu/envelope.nc``, ``recordings`` the recordings it was fitted on
+    (SI units, :func:`recordings_of`).
+    """
+    pairs = imu_pairs(model, env, export.imu_horizon_s)
+    checks = imu_check(model, env, pairs, recordings, export.imu_fix_s)
+    record = imu_record(model, pairs, checks, export)
+    frontier = pd.concat([f for _, f in pairs.values()], ignore_index=True)
+    return ImuExport(record, kalibr_yaml(record), vins_yaml(record), frontier, checks)
