@@ -198,6 +198,50 @@ def test_the_library_call_gives_the_workflows_bound(user_run):
     _assert_same_record(mine, fit)
 
 
+def test_the_runs_exports_bound_hold_reach_the_report_and_print_from_the_command_line(user_run, tmp_path):
+    """The default run's exports (rule export_model): RTKLIB's random walk and the white + random-walk pair bound the
+    model everywhere and hold the Kalman check; the report lists them with their price in predicted sd; and
+    `tropobound export --format rtklib --dt 30 RUN_DIR` prints RTKLIB's line and adds the FOGM's (phi, q) at 30 s."""
+    model = json.loads((user_run / "results/model/fleet_model.json").read_text())
+    assert_exports_bound_and_hold(user_run / "results", model)
+    page = (user_run / "results/report/summary.html").read_text()
+    assert "The bound in the form your filter reads" in page and "random walk (RTKLIB stats-prntrop)" in page
+    assert "predicted zenith sd (cm)" in page
+    d, _ = copy_of_user_run(user_run, tmp_path)
+    cli = [sys.executable, "-m", "tropobound.cli", "export", "--format", "rtklib", "--dt", "45", str(d)]
+    res = subprocess.run(cli, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "stats-prntrop      =" in res.stdout
+    tropo = json.loads((d / "results/model/exports/troposphere.json").read_text())
+    assert 45.0 in [x["dt_s"] for x in tropo["fogm"]["discrete"]]
+    json_out = subprocess.run([*cli[:4], str(d)], capture_output=True, text=True)  # the default format: JSON
+    assert json_out.returncode == 0 and json.loads(json_out.stdout)["troposphere"]["default"]["holds"]
+
+
+def assert_exports_bound_and_hold(prefix: Path, model: dict) -> None:
+    """A run's tropospheric exports: RTKLIB's random walk and the white + random-walk pair lie on or above the
+    model at every frequency of a dense grid reaching far below the data's, and their Kalman checks hold."""
+    from tropobound.noise.models import RandomWalk, model_from_components
+    from tropobound.noise.pairs import Pair
+
+    export = json.loads((prefix / "model/exports/troposphere.json").read_text())
+    dt = model["sample_interval_s"]
+    bound = model_from_components(model["components"])
+    f = np.geomspace(model["frequency_band_hz"][1] * 1e-9, 0.5 / dt, 200_000)
+    rw = export["forms"]["random_walk"]
+    pair = export["forms"]["white_random_walk"]
+    forms = {
+        "rw": RandomWalk(rw["K_m_per_sqrt_s"]),
+        "pair": Pair(pair["white_density_m_per_sqrt_hz"], pair["K_m_per_sqrt_s"]).model,
+    }
+    for name, m in forms.items():
+        assert np.all(m.sampled_psd(f, dt) >= bound.sampled_psd(f, dt)), name
+    assert export["holds"] and rw["kalman_check"]["holds"] and pair["kalman_check"]["holds"]
+    assert rw["predicted_sd_m"] >= export["forms"]["model"]["predicted_sd_m"] * (1 - 1e-9)  # the price: never less
+    conf = (prefix / "model/exports/rtklib.conf").read_text()
+    assert f"stats-prntrop      ={rw['K_m_per_sqrt_s']:.6e}" in conf
+
+
 def _assert_same_record(a, b, where="record"):
     """``a`` and ``b`` hold the same keys, strings, integers and flags, and numbers to 1e-5 (see above)."""
     if isinstance(a, dict):
@@ -516,7 +560,8 @@ ztd:
   gpt2w_grid: dataset:gpt-grids/gpt2_5w.grd
   pressure_range_hpa: {P014: [870, 1000], SA48: [910, 1000]}
 """)
-    models = [f"results/{m}/{f}" for m in ("mops", "gpt2w") for f in ("model/fleet_model.json", "verify/verify.json")]
+    files = ("model/fleet_model.json", "verify/verify.json", "model/exports/troposphere.json")
+    models = [f"results/{m}/{f}" for m in ("mops", "gpt2w") for f in files]
     snakemake(tmp_path, "results/ztd/rejections.csv", *models, "--configfile", str(tmp_path / "real.yaml"))
     rej = pd.read_csv(tmp_path / "results/ztd/rejections.csv")
     assert set(rej["station"]) == {"P014", "SA48"} and "outlier" in set(rej["reason"])
@@ -529,6 +574,7 @@ ztd:
         assert res["residual"].attrs["model"] == m and res["residual"].attrs["units"] == "m"
         assert json.loads((tmp_path / f"results/{m}/verify/verify.json").read_text())["holds"]
         sig[m] = model["sigma_m"]
+        assert_exports_bound_and_hold(tmp_path / f"results/{m}", model)
     assert all(0.02 < s < 0.3 for s in sig.values()), sig  # a few cm, as real residuals are
     checked = {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path)}
     assert {"results/ztd/batches/00000.nc", "results/residuals/mops/00000.nc", "results/gpt2w/envelope.nc"} <= checked
@@ -814,6 +860,11 @@ def test_imu_target_on_the_synthetic_default(user_run, tmp_path):
     for rec in (mine, model):  # what the recordings were: the library's names, the workflow's files
         rec["provenance"].pop("inputs")
     _assert_same_record(mine, model)
+    assert_imu_exports(run)
+    cli = [sys.executable, "-m", "tropobound.cli", "export", "--format", "kalibr", str(run)]
+    res = subprocess.run(cli, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert yaml.safe_load(res.stdout) == yaml.safe_load((run / "results/imu/exports/kalibr.yaml").read_text())
     assert set(model["channels"]) == {f"{k}_{a}" for k in ("gyro", "accel") for a in "xyz"}
     env = xr.open_dataset(run / "results/imu/envelope.nc")
     assert np.all(env["bound"].values >= env["envelope"].values)
@@ -864,6 +915,28 @@ def test_adis16405_recordings_end_to_end(tmp_path):
         assert e["datasheet_below_envelope_fraction"] > 0, c  # the datasheet is an average model, not a bound
     gx = model["channels"]["Gyro. X"]["datasheet_units"]["arw_deg_per_sqrt_h"]
     assert 2.0 < gx < 4.0  # the recordings' ARW is 2.3 to 2.8 deg/sqrt(h) (SOURCE.md); the bound is above
+    assert_imu_exports(tmp_path)
+
+
+def assert_imu_exports(run: Path) -> None:
+    """`snakemake imu`'s exports: kalibr.yaml and vins_fusion.yaml load as YAML with the tools' keys; each kind's
+    pair lies on or above every channel's bound at every frequency; the strapdown check holds on the envelope and
+    every recording."""
+    from test_export import assert_pairs_bound_the_channels
+
+    from tropobound.stages.export import KALIBR_KEYS, VINS_KEYS
+
+    out = run / "results/imu/exports"
+    kalibr = yaml.safe_load((out / "kalibr.yaml").read_text())
+    vins = yaml.safe_load((out / "vins_fusion.yaml").read_text())
+    assert {k for p in KALIBR_KEYS.values() for k in p} <= set(kalibr)
+    assert set(vins) == {k for p in VINS_KEYS.values() for k in p}
+    record = json.loads((out / "imu_noise.json").read_text())
+    model = json.loads((run / "results/imu/model.json").read_text())
+    assert_pairs_bound_the_channels(model, xr.load_dataset(run / "results/imu/envelope.nc"), record)
+    checks = pd.read_csv(out / "kalman_check.csv")
+    assert record["holds"] and (checks.loc[checks["design"] == "export", "ratio"] <= 1 + 1e-9).all()
+    assert set(checks["source"]) - {"envelope"} == set(model["recordings"])
 
 
 def test_readme_report_command_as_written(tmp_path):

@@ -50,6 +50,7 @@ from tropobound.report.tables import (
     conservatism_table,
     coverage_statement,
     criteria_table,
+    exports_table,
     faults_table,
     groups_table,
     held_out_table,
@@ -511,10 +512,21 @@ def _run_tables(run: RunSummary) -> list[tuple[str, pd.DataFrame]]:
         if run.comparison is not None
         else []
     )
+    exports = (
+        [
+            (
+                "The bound in the form your filter reads (model/exports/): each form still a bound",
+                exports_table(run.exports),
+            )
+        ]
+        if run.exports
+        else []
+    )
     return [
         ("The model", model_table(run)),
         ("The Kalman check", verify_table(run)),
         *comparison,
+        *exports,
         *coverage,
         ("Segments per category", classification_table(run)),
         ("Faults (excluded from the model)", faults_table(run)),

@@ -63,6 +63,7 @@ class RunSummary:
     bias: pd.DataFrame | None = None  # verify/bias.csv: per station, the bias bounds (noise.bias)
     frontier: pd.DataFrame | None = None  # model/frontier.csv: the tightest bound per tau
     groups: list | None = None  # model/groups.json: the bounds per group (bound.groups), the global row first
+    exports: dict | None = None  # model/exports/troposphere.json: the forms a GNSS engine reads (stages.export)
 
 
 def load_run(
@@ -145,7 +146,12 @@ def load_summary(name: str, prefix: str | Path, figdir: str | Path, groups: bool
         bias=read_table(p / "verify" / "bias.csv"),
         frontier=pd.read_csv(p / "model" / "frontier.csv"),
         groups=json.loads((p / "model" / "groups.json").read_text()) if groups else None,
+        exports=_json_if(p / "model" / "exports" / "troposphere.json"),
     )
+
+
+def _json_if(path: Path) -> dict | None:
+    return json.loads(path.read_text()) if path.exists() else None
 
 
 @dataclass

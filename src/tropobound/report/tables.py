@@ -19,6 +19,7 @@ __all__ = [
     "faults_table",
     "verify_table",
     "comparison_table",
+    "exports_table",
     "held_out_table",
     "coverage_statement",
     "conservatism_table",
@@ -222,6 +223,41 @@ def comparison_table(run: RunSummary) -> pd.DataFrame:
         out[f"{label}: predicted sd (cm)"] = [f"{100 * g.loc[k, 'predicted_sd_m']:.3f}" for k in keys]
         out[f"{label}: envelope / predicted"] = [f"{g.loc[k, 'ratio']:.4f}" for k in keys]
     return out
+
+
+#: The exports' names in words.
+EXPORT_NAMES = {
+    "model": "the bound itself",
+    "random_walk": "random walk (RTKLIB stats-prntrop)",
+    "white_random_walk": "white + random walk",
+}
+
+
+def exports_table(exports: dict) -> pd.DataFrame:
+    """One row per export of ``model/exports/troposphere.json``: its parameters, its price and its Kalman check."""
+
+    def params(name: str, f: dict) -> str:
+        if name == "random_walk":
+            return f"K = {f['K_m_per_sqrt_s']:.4g} m/sqrt(s)"
+        if name == "white_random_walk":
+            return f"white {f['white_density_m_per_sqrt_hz']:.4g} m/sqrt(Hz), K = {f['K_m_per_sqrt_s']:.4g} m/sqrt(s)"
+        fogm = exports["fogm"]
+        return f"FOGM sigma {100 * fogm['sigma_m']:.2f} cm, tau {fogm['tau_s'] / 3600:.2f} h"
+
+    base = exports["forms"]["model"]["predicted_sd_m"]
+    return pd.DataFrame(
+        [
+            {
+                "form": EXPORT_NAMES.get(name, name),
+                "parameters": params(name, f),
+                "predicted zenith sd (cm)": f"{100 * f['predicted_sd_m']:.3f}",
+                "price (sd / the bound's)": f"{f['predicted_sd_m'] / base:.3f}",
+                "Kalman check": ("holds" if f["kalman_check"]["holds"] else "BROKEN")
+                + f" ({f['kalman_check']['worst_tropo_ratio']:.3f} tropospheric)",
+            }
+            for name, f in exports["forms"].items()
+        ]
+    )
 
 
 def held_out_table(units: list[dict]) -> pd.DataFrame:

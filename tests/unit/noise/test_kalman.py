@@ -293,9 +293,10 @@ def test_fogm_white_design_carries_white_in_r():
     w = FW.components[0].variance(DT)
     assert ex.white_var == w
     np.testing.assert_allclose(ex.design.R - ex.R_rest, w * ex.mapping @ ex.mapping.T, rtol=1e-12)
-    for refused in (SumModel((FOGM(0.05, 3600.0), FOGM(0.05, 7200.0))), RandomWalk(1e-5)):
-        with pytest.raises(ValueError, match="a FOGM, optionally plus a random walk"):
-            gnss_example(refused, DT)
+    with pytest.raises(ValueError, match="a FOGM, optionally plus a random walk, or a random walk alone"):
+        gnss_example(SumModel((FOGM(0.05, 3600.0), FOGM(0.05, 7200.0))), DT)
+    walk = gnss_example(RandomWalk(1e-5), DT)  # RTKLIB's tropospheric state: compared in check coordinates
+    assert walk.check is not None and walk.design.F[walk.tropo_index, walk.tropo_index] == 1.0
 
 
 @pytest.mark.parametrize("model", [FOGM(0.09, 20 * 3600.0), FW])
