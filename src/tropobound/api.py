@@ -314,11 +314,10 @@ def _export_run(prefix: Path, run_dir: Path, dt: float | None, write: bool):
 
     from tropobound.io.files import read_table
     from tropobound.io.residuals import open_validated
-    from tropobound.records import ModelRecord, VerifyRecord
+    from tropobound.records import ModelRecord
     from tropobound.stages.export import export_troposphere
 
-    model = _read_record(prefix / "model" / "fleet_model.json", ModelRecord)
-    verify = _read_record(prefix / "verify" / "verify.json", VerifyRecord)
+    model = _read_record(prefix / "model" / "fit.json", ModelRecord)
     config = model["provenance"]["config"]
     export = section("export", {"dt_s": [dt]} if dt else {})
     validation = json.loads((prefix / "data" / "validation.json").read_text())
@@ -328,7 +327,7 @@ def _export_run(prefix: Path, run_dir: Path, dt: float | None, write: bool):
         residuals = ds.load()
     env = xr.load_dataset(prefix / "envelope.nc", engine="netcdf4")
     flt = section("bound.filter", config["bound"].get("filter"))
-    res = export_troposphere(model, verify, env, read_table(prefix / "segments.csv"), residuals, flt, export)
+    res = export_troposphere(model, env, read_table(prefix / "segments.csv"), residuals, flt, export)
     if write:
         res.write(prefix / "model" / "exports")
     return res
@@ -370,11 +369,11 @@ def export(run_dir: str | os.PathLike = ".", *, dt: float | None = None, imu: bo
         No model record in ``run_dir``, or one that is not a tropobound record (named with the file).
     """
     results = Path(run_dir) / "results"
-    prefixes = [p.parent.parent for p in sorted(results.glob("*model/fleet_model.json"))]
-    prefixes += [p.parent.parent for p in sorted(results.glob("*/model/fleet_model.json"))]
+    prefixes = [p.parent.parent for p in sorted(results.glob("*model/fit.json"))]
+    prefixes += [p.parent.parent for p in sorted(results.glob("*/model/fit.json"))]
     has_imu = (results / "imu" / "model.json").exists()
     if not prefixes and not (imu or has_imu):
-        raise InputError(results / "model" / "fleet_model.json", "no model record: run the workflow here first")
+        raise InputError(results / "model" / "fit.json", "no model record: run the workflow here first")
     tropo = {("" if p == results else p.name): _export_run(p, Path(run_dir), dt, write) for p in prefixes}
     do_imu = has_imu if imu is None else imu
     return {"troposphere": tropo, "imu": _export_imu(results, Path(run_dir), write) if do_imu else None}

@@ -199,7 +199,7 @@ def export(args: list[str]) -> int:
         if imu and res["imu"] is None:
             raise InputError(Path(opts.run_dir) / "results/imu/model.json", "no IMU model: run `snakemake imu` first")
         if opts.format == "rtklib" and not res["troposphere"]:
-            raise InputError(Path(opts.run_dir) / "results/model/fleet_model.json", "no tropospheric model here")
+            raise InputError(Path(opts.run_dir) / "results/model/fit.json", "no tropospheric model here")
     except InputError as exc:
         print(f"tropobound export: {exc}", file=sys.stderr)
         return 1

@@ -209,7 +209,9 @@ class TroposphereForm(_Record):
     predicted_sd_m: float = Field(
         ge=0, description="the worked example filter's predicted zenith sd after the mission, m"
     )
-    kalman_check: KalmanCheck = Field(description="the worked example's filters designed with this form")
+    kalman_check: KalmanCheck | None = Field(
+        description="the worked example's filters designed with this form (the model's own: verify/verify.json)"
+    )
 
 
 class TroposphereExportRecord(_Record):

@@ -238,6 +238,7 @@ def assert_exports_bound_and_hold(prefix: Path, model: dict) -> None:
         assert np.all(m.sampled_psd(f, dt) >= bound.sampled_psd(f, dt)), name
     assert export["holds"] and rw["kalman_check"]["holds"] and pair["kalman_check"]["holds"]
     assert rw["predicted_sd_m"] >= export["forms"]["model"]["predicted_sd_m"] * (1 - 1e-9)  # the price: never less
+    assert export["forms"]["model"]["kalman_check"] is None  # the bound's own: verify/verify.json
     conf = (prefix / "model/exports/rtklib.conf").read_text()
     assert f"stats-prntrop      ={rw['K_m_per_sqrt_s']:.6e}" in conf
 

@@ -5,8 +5,7 @@
 
 rule export_model:
     input:
-        model="results/{run}model/fleet_model.json",
-        verify="results/{run}verify/verify.json",
+        model="results/{run}model/fit.json",  # beside the model's own Kalman check, not after it
         envelope="results/{run}envelope.nc",
         segments="results/{run}segments.csv",
         store=PLAN.residual_store,

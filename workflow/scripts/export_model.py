@@ -16,14 +16,12 @@ from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     model = json.loads(open(snakemake.input.model).read())
-    verify = json.loads(open(snakemake.input.verify).read())
     env = xr.load_dataset(snakemake.input.envelope, engine="netcdf4")
     segments = read_table(snakemake.input.segments)
     with open_validated(snakemake.input.store, snakemake.params.variable) as ds:
         residuals = ds.load()
     res = export_troposphere(
         model,
-        verify,
         env,
         segments,
         residuals,
@@ -35,10 +33,10 @@ with logged(snakemake.log[0]) as log:
     res.write(Path(snakemake.output.record).parent)  # the rule's outputs: the export's files there
     log.info("%s", res.record["price"])
     for name, form in res.record["forms"].items():
-        c = form["kalman_check"]
-        log.info(
-            "%s: Kalman check worst actual/predicted %.12g (%s)",
-            name,
-            c["worst_ratio"],
-            "HOLDS" if c["holds"] else "BROKEN",
-        )
+        if c := form["kalman_check"]:  # the model's own is rule verify's
+            log.info(
+                "%s: Kalman check worst actual/predicted %.12g (%s)",
+                name,
+                c["worst_ratio"],
+                "HOLDS" if c["holds"] else "BROKEN",
+            )

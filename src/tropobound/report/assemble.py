@@ -516,7 +516,7 @@ def _run_tables(run: RunSummary) -> list[tuple[str, pd.DataFrame]]:
         [
             (
                 "The bound in the form your filter reads (model/exports/): each form still a bound",
-                exports_table(run.exports),
+                exports_table(run.exports, run.verify),
             )
         ]
         if run.exports

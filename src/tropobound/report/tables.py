@@ -233,8 +233,11 @@ EXPORT_NAMES = {
 }
 
 
-def exports_table(exports: dict) -> pd.DataFrame:
-    """One row per export of ``model/exports/troposphere.json``: its parameters, its price and its Kalman check."""
+def exports_table(exports: dict, verify: dict) -> pd.DataFrame:
+    """One row per export of ``model/exports/troposphere.json``: its parameters, its price and its Kalman check.
+
+    The bound's own check is ``verify`` (``verify/verify.json``).
+    """
 
     def params(name: str, f: dict) -> str:
         if name == "random_walk":
@@ -252,8 +255,8 @@ def exports_table(exports: dict) -> pd.DataFrame:
                 "parameters": params(name, f),
                 "predicted zenith sd (cm)": f"{100 * f['predicted_sd_m']:.3f}",
                 "price (sd / the bound's)": f"{f['predicted_sd_m'] / base:.3f}",
-                "Kalman check": ("holds" if f["kalman_check"]["holds"] else "BROKEN")
-                + f" ({f['kalman_check']['worst_tropo_ratio']:.3f} tropospheric)",
+                "Kalman check": ("holds" if (f["kalman_check"] or verify)["holds"] else "BROKEN")
+                + f" ({(f['kalman_check'] or verify)['worst_tropo_ratio']:.3f} tropospheric)",
             }
             for name, f in exports["forms"].items()
         ]

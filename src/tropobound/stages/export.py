@@ -88,7 +88,7 @@ def troposphere_forms(
 ) -> tuple[dict[str, NoiseModel], pd.DataFrame]:
     """Return the simpler forms of a fleet model that still bound it: ``random_walk`` and ``white_random_walk``.
 
-    ``record`` is the model record (``model/fleet_model.json``); the pairs bound its model at every frequency of
+    ``record`` is the model record (``model/fit.json``); the pairs bound its model at every frequency of
     ``(0, f_N]`` (:func:`tropobound.noise.pairs.dominance` on a grid from the envelope's lowest bin). The white +
     random-walk pair is the frontier's point of least predicted zenith variance of the worked example's filter
     (``bound.filter``); returns the forms and the frontier with each pair's ``predicted_sd_m``.
@@ -145,7 +145,6 @@ def troposphere_record(
     record: Mapping,
     forms: Mapping[str, NoiseModel],
     checks: Mapping[str, dict],
-    native_check: Mapping,
     flt: BoundFilterSection,
     export: ExportSection,
 ) -> dict:
@@ -166,7 +165,7 @@ def troposphere_record(
         "model": {
             "components": record["components"],
             "predicted_sd_m": _predicted_sd(model, dt, flt),
-            "kalman_check": {k: native_check[k] for k in ("worst_ratio", "holds", "worst_tropo_ratio")},
+            "kalman_check": None,  # the model's own: verify/verify.json
         },
         "random_walk": {
             "K_m_per_sqrt_s": float(rw.K),
@@ -424,7 +423,6 @@ def _write(folder: str | os.PathLike, texts: Mapping, tables: Mapping[str, pd.Da
 
 def export_troposphere(
     model: Mapping,
-    verify: Mapping,
     env: xr.Dataset,
     segments: pd.DataFrame,
     residuals: xr.Dataset,
@@ -435,13 +433,13 @@ def export_troposphere(
 ) -> TroposphereExport:
     """Derive, price and check a fleet model's simpler forms (rule ``export_model``).
 
-    ``model`` is ``model/fleet_model.json``, ``verify`` its Kalman check (``verify/verify.json``), ``residuals`` the
-    validated residuals (m) the segments (``segments.csv``) index.
+    ``model`` is the model record (``model/fit.json``: the exports are checked beside the model's own check, rule
+    ``verify``), ``residuals`` the validated residuals (m) the segments (``segments.csv``) index.
     """
     dt = float(model["sample_interval_s"])
     forms, frontier = troposphere_forms(model, env, flt)
     checks, table = troposphere_check(residuals, segments, env, forms, dt, threads, scheduler)
-    record = troposphere_record(model, forms, checks, verify, flt, export)
+    record = troposphere_record(model, forms, checks, flt, export)
     return TroposphereExport(record, rtklib_lines(record), frontier, table)
 
 

@@ -107,9 +107,9 @@ def test_a_missing_or_malformed_model_is_a_clear_error(tmp_path):
     with pytest.raises(InputError, match="no model record"):
         tropobound.export(tmp_path)
     (tmp_path / "results/model").mkdir(parents=True)
-    (tmp_path / "results/model/fleet_model.json").write_text(json.dumps({"model": "fogm"}))
-    with pytest.raises(InputError, match=r"fleet_model.json: not a ModelRecord"):
+    (tmp_path / "results/model/fit.json").write_text(json.dumps({"model": "fogm"}))
+    with pytest.raises(InputError, match=r"fit.json: not a ModelRecord"):
         tropobound.export(tmp_path)
-    (tmp_path / "results/model/fleet_model.json").write_text("{not json")
+    (tmp_path / "results/model/fit.json").write_text("{not json")
     assert main(["export", "--format", "rtklib", str(tmp_path)]) == 1
     assert main(["export", "--format", "kalibr", str(tmp_path)]) == 1  # no IMU model
