@@ -29,9 +29,8 @@ import xarray as xr
 from tropobound.config import settings as _settings
 from tropobound.config_types import Settings, section
 from tropobound.errors import InputError
-from tropobound.io.residuals import Plausibility, validate_residuals
+from tropobound.io.residuals import validate_residuals
 from tropobound.noise.models import NoiseModel
-from tropobound.spectral.psd import max_lag_samples
 from tropobound.stages.coverage import Calibration, held_out_envelopes
 from tropobound.stages.fit import IN_MEMORY, FleetFit, fleet_envelope
 from tropobound.stages.fleet import fit_fleet
@@ -161,16 +160,7 @@ def fleet_spectra(dataset: xr.Dataset, cfg: Settings, *, threads: int = 1) -> tu
     with the settings ``cfg``. Returns the validated dataset (m) and the stations' spectra.
     """
     params = SpectralParams.from_settings(cfg)
-    validation = cfg.validation
-    ds = validate_residuals(
-        dataset,
-        IN_MEMORY,
-        "residual",
-        min_valid=lambda d: params.min_valid(d, validation.min_valid_factor),
-        max_lag=lambda d: max_lag_samples(params.T2, d),
-        plausibility=Plausibility.from_config(validation),
-        bias_window=lambda d: round(params.T1 / d),
-    )
+    ds = validate_residuals(dataset, IN_MEMORY, "residual", **params.contract_limits(cfg.validation))
     return ds, batch_spectra(ds, params, threads=threads, scheduler="threads")
 
 

@@ -11,8 +11,7 @@ import os
 from tropobound.config import check_window
 from tropobound.config_types import section
 from tropobound.io.files import write_text
-from tropobound.io.residuals import Plausibility, source_label, validate_source
-from tropobound.spectral.psd import max_lag_samples
+from tropobound.io.residuals import source_label, validate_source
 from tropobound.stages.parallel import THREADS, fan_out
 from tropobound.stages.runlog import logged
 from tropobound.stages.spectra import SpectralParams
@@ -42,10 +41,7 @@ with logged(snakemake.log[0]) as log:
         source,
         snakemake.output.get("validated_copy"),
         snakemake.params.variable,
-        min_valid=lambda dt: params.min_valid(dt, validation.min_valid_factor),
-        max_lag=lambda dt: max_lag_samples(params.T2, dt),
-        bias_window=lambda dt: round(params.T1 / dt),
-        plausibility=Plausibility.from_config(validation),
+        **params.contract_limits(validation),
         chunk_stations=snakemake.params.chunk_stations,
         # known here first for runs from measured delays (user files are checked while the DAG is built)
         check_interval=lambda dt: check_window(params.T1, params.T2, dt),

@@ -19,7 +19,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.config_types import Settings
+from tropobound.config_types import Settings, ValidationSection
 from tropobound.noise.bias import window_mean_max
 from tropobound.segmentation.classify import ClassifyParams
 from tropobound.segmentation.segment import (
@@ -75,6 +75,23 @@ class SpectralParams:
     def min_valid(self, dt: float, factor: float) -> int:
         """Fewest valid samples a station needs: ``factor`` times the lag range ``T2``."""
         return int(np.ceil(factor * max_lag_samples(self.T2, dt)))
+
+    def contract_limits(self, validation: ValidationSection) -> dict:
+        """Return the data contract's limits for this window, as the validation functions take them.
+
+        :func:`tropobound.io.residuals.validate_residuals` and ``validate_source`` (the library and rule
+        ``validate_residuals``): the fewest valid samples (``validation.min_valid_factor`` times ``T2``), the ACF's
+        lag range, the bias window ``T1`` in samples (each a function of the sample interval, s) and the
+        plausibility limits.
+        """
+        from tropobound.io.residuals import Plausibility
+
+        return {
+            "min_valid": lambda dt: self.min_valid(dt, validation.min_valid_factor),
+            "max_lag": lambda dt: max_lag_samples(self.T2, dt),
+            "bias_window": lambda dt: round(self.T1 / dt),
+            "plausibility": Plausibility.from_config(validation),
+        }
 
 
 #: Segments per vectorised Eq. 13 call: about 4 MB each of padded FFT work per year of 5-min data, so
