@@ -966,6 +966,7 @@ def test_readme_report_command_as_written(tmp_path):
     assert len(truth["stations"]) == 5
     model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
     assert model["provenance"]["input"] == "resources/default_fleet.nc" and model["n_stations"] == 5
+    assert_exports_bound_and_hold(tmp_path / "results", model)  # the embedded default's RTKLIB and pair forms
     assert "resources/default_fleet.nc" in {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path)}
     # Snakemake's report: the workflow described, each figure labelled by what it shows and its stations
     page = (tmp_path / "results/report/report.html").read_text()

@@ -71,6 +71,25 @@ def test_imu_exports_of_the_synthetic_default_bound_load_and_hold(synthetic_imu)
     assert set(res.frontier["kind"]) == {"gyro", "accel"} and (res.frontier["drift_sd"] > 0).all()
 
 
+def test_noise_drawn_from_the_exported_pair_as_kalibr_would_has_the_stated_psd(synthetic_imu):
+    """The exported gyro pair at the recordings' 125 Hz, drawn as kalibr discretises it (white sd n / sqrt(dt),
+    walk steps of sd K sqrt(dt)): its Welch PSD (two-sided) is the level the file states, n^2 + K^2 g(f)."""
+    from scipy.signal import welch
+
+    from tropobound.noise.pairs import Pair
+
+    b, recs = synthetic_imu
+    k = export_imu(b.record, b.envelope, recs, section("export")).record["kinds"]["gyro"]
+    dt = 1.0 / 125.0
+    rng = np.random.default_rng(11)
+    n = 2**20
+    x = rng.normal(0, k["discrete"]["white_sd"], n) + np.cumsum(rng.normal(0, k["discrete"]["random_walk_sd"], n))
+    f, one_sided = welch(x, fs=1 / dt, nperseg=4096, detrend="linear")
+    keep = (f > 1.0) & (f < 0.45 / dt)
+    ratio = one_sided[keep] / 2 / Pair(k["noise_density"], k["random_walk"]).model.sampled_psd(f[keep], dt)
+    assert abs(np.median(ratio) - 1) < 0.03 and np.all(np.abs(ratio - 1) < 0.2)
+
+
 def test_a_pair_below_the_bound_breaks_the_strapdown_check(synthetic_imu):
     """Not vacuous: halving the exported white density leaves the recordings' own noise unbounded somewhere."""
     from tropobound.noise.kalman import strapdown_example
