@@ -309,15 +309,17 @@ def _export_run(prefix: Path, run_dir: Path, dt: float | None, write: bool):
 
     model = _read_record(prefix / "model" / "fit.json", ModelRecord)
     config = model["provenance"]["config"]
-    export = section("export", {"dt_s": [dt]} if dt else {})
+    export = section("export")
+    if dt:  # beside the intervals export.dt_s names
+        export = section("export", {"dt_s": [*export.dt_s, dt]})
     validation = json.loads((prefix / "data" / "validation.json").read_text())
     store = validation["copy"] or validation["store"]
     variable = "residual" if validation["copy"] else validation["variable"]
-    with open_validated(Path(run_dir) / store if not Path(store).is_absolute() else store, variable) as ds:
-        residuals = ds.load()
     env = xr.load_dataset(prefix / "envelope.nc", engine="netcdf4")
-    flt = section("bound.filter", config["bound"].get("filter"))
-    res = export_troposphere(model, env, read_table(prefix / "segments.csv"), residuals, flt, export)
+    flt = section("bound.filter", config["bound"]["filter"])
+    segments = read_table(prefix / "segments.csv")
+    with open_validated(Path(run_dir) / store, variable) as residuals:  # an absolute store stays itself
+        res = export_troposphere(model, env, segments, residuals, flt, export)
     if write:
         res.write(prefix / "model" / "exports")
     return res

@@ -21,10 +21,10 @@ import xarray as xr
 from tropobound.config import settings as _settings
 from tropobound.config_types import ImuSection, section
 from tropobound.errors import InputError
-from tropobound.io.imu import read_imu, recording_dataset, uniform_times, validate_recording
+from tropobound.io.imu import recording_dataset, uniform_times, validate_recording
 from tropobound.noise.bound import CompositeFit
 from tropobound.noise.models import NoiseModel
-from tropobound.stages.imu import fit_imu, recording_spectra
+from tropobound.stages.imu import fit_imu, read_recording, recording_spectra
 
 __all__ = ["ImuBound", "fit"]
 
@@ -69,7 +69,7 @@ def _recording(
 ) -> xr.Dataset:
     limits = imu.limits
     if isinstance(item, str | os.PathLike):
-        return read_imu(item, imu.variable, imu.channel_units or None, limits)
+        return read_recording(item, imu)
     if isinstance(item, xr.Dataset):
         return validate_recording(item, limits=limits)
     x = np.asarray(item, dtype=float)

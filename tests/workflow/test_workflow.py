@@ -213,7 +213,7 @@ def test_the_runs_exports_bound_hold_reach_the_report_and_print_from_the_command
     assert res.returncode == 0, res.stderr[-2000:]
     assert "stats-prntrop      =" in res.stdout
     tropo = json.loads((d / "results/model/exports/troposphere.json").read_text())
-    assert 45.0 in [x["dt_s"] for x in tropo["fogm"]["discrete"]]
+    assert {1.0, 30.0, 45.0, model["sample_interval_s"]} == {x["dt_s"] for x in tropo["fogm"]["discrete"]}  # 45 added
     json_out = subprocess.run([*cli[:4], str(d)], capture_output=True, text=True)  # the default format: JSON
     assert json_out.returncode == 0 and json.loads(json_out.stdout)["troposphere"]["default"]["holds"]
 

@@ -18,18 +18,17 @@ with logged(snakemake.log[0]) as log:
     model = json.loads(open(snakemake.input.model).read())
     env = xr.load_dataset(snakemake.input.envelope, engine="netcdf4")
     segments = read_table(snakemake.input.segments)
-    with open_validated(snakemake.input.store, snakemake.params.variable) as ds:
-        residuals = ds.load()
-    res = export_troposphere(
-        model,
-        env,
-        segments,
-        residuals,
-        section("bound.filter", snakemake.params.filter),
-        section("export", snakemake.params.export),
-        threads=snakemake.threads,
-        scheduler=snakemake.resources.dask_scheduler,
-    )
+    with open_validated(snakemake.input.store, snakemake.params.variable) as residuals:  # read a chunk at a time
+        res = export_troposphere(
+            model,
+            env,
+            segments,
+            residuals,
+            section("bound.filter", snakemake.params.filter),
+            section("export", snakemake.params.export),
+            threads=snakemake.threads,
+            scheduler=snakemake.resources.dask_scheduler,
+        )
     res.write(Path(snakemake.output.record).parent)  # the rule's outputs: the export's files there
     log.info("%s", res.record["price"])
     for name, form in res.record["forms"].items():

@@ -2,13 +2,12 @@
 
 from tropobound.config_types import section
 from tropobound.io.files import write_netcdf
-from tropobound.io.imu import read_imu
-from tropobound.stages.imu import recording_spectra
+from tropobound.stages.imu import read_recording, recording_spectra
 from tropobound.stages.runlog import logged
 
 with logged(snakemake.log[0]) as log:
     imu = section("imu", snakemake.params.imu)
-    rec = read_imu(snakemake.input[0], imu.variable, imu.channel_units or None, imu.limits)
+    rec = read_recording(snakemake.input[0], imu)
     rec.attrs["recording"] = snakemake.wildcards.recording
     out = recording_spectra(rec, imu, threads=snakemake.threads)
     write_netcdf(out, snakemake.output[0])

@@ -31,6 +31,7 @@ __all__ = [
     "model_components",
     "model_from_components",
     "scaled",
+    "without_null_parts",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -391,6 +392,17 @@ def model_from_components(records: list[dict]) -> NoiseModel:
     if not comps:
         raise ValueError("a noise model needs at least one component")
     return comps[0] if len(comps) == 1 else SumModel(tuple(comps))
+
+
+def without_null_parts(model: NoiseModel) -> NoiseModel:
+    """Return the model less its components of no power (a FOGM of sigma 0, a walk of K 0, a white level 0).
+
+    The same PSD; a filter designed with it carries no state that nothing drives. A model of no power at all is
+    returned as it is.
+    """
+    comps = model_components(model)
+    parts = [c for c in comps if any(v != 0.0 for k, v in c.items() if k in ("sigma", "K", "level"))]
+    return model_from_components(parts or comps)
 
 
 def scaled(model: NoiseModel, db: float) -> NoiseModel:

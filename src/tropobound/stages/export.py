@@ -17,6 +17,7 @@ The pairs come from :mod:`tropobound.noise.pairs` (a pair's PSD on or above the 
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -28,8 +29,17 @@ import xarray as xr
 
 from tropobound import __version__
 from tropobound.config_types import BoundFilterSection, ExportSection
-from tropobound.noise.models import FOGM, NoiseModel, fogm_discrete, model_from_components
+from tropobound.noise.models import (
+    FOGM,
+    NoiseModel,
+    RandomWalk,
+    fogm_discrete,
+    model_components,
+    model_from_components,
+    without_null_parts,
+)
 from tropobound.noise.pairs import Pair, dense_grid, dominance, pair_frontier, random_walk_only, tightest_pair
+from tropobound.stages.fit import filter_mission_variances
 
 __all__ = [
     "CONVENTION",
@@ -93,25 +103,39 @@ def troposphere_forms(
     random-walk pair is the frontier's point of least predicted zenith variance of the worked example's filter
     (``bound.filter``); returns the forms and the frontier with each pair's ``predicted_sd_m``.
     """
-    from tropobound.noise.kalman import mission_variances
-
     dt = float(record["sample_interval_s"])
     model = model_from_components(record["components"])
     dom = [dominance(model, dense_grid(_lowest_bin(env), dt), dt)]
     frontier = pair_frontier(dom)
     pairs = [Pair(float(n), float(k)) for n, k in zip(frontier["density"], frontier["random_walk"])]
-    step = float(flt.interval_s or dt)
-    var = mission_variances([p.model for p in pairs], step, flt.mission_s, flt.sigma_range_m)
+    var = filter_mission_variances([p.model for p in pairs], dt, flt)
     frontier["predicted_sd_m"] = np.sqrt(var)
     best = pairs[int(np.argmin(var))]
-    return {"random_walk": random_walk_only(dom).model.components[1], "white_random_walk": best.model}, frontier
+    return {"random_walk": RandomWalk(random_walk_only(dom).random_walk), "white_random_walk": best.model}, frontier
 
 
 def _predicted_sd(model: NoiseModel, dt: float, flt: BoundFilterSection) -> float:
-    from tropobound.noise.kalman import mission_variances
+    return float(np.sqrt(filter_mission_variances([model], dt, flt)[0]))
 
-    step = float(flt.interval_s or dt)
-    return float(np.sqrt(mission_variances([model], step, flt.mission_s, flt.sigma_range_m)[0]))
+
+#: Stations a tropospheric export check holds in memory at a time (rule ``verify_batch``'s order of size).
+CHECK_STATIONS = 256
+
+
+def _segment_rows(
+    residuals: xr.Dataset, segments: pd.DataFrame, designs: Mapping[str, list], bias_m, threads, scheduler
+) -> dict[str, list[pd.DataFrame]]:
+    """Each design's segment checks, :data:`CHECK_STATIONS` stations read at a time, each chunk once for all."""
+    from tropobound.stages.verify import segment_checks
+
+    rows: dict[str, list[pd.DataFrame]] = {k: [] for k in designs}
+    names = residuals["station"].values.astype(str)
+    for a in range(0, names.size, CHECK_STATIONS):
+        batch = residuals.isel(station=slice(a, a + CHECK_STATIONS)).load()
+        segs = segments[segments["station"].astype(str).isin(names[a : a + CHECK_STATIONS])]
+        for k, d in designs.items():
+            rows[k].append(segment_checks(batch, segs, d, threads, None, scheduler, bias_m))
+    return rows
 
 
 def troposphere_check(
@@ -125,17 +149,28 @@ def troposphere_check(
 ) -> tuple[dict[str, dict], pd.DataFrame]:
     """Return each form's Kalman check: the worked example's filters designed with it.
 
-    Against the envelope and every non-fault segment (:func:`tropobound.stages.verify.verify_fleet`). Per form:
-    worst ratio and where, ``holds`` and the tropospheric part's worst; and the table of each form's worst ratio
-    per filter and output.
+    Against the envelope and every non-fault segment: the steps of rules ``verify_batch`` and ``verify``
+    (:func:`tropobound.stages.verify.verify_fleet`'s), with ``residuals`` (m, lazily opened) read a chunk of
+    stations at a time, once for every form, and forms of one PSD (a white part of no power is none) checked once.
+    Per form: worst ratio and where, ``holds`` and the tropospheric part's worst; and the table of each form's
+    worst ratio per filter and output.
     """
-    from tropobound.stages.verify import verify_fleet
+    from tropobound.stages.verify import design_filters, fleet_bias, reduce_checks
 
+    key = {name: json.dumps(model_components(without_null_parts(m))) for name, m in forms.items()}
+    models = {key[name]: without_null_parts(m) for name, m in forms.items()}
+    designs = {k: design_filters(m, dt) for k, m in models.items()}
+    bias = fleet_bias(segments)
+    rows = _segment_rows(
+        residuals, segments, designs, None if bias is None else bias["segment_mean_m"], threads, scheduler
+    )
+    n = int(segments["in_envelope"].sum())
+    checked = {k: reduce_checks(env, models[k], dt, designs[k], rows[k], n, bias) for k in models}
     out, tables = {}, []
-    keys = ("worst_ratio", "where", "holds", "worst_tropo_ratio", "worst_tropo_where")
-    for name, model in forms.items():
-        summary, rec = verify_fleet(residuals, segments, env, model, dt, threads=threads, scheduler=scheduler)
-        out[name] = {k: rec[k] for k in keys}
+    fields = ("worst_ratio", "where", "holds", "worst_tropo_ratio", "worst_tropo_where")
+    for name in forms:
+        summary, rec = checked[key[name]]
+        out[name] = {f: rec[f] for f in fields}
         worst = summary.groupby(["filter", "output"], as_index=False)[["ratio", "tropo_ratio"]].max()
         tables.append(worst.assign(form=name))
     return out, pd.concat(tables, ignore_index=True)[["form", "filter", "output", "ratio", "tropo_ratio"]]
@@ -380,9 +415,10 @@ def vins_yaml(export: Mapping) -> str:
 
 def recordings_of(paths: Sequence[str], imu) -> dict[str, xr.Dataset]:
     """Read the recordings a model was fitted on (``imu`` the typed ``imu`` settings), by name."""
-    from tropobound.io.imu import read_imu, recording_name
+    from tropobound.io.imu import recording_name
+    from tropobound.stages.imu import read_recording
 
-    return {recording_name(p): read_imu(p, imu.variable, imu.channel_units or None, imu.limits) for p in paths}
+    return {recording_name(p): read_recording(p, imu) for p in paths}
 
 
 # -- the entry points of the rules and of tropobound.export

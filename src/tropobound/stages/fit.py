@@ -10,7 +10,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound import __version__
-from tropobound.config_types import BoundSection, Settings, TauGrid, model_settings
+from tropobound.config_types import BoundFilterSection, BoundSection, Settings, TauGrid, model_settings
 from tropobound.noise.bound import BoundFit, CompositeFit, check_bound, fit_composite, fit_fogm, margins_db
 from tropobound.noise.models import NoiseModel, RandomWalk, SumModel, model_components, scaled
 from tropobound.spectral.envelope import merge_envelopes
@@ -34,6 +34,7 @@ __all__ = [
     "frontier_table",
     "fleet_model_record",
     "filter_variances",
+    "filter_mission_variances",
     "criteria_compared",
     "conservatism_steps",
     "coverage_fields",
@@ -210,15 +211,23 @@ def filter_variances(frontier: pd.DataFrame, dt: float, bound: BoundSection) -> 
     ``filter.mission_s``; each point's model is a FOGM of ``sigma_m``,
     ``tau_s`` (plus white noise of ``white_level_m2_hz`` where the frontier has it).
     """
-    from tropobound.noise.kalman import mission_variances
     from tropobound.noise.models import FOGM, WhiteNoise
 
-    flt = bound.filter
-    step = float(flt.interval_s or dt)
     models = [FOGM(float(s), float(t)) for s, t in zip(frontier["sigma_m"], frontier["tau_s"])]
     if "white_level_m2_hz" in frontier:
         models = [SumModel((WhiteNoise(float(w)), m)) for w, m in zip(frontier["white_level_m2_hz"], models)]
-    return mission_variances(models, step, flt.mission_s, flt.sigma_range_m)
+    return filter_mission_variances(models, dt, bound.filter)
+
+
+def filter_mission_variances(models: list[NoiseModel], dt: float, flt: BoundFilterSection) -> np.ndarray:
+    """Per model (one kind), the zenith tropospheric variance the filter ``bound.filter`` predicts at its mission end.
+
+    :func:`~tropobound.noise.kalman.mission_variances` measuring every ``flt.interval_s`` (the data's ``dt``, s,
+    when null) with ranging noise ``flt.sigma_range_m``, for ``flt.mission_s``; m**2.
+    """
+    from tropobound.noise.kalman import mission_variances
+
+    return mission_variances(models, float(flt.interval_s or dt), flt.mission_s, flt.sigma_range_m)
 
 
 #: Taus per refinement of :func:`_fogm_for_filter`: a bracket of two grid steps cut into 16.

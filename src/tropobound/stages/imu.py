@@ -13,6 +13,7 @@ channel and removed before the PSD and the Allan deviation.
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -48,6 +49,7 @@ __all__ = [
     "ImuResult",
     "fit_imu",
     "recording_spectra",
+    "read_recording",
     "datasheet_specs",
     "spec_for",
     "imu_model_record",
@@ -679,6 +681,13 @@ class ImuResult:
     calibrations: list[Calibration]
     coverage: dict[str, dict]
     record: dict
+
+
+def read_recording(path: str | os.PathLike, imu: ImuSection) -> xr.Dataset:
+    """Read a recording file as ``imu.recordings`` are read: ``imu.variable``, ``imu.channel_units``, ``imu.limits``."""
+    from tropobound.io.imu import read_imu
+
+    return read_imu(path, imu.variable, imu.channel_units or None, imu.limits)
 
 
 def recording_spectra(rec: xr.Dataset, imu: ImuSection, threads: int = 1) -> xr.Dataset:

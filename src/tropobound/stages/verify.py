@@ -25,6 +25,7 @@ __all__ = [
     "summarise",
     "verify_fleet",
     "reduce_checks",
+    "fleet_bias",
     "compare_models",
 ]
 
@@ -383,10 +384,18 @@ def verify_fleet(
         ``worst_ratio`` and where it occurred, ``holds``, ``worst_tropo_ratio``.
     """
     designs = design_filters(model, dt, filters)
-    bias = bias_bounds(segments)[0] if "max_abs_window_mean_m" in segments else None
+    bias = fleet_bias(segments)
     bias_m = None if bias is None else bias["segment_mean_m"]
     seg_rows = segment_checks(residuals, segments, designs, threads, cache_dir, scheduler, bias_m)
     return reduce_checks(env, model, dt, designs, [seg_rows], int(segments["in_envelope"].sum()), bias)
+
+
+def fleet_bias(segments: pd.DataFrame) -> dict | None:
+    """Return the fleet's bias bounds (:func:`~tropobound.noise.bias.bias_bounds`), None without window means.
+
+    The segment table needs the window means the bounds take; without them the check has no bias term.
+    """
+    return bias_bounds(segments)[0] if "max_abs_window_mean_m" in segments else None
 
 
 def reduce_checks(

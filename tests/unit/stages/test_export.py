@@ -132,3 +132,28 @@ def test_a_missing_or_malformed_model_is_a_clear_error(tmp_path):
     (tmp_path / "results/model/fit.json").write_text("{not json")
     assert main(["export", "--format", "rtklib", str(tmp_path)]) == 1
     assert main(["export", "--format", "kalibr", str(tmp_path)]) == 1  # no IMU model
+
+
+def test_the_tropospheric_check_a_chunk_of_stations_at_a_time_is_verify_fleets(monkeypatch):
+    """Read one station at a time, each chunk once for all forms, the check is verify_fleet's on the whole fleet;
+    a pair whose white part has no power is checked once, as the walk it is."""
+    import tropobound
+    from tropobound.api import fleet_spectra, residual_dataset
+    from tropobound.noise.models import RandomWalk, SumModel, WhiteNoise
+    from tropobound.stages import export as stage
+    from tropobound.stages.verify import verify_fleet
+    from tropobound.synthetic.fleet import generate_fleet
+
+    ds, _ = generate_fleet(seed=3, n_stations=3, days=28, storm_station=None)
+    config = {"window": {"T1_s": 21600, "T2_s": 43200}}
+    b = tropobound.fit_bound(ds, config=config)
+    residuals, _ = fleet_spectra(residual_dataset(ds), section("", tropobound.settings(config)))
+    dt = float(residuals.attrs["sample_interval_s"])
+    K = float(np.sqrt(2 * b.fit.sigma**2 / b.fit.tau)) * 1.05
+    forms = {"random_walk": RandomWalk(K), "white_random_walk": SumModel((WhiteNoise(0.0), RandomWalk(K)))}
+    monkeypatch.setattr(stage, "CHECK_STATIONS", 1)
+    checks, table = stage.troposphere_check(residuals, b.segments, b.envelope, forms, dt)
+    _, whole = verify_fleet(residuals, b.segments, b.envelope, RandomWalk(K), dt)
+    for name in forms:
+        assert checks[name] == {k: whole[k] for k in checks[name]}, name
+    assert set(table["form"]) == set(forms)

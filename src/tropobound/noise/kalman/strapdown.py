@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tropobound.noise.kalman.riccati import StateSpace, steady_state
-from tropobound.noise.models import NoiseModel
+from tropobound.noise.models import NoiseModel, without_null_parts
 
 __all__ = ["StrapdownExample", "strapdown_example"]
 
@@ -118,16 +118,8 @@ class StrapdownExample:
         return float(np.mean(err**2)) + self.fix_variance()
 
 
-def _without_null_parts(model: NoiseModel) -> NoiseModel:
-    """Return the model less its components of no power (a FOGM of sigma 0, a walk of K 0): states nothing drives."""
-    from tropobound.noise.models import model_components, model_from_components
-
-    parts = [c for c in model_components(model) if any(v != 0.0 for k, v in c.items() if k in ("sigma", "K", "level"))]
-    return model_from_components(parts or model_components(model))
-
-
 def _design(model: NoiseModel, dt: float, fix_var: float) -> StateSpace:
-    d = _without_null_parts(model).state_space(dt)
+    d = without_null_parts(model).state_space(dt)
     n = 1 + d.F.shape[0]
     F = np.eye(n)
     F[0, 1:] = dt * d.H[0]
