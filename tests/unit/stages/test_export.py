@@ -12,8 +12,8 @@ import yaml
 
 from tropobound.config_types import section
 from tropobound.errors import InputError
-from tropobound.noise.models import FOGM
-from tropobound.noise.pairs import line_peak
+from tropobound.noise.models import FOGM, SpectralLine
+from tropobound.noise.pairs import Pair, line_peak
 from tropobound.stages.export import KALIBR_KEYS, VINS_KEYS, export_imu, troposphere_forms
 from tropobound.stages.imu import composite_model
 from tropobound.synthetic.imu import default_truth, synthetic_recording
@@ -30,12 +30,9 @@ def assert_pairs_bound_the_channels(record: dict, env: xr.Dataset, exported: dic
     f_low = float(env["frequency"].values[env["frequency"].values > 0].min())
     for c, e in record["channels"].items():
         model = composite_model(e)
-        f = dense(f_low, dt)
-        peaks = [line_peak(x, dt) for x in getattr(model, "components", ()) if type(x).__name__ == "SpectralLine"]
-        f = np.concatenate([f, peaks])
+        peaks = [line_peak(x, dt) for x in getattr(model, "components", ()) if isinstance(x, SpectralLine)]
+        f = np.concatenate([dense(f_low, dt), peaks])
         pair = exported["kinds"][e["kind"]]
-        from tropobound.noise.pairs import Pair
-
         got = Pair(pair["noise_density"], pair["random_walk"]).model.sampled_psd(f, dt)
         assert np.all(got >= model.sampled_psd(f, dt)), c
 
