@@ -12,7 +12,7 @@ configfile: os.path.join(workflow.basedir, "config", "config.yaml")
 from tropobound.config import check_retired
 
 check_retired(config)
-validate(config, "workflow/schemas/config.schema.yaml")
+validate(config, "workflow/schemas/config.schema.json")
 
 
 report: "workflow/report/workflow.rst"

@@ -1,6 +1,6 @@
 """Checks of the configuration beyond its schema, made before any job runs.
 
-The JSON schema (``tropobound/data/config.schema.yaml``, linked from
+The JSON schema (``tropobound/data/config.schema.json``, linked from
 ``workflow/schemas/``) types every key and holds its default; :func:`settings`
 fills it in for the library, as the workflow's ``validate`` does. What it
 cannot say is how keys relate: ``T2`` must exceed
@@ -44,7 +44,7 @@ __all__ = [
 MIN_WINDOW_SAMPLES = 4
 
 #: The configuration's JSON schema, shipped with the package; the workflow validates against it too.
-SCHEMA = Path(__file__).resolve().parent / "data" / "config.schema.yaml"
+SCHEMA = Path(__file__).resolve().parent / "data" / "config.schema.json"
 
 
 #: Keys an earlier release had, with what replaced them (a config that still sets one is refused with this).
@@ -86,13 +86,14 @@ def settings(overrides: Mapping | None = None) -> dict:
     ConfigError
         A key the schema refuses (unknown, wrong type or range) or an inconsistent setting.
     """
+    import json
+
     import jsonschema
-    import yaml
     from snakemake.utils import validate
 
     cfg = _merge({}, overrides or {})
     check_retired(cfg)
-    schema = yaml.safe_load(SCHEMA.read_text())
+    schema = json.loads(SCHEMA.read_text())
     error = jsonschema.exceptions.best_match(jsonschema.validators.validator_for(schema)(schema).iter_errors(cfg))
     if error is not None:
         raise ConfigError(".".join(map(str, error.absolute_path)) or "config", error.message)

@@ -6,7 +6,7 @@ longer notes where a key needs them. From these are generated, and tested equal 
 (``python -m tropobound.config_types --write``):
 
 - the JSON schema that the Snakefile validates and fills defaults from (:func:`json_schema`,
-  ``src/tropobound/data/config.schema.yaml``);
+  ``src/tropobound/data/config.schema.json``);
 - the default configuration with its comments (:func:`default_config_yaml`, ``config/config.yaml``);
 - the configuration reference (:func:`reference_markdown`, ``config/README.md``).
 
@@ -1611,7 +1611,7 @@ def reference_markdown() -> str:
 
 Generated from `src/tropobound/config_types.py` (`python -m tropobound.config_types --write`); a test regenerates it.
 `config/config.yaml` holds the defaults; `--configfile FILE` merges a file over it and `--config KEY=VALUE` sets
-single keys. Everything is validated against `workflow/schemas/config.schema.yaml` (generated from the same
+single keys. Everything is validated against `workflow/schemas/config.schema.json` (generated from the same
 definitions), which also fills in any key left out, and then checked for consistency before any job runs
 (`tropobound.config.check_config`: T2 above T1, a window of at least 4 samples, grids in order, `tau_s` exactly
 with `fixed`, no braces in paths); a refused setting is an error naming the key. Times are in seconds.
@@ -1624,17 +1624,22 @@ with `fixed`, no braces in paths); a refused setting is an error naming the key.
 
 #: The generated files, by path from the project's root.
 GENERATED = {
-    "src/tropobound/data/config.schema.yaml": lambda: _schema_yaml(),
+    "src/tropobound/data/config.schema.json": lambda: _schema_json(),
     "config/config.yaml": default_config_yaml,
     "config/README.md": reference_markdown,
 }
 
 
-def _schema_yaml() -> str:
-    import yaml
+def _schema_json() -> str:
+    """Return the JSON schema as the Snakefile reads it, in JSON.
 
-    head = "# Generated from src/tropobound/config_types.py (python -m tropobound.config_types --write): do not edit.\n"
-    return head + yaml.safe_dump(json_schema(), sort_keys=False, width=120, allow_unicode=True, default_flow_style=None)
+    JSON loads in under a millisecond where the same schema as YAML took a seventh of a second, at every parse of
+    the Snakefile (each cluster job's too) and every :func:`tropobound.config.settings`.
+    """
+    import json
+
+    note = "Generated from src/tropobound/config_types.py (python -m tropobound.config_types --write): do not edit."
+    return json.dumps({"$comment": note, **json_schema()}, indent=1, ensure_ascii=False) + "\n"
 
 
 def write_generated(root: str | Path) -> list[str]:

@@ -25,7 +25,7 @@ def _filled(over: dict) -> dict:
     from snakemake.utils import validate
 
     cfg = copy.deepcopy(over)
-    validate(cfg, str(ROOT / "workflow/schemas/config.schema.yaml"), set_default=True)
+    validate(cfg, str(ROOT / "workflow/schemas/config.schema.json"), set_default=True)
     return cfg
 
 

@@ -245,7 +245,7 @@ def base_config() -> dict:
     from snakemake.utils import validate
 
     cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
-    validate(cfg, str(ROOT / "workflow" / "schemas" / "config.schema.yaml"))
+    validate(cfg, str(ROOT / "workflow" / "schemas" / "config.schema.json"))
     return cfg
 
 

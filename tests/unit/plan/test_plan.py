@@ -269,7 +269,7 @@ RERUNS = {
 
 def _schema_keys() -> dict[str, dict]:
     """Every leaf key of the configuration's schema, dotted, with its schema."""
-    import yaml
+    import json
 
     from tropobound.config import SCHEMA
 
@@ -282,7 +282,7 @@ def _schema_keys() -> dict[str, dict]:
             for k, v in leaves(sub, f"{prefix}.{name}".lstrip(".")).items()
         }
 
-    return leaves(yaml.safe_load(SCHEMA.read_text()))
+    return leaves(json.loads(SCHEMA.read_text()))
 
 
 def _params(plan: Plan, rule: str):

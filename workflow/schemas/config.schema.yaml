@@ -1,1 +1,0 @@
-../../src/tropobound/data/config.schema.yaml
