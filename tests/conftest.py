@@ -30,16 +30,25 @@ def pytest_addoption(parser) -> None:
     )
 
 
+#: The test that makes the shared workflow run ``user_run`` (tests/workflow/test_workflow.py), run first.
+MAKES_USER_RUN = "tests/workflow/test_workflow.py::test_outputs_follow_the_contract"
+
+
+def _order(item) -> tuple[bool, bool, bool]:
+    """Longest first, so that the two workers end together: the test that makes ``user_run`` (one worker makes it
+    while the other starts on the rest), the workflow runs, the slow unit tests, then the rest."""
+    workflow = item.nodeid.startswith("tests/workflow/")
+    return item.nodeid != MAKES_USER_RUN, not workflow, item.get_closest_marker("slow") is None
+
+
 def pytest_collection_modifyitems(config, items) -> None:
-    """Under pytest-xdist (``--dist loadgroup``), the tests sharing the module's workflow run ``user_run``
-    go to one worker, which makes that run once; the others spread over the workers. Everything under
-    ``tests/workflow/`` is marked ``workflow``. Without ``--cluster``,
-    the tests marked ``cluster`` are deselected (not skipped)."""
+    """Everything under ``tests/workflow/`` is marked ``workflow``; the tests run longest first (:func:`_order`,
+    the same order on every pytest-xdist worker). Without ``--cluster``, the tests marked ``cluster`` are
+    deselected (not skipped)."""
     for item in items:
-        if "user_run" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("user_run"))
         if item.nodeid.startswith("tests/workflow/"):
             item.add_marker(pytest.mark.workflow)
+    items.sort(key=_order)
     if not config.getoption("--cluster"):
         cluster = [item for item in items if item.get_closest_marker("cluster")]
         if cluster:
@@ -129,20 +138,28 @@ def cf_errors(path) -> list[str]:
     return [m for check in report.get("high_priorities", []) for m in check.get("msgs", [])]
 
 
-def assert_cf(root) -> list[Path]:
-    """Every netCDF file under ``root`` (a run's directory) passes the CF-1.8 check without errors, and is
-    compressed and readable by the group like the other outputs; returns the files checked."""
+def assert_cf(root, *parts: str) -> list[Path]:
+    """The netCDF files a run wrote under ``root`` (a run's directory; only its ``parts``, if given) pass the
+    CF-1.8 check without errors, one file of each kind (the same name but for its digits: PSD batch ``00000.nc``
+    stands for ``00001.nc``, written by the same code); every one is readable by the group and says in its
+    history that tropobound wrote it. Returns the files given to the CF check."""
+    import re
+
     import netCDF4
 
-    files = sorted(p for p in Path(root).rglob("*.nc") if ".snakemake" not in p.parts and p.name != "fleet.nc")
+    tops = [Path(root).joinpath(p) for p in parts] or [Path(root)]
+    files = sorted(p for top in tops for p in top.rglob("*.nc") if ".snakemake" not in p.parts and p.name != "fleet.nc")
     assert files
+    kinds: dict[str, Path] = {}
     for p in files:
-        assert cf_errors(p) == [], p
+        kinds.setdefault(re.sub(r"\d", "#", p.relative_to(root).as_posix()), p)
         assert p.stat().st_mode & 0o044 == 0o044, p
         with netCDF4.Dataset(p) as nc:
             assert "tropobound" in nc.getncattr("history"), p
             assert nc.getncattr("Conventions") == "CF-1.8", p
-    return files
+    for p in kinds.values():
+        assert cf_errors(p) == [], p
+    return list(kinds.values())
 
 
 #: Tests CI may skip (``.ci/run`` prints them): each by node id, with why. Any other skip fails a CI run.
@@ -202,3 +219,25 @@ def assert_records_valid(workdir) -> list[Path]:
                 jsonschema.validate(json.loads(path.read_text()), schema)
                 checked.append(path)
     return checked
+
+
+def assert_imu_exports(run: Path) -> None:
+    """`snakemake imu`'s exports: kalibr.yaml and vins_fusion.yaml load as YAML with the tools' keys; each kind's
+    pair lies on or above every channel's bound at every frequency; the strapdown check holds on the envelope and
+    every recording."""
+    import yaml
+    from test_export import assert_pairs_bound_the_channels
+
+    from tropobound.stages.export import KALIBR_KEYS, VINS_KEYS
+
+    out = run / "results/imu/exports"
+    kalibr = yaml.safe_load((out / "kalibr.yaml").read_text())
+    vins = yaml.safe_load((out / "vins_fusion.yaml").read_text())
+    assert {k for p in KALIBR_KEYS.values() for k in p} <= set(kalibr)
+    assert set(vins) == {k for p in VINS_KEYS.values() for k in p}
+    record = json.loads((out / "imu_noise.json").read_text())
+    model = json.loads((run / "results/imu/model.json").read_text())
+    assert_pairs_bound_the_channels(model, xr.load_dataset(run / "results/imu/envelope.nc"), record)
+    checks = pd.read_csv(out / "kalman_check.csv")
+    assert record["holds"] and (checks.loc[checks["design"] == "export", "ratio"] <= 1 + 1e-9).all()
+    assert set(checks["source"]) - {"envelope"} == set(model["recordings"])

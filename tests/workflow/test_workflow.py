@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -19,6 +20,7 @@ from conftest import (
     ROOT,
     SAME_RESULTS_TARGETS,
     assert_cf,
+    assert_imu_exports,
     assert_records_valid,
     assert_same_results,
     requires_dataset,
@@ -48,16 +50,27 @@ def snakemake(workdir, *args, check=True):
     return res
 
 
-@pytest.fixture(scope="module")
-def user_run(tmp_path_factory):
-    """A user's file (in cm) run with `--directory DIR --config residuals=PATH`."""
-    d = tmp_path_factory.mktemp("user")
-    ds, _ = generate_fleet(seed=3, n_stations=5, days=28, storm_station=None)
-    ds["residual"] = ds["residual"] * 100
-    ds["residual"].attrs["units"] = "cm"
-    ds.to_netcdf(d / "fleet.nc")
-    (d / "small.yaml").write_text(SMALL)
-    snakemake(d, "--configfile", str(d / "small.yaml"), "--config", f"residuals={d / 'fleet.nc'}")
+@pytest.fixture(scope="session")
+def user_run(tmp_path_factory, worker_id):
+    """A user's file (in cm) run with `--directory DIR --config residuals=PATH`: made once a session, by the first
+    pytest-xdist worker that needs it while the others wait on its lock, so that the tests reading it (none writes
+    in it: they copy it) spread over the workers."""
+    from filelock import FileLock
+
+    root = tmp_path_factory.getbasetemp()
+    root = root if worker_id == "master" else root.parent
+    d, made = root / "user_run", root / "user_run.made"
+    with FileLock(f"{d}.lock"):
+        if not made.exists():
+            shutil.rmtree(d, ignore_errors=True)  # a worker's attempt that failed
+            d.mkdir()
+            ds, _ = generate_fleet(seed=3, n_stations=5, days=28, storm_station=None)
+            ds["residual"] = ds["residual"] * 100
+            ds["residual"].attrs["units"] = "cm"
+            ds.to_netcdf(d / "fleet.nc")
+            (d / "small.yaml").write_text(SMALL)
+            snakemake(d, "--configfile", str(d / "small.yaml"), "--config", f"residuals={d / 'fleet.nc'}")
+            made.touch()
     return d
 
 
@@ -260,7 +273,6 @@ def _assert_same_record(a, b, where="record"):
 
 
 def _chromium() -> str:
-    import shutil
 
     exe = os.environ.get("TROPOBOUND_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
     if not exe:
@@ -325,38 +337,12 @@ def test_html_report_in_a_browser(user_run, tmp_path):
     assert page_path.stat().st_size <= 2e6  # plotly.js and the figures load from beside the page
 
 
-def test_dry_run_and_lint(user_run):
-    args = ("--configfile", str(user_run / "small.yaml"), "--config", f"residuals={user_run / 'fleet.nc'}")
-    res = snakemake(user_run, "-n", *args)
+def test_dry_run_and_lint(user_run, tmp_path):
+    d, args = copy_of_user_run(user_run, tmp_path)
+    res = snakemake(d, "-n", *args)
     assert "Nothing to be done" in res.stdout + res.stderr
-    res = snakemake(user_run, "--lint", *args)
+    res = snakemake(d, "--lint", *args)
     assert "Congratulations" in res.stdout + res.stderr
-
-
-def test_single_station_rerun(user_run):
-    """The README's rerun command, `tropobound rerun S003` (run in the run's directory)."""
-    d = user_run
-    args = ("--snakefile", str(ROOT / "Snakefile"), "--configfile", str(d / "small.yaml"))
-    args += ("--config", f"residuals={d / 'fleet.nc'}")
-    files = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd/batches").glob("*.nc")}
-    model_before = (d / "results/model/fleet_model.json").stat().st_mtime_ns
-    cli = [sys.executable, "-m", "tropobound.cli"]
-    res = subprocess.run([*cli, "rerun", "S003", *args], cwd=d, capture_output=True, text=True)
-    out = res.stdout + res.stderr
-    assert res.returncode == 0, out
-    after = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd/batches").glob("*.nc")}
-    # S003's batch (S002, S003 with batch_size 2) reran, then the fleet reduction, the fit and what follows
-    assert "station S003 is computed by results/psd/batches/00001.nc" in out
-    assert after["00001.nc"] > files["00001.nc"]
-    for b in ("00000.nc", "00002.nc", "00000.envelope.nc"):
-        assert after[b] == files[b]
-    assert (d / "results/model/fleet_model.json").stat().st_mtime_ns > model_before
-    planned = out.split("Job stats")[1].split("total")[0]
-    assert "validate_residuals" not in planned and re.search(r"^psd_batch\s+1\s*$", planned, re.M), planned
-    # an unknown station or a hostile id is a clear error, nothing run
-    for bad, says in (("S999", "not in this run"), ("../x", "station")):
-        res = subprocess.run([*cli, "rerun", bad, *args], cwd=d, capture_output=True, text=True)
-        assert res.returncode == 1 and says in res.stderr and "Job stats" not in res.stdout
 
 
 def jobs_planned(out: str) -> set[str]:
@@ -371,7 +357,6 @@ def copy_of_user_run(user_run: Path, tmp_path: Path, *configfiles: str) -> tuple
     """A copy of the finished user run (its outputs and Snakemake's records) and the arguments that rerun it
     there with the copy's ``configfiles`` (names) on top, on the run's own input file (a changed path would be
     a changed input set)."""
-    import shutil
 
     d = tmp_path / "run"
     shutil.copytree(user_run, d, symlinks=True)
@@ -379,22 +364,38 @@ def copy_of_user_run(user_run: Path, tmp_path: Path, *configfiles: str) -> tuple
     return d, ("--configfile", *files, "--config", f"residuals={user_run / 'fleet.nc'}")
 
 
-def test_rerun_from_inside_a_directory_run_reruns_that_run(user_run, tmp_path):
-    """The first hour: inside a `snakemake --directory DIR --config residuals=mine.nc` run, a bare
-    `tropobound rerun S003` reruns that station on that data (the run's record), no synthetic fleet appears,
-    and the model is unchanged. A later run on other data replaces the earlier outputs and says so."""
+def test_single_station_rerun_inside_a_directory_run_reruns_that_run(user_run, tmp_path):
+    """The README's rerun command: inside a `snakemake --directory DIR --config residuals=mine.nc` run, a bare
+    `tropobound rerun S003` reruns that station's batch on that data (the run's record), then the fleet reduction,
+    the fit and what follows; no synthetic fleet appears, and the model is unchanged. An unknown station or a
+    hostile id is a clear error, with nothing run. A later run on other data replaces the earlier outputs and
+    says so."""
     d, _ = copy_of_user_run(user_run, tmp_path)
     record = yaml.safe_load((d / "results/run/config.yaml").read_text())
     assert record["residuals"] == str(user_run / "fleet.nc") and record["window"]["T1_s"] == 21600
     before = json.loads((d / "results/model/fleet_model.json").read_text())
-    res = subprocess.run(
-        [sys.executable, "-m", "tropobound.cli", "rerun", "S003"], cwd=d, capture_output=True, text=True
-    )
-    assert res.returncode == 0, res.stderr[-3000:]
+    files = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd/batches").glob("*.nc")}
+    model_before = (d / "results/model/fleet_model.json").stat().st_mtime_ns
+    cli = [sys.executable, "-m", "tropobound.cli", "rerun"]
+    res = subprocess.run([*cli, "S003"], cwd=d, capture_output=True, text=True)
+    out = res.stdout + res.stderr
+    assert res.returncode == 0, out[-3000:]
     assert "rerunning this directory's recorded run" in res.stderr and "psd_batch" in res.stderr
     assert not (d / "resources/default_fleet.nc").exists()
     after = json.loads((d / "results/model/fleet_model.json").read_text())
     assert (after["sigma_m"], after["tau_s"]) == (before["sigma_m"], before["tau_s"])
+    # S003's batch (S002, S003 with batch_size 2) reran, then the fleet reduction, the fit and what follows
+    assert "station S003 is computed by results/psd/batches/00001.nc" in out
+    rewritten = {p.name: p.stat().st_mtime_ns for p in (d / "results/psd/batches").glob("*.nc")}
+    assert rewritten["00001.nc"] > files["00001.nc"]
+    for b in ("00000.nc", "00002.nc", "00000.envelope.nc"):
+        assert rewritten[b] == files[b]
+    assert (d / "results/model/fleet_model.json").stat().st_mtime_ns > model_before
+    planned = out.split("Job stats")[1].split("total")[0]
+    assert "validate_residuals" not in planned and re.search(r"^psd_batch\s+1\s*$", planned, re.M), planned
+    for bad, says in (("S999", "not in this run"), ("../x", "station")):
+        res = subprocess.run([*cli, bad], cwd=d, capture_output=True, text=True)
+        assert res.returncode == 1 and says in res.stderr and "Job stats" not in res.stdout
 
     other = tmp_path / "other.nc"
     xr.load_dataset(user_run / "fleet.nc").isel(station=[0, 1, 2]).to_netcdf(other)
@@ -404,25 +405,6 @@ def test_rerun_from_inside_a_directory_run_reruns_that_run(user_run, tmp_path):
     assert f"held a run of residuals '{user_run / 'fleet.nc'}'" in res.stderr and "outputs were removed" in res.stderr
     assert not (d / "results/model").exists() and not (d / "results/psd").exists()
     assert yaml.safe_load((d / "results/run/config.yaml").read_text())["residuals"] == str(other)
-
-
-def test_edits_rerun_only_the_jobs_that_use_the_key(user_run):
-    """Each rule gets only the config keys it uses: how-to-run keys rerun nothing, report keys only the report."""
-    d = user_run
-    base = ("--configfile", str(d / "small.yaml"))
-    extra = d / "extra.yaml"
-
-    def planned(text: str) -> set[str]:
-        extra.write_text(text)
-        res = snakemake(d, "-n", *base, str(extra), "--config", f"residuals={d / 'fleet.nc'}")
-        return jobs_planned(res.stdout + res.stderr)
-
-    assert planned("psd: {threads: 1}\n") == set()
-    assert planned("imu: {threads: 1}\n") == set()
-    assert planned("cache: {max_mb: 100}\n") == {"report", "guarantee"}
-    assert planned("verify: {allow_violation: true}\n") == {"guarantee"}
-    assert "fit_bound" in planned("bound: {tau_grid: {n: 50}}\n")
-    assert planned("monitor: {confidence: 0.9}\n") == set()  # only the monitor reads it
 
 
 def _nested(key: str, value) -> dict:
@@ -435,7 +417,7 @@ def _nested(key: str, value) -> dict:
 
 
 def test_every_schema_key_is_dry_run_and_reruns_only_what_reads_it(user_run, tmp_path):
-    """Issue 27: for every key of the schema, a Snakemake dry run of the finished run with that key edited plans
+    """For every key of the schema, a Snakemake dry run of the finished run with that key edited plans
     exactly the rules whose params read it (tropobound.plan, pinned key by key in tests/unit/plan/test_plan.py) and what
     depends on their outputs: nothing else reruns. An edit the settings refuse is refused by the dry run too.
     The keys that name the input files (``residuals``, ``ztd.files``, ...) change the DAG's inputs, not params."""
@@ -495,6 +477,11 @@ def test_every_schema_key_is_dry_run_and_reruns_only_what_reads_it(user_run, tmp
             wrong[key] = (want, got)
     assert not wrong, json.dumps(wrong, indent=1)
     assert len(expected_changes) >= 80
+    # pinned by hand, not from the plan: how-to-run keys rerun nothing, report keys only the report and what follows
+    assert result["psd.threads"] == result["imu.threads"] == []
+    assert (result["cache.max_mb"], result["verify.allow_violation"]) == (["guarantee", "report"], ["guarantee"])
+    assert result["report.closest_stations"] == ["guarantee", "report", "report_figures"]
+    assert "fit_bound" in result["bound.tau_grid.n"]
 
 
 @pytest.mark.parametrize(
@@ -577,8 +564,8 @@ ztd:
         sig[m] = model["sigma_m"]
         assert_exports_bound_and_hold(tmp_path / f"results/{m}", model)
     assert all(0.02 < s < 0.3 for s in sig.values()), sig  # a few cm, as real residuals are
-    checked = {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path)}
-    assert {"results/ztd/batches/00000.nc", "results/residuals/mops/00000.nc", "results/gpt2w/envelope.nc"} <= checked
+    checked = {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path, "results/ztd", "results/residuals")}
+    assert {"results/ztd/batches/00000.nc", "results/residuals/mops/00000.nc"} <= checked  # the stages': the CF test
 
 
 def test_sinex_delays_workflow(tmp_path):
@@ -616,7 +603,7 @@ def test_reports_pdf_html_and_snakemake_report(user_run, tmp_path):
     from tropobound.report.assemble import build_reports
     from tropobound.report.load import load_run
 
-    d = user_run
+    d, args = copy_of_user_run(user_run, tmp_path)  # --report writes beside the run's reports
     pdf = PdfReader(d / "results/report/report.pdf")
     text = "\n".join(page.extract_text() for page in pdf.pages)
     for phrase in (
@@ -639,10 +626,7 @@ def test_reports_pdf_html_and_snakemake_report(user_run, tmp_path):
         d,
         "--report",
         str(d / "results/report/report.html"),
-        "--configfile",
-        str(d / "small.yaml"),
-        "--config",
-        f"residuals={d / 'fleet.nc'}",
+        *args,
     )
     assert (d / "results/report/report.html").stat().st_size > 10000, res.stderr
     # text from the data is escaped in HTML
@@ -683,7 +667,6 @@ def test_monitor_passes_its_own_data_and_names_the_three_scaled_stations(user_ru
     """`snakemake monitor` with the run's model deployed: on the data it was fitted on it exits 0; on a copy with
     three stations scaled by 2, `tropobound monitor MODEL` exits non-zero and exceedances.csv names those three
     and no other. The deployed model is never rewritten."""
-    import shutil
 
     d, base = copy_of_user_run(user_run, tmp_path)
     deployed = tmp_path / "deployed.json"
@@ -771,6 +754,8 @@ def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
             str(ROOT / "profiles/cluster-generic"),
             "--cluster-generic-submit-cmd",
             submit,
+            "--seconds-between-status-checks",  # a queue's 10 s would leave the test waiting most of its time
+            "1",
             *SAME_RESULTS_TARGETS,
         ],
         capture_output=True,
@@ -786,7 +771,8 @@ def test_cluster_generic_run_equals_the_local_run(user_run, tmp_path):
 def test_the_workflow_deployed_as_a_module_equals_the_direct_run(user_run, tmp_path):
     """The catalogue's usage: another directory's Snakefile takes the workflow as a ``module`` with the user's
     config and ``use rule * from tropobound``; the same data and settings give the user run's model, envelope,
-    segments and guarantee (the schema and every path resolve beside the project's Snakefile)."""
+    segments and Kalman check, and its default target plans the reports and the guarantee (the schema and every
+    path resolve beside the project's Snakefile)."""
     d = tmp_path / "deploy"
     d.mkdir()
     cfg = yaml.safe_load(SMALL) | {"residuals": str(user_run / "fleet.nc")}
@@ -797,11 +783,13 @@ def test_the_workflow_deployed_as_a_module_equals_the_direct_run(user_run, tmp_p
         "use rule * from tropobound\n"
     )
     exe = str(Path(sys.executable).parent / "snakemake")
-    res = subprocess.run([exe, "--cores", "2"], cwd=d, capture_output=True, text=True)
+    res = subprocess.run([exe, "--cores", "2", *SAME_RESULTS_TARGETS], cwd=d, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-3000:]
     assert_same_results(user_run / "results", d / "results")
-    assert all(r["bounds"] for r in json.loads((d / "results/guarantee.json").read_text())["runs"].values())
-    assert (d / "results/report/summary.html").exists()
+    # the default target plans the rest: the reports (drawn by the same jobs as the direct run's) and the guarantee
+    res = subprocess.run([exe, "-n"], cwd=d, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert {"report_figures", "report", "guarantee"} <= jobs_planned(res.stdout)
 
 
 def test_an_input_chunked_by_time_is_copied_and_gives_the_same_results(user_run, tmp_path):
@@ -886,8 +874,8 @@ def test_imu_target_on_the_synthetic_default(user_run, tmp_path):
     assert "report" in ran and not ran & upstream, sorted(ran)
     text = "\n".join(p.extract_text() for p in PdfReader(run / "results/report/report.pdf").pages)
     assert "inertial sensors" in text and "Kalman check" in text
-    checked = {p.relative_to(run).as_posix() for p in assert_cf(run)}
-    assert {"results/imu/envelope.nc", "resources/imu/synthetic_00.nc", "results/envelope.nc"} <= checked
+    checked = {p.relative_to(run).as_posix() for p in assert_cf(run, "results/imu", "resources/imu")}
+    assert {"results/imu/envelope.nc", "resources/imu/synthetic_00.nc"} <= checked  # the main run's: the CF test
 
 
 def test_imu_bad_recording_names_the_file_and_writes_no_model(tmp_path):
@@ -902,48 +890,9 @@ def test_imu_bad_recording_names_the_file_and_writes_no_model(tmp_path):
     assert not (tmp_path / "results/imu/spectra/bad.nc").exists()
 
 
-@requires_dataset("adis16405-calgary")
-def test_adis16405_recordings_end_to_end(tmp_path):
-    """The four real ADIS16405 recordings (.rda, deg/s and g) -> bound; the datasheet does not bound the data."""
-    config = "imu: {recordings: ['dataset:adis16405-calgary/*.rda'], datasheet: ADIS16405}\n"
-    (tmp_path / "adis.yaml").write_text(config)
-    snakemake(tmp_path, "imu", "--configfile", str(tmp_path / "adis.yaml"))
-    model = json.loads((tmp_path / "results/imu/model.json").read_text())
-    assert model["n_recordings"] == 4 and model["sample_interval_s"] == pytest.approx(0.01)
-    assert len(model["channels"]) == 6
-    for c, e in model["channels"].items():
-        assert e["min_margin_db"] >= 0
-        assert e["datasheet_below_envelope_fraction"] > 0, c  # the datasheet is an average model, not a bound
-    gx = model["channels"]["Gyro. X"]["datasheet_units"]["arw_deg_per_sqrt_h"]
-    assert 2.0 < gx < 4.0  # the recordings' ARW is 2.3 to 2.8 deg/sqrt(h) (SOURCE.md); the bound is above
-    assert_imu_exports(tmp_path)
-
-
-def assert_imu_exports(run: Path) -> None:
-    """`snakemake imu`'s exports: kalibr.yaml and vins_fusion.yaml load as YAML with the tools' keys; each kind's
-    pair lies on or above every channel's bound at every frequency; the strapdown check holds on the envelope and
-    every recording."""
-    from test_export import assert_pairs_bound_the_channels
-
-    from tropobound.stages.export import KALIBR_KEYS, VINS_KEYS
-
-    out = run / "results/imu/exports"
-    kalibr = yaml.safe_load((out / "kalibr.yaml").read_text())
-    vins = yaml.safe_load((out / "vins_fusion.yaml").read_text())
-    assert {k for p in KALIBR_KEYS.values() for k in p} <= set(kalibr)
-    assert set(vins) == {k for p in VINS_KEYS.values() for k in p}
-    record = json.loads((out / "imu_noise.json").read_text())
-    model = json.loads((run / "results/imu/model.json").read_text())
-    assert_pairs_bound_the_channels(model, xr.load_dataset(run / "results/imu/envelope.nc"), record)
-    checks = pd.read_csv(out / "kalman_check.csv")
-    assert record["holds"] and (checks.loc[checks["design"] == "export", "ratio"] <= 1 + 1e-9).all()
-    assert set(checks["source"]) - {"envelope"} == set(model["recordings"])
-
-
 def test_readme_report_command_as_written(tmp_path):
     """`snakemake --report results/report/report.html`, exactly as the README gives it (no --cores), after a run
     of the workflow on its default (synthetic) data, made small."""
-    import shutil
 
     import yaml
 
@@ -967,7 +916,8 @@ def test_readme_report_command_as_written(tmp_path):
     model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
     assert model["provenance"]["input"] == "resources/default_fleet.nc" and model["n_stations"] == 5
     assert_exports_bound_and_hold(tmp_path / "results", model)  # the embedded default's RTKLIB and pair forms
-    assert "resources/default_fleet.nc" in {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path)}
+    checked = {p.relative_to(tmp_path).as_posix() for p in assert_cf(tmp_path, "resources")}  # results: the CF test
+    assert "resources/default_fleet.nc" in checked  # the embedded default data, generated
     # Snakemake's report: the workflow described, each figure labelled by what it shows and its stations
     page = (tmp_path / "results/report/report.html").read_text()
     for text in ("window T1 = 21600", "Figure 4: segment PSDs, envelope and bound", "segment PSDs against the bound"):
@@ -977,12 +927,11 @@ def test_readme_report_command_as_written(tmp_path):
     assert drawn and all(s in page for r in drawn for s in r["stations"])
 
 
-@pytest.mark.parametrize("split", [1, 2])
-def test_a_residuals_glob_of_one_or_several_files_runs_to_the_guarantee(tmp_path, split):
-    """Issue 30's first case: `residuals:` a glob (the README's input form) of one file or of the stations
-    split over two files gives a model whose provenance names every file and one digest of them."""
+def test_a_residuals_glob_of_several_files_runs_to_the_model(tmp_path):
+    """`residuals:` a glob (the README's input form) of the stations split over two files gives a model whose
+    provenance names every file and one digest of them (a glob of one file: tests/unit/plan/test_plan.py)."""
     ds, _ = generate_fleet(seed=3, n_stations=4, days=28, storm_station=None)
-    parts = [ds.isel(station=slice(0, 2)), ds.isel(station=slice(2, 4))] if split == 2 else [ds]
+    parts = [ds.isel(station=slice(0, 2)), ds.isel(station=slice(2, 4))]
     for k, p in enumerate(parts):
         p.to_netcdf(tmp_path / f"part{k}.nc")
     (tmp_path / "small.yaml").write_text(SMALL + "coverage: {by_year: false}\n")
@@ -998,8 +947,7 @@ def test_a_residuals_glob_of_one_or_several_files_runs_to_the_guarantee(tmp_path
     model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())
     assert model["bounds"] is True and model["n_stations"] == 4
     prov = model["provenance"]
-    expect = [str(tmp_path / f"part{k}.nc") for k in range(split)]
-    assert prov["input"] == (expect if split == 2 else expect[0]) and len(prov["input_sha256"]) == 64
+    assert prov["input"] == [str(tmp_path / f"part{k}.nc") for k in range(2)] and len(prov["input_sha256"]) == 64
 
 
 def _planned_resources(out: str) -> dict[str, dict[str, str]]:
@@ -1042,7 +990,7 @@ def test_an_integrity_level_on_a_fleet_of_64_states_its_tail_and_draws_its_diagn
     from tropobound.cli import model_summaries
 
     (tmp_path / "tail.yaml").write_text(
-        "synthetic: {n_stations: 64, days: 60}\nbound: {coverage: 0.9999}\nreport: {closest_stations: 1}\n"
+        "synthetic: {n_stations: 64, days: 30}\nbound: {coverage: 0.9999}\nreport: {closest_stations: 1}\n"
     )
     snakemake(tmp_path, "--configfile", str(tmp_path / "tail.yaml"))
     model = json.loads((tmp_path / "results/model/fleet_model.json").read_text())

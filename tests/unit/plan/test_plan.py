@@ -62,6 +62,24 @@ def test_the_default_run_and_a_users_file():
     assert default.rule_settings("validate_residuals")["synthetic"] == default.config["synthetic"]
 
 
+def test_a_residuals_glob_of_one_file_is_that_file_in_the_plan_and_the_provenance(tmp_path):
+    """A ``residuals:`` glob that matches one file plans the one-file list and is recorded as that file and its
+    digest, as the plain path would be (tests/workflow/ runs a glob of two files to the guarantee)."""
+    import hashlib
+
+    from tropobound.stages.provenance import input_digest
+
+    ds, _ = generate_fleet(seed=3, n_stations=2, days=3, storm_station=None)
+    ds.to_netcdf(tmp_path / "part0.nc")
+    plan = _plan(residuals=str(tmp_path / "part*.nc"))
+    assert plan.residual_source() == [str(tmp_path / "part0.nc")] and plan.stations() == ["S000", "S001"]
+    digest = hashlib.sha256((tmp_path / "part0.nc").read_bytes()).hexdigest()
+    assert input_digest(plan.residual_source()) == (str(tmp_path / "part0.nc"), digest)
+    assert input_digest(str(tmp_path / "part0.nc")) == input_digest(plan.residual_source())
+    with pytest.raises(ConfigError, match="matches no file"):
+        _plan(residuals=str(tmp_path / "none*.nc")).residual_source()
+
+
 @pytest.mark.parametrize(("chunks", "copies"), [({"station": 1}, False), ({"time": 24}, True)])
 def test_an_input_is_copied_only_when_a_station_reads_more_than_a_batch(tmp_path, chunks, copies):
     ds, _ = generate_fleet(seed=3, n_stations=4, days=10, storm_station=None)

@@ -152,7 +152,8 @@ def test_a_batch_reads_only_its_stations_row_groups(sinex_files, tmp_path):
 @pytest.mark.workflow
 def test_a_workflow_run_from_ngl_archives_reads_scattered_and_equals_the_library(tmp_path):
     """NGL archives, one parsing job per station (`ztd.group_mb`), two station batches: the residuals the
-    PSD batches read equal the one-process read's, and every rejection is in results/ztd/rejections.csv."""
+    PSD batches read (as validation checked them) equal the one-process read's, and every rejection is in
+    results/ztd/rejections.csv. (The fit on network products: test_sinex_delays_workflow.)"""
     from tropobound.troposphere import GPT2w, ztd_residuals
 
     net = network(4, 30, 300.0, seed=4, start="2021-03-01")
@@ -168,7 +169,7 @@ window: {{T1_s: 21600, T2_s: 43200}}
 psd: {{batch_size: 2, threads: 2}}
 ztd: {{files: ["{tmp_path}/ngl/*.trop.zip"], stations_csv: {llh}, models: [mops], group_mb: 0.01}}
 """)
-    targets = ["results/mops/model/fleet_model.json", "results/ztd/rejections.csv"]
+    targets = ["results/mops/data/validation.json", "results/ztd/rejections.csv"]  # the stages read what it checked
     cmd = snakemake_command(tmp_path, *targets, "--configfile", str(tmp_path / "ngl.yaml"))
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-3000:]
@@ -184,7 +185,7 @@ ztd: {{files: ["{tmp_path}/ngl/*.trop.zip"], stations_csv: {llh}, models: [mops]
     assert list(got["station"].values) == ["S000", "S001", "S002", "S003"]
     table = pd.read_csv(tmp_path / "results/ztd/rejections.csv").sort_values(["station", "reason"], ignore_index=True)
     pd.testing.assert_frame_equal(table, rej.sort_values(["station", "reason"], ignore_index=True), check_dtype=False)
-    assert json.loads((tmp_path / "results/mops/model/fleet_model.json").read_text())["n_stations"] == 4
+    assert json.loads((tmp_path / "results/mops/data/validation.json").read_text())["n_stations"] == 4
 
 
 def test_row_groups_never_straddle_a_batch(sinex_files, tmp_path):
