@@ -22,8 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from timing import stamp  # benchmarks/timing.py
-from workflow_run import KERNEL_REFERENCE_S, kernel_s
+from timing import kernel_s, normaliser, stamp  # benchmarks/timing.py
 
 ROOT = Path(__file__).resolve().parents[1]
 LANES = {"whole suite": ([], 600.0), "fast lane": (["--fast"], 120.0)}
@@ -57,13 +56,9 @@ def main() -> None:
             kernels.append(kernel_s(3))  # before each command: the shared host's speed drifts over minutes
             runs[name].append(timed(extra))
     kernels.append(kernel_s(3))
-    kernel = statistics.median(kernels)
-    scale = KERNEL_REFERENCE_S / kernel
+    scale, kernel_line = normaliser(kernels, "before each command and after")
     print(stamp(__file__))
-    print(
-        f"bare kernel (FFT autocorrelation, 100 station-years): median {kernel:.3f} s of "
-        f"{', '.join(f'{k:.3f}' for k in kernels)} (before each command and after); normaliser x{scale:.2f}"
-    )
+    print(kernel_line)
     for name, (_extra, target) in LANES.items():
         walls = [w for w, _c, _o in runs[name]]
         wall = statistics.median(walls)

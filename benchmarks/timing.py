@@ -45,6 +45,31 @@ def bare_acf(x, workers: int, lags: int | None = None):
     return r if lags is None else r[..., : lags + 1]
 
 
+#: The bare kernel's time on the quiet 2-core host the workflow's and the suite's targets were set on, s.
+KERNEL_REFERENCE_S = 0.35
+
+
+def kernel_s(repeats: int = 5) -> float:
+    """Median time of the bare kernel: the FFT autocorrelation of 100 station-years at 5 min, one worker."""
+    import numpy as np
+
+    x = np.random.default_rng(0).standard_normal((100, 105_120))
+    bare_acf(x, workers=1)
+    return median_time(lambda: bare_acf(x, workers=1), repeats)
+
+
+def normaliser(kernels: list[float], when: str) -> tuple[float, str]:
+    """The factor that scales a time here to the reference host (:data:`KERNEL_REFERENCE_S` over the median of
+    ``kernels``, the kernel timed ``when``), and the line that says so."""
+    kernel = statistics.median(kernels)
+    scale = KERNEL_REFERENCE_S / kernel
+    line = (
+        f"bare kernel (FFT autocorrelation, 100 station-years): median {kernel:.3f} s of "
+        f"{', '.join(f'{k:.3f}' for k in kernels)} ({when}); normaliser x{scale:.2f}"
+    )
+    return scale, line
+
+
 def rule_table(tsvs: Iterable[Path], rule_of: Callable[[Path], str]):
     """Per rule, from Snakemake's ``benchmark:`` files: summed wall and CPU time (s), the largest resident
     memory of any one job (MiB) and the number of jobs."""

@@ -31,11 +31,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from timing import bare_acf, median_time, stamp  # benchmarks/timing.py
+from timing import kernel_s, normaliser, stamp  # benchmarks/timing.py
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The bare kernel's time on the host the targets were set on (issue 27), s.
-KERNEL_REFERENCE_S = 0.35
 TARGETS_S = {"default run": 30.0, "rerun": 10.0}
 
 
@@ -43,15 +41,6 @@ def run(cmd: list[str], cwd: str | None = None) -> float:
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, cwd=cwd)
     return time.perf_counter() - t0
-
-
-def kernel_s(repeats: int = 5) -> float:
-    """Median time of the bare kernel: the FFT autocorrelation of 100 station-years at 5 min, one worker."""
-    import numpy as np
-
-    x = np.random.default_rng(0).standard_normal((100, 105_120))
-    bare_acf(x, workers=1)
-    return median_time(lambda: bare_acf(x, workers=1), repeats)
 
 
 def main() -> None:
@@ -72,13 +61,9 @@ def main() -> None:
             cold.append(run(tb + ["--configfile", str(Path(d) / "nocache.yaml")], cwd=d))
     peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     kernels.append(kernel_s(3))
-    kernel = statistics.median(kernels)
-    scale = KERNEL_REFERENCE_S / kernel
+    scale, kernel_line = normaliser(kernels, "before each repeat and after")
     print(stamp(__file__))
-    print(
-        f"bare kernel (FFT autocorrelation, 100 station-years): median {kernel:.3f} s of "
-        f"{', '.join(f'{k:.3f}' for k in kernels)} (before each repeat and after); normaliser x{scale:.2f}"
-    )
+    print(kernel_line)
     for name, times in (("default run", full), ("rerun", rerun)):
         t = statistics.median(times)
         print(f"  {name}: {t:.1f} s here, {t * scale:.1f} s normalised (target <= {TARGETS_S[name]:g} s)")
