@@ -27,7 +27,7 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.config import settings as _settings
-from tropobound.config_types import Settings, section
+from tropobound.config_types import IMU_READ_KEYS, Settings, section
 from tropobound.errors import InputError
 from tropobound.io.residuals import validate_residuals
 from tropobound.noise.models import NoiseModel
@@ -332,7 +332,7 @@ def _export_imu(results: Path, run_dir: Path, write: bool):
 
     model = _read_record(results / "imu" / "model.json", ImuModelRecord)
     prov = model["provenance"]
-    imu = section("imu", {k: v for k, v in prov["config"].items() if k in ("variable", "channel_units", "limits")})
+    imu = section("imu", {k: v for k, v in prov["config"].items() if k in IMU_READ_KEYS})
     paths = [p if Path(p).is_absolute() else str(Path(run_dir) / p) for p in prov["inputs"]]
     env = xr.load_dataset(results / "imu" / "envelope.nc", engine="netcdf4")
     res = export_imu(model, env, recordings_of(paths, imu), section("export"))

@@ -225,11 +225,7 @@ def main(argv: list[str] | None = None) -> int:
 
         print(f"tropobound {__version__}")
         return 0
-    if (
-        not argv
-        or argv[0] in ("-h", "--help")
-        or argv[0] not in ("run", "rerun", "report", "monitor", "data", "export")
-    ):
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
         print(USAGE, file=sys.stdout if argv[:1] in (["-h"], ["--help"]) else sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     cmd, rest = argv[0], argv[1:]

@@ -1391,9 +1391,11 @@ TauGrid = BoundTauGridSection | ImuBoundTauGridSection
 PSD_SHAPE_KEYS = ("estimator", "pad_factor", "confidence")
 
 
-#: The ``imu`` keys a recording's spectra depend on (rule ``imu_spectra``), and then the model (rule ``imu_model``,
-#: recorded in ``imu/model.json``'s provenance).
-IMU_SPECTRA_KEYS = ("variable", "channel_units", "limits", "psd", "allan")
+#: The ``imu`` keys a recording is read with (:func:`tropobound.stages.imu.read_recording`; rule ``export_imu``),
+#: then those its spectra depend on (rule ``imu_spectra``), and then the model (rule ``imu_model``, recorded in
+#: ``imu/model.json``'s provenance).
+IMU_READ_KEYS = ("variable", "channel_units", "limits")
+IMU_SPECTRA_KEYS = (*IMU_READ_KEYS, "psd", "allan")
 IMU_MODEL_KEYS = (*IMU_SPECTRA_KEYS, "bound", "datasheet")
 
 

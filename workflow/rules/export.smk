@@ -11,10 +11,7 @@ rule export_model:
         store=PLAN.residual_store,
         validation="results/{run}data/validation.json",
     output:
-        record="results/{run}model/exports/troposphere.json",
-        rtklib="results/{run}model/exports/rtklib.conf",
-        frontier="results/{run}model/exports/frontier.csv",
-        checks="results/{run}model/exports/kalman_check.csv",
+        PLAN.export_targets("results/{run}"),
     log:
         "logs/{run}export_model.log",
     benchmark:
@@ -38,11 +35,7 @@ rule export_imu:
         envelope="results/imu/envelope.nc",
         recordings=list(PLAN.imu_recordings().values()),
     output:
-        kalibr="results/imu/exports/kalibr.yaml",
-        vins="results/imu/exports/vins_fusion.yaml",
-        record="results/imu/exports/imu_noise.json",
-        frontier="results/imu/exports/frontier.csv",
-        checks="results/imu/exports/kalman_check.csv",
+        PLAN.imu_export_targets(),
     log:
         "logs/imu/export.log",
     benchmark:

@@ -17,7 +17,7 @@ with logged(snakemake.log[0]) as log:
     env = xr.load_dataset(snakemake.input.envelope, engine="netcdf4")
     recordings = recordings_of(list(snakemake.input.recordings), section("imu", snakemake.params.imu))
     res = export_imu(model, env, recordings, section("export", snakemake.params.export))
-    res.write(Path(snakemake.output.record).parent)  # the rule's outputs: the export's files there
+    res.write(Path(snakemake.output[0]).parent)  # the rule's outputs (tropobound.plan): the export's files
     for kind, k in res.record["kinds"].items():
         log.info(
             "%s: noise density %.6g %s, random walk %.6g %s",

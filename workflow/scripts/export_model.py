@@ -29,7 +29,7 @@ with logged(snakemake.log[0]) as log:
             threads=snakemake.threads,
             scheduler=snakemake.resources.dask_scheduler,
         )
-    res.write(Path(snakemake.output.record).parent)  # the rule's outputs: the export's files there
+    res.write(Path(snakemake.output[0]).parent)  # the rule's outputs (tropobound.plan): the export's files
     log.info("%s", res.record["price"])
     for name, form in res.record["forms"].items():
         if c := form["kalman_check"]:  # the model's own is rule verify's

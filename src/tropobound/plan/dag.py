@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tropobound.config import check_path, check_window, group_settings
-from tropobound.config_types import IMU_MODEL_KEYS, IMU_SPECTRA_KEYS, PSD_SHAPE_KEYS, model_settings
+from tropobound.config_types import IMU_MODEL_KEYS, IMU_READ_KEYS, IMU_SPECTRA_KEYS, PSD_SHAPE_KEYS, model_settings
 from tropobound.datasets import resolve as resolve_dataset
 from tropobound.errors import ConfigError, InputError
 from tropobound.ids import station_names
@@ -607,7 +607,7 @@ _RULE_SETTINGS: dict[str, Callable[[Plan], dict]] = {
     },
     "export_imu": lambda p: {
         "export": {k: p.config["export"][k] for k in ("imu_horizon_s", "imu_fix_s")},
-        "imu": p.imu_settings("variable", "channel_units", "limits"),
+        "imu": p.imu_settings(*IMU_READ_KEYS),
     },
     "imu_simulate": lambda p: {"synthetic": p.config["imu"]["synthetic"]},
     "imu_spectra": lambda p: {"imu": p.imu_settings(*IMU_SPECTRA_KEYS)},
