@@ -50,6 +50,7 @@ __all__ = [
     "troposphere_record",
     "rtklib_lines",
     "imu_pairs",
+    "drift_sd",
     "imu_check",
     "imu_record",
     "kalibr_yaml",
@@ -245,6 +246,15 @@ def rtklib_lines(export: Mapping) -> str:
 # -- IMU
 
 
+def drift_sd(density, random_walk, horizon_s: float):
+    """Return the sd of a pair's integrated error after ``horizon_s`` of free inertial navigation.
+
+    ``sqrt(n**2 T + K**2 T**3 / 3)`` for white noise of ``density`` n and a random walk ``random_walk`` K (attitude
+    or velocity units); arrays are taken element by element.
+    """
+    return np.sqrt(density**2 * horizon_s + random_walk**2 * horizon_s**3 / 3)
+
+
 def imu_pairs(record: Mapping, env: xr.Dataset, horizon_s: float) -> dict[str, tuple[Pair, pd.DataFrame]]:
     """Return per sensor kind the pair that bounds every channel of the kind, and the frontier.
 
@@ -264,12 +274,10 @@ def imu_pairs(record: Mapping, env: xr.Dataset, horizon_s: float) -> dict[str, t
             for e in record["channels"].values()
             if e["kind"] == kind
         ]
-        pair = tightest_pair(doms, horizon_s, horizon_s**3 / 3.0)
+        pair = tightest_pair(doms, horizon_s, horizon_s**3 / 3.0)  # the drift variance's weights on n**2, K**2
         frontier = pair_frontier(doms)
         frontier.insert(0, "kind", kind)
-        frontier["drift_sd"] = np.sqrt(
-            frontier["density"] ** 2 * horizon_s + frontier["random_walk"] ** 2 * horizon_s**3 / 3
-        )
+        frontier["drift_sd"] = drift_sd(frontier["density"], frontier["random_walk"], horizon_s)
         out[kind] = (pair, frontier)
     return out
 
@@ -339,7 +347,7 @@ def imu_record(
             "random_walk": pair.random_walk,
             "units": {"noise_density": units[0], "random_walk": units[1]},
             "discrete": pair.discrete(dt),
-            "drift_sd_at_horizon": float(np.sqrt(pair.density**2 * T + pair.random_walk**2 * T**3 / 3)),
+            "drift_sd_at_horizon": float(drift_sd(pair.density, pair.random_walk, T)),
             "channels": sorted(c for c, e in record["channels"].items() if e["kind"] == kind),
         }
     channels = {
@@ -350,6 +358,7 @@ def imu_record(
         }
         for c, e in record["channels"].items()
     }
+    export_check = _check_summary(checks, "export")
     return {
         "convention": CONVENTION,
         "criterion": f"least drift of the integrated error (attitude, velocity) over export.imu_horizon_s = {T:g} s "
@@ -363,10 +372,10 @@ def imu_record(
         "kalman_check": {
             "filter": "per channel: theta[k+1] = theta[k] + dt e[k], aided every sample by a fix of theta of sd "
             f"sqrt(white level x {export.imu_fix_s:g} s); steady state",
-            "export": _check_summary(checks, "export"),
+            "export": export_check,
             "native": _check_summary(checks, "native"),
         },
-        "holds": _check_summary(checks, "export")["holds"],
+        "holds": export_check["holds"],
         "tropobound_version": __version__,
     }
 
@@ -443,8 +452,6 @@ class TroposphereExport:
 
 def _write(folder: str | os.PathLike, texts: Mapping, tables: Mapping[str, pd.DataFrame]) -> None:
     """Write an export's files: records as validated JSON, texts as they are, tables as CSV."""
-    import json
-
     from tropobound.io.files import write_text
     from tropobound.records import checked
 
