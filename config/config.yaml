@@ -60,12 +60,12 @@ bound:  # the model bounding the fleet's envelope (Eq. 19) and its calibrated co
     min_s: 600  # the log-spaced grid of correlation times written to `frontier.csv`
     max_s: 1000000  # the log-spaced grid of correlation times written to `frontier.csv`
     n: 200  # the log-spaced grid of correlation times written to `frontier.csv`
-  coverage: 0.95  # the probability that a new station of the same population (or a new year of one of the fleet's stations, when years are held out) has a true PSD below the bound at every frequency of the fit, held with bound.confidence (order statistics of the held-out units' noise-corrected scores, or their generalized Pareto tail beyond them, e.g. 0.9999)
+  coverage: 0.95  # the probability that a new station of the same population (or a new year of one of the fleet's stations, when years are held out) has a true PSD below the bound at every frequency of the fit, held with bound.confidence (e.g. 0.95, 0.9999; null: the paper's bound)
   coverage_strict: false  # true: a level the stations cannot support is an error, not a warning (from 0.99 always)
   confidence: 0.95  # of the statement, for these stations (a tolerance limit: 95/95 by default)
   tail:  # the tail beyond the order statistics
-    per_sqrt_n: 2.5  # the tail is the 2.5 sqrt(n) largest scores of n (25 of 100), at most a quarter of them
-    min_exceedances: 15  # at least this many above the threshold (a tail fit needs four times as many stations)
+    per_sqrt_n: 2.5  # the tail is the `per_sqrt_n sqrt(n)` largest of n scores, at most a quarter of them
+    min_exceedances: 15  # at least this many above the threshold: a tail fit takes `min_exceedances / 0.25` units
     max_shape: 0.0  # GPD shape bound of the scores in dB: 0, no heavier than exponential (a power-law PSD tail)
   margin_db: 0  # a fixed margin (dB) on top, its price in sigma stated in the model record
   groups: null  # one bound per group besides the global one (model/groups.json): stations by latitude band, Koeppen-Geiger climate class or a station coordinate of the residual file, or segments by season

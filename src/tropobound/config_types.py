@@ -577,22 +577,21 @@ class BoundTailSection(_Section):
     per_sqrt_n: float = Field(
         default=2.5,
         gt=0,
-        description=("the tail is the 2.5 sqrt(n) largest scores of n (25 of 100), at most a quarter of them"),
+        description="the tail is the `per_sqrt_n sqrt(n)` largest of n scores, at most a quarter of them",
         json_schema_extra={
             "notes": (
-                "the generalized Pareto tail of the corrected scores taken for levels no order statistic of"
-                " the units reaches: the tail is the `2.5 sqrt(n)` largest of `n` scores (25 of 100, 79 of "
-                "1,000; at most a quarter), at least `min_exceedances` (a tail fit takes four times as many"
-                " units: 60), and the upper bound of its shape in dB (0: a tail no heavier than exponential"
-                " in dB, a power-law tail of the PSD; negative shapes give a bounded population its "
-                "endpoint)"
+                "the generalized Pareto tail of the calibration scores, taken for levels no order statistic of"
+                " the units reaches: the `ceil(per_sqrt_n sqrt(n))` largest of `n` scores, at most a quarter"
+                " of them (`tropobound.tolerance.MAX_TAIL_SHARE`) and at least `min_exceedances`, and the"
+                " upper bound of its shape in dB (`max_shape`; negative shapes give a bounded population its"
+                " endpoint)"
             )
         },
     )
     min_exceedances: int = Field(
         default=15,
         ge=10,
-        description=("at least this many above the threshold (a tail fit needs four times as many stations)"),
+        description="at least this many above the threshold: a tail fit takes `min_exceedances / 0.25` units",
     )
     max_shape: float = Field(
         default=0.0,
@@ -708,20 +707,16 @@ class BoundSection(_Section):
         description=(
             "the probability that a new station of the same population (or a new year of one of the "
             "fleet's stations, when years are held out) has a true PSD below the bound at every "
-            "frequency of the fit, held with bound.confidence (order statistics of the held-out units' "
-            "noise-corrected scores, or their generalized Pareto tail beyond them, e.g. 0.9999)"
+            "frequency of the fit, held with bound.confidence (e.g. 0.95, 0.9999; null: the paper's bound)"
         ),
         json_schema_extra={
             "notes": (
-                "the probability that a new station of the same population (a new year of one of the "
-                "fleet's stations, when years are held out) has a true PSD below the bound at every "
-                "frequency of the fit, held with `bound.confidence`. Each station (station-year) is held "
-                "out in turn, the bound refitted without it, its score corrected for its estimates' "
-                "sampling noise; the lift is the order statistic Wilks's rule gives (`k`-th smallest with "
-                "`P(Binom(n, c) <= k - 1) >= confidence`) or, for levels beyond them (0.99 with 100 "
-                "stations, 0.9999, 0.99999), the upper confidence limit of a generalized Pareto tail's "
-                "quantile (`docs/tail.md`); never below the paper's bound. `null`: the paper's bound, with "
-                "the level it supports stated. Replaces `bound.inflation`"
+                "each station (station-year) is held out in turn, the bound refitted without it, its score "
+                "corrected for its estimates' sampling noise; the lift is the order statistic Wilks's rule "
+                "gives (the `k`-th smallest with `P(Binom(n, p) <= k - 1) >= confidence`) or, for levels no "
+                "order statistic reaches, the upper confidence limit of a generalized Pareto tail's quantile "
+                "(`docs/tail.md`); never below the paper's bound. `null`: the paper's bound, with the level it "
+                "supports stated. Replaces `bound.inflation`"
             )
         },
     )

@@ -118,8 +118,11 @@ class CoverageRecord(_Record):
     caveat: str = Field(description="what the tail's confidence was checked on, or empty")
     units_setting_envelope: int = Field(ge=0, description="units that set the envelope somewhere (refitted)")
     units_covered: int = Field(ge=0, description="corrected scores under the applied lift")
-    score_quantiles_db: dict[str, float] = Field(description="quantiles of the corrected scores, dB")
-    corrected_scores_db: list[float] = Field(description="every unit's noise-corrected score, dB, sorted")
+    score_quantiles_db: dict[str, float] = Field(description="quantiles of the calibration scores, dB")
+    calibration_scores_db: list[float] = Field(
+        description="every unit's score the lift was set from, dB, sorted: noise-corrected where `about` is "
+        "'true PSD', as estimated where it is 'estimated PSD'"
+    )
     setting_units: list[dict[str, Any]] = Field(description="the units that set the envelope, with their scores")
     method: str = Field(description="the calibration, in words")
 

@@ -19,8 +19,8 @@ Three steps, each a function here:
    and removed by variance matching (the constrained-Bayes estimator of Louis
    1984): ``t_i = m + kappa (s_i - m)``, ``kappa = sqrt(1 - v / Var(s))``,
    ``Var(s)`` at its upper confidence limit.
-   For Gaussian scores and noise the ``t_i`` have exactly the true scores'
-   distribution; the upward bias of a maximum over frequencies is kept (not
+   It matches the true scores' first two moments (for Gaussian scores and
+   noise, their whole distribution); the upward bias of a maximum over frequencies is kept (not
    subtracted), and independent noise across frequencies gives the smallest
    noise variance the estimator can have, so both errs on the safe side.
 2. **Order statistics** (:func:`order_statistic_rank`,
@@ -54,6 +54,7 @@ __all__ = [
     "score_noise_variance",
     "deconvolved_scores",
     "tail_exceedances",
+    "tail_units_needed",
     "tail_fit",
     "mean_excess",
     "percent",
@@ -179,7 +180,7 @@ class TailFit:
     n_units, n_exceedances : int
         Units scored; how many lie above ``u`` (``zeta = n_exceedances / n_units``).
     shape, scale_db : float
-        The maximum-likelihood GPD shape ``xi`` (bounded to ``[-1, max_shape]``) and scale (dB).
+        The maximum-likelihood GPD shape ``xi`` (bounded to ``[MIN_SHAPE, max_shape]``) and scale (dB).
     exceedance : float
         ``p``: the probability of a new unit's score above the quantile.
     quantile_db : float
@@ -242,6 +243,15 @@ def tail_exceedances(n: int, per_sqrt_n: float, minimum: int) -> int:
     return min(int(MAX_TAIL_SHARE * n), max(int(minimum), int(math.ceil(per_sqrt_n * math.sqrt(n) - 1e-9))))
 
 
+def tail_units_needed(min_exceedances: int) -> int:
+    """Return the fewest units a tail fit takes: ``min_exceedances`` over the tail's largest share of them."""
+    return int(math.ceil(min_exceedances / MAX_TAIL_SHARE - 1e-9))
+
+
+#: How many times the quantile's search range is widened (by 1e3 each) before a region that does not close is refused.
+MAX_WIDENINGS = 8
+
+
 def _growth(shape: np.ndarray, ratio: float) -> np.ndarray:
     """``(ratio**xi - 1) / xi`` (``ln ratio`` at 0): the quantile's excess over the threshold per unit of scale."""
     lr = math.log(ratio)
@@ -267,6 +277,32 @@ def _profile(y: np.ndarray, z: float, shapes: np.ndarray, ratio: float) -> float
     if z <= 0:
         return -np.inf
     return float(np.max(_loglik(y, shapes, z / _growth(shapes, ratio))))
+
+
+def _grid_profile(y: np.ndarray, z_grid: np.ndarray, shapes: np.ndarray, ratio: float) -> np.ndarray:
+    """Return the profile log-likelihood (:func:`_profile`) at every point of ``z_grid``."""
+    return _loglik(y, shapes[None, :], z_grid[:, None] / _growth(shapes, ratio)[None, :]).max(axis=1)
+
+
+def _closed(
+    y: np.ndarray, z_grid: np.ndarray, ll_grid: np.ndarray, z_hat: float, crit: float, shapes: np.ndarray, ratio: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Widen the quantile's search range upwards until the likelihood region closes inside it.
+
+    With a heavy shape bound and a small exceedance the region's upper end can lie far beyond the first range;
+    taking the range's end there would understate the quantile. Raises ValueError when it has not closed after
+    :data:`MAX_WIDENINGS` widenings (a level these units cannot bound).
+    """
+    for _ in range(MAX_WIDENINGS):
+        if np.any((z_grid > z_hat) & (ll_grid < crit)):
+            return z_grid, ll_grid
+        more = np.geomspace(z_grid[-1], z_grid[-1] * 1e3, 61)[1:]
+        z_grid = np.concatenate([z_grid, more])
+        ll_grid = np.concatenate([ll_grid, _grid_profile(y, more, shapes, ratio)])
+    raise ValueError(
+        f"the likelihood region of the quantile does not close below {z_grid[-1]:.3g} dB over the threshold: "
+        "the tail fit cannot bound this level"
+    )
 
 
 def tail_fit(
@@ -300,14 +336,15 @@ def tail_fit(
     Raises
     ------
     ValueError
-        Fewer scores than ``min_exceedances / MAX_TAIL_SHARE``, or ``exceedance`` not below the tail's share.
+        Fewer scores than ``min_exceedances / MAX_TAIL_SHARE``, ``exceedance`` not below the tail's share, or a
+        likelihood region that does not close (:func:`_closed`): never the search range's end in its place.
     """
     from scipy.optimize import brentq, minimize_scalar
     from scipy.stats import chi2
 
     s = np.sort(np.asarray(scores, dtype=float))
     n = s.size
-    need = int(math.ceil(min_exceedances / MAX_TAIL_SHARE - 1e-9))
+    need = tail_units_needed(min_exceedances)
     if n < need:
         raise ValueError(f"a tail fit needs at least {need} units, got {n}")
     k = tail_exceedances(n, per_sqrt_n, min_exceedances)
@@ -319,16 +356,16 @@ def tail_fit(
     shapes = np.linspace(MIN_SHAPE, max_shape, SHAPE_GRID)
     prof = lambda z: _profile(y, z, shapes, ratio)  # noqa: E731
     z_grid = np.geomspace(1e-3, 1e3, 241) * max(float(y.max()), 1e-6)
-    ll_grid = _loglik(y, shapes[None, :], z_grid[:, None] / _growth(shapes, ratio)[None, :]).max(axis=1)
+    ll_grid = _grid_profile(y, z_grid, shapes, ratio)
     best = int(np.argmax(ll_grid))
     lo_z, hi_z = z_grid[max(best - 1, 0)], z_grid[min(best + 1, z_grid.size - 1)]
     found = minimize_scalar(lambda z: -prof(z), bounds=(lo_z, hi_z), method="bounded")
     z_hat, ll_hat = (float(found.x), -float(found.fun)) if -found.fun > ll_grid[best] else (z_grid[best], ll_grid[best])
     z_hat, ll_hat = float(z_hat), float(ll_hat)
     crit = ll_hat - 0.5 * float(chi2.ppf(confidence, 2))  # the joint region of (shape, scale)
+    z_grid, ll_grid = _closed(y, z_grid, ll_grid, z_hat, crit, shapes, ratio)
     above = np.nonzero((z_grid > z_hat) & (ll_grid < crit))[0]
-    hi = float(z_grid[above[0]]) if above.size else float(z_grid[-1])
-    z_up = brentq(lambda z: prof(z) - crit, z_hat, hi) if above.size else hi
+    z_up = brentq(lambda z: prof(z) - crit, z_hat, float(z_grid[above[0]]))
     ll = _loglik(y, shapes, z_hat / _growth(shapes, ratio))
     xi = float(shapes[int(np.argmax(ll))])
     return TailFit(

@@ -105,6 +105,25 @@ def test_the_tail_fit_refuses_too_few_units_and_a_level_inside_the_tail():
     assert tail_exceedances(1000, 2.5, 15) == 80 and tail_exceedances(10000, 2.5, 15) == 250
 
 
+def test_a_heavy_shape_bound_widens_the_search_until_the_likelihood_region_closes():
+    """max_shape 0.5, p = 1e-8, 60 units: the region's upper end lies beyond the first search range; the limit
+    taken is that end (the profile likelihood there is the region's critical value), never the range's end."""
+    from tropobound import tolerance
+
+    rng = np.random.default_rng(8)
+    beyond = 0
+    for _ in range(20):
+        fit = tail_fit(stats.expon(0, 1.0).rvs(60, random_state=rng), 1e-8, 0.95, **{**TAIL, "max_shape": 0.5})
+        y, u = fit.excesses, fit.threshold_db
+        shapes = np.linspace(tolerance.MIN_SHAPE, 0.5, tolerance.SHAPE_GRID)
+        ratio = (fit.n_exceedances / fit.n_units) / 1e-8
+        ll_hat = tolerance._profile(y, fit.quantile_db - u, shapes, ratio)
+        crit = ll_hat - 0.5 * stats.chi2.ppf(0.95, 2)
+        assert tolerance._profile(y, fit.upper_db - u, shapes, ratio) == pytest.approx(crit, abs=1e-6)
+        beyond += fit.upper_db - u > 1e3 * y.max()  # where the first range ended
+    assert beyond > 0
+
+
 def test_the_mean_excess_of_an_exponential_is_its_scale():
     x = stats.expon(0, 2.0).rvs(20000, random_state=np.random.default_rng(5))
     np.testing.assert_allclose(mean_excess(x, np.array([0.5, 1.0, 2.0])), 2.0, rtol=0.05)

@@ -1,8 +1,8 @@
 # Fleet reduction (Eq. 19), the coverage calibration and the FOGM bound, per run: one job (the
 # calibration, the segment table, the envelope, the fit), so a single-station rerun starts as few
 # processes as it can. The calibration leaves each station (or station-year) out in turn, refits the
-# bound without it and scores it; the rank quantile of the scores at `bound.coverage` is the lift
-# the offered model gets (split-conformal; tropobound.stages.coverage). The fit is a candidate
+# bound without it and scores it; the lift for `bound.coverage` at `bound.confidence` is an order
+# statistic of the corrected scores or a generalized Pareto tail's (tropobound.stages.coverage). The fit is a candidate
 # (model/fit.json) until `verify` has checked it: verify writes model/fleet_model.json.
 
 

@@ -490,11 +490,11 @@ def fig_tail(run: RunSummary) -> Figure:
 
     rec = run.coverage
     tail = rec["tail"]
-    scores = np.asarray(rec["corrected_scores_db"], dtype=float)
+    scores = np.asarray(rec["calibration_scores_db"], dtype=float)
     fig = Figure(figsize=WIDE)
     me, qq = fig.subplots(1, 2)
     u = np.sort(scores)[:-3]  # every threshold with at least three scores above it
-    me.plot(u, mean_excess(scores, u), "o-", ms=3, lw=0.8, label="mean excess of the corrected scores")
+    me.plot(u, mean_excess(scores, u), "o-", ms=3, lw=0.8, label="mean excess of the calibration scores")
     me.axvline(tail["threshold_db"], color="red", ls="--", lw=1, label=f"threshold ({tail['n_exceedances']} above)")
     me.set_xlabel("threshold u (dB)")
     me.set_ylabel("mean of score - u over scores > u (dB)")

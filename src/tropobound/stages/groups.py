@@ -190,7 +190,7 @@ def season_envelopes(
     empty).
     """
     if spectra:
-        env = envelopes_by(spectra, [np.asarray(lab, dtype=object) for lab in labels], np.asarray(seasons))
+        env, _ = envelopes_by(spectra, [np.asarray(lab, dtype=object) for lab in labels], np.asarray(seasons))
     else:
         env = np.full((0, len(seasons), constraint_count(like)), -np.inf)
     return xr.Dataset(

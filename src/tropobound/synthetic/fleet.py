@@ -27,6 +27,7 @@ from tropobound.noise.models import FOGM, WhiteNoise
 
 __all__ = [
     "DAY",
+    "PARAMETER_KEYS",
     "StationTruth",
     "station_names",
     "sigma_profile",
@@ -40,6 +41,9 @@ __all__ = [
 ]
 
 DAY = 86400.0
+
+#: The per-station generating parameters :func:`generate_fleet` accepts in place of its drawn ones.
+PARAMETER_KEYS = ("sigma_m", "tau_s", "white_sigma_m", "seasonal_amplitude", "record_days")
 
 
 @dataclass
@@ -88,6 +92,7 @@ def _stations(
     storm_step_m,
     storm_sigma_m,
     storm_tau_s,
+    parameters,
 ) -> Iterator:
     """Return the fleet in generation order: the time axis, then (series, truth) per station, then (lat, lon, height).
 
@@ -117,6 +122,8 @@ def _stations(
         is_storm = storm_station is not None and s == storm_station and n_days >= storm_doy[1]
         if is_storm:  # drawn above all the same, so the other stations do not depend on it
             sigma, tau, amp = storm_sigma_m, storm_tau_s, 0.0
+        if parameters is not None:  # drawn above all the same: the rest of the stream is the default fleet's
+            sigma, tau, white, amp = (float(parameters[k][s]) for k in PARAMETER_KEYS[:4])
         sig_t = sigma_profile(doy, sigma, amp, peak, year_days)
         phi, _ = FOGM(1.0, tau).discrete(dt)
         drive = rng.standard_normal(n) * sig_t * np.sqrt(1 - phi**2)
@@ -125,6 +132,8 @@ def _stations(
         series += white * rng.standard_normal(n)
         p_gap = float(rng.uniform(*gap_fraction_range))
         series[rng.random(n) < p_gap] = np.nan
+        if parameters is not None and "record_days" in parameters:
+            series[doy - 1.0 >= float(parameters["record_days"][s])] = np.nan
         outages = []
         if rng.random() < outage_fraction:
             for _ in range(int(rng.integers(1, 4))):
@@ -161,6 +170,7 @@ def generate_fleet(
     storm_step_m: float = 0.10,
     storm_sigma_m: float = 0.025,
     storm_tau_s: float = 8 * 3600.0,
+    parameters: dict[str, np.ndarray] | None = None,
 ) -> tuple[xr.Dataset, list[StationTruth]]:
     """Generate the synthetic fleet.
 
@@ -183,6 +193,12 @@ def generate_fleet(
         Figure 6, that station is quiet outside the storm (``storm_sigma_m``,
         ``storm_tau_s``, no seasonal change), so the step stands out as it
         does there.
+    parameters : dict of str to numpy.ndarray, optional
+        Per station (one value each), the generating parameters in place of the drawn ones (:data:`PARAMETER_KEYS`):
+        ``sigma_m`` (m), ``tau_s`` (s), ``white_sigma_m`` (m), ``seasonal_amplitude`` and optionally
+        ``record_days`` (the station's record ends after that many days: a short record). The ranges are drawn all
+        the same, so gaps, outages and positions are the default fleet's. Used to draw a fleet of a population law
+        (:mod:`tropobound.synthetic.laws`).
 
     Returns
     -------

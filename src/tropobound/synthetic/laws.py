@@ -8,12 +8,16 @@ computed from their parameters, without series. A fitted fleet's estimates come
 from simulated series through the project's own Eq. 13 estimator
 (:func:`fleet_estimates`).
 
-The three laws of ``benchmarks/tail.py`` (:data:`LAWS`):
+The five laws of ``benchmarks/tail.py`` (:data:`LAWS`):
 
 - ``bounded``: sigma uniform in [3, 9] cm, tau log-uniform in [1, 4] h (a population with an endpoint);
 - ``lognormal``: ln sigma ~ N(ln 5 cm, 0.2), ln tau ~ N(ln 2 h, 0.3) (an unbounded, light tail);
 - ``pareto``: the lognormal law with a tenth of the stations' sigma multiplied by a Pareto(4) factor
-  (a heavy-tailed share: a power-law tail of the PSD).
+  (a heavy-tailed share: a power-law tail of the PSD);
+- ``heavy``: the lognormal law with 2 % of the stations' sigma multiplied by a Pareto(2) factor (a rare,
+  heavier share: few of 100 stations show it);
+- ``bounded_short``: the bounded law with a fifth of the stations' records 20 to 60 days long (their estimates
+  have few degrees of freedom: the scores' noise is large where it sets the tail).
 
 Each has half its stations with white noise (sd uniform in [0, 5] mm) and a
 third slowly varying (sigma modulated by up to 20 % over the record; the truth
@@ -35,6 +39,7 @@ __all__ = [
     "Stations",
     "FleetResult",
     "draw",
+    "fleet_parameters",
     "true_psds",
     "fleet_estimates",
     "quantile_bound",
@@ -59,6 +64,9 @@ class Law:
         Share of stations with white noise, and its largest sd (uniform from 0).
     slow_share, slow_max : float
         Share of slowly varying stations, and the largest relative modulation of their sigma.
+    short_share, short_days : float, tuple
+        Share of stations with a short record, and its length's range (days, uniform); a short station is not
+        slowly varying (its truth is its one sigma). Only fleets drawn as series (:func:`fleet_parameters`) use it.
     """
 
     name: str
@@ -70,23 +78,32 @@ class Law:
     white_max_m: float = 0.005
     slow_share: float = 1.0 / 3.0
     slow_max: float = 0.2
+    short_share: float = 0.0
+    short_days: tuple = (20.0, 60.0)
 
 
 LAWS = {
     "bounded": Law("bounded", ("uniform", 0.03, 0.09), ("loguniform", 3600.0, 4 * 3600.0)),
     "lognormal": Law("lognormal", ("lognormal", 0.05, 0.2), ("lognormal", 7200.0, 0.3)),
     "pareto": Law("pareto", ("lognormal", 0.05, 0.2), ("lognormal", 7200.0, 0.3), pareto_share=0.1),
+    "heavy": Law("heavy", ("lognormal", 0.05, 0.2), ("lognormal", 7200.0, 0.3), pareto_share=0.02, pareto_alpha=2.0),
+    "bounded_short": Law("bounded_short", ("uniform", 0.03, 0.09), ("loguniform", 3600.0, 4 * 3600.0), short_share=0.2),
 }
 
 
 @dataclass(frozen=True)
 class Stations:
-    """Drawn stations' parameters: sigma (m, its largest over the record), tau (s), white sd (m), modulation."""
+    """Drawn stations' parameters: sigma (m, its largest over the record), tau (s), white sd (m), modulation.
+
+    ``record_days``: each station's record length (days; ``inf``: the whole record), None when the law has no
+    short records.
+    """
 
     sigma_m: np.ndarray
     tau_s: np.ndarray
     white_m: np.ndarray
     modulation: np.ndarray
+    record_days: np.ndarray | None = None
 
     def __len__(self) -> int:
         """Return the number of stations."""
@@ -112,7 +129,28 @@ def draw(law: Law, n: int, rng: np.random.Generator) -> Stations:
     tau = _marginal(law.tau, n, rng)
     white = np.where(rng.random(n) < law.white_share, rng.uniform(0.0, law.white_max_m, n), 0.0)
     modulation = np.where(rng.random(n) < law.slow_share, rng.uniform(0.0, law.slow_max, n), 0.0)
-    return Stations(sigma, tau, white, modulation)
+    if not law.short_share:
+        return Stations(sigma, tau, white, modulation)
+    short = rng.random(n) < law.short_share
+    days = np.where(short, rng.uniform(*law.short_days, n), np.inf)
+    return Stations(sigma, tau, white, np.where(short, 0.0, modulation), days)
+
+
+def fleet_parameters(st: Stations) -> dict[str, np.ndarray]:
+    """Return the stations as :func:`~tropobound.synthetic.fleet.generate_fleet`'s ``parameters``.
+
+    The generator's seasonal sigma is ``sigma (1 + a cos(...))``; its largest value is the law's sigma, so
+    ``sigma = sigma_max / (1 + a)`` with ``a`` the law's modulation.
+    """
+    out = {
+        "sigma_m": st.sigma_m / (1.0 + st.modulation),
+        "tau_s": st.tau_s,
+        "white_sigma_m": st.white_m,
+        "seasonal_amplitude": st.modulation,
+    }
+    if st.record_days is not None:
+        out["record_days"] = st.record_days
+    return out
 
 
 def true_psds(st: Stations, dt: float, T1: float, T2: float, pad_factor: int = 4) -> np.ndarray:

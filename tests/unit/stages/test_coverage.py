@@ -141,6 +141,7 @@ def test_scores_lift_and_level_reached_on_exact_values():
     assert low.reached == pytest.approx(stats.beta.ppf(0.4, 1, 4))
     table = units_table([cal])
     assert list(table["unit"]) == ["b", "a", "d", "c"] and list(table["covered"]) == [False, True, True, True]
+    assert table["corrected_score_db"].isna().all()  # nothing corrected: the column says so, not the raw score
     rec = coverage_record(cal)
     assert rec["coverage_requested"] == 0.3 and rec["n_units"] == 4 and rec["held_out"] == "station"
     assert rec["confidence"] == 0.75 and rec["coverage_method"] == "rank" and rec["about"] == "estimated PSD"
@@ -180,6 +181,8 @@ def test_an_integrity_level_on_100_units_takes_the_tail_and_states_it():
     assert cal.applied_db > max(u.corrected_db for u in cal.units)  # beyond every unit
     rec = coverage_record(cal)
     assert rec["tail"]["n_exceedances"] == 25 and rec["exceedance"] == pytest.approx(1e-4)
+    assert rec["calibration_scores_db"] == sorted(u.corrected_db for u in cal.units)
+    assert units_table([cal])["corrected_score_db"].notna().all()
     assert "generalized Pareto tail over the 25 largest of 100" in rec["statement"]
     assert "a true PSD" in rec["statement"] and "99.99 %" in rec["statement"]
     assert (

@@ -15,7 +15,6 @@ import numpy as np
 from tropobound.config_types import BoundTailSection
 from tropobound.errors import ConfigError
 from tropobound.tolerance import (
-    MAX_TAIL_SHARE,
     TailFit,
     coverage_at_confidence,
     deconvolved_scores,
@@ -23,6 +22,7 @@ from tropobound.tolerance import (
     percent,
     score_noise_variance,
     tail_fit,
+    tail_units_needed,
     units_needed,
 )
 
@@ -41,6 +41,7 @@ __all__ = [
     "SPREAD_FLOOR",
     "spread_shape",
     "calibrate",
+    "lift_at",
     "covered",
 ]
 
@@ -89,11 +90,11 @@ class HeldOutUnit:
     frequency, bound, held_out, training : numpy.ndarray or None
         For units that set the envelope: Hz, the refitted bound's sampled PSD,
         the unit's envelope and the others' envelope (m2/Hz).
-    true_score_db : float or None
-        The score of the unit's true PSD as the calibration estimates it: the
-        score with the estimation noise's share of the units' spread taken out
-        (:func:`tropobound.tolerance.deconvolved_scores`), dB; None where the
-        scores are not corrected (upper confidence limits, or no degrees of freedom).
+    corrected_db : float or None
+        The score with the estimation noise's share of the units' spread taken out
+        (:func:`tropobound.tolerance.deconvolved_scores`), dB: what the calibration takes for the score of the
+        unit's true PSD. None where the scores are not corrected (upper confidence limits, the IMU's recordings,
+        or no degrees of freedom).
     """
 
     split: str
@@ -107,12 +108,12 @@ class HeldOutUnit:
     bound: np.ndarray | None = field(default=None, repr=False)
     held_out: np.ndarray | None = field(default=None, repr=False)
     training: np.ndarray | None = field(default=None, repr=False)
-    true_score_db: float | None = None
+    corrected_db: float | None = None
 
     @property
-    def corrected_db(self) -> float:
-        """The score with the estimation noise's share of the spread taken out (the score itself where none is)."""
-        return self.score_db if self.true_score_db is None else self.true_score_db
+    def calibration_db(self) -> float:
+        """The score the lift is set from: ``corrected_db`` where the scores were corrected, else ``score_db``."""
+        return self.score_db if self.corrected_db is None else self.corrected_db
 
     @property
     def margin_db(self) -> np.ndarray:
@@ -123,8 +124,8 @@ class HeldOutUnit:
 
 
 def tail_min_units(tail: BoundTailSection) -> int:
-    """Return the fewest units a tail fit takes (``bound.tail``): ``min_exceedances`` over a tail's largest share."""
-    return int(math.ceil(tail.min_exceedances / MAX_TAIL_SHARE - 1e-9))
+    """Return the fewest units a tail fit takes with ``bound.tail`` (:func:`tropobound.tolerance.tail_units_needed`)."""
+    return tail_units_needed(tail.min_exceedances)
 
 
 #: Levels from which a claim the units cannot support is an error whatever ``coverage_strict`` says: integrity levels.
@@ -425,21 +426,29 @@ def calibrate(
         if dof is not None:
             noise = score_noise_variance(rows, bounds, dof, shapes)
             corrected, kappa = deconvolved_scores(score, noise, confidence)
-        context = (split, labels, years, channel, frequency, rows, bounds, others)
-        units = [_unit(i, context, score, worst, corrected) for i in range(n)]
-    cal = _lift(units, coverage, strict, channel, key, confidence, tail or BoundTailSection())
+        units = [
+            HeldOutUnit(
+                split=split,
+                unit=str(labels[i]),
+                record_year=int(years[i]),
+                score_db=float(score[i]),
+                worst_frequency=float(worst[i]),
+                sets_envelope=i in others,
+                channel=channel,
+                corrected_db=None if corrected is None else float(corrected[i]),
+                **_refit_curves(i, frequency, rows, bounds, others),
+            )
+            for i in range(n)
+        ]
+    cal = lift_at(units, coverage, confidence=confidence, tail=tail, strict=strict, channel=channel, key=key)
     return dataclasses.replace(cal, shape=full_shape, kappa=kappa, corrected=corrected is not None)
 
 
-def _unit(i: int, context: tuple, score: np.ndarray, worst: np.ndarray, corrected: np.ndarray | None) -> HeldOutUnit:
-    """Return unit ``i``'s record: its score, where, and (for a unit that sets the envelope) its refit's curves."""
-    split, labels, years, channel, frequency, rows, bounds, others = context
-    refit = i in others
-    detail = (frequency, bounds[i], rows[i], others[i]) if refit else (None, None, None, None)
-    true = None if corrected is None else float(corrected[i])
-    return HeldOutUnit(
-        split, str(labels[i]), int(years[i]), float(score[i]), float(worst[i]), refit, channel, *detail, true
-    )
+def _refit_curves(i: int, frequency: np.ndarray, rows: np.ndarray, bounds: np.ndarray, others: dict) -> dict:
+    """Return a unit's refit curves (:class:`HeldOutUnit`'s ``frequency, bound, held_out, training``), or none."""
+    if i not in others:
+        return {}
+    return {"frequency": frequency, "bound": bounds[i], "held_out": rows[i], "training": others[i]}
 
 
 def _shapes(rows: np.ndarray, shape) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -457,23 +466,28 @@ def covered(score_db: float | np.ndarray, applied_db: float) -> bool | np.ndarra
     return np.asarray(score_db) <= applied_db + 1e-12
 
 
-def _lift(
-    units: list[HeldOutUnit],
+def lift_at(
+    units: Sequence[HeldOutUnit],
     coverage: float | None,
-    strict: bool,
-    channel: str,
-    key: str,
+    *,
     confidence: float,
-    tail: BoundTailSection,
+    tail: BoundTailSection | None = None,
+    strict: bool = False,
+    channel: str = "",
+    key: str = "bound.coverage",
 ) -> Calibration:
-    """Return the lift for ``coverage`` at ``confidence`` from the corrected scores, and the level it supports.
+    """Return the lift for ``coverage`` at ``confidence`` from the units' scores, and the level it supports.
 
     Order statistics where they reach the level (:func:`~tropobound.tolerance.order_statistic_rank`), else a
     generalized Pareto tail when there are units enough for one, else the largest score with a warning (an
-    error with ``strict`` or from :data:`INTEGRITY_LEVEL`) naming how many units the level needs.
+    error with ``strict`` or from :data:`INTEGRITY_LEVEL`) naming how many units the level needs. The scores
+    are the units' :attr:`HeldOutUnit.calibration_db`; the same units at several levels give the price curve.
+    The result's ``shape``, ``kappa`` and ``corrected`` are the defaults (:func:`calibrate` sets them).
     """
+    tail = tail or BoundTailSection()
     n = len(units)
-    scores = np.sort([u.corrected_db for u in units])
+    units = list(units)
+    scores = np.sort([u.calibration_db for u in units])
     where = f" ({channel})" if channel else ""
     base = {"units": units, "requested": coverage, "channel": channel, "confidence": float(confidence)}
     if n < 2:
@@ -494,7 +508,17 @@ def _lift(
     elif (k := order_statistic_rank(n, coverage, confidence)) is not None:
         method, rank, q = "rank", k, float(scores[k - 1])
     elif n >= tail_min_units(tail):
-        tail_fit_ = tail_fit(scores, 1.0 - coverage, confidence, **tail.model_dump())
+        try:
+            tail_fit_ = tail_fit(
+                scores,
+                1.0 - coverage,
+                confidence,
+                per_sqrt_n=tail.per_sqrt_n,
+                min_exceedances=tail.min_exceedances,
+                max_shape=tail.max_shape,
+            )
+        except ValueError as err:
+            raise ConfigError(key, f"{key}{where} = {coverage:g} with {n} units: {err}") from err
         method, q = "tail", tail_fit_.upper_db
     else:
         need = min(units_needed(coverage, confidence), tail_min_units(tail))

@@ -50,13 +50,13 @@ def units_table(cals: Sequence[Calibration]) -> pd.DataFrame:
             "score_db": u.score_db,
             "worst_frequency_hz": u.worst_frequency,
             "sets_envelope": u.sets_envelope,
-            "true_score_db": u.corrected_db,
-            "covered": bool(covered(u.corrected_db, cal.applied_db)),
+            "corrected_score_db": u.corrected_db,
+            "covered": bool(covered(u.calibration_db, cal.applied_db)),
         }
         for cal in cals
         for u in cal.units
     ]
-    columns = ["split", "unit", "record_year", "score_db", "worst_frequency_hz", "sets_envelope", "true_score_db"]
+    columns = ["split", "unit", "record_year", "score_db", "worst_frequency_hz", "sets_envelope", "corrected_score_db"]
     columns += ["covered"]
     return pd.DataFrame(rows, columns=None if rows else columns).sort_values("score_db", ascending=False)
 
@@ -78,7 +78,7 @@ def _unit_summary(u: HeldOutUnit) -> dict:
 
 def coverage_record(cal: Calibration) -> dict:
     """``coverage.json``: the coverage statement, the calibration's numbers, and the envelope-setting units."""
-    scores = np.array([u.corrected_db for u in cal.units])
+    scores = np.array([u.calibration_db for u in cal.units])
     q = [0.0, 0.5, 0.9, 0.95, 0.99, 1.0]
     return {
         "statement": cal.statement(),
@@ -104,7 +104,7 @@ def coverage_record(cal: Calibration) -> dict:
         "units_setting_envelope": int(sum(u.sets_envelope for u in cal.units)),
         "units_covered": int(np.sum(covered(scores, cal.applied_db))) if scores.size else 0,
         "score_quantiles_db": {f"{p:g}": float(np.quantile(scores, p)) for p in q} if scores.size else {},
-        "corrected_scores_db": [float(v) for v in np.sort(scores)],
+        "calibration_scores_db": [float(v) for v in np.sort(scores)],
         "setting_units": [_unit_summary(u) for u in cal.units if u.sets_envelope],
         "method": "leave one unit out: refit the run's bound without it, score = the largest excess (dB) of its "
         "envelope over that bound"

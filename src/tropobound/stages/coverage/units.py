@@ -69,7 +69,7 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
     years = np.unique(np.concatenate(years_of)) if years_of else np.zeros(0, np.int32)
     if years.size == 0:
         years = np.zeros(1, np.int32)
-    env, dof = envelopes_by(spectra, years_of, years, with_dof=True)
+    env, dof = envelopes_by(spectra, years_of, years)
     return xr.Dataset(
         {
             "held_out_envelope": (
@@ -121,16 +121,15 @@ def constraint_count(ds: xr.Dataset) -> int:
 
 
 def envelopes_by(
-    spectra: Sequence[xr.Dataset], labels: Sequence[np.ndarray], values: np.ndarray, with_dof: bool = False
-) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-    """Per station and label value, the envelope of its non-fault segments bearing that label.
+    spectra: Sequence[xr.Dataset], labels: Sequence[np.ndarray], values: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per station and label value, the envelope of its non-fault segments bearing that label, and its dof.
 
     ``labels[i]`` holds one label per *non-fault* segment of ``spectra[i]``
     (in order); returns ``(station, value, constraint)`` m2/Hz, ``-inf`` where
-    a station has no segment with the label. With ``with_dof``, also the degrees
-    of freedom of the segment that sets each value (same shape; ``inf`` where
-    no segment has the label or the constraint is taken as noise-free,
-    :func:`_constraint_dof`).
+    a station has no segment with the label, and the degrees of freedom of the
+    segment that sets each value (same shape; ``inf`` where no segment has the
+    label or the constraint is taken as noise-free, :func:`_constraint_dof`).
     """
     shape = (len(spectra), len(values), constraint_count(spectra[0]))
     env, dof = np.full(shape, -np.inf), np.full(shape, np.inf)
@@ -139,16 +138,15 @@ def envelopes_by(
         if not keep.any():
             continue
         p = _constraint_values(ds, keep)
-        nu = _constraint_dof(ds, keep) if with_dof else None
+        nu = _constraint_dof(ds, keep)
+        cols = np.arange(p.shape[1])
         for j, v in enumerate(values):
             sel = np.asarray(lab) == v
             if sel.any():
                 top = np.argmax(p[sel], axis=0)
-                cols = np.arange(p.shape[1])
                 env[i, j] = p[sel][top, cols]
-                if nu is not None:
-                    dof[i, j] = nu[sel][top, cols]
-    return (env, dof) if with_dof else env
+                dof[i, j] = nu[sel][top, cols]
+    return env, dof
 
 
 def _constraint_dof(ds: xr.Dataset, keep: np.ndarray) -> np.ndarray:
