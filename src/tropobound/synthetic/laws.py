@@ -26,6 +26,7 @@ at the largest sigma, what the noisiest stretch's estimate estimates).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,8 @@ __all__ = [
     "fleet_estimates",
     "quantile_bound",
     "check_fleet",
+    "WorkflowFleet",
+    "workflow_fleet",
 ]
 
 
@@ -108,6 +111,11 @@ class Stations:
     def __len__(self) -> int:
         """Return the number of stations."""
         return self.sigma_m.size
+
+    def __getitem__(self, index: slice) -> Stations:
+        """Return the stations ``index`` selects."""
+        days = None if self.record_days is None else self.record_days[index]
+        return Stations(self.sigma_m[index], self.tau_s[index], self.white_m[index], self.modulation[index], days)
 
 
 def _marginal(spec: tuple, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -225,7 +233,8 @@ def quantile_bound(true: np.ndarray, f: np.ndarray, dt: float, exceedance, taus:
     ks = np.ceil((1.0 - ex) * true.shape[0]).astype(int) - 1
     s2 = np.empty((len(taus), ex.size))
     for i, tau in enumerate(taus):
-        need = np.max(true / FOGM(1.0, float(tau)).sampled_psd(f, dt)[None, :], axis=1)
+        unit = FOGM(1.0, float(tau)).sampled_psd(f, dt)
+        need = np.concatenate([np.max(true[j : j + 8192] / unit, axis=1) for j in range(0, true.shape[0], 8192)])
         s2[i] = np.partition(need, np.unique(ks))[ks]
     best = np.argmin(s2, axis=0)
     sigma, tau = np.sqrt(s2[best, np.arange(ex.size)]), np.asarray(taus, dtype=float)[best]
@@ -326,3 +335,149 @@ def check_fleet(
         float(np.mean(need > 1.0)),
         float(paper_model.sigma),
     )
+
+
+@dataclass(frozen=True)
+class WorkflowFleet:
+    """One fleet of a law run through the workflow's stages, with its oracle.
+
+    Attributes
+    ----------
+    levels : tuple of float
+        Requested coverages.
+    paper_sigma_m : float
+        The fleet bound's sigma with no lift (the paper's bound), m.
+    paper_psd : numpy.ndarray
+        Its sampled PSD on the Eq. 13 grid, m2/Hz.
+    lift_db, oracle_lift_db : numpy.ndarray
+        Per level, the lift the calibration applies (NaN where the level is refused), and the oracle's: the
+        same calibration on the held-out units' *true* scores (their true windowed PSDs against the bounds they
+        were scored against), dB.
+    method, oracle_method : tuple of str
+        Per level, how the lift was set (``"refused"``: a ConfigError).
+    kappa : float
+        The noise correction's factor.
+    units : tuple of str
+        The held-out units (stations).
+    refitted : numpy.ndarray
+        Per unit, whether it sets the envelope (its score is against the bound refitted without it).
+    score_db, corrected_db, true_db : numpy.ndarray
+        Per held-out unit: its score as estimated, as the calibration takes it (corrected), and its true score, dB.
+    segments : float
+        Mean non-fault segments per station.
+    """
+
+    levels: tuple
+    paper_sigma_m: float
+    paper_psd: np.ndarray
+    lift_db: np.ndarray
+    oracle_lift_db: np.ndarray
+    method: tuple
+    oracle_method: tuple
+    kappa: float
+    units: tuple
+    refitted: np.ndarray
+    score_db: np.ndarray
+    corrected_db: np.ndarray
+    true_db: np.ndarray
+    segments: float
+
+    def need_db(self, new_true: np.ndarray, chunk: int = 8192) -> np.ndarray:
+        """Per new station (true PSDs on the Eq. 13 grid, m2/Hz), the lift of the fleet bound it needs, dB.
+
+        The realised exceedance of a lift ``L`` is ``mean(need_db > L)``.
+        """
+        parts = [np.max(new_true[i : i + chunk] / self.paper_psd, axis=1) for i in range(0, len(new_true), chunk)]
+        return 10.0 * np.log10(np.concatenate(parts))
+
+    def sigma_m(self, lift_db: np.ndarray) -> np.ndarray:
+        """Return the lifted bound's sigma, m: the paper's times ``10**(lift / 20)`` (a lift scales the PSD)."""
+        return self.paper_sigma_m * 10 ** (np.asarray(lift_db, dtype=float) / 20.0)
+
+
+def workflow_fleet(
+    law: Law,
+    levels: tuple,
+    seed: int,
+    *,
+    n_stations: int = 100,
+    days: float | None = None,
+    config: dict | None = None,
+) -> WorkflowFleet:
+    """Draw a fleet of ``law`` as the default fleet generator does and calibrate it by the workflow's stages.
+
+    The series are :func:`~tropobound.synthetic.fleet.generate_fleet`'s (a year at 5 min by default, its gaps and
+    outages) with the law's parameters (:func:`fleet_parameters`); validation, segmentation, classification and the
+    Eq. 13 estimates are :func:`tropobound.api.fleet_spectra`'s, the held-out units and their calibration
+    :func:`~tropobound.stages.coverage.calibrate_fleet`'s (settings ``config`` over the defaults), and every other
+    level is :func:`~tropobound.stages.coverage.lift_at` on the same units. The oracle is ``lift_at``
+    on the units' true scores (:func:`tropobound.synthetic.population.windowed_truth` over the record).
+    """
+    from tropobound.api import fleet_spectra
+    from tropobound.config import settings
+    from tropobound.config_types import section
+    from tropobound.stages.coverage import calibrate_fleet, held_out_envelopes, offered_bound_fit
+    from tropobound.synthetic.fleet import generate_fleet
+
+    cfg = section("", settings(config or {}))
+    st = draw(law, n_stations, np.random.default_rng(seed))
+    ds, truth = generate_fleet(seed, n_stations, days=days, parameters=fleet_parameters(st), storm_station=None)
+    ds, spectra = fleet_spectra(ds, cfg)
+    dt = float(ds.attrs["sample_interval_s"])
+    h = held_out_envelopes(spectra, ds["time"].values[0])
+    cal = calibrate_fleet([h], dt, cfg.bound, by_year=cfg.coverage.by_year)
+    eq13 = h["constraint_grid"].values.astype(str) == "eq13"
+    paper, paper_psd = offered_bound_fit(h, dt, cfg.bound)(
+        np.maximum(h["held_out_envelope"].values.max(axis=(0, 1)), 0)
+    )
+    days_kept = float((ds["time"].values[-1] - ds["time"].values[0]) / np.timedelta64(1, "D"))
+    true_db = _true_scores(cal.units, {t.station: t for t in truth}, paper_psd, eq13, dt, cfg, days_kept)
+    oracle = [dataclasses.replace(u, corrected_db=t) for u, t in zip(cal.units, true_db)]
+    est = [_lift(cal.units, lv, cfg.bound) for lv in levels]
+    orc = [_lift(oracle, lv, cfg.bound) for lv in levels]
+    return WorkflowFleet(
+        levels=tuple(levels),
+        paper_sigma_m=float(paper.sigma),
+        paper_psd=paper_psd[eq13],
+        lift_db=np.array([e[0] for e in est]),
+        oracle_lift_db=np.array([o[0] for o in orc]),
+        method=tuple(e[1] for e in est),
+        oracle_method=tuple(o[1] for o in orc),
+        kappa=cal.kappa,
+        units=tuple(u.unit for u in cal.units),
+        refitted=np.array([u.sets_envelope for u in cal.units]),
+        score_db=np.array([u.score_db for u in cal.units]),
+        corrected_db=np.array([u.calibration_db for u in cal.units]),
+        true_db=true_db,
+        segments=float(np.mean([int(s["in_envelope"].values.sum()) for s in spectra])),
+    )
+
+
+def _true_scores(
+    units, truth: dict, paper_psd: np.ndarray, eq13: np.ndarray, dt: float, cfg, days: float
+) -> np.ndarray:
+    """Return each held-out unit's true score: its true windowed PSD against the bound it was scored against, dB.
+
+    On the Eq. 13 constraints (a true PSD has no periodogram limit); the truth at the station's largest sigma
+    over the record (:func:`~tropobound.synthetic.population.windowed_truth`).
+    """
+    from tropobound.synthetic.population import windowed_truth
+
+    out = []
+    for u in units:
+        b = (u.bound if u.sets_envelope else paper_psd)[eq13]
+        true = windowed_truth(truth[u.unit], dt, cfg.window.T1_s, cfg.window.T2_s, days, cfg.psd.pad_factor)
+        out.append(float(np.max(10.0 * np.log10(true / b))))
+    return np.array(out)
+
+
+def _lift(units, level: float, bound) -> tuple[float, str]:
+    """Return the lift (dB) and method that ``lift_at`` gives at ``level`` (NaN and ``"refused"``: a ConfigError)."""
+    from tropobound.errors import ConfigError
+    from tropobound.stages.coverage import lift_at
+
+    try:
+        c = lift_at(units, level, confidence=bound.confidence, tail=bound.tail)
+    except ConfigError:
+        return float("nan"), "refused"
+    return c.applied_db, c.method

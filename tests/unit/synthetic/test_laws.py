@@ -43,3 +43,27 @@ def test_the_stated_level_holds_for_the_fleet_with_its_confidence(name):
         assert np.mean(held) >= 0.95 - 2 * np.sqrt(0.95 * 0.05 / fleets), (level, [r.exceedance[j] for r in res])
         assert all(r.sigma_m[j] >= r.paper_sigma_m for r in res)
     assert [r.method for r in res][0] == ("rank", "tail")
+
+
+def test_a_workflow_fleets_true_scores_are_its_new_stations_needs_and_near_its_estimates():
+    """The oracle's true scores (workflow_fleet) are the truth against the bound each unit was scored against: a
+    new station identical to a unit that does not set the envelope needs exactly that unit's true score, and the
+    Eq. 13 estimates' scores lie within their noise of the true ones."""
+    from tropobound.config import settings
+    from tropobound.config_types import section
+    from tropobound.synthetic.fleet import generate_fleet
+    from tropobound.synthetic.laws import fleet_parameters, workflow_fleet
+    from tropobound.synthetic.population import windowed_truth
+
+    law, seed, n, days = LAWS["bounded"], 11, 12, 40.0
+    r = workflow_fleet(law, (0.95,), seed, n_stations=n, days=days)
+    st = draw(law, n, np.random.default_rng(seed))
+    _, truth = generate_fleet(seed, n, days=days, parameters=fleet_parameters(st), storm_station=None)
+    cfg = section("", settings({}))
+    w = cfg.window
+    true = np.stack([windowed_truth(t, 300.0, w.T1_s, w.T2_s, days - 300.0 / 86400, cfg.psd.pad_factor) for t in truth])
+    need = dict(zip((t.station for t in truth), r.need_db(true)))
+    kept = [(u, t) for u, t, refit in zip(r.units, r.true_db, r.refitted) if not refit]
+    assert kept and all(need[u] == pytest.approx(t, abs=1e-6) for u, t in kept)
+    assert np.all(np.abs(r.score_db - r.true_db) < 4.0)
+    assert r.sigma_m(np.array([20.0]))[0] == pytest.approx(10 * r.paper_sigma_m)

@@ -72,6 +72,7 @@ from tropobound.stages.coverage.calibration import (
     conformal_rank,
     covered,
     leave_one_out,
+    lift_at,
     spread_shape,
     tail_min_units,
 )
@@ -118,6 +119,7 @@ __all__ = [
     "fleet_coverage",
     "held_out_envelopes",
     "leave_one_out",
+    "lift_at",
     "offered_bound_fit",
     "read_summary_variable",
     "record_years",
