@@ -51,7 +51,7 @@ __all__ = [
     "order_statistic_rank",
     "units_needed",
     "coverage_at_confidence",
-    "score_noise_variance",
+    "score_noise",
     "deconvolved_scores",
     "tail_exceedances",
     "tail_units_needed",
@@ -98,59 +98,88 @@ def coverage_at_confidence(m: int, n: int, confidence: float) -> float:
     return float(beta.ppf(1.0 - confidence, m, n - m + 1)) if m >= 1 else 0.0
 
 
-def score_noise_variance(
+def score_noise(
     rows: np.ndarray,
     bounds: np.ndarray,
     dof: np.ndarray,
     shapes: np.ndarray | None = None,
     *,
+    lag_window: np.ndarray | None = None,
+    pad_factor: int = 4,
     draws: int = 200,
     seed: int = 0,
-) -> np.ndarray:
-    """Return each unit's score variance (dB**2) owed to its estimates' sampling noise (parametric bootstrap).
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return each unit's score bias and variance (dB, dB**2) owed to its estimates' sampling noise (bootstrap).
 
     The unit's envelope ``rows[i]`` (m2/Hz) is taken as its truth and redrawn
-    ``draws`` times as ``rows[i] chi2_nu / nu`` independently per frequency,
-    ``nu = dof[i]`` (``inf``: noise-free there, as the unstable periodogram
-    limits and upper confidence limits are taken); each draw is scored as the
-    unit was, ``max_f 10 log10(E / bounds[i]) / shapes[i]``.
+    ``draws`` times as ``rows[i] chi2_nu / nu`` per frequency, ``nu = dof[i]``
+    (``inf``: noise-free there, as the unstable periodogram limits and upper
+    confidence limits are taken); each draw is scored as the unit was,
+    ``max_f 10 log10(E / bounds[i]) / shapes[i]``. The bias is the draws' mean
+    score less the unit's own.
+
+    With ``lag_window`` the draws are correlated across frequency as Eq. 13
+    estimates' errors are (:func:`tropobound.spectral.confidence.estimate_noise_normals`
+    on the first ``K pad_factor + 1`` constraints, the Eq. 13 grid; chi2 marginals by the Wilson-Hilferty
+    transform); without, independent per frequency.
+
+    The bias of a maximum over noisy frequencies, redrawn about an estimate that is itself a noisy maximum,
+    comes out smaller than the estimate's own (about half of it where the bound follows the PSD: the redraw's
+    maximum competes with a curve already peaked at its noise): taking it out leaves the scores biased upwards,
+    the safe side, which ``benchmarks/tail.py`` measures against the true scores.
 
     Parameters
     ----------
     rows, bounds, dof : numpy.ndarray
-        ``(n_units, n_frequency)``: envelopes (``-inf`` or 0: no data), the bound
+        ``(n_units, n_constraints)``: envelopes (``-inf`` or 0: no data), the bound
         each unit was scored against (m2/Hz) and the estimates' degrees of freedom.
     shapes : numpy.ndarray, optional
-        The lift's shape per unit (``(n_units, n_frequency)``); None: uniform.
+        The lift's shape per unit (``(n_units, n_constraints)``); None: uniform.
+    lag_window : numpy.ndarray, optional
+        The Langel window on lags ``0..K`` of the Eq. 13 estimates; ``pad_factor`` their grid's padding.
     draws, seed : int
         Bootstrap draws per unit and the generator's seed (the result is reproducible).
     """
+    from tropobound.spectral.confidence import estimate_noise_normals
+
     rng = np.random.default_rng(seed)
     noisy = np.isfinite(dof) & (dof > 0)
     nu = np.where(noisy, dof, 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         base = np.where(rows > 0, 10.0 * np.log10(rows / bounds), -np.inf)
-    # one draw at a time (the same stream as all at once): memory of one (n_units, n_frequency) array, not `draws`
+    own = (base if shapes is None else base / shapes).max(axis=-1)
+    width = 0 if lag_window is None else (len(lag_window) - 1) * pad_factor + 1
+    # one draw at a time (the same stream as all at once): memory of one (n_units, n_constraints) array, not `draws`
     scores = np.empty((draws, rows.shape[0]))
     for b in range(draws):
-        noise_db = np.where(noisy, 10.0 * np.log10(rng.gamma(nu / 2.0, 2.0 / nu)), 0.0)
-        excess = base + noise_db
+        if lag_window is None:
+            g = rng.gamma(nu / 2.0, 2.0 / nu)
+        else:
+            z = np.zeros(rows.shape)
+            z[:, :width] = estimate_noise_normals(rng, rows.shape[0], lag_window, pad_factor)
+            g = np.maximum(1.0 - 2.0 / (9.0 * nu) + z * np.sqrt(2.0 / (9.0 * nu)), 1e-3) ** 3
+        excess = base + np.where(noisy, 10.0 * np.log10(g), 0.0)
         scores[b] = (excess if shapes is None else excess / shapes).max(axis=-1)
-    finite = np.isfinite(scores).all(axis=0)
-    out = np.zeros(rows.shape[0])
-    out[finite] = scores[:, finite].var(axis=0, ddof=1)
-    return out
+    finite = np.isfinite(scores).all(axis=0) & np.isfinite(own)
+    bias, var = np.zeros(rows.shape[0]), np.zeros(rows.shape[0])
+    bias[finite] = scores[:, finite].mean(axis=0) - own[finite]
+    var[finite] = scores[:, finite].var(axis=0, ddof=1)
+    return bias, var
 
 
 def deconvolved_scores(
-    scores: np.ndarray, noise_variance: np.ndarray, confidence: float | None = None
+    scores: np.ndarray,
+    noise_variance: np.ndarray,
+    confidence: float | None = None,
+    bias: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float]:
-    """Return the scores with the estimation noise's share of their spread taken out, and the factor kept.
+    """Return the scores with the estimation noise taken out (its bias, then its share of the spread), and kappa.
 
-    ``t_i = m + kappa (s_i - m)``, ``m`` the scores' mean and ``kappa =
-    sqrt(max(0, 1 - mean(v) / Var(s)))``: the scores' spread shrunk to what is
+    ``s'_i = s_i - b_i`` (``bias``: each unit's, :func:`score_noise`; none when None), then
+    ``t_i = m + kappa (s'_i - m)``, ``m`` their mean and ``kappa =
+    sqrt(max(0, 1 - mean(v) / Var(s')))``: the spread shrunk to what is
     left of it without the noise (variance matching, Louis 1984). With a
-    ``confidence``, ``Var(s)`` is its upper confidence limit ``(n - 1) s**2 /
+    ``confidence``, ``Var(s')`` is its upper confidence limit ``(n - 1) s**2 /
     chi2_{n-1}(1 - confidence)``: a few units' sample variance may be small by
     chance, and the share taken out is then at most the noise's share of that
     limit (on 5 units the limit is 5.6 times the sample variance, on 100 1.29).
@@ -161,6 +190,8 @@ def deconvolved_scores(
     s = np.asarray(scores, dtype=float)
     if s.size < 3 or not np.any(noise_variance > 0):
         return s.copy(), 1.0
+    if bias is not None:
+        s = s - np.asarray(bias, dtype=float)
     var = float(np.var(s, ddof=1))
     if confidence is not None:
         var *= (s.size - 1) / float(chi2.ppf(1.0 - confidence, s.size - 1))

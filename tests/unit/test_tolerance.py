@@ -10,7 +10,7 @@ from tropobound.tolerance import (
     deconvolved_scores,
     mean_excess,
     order_statistic_rank,
-    score_noise_variance,
+    score_noise,
     tail_exceedances,
     tail_fit,
     units_needed,
@@ -60,12 +60,42 @@ def test_the_noise_correction_restores_the_true_scores_spread():
 
 @pytest.mark.parametrize("nu", [8.0, 60.0])
 def test_the_score_noise_is_the_chi_square_estimates_log_variance(nu):
-    """One frequency: the score noise is 10 log10(chi2_nu / nu), whose variance is (10 / ln 10)**2 psi'(nu / 2)."""
+    """One frequency: the score noise is 10 log10(chi2_nu / nu), whose variance is (10 / ln 10)**2 psi'(nu / 2)
+    and mean (10 / ln 10) (psi(nu / 2) - ln(nu / 2)); the Wilson-Hilferty draws of the correlated bootstrap too."""
     rows, bounds = np.full((3, 1), 2.0), np.ones((3, 1))
-    v = score_noise_variance(rows, bounds, np.full((3, 1), nu), draws=4000)
-    truth = (10 / np.log(10)) ** 2 * special.polygamma(1, nu / 2)
-    np.testing.assert_allclose(v, truth, rtol=0.1)
-    assert np.all(score_noise_variance(rows, bounds, np.full((3, 1), np.inf)) == 0)  # noise-free
+    var = (10 / np.log(10)) ** 2 * special.polygamma(1, nu / 2)
+    mean = 10 / np.log(10) * (special.digamma(nu / 2) - np.log(nu / 2))
+    bias, v = score_noise(rows, bounds, np.full((3, 1), nu), draws=4000)
+    np.testing.assert_allclose(v, var, rtol=0.1)
+    np.testing.assert_allclose(bias, mean, atol=4 * np.sqrt(var / 4000))
+    # a lag window of two lags (K = 2, pad 1: a grid of three frequencies) gives the same marginal
+    rows2, bounds2 = np.array([[2.0, 1e-9, 1e-9]] * 3), np.ones((3, 3))
+    lags = np.array([1.0, 0.5, 0.0])
+    bias2, v2 = score_noise(rows2, bounds2, np.full((3, 3), nu), lag_window=lags, pad_factor=1, draws=4000)
+    np.testing.assert_allclose(v2, var, rtol=0.15)
+    np.testing.assert_allclose(bias2, mean, atol=4 * np.sqrt(var / 4000) + 0.02)
+    assert np.all(score_noise(rows, bounds, np.full((3, 1), np.inf))[1] == 0)  # noise-free
+
+
+def test_the_correlated_bootstrap_gives_the_maximum_of_eq13_noise():
+    """Many frequencies: the score of a flat ratio is the maximum of the estimates' noise. Drawn independently per
+    frequency its spread is smaller than with the Eq. 13 estimates' correlation (fewer independent frequencies), and
+    the correlated draws' normals have unit variance and the lag window's correlation."""
+    from tropobound.spectral.confidence import estimate_noise_normals
+    from tropobound.spectral.window import langel
+
+    w = langel(np.arange(49) * 300.0, 7200.0, 14400.0)
+    z = estimate_noise_normals(np.random.default_rng(0), 20000, w, 4)
+    np.testing.assert_allclose(z.std(axis=0), 1.0, atol=0.03)
+    theta = 2 * np.pi * 50 * np.arange(49) / (2 * 48 * 4)  # frequencies 50 and 50 + 4 bins apart (mid-band)
+    expected = (w[0] ** 2 + 2 * np.sum(w[1:] ** 2 * np.cos(np.arange(1, 49) * 2 * np.pi * 4 / (2 * 48 * 4)))) / (
+        w[0] ** 2 + 2 * np.sum(w[1:] ** 2)
+    )
+    assert np.corrcoef(z[:, 50], z[:, 54])[0, 1] == pytest.approx(expected, abs=0.03) and theta.size == 49
+    rows, bounds, dof = np.ones((2, 193)), np.ones((2, 193)), np.full((2, 193), 100.0)
+    _, v_ind = score_noise(rows, bounds, dof, draws=2000)
+    _, v_cor = score_noise(rows, bounds, dof, lag_window=w, pad_factor=4, draws=2000)
+    assert np.all(v_cor > 1.2 * v_ind)
 
 
 LAWS = {

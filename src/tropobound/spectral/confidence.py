@@ -22,6 +22,7 @@ __all__ = [
     "lower_limit",
     "segment_upper_limits",
     "segment_dof",
+    "estimate_noise_normals",
 ]
 
 
@@ -160,3 +161,41 @@ def segment_upper_limits(
     upper = np.full(np.shape(psd), np.nan)
     upper[ok] = upper_limit(psd[ok], per_f[ok], confidence)
     return dof, upper
+
+
+def estimate_noise_normals(rng: np.random.Generator, n: int, lag_window: np.ndarray, pad_factor: int) -> np.ndarray:
+    """Draw standard normals on the Eq. 13 grid correlated across frequency as Eq. 13 estimates' errors are.
+
+    An estimate's error is the transform of its ACF errors through the lag window,
+    ``e(f) = sum_{k=-K}^{K} Lambda_k xi_k exp(-j 2 pi f k dt)``; with ``xi_k = xi_{-k}`` independent, its
+    covariance is ``sum_k Lambda_k**2 [cos(2 pi (f1 - f2) k dt) + cos(2 pi (f1 + f2) k dt)]``: the
+    lag-window estimator's for a PSD smooth over the window's bandwidth (Priestley 1981, Eq. 6.2.124), the
+    second term the doubled variance near 0 Hz and Nyquist (the halved dof of :func:`segment_dof`). Each
+    frequency's draw is divided by its standard deviation.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    n : int
+        Rows to draw.
+    lag_window : numpy.ndarray
+        ``Lambda_k`` on lags ``0..K`` (:func:`tropobound.spectral.window.langel`).
+    pad_factor : int
+        The grid's zero padding (:func:`tropobound.spectral.psd.frequency_grid`).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n, K pad_factor + 1)``.
+    """
+    import scipy.fft as sfft
+
+    w = np.asarray(lag_window, dtype=float)
+    K = w.size - 1
+    M = 2 * K * pad_factor
+    c = np.zeros((n, M))
+    c[:, : K + 1] = w * rng.standard_normal((n, K + 1))
+    c[:, M - K :] = c[:, 1 : K + 1][:, ::-1]
+    theta = 2.0 * np.pi * np.arange(M // 2 + 1)[:, None] * np.arange(1, K + 1)[None, :] / M
+    sd = np.sqrt(w[0] ** 2 + 4.0 * (np.cos(theta) ** 2) @ (w[1:] ** 2))
+    return sfft.rfft(c, axis=-1).real / sd

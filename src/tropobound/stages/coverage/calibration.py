@@ -20,7 +20,7 @@ from tropobound.tolerance import (
     deconvolved_scores,
     order_statistic_rank,
     percent,
-    score_noise_variance,
+    score_noise,
     tail_fit,
     tail_units_needed,
     units_needed,
@@ -32,6 +32,7 @@ __all__ = [
     "HeldOutUnit",
     "tail_min_units",
     "INTEGRITY_LEVEL",
+    "PRICE_LEVELS",
     "TAIL_CAVEAT",
     "METHODS",
     "Calibration",
@@ -126,6 +127,10 @@ class HeldOutUnit:
 def tail_min_units(tail: BoundTailSection) -> int:
     """Return the fewest units a tail fit takes with ``bound.tail`` (:func:`tropobound.tolerance.tail_units_needed`)."""
     return tail_units_needed(tail.min_exceedances)
+
+
+#: The levels of the price curve (:func:`tropobound.stages.coverage.records.price_curve`): from 95 % to 1 - 1e-5.
+PRICE_LEVELS = (0.95, 0.99, 0.999, 0.9999, 0.99999)
 
 
 #: Levels from which a claim the units cannot support is an error whatever ``coverage_strict`` says: integrity levels.
@@ -373,6 +378,8 @@ def calibrate(
     confidence: float = 0.95,
     dof: np.ndarray | None = None,
     tail: BoundTailSection | None = None,
+    lag_window: np.ndarray | None = None,
+    pad_factor: int = 4,
 ) -> Calibration:
     """Score every unit against the bound fitted without it and take the lift for ``coverage`` at ``confidence``.
 
@@ -410,6 +417,10 @@ def calibrate(
         are taken as they are (upper confidence limits, which carry their own noise).
     tail : BoundTailSection, optional
         ``bound.tail``; None: its defaults.
+    lag_window, pad_factor : numpy.ndarray, int
+        The Eq. 13 estimates' Langel window on lags ``0..K`` and their grid's padding: the bootstrap's noise is
+        then correlated across frequency as theirs is, and each unit's bias is taken out with its spread
+        (:func:`~tropobound.tolerance.score_noise`); None: independent noise, the spread only.
     """
     n = rows.shape[0]
     years = list(years) if years is not None else [-1] * n
@@ -424,8 +435,8 @@ def calibrate(
             bounds[i] = fit(np.maximum(env, 0.0))[1]
         score, worst = _scores(rows, bounds, frequency, shapes)
         if dof is not None:
-            noise = score_noise_variance(rows, bounds, dof, shapes)
-            corrected, kappa = deconvolved_scores(score, noise, confidence)
+            bias, noise = score_noise(rows, bounds, dof, shapes, lag_window=lag_window, pad_factor=pad_factor)
+            corrected, kappa = deconvolved_scores(score, noise, confidence, bias if lag_window is not None else None)
         units = [
             HeldOutUnit(
                 split=split,

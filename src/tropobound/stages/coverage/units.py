@@ -25,11 +25,16 @@ __all__ = [
     "unit_rows",
     "unit_rows_with_dof",
     "offered_bound_fit",
+    "estimates_lag_window",
     "read_summary_variable",
     "fleet_coverage",
     "calibrate_fleet",
     "recording_coverage",
 ]
+
+
+#: The spectra's attributes the held-out summaries keep: the estimates' window, for their noise's correlation.
+WINDOW_ATTRS = ("sample_interval_s", "window_T1_s", "window_T2_s")
 
 
 #: Length of a record year, s (the year units hold out 365.25-day spans from the record's first epoch).
@@ -99,7 +104,10 @@ def held_out_envelopes(spectra: Sequence[xr.Dataset], t0: np.datetime64) -> xr.D
             ),
             **constraint_coords(spectra[0]),
         },
-        attrs={"record_start": str(np.datetime_as_string(t0, unit="s"))},
+        attrs={
+            "record_start": str(np.datetime_as_string(t0, unit="s")),
+            **{k: float(spectra[0].attrs[k]) for k in WINDOW_ATTRS if k in spectra[0].attrs},
+        },
     )
 
 
@@ -317,6 +325,7 @@ def fleet_coverage(
         raise ValueError("no PSD batch summary to take held-out envelopes from")
     f = parts[0]["constraint_frequency"].values
     split, labels, years, rows, dof = unit_rows_with_dof(parts, by_year)
+    lag_window, pad = estimates_lag_window(parts[0])
     return calibrate(
         rows,
         labels,
@@ -329,7 +338,26 @@ def fleet_coverage(
         confidence=confidence,
         dof=dof,
         tail=tail,
+        lag_window=lag_window,
+        pad_factor=pad,
     )
+
+
+def estimates_lag_window(summary: xr.Dataset) -> tuple[np.ndarray | None, int]:
+    """Return the Eq. 13 estimates' Langel window on lags ``0..K`` and their grid's padding, from a held-out summary.
+
+    ``(None, 4)`` where the summary does not carry the window (:data:`WINDOW_ATTRS`; an older summary): the
+    bootstrap then draws independent noise per frequency.
+    """
+    from tropobound.spectral.psd import max_lag_samples
+    from tropobound.spectral.window import langel
+
+    if not all(k in summary.attrs for k in WINDOW_ATTRS):
+        return None, 4
+    dt, T1, T2 = (float(summary.attrs[k]) for k in WINDOW_ATTRS)
+    K = max_lag_samples(T2, dt)
+    n_eq13 = int(np.sum(summary["constraint_grid"].values.astype(str) == "eq13"))
+    return langel(np.arange(K + 1) * dt, T1, T2), (n_eq13 - 1) // K
 
 
 def calibrate_fleet(
