@@ -96,6 +96,7 @@ def model_summaries(results: str | Path = "results") -> list[str]:
             f"{percent(m.get('confidence', 0.95))} confidence ({m.get('coverage_method', 'rank')}; "
             f"{m.get('n_units', 0)} {m.get('held_out', 'station')} units held out)"
         )
+        lines += [f"  {line}" for line in price_lines((m.get("coverage") or {}).get("price_curve") or [])]
         lines += [f"  warning: {w}" for w in m.get("warnings", [])]
     imu = root / "imu" / "model.json"
     if imu.exists():
@@ -107,6 +108,25 @@ def model_summaries(results: str | Path = "results") -> list[str]:
         )
         lines += [f"  warning: {w}" for w in m.get("warnings", [])]
     return lines
+
+
+def price_lines(curve: list[dict]) -> list[str]:
+    """Return the price curve (``coverage.json``'s ``price_curve``) as lines: sigma at each level, and how."""
+    from tropobound.tolerance import percent
+
+    if not curve:
+        return []
+    out = ["price by level (the same units; bound.coverage chooses):"]
+    for p in curve:
+        mark = " (requested)" if p["requested"] else ""
+        if p["method"] == "refused":
+            out.append(f"  {percent(p['level'])}{mark}: refused: {p['why']}")
+        else:
+            out.append(
+                f"  {percent(p['level'])}{mark}: sigma {100 * p['sigma_m']:.2f} cm, lift {p['lift_db']:.2f} dB "
+                f"({p['method']}; reached {percent(p['reached'])})"
+            )
+    return out
 
 
 def rerun_target(station: str, model: str = "", results: str | Path = "results") -> str:

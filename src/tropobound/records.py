@@ -91,6 +91,20 @@ class ModelRecord(_Record):
     kalman_check: dict[str, Any] | None = Field(None, description="fleet_model.json: the check's worst ratios")
 
 
+class PricePoint(_Record):
+    """One level of the price curve (``coverage.json``'s ``price_curve``): what the bound costs there."""
+
+    level: float = Field(gt=0, lt=1, description="coverage of a new unit's true PSD")
+    requested: bool = Field(description="whether it is bound.coverage")
+    method: Literal["rank", "tail", "largest", "refused"] = Field(
+        description="how the lift would be set there (refused: these units cannot bound the level)"
+    )
+    lift_db: float | None = Field(ge=0, description="the calibration's lift there, dB (null: refused)")
+    sigma_m: float | None = Field(ge=0, description="the bound's sigma with it and bound.margin_db, m (null: refused)")
+    reached: float | None = Field(ge=0, le=1, description="the level it supports (null: refused)")
+    why: str = Field(description="why the level is refused or not reached, with the units it needs; or empty")
+
+
 class CoverageRecord(_Record):
     """``model/coverage.json``: the held-out calibration of the bound's coverage."""
 
@@ -125,6 +139,9 @@ class CoverageRecord(_Record):
     )
     setting_units: list[dict[str, Any]] = Field(description="the units that set the envelope, with their scores")
     method: str = Field(description="the calibration, in words")
+    price_curve: list[PricePoint] | None = Field(
+        None, description="the fleet bound's sigma at 0.95 to 1 - 1e-5 and the requested level, from the same units"
+    )
 
 
 class VerifyRecord(_Record):

@@ -1001,8 +1001,16 @@ def test_an_integrity_level_on_a_fleet_of_64_states_its_tail_and_draws_its_diagn
     assert tail["shape"] <= 0 and tail["upper_db"] >= tail["quantile_db"]
     assert "99.99 %" in model["coverage"]["statement"] and "generalized Pareto tail" in model["coverage"]["statement"]
     assert any("heavy minority" in w for w in model["warnings"])  # what the tail's confidence was checked on
-    line = model_summaries(tmp_path / "results")[0]
-    assert "reached 99.99 % of new stations' true PSDs with 95.0 % confidence (tail" in line
+    lines = model_summaries(tmp_path / "results")
+    assert "reached 99.99 % of new stations' true PSDs with 95.0 % confidence (tail" in lines[0]
     assert list((tmp_path / "results/report/figures").glob("tail_*.png"))
     text = "\n".join(p.extract_text() for p in PdfReader(tmp_path / "results/report/report.pdf").pages)
     assert "Mean excess" in text or "mean excess" in text
+    # the price curve: every level from the same units, the requested one the model's, in the record, CLI, report
+    curve = json.loads((tmp_path / "results/model/coverage.json").read_text())["price_curve"]
+    assert [p["level"] for p in curve] == [0.95, 0.99, 0.999, 0.9999, 0.99999]
+    assert [p["requested"] for p in curve] == [False, False, False, True, False]
+    assert curve[3]["sigma_m"] == pytest.approx(model["sigma_m"], rel=1e-9)
+    assert [p["method"] for p in curve][:2] == ["rank", "tail"] and curve[0]["sigma_m"] <= curve[-1]["sigma_m"]
+    assert any(line.strip().startswith("99.999 %: sigma") for line in lines)
+    assert "The price of each level" in text

@@ -57,6 +57,7 @@ from tropobound.report.tables import (
     human_headers,
     imu_tables,
     model_table,
+    price_table,
     ranked_title,
     station_margins,
     unranked_title,
@@ -497,6 +498,7 @@ def _run_tables(run: RunSummary) -> list[tuple[str, pd.DataFrame]]:
     """Return the run's tables (all rows in both the PDF and the page), before the ranked station tables."""
     coverage = (
         [
+            ("The price of each level: the bound's sigma from the same held-out units", price_table(run.model)),
             ("What each conservative step costs in sigma", conservatism_table(run.model)),
             ("The tau criteria compared: the user's filter's predicted variance", criteria_table(run.model)),
             (

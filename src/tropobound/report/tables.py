@@ -23,6 +23,7 @@ __all__ = [
     "held_out_table",
     "coverage_statement",
     "conservatism_table",
+    "price_table",
     "criteria_table",
     "BOUND_NAMES",
     "DATASHEET_TERMS",
@@ -123,6 +124,22 @@ def coverage_statement(m: dict) -> str:
     """Return the model record's coverage claim in words, with its warning (``""`` for a record without one)."""
     c = m.get("coverage") or {}
     return " ".join(x for x in (c.get("statement", ""), c.get("warning", "")) if x)
+
+
+def price_table(m: dict) -> pd.DataFrame:
+    """Return the price curve (``coverage.json``'s ``price_curve``): the bound's sigma at each level, and how."""
+    rows = [
+        {
+            "level": _level(p["level"]) + (" (requested)" if p["requested"] else ""),
+            "method": p["method"],
+            "lift (dB)": "" if p["lift_db"] is None else f"{p['lift_db']:.2f}",
+            "sigma (cm)": "" if p["sigma_m"] is None else f"{100 * p['sigma_m']:.2f}",
+            "reached": "" if p["reached"] is None else _level(p["reached"]),
+            "why": p["why"],
+        }
+        for p in (m.get("coverage") or {}).get("price_curve") or []
+    ]
+    return pd.DataFrame(rows, columns=["level", "method", "lift (dB)", "sigma (cm)", "reached", "why"])
 
 
 def conservatism_table(m: dict) -> pd.DataFrame:
@@ -456,11 +473,22 @@ def groups_table(groups: list[dict]) -> pd.DataFrame:
                 "tau (h)": f"{g['tau_s'] / 3600:.2f}",
                 "coverage requested": "" if g.get("coverage_requested") is None else f"{g['coverage_requested']:g}",
                 "coverage reached": "" if reached is None else f"{reached:.3f}",
+                "calibrated on": _calibrated_on(g),
                 "Kalman check (envelope)": {True: "holds", False: "BROKEN", None: ""}[g.get("kalman_holds")],
                 "note": g.get("warning") or ("the global model" if g["kind"] == "global" else ""),
             }
         )
     return pd.DataFrame(rows)
+
+
+def _calibrated_on(g: dict) -> str:
+    """Return what a group's lift was set from: the pool (its units, the pool test's p-value) or its own units."""
+    if g["kind"] == "global" or g.get("fallback"):
+        return ""
+    if g.get("calibration") == "pooled":
+        p = g.get("pool_p_value")
+        return f"pooled ({g['calibration_units']} units{'' if p is None else f'; KS p {p:.2f}'})"
+    return "its own units"
 
 
 #: Raw column names of the run's tables -> the headers the reports show (units in brackets).

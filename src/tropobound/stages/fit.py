@@ -376,6 +376,7 @@ def coverage_fields(coverage: dict, margin_db: float) -> dict:
     keys = ("statement", "coverage_requested", "coverage_reached", "coverage_reachable", "n_units", "held_out")
     keys += ("held_out_means", "rank", "quantile_db", "applied_db", "warning")
     keys += ("exceedance", "confidence", "about", "coverage_method", "coverage_method_means", "tail", "caveat")
+    keys += ("price_curve",)
     return {
         "coverage_requested": coverage["coverage_requested"],
         "coverage_reached": coverage["coverage_reached"],

@@ -17,7 +17,7 @@ import xarray as xr
 
 from tropobound.config_types import Settings
 from tropobound.noise.bias import bias_bounds
-from tropobound.stages.coverage import Calibration, calibrate_fleet, coverage_record
+from tropobound.stages.coverage import Calibration, calibrate_fleet, coverage_record, price_curve
 from tropobound.stages.fit import (
     FleetFit,
     bound_constraints,
@@ -103,6 +103,7 @@ def fit_fleet(
     margin = b.margin_db
     lift = float(coverage["applied_db"]) + margin
     fit, out, candidates = fleet_model(envelope, dt, b, cache_dir=cache_dir, inflation_db=lift)
+    coverage["price_curve"] = price_curve(cal, fit.sigma * 10 ** (-lift / 20.0), margin, b.tail)
     base = fleet_model_record(
         fit,
         out,

@@ -20,13 +20,20 @@ the group's envelope as the residual's PSD; :func:`.verify.envelope_checks`).
   and belongs to its season; shorter pieces are counted as excluded. Units
   are station-seasons.
 
-A group whose units cannot reach the level requested (``n / (n + 1) <
-bound.coverage``) says so and is offered the global bound, never a number
-it cannot support (``fallback``).
+By default (``bound.groups.pooled``) the lift is one for all groups: each
+unit is scored against its own group's bound refitted without it, and the
+scores of all groups are pooled (:func:`pooled_calibrations`), so that a
+group of 20 to 50 stations gets its own bound at the pool's level. Pooling
+assumes the scores exchangeable across groups; a group whose scores differ
+from the others' (two-sample Kolmogorov-Smirnov, ``pool_alpha``) is named
+and left out. A group left out, or whose calibration cannot reach the level
+requested, says so and is offered the global bound, never a number it
+cannot support (``fallback``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Sequence
 
@@ -44,10 +51,13 @@ from tropobound.stages.coverage import (
     calibrate,
     constraint_coords,
     constraint_count,
+    covered,
     envelopes_by,
+    lift_at,
     read_summary_variable,
     unit_rows,
 )
+from tropobound.tolerance import coverage_at_confidence
 
 __all__ = [
     "GROUP_BY",
@@ -62,6 +72,9 @@ __all__ = [
     "batch_season_envelopes",
     "read_unit_envelopes",
     "group_units",
+    "group_scores",
+    "pool_p_values",
+    "pooled_calibrations",
     "fit_group",
     "fleet_groups",
 ]
@@ -317,6 +330,102 @@ def _group_calibration(name, units, fit, f, coverage, confidence, tail) -> tuple
         return None, str(err)
 
 
+def group_scores(units: dict, fit, f: np.ndarray, confidence: float) -> dict[str, Calibration]:
+    """Per group, its units scored against the group's own bound refitted without each of them (no lift yet)."""
+    return {
+        g: calibrate(
+            rows,
+            labels,
+            fit,
+            f,
+            split=split,
+            coverage=None,
+            years=years,
+            key=f"bound.groups ({g})",
+            confidence=confidence,
+        )
+        for g, (split, labels, years, rows) in units.items()
+    }
+
+
+def pool_p_values(residuals: dict[str, np.ndarray]) -> dict[str, float]:
+    """Per group, the two-sample Kolmogorov-Smirnov p-value of its residual scores against the other groups' pooled.
+
+    NaN where either side has fewer than two: what pooling assumes, tested (:func:`pooled_calibrations`).
+    """
+    from scipy.stats import ks_2samp
+
+    out = {}
+    for g, mine in residuals.items():
+        rest = np.concatenate([r for h, r in residuals.items() if h != g] or [np.zeros(0)])
+        out[g] = float(ks_2samp(mine, rest).pvalue) if mine.size >= 2 and rest.size >= 2 else float("nan")
+    return out
+
+
+def pooled_calibrations(
+    units: dict, fit, f: np.ndarray, *, coverage: float | None, confidence: float, tail, alpha: float
+) -> dict[str, tuple[Calibration | None, str, float]]:
+    """Per group, its lift from the pooled scores of all groups (``bound.groups.pooled``).
+
+    Each unit is scored against its own group's bound refitted without it (:func:`group_scores`). The scores are
+    taken exchangeable across groups *up to a location*: ``s = m_g + r`` with ``m_g`` the group's mean score and
+    the residuals ``r`` of every group one law. A group's lift is ``m_g^+ + r_(k)``: the upper confidence limit of
+    its mean (Student t) plus the pool's order statistic (or tail) for ``bound.coverage``, each at confidence
+    ``1 - (1 - c) / 2`` so that both hold together with ``bound.confidence`` ``c`` (Bonferroni), floored at 0 dB
+    (the group's own envelope bound). A group whose residuals differ from the rest's (:func:`pool_p_values` below
+    ``alpha``) is left out of the pool and named.
+
+    Returns
+    -------
+    dict
+        Group -> ``(calibration or None, why not, the pool test's p-value)``; None where the group is left out or
+        the pool cannot support the level.
+    """
+    from scipy.stats import t as student
+
+    cals = group_scores(units, fit, f, confidence)
+    half = 1.0 - (1.0 - confidence) / 2.0
+    scores = {g: np.array([u.calibration_db for u in c.units]) for g, c in cals.items()}
+    centre = {g: float(v.mean()) for g, v in scores.items()}
+    residuals = {g: v - centre[g] for g, v in scores.items()}
+    p = pool_p_values(residuals)
+    kept = [g for g in cals if not p[g] < alpha]
+    pool = [dataclasses.replace(u, corrected_db=float(r)) for g in kept for u, r in zip(cals[g].units, residuals[g])]
+    key = f"bound.groups (pooled: {', '.join(kept)})"
+    try:
+        lift, refused = lift_at(pool, coverage, confidence=half, tail=tail, key=key), ""
+    except ConfigError as err:
+        lift, refused = None, str(err)
+    out = {}
+    for g in cals:
+        if g not in kept:
+            why = (
+                f"bound.groups ({g}): its held-out scores about their mean differ from the other groups' "
+                f"(Kolmogorov-Smirnov p = {p[g]:.2g} < bound.groups.pool_alpha {alpha:g}): not exchangeable with "
+                "the pool"
+            )
+            out[g] = (None, why, p[g])
+            continue
+        if lift is None or lift.warning or scores[g].size < 2:
+            why = refused or (lift.warning if lift is not None else "") or f"bound.groups ({g}): too few units"
+            out[g] = (None, why, p[g])
+            continue
+        n = scores[g].size
+        upper = centre[g] + float(student.ppf(half, n - 1)) * float(scores[g].std(ddof=1)) / np.sqrt(n)
+        applied = max(0.0, upper + lift.quantile_db)
+        pooled = np.array([u.calibration_db for u in pool])
+        reached = coverage_at_confidence(int(np.sum(covered(pooled, lift.quantile_db))), pooled.size, half)
+        own = dataclasses.replace(
+            lift,
+            quantile_db=upper + lift.quantile_db,
+            applied_db=applied,
+            reached=max(reached, float(coverage)) if lift.method == "tail" else reached,
+            confidence=float(confidence),
+        )
+        out[g] = (own, "", p[g])
+    return out
+
+
 def fit_group(
     name: str,
     units: tuple[str, list[str], np.ndarray, np.ndarray],
@@ -329,6 +438,7 @@ def fit_group(
     fallback: dict,
     confidence: float = 0.95,
     tail: BoundTailSection | None = None,
+    pooled: tuple[Calibration | None, str, float] | None = None,
 ) -> dict:
     """One group's row of ``groups.json``: its calibrated bound, or the global one when it cannot support its own.
 
@@ -345,10 +455,15 @@ def fit_group(
         ``bound.coverage``, ``bound.margin_db``, ``bound.confidence`` and ``bound.tail``.
     fallback : dict
         The global model's ``sigma_m``, ``tau_s`` and ``coverage_reached``.
+    pooled : tuple, optional
+        The group's entry of :func:`pooled_calibrations`; None: the group calibrated on its own units.
     """
     split, labels, years, rows = units
     f, grid = constraints
-    cal, refused = _group_calibration(name, units, fit, f, coverage, confidence, tail)
+    if pooled is None:
+        cal, refused = _group_calibration(name, units, fit, f, coverage, confidence, tail)
+    else:
+        cal, refused = pooled[0], pooled[1]
     row = {
         "name": name,
         "kind": "group",
@@ -356,6 +471,9 @@ def fit_group(
         "n_units": len(labels),
         "held_out": split,
         "coverage_requested": coverage,
+        "calibration": "own units" if pooled is None else "pooled",
+        "pool_p_value": None if pooled is None or np.isnan(pooled[2]) else pooled[2],
+        **({} if cal is None else {"calibration_units": cal.n_units}),
     }
     if cal is None or cal.warning or cal.n_units < 2:
         why = (
@@ -409,6 +527,13 @@ def fleet_groups(
         **{k: global_model.get(k) for k in ("n_units", "held_out", "sigma_m", "tau_s")},
         **{k: global_model.get(k) for k in ("coverage_requested", "coverage_reached")},
     }
+    pools = (
+        pooled_calibrations(
+            units, fit, constraints[0], coverage=coverage, confidence=confidence, tail=tail, alpha=settings.pool_alpha
+        )
+        if settings.pooled
+        else {}
+    )
     rows = [
         fit_group(
             g,
@@ -421,6 +546,7 @@ def fleet_groups(
             fallback=global_model,
             confidence=confidence,
             tail=tail,
+            pooled=pools.get(g),
         )
         for g, u in units.items()
     ]

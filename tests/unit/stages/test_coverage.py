@@ -14,6 +14,8 @@ from tropobound.stages.coverage import (
     coverage_record,
     held_out_envelopes,
     leave_one_out,
+    lift_at,
+    price_curve,
     record_years,
     spread_shape,
     unit_rows,
@@ -192,6 +194,30 @@ def test_an_integrity_level_on_100_units_takes_the_tail_and_states_it():
         )["caveat"]
         == ""
     )
+
+
+def test_the_price_curve_is_each_levels_lift_from_the_same_units_and_refuses_what_they_cannot_bound():
+    """The price curve (coverage.json) is lift_at at each level on the calibration's own units: sigma scales by
+    10**((lift + margin) / 20); rising with the level; the requested level marked; a level beyond what the units
+    support is refused with the units it needs, not priced."""
+    rng = np.random.default_rng(2)
+    nf, n = 60, 100
+    f = np.linspace(0, 0.5 / DT, nf)
+    S = FOGM(0.1, 4 * 3600.0).sampled_psd(f, DT)
+    rows = S[None, :] * 10 ** (rng.normal(0, 1.5, (n, 1)) / 10) * rng.chisquare(200, (n, nf)) / 200
+    cal = calibrate(rows, [str(i) for i in range(n)], _fogm_fit(f), f, split="station", coverage=0.97)
+    curve = price_curve(cal, 0.05, 0.5)
+    assert [p["level"] for p in curve] == [0.95, 0.97, 0.99, 0.999, 0.9999, 0.99999]
+    assert [p["requested"] for p in curve] == [False, True, False, False, False, False]
+    for p in curve:
+        lift = lift_at(cal.units, p["level"], confidence=0.95).applied_db
+        assert p["lift_db"] == pytest.approx(lift) and p["sigma_m"] == pytest.approx(0.05 * 10 ** ((lift + 0.5) / 20))
+    assert curve[1]["lift_db"] == pytest.approx(cal.applied_db)
+    assert np.all(np.diff([p["sigma_m"] for p in curve]) >= 0) and curve[-1]["method"] == "tail"
+    few = calibrate(rows[:30], [str(i) for i in range(30)], _fogm_fit(f), f, split="station", coverage=0.95)
+    small = price_curve(few, 0.05, 0.0)
+    assert small[0]["method"] == "largest" and "needs at least 59" in small[0]["why"]
+    assert all(p["method"] == "refused" and p["sigma_m"] is None and "needs at least 60" in p["why"] for p in small[1:])
 
 
 @pytest.mark.parametrize("key", ["bound", "imu.bound"])

@@ -133,8 +133,72 @@ def test_a_group_too_small_for_the_level_says_so_and_takes_the_global_bound(fitt
     )
     for r in rows[1:]:
         assert r["fallback"] and r["sigma_m"] == glob["sigma_m"] and r["tau_s"] == glob["tau_s"]
-        assert "cannot be supported with 0.95 confidence by 6 units" in r["warning"] and "global bound" in r["warning"]
+        assert "cannot be supported" in r["warning"] and "by 12 units" in r["warning"]  # the pool of 2 x 6
+        assert "global bound" in r["warning"] and r["calibration"] == "pooled"
         assert r["coverage_reached"] == glob["coverage_reached"]
+
+
+def _groups(ds: xr.Dataset, level: float, **settings) -> tuple[list[dict], dict]:
+    """Group rows of ``ds`` by its region column at ``level`` (0.95 confidence), and the global fit's row."""
+    summary = summary_of(ds)
+    fit = offered_bound_fit(summary, DT, BOUND)
+    groups = group_settings({"by": "column", "column": "region", **settings})
+    members = station_groups(station_coordinates(ds), groups, "fleet.nc")
+    units = group_units([summary], groups, {s: "all" for s in members}, False)
+    constraints = (summary["constraint_frequency"].values, summary["constraint_grid"].values.astype(str))
+    glob = fit_group("all", units["all"], constraints, fit, coverage=level, margin_db=0.0, dt=DT, fallback={})
+    rows = fleet_groups(
+        [summary], groups, members, fit, global_model=glob, coverage=level, margin_db=0.0, by_year=False, dt=DT
+    )
+    return rows, glob
+
+
+def test_groups_of_40_get_their_own_bound_at_95_95_from_the_pooled_scores():
+    """Two climates of 40 stations: alone, 40 units cannot support 0.95 with 0.95 confidence (59 can), and each
+    group would fall back; pooled (the default), each gets its own bound stated at 0.95 with 0.95 confidence,
+    the dry one at most 0.6 times the global sigma, and it covers its own new stations at that level."""
+    ds = two_populations(seed=1)
+    rows, glob = _groups(ds, 0.95)
+    by = {r["name"]: r for r in rows}
+    for g in ("dry", "wet"):
+        r = by[g]
+        assert not r["fallback"] and r["calibration"] == "pooled" and r["calibration_units"] == 80
+        assert r["coverage_reached"] >= 0.95 and r["pool_p_value"] >= 0.05 and r["kalman_holds"]
+    assert by["dry"]["sigma_m"] <= 0.6 * glob["sigma_m"]
+    alone, _ = _groups(ds, 0.95, pooled=False)
+    assert all(r["fallback"] and "needs at least 59" in r["warning"] for r in alone[1:])
+    new = summary_of(two_populations(seed=101))
+    f, eq13 = new["constraint_frequency"].values, new["constraint_grid"].values.astype(str) == "eq13"
+    env = new["held_out_envelope"].max("record_year").values
+    region = np.array([s[0] for s in new["station"].values.astype(str)])
+    for g in ("dry", "wet"):
+        bound = model_from_components(by[g]["components"]).sampled_psd(f, DT)
+        mine = region == g[0].upper()
+        assert np.mean(np.all(env[mine][:, eq13] <= bound[eq13], axis=1)) >= 0.95 - 2 * np.sqrt(0.95 * 0.05 / 40)
+
+
+def test_a_group_whose_scores_do_not_fit_the_pool_is_named_and_takes_the_global_bound():
+    """A third group whose stations spread over a decade of sigma: its scores about their mean are far wider
+    than the others', so it is left out of the pool (Kolmogorov-Smirnov) and offered the global bound, named."""
+    wide, _ = generate_fleet(
+        seed=9,
+        n_stations=40,
+        days=20,
+        sigma_range_m=(0.005, 0.08),
+        tau_range_s=(1800.0, 8 * 3600.0),
+        white_range_m=(0.0, 0.002),
+        seasonal_fraction=0.0,
+        outage_fraction=0.0,
+        storm_station=None,
+    )
+    wide = wide.assign_coords(station=[f"X{i:03d}" for i in range(40)], region=("station", ["wide"] * 40))
+    ds = xr.concat([two_populations(seed=1), wide], dim="station")
+    rows, glob = _groups(ds, 0.95)
+    by = {r["name"]: r for r in rows}
+    assert by["wide"]["fallback"] and by["wide"]["pool_p_value"] < 0.05
+    assert "(wide): its held-out scores about their mean differ" in by["wide"]["warning"]
+    assert by["wide"]["sigma_m"] == glob["sigma_m"]
+    assert not by["dry"]["fallback"] and by["dry"]["calibration_units"] == 80  # the pool of the two that fit
 
 
 def test_latitude_bands_hold_their_lower_edge_and_the_last_its_upper():

@@ -63,6 +63,7 @@ The package holds three concerns: :mod:`~tropobound.stages.coverage.calibration`
 from tropobound.stages.coverage.calibration import (
     INTEGRITY_LEVEL,
     METHODS,
+    PRICE_LEVELS,
     SPLITS,
     TAIL_CAVEAT,
     Calibration,
@@ -79,6 +80,7 @@ from tropobound.stages.coverage.calibration import (
 from tropobound.stages.coverage.records import (
     coverage_record,
     coverage_table,
+    price_curve,
     units_table,
 )
 from tropobound.stages.coverage.units import (
@@ -103,6 +105,7 @@ __all__ = [
     "HeldOutUnit",
     "INTEGRITY_LEVEL",
     "METHODS",
+    "PRICE_LEVELS",
     "RECORD_YEAR_S",
     "SPLITS",
     "TAIL_CAVEAT",
@@ -121,6 +124,7 @@ __all__ = [
     "leave_one_out",
     "lift_at",
     "offered_bound_fit",
+    "price_curve",
     "read_summary_variable",
     "record_years",
     "recording_coverage",

@@ -7,9 +7,19 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from tropobound.stages.coverage.calibration import METHODS, SPLITS, Calibration, HeldOutUnit, covered
+from tropobound.config_types import BoundTailSection
+from tropobound.errors import ConfigError
+from tropobound.stages.coverage.calibration import (
+    METHODS,
+    PRICE_LEVELS,
+    SPLITS,
+    Calibration,
+    HeldOutUnit,
+    covered,
+    lift_at,
+)
 
-__all__ = ["coverage_table", "units_table", "coverage_record"]
+__all__ = ["coverage_table", "units_table", "coverage_record", "price_curve"]
 
 
 def coverage_table(cals: Sequence[Calibration]) -> pd.DataFrame:
@@ -117,3 +127,42 @@ def coverage_record(cal: Calibration) -> dict:
         )
         + f"; lift = {METHODS[cal.method]}, at {cal.confidence:g} confidence, floored at 0 dB",
     }
+
+
+def price_curve(
+    cal: Calibration,
+    sigma_m: float,
+    margin_db: float,
+    tail: BoundTailSection | None = None,
+    levels: Sequence[float] = PRICE_LEVELS,
+) -> list[dict]:
+    """Return the bound's price at each level from the same held-out units: what ``bound.coverage`` is chosen by.
+
+    Per level (:data:`~tropobound.stages.coverage.calibration.PRICE_LEVELS`, and the requested one), the lift
+    :func:`~tropobound.stages.coverage.calibration.lift_at` gives with the calibration's confidence, and the
+    bound's sigma with it: ``sigma_m`` (the fitted bound's, unlifted) times ``10**((lift + margin_db) / 20)``
+    (a lift scales the PSD; a shaped lift by its largest value, an upper figure). A level these units cannot
+    bound is ``"refused"`` with the reason (how many units it needs); one they support only by the largest score
+    says so (``"largest"``, with the level reached).
+    """
+    asked = [cal.requested] if cal.requested and cal.requested not in levels else []
+    rows = []
+    for level in sorted([*levels, *asked]):
+        row = {"level": float(level), "requested": level == cal.requested}
+        try:
+            c = lift_at(cal.units, level, confidence=cal.confidence, tail=tail, channel=cal.channel)
+        except ConfigError as err:
+            rows.append(row | {"method": "refused", "lift_db": None, "sigma_m": None, "reached": None, "why": str(err)})
+            continue
+        lift = c.applied_db + margin_db
+        rows.append(
+            row
+            | {
+                "method": c.method,
+                "lift_db": float(c.applied_db),
+                "sigma_m": float(sigma_m * 10 ** (lift / 20.0)),
+                "reached": float(c.reached),
+                "why": c.warning,
+            }
+        )
+    return rows
