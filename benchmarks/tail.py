@@ -16,10 +16,11 @@ bounded with a fifth of short records), each with FOGM and FOGM + white stations
 
 Printed per law and level: how the lift was set (refused: an error naming the units needed); the share of fleets
 whose realised exceedance is at most ``1 - level`` (within Monte Carlo error, ``+ 2 sqrt(p / new)``), which the
-stated confidence says is at least 0.95; the median realised exceedance; the median over fleets of the sigma over
-the oracle's and over the true quantile bound's (1 is as tight as the truth allows), and the oracle's over the
-true quantile bound's. The paper's bound (no lift) is the first row. A last line per law: the noise correction's
-kappa, and the scores' estimation error (score - true score, dB: mean and sd, over all units and the 25 largest).
+stated confidence says is at least 0.95, and the oracle's share (what the method reaches without noise); the
+median realised exceedance; the median over fleets of the sigma over the oracle's and over the true quantile
+bound's (1 is as tight as the truth allows), and the oracle's over the true quantile bound's. The paper's bound
+(no lift) is the first row. A last line per law: the noise correction's kappa, and the scores' estimation error
+(score - true score, dB: mean and sd, over all units and the 25 largest; corrected score - true score).
 
 Run:  .venv/bin/python benchmarks/tail.py [--fleets 100] [--stations 100] [--days 365] [--new 200000]
       [--workers 2] [--laws bounded ...] [--write [NAME]]
@@ -74,6 +75,9 @@ def one_law(name: str, args: argparse.Namespace, pool: ProcessPoolExecutor) -> l
     needs = [r.need_db(new) for r in res]
     del new
     exc = np.array([[np.mean(n > v) if np.isfinite(v) else np.nan for v in r.lift_db] for r, n in zip(res, needs)])
+    oexc = np.array(
+        [[np.mean(n > v) if np.isfinite(v) else np.nan for v in r.oracle_lift_db] for r, n in zip(res, needs)]
+    )
     sig = np.array([r.sigma_m(r.lift_db) for r in res])
     osig = np.array([r.sigma_m(r.oracle_lift_db) for r in res])
     paper_exc = np.array([np.mean(n > 0) for n in needs])
@@ -84,12 +88,15 @@ def one_law(name: str, args: argparse.Namespace, pool: ProcessPoolExecutor) -> l
     ]
     for j, lv in enumerate(LEVELS):
         p = 1.0 - lv
-        ok = exc[:, j][np.isfinite(exc[:, j])] <= p + 2.0 * np.sqrt(p / args.new)
+        tol = p + 2.0 * np.sqrt(p / args.new)
+        ok = exc[:, j][np.isfinite(exc[:, j])] <= tol
+        ook = oexc[:, j][np.isfinite(oexc[:, j])] <= tol
         methods = sorted({r.method[j] for r in res})
         refused = np.mean([r.method[j] == "refused" for r in res])
         rows.append(
             f"| {name} | {lv:g} | {'/'.join(methods)}{f' ({refused:.0%} refused)' if refused else ''} | "
-            f"{np.mean(ok) if ok.size else float('nan'):.2f} | {np.nanmedian(exc[:, j]):.1e} | "
+            f"{np.mean(ok) if ok.size else float('nan'):.2f} ({np.mean(ook) if ook.size else float('nan'):.2f}) | "
+            f"{np.nanmedian(exc[:, j]):.1e} | "
             f"{np.nanmedian(sig[:, j] / osig[:, j]):.2f} | {np.nanmedian(sig[:, j]) / truth[j]:.2f} | "
             f"{np.nanmedian(osig[:, j]) / truth[j]:.2f} | {100 * np.nanmedian(sig[:, j]):.2f} |"
         )
@@ -122,7 +129,8 @@ def main() -> None:
         f"{args.days or 'a year of'} days at {DT:g} s through the workflow's stages and defaults, "
         f"{args.new} new stations, confidence 0.95",
         "",
-        "| law | level | method | fleets with realised exceedance <= 1 - level | median realised exceedance "
+        "| law | level | method | fleets with realised exceedance <= 1 - level (the oracle's) "
+        "| median realised exceedance "
         "| sigma / oracle's (median) | sigma / true quantile bound (median) | oracle / true quantile bound (median) "
         "| sigma, cm (median) |",
         "|---|---|---|---|---|---|---|---|---|",
