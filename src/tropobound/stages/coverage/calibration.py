@@ -422,37 +422,67 @@ def calibrate(
         then correlated across frequency as theirs is, and each unit's bias is taken out with its spread
         (:func:`~tropobound.tolerance.score_noise`); None: independent noise, the spread only.
     """
-    n = rows.shape[0]
-    years = list(years) if years is not None else [-1] * n
-    full, others = leave_one_out(rows)
-    units: list[HeldOutUnit] = []
     full_shape, shapes = _shapes(rows, shape)
-    kappa, corrected = 1.0, None
-    if n >= 2:
-        _, full_bound = fit(np.maximum(full, 0.0))
-        bounds = np.broadcast_to(full_bound, rows.shape).copy()
-        for i, env in others.items():
-            bounds[i] = fit(np.maximum(env, 0.0))[1]
-        score, worst = _scores(rows, bounds, frequency, shapes)
-        if dof is not None:
-            bias, noise = score_noise(rows, bounds, dof, shapes, lag_window=lag_window, pad_factor=pad_factor)
-            corrected, kappa = deconvolved_scores(score, noise, confidence, bias if lag_window is not None else None)
-        units = [
-            HeldOutUnit(
-                split=split,
-                unit=str(labels[i]),
-                record_year=int(years[i]),
-                score_db=float(score[i]),
-                worst_frequency=float(worst[i]),
-                sets_envelope=i in others,
-                channel=channel,
-                corrected_db=None if corrected is None else float(corrected[i]),
-                **_refit_curves(i, frequency, rows, bounds, others),
-            )
-            for i in range(n)
-        ]
+    noise = _ScoreNoise(dof, confidence, lag_window, pad_factor)
+    units, kappa, corrected = _held_out(rows, labels, fit, frequency, shapes, noise, split, years, channel)
     cal = lift_at(units, coverage, confidence=confidence, tail=tail, strict=strict, channel=channel, key=key)
     return dataclasses.replace(cal, shape=full_shape, kappa=kappa, corrected=corrected is not None)
+
+
+@dataclasses.dataclass(frozen=True)
+class _ScoreNoise:
+    """What the scores' noise correction needs: :func:`calibrate`'s ``dof``, ``confidence`` and Eq. 13's window."""
+
+    dof: np.ndarray | None
+    confidence: float
+    lag_window: np.ndarray | None
+    pad_factor: int
+
+
+def _held_out(
+    rows: np.ndarray,
+    labels: Sequence[str],
+    fit: FitFunction,
+    frequency: np.ndarray,
+    shapes: np.ndarray | None,
+    noise: _ScoreNoise,
+    split: str,
+    years: Sequence[int] | None,
+    channel: str,
+) -> tuple[list[HeldOutUnit], float, np.ndarray | None]:
+    """Return the held-out units (each scored against the bound refitted without it), kappa and corrected scores."""
+    n = rows.shape[0]
+    if n < 2:
+        return [], 1.0, None
+    years = list(years) if years is not None else [-1] * n
+    full, others = leave_one_out(rows)
+    bounds = np.broadcast_to(fit(np.maximum(full, 0.0))[1], rows.shape).copy()
+    for i, env in others.items():
+        bounds[i] = fit(np.maximum(env, 0.0))[1]
+    score, worst = _scores(rows, bounds, frequency, shapes)
+    kappa, corrected = 1.0, None
+    if noise.dof is not None:
+        bias, var = score_noise(
+            rows, bounds, noise.dof, shapes, lag_window=noise.lag_window, pad_factor=noise.pad_factor
+        )
+        corrected, kappa = deconvolved_scores(
+            score, var, noise.confidence, bias if noise.lag_window is not None else None
+        )
+    units = [
+        HeldOutUnit(
+            split=split,
+            unit=str(labels[i]),
+            record_year=int(years[i]),
+            score_db=float(score[i]),
+            worst_frequency=float(worst[i]),
+            sets_envelope=i in others,
+            channel=channel,
+            corrected_db=None if corrected is None else float(corrected[i]),
+            **_refit_curves(i, frequency, rows, bounds, others),
+        )
+        for i in range(n)
+    ]
+    return units, kappa, corrected
 
 
 def _refit_curves(i: int, frequency: np.ndarray, rows: np.ndarray, bounds: np.ndarray, others: dict) -> dict:
@@ -513,35 +543,7 @@ def lift_at(
             key,
         )
     reachable = coverage_at_confidence(n, n, confidence)
-    rank, tail_fit_, warning = 0, None, ""
-    if not coverage:
-        method, q = "none", float(scores[-1])
-    elif (k := order_statistic_rank(n, coverage, confidence)) is not None:
-        method, rank, q = "rank", k, float(scores[k - 1])
-    elif n >= tail_min_units(tail):
-        try:
-            tail_fit_ = tail_fit(
-                scores,
-                1.0 - coverage,
-                confidence,
-                per_sqrt_n=tail.per_sqrt_n,
-                min_exceedances=tail.min_exceedances,
-                max_shape=tail.max_shape,
-            )
-        except ValueError as err:
-            raise ConfigError(key, f"{key}{where} = {coverage:g} with {n} units: {err}") from err
-        method, q = "tail", tail_fit_.upper_db
-    else:
-        need = min(units_needed(coverage, confidence), tail_min_units(tail))
-        warning = (
-            f"{key}{where} = {coverage:g} cannot be supported with {confidence:g} confidence by {n} units held out "
-            f"(the largest of them supports {reachable:.3f}; {coverage:g} needs at least {need}: "
-            f"{units_needed(coverage, confidence)} for order statistics, {tail_min_units(tail)} for a tail fit): "
-            "the largest score is applied"
-        )
-        if coverage >= INTEGRITY_LEVEL:
-            raise ConfigError(key, warning.replace("the largest score is applied", "an integrity level is refused"))
-        method, rank, q = "largest", n, float(scores[-1])
+    method, rank, q, tail_fit_, warning = _set_lift(scores, coverage, confidence, tail, key, where, reachable)
     applied = max(0.0, q) if method != "none" else 0.0
     reached = coverage_at_confidence(int(np.sum(covered(scores, applied))), n, confidence)
     if method == "tail":
@@ -558,6 +560,50 @@ def lift_at(
         tail=tail_fit_,
     )
     return _checked(cal, strict, key)
+
+
+def _set_lift(
+    scores: np.ndarray,
+    coverage: float | None,
+    confidence: float,
+    tail: BoundTailSection,
+    key: str,
+    where: str,
+    reachable: float,
+) -> tuple[str, int, float, TailFit | None, str]:
+    """Return how the lift is set for ``coverage``, the rank, the score quantile, the tail fit and a warning.
+
+    ``scores`` sorted; order statistics, else the tail, else the largest score (refused from
+    :data:`INTEGRITY_LEVEL`).
+    """
+    n = len(scores)
+    if not coverage:
+        return "none", 0, float(scores[-1]), None, ""
+    if (k := order_statistic_rank(n, coverage, confidence)) is not None:
+        return "rank", k, float(scores[k - 1]), None, ""
+    if n >= tail_min_units(tail):
+        try:
+            fitted = tail_fit(
+                scores,
+                1.0 - coverage,
+                confidence,
+                per_sqrt_n=tail.per_sqrt_n,
+                min_exceedances=tail.min_exceedances,
+                max_shape=tail.max_shape,
+            )
+        except ValueError as err:
+            raise ConfigError(key, f"{key}{where} = {coverage:g} with {n} units: {err}") from err
+        return "tail", 0, fitted.upper_db, fitted, ""
+    need = min(units_needed(coverage, confidence), tail_min_units(tail))
+    warning = (
+        f"{key}{where} = {coverage:g} cannot be supported with {confidence:g} confidence by {n} units held out "
+        f"(the largest of them supports {reachable:.3f}; {coverage:g} needs at least {need}: "
+        f"{units_needed(coverage, confidence)} for order statistics, {tail_min_units(tail)} for a tail fit): "
+        "the largest score is applied"
+    )
+    if coverage >= INTEGRITY_LEVEL:
+        raise ConfigError(key, warning.replace("the largest score is applied", "an integrity level is refused"))
+    return "largest", n, float(scores[-1]), None, warning
 
 
 def _checked(cal: Calibration, strict: bool, key: str) -> Calibration:
