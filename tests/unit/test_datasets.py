@@ -133,3 +133,92 @@ def test_a_config_names_only_registered_files(tmp_path, monkeypatch):
     registry = datasets.DATASETS
     assert all(len(h) == 64 for ds in registry.values() for h in ds.files.values())
     assert all("raw.githubusercontent.com" in ds.url and "{file}" in ds.url for ds in registry.values())
+    assert all(set(ds.sizes) == set(ds.files) and min(ds.sizes.values()) > 0 for ds in registry.values())
+
+
+@pytest.fixture
+def hostile_server():
+    """A local HTTP server whose ``/endless/...`` streams zeros without end and ``/drip/...`` sends a byte every 0.2 s
+    (neither declares a length); its address."""
+
+    class Hostile(http.server.BaseHTTPRequestHandler):
+        def log_message(self, *a):
+            pass
+
+        def do_GET(self):
+            self.send_response(200)
+            self.end_headers()
+            try:
+                while True:
+                    self.wfile.write(b"\0" * (1 << 16) if self.path.startswith("/endless") else b"x")
+                    self.wfile.flush()
+                    if self.path.startswith("/drip"):
+                        threading.Event().wait(0.2)
+            except OSError:  # the client went away
+                pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Hostile)
+    server.daemon_threads = True
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}"
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+@pytest.mark.parametrize("kind", ["endless", "drip"])
+def test_an_endless_or_dripping_server_ends_the_fetch_by_its_size_or_deadline_and_keeps_nothing(
+    hostile_server, tmp_path, kind
+):
+    """A server that streams without end is stopped as the download passes the registry's size; one that drips a
+    byte at a time (each read well within the read timeout) by the deadline, ``$TROPOBOUND_DATA_TIMEOUT`` plus the
+    size at ``$TROPOBOUND_DATA_MIN_RATE``. Either is an error naming the file and its address, exit 1, within the
+    deadline, and the cache holds no file of the data set, partial or temporary."""
+    import time
+
+    cache = tmp_path / "cache"
+    env = _env(cache, f"{hostile_server}/{kind}") | {"TROPOBOUND_DATA_TIMEOUT": "2", "TROPOBOUND_DATA_MIN_RATE": "1e6"}
+    t0 = time.monotonic()
+    res = _tropobound("data", "fetch", "gpt-grids", env=env)
+    took = time.monotonic() - t0
+    assert res.returncode == 1, res.stderr
+    why = "passed the registry's size, 752490 bytes" if kind == "endless" else "ran past its deadline of 2.0 s"
+    assert f"{hostile_server}/{kind}/gpt-grids/gpt2_5w.grd" in res.stderr and "gpt2_5w.grd stopped" in res.stderr
+    assert why in res.stderr, res.stderr
+    assert took < 30  # the interpreter's start and the deadline, never the drip's thousands of seconds
+    assert [p for p in cache.rglob("*") if p.is_file()] == []
+
+
+def test_a_failure_keeps_its_cause_and_a_bad_setting_is_named(tmp_path, monkeypatch):
+    """A refused connection is 'could not be fetched' with the cause chained (not a checksum refusal); a download
+    setting that is not a positive number is an error naming the variable."""
+    import socket
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    monkeypatch.setenv("TROPOBOUND_DATA", str(tmp_path / "cache"))
+    monkeypatch.setenv("TROPOBOUND_DATA_URL", f"http://127.0.0.1:{port}")
+    with pytest.raises(InputError, match="could not be fetched") as err:
+        datasets.fetch("gpt-grids")
+    assert err.value.__cause__ is not None and "refused, not kept" not in str(err.value)
+    monkeypatch.setenv("TROPOBOUND_DATA_MIN_RATE", "-3")
+    with pytest.raises(ConfigError, match=r"\$TROPOBOUND_DATA_MIN_RATE: '-3' must be a positive finite number"):
+        datasets.fetch("gpt-grids")
+
+
+def test_a_stale_bundled_file_is_replaced(tmp_path, monkeypatch):
+    """The files shipped with the package are hashed: a cache's copy that differs (an older release's) is replaced
+    by the package's, bytes equal."""
+    from importlib import resources
+
+    monkeypatch.setenv("TROPOBOUND_DATA", str(tmp_path))
+    folder = tmp_path / "suominet-arizona"
+    folder.mkdir()
+    (folder / "stations.csv").write_text("id,lat\nOLD,0\n")
+    datasets.resolve("dataset:suominet-arizona/stations.csv", fetch_missing=False)
+    assert (folder / "stations.csv").read_text() == "id,lat\nOLD,0\n"  # fetch_missing=False touches nothing
+    datasets._copy_bundled(datasets.DATASETS["suominet-arizona"], folder)
+    packaged = resources.files("tropobound").joinpath("data", "suominet_arizona_stations.csv").read_bytes()
+    assert (folder / "stations.csv").read_bytes() == packaged
