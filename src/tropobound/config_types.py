@@ -27,6 +27,7 @@ from typing import Annotated, Any, Literal, TypeVar
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError
 
 from tropobound.errors import ConfigError
+from tropobound.kinds import LiftShape, ModelKind
 
 __all__ = [
     "Settings",
@@ -671,7 +672,7 @@ class BoundFilterSection(_Section):
 class BoundSection(_Section):
     """The ``bound`` section."""
 
-    model: Literal["fogm", "fogm_white", "fogm_white_rw"] = Field(
+    model: ModelKind = Field(
         default="fogm",
         description=("fogm (the paper's) | fogm_white (FOGM + white noise, the white part in R)"),
         json_schema_extra={
@@ -1229,7 +1230,7 @@ class ImuBoundSection(_Section):
         lt=1,
         description=("of that statement for the recordings fitted (four support 0.47 at 0.95)"),
     )
-    lift: Literal["spread", "uniform"] = Field(
+    lift: LiftShape = Field(
         default="spread",
         description=("the lift per frequency follows the recordings' spread there; uniform: the same dB everywhere"),
         json_schema_extra={

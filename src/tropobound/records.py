@@ -15,6 +15,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from tropobound.kinds import CoverageMethod, LiftShape, ModelKind, PriceMethod
+
 __all__ = [
     "RECORDS",
     "ModelRecord",
@@ -42,7 +44,7 @@ Where = dict[str, Any]
 class ModelRecord(_Record):
     """``model/fit.json`` (the fit) and ``model/fleet_model.json`` (the fit with its Kalman check)."""
 
-    model: Literal["fogm", "fogm_white", "fogm_white_rw"] = Field(description="the bound's kind (bound.model)")
+    model: ModelKind = Field(description="the bound's kind (bound.model)")
     components: list[dict[str, Any]] = Field(
         description="the bound as components {kind, parameters in m and s} (noise.models.model_from_components)"
     )
@@ -78,7 +80,7 @@ class ModelRecord(_Record):
     coverage_reached: float = Field(ge=0, le=1, description="the coverage of new units' true PSDs reached")
     confidence: float = Field(gt=0, lt=1, description="the confidence of that statement")
     exceedance: float = Field(ge=0, le=1, description="1 - coverage_reached")
-    coverage_method: Literal["none", "rank", "tail", "largest"] = Field(description="how the lift was set")
+    coverage_method: CoverageMethod = Field(description="how the lift was set")
     n_units: int = Field(ge=0, description="units held out")
     held_out: str = Field(description="what a unit is: station or station_year")
     coverage: dict[str, Any] = Field(description="the calibration's claim (model/coverage.json's fields)")
@@ -96,7 +98,7 @@ class PricePoint(_Record):
 
     level: float = Field(gt=0, lt=1, description="coverage of a new unit's true PSD")
     requested: bool = Field(description="whether it is bound.coverage")
-    method: Literal["rank", "tail", "largest", "refused"] = Field(
+    method: PriceMethod = Field(
         description="how the lift would be set there (refused: these units cannot bound the level)"
     )
     lift_db: float | None = Field(ge=0, description="the calibration's lift there, dB (null: refused)")
@@ -117,7 +119,7 @@ class CoverageRecord(_Record):
         description="what the statement is about: true PSDs (scores corrected for their noise), or estimates"
     )
     coverage_reachable: float = Field(ge=0, le=1, description="the most the units support at that confidence")
-    coverage_method: Literal["none", "rank", "tail", "largest"] = Field(description="how the lift was set")
+    coverage_method: CoverageMethod = Field(description="how the lift was set")
     coverage_method_means: str = Field(description="that method, in words")
     n_units: int = Field(ge=0, description="units held out")
     held_out: str = Field(description="station or station_year")
@@ -127,7 +129,7 @@ class CoverageRecord(_Record):
     applied_db: float = Field(ge=0, description="the lift applied (never below 0: the paper's bound is the floor), dB")
     noise_kept_kappa: float = Field(ge=0, le=1, description="share of the scores' spread kept after the noise")
     tail: dict[str, Any] | None = Field(description="the generalized Pareto tail fit, when it set the lift")
-    lift_shape: Literal["uniform", "spread"] = Field(description="the lift's shape over frequency")
+    lift_shape: LiftShape = Field(description="the lift's shape over frequency")
     warning: str = Field(description="a level the units cannot support, or empty")
     caveat: str = Field(description="what the tail's confidence was checked on, or empty")
     units_setting_envelope: int = Field(ge=0, description="units that set the envelope somewhere (refitted)")
@@ -219,7 +221,8 @@ class KalmanCheck(_Record):
 
     model_config = ConfigDict(extra="allow", frozen=True)
     worst_ratio: float = Field(ge=0, description="worst actual / predicted variance over every filter, output, source")
-    holds: bool = Field(description="worst_ratio <= 1 within 1e-9")
+    holds: bool = Field(description="worst_ratio <= 1 + ratio_tolerance")
+    ratio_tolerance: float = Field(ge=0, description="the tolerance of the check (relative)")
 
 
 class TroposphereForm(_Record):

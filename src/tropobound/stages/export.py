@@ -29,6 +29,7 @@ import xarray as xr
 
 from tropobound import __version__
 from tropobound.config_types import BoundFilterSection, ExportSection
+from tropobound.noise.kalman.riccati import RATIO_TOLERANCE
 from tropobound.noise.models import (
     FOGM,
     NoiseModel,
@@ -45,6 +46,7 @@ __all__ = [
     "CONVENTION",
     "KALIBR_KEYS",
     "VINS_KEYS",
+    "TroposphereForms",
     "troposphere_forms",
     "troposphere_check",
     "troposphere_record",
@@ -55,16 +57,12 @@ __all__ = [
     "imu_record",
     "kalibr_yaml",
     "vins_yaml",
-    "RATIO_TOLERANCE",
     "recordings_of",
     "TroposphereExport",
     "export_troposphere",
     "ImuExport",
     "export_imu",
 ]
-
-#: A Kalman check holds when actual <= predicted within this (relative).
-RATIO_TOLERANCE = 1e-9
 
 #: The units convention every export states.
 CONVENTION = (
@@ -94,9 +92,21 @@ def _lowest_bin(env: xr.Dataset) -> float:
     return float(f[f > 0].min())
 
 
+@dataclass(frozen=True)
+class TroposphereForms:
+    """The simpler forms of a fleet model that still bound it: the random walk, and the white + random-walk pair."""
+
+    random_walk: RandomWalk
+    pair: Pair
+
+    def models(self) -> dict[str, NoiseModel]:
+        """Return the forms as noise models, by their export names (``random_walk``, ``white_random_walk``)."""
+        return {"random_walk": self.random_walk, "white_random_walk": self.pair.model}
+
+
 def troposphere_forms(
     record: Mapping, env: xr.Dataset, flt: BoundFilterSection
-) -> tuple[dict[str, NoiseModel], pd.DataFrame]:
+) -> tuple[TroposphereForms, pd.DataFrame]:
     """Return the simpler forms of a fleet model that still bound it: ``random_walk`` and ``white_random_walk``.
 
     ``record`` is the model record (``model/fit.json``); the pairs bound its model at every frequency of
@@ -112,7 +122,7 @@ def troposphere_forms(
     var = filter_mission_variances([p.model for p in pairs], dt, flt)
     frontier["predicted_sd_m"] = np.sqrt(var)
     best = pairs[int(np.argmin(var))]
-    return {"random_walk": RandomWalk(random_walk_only(dom).random_walk), "white_random_walk": best.model}, frontier
+    return TroposphereForms(RandomWalk(random_walk_only(dom).random_walk), best), frontier
 
 
 def _predicted_sd(model: NoiseModel, dt: float, flt: BoundFilterSection) -> float:
@@ -168,7 +178,7 @@ def troposphere_check(
     n = int(segments["in_envelope"].sum())
     checked = {k: reduce_checks(env, models[k], dt, designs[k], rows[k], n, bias) for k in models}
     out, tables = {}, []
-    fields = ("worst_ratio", "where", "holds", "worst_tropo_ratio", "worst_tropo_where")
+    fields = ("worst_ratio", "where", "holds", "ratio_tolerance", "worst_tropo_ratio", "worst_tropo_where")
     for name in forms:
         summary, rec = checked[key[name]]
         out[name] = {f: rec[f] for f in fields}
@@ -179,7 +189,7 @@ def troposphere_check(
 
 def troposphere_record(
     record: Mapping,
-    forms: Mapping[str, NoiseModel],
+    forms: TroposphereForms,
     checks: Mapping[str, dict],
     flt: BoundFilterSection,
     export: ExportSection,
@@ -195,8 +205,7 @@ def troposphere_record(
             dict(zip(("dt_s", "phi", "q_m2"), (s, *map(float, fogm_discrete(fogm.sigma, fogm.tau, s)))))
             for s in intervals
         ]
-    rw = forms["random_walk"]
-    pair = forms["white_random_walk"].components
+    rw, pair = forms.random_walk, forms.pair
     rows = {
         "model": {
             "components": record["components"],
@@ -211,10 +220,10 @@ def troposphere_record(
             "kalman_check": checks["random_walk"],
         },
         "white_random_walk": {
-            "white_density_m_per_sqrt_hz": float(np.sqrt(pair[0].level)),
-            "white_var_m2_per_sample": float(pair[0].level / dt),
-            "K_m_per_sqrt_s": float(pair[1].K),
-            "predicted_sd_m": _predicted_sd(forms["white_random_walk"], dt, flt),
+            "white_density_m_per_sqrt_hz": float(pair.density),
+            "white_var_m2_per_sample": float(pair.discrete(dt)["white_sd"] ** 2),
+            "K_m_per_sqrt_s": float(pair.random_walk),
+            "predicted_sd_m": _predicted_sd(pair.model, dt, flt),
             "kalman_check": checks["white_random_walk"],
         },
     }
@@ -326,6 +335,7 @@ def _check_summary(table: pd.DataFrame, design: str) -> dict:
         "worst_ratio": float(w["ratio"]),
         "where": f"{w['channel']}, {w['source']}",
         "holds": bool(w["ratio"] <= 1.0 + RATIO_TOLERANCE),
+        "ratio_tolerance": RATIO_TOLERANCE,
         "n_checks": len(t),
     }
 
@@ -481,7 +491,7 @@ def export_troposphere(
     """
     dt = float(model["sample_interval_s"])
     forms, frontier = troposphere_forms(model, env, flt)
-    checks, table = troposphere_check(residuals, segments, env, forms, dt, threads, scheduler)
+    checks, table = troposphere_check(residuals, segments, env, forms.models(), dt, threads, scheduler)
     record = troposphere_record(model, forms, checks, flt, export)
     return TroposphereExport(record, rtklib_lines(record), frontier, table)
 

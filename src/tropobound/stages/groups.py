@@ -305,7 +305,8 @@ def _fogm_part(model) -> tuple[float, float]:
 
 def _envelope_check(model, f: np.ndarray, grid: np.ndarray, envelope: np.ndarray, dt: float) -> dict:
     """Return the Kalman check with the group's envelope as the residual's PSD (Eq. 4): worst actual / predicted."""
-    from tropobound.stages.verify import RATIO_TOLERANCE, design_filters, envelope_checks
+    from tropobound.noise.kalman.riccati import RATIO_TOLERANCE
+    from tropobound.stages.verify import design_filters, envelope_checks
 
     eq13 = grid == "eq13"
     env = xr.Dataset({"envelope": ("frequency", np.maximum(envelope[eq13], 0.0))}, coords={"frequency": f[eq13]})

@@ -11,11 +11,11 @@ import pandas as pd
 import xarray as xr
 
 from tropobound.noise.bias import bias_bounds
+from tropobound.noise.kalman.riccati import RATIO_TOLERANCE
 from tropobound.noise.models import NoiseModel, model_components
 from tropobound.stages.parallel import fan_out
 
 __all__ = [
-    "RATIO_TOLERANCE",
     "FILTERS",
     "SUMMARY_COLUMNS",
     "FilterDesign",
@@ -47,10 +47,6 @@ SUMMARY_COLUMNS = [
 
 #: The example filters of the check (:func:`tropobound.noise.kalman.gnss_example`): static and INS-aided.
 FILTERS = ("gnss", "gnss_ins")
-
-#: Ratios within this of 1 are equal in floating point (directions the tropospheric error does not reach
-#: have actual = predicted = the exactly modelled part).
-RATIO_TOLERANCE = 1e-9
 
 
 def _taps(ex, K: np.ndarray, tol: float = 1e-10, cap: int = 50000) -> int:

@@ -110,7 +110,7 @@ def test_the_tropospheric_forms_bound_the_fogm_everywhere():
     env = xr.Dataset({"envelope": ("frequency", 0.8 * FOGM(0.092, 13.9 * 3600.0).sampled_psd(f, dt))}, {"frequency": f})
     forms, frontier = troposphere_forms(record, env, section("bound.filter"))
     fogm = FOGM(0.092, 13.9 * 3600.0)
-    for name, model in forms.items():
+    for name, model in forms.models().items():
         g = dense(f[1], dt)
         assert np.all(model.sampled_psd(g, dt) >= fogm.sampled_psd(g, dt)), name
     assert (frontier["predicted_sd_m"] > 0).all() and "predicted_sd_m" in frontier

@@ -38,6 +38,7 @@ from tropobound.noise.kalman.example import (
     tropo_covariance,
 )
 from tropobound.noise.kalman.riccati import (
+    RATIO_TOLERANCE,
     StateSpace,
     bound_check,
     fogm_truth,
@@ -50,6 +51,7 @@ from tropobound.noise.kalman.riccati import (
 from tropobound.noise.kalman.strapdown import StrapdownExample, strapdown_example
 
 __all__ = [
+    "RATIO_TOLERANCE",
     "GNSSExample",
     "StrapdownExample",
     "strapdown_example",

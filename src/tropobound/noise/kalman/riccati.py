@@ -191,6 +191,11 @@ def _joint_step(Py, B, K, g, F, noise: StateSpace, Q_rest, R, *, phi: float) -> 
     return Phi @ Py @ Phi.T + Gw @ Wn @ Gw.T + rest
 
 
+#: A Kalman check holds when actual <= predicted within this, relative (directions the tropospheric error does not
+#: reach have actual = predicted = the exactly modelled part, equal only in floating point).
+RATIO_TOLERANCE = 1e-9
+
+
 def bound_check(P_actual: npt.ArrayLike, P_predicted: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Largest eigenvalue of ``P_actual - P_predicted`` per step, and the worst combination (App. B).
 
