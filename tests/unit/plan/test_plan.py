@@ -238,6 +238,8 @@ RERUNS = {
     "bound.groups.edges": {"bound_groups"},
     "bound.groups.column": {"bound_groups"},
     "bound.groups.seasons": {"bound_groups", "psd_batch"},
+    "bound.groups.pooled": {"bound_groups"},
+    "bound.groups.pool_alpha": {"bound_groups"},
     "bound.filter.interval_s": {"bound_groups", "export_model", "fit_bound"},
     "bound.filter.sigma_range_m": {"bound_groups", "export_model", "fit_bound"},
     "bound.filter.mission_s": {"bound_groups", "export_model", "fit_bound"},
@@ -329,6 +331,8 @@ EDITS = {
     "bound.groups.by": "latitude",
     "bound.groups.edges": [-90.0, 0.0, 90.0],
     "bound.groups.seasons": {"wet": [6, 7, 8, 9], "dry": [10, 11, 12, 1, 2, 3, 4, 5]},
+    "bound.groups.pooled": False,
+    "bound.groups.pool_alpha": 0.1,
 }
 
 
