@@ -84,6 +84,7 @@ SHARED_COPIES = {
     "suominet-arizona": "suominet_arizona",
     "gpt-grids": "gpt_grids",
     "adis16405-calgary": "imu_adis16405_calgary",
+    "rtklib-test": "rtklib_test",
 }
 
 

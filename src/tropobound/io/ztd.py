@@ -30,6 +30,7 @@ import xarray as xr
 
 from tropobound.errors import InputError
 from tropobound.io.networks import is_bernese, is_ngl, read_bernese_trp, read_ngl
+from tropobound.io.rtklib import is_rtklib_stat, read_rtklib_stat
 from tropobound.io.sinex import ecef_to_geodetic, is_sinex, read_sinex_tro
 
 __all__ = [
@@ -49,7 +50,8 @@ __all__ = [
 PLT_NAME = re.compile(r"^(?P<site>[A-Za-z0-9]{4})(?P<kind>dy|hr)_(?P<year>\d{4})\.plt(\.gz)?$")
 #: What a file of none of the read kinds is told.
 UNKNOWN_FILE = (
-    "not a measured-delay file: SuomiNet .plt, troposphere SINEX (.TRO), NGL (SITE.YYYY.trop.zip) or Bernese (.TRP)"
+    "not a measured-delay file: SuomiNet .plt, troposphere SINEX (.TRO), NGL (SITE.YYYY.trop.zip), Bernese (.TRP) "
+    "or RTKLIB solution status (SITE.pos.stat)"
 )
 
 
@@ -309,7 +311,7 @@ def is_plt(path: str | os.PathLike) -> bool:
 
 
 def product_rows(path: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, float | None]:
-    """One network product file (SINEX_TRO, NGL, Bernese).
+    """One network product file (SINEX_TRO, NGL, Bernese) or a processor's own (RTKLIB's solution status).
 
     Its epochs (``station``, ``time``, ``ztd_mm``, ..., and each row's file centre, ``centre``), the coordinates it
     gives (indexed by station), its stated sampling interval (s, None when it states none).
@@ -318,6 +320,10 @@ def product_rows(path: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, f
     if is_ngl(path):
         site, sol, coords = read_ngl(path)
         return sol, coords, 300.0
+    if is_rtklib_stat(path):
+        sol, coords = read_rtklib_stat(path)
+        t = sol["time"].to_numpy()
+        return sol.assign(centre=t.min() + (t.max() - t.min()) / 2), coords, None
     if is_bernese(path):
         sol = read_bernese_trp(path)
         t = sol["time"].to_numpy()

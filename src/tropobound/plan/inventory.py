@@ -43,7 +43,7 @@ class FileInventory:
     Attributes
     ----------
     path : str
-    kind : {"suominet", "ngl", "sinex", "bernese"}
+    kind : {"suominet", "ngl", "sinex", "bernese", "rtklib"}
     stations : tuple of str
         4-character station ids (checked by :mod:`tropobound.ids`).
     years : tuple of int
@@ -89,6 +89,7 @@ def _sinex_entry(path: Path) -> tuple[str, tuple[str, ...], tuple[int, int]]:
 def _entry(path: Path) -> tuple[str, tuple[str, ...], tuple[int, int]]:
     """Kind, stations and years of one file, from its name or header."""
     from tropobound.io.networks import is_bernese, is_ngl, ngl_station, read_bernese_trp  # the readers' stack
+    from tropobound.io.rtklib import is_rtklib_stat, read_rtklib_stat
     from tropobound.io.sinex import is_sinex
     from tropobound.io.ztd import PLT_NAME, UNKNOWN_FILE
 
@@ -98,11 +99,11 @@ def _entry(path: Path) -> tuple[str, tuple[str, ...], tuple[int, int]]:
         return "ngl", (ngl_station(path),), (year, year)
     if is_sinex(path):
         return _sinex_entry(path)
-    if is_bernese(path):  # the station column is the only list: the file is read (Bernese files are small)
-        sol = read_bernese_trp(path)
+    if is_bernese(path) or is_rtklib_stat(path):  # read whole: the files are small, their stations in the rows
+        kind, sol = ("bernese", read_bernese_trp(path)) if is_bernese(path) else ("rtklib", read_rtklib_stat(path)[0])
         t = sol["time"].to_numpy()
         years = (int(str(t.min())[:4]), int(str(t.max())[:4])) if t.size else (1980, 1980)
-        return "bernese", tuple(sorted(set(sol["station"]))), years
+        return kind, tuple(sorted(set(sol["station"]))), years
     m = PLT_NAME.match(name)
     if not m:
         raise InputError(path, UNKNOWN_FILE)

@@ -50,6 +50,7 @@ __all__ = [
     "troposphere_forms",
     "troposphere_check",
     "troposphere_record",
+    "RTKLIB_MERGE",
     "rtklib_lines",
     "imu_pairs",
     "drift_sd",
@@ -241,13 +242,27 @@ def troposphere_record(
     }
 
 
+#: How a user merges the fragment with their own RTKLIB options (a later line of an option file wins).
+RTKLIB_MERGE = "cat your.conf rtklib.conf > merged.conf && rnx2rtkp -k merged.conf -o SITE.pos OBS NAV"
+
+
 def rtklib_lines(export: Mapping) -> str:
-    """Return the lines of an RTKLIB configuration that carry the random-walk export (``rnx2rtkp -k``, RTKNAVI)."""
+    """Return ``rtklib.conf``: an RTKLIB option file fragment carrying the random-walk export.
+
+    It sets the zenith delay estimated (``pos1-tropopt``, which the process noise needs) and its process noise
+    (``stats-prntrop``); merged after the user's own options (:data:`RTKLIB_MERGE`: RTKLIB takes an option's last
+    line), for ``rnx2rtkp -k`` or RTKNAVI's "Load" options.
+    """
     rw = export["forms"]["random_walk"]
+    check = rw["kalman_check"]
     return (
-        "# tropobound: the least random walk whose PSD lies on or above the fleet's bound at every frequency\n"
-        f"# (Kalman-checked: worst actual/predicted {rw['kalman_check']['worst_ratio']:.6g}, "
-        f"{'holds' if rw['kalman_check']['holds'] else 'BROKEN'}); m/sqrt(s), process noise q = K^2 dt per step\n"
+        "# tropobound: an RTKLIB option file fragment (RTKLIB 2.4.3 keys); merge it after your options:\n"
+        f"#   {RTKLIB_MERGE}\n"
+        "# the least random walk whose PSD lies on or above the fleet's bound at every frequency\n"
+        f"# (Kalman-checked: worst actual/predicted {check['worst_ratio']:.6g}, "
+        f"{'holds' if check['holds'] else 'BROKEN'}); m/sqrt(s): RTKLIB adds K^2 |dt| to the zenith delay's variance\n"
+        "# at each epoch (and (0.1 K)^2 |dt| to the gradients' with est-ztdgrad, which you may set instead)\n"
+        "pos1-tropopt       =est-ztd  # (off,saas,sbas,est-ztd,est-ztdgrad) the zenith delay estimated\n"
         "stats-prntrop      =" + f"{rw['K_m_per_sqrt_s']:.6e}" + "  # (m/sqrt(s)) zenith tropospheric delay\n"
     )
 
