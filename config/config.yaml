@@ -92,10 +92,13 @@ cache:  # content-addressed results downstream of the fit (see config/README.md)
   dir: "results/cache"  # where (relative to the working directory)
   max_mb: 2000  # least recently used entries are dropped beyond this
 imu:  # static IMU recordings -> white + FOGM + random-walk bound (`snakemake imu`)
-  recordings: []  # glob patterns of .nc / .csv / .rda recordings; empty: the synthetic default
+  recordings: []  # glob patterns of .nc / .csv / .rda / .mat recordings; empty: the synthetic default
   variable: "imu"  # netCDF variable (time, channel)
   channel_units: {}  # CSV/.rda: channel name (or gyro / accel) -> unit, where the file has none
-  datasheet: "STIM300 (10 g accel)"  # row of the package's datasheet table drawn in black; '' for none
+  datasheet: ""  # row of the package's datasheet table to compare with; '' for none
+  mat:  # how a MATLAB (.mat) recording's variables are read
+    variables: {}  # MATLAB variable -> its unit (an N x 3 x-y-z triad or an N-vector per variable)
+    rate_hz: null  # the sample rate, Hz; null: read from the file
   in_report: false  # true: results/report/report.pdf gains the IMU section (and runs it)
   threads: 2  # Dask threads per recording (channels in parallel)
   limits:  # a static recording beyond these (SI) is refused: wrong units?
@@ -105,9 +108,9 @@ imu:  # static IMU recordings -> white + FOGM + random-walk bound (`snakemake im
     gravity_range: [0.5, 2.0]  # a static accelerometer triad's mean norm, in g (m/s2 labelled g reads 9.8)
   synthetic:  # the synthetic default recordings, used when `imu.recordings` is empty
     seed: 2026  # the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-on bias
-    n_recordings: 5  # the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-on bias
+    n_recordings: 5  # how many recordings are simulated
     hours: 2.0  # the paper's runs are 10 h; 2 h keeps the demo quick
-    rate_hz: 125  # the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-on bias
+    rate_hz: 125  # their sample rate, Hz (the STIM300's 125 Hz)
   psd:  # the recordings' PSD estimates
     method: "welch"  # or 'periodogram' (whole record)
     segments: 4  # Welch: record / segments per FFT, half overlap (7 averages)

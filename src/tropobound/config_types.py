@@ -1044,6 +1044,36 @@ class ImuLimitsSection(_Section):
     )
 
 
+class ImuMatSection(_Section):
+    """The ``imu.mat`` section."""
+
+    variables: dict[str, str] = Field(
+        default={},
+        description="MATLAB variable -> its unit (an N x 3 x-y-z triad or an N-vector per variable)",
+        json_schema_extra={
+            "notes": (
+                "the variables of a `.mat` recording (MATLAB v5 to v7) and their units, e.g. "
+                "`{accReading: g, gyroReading: deg/s}`: a triad (N x 3 or 3 x N) gives channels "
+                "`accel_x`, `accel_y`, `accel_z` (or `gyro_...`, the kind from the unit), an N-vector one "
+                "channel named by the variable. Empty: every variable whose name starts with `acc` or `gyr` "
+                "(any case), with the unit `imu.channel_units` gives for `accel` or `gyro`"
+            )
+        },
+    )
+    rate_hz: float | None = Field(
+        default=None,
+        gt=0,
+        description="the sample rate, Hz; null: read from the file",
+        json_schema_extra={
+            "notes": (
+                "the sample rate, Hz. Null: a scalar variable of the file named `fs`, `Fs`, `freq`, `rate`, "
+                "`sample_rate` or `sampleRate` (Hz), else a time vector named `time`, `t` or `timestamp` "
+                "(s, uniform); neither is an error naming the file and the key"
+            )
+        },
+    )
+
+
 class ImuSyntheticSection(_Section):
     """The ``imu.synthetic`` section."""
 
@@ -1059,25 +1089,13 @@ class ImuSyntheticSection(_Section):
             )
         },
     )
-    n_recordings: int = Field(
-        default=5,
-        ge=1,
-        description=(
-            "the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-on bias"
-        ),
-    )
+    n_recordings: int = Field(default=5, ge=1, description="how many recordings are simulated")
     hours: float = Field(
         default=2.0,
         gt=0,
         description="the paper's runs are 10 h; 2 h keeps the demo quick",
     )
-    rate_hz: float = Field(
-        default=125,
-        gt=0,
-        description=(
-            "the synthetic default: STIM300-like white + flicker + random walk per channel with a turn-on bias"
-        ),
-    )
+    rate_hz: float = Field(default=125, gt=0, description="their sample rate, Hz (the STIM300's 125 Hz)")
 
 
 class ImuPsdSection(_Section):
@@ -1260,10 +1278,10 @@ class ImuSection(_Section):
 
     recordings: list[str] = Field(
         default=[],
-        description=("glob patterns of .nc / .csv / .rda recordings; empty: the synthetic default"),
+        description=("glob patterns of .nc / .csv / .rda / .mat recordings; empty: the synthetic default"),
         json_schema_extra={
             "notes": (
-                "glob patterns of static IMU recordings (`.nc`, `.csv`, `.rda`; or "
+                "glob patterns of static IMU recordings (`.nc`, `.csv`, `.rda`, `.mat`; or "
                 "`dataset:adis16405-calgary/*.rda`) for `snakemake imu`; a recording is named by its file "
                 "stem (two files with one stem are an error). Empty: the synthetic default (below)"
             )
@@ -1290,18 +1308,23 @@ class ImuSection(_Section):
         },
     )
     datasheet: str = Field(
-        default="STIM300 (10 g accel)",
-        description="row of the package's datasheet table drawn in black; '' for none",
+        default="",
+        description="row of the package's datasheet table to compare with; '' for none",
         json_schema_extra={
             "notes": (
                 "row of the package's datasheet table (`src/tropobound/data/imu_datasheet_specs.csv`: "
-                "STIM300, ADIS16405, ADIS16488), the sensor these recordings are: drawn in black and "
-                "compared in `model.json`, and the plausibility check of the units: a channel whose white "
-                "noise (its PSD over the top decade) is 10 times the datasheet's or more, either way, is an"
-                " error naming the channel and the unit it looks like (rad/s labelled deg/s reads 57 times "
-                'too quiet). `""` for none (no check)'
+                "STIM300, ADIS16405, ADIS16488), the sensor these recordings are: drawn in black, named in the "
+                "report and compared in `model.json`, and the plausibility check of the units: a channel whose "
+                "white noise (its PSD over the top decade) is 10 times the datasheet's or more, either way, is "
+                "an error naming the channel and the unit it looks like (rad/s labelled deg/s reads 57 times too "
+                'quiet). `""` (the default): none drawn or checked, unless every recording names its own row '
+                "(a netCDF `datasheet` attribute: the synthetic default's is its STIM300)"
             )
         },
+    )
+    mat: ImuMatSection = Field(
+        default_factory=lambda: ImuMatSection(),
+        description="how a MATLAB (.mat) recording's variables are read",
     )
     in_report: bool = Field(
         default=False,
@@ -1411,7 +1434,7 @@ PSD_SHAPE_KEYS = ("estimator", "pad_factor", "confidence")
 #: The ``imu`` keys a recording is read with (:func:`tropobound.stages.imu.read_recording`; rule ``export_imu``),
 #: then those its spectra depend on (rule ``imu_spectra``), and then the model (rule ``imu_model``, recorded in
 #: ``imu/model.json``'s provenance).
-IMU_READ_KEYS = ("variable", "channel_units", "limits")
+IMU_READ_KEYS = ("variable", "channel_units", "mat", "limits")
 IMU_SPECTRA_KEYS = (*IMU_READ_KEYS, "psd", "allan")
 IMU_MODEL_KEYS = (*IMU_SPECTRA_KEYS, "bound", "datasheet")
 

@@ -182,10 +182,14 @@ class ImuModelRecord(_Record):
     recordings: list[str] = Field(description="their names (file stems)")
     frequency_band_hz: list[float] = Field(min_length=2, max_length=2, description="[lowest, highest] bin, Hz")
     objective: str = Field(description="what the linear program of each tau_G minimises")
-    datasheet: str | None = Field(description="the datasheet row drawn for comparison (null: none)")
+    datasheet: str | None = Field(
+        description="the datasheet row drawn for comparison: imu.datasheet, or the one every recording names "
+        "(null: none named, none drawn)"
+    )
     channels: dict[str, dict[str, Any]] = Field(
         description="per channel: white level (SI^2/Hz), N, sigma_G and tau_G (s), K, lines, discrete form, margin "
-        "(dB), turn-on bias, datasheet comparison, coverage and lift (dB)"
+        "(dB), turn-on bias, datasheet comparison, quantisation (levels, step, its noise against the white part), "
+        "coverage and lift (dB)"
     )
     provenance: dict[str, Any] = Field(description="versions and the settings")
     coverage_requested: float | None = Field(description="imu.bound.coverage (null: none)")

@@ -838,6 +838,7 @@ def test_imu_target_on_the_synthetic_default(user_run, tmp_path):
     snakemake(run, "imu", *args)
     model = json.loads((run / "results/imu/model.json").read_text())
     assert model["psd_convention"] == "two-sided" and model["n_recordings"] == 3
+    assert model["datasheet"] == "STIM300 (10 g accel)"  # not configured: the synthetic recordings name their own
     # the library's call on the same recordings and settings writes the same record (tropobound.stages.imu.fit_imu)
     import yaml
 
@@ -1014,3 +1015,47 @@ def test_an_integrity_level_on_a_fleet_of_64_states_its_tail_and_draws_its_diagn
     assert [p["method"] for p in curve][:2] == ["rank", "tail"] and curve[0]["sigma_m"] <= curve[-1]["sigma_m"]
     assert any(line.strip().startswith("99.999 %: sigma") for line in lines)
     assert "The price of each level" in text
+
+
+def _matlab_log(path, seed: int, hours: float = 0.1, rate_hz: float = 100.0) -> None:
+    """A HiPNUC-like static log as a MATLAB v5 file: ``accReading`` (N x 3, g), ``gyroReading`` (N x 3, deg/s),
+    ``fs`` (Hz); accel x rounded to 1 mg, as a coarse ADC gives it (a handful of distinct values)."""
+    from scipy.io import savemat
+
+    rng = np.random.default_rng(seed)
+    n = int(hours * 3600 * rate_hz)
+    acc = 3e-4 * rng.standard_normal((n, 3)) + [0.0, 0.0, 1.0] + 2e-4 * rng.standard_normal(3)
+    acc[:, 0] = np.round(acc[:, 0] / 1e-3) * 1e-3
+    gyro = 0.05 * rng.standard_normal((n, 3)) + np.cumsum(1e-5 * rng.standard_normal((n, 3)), axis=0)
+    savemat(path, {"accReading": acc, "gyroReading": gyro, "fs": rate_hz})
+
+
+def test_imu_target_on_matlab_logs_draws_no_datasheet_unnamed_and_warns_of_quantisation(tmp_path):
+    """`snakemake imu` on MATLAB logs with their variables named in the config (imu.mat): six channels from two
+    triads, the rate read from the file; no datasheet named, none drawn or compared (the report says so); the
+    quantised accel x is warned about with its step, and its bound's white part is checked against step^2/12."""
+    from pypdf import PdfReader
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for k in range(3):
+        _matlab_log(logs / f"ch104_{k}.mat", seed=k)
+    (tmp_path / "imu.yaml").write_text(
+        f"imu:\n  recordings: ['{logs}/*.mat']\n  mat: {{variables: {{accReading: g, gyroReading: deg/s}}}}\n"
+        "  bound: {tau_grid: {n: 12}}\n"
+    )
+    snakemake(tmp_path, "imu", "--configfile", str(tmp_path / "imu.yaml"))
+    model = json.loads((tmp_path / "results/imu/model.json").read_text())
+    assert set(model["channels"]) == {f"{k}_{a}" for k in ("gyro", "accel") for a in "xyz"}
+    assert model["recordings"] == ["ch104_0", "ch104_1", "ch104_2"] and model["sample_interval_s"] == 0.01
+    assert model["datasheet"] is None
+    assert not any("datasheet" in k for e in model["channels"].values() for k in e if k != "datasheet_units")
+    q = model["channels"]["accel_x"]["quantisation"]
+    assert q["quantised"] and q["levels"] <= 16 and q["step"] == pytest.approx(1e-3 * 9.80665, rel=1e-9)
+    assert q["noise_var_per_sample"] == pytest.approx(q["step"] ** 2 / 12)
+    assert q["white_covers"] == (q["white_var_per_sample"] >= q["noise_var_per_sample"])
+    assert not model["channels"]["accel_y"]["quantisation"]["quantised"]
+    warned = [w for w in model["warnings"] if w.startswith("accel_x: quantised")]
+    assert len(warned) == 1 and "step 0.009807 m/s2" in warned[0], model["warnings"]
+    text = "\n".join(p.extract_text() for p in PdfReader(tmp_path / "results/imu/report/report.pdf").pages)
+    assert "no datasheet (none named" in " ".join(text.split()) and "accel_x: quantised" in " ".join(text.split())

@@ -6,9 +6,10 @@ gyroscopes, m/s**2 for accelerometers), coordinates ``time`` (datetime64,
 strictly increasing, one uniform step, no gaps), ``channel`` (names),
 ``kind(channel)`` ("gyro" or "accel"), ``units(channel)`` (the SI unit) and
 ``source_units(channel)`` (as found in the file); attribute ``recording``
-(its name) and ``source``. Readers: netCDF (:func:`read_imu_netcdf`), CSV
-with a time column (:func:`read_imu_csv`) and R ``.rda`` files of
-``imu`` objects (:func:`read_imu_rda`, via ``rdata``).
+(its name), ``source`` and, where the file names its sensor, ``datasheet``. Readers: netCDF
+(:func:`read_imu_netcdf`), CSV with a time column (:func:`read_imu_csv`), R ``.rda`` files of
+``imu`` objects (:func:`read_imu_rda`, via ``rdata``) and MATLAB ``.mat`` files (:func:`read_imu_mat`, via
+:func:`scipy.io.loadmat`: v5 to v7; v7.3, HDF5, is refused with how to save it).
 """
 
 from __future__ import annotations
@@ -16,13 +17,14 @@ from __future__ import annotations
 import os
 import re
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import xarray as xr
 
-from tropobound.config_types import ImuLimitsSection
+from tropobound.config_types import ImuLimitsSection, ImuMatSection
 from tropobound.errors import InputError
 from tropobound.ids import check_id
 from tropobound.units import G0, SI, to_si
@@ -37,7 +39,10 @@ __all__ = [
     "read_imu_netcdf",
     "read_imu_csv",
     "read_imu_rda",
+    "read_imu_mat",
     "read_imu",
+    "quantisation",
+    "QUANTISED_LEVELS",
 ]
 
 STEP_TOLERANCE = 1e-3  # relative spread of the time steps accepted as one uniform step
@@ -48,7 +53,7 @@ STEP_TOLERANCE = 1e-3  # relative spread of the time steps accepted as one unifo
 ImuLimits = ImuLimitsSection
 
 
-_RECORDING_SUFFIX = re.compile(r"(\.csv)?(\.gz)?$|\.(nc4?|netcdf|rda|RData|rdata)$")
+_RECORDING_SUFFIX = re.compile(r"(\.csv)?(\.gz)?$|\.(nc4?|netcdf|rda|RData|rdata|mat)$")
 
 
 def recording_name(path: str | os.PathLike) -> str:
@@ -57,9 +62,18 @@ def recording_name(path: str | os.PathLike) -> str:
 
 
 def recording_dataset(
-    name: str, source: str, t: np.ndarray, x: np.ndarray, channels: list[str], units: list[str]
+    name: str,
+    source: str,
+    t: np.ndarray,
+    x: np.ndarray,
+    channels: list[str],
+    units: list[str],
+    datasheet: str | None = None,
 ) -> xr.Dataset:
-    """Build a checked recording dataset: the channels in SI units, with their kinds and source units."""
+    """Build a checked recording dataset: the channels in SI units, with their kinds and source units.
+
+    ``datasheet``: the row of the package's datasheet table the file names as its sensor (kept as an attribute).
+    """
     kinds, factors = zip(*(to_si(u, f"{source}: recording {name}, channel {c}") for c, u in zip(channels, units)))
     x = np.asarray(x, dtype=float) * np.asarray(factors)[None, :]
     ds = xr.Dataset(
@@ -77,7 +91,8 @@ def recording_dataset(
             "units": ("channel", [SI[k] for k in kinds]),
             "source_units": ("channel", list(units)),
         },
-        attrs={"recording": name, "source": source, "Conventions": "CF-1.8"},
+        attrs={"recording": name, "source": source, "Conventions": "CF-1.8"}
+        | ({"datasheet": str(datasheet)} if datasheet else {}),
     )
     return validate_recording(ds, limits=None)
 
@@ -184,7 +199,8 @@ def read_imu_netcdf(path: str | os.PathLike, variable: str = "imu") -> xr.Datase
     t = v["time"].values
     if not np.issubdtype(t.dtype, np.datetime64):
         raise InputError(path, "time is not a CF time coordinate")
-    return recording_dataset(Path(path).stem, str(path), t, v.values, channels, units)
+    sheet = v.attrs.get("datasheet", src.attrs.get("datasheet"))
+    return recording_dataset(Path(path).stem, str(path), t, v.values, channels, units, sheet)
 
 
 _HEADER_UNIT = re.compile(r"^\s*(?P<name>.+?)\s*[\[(](?P<unit>[^\])]+)[\])]\s*$")
@@ -275,15 +291,130 @@ def read_imu_rda(path: str | os.PathLike, units: dict[str, str] | None = None) -
     return recording_dataset(name, str(path), uniform_times(arr.shape[0], dt), arr.values, channels, u)
 
 
+#: Distinct values at or below which a channel is quantised: warned about with its step (8 bits).
+QUANTISED_LEVELS = 256
+
+
+def quantisation(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return each column's number of distinct values and its step (the least difference between them; SI).
+
+    A column of at most :data:`QUANTISED_LEVELS` values is quantised: its rounding is a white noise of variance
+    ``step**2 / 12`` per sample (for a step small against the signal's spread).
+    """
+    levels, steps = [], []
+    for col in np.asarray(x, float).T:
+        u = np.unique(col)
+        levels.append(u.size)
+        steps.append(float(np.diff(u).min()) if u.size > 1 else 0.0)
+    return np.array(levels), np.array(steps)
+
+
+#: Variables a MATLAB recording's rate (Hz) or time vector (s) is read from when ``imu.mat.rate_hz`` is null.
+MAT_RATE_NAMES = ("fs", "Fs", "freq", "rate", "sample_rate", "sampleRate")
+MAT_TIME_NAMES = ("time", "t", "timestamp")
+
+
+def _mat_variables(data: dict, path, variables: Mapping[str, str], units: Mapping[str, str]) -> dict[str, str]:
+    """Return the variables to read and their units: ``variables``, else the ``acc*``/``gyr*`` rule."""
+    found = {k: v for k, v in data.items() if not k.startswith("__")}
+    shapes = ", ".join(f"{k} {np.shape(v)}" for k, v in found.items())
+    if variables:
+        missing = [k for k in variables if k not in found]
+        if missing:
+            raise InputError(path, f"no variable {', '.join(missing)} (imu.mat.variables); the file has: {shapes}")
+        return dict(variables)
+    rule = {k: units.get("accel" if k.lower().startswith("acc") else "gyro") for k in found}
+    rule = {k: u for k, u in rule.items() if k.lower().startswith(("acc", "gyr"))}
+    if not rule or any(u is None for u in rule.values()):
+        raise InputError(
+            path,
+            "name the variables and their units (imu.mat.variables, e.g. {accReading: g, gyroReading: deg/s}), or "
+            f"give imu.channel_units for accel and gyro; the file has: {shapes}",
+        )
+    return rule
+
+
+def _mat_columns(name: str, value, unit: str, path) -> tuple[np.ndarray, list[str], list[str]]:
+    """Return a variable's samples ``(n, k)``, its channel names and units (a triad: ``kind_x, _y, _z``)."""
+    a = np.asarray(value)
+    if a.dtype.kind not in "fiu" or a.ndim not in (1, 2) or a.size < 2:
+        raise InputError(path, f"variable {name}: {a.dtype} {a.shape}, not a numeric N-vector or N x 3 triad")
+    a = a.reshape(-1, 1) if a.ndim == 1 or 1 in a.shape else a
+    a = a.T if a.shape[0] == 3 and a.shape[1] != 3 else a
+    kind = to_si(unit, f"{path}: variable {name}")[0]
+    if a.shape[1] == 3:
+        return a.astype(float), [f"{kind}_{axis}" for axis in "xyz"], [unit] * 3
+    if a.shape[1] == 1:
+        return a.astype(float), [name], [unit]
+    raise InputError(path, f"variable {name}: shape {np.shape(value)}, neither an N-vector nor an N x 3 triad")
+
+
+def _mat_interval(data: dict, path, rate_hz: float | None, n: int) -> float:
+    """Return the sample interval, s: ``rate_hz``, else a rate variable, else a uniform time vector."""
+    if rate_hz:
+        return 1.0 / rate_hz
+    for k in MAT_RATE_NAMES:
+        if k in data and np.size(data[k]) == 1:
+            return 1.0 / float(np.asarray(data[k]).ravel()[0])
+    for k in MAT_TIME_NAMES:
+        if k in data and np.size(data[k]) == n:
+            d = np.diff(np.asarray(data[k], float).ravel())
+            return float(np.median(d))
+    raise InputError(
+        path,
+        f"no sample rate: give imu.mat.rate_hz, or a scalar variable {'/'.join(MAT_RATE_NAMES)} (Hz) or a time "
+        f"vector {'/'.join(MAT_TIME_NAMES)} (s) of {n} samples in the file",
+    )
+
+
+def read_imu_mat(
+    path: str | os.PathLike,
+    variables: Mapping[str, str] | None = None,
+    rate_hz: float | None = None,
+    units: Mapping[str, str] | None = None,
+) -> xr.Dataset:
+    """Return a MATLAB recording (``.mat``, v5 to v7): the named variables in their units (``imu.mat``).
+
+    ``variables`` maps each variable to its unit (a triad gives ``kind_x, kind_y, kind_z``; an N-vector a channel
+    named by the variable); empty, the ``acc*``/``gyr*`` variables with ``units``' ``accel``/``gyro`` entries.
+    The rate is ``rate_hz``, else read from the file (:func:`_mat_interval`).
+    """
+    from scipy.io import loadmat
+
+    try:
+        data = loadmat(path, squeeze_me=False)
+    except NotImplementedError as exc:  # scipy: "Please use HDF reader for matlab v7.3 files"
+        raise InputError(
+            path, "a MATLAB v7.3 (HDF5) file, which is not read: save it as v7, save(name, ..., '-v7')"
+        ) from exc
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(path, f"cannot be read as a MATLAB file ({exc})") from exc
+    chosen = _mat_variables(data, path, variables or {}, units or {})
+    parts = [_mat_columns(k, data[k], u, path) for k, u in chosen.items()]
+    lengths = {k: p[0].shape[0] for k, p in zip(chosen, parts)}
+    if len(set(lengths.values())) > 1:
+        raise InputError(path, f"the variables differ in length: {lengths}")
+    names = [c for p in parts for c in p[1]]
+    if len(set(names)) < len(names):
+        raise InputError(path, f"two variables give channels of one name ({', '.join(names)}): name them apart")
+    n = next(iter(lengths.values()))
+    dt = _mat_interval(data, path, rate_hz, n)
+    x = np.column_stack([p[0] for p in parts])
+    return recording_dataset(
+        recording_name(path), str(path), uniform_times(n, dt), x, names, [u for p in parts for u in p[2]]
+    )
+
+
 def read_imu(
     path: str | os.PathLike,
     variable: str = "imu",
     units: dict[str, str] | None = None,
     limits: ImuLimits | None = ImuLimitsSection(),
+    mat: ImuMatSection | None = None,
 ) -> xr.Dataset:
-    """Read a recording by its suffix: ``.nc``, ``.csv`` (optionally ``.gz``), ``.rda``/``.RData``.
+    """Read a recording by its suffix: ``.nc``, ``.csv`` (optionally ``.gz``), ``.rda``/``.RData``, ``.mat``.
 
-    The contract is checked (:func:`validate_recording`), with the physical ``limits``.
+    The contract is checked (:func:`validate_recording`), with the physical ``limits``; ``mat``: ``imu.mat``.
     """
     p = str(path)
     if not Path(p).exists():
@@ -295,4 +426,7 @@ def read_imu(
         return validate_recording(read_imu_csv(p, units), limits=limits)
     if low.endswith((".rda", ".rdata")):
         return validate_recording(read_imu_rda(p, units), limits=limits)
-    raise InputError(p, "unknown recording format (expected .nc, .csv or .rda)")
+    if low.endswith(".mat"):
+        mat = mat or ImuMatSection()
+        return validate_recording(read_imu_mat(p, mat.variables, mat.rate_hz, units), limits=limits)
+    raise InputError(p, "unknown recording format (expected .nc, .csv, .rda or .mat)")

@@ -637,18 +637,20 @@ def draw_imu_figures(imu: ImuOutputs, out_dir: str | Path) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
     index = []
     sec = "Inertial sensors (Section 5.2)"
+    sheet = imu.model.get("datasheet")
+    named = f"the {sheet} datasheet (black)" if sheet else "no datasheet (none named: imu.datasheet)"
     for name, fig, cap in (
         (
             "imu_psd",
             fig_imu_psd(imu),
             "Every recording's PSD (grey, log-bin means after the turn-on bias is "
-            "removed), the envelope of their upper confidence limits (dashed, what the bound clears), the "
-            "datasheet (black) and the white + FOGM + random-walk bound (red): the paper's Figure 5.",
+            "removed), the envelope of their upper confidence limits (dashed, what the bound clears), "
+            f"{named} and the white + FOGM + random-walk bound (red): the paper's Figure 5.",
         ),
         (
             "imu_allan",
             fig_imu_allan(imu),
-            "Allan deviation of every recording (grey), of the datasheet model (black) and of the bound (red).",
+            f"Allan deviation of every recording (grey), of {named} and of the bound (red).",
         ),
         (
             "imu_feasible",

@@ -618,7 +618,11 @@ def fig_imu_psd(imu: ImuOutputs) -> Figure:
         )
         if imu.model.get("datasheet"):
             ax.loglog(
-                f, spec_for(imu.model["datasheet"], e["kind"]).sampled_psd(f, dt), color="k", lw=1.0, label="datasheet"
+                f,
+                spec_for(imu.model["datasheet"], e["kind"]).sampled_psd(f, dt),
+                color="k",
+                lw=1.0,
+                label=f"datasheet: {imu.model['datasheet']}",
             )
         label = "bound (Eq. 26 + lines)" if e.get("lines") else "bound (Eq. 26)"
         ax.loglog(f, composite_model(e).sampled_psd(f, dt), color="red", lw=1.4, label=label)
@@ -649,7 +653,7 @@ def fig_imu_allan(imu: ImuOutputs) -> Figure:
                 np.sqrt(model_avar(spec_for(imu.model["datasheet"], e["kind"]), T)),
                 color="k",
                 lw=1.0,
-                label="datasheet",
+                label=f"datasheet: {imu.model['datasheet']}",
             )
         ax.loglog(T, np.sqrt(model_avar(composite_model(e), T)), color="red", lw=1.4, label="bound")
 

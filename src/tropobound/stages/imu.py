@@ -26,6 +26,7 @@ import xarray as xr
 from tropobound import __version__
 from tropobound.config_types import IMU_MODEL_KEYS, ImuBoundSection, ImuPsdSection, ImuSection, TauGrid
 from tropobound.errors import InputError
+from tropobound.io.imu import QUANTISED_LEVELS, quantisation
 from tropobound.noise.allan import allan_deviation, octave_taus, spec_model
 from tropobound.noise.bound import CompositeFit, check_bound, fit_composite
 from tropobound.spectral.psd import PSD_CONVENTION, log_bins, periodogram_psd, welch_psd
@@ -51,6 +52,8 @@ __all__ = [
     "recording_spectra",
     "read_recording",
     "datasheet_specs",
+    "named_datasheet",
+    "quantisation_check",
     "spec_for",
     "imu_model_record",
     "attach_coverage",
@@ -138,6 +141,7 @@ def spectra(
     n = x.shape[0]
     bias = x.mean(axis=0)
     taus = octave_taus(n, 1.0 / dt, min_clusters)
+    levels, steps = quantisation(x)
 
     def one(j: int):
         y = x[:, j] - bias[j]
@@ -177,6 +181,12 @@ def spectra(
             "kind": ("channel", rec["kind"].values),
             "units": ("channel", rec["units"].values),
             "source_units": ("channel", rec["source_units"].values),
+            "levels": ("channel", levels, {"long_name": "distinct values of the channel's samples"}),
+            "quantisation_step": (
+                "channel",
+                steps,
+                {"long_name": "least difference between the channel's distinct values", "comment": "units(channel)"},
+            ),
             "frequency": ("frequency", fb, FREQUENCY_ATTRS),
             "tau": ("tau", t, {"units": "s", "long_name": "Allan averaging time"}),
         },
@@ -191,7 +201,8 @@ def spectra(
             "bins_per_decade": params.bins_per_decade,
             "psd_confidence": params.confidence,
             "Conventions": "CF-1.8",
-        },
+        }
+        | ({"datasheet": rec.attrs["datasheet"]} if rec.attrs.get("datasheet") else {}),
     )
 
 
@@ -603,6 +614,13 @@ def imu_model_record(
             "datasheet_units": _datasheet_units(kind, N, fit),
             "lines": [_line_record(x) for x in fit.lines],
             "stationary_variance": fit.stationary_variance(dt),
+            "quantisation": quantisation_check(
+                np.array([int(s["levels"].sel(channel=c)) for s in specs]),
+                np.array([float(s["quantisation_step"].sel(channel=c)) for s in specs]),
+                fit,
+                dt,
+                unit,
+            ),
         }
         if fit.without_lines is not None:
             b = fit.without_lines
@@ -641,8 +659,9 @@ def attach_coverage(model: dict, coverage: dict[str, dict], requested: float | N
         edge = (
             grid_edge_warning(e["tau_G_s"], tau_grid, "imu.bound.tau_grid", f"{c}: tau_G") if e["sigma_G"] > 0 else ""
         )
+        quantised = e["quantisation"]["warning"]
         channels[c] = e | {
-            "warnings": [edge] if edge else [],
+            "warnings": [w for w in (edge, f"{c}: {quantised}" if quantised else "") if w],
             "inflation_db": coverage[c]["lift_db"],
             "coverage": coverage[c],
         }
@@ -684,15 +703,55 @@ class ImuResult:
 
 
 def read_recording(path: str | os.PathLike, imu: ImuSection) -> xr.Dataset:
-    """Read a recording file as ``imu.recordings`` are read: ``imu.variable``, ``imu.channel_units``, ``imu.limits``."""
+    """Read a recording as ``imu.recordings`` are: ``imu.variable``, ``channel_units``, ``mat`` and ``limits``."""
     from tropobound.io.imu import read_imu
 
-    return read_imu(path, imu.variable, imu.channel_units or None, imu.limits)
+    return read_imu(path, imu.variable, imu.channel_units or None, imu.limits, imu.mat)
 
 
 def recording_spectra(rec: xr.Dataset, imu: ImuSection, threads: int = 1) -> xr.Dataset:
     """Return a recording's spectra and Allan deviation by ``imu.psd`` and ``imu.allan`` (rule imu_spectra)."""
     return spectra(rec, ImuSpectraParams.from_config(imu.psd), imu.allan.min_clusters, threads=threads)
+
+
+def named_datasheet(specs: list[xr.Dataset], configured: str) -> str | None:
+    """Return the datasheet row to compare with: ``imu.datasheet``, else the one every recording names, else None.
+
+    A recording names its sensor by a netCDF ``datasheet`` attribute (the synthetic default's STIM300); nothing is
+    drawn or checked against a datasheet no one named.
+    """
+    if configured:
+        return configured
+    named = {s.attrs.get("datasheet") for s in specs}
+    return named.pop() if len(named) == 1 and None not in named else None
+
+
+def quantisation_check(spec_levels: np.ndarray, steps: np.ndarray, fit: CompositeFit, dt: float, unit: str) -> dict:
+    """Return a channel's quantisation: its fewest levels and largest step over the recordings, and the check.
+
+    Quantised (at most :data:`~tropobound.io.imu.QUANTISED_LEVELS` levels in some recording), its rounding noise
+    is ``step**2 / 12`` per sample; the bound's white level per sample (``level / dt``) must be at least that.
+    """
+    step = float(np.max(steps))
+    noise = step**2 / 12.0
+    white = fit.level / dt
+    quantised = bool(np.min(spec_levels) <= QUANTISED_LEVELS)
+    out = {
+        "levels": int(np.min(spec_levels)),
+        "step": step,
+        "quantised": quantised,
+        "noise_var_per_sample": noise,
+        "white_var_per_sample": white,
+        "white_covers": bool(white >= noise),
+        "warning": "",
+    }
+    if quantised:
+        out["warning"] = (
+            f"quantised: {out['levels']} distinct values, step {step:.4g} {unit} (rounding noise {noise:.3g} "
+            f"{unit}^2 per sample); the bound's white part {'covers' if white >= noise else 'does NOT cover'} it "
+            f"({white:.3g} {unit}^2 per sample)"
+        )
+    return out
 
 
 def fit_imu(specs: list[xr.Dataset], imu: ImuSection, inputs: dict[str, str]) -> ImuResult:
@@ -701,7 +760,7 @@ def fit_imu(specs: list[xr.Dataset], imu: ImuSection, inputs: dict[str, str]) ->
     ``specs`` are the recordings' :func:`recording_spectra`; ``inputs`` each recording's name or path -> its
     SHA-256, for the record's provenance (with the ``imu`` settings the model depends on).
     """
-    datasheet = imu.datasheet or None
+    datasheet = named_datasheet(specs, imu.datasheet)
     check_noise_levels(specs, datasheet)
     env, fits, cals, coverage = bound_channels(specs, imu.bound)
     provenance = {

@@ -8,7 +8,10 @@ import xarray as xr
 from tropobound.io.imu import recording_dataset, uniform_times
 from tropobound.units import DEG, G0, SI
 
-__all__ = ["synthetic_recording", "default_truth", "truth_psd", "line_truth", "binned_truth"]
+__all__ = ["DATASHEET", "synthetic_recording", "default_truth", "truth_psd", "line_truth", "binned_truth"]
+
+#: The datasheet row the synthetic default is drawn from, which its recordings name (attribute ``datasheet``).
+DATASHEET = "STIM300 (10 g accel)"
 
 
 def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, truth: dict) -> xr.Dataset:
@@ -44,9 +47,8 @@ def synthetic_recording(name: str, seed: int, hours: float, rate_hz: float, trut
         x += p["bias_sd"] * rng.standard_normal() + p.get("gravity", 0.0)
         cols.append(x)
     x = np.column_stack(cols)
-    return recording_dataset(
-        name, f"synthetic seed {seed}", uniform_times(n, dt), x, list(truth), [SI[p["kind"]] for p in truth.values()]
-    )
+    units = [SI[p["kind"]] for p in truth.values()]
+    return recording_dataset(name, f"synthetic seed {seed}", uniform_times(n, dt), x, list(truth), units, DATASHEET)
 
 
 def default_truth() -> dict:

@@ -259,6 +259,8 @@ RERUNS = {
     "imu.variable": {"export_imu", "imu_model", "imu_spectra"},
     "imu.channel_units": {"export_imu", "imu_model", "imu_spectra"},
     "imu.datasheet": {"imu_model"},
+    "imu.mat.variables": {"export_imu", "imu_model", "imu_spectra"},
+    "imu.mat.rate_hz": {"export_imu", "imu_model", "imu_spectra"},
     "imu.in_report": INPUT,
     "imu.threads": set(),
     "imu.limits.max_gyro_rad_s": {"export_imu", "imu_model", "imu_spectra"},
