@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -89,15 +91,36 @@ SHARED_COPIES = {
 
 
 def pytest_configure(config) -> None:
-    """Fill the data cache (``$TROPOBOUND_DATA``, else the user's cache) from ../shared where it holds a data set,
-    so that no test downloads; once, in the controlling process (before pytest-xdist starts its workers)."""
+    """Fill the data cache (``$TROPOBOUND_DATA``, else the user's cache) with each example data set, once, in the
+    controlling process (before pytest-xdist starts its workers): from ../shared where it holds the set, else by
+    fetching it where its address answers (checksums verified; ``TROPOBOUND_TEST_OFFLINE=1`` never fetches), so
+    that a fresh clone runs the real-data tests; a set that can be had neither way leaves its tests skipped, each
+    naming the command that fetches it."""
     from tropobound import datasets
+    from tropobound.errors import InputError
 
     if hasattr(config, "workerinput"):
         return
     for name, folder in SHARED_COPIES.items():
-        if (SHARED / "data" / folder).is_dir() and not datasets.is_filled(name):
+        if datasets.is_filled(name):
+            continue
+        if (SHARED / "data" / folder).is_dir():
             datasets.from_copy(name, SHARED / "data" / folder)
+        elif os.environ.get("TROPOBOUND_TEST_OFFLINE") != "1" and _answers(datasets.DATASETS[name]):
+            try:
+                datasets.fetch(name)
+            except InputError as exc:  # the address answered but the fetch failed: its tests skip, saying why
+                print(f"tropobound tests: data set {name} not fetched: {exc}", file=sys.stderr)
+
+
+def _answers(ds, timeout_s: float = 5.0) -> bool:
+    """Whether the data set's first file's address answers a HEAD request with success within ``timeout_s``."""
+    import requests
+
+    try:
+        return requests.head(ds.upstream(sorted(ds.files)[0]), timeout=timeout_s, allow_redirects=True).ok
+    except requests.RequestException:
+        return False
 
 
 def dataset_file(name: str, file: str) -> Path:

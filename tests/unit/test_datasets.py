@@ -222,3 +222,26 @@ def test_a_stale_bundled_file_is_replaced(tmp_path, monkeypatch):
     datasets._copy_bundled(datasets.DATASETS["suominet-arizona"], folder)
     packaged = resources.files("tropobound").joinpath("data", "suominet_arizona_stations.csv").read_bytes()
     assert (folder / "stations.csv").read_bytes() == packaged
+
+
+def test_a_fresh_clone_fetches_the_data_sets_whose_address_answers(mirror, tmp_path, monkeypatch):
+    """The suite's start (conftest.pytest_configure) without ../shared: a data set whose address answers is fetched
+    into the cache (checksums verified), so its tests run; one whose address does not answer is left for its tests
+    to skip, naming the command; ``TROPOBOUND_TEST_OFFLINE=1`` fetches nothing."""
+    import types
+
+    import conftest
+
+    root, url = mirror
+    _publish(root, "gpt-grids")  # the mirror serves this data set only
+    monkeypatch.setattr(conftest, "SHARED", tmp_path / "no-shared")
+    monkeypatch.setenv("TROPOBOUND_DATA_URL", url)
+    monkeypatch.setenv("TROPOBOUND_DATA", str(tmp_path / "offline"))
+    monkeypatch.setenv("TROPOBOUND_TEST_OFFLINE", "1")
+    conftest.pytest_configure(types.SimpleNamespace())
+    assert not datasets.is_filled("gpt-grids")
+    monkeypatch.setenv("TROPOBOUND_DATA", str(tmp_path / "cache"))
+    monkeypatch.delenv("TROPOBOUND_TEST_OFFLINE")
+    conftest.pytest_configure(types.SimpleNamespace())
+    assert datasets.is_filled("gpt-grids") and not datasets.is_filled("suominet-arizona")
+    assert "tropobound data fetch suominet-arizona" in conftest.requires_dataset("suominet-arizona").kwargs["reason"]
