@@ -154,6 +154,19 @@ def spectra(
     fb, nb, t = out[0][0], out[0][2], out[0][3]
     dof = params.dof(nb, n)
     psd = np.stack([o[1] for o in out])
+    adev = (np.stack([o[4] for o in out]), np.stack([o[5] for o in out]))
+    return _spectra_dataset(rec, params, bias, (fb, psd, nb, dof), (t, *adev), (levels, steps), dt, n)
+
+
+def _spectra_dataset(rec, params, bias, spectrum, allan, quantised, dt: float, n: int) -> xr.Dataset:
+    """Return :func:`spectra`'s dataset from its parts.
+
+    ``spectrum`` is ``(frequency, psd, ordinates, dof)``, ``allan`` ``(tau, adev, adev_err)``, ``quantised``
+    ``(levels, steps)``.
+    """
+    fb, psd, nb, dof = spectrum
+    t, adev, adev_err = allan
+    levels, steps = quantised
     ch = rec["channel"]
     return xr.Dataset(
         {
@@ -173,8 +186,8 @@ def spectra(
             ),
             "n_ordinates": (("frequency",), nb, {"long_name": "PSD ordinates averaged per bin"}),
             "dof": (("frequency",), dof, {"long_name": "equivalent degrees of freedom of psd"}),
-            "adev": (("channel", "tau"), np.stack([o[4] for o in out]), {"long_name": "overlapping Allan deviation"}),
-            "adev_err": (("channel", "tau"), np.stack([o[5] for o in out]), {"long_name": "1-sigma error of adev"}),
+            "adev": (("channel", "tau"), adev, {"long_name": "overlapping Allan deviation"}),
+            "adev_err": (("channel", "tau"), adev_err, {"long_name": "1-sigma error of adev"}),
         },
         coords={
             "channel": ch.values,

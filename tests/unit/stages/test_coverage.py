@@ -218,6 +218,8 @@ def test_the_price_curve_is_each_levels_lift_from_the_same_units_and_refuses_wha
     small = price_curve(few, 0.05, 0.0)
     assert small[0]["method"] == "largest" and "needs at least 59" in small[0]["why"]
     assert all(p["method"] == "refused" and p["sigma_m"] is None and "needs at least 60" in p["why"] for p in small[1:])
+    one = price_curve(calibrate(rows[:1], ["0"], _fogm_fit(f), f, split="station", coverage=0.95), 0.05, 0.0)
+    assert all(p["method"] == "refused" and p["sigma_m"] is None and "nothing can be held out" in p["why"] for p in one)
 
 
 @pytest.mark.parametrize("key", ["bound", "imu.bound"])

@@ -187,7 +187,13 @@ def test_an_imu_tau_at_its_grid_end_is_warned_only_where_the_fogm_is_used():
     from tropobound.stages.imu import attach_coverage
 
     grid = section("imu.bound.tau_grid", {"min_s": 0.1, "max_s": 1e5, "n": 50})
-    model = {"channels": {"Accel. Y": {"tau_G_s": 0.1, "sigma_G": 0.0}, "Accel. Z": {"tau_G_s": 0.1, "sigma_G": 2e-3}}}
+    q = {"quantisation": {"warning": ""}}
+    model = {
+        "channels": {
+            "Accel. Y": {"tau_G_s": 0.1, "sigma_G": 0.0, **q},
+            "Accel. Z": {"tau_G_s": 0.1, "sigma_G": 2e-3, **q},
+        }
+    }
     cov = {
         c: {"coverage_reached": 0.8, "confidence": 0.5, "n_units": 4, "warning": "", "lift_db": 1.0}
         for c in model["channels"]

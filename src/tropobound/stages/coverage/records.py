@@ -142,8 +142,8 @@ def price_curve(
     :func:`~tropobound.stages.coverage.calibration.lift_at` gives with the calibration's confidence, and the
     bound's sigma with it: ``sigma_m`` (the fitted bound's, unlifted) times ``10**((lift + margin_db) / 20)``
     (a lift scales the PSD; a shaped lift by its largest value, an upper figure). A level these units cannot
-    bound is ``"refused"`` with the reason (how many units it needs); one they support only by the largest score
-    says so (``"largest"``, with the level reached).
+    bound (or fewer than two units, none held out) is ``"refused"`` with the reason (how many units it needs);
+    one they support only by the largest score says so (``"largest"``, with the level reached).
     """
     asked = [cal.requested] if cal.requested and cal.requested not in levels else []
     rows = []
@@ -152,7 +152,11 @@ def price_curve(
         try:
             c = lift_at(cal.units, level, confidence=cal.confidence, tail=tail, channel=cal.channel)
         except ConfigError as err:
-            rows.append(row | {"method": "refused", "lift_db": None, "sigma_m": None, "reached": None, "why": str(err)})
+            c, why = None, str(err)
+        else:
+            why = c.warning if c.method == "none" else ""  # fewer than two units: nothing held out, nothing priced
+        if c is None or c.method == "none":
+            rows.append(row | {"method": "refused", "lift_db": None, "sigma_m": None, "reached": None, "why": why})
             continue
         lift = c.applied_db + margin_db
         rows.append(
