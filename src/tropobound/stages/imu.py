@@ -761,8 +761,8 @@ def quantisation_check(spec_levels: np.ndarray, steps: np.ndarray, fit: Composit
     if quantised:
         out["warning"] = (
             f"quantised: {out['levels']} distinct values, step {step:.4g} {unit} (rounding noise {noise:.3g} "
-            f"{unit}^2 per sample); the bound's white part {'covers' if white >= noise else 'does NOT cover'} it "
-            f"({white:.3g} {unit}^2 per sample)"
+            f"({unit})^2 per sample); the bound's white part {'covers' if white >= noise else 'does NOT cover'} it "
+            f"({white:.3g} ({unit})^2 per sample)"
         )
     return out
 
