@@ -68,18 +68,7 @@ def summary_of(ds: xr.Dataset) -> xr.Dataset:
 
 @pytest.fixture(scope="module")
 def fitted():
-    ds = two_populations(seed=1)
-    summary = summary_of(ds)
-    settings = group_settings({"by": "column", "column": "region"})
-    members = station_groups(station_coordinates(ds), settings, "fleet.nc")
-    fit = offered_bound_fit(summary, DT, BOUND)
-    units = group_units([summary], settings, {s: "all" for s in members}, False)
-    constraints = (summary["constraint_frequency"].values, summary["constraint_grid"].values.astype(str))
-    glob = fit_group("all", units["all"], constraints, fit, coverage=LEVEL, margin_db=0.0, dt=DT, fallback={})
-    rows = fleet_groups(
-        [summary], settings, members, fit, global_model=glob, coverage=LEVEL, margin_db=0.0, by_year=False, dt=DT
-    )
-    return rows, glob
+    return _groups(two_populations(seed=1), LEVEL)
 
 
 def test_the_dry_group_gets_a_bound_well_below_the_global_one(fitted):
