@@ -6,8 +6,10 @@ as a user would (the cache of the Kalman check and report pages on, so what
 did not change is read back), once with the cache off (everything downstream
 recomputed, as when the rerun station moves the fleet bound).
 Peak memory is the largest resident set of any process of the run
-(resource.getrusage of the children), MiB. A bare `python -c "import
-tropobound.stages.spectra"` is timed in the same run as the per-process floor.
+(resource.getrusage of the children), MiB. Per job of the last default run: its wall time and peak memory
+(Snakemake's benchmark records), and the share of it spent before its work began (the interpreter,
+Snakemake's preamble and the imports) and in the work, from the job's log (tropobound.stages.runlog).
+A bare `python -c "import tropobound.stages.spectra"` is timed in the same run as the per-process floor.
 
 The normaliser is the bare kernel of issue 27, timed in the same run (before each repeat and after the
 last, the median of those: the shared host's speed drifts over minutes): the
@@ -23,6 +25,7 @@ Run:  .venv/bin/python benchmarks/workflow_run.py [--repeats 3]
 from __future__ import annotations
 
 import argparse
+import re
 import resource
 import statistics
 import subprocess
@@ -43,6 +46,29 @@ def run(cmd: list[str], cwd: str | None = None) -> float:
     return time.perf_counter() - t0
 
 
+def job_table(run_dir: Path) -> list[str]:
+    """Return a table of the run's jobs: wall (s) and max RSS (MiB) from the benchmark records, start-up and work."""
+    import pandas as pd
+
+    rows = []
+    for log in sorted((run_dir / "logs").rglob("*.log")):
+        text = log.read_text(errors="replace")
+        up = re.search(r"job start-up \(interpreter, preamble, imports\): ([\d.]+) s", text)
+        work = re.search(r"job work: ([\d.]+) s", text)
+        name = "_".join(log.relative_to(run_dir / "logs").with_suffix("").parts)  # psd/batch_0 -> psd_batch_0
+        bench = next(iter((run_dir / "results").rglob(f"benchmarks/{name}.tsv")), None)
+        wall = rss = float("nan")
+        if bench is not None:
+            b = pd.read_csv(bench, sep="\t")
+            wall, rss = float(b["s"].iloc[-1]), float(b["max_rss"].iloc[-1])
+        rows.append(
+            f"| {name} | {wall:.2f} | {float(up[1]) if up else float('nan'):.2f} | "
+            f"{float(work[1]) if work else float('nan'):.2f} | {rss:.0f} |"
+        )
+    head = ["| job | wall, s | start-up (imports), s | work, s | max RSS, MiB |", "|---|---|---|---|---|"]
+    return head + rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -50,10 +76,12 @@ def main() -> None:
     smk = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--cores", "2"]
     floor = statistics.median(run([sys.executable, "-c", "import tropobound.stages.spectra"]) for _ in range(3))
     full, rerun, cold, kernels = [], [], [], []
+    jobs: list[str] = []
     for _ in range(args.repeats):
         kernels.append(kernel_s(3))  # before each repeat: the shared host's speed drifts over minutes
         with tempfile.TemporaryDirectory() as d:
             full.append(run(smk + ["--directory", d]))
+            jobs = job_table(Path(d))
             # the README's command, `tropobound rerun S042`, in the run's directory
             tb = [sys.executable, "-m", "tropobound.cli", "rerun", "S042", "--snakefile", str(ROOT / "Snakefile")]
             rerun.append(run(tb, cwd=d))
@@ -78,6 +106,8 @@ def main() -> None:
     )
     print(f"  the same with the cache off (all downstream recomputed): median {statistics.median(cold):.1f} s")
     print(f"peak resident memory of any process: {peak_mib:.0f} MiB")
+    print("the last default run's jobs:")
+    print("\n".join(jobs))
 
 
 if __name__ == "__main__":

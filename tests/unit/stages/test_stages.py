@@ -213,3 +213,24 @@ def test_verify_and_the_report_assembled_from_the_stages(small, tmp_path, kind):
     assert ("FOGM + white bound" in html) == (kind == "fogm_white")
     assert all(f"S00{k}" in html for k in range(4))
     assert isinstance(out, xr.Dataset)
+
+
+def test_a_jobs_log_says_its_start_up_and_its_work(tmp_path):
+    """tropobound.stages.runlog: the job's log opens with the seconds its process ran before the work (the
+    interpreter, the preamble, the imports) and, on success, ends with the work's seconds; a refusal ends the job
+    with status 1 and its message, and no work line."""
+    import re
+
+    from tropobound.errors import InputError
+    from tropobound.stages.runlog import logged
+
+    path = tmp_path / "job.log"
+    with logged(str(path)) as log:
+        log.info("working")
+    text = path.read_text()
+    up = re.search(r"job start-up \(interpreter, preamble, imports\): ([\d.]+) s", text)
+    work = re.search(r"job work: ([\d.]+) s", text)
+    assert up and work and float(up[1]) > 0 and text.index("working") < work.start()
+    with pytest.raises(SystemExit) as stop, logged(str(path)):
+        raise InputError("x.nc", "refused")
+    assert stop.value.code == 1 and "refused" in path.read_text() and "job work" not in path.read_text()
