@@ -126,7 +126,7 @@ def main() -> None:
     t0 = time.perf_counter()
     lines = [
         f"{stamp(__file__)}: {args.fleets} fleets of {args.stations} stations per law, "
-        f"{args.days or 'a year of'} days at {DT:g} s through the workflow's stages and defaults, "
+        f"{f'{args.days:g} days' if args.days else 'a year'} at {DT:g} s through the workflow's stages and defaults, "
         f"{args.new} new stations, confidence 0.95",
         "",
         "| law | level | method | fleets with realised exceedance <= 1 - level (the oracle's) "

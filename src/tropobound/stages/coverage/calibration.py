@@ -140,8 +140,9 @@ INTEGRITY_LEVEL = 0.99
 #: What the tail's confidence was measured on (docs/tail.md), said with every level set by the tail from 0.999 on.
 TAIL_CAVEAT = (
     "the tail's confidence was checked by Monte Carlo on bounded and log-normal populations, where it holds; on a "
-    "population with a heavy minority (a tenth of the stations with a Pareto factor) it held in only 55 to 88 % of "
-    "fleets from 0.999 on, for want of the few units that show such a share (docs/tail.md)"
+    "population with a heavy minority (a tenth of the stations with a Pareto(4) factor, or 2 % with a Pareto(2) "
+    "one) it held in only 30 to 90 % of fleets from 0.999 on, as it does without the estimation noise: a tail no "
+    "heavier than exponential is assumed, for want of the few units that show such a share (docs/tail.md)"
 )
 
 
