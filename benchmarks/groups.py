@@ -21,6 +21,7 @@ from timing import stamp  # benchmarks/timing.py
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "tests" / "unit" / "stages"))  # test_groups.two_populations
 
 from conftest import snakemake_command  # noqa: E402
 
