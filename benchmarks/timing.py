@@ -59,10 +59,11 @@ def kernel_s(repeats: int = 5) -> float:
 
 
 def normaliser(kernels: list[float], when: str) -> tuple[float, str]:
-    """The factor that scales a time here to the reference host (:data:`KERNEL_REFERENCE_S` over the median of
-    ``kernels``, the kernel timed ``when``), and the line that says so."""
+    """The factor a time here is judged by, ``min(1, KERNEL_REFERENCE_S / kernel)`` (the targets' rule: a host
+    slower than the reference is forgiven its slowness, a faster one is not credited), ``kernel`` the median of
+    ``kernels`` timed ``when``; and the line that says so."""
     kernel = statistics.median(kernels)
-    scale = KERNEL_REFERENCE_S / kernel
+    scale = min(1.0, KERNEL_REFERENCE_S / kernel)
     line = (
         f"bare kernel (FFT autocorrelation, 100 station-years): median {kernel:.3f} s of "
         f"{', '.join(f'{k:.3f}' for k in kernels)} ({when}); normaliser x{scale:.2f}"

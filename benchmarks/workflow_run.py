@@ -16,8 +16,8 @@ last, the median of those: the shared host's speed drifts over minutes): the
 scipy FFT autocorrelation of 100 station-years at 5 minutes (one `scipy.fft.rfft`
 and `irfft` of length next_fast_len(2N) per station, one worker), 0.35-0.40 s on
 the quiet 2-core host the targets were set on. Each time is also printed as
-``time x 0.35 s / kernel``: the time on that host, and compared with its target
-(default run <= 30 s, rerun <= 10 s).
+``time x min(1, 0.35 s / kernel)`` (a slower host is forgiven, a faster one not credited) and compared with
+its target (issue 50: default run <= 20 s, rerun <= 6 s).
 
 Run:  .venv/bin/python benchmarks/workflow_run.py [--repeats 3]
 """
@@ -37,7 +37,7 @@ from pathlib import Path
 from timing import kernel_s, normaliser, stamp  # benchmarks/timing.py
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGETS_S = {"default run": 30.0, "rerun": 10.0}
+TARGETS_S = {"default run": 20.0, "rerun": 6.0}
 
 
 def run(cmd: list[str], cwd: str | None = None) -> float:
