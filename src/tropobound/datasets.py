@@ -105,18 +105,15 @@ def _dataset(name: str) -> Dataset:
 
 def _copy_bundled(ds: Dataset, folder: Path) -> None:
     """Copy the files shipped with the package into the data set where the cache's copy is absent or differs."""
+    import pooch
+
     for file, packaged in ds.bundled.items():
         target = folder / file
         with resources.as_file(resources.files("tropobound").joinpath("data", packaged)) as src:
-            if not target.is_file() or _sha256(target) != _sha256(src):
+            if not target.is_file() or pooch.file_hash(str(target)) != pooch.file_hash(str(src)):
                 part = target.with_name(f".{file}.part")
                 shutil.copyfile(src, part)
                 part.replace(target)
-
-
-def _sha256(path: Path) -> str:
-    with open(path, "rb") as f:
-        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 class DownloadStopped(RuntimeError):

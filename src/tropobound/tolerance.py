@@ -13,16 +13,17 @@ Three steps, each a function here:
    :func:`deconvolved_scores`). A held-out unit's score is computed from its
    Eq. 13 estimates, which scatter about its true (windowed) PSD as
    ``chi2_nu / nu`` (:mod:`tropobound.spectral.confidence`). The scores' spread
-   is then the spread of the units' true scores plus that noise. Its variance
-   is measured by a parametric bootstrap (the unit's own estimate as the
-   truth, redrawn with its degrees of freedom, scored against the same bound)
-   and removed by variance matching (the constrained-Bayes estimator of Louis
-   1984): ``t_i = m + kappa (s_i - m)``, ``kappa = sqrt(1 - v / Var(s))``,
-   ``Var(s)`` at its upper confidence limit.
-   It matches the true scores' first two moments (for Gaussian scores and
-   noise, their whole distribution); the upward bias of a maximum over frequencies is kept (not
-   subtracted), and independent noise across frequencies gives the smallest
-   noise variance the estimator can have, so both errs on the safe side.
+   is then the spread of the units' true scores plus that noise. Its bias and
+   variance are measured by a parametric bootstrap (:func:`score_noise`: the
+   unit's own estimate as the truth, redrawn with its degrees of freedom and,
+   given the lag window, correlated across frequency as Eq. 13's errors are,
+   scored against the same bound); each unit's bias is subtracted and the
+   variance removed by variance matching (the constrained-Bayes estimator of
+   Louis 1984): ``t_i = m + kappa (s'_i - m)``, ``kappa = sqrt(1 - v /
+   Var(s'))``, ``Var(s')`` at its upper confidence limit. It matches the true
+   scores' first two moments (for Gaussian scores and noise, their whole
+   distribution). The redraw about a noisy maximum understates its bias, so
+   less is taken out than there is: the safe side.
 2. **Order statistics** (:func:`order_statistic_rank`,
    :func:`coverage_at_confidence`). Of ``n`` exchangeable scores the ``k``-th
    smallest ``X_(k)`` covers a fraction ``F(X_(k)) ~ Beta(k, n - k + 1)`` of

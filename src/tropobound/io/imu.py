@@ -172,9 +172,14 @@ def _check_rate_and_gravity(ds: xr.Dataset, dt: float, limits: ImuLimits, src, r
             )
 
 
+def seconds_times(seconds: np.ndarray, start: str = "2000-01-01") -> np.ndarray:
+    """Return the epochs ``seconds`` after ``start`` (datetime64[ns], rounded to the nanosecond)."""
+    return np.datetime64(start, "ns") + (np.asarray(seconds, float) * 1e9).round().astype("timedelta64[ns]")
+
+
 def uniform_times(n: int, dt: float, start: str = "2000-01-01") -> np.ndarray:
     """Return ``n`` epochs ``dt`` seconds apart from ``start`` (datetime64[ns])."""
-    return np.datetime64(start, "ns") + (np.arange(n) * dt * 1e9).round().astype("timedelta64[ns]")
+    return seconds_times(np.arange(n) * dt, start)
 
 
 def read_imu_netcdf(path: str | os.PathLike, variable: str = "imu") -> xr.Dataset:
@@ -228,7 +233,7 @@ def read_imu_csv(path: str | os.PathLike, units: dict[str, str] | None = None, t
     if pd.api.types.is_numeric_dtype(df[tc]):
         if tu != "s":
             raise InputError(path, f"time column units {tu!r}; seconds ('s') expected")
-        t = np.datetime64("2000-01-01", "ns") + (df[tc].to_numpy(float) * 1e9).round().astype("timedelta64[ns]")
+        t = seconds_times(df[tc].to_numpy(float))
     else:
         t = pd.to_datetime(df[tc]).to_numpy("datetime64[ns]")
     channels, chan_units = [], []
@@ -323,8 +328,10 @@ def _mat_variables(data: dict, path, variables: Mapping[str, str], units: Mappin
         if missing:
             raise InputError(path, f"no variable {', '.join(missing)} (imu.mat.variables); the file has: {shapes}")
         return dict(variables)
-    rule = {k: units.get("accel" if k.lower().startswith("acc") else "gyro") for k in found}
-    rule = {k: u for k, u in rule.items() if k.lower().startswith(("acc", "gyr"))}
+    kinds = {
+        k: "accel" if k.lower().startswith("acc") else "gyro" for k in found if k.lower().startswith(("acc", "gyr"))
+    }
+    rule = {k: units.get(kind) for k, kind in kinds.items()}
     if not rule or any(u is None for u in rule.values()):
         raise InputError(
             path,
@@ -349,17 +356,21 @@ def _mat_columns(name: str, value, unit: str, path) -> tuple[np.ndarray, list[st
     raise InputError(path, f"variable {name}: shape {np.shape(value)}, neither an N-vector nor an N x 3 triad")
 
 
-def _mat_interval(data: dict, path, rate_hz: float | None, n: int) -> float:
-    """Return the sample interval, s: ``rate_hz``, else a rate variable, else a uniform time vector."""
+def _mat_times(data: dict, path, rate_hz: float | None, n: int) -> np.ndarray:
+    """Return the samples' epochs: at ``rate_hz``, else at a rate variable's, else a time vector's own (s).
+
+    A time vector's epochs are taken as they are, so that the recording contract's check of a uniform, gap-free
+    step judges them (:func:`validate_recording`).
+    """
     if rate_hz:
-        return 1.0 / rate_hz
+        return uniform_times(n, 1.0 / rate_hz)
     for k in MAT_RATE_NAMES:
         if k in data and np.size(data[k]) == 1:
-            return 1.0 / float(np.asarray(data[k]).ravel()[0])
+            return uniform_times(n, 1.0 / float(np.asarray(data[k]).ravel()[0]))
     for k in MAT_TIME_NAMES:
         if k in data and np.size(data[k]) == n:
-            d = np.diff(np.asarray(data[k], float).ravel())
-            return float(np.median(d))
+            s = np.asarray(data[k], float).ravel()
+            return seconds_times(s - s[0])
     raise InputError(
         path,
         f"no sample rate: give imu.mat.rate_hz, or a scalar variable {'/'.join(MAT_RATE_NAMES)} (Hz) or a time "
@@ -377,7 +388,7 @@ def read_imu_mat(
 
     ``variables`` maps each variable to its unit (a triad gives ``kind_x, kind_y, kind_z``; an N-vector a channel
     named by the variable); empty, the ``acc*``/``gyr*`` variables with ``units``' ``accel``/``gyro`` entries.
-    The rate is ``rate_hz``, else read from the file (:func:`_mat_interval`).
+    The rate is ``rate_hz``, else read from the file (:func:`_mat_times`).
     """
     from scipy.io import loadmat
 
@@ -397,12 +408,9 @@ def read_imu_mat(
     names = [c for p in parts for c in p[1]]
     if len(set(names)) < len(names):
         raise InputError(path, f"two variables give channels of one name ({', '.join(names)}): name them apart")
-    n = next(iter(lengths.values()))
-    dt = _mat_interval(data, path, rate_hz, n)
+    times = _mat_times(data, path, rate_hz, next(iter(lengths.values())))
     x = np.column_stack([p[0] for p in parts])
-    return recording_dataset(
-        recording_name(path), str(path), uniform_times(n, dt), x, names, [u for p in parts for u in p[2]]
-    )
+    return recording_dataset(recording_name(path), str(path), times, x, names, [u for p in parts for u in p[2]])
 
 
 def read_imu(

@@ -397,6 +397,9 @@ def pooled_calibrations(
         lift, refused = lift_at(pool, coverage, confidence=half, tail=tail, key=key), ""
     except ConfigError as err:
         lift, refused = None, str(err)
+    if lift is not None:  # the pool's own level, the same for every group
+        pooled = np.array([u.calibration_db for u in pool])
+        reached = coverage_at_confidence(int(np.sum(covered(pooled, lift.quantile_db))), pooled.size, half)
     out = {}
     for g in cals:
         if g not in kept:
@@ -414,8 +417,6 @@ def pooled_calibrations(
         n = scores[g].size
         upper = centre[g] + float(student.ppf(half, n - 1)) * float(scores[g].std(ddof=1)) / np.sqrt(n)
         applied = max(0.0, upper + lift.quantile_db)
-        pooled = np.array([u.calibration_db for u in pool])
-        reached = coverage_at_confidence(int(np.sum(covered(pooled, lift.quantile_db))), pooled.size, half)
         own = dataclasses.replace(
             lift,
             quantile_db=upper + lift.quantile_db,

@@ -759,9 +759,10 @@ def quantisation_check(spec_levels: np.ndarray, steps: np.ndarray, fit: Composit
         "warning": "",
     }
     if quantised:
+        covers = "covers" if out["white_covers"] else "does NOT cover"
         out["warning"] = (
             f"quantised: {out['levels']} distinct values, step {step:.4g} {unit} (rounding noise {noise:.3g} "
-            f"({unit})^2 per sample); the bound's white part {'covers' if white >= noise else 'does NOT cover'} it "
+            f"({unit})^2 per sample); the bound's white part {covers} it "
             f"({white:.3g} ({unit})^2 per sample)"
         )
     return out

@@ -46,6 +46,11 @@ def test_the_rate_from_the_config_or_a_time_vector_and_the_naming_rule(tmp_path)
     assert np.diff(rec["time"].values[:2])[0] == np.timedelta64(5, "ms")
     rec = read_imu_mat(path, {"accReading": "g"}, 50.0)
     assert rec.sizes["channel"] == 3 and np.diff(rec["time"].values[:2])[0] == np.timedelta64(20, "ms")
+    gap = np.arange(N) / 200.0
+    gap[N // 2 :] += 1.0  # a second missing: the time vector's own epochs, judged by the contract
+    _log(path, time=gap)
+    with pytest.raises(InputError, match="irregular time steps"):
+        read_imu_mat(path, {"accReading": "g"})
 
 
 @pytest.mark.parametrize(
